@@ -1,0 +1,40 @@
+/* C: capacitor (spring, compliance), storing energy H(q) of its displacement q. In integral
+ * causality it receives flow: dq/dt = ±f (minus when its bond points out of it), e = dH/dq. */
+#include "elements.h"
+
+static const BgAttrSpec attrs[] = {
+    [BG_STORE_LINEAR] = {"capacitance", BG_ATTR_EXPR, BG_SCOPE_PARAMS,
+                         "linear law: H = q^2/(2*capacitance), an expression of parameters"},
+    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_ALL,
+                         "stored energy as an expression of the state (and parameters)"},
+    [BG_STORE_STATE] = {"state", BG_ATTR_NAME, 0, "name of the displacement state (default: id)"},
+    [BG_STORE_INIT] = {"init", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "initial displacement (default 0)"},
+};
+
+static int equations(BgEqCtx *ctx, const BgElement *element)
+{
+    if (bg_eq_effort_in(ctx, element, 0)) {
+        bg_eq_error(ctx, element, BG_ERR_DERIVATIVE, "in derivative causality");
+        return -1;
+    }
+    ExPool *pool = bg_eq_pool(ctx);
+    const BgGraph *graph = bg_eq_graph(ctx);
+    ExNode dH = ex_diff(pool, bg_storage_energy(ctx, element), graph->states[element->state].var);
+    ExNode rate = bg_eq_flow(ctx, element, 0);
+    if (bg_eq_sign(ctx, element, 0) < 0) rate = ex_neg(pool, rate);
+    return bg_eq_set_rate(ctx, element, rate) | bg_eq_set_effort(ctx, element, 0, dH);
+}
+
+const BgElementType bg_type_C = {
+    .xml_name = "C",
+    .symbol = "C",
+    .help = "capacitor: dq/dt = f, e = dH/dq",
+    .causal = BG_CAUSAL_STORE_FLOW,
+    .ports = BG_PORTS_ONE,
+    .has_state = 1,
+    .attrs = attrs,
+    .n_attrs = sizeof attrs / sizeof attrs[0],
+    .check = bg_storage_check,
+    .equations = equations,
+    .energy = bg_storage_energy,
+};

@@ -1,0 +1,18 @@
+/* GY: gyrator, e1 = r*f2 and e2 = r*f1. Port 1 is the bond pointing in, port 2 the bond pointing out. */
+#include "elements.h"
+
+static const BgAttrSpec attrs[] = {
+    [BG_TWOPORT_MODULUS] = {"modulus", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "gyrator ratio r: an expression of parameters"},
+};
+
+const BgElementType bg_type_GY = {
+    .xml_name = "GY",
+    .symbol = "GY",
+    .help = "gyrator, e1 = r*f2 and e2 = r*f1",
+    .causal = BG_CAUSAL_SWAP,
+    .ports = BG_PORTS_THROUGH,
+    .attrs = attrs,
+    .n_attrs = sizeof attrs / sizeof attrs[0],
+    .check = bg_twoport_check,
+    .equations = bg_gyrator_equations,
+};

@@ -1,0 +1,40 @@
+/* I: inertia (mass, inductance), storing energy H(p) of its momentum p. In integral causality
+ * it receives effort: dp/dt = e and f = ±dH/dp (minus when its bond points out of it). */
+#include "elements.h"
+
+static const BgAttrSpec attrs[] = {
+    [BG_STORE_LINEAR] = {"inertance", BG_ATTR_EXPR, BG_SCOPE_PARAMS,
+                         "linear law: H = p^2/(2*inertance), an expression of parameters"},
+    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_ALL,
+                         "stored energy as an expression of the state (and parameters)"},
+    [BG_STORE_STATE] = {"state", BG_ATTR_NAME, 0, "name of the momentum state (default: id)"},
+    [BG_STORE_INIT] = {"init", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "initial momentum (default 0)"},
+};
+
+static int equations(BgEqCtx *ctx, const BgElement *element)
+{
+    if (!bg_eq_effort_in(ctx, element, 0)) {
+        bg_eq_error(ctx, element, BG_ERR_DERIVATIVE, "in derivative causality");
+        return -1;
+    }
+    ExPool *pool = bg_eq_pool(ctx);
+    const BgGraph *graph = bg_eq_graph(ctx);
+    ExNode dH = ex_diff(pool, bg_storage_energy(ctx, element), graph->states[element->state].var);
+    if (bg_eq_sign(ctx, element, 0) < 0) dH = ex_neg(pool, dH);
+    return bg_eq_set_rate(ctx, element, bg_eq_effort(ctx, element, 0)) |
+           bg_eq_set_flow(ctx, element, 0, dH);
+}
+
+const BgElementType bg_type_I = {
+    .xml_name = "I",
+    .symbol = "I",
+    .help = "inertia: dp/dt = e, f = dH/dp",
+    .causal = BG_CAUSAL_STORE_EFFORT,
+    .ports = BG_PORTS_ONE,
+    .has_state = 1,
+    .attrs = attrs,
+    .n_attrs = sizeof attrs / sizeof attrs[0],
+    .check = bg_storage_check,
+    .equations = equations,
+    .energy = bg_storage_energy,
+};

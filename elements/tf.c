@@ -1,0 +1,18 @@
+/* TF: transformer, e1 = n*e2 and f2 = n*f1. Port 1 is the bond pointing in, port 2 the bond pointing out. */
+#include "elements.h"
+
+static const BgAttrSpec attrs[] = {
+    [BG_TWOPORT_MODULUS] = {"modulus", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "transformer ratio n: an expression of parameters"},
+};
+
+const BgElementType bg_type_TF = {
+    .xml_name = "TF",
+    .symbol = "TF",
+    .help = "transformer, e1 = n*e2 and f2 = n*f1",
+    .causal = BG_CAUSAL_PASS,
+    .ports = BG_PORTS_THROUGH,
+    .attrs = attrs,
+    .n_attrs = sizeof attrs / sizeof attrs[0],
+    .check = bg_twoport_check,
+    .equations = bg_transformer_equations,
+};

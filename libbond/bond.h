@@ -1,0 +1,212 @@
+/* libbond — bond-graph modeling toolkit: the public interface.
+ *
+ * The data flow is the interface:
+ *   bg_graph_load()            XML file        -> BgGraph (editable, every object keeps file:line)
+ *   bg_graph_assign_causality() BgGraph         -> strokes on every bond + diagnostics
+ *   bg_system_build()          causal BgGraph  -> BgSystem (symbolic equations)
+ *   bg_model_compile()         BgSystem + numbers -> BgModel (read-only, evaluable)
+ *   bg_simulate()              BgModel         -> rows (t, states, signals, H) through a callback
+ *
+ * Errors are values: every stage returns NULL or a status and appends diagnostics
+ * ("file:line: error: message") to a BgDiags list the caller owns. The library never prints,
+ * exits or aborts. Every _free(NULL) does nothing.
+ */
+#ifndef BOND_H
+#define BOND_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define BG_VERSION "0.1.0"
+
+/* ---- Status codes: one list, enum and messages together ----------------------------------- */
+#define BG_STATUS_LIST(X)                                                        \
+    X(BG_OK, "ok")                                                               \
+    X(BG_ERR_NOMEM, "out of memory")                                             \
+    X(BG_ERR_IO, "cannot read or write file")                                    \
+    X(BG_ERR_XML, "malformed XML")                                               \
+    X(BG_ERR_SCHEMA, "not a valid bond-graph file")                              \
+    X(BG_ERR_NAME, "unknown or duplicate name")                                  \
+    X(BG_ERR_EXPR, "bad expression")                                             \
+    X(BG_ERR_GRAPH, "ill-formed graph")                                          \
+    X(BG_ERR_CAUSALITY, "causal conflict")                                       \
+    X(BG_ERR_DERIVATIVE, "derivative causality")                                 \
+    X(BG_ERR_ALGEBRAIC, "algebraic loop")                                        \
+    X(BG_ERR_EVAL, "numeric evaluation failed")                                  \
+    X(BG_ERR_SOLVER, "solver failure")                                           \
+    X(BG_ERR_USAGE, "bad argument")                                              \
+    X(BG_ERR_STOPPED, "stopped by caller")
+
+typedef enum {
+#define BG_STATUS_ENUM(code, text) code,
+    BG_STATUS_LIST(BG_STATUS_ENUM)
+#undef BG_STATUS_ENUM
+        BG_STATUS_COUNT
+} BgStatus;
+
+/* Returns a static string describing the status code. */
+const char *bg_status_message(BgStatus status);
+
+/* ---- Allocation ---------------------------------------------------------------------------- */
+/* Every allocation of the library goes through one function (Lua's lua_Alloc): realloc-like,
+ * size 0 frees. Passing NULL restores the default. A test can make the Nth call fail to prove
+ * that each failure path frees what it took. Not thread-safe: set it before using the library. */
+typedef void *(*BgAllocFn)(void *user, void *ptr, size_t new_size);
+void bg_set_allocator(BgAllocFn fn, void *user);
+
+/* ---- Diagnostics --------------------------------------------------------------------------- */
+typedef enum { BG_NOTE, BG_WARNING, BG_ERROR } BgSeverity;
+
+typedef struct {
+    BgSeverity severity;
+    BgStatus code;
+    const char *file;    /* may be NULL when no file is involved */
+    int line;            /* 0 when unknown */
+    const char *stage;   /* "load", "causality", "equations", "compile", "simulate" */
+    const char *message; /* e.g. "bond 'b3': unknown element 'I9'" */
+} BgDiag;
+
+typedef struct BgDiags BgDiags;
+
+/* Returns a new empty list (caller frees with bg_diags_free), or NULL when out of memory. */
+BgDiags *bg_diags_new(void);
+void bg_diags_free(BgDiags *diags);
+void bg_diags_clear(BgDiags *diags);
+int bg_diags_count(const BgDiags *diags);
+int bg_diags_errors(const BgDiags *diags); /* number of BG_ERROR entries */
+/* Returns entry i (owned by the list), or NULL when out of range. */
+const BgDiag *bg_diags_get(const BgDiags *diags, int i);
+/* Writes "file:line: error: message [stage]" into buf (always NUL-terminated when size > 0);
+ * returns the length the full text needs, like snprintf. */
+int bg_diag_format(const BgDiag *diag, char *buf, size_t size);
+
+/* ---- Graph: loading ------------------------------------------------------------------------ */
+typedef struct BgGraph BgGraph;
+
+/* Loads and validates a bond-graph XML file. Returns the graph (caller frees with
+ * bg_graph_free), or NULL with the reasons in diags. Parsing never expands entities, never
+ * loads a DTD and never touches the network. */
+BgGraph *bg_graph_load(const char *path, BgDiags *diags);
+/* Same from memory; name is used as the file name in diagnostics. */
+BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags);
+void bg_graph_free(BgGraph *graph);
+
+/* The RELAX NG schema the loader validates against, generated from the element registry.
+ * Caller frees with bg_free. NULL when out of memory. */
+char *bg_schema_text(void);
+void bg_free(void *ptr); /* frees strings the library returned with "caller frees" */
+
+int bg_graph_n_elements(const BgGraph *graph);
+const char *bg_graph_element_id(const BgGraph *graph, int i);
+const char *bg_graph_element_type(const BgGraph *graph, int i); /* "I", "0", "MTF", ... */
+int bg_graph_n_bonds(const BgGraph *graph);
+const char *bg_graph_bond_id(const BgGraph *graph, int i);
+int bg_graph_bond_tail(const BgGraph *graph, int i); /* element index; power flows tail -> head */
+int bg_graph_bond_head(const BgGraph *graph, int i);
+int bg_graph_find_bond(const BgGraph *graph, const char *id);    /* -1 if absent */
+int bg_graph_find_element(const BgGraph *graph, const char *id); /* -1 if absent */
+
+/* ---- Causality ----------------------------------------------------------------------------- */
+/* Where the causal stroke of a bond sits. The element at the stroke end receives effort. */
+typedef enum { BG_STROKE_NONE = -1, BG_STROKE_TAIL = 0, BG_STROKE_HEAD = 1 } BgStroke;
+
+/* Runs sequential causality assignment (sources, then storage with integral causality
+ * preferred, then R, then what is left), linear in the size of the graph. Stores a stroke on
+ * every bond it can and reports derivative causality, algebraic loops and conflicts in diags.
+ * Returns BG_OK when every bond has a stroke and every storage element is in integral
+ * causality; otherwise the code of the first problem found. Strokes stay readable either way. */
+BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags);
+BgStroke bg_graph_bond_stroke(const BgGraph *graph, int bond);
+/* 1 if storage element i ended in derivative causality, 0 if not or not a storage element. */
+int bg_graph_element_derivative(const BgGraph *graph, int element);
+/* The causality report as text (states, derivative causality, loops, conflicts).
+ * Caller frees with bg_free. */
+char *bg_graph_causality_report(const BgGraph *graph);
+
+/* ---- Symbolic system ----------------------------------------------------------------------- */
+typedef struct BgSystem BgSystem;
+
+/* Builds the state equations of a causal graph (assigning causality first if the graph has
+ * none yet). Returns the system (caller frees), or NULL with diagnostics: the graph must be
+ * free of conflicts, derivative causality and algebraic loops. The graph must outlive it. */
+BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags);
+void bg_system_free(BgSystem *system);
+int bg_system_n_states(const BgSystem *system);
+const char *bg_system_state_name(const BgSystem *system, int i);
+/* One line per state derivative, then one per output: "d(alpha1)/dt = -(sin(phi)/beta)*u1".
+ * latex != 0 gives LaTeX. Caller frees with bg_free. */
+char *bg_system_print(const BgSystem *system, int latex);
+
+/* ---- Compiled model ------------------------------------------------------------------------ */
+typedef struct BgModel BgModel;
+
+typedef struct {
+    const char *name;
+    double value;
+} BgSetting;
+
+/* Binds numbers to a system and compiles it into flat evaluation tapes with an analytic
+ * Jacobian. params overrides parameter values by name; inits overrides initial values of
+ * states by name. Unknown names are errors. Returns the model (caller frees), or NULL. The
+ * model is read-only afterwards: any number of runs may share it. The system must outlive it. */
+BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
+                          const BgSetting *inits, int n_inits, BgDiags *diags);
+void bg_model_free(BgModel *model);
+
+int bg_model_n_states(const BgModel *model);
+const char *bg_model_state_name(const BgModel *model, int i);
+int bg_model_state_index(const BgModel *model, const char *name); /* -1 if absent */
+/* Initial state vector (n_states numbers, owned by the model). */
+const double *bg_model_initial_state(const BgModel *model);
+/* The value of a parameter after overrides; returns 0 and sets *value, or -1 if unknown. */
+int bg_model_param(const BgModel *model, const char *name, double *value);
+
+/* Columns of a result row: "t", every state, every signal and output, then "H". */
+int bg_model_n_columns(const BgModel *model);
+const char *bg_model_column_name(const BgModel *model, int i);
+int bg_model_column_index(const BgModel *model, const char *name); /* -1 if absent */
+
+/* Evaluates dx/dt at (t, y) into ydot (n_states numbers). Returns BG_OK or BG_ERR_EVAL when a
+ * value is not finite. Makes its own scratch on each call (the solver uses
+ * preallocated scratch instead); BG_ERR_NOMEM if that fails. */
+BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, double *ydot);
+/* Evaluates a full result row (n_columns numbers) at (t, y). */
+BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
+
+/* ---- Simulation ---------------------------------------------------------------------------- */
+typedef enum { BG_LINSOL_AUTO, BG_LINSOL_DENSE, BG_LINSOL_KLU } BgLinearSolver;
+
+typedef struct {
+    double t_end;               /* required, > 0 */
+    double dt;                  /* output interval; <= 0 means t_end / 100 */
+    double rtol, atol;          /* defaults 1e-8 and 1e-10 */
+    BgLinearSolver linear_solver;
+    /* Called once per output time, t = 0 first, with n_columns numbers. Returning nonzero
+     * stops the run with BG_ERR_STOPPED. May be NULL. */
+    int (*on_row)(void *user, const double *row, int n_columns);
+    /* Called now and then with the time reached. May be NULL. */
+    void (*on_progress)(void *user, double t, double t_end);
+    void *user;
+} BgSimOptions;
+
+typedef struct {
+    double t_reached;
+    long steps, residual_evals, jacobian_evals, error_test_failures, convergence_failures;
+    long rows;
+} BgSimStats;
+
+/* Fills options with the defaults (t_end = 0 still has to be set). */
+void bg_sim_options_init(BgSimOptions *options);
+/* Runs IDA from the model's initial state. Each run owns its own solver state. On failure the
+ * rows already delivered stay valid and diags says the time reached and IDA's reason. stats
+ * may be NULL. */
+BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimStats *stats,
+                     BgDiags *diags);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* BOND_H */

@@ -1,0 +1,403 @@
+/* Compile: a symbolic system plus numbers becomes a read-only model.
+ *
+ * Parameters are evaluated in dependency order (after the caller's overrides) and folded into
+ * the expressions as constants, so the tapes see only t and the states. The Jacobian of the
+ * rates is taken symbolically, entry by entry over its structural pattern (the states each rate
+ * really depends on), and stored in compressed-column form with every diagonal present, which
+ * is what IDA's dense and KLU solvers both need. Three flat tapes come out: rates, Jacobian
+ * entries, and the result row (signals and H). Evaluating them never touches the pool.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <string.h>
+
+#include "internal.h"
+
+static void compile_error(BgDiags *diags, const BgGraph *graph, BgStatus code, int line,
+                          const char *fmt, ...) BG_PRINTF(5, 6);
+
+static void compile_error(BgDiags *diags, const BgGraph *graph, BgStatus code, int line,
+                          const char *fmt, ...)
+{
+    va_list args;
+    va_start(args, fmt);
+    bg_diag_vadd(diags, BG_ERROR, code, graph->file, line, "compile", fmt, args);
+    va_end(args);
+}
+
+void bg_model_free(BgModel *model)
+{
+    if (!model) return;
+    bg_free(model->params);
+    bg_free(model->y0);
+    bg_free(model->var_template);
+    bg_free(model->state_var);
+    if (model->column_names)
+        for (int i = 0; i < model->n_columns; i++) bg_free(model->column_names[i]);
+    bg_free(model->column_names);
+    ex_tape_free(model->rate_tape);
+    ex_tape_free(model->jac_tape);
+    ex_tape_free(model->row_tape);
+    bg_free(model->jac_colptr);
+    bg_free(model->jac_rows);
+    bg_free(model);
+}
+
+/* Parameter values in dependency order; overrides replace a value (and its expression). */
+static int bind_params(BgModel *model, const BgGraph *graph, const BgSetting *params, int n_params,
+                       BgDiags *diags)
+{
+    int failed = 0;
+    int8_t *overridden = bg_calloc((size_t)graph->n_params + 1, 1);
+    if (!overridden) return -1;
+    for (int k = 0; k < n_params; k++) {
+        int var = bg_names_get(graph->names, params[k].name);
+        if (var < 0 || graph->vars[var].kind != BG_VAR_PARAM) {
+            compile_error(diags, graph, BG_ERR_USAGE, 0, "unknown parameter '%s'%s", params[k].name,
+                          var >= 0 ? " (it is not a parameter)" : "");
+            failed = 1;
+            continue;
+        }
+        if (!isfinite(params[k].value)) {
+            compile_error(diags, graph, BG_ERR_USAGE, 0, "parameter '%s': value is not finite",
+                          params[k].name);
+            failed = 1;
+        }
+        int p = graph->vars[var].index;
+        overridden[p] = 1;
+        model->params[p] = params[k].value;
+        model->var_template[var] = params[k].value;
+    }
+    for (int k = 0; k < graph->n_params && !failed; k++) {
+        int p = graph->param_order[k];
+        const BgParam *param = &graph->params[p];
+        if (!overridden[p]) {
+            model->params[p] = ex_eval(graph->pool, param->value, model->var_template);
+            model->var_template[param->var] = model->params[p];
+        }
+        if (!isfinite(model->params[p])) {
+            compile_error(diags, graph, BG_ERR_EVAL, param->loc.line,
+                          "parameter '%s' evaluates to %g", param->name, model->params[p]);
+            failed = 1;
+        }
+    }
+    bg_free(overridden);
+    return failed ? -1 : 0;
+}
+
+static int bind_inits(BgModel *model, const BgGraph *graph, const BgSetting *inits, int n_inits,
+                      BgDiags *diags)
+{
+    int failed = 0;
+    for (int s = 0; s < graph->n_states; s++) {
+        const BgState *state = &graph->states[s];
+        model->y0[s] = state->init == EX_NONE ? 0.0 : ex_eval(graph->pool, state->init, model->var_template);
+    }
+    for (int k = 0; k < n_inits; k++) {
+        int var = bg_names_get(graph->names, inits[k].name);
+        if (var < 0 || graph->vars[var].kind != BG_VAR_STATE) {
+            compile_error(diags, graph, BG_ERR_USAGE, 0, "unknown state '%s' in initial values",
+                          inits[k].name);
+            failed = 1;
+            continue;
+        }
+        model->y0[graph->vars[var].index] = inits[k].value;
+    }
+    for (int s = 0; s < graph->n_states && !failed; s++) {
+        if (isfinite(model->y0[s])) continue;
+        compile_error(diags, graph, BG_ERR_EVAL, graph->states[s].loc.line,
+                      "initial value of state '%s' is %g", graph->states[s].name, model->y0[s]);
+        failed = 1;
+    }
+    return failed ? -1 : 0;
+}
+
+typedef struct {
+    const int *state_of_var; /* -1 unless the var is a state */
+    int *columns;
+    int n_columns, capacity, failed;
+} StateDeps;
+
+static void collect_state(void *user, int var)
+{
+    StateDeps *deps = user;
+    int state = deps->state_of_var[var];
+    if (state < 0) return;
+    if (bg_grow(&deps->columns, &deps->capacity, deps->n_columns + 1, sizeof(int)) < 0) {
+        deps->failed = 1;
+        return;
+    }
+    deps->columns[deps->n_columns++] = state;
+}
+
+/* The Jacobian pattern and its entries, in compressed columns, diagonal always present. */
+static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int n_states,
+                          int *state_of_var)
+{
+    int status = -1;
+    StateDeps deps = {state_of_var, NULL, 0, 0, 0};
+    int *row_start = bg_calloc((size_t)n_states + 1, sizeof(int));
+    int *count = bg_calloc((size_t)n_states + 1, sizeof(int));
+    int *fill = bg_calloc((size_t)n_states + 1, sizeof(int));
+    int *has_diagonal = bg_calloc((size_t)n_states + 1, sizeof(int));
+    ExNode *entries = NULL;
+    if (!row_start || !count || !fill || !has_diagonal) goto done;
+    /* rows: the states each rate depends on (CSR), plus the diagonal */
+    for (int i = 0; i < n_states; i++) {
+        row_start[i] = deps.n_columns;
+        if (ex_visit_vars(pool, rates[i], collect_state, &deps) < 0 || deps.failed) goto done;
+        for (int k = row_start[i]; k < deps.n_columns; k++)
+            if (deps.columns[k] == i) has_diagonal[i] = 1;
+        if (!has_diagonal[i]) {
+            if (bg_grow(&deps.columns, &deps.capacity, deps.n_columns + 1, sizeof(int)) < 0) goto done;
+            deps.columns[deps.n_columns++] = i;
+        }
+    }
+    row_start[n_states] = deps.n_columns;
+    /* transpose into columns; rows come out sorted because rows are visited in order */
+    for (int k = 0; k < deps.n_columns; k++) count[deps.columns[k]]++;
+    model->jac_colptr = bg_calloc((size_t)n_states + 1, sizeof(int));
+    model->jac_rows = bg_calloc((size_t)deps.n_columns + 1, sizeof(int));
+    entries = bg_calloc((size_t)deps.n_columns + 1, sizeof(ExNode));
+    if (!model->jac_colptr || !model->jac_rows || !entries) goto done;
+    for (int c = 0; c < n_states; c++) model->jac_colptr[c + 1] = model->jac_colptr[c] + count[c];
+    for (int r = 0; r < n_states; r++)
+        for (int k = row_start[r]; k < row_start[r + 1]; k++) {
+            int c = deps.columns[k];
+            int slot = model->jac_colptr[c] + fill[c]++;
+            model->jac_rows[slot] = r;
+            entries[slot] = ex_diff(pool, rates[r], model->state_var[c]);
+            if (entries[slot] == EX_NONE) goto done;
+        }
+    model->jac_nnz = deps.n_columns;
+    model->jac_tape = ex_tape_new(pool, entries, deps.n_columns);
+    if (model->jac_tape) status = 0;
+done:
+    bg_free(deps.columns);
+    bg_free(row_start);
+    bg_free(count);
+    bg_free(fill);
+    bg_free(has_diagonal);
+    bg_free(entries);
+    return status;
+}
+
+static int name_columns(BgModel *model, const BgGraph *graph)
+{
+    model->n_columns = 1 + graph->n_states + graph->n_signals + 1;
+    model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
+    if (!model->column_names) return -1;
+    int c = 0;
+    model->column_names[c++] = bg_strdup("t");
+    for (int s = 0; s < graph->n_states; s++) model->column_names[c++] = bg_strdup(graph->states[s].name);
+    for (int i = 0; i < graph->n_signals; i++) model->column_names[c++] = bg_strdup(graph->signals[i].name);
+    model->column_names[c++] = bg_strdup("H");
+    for (int i = 0; i < c; i++)
+        if (!model->column_names[i]) return -1;
+    return 0;
+}
+
+BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
+                          const BgSetting *inits, int n_inits, BgDiags *diags)
+{
+    const BgGraph *graph = system->graph;
+    ExPool *pool = system->pool;
+    int n_states = graph->n_states, n_vars = graph->n_vars;
+    ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL;
+    int *state_of_var = NULL;
+    ExSubst *fold = NULL;
+    BgModel *model = bg_calloc(1, sizeof *model);
+    if (!model) goto nomem;
+    model->system = system;
+    model->n_states = n_states;
+    model->n_vars = n_vars;
+    model->var_time = graph->var_time;
+    model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
+    model->y0 = bg_calloc((size_t)n_states + 1, sizeof(double));
+    model->var_template = bg_calloc((size_t)n_vars + 1, sizeof(double));
+    model->state_var = bg_calloc((size_t)n_states + 1, sizeof(int));
+    if (!model->params || !model->y0 || !model->var_template || !model->state_var) goto nomem;
+    for (int s = 0; s < n_states; s++) model->state_var[s] = graph->states[s].var;
+
+    if (bind_params(model, graph, params, n_params, diags) < 0) goto fail;
+    if (bind_inits(model, graph, inits, n_inits, diags) < 0) goto fail;
+
+    /* fold parameters into constants */
+    fold_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    state_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    rates = bg_calloc((size_t)n_states + 1, sizeof(ExNode));
+    row_roots = bg_calloc((size_t)graph->n_signals + 1, sizeof(ExNode));
+    if (!fold_map || !state_of_var || !rates || !row_roots) goto nomem;
+    for (int v = 0; v < n_vars; v++) {
+        fold_map[v] = EX_NONE;
+        state_of_var[v] = -1;
+    }
+    for (int p = 0; p < graph->n_params; p++) {
+        fold_map[graph->params[p].var] = ex_const(pool, model->params[p]);
+        if (fold_map[graph->params[p].var] == EX_NONE) goto nomem;
+    }
+    for (int s = 0; s < n_states; s++) state_of_var[graph->states[s].var] = s;
+    fold = ex_subst_new(pool, fold_map, n_vars);
+    if (!fold) goto nomem;
+    for (int s = 0; s < n_states; s++)
+        if ((rates[s] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
+    for (int i = 0; i < graph->n_signals; i++)
+        if ((row_roots[i] = ex_subst_apply(fold, system->signal_full[i])) == EX_NONE) goto nomem;
+    if ((row_roots[graph->n_signals] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
+
+    model->rate_tape = ex_tape_new(pool, rates, n_states);
+    model->row_tape = ex_tape_new(pool, row_roots, graph->n_signals + 1);
+    if (!model->rate_tape || !model->row_tape) goto nomem;
+    if (build_jacobian(model, pool, rates, n_states, state_of_var) < 0) goto nomem;
+    if (name_columns(model, graph) < 0) goto nomem;
+    model->n_scratch = ex_tape_n_scratch(model->rate_tape);
+    if (ex_tape_n_scratch(model->jac_tape) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(model->jac_tape);
+    if (ex_tape_n_scratch(model->row_tape) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(model->row_tape);
+
+    ex_subst_free(fold);
+    bg_free(fold_map);
+    bg_free(state_of_var);
+    bg_free(rates);
+    bg_free(row_roots);
+    return model;
+nomem:
+    compile_error(diags, graph, BG_ERR_NOMEM, 0, "out of memory");
+fail:
+    ex_subst_free(fold);
+    bg_free(fold_map);
+    bg_free(state_of_var);
+    bg_free(rates);
+    bg_free(row_roots);
+    bg_model_free(model);
+    return NULL;
+}
+
+/* ---- Accessors ---- */
+
+int bg_model_n_states(const BgModel *model)
+{
+    return model->n_states;
+}
+
+const char *bg_model_state_name(const BgModel *model, int i)
+{
+    return i >= 0 && i < model->n_states ? model->system->graph->states[i].name : NULL;
+}
+
+int bg_model_state_index(const BgModel *model, const char *name)
+{
+    const BgGraph *graph = model->system->graph;
+    int var = bg_names_get(graph->names, name);
+    return var >= 0 && graph->vars[var].kind == BG_VAR_STATE ? graph->vars[var].index : -1;
+}
+
+const double *bg_model_initial_state(const BgModel *model)
+{
+    return model->y0;
+}
+
+int bg_model_param(const BgModel *model, const char *name, double *value)
+{
+    const BgGraph *graph = model->system->graph;
+    int var = bg_names_get(graph->names, name);
+    if (var < 0 || graph->vars[var].kind != BG_VAR_PARAM) return -1;
+    *value = model->params[graph->vars[var].index];
+    return 0;
+}
+
+int bg_model_n_columns(const BgModel *model)
+{
+    return model->n_columns;
+}
+
+const char *bg_model_column_name(const BgModel *model, int i)
+{
+    return i >= 0 && i < model->n_columns ? model->column_names[i] : NULL;
+}
+
+int bg_model_column_index(const BgModel *model, const char *name)
+{
+    for (int i = 0; i < model->n_columns; i++)
+        if (strcmp(model->column_names[i], name) == 0) return i;
+    return -1;
+}
+
+/* ---- Evaluation ---- */
+
+BgWork *bg_work_new(const BgModel *model)
+{
+    BgWork *work = bg_calloc(1, sizeof *work);
+    if (!work) return NULL;
+    work->vars = bg_malloc(((size_t)model->n_vars + 1) * sizeof(double));
+    work->scratch = bg_malloc(((size_t)model->n_scratch + 1) * sizeof(double));
+    if (!work->vars || !work->scratch) {
+        bg_work_free(work);
+        return NULL;
+    }
+    memcpy(work->vars, model->var_template, (size_t)model->n_vars * sizeof(double));
+    return work;
+}
+
+void bg_work_free(BgWork *work)
+{
+    if (!work) return;
+    bg_free(work->vars);
+    bg_free(work->scratch);
+    bg_free(work);
+}
+
+static void load_point(const BgModel *model, BgWork *work, double t, const double *y)
+{
+    work->vars[model->var_time] = t;
+    for (int s = 0; s < model->n_states; s++) work->vars[model->state_var[s]] = y[s];
+}
+
+static BgStatus all_finite(const double *values, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(values[i])) return BG_ERR_EVAL;
+    return BG_OK;
+}
+
+BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
+{
+    load_point(model, work, t, y);
+    ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
+    return all_finite(ydot, model->n_states);
+}
+
+BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y, double *values)
+{
+    load_point(model, work, t, y);
+    ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
+    return all_finite(values, model->jac_nnz);
+}
+
+BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, double *row)
+{
+    load_point(model, work, t, y);
+    row[0] = t;
+    memcpy(row + 1, y, (size_t)model->n_states * sizeof(double));
+    ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1 + model->n_states);
+    return all_finite(row, model->n_columns);
+}
+
+/* The public evaluators make their own scratch: convenient for tests and tools, not for the
+ * solver's hot path (which owns a BgWork). */
+BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, double *ydot)
+{
+    BgWork *work = bg_work_new(model);
+    if (!work) return BG_ERR_NOMEM;
+    BgStatus status = bg_work_rates(model, work, t, y, ydot);
+    bg_work_free(work);
+    return status;
+}
+
+BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row)
+{
+    BgWork *work = bg_work_new(model);
+    if (!work) return BG_ERR_NOMEM;
+    BgStatus status = bg_work_row(model, work, t, y, row);
+    bg_work_free(work);
+    return status;
+}

@@ -1,0 +1,518 @@
+/* Equations: from a causal graph to a symbolic system.
+ *
+ * Every element is asked for its equations in its causality (through the BgEqCtx calls below):
+ * each bond effort and flow gets exactly one defining expression, each state its rate. Signals
+ * add their own definitions. The definitions are then sorted in causal order (Kahn's algorithm);
+ * what cannot be sorted lies on or behind a cycle, and the cycles (strongly connected
+ * components, found by an iterative Tarjan pass) are the algebraic loops, reported with their
+ * elements and bonds. Finally the sorted definitions are inlined into the state rates, once
+ * keeping named signals (for printing) and once down to states, parameters and t (for
+ * compiling). Sums over junctions are balanced trees and the inlining follows the sorted order,
+ * so no step recurses along a long chain of the graph.
+ */
+#include <stdarg.h>
+#include <string.h>
+
+#include "internal.h"
+
+struct BgEqCtx {
+    BgGraph *graph;
+    ExPool *pool;
+    BgDiags *diags;
+    ExNode *def;         /* per var: defining expression, or EX_NONE */
+    int *def_element;    /* per var: element that defined it, -1 for signals */
+    ExNode *rate;        /* per state */
+    ExNode *port_map;    /* n_vars entries, EX_NONE but while substituting port laws */
+    int failed;
+};
+
+/* ---- What elements call ---- */
+
+ExPool *bg_eq_pool(BgEqCtx *ctx)
+{
+    return ctx->pool;
+}
+
+const BgGraph *bg_eq_graph(BgEqCtx *ctx)
+{
+    return ctx->graph;
+}
+
+int bg_eq_effort_in(const BgEqCtx *ctx, const BgElement *element, int port)
+{
+    const BgBond *bond = &ctx->graph->bonds[element->ports[port]];
+    int index = (int)(element - ctx->graph->elements);
+    return (bond->stroke == BG_STROKE_HEAD) == (bond->head == index);
+}
+
+int bg_eq_sign(const BgEqCtx *ctx, const BgElement *element, int port)
+{
+    const BgBond *bond = &ctx->graph->bonds[element->ports[port]];
+    return bond->head == (int)(element - ctx->graph->elements) ? 1 : -1;
+}
+
+ExNode bg_eq_effort(BgEqCtx *ctx, const BgElement *element, int port)
+{
+    return ex_var(ctx->pool, ctx->graph->bonds[element->ports[port]].effort_var);
+}
+
+ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port)
+{
+    return ex_var(ctx->pool, ctx->graph->bonds[element->ports[port]].flow_var);
+}
+
+void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
+{
+    char label[160], text[768];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(text, sizeof text, fmt, args);
+    va_end(args);
+    ctx->failed = 1;
+    bg_diag_add(ctx->diags, BG_ERROR, code, element->loc.file, element->loc.line, "equations",
+                "%s: %s", bg_element_label(element, label, sizeof label), text);
+}
+
+static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
+{
+    if (value == EX_NONE) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
+    if (ctx->def[var] != EX_NONE) { /* causality gave two elements the same output */
+        bg_eq_error(ctx, element, BG_ERR_CAUSALITY, "%s is defined twice",
+                    bg_var_name(ctx->graph, var));
+        return -1;
+    }
+    ctx->def[var] = value;
+    ctx->def_element[var] = (int)(element - ctx->graph->elements);
+    return 0;
+}
+
+int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
+{
+    return define(ctx, element, ctx->graph->bonds[element->ports[port]].effort_var, value);
+}
+
+int bg_eq_set_flow(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
+{
+    return define(ctx, element, ctx->graph->bonds[element->ports[port]].flow_var, value);
+}
+
+ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element)
+{
+    return ex_var(ctx->pool, ctx->graph->states[element->state].var);
+}
+
+int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value)
+{
+    if (value == EX_NONE) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
+    ctx->rate[element->state] = value;
+    return 0;
+}
+
+ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
+{
+    BgGraph *graph = ctx->graph;
+    ctx->port_map[graph->var_port_effort] = effort;
+    ctx->port_map[graph->var_port_flow] = flow;
+    ExSubst *subst = ex_subst_new(ctx->pool, ctx->port_map, graph->n_vars);
+    ExNode result = subst ? ex_subst_apply(subst, law) : EX_NONE;
+    ex_subst_free(subst);
+    ctx->port_map[graph->var_port_effort] = EX_NONE;
+    ctx->port_map[graph->var_port_flow] = EX_NONE;
+    return result;
+}
+
+/* ---- Sorting ---- */
+
+typedef struct {
+    const BgGraph *graph;
+    const ExNode *def;
+    int *edges; /* dependencies of the var being visited */
+    int n_edges, capacity;
+    int failed;
+} DepCollector;
+
+static void collect_dep(void *user, int var)
+{
+    DepCollector *collector = user;
+    if (collector->def[var] == EX_NONE) return; /* a state, parameter or t: known */
+    if (bg_grow(&collector->edges, &collector->capacity, collector->n_edges + 1, sizeof(int)) < 0) {
+        collector->failed = 1;
+        return;
+    }
+    collector->edges[collector->n_edges++] = var;
+}
+
+typedef struct {
+    int *dep_start; /* CSR: dependencies of var v are deps[dep_start[v] .. dep_start[v+1]) */
+    int *deps;
+    int *order;     /* sorted defined vars */
+    int n_order;
+} DepGraph;
+
+static void dep_graph_free(DepGraph *dg)
+{
+    bg_free(dg->dep_start);
+    bg_free(dg->deps);
+    bg_free(dg->order);
+}
+
+static int build_deps(BgEqCtx *ctx, DepGraph *dg)
+{
+    int n_vars = ctx->graph->n_vars;
+    DepCollector collector = {ctx->graph, ctx->def, NULL, 0, 0, 0};
+    dg->dep_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
+    if (!dg->dep_start) return -1;
+    for (int v = 0; v < n_vars; v++) {
+        dg->dep_start[v] = collector.n_edges;
+        if (ctx->def[v] == EX_NONE) continue;
+        if (ex_visit_vars(ctx->pool, ctx->def[v], collect_dep, &collector) < 0) collector.failed = 1;
+    }
+    dg->dep_start[n_vars] = collector.n_edges;
+    dg->deps = collector.edges;
+    return collector.failed ? -1 : 0;
+}
+
+/* Kahn's algorithm on the reversed edges. Returns the number of defined vars left unsorted. */
+static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *unsorted_out)
+{
+    int n_vars = ctx->graph->n_vars, n_defined = 0, status = -1;
+    int *missing = bg_calloc((size_t)n_vars, sizeof(int));  /* unsorted dependencies */
+    int *user_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
+    int *users = bg_calloc((size_t)dg->dep_start[n_vars] + 1, sizeof(int));
+    int *fill = bg_calloc((size_t)n_vars + 1, sizeof(int));
+    dg->order = bg_calloc((size_t)n_vars + 1, sizeof(int));
+    if (!missing || !user_start || !users || !fill || !dg->order) goto done;
+    for (int v = 0; v < n_vars; v++) {
+        if (ctx->def[v] == EX_NONE) continue;
+        n_defined++;
+        missing[v] = dg->dep_start[v + 1] - dg->dep_start[v];
+        for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++) user_start[dg->deps[k] + 1]++;
+    }
+    for (int v = 0; v < n_vars; v++) user_start[v + 1] += user_start[v];
+    for (int v = 0; v < n_vars; v++)
+        for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++) {
+            int dep = dg->deps[k];
+            users[user_start[dep] + fill[dep]++] = v;
+        }
+    int n_order = 0;
+    for (int v = 0; v < n_vars; v++)
+        if (ctx->def[v] != EX_NONE && missing[v] == 0) dg->order[n_order++] = v;
+    for (int head = 0; head < n_order; head++) {
+        int v = dg->order[head];
+        for (int k = user_start[v]; k < user_start[v + 1]; k++)
+            if (--missing[users[k]] == 0) dg->order[n_order++] = users[k];
+    }
+    dg->n_order = n_order;
+    *unsorted_out = n_defined - n_order;
+    status = 0;
+done:
+    bg_free(missing);
+    bg_free(user_start);
+    bg_free(users);
+    bg_free(fill);
+    return status;
+}
+
+/* Reports every cycle among the unsorted definitions (iterative Tarjan). */
+static int report_loops(BgEqCtx *ctx, DepGraph *dg)
+{
+    BgGraph *graph = ctx->graph;
+    int n_vars = graph->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
+    int *index = bg_calloc((size_t)n_vars, sizeof(int)); /* 0 = unvisited, else 1-based */
+    int *low = bg_calloc((size_t)n_vars, sizeof(int));
+    int8_t *on_stack = bg_calloc((size_t)n_vars, 1);
+    int8_t *sorted = bg_calloc((size_t)n_vars, 1);
+    int *stack = bg_calloc((size_t)n_vars, sizeof(int));
+    int *call_var = bg_calloc((size_t)n_vars, sizeof(int));
+    int *call_edge = bg_calloc((size_t)n_vars, sizeof(int));
+    int8_t *seen_element = bg_calloc((size_t)graph->n_elements + 1, 1);
+    if (!index || !low || !on_stack || !sorted || !stack || !call_var || !call_edge || !seen_element)
+        goto done;
+    for (int k = 0; k < dg->n_order; k++) sorted[dg->order[k]] = 1;
+
+    for (int root = 0; root < n_vars; root++) {
+        if (ctx->def[root] == EX_NONE || sorted[root] || index[root]) continue;
+        call_var[0] = root;
+        call_edge[0] = dg->dep_start[root];
+        call_top = 1;
+        index[root] = low[root] = ++counter;
+        stack[stack_top++] = root;
+        on_stack[root] = 1;
+        while (call_top > 0) {
+            int v = call_var[call_top - 1];
+            if (call_edge[call_top - 1] < dg->dep_start[v + 1]) {
+                int w = dg->deps[call_edge[call_top - 1]++];
+                if (sorted[w]) continue;
+                if (!index[w]) {
+                    index[w] = low[w] = ++counter;
+                    stack[stack_top++] = w;
+                    on_stack[w] = 1;
+                    call_var[call_top] = w;
+                    call_edge[call_top] = dg->dep_start[w];
+                    call_top++;
+                } else if (on_stack[w] && index[w] < low[v]) {
+                    low[v] = index[w];
+                }
+                continue;
+            }
+            call_top--;
+            if (call_top > 0) {
+                int parent = call_var[call_top - 1];
+                if (low[v] < low[parent]) low[parent] = low[v];
+            }
+            if (low[v] != index[v]) continue;
+            /* v roots a component: pop it */
+            int first = stack_top;
+            do first--; while (stack[first] != v);
+            int size = stack_top - first, self_loop = 0;
+            for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
+                if (dg->deps[k] == v) self_loop = 1;
+            if (size > 1 || self_loop) {
+                BgBuf elements = {0}, bonds = {0};
+                int first_element = -1;
+                char label[160];
+                for (int k = first; k < stack_top; k++) {
+                    int var = stack[k], el = ctx->def_element[var];
+                    const BgVar *info = &graph->vars[var];
+                    if (info->kind == BG_VAR_EFFORT || info->kind == BG_VAR_FLOW)
+                        bg_buf_printf(&bonds, "%s%s", bonds.length ? ", " : "", bg_var_name(graph, var));
+                    else bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
+                                       bg_var_name(graph, var));
+                    if (el < 0 || seen_element[el]) continue;
+                    seen_element[el] = 1;
+                    if (first_element < 0 || graph->elements[el].loc.line < graph->elements[first_element].loc.line)
+                        first_element = el;
+                    bg_buf_printf(&elements, "%s%s", elements.length ? ", " : "",
+                                  bg_element_label(&graph->elements[el], label, sizeof label));
+                }
+                char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
+                int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
+                bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_ALGEBRAIC, graph->file, line, "causality",
+                            "algebraic loop through %s (%s); algebraic loops are not supported yet",
+                            element_text ? element_text : "?", bond_text ? bond_text : "");
+                bg_free(element_text);
+                bg_free(bond_text);
+                for (int k = first; k < stack_top; k++)
+                    if (ctx->def_element[stack[k]] >= 0) seen_element[ctx->def_element[stack[k]]] = 0;
+            }
+            for (int k = first; k < stack_top; k++) on_stack[stack[k]] = 0;
+            stack_top = first;
+        }
+    }
+    status = 0;
+done:
+    bg_free(index);
+    bg_free(low);
+    bg_free(on_stack);
+    bg_free(sorted);
+    bg_free(stack);
+    bg_free(call_var);
+    bg_free(call_edge);
+    bg_free(seen_element);
+    return status;
+}
+
+/* ---- Building ---- */
+
+void bg_system_free(BgSystem *system)
+{
+    if (!system) return;
+    bg_free(system->assigns);
+    bg_free(system->rate);
+    bg_free(system->rate_full);
+    bg_free(system->signal_keep);
+    bg_free(system->signal_full);
+    bg_free(system);
+}
+
+static void nomem(BgEqCtx *ctx)
+{
+    ctx->failed = 1;
+    bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_NOMEM, ctx->graph->file, 0, "equations", "out of memory");
+}
+
+/* Checks that every bond variable got a definition and every state a rate. */
+static void check_complete(BgEqCtx *ctx)
+{
+    BgGraph *graph = ctx->graph;
+    for (int b = 0; b < graph->n_bonds; b++) {
+        const BgBond *bond = &graph->bonds[b];
+        if (ctx->def[bond->effort_var] != EX_NONE && ctx->def[bond->flow_var] != EX_NONE) continue;
+        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, bond->loc.file, bond->loc.line,
+                    "equations", "bond '%s': its %s is defined by neither end", bond->id,
+                    ctx->def[bond->effort_var] == EX_NONE ? "effort" : "flow");
+        ctx->failed = 1;
+    }
+    for (int s = 0; s < graph->n_states; s++) {
+        if (ctx->rate[s] != EX_NONE) continue;
+        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, graph->states[s].loc.file,
+                    graph->states[s].loc.line, "equations", "state '%s' has no rate",
+                    graph->states[s].name);
+        ctx->failed = 1;
+    }
+}
+
+/* Inlines the sorted definitions into rates, signals and the energy. */
+static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
+{
+    BgGraph *graph = ctx->graph;
+    int n_vars = graph->n_vars, status = -1;
+    ExNode *keep_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    ExSubst *keep = NULL, *full = NULL;
+    if (!keep_map || !full_map) goto done;
+    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = EX_NONE;
+    keep = ex_subst_new(ctx->pool, keep_map, n_vars);
+    full = ex_subst_new(ctx->pool, full_map, n_vars);
+    if (!keep || !full) goto done;
+    for (int k = 0; k < dg->n_order; k++) {
+        int v = dg->order[k];
+        ExNode kept = ex_subst_apply(keep, ctx->def[v]);
+        full_map[v] = ex_subst_apply(full, ctx->def[v]);
+        if (graph->vars[v].kind == BG_VAR_SIGNAL) system->signal_keep[graph->vars[v].index] = kept;
+        else keep_map[v] = kept;
+        if (kept == EX_NONE || full_map[v] == EX_NONE) goto done;
+        system->assigns[k] = (BgAssign){v, ctx->def[v], ctx->def_element[v]};
+    }
+    system->n_assigns = dg->n_order;
+    for (int s = 0; s < graph->n_states; s++) {
+        system->rate[s] = ex_subst_apply(keep, ctx->rate[s]);
+        system->rate_full[s] = ex_subst_apply(full, ctx->rate[s]);
+        if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
+    }
+    for (int i = 0; i < graph->n_signals; i++) {
+        system->signal_full[i] = full_map[graph->signals[i].var];
+        if (system->signal_full[i] == EX_NONE) goto done;
+    }
+    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    if (!energies) goto done;
+    int n_energies = 0;
+    for (int i = 0; i < graph->n_elements; i++)
+        if (graph->elements[i].type->energy)
+            energies[n_energies++] = ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
+    system->energy = ex_sum(ctx->pool, energies, n_energies);
+    bg_free(energies);
+    if (system->energy != EX_NONE) status = 0;
+done:
+    ex_subst_free(keep);
+    ex_subst_free(full);
+    bg_free(keep_map);
+    bg_free(full_map);
+    return status;
+}
+
+BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
+{
+    if (!graph->causality_done) bg_graph_assign_causality(graph, diags);
+    if (graph->causality_status != BG_OK) {
+        bg_diag_add(diags, BG_ERROR, graph->causality_status, graph->file, 0, "equations",
+                    "no equations: the graph's causality is not usable (%s)",
+                    bg_status_message(graph->causality_status));
+        return NULL;
+    }
+    int n_vars = graph->n_vars;
+    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
+    DepGraph dg = {0};
+    BgSystem *system = bg_calloc(1, sizeof *system);
+    ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    ctx.port_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx.rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    if (!system || !ctx.def || !ctx.def_element || !ctx.port_map || !ctx.rate) {
+        nomem(&ctx);
+        goto fail;
+    }
+    system->graph = graph;
+    system->pool = graph->pool;
+    for (int v = 0; v < n_vars; v++) {
+        ctx.def[v] = ctx.port_map[v] = EX_NONE;
+        ctx.def_element[v] = -1;
+    }
+    for (int s = 0; s < graph->n_states; s++) ctx.rate[s] = graph->states[s].rate;
+
+    for (int i = 0; i < graph->n_elements; i++) graph->elements[i].type->equations(&ctx, &graph->elements[i]);
+    for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
+    if (ctx.failed) goto fail;
+    check_complete(&ctx);
+    if (ctx.failed) goto fail;
+
+    int unsorted = 0;
+    if (build_deps(&ctx, &dg) < 0 || sort_deps(&ctx, &dg, &unsorted) < 0) {
+        nomem(&ctx);
+        goto fail;
+    }
+    if (unsorted > 0) {
+        if (report_loops(&ctx, &dg) < 0) nomem(&ctx);
+        goto fail;
+    }
+    size_t n_states = (size_t)graph->n_states + 1, n_signals = (size_t)graph->n_signals + 1;
+    system->assigns = bg_calloc((size_t)dg.n_order + 1, sizeof(BgAssign));
+    system->rate = bg_calloc(n_states, sizeof(ExNode));
+    system->rate_full = bg_calloc(n_states, sizeof(ExNode));
+    system->signal_keep = bg_calloc(n_signals, sizeof(ExNode));
+    system->signal_full = bg_calloc(n_signals, sizeof(ExNode));
+    if (!system->assigns || !system->rate || !system->rate_full || !system->signal_keep ||
+        !system->signal_full || inline_all(&ctx, &dg, system) < 0) {
+        nomem(&ctx);
+        goto fail;
+    }
+    dep_graph_free(&dg);
+    bg_free(ctx.def);
+    bg_free(ctx.def_element);
+    bg_free(ctx.port_map);
+    bg_free(ctx.rate);
+    return system;
+fail:
+    dep_graph_free(&dg);
+    bg_free(ctx.def);
+    bg_free(ctx.def_element);
+    bg_free(ctx.port_map);
+    bg_free(ctx.rate);
+    bg_system_free(system);
+    return NULL;
+}
+
+int bg_system_n_states(const BgSystem *system)
+{
+    return system->graph->n_states;
+}
+
+const char *bg_system_state_name(const BgSystem *system, int i)
+{
+    if (i < 0 || i >= system->graph->n_states) return NULL;
+    return system->graph->states[i].name;
+}
+
+char *bg_system_print(const BgSystem *system, int latex)
+{
+    const BgGraph *graph = system->graph;
+    BgBuf buf = {0};
+    void *names = (void *)graph;
+    for (int s = 0; s < graph->n_states; s++) {
+        char *rhs = latex ? ex_print_latex(system->pool, system->rate[s], bg_var_name_fn, names)
+                          : ex_print(system->pool, system->rate[s], bg_var_name_fn, names);
+        char *name = latex ? ex_latex_name(graph->states[s].name) : NULL;
+        if (latex) bg_buf_printf(&buf, "\\frac{d %s}{dt} = %s\n", name ? name : "?", rhs ? rhs : "?");
+        else bg_buf_printf(&buf, "d(%s)/dt = %s\n", graph->states[s].name, rhs ? rhs : "?");
+        if (!rhs || (latex && !name)) buf.failed = 1;
+        bg_free(rhs);
+        bg_free(name);
+    }
+    for (int i = 0; i < graph->n_signals; i++) {
+        if (!graph->signals[i].is_output) continue;
+        char *rhs = latex ? ex_print_latex(system->pool, system->signal_keep[i], bg_var_name_fn, names)
+                          : ex_print(system->pool, system->signal_keep[i], bg_var_name_fn, names);
+        char *name = latex ? ex_latex_name(graph->signals[i].name) : bg_strdup(graph->signals[i].name);
+        bg_buf_printf(&buf, "%s = %s\n", name ? name : "?", rhs ? rhs : "?");
+        if (!rhs || !name) buf.failed = 1;
+        bg_free(rhs);
+        bg_free(name);
+    }
+    return bg_buf_take(&buf);
+}

@@ -1,0 +1,139 @@
+/* The expression core: parse, store as a shared DAG, simplify, differentiate, substitute,
+ * print (text and LaTeX) and evaluate (a flat tape) expressions.
+ *
+ * An ExPool owns nodes. Nodes are hash-consed: building the same operation on the same
+ * operands twice returns the same ExNode, so equal subexpressions are stored once and node
+ * identity is structural equality. Constructors simplify the obvious (constant folding when the
+ * result is finite, 0+x, x*1, x*0, x^1, --x, ...), so every node in a pool is already simplified.
+ *
+ * Leaves are constants and variables. A variable is just an int (>= 0); its meaning (time,
+ * parameter, state, bond effort, ...) belongs to the caller, who resolves names while parsing
+ * and names variables while printing.
+ *
+ * Failure: constructors return EX_NONE (-1) when out of memory, and any constructor given an
+ * EX_NONE operand returns EX_NONE, so a chain of calls needs one check at the end.
+ */
+#ifndef BG_EXPR_H
+#define BG_EXPR_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+typedef int32_t ExNode;
+#define EX_NONE ((ExNode)-1)
+
+/* Unary functions sit between EX_NEG and EX_ABS; binary ones after. Order matters to ex_op_*. */
+#define EX_OP_LIST(X)                                                                       \
+    X(EX_CONST, "const", 0) X(EX_VAR, "var", 0)                                             \
+    X(EX_NEG, "-", 1) X(EX_SIN, "sin", 1) X(EX_COS, "cos", 1) X(EX_TAN, "tan", 1)           \
+    X(EX_ASIN, "asin", 1) X(EX_ACOS, "acos", 1) X(EX_ATAN, "atan", 1) X(EX_SINH, "sinh", 1) \
+    X(EX_COSH, "cosh", 1) X(EX_TANH, "tanh", 1) X(EX_EXP, "exp", 1) X(EX_LOG, "log", 1)     \
+    X(EX_SQRT, "sqrt", 1) X(EX_ABS, "abs", 1)                                               \
+    X(EX_ADD, "+", 2) X(EX_SUB, "-", 2) X(EX_MUL, "*", 2) X(EX_DIV, "/", 2)                 \
+    X(EX_POW, "^", 2) X(EX_ATAN2, "atan2", 2) X(EX_MIN, "min", 2) X(EX_MAX, "max", 2)
+
+typedef enum {
+#define EX_OP_ENUM(op, text, arity) op,
+    EX_OP_LIST(EX_OP_ENUM)
+#undef EX_OP_ENUM
+        EX_N_OPS
+} ExOp;
+
+/* A node as stored. a, b are operands (EX_NONE when unused); var is set for EX_VAR; value
+ * for EX_CONST. */
+typedef struct {
+    uint8_t op;
+    ExNode a, b;
+    int32_t var;
+    double value;
+} ExNodeData;
+
+typedef struct ExPool ExPool;
+
+ExPool *ex_pool_new(void); /* NULL when out of memory */
+void ex_pool_free(ExPool *pool);
+size_t ex_pool_size(const ExPool *pool); /* number of nodes */
+const ExNodeData *ex_node(const ExPool *pool, ExNode node); /* NULL for EX_NONE */
+int ex_op_arity(ExOp op);
+const char *ex_op_name(ExOp op);
+
+/* ---- Construction (hash-consed, simplifying) ---- */
+ExNode ex_const(ExPool *pool, double value);
+ExNode ex_var(ExPool *pool, int var);
+ExNode ex_unary(ExPool *pool, ExOp op, ExNode a);
+ExNode ex_binary(ExPool *pool, ExOp op, ExNode a, ExNode b);
+ExNode ex_add(ExPool *pool, ExNode a, ExNode b);
+ExNode ex_sub(ExPool *pool, ExNode a, ExNode b);
+ExNode ex_mul(ExPool *pool, ExNode a, ExNode b);
+ExNode ex_div(ExPool *pool, ExNode a, ExNode b);
+ExNode ex_neg(ExPool *pool, ExNode a);
+/* Sum of n terms built as a balanced tree, so that a junction with many bonds gives a shallow
+ * expression (n == 0 gives the constant 0). */
+ExNode ex_sum(ExPool *pool, const ExNode *terms, int n);
+/* 1 and *value set if node is a constant. */
+int ex_is_const(const ExPool *pool, ExNode node, double *value);
+
+/* ---- Parsing ---- */
+/* How a name appears in the text: plain `alpha1`, or `effort(b7)` / `flow(b7)`. */
+typedef enum { EX_REF_NAME, EX_REF_EFFORT, EX_REF_FLOW } ExRefKind;
+
+/* Returns the variable for a name, or -1 if the name is unknown. `pi` is a constant the parser
+ * handles itself and never asks about. */
+typedef int (*ExResolveFn)(void *user, const char *name, ExRefKind kind);
+
+typedef struct {
+    int column;        /* 1-based column in the text where the problem was found */
+    char message[256]; /* e.g. "unknown name 'alpha9'", "function 'sin' takes 1 argument, got 2" */
+} ExError;
+
+/* Parses text: numbers (1, 2.5, 1e-3), names, + - * / ^ (right-assoc, binds tighter than
+ * unary minus: -x^2 = -(x^2)), unary minus, parentheses, the functions of EX_OP_LIST plus
+ * pow(a,b), the constant pi, and effort(NAME) / flow(NAME). Returns the node, or EX_NONE with
+ * err filled (err may be NULL). */
+ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user, ExError *err);
+
+/* ---- Symbolic operations ---- */
+/* d(node)/d(var), simplified. Memoized inside the pool. */
+ExNode ex_diff(ExPool *pool, ExNode node, int var);
+
+/* Substitution with a memo shared by all calls of one ExSubst. map[v] (for 0 <= v < n_map) is
+ * the replacement of variable v, or EX_NONE to keep it. The map is read when a variable is
+ * met, so the caller may fill it between calls as long as no entry already used changes. */
+typedef struct ExSubst ExSubst;
+ExSubst *ex_subst_new(ExPool *pool, const ExNode *map, int n_map);
+ExNode ex_subst_apply(ExSubst *subst, ExNode node);
+void ex_subst_free(ExSubst *subst);
+
+/* Calls fn once for every distinct variable that node depends on. Returns 0, or -1 when out
+ * of memory. */
+int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), void *user);
+
+/* ---- Printing ---- */
+/* Returns the name of a variable for printing (never NULL). */
+typedef const char *(*ExNameFn)(void *user, int var);
+/* Plain text that ex_parse reads back to the same node. Minimal parentheses. Caller frees
+ * with bg_free; NULL when out of memory. */
+char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user);
+/* LaTeX: \frac, \sin, \sqrt{}, names as symbols (alpha1 -> \alpha_{1}, J_t -> J_{t}). */
+char *ex_print_latex(const ExPool *pool, ExNode node, ExNameFn name, void *user);
+/* The LaTeX form of a bare name (used by ex_print_latex; shared with rendering). Caller frees. */
+char *ex_latex_name(const char *name);
+
+/* ---- Evaluation ---- */
+/* Evaluates node with variable v taking vars[v]. Cost linear in the DAG size (shared nodes are
+ * evaluated once). Returns NaN on out-of-memory. */
+double ex_eval(const ExPool *pool, ExNode node, const double *vars);
+
+/* A tape: the nodes needed by a set of roots, in dependency order, as flat instructions.
+ * Evaluation allocates nothing and never walks the pool. */
+typedef struct ExTape ExTape;
+ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots);
+void ex_tape_free(ExTape *tape);
+int ex_tape_n_roots(const ExTape *tape);
+int ex_tape_n_scratch(const ExTape *tape); /* doubles of scratch that ex_tape_eval needs */
+int ex_tape_n_instructions(const ExTape *tape);
+/* out[i] = value of roots[i] with variable v = vars[v]. scratch holds ex_tape_n_scratch
+ * doubles. */
+void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, double *out);
+
+#endif

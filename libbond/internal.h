@@ -1,0 +1,318 @@
+/* Internal structures shared by the stages of libbond. Not installed.
+ *
+ * Stage by stage: load.c fills a BgGraph; causality.c writes strokes into it; equations.c
+ * builds a BgSystem (sorted assignments, state rates) in the graph's expression pool;
+ * compile.c turns a system plus numbers into a read-only BgModel (tapes); solve.c runs IDA on
+ * a model. Each stage only reads the structures of the stages before it.
+ */
+#ifndef BG_INTERNAL_H
+#define BG_INTERNAL_H
+
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "bond.h"
+#include "expr.h"
+
+#if defined(__GNUC__)
+#define BG_PRINTF(f, a) __attribute__((format(printf, f, a)))
+#else
+#define BG_PRINTF(f, a)
+#endif
+
+/* ---- Allocation (alloc.c): everything goes through the hook of bg_set_allocator ---- */
+void *bg_malloc(size_t size);
+void *bg_calloc(size_t count, size_t size); /* zeroed; checks count*size overflow */
+void *bg_realloc(void *ptr, size_t size);
+/* Grows *array (of elem_size items, *capacity of them) to hold at least need; 0 or -1. */
+int bg_grow(void *array_ptr, int *capacity, int need, size_t elem_size);
+char *bg_strdup(const char *text);
+char *bg_strprintf(const char *fmt, ...) BG_PRINTF(1, 2);
+
+/* A growing string. On out-of-memory it sets failed and further appends do nothing. */
+typedef struct {
+    char *text;
+    size_t length, capacity;
+    int failed;
+} BgBuf;
+void bg_buf_append(BgBuf *buf, const char *text);
+void bg_buf_printf(BgBuf *buf, const char *fmt, ...) BG_PRINTF(2, 3);
+/* Returns the text (caller frees) or NULL if anything failed; the buffer is reset. */
+char *bg_buf_take(BgBuf *buf);
+
+/* ---- Name map (util.c): string -> int, open addressing ---- */
+typedef struct BgNameMap BgNameMap;
+BgNameMap *bg_names_new(void);
+void bg_names_free(BgNameMap *map);
+int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
+/* Adds name -> value (the name is copied). Returns 0, 1 if the name was already there (value
+ * left unchanged), or -1 when out of memory. */
+int bg_names_put(BgNameMap *map, const char *name, int value);
+
+/* ---- Diagnostics (diag.c) ---- */
+void bg_diag_add(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file, int line,
+                 const char *stage, const char *fmt, ...) BG_PRINTF(7, 8);
+void bg_diag_vadd(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file,
+                  int line, const char *stage, const char *fmt, va_list args);
+
+/* ---- Element types ---- */
+typedef struct {
+    const char *file; /* owned by the graph */
+    int line;
+} BgLoc;
+
+typedef enum {
+    BG_ATTR_EXPR, /* parsed as an expression in the scope below */
+    BG_ATTR_NAME, /* an identifier, e.g. the name of a state */
+    BG_ATTR_TEXT  /* free text, e.g. a display label */
+} BgAttrKind;
+
+/* What an expression attribute may refer to. */
+enum {
+    BG_SCOPE_PARAMS = 1,  /* parameters */
+    BG_SCOPE_TIME = 2,    /* t */
+    BG_SCOPE_SIGNALS = 4, /* named signals and outputs */
+    BG_SCOPE_STATES = 8,  /* states of storage elements and integrals */
+    BG_SCOPE_BONDS = 16,  /* effort(b), flow(b) */
+    BG_SCOPE_PORT = 32,   /* e and f: the element's own port effort and flow (R laws) */
+    BG_SCOPE_ALL = 31
+};
+
+typedef struct {
+    const char *name; /* XML attribute */
+    BgAttrKind kind;
+    unsigned scope;   /* BG_SCOPE_* for BG_ATTR_EXPR */
+    const char *help; /* one line for docs and the schema */
+} BgAttrSpec;
+
+/* Causal patterns. The causality stage works from these alone; it never asks the type. */
+typedef enum {
+    BG_CAUSAL_EFFORT_OUT,     /* Se, MSe: imposes effort on its bond */
+    BG_CAUSAL_FLOW_OUT,       /* Sf, MSf: imposes flow on its bond */
+    BG_CAUSAL_STORE_EFFORT,   /* I: integral causality receives effort */
+    BG_CAUSAL_STORE_FLOW,     /* C: integral causality receives flow */
+    BG_CAUSAL_FREE,           /* R: either, see preferred_effort_in */
+    BG_CAUSAL_PASS,           /* TF, MTF: receives effort on exactly one of its two ports */
+    BG_CAUSAL_SWAP,           /* GY, MGY: receives effort on both ports or on neither */
+    BG_CAUSAL_ONE_EFFORT_IN,  /* 0-junction: exactly one port brings effort in */
+    BG_CAUSAL_ONE_FLOW_IN     /* 1-junction: exactly one port brings flow in */
+} BgCausalPattern;
+
+typedef enum {
+    BG_PORTS_ONE,     /* exactly one bond */
+    BG_PORTS_THROUGH, /* two bonds: port 0 points in, port 1 points out */
+    BG_PORTS_MANY     /* one or more bonds, in file order */
+} BgPortRule;
+
+#define BG_MAX_ATTRS 8
+
+typedef struct BgElement BgElement;
+typedef struct BgEqCtx BgEqCtx;
+typedef struct BgGraph BgGraph;
+
+typedef struct BgElementType {
+    const char *xml_name; /* tag in the XML file: "I", "MTF", "zero" */
+    const char *symbol;   /* as drawn: "I", "MTF", "0" */
+    const char *help;     /* one line */
+    BgCausalPattern causal;
+    BgPortRule ports;
+    int has_state;        /* storage: the loader makes a state from attributes "state", "init" */
+    const BgAttrSpec *attrs;
+    int n_attrs;
+    /* Optional: checks attribute combinations after loading (e.g. exactly one of
+     * "inertance" and "energy"). Reports into diags with the element's line; returns 0 or -1. */
+    int (*check)(const BgGraph *graph, const BgElement *element, BgDiags *diags);
+    /* Optional, for BG_CAUSAL_FREE: 1 if the element would rather receive effort, 0 flow,
+     * -1 no preference. */
+    int (*preferred_effort_in)(const BgElement *element);
+    /* Required: emits the element's equations for the causality in ctx. 0 or -1. */
+    int (*equations)(BgEqCtx *ctx, const BgElement *element);
+    /* Optional: stored energy as an expression of the state (storage elements). */
+    ExNode (*energy)(BgEqCtx *ctx, const BgElement *element);
+} BgElementType;
+
+/* registry.c */
+extern const BgElementType *const bg_registry[];
+extern const int bg_registry_count;
+const BgElementType *bg_registry_find(const char *xml_name); /* NULL if unknown */
+int bg_type_attr_index(const BgElementType *type, const char *name); /* -1 if none */
+
+/* ---- The graph ---- */
+typedef enum {
+    BG_VAR_TIME,
+    BG_VAR_PARAM,
+    BG_VAR_STATE,
+    BG_VAR_SIGNAL,
+    BG_VAR_EFFORT,      /* index = bond */
+    BG_VAR_FLOW,        /* index = bond */
+    BG_VAR_PORT_EFFORT, /* the `e` of an R law, replaced per element */
+    BG_VAR_PORT_FLOW    /* the `f` of an R law */
+} BgVarKind;
+
+typedef struct {
+    BgVarKind kind;
+    int index; /* into params, states, signals or bonds */
+} BgVar;
+
+typedef struct {
+    char *name;
+    char *unit; /* may be NULL */
+    ExNode value; /* expression of other parameters */
+    BgLoc loc;
+    int var;
+} BgParam;
+
+typedef struct {
+    char *name;
+    ExNode value; /* any scope but port */
+    BgLoc loc;
+    int var;
+    int is_output; /* declared with <output> */
+} BgSignal;
+
+typedef enum { BG_STATE_STORAGE, BG_STATE_INTEGRAL } BgStateKind;
+
+typedef struct {
+    char *name;
+    BgStateKind kind;
+    int element;  /* storage: element index; integral: -1 */
+    ExNode rate;  /* integral: the integrand; storage: EX_NONE (the element gives it) */
+    ExNode init;  /* expression of parameters; constant 0 when not given */
+    BgLoc loc;
+    int var;
+} BgState;
+
+typedef struct {
+    char *id;
+    int tail, head; /* element indices; power flows tail -> head */
+    BgLoc loc;
+    int effort_var, flow_var;
+    int8_t stroke; /* BgStroke */
+} BgBond;
+
+struct BgElement {
+    char *id;
+    const BgElementType *type;
+    BgLoc loc;
+    char *label; /* the common `label` attribute (display text), or NULL */
+    int n_ports;
+    int *ports;                     /* bond indices; see BgPortRule for the order */
+    ExNode attr[BG_MAX_ATTRS];      /* BG_ATTR_EXPR attributes by the type's table; EX_NONE */
+    char *attr_text[BG_MAX_ATTRS];  /* every given attribute as written; NULL if absent */
+    int state;                      /* index into states, or -1 */
+    int8_t derivative;              /* causality: storage element in derivative causality */
+};
+
+struct BgGraph {
+    char *file; /* as given to the loader; BgLoc.file points here */
+    char *name; /* the graph's name attribute, or NULL */
+    ExPool *pool;
+
+    BgElement *elements;
+    int n_elements;
+    BgBond *bonds;
+    int n_bonds;
+    BgParam *params;
+    int n_params;
+    BgSignal *signals; /* in dependency order after loading (a signal only uses earlier ones) */
+    int n_signals;
+    BgState *states;   /* in file order */
+    int n_states;
+    int *param_order;  /* parameter indices, each after the parameters it uses */
+
+    BgVar *vars;
+    int n_vars;
+    int var_time, var_port_effort, var_port_flow;
+
+    BgNameMap *names;       /* parameter, signal and state names -> var */
+    BgNameMap *element_ids; /* -> element index */
+    BgNameMap *bond_ids;    /* -> bond index */
+
+    int causality_done;
+    BgStatus causality_status;
+};
+
+const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */
+/* ExNameFn adapter: user is the graph. */
+const char *bg_var_name_fn(void *graph, int var);
+/* "I 'm1'", "0-junction 'j2'": how diagnostics name an element. Static buffer per call site
+ * is not allowed: writes into buf. */
+const char *bg_element_label(const BgElement *element, char *buf, size_t size);
+
+/* ---- Equation building (equations.c): what an element sees ---- */
+ExPool *bg_eq_pool(BgEqCtx *ctx);
+const BgGraph *bg_eq_graph(BgEqCtx *ctx);
+/* 1 if the element receives effort on port (the causal stroke is at its end). */
+int bg_eq_effort_in(const BgEqCtx *ctx, const BgElement *element, int port);
+/* +1 if the bond of port points into the element, -1 if it points out. */
+int bg_eq_sign(const BgEqCtx *ctx, const BgElement *element, int port);
+ExNode bg_eq_effort(BgEqCtx *ctx, const BgElement *element, int port); /* variable node */
+ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port);
+/* Defines the bond variable of port as value. Each bond variable is defined exactly once. */
+int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value);
+int bg_eq_set_flow(BgEqCtx *ctx, const BgElement *element, int port, ExNode value);
+/* The element's state variable, and the definition of its time derivative. */
+ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element);
+int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value);
+/* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
+ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
+void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
+    BG_PRINTF(4, 5);
+
+/* ---- The symbolic system (equations.c) ---- */
+typedef struct {
+    int var;     /* bond effort/flow or signal */
+    ExNode value;
+    int element; /* element that defined it, -1 for a signal */
+} BgAssign;
+
+struct BgSystem {
+    BgGraph *graph;
+    ExPool *pool;        /* the graph's pool */
+    BgAssign *assigns;   /* causal order: each value uses only earlier ones, states, params, t */
+    int n_assigns;
+    ExNode *rate;        /* per state: dx/dt in states, params, signals, t */
+    ExNode *rate_full;   /* per state: dx/dt in states, params, t (signals inlined) */
+    ExNode *signal_keep; /* per signal: bond variables inlined, other signals kept */
+    ExNode *signal_full; /* per signal: in states, params, t */
+    ExNode energy;       /* H in states, params */
+};
+
+/* ---- The compiled model (compile.c) ---- */
+struct BgModel {
+    const BgSystem *system;
+    int n_states, n_vars, n_columns;
+    double *params;        /* per parameter, after overrides */
+    double *y0;            /* initial state */
+    double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
+    int *state_var;        /* var of state i */
+    int var_time;
+    char **column_names;   /* "t", states, signals, "H" (owned) */
+
+    ExTape *rate_tape;     /* roots: dx_i/dt */
+    ExTape *jac_tape;      /* roots: d(dx_i/dt)/dx_j for the pattern below, CSC order */
+    int jac_nnz;
+    int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
+    int *jac_rows;         /* jac_nnz row indices, sorted within a column */
+    ExTape *row_tape;      /* roots: signals then H */
+    int n_scratch;         /* max scratch over the tapes */
+};
+
+/* Scratch for evaluating a model, owned by one run. */
+typedef struct {
+    double *vars;
+    double *scratch;
+} BgWork;
+BgWork *bg_work_new(const BgModel *model);
+void bg_work_free(BgWork *work);
+/* These allocate nothing. They return BG_ERR_EVAL if an output is not finite. */
+BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y,
+                       double *ydot);
+/* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
+BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                          double *values);
+BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
+                     double *row);
+
+#endif
