@@ -1,0 +1,516 @@
+/* The simulation stage: runs IDA (SUNDIALS) on a compiled model and hands each output row to
+ * the caller. A model is an explicit ODE dx/dt = f(t, x); IDA sees it as the residual
+ * F(t, y, y') = y' - f(t, y) with the analytic iteration matrix dF/dy + cj dF/dy' =
+ * cj I - df/dy, solved densely for small models and with KLU for large ones.
+ *
+ * Each call of bg_simulate owns everything it uses (SUNContext, vectors, matrix, linear solver,
+ * IDA memory, the model's scratch), so runs of one read-only model never interfere and may even
+ * nest. The residual and Jacobian callbacks allocate nothing: their buffers are made before the
+ * first step. SUNDIALS never prints: its error handler writes IDA's message into the run, and the
+ * message ends up in a diagnostic. This is the only file that talks to SUNDIALS, so the
+ * differences between SUNDIALS 6.x (Debian 12) and 7.x live here, behind SUNDIALS_VERSION_MAJOR.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <ida/ida.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sundials/sundials_types.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunlinsol/sunlinsol_klu.h>
+#include <sunmatrix/sunmatrix_dense.h>
+#include <sunmatrix/sunmatrix_sparse.h>
+
+#include "internal.h"
+
+/* The model evaluates in double and the callbacks hand IDA's arrays straight to it. */
+#if !defined(SUNDIALS_DOUBLE_PRECISION)
+#error "libbond needs SUNDIALS built in double precision"
+#endif
+
+#define STAGE "simulate"
+
+/* Above this many states AUTO picks KLU: a dense LU costs n^3/3 per Jacobian and n^2 memory,
+ * while bond-graph Jacobians are sparse (a state only sees its neighbours in the graph). */
+#define DENSE_MAX_STATES 100
+
+/* IDA's limit on internal steps per IDASolve call, that is per output interval. Large on
+ * purpose: a run that needs more between two output rows is stuck, not merely slow. */
+#define MAX_STEPS_PER_OUTPUT 100000L
+
+/* More output rows than this is a mistyped dt, not a request. */
+#define MAX_OUTPUT_ROWS 1e9
+
+/* Output times k*dt that land within this relative distance of t_end count as t_end, so that
+ * t_end = 10, dt = 0.1 (t_end/dt = 100.00000000000001 in binary) gives 101 rows, not 102. */
+#define OUTPUT_TIME_SLACK 1e-9
+
+typedef struct {
+    const BgModel *model;
+    BgWork *work;
+    double *jac_values; /* jac_nnz numbers, filled by bg_work_jacobian */
+    double *row;        /* n_columns numbers */
+    int sparse;
+
+    /* What SUNDIALS said, captured by the error handler instead of printed. */
+    char ida_error[512];
+    char ida_warning[512];
+    long n_warnings;
+
+    /* Non-finite rates or Jacobian entries seen by the callbacks: IDA only learns "recoverable
+     * failure", so the diagnostic adds where the model itself broke down. */
+    long eval_failures;
+    double eval_failure_t;
+
+    SUNContext context;
+    N_Vector y, yp;
+    SUNMatrix matrix;
+    SUNLinearSolver linear_solver;
+    void *ida;
+} SimRun;
+
+/* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
+
+/* F = y' - f(t, y). A non-finite f is reported as recoverable (1): IDA then retries with a
+ * smaller step, which is right when a trial step overshot into a region where the model is
+ * undefined (a square root of a negative number, an overflow). If the model stays broken IDA
+ * itself gives up after a bounded number of retries (IDA_REP_RES_ERR, IDA_CONV_FAIL or, on the
+ * very first call, IDA_FIRST_RES_FAIL), so we never need to escalate to -1 ourselves. */
+static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
+{
+    SimRun *run = user;
+    const double *state = N_VGetArrayPointer(y);
+    const double *rate = N_VGetArrayPointer(yp);
+    double *out = N_VGetArrayPointer(res);
+    BgStatus status = bg_work_rates(run->model, run->work, t, state, out);
+    if (status != BG_OK) {
+        run->eval_failures++;
+        run->eval_failure_t = t;
+        return status == BG_ERR_EVAL ? 1 : -1;
+    }
+    for (int i = 0; i < run->model->n_states; i++) out[i] = rate[i] - out[i];
+    return 0;
+}
+
+/* J = cj I - df/dy on the model's fixed CSC pattern. */
+static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
+                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
+                       N_Vector tmp3)
+{
+    (void)yp, (void)res, (void)tmp1, (void)tmp2, (void)tmp3;
+    SimRun *run = user;
+    const BgModel *model = run->model;
+    const int n = model->n_states;
+    const double *values = run->jac_values;
+    BgStatus status = bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    if (status != BG_OK) {
+        run->eval_failures++;
+        run->eval_failure_t = t;
+        return status == BG_ERR_EVAL ? 1 : -1;
+    }
+    if (run->sparse) {
+        /* Rewritten every time because IDA zeroes the whole matrix, pattern included, before it
+         * calls us; it costs O(nnz), the same as the values. */
+        sunindextype *colptr = SUNSparseMatrix_IndexPointers(matrix);
+        sunindextype *rows = SUNSparseMatrix_IndexValues(matrix);
+        double *data = SUNSparseMatrix_Data(matrix);
+        for (int c = 0; c < n; c++) {
+            colptr[c] = model->jac_colptr[c];
+            for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++) {
+                rows[k] = model->jac_rows[k];
+                data[k] = (model->jac_rows[k] == c ? cj : 0.0) - values[k];
+            }
+        }
+        colptr[n] = model->jac_nnz;
+    } else {
+        SUNMatZero(matrix);
+        for (int c = 0; c < n; c++) {
+            double *column = SUNDenseMatrix_Column(matrix, c);
+            for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++)
+                column[model->jac_rows[k]] = -values[k];
+            column[c] += cj;
+        }
+    }
+    return 0;
+}
+
+static void capture_message(SimRun *run, int warning, const char *msg)
+{
+    if (!msg) msg = "(no message)";
+    if (warning) {
+        run->n_warnings++;
+        snprintf(run->ida_warning, sizeof run->ida_warning, "%s", msg);
+    } else {
+        snprintf(run->ida_error, sizeof run->ida_error, "%s", msg);
+    }
+}
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+/* 7.x: errors go through the context's handler stack (warnings go to the logger, which prints
+ * only when SUNDIALS was built with logging). */
+static void error_handler_fn(int line, const char *func, const char *file, const char *msg,
+                             SUNErrCode code, void *user, SUNContext context)
+{
+    (void)line, (void)func, (void)file, (void)context;
+    capture_message(user, code == IDA_WARNING, msg);
+}
+#else
+/* 6.x: one handler per IDA memory; warnings arrive here too with code IDA_WARNING. */
+static void error_handler_fn(int code, const char *module, const char *function, char *msg,
+                             void *user)
+{
+    (void)module, (void)function;
+    capture_message(user, code == IDA_WARNING, msg);
+}
+#endif
+
+/* ---- Set-up and tear-down ----------------------------------------------------------------- */
+
+static const char *linear_solver_name(BgLinearSolver solver)
+{
+    switch (solver) {
+    case BG_LINSOL_AUTO: return "auto";
+    case BG_LINSOL_DENSE: return "dense";
+    case BG_LINSOL_KLU: return "KLU";
+    }
+    return "?";
+}
+
+/* Checks what the callbacks rely on: a CSC pattern of jac_nnz entries with rows in range and
+ * the diagonal in every column (where cj goes). A failure here is a bug in compile.c. */
+static int pattern_is_valid(const BgModel *model)
+{
+    const int n = model->n_states;
+    if (!model->jac_colptr || !model->jac_rows || model->jac_colptr[0] != 0 ||
+        model->jac_colptr[n] != model->jac_nnz)
+        return 0;
+    for (int c = 0; c < n; c++) {
+        int has_diagonal = 0;
+        if (model->jac_colptr[c + 1] < model->jac_colptr[c]) return 0;
+        for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++) {
+            if (model->jac_rows[k] < 0 || model->jac_rows[k] >= n) return 0;
+            if (model->jac_rows[k] == c) has_diagonal = 1;
+        }
+        if (!has_diagonal) return 0;
+    }
+    return 1;
+}
+
+/* The name IDA gives a return flag ("IDA_CONV_FAIL"). IDAGetReturnFlagName mallocs it with the
+ * C allocator, so it is copied into buf and released with free(), not bg_free. */
+static const char *flag_name(int flag, char *buf, size_t size)
+{
+    char *name = IDAGetReturnFlagName(flag);
+    snprintf(buf, size, "%s", name ? name : "IDA_UNKNOWN");
+    free(name);
+    return buf;
+}
+
+/* Reports a failed SUNDIALS set-up call. A NULL from a constructor is out of memory. */
+static BgStatus setup_failed(SimRun *run, BgDiags *diags, const char *call, int flag)
+{
+    char name[64];
+    if (flag == IDA_MEM_FAIL) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, NULL, 0, STAGE,
+                    "IDA set-up: %s: out of memory", call);
+        return BG_ERR_NOMEM;
+    }
+    bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE, "IDA set-up failed in %s: %s%s%s",
+                call, flag_name(flag, name, sizeof name), run->ida_error[0] ? ": " : "",
+                run->ida_error);
+    return BG_ERR_SOLVER;
+}
+
+static BgStatus out_of_memory(BgDiags *diags, const char *what)
+{
+    bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, NULL, 0, STAGE, "out of memory (%s)", what);
+    return BG_ERR_NOMEM;
+}
+
+static void run_free(SimRun *run)
+{
+    /* IDA holds the linear solver and matrix, so it goes first; the context goes last because
+     * every other object refers to it. */
+    if (run->ida) IDAFree(&run->ida);
+    if (run->linear_solver) SUNLinSolFree(run->linear_solver);
+    if (run->matrix) SUNMatDestroy(run->matrix);
+    if (run->y) N_VDestroy(run->y);
+    if (run->yp) N_VDestroy(run->yp);
+    if (run->context) SUNContext_Free(&run->context);
+    bg_work_free(run->work);
+    bg_free(run->jac_values);
+    bg_free(run->row);
+}
+
+/* Everything the callbacks need, made before the first step. Every failure path leaves the run
+ * for run_free to release. */
+static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
+                          double t_end, BgDiags *diags)
+{
+    const int n = model->n_states;
+    run->model = model;
+    run->work = bg_work_new(model);
+    run->row = bg_calloc((size_t)model->n_columns, sizeof(double));
+    if (!run->work || !run->row) return out_of_memory(diags, "simulation scratch");
+    if (n == 0) return BG_OK; /* nothing to integrate: rows only */
+
+    if (!pattern_is_valid(model)) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
+                    "internal error: the model's Jacobian pattern is not a CSC pattern with "
+                    "every diagonal entry");
+        return BG_ERR_SOLVER;
+    }
+    run->jac_values = bg_calloc((size_t)model->jac_nnz, sizeof(double));
+    if (!run->jac_values) return out_of_memory(diags, "Jacobian values");
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+    if (SUNContext_Create(SUN_COMM_NULL, &run->context) != 0 || !run->context)
+        return out_of_memory(diags, "SUNDIALS context");
+    /* The default handler logs to stderr; the library never prints. */
+    if (SUNContext_ClearErrHandlers(run->context) != 0 ||
+        SUNContext_PushErrHandler(run->context, error_handler_fn, run) != 0)
+        return out_of_memory(diags, "SUNDIALS error handler");
+#else
+    if (SUNContext_Create(NULL, &run->context) != 0 || !run->context)
+        return out_of_memory(diags, "SUNDIALS context");
+#endif
+
+    run->y = N_VNew_Serial((sunindextype)n, run->context);
+    run->yp = N_VNew_Serial((sunindextype)n, run->context);
+    if (!run->y || !run->yp) return out_of_memory(diags, "IDA vectors");
+    double *y = N_VGetArrayPointer(run->y);
+    double *yp = N_VGetArrayPointer(run->yp);
+    memcpy(y, model->y0, (size_t)n * sizeof(double));
+
+    /* For y' = f(t, y) the consistent initial y' is f(0, y0) itself: no IDACalcIC needed. */
+    if (bg_work_rates(model, run->work, 0.0, y, yp) != BG_OK) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_EVAL, NULL, 0, STAGE,
+                    "the state rates are not finite at t = 0 (check the initial values and "
+                    "parameters)");
+        return BG_ERR_EVAL;
+    }
+
+    BgLinearSolver solver = options->linear_solver;
+    if (solver == BG_LINSOL_AUTO) solver = n > DENSE_MAX_STATES ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
+    run->sparse = solver == BG_LINSOL_KLU;
+    if (run->sparse) {
+        run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
+                                      (sunindextype)model->jac_nnz, CSC_MAT, run->context);
+        if (run->matrix) run->linear_solver = SUNLinSol_KLU(run->y, run->matrix, run->context);
+    } else {
+        run->matrix = SUNDenseMatrix((sunindextype)n, (sunindextype)n, run->context);
+        if (run->matrix) run->linear_solver = SUNLinSol_Dense(run->y, run->matrix, run->context);
+    }
+    if (!run->matrix || !run->linear_solver)
+        return out_of_memory(diags, run->sparse ? "KLU linear solver" : "dense linear solver");
+
+    run->ida = IDACreate(run->context);
+    if (!run->ida) return out_of_memory(diags, "IDA");
+    int flag;
+#if SUNDIALS_VERSION_MAJOR < 7
+    /* First of all, so that the calls below report into the run and not to stderr. */
+    if ((flag = IDASetErrHandlerFn(run->ida, error_handler_fn, run)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetErrHandlerFn", flag);
+#endif
+    if ((flag = IDAInit(run->ida, residual_fn, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAInit", flag);
+    if ((flag = IDASetUserData(run->ida, run)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetUserData", flag);
+    if ((flag = IDASStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASStolerances", flag);
+    if ((flag = IDASetLinearSolver(run->ida, run->linear_solver, run->matrix)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetLinearSolver", flag);
+    if ((flag = IDASetJacFn(run->ida, jacobian_fn)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetJacFn", flag);
+    if ((flag = IDASetMaxNumSteps(run->ida, MAX_STEPS_PER_OUTPUT)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetMaxNumSteps", flag);
+    /* IDA would otherwise step past t_end and interpolate back; the model may not even be
+     * defined beyond it. */
+    if ((flag = IDASetStopTime(run->ida, t_end)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetStopTime", flag);
+    return BG_OK;
+}
+
+/* ---- The run ------------------------------------------------------------------------------ */
+
+/* A hint for the flags a user can do something about; NULL for the rest. */
+static const char *failure_hint(int flag)
+{
+    switch (flag) {
+    case IDA_TOO_MUCH_WORK:
+        return "more than 100000 steps between two output times: the model may be very stiff "
+               "or oscillate fast; try a smaller dt or looser tolerances";
+    case IDA_TOO_MUCH_ACC: return "the tolerances are tighter than the arithmetic can deliver";
+    case IDA_ERR_FAIL:
+    case IDA_CONV_FAIL:
+    case IDA_REP_RES_ERR:
+    case IDA_FIRST_RES_FAIL:
+        return "the solution may blow up here (finite escape time) or the model may be "
+               "discontinuous or undefined";
+    default: return NULL;
+    }
+}
+
+static void report_failure(const SimRun *run, BgDiags *diags, int flag, double t, double t_end)
+{
+    char name[64];
+    char message[sizeof run->ida_error];
+    char detail[128] = "";
+    const char *hint = failure_hint(flag);
+    /* IDA ends its sentences with a period; we go on after it. */
+    snprintf(message, sizeof message, "%s",
+             run->ida_error[0] ? run->ida_error : "no message from IDA");
+    size_t length = strlen(message);
+    while (length > 0 && (message[length - 1] == '.' || message[length - 1] == ' '))
+        message[--length] = '\0';
+    if (run->eval_failures > 0)
+        snprintf(detail, sizeof detail, "; the model's rates were not finite at t = %.9g",
+                 run->eval_failure_t);
+    bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
+                "IDA failed at t = %.9g (of %g): %s: %s%s%s%s", t, t_end,
+                flag_name(flag, name, sizeof name), message, detail, hint ? "; " : "",
+                hint ? hint : "");
+}
+
+/* The number of output intervals: rows are at k*dt for k < count and at t_end for k = count. */
+static long output_intervals(double t_end, double dt)
+{
+    double ratio = t_end / dt;
+    double nearest = nearbyint(ratio);
+    long count = fabs(ratio - nearest) <= OUTPUT_TIME_SLACK * fmax(1.0, nearest)
+                     ? (long)nearest
+                     : (long)ceil(ratio);
+    return count < 1 ? 1 : count;
+}
+
+static BgStatus check_options(const BgModel *model, const BgSimOptions *options,
+                              BgDiags *diags)
+{
+    const char *problem = NULL;
+    char text[160];
+    if (!model) problem = "no model";
+    else if (!options) problem = "no options";
+    else if (model->n_states < 0 || model->n_columns < 1) problem = "the model is not compiled";
+    else if (!(isfinite(options->t_end) && options->t_end > 0)) {
+        snprintf(text, sizeof text, "t_end must be a finite number > 0, not %g", options->t_end);
+        problem = text;
+    } else if (!isfinite(options->dt)) {
+        snprintf(text, sizeof text, "dt must be a finite number, not %g", options->dt);
+        problem = text;
+    } else if (!(isfinite(options->rtol) && options->rtol > 0)) {
+        snprintf(text, sizeof text, "rtol must be a finite number > 0, not %g", options->rtol);
+        problem = text;
+    } else if (!(isfinite(options->atol) && options->atol > 0)) {
+        snprintf(text, sizeof text, "atol must be a finite number > 0, not %g", options->atol);
+        problem = text;
+    } else if (options->linear_solver != BG_LINSOL_AUTO &&
+               options->linear_solver != BG_LINSOL_DENSE &&
+               options->linear_solver != BG_LINSOL_KLU) {
+        snprintf(text, sizeof text, "unknown linear solver %d", (int)options->linear_solver);
+        problem = text;
+    } else if (options->dt > 0 && options->t_end / options->dt > MAX_OUTPUT_ROWS) {
+        snprintf(text, sizeof text, "dt = %g gives more than %.0e output rows up to t_end = %g",
+                 options->dt, MAX_OUTPUT_ROWS, options->t_end);
+        problem = text;
+    }
+    if (!problem) return BG_OK;
+    bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE, "%s", problem);
+    return BG_ERR_USAGE;
+}
+
+static void collect_stats(const SimRun *run, BgSimStats *stats)
+{
+    if (!stats || !run->ida) return;
+    long value = 0, ls_value = 0;
+    if (IDAGetNumSteps(run->ida, &value) == IDA_SUCCESS) stats->steps = value;
+    /* With an analytic Jacobian IDA spends no residuals on difference quotients, but count them
+     * anyway so the number stays honest if that ever changes. */
+    if (IDAGetNumResEvals(run->ida, &value) == IDA_SUCCESS &&
+        IDAGetNumLinResEvals(run->ida, &ls_value) == IDA_SUCCESS)
+        stats->residual_evals = value + ls_value;
+    if (IDAGetNumJacEvals(run->ida, &value) == IDA_SUCCESS) stats->jacobian_evals = value;
+    if (IDAGetNumErrTestFails(run->ida, &value) == IDA_SUCCESS) stats->error_test_failures = value;
+    if (IDAGetNumNonlinSolvConvFails(run->ida, &value) == IDA_SUCCESS)
+        stats->convergence_failures = value;
+}
+
+void bg_sim_options_init(BgSimOptions *options)
+{
+    if (!options) return;
+    memset(options, 0, sizeof *options);
+    options->t_end = 0;
+    options->dt = 0;
+    options->rtol = 1e-8;
+    options->atol = 1e-10;
+    options->linear_solver = BG_LINSOL_AUTO;
+}
+
+BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimStats *stats,
+                     BgDiags *diags)
+{
+    if (stats) memset(stats, 0, sizeof *stats);
+    BgStatus status = check_options(model, options, diags);
+    if (status != BG_OK) return status;
+
+    const double t_end = options->t_end;
+    const double dt = options->dt > 0 ? options->dt : t_end / 100;
+    const long intervals = output_intervals(t_end, dt);
+    SimRun run;
+    memset(&run, 0, sizeof run);
+    double t_reached = 0;
+    long rows = 0;
+    int row_warned = 0;
+
+    status = run_setup(&run, model, options, t_end, diags);
+    /* A model without states still has rows (signals of t alone); bg_work_row gets a valid
+     * pointer to nothing rather than NULL. */
+    double no_state = 0;
+    const double *y = run.y ? N_VGetArrayPointer(run.y) : &no_state;
+
+    for (long k = 0; status == BG_OK && k <= intervals; k++) {
+        /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
+        const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
+        if (k > 0 && run.ida) {
+            sunrealtype t_ida = t_reached;
+            int flag = IDASolve(run.ida, t, &t_ida, run.y, run.yp, IDA_NORMAL);
+            if (flag < 0) {
+                t_reached = t_ida;
+                report_failure(&run, diags, flag, t_ida, t_end);
+                status = BG_ERR_SOLVER;
+                break;
+            }
+        }
+        t_reached = t;
+        if (bg_work_row(model, run.work, t, y, run.row) != BG_OK && !row_warned) {
+            /* The dynamics are fine (the residual would have failed otherwise); an output such
+             * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
+            bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, STAGE,
+                        "a signal or the energy is not finite at t = %.9g (reported for the "
+                        "first such row only)", t);
+            row_warned = 1;
+        }
+        rows++;
+        if (options->on_row && options->on_row(options->user, run.row, model->n_columns) != 0) {
+            status = BG_ERR_STOPPED;
+            break;
+        }
+        if (options->on_progress) options->on_progress(options->user, t, t_end);
+    }
+
+    if (run.n_warnings > 0)
+        bg_diag_add(diags, BG_WARNING, BG_ERR_SOLVER, NULL, 0, STAGE,
+                    "IDA warned %ld time%s (%s solver); last: %s", run.n_warnings,
+                    run.n_warnings == 1 ? "" : "s",
+                    linear_solver_name(run.sparse ? BG_LINSOL_KLU : BG_LINSOL_DENSE),
+                    run.ida_warning);
+    if (stats) {
+        collect_stats(&run, stats);
+        stats->t_reached = t_reached;
+        stats->rows = rows;
+    }
+    run_free(&run);
+    return status;
+}
