@@ -1,0 +1,82 @@
+<?xml version="1.0"?>
+<!-- The snakeboard in the first momentum basis: Fig. 2 of Duindam, Blankenstein, Stramigioli,
+     "Port-Based Modeling and Analysis of Locomotion" (written out in
+     /work/shared/design/snakeboard.md). Reduced energy H = (alpha1^2 + alpha2^2/Jt + alpha3^2/Jw)/2,
+     valid for |phi| < pi/2.
+
+     Torso port (effort u1, flow y1 = psi dot): a 0-junction, so the torque u1 acts both on
+     I(alpha2), the torso's absolute angular momentum (d(alpha2)/dt = u1), and, through an MTF, on
+     I(alpha1), the locked momentum of the board.
+
+     Orientation of the MTF. The convention is e1 = n e2, f2 = n f1, port 1 = the bond pointing
+     in. The 0-junction hands the MTF the effort u1, and I(alpha1) in integral causality must
+     receive its effort from the MTF. With the bonds I(alpha1) -> MTF -> 0 (port 1 on the I side,
+     port 2 on the junction side), the MTF computes e1 = n u1 directly, so d(alpha1)/dt = e1 =
+     n u1 and n = -sin(phi)/beta gives the note's d(alpha1)/dt = -(sin(phi)/beta) u1 with no
+     division. (The other orientation, 0 -> MTF -> I, would need e2 = e1/n, i.e. a modulus
+     -beta/sin(phi), singular at phi = 0.) Flows check out: the bond I -> MTF points out of the
+     I, so its flow is -alpha1; the MTF's port-2 flow is n (-alpha1) = (sin(phi)/beta) alpha1, and
+     the junction gives the port flow y1 = alpha2/Jt - (sin(phi)/beta) alpha1 = psi dot.
+
+     Wheel port (effort u2, flow y2 = phi dot): drives I(alpha3), the wheels' momentum, with no
+     energy coupling to the rest; phi, the integral of this flow, modulates the MTF.
+
+     x, y, theta, psi, phi are integrals (the reconstruction equations): no bond drives them.
+     psi and phi integrate the two port flows, which the note defines as psi dot and phi dot. -->
+<bondgraph name="snakeboard_fig2">
+  <!-- body -->
+  <parameter name="m" value="4" unit="kg"/>
+  <parameter name="r" value="0.5" unit="m"/>
+  <parameter name="Jt" value="0.2" unit="kg m^2"/>
+  <parameter name="Jw" value="0.05" unit="kg m^2"/>
+
+  <!-- inputs: torso torque u1 and wheel torque u2. With phase pi/2 the momenta alpha2, alpha3
+       oscillate about zero, and phi = (A2/(w2^2 Jw)) (1 - cos(w2 t)) stays in [0, 0.36] -->
+  <parameter name="A1" value="0.2" unit="N m"/>
+  <parameter name="w1" value="1" unit="rad/s"/>
+  <parameter name="ph1" value="pi/2" unit="rad"/>
+  <parameter name="A2" value="0.02" unit="N m"/>
+  <parameter name="w2" value="1.5" unit="rad/s"/>
+  <parameter name="ph2" value="pi/2" unit="rad"/>
+
+  <!-- initial pose and momenta -->
+  <parameter name="x0" value="0" unit="m"/>
+  <parameter name="y0" value="0" unit="m"/>
+  <parameter name="theta0" value="0" unit="rad"/>
+  <parameter name="psi0" value="0" unit="rad"/>
+  <parameter name="phi0" value="0" unit="rad"/>
+  <parameter name="a1_0" value="0"/>
+  <parameter name="a2_0" value="0"/>
+  <parameter name="a3_0" value="0"/>
+
+  <signal name="u1" value="A1*sin(w1*t + ph1)"/>
+  <signal name="u2" value="A2*sin(w2*t + ph2)"/>
+  <signal name="beta" value="sqrt(m*r^2 - Jt*sin(phi)^2)"/>
+
+  <!-- torso port -->
+  <Se id="torso" effort="u1" label="u1"/>
+  <zero id="torso_junction" label="0"/>
+  <I id="I_torso" energy="alpha2^2/(2*Jt)" state="alpha2" init="a2_0" label="I :: α2²/(2Jt)"/>
+  <MTF id="mtf" modulus="-sin(phi)/beta" label="MTF :: −sin(φ)/β"/>
+  <I id="I_board" energy="alpha1^2/2" state="alpha1" init="a1_0" label="I :: α1²/2"/>
+
+  <bond id="b_torso" from="torso" to="torso_junction"/>
+  <bond id="b_alpha2" from="torso_junction" to="I_torso"/>
+  <bond id="b_alpha1" from="I_board" to="mtf"/>
+  <bond id="b_mtf" from="mtf" to="torso_junction"/>
+
+  <!-- wheel port -->
+  <Se id="wheels" effort="u2" label="u2"/>
+  <I id="I_wheels" energy="alpha3^2/(2*Jw)" state="alpha3" init="a3_0" label="I :: α3²/(2Jw)"/>
+  <bond id="b_wheel" from="wheels" to="I_wheels"/>
+
+  <!-- reconstruction equations -->
+  <integral name="x" rate="r*cos(theta)*cos(phi)/beta*alpha1" init="x0"/>
+  <integral name="y" rate="r*sin(theta)*cos(phi)/beta*alpha1" init="y0"/>
+  <integral name="theta" rate="sin(phi)/beta*alpha1" init="theta0"/>
+  <integral name="psi" rate="flow(b_torso)" init="psi0"/>
+  <integral name="phi" rate="flow(b_wheel)" init="phi0"/>
+
+  <output name="y1" value="flow(b_torso)"/>
+  <output name="y2" value="flow(b_wheel)"/>
+</bondgraph>
