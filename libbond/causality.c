@@ -325,19 +325,24 @@ char *bg_graph_causality_report(const BgGraph *graph)
     int n_integrals = 0;
     for (int s = 0; s < graph->n_states; s++) n_integrals += graph->states[s].kind == BG_STATE_INTEGRAL;
     bg_buf_printf(&buf, "states (%d):", n_integral + n_integrals);
+    const char *separator = " ";
     for (int s = 0; s < graph->n_states; s++) {
         const BgState *state = &graph->states[s];
         if (state->kind == BG_STATE_STORAGE && graph->elements[state->element].derivative) continue;
         if (state->kind == BG_STATE_STORAGE)
-            bg_buf_printf(&buf, " %s (%s)", state->name,
+            bg_buf_printf(&buf, "%s%s (%s)", separator, state->name,
                           bg_element_label(&graph->elements[state->element], label, sizeof label));
-        else bg_buf_printf(&buf, " %s (integral)", state->name);
+        else bg_buf_printf(&buf, "%s%s (integral)", separator, state->name);
+        separator = ", ";
     }
     bg_buf_append(&buf, "\n");
     bg_buf_printf(&buf, "derivative causality (%d):", n_derivative);
+    separator = " ";
     for (int i = 0; i < graph->n_elements; i++)
-        if (graph->elements[i].derivative)
-            bg_buf_printf(&buf, " %s", bg_element_label(&graph->elements[i], label, sizeof label));
+        if (graph->elements[i].derivative) {
+            bg_buf_printf(&buf, "%s%s", separator, bg_element_label(&graph->elements[i], label, sizeof label));
+            separator = ", ";
+        }
     bg_buf_append(&buf, n_derivative ? "\n" : " none\n");
     bg_buf_append(&buf, "strokes (the element named receives effort):\n");
     for (int b = 0; b < graph->n_bonds; b++) {
