@@ -425,6 +425,16 @@ ExNode ex_sub(ExPool *pool, ExNode a, ExNode b)
     return intern(pool, EX_SUB, a, b, -1, 0.0);
 }
 
+/* node = k*rest with k a finite constant other than 1: returns 1 and the two parts. */
+static int split_factor(const ExPool *pool, ExNode node, double *factor, ExNode *rest)
+{
+    if (node_op(pool, node) != EX_MUL) return 0;
+    const ExNodeData *data = &pool->nodes[node].data;
+    if (!ex_is_const(pool, data->a, factor) || !isfinite(*factor) || *factor == 1) return 0;
+    *rest = data->b;
+    return 1;
+}
+
 /* Products and quotients keep their sign outside: -(a*b), never (-a)*b, a*(-b) or (-2)*b.
  * Besides giving one node per value, this is what lets the printer write -(a*b) as "-a*b":
  * the parser reads that as (-a)*b and these rules turn it back into -(a*b). */
@@ -446,6 +456,10 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (nb) return ex_neg(pool, ex_mul(pool, a, first_operand(pool, b)));
     if (ca && va < 0) return ex_neg(pool, ex_mul(pool, ex_const(pool, -va), b));
     if (cb && vb < 0) return ex_neg(pool, ex_mul(pool, a, ex_const(pool, -vb)));
+    double inner;
+    ExNode rest;
+    if (ca && split_factor(pool, b, &inner, &rest) && isfinite(va * inner))
+        return ex_mul(pool, ex_const(pool, va * inner), rest); /* 2*(3*x) = 6*x */
     return intern(pool, EX_MUL, a, b, -1, 0.0);
 }
 
@@ -465,6 +479,21 @@ ExNode ex_div(ExPool *pool, ExNode a, ExNode b)
     if (nb) return ex_neg(pool, ex_div(pool, a, first_operand(pool, b)));
     if (ca && va < 0) return ex_neg(pool, ex_div(pool, ex_const(pool, -va), b));
     if (cb && vb < 0) return ex_neg(pool, ex_div(pool, a, ex_const(pool, -vb)));
+    /* (k*x)/(k*y) = x/y and (k*x)/k = x: derivatives of energies like q^2/(2*C) produce these.
+     * Only an exact ratio of the two factors is taken out, so no value changes by rounding. */
+    double ka, kb;
+    ExNode rest_a, rest_b;
+    if (split_factor(pool, a, &ka, &rest_a) && (split_factor(pool, b, &kb, &rest_b) || cb)) {
+        if (cb) {
+            kb = vb;
+            rest_b = EX_NONE;
+        }
+        double ratio = ka / kb;
+        if (ka == kb) return rest_b == EX_NONE ? rest_a : ex_div(pool, rest_a, rest_b);
+        if (isfinite(ratio) && ratio != 0 && ratio * kb == ka && ratio == floor(ratio))
+            return ex_mul(pool, ex_const(pool, ratio),
+                          rest_b == EX_NONE ? rest_a : ex_div(pool, rest_a, rest_b));
+    }
     return intern(pool, EX_DIV, a, b, -1, 0.0);
 }
 

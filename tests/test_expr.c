@@ -275,6 +275,20 @@ static void test_simplify(void)
     ExNode minus_one = ex_const(pool, -1), three = ex_const(pool, 3);
     ExNode inf = ex_const(pool, INFINITY);
 
+    /* Constant factors: exact cancellation only, so no value changes by rounding. */
+    {
+        ExNode two_x = ex_mul(pool, two, x), two_y = ex_mul(pool, two, y);
+        CHECK(ex_div(pool, two_x, two_y) == ex_div(pool, x, y));       /* (2x)/(2y) = x/y */
+        CHECK(ex_div(pool, two_x, two) == x);                          /* (2x)/2 = x */
+        CHECK(ex_mul(pool, three, two_x) == ex_mul(pool, ex_const(pool, 6), x)); /* 3(2x) = 6x */
+        ExNode four_x = ex_mul(pool, ex_const(pool, 4), x);
+        CHECK(ex_div(pool, four_x, two_y) == ex_mul(pool, two, ex_div(pool, x, y)));
+        /* 2x/(3y): the ratio 2/3 is not exact, the quotient stays as written */
+        ExNode kept = ex_div(pool, two_x, ex_mul(pool, three, y));
+        CHECK(ex_node(pool, kept)->op == EX_DIV && ex_node(pool, kept)->a == two_x);
+        CHECK(ex_node(pool, ex_div(pool, x, two))->op == EX_DIV); /* x/2 is not 0.5*x */
+    }
+
     /* Folding when the result is finite. */
     CHECK(is_const_value(pool, ex_add(pool, two, three), 5));
     CHECK(is_const_value(pool, ex_sub(pool, two, three), -1));
