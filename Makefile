@@ -1,0 +1,249 @@
+# libbond — plain GNU make.
+#
+#   make                 build/libbond.a, build/libbond.so, build/bond
+#   make demo            install missing Debian packages, build, run the bundled models
+#   make check           install missing Debian packages, build and run the test suite
+#   make check-sanitize  the same suite built with AddressSanitizer and UBSan (build/asan/)
+#   make valgrind        the test suite under valgrind
+#   make install         PREFIX=/usr/local, DESTDIR honoured; make uninstall undoes it
+#   make schema          regenerate docs/bondgraph.rng from `build/bond schema`
+#   make bench           build bench/*.c into build/bench/ and run them (or bench/run)
+#   make clean
+#
+# WERROR=1 (the default, and what CI uses) turns warnings into errors; WERROR=0 does not.
+
+VERSION := $(shell sed -n 's/.*define BG_VERSION "\(.*\)".*/\1/p' libbond/bond.h)
+SOVERSION := $(firstword $(subst ., ,$(VERSION)))
+
+PREFIX ?= /usr/local
+BINDIR ?= $(PREFIX)/bin
+LIBDIR ?= $(PREFIX)/lib
+INCLUDEDIR ?= $(PREFIX)/include
+MANDIR ?= $(PREFIX)/share/man
+PKGCONFIGDIR ?= $(LIBDIR)/pkgconfig
+DESTDIR ?=
+
+CC ?= cc
+AR ?= ar
+INSTALL ?= install
+PKG_CONFIG ?= pkg-config
+CFLAGS ?= -O2 -g
+LDFLAGS ?=
+WERROR ?= 1
+
+BUILD := build
+
+LIB_SRC := $(wildcard libbond/*.c) $(wildcard elements/*.c) $(wildcard render/*.c)
+CLI_SRC := cli/bond.c
+TEST_SRC := tests/run.c $(wildcard tests/test_*.c)
+TEST_NAMES := $(patsubst tests/test_%.c,%,$(wildcard tests/test_*.c))
+BENCH_SRC := $(wildcard bench/*.c)
+
+# libxml2 always; Graphviz once the render stage exists.
+PKGS := libxml-2.0
+ifneq ($(wildcard render/*.c),)
+PKGS += libcgraph libgvc
+endif
+
+# Evaluated once, on first use (not at parse time): `make deps` must work before pkg-config
+# and the -dev packages are installed.
+PKG_CFLAGS = $(eval PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(PKGS) 2>/dev/null))$(PKG_CFLAGS)
+PKG_LIBS = $(eval PKG_LIBS := $(shell $(PKG_CONFIG) --libs $(PKGS) 2>/dev/null))$(PKG_LIBS)
+
+# Debian ships no .pc files for SUNDIALS: by library name. KLU's headers are in suitesparse/.
+SUNDIALS_CFLAGS := -I/usr/include/suitesparse
+SUNDIALS_LIBS := -lsundials_ida -lsundials_nvecserial -lsundials_sunmatrixdense \
+	-lsundials_sunlinsoldense -lsundials_sunmatrixsparse -lsundials_sunlinsolklu -lklu
+
+WARNINGS := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
+ifeq ($(WERROR),1)
+WARNINGS += -Werror
+endif
+
+# C11 plus POSIX.1-2008 (clock_gettime, isatty, mkdtemp, popen for the CLI, tests and benches).
+BASE_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L $(WARNINGS) $(PKG_CFLAGS) $(SUNDIALS_CFLAGS) \
+	-MMD -MP
+LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) -lm
+TEST_INCLUDES := -Itests -Ilibbond -I$(BUILD)/tests
+# Every tests/test_NAME.c sees the prototypes of all suites (-Wmissing-prototypes).
+TEST_SUITE_DECLS := -include $(BUILD)/tests/suite_decls.h
+
+SANITIZE := -fsanitize=address,undefined -fno-omit-frame-pointer
+SAN_CFLAGS := -O1 -g
+SAN_ENV := ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+
+LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
+PIC_OBJ := $(LIB_SRC:%.c=$(BUILD)/pic/%.o)
+CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
+TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/obj/%.o)
+SAN_LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/asan/obj/%.o)
+BENCH_OBJ := $(BENCH_SRC:%.c=$(BUILD)/obj/%.o)
+BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
+
+STATIC_LIB := $(BUILD)/libbond.a
+SHARED_LIB := $(BUILD)/libbond.so
+CLI := $(BUILD)/bond
+TEST_RUN := $(BUILD)/tests/run
+SUITES_H := $(BUILD)/tests/suites.h
+SUITE_DECLS_H := $(BUILD)/tests/suite_decls.h
+
+# The models `make demo` runs: top-level runnable graphs only (skipped while missing).
+DEMO_MODELS ?= graphs/fig2.xml
+DEMO_T ?= 20
+
+# The test runner finds the repository and the CLI through these.
+TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1)
+
+.PHONY: all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install \
+	uninstall clean bench schema FORCE
+.DEFAULT_GOAL := all
+.SECONDARY: $(BENCH_OBJ)
+
+all: lib $(CLI)
+lib: $(STATIC_LIB) $(SHARED_LIB)
+
+# ---- Packages ------------------------------------------------------------------------------
+# scripts/deps.sh holds the list (CI installs the same one). Silent and fast when complete.
+deps:
+	@sh scripts/deps.sh
+
+# demo and check first ensure the packages, then build in a fresh make so that pkg-config is
+# asked only once the packages are there.
+demo: deps
+	@$(MAKE) --no-print-directory all
+	@sh scripts/demo.sh $(CLI) $(BUILD)/demo $(DEMO_T) $(DEMO_MODELS)
+
+check: deps
+	@$(MAKE) --no-print-directory check-run
+
+check-run: $(TEST_RUN) $(CLI)
+	$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
+
+check-sanitize: deps
+	@$(MAKE) --no-print-directory check-sanitize-run
+
+check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond
+	$(SAN_ENV) $(call TEST_ENV,$(BUILD)/asan/bond) ./$(BUILD)/asan/run
+
+valgrind:
+	@sh scripts/deps.sh valgrind
+	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI)
+	$(call TEST_ENV,$(CLI)) valgrind --error-exitcode=1 --leak-check=full -q ./$(TEST_RUN)
+
+# Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
+# (otherwise each runs with its defaults).
+bench: all $(BENCH_BIN)
+	@if [ -x bench/run ]; then bench/run; \
+	elif [ -n "$(BENCH_BIN)" ]; then for b in $(BENCH_BIN); do echo "== $$b"; ./$$b || exit 1; done; \
+	else echo "bench: no benchmarks yet"; fi
+
+# docs/bondgraph.rng is a copy of the schema the loader validates against.
+schema: docs/bondgraph.rng
+docs/bondgraph.rng: $(CLI)
+	./$(CLI) schema > $@.tmp && mv $@.tmp $@
+
+# ---- Objects --------------------------------------------------------------------------------
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(BASE_CFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/pic/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(BASE_CFLAGS) $(CFLAGS) -fPIC -c $< -o $@
+
+$(BUILD)/asan/obj/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -c $< -o $@
+
+$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond
+$(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
+$(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)
+$(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): $(SUITE_DECLS_H)
+
+# One SUITE(name) line per tests/test_NAME.c, and the prototypes of the suite functions;
+# each rewritten only when the list changes.
+$(SUITES_H): FORCE
+	@mkdir -p $(@D)
+	@printf '%s\n' $(foreach name,$(TEST_NAMES),'SUITE($(name))') > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+$(SUITE_DECLS_H): FORCE
+	@mkdir -p $(@D)
+	@printf '%s\n' $(foreach name,$(TEST_NAMES),'void suite_$(name)(void);') > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+$(BUILD)/obj/tests/run.o $(BUILD)/asan/obj/tests/run.o: $(SUITES_H)
+
+# ---- Libraries and programs -----------------------------------------------------------------
+$(STATIC_LIB): $(LIB_OBJ)
+	@mkdir -p $(@D)
+	rm -f $@
+	$(AR) rcs $@ $^
+
+$(SHARED_LIB): $(PIC_OBJ)
+	@mkdir -p $(@D)
+	$(CC) -shared -Wl,-soname,libbond.so.$(SOVERSION) -Wl,--no-undefined $(LDFLAGS) -o $@ $^ \
+	    $(LIBS)
+
+$(CLI): $(CLI_OBJ) $(STATIC_LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+
+$(TEST_RUN): $(TEST_OBJ) $(STATIC_LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+
+$(BUILD)/bench/%: $(BUILD)/obj/bench/%.o $(STATIC_LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+
+$(BUILD)/asan/libbond.a: $(SAN_LIB_OBJ)
+	rm -f $@
+	$(AR) rcs $@ $^
+
+$(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond.a
+	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
+
+$(BUILD)/asan/run: $(SAN_TEST_OBJ) $(BUILD)/asan/libbond.a
+	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
+
+# ---- Install --------------------------------------------------------------------------------
+# The header goes to include/libbond/bond.h; libbond.pc adds -I$(includedir)/libbond, so
+# programs write #include <bond.h> (or <libbond/bond.h> without pkg-config).
+PC_REQUIRES := $(PKGS)
+# A directory under the prefix is written relative to ${prefix} in libbond.pc.
+PC_DIR = $(patsubst $(PREFIX)/%,$${prefix}/%,$(1))
+
+$(BUILD)/libbond.pc: libbond.pc.in FORCE
+	@mkdir -p $(@D)
+	@sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@LIBDIR@|$(call PC_DIR,$(LIBDIR))|g' \
+	    -e 's|@INCLUDEDIR@|$(call PC_DIR,$(INCLUDEDIR))|g' -e 's|@VERSION@|$(VERSION)|g' \
+	    -e 's|@REQUIRES_PRIVATE@|$(PC_REQUIRES)|g' \
+	    -e 's|@LIBS_PRIVATE@|$(SUNDIALS_LIBS) -lm|g' libbond.pc.in > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+
+install: all $(BUILD)/libbond.pc
+	$(INSTALL) -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR)/libbond \
+	    $(DESTDIR)$(PKGCONFIGDIR) $(DESTDIR)$(MANDIR)/man1
+	$(INSTALL) -m 755 $(CLI) $(DESTDIR)$(BINDIR)/bond
+	$(INSTALL) -m 644 $(STATIC_LIB) $(DESTDIR)$(LIBDIR)/libbond.a
+	$(INSTALL) -m 755 $(SHARED_LIB) $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION)
+	ln -sf libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION)
+	ln -sf libbond.so.$(SOVERSION) $(DESTDIR)$(LIBDIR)/libbond.so
+	$(INSTALL) -m 644 libbond/bond.h $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h
+	$(INSTALL) -m 644 $(BUILD)/libbond.pc $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc
+	$(INSTALL) -m 644 docs/bond.1 $(DESTDIR)$(MANDIR)/man1/bond.1
+
+uninstall:
+	rm -f $(DESTDIR)$(BINDIR)/bond $(DESTDIR)$(LIBDIR)/libbond.a \
+	    $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION) \
+	    $(DESTDIR)$(LIBDIR)/libbond.so $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h \
+	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(MANDIR)/man1/bond.1
+	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond 2>/dev/null
+
+clean:
+	rm -rf $(BUILD)
+
+FORCE:
+
+-include $(patsubst %.o,%.d,$(LIB_OBJ) $(PIC_OBJ) $(CLI_OBJ) $(TEST_OBJ) $(BENCH_OBJ) \
+	$(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_TEST_OBJ))

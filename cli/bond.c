@@ -1,0 +1,796 @@
+/* bond: the command-line face of libbond. It loads a bond-graph file and runs the stages the
+ * command asks for (check, equations, simulate), or prints the schema of the file format.
+ *
+ * This is the only part of the toolkit that prints or exits. Diagnostics collected by the
+ * library go to stderr as "file:line: error: message [stage]"; results go to stdout or to the
+ * -o file. Exit status: 0 success, 1 bad input (the file, the model, a solver failure, an
+ * unwritable output), 2 bad usage (unknown option, missing or malformed argument). */
+#define _POSIX_C_SOURCE 200809L
+
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "bond.h"
+
+enum { EXIT_OK = 0, EXIT_INPUT = 1, EXIT_USAGE = 2 };
+/* Returned by argument parsers after printing a help text: the command then exits 0. */
+enum { HELP_SHOWN = -1 };
+
+#if defined(__GNUC__)
+#define PRINTF_LIKE(f, a) __attribute__((format(printf, f, a)))
+#else
+#define PRINTF_LIKE(f, a)
+#endif
+
+/* ---- Usage texts --------------------------------------------------------------------------- */
+
+static const char main_usage[] =
+    "Usage: bond COMMAND [OPTION]... [FILE]\n"
+    "       bond --help | --version\n"
+    "\n"
+    "Checks, derives the equations of and simulates bond graphs written in XML\n"
+    "(the format: docs/format.md, or `bond schema`).\n"
+    "\n"
+    "Commands:\n"
+    "  check FILE            assign causality; report states, derivative causality,\n"
+    "                        algebraic loops and conflicts\n"
+    "  equations FILE        print the state equations (--latex for LaTeX)\n"
+    "  simulate FILE -t T    simulate from t = 0 to T and write CSV\n"
+    "  schema                print the RELAX NG schema of the file format\n"
+    "  help [COMMAND]        show this help, or the help of COMMAND\n"
+    "\n"
+    "FILE may be - for standard input. Run 'bond COMMAND --help' for a command's options.\n"
+    "Exit status: 0 success, 1 bad input (file, model or solver failure), 2 bad usage.\n";
+
+static const char check_usage[] =
+    "Usage: bond check FILE\n"
+    "\n"
+    "Loads FILE, assigns causality and builds the state equations. Prints the causality\n"
+    "report (states, storage elements in derivative causality, algebraic loops, conflicts)\n"
+    "on stdout and every diagnostic on stderr as \"file:line: error: message [stage]\".\n"
+    "\n"
+    "Options:\n"
+    "  -h, --help    show this help\n"
+    "\n"
+    "Exit status: 0 when there is no error, 1 when there is one, 2 on bad usage.\n";
+
+static const char equations_usage[] =
+    "Usage: bond equations FILE [--latex]\n"
+    "\n"
+    "Loads FILE, assigns causality and prints the state equations: one line per state\n"
+    "derivative, then one per output.\n"
+    "\n"
+    "Options:\n"
+    "      --latex   print LaTeX instead of plain text\n"
+    "  -h, --help    show this help\n"
+    "\n"
+    "Exit status: 0 success, 1 bad input, 2 bad usage.\n";
+
+static const char simulate_usage[] =
+    "Usage: bond simulate FILE -t T [OPTION]...\n"
+    "\n"
+    "Simulates FILE from t = 0 to T with IDA (SUNDIALS) and writes CSV: a header of column\n"
+    "names (t, the states, the signals and outputs, H), then one row per output time, each\n"
+    "number with 17 significant digits. Rows are written as they come, so a run that fails\n"
+    "part way leaves a valid CSV up to the failure.\n"
+    "\n"
+    "Options:\n"
+    "  -t, --t-end T            end time (required, > 0)\n"
+    "      --dt DT              output interval (> 0; default T/100)\n"
+    "  -p, --param NAME=VALUE   set parameter NAME to the number VALUE (repeatable)\n"
+    "      --init STATE=VALUE   set the initial value of state STATE (repeatable)\n"
+    "      --rtol R             relative tolerance (> 0; default 1e-8)\n"
+    "      --atol A             absolute tolerance (> 0; default 1e-10)\n"
+    "      --linear-solver S    auto, dense or klu (default auto)\n"
+    "  -o, --output FILE        write the CSV to FILE instead of stdout\n"
+    "  -q, --quiet              no progress line on stderr\n"
+    "      --stats              print the solver's counters on stderr at the end\n"
+    "  -h, --help               show this help\n"
+    "\n"
+    "A progress line is shown when stderr is a terminal (and the CSV does not go to it).\n"
+    "Exit status: 0 success, 1 bad input or solver failure, 2 bad usage.\n";
+
+static const char schema_usage[] =
+    "Usage: bond schema\n"
+    "\n"
+    "Prints the RELAX NG schema that the loader validates bond-graph files against\n"
+    "(docs/bondgraph.rng is a copy).\n"
+    "\n"
+    "Options:\n"
+    "  -h, --help    show this help\n";
+
+/* ---- Messages ------------------------------------------------------------------------------ */
+
+static void message(const char *fmt, ...) PRINTF_LIKE(1, 2);
+static int usage_error(const char *command, const char *fmt, ...) PRINTF_LIKE(2, 3);
+
+static void message(const char *fmt, ...)
+{
+    va_list args;
+    fputs("bond: ", stderr);
+    va_start(args, fmt);
+    vfprintf(stderr, fmt, args);
+    va_end(args);
+    fputc('\n', stderr);
+}
+
+/* Reports bad usage of a command and returns the usage exit status. */
+static int usage_error(const char *command, const char *fmt, ...)
+{
+    va_list args;
+    fprintf(stderr, "bond %s: ", command);
+    va_start(args, fmt);
+    vfprintf(stderr, fmt, args);
+    va_end(args);
+    fprintf(stderr, "\nTry 'bond %s --help'.\n", command);
+    return EXIT_USAGE;
+}
+
+static void print_diags(const BgDiags *diags)
+{
+    char line[1024];
+    for (int i = 0; i < bg_diags_count(diags); i++) {
+        const BgDiag *diag = bg_diags_get(diags, i);
+        int length = bg_diag_format(diag, line, sizeof line);
+        if (length < 0) continue;
+        if ((size_t)length < sizeof line) {
+            fprintf(stderr, "%s\n", line);
+            continue;
+        }
+        char *long_line = malloc((size_t)length + 1);
+        if (long_line) {
+            bg_diag_format(diag, long_line, (size_t)length + 1);
+            fprintf(stderr, "%s\n", long_line);
+            free(long_line);
+        } else {
+            fprintf(stderr, "%s...\n", line);
+        }
+    }
+}
+
+/* Prints the diagnostics; when a stage failed without saying why, says so in general terms. */
+static void print_failure(const BgDiags *diags, const char *file, const char *what)
+{
+    print_diags(diags);
+    if (bg_diags_errors(diags) == 0) message("%s: %s failed", file, what);
+}
+
+/* Flushes stdout and reports a write error (a full disk, a closed pipe) as bad input. */
+static int finish_stdout(int status)
+{
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        message("cannot write standard output: %s", strerror(errno));
+        return EXIT_INPUT;
+    }
+    return status;
+}
+
+/* ---- Option parsing ------------------------------------------------------------------------ */
+
+typedef struct {
+    int key;         /* returned by next_option */
+    char short_name; /* 0 if none */
+    const char *long_name;
+    int takes_value;
+} OptionSpec;
+
+typedef struct {
+    const char *command;
+    int argc;
+    char **argv;
+    int next;          /* index of the next argument */
+    int operands_only; /* after "--" */
+} Parser;
+
+enum { OPT_END = -1, OPT_OPERAND = 0, OPT_BAD = -2 };
+
+/* Returns the key of the next option (its value in *value when it takes one), OPT_OPERAND
+ * with the operand in *value, OPT_END after the last argument, or OPT_BAD after printing a
+ * usage error. Long options take "--name VALUE" or "--name=VALUE"; short ones "-x VALUE" or
+ * "-xVALUE". */
+static int next_option(Parser *parser, const OptionSpec *specs, const char **value)
+{
+    *value = NULL;
+    if (parser->next >= parser->argc) return OPT_END;
+    const char *arg = parser->argv[parser->next++];
+    if (parser->operands_only || arg[0] != '-' || arg[1] == '\0') {
+        *value = arg;
+        return OPT_OPERAND;
+    }
+    if (strcmp(arg, "--") == 0) {
+        parser->operands_only = 1;
+        return next_option(parser, specs, value);
+    }
+
+    const OptionSpec *spec = NULL;
+    const char *inline_value = NULL;
+    if (arg[1] == '-') {
+        const char *name = arg + 2;
+        size_t length = strcspn(name, "=");
+        for (const OptionSpec *s = specs; s->key; s++)
+            if (s->long_name && strlen(s->long_name) == length &&
+                strncmp(s->long_name, name, length) == 0)
+                spec = s;
+        if (spec && name[length] == '=') {
+            if (!spec->takes_value) {
+                usage_error(parser->command, "option '--%s' takes no value", spec->long_name);
+                return OPT_BAD;
+            }
+            inline_value = name + length + 1;
+        }
+    } else {
+        for (const OptionSpec *s = specs; s->key; s++)
+            if (s->short_name && s->short_name == arg[1]) spec = s;
+        if (spec && arg[2] != '\0') {
+            if (!spec->takes_value)
+                spec = NULL; /* "-qx": not an option we know */
+            else
+                inline_value = arg + 2;
+        }
+    }
+    if (!spec) {
+        usage_error(parser->command, "unknown option '%s'", arg);
+        return OPT_BAD;
+    }
+    if (spec->takes_value) {
+        if (!inline_value) {
+            if (parser->next >= parser->argc) {
+                usage_error(parser->command, "option '%s' needs a value", arg);
+                return OPT_BAD;
+            }
+            inline_value = parser->argv[parser->next++];
+        }
+        *value = inline_value;
+    }
+    return spec->key;
+}
+
+/* Parses a whole, finite number (no leading blanks, nothing after it). 0 or -1. */
+static int parse_number(const char *text, double *number)
+{
+    if (!*text || isspace((unsigned char)*text)) return -1;
+    char *end;
+    errno = 0;
+    double parsed = strtod(text, &end);
+    if (*end != '\0' || !isfinite(parsed)) return -1;
+    *number = parsed;
+    return 0;
+}
+
+/* A number option that must be > 0. Returns 0, or the usage exit status after the message. */
+static int parse_positive(const char *command, const char *option, const char *text, double *number)
+{
+    if (parse_number(text, number) < 0)
+        return usage_error(command, "%s: '%s' is not a number", option, text);
+    if (!(*number > 0)) return usage_error(command, "%s: '%s' must be > 0", option, text);
+    return 0;
+}
+
+/* NAME=VALUE overrides, with their names copied. */
+typedef struct {
+    BgSetting *items;
+    int count;
+} Settings;
+
+static void settings_free(Settings *settings)
+{
+    for (int i = 0; i < settings->count; i++) free((char *)settings->items[i].name);
+    free(settings->items);
+    settings->items = NULL;
+    settings->count = 0;
+}
+
+/* Adds "NAME=VALUE" (items has room: the caller sized it by the argument count). Returns 0,
+ * EXIT_USAGE after a usage message, or EXIT_INPUT when out of memory. */
+static int settings_add(Settings *settings, const char *command, const char *option,
+                        const char *text)
+{
+    const char *equals = strchr(text, '=');
+    if (!equals || equals == text)
+        return usage_error(command, "%s: expected NAME=VALUE, got '%s'", option, text);
+    double value;
+    if (parse_number(equals + 1, &value) < 0)
+        return usage_error(command, "%s: '%s' is not a number in '%s'", option, equals + 1, text);
+    size_t length = (size_t)(equals - text);
+    char *name = malloc(length + 1);
+    if (!name) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    memcpy(name, text, length);
+    name[length] = '\0';
+    settings->items[settings->count].name = name;
+    settings->items[settings->count].value = value;
+    settings->count++;
+    return 0;
+}
+
+/* ---- Loading ------------------------------------------------------------------------------- */
+
+/* Loads path, or standard input when path is "-". NULL with the reasons in diags (or printed,
+ * for a failure to read standard input). */
+static BgGraph *load_graph(const char *path, BgDiags *diags)
+{
+    if (strcmp(path, "-") != 0) return bg_graph_load(path, diags);
+
+    size_t length = 0, capacity = 65536;
+    char *text = malloc(capacity);
+    while (text) {
+        length += fread(text + length, 1, capacity - length, stdin);
+        if (length < capacity) break;
+        char *grown = capacity <= SIZE_MAX / 2 ? realloc(text, capacity * 2) : NULL;
+        if (!grown) {
+            free(text);
+            text = NULL;
+            break;
+        }
+        text = grown;
+        capacity *= 2;
+    }
+    if (!text || ferror(stdin)) {
+        message(text ? "cannot read standard input: %s" : "out of memory", strerror(errno));
+        free(text);
+        return NULL;
+    }
+    BgGraph *graph = bg_graph_load_memory(text, length, "<stdin>", diags);
+    free(text);
+    return graph;
+}
+
+static const char *display_name(const char *path)
+{
+    return strcmp(path, "-") == 0 ? "<stdin>" : path;
+}
+
+/* Parses the arguments of a command that takes FILE and flags only. Returns 0 with *path
+ * set, HELP_SHOWN, or an exit status. */
+static int parse_file_command(int argc, char **argv, const char *usage, const OptionSpec *specs,
+                              int *latex, const char **path)
+{
+    Parser parser = {argv[0], argc, argv, 1, 0};
+    const char *value;
+    int key;
+    *path = NULL;
+    while ((key = next_option(&parser, specs, &value)) != OPT_END) {
+        switch (key) {
+        case OPT_BAD: return EXIT_USAGE;
+        case 'h': fputs(usage, stdout); return finish_stdout(EXIT_OK) ? EXIT_INPUT : HELP_SHOWN;
+        case 'L':
+            if (latex) *latex = 1;
+            break;
+        case OPT_OPERAND:
+            if (*path) return usage_error(argv[0], "unexpected argument '%s'", value);
+            *path = value;
+            break;
+        }
+    }
+    if (!*path) return usage_error(argv[0], "missing FILE");
+    return 0;
+}
+
+/* ---- check --------------------------------------------------------------------------------- */
+
+static int cmd_check(int argc, char **argv)
+{
+    static const OptionSpec specs[] = {{'h', 'h', "help", 0}, {0, 0, NULL, 0}};
+    const char *path;
+    int status = parse_file_command(argc, argv, check_usage, specs, NULL, &path);
+    if (status) return status == HELP_SHOWN ? EXIT_OK : status;
+
+    BgDiags *diags = bg_diags_new();
+    if (!diags) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    int failed = 1;
+    BgGraph *graph = load_graph(path, diags);
+    if (graph) {
+        BgStatus causality = bg_graph_assign_causality(graph, diags);
+        char *report = bg_graph_causality_report(graph);
+        if (report) {
+            fputs(report, stdout);
+            if (*report && report[strlen(report) - 1] != '\n') fputc('\n', stdout);
+            bg_free(report);
+        } else {
+            message("out of memory");
+        }
+        /* With causal problems the equations cannot be built: asking would only repeat them. */
+        if (causality == BG_OK) {
+            BgSystem *system = bg_system_build(graph, diags);
+            failed = !system || !report;
+            bg_system_free(system);
+        }
+    }
+    if (failed)
+        print_failure(diags, display_name(path), "check");
+    else
+        print_diags(diags);
+    if (bg_diags_errors(diags) > 0) failed = 1;
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    return finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+}
+
+/* ---- equations ----------------------------------------------------------------------------- */
+
+static int cmd_equations(int argc, char **argv)
+{
+    static const OptionSpec specs[] = {
+        {'h', 'h', "help", 0}, {'L', 0, "latex", 0}, {0, 0, NULL, 0}};
+    const char *path;
+    int latex = 0;
+    int status = parse_file_command(argc, argv, equations_usage, specs, &latex, &path);
+    if (status) return status == HELP_SHOWN ? EXIT_OK : status;
+
+    BgDiags *diags = bg_diags_new();
+    if (!diags) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    int failed = 1;
+    BgGraph *graph = load_graph(path, diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    if (system) {
+        char *text = bg_system_print(system, latex);
+        if (text) {
+            fputs(text, stdout);
+            if (*text && text[strlen(text) - 1] != '\n') fputc('\n', stdout);
+            bg_free(text);
+            failed = 0;
+        } else {
+            message("out of memory");
+        }
+    }
+    if (failed)
+        print_failure(diags, display_name(path), "equations");
+    else
+        print_diags(diags);
+    if (bg_diags_errors(diags) > 0) failed = 1;
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    return finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+}
+
+/* ---- simulate ------------------------------------------------------------------------------ */
+
+/* What the row and progress callbacks of one run share. */
+typedef struct {
+    FILE *out;
+    const char *out_name; /* for messages */
+    int write_errno;      /* nonzero once a write failed */
+    int show_progress;
+    struct timespec last_progress;
+    int progress_width; /* characters of the progress line now on screen; 0 if none */
+} RunOutput;
+
+static int write_row(void *user, const double *row, int n_columns)
+{
+    RunOutput *run = user;
+    for (int i = 0; i < n_columns; i++) fprintf(run->out, i ? ",%.17g" : "%.17g", row[i]);
+    fputc('\n', run->out);
+    /* Flushed row by row: a run that fails later leaves every row so far in the file. */
+    if (fflush(run->out) != 0 || ferror(run->out)) {
+        run->write_errno = errno ? errno : EIO;
+        return 1;
+    }
+    return 0;
+}
+
+static double seconds_between(const struct timespec *from, const struct timespec *to)
+{
+    return (double)(to->tv_sec - from->tv_sec) + (double)(to->tv_nsec - from->tv_nsec) * 1e-9;
+}
+
+static void show_progress(void *user, double t, double t_end)
+{
+    RunOutput *run = user;
+    if (!run->show_progress) return;
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if (seconds_between(&run->last_progress, &now) < 0.1) return; /* at most ~10 a second */
+    run->last_progress = now;
+    char text[96];
+    int width = snprintf(text, sizeof text, "t = %.6g / %g", t, t_end);
+    if (width < 0) return;
+    if (width >= (int)sizeof text) width = (int)sizeof text - 1;
+    int pad = run->progress_width > width ? run->progress_width - width : 0;
+    fprintf(stderr, "\r%s%*s", text, pad, "");
+    run->progress_width = width + pad;
+}
+
+static void clear_progress(RunOutput *run)
+{
+    if (run->progress_width > 0) fprintf(stderr, "\r%*s\r", run->progress_width, "");
+    run->progress_width = 0;
+}
+
+static void print_stats(const BgSimStats *stats)
+{
+    fprintf(stderr,
+            "t reached             %.17g\n"
+            "rows                  %ld\n"
+            "steps                 %ld\n"
+            "residual evaluations  %ld\n"
+            "Jacobian evaluations  %ld\n"
+            "error test failures   %ld\n"
+            "convergence failures  %ld\n",
+            stats->t_reached, stats->rows, stats->steps, stats->residual_evals,
+            stats->jacobian_evals, stats->error_test_failures, stats->convergence_failures);
+}
+
+typedef struct {
+    const char *path;
+    const char *output; /* NULL: stdout */
+    BgSimOptions options;
+    int have_t_end, quiet, stats;
+    Settings params, inits;
+} SimulateArgs;
+
+enum { KEY_DT = 1000, KEY_INIT, KEY_RTOL, KEY_ATOL, KEY_LINSOL, KEY_STATS };
+
+/* Returns 0, HELP_SHOWN, or an exit status. */
+static int parse_simulate(int argc, char **argv, SimulateArgs *args)
+{
+    static const OptionSpec specs[] = {
+        {'t', 't', "t-end", 1},
+        {KEY_DT, 0, "dt", 1},
+        {'p', 'p', "param", 1},
+        {KEY_INIT, 0, "init", 1},
+        {KEY_RTOL, 0, "rtol", 1},
+        {KEY_ATOL, 0, "atol", 1},
+        {KEY_LINSOL, 0, "linear-solver", 1},
+        {'o', 'o', "output", 1},
+        {'q', 'q', "quiet", 0},
+        {KEY_STATS, 0, "stats", 0},
+        {'h', 'h', "help", 0},
+        {0, 0, NULL, 0},
+    };
+    const char *command = argv[0];
+    Parser parser = {command, argc, argv, 1, 0};
+    const char *value;
+    int key, status = 0;
+    while (status == 0 && (key = next_option(&parser, specs, &value)) != OPT_END) {
+        switch (key) {
+        case OPT_BAD: return EXIT_USAGE;
+        case 'h':
+            fputs(simulate_usage, stdout);
+            return finish_stdout(EXIT_OK) ? EXIT_INPUT : HELP_SHOWN;
+        case OPT_OPERAND:
+            if (args->path) return usage_error(command, "unexpected argument '%s'", value);
+            args->path = value;
+            break;
+        case 't':
+            status = parse_positive(command, "-t", value, &args->options.t_end);
+            args->have_t_end = 1;
+            break;
+        case KEY_DT: status = parse_positive(command, "--dt", value, &args->options.dt); break;
+        case KEY_RTOL:
+            status = parse_positive(command, "--rtol", value, &args->options.rtol);
+            break;
+        case KEY_ATOL:
+            status = parse_positive(command, "--atol", value, &args->options.atol);
+            break;
+        case KEY_LINSOL:
+            if (strcmp(value, "auto") == 0)
+                args->options.linear_solver = BG_LINSOL_AUTO;
+            else if (strcmp(value, "dense") == 0)
+                args->options.linear_solver = BG_LINSOL_DENSE;
+            else if (strcmp(value, "klu") == 0)
+                args->options.linear_solver = BG_LINSOL_KLU;
+            else
+                status =
+                    usage_error(command, "--linear-solver: '%s' is not auto, dense or klu", value);
+            break;
+        case 'p': status = settings_add(&args->params, command, "-p", value); break;
+        case KEY_INIT: status = settings_add(&args->inits, command, "--init", value); break;
+        case 'o': args->output = value; break;
+        case 'q': args->quiet = 1; break;
+        case KEY_STATS: args->stats = 1; break;
+        }
+    }
+    if (status) return status;
+    if (!args->path) return usage_error(command, "missing FILE");
+    if (!args->have_t_end) return usage_error(command, "missing -t T (the end time)");
+    if (args->output && !*args->output) return usage_error(command, "-o: empty file name");
+    return 0;
+}
+
+/* Writes the header and runs the simulation into out. Returns the exit status. */
+static int run_simulation(const BgModel *model, SimulateArgs *args, FILE *out, BgDiags *diags)
+{
+    RunOutput run = {out, args->output ? args->output : "standard output", 0, 0, {0, 0}, 0};
+    /* A progress line on the terminal the CSV is written to would garble it. */
+    run.show_progress =
+        !args->quiet && isatty(STDERR_FILENO) && (args->output || !isatty(STDOUT_FILENO));
+    clock_gettime(CLOCK_MONOTONIC, &run.last_progress);
+
+    int n_columns = bg_model_n_columns(model);
+    for (int i = 0; i < n_columns; i++) {
+        const char *name = bg_model_column_name(model, i);
+        fprintf(out, "%s%s", i ? "," : "", name ? name : "?");
+    }
+    fputc('\n', out);
+    if (fflush(out) != 0 || ferror(out)) run.write_errno = errno ? errno : EIO;
+
+    BgSimStats stats;
+    memset(&stats, 0, sizeof stats);
+    BgStatus result = BG_ERR_IO;
+    if (!run.write_errno) {
+        BgSimOptions options = args->options;
+        options.on_row = write_row;
+        options.on_progress = show_progress;
+        options.user = &run;
+        result = bg_simulate(model, &options, &stats, diags);
+    }
+    clear_progress(&run);
+
+    if (run.write_errno) message("cannot write %s: %s", run.out_name, strerror(run.write_errno));
+    print_diags(diags);
+    if (result != BG_OK && !run.write_errno && bg_diags_errors(diags) == 0)
+        message("%s: simulation failed: %s", display_name(args->path), bg_status_message(result));
+    if (args->stats) print_stats(&stats);
+    int succeeded = result == BG_OK && !run.write_errno && bg_diags_errors(diags) == 0;
+    return succeeded ? EXIT_OK : EXIT_INPUT;
+}
+
+static int cmd_simulate(int argc, char **argv)
+{
+    SimulateArgs args;
+    memset(&args, 0, sizeof args);
+    bg_sim_options_init(&args.options);
+    /* Every -p and --init takes two arguments or one: argc bounds their number. */
+    args.params.items = calloc((size_t)argc, sizeof *args.params.items);
+    args.inits.items = calloc((size_t)argc, sizeof *args.inits.items);
+    if (!args.params.items || !args.inits.items) {
+        message("out of memory");
+        free(args.params.items);
+        free(args.inits.items);
+        return EXIT_INPUT;
+    }
+    int status = parse_simulate(argc, argv, &args);
+    if (status) {
+        settings_free(&args.params);
+        settings_free(&args.inits);
+        return status == HELP_SHOWN ? EXIT_OK : status;
+    }
+
+    status = EXIT_INPUT;
+    BgGraph *graph = NULL;
+    BgSystem *system = NULL;
+    BgModel *model = NULL;
+    BgDiags *diags = bg_diags_new();
+    if (!diags) {
+        message("out of memory");
+        goto done;
+    }
+    graph = load_graph(args.path, diags);
+    if (graph) system = bg_system_build(graph, diags);
+    if (system)
+        model = bg_model_compile(system, args.params.items, args.params.count, args.inits.items,
+                                 args.inits.count, diags);
+    if (!model) {
+        print_failure(diags, display_name(args.path), "loading the model");
+        goto done;
+    }
+
+    /* Written in place, not through a temporary file: a run that fails part way leaves the
+     * rows it reached. */
+    FILE *out = args.output ? fopen(args.output, "w") : stdout;
+    if (!out) {
+        message("cannot write %s: %s", args.output, strerror(errno));
+        goto done;
+    }
+    status = run_simulation(model, &args, out, diags);
+    if (out != stdout) {
+        if (fclose(out) != 0 && status == EXIT_OK) {
+            message("cannot write %s: %s", args.output, strerror(errno));
+            status = EXIT_INPUT;
+        }
+    } else {
+        status = finish_stdout(status);
+    }
+
+done:
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    settings_free(&args.params);
+    settings_free(&args.inits);
+    return status;
+}
+
+/* ---- schema -------------------------------------------------------------------------------- */
+
+static int cmd_schema(int argc, char **argv)
+{
+    static const OptionSpec specs[] = {{'h', 'h', "help", 0}, {0, 0, NULL, 0}};
+    Parser parser = {argv[0], argc, argv, 1, 0};
+    const char *value;
+    int key;
+    while ((key = next_option(&parser, specs, &value)) != OPT_END) {
+        if (key == OPT_BAD) return EXIT_USAGE;
+        if (key == 'h') {
+            fputs(schema_usage, stdout);
+            return finish_stdout(EXIT_OK);
+        }
+        return usage_error(argv[0], "unexpected argument '%s'", value);
+    }
+    char *schema = bg_schema_text();
+    if (!schema) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    fputs(schema, stdout);
+    bg_free(schema);
+    return finish_stdout(EXIT_OK);
+}
+
+/* ---- main ---------------------------------------------------------------------------------- */
+
+typedef struct {
+    const char *name;
+    const char *usage;
+    int (*run)(int argc, char **argv); /* argv[0] is the command's name */
+} Command;
+
+static const Command commands[] = {
+    {"check", check_usage, cmd_check},
+    {"equations", equations_usage, cmd_equations},
+    {"simulate", simulate_usage, cmd_simulate},
+    {"schema", schema_usage, cmd_schema},
+};
+
+static const Command *find_command(const char *name)
+{
+    for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
+        if (strcmp(commands[i].name, name) == 0) return &commands[i];
+    return NULL;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fputs(main_usage, stderr);
+        return EXIT_USAGE;
+    }
+    const char *first = argv[1];
+    if (strcmp(first, "--help") == 0 || strcmp(first, "-h") == 0) {
+        fputs(main_usage, stdout);
+        return finish_stdout(EXIT_OK);
+    }
+    if (strcmp(first, "--version") == 0 || strcmp(first, "-V") == 0) {
+        printf("bond (libbond) %s\n", BG_VERSION);
+        return finish_stdout(EXIT_OK);
+    }
+    if (strcmp(first, "help") == 0) {
+        if (argc < 3) {
+            fputs(main_usage, stdout);
+            return finish_stdout(EXIT_OK);
+        }
+        const Command *command = find_command(argv[2]);
+        if (!command) {
+            message("unknown command '%s'\nTry 'bond --help'.", argv[2]);
+            return EXIT_USAGE;
+        }
+        fputs(command->usage, stdout);
+        return finish_stdout(EXIT_OK);
+    }
+    const Command *command = find_command(first);
+    if (!command) {
+        message(first[0] == '-' ? "unknown option '%s'\nTry 'bond --help'."
+                                : "unknown command '%s'\nTry 'bond --help'.",
+                first);
+        return EXIT_USAGE;
+    }
+    return command->run(argc - 1, argv + 1);
+}

@@ -1,0 +1,48 @@
+#!/bin/sh
+# shellcheck disable=SC2086 # package lists are words: split on purpose
+# Ensures the Debian packages that building and testing libbond need. Quiet and fast when they
+# are all there. When some are missing: as root, installs them with apt-get; otherwise prints
+# the apt-get line to run and fails.
+#
+#   scripts/deps.sh [EXTRA-PACKAGE...]   check (and install) the list, plus the extras
+#   scripts/deps.sh --list               print the list (CI installs exactly this)
+set -eu
+
+# gcc and libc6-dev: with --no-install-recommends gcc alone brings no C library headers.
+# libsuitesparse-dev: klu.h and libklu.so (libsundials-dev does not pull them in).
+PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev"
+
+if [ "${1:-}" = "--list" ]; then
+    echo $PACKAGES
+    exit 0
+fi
+wanted="$PACKAGES $*"
+
+if ! command -v dpkg-query >/dev/null 2>&1; then
+    echo "deps: not a Debian system; make sure these (or their equivalents) are installed: $wanted" >&2
+    exit 0
+fi
+
+# One dpkg-query call for the whole list; unknown packages print nothing on stdout.
+# shellcheck disable=SC2016 # ${...} is dpkg-query's format, not the shell's
+installed=" $(dpkg-query -W -f='${db:Status-Abbrev} ${Package}\n' $wanted 2>/dev/null |
+              sed -n 's/^ii  *//p' | tr '\n' ' ') "
+missing=""
+for package in $wanted; do
+    case "$installed" in
+    *" $package "*) ;;
+    *) missing="$missing $package" ;;
+    esac
+done
+[ -z "$missing" ] && exit 0
+missing=${missing# }
+
+if [ "$(id -u)" -eq 0 ]; then
+    echo "deps: installing $missing" >&2
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update && apt-get install -y --no-install-recommends $missing
+else
+    echo "libbond needs Debian packages that are not installed; run:" >&2
+    echo "sudo apt-get install -y $missing"
+    exit 1
+fi

@@ -1,0 +1,486 @@
+/* The bond command seen from outside: exit codes (0 good, 1 bad input, 2 bad usage), help
+ * texts, the CSV it writes (header, numbers that round-trip, values against the analytic RC
+ * decay) and a run that fails part way (x' = x^2, x(0) = 1 blows up at t = 1), which must exit
+ * 1, say how far it got, and leave a CSV of complete rows.
+ *
+ * Runs the binary named by BG_BOND (the Makefile sets it) on small models written to a fresh
+ * directory under /tmp. */
+#define _POSIX_C_SOURCE 200809L
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "../libbond/bond.h"
+#include "harness.h"
+
+void suite_cli(void);
+
+static const char *bond_path;
+static char work_dir[64];
+static char stdout_path[128], stderr_path[128]; /* where run_bond keeps the output */
+
+/* RC decay: a C (capacitance 1, charge q, q(0) = 1) discharging through R = R1 across a
+ * 0-junction; q(t) = q(0) exp(-t / (R1 C)) and H = q^2 / 2. */
+static const char rc_model[] = "<?xml version=\"1.0\"?>\n"
+                               "<bondgraph name=\"rc\">\n"
+                               "  <parameter name=\"R1\" value=\"1\"/>\n"
+                               "  <parameter name=\"C1\" value=\"1\"/>\n"
+                               "  <zero id=\"j\"/>\n"
+                               "  <C id=\"cap\" capacitance=\"C1\" state=\"q\" init=\"1\"/>\n"
+                               "  <R id=\"res\" resistance=\"R1\"/>\n"
+                               "  <bond id=\"b1\" from=\"j\" to=\"cap\"/>\n"
+                               "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n"
+                               "</bondgraph>\n";
+
+/* The RC circuit plus an integral x' = x^2, x(0) = 1: x = 1 / (1 - t), infinite at t = 1. */
+static const char blowup_model[] = "<?xml version=\"1.0\"?>\n"
+                                   "<bondgraph name=\"blowup\">\n"
+                                   "  <zero id=\"j\"/>\n"
+                                   "  <C id=\"cap\" capacitance=\"1\" state=\"q\" init=\"1\"/>\n"
+                                   "  <R id=\"res\" resistance=\"1\"/>\n"
+                                   "  <bond id=\"b1\" from=\"j\" to=\"cap\"/>\n"
+                                   "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n"
+                                   "  <integral name=\"x\" rate=\"x^2\" init=\"1\"/>\n"
+                                   "</bondgraph>\n";
+
+/* A bond to an element that does not exist: an error at line 5. */
+static const char unknown_element_model[] = "<?xml version=\"1.0\"?>\n"
+                                            "<bondgraph name=\"bad\">\n"
+                                            "  <zero id=\"j\"/>\n"
+                                            "  <R id=\"res\" resistance=\"1\"/>\n"
+                                            "  <bond id=\"b1\" from=\"j\" to=\"I9\"/>\n"
+                                            "</bondgraph>\n";
+
+static const char malformed_model[] =
+    "<?xml version=\"1.0\"?>\n<bondgraph name=\"x\">\n<zero id=\n";
+
+/* A path in the test directory; a static buffer, 8 rotating: copy what must last. */
+static const char *in_dir(const char *name)
+{
+    static char buffers[8][256];
+    static int next;
+    char *buf = buffers[next++ % 8];
+    snprintf(buf, sizeof buffers[0], "%s/%s", work_dir, name);
+    return buf;
+}
+
+static void write_file(const char *name, const char *text)
+{
+    FILE *file = fopen(in_dir(name), "w");
+    if (!file) {
+        th_fail(__FILE__, __LINE__, "cannot write %s", in_dir(name));
+        return;
+    }
+    fputs(text, file);
+    fclose(file);
+}
+
+/* The whole file as a string (caller frees), or NULL if it cannot be read. */
+static char *read_file(const char *path)
+{
+    FILE *file = fopen(path, "rb");
+    if (!file) return NULL;
+    size_t length = 0, capacity = 4096;
+    char *text = malloc(capacity);
+    while (text) {
+        length += fread(text + length, 1, capacity - length - 1, file);
+        if (length < capacity - 1) break;
+        char *grown = realloc(text, capacity * 2);
+        if (!grown) {
+            free(text);
+            text = NULL;
+            break;
+        }
+        text = grown;
+        capacity *= 2;
+    }
+    fclose(file);
+    if (text) text[length] = '\0';
+    return text;
+}
+
+/* Output of the last run. */
+static char *out_text, *err_text;
+
+/* Runs `bond ARGS` (ARGS as the shell reads them, with standard input from input, or
+ * /dev/null); keeps its stdout and stderr in out_text and err_text. Returns the exit status,
+ * or -1 when it did not exit normally (a crash). */
+static int run_bond(const char *input, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+static int run_bond(const char *input, const char *fmt, ...)
+{
+    char args[2048], command[4096];
+    va_list list;
+    va_start(list, fmt);
+    vsnprintf(args, sizeof args, fmt, list);
+    va_end(list);
+    snprintf(command, sizeof command, "'%s' %s <'%s' >'%s' 2>'%s'", bond_path, args,
+             input ? input : "/dev/null", stdout_path, stderr_path);
+    int status = system(command);
+    free(out_text);
+    free(err_text);
+    out_text = read_file(stdout_path);
+    err_text = read_file(stderr_path);
+    if (!out_text) out_text = calloc(1, 1);
+    if (!err_text) err_text = calloc(1, 1);
+    if (status == -1 || !WIFEXITED(status)) return -1;
+    return WEXITSTATUS(status);
+}
+
+#define CHECK_EXIT(expected, ...)                                                                  \
+    do {                                                                                           \
+        int exit_code_ = run_bond(NULL, __VA_ARGS__);                                              \
+        CHECK_MSG(exit_code_ == (expected), "bond %s: exit %d, expected %d; stderr: %s",           \
+                  #__VA_ARGS__, exit_code_, (expected), err_text ? err_text : "");                 \
+    } while (0)
+
+static int contains(const char *text, const char *part)
+{
+    return text && strstr(text, part) != NULL;
+}
+
+/* ---- CSV ----------------------------------------------------------------------------------- */
+
+typedef struct {
+    int n_columns, n_rows;
+    char **names;   /* n_columns */
+    double *values; /* n_rows * n_columns */
+    int complete;   /* every row has n_columns fields, ends in '\n', and each number reads
+                       back exactly as "%.17g" prints it */
+    char problem[256];
+} Csv;
+
+static void csv_free(Csv *csv)
+{
+    for (int i = 0; i < csv->n_columns; i++) free(csv->names[i]);
+    free(csv->names);
+    free(csv->values);
+    memset(csv, 0, sizeof *csv);
+}
+
+static int csv_column(const Csv *csv, const char *name)
+{
+    for (int i = 0; i < csv->n_columns; i++)
+        if (strcmp(csv->names[i], name) == 0) return i;
+    return -1;
+}
+
+static double csv_at(const Csv *csv, int row, int column)
+{
+    return csv->values[(size_t)row * (size_t)csv->n_columns + (size_t)column];
+}
+
+/* Parses CSV text; returns 0, or -1 with the reason in csv->problem. */
+static int csv_parse(const char *text, Csv *csv)
+{
+    memset(csv, 0, sizeof *csv);
+    const char *line_end = strchr(text, '\n');
+    if (!line_end) {
+        snprintf(csv->problem, sizeof csv->problem, "no header line");
+        return -1;
+    }
+    csv->n_columns = 1;
+    for (const char *p = text; p < line_end; p++)
+        if (*p == ',') csv->n_columns++;
+    csv->names = calloc((size_t)csv->n_columns, sizeof *csv->names);
+    const char *start = text;
+    for (int i = 0; i < csv->n_columns; i++) {
+        size_t length = strcspn(start, ",\n");
+        csv->names[i] = malloc(length + 1);
+        memcpy(csv->names[i], start, length);
+        csv->names[i][length] = '\0';
+        start += length + 1;
+    }
+
+    int capacity = 16;
+    csv->values = malloc((size_t)capacity * (size_t)csv->n_columns * sizeof *csv->values);
+    csv->complete = 1;
+    for (const char *line = line_end + 1; *line; csv->n_rows++) {
+        if (csv->n_rows == capacity) {
+            capacity *= 2;
+            csv->values = realloc(csv->values,
+                                  (size_t)capacity * (size_t)csv->n_columns * sizeof *csv->values);
+        }
+        const char *p = line;
+        for (int i = 0; i < csv->n_columns; i++) {
+            char *end;
+            double value = strtod(p, &end);
+            char expected_sep = i + 1 < csv->n_columns ? ',' : '\n';
+            char printed[64];
+            snprintf(printed, sizeof printed, "%.17g", value);
+            size_t length = (size_t)(end - p);
+            if (end == p || *end != expected_sep || strlen(printed) != length ||
+                strncmp(printed, p, length) != 0) {
+                if (csv->complete)
+                    snprintf(csv->problem, sizeof csv->problem,
+                             "row %d, column %d: '%.40s' is not a %%.17g number ending in '%s'",
+                             csv->n_rows + 1, i + 1, p, expected_sep == ',' ? "," : "\\n");
+                csv->complete = 0;
+            }
+            csv->values[(size_t)csv->n_rows * (size_t)csv->n_columns + (size_t)i] = value;
+            p = *end ? end + 1 : end;
+            if (!*end && i + 1 < csv->n_columns) break;
+        }
+        const char *next = strchr(line, '\n');
+        if (!next) {
+            if (csv->complete)
+                snprintf(csv->problem, sizeof csv->problem, "row %d does not end in a newline",
+                         csv->n_rows + 1);
+            csv->complete = 0;
+            csv->n_rows++;
+            break;
+        }
+        line = next + 1;
+    }
+    return csv->complete ? 0 : -1;
+}
+
+/* ---- The checks ---------------------------------------------------------------------------- */
+
+static void check_usage(void)
+{
+    CHECK_EXIT(0, "--help");
+    CHECK_MSG(contains(out_text, "Usage: bond"), "bond --help printed: %s", out_text);
+    CHECK_EXIT(0, "--version");
+    CHECK_MSG(contains(out_text, BG_VERSION), "bond --version printed: %s", out_text);
+    static const char *const commands[] = {"check", "equations", "simulate", "schema"};
+    for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++) {
+        CHECK_EXIT(0, "%s --help", commands[i]);
+        char expected[64];
+        snprintf(expected, sizeof expected, "Usage: bond %s", commands[i]);
+        CHECK_MSG(contains(out_text, expected), "bond %s --help printed: %s", commands[i],
+                  out_text);
+        CHECK_EXIT(0, "help %s", commands[i]);
+        CHECK_MSG(contains(out_text, expected), "bond help %s printed: %s", commands[i], out_text);
+    }
+
+    const char *rc = in_dir("rc.xml");
+    CHECK_EXIT(2, "%s", "");
+    CHECK_MSG(contains(err_text, "Usage"), "bond without arguments said: %s", err_text);
+    CHECK_EXIT(2, "frobnicate");
+    CHECK_EXIT(2, "--frobnicate");
+    CHECK_EXIT(2, "check");
+    CHECK_EXIT(2, "check '%s' '%s'", rc, rc);
+    CHECK_EXIT(2, "check --bogus '%s'", rc);
+    CHECK_EXIT(2, "equations '%s' --latex=yes", rc);
+    CHECK_EXIT(2, "schema extra");
+    CHECK_EXIT(2, "simulate '%s'", rc); /* no -t */
+    CHECK_MSG(contains(err_text, "-t"), "missing -t said: %s", err_text);
+    CHECK_MSG(contains(err_text, "--help"), "a usage error should point to --help: %s", err_text);
+    CHECK_EXIT(2, "simulate -t 1"); /* no FILE */
+    CHECK_EXIT(2, "simulate '%s' -t abc", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1x", rc);
+    CHECK_EXIT(2, "simulate '%s' -t ''", rc);
+    CHECK_EXIT(2, "simulate '%s' -t inf", rc);
+    CHECK_EXIT(2, "simulate '%s' -t nan", rc);
+    CHECK_EXIT(2, "simulate '%s' -t -1", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 0", rc);
+    CHECK_EXIT(2, "simulate '%s' -t", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --dt zero", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --rtol -1e-6", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --bogus", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -p R1", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -p =2", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -p R1=two", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --init q", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --linear-solver lu", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -qx", rc);
+}
+
+static void check_bad_input(void)
+{
+    CHECK_EXIT(1, "check '%s'", in_dir("no-such-file.xml"));
+    CHECK_MSG(contains(err_text, "no-such-file.xml"), "missing file said: %s", err_text);
+    CHECK_EXIT(1, "simulate '%s' -t 1", in_dir("no-such-file.xml"));
+    CHECK_EXIT(1, "equations '%s'", in_dir("malformed.xml"));
+    CHECK_MSG(contains(err_text, "malformed.xml"), "malformed XML said: %s", err_text);
+
+    CHECK_EXIT(1, "check '%s'", in_dir("unknown.xml"));
+    char where[300];
+    snprintf(where, sizeof where, "%s:5: error:", in_dir("unknown.xml"));
+    CHECK_MSG(contains(err_text, where), "expected \"%s\" in: %s", where, err_text);
+    CHECK_MSG(contains(err_text, "I9"), "the error should name I9: %s", err_text);
+
+    /* Unknown names in overrides are errors of the input, not of usage. */
+    CHECK_EXIT(1, "simulate '%s' -t 1 -q -p nosuchparam=1", in_dir("rc.xml"));
+    CHECK_EXIT(1, "simulate '%s' -t 1 -q --init nosuchstate=1", in_dir("rc.xml"));
+    /* An output that cannot be written. */
+    CHECK_EXIT(1, "simulate '%s' -t 1 -q -o '%s'", in_dir("rc.xml"), in_dir("no-such-dir/out.csv"));
+}
+
+static void check_commands(void)
+{
+    const char *rc = in_dir("rc.xml");
+    CHECK_EXIT(0, "check '%s'", rc);
+    CHECK_MSG(*out_text != '\0', "bond check printed no causality report");
+    CHECK_EXIT(0, "equations '%s'", rc);
+    CHECK_MSG(contains(out_text, "q"), "equations do not mention the state q: %s", out_text);
+    CHECK_EXIT(0, "equations --latex '%s'", rc);
+    CHECK_MSG(*out_text != '\0', "bond equations --latex printed nothing");
+    CHECK_EXIT(0, "schema");
+    CHECK_MSG(contains(out_text, "grammar"), "bond schema printed no RELAX NG grammar");
+
+    /* FILE "-" reads standard input. */
+    int exit_code = run_bond(rc, "check -");
+    CHECK_MSG(exit_code == 0, "bond check - < rc.xml: exit %d; stderr: %s", exit_code, err_text);
+}
+
+/* Reads and parses a CSV file of the test directory; fails the check when it is not one. */
+static int load_csv(const char *text, const char *what, Csv *csv)
+{
+    if (!text) {
+        th_fail(__FILE__, __LINE__, "%s: no CSV written", what);
+        memset(csv, 0, sizeof *csv);
+        return -1;
+    }
+    int result = csv_parse(text, csv);
+    CHECK_MSG(result == 0, "%s: bad CSV: %s", what, csv->problem);
+    return result;
+}
+
+static void check_simulate(void)
+{
+    const char *rc = in_dir("rc.xml");
+    const char *csv_path = in_dir("rc.csv");
+
+    /* Stderr is not a terminal here: no progress line, and the model gives no warnings. */
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 0.1 -o '%s'", rc, csv_path);
+    CHECK_MSG(*err_text == '\0', "simulate printed on stderr: %s", err_text);
+    char *text = read_file(csv_path);
+    Csv csv;
+    if (load_csv(text, "rc.csv", &csv) == 0) {
+        CHECK(csv.n_columns >= 3);
+        CHECK_STR(csv.names[0], "t");
+        CHECK_STR(csv.names[csv.n_columns - 1], "H");
+        CHECK_MSG(strncmp(text, "t,", 2) == 0, "header does not start with \"t,\"");
+        int q = csv_column(&csv, "q"), h = csv.n_columns - 1;
+        CHECK_MSG(q > 0, "no column q");
+        CHECK_MSG(csv.n_rows == 11, "%d rows for t = 0, 0.1, ..., 1; expected 11", csv.n_rows);
+        for (int r = 0; q > 0 && r < csv.n_rows; r++) {
+            double t = csv_at(&csv, r, 0), charge = csv_at(&csv, r, q);
+            CHECK_NEAR(t, 0.1 * r, 1e-12);
+            CHECK_NEAR(charge, exp(-t), 1e-6);
+            CHECK_NEAR(csv_at(&csv, r, h), 0.5 * charge * charge, 1e-12);
+        }
+    }
+    csv_free(&csv);
+    free(text);
+
+    /* The same to stdout, with a parameter and an initial value changed: q = 2 exp(-t/2). */
+    CHECK_EXIT(0, "simulate '%s' -t 2 --dt 0.5 -p R1=2 --init q=2 --rtol 1e-10 --atol 1e-12", rc);
+    if (load_csv(out_text, "stdout", &csv) == 0) {
+        int q = csv_column(&csv, "q");
+        CHECK_MSG(q > 0 && csv.n_rows == 5, "columns: q at %d, %d rows", q, csv.n_rows);
+        for (int r = 0; q > 0 && r < csv.n_rows; r++)
+            CHECK_NEAR(csv_at(&csv, r, q), 2 * exp(-csv_at(&csv, r, 0) / 2), 1e-7);
+    }
+    csv_free(&csv);
+
+    /* Every linear solver gives the same answer. */
+    static const char *const solvers[] = {"auto", "dense", "klu"};
+    for (size_t i = 0; i < sizeof solvers / sizeof solvers[0]; i++) {
+        CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1 --linear-solver=%s", rc, solvers[i]);
+        if (load_csv(out_text, solvers[i], &csv) == 0 && csv.n_rows == 2) {
+            int q = csv_column(&csv, "q");
+            if (q > 0) CHECK_NEAR(csv_at(&csv, 1, q), exp(-1.0), 1e-6);
+        }
+        csv_free(&csv);
+    }
+
+    CHECK_EXIT(0, "simulate '%s' -t 1 -q --stats -o '%s'", rc, csv_path);
+    CHECK_MSG(contains(err_text, "steps"), "--stats printed: %s", err_text);
+}
+
+/* Finds "t = NUMBER" or "t=NUMBER" in text; returns 0 with the number, or -1. */
+static int find_time(const char *text, double *t)
+{
+    for (const char *p = text; p && (p = strchr(p, 't')) != NULL; p++) {
+        if (p > text && (p[-1] == '_' || (p[-1] >= 'a' && p[-1] <= 'z') ||
+                         (p[-1] >= 'A' && p[-1] <= 'Z') || (p[-1] >= '0' && p[-1] <= '9')))
+            continue;
+        const char *q = p + 1;
+        while (*q == ' ') q++;
+        if (*q != '=') continue;
+        q++;
+        char *end;
+        double value = strtod(q, &end);
+        if (end != q) {
+            *t = value;
+            return 0;
+        }
+    }
+    return -1;
+}
+
+static void check_failure_part_way(void)
+{
+    const char *model = in_dir("blowup.xml"), *csv_path = in_dir("blowup.csv");
+    CHECK_EXIT(1, "simulate '%s' -t 2 -o '%s'", model, csv_path);
+    CHECK_MSG(contains(err_text, "error"), "the failure printed no error: %s", err_text);
+    double t_reached = -1;
+    CHECK_MSG(find_time(err_text, &t_reached) == 0 && t_reached > 0.5 && t_reached < 1.01,
+              "the error should say the time reached (t = ... near 1): %s", err_text);
+
+    char *text = read_file(csv_path);
+    Csv csv;
+    if (load_csv(text, "blowup.csv", &csv) == 0) {
+        int x = csv_column(&csv, "x");
+        CHECK_MSG(x > 0, "no column x");
+        CHECK_MSG(csv.n_rows >= 10, "only %d rows before the blow-up", csv.n_rows);
+        double last_t = csv.n_rows ? csv_at(&csv, csv.n_rows - 1, 0) : -1;
+        CHECK_MSG(last_t < 1.01, "last row at t = %.17g, past the blow-up at 1", last_t);
+        for (int r = 1; r < csv.n_rows; r++) CHECK(csv_at(&csv, r, 0) > csv_at(&csv, r - 1, 0));
+        for (int r = 0; x > 0 && r < csv.n_rows; r++) {
+            double t = csv_at(&csv, r, 0);
+            if (t < 0.9) CHECK_NEAR(csv_at(&csv, r, x) * (1 - t), 1.0, 1e-5);
+        }
+    }
+    csv_free(&csv);
+    free(text);
+}
+
+void suite_cli(void)
+{
+    bond_path = getenv("BG_BOND");
+    if (!bond_path || !*bond_path) {
+        th_fail(__FILE__, __LINE__, "BG_BOND is not set: run the tests with `make check`");
+        return;
+    }
+    if (access(bond_path, X_OK) != 0) {
+        th_fail(__FILE__, __LINE__, "BG_BOND=%s is not an executable", bond_path);
+        return;
+    }
+    snprintf(work_dir, sizeof work_dir, "/tmp/bond-cli-XXXXXX");
+    if (!mkdtemp(work_dir)) {
+        th_fail(__FILE__, __LINE__, "cannot make a temporary directory");
+        return;
+    }
+    snprintf(stdout_path, sizeof stdout_path, "%s/stdout", work_dir);
+    snprintf(stderr_path, sizeof stderr_path, "%s/stderr", work_dir);
+    write_file("rc.xml", rc_model);
+    write_file("blowup.xml", blowup_model);
+    write_file("unknown.xml", unknown_element_model);
+    write_file("malformed.xml", malformed_model);
+
+    check_usage();
+    check_bad_input();
+    check_commands();
+    check_simulate();
+    check_failure_part_way();
+
+    free(out_text);
+    free(err_text);
+    out_text = err_text = NULL;
+    char command[128];
+    snprintf(command, sizeof command, "rm -rf '%s'", work_dir);
+    if (system(command) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
+}
