@@ -1,0 +1,154 @@
+/* The loaded graph: freeing it, the read-only accessors of bond.h, and how diagnostics and
+ * printed expressions name its variables and elements.
+ *
+ * A bond's id is stored as one block "b1\0effort(b1)\0flow(b1)\0" (load.c writes it), so that
+ * bg_var_name can return the name of a bond variable without a table or a static buffer. */
+#include <string.h>
+
+#include "internal.h"
+
+void bg_graph_free(BgGraph *graph)
+{
+    if (!graph) return;
+    for (int i = 0; i < graph->n_elements; i++) {
+        BgElement *element = &graph->elements[i];
+        bg_free(element->id);
+        bg_free(element->ports);
+        for (int k = 0; k < BG_MAX_ATTRS; k++) bg_free(element->attr_text[k]);
+    }
+    bg_free(graph->elements);
+    for (int i = 0; i < graph->n_bonds; i++) bg_free(graph->bonds[i].id);
+    bg_free(graph->bonds);
+    for (int i = 0; i < graph->n_params; i++) {
+        bg_free(graph->params[i].name);
+        bg_free(graph->params[i].unit);
+    }
+    bg_free(graph->params);
+    for (int i = 0; i < graph->n_signals; i++) bg_free(graph->signals[i].name);
+    bg_free(graph->signals);
+    for (int i = 0; i < graph->n_states; i++) bg_free(graph->states[i].name);
+    bg_free(graph->states);
+    bg_free(graph->param_order);
+    bg_free(graph->vars);
+    bg_names_free(graph->names);
+    bg_names_free(graph->element_ids);
+    bg_names_free(graph->bond_ids);
+    ex_pool_free(graph->pool);
+    bg_free(graph->name);
+    bg_free(graph->file);
+    bg_free(graph);
+}
+
+int bg_graph_n_elements(const BgGraph *graph)
+{
+    return graph ? graph->n_elements : 0;
+}
+
+static int valid_element(const BgGraph *graph, int i)
+{
+    return graph && i >= 0 && i < graph->n_elements;
+}
+
+static int valid_bond(const BgGraph *graph, int i)
+{
+    return graph && i >= 0 && i < graph->n_bonds;
+}
+
+const char *bg_graph_element_id(const BgGraph *graph, int i)
+{
+    return valid_element(graph, i) ? graph->elements[i].id : NULL;
+}
+
+const char *bg_graph_element_type(const BgGraph *graph, int i)
+{
+    return valid_element(graph, i) ? graph->elements[i].type->symbol : NULL;
+}
+
+int bg_graph_n_bonds(const BgGraph *graph)
+{
+    return graph ? graph->n_bonds : 0;
+}
+
+const char *bg_graph_bond_id(const BgGraph *graph, int i)
+{
+    return valid_bond(graph, i) ? graph->bonds[i].id : NULL;
+}
+
+int bg_graph_bond_tail(const BgGraph *graph, int i)
+{
+    return valid_bond(graph, i) ? graph->bonds[i].tail : -1;
+}
+
+int bg_graph_bond_head(const BgGraph *graph, int i)
+{
+    return valid_bond(graph, i) ? graph->bonds[i].head : -1;
+}
+
+int bg_graph_find_bond(const BgGraph *graph, const char *id)
+{
+    if (!graph || !id) return -1;
+    int index = bg_names_get(graph->bond_ids, id);
+    return index >= 0 ? index : -1;
+}
+
+int bg_graph_find_element(const BgGraph *graph, const char *id)
+{
+    if (!graph || !id) return -1;
+    int index = bg_names_get(graph->element_ids, id);
+    return index >= 0 ? index : -1;
+}
+
+BgStroke bg_graph_bond_stroke(const BgGraph *graph, int bond)
+{
+    return valid_bond(graph, bond) ? (BgStroke)graph->bonds[bond].stroke : BG_STROKE_NONE;
+}
+
+int bg_graph_element_derivative(const BgGraph *graph, int element)
+{
+    return valid_element(graph, element) && graph->elements[element].state >= 0 &&
+           graph->elements[element].derivative;
+}
+
+/* The names that follow the id in a bond's block: effort first, then flow. */
+static const char *bond_var_name(const BgBond *bond, int flow)
+{
+    const char *name = bond->id + strlen(bond->id) + 1;
+    return flow ? name + strlen(name) + 1 : name;
+}
+
+const char *bg_var_name(const BgGraph *graph, int var)
+{
+    if (!graph || var < 0 || var >= graph->n_vars) return "?";
+    const BgVar *v = &graph->vars[var];
+    switch (v->kind) {
+    case BG_VAR_TIME: return "t";
+    case BG_VAR_PARAM: return graph->params[v->index].name;
+    case BG_VAR_STATE: return graph->states[v->index].name;
+    case BG_VAR_SIGNAL: return graph->signals[v->index].name;
+    case BG_VAR_EFFORT: return bond_var_name(&graph->bonds[v->index], 0);
+    case BG_VAR_FLOW: return bond_var_name(&graph->bonds[v->index], 1);
+    case BG_VAR_PORT_EFFORT: return "e";
+    case BG_VAR_PORT_FLOW: return "f";
+    }
+    return "?";
+}
+
+const char *bg_var_name_fn(void *graph, int var)
+{
+    return bg_var_name(graph, var);
+}
+
+const char *bg_element_label(const BgElement *element, char *buf, size_t size)
+{
+    if (!buf || size == 0) return "";
+    const char *kind = "element";
+    if (element && element->type) {
+        kind = element->type->symbol;
+        if (strcmp(element->type->xml_name, "zero") == 0)
+            kind = "0-junction";
+        else if (strcmp(element->type->xml_name, "one") == 0)
+            kind = "1-junction";
+    }
+    snprintf(buf, size, "%s '%s'", kind, element && element->id ? element->id : "?");
+    return buf;
+}

@@ -1,0 +1,3 @@
+<!-- expect: 2: DTDs and entities are not allowed -->
+<!DOCTYPE bondgraph SYSTEM "http://example.com/bondgraph.dtd">
+<bondgraph/>

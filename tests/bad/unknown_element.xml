@@ -1,0 +1,6 @@
+<!-- expect: 4: unknown element type 'Q' (known: Se, Sf, MSe, MSf, I, C, R, TF, GY, MTF, MGY, zero, one, parameter, signal, output, integral, bond) -->
+<bondgraph>
+  <Se id="u1" effort="1"/>
+  <Q id="q1"/>
+  <bond id="b1" from="u1" to="q1"/>
+</bondgraph>
