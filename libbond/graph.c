@@ -13,6 +13,7 @@ void bg_graph_free(BgGraph *graph)
     for (int i = 0; i < graph->n_elements; i++) {
         BgElement *element = &graph->elements[i];
         bg_free(element->id);
+        bg_free(element->label);
         bg_free(element->ports);
         for (int k = 0; k < BG_MAX_ATTRS; k++) bg_free(element->attr_text[k]);
     }

@@ -577,6 +577,7 @@ static void declare_element(Load *load, const xmlNode *node, const BgElementType
     g->n_elements++;
     load->element_bad[index] = 0;
     el->id = copy_text(load, id);
+    if (values[1]) el->label = copy_text(load, values[1]); /* names[1] is "label" */
     for (int i = 0; i < type->n_attrs && i < BG_MAX_ATTRS; i++) {
         const char *value = values[table_at[i]];
         if (!value) continue;

@@ -438,6 +438,20 @@ static void test_big_chain(BgDiags *diags)
     bg_graph_free(g);
 }
 
+/* The common label attribute is kept as written, for rendering. */
+static void test_labels(BgDiags *diags)
+{
+    static const char text[] = "<bondgraph><Se id='u' effort='1' label='u1(t)'/><one id='j'/>"
+                               "<bond id='b' from='u' to='j'/></bondgraph>";
+    BgGraph *graph = bg_graph_load_memory(text, sizeof text - 1, "label.xml", diags);
+    CHECK(graph != NULL);
+    if (!graph) return;
+    int u = bg_graph_find_element(graph, "u"), j = bg_graph_find_element(graph, "j");
+    CHECK_STR(graph->elements[u].label, "u1(t)");
+    CHECK(graph->elements[j].label == NULL);
+    bg_graph_free(graph);
+}
+
 void suite_load(void); /* called by tests/run.c */
 void suite_load(void)
 {
@@ -450,6 +464,7 @@ void suite_load(void)
     test_many_errors(diags);
     test_io(diags);
     test_schema(diags);
+    test_labels(diags);
     test_big_chain(diags);
     bg_diags_free(diags);
 }
