@@ -460,6 +460,10 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     ExNode rest;
     if (ca && split_factor(pool, b, &inner, &rest) && isfinite(va * inner))
         return ex_mul(pool, ex_const(pool, va * inner), rest); /* 2*(3*x) = 6*x */
+    if (!ca && split_factor(pool, a, &inner, &rest)) /* (2*x)*y = 2*(x*y): constants in front */
+        return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, rest, b));
+    if (node_op(pool, b) == EX_DIV) /* a*(x/y) = (a*x)/y: reads a*x/y */
+        return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), pool->nodes[b].data.b);
     return intern(pool, EX_MUL, a, b, -1, 0.0);
 }
 
@@ -479,6 +483,8 @@ ExNode ex_div(ExPool *pool, ExNode a, ExNode b)
     if (nb) return ex_neg(pool, ex_div(pool, a, first_operand(pool, b)));
     if (ca && va < 0) return ex_neg(pool, ex_div(pool, ex_const(pool, -va), b));
     if (cb && vb < 0) return ex_neg(pool, ex_div(pool, a, ex_const(pool, -vb)));
+    if (node_op(pool, b) == EX_DIV && !ca) /* a/(x/y) = (a*y)/x: x/(1/k) reads x*k */
+        return ex_div(pool, ex_mul(pool, a, pool->nodes[b].data.b), first_operand(pool, b));
     /* (k*x)/(k*y) = x/y and (k*x)/k = x: derivatives of energies like q^2/(2*C) produce these.
      * Only an exact ratio of the two factors is taken out, so no value changes by rounding. */
     double ka, kb;
@@ -533,9 +539,18 @@ ExNode ex_binary(ExPool *pool, ExOp op, ExNode a, ExNode b)
 }
 
 /* Recursion depth is log2(n). */
+/* Up to SUM_CHAIN terms are added left to right, so a junction's balance reads a - b - c;
+ * longer sums split in halves, which keeps the depth logarithmic. */
+#define SUM_CHAIN 16
+
 static ExNode sum_range(ExPool *pool, const ExNode *terms, int n)
 {
     if (n == 1) return valid_node(pool, terms[0]) ? terms[0] : EX_NONE;
+    if (n <= SUM_CHAIN) {
+        ExNode sum = terms[0];
+        for (int i = 1; i < n; i++) sum = ex_add(pool, sum, terms[i]);
+        return sum;
+    }
     int half = n / 2;
     ExNode left = sum_range(pool, terms, half);
     if (left == EX_NONE) return EX_NONE;

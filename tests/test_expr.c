@@ -368,12 +368,12 @@ static void test_simplify(void)
     CHECK(is_node(pool, ex_sub(pool, two, x), EX_SUB, two, x));
     CHECK(is_node(pool, ex_add(pool, two, neg_x), EX_SUB, two, x));
 
-    /* ex_sum: a balanced tree, and the degenerate sizes. */
+    /* ex_sum: short sums left to right (a - b - c reads naturally), and the degenerate sizes. */
     ExNode terms[4] = {x, y, ex_var(pool, Z), ex_var(pool, U1)};
     CHECK(ex_sum(pool, terms, 0) == zero);
     CHECK(ex_sum(pool, terms, 1) == x);
     CHECK(ex_sum(pool, terms, 4) ==
-          ex_add(pool, ex_add(pool, x, y), ex_add(pool, terms[2], terms[3])));
+          ex_add(pool, ex_add(pool, ex_add(pool, x, y), terms[2]), terms[3]));
     terms[3] = EX_NONE;
     CHECK(ex_sum(pool, terms, 4) == EX_NONE);
     ex_pool_free(pool);
@@ -575,8 +575,8 @@ static void test_print(void)
         {"(a + b) + c", "a + b + c"},
         {"a/(b*c)", "a/(b*c)"},
         {"a/b/c", "a/b/c"},
-        {"a/(b/c)", "a/(b/c)"},
-        {"a*(b/c)", "a*(b/c)"},
+        {"a/(b/c)", "a*c/b"}, /* quotients are moved out of products and denominators */
+        {"a*(b/c)", "a*b/c"},
         {"a*b/c", "a*b/c"},
         {"(a*b)*c", "a*b*c"},
         {"a*(b*c)", "a*(b*c)"},
@@ -1176,7 +1176,8 @@ static void test_sum(void)
     ExNode sum = ex_sum(pool, terms, n);
     CHECK(sum != EX_NONE);
     int depth = tree_depth(pool, sum);
-    CHECK_MSG(depth == 17, "depth of a sum of %d terms is %d, expected ceil(log2(n)) = 17", n,
+    /* halves down to chains of at most 16 terms: depth <= ceil(log2(n)) + 16 = 33, not n */
+    CHECK_MSG(depth >= 17 && depth <= 33, "depth of a sum of %d terms is %d, expected 17..33", n,
               depth);
     /* Every partial sum is a multiple of 0.5 below 2^52: the total is exact. */
     const double expected = 0.5 * (double)(n - 1) * n / 2;
