@@ -55,8 +55,9 @@ typedef struct {
 
 static int measure(int stages, Timing *timing, int evaluate)
 {
-    size_t length;
+    size_t length = 0;
     char *text = chain_text(stages, &length);
+    if (!text) return -1;
     BgDiags *diags = bg_diags_new();
     double t0 = now();
     BgGraph *graph = bg_graph_load_memory(text, length, "chain.xml", diags);
