@@ -462,6 +462,8 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
         return ex_mul(pool, ex_const(pool, va * inner), rest); /* 2*(3*x) = 6*x */
     if (!ca && split_factor(pool, a, &inner, &rest)) /* (2*x)*y = 2*(x*y): constants in front */
         return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, rest, b));
+    if (!ca && split_factor(pool, b, &inner, &rest)) /* x*(2*y) = 2*(x*y) */
+        return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, a, rest));
     if (node_op(pool, b) == EX_DIV) /* a*(x/y) = (a*x)/y: reads a*x/y */
         return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), pool->nodes[b].data.b);
     return intern(pool, EX_MUL, a, b, -1, 0.0);
@@ -692,12 +694,16 @@ static size_t number_length(const char *text)
     return i;
 }
 
+/* A name, or a scoped name of a composed graph: board.alpha1, ctl.xt (parts joined by dots). */
 static size_t name_length(const char *text)
 {
     size_t i = 0;
     if (!is_name_start(text[0])) return 0;
-    while (is_name_char(text[i])) i++;
-    return i;
+    for (;;) {
+        while (is_name_char(text[i])) i++;
+        if (text[i] != '.' || !is_name_start(text[i + 1])) return i;
+        i++;
+    }
 }
 
 static int quote_length(size_t length)

@@ -37,6 +37,8 @@ void bg_graph_free(BgGraph *graph)
     ex_pool_free(graph->pool);
     bg_free(graph->name);
     bg_free(graph->file);
+    for (int i = 0; i < graph->n_files; i++) bg_free(graph->files[i]);
+    bg_free(graph->files);
     bg_free(graph);
 }
 

@@ -50,7 +50,38 @@ int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
  * left unchanged), or -1 when out of memory. */
 int bg_names_put(BgNameMap *map, const char *name, int value);
 
+/* ---- Composition (compose.c, load.c) ---- */
+/* The chain of files being loaded, innermost first: an include cycle is a path met twice. */
+typedef struct BgIncludeStack {
+    const char *path; /* as realpath() gives it */
+    const struct BgIncludeStack *parent;
+} BgIncludeStack;
+
+/* A flattened document and, for each of its lines (1-based), the file and line it came from. */
+typedef struct {
+    char *text;
+    size_t length;
+    int n_lines;
+    int *line_file;   /* index into files */
+    int *line_number;
+    char **files;
+    int n_files;
+} BgFlat;
+
+/* 1 if text may be a composite (mentions <instance); a cheap test before parsing. */
+int bg_compose_is_composite(const char *text, size_t length);
+/* Flattens a composite document (file names it, for relative paths and messages). 0 or -1. */
+int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiags *diags,
+                       const BgIncludeStack *stack, BgFlat *out);
+void bg_flat_free(BgFlat *flat);
+/* load.c: loading a file inside a composition (stack for cycles), and a file as flat text. */
+BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *stack);
+int bg_flatten_path(const char *path, BgDiags *diags, const BgIncludeStack *stack, BgFlat *out);
+
 /* ---- Diagnostics (diag.c) ---- */
+/* Moves the diagnostics from index first on that name `file` to where map says their lines
+ * came from (a composed graph's flattened text back to its files). */
+void bg_diags_relocate(BgDiags *diags, int first, const char *file, const BgFlat *map);
 void bg_diag_add(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file, int line,
                  const char *stage, const char *fmt, ...) BG_PRINTF(7, 8);
 void bg_diag_vadd(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file,
@@ -231,6 +262,9 @@ struct BgGraph {
 
     int causality_done;
     BgStatus causality_status;
+
+    char **files; /* a composed graph: the files its objects come from (BgLoc.file points here) */
+    int n_files;
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */

@@ -47,6 +47,7 @@ typedef enum {
     OBJ_OUTPUT,
     OBJ_INTEGRAL,
     OBJ_BOND,
+    OBJ_PORT,
     OBJ_COUNT
 } ObjectKind;
 
@@ -89,7 +90,14 @@ static const ObjectSpec object_specs[OBJ_COUNT] = {
                   .required = 7,
                   .identifiers = 7,
                   .help = "a power bond; power e*f flows from -> to"},
+    [OBJ_PORT] = {.tag = "port",
+                  .attrs = {"name", "element", "value", "default"},
+                  .required = 1,
+                  .identifiers = 3,
+                  .help = "a port for composition: power (element: its stand-in one-port), "
+                          "signal output (value), or signal input (default, its standalone value)"},
 };
+enum { A_ELEMENT = 1, A_PORT_VALUE = 2, A_DEFAULT = 3 }; /* port */
 
 /* Names an expression may not declare: time, pi, the functions, effort() and flow(). */
 typedef struct {
@@ -109,11 +117,14 @@ static int is_ident_start(int c)
     return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || c == '_';
 }
 
-static int is_identifier(const char *text)
+/* [A-Za-z_][A-Za-z0-9_]*; in a flattened composition also scoped: board.alpha1. */
+static int is_identifier_in(const char *text, int scoped)
 {
     if (!text || !is_ident_start((unsigned char)*text)) return 0;
-    for (const char *p = text + 1; *p; p++)
+    for (const char *p = text + 1; *p; p++) {
+        if (scoped && *p == '.' && is_ident_start((unsigned char)p[1])) continue;
         if (!is_ident_start((unsigned char)*p) && !(*p >= '0' && *p <= '9')) return 0;
+    }
     return 1;
 }
 
@@ -147,6 +158,8 @@ typedef struct {
     BgGraph *graph;
     BgDiags *diags;
     const char *file; /* graph->file */
+    int scoped;       /* a flattened composition: names may be scoped (board.alpha1) */
+    const BgIncludeStack *stack;
     int n_errors;     /* ours, counted even when diags is NULL */
     int nomem;
     /* Set when a bond end or an element is missing: port counts and the types' checks would
@@ -169,6 +182,14 @@ typedef struct {
     int cap_param_text, cap_signal_text, cap_state_text, cap_bond_text;
     unsigned char *element_bad; /* per element: an attribute failed; skip its check */
     int cap_element_bad;
+
+    /* ports: checked once the elements and bonds are known */
+    struct PortDecl {
+        const char *name, *element, *value;
+        int line;
+    } *ports;
+    int n_ports, cap_ports;
+    BgNameMap *port_names;
 } Load;
 
 static void load_error(Load *load, BgStatus code, int line, const char *fmt, ...) BG_PRINTF(4, 5);
@@ -476,7 +497,7 @@ static int var_line(const BgGraph *g, int var)
 static void declare_name(Load *load, const char *label, const char *name, int var, int line,
                          const char *hint)
 {
-    if (!is_identifier(name)) {
+    if (!is_identifier_in(name, load->scoped)) {
         load_error(load, BG_ERR_NAME, line, "%s: '%s' is not a valid name (letters, digits, _)",
                    label, name);
         return;
@@ -547,7 +568,7 @@ static void declare_element(Load *load, const xmlNode *node, const BgElementType
         load->structure_broken = 1;
         return;
     }
-    if (!is_identifier(id))
+    if (!is_identifier_in(id, load->scoped))
         load_error(load, BG_ERR_NAME, line, "%s: '%s' is not a valid id (letters, digits, _)",
                    label, id);
     int index = g->n_elements;
@@ -582,7 +603,7 @@ static void declare_element(Load *load, const xmlNode *node, const BgElementType
         const char *value = values[table_at[i]];
         if (!value) continue;
         el->attr_text[i] = copy_text(load, value);
-        if (type->attrs[i].kind == BG_ATTR_NAME && !is_identifier(value)) {
+        if (type->attrs[i].kind == BG_ATTR_NAME && !is_identifier_in(value, load->scoped)) {
             load_error(load, BG_ERR_NAME, line, "%s: attribute '%s': '%s' is not a valid name",
                        label, type->attrs[i].name, value);
             load->element_bad[index] = 1;
@@ -600,7 +621,7 @@ static void declare_element(Load *load, const xmlNode *node, const BgElementType
     if (state_slot < 0 || !el->attr_text[state_slot])
         snprintf(hint, sizeof hint,
                  "; the state of %s is named after its id unless state=\"...\" is given", label);
-    if (is_identifier(state_name))
+    if (is_identifier_in(state_name, load->scoped))
         declare_name(load, label, state_name, g->states[state].var, line, hint);
 }
 
@@ -627,7 +648,7 @@ static void declare_object(Load *load, const xmlNode *node, ObjectKind kind)
                        spec->attrs[k]);
             missing = 1;
         } else if ((spec->identifiers >> k & 1) && values[k] && k > 0 &&
-                   !is_identifier(values[k])) {
+                   !is_identifier_in(values[k], load->scoped)) {
             load_error(load, BG_ERR_NAME, line, "%s: attribute '%s': '%s' is not a valid id", label,
                        spec->attrs[k], values[k]);
             values[k] = NULL; /* reported: do not look it up as well */
@@ -641,8 +662,50 @@ static void declare_object(Load *load, const xmlNode *node, ObjectKind kind)
     BgLoc loc = {load->file, line};
     const char *name = values[0];
 
+    if (kind == OBJ_PORT) {
+        int given = !!values[A_ELEMENT] + !!values[A_PORT_VALUE] + !!values[A_DEFAULT];
+        if (given != 1) {
+            load_error(load, BG_ERR_SCHEMA, line,
+                       "%s: give exactly one of 'element' (a power port), 'value' (a signal "
+                       "output) or 'default' (a signal input)", label);
+            return;
+        }
+        if (!load->port_names && !(load->port_names = bg_names_new())) {
+            load->nomem = 1;
+            return;
+        }
+        int put = bg_names_put(load->port_names, name, line);
+        if (put < 0) load->nomem = 1;
+        if (put != 0) {
+            if (put > 0)
+                load_error(load, BG_ERR_NAME, line, "duplicate port '%s' (first declared at line %d)",
+                           name, bg_names_get(load->port_names, name));
+            return;
+        }
+        if (!values[A_DEFAULT]) { /* power port or signal output: checked after the graph */
+            if (grow(load, &load->ports, &load->cap_ports, load->n_ports + 1, sizeof *load->ports) < 0)
+                return;
+            load->ports[load->n_ports++] =
+                (struct PortDecl){name, values[A_ELEMENT], values[A_PORT_VALUE], line};
+            return;
+        }
+        /* a signal input: standalone, a signal with its default value */
+        int index = g->n_signals;
+        if (grow(load, &g->signals, &load->cap_signals, index + 1, sizeof *g->signals) < 0 ||
+            grow(load, &load->signal_text, &load->cap_signal_text, index + 1, sizeof(char *)) < 0)
+            return;
+        BgSignal *signal = &g->signals[index];
+        *signal = (BgSignal){NULL, EX_NONE, loc, -1, 0};
+        g->n_signals++;
+        signal->name = copy_text(load, name);
+        load->signal_text[index] = values[A_DEFAULT];
+        signal->var = add_var(load, BG_VAR_SIGNAL, index);
+        if (signal->var >= 0) declare_name(load, label, name, signal->var, line, NULL);
+        return;
+    }
+
     if (kind == OBJ_BOND) {
-        if (!is_identifier(name))
+        if (!is_identifier_in(name, load->scoped))
             load_error(load, BG_ERR_NAME, line, "%s: '%s' is not a valid id (letters, digits, _)",
                        label, name);
         if (missing) load->structure_broken = 1;
@@ -1334,6 +1397,35 @@ static void run_checks(Load *load)
     }
 }
 
+/* A power port names a one-port stand-in (what the port does when nothing is connected); a
+ * signal output's value must be a valid expression of the graph. */
+static void check_ports(Load *load)
+{
+    BgGraph *g = load->graph;
+    for (int i = 0; i < load->n_ports; i++) {
+        const struct PortDecl *port = &load->ports[i];
+        char where[300];
+        snprintf(where, sizeof where, "port '%s'", port->name);
+        if (port->value) {
+            parse_expr(load, port->value, BG_SCOPE_ALL, NULL, port->line, where);
+            continue;
+        }
+        int element = bg_names_get(g->element_ids, port->element);
+        if (element == POISONED) continue;
+        if (element < 0) {
+            load_error(load, BG_ERR_GRAPH, port->line, "%s: unknown element '%s'", where, port->element);
+            continue;
+        }
+        const BgElement *el = &g->elements[element];
+        if (el->type->ports != BG_PORTS_ONE) {
+            char label[160];
+            load_error(load, BG_ERR_GRAPH, port->line,
+                       "%s: its stand-in %s must be a one-port element (Se, Sf, MSe, MSf, I, C, R)",
+                       where, bg_element_label(el, label, sizeof label));
+        }
+    }
+}
+
 static void build(Load *load, xmlDocPtr doc)
 {
     BgGraph *g = load->graph;
@@ -1382,6 +1474,8 @@ static void build(Load *load, xmlDocPtr doc)
     if (load->nomem) return;
     if (!load->structure_broken) build_ports(load);
     if (load->nomem) return;
+    if (!load->structure_broken) check_ports(load);
+    if (load->nomem) return;
     order_params(load);
     if (load->nomem) return;
     order_signals(load);
@@ -1389,10 +1483,60 @@ static void build(Load *load, xmlDocPtr doc)
     if (!load->structure_broken) run_checks(load);
 }
 
+static BgGraph *load_text(const char *text, size_t length, const char *name, BgDiags *diags,
+                          const BgIncludeStack *stack, int scoped);
+
+/* Points every object of a graph loaded from flattened text back at its own file and line. */
+static int relocate_graph(BgGraph *g, BgFlat *flat)
+{
+    g->files = flat->files; /* the graph takes the file names over */
+    g->n_files = flat->n_files;
+    flat->files = NULL;
+    flat->n_files = 0;
+#define RELOCATE(loc)                                                                        \
+    do {                                                                                     \
+        if ((loc).line > 0 && (loc).line <= flat->n_lines) {                                 \
+            (loc).file = g->files[flat->line_file[(loc).line]];                              \
+            (loc).line = flat->line_number[(loc).line];                                      \
+        }                                                                                    \
+    } while (0)
+    for (int i = 0; i < g->n_elements; i++) RELOCATE(g->elements[i].loc);
+    for (int i = 0; i < g->n_bonds; i++) RELOCATE(g->bonds[i].loc);
+    for (int i = 0; i < g->n_params; i++) RELOCATE(g->params[i].loc);
+    for (int i = 0; i < g->n_signals; i++) RELOCATE(g->signals[i].loc);
+    for (int i = 0; i < g->n_states; i++) RELOCATE(g->states[i].loc);
+#undef RELOCATE
+    return 0;
+}
+
+/* A composite: flatten it, load the flat text, and put every place back where it came from. */
+static BgGraph *load_composite(const char *text, size_t length, const char *name, BgDiags *diags,
+                               const BgIncludeStack *stack)
+{
+    BgFlat flat;
+    if (bg_compose_flatten(text, length, name, diags, stack, &flat) < 0) return NULL;
+    int first = bg_diags_count(diags);
+    BgGraph *g = load_text(flat.text, flat.length, name, diags, stack, 1);
+    bg_diags_relocate(diags, first, name, &flat);
+    if (g) relocate_graph(g, &flat);
+    bg_flat_free(&flat);
+    return g;
+}
+
 BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags)
 {
+    return load_text(text, length, name, diags, NULL, 0);
+}
+
+static BgGraph *load_text(const char *text, size_t length, const char *name, BgDiags *diags,
+                          const BgIncludeStack *stack, int scoped)
+{
+    if (text && !scoped && length <= (size_t)INT32_MAX && bg_compose_is_composite(text, length))
+        return load_composite(text, length, name ? name : "<memory>", diags, stack);
     Load load = {0};
     load.diags = diags;
+    load.scoped = scoped;
+    load.stack = stack;
     BgGraph *g = bg_calloc(1, sizeof *g);
     if (!g) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, name, 0, STAGE, "out of memory");
@@ -1443,6 +1587,8 @@ BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name,
     bg_free(load.state_text);
     bg_free(load.bond_ends);
     bg_free(load.element_bad);
+    bg_free(load.ports);
+    bg_names_free(load.port_names);
     if (load.n_errors > 0) {
         bg_graph_free(g);
         return NULL;
@@ -1450,7 +1596,8 @@ BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name,
     return g;
 }
 
-BgGraph *bg_graph_load(const char *path, BgDiags *diags)
+/* Reads a whole file with the library's allocator; NULL with a diagnostic on failure. */
+static char *read_file(const char *path, size_t *length_out, BgDiags *diags)
 {
     if (!path) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE, "no file name given");
@@ -1494,7 +1641,52 @@ BgGraph *bg_graph_load(const char *path, BgDiags *diags)
                     strerror(saved_errno));
         return NULL;
     }
-    BgGraph *graph = bg_graph_load_memory(text, length, path, diags);
+    *length_out = length;
+    return text;
+}
+
+BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *stack)
+{
+    size_t length = 0;
+    char *text = read_file(path, &length, diags);
+    if (!text) return NULL;
+    BgGraph *graph = load_text(text, length, path, diags, stack, 0);
     bg_free(text);
     return graph;
+}
+
+BgGraph *bg_graph_load(const char *path, BgDiags *diags)
+{
+    return bg_load_path(path, diags, NULL);
+}
+
+int bg_flatten_path(const char *path, BgDiags *diags, const BgIncludeStack *stack, BgFlat *out)
+{
+    memset(out, 0, sizeof *out);
+    size_t length = 0;
+    char *text = read_file(path, &length, diags);
+    if (!text) return -1;
+    if (bg_compose_is_composite(text, length)) {
+        int status = bg_compose_flatten(text, length, path, diags, stack, out);
+        bg_free(text);
+        return status;
+    }
+    /* a plain graph is its own flat text, every line from itself */
+    int n_lines = 1;
+    for (size_t i = 0; i < length; i++) n_lines += text[i] == '\n';
+    out->text = text;
+    out->length = length;
+    text[length] = '\0';
+    out->n_lines = n_lines;
+    out->line_file = bg_calloc((size_t)n_lines + 1, sizeof(int));
+    out->line_number = bg_calloc((size_t)n_lines + 1, sizeof(int));
+    out->files = bg_calloc(1, sizeof(char *));
+    if (!out->line_file || !out->line_number || !out->files || !(out->files[0] = bg_strdup(path))) {
+        bg_flat_free(out);
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, path, 0, STAGE, "out of memory");
+        return -1;
+    }
+    out->n_files = 1;
+    for (int line = 0; line <= n_lines; line++) out->line_number[line] = line;
+    return 0;
 }
