@@ -67,10 +67,12 @@ static void run_file(const char *path, const char *name)
     int found = 0, named = 1;
     for (int i = 0; i < bg_diags_count(diags); i++) {
         const BgDiag *diag = bg_diags_get(diags, i);
-        if (diag->severity == BG_ERROR && diag->line == expect.line &&
+        int in_file = diag->file && strcmp(diag->file, path) == 0;
+        if (diag->severity == BG_ERROR && in_file && diag->line == expect.line &&
             strstr(diag->message, expect.text))
             found = 1;
-        if (!diag->file || strcmp(diag->file, path) != 0) named = 0;
+        /* a composition may also report a part's own errors, against the part's file */
+        if (!in_file && !(diag->file && strstr(diag->file, "/tests/bad/parts/"))) named = 0;
     }
     CHECK_MSG(bg_diags_errors(diags) > 0, "%s: no error reported", name);
     CHECK_MSG(found, "%s: expected an error at line %d containing \"%s\"", name, expect.line,
