@@ -53,12 +53,14 @@
   <signal name="u2" value="A2*sin(w2*t + ph2)"/>
   <signal name="beta" value="sqrt(m*r^2 - Jt*sin(phi)^2)"/>
 
-  <!-- torso port -->
+  <!-- torso port. I(alpha1) is written before I(alpha2) because states are numbered in file
+       order of the storage elements, then the integrals: the CSV columns read alpha1 alpha2
+       alpha3 x y theta psi phi, as in graphs/fig3.xml. -->
   <Se id="torso" effort="u1" label="u1"/>
   <zero id="torso_junction" label="0"/>
+  <I id="I_board" energy="alpha1^2/2" state="alpha1" init="a1_0" label="I :: α1²/2"/>
   <I id="I_torso" energy="alpha2^2/(2*Jt)" state="alpha2" init="a2_0" label="I :: α2²/(2Jt)"/>
   <MTF id="mtf" modulus="-sin(phi)/beta" label="MTF :: −sin(φ)/β"/>
-  <I id="I_board" energy="alpha1^2/2" state="alpha1" init="a1_0" label="I :: α1²/2"/>
 
   <bond id="b_torso" from="torso" to="torso_junction"/>
   <bond id="b_alpha2" from="torso_junction" to="I_torso"/>

@@ -337,6 +337,16 @@ static void test_defaults(const BgSystem *system, BgDiags *diags)
     const double *start = bg_model_initial_state(model);
     CHECK(bg_model_n_states(model) == N_S);
     for (int i = 0; start && i < bg_model_n_states(model); i++) CHECK_NEAR(start[i], 0.0, 0.0);
+
+    /* the CSV columns of the interface shared with graphs/fig3.xml: t, the states in the order
+     * alpha1 alpha2 alpha3 x y theta psi phi, then u1 u2 beta y1 y2, H */
+    static const char *const columns[] = {"t",     "alpha1", "alpha2", "alpha3", "x",  "y",
+                                          "theta", "psi",    "phi",    "u1",     "u2", "beta",
+                                          "y1",    "y2",     "H"};
+    int n_columns = (int)(sizeof columns / sizeof columns[0]);
+    CHECK(bg_model_n_columns(model) == n_columns);
+    for (int i = 0; i < n_columns && i < bg_model_n_columns(model); i++)
+        CHECK_STR(bg_model_column_name(model, i), columns[i]);
     bg_model_free(model);
 }
 
