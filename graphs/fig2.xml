@@ -81,4 +81,10 @@
 
   <output name="y1" value="flow(b_torso)"/>
   <output name="y2" value="flow(b_wheel)"/>
+
+  <!-- ports, for composition (graphs/fig4.xml): the torso and wheel ports with their effort
+       sources as stand-ins (what acts when nothing is connected), and the wheel angle -->
+  <port name="torso" element="torso"/>
+  <port name="wheel" element="wheels"/>
+  <port name="phi" value="phi"/>
 </bondgraph>
