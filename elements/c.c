@@ -13,13 +13,17 @@ static const BgAttrSpec attrs[] = {
 
 static int equations(BgEqCtx *ctx, const BgElement *element)
 {
-    if (bg_eq_effort_in(ctx, element, 0)) {
-        bg_eq_error(ctx, element, BG_ERR_DERIVATIVE, "in derivative causality");
-        return -1;
-    }
     ExPool *pool = bg_eq_pool(ctx);
     const BgGraph *graph = bg_eq_graph(ctx);
     ExNode dH = ex_diff(pool, bg_storage_energy(ctx, element), graph->states[element->state].var);
+    if (bg_eq_effort_in(ctx, element, 0)) {
+        /* derivative causality: the effort is imposed, so e = dH/dq fixes q, and the flow is
+         * dq/dt (with the bond's sign) */
+        ExNode flow = bg_eq_rate(ctx, element);
+        if (bg_eq_sign(ctx, element, 0) < 0) flow = ex_neg(pool, flow);
+        return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_effort(ctx, element, 0))) |
+               bg_eq_set_flow(ctx, element, 0, flow);
+    }
     ExNode rate = bg_eq_flow(ctx, element, 0);
     if (bg_eq_sign(ctx, element, 0) < 0) rate = ex_neg(pool, rate);
     return bg_eq_set_rate(ctx, element, rate) | bg_eq_set_effort(ctx, element, 0, dH);

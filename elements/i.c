@@ -1,5 +1,7 @@
 /* I: inertia (mass, inductance), storing energy H(p) of its momentum p. In integral causality
- * it receives effort: dp/dt = e and f = ±dH/dp (minus when its bond points out of it). */
+ * it receives effort: dp/dt = e and f = ±dH/dp (minus when its bond points out of it). In
+ * derivative causality it receives the flow, which fixes p through the same law, and gives
+ * e = dp/dt. */
 #include "elements.h"
 
 static const BgAttrSpec attrs[] = {
@@ -13,14 +15,16 @@ static const BgAttrSpec attrs[] = {
 
 static int equations(BgEqCtx *ctx, const BgElement *element)
 {
-    if (!bg_eq_effort_in(ctx, element, 0)) {
-        bg_eq_error(ctx, element, BG_ERR_DERIVATIVE, "in derivative causality");
-        return -1;
-    }
     ExPool *pool = bg_eq_pool(ctx);
     const BgGraph *graph = bg_eq_graph(ctx);
     ExNode dH = ex_diff(pool, bg_storage_energy(ctx, element), graph->states[element->state].var);
     if (bg_eq_sign(ctx, element, 0) < 0) dH = ex_neg(pool, dH);
+    if (!bg_eq_effort_in(ctx, element, 0)) {
+        /* derivative causality: the flow is imposed, so the law dH/dp = f fixes p, and the
+         * effort is dp/dt */
+        return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_flow(ctx, element, 0))) |
+               bg_eq_set_effort(ctx, element, 0, bg_eq_rate(ctx, element));
+    }
     return bg_eq_set_rate(ctx, element, bg_eq_effort(ctx, element, 0)) |
            bg_eq_set_flow(ctx, element, 0, dH);
 }

@@ -54,12 +54,10 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
             flow = ex_div(pool, effort, element->attr[R_RESISTANCE]);
         else if (element->attr[R_FLOW_LAW] != EX_NONE)
             flow = bg_eq_port_law(ctx, element->attr[R_FLOW_LAW], effort, port_flow);
-        else {
-            bg_eq_error(ctx, element, BG_ERR_ALGEBRAIC,
-                        "causality gives it effort as input, but its law is given only as "
-                        "effort = phi(f); add flow=\"...\" (the inverse law)");
-            return -1;
-        }
+        else /* only e = phi(f) is given: the flow is the unknown of phi(f) - e = 0 */
+            return bg_eq_set_flow_implicit(
+                ctx, element, 0,
+                ex_sub(pool, bg_eq_port_law(ctx, element->attr[R_EFFORT_LAW], effort, port_flow), effort));
         if (sign < 0) flow = ex_neg(pool, flow);
         return bg_eq_set_flow(ctx, element, 0, flow);
     }
@@ -68,12 +66,10 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
         value = ex_mul(pool, element->attr[R_RESISTANCE], port_flow);
     else if (element->attr[R_EFFORT_LAW] != EX_NONE)
         value = bg_eq_port_law(ctx, element->attr[R_EFFORT_LAW], effort, port_flow);
-    else {
-        bg_eq_error(ctx, element, BG_ERR_ALGEBRAIC,
-                    "causality gives it flow as input, but its law is given only as "
-                    "flow = psi(e); add effort=\"...\" (the inverse law)");
-        return -1;
-    }
+    else /* only f = psi(e) is given: the effort is the unknown of psi(e) - f = 0 */
+        return bg_eq_set_effort_implicit(
+            ctx, element, 0,
+            ex_sub(pool, bg_eq_port_law(ctx, element->attr[R_FLOW_LAW], effort, port_flow), port_flow));
     return bg_eq_set_effort(ctx, element, 0, value);
 }
 

@@ -116,8 +116,9 @@ typedef enum { BG_STROKE_NONE = -1, BG_STROKE_TAIL = 0, BG_STROKE_HEAD = 1 } BgS
 /* Runs sequential causality assignment (sources, then storage with integral causality
  * preferred, then R, then what is left), linear in the size of the graph. Stores a stroke on
  * every bond it can and reports derivative causality, algebraic loops and conflicts in diags.
- * Returns BG_OK when every bond has a stroke and every storage element is in integral
- * causality; otherwise the code of the first problem found. Strokes stay readable either way. */
+ * Returns BG_OK when every bond has a consistent stroke, BG_ERR_CAUSALITY on a conflict.
+ * Storage in derivative causality is a warning (the equations eliminate its state), and so are
+ * algebraic loops (found by bg_system_build, which breaks them). Strokes stay readable. */
 BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags);
 BgStroke bg_graph_bond_stroke(const BgGraph *graph, int bond);
 /* 1 if storage element i ended in derivative causality, 0 if not or not a storage element. */
@@ -129,9 +130,12 @@ char *bg_graph_causality_report(const BgGraph *graph);
 /* ---- Symbolic system ----------------------------------------------------------------------- */
 typedef struct BgSystem BgSystem;
 
-/* Builds the state equations of a causal graph (assigning causality first if the graph has
- * none yet). Returns the system (caller frees), or NULL with diagnostics: the graph must be
- * free of conflicts, derivative causality and algebraic loops. The graph must outlive it. */
+/* Builds the equations of a causal graph (assigning causality first if the graph has none
+ * yet): a semi-explicit DAE whose differential states are the storage elements in integral
+ * causality and the integrals, whose algebraic unknowns break the algebraic loops, and in
+ * which states in derivative causality are eliminated. Returns the system (caller frees), or
+ * NULL with diagnostics (a causal conflict, a higher-index or unsupported case). The graph
+ * must outlive it. */
 BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags);
 void bg_system_free(BgSystem *system);
 int bg_system_n_states(const BgSystem *system);
@@ -205,6 +209,53 @@ void bg_sim_options_init(BgSimOptions *options);
  * may be NULL. */
 BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimStats *stats,
                      BgDiags *diags);
+
+/* ---- Rendering ----------------------------------------------------------------------------- */
+/* Draws a graph through Graphviz (libcgraph and libgvc, in-process: no `dot` program is run) in
+ * the conventions of bond-graph papers: elements as their text without boxes ("I :: ½α1²",
+ * "MTF : −sin(φ)/β", "0", "1"; an element's `label` attribute when the file gives one), bonds
+ * as half arrows at the end that receives power with the causal stroke at the end that
+ * receives effort, modulations as dashed full arrows from the state or signal to the element
+ * they modulate, the names of port variables on their bonds ("y1 = ψ̇"), and the elements of a
+ * composed graph (ids "instance.element") in one cluster per instance. Names spelling Greek
+ * letters are drawn as those letters (alpha1 -> α1, phi -> φ). The layout reads left to right
+ * from the sources. A graph that is not causal is drawn without strokes, with the elements and
+ * bonds in conflict in red.
+ *
+ * Graphviz's own errors and warnings are routed into diags (stage "render"). Graphviz keeps
+ * process-wide state (its error handler, one layout context the library keeps for the
+ * process): rendering is not thread-safe. */
+typedef enum {
+    BG_RENDER_SVG, /* UTF-8 SVG; each element is a <g class="node ..."> with id "element-ID",
+                    * each bond a <g class="edge bond"> with id "bond-ID" */
+    BG_RENDER_PNG, /* through cairo; the text is drawn in DejaVu Sans */
+    BG_RENDER_PDF,
+    BG_RENDER_DOT  /* the Graphviz graph as built, before layout: attributes say it all (arrowhead,
+                    * arrowtail, class "bond" / "modulation" / "anchor", id, style) */
+} BgRenderFormat;
+
+typedef struct {
+    BgRenderFormat format; /* default BG_RENDER_SVG */
+    int show_causality;    /* default 1: assign causality if the graph has none yet (its
+                            * problems are reported as warnings) and draw the strokes, or mark
+                            * the conflicts; 0 draws bonds without strokes and runs nothing */
+    double dpi;            /* PNG resolution; <= 0 means 96 */
+    const char *engine;    /* Graphviz layout engine; NULL means "dot" */
+} BgRenderOptions;
+
+/* Fills options with the defaults above. */
+void bg_render_options_init(BgRenderOptions *options);
+
+/* Renders graph into memory: *data (caller frees with bg_free; NUL-terminated after *length
+ * bytes, for the text formats) and *length. options may be NULL (the defaults). Returns BG_OK,
+ * or an error with *data NULL and the reasons in diags: BG_ERR_USAGE for bad arguments,
+ * BG_ERR_GRAPH when Graphviz fails (an unknown engine, a missing plugin), BG_ERR_NOMEM. The
+ * graph is modified only by assigning causality. */
+BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, char **data,
+                                size_t *length, BgDiags *diags);
+/* Same, written to the file path (created or truncated). BG_ERR_IO if it cannot be written. */
+BgStatus bg_graph_render_file(BgGraph *graph, const BgRenderOptions *options, const char *path,
+                              BgDiags *diags);
 
 #ifdef __cplusplus
 }

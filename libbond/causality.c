@@ -27,7 +27,7 @@ typedef struct {
     int8_t *queued;
     int queue_head, queue_tail; /* ring buffer of n_elements + 1 slots */
     BgStatus status;
-    int n_conflicts;
+    int n_conflicts, n_derivative;
 } Scap;
 
 static int end_is_head(const BgBond *bond, int element)
@@ -235,13 +235,12 @@ static void report_derivative(Scap *scap)
         if (bond->stroke == BG_STROKE_NONE) continue;
         if (receives_effort(bond, i) == (causal == BG_CAUSAL_STORE_EFFORT)) continue;
         element->derivative = 1;
-        if (scap->status == BG_OK) scap->status = BG_ERR_DERIVATIVE;
+        scap->n_derivative++;
         char label[160];
-        bg_diag_add(scap->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file,
+        bg_diag_add(scap->diags, BG_WARNING, BG_ERR_DERIVATIVE, element->loc.file,
                     element->loc.line, "causality",
-                    "%s: in derivative causality (bond %s gives it %s); its state is not "
-                    "independent and derivative causality is not supported yet",
-                    bg_element_label(element, label, sizeof label), bond->id,
+                    "%s: in derivative causality (bond %s gives it %s); its state depends on "
+                    "the others", bg_element_label(element, label, sizeof label), bond->id,
                     causal == BG_CAUSAL_STORE_EFFORT ? "flow" : "effort");
     }
 }
@@ -313,9 +312,12 @@ char *bg_graph_causality_report(const BgGraph *graph)
         bg_buf_append(&buf, "causality: not assigned\n");
         return bg_buf_take(&buf);
     }
+    int any_derivative = 0;
+    for (int i = 0; i < graph->n_elements; i++) any_derivative |= graph->elements[i].derivative;
     bg_buf_printf(&buf, "causality: %s\n",
-                  graph->causality_status == BG_OK ? "ok, all storage in integral causality"
-                                                   : bg_status_message(graph->causality_status));
+                  graph->causality_status != BG_OK ? bg_status_message(graph->causality_status)
+                  : any_derivative ? "ok, with storage in derivative causality (see below)"
+                                   : "ok, all storage in integral causality");
     int n_integral = 0, n_derivative = 0;
     for (int i = 0; i < graph->n_elements; i++) {
         if (!graph->elements[i].type->has_state) continue;

@@ -40,6 +40,13 @@ void bg_model_free(BgModel *model)
     ex_tape_free(model->row_tape);
     bg_free(model->jac_colptr);
     bg_free(model->jac_rows);
+    bg_free(model->unknown_var);
+    bg_free(model->unknown_rate_var);
+    bg_free(model->id);
+    ex_tape_free(model->residual_tape);
+    ex_tape_free(model->dae_jac_tape);
+    bg_free(model->dae_colptr);
+    bg_free(model->dae_rows);
     bg_free(model);
 }
 
@@ -85,13 +92,15 @@ static int bind_params(BgModel *model, const BgGraph *graph, const BgSetting *pa
     return failed ? -1 : 0;
 }
 
-static int bind_inits(BgModel *model, const BgGraph *graph, const BgSetting *inits, int n_inits,
-                      BgDiags *diags)
+/* Initial values of every graph state (init_value, per graph state) with the overrides;
+ * given[s] says whether the user set it. */
+static int bind_inits(const BgModel *model, const BgGraph *graph, const BgSetting *inits, int n_inits,
+                      double *init_value, int8_t *given, BgDiags *diags)
 {
     int failed = 0;
     for (int s = 0; s < graph->n_states; s++) {
         const BgState *state = &graph->states[s];
-        model->y0[s] = state->init == EX_NONE ? 0.0 : ex_eval(graph->pool, state->init, model->var_template);
+        init_value[s] = state->init == EX_NONE ? 0.0 : ex_eval(graph->pool, state->init, model->var_template);
     }
     for (int k = 0; k < n_inits; k++) {
         int var = bg_names_get(graph->names, inits[k].name);
@@ -101,12 +110,13 @@ static int bind_inits(BgModel *model, const BgGraph *graph, const BgSetting *ini
             failed = 1;
             continue;
         }
-        model->y0[graph->vars[var].index] = inits[k].value;
+        init_value[graph->vars[var].index] = inits[k].value;
+        given[graph->vars[var].index] = 1;
     }
     for (int s = 0; s < graph->n_states && !failed; s++) {
-        if (isfinite(model->y0[s])) continue;
+        if (isfinite(init_value[s])) continue;
         compile_error(diags, graph, BG_ERR_EVAL, graph->states[s].loc.line,
-                      "initial value of state '%s' is %g", graph->states[s].name, model->y0[s]);
+                      "initial value of state '%s' is %g", graph->states[s].name, init_value[s]);
         failed = 1;
     }
     return failed ? -1 : 0;
@@ -197,37 +207,179 @@ static int name_columns(BgModel *model, const BgGraph *graph)
     return 0;
 }
 
+typedef struct {
+    const int *column_of_var; /* -1 unless the var is an unknown or an unknown's rate */
+    int *mark;                /* per column: last row that collected it */
+    int row;
+    int *columns;
+    int n_columns, capacity, failed;
+} ColumnDeps;
+
+static void collect_column(void *user, int var)
+{
+    ColumnDeps *deps = user;
+    int column = deps->column_of_var[var];
+    if (column < 0 || deps->mark[column] == deps->row) return;
+    deps->mark[column] = deps->row;
+    if (bg_grow(&deps->columns, &deps->capacity, deps->n_columns + 1, sizeof(int)) < 0) {
+        deps->failed = 1;
+        return;
+    }
+    deps->columns[deps->n_columns++] = column;
+}
+
+/* The DAE Jacobian dF/dy + cj dF/dy': pattern in compressed columns with every diagonal, and
+ * one expression per entry. */
+static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residuals, int n_vars)
+{
+    int n = model->n_unknowns, status = -1;
+    int *column_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    int *mark = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *row_start = bg_calloc((size_t)n + 1, sizeof(int));
+    int *count = bg_calloc((size_t)n + 1, sizeof(int));
+    int *fill = bg_calloc((size_t)n + 1, sizeof(int));
+    ExNode *entries = NULL;
+    ColumnDeps deps = {column_of_var, mark, 0, NULL, 0, 0, 0};
+    if (!column_of_var || !mark || !row_start || !count || !fill) goto done;
+    for (int v = 0; v < n_vars; v++) column_of_var[v] = -1;
+    for (int j = 0; j < n; j++) {
+        mark[j] = -1;
+        column_of_var[model->unknown_var[j]] = j;
+        if (model->unknown_rate_var[j] >= 0) column_of_var[model->unknown_rate_var[j]] = j;
+    }
+    ExNode cj = ex_var(pool, model->var_cj);
+    for (int i = 0; i < n; i++) {
+        deps.row = i;
+        row_start[i] = deps.n_columns;
+        collect_column(&deps, model->unknown_var[i]); /* the diagonal, always */
+        if (ex_visit_vars(pool, residuals[i], collect_column, &deps) < 0 || deps.failed) goto done;
+    }
+    row_start[n] = deps.n_columns;
+    for (int k = 0; k < deps.n_columns; k++) count[deps.columns[k]]++;
+    model->dae_colptr = bg_calloc((size_t)n + 1, sizeof(int));
+    model->dae_rows = bg_calloc((size_t)deps.n_columns + 1, sizeof(int));
+    entries = bg_calloc((size_t)deps.n_columns + 1, sizeof(ExNode));
+    if (!model->dae_colptr || !model->dae_rows || !entries || cj == EX_NONE) goto done;
+    for (int c = 0; c < n; c++) model->dae_colptr[c + 1] = model->dae_colptr[c] + count[c];
+    for (int r = 0; r < n; r++)
+        for (int k = row_start[r]; k < row_start[r + 1]; k++) {
+            int c = deps.columns[k];
+            int slot = model->dae_colptr[c] + fill[c]++;
+            model->dae_rows[slot] = r;
+            ExNode entry = ex_diff(pool, residuals[r], model->unknown_var[c]);
+            if (model->unknown_rate_var[c] >= 0)
+                entry = ex_add(pool, entry, ex_mul(pool, cj, ex_diff(pool, residuals[r], model->unknown_rate_var[c])));
+            if ((entries[slot] = entry) == EX_NONE) goto done;
+        }
+    model->dae_nnz = deps.n_columns;
+    model->dae_jac_tape = ex_tape_new(pool, entries, deps.n_columns);
+    if (model->dae_jac_tape) status = 0;
+done:
+    bg_free(column_of_var);
+    bg_free(mark);
+    bg_free(row_start);
+    bg_free(count);
+    bg_free(fill);
+    bg_free(deps.columns);
+    bg_free(entries);
+    return status;
+}
+
+/* A user's initial value for a state in derivative causality must agree with the value the
+ * other states give it; the file's own init is only a guess (a warning if it disagrees). */
+static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgSystem *system,
+                                 ExSubst *fold, const double *init_value, const int8_t *given,
+                                 BgDiags *diags)
+{
+    int failed = 0;
+    for (int s = 0; s < graph->n_states; s++) {
+        if (system->dependent_full[s] == EX_NONE) continue;
+        ExNode value = ex_subst_apply(fold, system->dependent_full[s]);
+        if (value == EX_NONE) return -1;
+        double *vars = model->var_template; /* t = 0, independent states at their y0 */
+        vars[graph->var_time] = 0;
+        for (int i = 0; i < model->n_states; i++) vars[model->unknown_var[i]] = model->y0[i];
+        double derived = ex_eval(graph->pool, value, vars);
+        for (int i = 0; i < model->n_states; i++) vars[model->unknown_var[i]] = 0;
+        const BgState *state = &graph->states[s];
+        const BgElement *element = &graph->elements[state->element];
+        int slot = bg_type_attr_index(element->type, "init");
+        int in_file = slot >= 0 && element->attr_text[slot];
+        double wanted = init_value[s];
+        if (!(given[s] || in_file) || fabs(wanted - derived) <= 1e-9 * (1 + fabs(derived))) continue;
+        char label[160];
+        bg_element_label(element, label, sizeof label);
+        bg_diag_add(diags, given[s] ? BG_ERROR : BG_WARNING, BG_ERR_USAGE, element->loc.file,
+                    element->loc.line, "compile",
+                    "initial value %s = %.17g is inconsistent: %s is in derivative causality, so "
+                    "its state follows from the others (%s = %.17g at t = 0)%s",
+                    state->name, wanted, label, state->name, derived,
+                    given[s] ? "" : "; the file's init is ignored");
+        if (given[s]) failed = 1;
+    }
+    return failed ? -1 : 0;
+}
+
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags)
 {
     const BgGraph *graph = system->graph;
     ExPool *pool = system->pool;
-    int n_states = graph->n_states, n_vars = graph->n_vars;
-    ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL;
+    int n_vars = graph->n_vars, n_graph_states = graph->n_states;
+    ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL, *residuals = NULL;
     int *state_of_var = NULL;
+    double *init_value = NULL;
+    int8_t *given = NULL;
     ExSubst *fold = NULL;
     BgModel *model = bg_calloc(1, sizeof *model);
     if (!model) goto nomem;
+    int n_states = 0;
+    for (int s = 0; s < n_graph_states; s++) n_states += system->dependent_full[s] == EX_NONE;
+    int n_unknowns = n_states + system->n_algebraic;
     model->system = system;
     model->n_states = n_states;
+    model->n_unknowns = n_unknowns;
     model->n_vars = n_vars;
     model->var_time = graph->var_time;
+    model->var_cj = graph->var_cj;
+    model->explicit_ode = !system->implicit;
     model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
-    model->y0 = bg_calloc((size_t)n_states + 1, sizeof(double));
+    model->y0 = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
     model->var_template = bg_calloc((size_t)n_vars + 1, sizeof(double));
-    model->state_var = bg_calloc((size_t)n_states + 1, sizeof(int));
-    if (!model->params || !model->y0 || !model->var_template || !model->state_var) goto nomem;
-    for (int s = 0; s < n_states; s++) model->state_var[s] = graph->states[s].var;
+    model->state_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
+    model->unknown_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
+    model->unknown_rate_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
+    model->id = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
+    init_value = bg_calloc((size_t)n_graph_states + 1, sizeof(double));
+    given = bg_calloc((size_t)n_graph_states + 1, 1);
+    if (!model->params || !model->y0 || !model->var_template || !model->state_var ||
+        !model->unknown_var || !model->unknown_rate_var || !model->id || !init_value || !given)
+        goto nomem;
 
     if (bind_params(model, graph, params, n_params, diags) < 0) goto fail;
-    if (bind_inits(model, graph, inits, n_inits, diags) < 0) goto fail;
+    if (bind_inits(model, graph, inits, n_inits, init_value, given, diags) < 0) goto fail;
+    /* y: the independent states in file order, then the algebraic unknowns (guess 0) */
+    int i = 0;
+    for (int s = 0; s < n_graph_states; s++) {
+        if (system->dependent_full[s] != EX_NONE) continue;
+        model->unknown_var[i] = model->state_var[i] = graph->states[s].var;
+        model->unknown_rate_var[i] = graph->var_rate0 + s;
+        model->id[i] = 1;
+        model->y0[i] = init_value[s];
+        i++;
+    }
+    for (int k = 0; k < system->n_algebraic; k++, i++) {
+        model->unknown_var[i] = model->state_var[i] = system->algebraic[k].var;
+        model->unknown_rate_var[i] = -1;
+    }
 
     /* fold parameters into constants */
     fold_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
     state_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
-    rates = bg_calloc((size_t)n_states + 1, sizeof(ExNode));
-    row_roots = bg_calloc((size_t)graph->n_signals + 1, sizeof(ExNode));
-    if (!fold_map || !state_of_var || !rates || !row_roots) goto nomem;
+    rates = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
+    residuals = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
+    row_roots = bg_calloc((size_t)n_graph_states + graph->n_signals + 1, sizeof(ExNode));
+    if (!fold_map || !state_of_var || !rates || !residuals || !row_roots) goto nomem;
     for (int v = 0; v < n_vars; v++) {
         fold_map[v] = EX_NONE;
         state_of_var[v] = -1;
@@ -236,29 +388,54 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         fold_map[graph->params[p].var] = ex_const(pool, model->params[p]);
         if (fold_map[graph->params[p].var] == EX_NONE) goto nomem;
     }
-    for (int s = 0; s < n_states; s++) state_of_var[graph->states[s].var] = s;
+    for (int k = 0; k < n_states; k++) state_of_var[model->unknown_var[k]] = k;
     fold = ex_subst_new(pool, fold_map, n_vars);
     if (!fold) goto nomem;
-    for (int s = 0; s < n_states; s++)
-        if ((rates[s] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
-    for (int i = 0; i < graph->n_signals; i++)
-        if ((row_roots[i] = ex_subst_apply(fold, system->signal_full[i])) == EX_NONE) goto nomem;
-    if ((row_roots[graph->n_signals] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
+    if (check_dependent_inits(model, graph, system, fold, init_value, given, diags) < 0) goto fail;
 
-    model->rate_tape = ex_tape_new(pool, rates, n_states);
-    model->row_tape = ex_tape_new(pool, row_roots, graph->n_signals + 1);
-    if (!model->rate_tape || !model->row_tape) goto nomem;
-    if (build_jacobian(model, pool, rates, n_states, state_of_var) < 0) goto nomem;
+    i = 0;
+    for (int s = 0; s < n_graph_states; s++) {
+        if (system->dependent_full[s] != EX_NONE) continue;
+        if ((rates[i] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
+        residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
+        if (residuals[i] == EX_NONE) goto nomem;
+        i++;
+    }
+    for (int k = 0; k < system->n_algebraic; k++, i++)
+        if ((residuals[i] = ex_subst_apply(fold, system->algebraic[k].residual_full)) == EX_NONE) goto nomem;
+    /* the row: every state of the graph (the dependent ones from the others), signals, H */
+    int r = 0;
+    for (int s = 0; s < n_graph_states; s++) {
+        ExNode value = system->dependent_full[s] != EX_NONE ? system->dependent_full[s]
+                                                             : ex_var(pool, graph->states[s].var);
+        if ((row_roots[r++] = ex_subst_apply(fold, value)) == EX_NONE) goto nomem;
+    }
+    for (int k = 0; k < graph->n_signals; k++)
+        if ((row_roots[r++] = ex_subst_apply(fold, system->signal_full[k])) == EX_NONE) goto nomem;
+    if ((row_roots[r++] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
+
+    model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
+    model->row_tape = ex_tape_new(pool, row_roots, r);
+    if (!model->residual_tape || !model->row_tape) goto nomem;
+    if (build_dae_jacobian(model, pool, residuals, n_vars) < 0) goto nomem;
+    if (model->explicit_ode) { /* y' = f(t, y): the rates and their Jacobian as well */
+        model->rate_tape = ex_tape_new(pool, rates, n_states);
+        if (!model->rate_tape) goto nomem;
+        if (build_jacobian(model, pool, rates, n_states, state_of_var) < 0) goto nomem;
+    }
     if (name_columns(model, graph) < 0) goto nomem;
-    model->n_scratch = ex_tape_n_scratch(model->rate_tape);
-    if (ex_tape_n_scratch(model->jac_tape) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(model->jac_tape);
-    if (ex_tape_n_scratch(model->row_tape) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(model->row_tape);
+    ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
+    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
+        if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
 
     ex_subst_free(fold);
     bg_free(fold_map);
     bg_free(state_of_var);
     bg_free(rates);
+    bg_free(residuals);
     bg_free(row_roots);
+    bg_free(init_value);
+    bg_free(given);
     return model;
 nomem:
     compile_error(diags, graph, BG_ERR_NOMEM, 0, "out of memory");
@@ -267,7 +444,10 @@ fail:
     bg_free(fold_map);
     bg_free(state_of_var);
     bg_free(rates);
+    bg_free(residuals);
     bg_free(row_roots);
+    bg_free(init_value);
+    bg_free(given);
     bg_model_free(model);
     return NULL;
 }
@@ -281,14 +461,18 @@ int bg_model_n_states(const BgModel *model)
 
 const char *bg_model_state_name(const BgModel *model, int i)
 {
-    return i >= 0 && i < model->n_states ? model->system->graph->states[i].name : NULL;
+    if (i < 0 || i >= model->n_states) return NULL;
+    return bg_var_name(model->system->graph, model->unknown_var[i]);
 }
 
 int bg_model_state_index(const BgModel *model, const char *name)
 {
     const BgGraph *graph = model->system->graph;
     int var = bg_names_get(graph->names, name);
-    return var >= 0 && graph->vars[var].kind == BG_VAR_STATE ? graph->vars[var].index : -1;
+    if (var < 0 || graph->vars[var].kind != BG_VAR_STATE) return -1;
+    for (int i = 0; i < model->n_states; i++)
+        if (model->unknown_var[i] == var) return i;
+    return -1; /* a dependent state: not one of the unknowns */
 }
 
 const double *bg_model_initial_state(const BgModel *model)
@@ -346,10 +530,17 @@ void bg_work_free(BgWork *work)
     bg_free(work);
 }
 
-static void load_point(const BgModel *model, BgWork *work, double t, const double *y)
+static void load_point(const BgModel *model, BgWork *work, double t, const double *y, const double *yp)
 {
     work->vars[model->var_time] = t;
-    for (int s = 0; s < model->n_states; s++) work->vars[model->state_var[s]] = y[s];
+    if (!model->unknown_var) { /* a model built by hand as y' = f(y): states only */
+        for (int s = 0; s < model->n_states; s++) work->vars[model->state_var[s]] = y[s];
+        return;
+    }
+    for (int i = 0; i < model->n_unknowns; i++) {
+        work->vars[model->unknown_var[i]] = y[i];
+        if (model->unknown_rate_var[i] >= 0) work->vars[model->unknown_rate_var[i]] = yp ? yp[i] : 0.0;
+    }
 }
 
 static BgStatus all_finite(const double *values, int n)
@@ -361,24 +552,48 @@ static BgStatus all_finite(const double *values, int n)
 
 BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
-    load_point(model, work, t, y);
+    if (!model->rate_tape) return BG_ERR_USAGE; /* an implicit DAE has no explicit rates */
+    load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
     return all_finite(ydot, model->n_states);
 }
 
 BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y, double *values)
 {
-    load_point(model, work, t, y);
+    if (!model->jac_tape) return BG_ERR_USAGE;
+    load_point(model, work, t, y, NULL);
     ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
     return all_finite(values, model->jac_nnz);
 }
 
-BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, double *row)
+BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                          const double *yp, double *out)
 {
-    load_point(model, work, t, y);
+    load_point(model, work, t, y, yp);
+    ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
+    return all_finite(out, model->n_unknowns);
+}
+
+BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                              const double *yp, double cj, double *values)
+{
+    load_point(model, work, t, y, yp);
+    work->vars[model->var_cj] = cj;
+    ex_tape_eval(model->dae_jac_tape, work->vars, work->scratch, values);
+    return all_finite(values, model->dae_nnz);
+}
+
+BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *row)
+{
+    load_point(model, work, t, y, yp);
     row[0] = t;
-    memcpy(row + 1, y, (size_t)model->n_states * sizeof(double));
-    ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1 + model->n_states);
+    if (!model->unknown_var) { /* built by hand: the tape gives what follows the states */
+        memcpy(row + 1, y, (size_t)model->n_states * sizeof(double));
+        ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1 + model->n_states);
+    } else {
+        ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1);
+    }
     return all_finite(row, model->n_columns);
 }
 
@@ -397,7 +612,12 @@ BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, doub
 {
     BgWork *work = bg_work_new(model);
     if (!work) return BG_ERR_NOMEM;
-    BgStatus status = bg_work_row(model, work, t, y, row);
+    /* an explicit model knows its own y'; an implicit one is evaluated with y' = 0 */
+    double *yp = bg_calloc((size_t)model->n_unknowns + 1, sizeof(double));
+    BgStatus status = yp ? BG_OK : BG_ERR_NOMEM;
+    if (status == BG_OK && model->rate_tape) status = bg_work_rates(model, work, t, y, yp);
+    if (status == BG_OK) status = bg_work_row(model, work, t, y, yp, row);
+    bg_free(yp);
     bg_work_free(work);
     return status;
 }

@@ -22,7 +22,11 @@ struct BgEqCtx {
     ExNode *def;         /* per var: defining expression, or EX_NONE */
     int *def_element;    /* per var: element that defined it, -1 for signals */
     ExNode *rate;        /* per state */
+    ExNode *constraint;  /* per state: derivative causality, residual tying it to the rest */
     ExNode *port_map;    /* n_vars entries, EX_NONE but while substituting port laws */
+    int8_t *implicit;    /* per var: defined by a residual instead of an expression */
+    BgAlgebraic *algebraic; /* implicit definitions and torn loop variables */
+    int n_algebraic, cap_algebraic;
     int failed;
 };
 
@@ -112,6 +116,49 @@ int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value)
     }
     ctx->rate[element->state] = value;
     return 0;
+}
+
+ExNode bg_eq_rate(BgEqCtx *ctx, const BgElement *element)
+{
+    return ex_var(ctx->pool, ctx->graph->var_rate0 + element->state);
+}
+
+int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual)
+{
+    if (residual == EX_NONE) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
+    ctx->constraint[element->state] = residual;
+    return 0;
+}
+
+static int add_algebraic(BgEqCtx *ctx, int var, ExNode residual, int element, int torn)
+{
+    if (bg_grow(&ctx->algebraic, &ctx->cap_algebraic, ctx->n_algebraic + 1, sizeof(BgAlgebraic)) < 0)
+        return -1;
+    ctx->algebraic[ctx->n_algebraic++] = (BgAlgebraic){var, residual, residual, element, torn};
+    return 0;
+}
+
+static int define_implicit(BgEqCtx *ctx, const BgElement *element, int var, ExNode residual)
+{
+    if (residual == EX_NONE || add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
+    ctx->implicit[var] = 1;
+    return 0;
+}
+
+int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual)
+{
+    return define_implicit(ctx, element, ctx->graph->bonds[element->ports[port]].effort_var, residual);
+}
+
+int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual)
+{
+    return define_implicit(ctx, element, ctx->graph->bonds[element->ports[port]].flow_var, residual);
 }
 
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
@@ -219,9 +266,26 @@ done:
     return status;
 }
 
-/* Reports every cycle among the unsorted definitions (iterative Tarjan). */
-static int report_loops(BgEqCtx *ctx, DepGraph *dg)
+/* The variable that breaks a loop: preferably one an R defines (the loop's resistive law
+ * then becomes the residual), else a bond variable, else the first. */
+static int choose_tear(const BgEqCtx *ctx, const int *members, int n)
 {
+    const BgGraph *graph = ctx->graph;
+    int bond_var = -1;
+    for (int k = 0; k < n; k++) {
+        int var = members[k], el = ctx->def_element[var];
+        if (el >= 0 && graph->elements[el].type->causal == BG_CAUSAL_FREE) return var;
+        BgVarKind kind = graph->vars[var].kind;
+        if (bond_var < 0 && (kind == BG_VAR_EFFORT || kind == BG_VAR_FLOW)) bond_var = var;
+    }
+    return bond_var >= 0 ? bond_var : members[0];
+}
+
+/* Finds every cycle among the unsorted definitions (iterative Tarjan) and breaks each at one
+ * variable, which becomes an algebraic unknown; returns the number broken, -1 out of memory. */
+static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
+{
+    int n_torn = 0;
     BgGraph *graph = ctx->graph;
     int n_vars = graph->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
     int *index = bg_calloc((size_t)n_vars, sizeof(int)); /* 0 = unvisited, else 1-based */
@@ -274,6 +338,7 @@ static int report_loops(BgEqCtx *ctx, DepGraph *dg)
             for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
                 if (dg->deps[k] == v) self_loop = 1;
             if (size > 1 || self_loop) {
+                int tear = choose_tear(ctx, stack + first, size);
                 BgBuf elements = {0}, bonds = {0};
                 int first_element = -1;
                 char label[160];
@@ -293,11 +358,17 @@ static int report_loops(BgEqCtx *ctx, DepGraph *dg)
                 }
                 char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
                 int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
-                bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_ALGEBRAIC, graph->file, line, "causality",
-                            "algebraic loop through %s (%s); algebraic loops are not supported yet",
-                            element_text ? element_text : "?", bond_text ? bond_text : "");
+                const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
+                bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, "causality",
+                            "algebraic loop through %s (%s); broken at %s, solved as an algebraic "
+                            "unknown of the DAE", element_text ? element_text : "?",
+                            bond_text ? bond_text : "", bg_var_name(graph, tear));
                 bg_free(element_text);
                 bg_free(bond_text);
+                ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), ctx->def[tear]);
+                if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
+                ctx->def[tear] = EX_NONE;
+                n_torn++;
                 for (int k = first; k < stack_top; k++)
                     if (ctx->def_element[stack[k]] >= 0) seen_element[ctx->def_element[stack[k]]] = 0;
             }
@@ -305,7 +376,7 @@ static int report_loops(BgEqCtx *ctx, DepGraph *dg)
             stack_top = first;
         }
     }
-    status = 0;
+    status = n_torn;
 done:
     bg_free(index);
     bg_free(low);
@@ -328,6 +399,9 @@ void bg_system_free(BgSystem *system)
     bg_free(system->rate_full);
     bg_free(system->signal_keep);
     bg_free(system->signal_full);
+    bg_free(system->dependent_keep);
+    bg_free(system->dependent_full);
+    bg_free(system->algebraic);
     bg_free(system);
 }
 
@@ -337,20 +411,22 @@ static void nomem(BgEqCtx *ctx)
     bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_NOMEM, ctx->graph->file, 0, "equations", "out of memory");
 }
 
-/* Checks that every bond variable got a definition and every state a rate. */
+/* Checks that every bond variable got a definition and every state a rate or a constraint. */
 static void check_complete(BgEqCtx *ctx)
 {
     BgGraph *graph = ctx->graph;
     for (int b = 0; b < graph->n_bonds; b++) {
         const BgBond *bond = &graph->bonds[b];
-        if (ctx->def[bond->effort_var] != EX_NONE && ctx->def[bond->flow_var] != EX_NONE) continue;
+        int effort = ctx->def[bond->effort_var] != EX_NONE || ctx->implicit[bond->effort_var];
+        int flow = ctx->def[bond->flow_var] != EX_NONE || ctx->implicit[bond->flow_var];
+        if (effort && flow) continue;
         bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, bond->loc.file, bond->loc.line,
                     "equations", "bond '%s': its %s is defined by neither end", bond->id,
-                    ctx->def[bond->effort_var] == EX_NONE ? "effort" : "flow");
+                    effort ? "flow" : "effort");
         ctx->failed = 1;
     }
     for (int s = 0; s < graph->n_states; s++) {
-        if (ctx->rate[s] != EX_NONE) continue;
+        if (ctx->rate[s] != EX_NONE || ctx->constraint[s] != EX_NONE) continue;
         bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, graph->states[s].loc.file,
                     graph->states[s].loc.line, "equations", "state '%s' has no rate",
                     graph->states[s].name);
@@ -358,16 +434,170 @@ static void check_complete(BgEqCtx *ctx)
     }
 }
 
-/* Inlines the sorted definitions into rates, signals and the energy. */
+/* The d/dt variables of the states and IDA's cj join the graph's variables, once. */
+static int ensure_rate_vars(BgGraph *graph)
+{
+    if (graph->var_rate0 >= 0) return 0;
+    int n_new = graph->n_states + 1;
+    BgVar *vars = bg_realloc(graph->vars, (size_t)(graph->n_vars + n_new) * sizeof *vars);
+    if (!vars) return -1;
+    graph->vars = vars;
+    char **names = bg_calloc((size_t)graph->n_states + 1, sizeof *names);
+    if (!names) return -1;
+    for (int s = 0; s < graph->n_states; s++) {
+        names[s] = bg_strprintf("d(%s)/dt", graph->states[s].name);
+        if (!names[s]) {
+            for (int k = 0; k < s; k++) bg_free(names[k]);
+            bg_free(names);
+            return -1;
+        }
+    }
+    graph->rate_names = names;
+    graph->var_rate0 = graph->n_vars;
+    for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, s};
+    graph->var_cj = graph->n_vars;
+    graph->vars[graph->n_vars++] = (BgVar){BG_VAR_CJ, 0};
+    return 0;
+}
+
+typedef struct {
+    const BgGraph *graph;
+    int state_var;      /* the variable being solved for */
+    int uses_state, uses_rate, uses_algebraic, uses_dependent;
+    const int8_t *is_algebraic;
+    const ExNode *dependent; /* per state, EX_NONE unless eliminated */
+} DependentScan;
+
+static void scan_var(void *user, int var)
+{
+    DependentScan *scan = user;
+    const BgVar *v = &scan->graph->vars[var];
+    if (var == scan->state_var) scan->uses_state = 1;
+    else if (v->kind == BG_VAR_RATE) scan->uses_rate = 1;
+    else if (scan->is_algebraic[var]) scan->uses_algebraic = 1;
+    else if (v->kind == BG_VAR_STATE && scan->graph->states[v->index].element >= 0 &&
+             scan->graph->elements[scan->graph->states[v->index].element].derivative)
+        scan->uses_dependent = 1;
+}
+
+typedef struct {
+    ExPool *pool;
+    const BgGraph *graph;
+    ExNode value, derivative;
+    int failed;
+} TimeDerivative;
+
+/* d/dt of an expression of t and independent states: sum of partials times the RATE vars. */
+static void add_partial(void *user, int var)
+{
+    TimeDerivative *td = user;
+    const BgVar *v = &td->graph->vars[var];
+    ExNode rate;
+    if (v->kind == BG_VAR_TIME) rate = ex_const(td->pool, 1);
+    else if (v->kind == BG_VAR_STATE) rate = ex_var(td->pool, td->graph->var_rate0 + v->index);
+    else return; /* parameters are constant */
+    td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, ex_diff(td->pool, td->value, var), rate));
+}
+
+/* Storage in derivative causality: solve its constraint for its state (it must be affine in
+ * it) and put the solution and its time derivative in place of the state and its rate. */
+static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, ExSubst *full,
+                               ExNode *dep_map)
+{
+    BgGraph *graph = ctx->graph;
+    ExPool *pool = ctx->pool;
+    int8_t *is_algebraic = bg_calloc((size_t)graph->n_vars + 1, 1);
+    ExNode *zero_map = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(ExNode));
+    if (!is_algebraic || !zero_map) {
+        bg_free(is_algebraic);
+        bg_free(zero_map);
+        return -1;
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++) is_algebraic[ctx->algebraic[k].var] = 1;
+    for (int v = 0; v < graph->n_vars; v++) zero_map[v] = EX_NONE;
+    int status = 0;
+    for (int s = 0; s < graph->n_states && status == 0; s++) {
+        if (ctx->constraint[s] == EX_NONE) continue;
+        const BgState *state = &graph->states[s];
+        const BgElement *element = &graph->elements[state->element];
+        char label[160];
+        bg_element_label(element, label, sizeof label);
+        ExNode c_full = ex_subst_apply(full, ctx->constraint[s]);
+        ExNode c_keep = ex_subst_apply(keep, ctx->constraint[s]);
+        if (c_full == EX_NONE || c_keep == EX_NONE) return -1;
+        DependentScan scan = {graph, state->var, 0, 0, 0, 0, is_algebraic, system->dependent_full};
+        ExNode slope = ex_diff(pool, c_full, state->var);
+        if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) return -1;
+        int nonlinear = scan.uses_state;
+        scan.uses_state = 0;
+        if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) return -1;
+        double slope_value;
+        if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0)) {
+            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
+                        "equations", "%s: in derivative causality with a law that is not linear in "
+                        "its state; it cannot be eliminated (not supported)", label);
+            status = 1;
+            break;
+        }
+        if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent) {
+            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
+                        "equations", "%s: in derivative causality, and its state depends on %s: the "
+                        "DAE is of higher index (not supported)", label,
+                        scan.uses_algebraic ? "an algebraic loop" : scan.uses_rate ? "a derivative"
+                                                                    : "another dependent state");
+            status = 1;
+            break;
+        }
+        /* c = slope*x + rest  =>  x = -rest/slope */
+        zero_map[state->var] = ex_const(pool, 0);
+        ExSubst *at_zero = ex_subst_new(pool, zero_map, graph->n_vars);
+        ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
+        ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
+        ex_subst_free(at_zero);
+        zero_map[state->var] = EX_NONE;
+        ExNode slope_keep = ex_diff(pool, c_keep, state->var);
+        system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
+        system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
+        TimeDerivative td = {pool, graph, system->dependent_full[s], ex_const(pool, 0), 0};
+        if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
+            system->dependent_keep[s] == EX_NONE)
+            return -1;
+        dep_map[state->var] = system->dependent_full[s];
+        dep_map[graph->var_rate0 + s] = td.derivative;
+        system->rate_full[s] = td.derivative;
+        char *text = ex_print(pool, system->dependent_keep[s], bg_var_name_fn, graph);
+        bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line, "equations",
+                    "%s: its state is eliminated: %s = %s", label, state->name, text ? text : "?");
+        bg_free(text);
+    }
+    bg_free(is_algebraic);
+    bg_free(zero_map);
+    return status;
+}
+
+typedef struct {
+    int rate0, n_states, found;
+} RateScan;
+
+static void scan_rate(void *user, int var)
+{
+    RateScan *scan = user;
+    if (var >= scan->rate0 && var < scan->rate0 + scan->n_states) scan->found = 1;
+}
+
+/* Inlines the sorted definitions into rates, signals, residuals and the energy, then
+ * eliminates the dependent states. */
 static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
 {
     BgGraph *graph = ctx->graph;
     int n_vars = graph->n_vars, status = -1;
     ExNode *keep_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
     ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExSubst *keep = NULL, *full = NULL;
-    if (!keep_map || !full_map) goto done;
-    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = EX_NONE;
+    ExNode *dep_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    ExSubst *keep = NULL, *full = NULL, *dep = NULL;
+    if (!keep_map || !full_map || !dep_map || !energies) goto done;
+    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = dep_map[v] = EX_NONE;
     keep = ex_subst_new(ctx->pool, keep_map, n_vars);
     full = ex_subst_new(ctx->pool, full_map, n_vars);
     if (!keep || !full) goto done;
@@ -382,28 +612,60 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     }
     system->n_assigns = dg->n_order;
     for (int s = 0; s < graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
         system->rate[s] = ex_subst_apply(keep, ctx->rate[s]);
         system->rate_full[s] = ex_subst_apply(full, ctx->rate[s]);
         if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
     }
+    for (int k = 0; k < ctx->n_algebraic; k++) {
+        BgAlgebraic *a = &ctx->algebraic[k];
+        a->residual_keep = ex_subst_apply(keep, a->residual_keep);
+        a->residual_full = ex_subst_apply(full, a->residual_full);
+        if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) goto done;
+    }
+    int eliminated = eliminate_dependent(ctx, system, keep, full, dep_map);
+    if (eliminated < 0) goto done;
+    if (eliminated > 0) {
+        ctx->failed = 1;
+        status = 0;
+        goto done;
+    }
+    /* put the eliminated states and their rates in place everywhere */
+    dep = ex_subst_new(ctx->pool, dep_map, n_vars);
+    if (!dep) goto done;
+    for (int s = 0; s < graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue;
+        if ((system->rate_full[s] = ex_subst_apply(dep, system->rate_full[s])) == EX_NONE) goto done;
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++)
+        if ((ctx->algebraic[k].residual_full = ex_subst_apply(dep, ctx->algebraic[k].residual_full)) == EX_NONE)
+            goto done;
     for (int i = 0; i < graph->n_signals; i++) {
-        system->signal_full[i] = full_map[graph->signals[i].var];
+        system->signal_full[i] = ex_subst_apply(dep, full_map[graph->signals[i].var]);
         if (system->signal_full[i] == EX_NONE) goto done;
     }
-    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
-    if (!energies) goto done;
     int n_energies = 0;
     for (int i = 0; i < graph->n_elements; i++)
         if (graph->elements[i].type->energy)
-            energies[n_energies++] = ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
+            energies[n_energies++] = ex_subst_apply(
+                dep, ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i])));
     system->energy = ex_sum(ctx->pool, energies, n_energies);
-    bg_free(energies);
-    if (system->energy != EX_NONE) status = 0;
+    if (system->energy == EX_NONE) goto done;
+
+    RateScan scan = {graph->var_rate0, graph->n_states, 0};
+    for (int s = 0; s < graph->n_states; s++)
+        if (ctx->rate[s] != EX_NONE && ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
+            goto done;
+    system->implicit = scan.found || ctx->n_algebraic > 0;
+    status = 0;
 done:
     ex_subst_free(keep);
     ex_subst_free(full);
+    ex_subst_free(dep);
     bg_free(keep_map);
     bg_free(full_map);
+    bg_free(dep_map);
+    bg_free(energies);
     return status;
 }
 
@@ -416,15 +678,21 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
                     bg_status_message(graph->causality_status));
         return NULL;
     }
-    int n_vars = graph->n_vars;
     BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
     DepGraph dg = {0};
     BgSystem *system = bg_calloc(1, sizeof *system);
+    if (!system || ensure_rate_vars(graph) < 0) {
+        nomem(&ctx);
+        goto fail;
+    }
+    int n_vars = graph->n_vars;
     ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
     ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
     ctx.port_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx.implicit = bg_calloc((size_t)n_vars + 1, 1);
     ctx.rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
-    if (!system || !ctx.def || !ctx.def_element || !ctx.port_map || !ctx.rate) {
+    ctx.constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    if (!ctx.def || !ctx.def_element || !ctx.port_map || !ctx.implicit || !ctx.rate || !ctx.constraint) {
         nomem(&ctx);
         goto fail;
     }
@@ -434,7 +702,10 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
         ctx.def[v] = ctx.port_map[v] = EX_NONE;
         ctx.def_element[v] = -1;
     }
-    for (int s = 0; s < graph->n_states; s++) ctx.rate[s] = graph->states[s].rate;
+    for (int s = 0; s < graph->n_states; s++) {
+        ctx.rate[s] = graph->states[s].rate;
+        ctx.constraint[s] = EX_NONE;
+    }
 
     for (int i = 0; i < graph->n_elements; i++) graph->elements[i].type->equations(&ctx, &graph->elements[i]);
     for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
@@ -442,14 +713,26 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     check_complete(&ctx);
     if (ctx.failed) goto fail;
 
-    int unsorted = 0;
-    if (build_deps(&ctx, &dg) < 0 || sort_deps(&ctx, &dg, &unsorted) < 0) {
-        nomem(&ctx);
-        goto fail;
-    }
-    if (unsorted > 0) {
-        if (report_loops(&ctx, &dg) < 0) nomem(&ctx);
-        goto fail;
+    /* sort; whatever cannot be sorted lies on loops: break each and sort again */
+    for (int round = 0;; round++) {
+        int unsorted = 0;
+        if (build_deps(&ctx, &dg) < 0 || sort_deps(&ctx, &dg, &unsorted) < 0) {
+            nomem(&ctx);
+            goto fail;
+        }
+        if (unsorted == 0) break;
+        int torn = tear_loops(&ctx, &dg);
+        dep_graph_free(&dg);
+        memset(&dg, 0, sizeof dg);
+        if (torn < 0) {
+            nomem(&ctx);
+            goto fail;
+        }
+        if (torn == 0 || round > n_vars) {
+            bg_diag_add(diags, BG_ERROR, BG_ERR_ALGEBRAIC, graph->file, 0, "equations",
+                        "the definitions cannot be put in causal order");
+            goto fail;
+        }
     }
     size_t n_states = (size_t)graph->n_states + 1, n_signals = (size_t)graph->n_signals + 1;
     system->assigns = bg_calloc((size_t)dg.n_order + 1, sizeof(BgAssign));
@@ -457,23 +740,42 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     system->rate_full = bg_calloc(n_states, sizeof(ExNode));
     system->signal_keep = bg_calloc(n_signals, sizeof(ExNode));
     system->signal_full = bg_calloc(n_signals, sizeof(ExNode));
+    system->dependent_keep = bg_malloc(n_states * sizeof(ExNode));
+    system->dependent_full = bg_malloc(n_states * sizeof(ExNode));
     if (!system->assigns || !system->rate || !system->rate_full || !system->signal_keep ||
-        !system->signal_full || inline_all(&ctx, &dg, system) < 0) {
+        !system->signal_full || !system->dependent_keep || !system->dependent_full) {
         nomem(&ctx);
         goto fail;
     }
+    for (size_t s = 0; s < n_states; s++) {
+        system->rate[s] = EX_NONE;
+        system->dependent_keep[s] = system->dependent_full[s] = EX_NONE;
+    }
+    if (inline_all(&ctx, &dg, system) < 0) {
+        nomem(&ctx);
+        goto fail;
+    }
+    if (ctx.failed) goto fail;
+    system->algebraic = ctx.algebraic;
+    system->n_algebraic = ctx.n_algebraic;
+    ctx.algebraic = NULL;
     dep_graph_free(&dg);
     bg_free(ctx.def);
     bg_free(ctx.def_element);
     bg_free(ctx.port_map);
+    bg_free(ctx.implicit);
     bg_free(ctx.rate);
+    bg_free(ctx.constraint);
     return system;
 fail:
     dep_graph_free(&dg);
     bg_free(ctx.def);
     bg_free(ctx.def_element);
     bg_free(ctx.port_map);
+    bg_free(ctx.implicit);
     bg_free(ctx.rate);
+    bg_free(ctx.constraint);
+    bg_free(ctx.algebraic);
     bg_system_free(system);
     return NULL;
 }
@@ -489,26 +791,62 @@ const char *bg_system_state_name(const BgSystem *system, int i)
     return system->graph->states[i].name;
 }
 
+/* One expression as text or LaTeX; NULL when out of memory. */
+static char *print_expr(const BgSystem *system, ExNode node, int latex)
+{
+    void *names = (void *)system->graph;
+    return latex ? ex_print_latex(system->pool, node, bg_var_name_fn, names)
+                 : ex_print(system->pool, node, bg_var_name_fn, names);
+}
+
+static char *print_name(const char *name, int latex)
+{
+    return latex ? ex_latex_name(name) : bg_strdup(name);
+}
+
 char *bg_system_print(const BgSystem *system, int latex)
 {
     const BgGraph *graph = system->graph;
     BgBuf buf = {0};
-    void *names = (void *)graph;
+    char label[160];
+    /* differential equations (a derivative may appear on the right: an implicit DAE) */
     for (int s = 0; s < graph->n_states; s++) {
-        char *rhs = latex ? ex_print_latex(system->pool, system->rate[s], bg_var_name_fn, names)
-                          : ex_print(system->pool, system->rate[s], bg_var_name_fn, names);
-        char *name = latex ? ex_latex_name(graph->states[s].name) : NULL;
+        if (system->rate[s] == EX_NONE) continue;
+        char *rhs = print_expr(system, system->rate[s], latex);
+        char *name = print_name(graph->states[s].name, latex);
         if (latex) bg_buf_printf(&buf, "\\frac{d %s}{dt} = %s\n", name ? name : "?", rhs ? rhs : "?");
         else bg_buf_printf(&buf, "d(%s)/dt = %s\n", graph->states[s].name, rhs ? rhs : "?");
-        if (!rhs || (latex && !name)) buf.failed = 1;
+        if (!rhs || !name) buf.failed = 1;
         bg_free(rhs);
         bg_free(name);
     }
+    /* states in derivative causality, eliminated */
+    for (int s = 0; s < graph->n_states; s++) {
+        if (system->dependent_keep[s] == EX_NONE) continue;
+        char *rhs = print_expr(system, system->dependent_keep[s], latex);
+        char *name = print_name(graph->states[s].name, latex);
+        bg_buf_printf(&buf, "%s = %s%s%s%s\n", name ? name : "?", rhs ? rhs : "?",
+                      latex ? "" : "    (", latex ? "" : bg_element_label(&graph->elements[graph->states[s].element], label, sizeof label),
+                      latex ? "" : " in derivative causality: eliminated)");
+        if (!rhs || !name) buf.failed = 1;
+        bg_free(rhs);
+        bg_free(name);
+    }
+    /* algebraic equations */
+    for (int k = 0; k < system->n_algebraic; k++) {
+        const BgAlgebraic *a = &system->algebraic[k];
+        char *rhs = print_expr(system, a->residual_keep, latex);
+        if (latex) bg_buf_printf(&buf, "0 = %s\n", rhs ? rhs : "?");
+        else bg_buf_printf(&buf, "0 = %s    (algebraic: %s, %s)\n", rhs ? rhs : "?",
+                           bg_var_name(graph, a->var),
+                           a->torn ? "breaks an algebraic loop" : "an implicit law");
+        if (!rhs) buf.failed = 1;
+        bg_free(rhs);
+    }
     for (int i = 0; i < graph->n_signals; i++) {
         if (!graph->signals[i].is_output) continue;
-        char *rhs = latex ? ex_print_latex(system->pool, system->signal_keep[i], bg_var_name_fn, names)
-                          : ex_print(system->pool, system->signal_keep[i], bg_var_name_fn, names);
-        char *name = latex ? ex_latex_name(graph->signals[i].name) : bg_strdup(graph->signals[i].name);
+        char *rhs = print_expr(system, system->signal_keep[i], latex);
+        char *name = print_name(graph->signals[i].name, latex);
         bg_buf_printf(&buf, "%s = %s\n", name ? name : "?", rhs ? rhs : "?");
         if (!rhs || !name) buf.failed = 1;
         bg_free(rhs);

@@ -38,6 +38,9 @@ void bg_graph_free(BgGraph *graph)
     bg_free(graph->name);
     bg_free(graph->file);
     for (int i = 0; i < graph->n_files; i++) bg_free(graph->files[i]);
+    if (graph->rate_names)
+        for (int i = 0; i < graph->n_states; i++) bg_free(graph->rate_names[i]);
+    bg_free(graph->rate_names);
     bg_free(graph->files);
     bg_free(graph);
 }
@@ -132,6 +135,8 @@ const char *bg_var_name(const BgGraph *graph, int var)
     case BG_VAR_FLOW: return bond_var_name(&graph->bonds[v->index], 1);
     case BG_VAR_PORT_EFFORT: return "e";
     case BG_VAR_PORT_FLOW: return "f";
+    case BG_VAR_RATE: return graph->rate_names ? graph->rate_names[v->index] : "d(?)/dt";
+    case BG_VAR_CJ: return "cj";
     }
     return "?";
 }

@@ -178,7 +178,9 @@ typedef enum {
     BG_VAR_EFFORT,      /* index = bond */
     BG_VAR_FLOW,        /* index = bond */
     BG_VAR_PORT_EFFORT, /* the `e` of an R law, replaced per element */
-    BG_VAR_PORT_FLOW    /* the `f` of an R law */
+    BG_VAR_PORT_FLOW,   /* the `f` of an R law */
+    BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (added by equations.c) */
+    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (added by equations.c) */
 } BgVarKind;
 
 typedef struct {
@@ -265,6 +267,11 @@ struct BgGraph {
 
     char **files; /* a composed graph: the files its objects come from (BgLoc.file points here) */
     int n_files;
+
+    /* added once by the first bg_system_build: d(x)/dt of every state, and cj */
+    int var_rate0;     /* var of d(state 0)/dt; the others follow; -1 before */
+    int var_cj;
+    char **rate_names; /* "d(x)/dt" per state */
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */
@@ -289,6 +296,15 @@ int bg_eq_set_flow(BgEqCtx *ctx, const BgElement *element, int port, ExNode valu
 /* The element's state variable, and the definition of its time derivative. */
 ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element);
 int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value);
+/* Derivative causality: the element's d(state)/dt as a variable, and the constraint
+ * (residual = 0) that ties its state to the rest; equations.c eliminates the state when the
+ * constraint is affine in it. */
+ExNode bg_eq_rate(BgEqCtx *ctx, const BgElement *element);
+int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual);
+/* A bond variable defined implicitly, residual = 0 (an R law given only in the other causal
+ * form): it becomes an algebraic unknown of the DAE. */
+int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
+int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
 /* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
 void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
@@ -301,9 +317,25 @@ typedef struct {
     int element; /* element that defined it, -1 for a signal */
 } BgAssign;
 
+/* An algebraic unknown of the DAE: a bond variable that breaks an algebraic loop (torn) or
+ * that an element defines only implicitly. */
+typedef struct {
+    int var;
+    ExNode residual_keep, residual_full; /* residual = 0; torn: var - definition */
+    int element;                         /* the element that defined the variable */
+    int torn;                            /* 1: loop breaker, 0: implicit law */
+} BgAlgebraic;
+
 struct BgSystem {
     BgGraph *graph;
     ExPool *pool;        /* the graph's pool */
+    /* DAE structure. A dependent state (storage in derivative causality) is eliminated:
+     * dependent_keep/full[s] is its value in terms of the others (EX_NONE for independent
+     * states), and its d/dt appears inside other rates through the RATE variables. */
+    ExNode *dependent_keep, *dependent_full;
+    BgAlgebraic *algebraic;
+    int n_algebraic;
+    int implicit;        /* some rate uses a RATE variable, or there are algebraic unknowns */
     BgAssign *assigns;   /* causal order: each value uses only earlier ones, states, params, t */
     int n_assigns;
     ExNode *rate;        /* per state: dx/dt in states, params, signals, t */
@@ -329,8 +361,22 @@ struct BgModel {
     int jac_nnz;
     int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
     int *jac_rows;         /* jac_nnz row indices, sorted within a column */
-    ExTape *row_tape;      /* roots: signals then H */
+    ExTape *row_tape;      /* roots: every state of the graph, the signals, then H */
     int n_scratch;         /* max scratch over the tapes */
+
+    /* The DAE form, which the solver uses: y = (independent states, algebraic unknowns),
+     * residual F(t, y, y') = 0, and its Jacobian dF/dy + cj dF/dy' in CSC form. For an explicit
+     * system (explicit = 1) F = y' - f and rate_tape/jac_tape above also hold. */
+    int explicit_ode;
+    int n_unknowns;        /* n_states + algebraic unknowns */
+    int *unknown_var;      /* var of y_i */
+    int *unknown_rate_var; /* var of y'_i, -1 for algebraic unknowns */
+    double *id;            /* 1 differential, 0 algebraic (IDASetId) */
+    int var_cj;
+    ExTape *residual_tape; /* roots: F_i */
+    ExTape *dae_jac_tape;  /* roots: the entries below */
+    int dae_nnz;
+    int *dae_colptr, *dae_rows;
 };
 
 /* Scratch for evaluating a model, owned by one run. */
@@ -346,7 +392,13 @@ BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const doubl
 /* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
 BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                           double *values);
+/* yp may be NULL (zeros): rows only need it when a signal reads a derivative. */
 BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
-                     double *row);
+                     const double *yp, double *row);
+/* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
+BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                          const double *yp, double *out);
+BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                              const double *yp, double cj, double *values);
 
 #endif

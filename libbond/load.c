@@ -1542,7 +1542,7 @@ static BgGraph *load_text(const char *text, size_t length, const char *name, BgD
         bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, name, 0, STAGE, "out of memory");
         return NULL;
     }
-    g->var_time = g->var_port_effort = g->var_port_flow = -1;
+    g->var_time = g->var_port_effort = g->var_port_flow = g->var_rate0 = g->var_cj = -1;
     g->causality_status = BG_OK;
     g->file = bg_strdup(name ? name : "<memory>");
     if (!g->file) {

@@ -54,6 +54,11 @@ typedef struct {
     double *jac_values; /* jac_nnz numbers, filled by bg_work_jacobian */
     double *row;        /* n_columns numbers */
     int sparse;
+    /* The form solved: the model's DAE (F(t, y, y') = 0 with its own Jacobian entries), or,
+     * for a model that only has explicit rates (built by hand), y' - f with cj I - df/dy. */
+    int dae;
+    int n, nnz;
+    const int *colptr, *rows;
 
     /* What SUNDIALS said, captured by the error handler instead of printed. */
     char ida_error[512];
@@ -85,13 +90,15 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     const double *state = N_VGetArrayPointer(y);
     const double *rate = N_VGetArrayPointer(yp);
     double *out = N_VGetArrayPointer(res);
-    BgStatus status = bg_work_rates(run->model, run->work, t, state, out);
+    BgStatus status = run->dae ? bg_work_residual(run->model, run->work, t, state, rate, out)
+                               : bg_work_rates(run->model, run->work, t, state, out);
     if (status != BG_OK) {
         run->eval_failures++;
         run->eval_failure_t = t;
         return status == BG_ERR_EVAL ? 1 : -1;
     }
-    for (int i = 0; i < run->model->n_states; i++) out[i] = rate[i] - out[i];
+    if (!run->dae)
+        for (int i = 0; i < run->n; i++) out[i] = rate[i] - out[i];
     return 0;
 }
 
@@ -100,12 +107,17 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
                        SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
                        N_Vector tmp3)
 {
-    (void)yp, (void)res, (void)tmp1, (void)tmp2, (void)tmp3;
+    (void)res, (void)tmp1, (void)tmp2, (void)tmp3;
     SimRun *run = user;
     const BgModel *model = run->model;
-    const int n = model->n_states;
+    const int n = run->n;
     const double *values = run->jac_values;
-    BgStatus status = bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    const int *colptr_in = run->colptr, *rows_in = run->rows;
+    /* the DAE's entries already hold cj; the explicit form's are df/dy: J = cj I - df/dy */
+    const double sign = run->dae ? 1.0 : -1.0, diagonal = run->dae ? 0.0 : cj;
+    BgStatus status = run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
+                                                      N_VGetArrayPointer(yp), cj, run->jac_values)
+                               : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
     if (status != BG_OK) {
         run->eval_failures++;
         run->eval_failure_t = t;
@@ -118,20 +130,19 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
         sunindextype *rows = SUNSparseMatrix_IndexValues(matrix);
         double *data = SUNSparseMatrix_Data(matrix);
         for (int c = 0; c < n; c++) {
-            colptr[c] = model->jac_colptr[c];
-            for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++) {
-                rows[k] = model->jac_rows[k];
-                data[k] = (model->jac_rows[k] == c ? cj : 0.0) - values[k];
+            colptr[c] = colptr_in[c];
+            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++) {
+                rows[k] = rows_in[k];
+                data[k] = (rows_in[k] == c ? diagonal : 0.0) + sign * values[k];
             }
         }
-        colptr[n] = model->jac_nnz;
+        colptr[n] = run->nnz;
     } else {
         SUNMatZero(matrix);
         for (int c = 0; c < n; c++) {
             double *column = SUNDenseMatrix_Column(matrix, c);
-            for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++)
-                column[model->jac_rows[k]] = -values[k];
-            column[c] += cj;
+            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++) column[rows_in[k]] = sign * values[k];
+            column[c] += diagonal;
         }
     }
     return 0;
@@ -181,18 +192,17 @@ static const char *linear_solver_name(BgLinearSolver solver)
 
 /* Checks what the callbacks rely on: a CSC pattern of jac_nnz entries with rows in range and
  * the diagonal in every column (where cj goes). A failure here is a bug in compile.c. */
-static int pattern_is_valid(const BgModel *model)
+static int pattern_is_valid(const SimRun *run)
 {
-    const int n = model->n_states;
-    if (!model->jac_colptr || !model->jac_rows || model->jac_colptr[0] != 0 ||
-        model->jac_colptr[n] != model->jac_nnz)
-        return 0;
+    const int n = run->n;
+    const int *colptr = run->colptr, *rows = run->rows;
+    if (!colptr || !rows || colptr[0] != 0 || colptr[n] != run->nnz) return 0;
     for (int c = 0; c < n; c++) {
         int has_diagonal = 0;
-        if (model->jac_colptr[c + 1] < model->jac_colptr[c]) return 0;
-        for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++) {
-            if (model->jac_rows[k] < 0 || model->jac_rows[k] >= n) return 0;
-            if (model->jac_rows[k] == c) has_diagonal = 1;
+        if (colptr[c + 1] < colptr[c]) return 0;
+        for (int k = colptr[c]; k < colptr[c + 1]; k++) {
+            if (rows[k] < 0 || rows[k] >= n) return 0;
+            if (rows[k] == c) has_diagonal = 1;
         }
         if (!has_diagonal) return 0;
     }
@@ -250,20 +260,25 @@ static void run_free(SimRun *run)
 static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
                           double t_end, BgDiags *diags)
 {
-    const int n = model->n_states;
     run->model = model;
+    run->dae = model->residual_tape != NULL;
+    run->n = run->dae ? model->n_unknowns : model->n_states;
+    run->nnz = run->dae ? model->dae_nnz : model->jac_nnz;
+    run->colptr = run->dae ? model->dae_colptr : model->jac_colptr;
+    run->rows = run->dae ? model->dae_rows : model->jac_rows;
+    const int n = run->n;
     run->work = bg_work_new(model);
     run->row = bg_calloc((size_t)model->n_columns, sizeof(double));
     if (!run->work || !run->row) return out_of_memory(diags, "simulation scratch");
     if (n == 0) return BG_OK; /* nothing to integrate: rows only */
 
-    if (!pattern_is_valid(model)) {
+    if (!pattern_is_valid(run)) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
                     "internal error: the model's Jacobian pattern is not a CSC pattern with "
                     "every diagonal entry");
         return BG_ERR_SOLVER;
     }
-    run->jac_values = bg_calloc((size_t)model->jac_nnz, sizeof(double));
+    run->jac_values = bg_calloc((size_t)run->nnz + 1, sizeof(double));
     if (!run->jac_values) return out_of_memory(diags, "Jacobian values");
 
 #if SUNDIALS_VERSION_MAJOR >= 7
@@ -285,8 +300,10 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
 
-    /* For y' = f(t, y) the consistent initial y' is f(0, y0) itself: no IDACalcIC needed. */
-    if (bg_work_rates(model, run->work, 0.0, y, yp) != BG_OK) {
+    /* For y' = f(t, y) the consistent initial y' is f(0, y0) itself: no IDACalcIC needed. An
+     * implicit DAE starts from y' = 0 and the algebraic unknowns at 0, and IDACalcIC below
+     * makes them consistent with the differential states, which it keeps. */
+    if (model->rate_tape && bg_work_rates(model, run->work, 0.0, y, yp) != BG_OK) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_EVAL, NULL, 0, STAGE,
                     "the state rates are not finite at t = 0 (check the initial values and "
                     "parameters)");
@@ -298,7 +315,7 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
     run->sparse = solver == BG_LINSOL_KLU;
     if (run->sparse) {
         run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
-                                      (sunindextype)model->jac_nnz, CSC_MAT, run->context);
+                                      (sunindextype)run->nnz, CSC_MAT, run->context);
         if (run->matrix) run->linear_solver = SUNLinSol_KLU(run->y, run->matrix, run->context);
     } else {
         run->matrix = SUNDenseMatrix((sunindextype)n, (sunindextype)n, run->context);
@@ -331,6 +348,27 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
      * defined beyond it. */
     if ((flag = IDASetStopTime(run->ida, t_end)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetStopTime", flag);
+    if (run->dae && !model->explicit_ode) {
+        /* consistent initial values: the algebraic unknowns and y' from the given states */
+        N_Vector id = N_VNew_Serial((sunindextype)n, run->context);
+        if (!id) return out_of_memory(diags, "IDA id vector");
+        memcpy(N_VGetArrayPointer(id), model->id, (size_t)n * sizeof(double));
+        flag = IDASetId(run->ida, id);
+        N_VDestroy(id);
+        if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
+        double first_output = options->dt > 0 && options->dt < t_end ? options->dt : t_end / 100;
+        if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, first_output)) != IDA_SUCCESS) {
+            char name[64];
+            bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
+                        "no consistent initial values found (IDACalcIC: %s%s%s); the algebraic "
+                        "equations may have no solution near the initial guess, or the DAE may be "
+                        "singular or of higher index", flag_name(flag, name, sizeof name),
+                        run->ida_error[0] ? ": " : "", run->ida_error);
+            return BG_ERR_SOLVER;
+        }
+        if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAGetConsistentIC", flag);
+    }
     return BG_OK;
 }
 
@@ -484,7 +522,8 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
             }
         }
         t_reached = t;
-        if (bg_work_row(model, run.work, t, y, run.row) != BG_OK && !row_warned) {
+        const double *yp = run.yp ? N_VGetArrayPointer(run.yp) : NULL;
+        if (bg_work_row(model, run.work, t, y, yp, run.row) != BG_OK && !row_warned) {
             /* The dynamics are fine (the residual would have failed otherwise); an output such
              * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
             bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, STAGE,

@@ -176,18 +176,24 @@ static int line_of(const char *file, const char *text)
 
 /* Finds an error diagnostic with the given code whose text holds all of names[]; returns it or
  * NULL. */
-static const BgDiag *find_diag(const BgDiags *diags, BgStatus code, const char *const *names,
-                               int n_names)
+static const BgDiag *find_diag_at(const BgDiags *diags, BgSeverity severity, BgStatus code,
+                                  const char *const *names, int n_names)
 {
     for (int i = 0; i < bg_diags_count(diags); i++) {
         const BgDiag *diag = bg_diags_get(diags, i);
-        if (!diag || diag->severity != BG_ERROR || diag->code != code || !diag->message) continue;
+        if (!diag || diag->severity != severity || diag->code != code || !diag->message) continue;
         int all = 1;
         for (int k = 0; k < n_names; k++)
             if (!strstr(diag->message, names[k])) all = 0;
         if (all) return diag;
     }
     return NULL;
+}
+
+static const BgDiag *find_diag(const BgDiags *diags, BgStatus code, const char *const *names,
+                               int n_names)
+{
+    return find_diag_at(diags, BG_ERROR, code, names, n_names);
 }
 
 /* A conflict file: causality must fail with BG_ERR_CAUSALITY and one error must name the
@@ -232,7 +238,8 @@ static void check_conflict(const char *file, const char *junction, const char *b
 /* derivative_two_i.xml: Se -> 1 {I_a, I_b}. The Se gives the junction effort (bond_push HEAD).
  * Whichever I is taken first in integral causality receives effort (its bond, 1 -> I, HEAD)
  * and sets the junction's one flow; the other I is then handed that flow and must return
- * effort: derivative causality, its bond's stroke at the junction end (TAIL). */
+ * effort: derivative causality, its bond's stroke at the junction end (TAIL). That is a
+ * warning: causality succeeds, and the equations eliminate the dependent state. */
 static void check_derivative(void)
 {
     const char *file = "derivative_two_i.xml";
@@ -240,8 +247,8 @@ static void check_derivative(void)
     BgGraph *graph = load_model(file, diags);
     if (graph) {
         BgStatus status = bg_graph_assign_causality(graph, diags);
-        CHECK_MSG(status == BG_ERR_DERIVATIVE, "%s: causality returned %s, expected %s", file,
-                  bg_status_message(status), bg_status_message(BG_ERR_DERIVATIVE));
+        CHECK_MSG(status == BG_OK, "%s: causality returned %s, expected ok with a warning", file,
+                  bg_status_message(status));
         int ia = bg_graph_find_element(graph, "inertia_a");
         int ib = bg_graph_find_element(graph, "inertia_b");
         int push = bg_graph_find_element(graph, "push");
@@ -272,8 +279,8 @@ static void check_derivative(void)
 
             /* and the report names the culprit */
             const char *names[] = {flagged};
-            const BgDiag *diag = find_diag(diags, BG_ERR_DERIVATIVE, names, 1);
-            CHECK_MSG(diag != NULL, "%s: no derivative-causality error naming %s", file, flagged);
+            const BgDiag *diag = find_diag_at(diags, BG_WARNING, BG_ERR_DERIVATIVE, names, 1);
+            CHECK_MSG(diag != NULL, "%s: no derivative-causality warning naming %s", file, flagged);
             if (!diag) print_diags(diags);
             if (diag) {
                 char id[64], bond[64];
@@ -291,7 +298,8 @@ static void check_derivative(void)
             bg_free(report);
         }
         BgSystem *system = bg_system_build(graph, diags);
-        CHECK_MSG(system == NULL, "%s: bg_system_build accepted derivative causality", file);
+        CHECK_MSG(system != NULL, "%s: bg_system_build refused derivative causality", file);
+        if (system) CHECK(bg_system_n_states(system) == 2); /* both states are still named */
         bg_system_free(system);
     }
     bg_graph_free(graph);

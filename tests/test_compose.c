@@ -116,13 +116,14 @@ static void test_standalone(void)
     for (int i = 0; i < trace.n; i++) CHECK_NEAR(trace.value[i], 1.0, 1e-12);
 }
 
-/* Derivative causality created by a connection is reported against the part's own file. */
+/* Derivative causality created by a connection is reported (a warning) against the part's
+ * own file. */
 static void test_relocated_diagnostic(void)
 {
     BgDiags *diags = bg_diags_new();
     BgGraph *graph = bg_graph_load(th_path("tests/models/compose_rigid.xml"), diags);
     CHECK(graph != NULL);
-    if (graph) CHECK(bg_graph_assign_causality(graph, diags) == BG_ERR_DERIVATIVE);
+    if (graph) CHECK(bg_graph_assign_causality(graph, diags) == BG_OK); /* a warning */
     int found = 0;
     for (int i = 0; i < bg_diags_count(diags); i++) {
         const BgDiag *diag = bg_diags_get(diags, i);

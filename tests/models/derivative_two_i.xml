@@ -1,8 +1,8 @@
 <?xml version="1.0"?>
 <!-- Derivative causality: two inertias rigidly joined by a 1-junction (one common flow) and
      pushed by an effort source. Only one of them can set the junction's flow; the other must
-     take it, i.e. be in derivative causality. tests/test_causality.c expects BG_ERR_DERIVATIVE
-     with exactly one of 'inertia_a', 'inertia_b' flagged. -->
+     take it, i.e. be in derivative causality. tests/test_causality.c expects a warning with
+     exactly one of 'inertia_a', 'inertia_b' flagged, and equations that eliminate it. -->
 <bondgraph name="derivative_two_i">
   <parameter name="F" value="1"/>
   <Se id="push" effort="F"/>

@@ -1,4 +1,7 @@
-<!-- expect: 4: algebraic loop -->
+<?xml version="1.0"?>
+<!-- An algebraic loop: a voltage source feeding r1 in series with r2 parallel to r3, no storage.
+     Every bond variable follows from u1 through the resistors: the loop is broken at one
+     variable, which the DAE solves for. Current through r1: u1 / (r1 + r2 r3 / (r2 + r3)). -->
 <bondgraph>
   <Se id="u1" effort="1"/>
   <one id="j1"/>
