@@ -303,6 +303,7 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
     /* For y' = f(t, y) the consistent initial y' is f(0, y0) itself: no IDACalcIC needed. An
      * implicit DAE starts from y' = 0 and the algebraic unknowns at 0, and IDACalcIC below
      * makes them consistent with the differential states, which it keeps. */
+    memset(yp, 0, (size_t)n * sizeof(double));
     if (model->rate_tape && bg_work_rates(model, run->work, 0.0, y, yp) != BG_OK) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_EVAL, NULL, 0, STAGE,
                     "the state rates are not finite at t = 0 (check the initial values and "
