@@ -285,6 +285,117 @@ done:
     return status;
 }
 
+/* Index 1 needs the matrix of dF/dy' (differential columns) and dF/dz (algebraic columns) to
+ * be regular. Structurally: every row must be matched to a column it depends on (a maximum
+ * bipartite matching, greedy then augmenting paths). Unmatched rows name their elements. */
+typedef struct {
+    const BgModel *model;
+    const int *column_of_var; /* rate var of a differential unknown, or an algebraic unknown */
+    int *edges;
+    int n_edges, capacity, failed;
+} StructureScan;
+
+static void collect_structure(void *user, int var)
+{
+    StructureScan *scan = user;
+    int column = scan->column_of_var[var];
+    if (column < 0) return;
+    if (bg_grow(&scan->edges, &scan->capacity, scan->n_edges + 1, sizeof(int)) < 0) {
+        scan->failed = 1;
+        return;
+    }
+    scan->edges[scan->n_edges++] = column;
+}
+
+static int check_structure(const BgModel *model, const BgSystem *system, ExPool *pool,
+                           const ExNode *residuals, BgDiags *diags)
+{
+    const BgGraph *graph = system->graph;
+    int n = model->n_unknowns, status = -1, singular = 0;
+    int *column_of_var = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(int));
+    int *start = bg_calloc((size_t)n + 1, sizeof(int));
+    int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int)), *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *visited = bg_calloc((size_t)n + 1, sizeof(int)), *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *edge_at = bg_malloc(((size_t)n + 1) * sizeof(int)), *via = bg_malloc(((size_t)n + 1) * sizeof(int));
+    StructureScan scan = {model, column_of_var, NULL, 0, 0, 0};
+    if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via) goto done;
+    for (int v = 0; v < graph->n_vars; v++) column_of_var[v] = -1;
+    for (int j = 0; j < n; j++) {
+        int var = model->unknown_rate_var[j] >= 0 ? model->unknown_rate_var[j] : model->unknown_var[j];
+        column_of_var[var] = j;
+        row_of[j] = column_of[j] = -1;
+    }
+    for (int i = 0; i < n; i++) {
+        start[i] = scan.n_edges;
+        if (ex_visit_vars(pool, residuals[i], collect_structure, &scan) < 0 || scan.failed) goto done;
+    }
+    start[n] = scan.n_edges;
+    for (int i = 0; i < n; i++) /* greedy: the first free column of each row */
+        for (int k = start[i]; k < start[i + 1] && column_of[i] < 0; k++) {
+            int j = scan.edges[k];
+            if (row_of[j] < 0) {
+                row_of[j] = i;
+                column_of[i] = j;
+            }
+        }
+    for (int i = 0; i < n; i++) { /* augmenting paths for the rows left, iteratively */
+        if (column_of[i] >= 0) continue;
+        int top = 0, found = -1;
+        stack[top] = i;
+        edge_at[top] = start[i];
+        visited[i] = i + 1;
+        while (top >= 0 && found < 0) {
+            int row = stack[top];
+            if (edge_at[top] >= start[row + 1]) {
+                top--;
+                continue;
+            }
+            int j = scan.edges[edge_at[top]++];
+            via[top] = j;
+            if (row_of[j] < 0) {
+                found = top;
+                break;
+            }
+            int next = row_of[j];
+            if (visited[next] == i + 1) continue;
+            visited[next] = i + 1;
+            top++;
+            stack[top] = next;
+            edge_at[top] = start[next];
+        }
+        if (found < 0) {
+            singular++;
+            const char *name = bg_var_name(graph, model->unknown_var[i]);
+            int element = i < model->n_states ? -1 : system->algebraic[i - model->n_states].element;
+            char label[160] = "";
+            if (element >= 0) bg_element_label(&graph->elements[element], label, sizeof label);
+            const BgLoc *loc = element >= 0 ? &graph->elements[element].loc : NULL;
+            bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, loc ? loc->file : graph->file, loc ? loc->line : 0,
+                        "compile", "the DAE is structurally singular (or of higher index): the "
+                        "equation for %s%s%s%s cannot be matched to an unknown it determines", name,
+                        element >= 0 ? " (" : "", label, element >= 0 ? ")" : "");
+            continue;
+        }
+        for (int level = found; level >= 0; level--) { /* flip the path */
+            int row = stack[level], j = via[level];
+            row_of[j] = row;
+            column_of[row] = j;
+        }
+    }
+    status = singular ? 1 : 0;
+done:
+    bg_free(column_of_var);
+    bg_free(start);
+    bg_free(row_of);
+    bg_free(column_of);
+    bg_free(visited);
+    bg_free(stack);
+    bg_free(edge_at);
+    bg_free(via);
+    bg_free(scan.edges);
+    return status;
+}
+
 /* A user's initial value for a state in derivative causality must agree with the value the
  * other states give it; the file's own init is only a guess (a warning if it disagrees). */
 static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgSystem *system,
@@ -414,6 +525,11 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if ((row_roots[r++] = ex_subst_apply(fold, system->signal_full[k])) == EX_NONE) goto nomem;
     if ((row_roots[r++] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
 
+    if (!model->explicit_ode) {
+        int structure = check_structure(model, system, pool, residuals, diags);
+        if (structure < 0) goto nomem;
+        if (structure > 0) goto fail;
+    }
     model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
     model->row_tape = ex_tape_new(pool, row_roots, r);
     if (!model->residual_tape || !model->row_tape) goto nomem;

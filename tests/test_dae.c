@@ -329,8 +329,30 @@ static void test_nonlinear_dependent(void)
     bg_diags_free(diags);
 }
 
+/* An R given only as e = 1 where its causality needs its flow: the implicit equation
+ * 1 - e = 0 does not involve the flow it should determine. */
+static void test_singular(void)
+{
+    static const char text[] =
+        "<bondgraph><Se id='u' effort='2'/><R id='stuck' effort='1'/>"
+        "<bond id='b0' from='u' to='stuck'/></bondgraph>";
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load_memory(text, strlen(text), "singular.xml", diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    CHECK(system != NULL);
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK(model == NULL);
+    CHECK(has_diag(diags, BG_ERROR, BG_ERR_SOLVER, "structurally singular"));
+    CHECK(has_diag(diags, BG_ERROR, BG_ERR_SOLVER, "R 'stuck'"));
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 void suite_dae(void)
 {
+    test_singular();
     test_two_inertias();
     test_parallel_capacitors();
     test_capacitor_on_source();
