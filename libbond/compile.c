@@ -525,19 +525,20 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if ((row_roots[r++] = ex_subst_apply(fold, system->signal_full[k])) == EX_NONE) goto nomem;
     if ((row_roots[r++] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
 
-    if (!model->explicit_ode) {
-        int structure = check_structure(model, system, pool, residuals, diags);
-        if (structure < 0) goto nomem;
-        if (structure > 0) goto fail;
-    }
-    model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
     model->row_tape = ex_tape_new(pool, row_roots, r);
-    if (!model->residual_tape || !model->row_tape) goto nomem;
-    if (build_dae_jacobian(model, pool, residuals, n_vars) < 0) goto nomem;
-    if (model->explicit_ode) { /* y' = f(t, y): the rates and their Jacobian as well */
+    if (!model->row_tape) goto nomem;
+    if (model->explicit_ode) {
+        /* y' = f(t, y): the solver works from the rates and df/dy (J = cj I - df/dy) */
         model->rate_tape = ex_tape_new(pool, rates, n_states);
         if (!model->rate_tape) goto nomem;
         if (build_jacobian(model, pool, rates, n_states, state_of_var) < 0) goto nomem;
+    } else {
+        int structure = check_structure(model, system, pool, residuals, diags);
+        if (structure < 0) goto nomem;
+        if (structure > 0) goto fail;
+        model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
+        if (!model->residual_tape) goto nomem;
+        if (build_dae_jacobian(model, pool, residuals, n_vars) < 0) goto nomem;
     }
     if (name_columns(model, graph) < 0) goto nomem;
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};

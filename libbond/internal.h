@@ -364,9 +364,9 @@ struct BgModel {
     ExTape *row_tape;      /* roots: every state of the graph, the signals, then H */
     int n_scratch;         /* max scratch over the tapes */
 
-    /* The DAE form, which the solver uses: y = (independent states, algebraic unknowns),
-     * residual F(t, y, y') = 0, and its Jacobian dF/dy + cj dF/dy' in CSC form. For an explicit
-     * system (explicit = 1) F = y' - f and rate_tape/jac_tape above also hold. */
+    /* y = (independent states, algebraic unknowns). An explicit system (explicit_ode = 1) is
+     * solved from rate_tape and jac_tape above; an implicit one from the residual
+     * F(t, y, y') = 0 and its Jacobian dF/dy + cj dF/dy' in CSC form, below. */
     int explicit_ode;
     int n_unknowns;        /* n_states + algebraic unknowns */
     int *unknown_var;      /* var of y_i */
