@@ -266,19 +266,34 @@ done:
     return status;
 }
 
-/* The variable that breaks a loop: preferably one an R defines (the loop's resistive law
- * then becomes the residual), else a bond variable, else the first. */
-static int choose_tear(const BgEqCtx *ctx, const int *members, int n)
+/* The variable that breaks a loop: the one on most of its cycles, as far as the count of
+ * in-loop edges into and out of it tells (in x out), preferring an R's output, then a bond
+ * variable; a good choice breaks a loop of several cycles with one unknown. */
+static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *members, int n,
+                       const int8_t *in_component, int *in_count)
 {
     const BgGraph *graph = ctx->graph;
-    int bond_var = -1;
+    int best = members[0];
+    long best_score = -1;
+    for (int m = 0; m < n; m++)
+        for (int e = dg->dep_start[members[m]]; e < dg->dep_start[members[m] + 1]; e++)
+            if (in_component[dg->deps[e]]) in_count[dg->deps[e]]++;
     for (int k = 0; k < n; k++) {
         int var = members[k], el = ctx->def_element[var];
-        if (el >= 0 && graph->elements[el].type->causal == BG_CAUSAL_FREE) return var;
+        long out = 0, in = in_count[var];
+        for (int e = dg->dep_start[var]; e < dg->dep_start[var + 1]; e++) out += in_component[dg->deps[e]];
         BgVarKind kind = graph->vars[var].kind;
-        if (bond_var < 0 && (kind == BG_VAR_EFFORT || kind == BG_VAR_FLOW)) bond_var = var;
+        int rank = el >= 0 && graph->elements[el].type->causal == BG_CAUSAL_FREE ? 2
+                   : kind == BG_VAR_EFFORT || kind == BG_VAR_FLOW           ? 1
+                                                                            : 0;
+        long score = (in * out) * 4 + rank;
+        if (score > best_score) {
+            best_score = score;
+            best = var;
+        }
     }
-    return bond_var >= 0 ? bond_var : members[0];
+    for (int k = 0; k < n; k++) in_count[members[k]] = 0;
+    return best;
 }
 
 /* Finds every cycle among the unsorted definitions (iterative Tarjan) and breaks each at one
@@ -296,7 +311,10 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
     int *call_var = bg_calloc((size_t)n_vars, sizeof(int));
     int *call_edge = bg_calloc((size_t)n_vars, sizeof(int));
     int8_t *seen_element = bg_calloc((size_t)graph->n_elements + 1, 1);
-    if (!index || !low || !on_stack || !sorted || !stack || !call_var || !call_edge || !seen_element)
+    int8_t *in_component = bg_calloc((size_t)n_vars + 1, 1);
+    int *in_count = bg_calloc((size_t)n_vars + 1, sizeof(int));
+    if (!index || !low || !on_stack || !sorted || !stack || !call_var || !call_edge || !seen_element ||
+        !in_component || !in_count)
         goto done;
     for (int k = 0; k < dg->n_order; k++) sorted[dg->order[k]] = 1;
 
@@ -338,7 +356,9 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
             for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
                 if (dg->deps[k] == v) self_loop = 1;
             if (size > 1 || self_loop) {
-                int tear = choose_tear(ctx, stack + first, size);
+                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 1;
+                int tear = choose_tear(ctx, dg, stack + first, size, in_component, in_count);
+                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 0;
                 BgBuf elements = {0}, bonds = {0};
                 int first_element = -1;
                 char label[160];
@@ -386,6 +406,8 @@ done:
     bg_free(call_var);
     bg_free(call_edge);
     bg_free(seen_element);
+    bg_free(in_component);
+    bg_free(in_count);
     return status;
 }
 
