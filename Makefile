@@ -70,7 +70,7 @@ TEST_SUITE_DECLS := -include $(BUILD)/tests/suite_decls.h
 
 SANITIZE := -fsanitize=address,undefined -fno-omit-frame-pointer
 SAN_CFLAGS := -O1 -g
-SAN_ENV := ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+SAN_ENV := ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp
 
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
 PIC_OBJ := $(LIB_SRC:%.c=$(BUILD)/pic/%.o)
@@ -130,7 +130,7 @@ check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond
 valgrind:
 	@sh scripts/deps.sh valgrind
 	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI)
-	$(call TEST_ENV,$(CLI)) valgrind --error-exitcode=1 --leak-check=full -q ./$(TEST_RUN)
+	$(call TEST_ENV,$(CLI)) valgrind --error-exitcode=1 --leak-check=full --suppressions=tests/valgrind.supp -q ./$(TEST_RUN)
 
 # Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
 # (otherwise each runs with its defaults).

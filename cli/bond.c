@@ -1,5 +1,6 @@
 /* bond: the command-line face of libbond. It loads a bond-graph file and runs the stages the
- * command asks for (check, equations, simulate), or prints the schema of the file format.
+ * command asks for (check, equations, simulate, render), or prints the schema of the file
+ * format.
  *
  * This is the only part of the toolkit that prints or exits. Diagnostics collected by the
  * library go to stderr as "file:line: error: message [stage]"; results go to stdout or to the
@@ -36,7 +37,7 @@ static const char main_usage[] =
     "Usage: bond COMMAND [OPTION]... [FILE]\n"
     "       bond --help | --version\n"
     "\n"
-    "Checks, derives the equations of and simulates bond graphs written in XML\n"
+    "Checks, derives the equations of, simulates and draws bond graphs written in XML\n"
     "(the format: docs/format.md, or `bond schema`).\n"
     "\n"
     "Commands:\n"
@@ -44,6 +45,7 @@ static const char main_usage[] =
     "                        algebraic loops and conflicts\n"
     "  equations FILE        print the state equations (--latex for LaTeX)\n"
     "  simulate FILE -t T    simulate from t = 0 to T and write CSV\n"
+    "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
     "\n"
@@ -97,6 +99,27 @@ static const char simulate_usage[] =
     "\n"
     "A progress line is shown when stderr is a terminal (and the CSV does not go to it).\n"
     "Exit status: 0 success, 1 bad input or solver failure, 2 bad usage.\n";
+
+static const char render_usage[] =
+    "Usage: bond render FILE [-o OUT] [-T svg|png|pdf|dot] [--no-causality] [--dpi DPI]\n"
+    "\n"
+    "Draws FILE through Graphviz (in-process) the way bond-graph papers do: elements as their\n"
+    "text (\"I :: ½α1²\", \"MTF : −sin(φ)/β\", \"0\", or the element's label), bonds as half\n"
+    "arrows at the end that receives power with the causal stroke of the automatic causality,\n"
+    "modulations as dashed arrows, the instances of a composed graph as clusters. A graph that\n"
+    "is not causal is drawn without strokes and its conflicts in red; its causality problems\n"
+    "are printed as warnings.\n"
+    "\n"
+    "Options:\n"
+    "  -o, --output FILE    write to FILE instead of standard output\n"
+    "  -T, --format F       svg, png, pdf or dot (the graph given to Graphviz, before layout);\n"
+    "                       default: from the extension of FILE (.svg .png .pdf .dot .gv),\n"
+    "                       else svg\n"
+    "      --no-causality   draw the bonds without causal strokes (no causality is run)\n"
+    "      --dpi DPI        resolution of PNG output (> 0; default 96)\n"
+    "  -h, --help           show this help\n"
+    "\n"
+    "Exit status: 0 success, 1 bad input or an output that cannot be written, 2 bad usage.\n";
 
 static const char schema_usage[] =
     "Usage: bond schema\n"
@@ -709,6 +732,93 @@ done:
     return status;
 }
 
+/* ---- render -------------------------------------------------------------------------------- */
+
+/* The format named by -T, or by the extension of the output file; -1 if none. */
+static int render_format_named(const char *name)
+{
+    static const struct {
+        const char *name;
+        BgRenderFormat format;
+    } names[] = {{"svg", BG_RENDER_SVG}, {"png", BG_RENDER_PNG}, {"pdf", BG_RENDER_PDF},
+                 {"dot", BG_RENDER_DOT}, {"gv", BG_RENDER_DOT}};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        if (strcmp(names[i].name, name) == 0) return (int)names[i].format;
+    return -1;
+}
+
+enum { KEY_NO_CAUSALITY = 2000, KEY_DPI };
+
+static int cmd_render(int argc, char **argv)
+{
+    static const OptionSpec specs[] = {
+        {'o', 'o', "output", 1},
+        {'T', 'T', "format", 1},
+        {KEY_NO_CAUSALITY, 0, "no-causality", 0},
+        {KEY_DPI, 0, "dpi", 1},
+        {'h', 'h', "help", 0},
+        {0, 0, NULL, 0},
+    };
+    const char *command = argv[0];
+    Parser parser = {command, argc, argv, 1, 0};
+    const char *value, *path = NULL, *output = NULL;
+    int key, format = -1, status = 0;
+    BgRenderOptions options;
+    bg_render_options_init(&options);
+    while (status == 0 && (key = next_option(&parser, specs, &value)) != OPT_END) {
+        switch (key) {
+        case OPT_BAD: return EXIT_USAGE;
+        case 'h': fputs(render_usage, stdout); return finish_stdout(EXIT_OK);
+        case OPT_OPERAND:
+            if (path) return usage_error(command, "unexpected argument '%s'", value);
+            path = value;
+            break;
+        case 'o': output = value; break;
+        case 'T':
+            format = render_format_named(value);
+            if (format < 0)
+                return usage_error(command, "-T: '%s' is not svg, png, pdf or dot", value);
+            break;
+        case KEY_NO_CAUSALITY: options.show_causality = 0; break;
+        case KEY_DPI: status = parse_positive(command, "--dpi", value, &options.dpi); break;
+        }
+    }
+    if (status) return status;
+    if (!path) return usage_error(command, "missing FILE");
+    if (output && !*output) return usage_error(command, "-o: empty file name");
+    if (format < 0 && output) {
+        const char *extension = strrchr(output, '.');
+        if (extension && !strchr(extension, '/')) format = render_format_named(extension + 1);
+    }
+    options.format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
+
+    BgDiags *diags = bg_diags_new();
+    if (!diags) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    status = EXIT_INPUT;
+    BgGraph *graph = load_graph(path, diags);
+    if (graph && output) {
+        if (bg_graph_render_file(graph, &options, output, diags) == BG_OK) status = EXIT_OK;
+    } else if (graph) {
+        char *data;
+        size_t length;
+        if (bg_graph_render_memory(graph, &options, &data, &length, diags) == BG_OK) {
+            if (fwrite(data, 1, length, stdout) == length) status = EXIT_OK;
+            bg_free(data);
+            status = finish_stdout(status);
+        }
+    }
+    if (status == EXIT_OK)
+        print_diags(diags);
+    else
+        print_failure(diags, display_name(path), "render");
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    return status;
+}
+
 /* ---- schema -------------------------------------------------------------------------------- */
 
 static int cmd_schema(int argc, char **argv)
@@ -747,6 +857,7 @@ static const Command commands[] = {
     {"check", check_usage, cmd_check},
     {"equations", equations_usage, cmd_equations},
     {"simulate", simulate_usage, cmd_simulate},
+    {"render", render_usage, cmd_render},
     {"schema", schema_usage, cmd_schema},
 };
 

@@ -30,8 +30,8 @@
   <!-- torso -->
   <Sf id="torso" flow="0" label="y1"/>
   <one id="jt" label="1"/>
-  <MTF id="mtf" modulus="a*xt*sin(phi)" label="MTF :: a·x_t·sin(φ)"/>
-  <C id="Ct" energy="kt*xt^2/2" state="xt" init="xt0" label="C :: k_t·x_t²/2"/>
+  <MTF id="mtf" modulus="a*xt*sin(phi)" label="MTF : a xₜ sin(φ)"/>
+  <C id="Ct" energy="kt*xt^2/2" state="xt" init="xt0" label="C :: ½kₜxₜ²"/>
   <bond id="b_torso" from="jt" to="torso"/>
   <bond id="b_jm" from="jt" to="mtf"/>
   <bond id="b_mc" from="mtf" to="Ct"/>
@@ -39,7 +39,7 @@
   <!-- wheels -->
   <Sf id="wheel" flow="0" label="y2"/>
   <one id="jw" label="1"/>
-  <C id="Cw" energy="kw*phi_w^2/2" state="phi_w" init="phi0" label="C :: k_w·φ²/2"/>
+  <C id="Cw" energy="kw*phi_w^2/2" state="phi_w" init="phi0" label="C :: ½k_wφ²"/>
   <bond id="b_wheel" from="jw" to="wheel"/>
   <bond id="b_wc" from="jw" to="Cw"/>
 </bondgraph>

@@ -60,7 +60,7 @@
   <zero id="torso_junction" label="0"/>
   <I id="I_board" energy="alpha1^2/2" state="alpha1" init="a1_0" label="I :: α1²/2"/>
   <I id="I_torso" energy="alpha2^2/(2*Jt)" state="alpha2" init="a2_0" label="I :: α2²/(2Jt)"/>
-  <MTF id="mtf" modulus="-sin(phi)/beta" label="MTF :: −sin(φ)/β"/>
+  <MTF id="mtf" modulus="-sin(phi)/beta" label="MTF : −sin(φ)/β"/>
 
   <bond id="b_torso" from="torso" to="torso_junction"/>
   <bond id="b_alpha2" from="torso_junction" to="I_torso"/>

@@ -79,9 +79,9 @@
   <!-- torso port -->
   <Se id="torso" effort="u1" label="u1"/>
   <one id="torso_junction" label="1"/>
-  <MTF id="mtf" modulus="m*r/beta" label="MTF :: m r/β"/>
+  <MTF id="mtf" modulus="m*r/beta" label="MTF : m r/β"/>
   <one id="alpha2_junction" label="1"/>
-  <MGY id="mgy" modulus="Jt*m*cos(phi)*alpha3/(Jw*beta)" label="MGY :: Jt m cos(φ) α3/(Jw β)"/>
+  <MGY id="mgy" modulus="Jt*m*cos(phi)*alpha3/(Jw*beta)" label="MGY : Jₜ m cos(φ) α3/(J_w β)"/>
 
   <bond id="b_torso" from="torso" to="torso_junction"/>
   <bond id="b_mtf" from="mtf" to="torso_junction"/>

@@ -37,6 +37,7 @@ extern "C" {
     X(BG_ERR_ALGEBRAIC, "algebraic loop")                                        \
     X(BG_ERR_EVAL, "numeric evaluation failed")                                  \
     X(BG_ERR_SOLVER, "solver failure")                                           \
+    X(BG_ERR_RENDER, "rendering failed")                                         \
     X(BG_ERR_USAGE, "bad argument")                                              \
     X(BG_ERR_STOPPED, "stopped by caller")
 
@@ -220,7 +221,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
  * composed graph (ids "instance.element") in one cluster per instance. Names spelling Greek
  * letters are drawn as those letters (alpha1 -> α1, phi -> φ). The layout reads left to right
  * from the sources. A graph that is not causal is drawn without strokes, with the elements and
- * bonds in conflict in red.
+ * bonds in conflict in red; a storage element in derivative causality is red, with its strokes.
  *
  * Graphviz's own errors and warnings are routed into diags (stage "render"). Graphviz keeps
  * process-wide state (its error handler, one layout context the library keeps for the
@@ -246,11 +247,11 @@ typedef struct {
 /* Fills options with the defaults above. */
 void bg_render_options_init(BgRenderOptions *options);
 
-/* Renders graph into memory: *data (caller frees with bg_free; NUL-terminated after *length
- * bytes, for the text formats) and *length. options may be NULL (the defaults). Returns BG_OK,
- * or an error with *data NULL and the reasons in diags: BG_ERR_USAGE for bad arguments,
- * BG_ERR_GRAPH when Graphviz fails (an unknown engine, a missing plugin), BG_ERR_NOMEM. The
- * graph is modified only by assigning causality. */
+/* Renders graph into memory: *data (caller frees with bg_free; a NUL byte follows the
+ * *length bytes, handy for the text formats) and *length. options may be NULL (the defaults).
+ * Returns BG_OK, or an error with *data NULL and the reasons in diags: BG_ERR_USAGE for bad
+ * arguments, BG_ERR_GRAPH when Graphviz fails (an unknown engine, a missing plugin),
+ * BG_ERR_NOMEM. The graph is modified only by assigning causality. */
 BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, char **data,
                                 size_t *length, BgDiags *diags);
 /* Same, written to the file path (created or truncated). BG_ERR_IO if it cannot be written. */
