@@ -90,7 +90,7 @@ SUITES_H := $(BUILD)/tests/suites.h
 SUITE_DECLS_H := $(BUILD)/tests/suite_decls.h
 
 # The models `make demo` runs: top-level runnable graphs only (skipped while missing).
-DEMO_MODELS ?= graphs/fig2.xml graphs/fig3.xml
+DEMO_MODELS ?= graphs/fig2.xml graphs/fig3.xml graphs/fig4.xml:30 graphs/fig4-basis2.xml:30
 DEMO_T ?= 20
 
 # The test runner finds the repository and the CLI through these.
