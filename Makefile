@@ -96,7 +96,7 @@ DEMO_T ?= 20
 # The test runner finds the repository and the CLI through these.
 TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1)
 
-.PHONY: all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install \
+.PHONY: all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
 	uninstall clean bench schema FORCE
 .DEFAULT_GOAL := all
 .SECONDARY: $(BENCH_OBJ)
@@ -134,6 +134,24 @@ valgrind:
 
 # Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
 # (otherwise each runs with its defaults).
+# Coverage-guided fuzzing of the loader (and everything after it) and of the expression parser
+# with libFuzzer (clang), seeded from the bundled models and the bad files; FUZZ_SECONDS each.
+# Inputs that crash are left in build/fuzz/; copy them to tests/fuzz/corpus_load (or
+# corpus_expr) and `make check` replays them from then on.
+FUZZ_SECONDS ?= 60
+FUZZ_CC ?= clang
+FUZZ_FLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L -g -O1 -fsanitize=fuzzer,address,undefined \
+	$(PKG_CFLAGS) $(SUNDIALS_CFLAGS)
+
+fuzz: deps
+	@mkdir -p $(BUILD)/fuzz/load $(BUILD)/fuzz/expr
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $(BUILD)/fuzz/fuzz_load tests/fuzz/fuzz_load.c $(LIB_SRC) $(LIBS)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -o $(BUILD)/fuzz/fuzz_expr tests/fuzz/fuzz_expr.c $(LIB_SRC) $(LIBS)
+	cd $(BUILD)/fuzz && ./fuzz_load -max_total_time=$(FUZZ_SECONDS) -artifact_prefix=./ load \
+		$(CURDIR)/graphs $(CURDIR)/tests/models $(CURDIR)/tests/bad $(CURDIR)/tests/fuzz/corpus_load
+	cd $(BUILD)/fuzz && ./fuzz_expr -max_total_time=$(FUZZ_SECONDS) -artifact_prefix=./ expr \
+		$(CURDIR)/tests/fuzz/corpus_expr
+
 bench: all $(BENCH_BIN)
 	@if [ -x bench/run ]; then bench/run; \
 	elif [ -n "$(BENCH_BIN)" ]; then for b in $(BENCH_BIN); do echo "== $$b"; ./$$b || exit 1; done; \
