@@ -22,6 +22,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 typedef struct {
     const char *bond;
@@ -31,15 +32,6 @@ typedef struct {
 static const char *stroke_name(BgStroke stroke)
 {
     return stroke == BG_STROKE_HEAD ? "HEAD" : stroke == BG_STROKE_TAIL ? "TAIL" : "NONE";
-}
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
 }
 
 static BgGraph *load_model(const char *file, BgDiags *diags)

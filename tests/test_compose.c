@@ -10,6 +10,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 typedef struct {
     double t[512];
@@ -26,15 +27,6 @@ static int record(void *user, const double *row, int n_columns)
         trace->n++;
     }
     return 0;
-}
-
-static void print_diags(const BgDiags *diags)
-{
-    char line[1200];
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), line, sizeof line);
-        fprintf(stderr, "    %s\n", line);
-    }
 }
 
 /* Simulates a model file and returns the trace of one column (n = 0 on failure). */

@@ -14,6 +14,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 #define MAX_ROWS 201
 
@@ -38,15 +39,6 @@ typedef struct {
     BgDiags *diags;
     Trace trace;
 } Run;
-
-static void print_diags(const BgDiags *diags)
-{
-    char line[1200];
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), line, sizeof line);
-        fprintf(stderr, "    %s\n", line);
-    }
-}
 
 static int simulate(const char *name, const char *text, double t_end, const BgSetting *inits,
                     int n_inits, Run *run)

@@ -13,6 +13,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -20,21 +21,12 @@
 
 /* ---- The note's model, written from the note ----------------------------------------------- */
 
-typedef struct {
-    double m, r, Jt, Jw, A1, w1, ph1, A2, w2, ph2;
-} Body;
-
 /* The reference state layout of this file (the model's order is looked up by name). */
 enum { S_X, S_Y, S_THETA, S_PSI, S_PHI, S_A1, S_A2, S_A3, N_S };
+_Static_assert((int)N_S == (int)SNAKE_N_S, "the shared snakeboard helpers take eight states");
 static const char *const state_names[N_S] = {"x", "y", "theta", "psi", "phi",
                                              "alpha1", "alpha2", "alpha3"};
 
-static double note_u1(const Body *b, double t) { return b->A1 * sin(b->w1 * t + b->ph1); }
-static double note_u2(const Body *b, double t) { return b->A2 * sin(b->w2 * t + b->ph2); }
-static double note_beta(const Body *b, double phi)
-{
-    return sqrt(b->m * b->r * b->r - b->Jt * sin(phi) * sin(phi));
-}
 
 /* First momentum basis (Section III-B):
  *   xdot = (r cos(theta) cos(phi)/beta) a1     ydot = (r sin(theta) cos(phi)/beta) a1
@@ -43,10 +35,10 @@ static double note_beta(const Body *b, double phi)
  *   a1dot = -(sin(phi)/beta) u1   a2dot = u1   a3dot = u2
  * scale[i] receives the sum of the magnitudes of the terms of rate i (for relative tolerances
  * that stay meaningful when terms cancel); may be NULL. */
-static void note_rates(const Body *b, double t, const double *s, double *rate, double *scale)
+static void note_rates(const SnakeBody *b, double t, const double *s, double *rate, double *scale)
 {
-    double phi = s[S_PHI], beta = note_beta(b, phi), a1 = s[S_A1];
-    double u1 = note_u1(b, t), u2 = note_u2(b, t);
+    double phi = s[S_PHI], beta = snake_beta(b, phi), a1 = s[S_A1];
+    double u1 = snake_u1(b, t), u2 = snake_u2(b, t);
     rate[S_X] = b->r * cos(s[S_THETA]) * cos(phi) / beta * a1;
     rate[S_Y] = b->r * sin(s[S_THETA]) * cos(phi) / beta * a1;
     rate[S_THETA] = sin(phi) / beta * a1;
@@ -62,178 +54,18 @@ static void note_rates(const Body *b, double t, const double *s, double *rate, d
 }
 
 /* H = (a1^2 + a2^2/Jt + a3^2/Jw)/2 */
-static double note_energy(const Body *b, const double *s)
+static double note_energy(const SnakeBody *b, const double *s)
 {
     return 0.5 * (s[S_A1] * s[S_A1] + s[S_A2] * s[S_A2] / b->Jt + s[S_A3] * s[S_A3] / b->Jw);
 }
 
-static void rk4_step(const Body *b, double t, double h, double *s)
-{
-    double k1[N_S], k2[N_S], k3[N_S], k4[N_S], tmp[N_S];
-    note_rates(b, t, s, k1, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h / 2 * k1[i];
-    note_rates(b, t + h / 2, tmp, k2, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h / 2 * k2[i];
-    note_rates(b, t + h / 2, tmp, k3, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h * k3[i];
-    note_rates(b, t + h, tmp, k4, NULL);
-    for (int i = 0; i < N_S; i++) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-}
-
-/* A body as BgSetting overrides, every parameter given so that nothing rests on the file's
- * defaults (those are checked separately). */
-static int body_settings(const Body *b, BgSetting *out)
-{
-    const BgSetting list[] = {{"m", b->m},     {"r", b->r},     {"Jt", b->Jt},   {"Jw", b->Jw},
-                              {"A1", b->A1},   {"w1", b->w1},   {"ph1", b->ph1}, {"A2", b->A2},
-                              {"w2", b->w2},   {"ph2", b->ph2}};
-    int n = (int)(sizeof list / sizeof list[0]);
-    memcpy(out, list, sizeof list);
-    return n;
-}
-
 /* ---- Plumbing -------------------------------------------------------------------------------- */
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
-}
 
 /* xorshift64*: a fixed seed makes every run test the same 50 points */
 static uint64_t rng_state = 0x9E3779B97F4A7C15u;
 static double uniform(double lo, double hi)
 {
-    rng_state ^= rng_state >> 12;
-    rng_state ^= rng_state << 25;
-    rng_state ^= rng_state >> 27;
-    uint64_t bits = rng_state * 0x2545F4914F6CDD1Du;
-    return lo + (hi - lo) * ((double)(bits >> 11) / 9007199254740992.0);
-}
-
-typedef struct {
-    int n_columns, n_rows, capacity, failed;
-    double *data;
-} Rows;
-
-static int record_row(void *user, const double *row, int n_columns)
-{
-    Rows *rows = user;
-    if (n_columns != rows->n_columns) {
-        rows->failed = 1;
-        return 1;
-    }
-    if (rows->n_rows == rows->capacity) {
-        int capacity = rows->capacity ? 2 * rows->capacity : 1024;
-        double *data = realloc(rows->data, (size_t)capacity * (size_t)n_columns * sizeof *data);
-        if (!data) {
-            rows->failed = 1;
-            return 1;
-        }
-        rows->data = data;
-        rows->capacity = capacity;
-    }
-    memcpy(rows->data + (size_t)rows->n_rows * (size_t)n_columns, row,
-           (size_t)n_columns * sizeof *row);
-    rows->n_rows++;
-    return 0;
-}
-
-static double cell(const Rows *rows, int row, int col)
-{
-    return rows->data[(size_t)row * (size_t)rows->n_columns + (size_t)col];
-}
-
-/* Column indices of this model; a missing one is reported as a failure and makes the lookup
- * return 0 (found ones are not counted as passes: the lookups repeat for every model). */
-typedef struct {
-    int t, state[N_S], u1, u2, beta, y1, y2, H;
-} Columns;
-
-static int find_columns(const BgModel *model, Columns *c)
-{
-    int ok = 1;
-    const char *names[] = {"t", "u1", "u2", "beta", "y1", "y2", "H"};
-    int *slots[] = {&c->t, &c->u1, &c->u2, &c->beta, &c->y1, &c->y2, &c->H};
-    for (int i = 0; i < 7; i++) {
-        *slots[i] = bg_model_column_index(model, names[i]);
-        if (*slots[i] < 0) th_fail(__FILE__, __LINE__, "fig2: no column '%s'", names[i]);
-        ok &= *slots[i] >= 0;
-    }
-    for (int i = 0; i < N_S; i++) {
-        c->state[i] = bg_model_column_index(model, state_names[i]);
-        if (c->state[i] < 0) th_fail(__FILE__, __LINE__, "fig2: no column '%s'", state_names[i]);
-        ok &= c->state[i] >= 0;
-    }
-    return ok;
-}
-
-/* The model's state vector index of each reference state. */
-static int find_states(const BgModel *model, int index[N_S])
-{
-    int ok = 1;
-    for (int i = 0; i < N_S; i++) {
-        index[i] = bg_model_state_index(model, state_names[i]);
-        if (index[i] < 0) th_fail(__FILE__, __LINE__, "fig2: no state '%s'", state_names[i]);
-        ok &= index[i] >= 0;
-    }
-    return ok;
-}
-
-static BgModel *compile_body(const BgSystem *system, const Body *b, const BgSetting *extra,
-                             int n_extra, const BgSetting *inits, int n_inits, BgDiags *diags)
-{
-    BgSetting params[32];
-    int n = body_settings(b, params);
-    for (int i = 0; i < n_extra; i++) params[n++] = extra[i];
-    BgModel *model = bg_model_compile(system, params, n, inits, n_inits, diags);
-    CHECK_MSG(model != NULL, "fig2: bg_model_compile failed");
-    if (!model) print_diags(diags);
-    return model;
-}
-
-static BgStatus simulate(const BgModel *model, double t_end, double dt, Rows *rows,
-                         BgDiags *diags)
-{
-    BgSimOptions options;
-    bg_sim_options_init(&options);
-    options.t_end = t_end;
-    options.dt = dt;
-    /* See tests/test_sim.c: at these tolerances the global error of the O(1) states over a
-     * 20 s run stays near 1e-8, so trajectories are compared to 1e-6. */
-    options.rtol = 1e-10;
-    options.atol = 1e-12;
-    options.on_row = record_row;
-    options.user = rows;
-    memset(rows, 0, sizeof *rows);
-    rows->n_columns = bg_model_n_columns(model);
-    BgStatus status = bg_simulate(model, &options, NULL, diags);
-    CHECK_MSG(status == BG_OK, "fig2: bg_simulate returned %s", bg_status_message(status));
-    CHECK_MSG(!rows->failed, "fig2: rows not recorded");
-    int want = (int)lround(t_end / dt) + 1;
-    CHECK_MSG(rows->n_rows == want, "fig2: %d rows, expected %d", rows->n_rows, want);
-    if (status != BG_OK) print_diags(diags);
-    return rows->failed || rows->n_rows != want ? BG_ERR_SOLVER : status;
-}
-
-/* Largest |a - b| over a run, for one check per quantity (failing rows are named). */
-typedef struct {
-    double worst, t, got, want;
-} Worst;
-
-static void worst_add(Worst *w, double t, double got, double want)
-{
-    double d = fabs(got - want);
-    if (isnan(d)) d = INFINITY;
-    if (d > w->worst) {
-        w->worst = d;
-        w->t = t;
-        w->got = got;
-        w->want = want;
-    }
+    return xorshift_uniform(&rng_state, lo, hi);
 }
 
 #define CHECK_WORST(w, what, tol)                                                          \
@@ -311,44 +143,7 @@ static void test_structure(BgGraph *graph, BgSystem *system)
 }
 
 /* ---- 2. The file's defaults ----------------------------------------------------------------- */
-
-static void test_defaults(const BgSystem *system, BgDiags *diags)
-{
-    BgModel *model = bg_model_compile(system, NULL, 0, NULL, 0, diags);
-    CHECK(model != NULL);
-    if (!model) {
-        print_diags(diags);
-        return;
-    }
-    static const BgSetting want[] = {{"m", 4},      {"r", 0.5},      {"Jt", 0.2},    {"Jw", 0.05},
-                                     {"A1", 0.2},   {"w1", 1},       {"ph1", M_PI / 2},
-                                     {"A2", 0.02},  {"w2", 1.5},     {"ph2", M_PI / 2},
-                                     {"x0", 0},     {"y0", 0},       {"theta0", 0},
-                                     {"psi0", 0},   {"phi0", 0},     {"a1_0", 0},
-                                     {"a2_0", 0},   {"a3_0", 0}};
-    for (size_t i = 0; i < sizeof want / sizeof want[0]; i++) {
-        double value = NAN;
-        CHECK_MSG(bg_model_param(model, want[i].name, &value) == 0, "fig2: no parameter %s",
-                  want[i].name);
-        CHECK_MSG(fabs(value - want[i].value) <= 1e-15, "fig2: parameter %s = %.17g, want %.17g",
-                  want[i].name, value, want[i].value);
-    }
-    /* from rest at the origin */
-    const double *start = bg_model_initial_state(model);
-    CHECK(bg_model_n_states(model) == N_S);
-    for (int i = 0; start && i < bg_model_n_states(model); i++) CHECK_NEAR(start[i], 0.0, 0.0);
-
-    /* the CSV columns of the interface shared with graphs/fig3.xml: t, the states in the order
-     * alpha1 alpha2 alpha3 x y theta psi phi, then u1 u2 beta y1 y2, H */
-    static const char *const columns[] = {"t",     "alpha1", "alpha2", "alpha3", "x",  "y",
-                                          "theta", "psi",    "phi",    "u1",     "u2", "beta",
-                                          "y1",    "y2",     "H"};
-    int n_columns = (int)(sizeof columns / sizeof columns[0]);
-    CHECK(bg_model_n_columns(model) == n_columns);
-    for (int i = 0; i < n_columns && i < bg_model_n_columns(model); i++)
-        CHECK_STR(bg_model_column_name(model, i), columns[i]);
-    bg_model_free(model);
-}
+/* snake_check_defaults (tests/support.h), called from the suite below. */
 
 /* ---- 3. Rates and outputs at random points -------------------------------------------------- */
 
@@ -361,7 +156,7 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
           h_err = {0}, echo_err = {0};
     int evaluated = 0;
     for (int k = 0; k < 50; k++) {
-        Body b;
+        SnakeBody b;
         b.m = uniform(1, 10);
         b.r = uniform(0.2, 1.0);
         b.Jt = uniform(0.05, 0.95) * b.m * b.r * b.r; /* keeps m r^2 - Jt sin^2 > 0 everywhere */
@@ -383,13 +178,14 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
         s[S_A3] = uniform(-2, 2);
         double t = uniform(0, 20);
 
-        BgModel *model = compile_body(system, &b, NULL, 0, NULL, 0, diags);
+        BgModel *model = snake_compile("fig2", system, &b, NULL, 0, NULL, 0, diags);
         if (!model) continue;
         int index[N_S];
-        Columns col;
+        SnakeColumns col;
         int n = bg_model_n_states(model);
         int nc = bg_model_n_columns(model);
-        if (n != N_S || !find_states(model, index) || !find_columns(model, &col)) {
+        if (n != N_S || !snake_find_states("fig2", state_names, model, index) ||
+            !snake_find_columns("fig2", state_names, model, &col)) {
             CHECK_MSG(0, "fig2: model has %d states, expected %d", n, N_S);
             bg_model_free(model);
             break;
@@ -408,14 +204,14 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
             double denom = fmax(scale[i], DBL_MIN);
             worst_add(&rate_err[i], t, ydot[index[i]] / denom, want[i] / denom);
         }
-        double beta = note_beta(&b, s[S_PHI]);
+        double beta = snake_beta(&b, s[S_PHI]);
         double y1 = s[S_A2] / b.Jt - sin(s[S_PHI]) / beta * s[S_A1];
         double y1_scale = fabs(s[S_A2] / b.Jt) + fabs(sin(s[S_PHI]) / beta * s[S_A1]);
         double y2 = s[S_A3] / b.Jw;
         worst_add(&y1_err, t, row[col.y1] / y1_scale, y1 / y1_scale);
         worst_add(&y2_err, t, row[col.y2] / fmax(fabs(y2), DBL_MIN), y2 / fmax(fabs(y2), DBL_MIN));
-        worst_add(&u_err, t, row[col.u1], note_u1(&b, t)); /* |u| <= 1: absolute = relative */
-        worst_add(&u_err, t, row[col.u2], note_u2(&b, t));
+        worst_add(&u_err, t, row[col.u1], snake_u1(&b, t)); /* |u| <= 1: absolute = relative */
+        worst_add(&u_err, t, row[col.u2], snake_u2(&b, t));
         worst_add(&beta_err, t, row[col.beta] / beta, 1.0);
         double H = note_energy(&b, s);
         worst_add(&h_err, t, row[col.H] / H, 1.0);
@@ -444,20 +240,21 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
 
 /* Checks every row's outputs, inputs and H against the note's formulas evaluated at that
  * row's own t and states. */
-static void check_row_algebra(const Body *b, const Rows *rows, const Columns *col, const char *run)
+static void check_row_algebra(const SnakeBody *b, const Rows *rows, const SnakeColumns *col,
+                              const char *run)
 {
     Worst y1_err = {0}, y2_err = {0}, h_err = {0}, u_err = {0};
     for (int i = 0; i < rows->n_rows; i++) {
-        double s[N_S], t = cell(rows, i, col->t);
-        for (int k = 0; k < N_S; k++) s[k] = cell(rows, i, col->state[k]);
-        double beta = note_beta(b, s[S_PHI]);
+        double s[N_S], t = rows_cell(rows, i, col->t);
+        for (int k = 0; k < N_S; k++) s[k] = rows_cell(rows, i, col->state[k]);
+        double beta = snake_beta(b, s[S_PHI]);
         double y1 = s[S_A2] / b->Jt - sin(s[S_PHI]) / beta * s[S_A1];
         double y1_scale = fmax(fabs(s[S_A2] / b->Jt) + fabs(sin(s[S_PHI]) / beta * s[S_A1]), 1);
-        worst_add(&y1_err, t, cell(rows, i, col->y1) / y1_scale, y1 / y1_scale);
-        worst_add(&y2_err, t, cell(rows, i, col->y2), s[S_A3] / b->Jw);
-        worst_add(&h_err, t, cell(rows, i, col->H), note_energy(b, s));
-        worst_add(&u_err, t, cell(rows, i, col->u1), note_u1(b, t));
-        worst_add(&u_err, t, cell(rows, i, col->u2), note_u2(b, t));
+        worst_add(&y1_err, t, rows_cell(rows, i, col->y1) / y1_scale, y1 / y1_scale);
+        worst_add(&y2_err, t, rows_cell(rows, i, col->y2), s[S_A3] / b->Jw);
+        worst_add(&h_err, t, rows_cell(rows, i, col->H), note_energy(b, s));
+        worst_add(&u_err, t, rows_cell(rows, i, col->u1), snake_u1(b, t));
+        worst_add(&u_err, t, rows_cell(rows, i, col->u2), snake_u2(b, t));
     }
     /* same-row algebra on O(1) numbers: rounding only */
     char what[128];
@@ -475,8 +272,8 @@ static void check_row_algebra(const Body *b, const Rows *rows, const Columns *co
  * phi = phi0 + (a3/Jw) t. The initial values come through the a*_0, *0 parameters. */
 static void test_free_motion(const BgSystem *system, BgDiags *diags)
 {
-    Body b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0.3,
-              .A2 = 0, .w2 = 1.5, .ph2 = -0.2};
+    SnakeBody b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0.3,
+                   .A2 = 0, .w2 = 1.5, .ph2 = -0.2};
     /* phi runs from -0.6 to -0.6 + 0.08*20 = 1.0: inside |phi| < pi/2 for the whole run */
     const double init[N_S] = {[S_X] = 1,    [S_Y] = -2,   [S_THETA] = 0.4, [S_PSI] = 0.1,
                               [S_PHI] = -0.6, [S_A1] = 0.7, [S_A2] = -0.3,  [S_A3] = 0.004};
@@ -484,20 +281,21 @@ static void test_free_motion(const BgSystem *system, BgDiags *diags)
                                {"theta0", init[S_THETA]}, {"psi0", init[S_PSI]},
                                {"phi0", init[S_PHI]},   {"a1_0", init[S_A1]},
                                {"a2_0", init[S_A2]},    {"a3_0", init[S_A3]}};
-    BgModel *model = compile_body(system, &b, extra, 8, NULL, 0, diags);
-    Columns col;
+    BgModel *model = snake_compile("fig2", system, &b, extra, 8, NULL, 0, diags);
+    SnakeColumns col;
     Rows rows = {0};
-    if (model && find_columns(model, &col) &&
-        simulate(model, 20.0, 0.01, &rows, diags) == BG_OK) {
+    if (model && snake_find_columns("fig2", state_names, model, &col) &&
+        snake_simulate("fig2", model, 20.0, 0.01, &rows, diags) == BG_OK) {
         Worst alpha_err = {0}, phi_err = {0}, start_err = {0};
         for (int i = 0; i < rows.n_rows; i++) {
-            double t = cell(&rows, i, col.t);
+            double t = rows_cell(&rows, i, col.t);
             for (int k = S_A1; k <= S_A3; k++)
-                worst_add(&alpha_err, t, cell(&rows, i, col.state[k]), init[k]);
-            worst_add(&phi_err, t, cell(&rows, i, col.state[S_PHI]),
+                worst_add(&alpha_err, t, rows_cell(&rows, i, col.state[k]), init[k]);
+            worst_add(&phi_err, t, rows_cell(&rows, i, col.state[S_PHI]),
                       init[S_PHI] + init[S_A3] / b.Jw * t);
         }
-        for (int k = 0; k < N_S; k++) worst_add(&start_err, 0, cell(&rows, 0, col.state[k]), init[k]);
+        for (int k = 0; k < N_S; k++)
+            worst_add(&start_err, 0, rows_cell(&rows, 0, col.state[k]), init[k]);
         /* the alphas' rates are 0*(...) exactly: nothing but rounding can move them */
         CHECK_WORST(alpha_err, "free motion: alphas constant", 1e-10);
         CHECK_WORST(phi_err, "free motion: phi linear", 1e-6);
@@ -506,7 +304,8 @@ static void test_free_motion(const BgSystem *system, BgDiags *diags)
         /* and H, a function of the alphas only, with them */
         Worst h_err = {0};
         for (int i = 0; i < rows.n_rows; i++)
-            worst_add(&h_err, cell(&rows, i, col.t), cell(&rows, i, col.H), note_energy(&b, init));
+            worst_add(&h_err, rows_cell(&rows, i, col.t), rows_cell(&rows, i, col.H),
+                      note_energy(&b, init));
         CHECK_WORST(h_err, "free motion: H constant", 1e-10);
     }
     free(rows.data);
@@ -521,36 +320,37 @@ static void test_free_motion(const BgSystem *system, BgDiags *diags)
  * The initial values come in through bg_model_compile's inits this time (by state name). */
 static void test_circle(const BgSystem *system, BgDiags *diags)
 {
-    Body b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0,
-              .A2 = 0, .w2 = 1, .ph2 = 0};
+    SnakeBody b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0,
+                   .A2 = 0, .w2 = 1, .ph2 = 0};
     const double x_init = 0.5, y_init = 0.25, theta0 = -0.3, psi0 = 0.2, phi0 = 0.5, a1 = 0.7,
                  a2 = 0.15;
     const BgSetting inits[] = {{"x", x_init},     {"y", y_init},      {"theta", theta0}, {"psi", psi0},
                                {"phi", phi0}, {"alpha1", a1}, {"alpha2", a2},    {"alpha3", 0}};
-    BgModel *model = compile_body(system, &b, NULL, 0, inits, 8, diags);
-    Columns col;
+    BgModel *model = snake_compile("fig2", system, &b, NULL, 0, inits, 8, diags);
+    SnakeColumns col;
     Rows rows = {0};
     int index[N_S];
-    if (model && find_states(model, index)) {
+    if (model && snake_find_states("fig2", state_names, model, index)) {
         const double *initial = bg_model_initial_state(model);
         const double want[N_S] = {[S_X] = x_init,     [S_Y] = y_init,   [S_THETA] = theta0,
                                   [S_PSI] = psi0, [S_PHI] = phi0, [S_A1] = a1,
                                   [S_A2] = a2,    [S_A3] = 0};
         for (int k = 0; initial && k < N_S; k++) CHECK_NEAR(initial[index[k]], want[k], 0.0);
     }
-    if (model && find_columns(model, &col) &&
-        simulate(model, 20.0, 0.01, &rows, diags) == BG_OK) {
-        double beta0 = note_beta(&b, phi0), W = sin(phi0) / beta0 * a1,
+    if (model && snake_find_columns("fig2", state_names, model, &col) &&
+        snake_simulate("fig2", model, 20.0, 0.01, &rows, diags) == BG_OK) {
+        double beta0 = snake_beta(&b, phi0), W = sin(phi0) / beta0 * a1,
                V = b.r * cos(phi0) * a1 / beta0;
         Worst x_err = {0}, y_err = {0}, th_err = {0}, psi_err = {0};
         for (int i = 0; i < rows.n_rows; i++) {
-            double t = cell(&rows, i, col.t), theta = theta0 + W * t;
-            worst_add(&th_err, t, cell(&rows, i, col.state[S_THETA]), theta);
-            worst_add(&x_err, t, cell(&rows, i, col.state[S_X]),
+            double t = rows_cell(&rows, i, col.t), theta = theta0 + W * t;
+            worst_add(&th_err, t, rows_cell(&rows, i, col.state[S_THETA]), theta);
+            worst_add(&x_err, t, rows_cell(&rows, i, col.state[S_X]),
                       x_init + V / W * (sin(theta) - sin(theta0)));
-            worst_add(&y_err, t, cell(&rows, i, col.state[S_Y]),
+            worst_add(&y_err, t, rows_cell(&rows, i, col.state[S_Y]),
                       y_init - V / W * (cos(theta) - cos(theta0)));
-            worst_add(&psi_err, t, cell(&rows, i, col.state[S_PSI]), psi0 + (a2 / b.Jt - W) * t);
+            worst_add(&psi_err, t, rows_cell(&rows, i, col.state[S_PSI]),
+                      psi0 + (a2 / b.Jt - W) * t);
         }
         CHECK_WORST(th_err, "circle: theta", 1e-6);
         CHECK_WORST(x_err, "circle: x", 1e-6);
@@ -571,8 +371,8 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
 {
     /* the file's inputs; phi0 centres phi = phi0 + (A2/(w2^2 Jw))(1 - cos(w2 t)) on zero, so
      * |phi| <= 0.178 */
-    Body b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0.2, .w1 = 1, .ph1 = M_PI / 2,
-              .A2 = 0.02, .w2 = 1.5, .ph2 = M_PI / 2};
+    SnakeBody b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0.2, .w1 = 1, .ph1 = M_PI / 2,
+                   .A2 = 0.02, .w2 = 1.5, .ph2 = M_PI / 2};
     const double init[N_S] = {[S_X] = 0,      [S_Y] = 0,    [S_THETA] = 0.3, [S_PSI] = 0,
                               [S_PHI] = -0.178, [S_A1] = 0.3, [S_A2] = 0.05,  [S_A3] = 0};
     const BgSetting extra[] = {{"x0", init[S_X]},       {"y0", init[S_Y]},
@@ -580,10 +380,11 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
                                {"phi0", init[S_PHI]},   {"a1_0", init[S_A1]},
                                {"a2_0", init[S_A2]},    {"a3_0", init[S_A3]}};
     const double T = 20, dt = 0.005;
-    BgModel *model = compile_body(system, &b, extra, 8, NULL, 0, diags);
-    Columns col;
+    BgModel *model = snake_compile("fig2", system, &b, extra, 8, NULL, 0, diags);
+    SnakeColumns col;
     Rows rows = {0};
-    if (model && find_columns(model, &col) && simulate(model, T, dt, &rows, diags) == BG_OK) {
+    if (model && snake_find_columns("fig2", state_names, model, &col) &&
+        snake_simulate("fig2", model, T, dt, &rows, diags) == BG_OK) {
         /* RK4 with h = 1e-3 (5 steps per row): its global error, O(h^4) with rates of
          * frequency <= ~2 rad/s, is ~1e-10 here, negligible against the 1e-6 budget. */
         const int substeps = 5;
@@ -593,8 +394,9 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
         Worst traj[N_S] = {{0}}, closed_err = {0}, time_err = {0};
         for (int i = 0; i < rows.n_rows; i++) {
             double t = i * dt;
-            worst_add(&time_err, t, cell(&rows, i, col.t), t);
-            for (int k = 0; k < N_S; k++) worst_add(&traj[k], t, cell(&rows, i, col.state[k]), s[k]);
+            worst_add(&time_err, t, rows_cell(&rows, i, col.t), t);
+            for (int k = 0; k < N_S; k++)
+                worst_add(&traj[k], t, rows_cell(&rows, i, col.state[k]), s[k]);
             /* alpha2 = a2_0 + (A1/w1)(cos(ph1) - cos(w1 t + ph1)), likewise alpha3, and
              * phi = phi0 + int alpha3/Jw */
             double a2 = init[S_A2] + b.A1 / b.w1 * (cos(b.ph1) - cos(b.w1 * t + b.ph1));
@@ -602,10 +404,10 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
             double phi = init[S_PHI] +
                          (init[S_A3] + b.A2 / b.w2 * cos(b.ph2)) / b.Jw * t -
                          b.A2 / (b.w2 * b.w2 * b.Jw) * (sin(b.w2 * t + b.ph2) - sin(b.ph2));
-            worst_add(&closed_err, t, cell(&rows, i, col.state[S_A2]), a2);
-            worst_add(&closed_err, t, cell(&rows, i, col.state[S_A3]), a3);
-            worst_add(&closed_err, t, cell(&rows, i, col.state[S_PHI]), phi);
-            for (int k = 0; k < substeps; k++) rk4_step(&b, t + k * h, h, s);
+            worst_add(&closed_err, t, rows_cell(&rows, i, col.state[S_A2]), a2);
+            worst_add(&closed_err, t, rows_cell(&rows, i, col.state[S_A3]), a3);
+            worst_add(&closed_err, t, rows_cell(&rows, i, col.state[S_PHI]), phi);
+            for (int k = 0; k < substeps; k++) snake_rk4_step(note_rates, &b, t + k * h, h, s);
         }
         /* rows at the output times, so that Simpson's rule below sees a uniform grid */
         CHECK_WORST(time_err, "driven: output times", 1e-9);
@@ -619,8 +421,8 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
 
         /* The board did move and alpha1 did change: the MTF path is exercised. */
         int last = rows.n_rows - 1;
-        CHECK(fabs(cell(&rows, last, col.state[S_A1]) - init[S_A1]) > 1e-3);
-        CHECK(fabs(cell(&rows, last, col.state[S_X])) > 0.5);
+        CHECK(fabs(rows_cell(&rows, last, col.state[S_A1]) - init[S_A1]) > 1e-3);
+        CHECK(fabs(rows_cell(&rows, last, col.state[S_X])) > 0.5);
 
         /* Energy balance from the program's own columns: Simpson's rule over the rows
          * (n = 4000 intervals, even). Its error, T h^4 max|P''''|/180, is about 5e-12 for this
@@ -631,12 +433,12 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
         CHECK(last % 2 == 0);
         double work = 0;
         for (int i = 0; i <= last; i++) {
-            double power = cell(&rows, i, col.u1) * cell(&rows, i, col.y1) +
-                           cell(&rows, i, col.u2) * cell(&rows, i, col.y2);
+            double power = rows_cell(&rows, i, col.u1) * rows_cell(&rows, i, col.y1) +
+                           rows_cell(&rows, i, col.u2) * rows_cell(&rows, i, col.y2);
             work += (i == 0 || i == last ? 1 : i % 2 ? 4 : 2) * power;
         }
         work *= dt / 3;
-        double gain = cell(&rows, last, col.H) - cell(&rows, 0, col.H);
+        double gain = rows_cell(&rows, last, col.H) - rows_cell(&rows, 0, col.H);
         CHECK_MSG(fabs(gain) > 0.05, "driven: H changed by %g only", gain);
         CHECK_MSG(fabs(gain - work) <= 1e-7,
                   "driven: H(T) - H(0) = %.12g but the port work is %.12g (|diff| %.3g)", gain,
@@ -650,19 +452,11 @@ void suite_fig2(void); /* called by tests/run.c */
 void suite_fig2(void)
 {
     BgDiags *diags = bg_diags_new();
-    BgGraph *graph = bg_graph_load(th_path("graphs/fig2.xml"), diags);
-    CHECK_MSG(graph != NULL, "fig2: load failed");
-    BgSystem *system = NULL;
-    if (graph) {
-        BgStatus status = bg_graph_assign_causality(graph, diags);
-        CHECK_MSG(status == BG_OK, "fig2: causality returned %s", bg_status_message(status));
-        system = bg_system_build(graph, diags);
-        CHECK_MSG(system != NULL, "fig2: bg_system_build failed");
-    }
-    if (!system) print_diags(diags);
+    BgGraph *graph = NULL;
+    BgSystem *system = snake_load("fig2", "graphs/fig2.xml", &graph, diags);
     if (system) {
         test_structure(graph, system);
-        test_defaults(system, diags);
+        snake_check_defaults("fig2", system, diags);
         test_random_points(system, diags);
         test_free_motion(system, diags);
         test_circle(system, diags);

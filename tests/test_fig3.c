@@ -14,6 +14,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -21,21 +22,12 @@
 
 /* ---- The note's model, written from the note ----------------------------------------------- */
 
-typedef struct {
-    double m, r, Jt, Jw, A1, w1, ph1, A2, w2, ph2;
-} Body;
-
 /* The reference state layout, which is also the order the file must give (CSV columns). */
 enum { S_A1, S_A2, S_A3, S_X, S_Y, S_THETA, S_PSI, S_PHI, N_S };
+_Static_assert((int)N_S == (int)SNAKE_N_S, "the shared snakeboard helpers take eight states");
 static const char *const state_names[N_S] = {"alpha1", "alpha2", "alpha3", "x",
                                              "y",      "theta",  "psi",    "phi"};
 
-static double note_u1(const Body *b, double t) { return b->A1 * sin(b->w1 * t + b->ph1); }
-static double note_u2(const Body *b, double t) { return b->A2 * sin(b->w2 * t + b->ph2); }
-static double note_beta(const Body *b, double phi)
-{
-    return sqrt(b->m * b->r * b->r - b->Jt * sin(phi) * sin(phi));
-}
 
 /* Second momentum basis (Section III-C), w = a1 - (sin(phi)/beta) a2:
  *   xdot = cos(phi) cos(theta) w/m   ydot = cos(phi) sin(theta) w/m   thetadot = sin(phi) w/(m r)
@@ -45,11 +37,11 @@ static double note_beta(const Body *b, double phi)
  *   a3dot = u2
  * scale[i] receives the sum of the magnitudes of the terms of rate i (relative tolerances that
  * stay meaningful when terms cancel); may be NULL. */
-static void note_rates(const Body *b, double t, const double *s, double *rate, double *scale)
+static void note_rates(const SnakeBody *b, double t, const double *s, double *rate, double *scale)
 {
-    double phi = s[S_PHI], beta = note_beta(b, phi), c = cos(phi), sn = sin(phi);
+    double phi = s[S_PHI], beta = snake_beta(b, phi), c = cos(phi), sn = sin(phi);
     double a1 = s[S_A1], a2 = s[S_A2], a3 = s[S_A3];
-    double u1 = note_u1(b, t), u2 = note_u2(b, t);
+    double u1 = snake_u1(b, t), u2 = snake_u2(b, t);
     double w = a1 - sn / beta * a2;
     rate[S_X] = c * cos(s[S_THETA]) * w / b->m;
     rate[S_Y] = c * sin(s[S_THETA]) * w / b->m;
@@ -70,7 +62,7 @@ static void note_rates(const Body *b, double t, const double *s, double *rate, d
 }
 
 /* H = a1^2/(2m) + a2^2/(2 Jt m) + a3^2/(2 Jw) */
-static double note_energy(const Body *b, const double *s)
+static double note_energy(const SnakeBody *b, const double *s)
 {
     return 0.5 * (s[S_A1] * s[S_A1] / b->m + s[S_A2] * s[S_A2] / (b->Jt * b->m) +
                   s[S_A3] * s[S_A3] / b->Jw);
@@ -78,175 +70,22 @@ static double note_energy(const Body *b, const double *s)
 
 /* The note's basis change at phi: alpha(2) = [[beta/r, sin/r, 0], [-Jt sin/r, beta/r, 0],
  * [0, 0, 1]] alpha(1). */
-static void note_basis_change(const Body *b, double phi, const double first[3], double second[3])
+static void note_basis_change(const SnakeBody *b, double phi, const double first[3],
+                              double second[3])
 {
-    double beta = note_beta(b, phi), sn = sin(phi);
+    double beta = snake_beta(b, phi), sn = sin(phi);
     second[0] = (beta * first[0] + sn * first[1]) / b->r;
     second[1] = (-b->Jt * sn * first[0] + beta * first[1]) / b->r;
     second[2] = first[2];
 }
 
-static void rk4_step(const Body *b, double t, double h, double *s)
-{
-    double k1[N_S], k2[N_S], k3[N_S], k4[N_S], tmp[N_S];
-    note_rates(b, t, s, k1, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h / 2 * k1[i];
-    note_rates(b, t + h / 2, tmp, k2, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h / 2 * k2[i];
-    note_rates(b, t + h / 2, tmp, k3, NULL);
-    for (int i = 0; i < N_S; i++) tmp[i] = s[i] + h * k3[i];
-    note_rates(b, t + h, tmp, k4, NULL);
-    for (int i = 0; i < N_S; i++) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-}
-
-static int body_settings(const Body *b, BgSetting *out)
-{
-    const BgSetting list[] = {{"m", b->m},   {"r", b->r},   {"Jt", b->Jt},   {"Jw", b->Jw},
-                              {"A1", b->A1}, {"w1", b->w1}, {"ph1", b->ph1}, {"A2", b->A2},
-                              {"w2", b->w2}, {"ph2", b->ph2}};
-    int n = (int)(sizeof list / sizeof list[0]);
-    memcpy(out, list, sizeof list);
-    return n;
-}
-
 /* ---- Plumbing -------------------------------------------------------------------------------- */
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
-}
 
 /* xorshift64*, fixed seed: every run tests the same points */
 static uint64_t rng_state = 0x2545F4914F6CDD1Du;
 static double uniform(double lo, double hi)
 {
-    rng_state ^= rng_state >> 12;
-    rng_state ^= rng_state << 25;
-    rng_state ^= rng_state >> 27;
-    uint64_t bits = rng_state * 0x2545F4914F6CDD1Du;
-    return lo + (hi - lo) * ((double)(bits >> 11) / 9007199254740992.0);
-}
-
-typedef struct {
-    int n_columns, n_rows, capacity, failed;
-    double *data;
-} Rows;
-
-static int record_row(void *user, const double *row, int n_columns)
-{
-    Rows *rows = user;
-    if (n_columns != rows->n_columns) {
-        rows->failed = 1;
-        return 1;
-    }
-    if (rows->n_rows == rows->capacity) {
-        int capacity = rows->capacity ? 2 * rows->capacity : 1024;
-        double *data = realloc(rows->data, (size_t)capacity * (size_t)n_columns * sizeof *data);
-        if (!data) {
-            rows->failed = 1;
-            return 1;
-        }
-        rows->data = data;
-        rows->capacity = capacity;
-    }
-    memcpy(rows->data + (size_t)rows->n_rows * (size_t)n_columns, row,
-           (size_t)n_columns * sizeof *row);
-    rows->n_rows++;
-    return 0;
-}
-
-static double cell(const Rows *rows, int row, int col)
-{
-    return rows->data[(size_t)row * (size_t)rows->n_columns + (size_t)col];
-}
-
-typedef struct {
-    int t, state[N_S], u1, u2, beta, y1, y2, H;
-} Columns;
-
-static int find_columns(const BgModel *model, Columns *c)
-{
-    int ok = 1;
-    const char *names[] = {"t", "u1", "u2", "beta", "y1", "y2", "H"};
-    int *slots[] = {&c->t, &c->u1, &c->u2, &c->beta, &c->y1, &c->y2, &c->H};
-    for (int i = 0; i < 7; i++) {
-        *slots[i] = bg_model_column_index(model, names[i]);
-        if (*slots[i] < 0) th_fail(__FILE__, __LINE__, "fig3: no column '%s'", names[i]);
-        ok &= *slots[i] >= 0;
-    }
-    for (int i = 0; i < N_S; i++) {
-        c->state[i] = bg_model_column_index(model, state_names[i]);
-        if (c->state[i] < 0) th_fail(__FILE__, __LINE__, "fig3: no column '%s'", state_names[i]);
-        ok &= c->state[i] >= 0;
-    }
-    return ok;
-}
-
-static int find_states(const BgModel *model, int index[N_S])
-{
-    int ok = 1;
-    for (int i = 0; i < N_S; i++) {
-        index[i] = bg_model_state_index(model, state_names[i]);
-        if (index[i] < 0) th_fail(__FILE__, __LINE__, "fig3: no state '%s'", state_names[i]);
-        ok &= index[i] >= 0;
-    }
-    return ok;
-}
-
-static BgModel *compile_body(const BgSystem *system, const Body *b, const BgSetting *extra,
-                             int n_extra, BgDiags *diags)
-{
-    BgSetting params[32];
-    int n = body_settings(b, params);
-    for (int i = 0; i < n_extra; i++) params[n++] = extra[i];
-    BgModel *model = bg_model_compile(system, params, n, NULL, 0, diags);
-    CHECK_MSG(model != NULL, "fig3: bg_model_compile failed");
-    if (!model) print_diags(diags);
-    return model;
-}
-
-static BgStatus simulate(const BgModel *model, double t_end, double dt, Rows *rows,
-                         BgDiags *diags)
-{
-    BgSimOptions options;
-    bg_sim_options_init(&options);
-    options.t_end = t_end;
-    options.dt = dt;
-    /* as in tests/test_fig2.c: at these tolerances the global error of the O(1) states over a
-     * 20 s run stays near 1e-8, so trajectories are compared to 1e-6 */
-    options.rtol = 1e-10;
-    options.atol = 1e-12;
-    options.on_row = record_row;
-    options.user = rows;
-    memset(rows, 0, sizeof *rows);
-    rows->n_columns = bg_model_n_columns(model);
-    BgStatus status = bg_simulate(model, &options, NULL, diags);
-    CHECK_MSG(status == BG_OK, "fig3: bg_simulate returned %s", bg_status_message(status));
-    CHECK_MSG(!rows->failed, "fig3: rows not recorded");
-    int want = (int)lround(t_end / dt) + 1;
-    CHECK_MSG(rows->n_rows == want, "fig3: %d rows, expected %d", rows->n_rows, want);
-    if (status != BG_OK) print_diags(diags);
-    return rows->failed || rows->n_rows != want ? BG_ERR_SOLVER : status;
-}
-
-typedef struct {
-    double worst, t, got, want;
-} Worst;
-
-static void worst_add(Worst *w, double t, double got, double want)
-{
-    double d = fabs(got - want);
-    if (isnan(d)) d = INFINITY;
-    if (d > w->worst) {
-        w->worst = d;
-        w->t = t;
-        w->got = got;
-        w->want = want;
-    }
+    return xorshift_uniform(&rng_state, lo, hi);
 }
 
 #define CHECK_WORST(w, what, tol)                                                           \
@@ -359,43 +198,7 @@ static void test_structure(BgGraph *graph, const BgSystem *system)
 }
 
 /* ---- 2. The file's defaults and the CSV columns ---------------------------------------------- */
-
-static void test_defaults(const BgSystem *system, BgDiags *diags)
-{
-    BgModel *model = bg_model_compile(system, NULL, 0, NULL, 0, diags);
-    CHECK(model != NULL);
-    if (!model) {
-        print_diags(diags);
-        return;
-    }
-    /* the shared interface, with the note's body and graphs/fig2.xml's inputs */
-    static const BgSetting want[] = {{"m", 4},        {"r", 0.5},      {"Jt", 0.2},
-                                     {"Jw", 0.05},    {"A1", 0.2},     {"w1", 1},
-                                     {"ph1", M_PI / 2}, {"A2", 0.02},  {"w2", 1.5},
-                                     {"ph2", M_PI / 2}, {"x0", 0},     {"y0", 0},
-                                     {"theta0", 0},   {"psi0", 0},     {"phi0", 0},
-                                     {"a1_0", 0},     {"a2_0", 0},     {"a3_0", 0}};
-    for (size_t i = 0; i < sizeof want / sizeof want[0]; i++) {
-        double value = NAN;
-        CHECK_MSG(bg_model_param(model, want[i].name, &value) == 0, "fig3: no parameter %s",
-                  want[i].name);
-        CHECK_MSG(fabs(value - want[i].value) <= 1e-15, "fig3: parameter %s = %.17g, want %.17g",
-                  want[i].name, value, want[i].value);
-    }
-    const double *start = bg_model_initial_state(model);
-    CHECK(bg_model_n_states(model) == N_S);
-    for (int i = 0; start && i < bg_model_n_states(model); i++) CHECK_NEAR(start[i], 0.0, 0.0);
-
-    /* columns: t, the states in interface order, then u1 u2 beta y1 y2 (as in fig2.xml), H */
-    static const char *const columns[] = {"t",     "alpha1", "alpha2", "alpha3", "x",  "y",
-                                          "theta", "psi",    "phi",    "u1",     "u2", "beta",
-                                          "y1",    "y2",     "H"};
-    int n_columns = (int)(sizeof columns / sizeof columns[0]);
-    CHECK(bg_model_n_columns(model) == n_columns);
-    for (int i = 0; i < n_columns && i < bg_model_n_columns(model); i++)
-        CHECK_STR(bg_model_column_name(model, i), columns[i]);
-    bg_model_free(model);
-}
+/* snake_check_defaults (tests/support.h), called from the suite below. */
 
 /* ---- 3. Initial momenta: the basis change in the init expressions ---------------------------- */
 
@@ -404,8 +207,8 @@ static void test_initial_values(const BgSystem *system, BgDiags *diags)
     /* 1e-14 absolute on O(1) momenta: the file and the test compute the same few products */
     Worst err = {0};
     for (int k = 0; k < 20; k++) {
-        Body b = {.m = uniform(1, 10), .r = uniform(0.2, 1), .Jw = uniform(0.01, 0.5),
-                  .A1 = 0, .w1 = 1, .ph1 = 0, .A2 = 0, .w2 = 1, .ph2 = 0};
+        SnakeBody b = {.m = uniform(1, 10), .r = uniform(0.2, 1), .Jw = uniform(0.01, 0.5),
+                   .A1 = 0, .w1 = 1, .ph1 = 0, .A2 = 0, .w2 = 1, .ph2 = 0};
         b.Jt = uniform(0.05, 0.95) * b.m * b.r * b.r;
         double first[3] = {uniform(-2, 2), uniform(-2, 2), uniform(-2, 2)};
         double pose[5] = {uniform(-5, 5), uniform(-5, 5), uniform(-M_PI, M_PI),
@@ -413,9 +216,9 @@ static void test_initial_values(const BgSystem *system, BgDiags *diags)
         const BgSetting extra[] = {{"x0", pose[0]},   {"y0", pose[1]},      {"theta0", pose[2]},
                                    {"psi0", pose[3]}, {"phi0", pose[4]},    {"a1_0", first[0]},
                                    {"a2_0", first[1]}, {"a3_0", first[2]}};
-        BgModel *model = compile_body(system, &b, extra, 8, diags);
+        BgModel *model = snake_compile("fig3", system, &b, extra, 8, NULL, 0, diags);
         int index[N_S];
-        if (!model || !find_states(model, index)) {
+        if (!model || !snake_find_states("fig3", state_names, model, index)) {
             bg_model_free(model);
             break;
         }
@@ -440,7 +243,7 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
           h_err = {0};
     int evaluated = 0;
     for (int k = 0; k < 50; k++) {
-        Body b;
+        SnakeBody b;
         b.m = uniform(1, 10);
         b.r = uniform(0.2, 1.0);
         b.Jt = uniform(0.05, 0.95) * b.m * b.r * b.r; /* keeps m r^2 - Jt sin^2 > 0 */
@@ -462,12 +265,13 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
         s[S_A3] = uniform(-2, 2);
         double t = uniform(0, 20);
 
-        BgModel *model = compile_body(system, &b, NULL, 0, diags);
+        BgModel *model = snake_compile("fig3", system, &b, NULL, 0, NULL, 0, diags);
         if (!model) continue;
         int index[N_S];
-        Columns col;
-        if (bg_model_n_states(model) != N_S || !find_states(model, index) ||
-            !find_columns(model, &col)) {
+        SnakeColumns col;
+        if (bg_model_n_states(model) != N_S ||
+            !snake_find_states("fig3", state_names, model, index) ||
+            !snake_find_columns("fig3", state_names, model, &col)) {
             CHECK_MSG(0, "fig3: model has %d states, expected %d", bg_model_n_states(model), N_S);
             bg_model_free(model);
             break;
@@ -486,12 +290,12 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
             double denom = fmax(scale[i], DBL_MIN);
             worst_add(&rate_err[i], t, ydot[index[i]] / denom, want[i] / denom);
         }
-        double beta = note_beta(&b, s[S_PHI]);
+        double beta = snake_beta(&b, s[S_PHI]);
         double y1 = b.r * s[S_A2] / (beta * b.Jt), y2 = s[S_A3] / b.Jw;
         worst_add(&y1_err, t, row[col.y1] / fmax(fabs(y1), DBL_MIN), y1 / fmax(fabs(y1), DBL_MIN));
         worst_add(&y2_err, t, row[col.y2] / fmax(fabs(y2), DBL_MIN), y2 / fmax(fabs(y2), DBL_MIN));
-        worst_add(&u_err, t, row[col.u1], note_u1(&b, t)); /* |u| <= 1: absolute = relative */
-        worst_add(&u_err, t, row[col.u2], note_u2(&b, t));
+        worst_add(&u_err, t, row[col.u1], snake_u1(&b, t)); /* |u| <= 1: absolute = relative */
+        worst_add(&u_err, t, row[col.u2], snake_u2(&b, t));
         worst_add(&beta_err, t, row[col.beta] / beta, 1.0);
         worst_add(&h_err, t, row[col.H] / note_energy(&b, s), 1.0);
         free(row);
@@ -523,29 +327,30 @@ static void test_random_points(const BgSystem *system, BgDiags *diags)
  * (c1, c2 are the first-basis momenta, which the file's a1_0, a2_0 set.) */
 static void test_free_motion(const BgSystem *system, BgDiags *diags)
 {
-    Body b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0.3,
-              .A2 = 0, .w2 = 1.5, .ph2 = -0.2};
+    SnakeBody b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0, .w1 = 1, .ph1 = 0.3,
+                   .A2 = 0, .w2 = 1.5, .ph2 = -0.2};
     /* phi runs from -0.6 to -0.6 + 0.08*20 = 1.0: inside |phi| < pi/2 throughout */
     const double c1 = 0.7, c2 = -0.3, a3 = 0.004, phi0 = -0.6;
     const BgSetting extra[] = {{"x0", 1},     {"y0", -2},   {"theta0", 0.4}, {"psi0", 0.1},
                                {"phi0", phi0}, {"a1_0", c1}, {"a2_0", c2},    {"a3_0", a3}};
-    BgModel *model = compile_body(system, &b, extra, 8, diags);
-    Columns col;
+    BgModel *model = snake_compile("fig3", system, &b, extra, 8, NULL, 0, diags);
+    SnakeColumns col;
     Rows rows = {0};
-    if (model && find_columns(model, &col) && simulate(model, 20.0, 0.01, &rows, diags) == BG_OK) {
+    if (model && snake_find_columns("fig3", state_names, model, &col) &&
+        snake_simulate("fig3", model, 20.0, 0.01, &rows, diags) == BG_OK) {
         Worst alpha_err = {0}, a3_err = {0}, phi_err = {0}, h_err = {0};
         double h0 = NAN, a1_min = INFINITY, a1_max = -INFINITY;
         for (int i = 0; i < rows.n_rows; i++) {
-            double t = cell(&rows, i, col.t), phi = phi0 + a3 / b.Jw * t;
-            double beta = note_beta(&b, phi);
+            double t = rows_cell(&rows, i, col.t), phi = phi0 + a3 / b.Jw * t;
+            double beta = snake_beta(&b, phi);
             double s[N_S];
-            for (int k = 0; k < N_S; k++) s[k] = cell(&rows, i, col.state[k]);
+            for (int k = 0; k < N_S; k++) s[k] = rows_cell(&rows, i, col.state[k]);
             worst_add(&alpha_err, t, s[S_A1], (beta * c1 + sin(phi) * c2) / b.r);
             worst_add(&alpha_err, t, s[S_A2], (-b.Jt * sin(phi) * c1 + beta * c2) / b.r);
             worst_add(&a3_err, t, s[S_A3], a3);
             worst_add(&phi_err, t, s[S_PHI], phi);
             if (i == 0) h0 = note_energy(&b, s);
-            worst_add(&h_err, t, cell(&rows, i, col.H), h0);
+            worst_add(&h_err, t, rows_cell(&rows, i, col.H), h0);
             a1_min = fmin(a1_min, s[S_A1]);
             a1_max = fmax(a1_max, s[S_A1]);
         }
@@ -566,18 +371,19 @@ static void test_free_motion(const BgSystem *system, BgDiags *diags)
  * note's equations; alpha3 and phi against their closed forms. */
 static void test_driven(const BgSystem *system, BgDiags *diags)
 {
-    Body b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0.2, .w1 = 1, .ph1 = M_PI / 2,
-              .A2 = 0.02, .w2 = 1.5, .ph2 = M_PI / 2};
+    SnakeBody b = {.m = 4, .r = 0.5, .Jt = 0.2, .Jw = 0.05, .A1 = 0.2, .w1 = 1, .ph1 = M_PI / 2,
+                   .A2 = 0.02, .w2 = 1.5, .ph2 = M_PI / 2};
     /* phi = phi0 + (A2/(w2^2 Jw))(1 - cos(w2 t)) lies in [-0.178, 0.178] */
     const double first[3] = {0.3, 0.05, 0}, phi0 = -0.178;
     const BgSetting extra[] = {{"x0", 0},       {"y0", 0},         {"theta0", 0.3},
                                {"psi0", 0},     {"phi0", phi0},    {"a1_0", first[0]},
                                {"a2_0", first[1]}, {"a3_0", first[2]}};
     const double T = 20, dt = 0.005;
-    BgModel *model = compile_body(system, &b, extra, 8, diags);
-    Columns col;
+    BgModel *model = snake_compile("fig3", system, &b, extra, 8, NULL, 0, diags);
+    SnakeColumns col;
     Rows rows = {0};
-    if (model && find_columns(model, &col) && simulate(model, T, dt, &rows, diags) == BG_OK) {
+    if (model && snake_find_columns("fig3", state_names, model, &col) &&
+        snake_simulate("fig3", model, T, dt, &rows, diags) == BG_OK) {
         double s[N_S] = {[S_THETA] = 0.3, [S_PHI] = phi0};
         note_basis_change(&b, phi0, first, s + S_A1);
         /* RK4 with h = 1e-3: global error O(h^4) with rates of frequency <= ~2 rad/s, ~1e-10,
@@ -587,13 +393,14 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
         Worst traj[N_S] = {{0}}, closed_err = {0};
         for (int i = 0; i < rows.n_rows; i++) {
             double t = i * dt;
-            for (int k = 0; k < N_S; k++) worst_add(&traj[k], t, cell(&rows, i, col.state[k]), s[k]);
+            for (int k = 0; k < N_S; k++)
+                worst_add(&traj[k], t, rows_cell(&rows, i, col.state[k]), s[k]);
             double a3 = b.A2 / b.w2 * (cos(b.ph2) - cos(b.w2 * t + b.ph2));
             double phi = phi0 + b.A2 / b.w2 * cos(b.ph2) / b.Jw * t -
                          b.A2 / (b.w2 * b.w2 * b.Jw) * (sin(b.w2 * t + b.ph2) - sin(b.ph2));
-            worst_add(&closed_err, t, cell(&rows, i, col.state[S_A3]), a3);
-            worst_add(&closed_err, t, cell(&rows, i, col.state[S_PHI]), phi);
-            for (int k = 0; k < substeps; k++) rk4_step(&b, t + k * h, h, s);
+            worst_add(&closed_err, t, rows_cell(&rows, i, col.state[S_A3]), a3);
+            worst_add(&closed_err, t, rows_cell(&rows, i, col.state[S_PHI]), phi);
+            for (int k = 0; k < substeps; k++) snake_rk4_step(note_rates, &b, t + k * h, h, s);
         }
         for (int k = 0; k < N_S; k++) {
             char what[64];
@@ -602,8 +409,9 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
         }
         CHECK_WORST(closed_err, "driven: alpha3, phi closed forms", 1e-6);
         int last = rows.n_rows - 1;
-        CHECK(fabs(cell(&rows, last, col.state[S_A1]) - cell(&rows, 0, col.state[S_A1])) > 1e-3);
-        CHECK(fabs(cell(&rows, last, col.state[S_X])) > 0.5);
+        CHECK(fabs(rows_cell(&rows, last, col.state[S_A1]) - rows_cell(&rows, 0, col.state[S_A1])) >
+              1e-3);
+        CHECK(fabs(rows_cell(&rows, last, col.state[S_X])) > 0.5);
     }
     free(rows.data);
     bg_model_free(model);
@@ -612,19 +420,11 @@ static void test_driven(const BgSystem *system, BgDiags *diags)
 void suite_fig3(void)
 {
     BgDiags *diags = bg_diags_new();
-    BgGraph *graph = bg_graph_load(th_path("graphs/fig3.xml"), diags);
-    CHECK_MSG(graph != NULL, "fig3: load failed");
-    BgSystem *system = NULL;
-    if (graph) {
-        BgStatus status = bg_graph_assign_causality(graph, diags);
-        CHECK_MSG(status == BG_OK, "fig3: causality returned %s", bg_status_message(status));
-        system = bg_system_build(graph, diags);
-        CHECK_MSG(system != NULL, "fig3: bg_system_build failed");
-    }
-    if (!system) print_diags(diags);
+    BgGraph *graph = NULL;
+    BgSystem *system = snake_load("fig3", "graphs/fig3.xml", &graph, diags);
     if (system) {
         test_structure(graph, system);
-        test_defaults(system, diags);
+        snake_check_defaults("fig3", system, diags);
         test_initial_values(system, diags);
         test_random_points(system, diags);
         test_free_motion(system, diags);

@@ -7,6 +7,7 @@
 #include "../libbond/bond.h"
 #include "../libbond/internal.h"
 #include "harness.h"
+#include "support.h"
 
 static BgModel *compile_text(const char *text, BgGraph **graph_out, BgSystem **system_out,
                              const BgSetting *params, int n_params, BgDiags *diags)
@@ -14,15 +15,6 @@ static BgModel *compile_text(const char *text, BgGraph **graph_out, BgSystem **s
     *graph_out = bg_graph_load_memory(text, strlen(text), "model.xml", diags);
     *system_out = *graph_out ? bg_system_build(*graph_out, diags) : NULL;
     return *system_out ? bg_model_compile(*system_out, params, n_params, NULL, 0, diags) : NULL;
-}
-
-static void print_diags(const BgDiags *diags)
-{
-    char line[1024];
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), line, sizeof line);
-        fprintf(stderr, "  %s\n", line);
-    }
 }
 
 /* Nonlinear two-mass system: Se -> 1(m1) -> C(cubic spring) -> 1(m2) with an R law. */

@@ -29,6 +29,7 @@
 #include "../libbond/internal.h"
 #include "../render/render.h"
 #include "harness.h"
+#include "support.h"
 
 /* LeakSanitizer, for this process: the two third-party leaks that in-process rendering meets
  * (fontconfig's font cache, which it holds through offsets rather than pointers, and Graphviz
@@ -43,15 +44,6 @@ const char *__lsan_default_suppressions(void)
 {
     return "leak:libfontconfig.so\n"
            "leak:gvplugin_list\n";
-}
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
 }
 
 static BgGraph *load(const char *relative)

@@ -24,6 +24,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 #define SIM_RTOL 1e-10
 #define SIM_ATOL 1e-12
@@ -33,50 +34,12 @@
 /* ---- Running a model and keeping its rows ------------------------------------------------- */
 
 typedef struct {
-    int n_columns, n_rows, capacity;
-    double *data; /* n_rows * n_columns */
-    int failed;   /* out of memory or a row of the wrong width */
-} Rows;
-
-static int record_row(void *user, const double *row, int n_columns)
-{
-    Rows *rows = user;
-    if (n_columns != rows->n_columns) {
-        rows->failed = 1;
-        return 1;
-    }
-    if (rows->n_rows == rows->capacity) {
-        int capacity = rows->capacity ? 2 * rows->capacity : 256;
-        double *data = realloc(rows->data, (size_t)capacity * (size_t)n_columns * sizeof *data);
-        if (!data) {
-            rows->failed = 1;
-            return 1;
-        }
-        rows->data = data;
-        rows->capacity = capacity;
-    }
-    memcpy(rows->data + (size_t)rows->n_rows * (size_t)n_columns, row,
-           (size_t)n_columns * sizeof *row);
-    rows->n_rows++;
-    return 0;
-}
-
-typedef struct {
     BgDiags *diags;
     BgGraph *graph;
     BgSystem *system;
     BgModel *model;
     Rows rows;
 } Run;
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
-}
 
 static void run_free(Run *run)
 {
@@ -116,17 +79,9 @@ static int run_model_tol(Run *run, const char *file, const BgSetting *params, in
         return 0;
     }
 
-    BgSimOptions options;
     BgSimStats stats;
-    bg_sim_options_init(&options);
-    options.t_end = t_end;
-    options.dt = dt;
-    options.rtol = rtol;
-    options.atol = atol;
-    options.on_row = record_row;
-    options.user = &run->rows;
-    run->rows.n_columns = bg_model_n_columns(run->model);
-    BgStatus status = bg_simulate(run->model, &options, &stats, run->diags);
+    BgStatus status =
+        simulate_rows(run->model, t_end, dt, rtol, atol, &run->rows, &stats, run->diags);
     CHECK_MSG(status == BG_OK, "%s: bg_simulate returned %s", file, bg_status_message(status));
     CHECK_MSG(!run->rows.failed, "%s: rows not recorded (memory or width)", file);
     /* One row per output time, t = 0 first and t_end last. */

@@ -25,6 +25,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 /* ---- The situations compared ----------------------------------------------------------------- */
 
@@ -106,64 +107,6 @@ static int scenario_settings(const Scenario *s, BgSetting *out)
 }
 
 /* ---- Plumbing -------------------------------------------------------------------------------- */
-
-static void print_diags(const BgDiags *diags)
-{
-    char text[1024];
-    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
-        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
-        fprintf(stderr, "    %s\n", text);
-    }
-}
-
-typedef struct {
-    int n_columns, n_rows, capacity, failed;
-    double *data;
-} Rows;
-
-static int record_row(void *user, const double *row, int n_columns)
-{
-    Rows *rows = user;
-    if (n_columns != rows->n_columns) {
-        rows->failed = 1;
-        return 1;
-    }
-    if (rows->n_rows == rows->capacity) {
-        int capacity = rows->capacity ? 2 * rows->capacity : 1024;
-        double *data = realloc(rows->data, (size_t)capacity * (size_t)n_columns * sizeof *data);
-        if (!data) {
-            rows->failed = 1;
-            return 1;
-        }
-        rows->data = data;
-        rows->capacity = capacity;
-    }
-    memcpy(rows->data + (size_t)rows->n_rows * (size_t)n_columns, row,
-           (size_t)n_columns * sizeof *row);
-    rows->n_rows++;
-    return 0;
-}
-
-static double cell(const Rows *rows, int row, int col)
-{
-    return rows->data[(size_t)row * (size_t)rows->n_columns + (size_t)col];
-}
-
-typedef struct {
-    double worst, t, got, want;
-} Worst;
-
-static void worst_add(Worst *w, double t, double got, double want)
-{
-    double d = fabs(got - want);
-    if (isnan(d)) d = INFINITY;
-    if (d > w->worst) {
-        w->worst = d;
-        w->t = t;
-        w->got = got;
-        w->want = want;
-    }
-}
 
 #define CHECK_WORST(w, what, tol)                                                     \
     CHECK_MSG((w).worst <= (tol), "snakeboard: %s: %s at t = %g: got %.17g, expected %.17g " \
@@ -266,20 +209,11 @@ static void run_file(Run *run, const Loaded *loaded, const char *file, const Sce
     }
     if (!found) return;
 
-    BgSimOptions options;
-    bg_sim_options_init(&options);
-    options.t_end = T_END;
-    options.dt = DT;
     /* Tight: the comparisons below are at 1e-7 (trajectories) and 1e-8 (energy). At rtol 1e-11
      * the solver's global error on these O(1) states over 20 s is ~1e-9, at most ~1e-8 on the
      * angles (measured with SUNDIALS 6.4: the files differ by 1.3e-8 at most, on psi in the
      * second scenario; each differs from the unreduced system by 8e-9 at most). */
-    options.rtol = 1e-11;
-    options.atol = 1e-13;
-    options.on_row = record_row;
-    options.user = &run->rows;
-    run->rows.n_columns = bg_model_n_columns(run->model);
-    BgStatus status = bg_simulate(run->model, &options, NULL, diags);
+    BgStatus status = simulate_rows(run->model, T_END, DT, 1e-11, 1e-13, &run->rows, NULL, diags);
     CHECK_MSG(status == BG_OK, "snakeboard: %s: %s: bg_simulate returned %s", sc->name, file,
               bg_status_message(status));
     if (status != BG_OK) print_diags(diags);
@@ -291,7 +225,7 @@ static void run_file(Run *run, const Loaded *loaded, const char *file, const Sce
     /* the scenario keeps phi well inside the valid region |phi| < pi/2 */
     double phi_max = 0;
     for (int i = 0; i < run->rows.n_rows; i++)
-        phi_max = fmax(phi_max, fabs(cell(&run->rows, i, run->q[Q_PHI])));
+        phi_max = fmax(phi_max, fabs(rows_cell(&run->rows, i, run->q[Q_PHI])));
     CHECK_MSG(phi_max < 1.1, "snakeboard: %s: %s: |phi| reached %g", sc->name, file, phi_max);
 }
 
@@ -303,7 +237,7 @@ static void run_free(Run *run)
 
 static void row_alpha(const Run *run, int i, double a[3])
 {
-    for (int k = 0; k < 3; k++) a[k] = cell(&run->rows, i, run->alpha[k]);
+    for (int k = 0; k < 3; k++) a[k] = rows_cell(&run->rows, i, run->alpha[k]);
 }
 
 /* ---- The unreduced constrained system (the paper's eq. (4)) ------------------------------------ */
@@ -529,17 +463,18 @@ static void check_equivalence(const Scenario *sc, const Run *f2, const Run *f3)
     Worst q_err[N_Q] = {{0}}, y1_err = {0}, y2_err = {0}, h_err = {0}, alpha_err = {0},
           t_err = {0};
     for (int i = 0; i < f2->rows.n_rows; i++) {
-        double t = cell(&f2->rows, i, f2->t);
-        worst_add(&t_err, t, cell(&f3->rows, i, f3->t), t);
+        double t = rows_cell(&f2->rows, i, f2->t);
+        worst_add(&t_err, t, rows_cell(&f3->rows, i, f3->t), t);
         for (int k = 0; k < N_Q; k++)
-            worst_add(&q_err[k], t, cell(&f3->rows, i, f3->q[k]), cell(&f2->rows, i, f2->q[k]));
-        worst_add(&y1_err, t, cell(&f3->rows, i, f3->y1), cell(&f2->rows, i, f2->y1));
-        worst_add(&y2_err, t, cell(&f3->rows, i, f3->y2), cell(&f2->rows, i, f2->y2));
-        worst_add(&h_err, t, cell(&f3->rows, i, f3->H), cell(&f2->rows, i, f2->H));
+            worst_add(&q_err[k], t, rows_cell(&f3->rows, i, f3->q[k]),
+                      rows_cell(&f2->rows, i, f2->q[k]));
+        worst_add(&y1_err, t, rows_cell(&f3->rows, i, f3->y1), rows_cell(&f2->rows, i, f2->y1));
+        worst_add(&y2_err, t, rows_cell(&f3->rows, i, f3->y2), rows_cell(&f2->rows, i, f2->y2));
+        worst_add(&h_err, t, rows_cell(&f3->rows, i, f3->H), rows_cell(&f2->rows, i, f2->H));
         double first[3], second[3], mapped[3];
         row_alpha(f2, i, first);
         row_alpha(f3, i, second);
-        to_second(sc, cell(&f2->rows, i, f2->q[Q_PHI]), first, mapped);
+        to_second(sc, rows_cell(&f2->rows, i, f2->q[Q_PHI]), first, mapped);
         for (int k = 0; k < 3; k++) worst_add(&alpha_err, t, second[k], mapped[k]);
     }
     CHECK_WORST(t_err, "output times of fig3 vs fig2", 0.0);
@@ -578,10 +513,11 @@ static void check_unreduced(const Scenario *sc, const Run *f2, const Run *f3)
             double t = row[0], qdot[N_Q], w[2][N_Q], wdot[2][N_Q];
             solve5((const double(*)[N_Q])g, y + N_Q, qdot);
             for (int k = 0; k < N_Q; k++)
-                worst_add(&q_err[k], t, cell(&runs[f]->rows, i, runs[f]->q[k]), y[k]);
-            worst_add(&y_err, t, cell(&runs[f]->rows, i, runs[f]->y1), qdot[Q_PSI]);
-            worst_add(&y_err, t, cell(&runs[f]->rows, i, runs[f]->y2), qdot[Q_PHI]);
-            worst_add(&h_err, t, cell(&runs[f]->rows, i, runs[f]->H), 0.5 * dot5(y + N_Q, qdot));
+                worst_add(&q_err[k], t, rows_cell(&runs[f]->rows, i, runs[f]->q[k]), y[k]);
+            worst_add(&y_err, t, rows_cell(&runs[f]->rows, i, runs[f]->y1), qdot[Q_PSI]);
+            worst_add(&y_err, t, rows_cell(&runs[f]->rows, i, runs[f]->y2), qdot[Q_PHI]);
+            worst_add(&h_err, t, rows_cell(&runs[f]->rows, i, runs[f]->H),
+                      0.5 * dot5(y + N_Q, qdot));
             if (f == 0) {
                 constraints(sc, y, qdot, w, wdot);
                 worst_add(&constraint, t, dot5(w[0], qdot), 0);
@@ -621,13 +557,14 @@ static void check_energy(const Scenario *sc, const Run *f2, const Run *f3)
         row_alpha(run, 0, a0);
         row_alpha(run, last, aT);
         double (*energy)(const Scenario *, const double *) = f == 0 ? energy_first : energy_second;
-        double gain = energy(sc, aT) - energy(sc, a0), work = cell(&run->rows, last, run->work);
+        double gain = energy(sc, aT) - energy(sc, a0),
+               work = rows_cell(&run->rows, last, run->work);
         Worst balance = {0}, h_column = {0};
         worst_add(&balance, T_END, gain, work);
         for (int i = 0; i <= last; i++) {
             double a[3];
             row_alpha(run, i, a);
-            worst_add(&h_column, cell(&run->rows, i, run->t), cell(&run->rows, i, run->H),
+            worst_add(&h_column, rows_cell(&run->rows, i, run->t), rows_cell(&run->rows, i, run->H),
                       energy(sc, a));
         }
         char what[96];
@@ -650,12 +587,13 @@ static void check_energy(const Scenario *sc, const Run *f2, const Run *f3)
     for (int f = 0; f < 2; f++) {
         const Run *run = runs[f];
         for (int i = 0; i <= last; i++) {
-            double t = cell(&run->rows, i, run->t), a[3], first[3];
+            double t = rows_cell(&run->rows, i, run->t), a[3], first[3];
             row_alpha(run, i, a);
             if (f == 0) memcpy(first, a, sizeof first);
-            else to_first(sc, cell(&run->rows, i, run->q[Q_PHI]), a, first);
+            else
+                to_first(sc, rows_cell(&run->rows, i, run->q[Q_PHI]), a, first);
             for (int k = 0; k < 3; k++) worst_add(&first_err[f], t, first[k], sc->first[k]);
-            worst_add(&h_err[f], t, cell(&run->rows, i, run->H), energy_first(sc, sc->first));
+            worst_add(&h_err[f], t, rows_cell(&run->rows, i, run->H), energy_first(sc, sc->first));
             if (f == 1) {
                 a1_min = fmin(a1_min, a[0]);
                 a1_max = fmax(a1_max, a[0]);
@@ -680,11 +618,12 @@ static void check_energy(const Scenario *sc, const Run *f2, const Run *f3)
 static void check_momentum_equation(const Scenario *sc, const Run *f2, const Run *f3)
 {
     Worst from_fig2 = {0}, from_fig3 = {0};
-    double a1_0 = cell(&f3->rows, 0, f3->alpha[0]), moved = 0;
+    double a1_0 = rows_cell(&f3->rows, 0, f3->alpha[0]), moved = 0;
     for (int i = 0; i < f3->rows.n_rows; i++) {
-        double t = cell(&f3->rows, i, f3->t), gain = cell(&f3->rows, i, f3->alpha[0]) - a1_0;
-        worst_add(&from_fig2, t, gain, cell(&f2->rows, i, f2->eq8));
-        worst_add(&from_fig3, t, gain, cell(&f3->rows, i, f3->eq8));
+        double t = rows_cell(&f3->rows, i, f3->t),
+               gain = rows_cell(&f3->rows, i, f3->alpha[0]) - a1_0;
+        worst_add(&from_fig2, t, gain, rows_cell(&f2->rows, i, f2->eq8));
+        worst_add(&from_fig3, t, gain, rows_cell(&f3->rows, i, f3->eq8));
         moved = fmax(moved, fabs(gain));
     }
     /* two integrals at rtol 1e-11 of O(1) rates over 20 s: ~1e-9 each (measured 5e-11) */

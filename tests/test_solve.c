@@ -163,33 +163,60 @@ static double chain_init(int i, int n)
     return 1.0 + (double)i / n;
 }
 
+/* The arrays of a chain model of n states and nnz Jacobian entries, filled by the caller. */
+typedef struct {
+    ExNode *rates, *jac;
+    int *colptr, *rows;
+    double *y0;
+} Chain;
+
+/* Allocates c's arrays (zeroed) and returns the constant 0, the start of the energy sum. */
+static ExNode chain_alloc(Chain *c, ExPool *p, int n, int nnz)
+{
+    c->rates = calloc((size_t)n, sizeof(ExNode)), c->jac = calloc((size_t)nnz, sizeof(ExNode));
+    c->colptr = calloc((size_t)n + 1, sizeof(int)), c->rows = calloc((size_t)nnz, sizeof(int));
+    c->y0 = calloc((size_t)n, sizeof(double));
+    return ex_const(p, 0);
+}
+
+static int chain_ok(const Chain *c)
+{
+    return c->rates && c->jac && c->colptr && c->rows && c->y0;
+}
+
+/* Finishes tm from the filled arrays with the one output H = energy (or frees tm if an
+ * allocation failed), frees the arrays, and returns the model or NULL. */
+static TestModel *chain_finish(Chain *c, TestModel *tm, int n, ExNode energy)
+{
+    const char *names[] = {"H"};
+    TestModel *result = NULL;
+    if (chain_ok(c))
+        result = test_model_finish(tm, n, c->y0, 0, NULL, c->rates, c->colptr, c->rows, c->jac,
+                                   &energy, 1, names);
+    else
+        test_model_free(tm);
+    free(c->rates), free(c->jac), free(c->colptr), free(c->rows), free(c->y0);
+    return result;
+}
+
 static TestModel *decoupled_model(int n)
 {
     TestModel *tm = test_model_start();
     if (!tm) return NULL;
     ExPool *p = tm->pool;
-    ExNode *rates = calloc((size_t)n, sizeof(ExNode)), *jac = calloc((size_t)n, sizeof(ExNode));
-    int *colptr = calloc((size_t)n + 1, sizeof(int)), *rows = calloc((size_t)n, sizeof(int));
-    double *y0 = calloc((size_t)n, sizeof(double));
-    ExNode energy = ex_const(p, 0);
-    const char *names[] = {"H"};
-    TestModel *result = NULL;
-    if (rates && jac && colptr && rows && y0) {
+    Chain c;
+    ExNode energy = chain_alloc(&c, p, n, n);
+    if (chain_ok(&c))
         for (int i = 0; i < n; i++) {
             ExNode k = ex_const(p, chain_rate(i, n)), x = state_var(p, i);
-            rates[i] = ex_neg(p, ex_mul(p, k, x));
-            jac[i] = ex_neg(p, k);
-            colptr[i + 1] = i + 1;
-            rows[i] = i;
-            y0[i] = chain_init(i, n);
+            c.rates[i] = ex_neg(p, ex_mul(p, k, x));
+            c.jac[i] = ex_neg(p, k);
+            c.colptr[i + 1] = i + 1;
+            c.rows[i] = i;
+            c.y0[i] = chain_init(i, n);
             energy = ex_add(p, energy, ex_mul(p, ex_const(p, 0.5), ex_mul(p, x, x)));
         }
-        result = test_model_finish(tm, n, y0, 0, NULL, rates, colptr, rows, jac, &energy, 1, names);
-    } else {
-        test_model_free(tm);
-    }
-    free(rates), free(jac), free(colptr), free(rows), free(y0);
-    return result;
+    return chain_finish(&c, tm, n, energy);
 }
 
 /* A nonlinear diffusion chain x_i' = x_{i-1} - 2 x_i + x_{i+1} - x_i^3 (ends held at 0), started
@@ -200,14 +227,9 @@ static TestModel *diffusion_model(int n)
     TestModel *tm = test_model_start();
     if (!tm) return NULL;
     ExPool *p = tm->pool;
-    int nnz = 3 * n - 2;
-    ExNode *rates = calloc((size_t)n, sizeof(ExNode)), *jac = calloc((size_t)nnz, sizeof(ExNode));
-    int *colptr = calloc((size_t)n + 1, sizeof(int)), *rows = calloc((size_t)nnz, sizeof(int));
-    double *y0 = calloc((size_t)n, sizeof(double));
-    ExNode energy = ex_const(p, 0);
-    const char *names[] = {"H"};
-    TestModel *result = NULL;
-    if (rates && jac && colptr && rows && y0) {
+    Chain c;
+    ExNode energy = chain_alloc(&c, p, n, 3 * n - 2);
+    if (chain_ok(&c)) {
         ExNode one = ex_const(p, 1), minus_two = ex_const(p, -2), three = ex_const(p, 3);
         int k = 0;
         for (int i = 0; i < n; i++) {
@@ -215,22 +237,18 @@ static TestModel *diffusion_model(int n)
             ExNode r = ex_sub(p, ex_mul(p, minus_two, x), ex_mul(p, x, ex_mul(p, x, x)));
             if (i > 0) r = ex_add(p, r, state_var(p, i - 1));
             if (i < n - 1) r = ex_add(p, r, state_var(p, i + 1));
-            rates[i] = r;
+            c.rates[i] = r;
             /* Column i: d(rate_{i-1})/dx_i = 1, d(rate_i)/dx_i = -2 - 3x_i^2, d(rate_{i+1})/dx_i = 1. */
-            if (i > 0) rows[k] = i - 1, jac[k++] = one;
-            rows[k] = i, jac[k++] = ex_sub(p, minus_two, ex_mul(p, three, ex_mul(p, x, x)));
-            if (i < n - 1) rows[k] = i + 1, jac[k++] = one;
-            colptr[i + 1] = k;
+            if (i > 0) c.rows[k] = i - 1, c.jac[k++] = one;
+            c.rows[k] = i, c.jac[k++] = ex_sub(p, minus_two, ex_mul(p, three, ex_mul(p, x, x)));
+            if (i < n - 1) c.rows[k] = i + 1, c.jac[k++] = one;
+            c.colptr[i + 1] = k;
             double s = (i + 0.5) / n - 0.5;
-            y0[i] = 2.0 * exp(-40.0 * s * s);
+            c.y0[i] = 2.0 * exp(-40.0 * s * s);
             energy = ex_add(p, energy, ex_mul(p, x, x));
         }
-        result = test_model_finish(tm, n, y0, 0, NULL, rates, colptr, rows, jac, &energy, 1, names);
-    } else {
-        test_model_free(tm);
     }
-    free(rates), free(jac), free(colptr), free(rows), free(y0);
-    return result;
+    return chain_finish(&c, tm, n, energy);
 }
 
 /* x' = x^2, x(0) = x0: x = x0 / (1 - x0 t), infinite at t = 1/x0. */

@@ -1,0 +1,299 @@
+/* Helpers shared by several test files: diagnostics printing, recording the rows of a
+ * simulation, and the snakeboard plumbing common to tests/test_fig2.c and tests/test_fig3.c.
+ * Everything is `static inline`, so a file that includes this header and uses only part of it
+ * gets no unused-function warning, and the Makefile needs no extra object. */
+#ifndef BG_TEST_SUPPORT_H
+#define BG_TEST_SUPPORT_H
+
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../libbond/bond.h"
+#include "harness.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+/* ---- Diagnostics ----------------------------------------------------------------------------- */
+
+/* Every diagnostic of diags (which may be NULL) on stderr, one indented line each. */
+static inline void print_diags(const BgDiags *diags)
+{
+    char text[1200];
+    for (int i = 0; diags && i < bg_diags_count(diags); i++) {
+        bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
+        fprintf(stderr, "    %s\n", text);
+    }
+}
+
+/* ---- Recording the rows of a run ------------------------------------------------------------- */
+
+typedef struct {
+    int n_columns, n_rows, capacity;
+    double *data; /* n_rows * n_columns */
+    int failed;   /* out of memory or a row of the wrong width */
+} Rows;
+
+/* A BgSimOptions.on_row callback; user is a Rows whose n_columns is set. */
+static inline int record_row(void *user, const double *row, int n_columns)
+{
+    Rows *rows = user;
+    if (n_columns != rows->n_columns) {
+        rows->failed = 1;
+        return 1;
+    }
+    if (rows->n_rows == rows->capacity) {
+        int capacity = rows->capacity ? 2 * rows->capacity : 1024;
+        double *data = realloc(rows->data, (size_t)capacity * (size_t)n_columns * sizeof *data);
+        if (!data) {
+            rows->failed = 1;
+            return 1;
+        }
+        rows->data = data;
+        rows->capacity = capacity;
+    }
+    memcpy(rows->data + (size_t)rows->n_rows * (size_t)n_columns, row,
+           (size_t)n_columns * sizeof *row);
+    rows->n_rows++;
+    return 0;
+}
+
+static inline double rows_cell(const Rows *rows, int row, int col)
+{
+    return rows->data[(size_t)row * (size_t)rows->n_columns + (size_t)col];
+}
+
+/* Simulates model to t_end with output interval dt at the given tolerances, every row into
+ * rows (cleared first; free rows->data afterwards). No check: the callers check the status and
+ * the rows as they need. stats may be NULL. */
+static inline BgStatus simulate_rows(const BgModel *model, double t_end, double dt, double rtol,
+                                     double atol, Rows *rows, BgSimStats *stats, BgDiags *diags)
+{
+    BgSimOptions options;
+    bg_sim_options_init(&options);
+    options.t_end = t_end;
+    options.dt = dt;
+    options.rtol = rtol;
+    options.atol = atol;
+    options.on_row = record_row;
+    options.user = rows;
+    memset(rows, 0, sizeof *rows);
+    rows->n_columns = bg_model_n_columns(model);
+    return bg_simulate(model, &options, stats, diags);
+}
+
+/* ---- Comparing runs -------------------------------------------------------------------------- */
+
+/* Largest |a - b| over a run, for one check per quantity (failing rows are named). */
+typedef struct {
+    double worst, t, got, want;
+} Worst;
+
+static inline void worst_add(Worst *w, double t, double got, double want)
+{
+    double d = fabs(got - want);
+    if (isnan(d)) d = INFINITY;
+    if (d > w->worst) {
+        w->worst = d;
+        w->t = t;
+        w->got = got;
+        w->want = want;
+    }
+}
+
+/* xorshift64*: with a fixed seed in *state, every run draws the same points. */
+static inline double xorshift_uniform(uint64_t *state, double lo, double hi)
+{
+    *state ^= *state >> 12;
+    *state ^= *state << 25;
+    *state ^= *state >> 27;
+    uint64_t bits = *state * 0x2545F4914F6CDD1Du;
+    return lo + (hi - lo) * ((double)(bits >> 11) / 9007199254740992.0);
+}
+
+/* ---- The snakeboard files (graphs/fig2.xml, graphs/fig3.xml) ------------------------------------
+ * Both files have the same parameters, inputs and eight states (in an order of each file's
+ * own: state_names). tag ("fig2", "fig3") starts every failure message. */
+
+enum { SNAKE_N_S = 8 };
+
+typedef struct {
+    double m, r, Jt, Jw, A1, w1, ph1, A2, w2, ph2;
+} SnakeBody;
+
+static inline double snake_u1(const SnakeBody *b, double t)
+{
+    return b->A1 * sin(b->w1 * t + b->ph1);
+}
+static inline double snake_u2(const SnakeBody *b, double t)
+{
+    return b->A2 * sin(b->w2 * t + b->ph2);
+}
+static inline double snake_beta(const SnakeBody *b, double phi)
+{
+    return sqrt(b->m * b->r * b->r - b->Jt * sin(phi) * sin(phi));
+}
+
+/* The note's rates of one basis; scale as in the files (may be NULL). */
+typedef void (*SnakeRates)(const SnakeBody *b, double t, const double *s, double *rate,
+                           double *scale);
+
+/* One classical RK4 step of the note's rates. */
+static inline void snake_rk4_step(SnakeRates rates, const SnakeBody *b, double t, double h,
+                                  double *s)
+{
+    double k1[SNAKE_N_S], k2[SNAKE_N_S], k3[SNAKE_N_S], k4[SNAKE_N_S], tmp[SNAKE_N_S];
+    rates(b, t, s, k1, NULL);
+    for (int i = 0; i < SNAKE_N_S; i++) tmp[i] = s[i] + h / 2 * k1[i];
+    rates(b, t + h / 2, tmp, k2, NULL);
+    for (int i = 0; i < SNAKE_N_S; i++) tmp[i] = s[i] + h / 2 * k2[i];
+    rates(b, t + h / 2, tmp, k3, NULL);
+    for (int i = 0; i < SNAKE_N_S; i++) tmp[i] = s[i] + h * k3[i];
+    rates(b, t + h, tmp, k4, NULL);
+    for (int i = 0; i < SNAKE_N_S; i++) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+}
+
+/* A body as BgSetting overrides, every parameter given so that nothing rests on the file's
+ * defaults (those are checked separately). Returns the number written (10). */
+static inline int snake_body_settings(const SnakeBody *b, BgSetting *out)
+{
+    const BgSetting list[] = {{"m", b->m},   {"r", b->r},   {"Jt", b->Jt},   {"Jw", b->Jw},
+                              {"A1", b->A1}, {"w1", b->w1}, {"ph1", b->ph1}, {"A2", b->A2},
+                              {"w2", b->w2}, {"ph2", b->ph2}};
+    int n = (int)(sizeof list / sizeof list[0]);
+    memcpy(out, list, sizeof list);
+    return n;
+}
+
+/* Loads the file at th_path(relative), assigns causality and builds the system: one check
+ * each. On failure prints the diagnostics; *graph is set either way (free both). */
+static inline BgSystem *snake_load(const char *tag, const char *relative, BgGraph **graph,
+                                   BgDiags *diags)
+{
+    *graph = bg_graph_load(th_path(relative), diags);
+    CHECK_MSG(*graph != NULL, "%s: load failed", tag);
+    BgSystem *system = NULL;
+    if (*graph) {
+        BgStatus status = bg_graph_assign_causality(*graph, diags);
+        CHECK_MSG(status == BG_OK, "%s: causality returned %s", tag, bg_status_message(status));
+        system = bg_system_build(*graph, diags);
+        CHECK_MSG(system != NULL, "%s: bg_system_build failed", tag);
+    }
+    if (!system) print_diags(diags);
+    return system;
+}
+
+/* Column indices of a model; a missing one is reported as a failure and makes the lookup
+ * return 0 (found ones are not counted as passes: the lookups repeat for every model). */
+typedef struct {
+    int t, state[SNAKE_N_S], u1, u2, beta, y1, y2, H;
+} SnakeColumns;
+
+static inline int snake_find_columns(const char *tag, const char *const state_names[SNAKE_N_S],
+                                     const BgModel *model, SnakeColumns *c)
+{
+    int ok = 1;
+    const char *names[] = {"t", "u1", "u2", "beta", "y1", "y2", "H"};
+    int *slots[] = {&c->t, &c->u1, &c->u2, &c->beta, &c->y1, &c->y2, &c->H};
+    for (int i = 0; i < 7; i++) {
+        *slots[i] = bg_model_column_index(model, names[i]);
+        if (*slots[i] < 0) th_fail(__FILE__, __LINE__, "%s: no column '%s'", tag, names[i]);
+        ok &= *slots[i] >= 0;
+    }
+    for (int i = 0; i < SNAKE_N_S; i++) {
+        c->state[i] = bg_model_column_index(model, state_names[i]);
+        if (c->state[i] < 0) th_fail(__FILE__, __LINE__, "%s: no column '%s'", tag, state_names[i]);
+        ok &= c->state[i] >= 0;
+    }
+    return ok;
+}
+
+/* The model's state vector index of each reference state (failures as above). */
+static inline int snake_find_states(const char *tag, const char *const state_names[SNAKE_N_S],
+                                    const BgModel *model, int index[SNAKE_N_S])
+{
+    int ok = 1;
+    for (int i = 0; i < SNAKE_N_S; i++) {
+        index[i] = bg_model_state_index(model, state_names[i]);
+        if (index[i] < 0) th_fail(__FILE__, __LINE__, "%s: no state '%s'", tag, state_names[i]);
+        ok &= index[i] >= 0;
+    }
+    return ok;
+}
+
+/* Compiles with the body's parameters followed by extra ones (at most 22), and inits: one
+ * check. */
+static inline BgModel *snake_compile(const char *tag, const BgSystem *system, const SnakeBody *b,
+                                     const BgSetting *extra, int n_extra, const BgSetting *inits,
+                                     int n_inits, BgDiags *diags)
+{
+    BgSetting params[32];
+    int n = snake_body_settings(b, params);
+    for (int i = 0; i < n_extra; i++) params[n++] = extra[i];
+    BgModel *model = bg_model_compile(system, params, n, inits, n_inits, diags);
+    CHECK_MSG(model != NULL, "%s: bg_model_compile failed", tag);
+    if (!model) print_diags(diags);
+    return model;
+}
+
+/* Simulates to t_end, rows every dt: three checks (status, rows recorded, row count). Returns
+ * BG_OK only when all three hold. */
+static inline BgStatus snake_simulate(const char *tag, const BgModel *model, double t_end,
+                                      double dt, Rows *rows, BgDiags *diags)
+{
+    /* See tests/test_sim.c: at these tolerances the global error of the O(1) states over a
+     * 20 s run stays near 1e-8, so trajectories are compared to 1e-6. */
+    BgStatus status = simulate_rows(model, t_end, dt, 1e-10, 1e-12, rows, NULL, diags);
+    CHECK_MSG(status == BG_OK, "%s: bg_simulate returned %s", tag, bg_status_message(status));
+    CHECK_MSG(!rows->failed, "%s: rows not recorded", tag);
+    int want = (int)lround(t_end / dt) + 1;
+    CHECK_MSG(rows->n_rows == want, "%s: %d rows, expected %d", tag, rows->n_rows, want);
+    if (status != BG_OK) print_diags(diags);
+    return rows->failed || rows->n_rows != want ? BG_ERR_SOLVER : status;
+}
+
+/* The file's defaults: the shared interface's parameters (the note's body and graphs/fig2.xml's
+ * inputs, from rest at the origin) and its CSV columns: t, the states in the order alpha1 alpha2
+ * alpha3 x y theta psi phi, then u1 u2 beta y1 y2, H. */
+static inline void snake_check_defaults(const char *tag, const BgSystem *system, BgDiags *diags)
+{
+    BgModel *model = bg_model_compile(system, NULL, 0, NULL, 0, diags);
+    CHECK(model != NULL);
+    if (!model) {
+        print_diags(diags);
+        return;
+    }
+    static const BgSetting want[] = {{"m", 4},      {"r", 0.5},      {"Jt", 0.2},    {"Jw", 0.05},
+                                     {"A1", 0.2},   {"w1", 1},       {"ph1", M_PI / 2},
+                                     {"A2", 0.02},  {"w2", 1.5},     {"ph2", M_PI / 2},
+                                     {"x0", 0},     {"y0", 0},       {"theta0", 0},
+                                     {"psi0", 0},   {"phi0", 0},     {"a1_0", 0},
+                                     {"a2_0", 0},   {"a3_0", 0}};
+    for (size_t i = 0; i < sizeof want / sizeof want[0]; i++) {
+        double value = NAN;
+        CHECK_MSG(bg_model_param(model, want[i].name, &value) == 0, "%s: no parameter %s",
+                  tag, want[i].name);
+        CHECK_MSG(fabs(value - want[i].value) <= 1e-15, "%s: parameter %s = %.17g, want %.17g",
+                  tag, want[i].name, value, want[i].value);
+    }
+    /* from rest at the origin */
+    const double *start = bg_model_initial_state(model);
+    CHECK(bg_model_n_states(model) == SNAKE_N_S);
+    for (int i = 0; start && i < bg_model_n_states(model); i++) CHECK_NEAR(start[i], 0.0, 0.0);
+
+    /* the CSV columns of the shared interface */
+    static const char *const columns[] = {"t",     "alpha1", "alpha2", "alpha3", "x",  "y",
+                                          "theta", "psi",    "phi",    "u1",     "u2", "beta",
+                                          "y1",    "y2",     "H"};
+    int n_columns = (int)(sizeof columns / sizeof columns[0]);
+    CHECK(bg_model_n_columns(model) == n_columns);
+    for (int i = 0; i < n_columns && i < bg_model_n_columns(model); i++)
+        CHECK_STR(bg_model_column_name(model, i), columns[i]);
+    bg_model_free(model);
+}
+
+#endif
