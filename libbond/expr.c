@@ -193,10 +193,17 @@ typedef struct {
     uint32_t hash;
 } NodeRecord;
 
+/* A slot of the hash table keeps the hash beside the id, so that a probe past a different node
+ * is decided without fetching that node (the table is hot, the nodes are not). */
+typedef struct {
+    uint32_t hash;
+    int32_t id;
+} TableSlot;
+
 struct ExPool {
     NodeRecord *nodes;
     int n_nodes, node_capacity;
-    int32_t *table;        /* node ids by hash, -1 when free; at most half full */
+    TableSlot *table;      /* node ids by hash, id -1 when free; at most half full */
     size_t table_capacity; /* power of two */
     NodeMap diff_memo;     /* (node << 32 | var) -> d node / d var */
     ExNode *stack;         /* work stack of ex_diff and ex_visit_vars (never both at once) */
@@ -225,10 +232,11 @@ static uint32_t node_hash(int op, ExNode a, ExNode b, int32_t var, uint64_t valu
     return (uint32_t)(h ^ h >> 32);
 }
 
-static int32_t *table_alloc(size_t capacity)
+static TableSlot *table_alloc(size_t capacity)
 {
-    int32_t *table = bg_calloc(capacity, sizeof *table);
-    if (table) memset(table, 0xff, capacity * sizeof *table); /* -1 */
+    TableSlot *table = bg_calloc(capacity, sizeof *table);
+    if (table)
+        for (size_t i = 0; i < capacity; i++) table[i].id = -1;
     return table;
 }
 
@@ -269,13 +277,14 @@ const ExNodeData *ex_node(const ExPool *pool, ExNode node)
 static int table_grow(ExPool *pool)
 {
     size_t capacity = pool->table_capacity * 2;
-    int32_t *table = table_alloc(capacity);
+    TableSlot *table = table_alloc(capacity);
     if (!table) return -1;
     size_t mask = capacity - 1;
     for (int id = 0; id < pool->n_nodes; id++) {
-        size_t at = pool->nodes[id].hash & mask;
-        while (table[at] >= 0) at = (at + 1) & mask;
-        table[at] = id;
+        uint32_t hash = pool->nodes[id].hash;
+        size_t at = hash & mask;
+        while (table[at].id >= 0) at = (at + 1) & mask;
+        table[at] = (TableSlot){hash, id};
     }
     bg_free(pool->table);
     pool->table = table;
@@ -291,9 +300,10 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     uint32_t hash = node_hash(op, a, b, var, bits);
     size_t mask = pool->table_capacity - 1;
     size_t at = hash & mask;
-    for (int32_t id; (id = pool->table[at]) >= 0; at = (at + 1) & mask) {
+    for (int32_t id; (id = pool->table[at].id) >= 0; at = (at + 1) & mask) {
+        if (pool->table[at].hash != hash) continue; /* decided without touching the node */
         const NodeRecord *record = &pool->nodes[id];
-        if (record->hash == hash && record->data.op == op && record->data.a == a &&
+        if (record->data.op == op && record->data.a == a &&
             record->data.b == b && record->data.var == var &&
             double_bits(record->data.value) == bits)
             return id;
@@ -303,7 +313,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
         if (table_grow(pool) < 0) return EX_NONE;
         mask = pool->table_capacity - 1;
         at = hash & mask;
-        while (pool->table[at] >= 0) at = (at + 1) & mask;
+        while (pool->table[at].id >= 0) at = (at + 1) & mask;
     }
     if (bg_grow(&pool->nodes, &pool->node_capacity, pool->n_nodes + 1, sizeof *pool->nodes) < 0)
         return EX_NONE;
@@ -320,7 +330,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     else
         record->var_mask =
             (a >= 0 ? pool->nodes[a].var_mask : 0) | (b >= 0 ? pool->nodes[b].var_mask : 0);
-    pool->table[at] = id;
+    pool->table[at] = (TableSlot){hash, id};
     return id;
 }
 
