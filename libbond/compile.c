@@ -291,15 +291,26 @@ done:
 typedef struct {
     const BgModel *model;
     const int *column_of_var; /* rate var of a differential unknown, or an algebraic unknown */
+    ExPool *pool;
+    ExNode row;
     int *edges;
     int n_edges, capacity, failed;
 } StructureScan;
 
+/* An edge only where the row really depends on the variable: x - (x + p) names x but does not
+ * determine it (its derivative folds to 0), which is how a hidden constraint shows. */
 static void collect_structure(void *user, int var)
 {
     StructureScan *scan = user;
     int column = scan->column_of_var[var];
     if (column < 0) return;
+    double slope;
+    ExNode derivative = ex_diff(scan->pool, scan->row, var);
+    if (derivative == EX_NONE) {
+        scan->failed = 1;
+        return;
+    }
+    if (ex_is_const(scan->pool, derivative, &slope) && slope == 0) return;
     if (bg_grow(&scan->edges, &scan->capacity, scan->n_edges + 1, sizeof(int)) < 0) {
         scan->failed = 1;
         return;
@@ -317,7 +328,7 @@ static int check_structure(const BgModel *model, const BgSystem *system, ExPool 
     int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int)), *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
     int *visited = bg_calloc((size_t)n + 1, sizeof(int)), *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
     int *edge_at = bg_malloc(((size_t)n + 1) * sizeof(int)), *via = bg_malloc(((size_t)n + 1) * sizeof(int));
-    StructureScan scan = {model, column_of_var, NULL, 0, 0, 0};
+    StructureScan scan = {model, column_of_var, pool, EX_NONE, NULL, 0, 0, 0};
     if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via) goto done;
     for (int v = 0; v < graph->n_vars; v++) column_of_var[v] = -1;
     for (int j = 0; j < n; j++) {
@@ -327,6 +338,7 @@ static int check_structure(const BgModel *model, const BgSystem *system, ExPool 
     }
     for (int i = 0; i < n; i++) {
         start[i] = scan.n_edges;
+        scan.row = residuals[i];
         if (ex_visit_vars(pool, residuals[i], collect_structure, &scan) < 0 || scan.failed) goto done;
     }
     start[n] = scan.n_edges;
@@ -371,9 +383,10 @@ static int check_structure(const BgModel *model, const BgSystem *system, ExPool 
             if (element >= 0) bg_element_label(&graph->elements[element], label, sizeof label);
             const BgLoc *loc = element >= 0 ? &graph->elements[element].loc : NULL;
             bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, loc ? loc->file : graph->file, loc ? loc->line : 0,
-                        "compile", "the DAE is structurally singular (or of higher index): the "
-                        "equation for %s%s%s%s cannot be matched to an unknown it determines", name,
-                        element >= 0 ? " (" : "", label, element >= 0 ? ")" : "");
+                        "compile", "the DAE is singular or of higher index: the equation for "
+                        "%s%s%s%s cannot be matched to an unknown it determines (a hidden "
+                        "constraint among the states, or a law that does not involve its output)",
+                        name, element >= 0 ? " (" : "", label, element >= 0 ? ")" : "");
             continue;
         }
         for (int level = found; level >= 0; level--) { /* flip the path */

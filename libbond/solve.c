@@ -255,6 +255,114 @@ static void run_free(SimRun *run)
     bg_free(run->row);
 }
 
+/* ---- Consistent initial values ------------------------------------------------------------ */
+
+/* Solves the dense system a x = b (n by n, row-major, destroyed) by Gaussian elimination with
+ * partial pivoting; -1 if singular. */
+static int dense_solve(double *a, double *b, int n)
+{
+    for (int k = 0; k < n; k++) {
+        int pivot = k;
+        for (int i = k + 1; i < n; i++)
+            if (fabs(a[i * n + k]) > fabs(a[pivot * n + k])) pivot = i;
+        if (!(fabs(a[pivot * n + k]) > 0)) return -1;
+        if (pivot != k) {
+            for (int j = 0; j < n; j++) {
+                double swap = a[k * n + j];
+                a[k * n + j] = a[pivot * n + j];
+                a[pivot * n + j] = swap;
+            }
+            double swap = b[k];
+            b[k] = b[pivot];
+            b[pivot] = swap;
+        }
+        for (int i = k + 1; i < n; i++) {
+            double factor = a[i * n + k] / a[k * n + k];
+            for (int j = k; j < n; j++) a[i * n + j] -= factor * a[k * n + j];
+            b[i] -= factor * b[k];
+        }
+    }
+    for (int k = n - 1; k >= 0; k--) {
+        for (int j = k + 1; j < n; j++) b[k] -= a[k * n + j] * b[j];
+        b[k] /= a[k * n + k];
+    }
+    return 0;
+}
+
+/* The algebraic block of dF/dy (rows and columns of the algebraic unknowns) at (t, y, yp). */
+static int algebraic_block(SimRun *run, double t, const double *y, const double *yp, double *block,
+                           int first, int n_alg)
+{
+    const BgModel *model = run->model;
+    if (bg_work_dae_jacobian(model, run->work, t, y, yp, 0.0, run->jac_values) != BG_OK) return -1;
+    memset(block, 0, (size_t)n_alg * (size_t)n_alg * sizeof(double));
+    for (int c = first; c < first + n_alg; c++)
+        for (int k = run->colptr[c]; k < run->colptr[c + 1]; k++)
+            if (run->rows[k] >= first) block[(run->rows[k] - first) * n_alg + (c - first)] = run->jac_values[k];
+    return 0;
+}
+
+/* IDACalcIC's Newton is short-stepped and keeps its Jacobian; a stiff nonlinear law (a cubic
+ * resistor) can defeat it from a zero guess. So the algebraic unknowns are first solved here
+ * with a full, damped Newton at t = 0 (the differential states fixed), and after IDACalcIC
+ * their derivatives are made consistent too, from the differentiated algebraic equations
+ * g_z z' = -(g_t + g_x x'), which IDA's error test on the first steps needs. Models with more
+ * than ALGEBRAIC_DENSE_MAX unknowns are left to IDACalcIC alone. */
+#define ALGEBRAIC_DENSE_MAX 400
+
+static int prepare_algebraic(SimRun *run, double *y, double *yp, int derivatives)
+{
+    const BgModel *model = run->model;
+    const int n = run->n, first = model->n_states, n_alg = n - first;
+    if (n_alg <= 0 || n_alg > ALGEBRAIC_DENSE_MAX) return 0;
+    double *block = bg_malloc((size_t)n_alg * (size_t)n_alg * sizeof(double));
+    double *res = bg_malloc((size_t)n * sizeof(double)), *trial = bg_malloc((size_t)n * sizeof(double));
+    double *step = bg_malloc((size_t)n_alg * sizeof(double)), *moved = bg_malloc((size_t)n * sizeof(double));
+    int status = -1;
+    if (!block || !res || !trial || !step || !moved) goto done;
+    if (!derivatives) {
+        for (int iteration = 0; iteration < 100; iteration++) {
+            if (bg_work_residual(model, run->work, 0.0, y, yp, res) != BG_OK) goto done;
+            double norm = 0;
+            for (int i = first; i < n; i++) norm = fmax(norm, fabs(res[i]));
+            if (norm <= 1e-14) break;
+            if (algebraic_block(run, 0.0, y, yp, block, first, n_alg) < 0) goto done;
+            for (int i = 0; i < n_alg; i++) step[i] = -res[first + i];
+            if (dense_solve(block, step, n_alg) < 0) goto done;
+            double lambda = 1;
+            for (; lambda > 1e-6; lambda /= 2) { /* backtrack until the residual shrinks */
+                memcpy(trial, y, (size_t)n * sizeof(double));
+                for (int i = 0; i < n_alg; i++) trial[first + i] += lambda * step[i];
+                if (bg_work_residual(model, run->work, 0.0, trial, yp, moved) != BG_OK) continue;
+                double trial_norm = 0;
+                for (int i = first; i < n; i++) trial_norm = fmax(trial_norm, fabs(moved[i]));
+                if (trial_norm < norm) break;
+            }
+            memcpy(y, trial, (size_t)n * sizeof(double));
+        }
+        status = 0;
+        goto done;
+    }
+    /* z' from g_z z' = -(d g / dt along x'), the right side by a forward difference */
+    double h = 1e-7;
+    if (bg_work_residual(model, run->work, 0.0, y, yp, res) != BG_OK) goto done;
+    memcpy(trial, y, (size_t)n * sizeof(double));
+    for (int i = 0; i < first; i++) trial[i] += h * yp[i];
+    if (bg_work_residual(model, run->work, h, trial, yp, moved) != BG_OK) goto done;
+    if (algebraic_block(run, 0.0, y, yp, block, first, n_alg) < 0) goto done;
+    for (int i = 0; i < n_alg; i++) step[i] = -(moved[first + i] - res[first + i]) / h;
+    if (dense_solve(block, step, n_alg) < 0) goto done;
+    for (int i = 0; i < n_alg; i++) yp[first + i] = step[i];
+    status = 0;
+done:
+    bg_free(block);
+    bg_free(res);
+    bg_free(trial);
+    bg_free(step);
+    bg_free(moved);
+    return status;
+}
+
 /* Everything the callbacks need, made before the first step. Every failure path leaves the run
  * for run_free to release. */
 static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
@@ -358,6 +466,13 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
         N_VDestroy(id);
         if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
         double first_output = options->dt > 0 && options->dt < t_end ? options->dt : t_end / 100;
+        /* a better start for IDACalcIC, and more room for its Newton iteration */
+        prepare_algebraic(run, y, yp, 0);
+        if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAReInit", flag);
+        IDASetMaxNumItersIC(run->ida, 50);
+        IDASetMaxNumJacsIC(run->ida, 20);
+        IDASetMaxBacksIC(run->ida, 200);
         if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, first_output)) != IDA_SUCCESS) {
             char name[64];
             bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
@@ -369,6 +484,10 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
         }
         if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
             return setup_failed(run, diags, "IDAGetConsistentIC", flag);
+        /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right */
+        if (prepare_algebraic(run, y, yp, 1) == 0 &&
+            (flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAReInit", flag);
     }
     return BG_OK;
 }

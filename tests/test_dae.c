@@ -334,7 +334,7 @@ static void test_singular(void)
     CHECK(system != NULL);
     BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
     CHECK(model == NULL);
-    CHECK(has_diag(diags, BG_ERROR, BG_ERR_SOLVER, "structurally singular"));
+    CHECK(has_diag(diags, BG_ERROR, BG_ERR_SOLVER, "singular or of higher index"));
     CHECK(has_diag(diags, BG_ERROR, BG_ERR_SOLVER, "R 'stuck'"));
     bg_model_free(model);
     bg_system_free(system);
