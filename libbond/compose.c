@@ -27,6 +27,7 @@
 
 #define STAGE "load"
 #define MAX_PORTS 64
+#define MAX_NESTING 32 /* compositions inside compositions */
 
 typedef enum { PORT_POWER, PORT_SIGNAL_OUT, PORT_SIGNAL_IN } PortKind;
 
@@ -306,8 +307,22 @@ static void read_instance(Compose *c, Instance *inst, const BgIncludeStack *stac
                           inst->name, path);
             return;
         }
+    int depth = 0;
+    for (const BgIncludeStack *s = stack; s; s = s->parent) depth++;
+    if (depth >= MAX_NESTING) {
+        compose_error(c, inst->line, "instance '%s': compositions nested deeper than %d",
+                      inst->name, MAX_NESTING);
+        return;
+    }
+    /* flattened once, then loaded once from the flat text: each file of a deep nesting is read
+     * a bounded number of times (loading the child by path and flattening it again would
+     * double the work at every level) */
     BgIncludeStack here = {real, stack};
-    BgGraph *child = bg_load_path(path, c->diags, &here);
+    if (bg_flatten_path(path, c->diags, &here, &inst->flat) < 0) {
+        compose_error(c, inst->line, "instance '%s': '%s' has errors (see above)", inst->name, path);
+        return;
+    }
+    BgGraph *child = bg_load_flat(&inst->flat, path, c->diags, &here);
     if (!child) {
         compose_error(c, inst->line, "instance '%s': '%s' has errors (see above)", inst->name, path);
         return;
@@ -318,13 +333,9 @@ static void read_instance(Compose *c, Instance *inst, const BgIncludeStack *stac
     for (int i = 0; i < child->n_params && !c->nomem; i++)
         if (collect_param(inst->params, child->params[i].name) < 0) c->nomem = 1;
     bg_graph_free(child);
-    if (bg_flatten_path(path, c->diags, &here, &inst->flat) < 0) {
-        c->failed = 1;
-        return;
-    }
     inst->doc = xmlReadMemory(inst->flat.text, (int)strlen(inst->flat.text), path, NULL,
                               XML_PARSE_NONET | XML_PARSE_NOBLANKS | XML_PARSE_NOERROR |
-                                  XML_PARSE_NOWARNING);
+                                  XML_PARSE_NOWARNING | XML_PARSE_BIG_LINES);
     if (!inst->doc) {
         c->nomem = 1;
         return;
@@ -577,12 +588,17 @@ int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiag
     memset(out, 0, sizeof *out);
     Compose c = {.file = file, .diags = diags, .out = out};
     xmlDocPtr doc = xmlReadMemory(text, (int)length, file, NULL,
-                                  XML_PARSE_NONET | XML_PARSE_NOBLANKS | XML_PARSE_NOERROR | XML_PARSE_NOWARNING);
+                                  XML_PARSE_NONET | XML_PARSE_NOBLANKS | XML_PARSE_NOERROR |
+                                      XML_PARSE_NOWARNING | XML_PARSE_BIG_LINES);
     xmlNode *root = doc ? xmlDocGetRootElement(doc) : NULL;
-    if (!root || doc->intSubset || doc->extSubset) {
-        compose_error(&c, 0, "malformed XML, or a DTD (not allowed)");
+    int n_instance_elements = 0;
+    for (xmlNode *node = root ? root->children : NULL; node; node = node->next)
+        if (node->type == XML_ELEMENT_NODE && strcmp((const char *)node->name, "instance") == 0)
+            n_instance_elements++;
+    /* not a composite after all, or broken: the plain loader says what is wrong, with lines */
+    if (!root || doc->intSubset || doc->extSubset || n_instance_elements == 0) {
         xmlFreeDoc(doc);
-        return -1;
+        return 1;
     }
     c.instance_ids = bg_names_new();
     if (!c.instance_ids || add_file(out, file) < 0) c.nomem = 1;
@@ -601,6 +617,7 @@ int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiag
     for (xmlNode *node = root->children; node; node = node->next)
         if (node->type == XML_ELEMENT_NODE && strcmp((const char *)node->name, "instance") == 0) n++;
     c.instances = bg_calloc((size_t)n + 1, sizeof *c.instances);
+    (void)n_instance_elements;
     if (!c.instances) c.nomem = 1;
     for (xmlNode *node = root->children; node && !c.nomem; node = node->next) {
         if (node->type != XML_ELEMENT_NODE || strcmp((const char *)node->name, "instance") != 0) continue;
@@ -610,6 +627,12 @@ int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiag
         inst->line = node_line(node);
         if (!inst->name || !inst->file_attr) {
             compose_error(&c, inst->line, "instance: needs attributes 'name' and 'file'");
+            continue;
+        }
+        int valid = is_name_start(inst->name[0]);
+        for (const char *p = inst->name; *p && valid; p++) valid = is_name_start(*p) || (*p >= '0' && *p <= '9');
+        if (!valid) {
+            compose_error(&c, inst->line, "instance '%s': not a valid name (letters, digits, _)", inst->name);
             continue;
         }
         int put = bg_names_put(c.instance_ids, inst->name, c.n_instances);
@@ -668,6 +691,7 @@ int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiag
     if (status == 0 && !flat_text) status = -1;
     out->text = flat_text;
     out->length = flat_text ? strlen(flat_text) : 0;
+    out->composite = 1;
     for (int i = 0; i < c.n_instances; i++) {
         bg_flat_free(&c.instances[i].flat);
         xmlFreeDoc(c.instances[i].doc);

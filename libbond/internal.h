@@ -66,16 +66,20 @@ typedef struct {
     int *line_number;
     char **files;
     int n_files;
+    int composite; /* 1 if the text is a flattening (scoped names), 0 a plain file as it is */
 } BgFlat;
 
 /* 1 if text may be a composite (mentions <instance); a cheap test before parsing. */
 int bg_compose_is_composite(const char *text, size_t length);
-/* Flattens a composite document (file names it, for relative paths and messages). 0 or -1. */
+/* Flattens a composite document (file names it, for relative paths and messages). 0, -1 on
+ * error, or 1 if the document holds no <instance> after all (nothing is allocated then). */
 int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiags *diags,
                        const BgIncludeStack *stack, BgFlat *out);
 void bg_flat_free(BgFlat *flat);
 /* load.c: loading a file inside a composition (stack for cycles), and a file as flat text. */
 BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *stack);
+/* Loads what bg_flatten_path gave, with every place moved back to its own file. */
+BgGraph *bg_load_flat(BgFlat *flat, const char *name, BgDiags *diags, const BgIncludeStack *stack);
 int bg_flatten_path(const char *path, BgDiags *diags, const BgIncludeStack *stack, BgFlat *out);
 
 /* ---- Diagnostics (diag.c) ---- */

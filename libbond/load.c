@@ -15,6 +15,7 @@
  * failed is remembered as "poisoned" so that references to it do not cascade into nonsense.
  */
 #include <errno.h>
+#include <sys/stat.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -1483,16 +1484,24 @@ static void build(Load *load, xmlDocPtr doc)
     if (!load->structure_broken) run_checks(load);
 }
 
+/* How load_text reads its text: a file that may be a composite, the flattening of one (names
+ * may be scoped), or a plain file for sure. */
+enum { LOAD_ANY, LOAD_FLATTENED, LOAD_PLAIN };
+
 static BgGraph *load_text(const char *text, size_t length, const char *name, BgDiags *diags,
-                          const BgIncludeStack *stack, int scoped);
+                          const BgIncludeStack *stack, int mode);
 
 /* Points every object of a graph loaded from flattened text back at its own file and line. */
 static int relocate_graph(BgGraph *g, BgFlat *flat)
 {
-    g->files = flat->files; /* the graph takes the file names over */
-    g->n_files = flat->n_files;
-    flat->files = NULL;
-    flat->n_files = 0;
+    /* the graph keeps copies of the file names its objects point at (the flat text may serve
+     * another load, as a child of a composition does) */
+    g->files = bg_calloc((size_t)flat->n_files + 1, sizeof(char *));
+    if (!g->files) return -1;
+    for (int i = 0; i < flat->n_files; i++) {
+        if (!(g->files[i] = bg_strdup(flat->files[i]))) return -1;
+        g->n_files = i + 1;
+    }
 #define RELOCATE(loc)                                                                        \
     do {                                                                                     \
         if ((loc).line > 0 && (loc).line <= flat->n_lines) {                                 \
@@ -1514,28 +1523,41 @@ static BgGraph *load_composite(const char *text, size_t length, const char *name
                                const BgIncludeStack *stack)
 {
     BgFlat flat;
-    if (bg_compose_flatten(text, length, name, diags, stack, &flat) < 0) return NULL;
-    int first = bg_diags_count(diags);
-    BgGraph *g = load_text(flat.text, flat.length, name, diags, stack, 1);
-    bg_diags_relocate(diags, first, name, &flat);
-    if (g) relocate_graph(g, &flat);
+    int status = bg_compose_flatten(text, length, name, diags, stack, &flat);
+    if (status > 0) return load_text(text, length, name, diags, stack, LOAD_PLAIN);
+    if (status < 0) return NULL;
+    BgGraph *g = bg_load_flat(&flat, name, diags, stack);
     bg_flat_free(&flat);
+    return g;
+}
+
+BgGraph *bg_load_flat(BgFlat *flat, const char *name, BgDiags *diags, const BgIncludeStack *stack)
+{
+    if (!flat->composite) return load_text(flat->text, flat->length, name, diags, stack, LOAD_PLAIN);
+    int first = bg_diags_count(diags);
+    BgGraph *g = load_text(flat->text, flat->length, name, diags, stack, LOAD_FLATTENED);
+    bg_diags_relocate(diags, first, name, flat);
+    if (g && relocate_graph(g, flat) < 0) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, name, 0, STAGE, "out of memory");
+        bg_graph_free(g);
+        return NULL;
+    }
     return g;
 }
 
 BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags)
 {
-    return load_text(text, length, name, diags, NULL, 0);
+    return load_text(text, length, name, diags, NULL, LOAD_ANY);
 }
 
 static BgGraph *load_text(const char *text, size_t length, const char *name, BgDiags *diags,
-                          const BgIncludeStack *stack, int scoped)
+                          const BgIncludeStack *stack, int mode)
 {
-    if (text && !scoped && length <= (size_t)INT32_MAX && bg_compose_is_composite(text, length))
+    if (text && mode == LOAD_ANY && length <= (size_t)INT32_MAX && bg_compose_is_composite(text, length))
         return load_composite(text, length, name ? name : "<memory>", diags, stack);
     Load load = {0};
     load.diags = diags;
-    load.scoped = scoped;
+    load.scoped = mode == LOAD_FLATTENED;
     load.stack = stack;
     BgGraph *g = bg_calloc(1, sizeof *g);
     if (!g) {
@@ -1609,6 +1631,16 @@ static char *read_file(const char *path, size_t *length_out, BgDiags *diags)
                     strerror(errno));
         return NULL;
     }
+    /* only regular files, and not beyond what the parser takes: /dev/zero, a FIFO or a
+     * directory must not eat memory or block */
+    struct stat info;
+    if (fstat(fileno(file), &info) != 0 || !S_ISREG(info.st_mode) || info.st_size > (off_t)INT32_MAX) {
+        int is_regular = fstat(fileno(file), &info) == 0 && S_ISREG(info.st_mode);
+        fclose(file);
+        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, path, 0, STAGE, "cannot read file: %s",
+                    is_regular ? "larger than 2 GiB" : "not a regular file");
+        return NULL;
+    }
     char *text = NULL;
     size_t length = 0, capacity = 0;
     int failed = 0;
@@ -1626,6 +1658,10 @@ static char *read_file(const char *path, size_t *length_out, BgDiags *diags)
         size_t got = fread(text + length, 1, capacity - length - 1, file);
         length += got;
         if (got == 0) break;
+        if (length > (size_t)INT32_MAX) { /* it grew while we read */
+            failed = 1;
+            break;
+        }
     }
     int read_error = ferror(file);
     int saved_errno = errno;
@@ -1650,7 +1686,7 @@ BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *st
     size_t length = 0;
     char *text = read_file(path, &length, diags);
     if (!text) return NULL;
-    BgGraph *graph = load_text(text, length, path, diags, stack, 0);
+    BgGraph *graph = load_text(text, length, path, diags, stack, LOAD_ANY);
     bg_free(text);
     return graph;
 }
@@ -1668,8 +1704,11 @@ int bg_flatten_path(const char *path, BgDiags *diags, const BgIncludeStack *stac
     if (!text) return -1;
     if (bg_compose_is_composite(text, length)) {
         int status = bg_compose_flatten(text, length, path, diags, stack, out);
-        bg_free(text);
-        return status;
+        if (status <= 0) {
+            bg_free(text);
+            return status;
+        }
+        /* no <instance> after all (a comment said it): a plain file */
     }
     /* a plain graph is its own flat text, every line from itself */
     int n_lines = 1;
