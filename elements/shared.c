@@ -126,7 +126,10 @@ int bg_junction_equations(BgEqCtx *ctx, const BgElement *element, int common_is_
         return -1;
     }
     ExNode *terms = bg_calloc((size_t)element->n_ports, sizeof *terms);
-    if (!terms) return -1;
+    if (!terms) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
     int n_terms = 0, status = 0;
     int strong_sign = bg_eq_sign(ctx, element, strong);
     ExNode common = junction_common(ctx, element, strong, common_is_effort);

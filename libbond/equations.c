@@ -274,6 +274,11 @@ static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *member
 {
     const BgGraph *graph = ctx->graph;
     int best = members[0];
+    for (int k = 0; k < n; k++)
+        if (graph->vars[members[k]].kind != BG_VAR_SIGNAL) {
+            best = members[k];
+            break;
+        }
     long best_score = -1;
     for (int m = 0; m < n; m++)
         for (int e = dg->dep_start[members[m]]; e < dg->dep_start[members[m] + 1]; e++)
@@ -283,6 +288,7 @@ static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *member
         long out = 0, in = in_count[var];
         for (int e = dg->dep_start[var]; e < dg->dep_start[var + 1]; e++) out += in_component[dg->deps[e]];
         BgVarKind kind = graph->vars[var].kind;
+        if (kind == BG_VAR_SIGNAL) continue; /* a cycle always passes a bond variable */
         int rank = el >= 0 && graph->elements[el].type->causal == BG_CAUSAL_FREE ? 2
                    : kind == BG_VAR_EFFORT || kind == BG_VAR_FLOW           ? 1
                                                                             : 0;
@@ -546,13 +552,22 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
         bg_element_label(element, label, sizeof label);
         ExNode c_full = ex_subst_apply(full, ctx->constraint[s]);
         ExNode c_keep = ex_subst_apply(keep, ctx->constraint[s]);
-        if (c_full == EX_NONE || c_keep == EX_NONE) return -1;
+        if (c_full == EX_NONE || c_keep == EX_NONE) {
+            status = -1;
+            break;
+        }
         DependentScan scan = {graph, state->var, 0, 0, 0, 0, is_algebraic, system->dependent_full};
         ExNode slope = ex_diff(pool, c_full, state->var);
-        if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) return -1;
+        if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) {
+            status = -1;
+            break;
+        }
         int nonlinear = scan.uses_state;
         scan.uses_state = 0;
-        if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) return -1;
+        if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) {
+            status = -1;
+            break;
+        }
         double slope_value;
         if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0)) {
             bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
@@ -582,8 +597,10 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
         system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
         TimeDerivative td = {pool, graph, system->dependent_full[s], ex_const(pool, 0), 0};
         if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
-            system->dependent_keep[s] == EX_NONE)
-            return -1;
+            system->dependent_keep[s] == EX_NONE) {
+            status = -1;
+            break;
+        }
         dep_map[state->var] = system->dependent_full[s];
         dep_map[graph->var_rate0 + s] = td.derivative;
         system->rate_full[s] = td.derivative;

@@ -468,8 +468,10 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (cb && vb < 0) return ex_neg(pool, ex_mul(pool, a, ex_const(pool, -vb)));
     double inner;
     ExNode rest;
-    if (ca && split_factor(pool, b, &inner, &rest) && isfinite(va * inner))
-        return ex_mul(pool, ex_const(pool, va * inner), rest); /* 2*(3*x) = 6*x */
+    /* 2*(3*x) = 6*x. Folded even when the product overflows (to inf): otherwise chains of
+     * constant factors would build up and the rewrites below would recurse along them. */
+    if (ca && split_factor(pool, b, &inner, &rest) && !isnan(va * inner))
+        return ex_mul(pool, ex_const(pool, va * inner), rest);
     if (!ca && split_factor(pool, a, &inner, &rest)) /* (2*x)*y = 2*(x*y): constants in front */
         return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, rest, b));
     if (!ca && split_factor(pool, b, &inner, &rest)) /* x*(2*y) = 2*(x*y) */

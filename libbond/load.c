@@ -1403,6 +1403,14 @@ static void run_checks(Load *load)
 static void check_ports(Load *load)
 {
     BgGraph *g = load->graph;
+    for (int i = 0; i < load->n_ports; i++)
+        for (int k = 0; k < i; k++)
+            if (load->ports[i].element && load->ports[k].element &&
+                strcmp(load->ports[i].element, load->ports[k].element) == 0)
+                load_error(load, BG_ERR_GRAPH, load->ports[i].line,
+                           "port '%s': element '%s' is already the stand-in of port '%s' (line %d)",
+                           load->ports[i].name, load->ports[i].element, load->ports[k].name,
+                           load->ports[k].line);
     for (int i = 0; i < load->n_ports; i++) {
         const struct PortDecl *port = &load->ports[i];
         char where[300];
