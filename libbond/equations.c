@@ -15,6 +15,8 @@
 
 #include "internal.h"
 
+#define MAX_LOOP_REPORTS 20 /* algebraic loops reported one by one; the rest in one line */
+
 struct BgEqCtx {
     BgGraph *graph;
     ExPool *pool;
@@ -27,6 +29,7 @@ struct BgEqCtx {
     int8_t *implicit;    /* per var: defined by a residual instead of an expression */
     BgAlgebraic *algebraic; /* implicit definitions and torn loop variables */
     int n_algebraic, cap_algebraic;
+    int n_loops_reported;
     int failed;
 };
 
@@ -385,10 +388,17 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
                 char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
                 int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
                 const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
-                bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, "causality",
-                            "algebraic loop through %s (%s); broken at %s, solved as an algebraic "
-                            "unknown of the DAE", element_text ? element_text : "?",
-                            bond_text ? bond_text : "", bg_var_name(graph, tear));
+                /* a network of many meshes is torn mesh by mesh: say the first few in full */
+                ctx->n_loops_reported++;
+                if (ctx->n_loops_reported <= MAX_LOOP_REPORTS)
+                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, "causality",
+                                "algebraic loop through %s (%s); broken at %s, solved as an "
+                                "algebraic unknown of the DAE", element_text ? element_text : "?",
+                                bond_text ? bond_text : "", bg_var_name(graph, tear));
+                else if (ctx->n_loops_reported == MAX_LOOP_REPORTS + 1)
+                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, graph->file, 0, "causality",
+                                "more algebraic loops; each is broken at one variable (`bond "
+                                "equations` lists them all)");
                 bg_free(element_text);
                 bg_free(bond_text);
                 ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), ctx->def[tear]);
