@@ -626,6 +626,23 @@ static void declare_element(Load *load, const xmlNode *node, const BgElementType
         declare_name(load, label, state_name, g->states[state].var, line, hint);
 }
 
+/* A signal (or output, or signal input port) whose value text is parsed in pass 2; returns
+ * its var, or -1. */
+static int add_signal(Load *load, const char *name, const char *value_text, BgLoc loc, int is_output)
+{
+    BgGraph *g = load->graph;
+    int index = g->n_signals;
+    if (grow(load, &g->signals, &load->cap_signals, index + 1, sizeof *g->signals) < 0 ||
+        grow(load, &load->signal_text, &load->cap_signal_text, index + 1, sizeof(char *)) < 0)
+        return -1;
+    BgSignal *signal = &g->signals[index];
+    *signal = (BgSignal){NULL, EX_NONE, loc, -1, is_output};
+    g->n_signals++;
+    signal->name = copy_text(load, name);
+    load->signal_text[index] = value_text;
+    return signal->var = add_var(load, BG_VAR_SIGNAL, index);
+}
+
 static void declare_object(Load *load, const xmlNode *node, ObjectKind kind)
 {
     BgGraph *g = load->graph;
@@ -691,17 +708,8 @@ static void declare_object(Load *load, const xmlNode *node, ObjectKind kind)
             return;
         }
         /* a signal input: standalone, a signal with its default value */
-        int index = g->n_signals;
-        if (grow(load, &g->signals, &load->cap_signals, index + 1, sizeof *g->signals) < 0 ||
-            grow(load, &load->signal_text, &load->cap_signal_text, index + 1, sizeof(char *)) < 0)
-            return;
-        BgSignal *signal = &g->signals[index];
-        *signal = (BgSignal){NULL, EX_NONE, loc, -1, 0};
-        g->n_signals++;
-        signal->name = copy_text(load, name);
-        load->signal_text[index] = values[A_DEFAULT];
-        signal->var = add_var(load, BG_VAR_SIGNAL, index);
-        if (signal->var >= 0) declare_name(load, label, name, signal->var, line, NULL);
+        int var = add_signal(load, name, values[A_DEFAULT], loc, 0);
+        if (var >= 0) declare_name(load, label, name, var, line, NULL);
         return;
     }
 
@@ -756,16 +764,7 @@ static void declare_object(Load *load, const xmlNode *node, ObjectKind kind)
         load->param_text[index] = values[A_VALUE];
         var = param->var = add_var(load, BG_VAR_PARAM, index);
     } else if (kind == OBJ_SIGNAL || kind == OBJ_OUTPUT) {
-        int index = g->n_signals;
-        if (grow(load, &g->signals, &load->cap_signals, index + 1, sizeof *g->signals) < 0 ||
-            grow(load, &load->signal_text, &load->cap_signal_text, index + 1, sizeof(char *)) < 0)
-            return;
-        BgSignal *signal = &g->signals[index];
-        *signal = (BgSignal){NULL, EX_NONE, loc, -1, kind == OBJ_OUTPUT};
-        g->n_signals++;
-        signal->name = copy_text(load, name);
-        load->signal_text[index] = values[A_VALUE];
-        var = signal->var = add_var(load, BG_VAR_SIGNAL, index);
+        var = add_signal(load, name, values[A_VALUE], loc, kind == OBJ_OUTPUT);
     } else { /* OBJ_INTEGRAL */
         int index =
             add_state(load, name, BG_STATE_INTEGRAL, -1, loc, values[A_RATE], values[A_INIT]);
