@@ -184,11 +184,17 @@ static int is_name_char(char ch)
 /* The renamed form of a bond id of instance `inst`: fused bonds take their shared id. */
 static void put_bond_name(Compose *c, BgBuf *buf, const Instance *inst, const char *bond, size_t n)
 {
-    char id[512];
-    snprintf(id, sizeof id, "%.*s", (int)(n < 500 ? n : 500), bond);
+    char *id = bg_malloc(n + 1);
+    if (!id) {
+        c->nomem = 1;
+        return;
+    }
+    memcpy(id, bond, n);
+    id[n] = '\0';
     int fused = bg_names_get(inst->fused, id);
     if (fused >= 0) bg_buf_append(buf, c->fused_ids[fused]);
     else bg_buf_printf(buf, "%s.%s", inst->name, id);
+    bg_free(id);
 }
 
 /* Copies an expression with every name of the instance prefixed: names not followed by '('
@@ -353,13 +359,17 @@ static int endpoint(Compose *c, const char *text, int line, int *instance, Port 
         compose_error(c, line, "connect: '%s' is not of the form instance.port", text ? text : "");
         return -1;
     }
-    char name[256];
-    snprintf(name, sizeof name, "%.*s", (int)(dot - text < 255 ? dot - text : 255), text);
-    *instance = bg_names_get(c->instance_ids, name);
-    if (*instance < 0) {
-        compose_error(c, line, "connect: unknown instance '%s' in '%s'", name, text);
+    char *name = bg_malloc((size_t)(dot - text) + 1);
+    if (!name) {
+        c->nomem = 1;
         return -1;
     }
+    memcpy(name, text, (size_t)(dot - text));
+    name[dot - text] = '\0';
+    *instance = bg_names_get(c->instance_ids, name);
+    if (*instance < 0) compose_error(c, line, "connect: unknown instance '%s' in '%s'", name, text);
+    bg_free(name);
+    if (*instance < 0) return -1;
     Instance *inst = &c->instances[*instance];
     if (!inst->doc) return -1; /* its file failed: already reported */
     *port = find_port(inst, dot + 1);
@@ -368,7 +378,7 @@ static int endpoint(Compose *c, const char *text, int line, int *instance, Port 
         for (int i = 0; i < inst->n_ports; i++)
             snprintf(list + strlen(list), sizeof list - strlen(list), "%s%s", i ? ", " : "",
                      inst->ports[i].name);
-        compose_error(c, line, "connect: instance '%s' has no port '%s' (ports: %s)", name, dot + 1,
+        compose_error(c, line, "connect: instance '%s' has no port '%s' (ports: %s)", inst->name, dot + 1,
                       inst->n_ports ? list : "none");
         return -1;
     }
