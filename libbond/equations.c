@@ -16,6 +16,7 @@
 #include "internal.h"
 
 #define MAX_LOOP_REPORTS 20 /* algebraic loops reported one by one; the rest in one line */
+#define LARGE_LOOP 64       /* a component this big is torn at all its bond variables */
 
 struct BgEqCtx {
     BgGraph *graph;
@@ -401,10 +402,27 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
                                 "equations` lists them all)");
                 bg_free(element_text);
                 bg_free(bond_text);
-                ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), ctx->def[tear]);
-                if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
-                ctx->def[tear] = EX_NONE;
-                n_torn++;
+                /* A big component (a resistor network of many meshes) would take one sorting
+                 * round per mesh, quadratic in its size, and inlining would sum whole branches
+                 * of the network into dense rows. There every bond variable of the component
+                 * becomes an unknown with its own local equation: more unknowns, but a sparse
+                 * system that KLU factors in linear time. */
+                int torn_here = 0;
+                for (int k = first; k < stack_top && size > LARGE_LOOP; k++) {
+                    int var = stack[k], el = ctx->def_element[var];
+                    if (ctx->def[var] == EX_NONE || graph->vars[var].kind == BG_VAR_SIGNAL) continue;
+                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), ctx->def[var]);
+                    if (add_algebraic(ctx, var, residual, el, 1) < 0) goto done;
+                    ctx->def[var] = EX_NONE;
+                    n_torn++;
+                    torn_here++;
+                }
+                if (!torn_here) {
+                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), ctx->def[tear]);
+                    if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
+                    ctx->def[tear] = EX_NONE;
+                    n_torn++;
+                }
                 for (int k = first; k < stack_top; k++)
                     if (ctx->def_element[stack[k]] >= 0) seen_element[ctx->def_element[stack[k]]] = 0;
             }

@@ -342,8 +342,39 @@ static void test_singular(void)
     bg_diags_free(diags);
 }
 
+/* A resistor ladder of 300 sections (series 1, shunt 2) fed by a unit source: one big
+ * algebraic component, torn at all its variables. The input current follows from the
+ * impedance recursion Z_last = 1 + 2, Z_k = 1 + 2 Z_{k+1} / (2 + Z_{k+1}), computed here. */
+static void test_big_ladder(void)
+{
+    enum { SECTIONS = 300 };
+    size_t cap = (size_t)SECTIONS * 400 + 512, used = 0;
+    char *text = malloc(cap);
+    used += (size_t)snprintf(text + used, cap - used,
+                             "<bondgraph><Se id='se' effort='1'/><bond id='bse' from='se' to='s0'/>");
+    for (int k = 0; k < SECTIONS; k++) {
+        used += (size_t)snprintf(text + used, cap - used,
+            "<one id='s%d'/><R id='rs%d' resistance='1'/><bond id='brs%d' from='s%d' to='rs%d'/>"
+            "<zero id='p%d'/><R id='rp%d' resistance='2'/><bond id='brp%d' from='p%d' to='rp%d'/>"
+            "<bond id='bsp%d' from='s%d' to='p%d'/>", k, k, k, k, k, k, k, k, k, k, k, k, k);
+        if (k + 1 < SECTIONS)
+            used += (size_t)snprintf(text + used, cap - used, "<bond id='bps%d' from='p%d' to='s%d'/>", k, k, k + 1);
+    }
+    snprintf(text + used, cap - used, "<output name='i' value='flow(bse)'/></bondgraph>");
+    double impedance = 1 + 2;
+    for (int k = SECTIONS - 2; k >= 0; k--) impedance = 1 + 2 * impedance / (2 + impedance);
+    Run run;
+    if (simulate("ladder.xml", text, 1, NULL, 0, &run) == 0) {
+        int i = col(&run, "i");
+        for (int r = 0; r < run.trace.n_rows; r++) CHECK_NEAR(run.trace.rows[r][i], 1 / impedance, 1e-9);
+    }
+    release(&run);
+    free(text);
+}
+
 void suite_dae(void)
 {
+    test_big_ladder();
     test_singular();
     test_two_inertias();
     test_parallel_capacitors();
