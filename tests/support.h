@@ -296,4 +296,26 @@ static inline void snake_check_defaults(const char *tag, const BgSystem *system,
     bg_model_free(model);
 }
 
+
+/* A counting allocator for bg_set_allocator (user: a CountingAlloc): fails call number fail_at
+ * (none when -1) and keeps the number of live blocks, so a test can prove that every failure
+ * path gives back what it took. */
+typedef struct {
+    long calls, fail_at, live;
+} CountingAlloc;
+
+static inline void *counting_alloc(void *user, void *ptr, size_t size)
+{
+    CountingAlloc *counter = user;
+    if (size == 0) {
+        if (ptr) counter->live--;
+        free(ptr);
+        return NULL;
+    }
+    if (++counter->calls == counter->fail_at) return NULL;
+    void *result = realloc(ptr, size);
+    if (result && !ptr) counter->live++;
+    return result;
+}
+
 #endif

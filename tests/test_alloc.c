@@ -7,22 +7,9 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
-static long alloc_calls, fail_at, live_blocks;
-
-static void *failing_alloc(void *user, void *ptr, size_t size)
-{
-    (void)user;
-    if (size == 0) {
-        if (ptr) live_blocks--;
-        free(ptr);
-        return NULL;
-    }
-    if (++alloc_calls == fail_at) return NULL;
-    void *result = realloc(ptr, size);
-    if (result && !ptr) live_blocks++;
-    return result;
-}
+static CountingAlloc counter;
 
 static const char model[] =
     "<bondgraph name='msd'>\n"
@@ -68,27 +55,26 @@ static int run_pipeline(void)
 
 void suite_alloc(void)
 {
-    bg_set_allocator(failing_alloc, NULL);
-    alloc_calls = 0;
-    fail_at = -1;
-    live_blocks = 0;
+    bg_set_allocator(counting_alloc, &counter);
+    counter.calls = 0;
+    counter.fail_at = -1;
+    counter.live = 0;
     CHECK(run_pipeline());
-    long needed = alloc_calls;
-    CHECK_MSG(live_blocks == 0, "clean run leaves %ld blocks", live_blocks);
+    long needed = counter.calls;
+    CHECK_MSG(counter.live == 0, "clean run leaves %ld blocks", counter.live);
     CHECK(needed > 10);
 
-    long failures_seen = 0, leaks = 0, wrongly_ok = 0;
+    long failures_seen = 0, leaks = 0;
     for (long n = 1; n <= needed; n++) {
-        alloc_calls = 0;
-        fail_at = n;
-        live_blocks = 0;
+        counter.calls = 0;
+        counter.fail_at = n;
+        counter.live = 0;
         int ok = run_pipeline();
-        if (live_blocks != 0 && leaks++ < 5)
-            th_fail(__FILE__, __LINE__, "allocation %ld failing leaks %ld blocks", n, live_blocks);
+        if (counter.live != 0 && leaks++ < 5)
+            th_fail(__FILE__, __LINE__, "allocation %ld failing leaks %ld blocks", n, counter.live);
         /* a failed allocation may be one the code recovers from (e.g. a cache); then the run
          * may still succeed, but it must then still give everything back (checked above) */
         if (!ok) failures_seen++;
-        (void)wrongly_ok;
     }
     CHECK_MSG(leaks == 0, "%ld failure points leak", leaks);
     CHECK_MSG(failures_seen > needed / 2, "only %ld of %ld failure points made the run fail",

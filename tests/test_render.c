@@ -872,21 +872,7 @@ static void check_errors(const char *dir)
     bg_graph_free(graph);
 }
 
-static long alloc_calls, fail_at, live_blocks;
-
-static void *failing_alloc(void *user, void *ptr, size_t size)
-{
-    (void)user;
-    if (size == 0) {
-        if (ptr) live_blocks--;
-        free(ptr);
-        return NULL;
-    }
-    if (++alloc_calls == fail_at) return NULL;
-    void *result = realloc(ptr, size);
-    if (result && !ptr) live_blocks++;
-    return result;
-}
+static CountingAlloc counter;
 
 /* Every allocation of a render failing in turn: BG_ERR_NOMEM or success (a failure to keep a
  * diagnostic is not one), never a crash, and every block given back. */
@@ -901,17 +887,17 @@ static void check_alloc_failures(const char *relative, BgRenderFormat format)
         options.format = format;
         char *data = NULL;
         size_t length = 0;
-        alloc_calls = 0;
-        live_blocks = 0;
-        fail_at = n;
-        bg_set_allocator(failing_alloc, NULL);
+        counter.calls = 0;
+        counter.live = 0;
+        counter.fail_at = n;
+        bg_set_allocator(counting_alloc, &counter);
         BgDiags *diags = bg_diags_new();
         BgStatus status = bg_graph_render_memory(graph, &options, &data, &length, diags);
-        int reached = alloc_calls >= n;
+        int reached = counter.calls >= n;
         if (status == BG_OK ? data == NULL : status != BG_ERR_NOMEM || data != NULL) wrong++;
         bg_free(data);
         bg_diags_free(diags);
-        if (live_blocks != 0) leaks++;
+        if (counter.live != 0) leaks++;
         bg_set_allocator(NULL, NULL);
         bg_graph_free(graph);
         if (!reached) {
