@@ -111,12 +111,17 @@ static int buf_reserve(BgBuf *buf, size_t extra)
     return 0;
 }
 
+void bg_buf_append_n(BgBuf *buf, const char *text, size_t length)
+{
+    if (buf_reserve(buf, length) < 0) return;
+    memcpy(buf->text + buf->length, text, length);
+    buf->length += length;
+    buf->text[buf->length] = '\0';
+}
+
 void bg_buf_append(BgBuf *buf, const char *text)
 {
-    size_t length = strlen(text);
-    if (buf_reserve(buf, length) < 0) return;
-    memcpy(buf->text + buf->length, text, length + 1);
-    buf->length += length;
+    bg_buf_append_n(buf, text, strlen(text));
 }
 
 void bg_buf_printf(BgBuf *buf, const char *fmt, ...)

@@ -37,6 +37,7 @@ typedef struct {
     int failed;
 } BgBuf;
 void bg_buf_append(BgBuf *buf, const char *text);
+void bg_buf_append_n(BgBuf *buf, const char *text, size_t length); /* the first length bytes */
 void bg_buf_printf(BgBuf *buf, const char *fmt, ...) BG_PRINTF(2, 3);
 /* Returns the text (caller frees) or NULL if anything failed; the buffer is reset. */
 char *bg_buf_take(BgBuf *buf);

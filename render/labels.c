@@ -34,15 +34,7 @@ static const struct {
 
 static void append_bytes(BgBuf *buf, const char *text, size_t length)
 {
-    char piece[64];
-    while (length > 0) {
-        size_t n = length < sizeof piece - 1 ? length : sizeof piece - 1;
-        memcpy(piece, text, n);
-        piece[n] = '\0';
-        bg_buf_append(buf, piece);
-        text += n;
-        length -= n;
-    }
+    bg_buf_append_n(buf, text, length);
 }
 
 /* A piece between underscores: its leading letters may spell a Greek letter, digits after

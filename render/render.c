@@ -297,15 +297,8 @@ static void append_label_text(BgBuf *buf, const char *text)
     for (const char *c = text; *c;) {
         const char *backslash = strchr(c, '\\');
         size_t length = backslash ? (size_t)(backslash - c) : strlen(c);
-        char piece[256];
-        while (length > 0) {
-            size_t n = length < sizeof piece - 1 ? length : sizeof piece - 1;
-            memcpy(piece, c, n);
-            piece[n] = '\0';
-            bg_buf_append(buf, piece);
-            c += n;
-            length -= n;
-        }
+        bg_buf_append_n(buf, c, length);
+        c += length;
         if (!backslash) break;
         bg_buf_append(buf, "\\\\");
         c = backslash + 1;
