@@ -96,7 +96,7 @@ DEMO_T ?= 20
 # The test runner finds the repository and the CLI through these.
 TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1)
 
-.PHONY: all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
+.PHONY: bench-large all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
 	uninstall clean bench schema FORCE
 .DEFAULT_GOAL := all
 .SECONDARY: $(BENCH_OBJ)
@@ -156,6 +156,10 @@ bench: all $(BENCH_BIN)
 	@if [ -x bench/run ]; then bench/run; \
 	elif [ -n "$(BENCH_BIN)" ]; then for b in $(BENCH_BIN); do echo "== $$b"; ./$$b || exit 1; done; \
 	else echo "bench: no benchmarks yet"; fi
+
+# The same with the 10^6-stage chain (a few minutes, a few GiB of disk in build/bench/).
+bench-large: all $(BENCH_BIN)
+	@BENCH_LARGE=1 bench/run
 
 # docs/bondgraph.rng is a copy of the schema the loader validates against.
 schema: docs/bondgraph.rng

@@ -350,60 +350,7 @@ struct BgSystem {
     ExNode energy;       /* H in states, params */
 };
 
-/* ---- The compiled model (compile.c) ---- */
-struct BgModel {
-    const BgSystem *system;
-    int n_states, n_vars, n_columns;
-    double *params;        /* per parameter, after overrides */
-    double *y0;            /* initial state */
-    double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
-    int *state_var;        /* var of state i */
-    int var_time;
-    char **column_names;   /* "t", states, signals, "H" (owned) */
-
-    ExTape *rate_tape;     /* roots: dx_i/dt */
-    ExTape *jac_tape;      /* roots: d(dx_i/dt)/dx_j for the pattern below, CSC order */
-    int jac_nnz;
-    int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
-    int *jac_rows;         /* jac_nnz row indices, sorted within a column */
-    ExTape *row_tape;      /* roots: every state of the graph, the signals, then H */
-    int n_scratch;         /* max scratch over the tapes */
-
-    /* y = (independent states, algebraic unknowns). An explicit system (explicit_ode = 1) is
-     * solved from rate_tape and jac_tape above; an implicit one from the residual
-     * F(t, y, y') = 0 and its Jacobian dF/dy + cj dF/dy' in CSC form, below. */
-    int explicit_ode;
-    int n_unknowns;        /* n_states + algebraic unknowns */
-    int *unknown_var;      /* var of y_i */
-    int *unknown_rate_var; /* var of y'_i, -1 for algebraic unknowns */
-    double *id;            /* 1 differential, 0 algebraic (IDASetId) */
-    int var_cj;
-    ExTape *residual_tape; /* roots: F_i */
-    ExTape *dae_jac_tape;  /* roots: the entries below */
-    int dae_nnz;
-    int *dae_colptr, *dae_rows;
-};
-
-/* Scratch for evaluating a model, owned by one run. */
-typedef struct {
-    double *vars;
-    double *scratch;
-} BgWork;
-BgWork *bg_work_new(const BgModel *model);
-void bg_work_free(BgWork *work);
-/* These allocate nothing. They return BG_ERR_EVAL if an output is not finite. */
-BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y,
-                       double *ydot);
-/* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
-BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                          double *values);
-/* yp may be NULL (zeros): rows only need it when a signal reads a derivative. */
-BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
-                     const double *yp, double *row);
-/* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
-BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                          const double *yp, double *out);
-BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double cj, double *values);
+/* The compiled model and its scratch: compile.c and solve.c (model.h). */
+#include "model.h"
 
 #endif
