@@ -1,127 +1,209 @@
-/* Benchmark: is every stage linear in the size of the graph?
+/* The baseline of `make bench`: the chain of ../shared/bench/chain.md written by hand in C,
+ * solved with IDA + KLU the way libbond solves it, so that bond's time and memory can be
+ * measured against what a careful programmer gets from the same solver.
  *
- * Generates mass-spring-damper chains of N and 10*N stages, times load, causality, equations
- * and compile for each, and prints the ratio of the two times per stage: a linear stage gives
- * about 10, a quadratic one about 100. The baseline is the small chain measured in the same run,
- * so the ratios do not depend on the machine. Also times 1000 evaluations of the rates and the
- * Jacobian of the large chain, per state.
+ *   build/bench/chain N        prints the chain.md checksums of the state at t = 10 and IDA's
+ *                              counters, one "name value" per line
  *
- *   build/bench/chain [N]      (default N = 10000)
+ * The problem: 2N states interleaved as bond numbers them (p_1, q_1, p_2, q_2, ...; storage
+ * elements in file order), so KLU sees the same matrix in the same order:
+ *   p_k' = e_{k-1} - R p_k/L - q_k/C     e_0 = E, e_{k-1} = q_{k-1}/C
+ *   q_k' = p_k/L - p_{k+1}/L  (k < N),   q_N' = p_N/L - q_N/(C RL)
+ * IDA sees F(t, y, y') = y' - f(y) with the iteration matrix J = cj I - df/dy in CSC.
+ *
+ * The IDA set-up is libbond's (libbond/solve.c, run_setup) for an explicit ODE, setting for
+ * setting, so the comparison measures the front end and the evaluation, not a different
+ * solver configuration:
+ *   - IDASStolerances(rtol 1e-6, atol 1e-8), scalar;
+ *   - y'(0) = f(y(0)) computed directly: no IDACalcIC and no IDASetId (all unknowns are
+ *     differential);
+ *   - IDASetMaxNumSteps(100000) (bond's MAX_STEPS_PER_OUTPUT), IDASetStopTime(10);
+ *   - everything else IDA's default: maximum order 5, Newton with the default convergence
+ *     coefficient, KLU with its default ordering (COLAMD);
+ *   - an analytic Jacobian (IDASetJacFn) that rewrites the CSC pattern and values on every call,
+ *     as bond's does (IDA zeroes the sparse matrix, pattern included, before calling it);
+ *   - one IDASolve(tout = 10, IDA_NORMAL), as `bond simulate -t 10 --dt 10` does.
+ * The vectors are libbond's -O2 serial N_Vector (libbond/nvector.h) when that header exists,
+ * otherwise SUNDIALS's N_VNew_Serial; the "nvector" line of the output says which.
  */
+#include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
-#include "../libbond/bond.h"
-#include "../libbond/internal.h"
+#include <ida/ida.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sundials/sundials_types.h>
+#include <sunlinsol/sunlinsol_klu.h>
+#include <sunmatrix/sunmatrix_sparse.h>
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
+/* The one switch between libbond's N_Vector and SUNDIALS's. */
+#if !defined(BENCH_NVECTOR_SERIAL) && defined(__has_include)
+#if __has_include("../libbond/nvector.h")
+#include "../libbond/nvector.h"
+#define BENCH_NVECTOR_NEW(length, context) bg_nvector_new((length), (context))
+#define BENCH_NVECTOR_NAME "libbond"
+#endif
+#endif
+#ifndef BENCH_NVECTOR_NEW
+#define BENCH_NVECTOR_NEW(length, context) N_VNew_Serial((length), (context))
+#define BENCH_NVECTOR_NAME "sundials-serial"
+#endif
 
-static char *chain_text(int stages, size_t *length)
-{
-    size_t cap = (size_t)stages * 520 + 1024, used = 0;
-    char *text = malloc(cap);
-    if (!text) return NULL;
-    used += (size_t)snprintf(text + used, cap - used,
-                             "<bondgraph><parameter name='m' value='1'/><parameter name='k' value='1'/>"
-                             "<parameter name='c' value='0.1'/><Se id='F' effort='sin(t)'/>"
-                             "<bond id='in' from='F' to='v0'/>\n");
-    for (int i = 0; i < stages; i++) {
-        used += (size_t)snprintf(text + used, cap - used,
-            "<one id='v%d'/><I id='M%d' inertance='m'/><R id='D%d' resistance='c'/>"
-            "<bond id='bm%d' from='v%d' to='M%d'/><bond id='bd%d' from='v%d' to='D%d'/>"
-            "<bond id='bs%d' from='v%d' to='s%d'/>"
-            "<zero id='s%d'/><C id='K%d' capacitance='1/k'/><bond id='bk%d' from='s%d' to='K%d'/>",
-            i, i, i, i, i, i, i, i, i, i, i, i, i, i, i, i, i);
-        if (i + 1 < stages)
-            used += (size_t)snprintf(text + used, cap - used, "<bond id='bn%d' from='s%d' to='v%d'/>\n",
-                                     i, i, i + 1);
-    }
-    used += (size_t)snprintf(text + used, cap - used, "</bondgraph>\n");
-    *length = used;
-    return text;
-}
+/* chain.md's parameters, horizon and tolerances; bond's step limit (solve.c). */
+static const double L = 1.0, R = 0.5, C = 1.0, RL = 1.0, E = 1.0;
+#define T_END 10.0
+#define RTOL 1e-6
+#define ATOL 1e-8
+#define MAX_STEPS 100000L
 
 typedef struct {
-    double load, causality, equations, compile, rates, jacobian;
-    int states;
-} Timing;
+    sunindextype n_stages;
+} Chain;
 
-static int measure(int stages, Timing *timing, int evaluate)
+/* f(y) into rate: the right-hand side of chain.md. */
+static void chain_rates(const Chain *chain, const double *y, double *rate)
 {
-    size_t length = 0;
-    char *text = chain_text(stages, &length);
-    if (!text) return -1;
-    BgDiags *diags = bg_diags_new();
-    double t0 = now();
-    BgGraph *graph = bg_graph_load_memory(text, length, "chain.xml", diags);
-    double t1 = now();
-    BgStatus causal = graph ? bg_graph_assign_causality(graph, diags) : BG_ERR_SCHEMA;
-    double t2 = now();
-    BgSystem *system = causal == BG_OK ? bg_system_build(graph, diags) : NULL;
-    double t3 = now();
-    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
-    double t4 = now();
-    int ok = model != NULL;
-    if (!ok) {
-        char line[1024];
-        for (int i = 0; i < bg_diags_count(diags) && i < 5; i++) {
-            bg_diag_format(bg_diags_get(diags, i), line, sizeof line);
-            fprintf(stderr, "%s\n", line);
+    const sunindextype n = chain->n_stages;
+    double e_prev = E;
+    for (sunindextype k = 0; k < n; k++) {
+        const double p = y[2 * k], q = y[2 * k + 1];
+        rate[2 * k] = e_prev - R * p / L - q / C;
+        rate[2 * k + 1] = k + 1 < n ? p / L - y[2 * k + 2] / L : p / L - q / (C * RL);
+        e_prev = q / C;
+    }
+}
+
+static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
+{
+    (void)t;
+    const Chain *chain = user;
+    const double *state = N_VGetArrayPointer(y), *rate = N_VGetArrayPointer(yp);
+    double *out = N_VGetArrayPointer(res);
+    const sunindextype n = chain->n_stages;
+    double e_prev = E;
+    for (sunindextype k = 0; k < n; k++) {
+        const double p = state[2 * k], q = state[2 * k + 1];
+        out[2 * k] = rate[2 * k] - (e_prev - R * p / L - q / C);
+        out[2 * k + 1] = rate[2 * k + 1] -
+                         (k + 1 < n ? p / L - state[2 * k + 2] / L : p / L - q / (C * RL));
+        e_prev = q / C;
+    }
+    return 0;
+}
+
+/* J = cj I - df/dy, column by column, rows ascending:
+ *   column p_k: q_{k-1} (k > 1): 1/L;  p_k: cj + R/L;  q_k: -1/L
+ *   column q_k: p_k: 1/C;  q_k: cj (+ 1/(C RL) for k = N);  p_{k+1} (k < N): -1/C */
+static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
+                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
+                       N_Vector tmp3)
+{
+    (void)t, (void)y, (void)yp, (void)res, (void)tmp1, (void)tmp2, (void)tmp3;
+    const Chain *chain = user;
+    const sunindextype n = chain->n_stages;
+    sunindextype *colptr = SUNSparseMatrix_IndexPointers(matrix);
+    sunindextype *rows = SUNSparseMatrix_IndexValues(matrix);
+    double *data = SUNSparseMatrix_Data(matrix);
+    sunindextype nz = 0;
+    for (sunindextype k = 0; k < n; k++) {
+        const sunindextype p = 2 * k, q = 2 * k + 1;
+        colptr[p] = nz;
+        if (k > 0) rows[nz] = p - 1, data[nz++] = 1.0 / L;
+        rows[nz] = p, data[nz++] = cj + R / L;
+        rows[nz] = q, data[nz++] = -1.0 / L;
+        colptr[q] = nz;
+        rows[nz] = p, data[nz++] = 1.0 / C;
+        if (k + 1 < n) {
+            rows[nz] = q, data[nz++] = cj;
+            rows[nz] = q + 1, data[nz++] = -1.0 / C;
+        } else {
+            rows[nz] = q, data[nz++] = cj + 1.0 / (C * RL);
         }
     }
-    *timing = (Timing){t1 - t0, t2 - t1, t3 - t2, t4 - t3, 0, 0, model ? model->n_states : 0};
-    if (ok && evaluate) {
-        BgWork *work = bg_work_new(model);
-        double *y = calloc((size_t)model->n_states + 1, sizeof(double));
-        double *out = calloc((size_t)model->jac_nnz + model->n_states + 1, sizeof(double));
-        for (int s = 0; s < model->n_states; s++) y[s] = 1e-3 * (s % 7);
-        int reps = 200;
-        double e0 = now();
-        for (int r = 0; r < reps; r++) bg_work_rates(model, work, 0.1 * r, y, out);
-        double e1 = now();
-        for (int r = 0; r < reps; r++) bg_work_jacobian(model, work, 0.1 * r, y, out);
-        double e2 = now();
-        timing->rates = (e1 - e0) / reps;
-        timing->jacobian = (e2 - e1) / reps;
-        free(y);
-        free(out);
-        bg_work_free(work);
-    }
-    bg_model_free(model);
-    bg_system_free(system);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
-    free(text);
-    return ok ? 0 : -1;
+    colptr[2 * n] = nz;
+    return 0;
+}
+
+static int fail(const char *what, int flag)
+{
+    fprintf(stderr, "chain: %s failed (%d)\n", what, flag);
+    return 1;
 }
 
 int main(int argc, char **argv)
 {
-    int small = argc > 1 ? atoi(argv[1]) : 10000;
-    if (small < 10) small = 10;
-    Timing a, b;
-    if (measure(small, &a, 0) < 0 || measure(10 * small, &b, 1) < 0) {
-        fprintf(stderr, "chain benchmark failed\n");
-        return 1;
+    char *end = NULL;
+    errno = 0;
+    long stages = argc == 2 ? strtol(argv[1], &end, 10) : 0;
+    if (argc != 2 || errno || !end || *end || stages < 1) {
+        fprintf(stderr, "usage: %s N   (the chain of chain.md, N >= 1 stages, to t = 10)\n",
+                argv[0]);
+        return 2;
     }
-    printf("chain benchmark: %d stages (%d states) vs %d stages (%d states)\n", small, a.states,
-           10 * small, b.states);
-    printf("%-10s %12s %12s %8s   (ratio 10 = linear, 100 = quadratic)\n", "stage", "small [s]",
-           "large [s]", "ratio");
-    const char *names[] = {"load", "causality", "equations", "compile"};
-    double sa[] = {a.load, a.causality, a.equations, a.compile};
-    double sb[] = {b.load, b.causality, b.equations, b.compile};
-    for (int i = 0; i < 4; i++)
-        printf("%-10s %12.4f %12.4f %8.1f\n", names[i], sa[i], sb[i], sa[i] > 0 ? sb[i] / sa[i] : 0.0);
-    printf("rates evaluation: %.3g s per call, %.3g ns per state\n", b.rates, 1e9 * b.rates / b.states);
-    printf("jacobian evaluation: %.3g s per call, %.3g ns per state\n", b.jacobian,
-           1e9 * b.jacobian / b.states);
-    return 0;
+    Chain chain = {(sunindextype)stages};
+    const sunindextype n = 2 * chain.n_stages, nnz = 6 * chain.n_stages - 2;
+
+    SUNContext context = NULL;
+    if (SUNContext_Create(NULL, &context) != 0) return fail("SUNContext_Create", -1);
+    N_Vector y = BENCH_NVECTOR_NEW(n, context), yp = BENCH_NVECTOR_NEW(n, context);
+    if (!y || !yp) return fail("N_Vector", -1);
+    double *state = N_VGetArrayPointer(y);
+    for (sunindextype k = 0; k < chain.n_stages; k++) {
+        state[2 * k] = 0.0;
+        state[2 * k + 1] = (double)((k + 1) % 10) / 10.0; /* = the XML's "0.3", bit for bit */
+    }
+    chain_rates(&chain, state, N_VGetArrayPointer(yp)); /* consistent y'(0) = f(y(0)) */
+
+    SUNMatrix matrix = SUNSparseMatrix(n, n, nnz, CSC_MAT, context);
+    SUNLinearSolver solver = matrix ? SUNLinSol_KLU(y, matrix, context) : NULL;
+    if (!solver) return fail("SUNLinSol_KLU", -1);
+    void *ida = IDACreate(context);
+    if (!ida) return fail("IDACreate", -1);
+    int flag;
+    if ((flag = IDAInit(ida, residual_fn, 0.0, y, yp)) != IDA_SUCCESS) return fail("IDAInit", flag);
+    if ((flag = IDASetUserData(ida, &chain)) != IDA_SUCCESS) return fail("IDASetUserData", flag);
+    if ((flag = IDASStolerances(ida, RTOL, ATOL)) != IDA_SUCCESS)
+        return fail("IDASStolerances", flag);
+    if ((flag = IDASetLinearSolver(ida, solver, matrix)) != IDA_SUCCESS)
+        return fail("IDASetLinearSolver", flag);
+    if ((flag = IDASetJacFn(ida, jacobian_fn)) != IDA_SUCCESS) return fail("IDASetJacFn", flag);
+    if ((flag = IDASetMaxNumSteps(ida, MAX_STEPS)) != IDA_SUCCESS)
+        return fail("IDASetMaxNumSteps", flag);
+    if ((flag = IDASetStopTime(ida, T_END)) != IDA_SUCCESS) return fail("IDASetStopTime", flag);
+
+    sunrealtype t_reached = 0;
+    if ((flag = IDASolve(ida, T_END, &t_reached, y, yp, IDA_NORMAL)) < 0)
+        return fail("IDASolve", flag);
+
+    double sum_p = 0, sum_q = 0, energy = 0, wsum = 0;
+    for (sunindextype k = 0; k < chain.n_stages; k++) {
+        const double p = state[2 * k], q = state[2 * k + 1];
+        sum_p += p;
+        sum_q += q;
+        energy += p * p / (2 * L) + q * q / (2 * C);
+        wsum += (double)((k + 1) % 7 + 1) * (p + q);
+    }
+    long steps = 0, res_evals = 0, ls_res_evals = 0, jac_evals = 0, err_fails = 0, conv_fails = 0;
+    IDAGetNumSteps(ida, &steps);
+    IDAGetNumResEvals(ida, &res_evals);
+    IDAGetNumLinResEvals(ida, &ls_res_evals);
+    IDAGetNumJacEvals(ida, &jac_evals);
+    IDAGetNumErrTestFails(ida, &err_fails);
+    IDAGetNumNonlinSolvConvFails(ida, &conv_fails);
+    printf("N %ld\nt %.17g\nsum_p %.17g\nsum_q %.17g\nH %.17g\nwsum %.17g\np_1 %.17g\nq_N %.17g\n"
+           "steps %ld\nresidual_evals %ld\njacobian_evals %ld\nerror_test_failures %ld\n"
+           "convergence_failures %ld\nnvector %s\n",
+           stages, t_reached, sum_p, sum_q, energy, wsum, state[0], state[n - 1], steps,
+           res_evals + ls_res_evals, jac_evals, err_fails, conv_fails, BENCH_NVECTOR_NAME);
+
+    IDAFree(&ida);
+    SUNLinSolFree(solver);
+    SUNMatDestroy(matrix);
+    N_VDestroy(y);
+    N_VDestroy(yp);
+    SUNContext_Free(&context);
+    return fflush(stdout) == 0 ? 0 : 1;
 }
