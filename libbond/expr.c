@@ -190,8 +190,14 @@ typedef struct {
     /* Bit (v % 64) is set for every variable v the node depends on: a false "may depend" is
      * possible, a false "does not depend" is not, so ex_diff can return 0 without walking. */
     uint64_t var_mask;
-    uint32_t hash;
-} NodeRecord;
+} NodeRecord; /* 32 bytes: the hash is not kept, table_grow recomputes it from the data */
+
+/* Nodes live in chunks of 2^16 that never move once full, so growing the pool copies nothing
+ * (a 10^6-stage model has ~10^7 nodes) and a record's address stays valid. Chunk 0 starts
+ * small and grows by doubling, so that a small pool stays small. */
+#define NODE_CHUNK_BITS 16
+#define NODE_CHUNK ((int)1 << NODE_CHUNK_BITS)
+#define NODE_CHUNK_MASK ((uint32_t)NODE_CHUNK - 1)
 
 /* A slot of the hash table keeps the hash beside the id, so that a probe past a different node
  * is decided without fetching that node (the table is hot, the nodes are not). */
@@ -201,8 +207,9 @@ typedef struct {
 } TableSlot;
 
 struct ExPool {
-    NodeRecord *nodes;
-    int n_nodes, node_capacity;
+    NodeRecord **chunks;
+    int n_chunks, chunks_capacity;
+    int n_nodes, first_capacity; /* first_capacity: records in chunks[0] */
     TableSlot *table;      /* node ids by hash, id -1 when free; at most half full */
     size_t table_capacity; /* power of two */
     NodeMap diff_memo;     /* (node << 32 | var) -> d node / d var */
@@ -211,7 +218,12 @@ struct ExPool {
     uint32_t *marks; /* ex_visit_vars: marks[node] == epoch when already seen */
     int mark_capacity;
     uint32_t epoch;
+    int *visit_vars; /* ex_visit_vars: the variables found, kept between calls */
+    int visit_capacity;
 };
+
+/* Node id -> its record: chunk id >> NODE_CHUNK_BITS, slot id & NODE_CHUNK_MASK. */
+#define REC(pool, id) ((pool)->chunks[(uint32_t)(id) >> NODE_CHUNK_BITS][(uint32_t)(id) & NODE_CHUNK_MASK])
 
 static int valid_node(const ExPool *pool, ExNode node)
 {
@@ -256,12 +268,29 @@ ExPool *ex_pool_new(void)
 void ex_pool_free(ExPool *pool)
 {
     if (!pool) return;
-    bg_free(pool->nodes);
+    for (int c = 0; c < pool->n_chunks; c++) bg_free(pool->chunks[c]);
+    bg_free(pool->chunks);
+    bg_free(pool->visit_vars);
     bg_free(pool->table);
     map_free(&pool->diff_memo);
     bg_free(pool->stack);
     bg_free(pool->marks);
     bg_free(pool);
+}
+
+void ex_pool_forget(ExPool *pool)
+{
+    if (!pool) return;
+    map_free(&pool->diff_memo);
+    bg_free(pool->marks);
+    pool->marks = NULL;
+    pool->mark_capacity = 0;
+    bg_free(pool->visit_vars);
+    pool->visit_vars = NULL;
+    pool->visit_capacity = 0;
+    bg_free(pool->stack);
+    pool->stack = NULL;
+    pool->stack_capacity = 0;
 }
 
 size_t ex_pool_size(const ExPool *pool)
@@ -271,7 +300,7 @@ size_t ex_pool_size(const ExPool *pool)
 
 const ExNodeData *ex_node(const ExPool *pool, ExNode node)
 {
-    return pool && valid_node(pool, node) ? &pool->nodes[node].data : NULL;
+    return pool && valid_node(pool, node) ? &REC(pool, node).data : NULL;
 }
 
 static int table_grow(ExPool *pool)
@@ -281,7 +310,8 @@ static int table_grow(ExPool *pool)
     if (!table) return -1;
     size_t mask = capacity - 1;
     for (int id = 0; id < pool->n_nodes; id++) {
-        uint32_t hash = pool->nodes[id].hash;
+        const ExNodeData *data = &REC(pool, id).data;
+        uint32_t hash = node_hash(data->op, data->a, data->b, data->var, double_bits(data->value));
         size_t at = hash & mask;
         while (table[at].id >= 0) at = (at + 1) & mask;
         table[at] = (TableSlot){hash, id};
@@ -289,6 +319,33 @@ static int table_grow(ExPool *pool)
     bg_free(pool->table);
     pool->table = table;
     pool->table_capacity = capacity;
+    return 0;
+}
+
+/* Makes room for record n_nodes. 0, or -1 when out of memory. */
+static int node_room(ExPool *pool)
+{
+    int id = pool->n_nodes, chunk = id >> NODE_CHUNK_BITS;
+    if (chunk == 0) {
+        if (id < pool->first_capacity) return 0;
+        if (pool->n_chunks == 0) {
+            if (bg_grow(&pool->chunks, &pool->chunks_capacity, 1, sizeof *pool->chunks) < 0) return -1;
+            pool->chunks[0] = NULL;
+            pool->n_chunks = 1;
+        }
+        int capacity = pool->first_capacity ? pool->first_capacity * 2 : 256;
+        if (capacity > NODE_CHUNK) capacity = NODE_CHUNK;
+        NodeRecord *grown = bg_realloc(pool->chunks[0], (size_t)capacity * sizeof *grown);
+        if (!grown) return -1;
+        pool->chunks[0] = grown;
+        pool->first_capacity = capacity;
+        return 0;
+    }
+    if (chunk < pool->n_chunks) return 0;
+    if (bg_grow(&pool->chunks, &pool->chunks_capacity, chunk + 1, sizeof *pool->chunks) < 0) return -1;
+    pool->chunks[chunk] = bg_malloc((size_t)NODE_CHUNK * sizeof(NodeRecord));
+    if (!pool->chunks[chunk]) return -1;
+    pool->n_chunks = chunk + 1;
     return 0;
 }
 
@@ -302,7 +359,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     size_t at = hash & mask;
     for (int32_t id; (id = pool->table[at].id) >= 0; at = (at + 1) & mask) {
         if (pool->table[at].hash != hash) continue; /* decided without touching the node */
-        const NodeRecord *record = &pool->nodes[id];
+        const NodeRecord *record = &REC(pool, id);
         if (record->data.op == op && record->data.a == a &&
             record->data.b == b && record->data.var == var &&
             double_bits(record->data.value) == bits)
@@ -315,21 +372,19 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
         at = hash & mask;
         while (pool->table[at].id >= 0) at = (at + 1) & mask;
     }
-    if (bg_grow(&pool->nodes, &pool->node_capacity, pool->n_nodes + 1, sizeof *pool->nodes) < 0)
-        return EX_NONE;
+    if (node_room(pool) < 0) return EX_NONE;
     ExNode id = pool->n_nodes++;
-    NodeRecord *record = &pool->nodes[id];
+    NodeRecord *record = &REC(pool, id);
     record->data.op = (uint8_t)op;
     record->data.a = a;
     record->data.b = b;
     record->data.var = var;
     record->data.value = value;
-    record->hash = hash;
     if (op == EX_VAR)
         record->var_mask = 1ull << (var & 63);
     else
         record->var_mask =
-            (a >= 0 ? pool->nodes[a].var_mask : 0) | (b >= 0 ? pool->nodes[b].var_mask : 0);
+            (a >= 0 ? REC(pool, a).var_mask : 0) | (b >= 0 ? REC(pool, b).var_mask : 0);
     pool->table[at] = (TableSlot){hash, id};
     return id;
 }
@@ -355,14 +410,14 @@ ExNode ex_var(ExPool *pool, int var)
 
 int ex_is_const(const ExPool *pool, ExNode node, double *value)
 {
-    if (!pool || !valid_node(pool, node) || pool->nodes[node].data.op != EX_CONST) return 0;
-    if (value) *value = pool->nodes[node].data.value;
+    if (!pool || !valid_node(pool, node) || REC(pool, node).data.op != EX_CONST) return 0;
+    if (value) *value = REC(pool, node).data.value;
     return 1;
 }
 
 static int node_op(const ExPool *pool, ExNode node)
 {
-    return pool->nodes[node].data.op;
+    return REC(pool, node).data.op;
 }
 
 static int is_neg(const ExPool *pool, ExNode node)
@@ -372,7 +427,7 @@ static int is_neg(const ExPool *pool, ExNode node)
 
 static ExNode first_operand(const ExPool *pool, ExNode node)
 {
-    return pool->nodes[node].data.a;
+    return REC(pool, node).data.a;
 }
 
 static int operands_valid(const ExPool *pool, ExNode a, ExNode b)
@@ -439,7 +494,7 @@ ExNode ex_sub(ExPool *pool, ExNode a, ExNode b)
 static int split_factor(const ExPool *pool, ExNode node, double *factor, ExNode *rest)
 {
     if (node_op(pool, node) != EX_MUL) return 0;
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     if (!ex_is_const(pool, data->a, factor) || !isfinite(*factor) || *factor == 1) return 0;
     *rest = data->b;
     return 1;
@@ -477,7 +532,7 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (!ca && split_factor(pool, b, &inner, &rest)) /* x*(2*y) = 2*(x*y) */
         return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, a, rest));
     if (node_op(pool, b) == EX_DIV) /* a*(x/y) = (a*x)/y: reads a*x/y */
-        return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), pool->nodes[b].data.b);
+        return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), REC(pool, b).data.b);
     return intern(pool, EX_MUL, a, b, -1, 0.0);
 }
 
@@ -498,7 +553,7 @@ ExNode ex_div(ExPool *pool, ExNode a, ExNode b)
     if (ca && va < 0) return ex_neg(pool, ex_div(pool, ex_const(pool, -va), b));
     if (cb && vb < 0) return ex_neg(pool, ex_div(pool, a, ex_const(pool, -vb)));
     if (node_op(pool, b) == EX_DIV && !ca) /* a/(x/y) = (a*y)/x: x/(1/k) reads x*k */
-        return ex_div(pool, ex_mul(pool, a, pool->nodes[b].data.b), first_operand(pool, b));
+        return ex_div(pool, ex_mul(pool, a, REC(pool, b).data.b), first_operand(pool, b));
     /* (k*x)/(k*y) = x/y and (k*x)/k = x: derivatives of energies like q^2/(2*C) produce these.
      * Only an exact ratio of the two factors is taken out, so no value changes by rounding. */
     double ka, kb;
@@ -1051,7 +1106,7 @@ static uint64_t diff_key(ExNode node, int var)
  * depend on var, or memoized); *d is EX_NONE then only when out of memory. */
 static int diff_known(ExPool *pool, ExNode node, int var, ExNode *d)
 {
-    const NodeRecord *record = &pool->nodes[node];
+    const NodeRecord *record = &REC(pool, node);
     if (record->data.op == EX_VAR) {
         *d = ex_const(pool, record->data.var == var ? 1 : 0);
         return 1;
@@ -1082,7 +1137,7 @@ static int is_zero(const ExPool *pool, ExNode node)
 /* d node given the derivatives da, db of its operands. */
 static ExNode diff_rule(ExPool *pool, ExNode node, ExNode da, ExNode db)
 {
-    const ExNodeData data = pool->nodes[node].data; /* a copy: building moves the array */
+    const ExNodeData data = REC(pool, node).data;
     const ExNode a = data.a, b = data.b;
     ExNode one = ex_const(pool, 1), two = ex_const(pool, 2);
     switch (data.op) {
@@ -1159,7 +1214,7 @@ ExNode ex_diff(ExPool *pool, ExNode node, int var)
             count--;
             continue;
         }
-        const ExNode a = pool->nodes[top].data.a, b = pool->nodes[top].data.b;
+        const ExNode a = REC(pool, top).data.a, b = REC(pool, top).data.b;
         int ready = 1;
         if (!diff_known(pool, a, var, &da)) {
             if (push_node(&pool->stack, &pool->stack_capacity, &count, a) < 0) return EX_NONE;
@@ -1190,7 +1245,9 @@ struct ExSubst {
     ExPool *pool;
     const ExNode *map;
     int n_map;
-    NodeMap memo; /* node -> substituted node, kept across calls */
+    NodeMap memo;   /* node -> substituted node, kept across calls */
+    int32_t *dense; /* the memo once it is big: dense[node], -1 unknown; replaces memo */
+    int dense_capacity;
     ExNode *stack;
     int stack_capacity;
 };
@@ -1210,6 +1267,7 @@ void ex_subst_free(ExSubst *subst)
 {
     if (!subst) return;
     map_free(&subst->memo);
+    bg_free(subst->dense);
     bg_free(subst->stack);
     bg_free(subst);
 }
@@ -1218,7 +1276,7 @@ void ex_subst_free(ExSubst *subst)
  * entry that is not a node of the pool. */
 static int subst_known(const ExSubst *subst, ExNode node, ExNode *out)
 {
-    const ExNodeData *data = &subst->pool->nodes[node].data;
+    const ExNodeData *data = &REC(subst->pool, node).data;
     if (data->op == EX_CONST) {
         *out = node;
         return 1;
@@ -1229,11 +1287,46 @@ static int subst_known(const ExSubst *subst, ExNode node, ExNode *out)
         *out = image == EX_NONE ? node : valid_node(subst->pool, image) ? image : EX_NONE;
         return 1;
     }
+    if (subst->dense) {
+        if (node >= subst->dense_capacity || subst->dense[node] < 0) return 0;
+        *out = subst->dense[node];
+        return 1;
+    }
     int32_t memo;
     if (map_get(&subst->memo, (uint64_t)node, &memo)) {
         *out = memo;
         return 1;
     }
+    return 0;
+}
+
+/* Grows the dense memo to cover every node of the pool, new entries unknown. */
+static int subst_dense_cover(ExSubst *subst)
+{
+    int old = subst->dense_capacity, need = subst->pool->n_nodes;
+    if (need <= old) return 0;
+    if (bg_grow(&subst->dense, &subst->dense_capacity, need, sizeof *subst->dense) < 0) return -1;
+    memset(subst->dense + old, 0xff, (size_t)(subst->dense_capacity - old) * sizeof *subst->dense);
+    return 0;
+}
+
+/* Remembers node -> image. A substitution that touches a small part of a big pool (a port law
+ * of one element) keeps a hash map, whose cost follows what it touches; once the map holds an
+ * eighth of the pool, an array indexed by node is smaller and several times faster, and the
+ * memo moves there. 0, or -1 when out of memory. */
+static int subst_remember(ExSubst *subst, ExNode node, ExNode image)
+{
+    if (!subst->dense && subst->memo.count >= 4096 &&
+        subst->memo.count * 8 >= (size_t)subst->pool->n_nodes) {
+        if (subst_dense_cover(subst) < 0) return -1;
+        for (size_t i = 0; i < subst->memo.capacity; i++)
+            if (subst->memo.slots[i].key != MAP_EMPTY)
+                subst->dense[subst->memo.slots[i].key] = subst->memo.slots[i].value;
+        map_free(&subst->memo);
+    }
+    if (!subst->dense) return map_put(&subst->memo, (uint64_t)node, image);
+    if (node >= subst->dense_capacity && subst_dense_cover(subst) < 0) return -1;
+    subst->dense[node] = image;
     return 0;
 }
 
@@ -1253,7 +1346,7 @@ ExNode ex_subst_apply(ExSubst *subst, ExNode node)
             count--;
             continue;
         }
-        const ExNodeData data = pool->nodes[top].data;
+        const ExNodeData data = REC(pool, top).data;
         int ready = 1;
         if (!subst_known(subst, data.a, &image_a)) {
             if (push_node(&subst->stack, &subst->stack_capacity, &count, data.a) < 0)
@@ -1279,7 +1372,7 @@ ExNode ex_subst_apply(ExSubst *subst, ExNode node)
             image = ex_unary(pool, data.op, image_a);
         else
             image = ex_binary(pool, data.op, image_a, image_b);
-        if (image == EX_NONE || map_put(&subst->memo, (uint64_t)top, image) < 0) return EX_NONE;
+        if (image == EX_NONE || subst_remember(subst, top, image) < 0) return EX_NONE;
         count--;
     }
     subst_known(subst, node, &result);
@@ -1303,12 +1396,18 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
         pool->epoch = 1;
     }
     const uint32_t epoch = pool->epoch;
-    /* The callbacks run after the walk, so that fn may itself use the pool. */
-    int *vars = NULL, n_vars = 0, vars_capacity = 0, count = 0, status = -1;
-    if (push_node(&pool->stack, &pool->stack_capacity, &count, node) < 0) return -1;
+    /* The callbacks run after the walk, so that fn may itself use the pool. The list of
+     * variables is the pool's, taken for the duration of the call so that a callback may
+     * call ex_visit_vars again; it is put back afterwards, so a walk allocates nothing. */
+    int *vars = pool->visit_vars, n_vars = 0, vars_capacity = pool->visit_capacity, count = 0;
+    int status = -1;
+    pool->visit_vars = NULL;
+    pool->visit_capacity = 0;
+    if (push_node(&pool->stack, &pool->stack_capacity, &count, node) < 0) goto done;
     pool->marks[node] = epoch;
     while (count > 0) {
-        const ExNodeData *data = &pool->nodes[pool->stack[--count]].data;
+        ExNode top = pool->stack[--count];
+        const ExNodeData *data = &REC(pool, top).data;
         if (data->op == EX_VAR) {
             if (bg_grow(&vars, &vars_capacity, n_vars + 1, sizeof *vars) < 0) goto done;
             vars[n_vars++] = data->var;
@@ -1325,7 +1424,13 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
     for (int i = 0; i < n_vars; i++) fn(user, vars[i]);
     status = 0;
 done:
-    bg_free(vars);
+    if (pool->visit_capacity < vars_capacity) { /* keep the larger list */
+        bg_free(pool->visit_vars);
+        pool->visit_vars = vars;
+        pool->visit_capacity = vars_capacity;
+    } else {
+        bg_free(vars);
+    }
     return status;
 }
 
@@ -1367,7 +1472,7 @@ static char *print_with(const ExPool *pool, ExNode root, const PrintStyle *style
     if (push_frame(&frames, &capacity, &count, root, 0) < 0) return NULL;
     while (count > 0 && !buf.failed) {
         PrintFrame *frame = &frames[count - 1];
-        const ExNodeData *data = &pool->nodes[frame->node].data;
+        const ExNodeData *data = &REC(pool, frame->node).data;
         int arity = op_arities[data->op];
         if (arity == 0) {
             if (frame->paren) bg_buf_append(&buf, style->paren_open);
@@ -1402,7 +1507,7 @@ enum { PREC_SUM = 1, PREC_PRODUCT, PREC_NEG, PREC_POWER, PREC_ATOM };
 
 static int text_prec(const ExPool *pool, ExNode node)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     switch (data->op) {
     case EX_CONST: return signbit(data->value) && !isnan(data->value) ? PREC_NEG : PREC_ATOM;
     case EX_NEG: return PREC_NEG;
@@ -1421,7 +1526,7 @@ static int text_prec(const ExPool *pool, ExNode node)
  * right operand is always wrapped (x*(-2), x^(-2)) because that is how people write it. */
 static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     int op = data->op;
     int prec_a = text_prec(pool, data->a);
     int prec_b = data->b != EX_NONE ? text_prec(pool, data->b) : PREC_ATOM;
@@ -1459,7 +1564,7 @@ static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 
 static void text_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *user, BgBuf *buf)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     if (data->op == EX_CONST) {
         char number[64];
         format_number(data->value, number, sizeof number);
@@ -1487,7 +1592,7 @@ enum { LK_SUM, LK_PRODUCT, LK_FRAC, LK_NEG, LK_POWER, LK_ATOM };
 
 static int latex_kind(const ExPool *pool, ExNode node)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     switch (data->op) {
     case EX_CONST: {
         if (isnan(data->value)) return LK_ATOM;
@@ -1512,7 +1617,7 @@ static int latex_kind(const ExPool *pool, ExNode node)
 static int latex_starts_with_digit(const ExPool *pool, ExNode node)
 {
     for (;;) {
-        const ExNodeData *data = &pool->nodes[node].data;
+        const ExNodeData *data = &REC(pool, node).data;
         if (data->op == EX_CONST) return isfinite(data->value) && !signbit(data->value);
         if (data->op == EX_MUL && latex_kind(pool, data->a) != LK_SUM)
             node = data->a;
@@ -1525,7 +1630,7 @@ static int latex_starts_with_digit(const ExPool *pool, ExNode node)
 
 static void latex_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     int kind_a = latex_kind(pool, data->a);
     int kind_b = data->b != EX_NONE ? latex_kind(pool, data->b) : LK_ATOM;
     *layout = (Layout){"", "", "", 0, 0};
@@ -1613,7 +1718,7 @@ static void latex_number(double value, BgBuf *buf)
 
 static void latex_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *user, BgBuf *buf)
 {
-    const ExNodeData *data = &pool->nodes[node].data;
+    const ExNodeData *data = &REC(pool, node).data;
     if (data->op == EX_CONST) {
         latex_number(data->value, buf);
         return;
@@ -1861,7 +1966,7 @@ static int collect_reachable(const ExPool *pool, const ExNode *roots, int n_root
                 count--; /* reached twice before being emitted: done the first time */
                 continue;
             }
-            const ExNodeData *data = &pool->nodes[node].data;
+            const ExNodeData *data = &REC(pool, node).data;
             if (!frame->expanded && data->a != EX_NONE) {
                 frame->expanded = 1;
                 if (data->b != EX_NONE && !reach_get(reach, data->b, &position) &&
@@ -1897,7 +2002,7 @@ static int32_t position_of(const Reachable *reach, ExNode node)
 double ex_eval(const ExPool *pool, ExNode node, const double *vars)
 {
     if (!pool || !valid_node(pool, node)) return NAN;
-    const ExNodeData *root = &pool->nodes[node].data;
+    const ExNodeData *root = &REC(pool, node).data;
     if (root->op == EX_CONST) return root->value;
     if (root->op == EX_VAR) return vars ? vars[root->var] : NAN;
     Reachable reach;
@@ -1908,7 +2013,7 @@ double ex_eval(const ExPool *pool, ExNode node, const double *vars)
         return NAN;
     }
     for (int i = 0; i < reach.count; i++) {
-        const ExNodeData *data = &pool->nodes[reach.order[i]].data;
+        const ExNodeData *data = &REC(pool, reach.order[i]).data;
         if (data->op == EX_CONST)
             values[i] = data->value;
         else if (data->op == EX_VAR)
@@ -1961,7 +2066,7 @@ ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots)
     int32_t *slot = bg_malloc(((size_t)reach.count + 1) * sizeof *slot);
     if (!tape || !slot) goto fail;
     for (int i = 0; i < reach.count; i++) {
-        int op = pool->nodes[reach.order[i]].data.op;
+        int op = REC(pool, reach.order[i]).data.op;
         if (op == EX_CONST)
             tape->n_consts++;
         else if (op == EX_VAR)
@@ -1978,7 +2083,7 @@ ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots)
     if (!tape->consts || !tape->var_index || !tape->ops || !tape->root_slot) goto fail;
     int next_const = 0, next_var = 0, next_op = 0;
     for (int i = 0; i < reach.count; i++) {
-        const ExNodeData *data = &pool->nodes[reach.order[i]].data;
+        const ExNodeData *data = &REC(pool, reach.order[i]).data;
         if (data->op == EX_CONST) {
             tape->consts[next_const] = data->value;
             slot[i] = next_const++;

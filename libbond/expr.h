@@ -53,6 +53,10 @@ typedef struct ExPool ExPool;
 ExPool *ex_pool_new(void); /* NULL when out of memory */
 void ex_pool_free(ExPool *pool);
 size_t ex_pool_size(const ExPool *pool); /* number of nodes */
+/* Frees the pool's memos and work buffers (derivatives already taken, visit marks), keeping
+ * every node: for after the symbolic work, when only evaluation remains. ex_diff still works
+ * afterwards, it just starts from an empty memo. */
+void ex_pool_forget(ExPool *pool);
 const ExNodeData *ex_node(const ExPool *pool, ExNode node); /* NULL for EX_NONE */
 int ex_op_arity(ExOp op);
 const char *ex_op_name(ExOp op);
