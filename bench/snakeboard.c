@@ -28,7 +28,8 @@
  * analytic Jacobian cj I - df/dy, rtol 1e-10 and bond's default atol 1e-10, y'(0) = f(y(0)) with
  * no IDACalcIC or IDASetId, IDASetMaxNumSteps(100000), IDASetStopTime(30), maximum order 5 (the
  * default), and one IDASolve(IDA_NORMAL) per output time k dt (the last one exactly t_end).
- * Numbers are written as bond writes them (format_number), fully buffered.
+ * Numbers are written as bond writes them (format_number), fully buffered (one fwrite per row
+ * into a 64 KiB stdio buffer).
  */
 #include <errno.h>
 #include <math.h>
@@ -153,16 +154,89 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
     return 0;
 }
 
-/* One number as bond's CSV writes it: the shortest decimal that reads back to the same double
- * (at most 17 significant digits), in printf's %g form. */
-static int format_number(char *text, size_t size, double value)
+/* ---- Numbers as bond's CSV writes them ----------------------------------------------------
+ * The shortest decimal that strtod reads back as the same double (the digits of "%.*g" at the
+ * smallest precision that round-trips), in fixed notation when the decimal exponent is in
+ * [-4, 16) and as 1e+16 or 1e-05 otherwise. Written here independently of cli/csv.c (so that
+ * the bench's byte-for-byte comparison checks bond's writer), with the usual fast path: one
+ * "%.16e" gives 17 exact digits; the shortest form has at most 15 digits only if the 17 digits
+ * rounded to 15 read back (DBL_DIG), else 16 if those do, else 17. Rounding the 17 digits is
+ * x's own rounding except when the dropped digits are exactly "5" or "50" (a tie of the
+ * rounded text, not of x): then snprintf rounds. Subnormals take the slow way. */
+
+enum { NUMBER_MAX = 32 };
+
+/* sign, digits[0 .. n) and the decimal exponent of the first digit, laid out as above */
+static int lay_out(char *out, int negative, const char *digits, int n, int exponent)
 {
-    int length = 0;
-    for (int digits = 15; digits <= 17; digits++) {
-        length = snprintf(text, size, "%.*g", digits, value);
-        if (digits == 17 || strtod(text, NULL) == value || !isfinite(value)) break;
+    while (n > 1 && digits[n - 1] == '0') n--;
+    char *p = out;
+    if (negative) *p++ = '-';
+    if (exponent < -4 || exponent >= 16) {
+        *p++ = digits[0];
+        if (n > 1) *p++ = '.', memcpy(p, digits + 1, (size_t)n - 1), p += n - 1;
+        p += sprintf(p, "e%c%02d", exponent < 0 ? '-' : '+', abs(exponent));
+    } else if (exponent >= 0) {
+        for (int i = 0; i <= exponent; i++) *p++ = i < n ? digits[i] : '0';
+        if (n > exponent + 1)
+            *p++ = '.', memcpy(p, digits + exponent + 1, (size_t)(n - exponent - 1)),
+            p += n - exponent - 1;
+    } else {
+        *p++ = '0', *p++ = '.';
+        for (int i = 0; i < -exponent - 1; i++) *p++ = '0';
+        memcpy(p, digits, (size_t)n), p += n;
     }
-    return length;
+    *p = '\0';
+    return (int)(p - out);
+}
+
+/* The digits and exponent of "%.*e" text with n digits. */
+static void digits_of(const char *text, int n, char *digits, int *exponent)
+{
+    if (*text == '-') text++;
+    digits[0] = text[0];
+    if (n > 1) memcpy(digits + 1, text + 2, (size_t)n - 1);
+    *exponent = atoi(strchr(text, 'e') + 1);
+}
+
+static int format_number(char *out, double x)
+{
+    char text[NUMBER_MAX + 8], digits17[17], digits[17];
+    int exponent17, exponent;
+    const int negative = signbit(x) != 0;
+    if (!isfinite(x)) return sprintf(out, "%g", x);
+    if (x == 0) return lay_out(out, negative, "0", 1, 0);
+    if (fabs(x) < 1e-307) { /* subnormal territory: by the definition */
+        int k = 1;
+        for (; k < 17; k++) {
+            snprintf(text, sizeof text, "%.*e", k - 1, x);
+            if (strtod(text, NULL) == x) break;
+        }
+        snprintf(text, sizeof text, "%.*e", k - 1, x);
+        digits_of(text, k, digits, &exponent);
+        return lay_out(out, negative, digits, k, exponent);
+    }
+    snprintf(text, sizeof text, "%.16e", x);
+    digits_of(text, 17, digits17, &exponent17);
+    for (int k = 15; k <= 16; k++) {
+        int tie = digits17[k] == '5', up = digits17[k] > '5';
+        for (int i = k + 1; tie && i < 17; i++)
+            if (digits17[i] != '0') tie = 0, up = 1;
+        if (tie) {
+            snprintf(text, sizeof text, "%.*e", k - 1, x);
+            digits_of(text, k, digits, &exponent);
+        } else {
+            memcpy(digits, digits17, (size_t)k);
+            exponent = exponent17;
+            int i = k - 1;
+            for (; up && i >= 0 && digits[i] == '9'; i--) digits[i] = '0';
+            if (up && i >= 0) digits[i]++;
+            else if (up) digits[0] = '1', exponent++;
+        }
+        int length = lay_out(out, negative, digits, k, exponent);
+        if (strtod(out, NULL) == x) return length;
+    }
+    return lay_out(out, negative, digits17, 17, exponent17);
 }
 
 static void write_row(FILE *out, double t, const double *s)
@@ -183,11 +257,11 @@ static void write_row(FILE *out, double t, const double *s)
     signal[7] = s[ALPHA1] * s[ALPHA1] / 2 + s[ALPHA2] * s[ALPHA2] / (2 * Jt) +
                 s[ALPHA3] * s[ALPHA3] / (2 * Jw) + kt * s[XT] * s[XT] / 2 +
                 kw * s[PHI_W] * s[PHI_W] / 2;
-    char line[N_COLUMNS * 26 + 2];
+    char line[N_COLUMNS * (NUMBER_MAX + 1) + 1];
     size_t used = 0;
     for (int i = 0; i < N_COLUMNS; i++) {
         if (i) line[used++] = ',';
-        used += (size_t)format_number(line + used, sizeof line - used, row[i]);
+        used += (size_t)format_number(line + used, row[i]);
     }
     line[used++] = '\n';
     fwrite(line, 1, used, out);
