@@ -665,13 +665,15 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     ExSubst *keep = NULL, *full = NULL, *dep = NULL;
     if (!keep_map || !full_map || !dep_map || !energies) goto done;
     for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = dep_map[v] = EX_NONE;
-    keep = ex_subst_new(ctx->pool, keep_map, n_vars);
+    /* Without signals nothing is kept apart: both forms are one, and are built once. */
+    const int one_form = graph->n_signals == 0;
     full = ex_subst_new(ctx->pool, full_map, n_vars);
+    keep = one_form ? full : ex_subst_new(ctx->pool, keep_map, n_vars);
     if (!keep || !full) goto done;
     for (int k = 0; k < dg->n_order; k++) {
         int v = dg->order[k];
-        ExNode kept = ex_subst_apply(keep, ctx->def[v]);
         full_map[v] = ex_subst_apply(full, ctx->def[v]);
+        ExNode kept = one_form ? full_map[v] : ex_subst_apply(keep, ctx->def[v]);
         if (graph->vars[v].kind == BG_VAR_SIGNAL) system->signal_keep[graph->vars[v].index] = kept;
         else keep_map[v] = kept;
         if (kept == EX_NONE || full_map[v] == EX_NONE) goto done;
@@ -680,14 +682,14 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     system->n_assigns = dg->n_order;
     for (int s = 0; s < graph->n_states; s++) {
         if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
-        system->rate[s] = ex_subst_apply(keep, ctx->rate[s]);
         system->rate_full[s] = ex_subst_apply(full, ctx->rate[s]);
+        system->rate[s] = one_form ? system->rate_full[s] : ex_subst_apply(keep, ctx->rate[s]);
         if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
     }
     for (int k = 0; k < ctx->n_algebraic; k++) {
         BgAlgebraic *a = &ctx->algebraic[k];
-        a->residual_keep = ex_subst_apply(keep, a->residual_keep);
         a->residual_full = ex_subst_apply(full, a->residual_full);
+        a->residual_keep = one_form ? a->residual_full : ex_subst_apply(keep, a->residual_keep);
         if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) goto done;
     }
     int eliminated = eliminate_dependent(ctx, system, keep, full, dep_map);
@@ -697,25 +699,32 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
         status = 0;
         goto done;
     }
-    /* put the eliminated states and their rates in place everywhere */
-    dep = ex_subst_new(ctx->pool, dep_map, n_vars);
-    if (!dep) goto done;
-    for (int s = 0; s < graph->n_states; s++) {
-        if (ctx->rate[s] == EX_NONE) continue;
-        if ((system->rate_full[s] = ex_subst_apply(dep, system->rate_full[s])) == EX_NONE) goto done;
+    /* put the eliminated states and their rates in place everywhere (when there are any:
+     * otherwise the substitution is the identity, and walking every rate for it is waste) */
+    int any_dependent = 0;
+    for (int s = 0; s < graph->n_states; s++) any_dependent |= ctx->constraint[s] != EX_NONE;
+    if (any_dependent) {
+        dep = ex_subst_new(ctx->pool, dep_map, n_vars);
+        if (!dep) goto done;
+        for (int s = 0; s < graph->n_states; s++) {
+            if (ctx->rate[s] == EX_NONE) continue;
+            if ((system->rate_full[s] = ex_subst_apply(dep, system->rate_full[s])) == EX_NONE) goto done;
+        }
+        for (int k = 0; k < ctx->n_algebraic; k++)
+            if ((ctx->algebraic[k].residual_full = ex_subst_apply(dep, ctx->algebraic[k].residual_full)) == EX_NONE)
+                goto done;
     }
-    for (int k = 0; k < ctx->n_algebraic; k++)
-        if ((ctx->algebraic[k].residual_full = ex_subst_apply(dep, ctx->algebraic[k].residual_full)) == EX_NONE)
-            goto done;
     for (int i = 0; i < graph->n_signals; i++) {
-        system->signal_full[i] = ex_subst_apply(dep, full_map[graph->signals[i].var]);
+        ExNode value = full_map[graph->signals[i].var];
+        system->signal_full[i] = dep ? ex_subst_apply(dep, value) : value;
         if (system->signal_full[i] == EX_NONE) goto done;
     }
     int n_energies = 0;
     for (int i = 0; i < graph->n_elements; i++)
-        if (graph->elements[i].type->energy)
-            energies[n_energies++] = ex_subst_apply(
-                dep, ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i])));
+        if (graph->elements[i].type->energy) {
+            ExNode energy = ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
+            energies[n_energies++] = dep ? ex_subst_apply(dep, energy) : energy;
+        }
     system->energy = ex_sum(ctx->pool, energies, n_energies);
     if (system->energy == EX_NONE) goto done;
 
@@ -726,7 +735,7 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     system->implicit = scan.found || ctx->n_algebraic > 0;
     status = 0;
 done:
-    ex_subst_free(keep);
+    if (keep != full) ex_subst_free(keep);
     ex_subst_free(full);
     ex_subst_free(dep);
     bg_free(keep_map);
@@ -826,6 +835,7 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     system->algebraic = ctx.algebraic;
     system->n_algebraic = ctx.n_algebraic;
     ctx.algebraic = NULL;
+    ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     dep_graph_free(&dg);
     bg_free(ctx.def);
     bg_free(ctx.def_element);

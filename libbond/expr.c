@@ -303,18 +303,21 @@ const ExNodeData *ex_node(const ExPool *pool, ExNode node)
     return pool && valid_node(pool, node) ? &REC(pool, node).data : NULL;
 }
 
+/* Doubles the table. The old slots are walked in order, and a slot's hash sends it to the same
+ * place or one old capacity further, so both tables are read and written as two sequential
+ * streams rather than at random (the table of a 10^6-stage model is far bigger than the cache). */
 static int table_grow(ExPool *pool)
 {
     size_t capacity = pool->table_capacity * 2;
     TableSlot *table = table_alloc(capacity);
     if (!table) return -1;
     size_t mask = capacity - 1;
-    for (int id = 0; id < pool->n_nodes; id++) {
-        const ExNodeData *data = &REC(pool, id).data;
-        uint32_t hash = node_hash(data->op, data->a, data->b, data->var, double_bits(data->value));
-        size_t at = hash & mask;
+    for (size_t i = 0; i < pool->table_capacity; i++) {
+        TableSlot slot = pool->table[i];
+        if (slot.id < 0) continue;
+        size_t at = slot.hash & mask;
         while (table[at].id >= 0) at = (at + 1) & mask;
-        table[at] = (TableSlot){hash, id};
+        table[at] = slot;
     }
     bg_free(pool->table);
     pool->table = table;
