@@ -4,9 +4,10 @@
  *   build/bench/genchain N FILE      (FILE "-" is stdout)
  *
  * The element names, bond orientations, parameters and initial values are the spec's: Se, J1_k,
- * I_k (state p_k), R_k, J0_k, C_k (state q_k), RL; L, R, C, RL, E; p_k(0) = 0 and
- * q_k(0) = 0.1 (k mod 10), written as the decimal "0.3", which is what (k mod 10)/10.0 rounds
- * to in the hand-written program (bench/chain.c), so both start from the same doubles.
+ * I_k (state p_k), R_k, J0_k, C_k (state q_k), RL; L, R, C, RL, E; p_k(0) = 0 (the default
+ * init, so not written) and q_k(0) = 0.1 (k mod 10), written as the decimal "0.3", which is what
+ * (k mod 10)/10.0 rounds to in the hand-written program (bench/chain.c), so both start from the
+ * same doubles.
  *
  * At N = 10^6 the file holds ~10^7 objects, so it is compact: short bond ids (s, i_k, r_k, j_k,
  * c_k, n_k, l), no indentation, and one object per line so that a diagnostic's file:line still
@@ -24,7 +25,7 @@ static void write_stage(FILE *out, long k, long n)
                                          "0.5", "0.6", "0.7", "0.8", "0.9"};
     fprintf(out,
             "<one id=\"J1_%ld\"/>\n"
-            "<I id=\"I_%ld\" inertance=\"L\" state=\"p_%ld\" init=\"0\"/>\n"
+            "<I id=\"I_%ld\" inertance=\"L\" state=\"p_%ld\"/>\n"
             "<R id=\"R_%ld\" resistance=\"R\"/>\n"
             "<zero id=\"J0_%ld\"/>\n"
             "<C id=\"C_%ld\" capacitance=\"C\" state=\"q_%ld\" init=\"%s\"/>\n"
