@@ -49,9 +49,21 @@
  * far above 1e-7 (relative to max(1, |value|)). */
 #define SNAKE_TOLERANCE 1e-7
 
-enum { STAGE_LOAD, STAGE_CAUSALITY, STAGE_EQUATIONS, STAGE_COMPILE, STAGE_SIMULATE, N_STAGES };
-static const char *const stage_names[N_STAGES] = {"load", "causality", "equations", "compile",
-                                                  "simulate"};
+/* The stages `bond simulate --timings` reports ("timing load 0.123456 s"); the first four are
+ * the front end. */
+enum {
+    STAGE_LOAD,
+    STAGE_CAUSALITY,
+    STAGE_EQUATIONS,
+    STAGE_COMPILE,
+    STAGE_SIMULATE,
+    STAGE_OUTPUT,
+    STAGE_FREE,
+    STAGE_TOTAL,
+    N_STAGES
+};
+static const char *const stage_names[N_STAGES] = {"load",     "causality", "equations", "compile",
+                                                  "simulate", "output",    "free",      "total"};
 
 enum { SUM_P, SUM_Q, ENERGY, WSUM, P_1, Q_N, N_CHECKSUMS };
 static const char *const checksum_names[N_CHECKSUMS] = {"sum_p", "sum_q", "H", "wsum", "p_1",
@@ -77,7 +89,7 @@ static const struct {
 };
 
 typedef struct {
-    double seconds;
+    double seconds, cpu_seconds; /* wall; user + system */
     long max_rss_kib;
     int ok; /* exited with status 0 */
 } RunResult;
@@ -101,7 +113,7 @@ static double now(void)
  * to the end of wait4 and the child's max RSS. */
 static RunResult run_command(char *const argv[], const char *out_path, const char *err_path)
 {
-    RunResult result = {0, 0, 0};
+    RunResult result = {0, 0, 0, 0};
     fflush(stdout);
     double start = now();
     pid_t pid = fork();
@@ -130,6 +142,8 @@ static RunResult run_command(char *const argv[], const char *out_path, const cha
         }
     }
     result.seconds = now() - start;
+    result.cpu_seconds = (double)usage.ru_utime.tv_sec + 1e-6 * (double)usage.ru_utime.tv_usec +
+                         (double)usage.ru_stime.tv_sec + 1e-6 * (double)usage.ru_stime.tv_usec;
     result.max_rss_kib = usage.ru_maxrss; /* Linux: kilobytes */
     result.ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
     return result;
@@ -352,7 +366,8 @@ static void print_checksums(long n, const char *program, int have, const double 
 typedef struct {
     RunResult bond[MAX_REPS], hand[MAX_REPS];
     double stage[N_STAGES][MAX_REPS];
-    double bond_seconds, hand_seconds, bond_mib, hand_mib, stage_seconds[N_STAGES];
+    double bond_seconds, hand_seconds, bond_cpu, hand_cpu, bond_mib, hand_mib;
+    double stage_seconds[N_STAGES];
     long bond_steps, hand_steps;
     int have_bond_sums, have_hand_sums;
     double bond_sum[N_CHECKSUMS], hand_sum[N_CHECKSUMS];
@@ -362,6 +377,13 @@ static double median_seconds(const RunResult *runs, int count)
 {
     double values[MAX_REPS];
     for (int i = 0; i < count; i++) values[i] = runs[i].ok ? runs[i].seconds : NAN;
+    return median(values, count);
+}
+
+static double median_cpu(const RunResult *runs, int count)
+{
+    double values[MAX_REPS];
+    for (int i = 0; i < count; i++) values[i] = runs[i].ok ? runs[i].cpu_seconds : NAN;
     return median(values, count);
 }
 
@@ -421,12 +443,21 @@ static void run_chain(const Options *options, long n, ChainResult *result)
         }
         if (!result->hand[rep].ok) printf("    the hand-written chain failed\n");
         char *err = read_file(bond_err, NULL);
-        for (int s = 0; s < N_STAGES; s++)
-            result->stage[s][rep] = err && options->timings ? find_seconds(err, stage_names[s]) : NAN;
+        for (int s = 0; s < N_STAGES; s++) {
+            char key[32];
+            snprintf(key, sizeof key, "timing %s", stage_names[s]);
+            result->stage[s][rep] = NAN;
+            if (err && options->timings) {
+                result->stage[s][rep] = find_seconds(err, key);
+                if (isnan(result->stage[s][rep])) result->stage[s][rep] = find_seconds(err, stage_names[s]);
+            }
+        }
         free(err);
     }
     result->bond_seconds = median_seconds(result->bond, options->reps);
     result->hand_seconds = median_seconds(result->hand, options->reps);
+    result->bond_cpu = median_cpu(result->bond, options->reps);
+    result->hand_cpu = median_cpu(result->hand, options->reps);
     result->bond_mib = median_mib(result->bond, options->reps);
     result->hand_mib = median_mib(result->hand, options->reps);
     for (int s = 0; s < N_STAGES; s++)
@@ -442,6 +473,13 @@ static void run_chain(const Options *options, long n, ChainResult *result)
                              checksums_from_csv(csv, n, result->bond_sum) == 0;
     result->have_hand_sums = result->hand[options->reps - 1].ok &&
                              checksums_from_output(hand_out, result->hand_sum) == 0;
+}
+
+/* load + causality + equations + compile */
+static double front_end(const ChainResult *r)
+{
+    return r->stage_seconds[STAGE_LOAD] + r->stage_seconds[STAGE_CAUSALITY] +
+           r->stage_seconds[STAGE_EQUATIONS] + r->stage_seconds[STAGE_COMPILE];
 }
 
 static const char *verdict(int met)
@@ -476,6 +514,19 @@ static int last_row(const char *path, char *header, size_t header_size, double *
         at = *end == ',' ? end + 1 : end;
     }
     free(text);
+    return count;
+}
+
+/* Splits a CSV header in place into at most max names; returns the count. */
+static int split_names(char *header, char **names, int max)
+{
+    int count = 0;
+    for (char *name = header; name && count < max;) {
+        char *comma = strchr(name, ',');
+        names[count++] = name;
+        if (comma) *comma = '\0';
+        name = comma ? comma + 1 : NULL;
+    }
     return count;
 }
 
@@ -523,18 +574,34 @@ static void run_snakeboard(const Options *options)
         failures++;
         return;
     }
-    int same_header = strcmp(header_bond, header_hand) == 0;
-    double worst = nb == nh ? 0 : INFINITY;
-    for (int i = 0; i < nb && i < nh; i++) {
-        double deviation = fabs(row_bond[i] - row_hand[i]) / fmax(1.0, fabs(row_bond[i]));
-        if (!(deviation <= worst)) worst = deviation;
+    /* Compared column by name: a different column order is a difference of output, reported,
+     * not a wrong answer. */
+    char *names_bond[64], *names_hand[64], bond_columns[4096];
+    snprintf(bond_columns, sizeof bond_columns, "%s", header_bond);
+    int cb = split_names(header_bond, names_bond, 64), ch = split_names(header_hand, names_hand, 64);
+    double worst = 0;
+    int missing = 0, same_order = cb == ch;
+    const char *worst_name = "";
+    for (int h = 0; h < ch && h < nh; h++) {
+        int found = -1;
+        for (int c = 0; c < cb && c < nb; c++)
+            if (strcmp(names_bond[c], names_hand[h]) == 0) found = c;
+        if (found != h) same_order = 0;
+        if (found < 0) {
+            printf("  bond's CSV has no column '%s'\n", names_hand[h]);
+            missing++;
+            continue;
+        }
+        double deviation = fabs(row_bond[found] - row_hand[h]) / fmax(1.0, fabs(row_hand[h]));
+        if (!(deviation <= worst)) worst = deviation, worst_name = names_hand[h];
     }
-    int ok = same_header && worst <= SNAKE_TOLERANCE;
-    printf("  columns: %s; final row (t = %g): max deviation %.1e relative to max(1, |bond|) "
-           "(tolerance %.0e): %s; files byte-identical: %s\n",
-           same_header ? "the same" : "DIFFERENT", row_bond[0], worst, SNAKE_TOLERANCE,
-           ok ? "ok" : "WRONG", files_identical(bond_csv, hand_csv) ? "yes" : "no");
-    if (!same_header) printf("    bond: %s\n    hand: %s\n", header_bond, header_hand);
+    int ok = !missing && cb == ch && worst <= SNAKE_TOLERANCE;
+    printf("  final row (t = %g): max deviation %.1e relative to max(1, |value|) (%s; "
+           "tolerance %.0e): %s\n", row_hand[0], worst, worst_name, SNAKE_TOLERANCE,
+           ok ? "ok" : "WRONG");
+    printf("  the same columns (%d) in the same order: %s; files byte-identical: %s\n", ch,
+           same_order ? "yes" : "NO", files_identical(bond_csv, hand_csv) ? "yes" : "no");
+    if (!same_order) printf("    bond's columns: %s\n", bond_columns);
     if (!ok) failures++;
 }
 
@@ -593,10 +660,11 @@ int main(int argc, char **argv)
            options.timings ? " --timings" : " (no --timings in this bond: no stage times)");
     for (int i = 0; i < options.n_sizes; i++) run_chain(&options, options.sizes[i], &results[i]);
 
-    printf("\nEnd to end, median of %d interleaved runs (whole process: fork, exec, wait4)\n",
-           options.reps);
-    printf("  %8s %9s %9s %7s  %-18s %9s %9s %7s  %-15s %11s\n", "N", "bond s", "hand s",
-           "ratio", "target", "bond MiB", "hand MiB", "ratio", "target", "steps b/h");
+    printf("\nEnd to end, median of %d interleaved runs (whole process: fork, exec, wait4; "
+           "cpu = user + system)\n", options.reps);
+    printf("  %8s %9s %9s %7s  %-16s %9s %9s %9s %7s  %-14s %11s\n", "N", "bond s", "hand s",
+           "ratio", "target", "cpu ratio", "bond MiB", "hand MiB", "ratio", "target",
+           "steps b/h");
     for (int i = 0; i < options.n_sizes; i++) {
         const ChainResult *r = &results[i];
         const long n = options.sizes[i];
@@ -606,58 +674,55 @@ int main(int argc, char **argv)
             snprintf(time_target, sizeof time_target, "<= 1.1x %s", verdict(ratio <= 1.1));
             snprintf(mem_target, sizeof mem_target, "<= 2x %s", verdict(mem_ratio <= 2));
         }
-        printf("  %8ld %9.3f %9.3f %6.2fx  %-18s %9.1f %9.1f %6.2fx  %-15s %5ld/%-5ld\n", n,
-               r->bond_seconds, r->hand_seconds, ratio, time_target, r->bond_mib, r->hand_mib,
-               mem_ratio, mem_target, r->bond_steps, r->hand_steps);
-        if (n >= 1000000) {
+        printf("  %8ld %9.3f %9.3f %6.2fx  %-16s %8.2fx %9.1f %9.1f %6.2fx  %-14s %5ld/%-5ld\n",
+               n, r->bond_seconds, r->hand_seconds, ratio, time_target,
+               r->bond_cpu / r->hand_cpu, r->bond_mib, r->hand_mib, mem_ratio, mem_target,
+               r->bond_steps, r->hand_steps);
+        if (n >= 1000000)
             printf("  %8s bond end to end %.1f s (target < 30 s: %s), max RSS %.0f MiB (target "
                    "< 1024 MiB: %s)\n", "", r->bond_seconds, verdict(r->bond_seconds < 30),
                    r->bond_mib, verdict(r->bond_mib < 1024));
-        }
     }
 
     if (!options.timings) {
         printf("\nbond's stages: this bond has no --timings option (no stage times)\n");
         goto checksums;
     }
-    printf("\nbond's stages (s, median of %d; from --timings)\n", options.reps);
+    /* the front end (load .. compile), then the rest */
+    static const int order[] = {STAGE_LOAD, STAGE_CAUSALITY, STAGE_EQUATIONS, STAGE_COMPILE, -1,
+                                STAGE_SIMULATE, STAGE_OUTPUT, STAGE_FREE, STAGE_TOTAL};
+    const int n_order = (int)(sizeof order / sizeof order[0]);
+    printf("\nbond's stages (wall s, median of %d, from --timings; front = load + causality + "
+           "equations + compile)\n", options.reps);
     printf("  %8s", "N");
-    for (int s = 0; s < N_STAGES; s++) printf(" %10s", stage_names[s]);
-    printf(" %10s\n", "front end");
+    for (int j = 0; j < n_order; j++) printf(" %9s", order[j] < 0 ? "front" : stage_names[order[j]]);
+    printf("\n");
     for (int i = 0; i < options.n_sizes; i++) {
         const ChainResult *r = &results[i];
-        double front = 0;
         printf("  %8ld", options.sizes[i]);
-        for (int s = 0; s < N_STAGES; s++) {
-            printf(" %10.4f", r->stage_seconds[s]);
-            if (s < STAGE_SIMULATE) front += r->stage_seconds[s];
+        for (int j = 0; j < n_order; j++) {
+            double value = order[j] < 0 ? front_end(r) : r->stage_seconds[order[j]];
+            if (isnan(value)) printf(" %9s", "n/a");
+            else printf(" %9.4f", value);
         }
-        printf(" %10.4f", front);
         if (options.sizes[i] >= 1000000)
-            printf("   (target load+causality+equations+compile < 3 s: %s)",
-                   verdict(front < 3));
+            printf("   front < 3 s: %s", verdict(front_end(r) < 3));
         printf("\n");
-    }
-    printf("  growth per x10 of N (target: each front-end stage <= 11x from 1e4 to 1e6)\n");
-    for (int i = 1; i < options.n_sizes; i++) {
-        long from = options.sizes[i - 1], to = options.sizes[i];
-        if (to != 10 * from) continue;
-        int in_target_range = from >= 10000;
-        printf("  %8s", "");
-        double front_from = 0, front_to = 0;
+        if (i == 0 || options.sizes[i] != 10 * options.sizes[i - 1]) continue;
+        /* growth per x10 of N: the target is <= 11x for each front-end stage from 1e4 on */
+        const ChainResult *before = &results[i - 1];
         int all_met = 1;
-        for (int s = 0; s < N_STAGES; s++) {
-            double growth = results[i].stage_seconds[s] / results[i - 1].stage_seconds[s];
-            printf(" %9.1fx", growth);
-            if (s < STAGE_SIMULATE) {
-                front_from += results[i - 1].stage_seconds[s];
-                front_to += results[i].stage_seconds[s];
-                if (!(growth <= 11)) all_met = 0;
-            }
+        printf("  %8s", "x10:");
+        for (int j = 0; j < n_order; j++) {
+            double growth = order[j] < 0 ? front_end(r) / front_end(before)
+                                         : r->stage_seconds[order[j]] / before->stage_seconds[order[j]];
+            if (isnan(growth) || isinf(growth)) printf(" %9s", "n/a");
+            else printf(" %8.1fx", growth);
+            if (order[j] >= 0 && order[j] <= STAGE_COMPILE && !(growth <= 11)) all_met = 0;
         }
-        printf(" %9.1fx   %.0e -> %.0e%s%s\n", front_to / front_from, (double)from,
-               (double)to, in_target_range ? ": " : "",
-               in_target_range ? verdict(all_met) : "");
+        if (options.sizes[i - 1] >= 10000)
+            printf("   each front-end stage <= 11x: %s", verdict(all_met));
+        printf("\n");
     }
 
 checksums:
