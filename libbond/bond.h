@@ -95,7 +95,65 @@ BgGraph *bg_graph_load(const char *path, BgDiags *diags);
 BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags);
 void bg_graph_free(BgGraph *graph);
 
-/* The RELAX NG schema the loader validates against, generated from the element registry.
+/* ---- Graph: building ------------------------------------------------------------------------ */
+/* The one way a graph is made: the XML loader and composition call these, and so can a C
+ * program that builds a model without writing XML. Objects may come in any order: names and
+ * expressions are resolved by bg_graph_finish, so a bond may name an element added after it.
+ *
+ * Each call checks what it can at once (the syntax of names, duplicates, known attributes)
+ * and returns BG_OK or an error code, with the message in the graph's diags at the place last
+ * set by bg_graph_set_place. bg_graph_finish reports the rest (unknown names, bad
+ * expressions, ports, cycles among parameters) at the place each object was added. A graph
+ * goes to causality only once bg_graph_finish returned BG_OK. Strings are copied. */
+BgGraph *bg_graph_new(const char *file, BgDiags *diags); /* file: for messages; may be NULL */
+/* The file and line that the following calls' objects come from (file NULL: the graph's). */
+void bg_graph_set_place(BgGraph *graph, const char *file, int line);
+BgStatus bg_graph_set_name(BgGraph *graph, const char *name); /* the model's display name */
+
+/* value: an expression of other parameters; unit may be NULL. */
+BgStatus bg_graph_add_parameter(BgGraph *graph, const char *name, const char *value,
+                                const char *unit);
+/* value: an expression of t, parameters, states, signals and effort(b)/flow(b). */
+BgStatus bg_graph_add_signal(BgGraph *graph, const char *name, const char *value);
+BgStatus bg_graph_add_output(BgGraph *graph, const char *name, const char *value);
+/* A state with d(name)/dt = rate; init (an expression of parameters) may be NULL for 0. */
+BgStatus bg_graph_add_integral(BgGraph *graph, const char *name, const char *rate,
+                               const char *init);
+/* type is the XML tag ("I", "MTF", "zero", "one", ...); attrs are name/value pairs ending with
+ * NULL, as in the file: {"inertance", "m", "init", "p0", NULL}; attrs may be NULL. An
+ * unknown type or attribute is an error naming the allowed ones. */
+BgStatus bg_graph_add_element(BgGraph *graph, const char *type, const char *id,
+                              const char *const *attrs);
+/* A power bond: power e*f flows from -> to (element ids). */
+BgStatus bg_graph_add_bond(BgGraph *graph, const char *id, const char *from, const char *to);
+
+typedef enum {
+    BG_PORT_POWER,      /* text: the one-port element that stands in when nothing is connected */
+    BG_PORT_SIGNAL_OUT, /* text: the expression the port gives out */
+    BG_PORT_SIGNAL_IN   /* text: the value of the signal `name` when nothing is connected */
+} BgPortKind;
+BgStatus bg_graph_add_port(BgGraph *graph, const char *name, BgPortKind kind, const char *text);
+
+/* Composition. An instance adds a copy of every object of part (a finished graph) with the
+ * instance name in front ("board.alpha1"); part is read by bg_graph_finish and must stay
+ * alive until then, and may be instanced more than once. An override gives a parameter of
+ * the instance a new value, an expression of the graph's own names. connect joins two ports
+ * "instance.port": two power ports (one giving power out, one taking it in) become one bond
+ * between the elements behind their stand-ins, which disappear; a signal output feeds a
+ * signal input. */
+BgStatus bg_graph_add_instance(BgGraph *graph, const char *name, const BgGraph *part);
+BgStatus bg_graph_set_instance_parameter(BgGraph *graph, const char *instance,
+                                         const char *parameter, const char *value);
+BgStatus bg_graph_connect(BgGraph *graph, const char *from, const char *to);
+
+/* Resolves every name, parses every expression, builds the ports of each element, orders
+ * parameters and signals by their dependencies, and runs each element type's checks.
+ * Returns BG_OK or the code of the first error (all of them are in diags). Calling it again
+ * returns the first result. */
+BgStatus bg_graph_finish(BgGraph *graph);
+
+/* The RELAX NG schema of the file format, generated from the element registry, for outside
+ * tools (the loader checks the same rules itself, from the same tables, as it streams).
  * Caller frees with bg_free. NULL when out of memory. */
 char *bg_schema_text(void);
 void bg_free(void *ptr); /* frees strings the library returned with "caller frees" */

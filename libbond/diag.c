@@ -119,19 +119,3 @@ int bg_diag_format(const BgDiag *diag, char *buf, size_t size)
                         diag->message, diag->stage);
     return snprintf(buf, size, "%s%s: %s", place, severity_name(diag->severity), diag->message);
 }
-
-void bg_diags_relocate(BgDiags *diags, int first, const char *file, const BgFlat *map)
-{
-    if (!diags || !file) return;
-    for (int i = first < 0 ? 0 : first; i < diags->count; i++) {
-        DiagEntry *entry = &diags->entries[i];
-        int line = entry->public_view.line;
-        if (!entry->file || strcmp(entry->file, file) != 0 || line <= 0 || line > map->n_lines) continue;
-        char *moved = bg_strdup(map->files[map->line_file[line]]);
-        if (!moved) continue; /* out of memory: the flattened place is still a place */
-        bg_free(entry->file);
-        entry->file = moved;
-        entry->public_view.file = moved;
-        entry->public_view.line = map->line_number[line];
-    }
-}

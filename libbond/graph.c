@@ -5,43 +5,29 @@
  * bg_var_name can return the name of a bond variable without a table or a static buffer. */
 #include <string.h>
 
-#include "internal.h"
+#include "build.h"
 
 void bg_graph_free(BgGraph *graph)
 {
     if (!graph) return;
-    for (int i = 0; i < graph->n_elements; i++) {
-        BgElement *element = &graph->elements[i];
-        bg_free(element->id);
-        bg_free(element->label);
-        bg_free(element->ports);
-        for (int k = 0; k < BG_MAX_ATTRS; k++) bg_free(element->attr_text[k]);
-    }
+    /* ids, names, texts and port lists live in the arena */
+    bg_build_free(graph->build);
     bg_free(graph->elements);
-    for (int i = 0; i < graph->n_bonds; i++) bg_free(graph->bonds[i].id);
     bg_free(graph->bonds);
-    for (int i = 0; i < graph->n_params; i++) {
-        bg_free(graph->params[i].name);
-        bg_free(graph->params[i].unit);
-    }
     bg_free(graph->params);
-    for (int i = 0; i < graph->n_signals; i++) bg_free(graph->signals[i].name);
     bg_free(graph->signals);
-    for (int i = 0; i < graph->n_states; i++) bg_free(graph->states[i].name);
     bg_free(graph->states);
     bg_free(graph->param_order);
     bg_free(graph->vars);
     bg_names_free(graph->names);
     bg_names_free(graph->element_ids);
     bg_names_free(graph->bond_ids);
+    bg_names_free(graph->files);
     ex_pool_free(graph->pool);
-    bg_free(graph->name);
-    bg_free(graph->file);
-    for (int i = 0; i < graph->n_files; i++) bg_free(graph->files[i]);
     if (graph->rate_names)
         for (int i = 0; i < graph->n_states; i++) bg_free(graph->rate_names[i]);
     bg_free(graph->rate_names);
-    bg_free(graph->files);
+    bg_arena_free(graph->arena);
     bg_free(graph);
 }
 

@@ -42,51 +42,46 @@ void bg_buf_printf(BgBuf *buf, const char *fmt, ...) BG_PRINTF(2, 3);
 /* Returns the text (caller frees) or NULL if anything failed; the buffer is reset. */
 char *bg_buf_take(BgBuf *buf);
 
+/* ---- Arena (util.c): per-object data of a graph, freed all at once ---- */
+/* Bump allocation in chunks: a graph of 10^6 stages makes ~10^7 small objects (ids, port
+ * lists, attribute texts), and one malloc each would cost more than the rest of loading. */
+typedef struct BgArena BgArena;
+BgArena *bg_arena_new(void);
+void bg_arena_free(BgArena *arena);
+void *bg_arena_alloc(BgArena *arena, size_t size); /* 8-byte aligned; NULL when out of memory */
+char *bg_arena_strdup(BgArena *arena, const char *text);
+char *bg_arena_strndup(BgArena *arena, const char *text, size_t length);
+size_t bg_arena_bytes(const BgArena *arena); /* bytes taken from the allocator */
+
 /* ---- Name map (util.c): string -> int, open addressing ---- */
+/* The map does not copy names: each name must outlive the map (graphs keep theirs in their
+ * arena). */
 typedef struct BgNameMap BgNameMap;
 BgNameMap *bg_names_new(void);
 void bg_names_free(BgNameMap *map);
 int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
-/* Adds name -> value (the name is copied). Returns 0, 1 if the name was already there (value
- * left unchanged), or -1 when out of memory. */
+/* Adds name -> value. Returns 0, 1 if the name was already there (value left unchanged), or
+ * -1 when out of memory. */
 int bg_names_put(BgNameMap *map, const char *name, int value);
+/* Sets the value of a name that is there (0), or returns -1. */
+int bg_names_set(BgNameMap *map, const char *name, int value);
 
-/* ---- Composition (compose.c, load.c) ---- */
+/* ---- Identifiers (build.c) ---- */
+/* [A-Za-z_][A-Za-z0-9_]*; scoped also allows dots between parts (board.alpha1). */
+int bg_is_identifier(const char *text, int scoped);
+/* Names an expression may not declare: t, pi, the functions, effort and flow. */
+int bg_is_reserved(const char *name);
+
+/* ---- Loading files (load.c) ---- */
 /* The chain of files being loaded, innermost first: an include cycle is a path met twice. */
 typedef struct BgIncludeStack {
     const char *path; /* as realpath() gives it */
     const struct BgIncludeStack *parent;
 } BgIncludeStack;
-
-/* A flattened document and, for each of its lines (1-based), the file and line it came from. */
-typedef struct {
-    char *text;
-    size_t length;
-    int n_lines;
-    int *line_file;   /* index into files */
-    int *line_number;
-    char **files;
-    int n_files;
-    int composite; /* 1 if the text is a flattening (scoped names), 0 a plain file as it is */
-} BgFlat;
-
-/* 1 if text may be a composite (mentions <instance); a cheap test before parsing. */
-int bg_compose_is_composite(const char *text, size_t length);
-/* Flattens a composite document (file names it, for relative paths and messages). 0, -1 on
- * error, or 1 if the document holds no <instance> after all (nothing is allocated then). */
-int bg_compose_flatten(const char *text, size_t length, const char *file, BgDiags *diags,
-                       const BgIncludeStack *stack, BgFlat *out);
-void bg_flat_free(BgFlat *flat);
-/* load.c: loading a file inside a composition (stack for cycles), and a file as flat text. */
+/* Loads a file inside a composition (stack for cycles). */
 BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *stack);
-/* Loads what bg_flatten_path gave, with every place moved back to its own file. */
-BgGraph *bg_load_flat(BgFlat *flat, const char *name, BgDiags *diags, const BgIncludeStack *stack);
-int bg_flatten_path(const char *path, BgDiags *diags, const BgIncludeStack *stack, BgFlat *out);
 
 /* ---- Diagnostics (diag.c) ---- */
-/* Moves the diagnostics from index first on that name `file` to where map says their lines
- * came from (a composed graph's flattened text back to its files). */
-void bg_diags_relocate(BgDiags *diags, int first, const char *file, const BgFlat *map);
 void bg_diag_add(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file, int line,
                  const char *stage, const char *fmt, ...) BG_PRINTF(7, 8);
 void bg_diag_vadd(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file,
@@ -235,17 +230,39 @@ struct BgElement {
     BgLoc loc;
     char *label; /* the common `label` attribute (display text), or NULL */
     int n_ports;
-    int *ports;                     /* bond indices; see BgPortRule for the order */
-    ExNode attr[BG_MAX_ATTRS];      /* BG_ATTR_EXPR attributes by the type's table; EX_NONE */
-    char *attr_text[BG_MAX_ATTRS];  /* every given attribute as written; NULL if absent */
-    int state;                      /* index into states, or -1 */
-    int8_t derivative;              /* causality: storage element in derivative causality */
+    int *ports;       /* bond indices; see BgPortRule for the order (in the graph's arena) */
+    /* Both by the type's attribute table (type->n_attrs entries, in the arena; NULL when the
+     * type has no attributes): */
+    ExNode *attr;     /* BG_ATTR_EXPR attributes parsed; EX_NONE when absent or not an expr */
+    char **attr_text; /* every given attribute as written; NULL if absent */
+    int state;        /* index into states, or -1 */
+    int8_t derivative; /* causality: storage element in derivative causality */
 };
+
+/* A port for composition (<port>): what a parent may connect to. */
+typedef enum { BG_PORT_KIND_POWER, BG_PORT_KIND_SIGNAL_OUT, BG_PORT_KIND_SIGNAL_IN } BgPortKindInternal;
+
+typedef struct {
+    const char *name;
+    BgPortKindInternal kind;
+    int element;  /* power: the one-port stand-in element */
+    int bond;     /* power: its bond (-1 if it has none) */
+    int inner;    /* power: the element at the bond's other end */
+    int power_in; /* power: the bond points from the stand-in into the graph */
+    ExNode value; /* signal output: its expression */
+    int signal;   /* signal input: the signal that holds its default */
+    BgLoc loc;
+} BgPort;
+
+typedef struct BgBuild BgBuild; /* build.c: what bg_graph_finish still has to resolve */
 
 struct BgGraph {
     char *file; /* as given to the loader; BgLoc.file points here */
     char *name; /* the graph's name attribute, or NULL */
     ExPool *pool;
+    BgArena *arena; /* every string and per-object array of the graph */
+    BgBuild *build; /* while objects are being added; NULL once finished */
+    int finished;   /* 1 after a successful bg_graph_finish, -1 after a failed one */
 
     BgElement *elements;
     int n_elements;
@@ -270,8 +287,10 @@ struct BgGraph {
     int causality_done;
     BgStatus causality_status;
 
-    char **files; /* a composed graph: the files its objects come from (BgLoc.file points here) */
-    int n_files;
+    BgNameMap *files; /* the files objects come from (a composed graph has several), -> 0 */
+
+    BgPort *ports;
+    int n_ports;
 
     /* added once by the first bg_system_build: d(x)/dt of every state, and cj */
     int var_rate0;     /* var of d(state 0)/dt; the others follow; -1 before */

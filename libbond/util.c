@@ -1,12 +1,88 @@
-/* A string -> int map with open addressing (names of parameters, states, signals; ids of
- * elements and bonds). Loading stays linear in the size of the graph because every lookup is
- * O(1) on average. */
+/* Two small containers of the graph: an arena for its per-object data, and a string -> int
+ * map with open addressing (names of parameters, states, signals; ids of elements and bonds).
+ * Loading stays linear in the size of the graph because every lookup is O(1) on average. */
+#include <stddef.h>
 #include <string.h>
 
 #include "internal.h"
 
+/* ---- Arena --------------------------------------------------------------------------------- */
+
+typedef struct ArenaChunk {
+    struct ArenaChunk *next;
+    size_t used, size;
+    max_align_t data[]; /* size bytes */
+} ArenaChunk;
+
+struct BgArena {
+    ArenaChunk *head;
+    size_t bytes;
+};
+
+enum { ARENA_FIRST_CHUNK = 4096, ARENA_MAX_CHUNK = 1 << 22 };
+
+BgArena *bg_arena_new(void)
+{
+    return bg_calloc(1, sizeof(BgArena));
+}
+
+void bg_arena_free(BgArena *arena)
+{
+    if (!arena) return;
+    for (ArenaChunk *chunk = arena->head, *next; chunk; chunk = next) {
+        next = chunk->next;
+        bg_free(chunk);
+    }
+    bg_free(arena);
+}
+
+void *bg_arena_alloc(BgArena *arena, size_t size)
+{
+    if (!arena) return NULL;
+    size = (size + 7) & ~(size_t)7;
+    if (size == 0) size = 8;
+    ArenaChunk *chunk = arena->head;
+    if (!chunk || chunk->size - chunk->used < size) {
+        /* chunks double up to 4 MiB: few mallocs for a big graph, little waste for a small one */
+        size_t chunk_size = chunk ? chunk->size * 2 : ARENA_FIRST_CHUNK;
+        if (chunk_size > ARENA_MAX_CHUNK) chunk_size = ARENA_MAX_CHUNK;
+        if (chunk_size < size) chunk_size = size;
+        ArenaChunk *fresh = bg_malloc(sizeof *fresh + chunk_size);
+        if (!fresh) return NULL;
+        fresh->next = chunk;
+        fresh->used = 0;
+        fresh->size = chunk_size;
+        arena->head = chunk = fresh;
+        arena->bytes += sizeof *fresh + chunk_size;
+    }
+    void *at = (char *)chunk->data + chunk->used;
+    chunk->used += size;
+    return at;
+}
+
+char *bg_arena_strndup(BgArena *arena, const char *text, size_t length)
+{
+    char *copy = bg_arena_alloc(arena, length + 1);
+    if (!copy) return NULL;
+    memcpy(copy, text, length);
+    copy[length] = '\0';
+    return copy;
+}
+
+char *bg_arena_strdup(BgArena *arena, const char *text)
+{
+    return text ? bg_arena_strndup(arena, text, strlen(text)) : NULL;
+}
+
+size_t bg_arena_bytes(const BgArena *arena)
+{
+    return arena ? arena->bytes : 0;
+}
+
+/* ---- Name map ------------------------------------------------------------------------------ */
+
 typedef struct {
-    char *name; /* NULL marks an empty slot */
+    const char *name; /* NULL marks an empty slot; not owned */
     int value;
     uint32_t hash;
 } NameSlot;
@@ -43,7 +119,6 @@ BgNameMap *bg_names_new(void)
 void bg_names_free(BgNameMap *map)
 {
     if (!map) return;
-    for (size_t i = 0; i < map->capacity; i++) bg_free(map->slots[i].name);
     bg_free(map->slots);
     bg_free(map);
 }
@@ -85,11 +160,18 @@ int bg_names_put(BgNameMap *map, const char *name, int value)
     uint32_t hash = hash_name(name);
     NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
     if (slot->name) return 1;
-    char *copy = bg_strdup(name);
-    if (!copy) return -1;
-    slot->name = copy;
+    slot->name = name;
     slot->value = value;
     slot->hash = hash;
     map->count++;
+    return 0;
+}
+
+int bg_names_set(BgNameMap *map, const char *name, int value)
+{
+    if (!map || !name) return -1;
+    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash_name(name));
+    if (!slot->name) return -1;
+    slot->value = value;
     return 0;
 }

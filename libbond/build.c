@@ -1,0 +1,1305 @@
+/* Building a graph: the API of bond.h that every graph is made through (the XML loader, the
+ * composition of instances and C programs all call it).
+ *
+ * Adding an object checks what can be checked alone (the syntax of names, duplicates, known
+ * attributes) and records it; names that may point forward (bond ends, the names inside
+ * expressions, ports) wait for bg_graph_finish, which resolves them, parses every expression,
+ * materialises the instances (compose.c), builds each element's ports, orders parameters and
+ * signals by their dependencies and runs the types' own checks. Every step is linear in the
+ * size of the graph and iterative. An object whose declaration failed is remembered as
+ * "poisoned", so that references to it do not cascade into nonsense.
+ *
+ * Memory: the graph's strings and per-object arrays live in its arena; texts needed only
+ * until finish (expression sources of parameters and signals, unresolved bond ends) live in
+ * the builder's arena, which finish frees.
+ */
+#include <string.h>
+
+#include "build.h"
+
+#define STAGE "load"
+#define MAX_CYCLE_NAMES 12
+
+/* ---- The fixed objects and their attributes ------------------------------------------------ */
+
+const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
+    [BG_OBJ_PARAMETER] = {.tag = "parameter",
+                          .attrs = {"name", "value", "unit"},
+                          .required = 3,
+                          .identifiers = 1,
+                          .help = "a number or an expression of other parameters"},
+    [BG_OBJ_SIGNAL] = {.tag = "signal",
+                       .attrs = {"name", "value"},
+                       .required = 3,
+                       .identifiers = 1,
+                       .help = "an expression of t, parameters, states, bond variables, signals"},
+    [BG_OBJ_OUTPUT] = {.tag = "output",
+                       .attrs = {"name", "value"},
+                       .required = 3,
+                       .identifiers = 1,
+                       .help = "a signal that `bond equations` prints"},
+    [BG_OBJ_INTEGRAL] = {.tag = "integral",
+                         .attrs = {"name", "rate", "init"},
+                         .required = 3,
+                         .identifiers = 1,
+                         .help = "a state with d(name)/dt = rate; init: an expression of "
+                                 "parameters"},
+    [BG_OBJ_BOND] = {.tag = "bond",
+                     .attrs = {"id", "from", "to"},
+                     .required = 7,
+                     .identifiers = 7,
+                     .help = "a power bond; power e*f flows from -> to"},
+    [BG_OBJ_PORT] = {.tag = "port",
+                     .attrs = {"name", "element", "value", "default"},
+                     .required = 1,
+                     .identifiers = 3,
+                     .help = "a port for composition: power (element: its stand-in one-port), "
+                             "signal output (value), or signal input (default, its standalone "
+                             "value)"},
+    [BG_OBJ_INSTANCE] = {.tag = "instance",
+                         .attrs = {"name", "file"},
+                         .required = 3,
+                         .identifiers = 1,
+                         .help = "a copy of the graph in file (relative to this one), its names "
+                                 "prefixed with name"},
+    [BG_OBJ_SET] = {.tag = "set",
+                    .attrs = {"name", "value"},
+                    .required = 3,
+                    .identifiers = 1,
+                    .help = "inside an instance: a new value for one of its parameters, an "
+                            "expression of this file's names"},
+    [BG_OBJ_CONNECT] = {.tag = "connect",
+                        .attrs = {"from", "to"},
+                        .required = 3,
+                        .identifiers = 0,
+                        .help = "joins two ports instance.port: power to power, signal output "
+                                "to signal input"},
+};
+
+/* ---- Names --------------------------------------------------------------------------------- */
+
+/* Names an expression may not declare: time, pi, the functions, effort() and flow(). */
+typedef struct {
+    const char *text;
+    int arity;
+} OpName;
+
+static const OpName op_names[] = {
+#define OP_NAME(op, text, arity) {text, arity},
+    EX_OP_LIST(OP_NAME)
+#undef OP_NAME
+};
+static const char *const reserved_extra[] = {"t", "pi", "pow", "effort", "flow"};
+
+static int is_ident_start(int c)
+{
+    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || c == '_';
+}
+
+int bg_is_identifier(const char *text, int scoped)
+{
+    if (!text || !is_ident_start((unsigned char)*text)) return 0;
+    for (const char *p = text + 1; *p; p++) {
+        if (scoped && *p == '.' && is_ident_start((unsigned char)p[1])) continue;
+        if (!is_ident_start((unsigned char)*p) && !(*p >= '0' && *p <= '9')) return 0;
+    }
+    return 1;
+}
+
+int bg_is_reserved(const char *name)
+{
+    for (size_t i = 0; i < sizeof op_names / sizeof op_names[0]; i++)
+        if (op_names[i].arity > 0 && strcmp(op_names[i].text, name) == 0) return 1;
+    for (size_t i = 0; i < sizeof reserved_extra / sizeof reserved_extra[0]; i++)
+        if (strcmp(reserved_extra[i], name) == 0) return 1;
+    return 0;
+}
+
+/* ---- Errors -------------------------------------------------------------------------------- */
+
+void bg_build_error_at(BgGraph *g, BgStatus code, BgLoc loc, const char *fmt, ...)
+{
+    BgBuild *b = g->build;
+    va_list args;
+    va_start(args, fmt);
+    bg_diag_vadd(b->diags, BG_ERROR, code, loc.file, loc.line, STAGE, fmt, args);
+    va_end(args);
+    b->n_errors++;
+    if (b->first_error == BG_OK) b->first_error = code;
+}
+
+/* Out of memory is reported once, at finish. */
+static BgStatus nomem(BgGraph *g)
+{
+    g->build->nomem = 1;
+    return BG_ERR_NOMEM;
+}
+
+/* The status an add call returns: what it reported, if anything. */
+static BgStatus since(const BgGraph *g, int errors_before)
+{
+    const BgBuild *b = g->build;
+    if (b->nomem) return BG_ERR_NOMEM;
+    return b->n_errors > errors_before ? b->last_code : BG_OK;
+}
+
+#define ERROR(g, code, ...)                                                                    \
+    do {                                                                                       \
+        (g)->build->last_code = (code);                                                        \
+        bg_build_error_at((g), (code), (g)->build->place, __VA_ARGS__);                        \
+    } while (0)
+
+/* ---- Growing arrays ------------------------------------------------------------------------ */
+
+static int grow(BgGraph *g, void *array, int *capacity, int need, size_t size)
+{
+    if (bg_grow(array, capacity, need, size) == 0) return 0;
+    g->build->nomem = 1;
+    return -1;
+}
+
+int bg_build_add_var(BgGraph *g, BgVarKind kind, int index)
+{
+    if (grow(g, &g->vars, &g->build->cap_vars, g->n_vars + 1, sizeof *g->vars) < 0) return -1;
+    g->vars[g->n_vars] = (BgVar){kind, index};
+    return g->n_vars++;
+}
+
+char *bg_build_keep(BgGraph *g, const char *text)
+{
+    if (!text) return NULL;
+    char *copy = bg_arena_strdup(g->arena, text);
+    if (!copy) g->build->nomem = 1;
+    return copy;
+}
+
+/* Text needed only until finish. */
+static const char *keep_for_finish(BgGraph *g, const char *text)
+{
+    if (!text) return NULL;
+    char *copy = bg_arena_strdup(g->build->arena, text);
+    if (!copy) g->build->nomem = 1;
+    return copy;
+}
+
+/* The graph's own copy of a file name, shared by every object from that file. */
+const char *bg_build_file(BgGraph *g, const char *file)
+{
+    BgBuild *b = g->build;
+    if (!file || strcmp(file, g->file) == 0) return g->file;
+    int known = bg_names_get(g->files, file);
+    if (known >= 0) return b->file_names[known];
+    char *copy = bg_build_keep(g, file);
+    if (!copy) return g->file;
+    if (grow(g, &b->file_names, &b->cap_file_names, b->n_file_names + 1, sizeof(char *)) < 0 ||
+        bg_names_put(g->files, copy, b->n_file_names) < 0) {
+        b->nomem = 1;
+        return g->file;
+    }
+    b->file_names[b->n_file_names++] = copy;
+    return copy;
+}
+
+/* ---- Creating the graph -------------------------------------------------------------------- */
+
+BgGraph *bg_graph_new(const char *file, BgDiags *diags)
+{
+    BgGraph *g = bg_calloc(1, sizeof *g);
+    if (!g) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        return NULL;
+    }
+    g->var_time = g->var_port_effort = g->var_port_flow = g->var_rate0 = g->var_cj = -1;
+    g->causality_status = BG_OK;
+    g->arena = bg_arena_new();
+    g->build = bg_calloc(1, sizeof *g->build);
+    if (g->build) g->build->arena = bg_arena_new();
+    g->pool = ex_pool_new();
+    g->names = bg_names_new();
+    g->element_ids = bg_names_new();
+    g->bond_ids = bg_names_new();
+    g->files = bg_names_new();
+    if (g->arena) g->file = bg_arena_strdup(g->arena, file ? file : "<memory>");
+    if (!g->arena || !g->build || !g->build->arena || !g->pool || !g->names || !g->element_ids ||
+        !g->bond_ids || !g->files || !g->file) {
+        bg_graph_free(g);
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        return NULL;
+    }
+    g->build->diags = diags;
+    g->build->place = (BgLoc){g->file, 0};
+    g->var_time = bg_build_add_var(g, BG_VAR_TIME, 0);
+    g->var_port_effort = bg_build_add_var(g, BG_VAR_PORT_EFFORT, 0);
+    g->var_port_flow = bg_build_add_var(g, BG_VAR_PORT_FLOW, 0);
+    if (g->var_port_flow < 0) {
+        bg_graph_free(g);
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        return NULL;
+    }
+    return g;
+}
+
+void bg_build_free(BgBuild *b)
+{
+    if (!b) return;
+    bg_arena_free(b->arena);
+    bg_free(b->param_text);
+    bg_free(b->signal_text);
+    bg_free(b->state_text);
+    bg_free(b->bond_ends);
+    bg_free(b->element_bad);
+    bg_free(b->ports);
+    bg_free(b->file_names);
+    bg_names_free(b->port_names);
+    bg_compose_free(b);
+    bg_free(b);
+}
+
+/* Checks the graph may still be added to; reports otherwise. */
+static int open_for_adding(BgGraph *g)
+{
+    return g && g->build && !g->finished;
+}
+
+void bg_graph_set_place(BgGraph *g, const char *file, int line)
+{
+    if (!open_for_adding(g)) return;
+    g->build->place = (BgLoc){bg_build_file(g, file), line > 0 ? line : 0};
+}
+
+BgStatus bg_graph_set_name(BgGraph *g, const char *name)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    g->name = name ? bg_build_keep(g, name) : NULL;
+    return name && !g->name ? nomem(g) : BG_OK;
+}
+
+/* ---- Declarations -------------------------------------------------------------------------- */
+
+static int var_line(const BgGraph *g, int var)
+{
+    if (var < 0 || var >= g->n_vars) return 0;
+    const BgVar *v = &g->vars[var];
+    switch (v->kind) {
+    case BG_VAR_PARAM: return g->params[v->index].loc.line;
+    case BG_VAR_STATE: return g->states[v->index].loc.line;
+    case BG_VAR_SIGNAL: return g->signals[v->index].loc.line;
+    default: return 0;
+    }
+}
+
+/* Puts a parameter, signal or state name into the shared namespace; hint follows a duplicate.
+ * name is the graph's own copy. */
+static void declare_name(BgGraph *g, const char *label, const char *name, int var, const char *hint)
+{
+    BgBuild *b = g->build;
+    if (!bg_is_identifier(name, b->scoped)) {
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", label, name);
+        return;
+    }
+    if (bg_is_reserved(name)) {
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", label, name);
+        return;
+    }
+    int put = bg_names_put(g->names, name, var);
+    if (put < 0) {
+        b->nomem = 1;
+    } else if (put > 0) {
+        int first = bg_names_get(g->names, name);
+        if (first == BG_POISONED) return; /* its declaration was already reported */
+        ERROR(g, BG_ERR_NAME, "duplicate name '%s' (first defined at line %d)%s", name,
+              var_line(g, first), hint ? hint : "");
+    }
+}
+
+int bg_build_add_state(BgGraph *g, const char *name, BgStateKind kind, int element, BgLoc loc)
+{
+    BgBuild *b = g->build;
+    if (grow(g, &g->states, &b->cap_states, g->n_states + 1, sizeof *g->states) < 0 ||
+        grow(g, &b->state_text, &b->cap_state_text, g->n_states + 1, sizeof *b->state_text) < 0)
+        return -1;
+    int index = g->n_states;
+    BgState *state = &g->states[index];
+    *state = (BgState){NULL, kind, element, EX_NONE, EX_NONE, loc, -1};
+    state->name = bg_build_keep(g, name);
+    b->state_text[index] = (BgStateText){NULL, NULL};
+    g->n_states++;
+    state->var = bg_build_add_var(g, BG_VAR_STATE, index);
+    return state->name && state->var >= 0 ? index : -1;
+}
+
+int bg_build_add_signal(BgGraph *g, const char *name, const char *value_text, BgLoc loc,
+                        int is_output)
+{
+    BgBuild *b = g->build;
+    int index = g->n_signals;
+    if (grow(g, &g->signals, &b->cap_signals, index + 1, sizeof *g->signals) < 0 ||
+        grow(g, &b->signal_text, &b->cap_signal_text, index + 1, sizeof(char *)) < 0)
+        return -1;
+    BgSignal *signal = &g->signals[index];
+    *signal = (BgSignal){NULL, EX_NONE, loc, -1, is_output};
+    g->n_signals++;
+    signal->name = bg_build_keep(g, name);
+    b->signal_text[index] = keep_for_finish(g, value_text);
+    if (!signal->name) return -1;
+    return signal->var = bg_build_add_var(g, BG_VAR_SIGNAL, index);
+}
+
+int bg_build_add_param(BgGraph *g, const char *name, const char *value_text, const char *unit,
+                       BgLoc loc)
+{
+    BgBuild *b = g->build;
+    int index = g->n_params;
+    if (grow(g, &g->params, &b->cap_params, index + 1, sizeof *g->params) < 0 ||
+        grow(g, &b->param_text, &b->cap_param_text, index + 1, sizeof(char *)) < 0)
+        return -1;
+    BgParam *param = &g->params[index];
+    *param = (BgParam){NULL, NULL, EX_NONE, loc, -1};
+    g->n_params++;
+    param->name = bg_build_keep(g, name);
+    param->unit = bg_build_keep(g, unit);
+    b->param_text[index] = keep_for_finish(g, value_text);
+    if (!param->name) return -1;
+    return param->var = bg_build_add_var(g, BG_VAR_PARAM, index);
+}
+
+/* Reports the attributes a fixed object misses; 1 if one does. */
+static int missing_attrs(BgGraph *g, BgObjectKind kind, const char *label, const char *const *values)
+{
+    const BgObjectSpec *spec = &bg_object_specs[kind];
+    int missing = 0;
+    for (int k = 0; k < 4 && spec->attrs[k]; k++) {
+        if ((spec->required >> k & 1) && !values[k]) {
+            ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", label, spec->attrs[k]);
+            missing = 1;
+        }
+    }
+    return missing;
+}
+
+static void object_label(char *label, size_t size, BgObjectKind kind, const char *ident)
+{
+    if (ident)
+        snprintf(label, size, "%s '%s'", bg_object_specs[kind].tag, ident);
+    else
+        snprintf(label, size, "%s", bg_object_specs[kind].tag);
+}
+
+/* parameter, signal, output, integral: name plus texts */
+static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const char *first,
+                          const char *second)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    int before = g->build->n_errors;
+    char label[256];
+    object_label(label, sizeof label, kind, name);
+    const char *values[4] = {name, first, second, NULL};
+    missing_attrs(g, kind, label, values);
+    if (!name) return since(g, before);
+    BgLoc loc = g->build->place;
+    int var = -1;
+    if (kind == BG_OBJ_PARAMETER) {
+        var = bg_build_add_param(g, name, first, second, loc);
+    } else if (kind == BG_OBJ_SIGNAL || kind == BG_OBJ_OUTPUT) {
+        var = bg_build_add_signal(g, name, first, loc, kind == BG_OBJ_OUTPUT);
+    } else {
+        int index = bg_build_add_state(g, name, BG_STATE_INTEGRAL, -1, loc);
+        if (index >= 0) {
+            g->build->state_text[index] =
+                (BgStateText){keep_for_finish(g, first), keep_for_finish(g, second)};
+            var = g->states[index].var;
+        }
+    }
+    if (var >= 0) declare_name(g, label, bg_var_name(g, var), var, NULL);
+    return since(g, before);
+}
+
+BgStatus bg_graph_add_parameter(BgGraph *g, const char *name, const char *value, const char *unit)
+{
+    return add_named(g, BG_OBJ_PARAMETER, name, value, unit);
+}
+
+BgStatus bg_graph_add_signal(BgGraph *g, const char *name, const char *value)
+{
+    return add_named(g, BG_OBJ_SIGNAL, name, value, NULL);
+}
+
+BgStatus bg_graph_add_output(BgGraph *g, const char *name, const char *value)
+{
+    return add_named(g, BG_OBJ_OUTPUT, name, value, NULL);
+}
+
+BgStatus bg_graph_add_integral(BgGraph *g, const char *name, const char *rate, const char *init)
+{
+    return add_named(g, BG_OBJ_INTEGRAL, name, rate, init);
+}
+
+/* ---- Elements ------------------------------------------------------------------------------ */
+
+static void join_names(char *out, size_t size, const char *const *names, int n)
+{
+    size_t used = 0;
+    out[0] = '\0';
+    for (int i = 0; i < n && used < size; i++) {
+        int wrote = snprintf(out + used, size - used, "%s%s", i ? ", " : "", names[i]);
+        if (wrote < 0) break;
+        used += (size_t)wrote;
+    }
+}
+
+void bg_known_tags(char *out, size_t size)
+{
+    const char *names[64];
+    int n = 0;
+    for (int i = 0; i < bg_registry_count && n < 48; i++) names[n++] = bg_registry[i]->xml_name;
+    for (int k = 0; k < BG_OBJ_COUNT; k++)
+        if (k != BG_OBJ_SET) names[n++] = bg_object_specs[k].tag;
+    join_names(out, size, names, n);
+}
+
+/* The attribute names an element of type may have: id, label, then its table's. */
+static int element_attr_names(const BgElementType *type, const char **names, int *table_at)
+{
+    int n = 0;
+    names[n++] = "id";
+    names[n++] = "label";
+    for (int i = 0; i < type->n_attrs && i < BG_MAX_ATTRS; i++) {
+        int same = -1;
+        for (int k = 0; k < n; k++)
+            if (strcmp(names[k], type->attrs[i].name) == 0) same = k;
+        if (same < 0) {
+            same = n;
+            names[n++] = type->attrs[i].name;
+        }
+        table_at[i] = same;
+    }
+    return n;
+}
+
+static const char *attr_of(const char *const *attrs, const char *name)
+{
+    for (int k = 0; attrs && attrs[k]; k += 2)
+        if (strcmp(attrs[k], name) == 0) return attrs[k + 1] ? attrs[k + 1] : "";
+    return NULL;
+}
+
+/* An unknown type: its id or name must not produce "unknown element" or "unknown name" again. */
+static BgStatus unknown_type(BgGraph *g, const char *type_name, const char *id,
+                             const char *const *attrs)
+{
+    char known[512];
+    bg_known_tags(known, sizeof known);
+    ERROR(g, BG_ERR_SCHEMA, "unknown element type '%s' (known: %s)", type_name, known);
+    bg_build_poison(g, id, attr_of(attrs, "name"));
+    return BG_ERR_SCHEMA;
+}
+
+void bg_build_poison(BgGraph *g, const char *id, const char *name)
+{
+    char *id_copy = id ? bg_build_keep(g, id) : NULL;
+    char *name_copy = name ? bg_build_keep(g, name) : NULL;
+    if (id_copy && bg_names_put(g->element_ids, id_copy, BG_POISONED) < 0) g->build->nomem = 1;
+    if (name_copy && bg_names_put(g->names, name_copy, BG_POISONED) < 0) g->build->nomem = 1;
+}
+
+static const char *kind_label(const BgElementType *type)
+{
+    if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
+    if (strcmp(type->xml_name, "one") == 0) return "1-junction";
+    return type->symbol;
+}
+
+int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, BgLoc loc)
+{
+    BgBuild *b = g->build;
+    int index = g->n_elements;
+    if (grow(g, &g->elements, &b->cap_elements, index + 1, sizeof *g->elements) < 0 ||
+        grow(g, &b->element_bad, &b->cap_element_bad, index + 1, 1) < 0)
+        return -1;
+    BgElement *el = &g->elements[index];
+    memset(el, 0, sizeof *el);
+    el->type = type;
+    el->loc = loc;
+    el->state = -1;
+    b->element_bad[index] = 0;
+    el->id = bg_build_keep(g, id);
+    if (type->n_attrs > 0) {
+        el->attr = bg_arena_alloc(g->arena, (size_t)type->n_attrs * sizeof *el->attr);
+        el->attr_text = bg_arena_alloc(g->arena, (size_t)type->n_attrs * sizeof *el->attr_text);
+        if (!el->attr || !el->attr_text) {
+            b->nomem = 1;
+            return -1;
+        }
+        for (int i = 0; i < type->n_attrs; i++) {
+            el->attr[i] = EX_NONE;
+            el->attr_text[i] = NULL;
+        }
+    }
+    g->n_elements++;
+    if (!el->id) return -1;
+    int put = bg_names_put(g->element_ids, el->id, index);
+    if (put < 0) {
+        b->nomem = 1;
+        return -1;
+    }
+    return index;
+}
+
+BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
+                              const char *const *attrs)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    BgBuild *b = g->build;
+    int before = b->n_errors;
+    const BgElementType *type = type_name ? bg_registry_find(type_name) : NULL;
+    if (!type) return unknown_type(g, type_name ? type_name : "", id, attrs);
+
+    const char *names[BG_MAX_ATTRS + 2];
+    int table_at[BG_MAX_ATTRS];
+    int n_names = element_attr_names(type, names, table_at);
+    char label[256];
+    if (id)
+        snprintf(label, sizeof label, "%s '%s'", kind_label(type), id);
+    else
+        snprintf(label, sizeof label, "%s", kind_label(type));
+    const char *values[BG_MAX_ATTRS + 2] = {0};
+    values[0] = id;
+    for (int k = 0; attrs && attrs[k]; k += 2) {
+        int found = -1;
+        for (int n = 1; n < n_names && found < 0; n++)
+            if (strcmp(attrs[k], names[n]) == 0) found = n;
+        if (found < 0) {
+            char allowed[512];
+            join_names(allowed, sizeof allowed, names, n_names);
+            ERROR(g, BG_ERR_SCHEMA, "%s: unknown attribute '%s' (allowed: %s)", label, attrs[k],
+                  allowed);
+            continue;
+        }
+        values[found] = attrs[k + 1] ? attrs[k + 1] : "";
+    }
+    BgLoc loc = b->place;
+    if (!id) {
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'id'", label);
+        b->structure_broken = 1;
+        return since(g, before);
+    }
+    if (!bg_is_identifier(id, b->scoped))
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", label, id);
+    int first = bg_names_get(g->element_ids, id);
+    if (first != -1) {
+        if (first != BG_POISONED)
+            ERROR(g, BG_ERR_NAME, "duplicate element id '%s' (first defined at line %d)", id,
+                  g->elements[first].loc.line);
+        b->structure_broken = 1;
+        return since(g, before);
+    }
+    int index = bg_build_new_element(g, type, id, loc);
+    if (index < 0) return since(g, before);
+    BgElement *el = &g->elements[index];
+    if (values[1]) el->label = bg_build_keep(g, values[1]); /* names[1] is "label" */
+    for (int i = 0; i < type->n_attrs && i < BG_MAX_ATTRS; i++) {
+        const char *value = values[table_at[i]];
+        if (!value) continue;
+        el->attr_text[i] = bg_build_keep(g, value);
+        if (type->attrs[i].kind == BG_ATTR_NAME && !bg_is_identifier(value, b->scoped)) {
+            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid name", label,
+                  type->attrs[i].name, value);
+            b->element_bad[index] = 1;
+        }
+    }
+    if (!type->has_state) return since(g, before);
+    int state_slot = bg_type_attr_index(type, "state");
+    const char *state_name =
+        state_slot >= 0 && el->attr_text[state_slot] ? el->attr_text[state_slot] : el->id;
+    int state = bg_build_add_state(g, state_name, BG_STATE_STORAGE, index, loc);
+    if (state < 0) return since(g, before);
+    el = &g->elements[index];
+    el->state = state;
+    char hint[400] = "";
+    if (state_slot < 0 || !el->attr_text[state_slot])
+        snprintf(hint, sizeof hint,
+                 "; the state of %s is named after its id unless state=\"...\" is given", label);
+    if (bg_is_identifier(state_name, b->scoped))
+        declare_name(g, label, g->states[state].name, g->states[state].var, hint);
+    return since(g, before);
+}
+
+/* ---- Bonds --------------------------------------------------------------------------------- */
+
+int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
+{
+    BgBuild *b = g->build;
+    int index = g->n_bonds;
+    if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0 ||
+        grow(g, &b->bond_ends, &b->cap_bond_ends, index + 1, sizeof *b->bond_ends) < 0)
+        return -1;
+    BgBond *bond = &g->bonds[index];
+    *bond = (BgBond){NULL, tail, head, loc, -1, -1, BG_STROKE_NONE};
+    b->bond_ends[index] = (BgBondEnds){NULL, NULL};
+    /* One block: "b1\0effort(b1)\0flow(b1)\0", so that bg_var_name can name the bond's
+     * variables without a table of its own (see graph.c). */
+    size_t length = strlen(id);
+    bond->id = bg_arena_alloc(g->arena, 3 * length + 20);
+    if (!bond->id) {
+        b->nomem = 1;
+        return -1;
+    }
+    memcpy(bond->id, id, length + 1);
+    snprintf(bond->id + length + 1, 2 * length + 19, "effort(%s)%cflow(%s)", id, '\0', id);
+    g->n_bonds++;
+    bond->effort_var = bg_build_add_var(g, BG_VAR_EFFORT, index);
+    bond->flow_var = bg_build_add_var(g, BG_VAR_FLOW, index);
+    if (bond->flow_var < 0) return -1;
+    int put = bg_names_put(g->bond_ids, bond->id, index);
+    if (put < 0) {
+        b->nomem = 1;
+        return -1;
+    }
+    return index;
+}
+
+/* An end named now: its index if the element is known already (the usual order), -1 and the
+ * text kept for finish otherwise. */
+static int end_now(BgGraph *g, const char *name, const char **later)
+{
+    *later = NULL;
+    if (!name) return -1;
+    int index = bg_names_get(g->element_ids, name);
+    if (index >= 0) return index;
+    *later = keep_for_finish(g, name);
+    return -1;
+}
+
+BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const char *to)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    BgBuild *b = g->build;
+    int before = b->n_errors;
+    char label[256];
+    object_label(label, sizeof label, BG_OBJ_BOND, id);
+    const char *values[4] = {id, from, to, NULL};
+    int missing = missing_attrs(g, BG_OBJ_BOND, label, values);
+    const char *ends[2] = {from, to};
+    const char *which[2] = {"from", "to"};
+    for (int k = 0; k < 2; k++)
+        if (ends[k] && !bg_is_identifier(ends[k], b->scoped)) {
+            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", label, which[k],
+                  ends[k]);
+            ends[k] = NULL; /* reported: do not look it up as well */
+            missing = 1;
+        }
+    if (!id) {
+        b->structure_broken = 1;
+        return since(g, before);
+    }
+    if (!bg_is_identifier(id, b->scoped))
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", label, id);
+    if (missing) b->structure_broken = 1;
+    int first = bg_names_get(g->bond_ids, id);
+    if (first >= 0) {
+        ERROR(g, BG_ERR_NAME, "duplicate bond id '%s' (first defined at line %d)", id,
+              g->bonds[first].loc.line);
+        /* still a bond (its ends count for the ports), but not under this name */
+    }
+    const char *later[2];
+    int tail = end_now(g, ends[0], &later[0]);
+    int head = end_now(g, ends[1], &later[1]);
+    int index;
+    if (first >= 0) {
+        /* a nameless twin: keep it out of the id map so the first keeps its name */
+        BgNameMap *ids = g->bond_ids;
+        BgNameMap *scratch = bg_names_new();
+        if (!scratch) return nomem(g);
+        g->bond_ids = scratch;
+        index = bg_build_new_bond(g, id, tail, head, b->place);
+        g->bond_ids = ids;
+        bg_names_free(scratch);
+    } else {
+        index = bg_build_new_bond(g, id, tail, head, b->place);
+    }
+    if (index >= 0) b->bond_ends[index] = (BgBondEnds){later[0], later[1]};
+    if (index >= 0 && ((ends[0] && tail < 0 && !later[0]) || (ends[1] && head < 0 && !later[1])))
+        b->structure_broken = 1; /* an end names a poisoned element */
+    if (index >= 0 && (!ends[0] || !ends[1])) b->structure_broken = 1;
+    return since(g, before);
+}
+
+/* ---- Ports --------------------------------------------------------------------------------- */
+
+BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const char *text)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    BgBuild *b = g->build;
+    int before = b->n_errors;
+    char label[256];
+    object_label(label, sizeof label, BG_OBJ_PORT, name);
+    if (!name) {
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'name'", label);
+        return since(g, before);
+    }
+    static const char *const text_attr[] = {"element", "value", "default"};
+    if ((unsigned)kind > BG_PORT_SIGNAL_IN) {
+        ERROR(g, BG_ERR_USAGE, "%s: unknown port kind %d", label, (int)kind);
+        return since(g, before);
+    }
+    if (!text) {
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", label, text_attr[kind]);
+        return since(g, before);
+    }
+    if ((kind == BG_PORT_POWER || kind == BG_PORT_SIGNAL_IN) && !bg_is_identifier(name, b->scoped)) {
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", label, name);
+        return since(g, before);
+    }
+    if (kind == BG_PORT_POWER && !bg_is_identifier(text, b->scoped)) {
+        ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", label, text);
+        return since(g, before);
+    }
+    if (!b->port_names && !(b->port_names = bg_names_new())) return nomem(g);
+    const char *copy = keep_for_finish(g, name);
+    if (!copy) return nomem(g);
+    int first = bg_names_get(b->port_names, copy);
+    if (first >= 0) {
+        ERROR(g, BG_ERR_NAME, "duplicate port '%s' (first declared at line %d)", name,
+              b->ports[first].loc.line);
+        return since(g, before);
+    }
+    if (grow(g, &b->ports, &b->cap_ports, b->n_ports + 1, sizeof *b->ports) < 0) return nomem(g);
+    BgPortDecl *port = &b->ports[b->n_ports];
+    *port = (BgPortDecl){bg_build_keep(g, name), kind, keep_for_finish(g, text), b->place, -1};
+    if (bg_names_put(b->port_names, copy, b->n_ports) < 0) return nomem(g);
+    b->n_ports++;
+    if (kind == BG_PORT_SIGNAL_IN) {
+        /* standalone, a signal with its default value */
+        int var = bg_build_add_signal(g, name, text, b->place, 0);
+        if (var >= 0) {
+            port->signal = g->vars[var].index;
+            declare_name(g, label, g->signals[port->signal].name, var, NULL);
+        }
+    }
+    return since(g, before);
+}
+
+/* ---- Finishing: expressions ---------------------------------------------------------------- */
+
+typedef struct {
+    BgGraph *graph;
+    unsigned scope;
+    const BgElementType *type; /* for the hint "(use MSe)"; NULL for the fixed objects */
+    int rejected, silent;
+    char why[256];
+} Resolver;
+
+static const char *var_kind_word(const BgGraph *g, int var)
+{
+    switch (g->vars[var].kind) {
+    case BG_VAR_PARAM: return "parameter";
+    case BG_VAR_STATE: return "state";
+    case BG_VAR_SIGNAL: return g->signals[g->vars[var].index].is_output ? "output" : "signal";
+    default: return "name";
+    }
+}
+
+static void reject(Resolver *r, int hint, const char *fmt, ...) BG_PRINTF(3, 4);
+
+/* Records why a name was refused; hint != 0 points from a plain type to its modulated
+ * variant ("Se" allows less than "MSe") when there is one. */
+static void reject(Resolver *r, int hint, const char *fmt, ...)
+{
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(r->why, sizeof r->why, fmt, args);
+    va_end(args);
+    r->rejected = 1;
+    if (!hint || !r->type) return;
+    char modulated[32];
+    snprintf(modulated, sizeof modulated, "M%s", r->type->xml_name);
+    if (bg_registry_find(modulated)) {
+        size_t length = strlen(r->why);
+        snprintf(r->why + length, sizeof r->why - length, " (use %s)", modulated);
+    }
+}
+
+static int resolve(void *user, const char *name, ExRefKind kind)
+{
+    Resolver *r = user;
+    const BgGraph *g = r->graph;
+    if (kind != EX_REF_NAME) {
+        const char *word = kind == EX_REF_EFFORT ? "effort" : "flow";
+        int bond = bg_names_get(g->bond_ids, name);
+        if (bond < 0) {
+            reject(r, 0, "unknown bond '%s' in %s(%s)", name, word, name);
+            return -1;
+        }
+        if (!(r->scope & BG_SCOPE_BONDS)) {
+            reject(r, 1, "%s(%s) is not allowed here", word, name);
+            return -1;
+        }
+        return kind == EX_REF_EFFORT ? g->bonds[bond].effort_var : g->bonds[bond].flow_var;
+    }
+    if (r->scope & BG_SCOPE_PORT) {
+        if (strcmp(name, "e") == 0) return g->var_port_effort;
+        if (strcmp(name, "f") == 0) return g->var_port_flow;
+    }
+    if (strcmp(name, "t") == 0) {
+        if (r->scope & BG_SCOPE_TIME) return g->var_time;
+        reject(r, 1, "time 't' is not allowed here");
+        return -1;
+    }
+    int var = bg_names_get(g->names, name);
+    if (var == BG_POISONED) {
+        r->rejected = r->silent = 1;
+        return -1;
+    }
+    if (var < 0) {
+        /* otherwise the parser says it best ("expected '(' after function 'sin'") */
+        if (strcmp(name, "e") == 0 || strcmp(name, "f") == 0)
+            reject(r, 0, "unknown name '%s' (e and f are port variables only in R laws)", name);
+        return -1;
+    }
+    unsigned need = 0;
+    switch (g->vars[var].kind) {
+    case BG_VAR_PARAM: need = BG_SCOPE_PARAMS; break;
+    case BG_VAR_STATE: need = BG_SCOPE_STATES; break;
+    case BG_VAR_SIGNAL: need = BG_SCOPE_SIGNALS; break;
+    default: break;
+    }
+    if (!(r->scope & need)) {
+        reject(r, 1, "%s '%s' is not allowed here", var_kind_word(g, var), name);
+        return -1;
+    }
+    return var;
+}
+
+ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElementType *type,
+                      BgLoc loc, const char *where)
+{
+    BgBuild *b = g->build;
+    Resolver r = {g, scope, type, 0, 0, ""};
+    ExError err = {0, ""};
+    ExNode node = ex_parse(g->pool, text, resolve, &r, &err);
+    if (node != EX_NONE) return node;
+    if (r.silent) {
+        b->n_errors++; /* the poisoned declaration has been reported */
+        if (b->first_error == BG_OK) b->first_error = BG_ERR_NAME;
+        return EX_NONE;
+    }
+    const char *why = r.rejected ? r.why : err.message[0] ? err.message : "bad expression";
+    if (!r.rejected && strcmp(why, "out of memory") == 0) {
+        b->nomem = 1;
+        return EX_NONE;
+    }
+    BgStatus code = strncmp(why, "unknown", 7) == 0 ? BG_ERR_NAME : BG_ERR_EXPR;
+    if (err.column > 0)
+        bg_build_error_at(g, code, loc, "%s: %s (column %d)", where, why, err.column);
+    else
+        bg_build_error_at(g, BG_ERR_EXPR, loc, "%s: %s", where, why);
+    return EX_NONE;
+}
+
+static void resolve_bonds(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    for (int i = 0; i < g->n_bonds; i++) {
+        BgBond *bond = &g->bonds[i];
+        const char *later[2] = {b->bond_ends[i].from, b->bond_ends[i].to};
+        int *ends[2] = {&bond->tail, &bond->head};
+        for (int k = 0; k < 2; k++) {
+            if (!later[k]) continue;
+            int index = bg_names_get(g->element_ids, later[k]);
+            if (index == BG_POISONED) {
+                b->structure_broken = 1;
+                index = -1;
+            } else if (index < 0) {
+                bg_build_error_at(g, BG_ERR_GRAPH, bond->loc, "bond '%s': unknown element '%s'",
+                                  bond->id, later[k]);
+                b->structure_broken = 1;
+            }
+            *ends[k] = index;
+        }
+        if (bond->tail >= 0 && bond->tail == bond->head) {
+            bg_build_error_at(g, BG_ERR_GRAPH, bond->loc,
+                              "bond '%s': connects element '%s' to itself", bond->id,
+                              g->elements[bond->tail].id);
+            b->structure_broken = 1;
+            bond->tail = bond->head = -1;
+        }
+        if (bond->tail < 0 || bond->head < 0) b->structure_broken = 1;
+    }
+}
+
+static void parse_all(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    char where[300];
+    for (int i = 0; i < g->n_params; i++) {
+        BgParam *param = &g->params[i];
+        if (!b->param_text[i] || param->value != EX_NONE) continue;
+        snprintf(where, sizeof where, "parameter '%s'", param->name);
+        param->value = bg_build_parse(g, b->param_text[i], BG_SCOPE_PARAMS, NULL, param->loc, where);
+    }
+    for (int i = 0; i < g->n_signals; i++) {
+        BgSignal *signal = &g->signals[i];
+        if (!b->signal_text[i] || signal->value != EX_NONE) continue;
+        snprintf(where, sizeof where, "%s '%s'", signal->is_output ? "output" : "signal",
+                 signal->name);
+        signal->value = bg_build_parse(g, b->signal_text[i], BG_SCOPE_ALL, NULL, signal->loc, where);
+    }
+    for (int e = 0; e < g->n_elements && !b->nomem; e++) {
+        BgElement *el = &g->elements[e];
+        char label[256] = "";
+        for (int i = 0; i < el->type->n_attrs && i < BG_MAX_ATTRS; i++) {
+            const BgAttrSpec *spec = &el->type->attrs[i];
+            /* an instance's attributes come parsed */
+            if (spec->kind != BG_ATTR_EXPR || !el->attr_text[i] || el->attr[i] != EX_NONE) continue;
+            if (!label[0]) bg_element_label(el, label, sizeof label);
+            snprintf(where, sizeof where, "%s: attribute '%s'", label, spec->name);
+            el->attr[i] = bg_build_parse(g, el->attr_text[i], spec->scope, el->type, el->loc, where);
+            if (el->attr[i] == EX_NONE) b->element_bad[e] = 1;
+        }
+    }
+    ExNode zero = ex_const(g->pool, 0);
+    if (zero == EX_NONE) b->nomem = 1;
+    for (int s = 0; s < g->n_states; s++) {
+        BgState *state = &g->states[s];
+        if (state->init != EX_NONE) continue; /* an instance's: copied */
+        if (state->kind == BG_STATE_STORAGE) {
+            const BgElement *el = &g->elements[state->element];
+            int slot = bg_type_attr_index(el->type, "init");
+            state->init = slot >= 0 && el->attr_text[slot] ? el->attr[slot] : zero;
+            continue;
+        }
+        const BgStateText *text = &b->state_text[s];
+        if (text->rate) {
+            snprintf(where, sizeof where, "integral '%s': attribute 'rate'", state->name);
+            state->rate = bg_build_parse(g, text->rate, BG_SCOPE_ALL, NULL, state->loc, where);
+        }
+        state->init = zero;
+        if (text->init) {
+            snprintf(where, sizeof where, "integral '%s': attribute 'init'", state->name);
+            state->init = bg_build_parse(g, text->init, BG_SCOPE_PARAMS, NULL, state->loc, where);
+        }
+    }
+}
+
+/* ---- Finishing: element ports -------------------------------------------------------------- */
+
+static void build_ports(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    int *count = bg_calloc((size_t)g->n_elements + 1, sizeof *count);
+    if (!count) {
+        b->nomem = 1;
+        return;
+    }
+    for (int i = 0; i < g->n_bonds; i++) {
+        count[g->bonds[i].tail]++;
+        count[g->bonds[i].head]++;
+    }
+    for (int e = 0; e < g->n_elements; e++) {
+        g->elements[e].n_ports = 0;
+        if (!count[e]) continue;
+        g->elements[e].ports = bg_arena_alloc(g->arena, (size_t)count[e] * sizeof(int));
+        if (!g->elements[e].ports) {
+            b->nomem = 1;
+            bg_free(count);
+            return;
+        }
+    }
+    bg_free(count);
+    for (int i = 0; i < g->n_bonds; i++) { /* file order */
+        BgElement *tail = &g->elements[g->bonds[i].tail], *head = &g->elements[g->bonds[i].head];
+        tail->ports[tail->n_ports++] = i;
+        head->ports[head->n_ports++] = i;
+    }
+    for (int e = 0; e < g->n_elements; e++) {
+        BgElement *el = &g->elements[e];
+        char label[256];
+        if (el->n_ports == 0) {
+            bg_build_error_at(g, BG_ERR_GRAPH, el->loc, "%s: has no bonds",
+                              bg_element_label(el, label, sizeof label));
+            continue;
+        }
+        if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
+            bg_build_error_at(g, BG_ERR_GRAPH, el->loc, "%s: needs exactly 1 bond, has %d",
+                              bg_element_label(el, label, sizeof label), el->n_ports);
+        } else if (el->type->ports == BG_PORTS_THROUGH) {
+            if (el->n_ports != 2) {
+                bg_build_error_at(g, BG_ERR_GRAPH, el->loc,
+                                  "%s: needs one bond in and one bond out, has %d bond%s",
+                                  bg_element_label(el, label, sizeof label), el->n_ports,
+                                  el->n_ports == 1 ? "" : "s");
+                continue;
+            }
+            const BgBond *first = &g->bonds[el->ports[0]], *second = &g->bonds[el->ports[1]];
+            int first_in = first->head == e, second_in = second->head == e;
+            if (first_in == second_in) {
+                bg_build_error_at(
+                    g, BG_ERR_GRAPH, el->loc,
+                    "%s: needs one bond in and one bond out; bonds %s and %s both point %s",
+                    bg_element_label(el, label, sizeof label), first->id, second->id,
+                    first_in ? "into it" : "out of it");
+            } else if (!first_in) { /* port 0 is the bond pointing in */
+                int swap = el->ports[0];
+                el->ports[0] = el->ports[1];
+                el->ports[1] = swap;
+            }
+        }
+    }
+}
+
+/* A power port names a one-port stand-in (what the port does when nothing is connected); a
+ * signal output's value must be a valid expression of the graph. The checked ports are kept
+ * in the graph for composition. */
+static void check_ports(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    g->ports = b->n_ports ? bg_arena_alloc(g->arena, (size_t)b->n_ports * sizeof *g->ports) : NULL;
+    if (b->n_ports && !g->ports) {
+        b->nomem = 1;
+        return;
+    }
+    for (int i = 0; i < b->n_ports; i++)
+        for (int k = 0; k < i; k++)
+            if (b->ports[i].kind == BG_PORT_POWER && b->ports[k].kind == BG_PORT_POWER &&
+                strcmp(b->ports[i].text, b->ports[k].text) == 0)
+                bg_build_error_at(
+                    g, BG_ERR_GRAPH, b->ports[i].loc,
+                    "port '%s': element '%s' is already the stand-in of port '%s' (line %d)",
+                    b->ports[i].name, b->ports[i].text, b->ports[k].name, b->ports[k].loc.line);
+    for (int i = 0; i < b->n_ports; i++) {
+        const BgPortDecl *decl = &b->ports[i];
+        BgPort *port = &g->ports[g->n_ports];
+        *port = (BgPort){decl->name, (BgPortKindInternal)decl->kind, -1, -1, -1, 0, EX_NONE,
+                         decl->signal, decl->loc};
+        char where[300];
+        snprintf(where, sizeof where, "port '%s'", decl->name);
+        if (decl->kind == BG_PORT_SIGNAL_IN) {
+            g->n_ports++;
+            continue;
+        }
+        if (decl->kind == BG_PORT_SIGNAL_OUT) {
+            port->value = bg_build_parse(g, decl->text, BG_SCOPE_ALL, NULL, decl->loc, where);
+            if (port->value != EX_NONE) g->n_ports++;
+            continue;
+        }
+        int element = bg_names_get(g->element_ids, decl->text);
+        if (element == BG_POISONED) continue;
+        if (element < 0) {
+            bg_build_error_at(g, BG_ERR_GRAPH, decl->loc, "%s: unknown element '%s'", where,
+                              decl->text);
+            continue;
+        }
+        const BgElement *el = &g->elements[element];
+        if (el->type->ports != BG_PORTS_ONE) {
+            char label[160];
+            bg_build_error_at(
+                g, BG_ERR_GRAPH, decl->loc,
+                "%s: its stand-in %s must be a one-port element (Se, Sf, MSe, MSf, I, C, R)",
+                where, bg_element_label(el, label, sizeof label));
+            continue;
+        }
+        port->element = element;
+        if (el->n_ports == 1) {
+            const BgBond *bond = &g->bonds[el->ports[0]];
+            port->bond = el->ports[0];
+            port->power_in = bond->tail == element;
+            port->inner = port->power_in ? bond->head : bond->tail;
+        }
+        g->n_ports++;
+    }
+}
+
+/* ---- Finishing: dependency order ----------------------------------------------------------- */
+
+typedef struct {
+    BgGraph *graph;
+    BgVarKind kind; /* the variables that count as dependencies */
+    int *edges;
+    int n_edges, cap_edges;
+} Deps;
+
+static void collect_dep(void *user, int var)
+{
+    Deps *deps = user;
+    const BgGraph *g = deps->graph;
+    if (var < 0 || var >= g->n_vars || g->vars[var].kind != deps->kind) return;
+    if (grow(deps->graph, &deps->edges, &deps->cap_edges, deps->n_edges + 1, sizeof(int)) < 0)
+        return;
+    deps->edges[deps->n_edges++] = g->vars[var].index;
+}
+
+/* The name, the word for messages and the place of item i of what is being ordered. */
+typedef struct {
+    ExNode value;
+    const char *name, *word;
+    BgLoc loc;
+} DepItem;
+
+static DepItem dep_item(const BgGraph *g, BgVarKind kind, int i)
+{
+    if (kind == BG_VAR_PARAM)
+        return (DepItem){g->params[i].value, g->params[i].name, "parameter", g->params[i].loc};
+    const BgSignal *s = &g->signals[i];
+    return (DepItem){s->value, s->name, s->is_output ? "output" : "signal", s->loc};
+}
+
+/* Orders the n parameters or signals so that each comes after those it uses: an iterative
+ * depth-first search in file order, which keeps the file order wherever it is already a valid
+ * one. Reports every cycle it meets once. Returns the order (caller frees) or NULL. */
+static int *dependency_order(BgGraph *g, BgVarKind kind, int n)
+{
+    BgBuild *b = g->build;
+    Deps deps = {g, kind, NULL, 0, 0};
+    int *offset = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *order = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *next = bg_malloc(((size_t)n + 1) * sizeof(int));  /* per node: next edge to follow */
+    int *depth = bg_malloc(((size_t)n + 1) * sizeof(int)); /* per node: position on the stack */
+    /* per node: 0 new, 1 on the stack, 2 done; plus 4 once it is in a reported cycle */
+    unsigned char *color = bg_calloc((size_t)n + 1, 1);
+    if (!offset || !order || !stack || !next || !depth || !color) b->nomem = 1;
+    for (int i = 0; i < n && !b->nomem; i++) {
+        offset[i] = deps.n_edges;
+        ExNode value = dep_item(g, kind, i).value;
+        if (value != EX_NONE && ex_visit_vars(g->pool, value, collect_dep, &deps) < 0)
+            b->nomem = 1;
+    }
+    if (b->nomem) goto fail;
+    offset[n] = deps.n_edges;
+
+    int n_order = 0;
+    for (int start = 0; start < n; start++) {
+        if (color[start] & 3) continue;
+        int top = 0;
+        stack[top++] = start;
+        color[start] = (unsigned char)((color[start] & 4) | 1);
+        next[start] = offset[start];
+        depth[start] = 0;
+        while (top > 0) {
+            int node = stack[top - 1];
+            if (next[node] < offset[node + 1]) {
+                int dep = deps.edges[next[node]++];
+                if ((color[dep] & 3) == 0) {
+                    color[dep] = (unsigned char)((color[dep] & 4) | 1);
+                    next[dep] = offset[dep];
+                    depth[dep] = top;
+                    stack[top++] = dep;
+                } else if ((color[dep] & 3) == 1 && !(color[dep] & 4)) {
+                    /* a cycle: stack[depth[dep]] .. stack[top-1], then back to dep */
+                    BgBuf path = {0};
+                    int from = depth[dep], length = top - from;
+                    for (int k = from; k < top; k++) color[stack[k]] |= 4;
+                    for (int k = from; k < top; k++) {
+                        if (length > MAX_CYCLE_NAMES && k - from == MAX_CYCLE_NAMES - 2) {
+                            bg_buf_append(&path, "... -> ");
+                            k = top - 2;
+                            continue;
+                        }
+                        bg_buf_printf(&path, "%s -> ", dep_item(g, kind, stack[k]).name);
+                    }
+                    DepItem item = dep_item(g, kind, dep);
+                    bg_buf_append(&path, item.name);
+                    char *text = bg_buf_take(&path);
+                    if (!text) b->nomem = 1;
+                    bg_build_error_at(g, BG_ERR_EXPR, item.loc,
+                                      "%s '%s': defined in terms of itself (%s)", item.word,
+                                      item.name, text ? text : "");
+                    bg_free(text);
+                }
+            } else {
+                color[node] = (unsigned char)((color[node] & 4) | 2);
+                order[n_order++] = node;
+                top--;
+            }
+        }
+    }
+    bg_free(deps.edges);
+    bg_free(offset);
+    bg_free(stack);
+    bg_free(next);
+    bg_free(depth);
+    bg_free(color);
+    return order;
+fail:
+    bg_free(deps.edges);
+    bg_free(offset);
+    bg_free(order);
+    bg_free(stack);
+    bg_free(next);
+    bg_free(depth);
+    bg_free(color);
+    return NULL;
+}
+
+static void order_params(BgGraph *g)
+{
+    g->param_order = dependency_order(g, BG_VAR_PARAM, g->n_params);
+}
+
+static void order_signals(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    int n = g->n_signals;
+    int *order = dependency_order(g, BG_VAR_SIGNAL, n);
+    BgSignal *sorted = order ? bg_malloc(((size_t)n + 1) * sizeof *sorted) : NULL;
+    int *moved_to = order ? bg_malloc(((size_t)n + 1) * sizeof *moved_to) : NULL;
+    if (!order || !sorted || !moved_to) {
+        b->nomem = 1;
+    } else {
+        for (int k = 0; k < n; k++) {
+            sorted[k] = g->signals[order[k]];
+            moved_to[order[k]] = k;
+            g->vars[sorted[k].var].index = k;
+        }
+        for (int i = 0; i < g->n_ports; i++)
+            if (g->ports[i].kind == BG_PORT_KIND_SIGNAL_IN && g->ports[i].signal >= 0)
+                g->ports[i].signal = moved_to[g->ports[i].signal];
+        bg_free(g->signals);
+        g->signals = sorted;
+        b->cap_signals = n + 1;
+        sorted = NULL;
+    }
+    bg_free(order);
+    bg_free(sorted);
+    bg_free(moved_to);
+}
+
+static void run_checks(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    for (int e = 0; e < g->n_elements; e++) {
+        const BgElement *el = &g->elements[e];
+        if (!el->type->check || b->element_bad[e]) continue;
+        if (el->type->check(g, el, b->diags) != 0) {
+            b->n_errors++;
+            if (b->first_error == BG_OK) b->first_error = BG_ERR_SCHEMA;
+        }
+    }
+}
+
+/* ---- Finishing ----------------------------------------------------------------------------- */
+
+BgStatus bg_graph_finish(BgGraph *g)
+{
+    if (!g) return BG_ERR_USAGE;
+    if (g->finished) return g->finished > 0 ? BG_OK : g->causality_status;
+    BgBuild *b = g->build;
+    /* Instances first: the graph's own expressions may use their names, and their bonds count
+     * for the ports. */
+    if (!b->nomem) bg_compose_finish(g);
+    if (!b->nomem) resolve_bonds(g);
+    if (!b->nomem) parse_all(g);
+    if (!b->nomem && !b->structure_broken) build_ports(g);
+    if (!b->nomem && !b->structure_broken) check_ports(g);
+    if (!b->nomem) order_params(g);
+    if (!b->nomem) order_signals(g);
+    if (!b->nomem && !b->structure_broken) run_checks(g);
+    if (b->nomem) bg_build_error_at(g, BG_ERR_NOMEM, (BgLoc){g->file, 0}, "out of memory");
+    BgStatus status = b->n_errors == 0 ? BG_OK : b->first_error != BG_OK ? b->first_error : BG_ERR_GRAPH;
+    if (status == BG_OK && b->structure_broken) status = BG_ERR_GRAPH;
+    bg_build_free(b);
+    g->build = NULL;
+    g->finished = status == BG_OK ? 1 : -1;
+    if (status != BG_OK) g->causality_status = status; /* remembered for a second call */
+    return status;
+}

@@ -1,0 +1,121 @@
+/* The graph builder's private structures: shared by build.c (the API of bond.h), compose.c
+ * (instances and connections) and load.c (the XML reader, which calls the API). */
+#ifndef BG_BUILD_H
+#define BG_BUILD_H
+
+#include "internal.h"
+
+#define BG_POISONED (-2) /* value in a name map: declared by a rejected object */
+
+/* The fixed objects of the file format and their attributes (the elements have theirs in
+ * the registry). attrs[0] identifies the object in messages. */
+typedef enum {
+    BG_OBJ_PARAMETER,
+    BG_OBJ_SIGNAL,
+    BG_OBJ_OUTPUT,
+    BG_OBJ_INTEGRAL,
+    BG_OBJ_BOND,
+    BG_OBJ_PORT,
+    BG_OBJ_INSTANCE,
+    BG_OBJ_SET, /* only inside <instance> */
+    BG_OBJ_CONNECT,
+    BG_OBJ_COUNT
+} BgObjectKind;
+
+typedef struct {
+    const char *tag;
+    const char *attrs[4];
+    unsigned required;    /* bit k: attrs[k] is required */
+    unsigned identifiers; /* bit k: attrs[k] must be an identifier */
+    const char *help;
+} BgObjectSpec;
+
+extern const BgObjectSpec bg_object_specs[BG_OBJ_COUNT];
+/* "Se, Sf, ..., parameter, ...": the tags <bondgraph> may hold, for messages. */
+void bg_known_tags(char *out, size_t size);
+
+typedef struct {
+    const char *rate, *init;
+} BgStateText;
+
+typedef struct {
+    const char *from, *to; /* ends still to resolve (NULL when resolved at once) */
+} BgBondEnds;
+
+typedef struct {
+    const char *name;
+    BgPortKind kind;
+    const char *text; /* element, value or default */
+    BgLoc loc;
+    int signal;       /* signal input: its signal */
+} BgPortDecl;
+
+typedef struct BgInstance BgInstance; /* compose.c */
+typedef struct BgOverride BgOverride;
+typedef struct BgConnection BgConnection;
+
+struct BgBuild {
+    BgDiags *diags;
+    BgArena *arena; /* texts needed only until finish */
+    BgLoc place;    /* of the objects being added */
+    int scoped;     /* names may be scoped (board.alpha1): objects copied from instances */
+    int n_errors;
+    BgStatus first_error, last_code;
+    int nomem;
+    /* Set when a bond end or an element is missing: port counts and the types' checks would
+     * only repeat the problem in other words. */
+    int structure_broken;
+
+    int cap_elements, cap_bonds, cap_params, cap_signals, cap_states, cap_vars;
+    const char **param_text;  /* per parameter */
+    const char **signal_text; /* per signal */
+    BgStateText *state_text;  /* per state (integrals) */
+    BgBondEnds *bond_ends;    /* per bond */
+    int cap_param_text, cap_signal_text, cap_state_text, cap_bond_ends;
+    unsigned char *element_bad; /* per element: an attribute failed; skip its check */
+    int cap_element_bad;
+
+    BgPortDecl *ports;
+    int n_ports, cap_ports;
+    BgNameMap *port_names;
+
+    char **file_names; /* graph->files' keys by index */
+    int n_file_names, cap_file_names;
+
+    /* composition (compose.c) */
+    BgInstance *instances;
+    int n_instances, cap_instances;
+    BgNameMap *instance_names;
+    BgOverride *overrides;
+    int n_overrides, cap_overrides;
+    BgConnection *connections;
+    int n_connections, cap_connections;
+};
+
+/* build.c */
+void bg_build_error_at(BgGraph *g, BgStatus code, BgLoc loc, const char *fmt, ...) BG_PRINTF(4, 5);
+int bg_build_add_var(BgGraph *g, BgVarKind kind, int index);
+char *bg_build_keep(BgGraph *g, const char *text); /* a copy in the graph's arena */
+const char *bg_build_file(BgGraph *g, const char *file);
+int bg_build_add_state(BgGraph *g, const char *name, BgStateKind kind, int element, BgLoc loc);
+int bg_build_add_signal(BgGraph *g, const char *name, const char *value_text, BgLoc loc,
+                        int is_output);
+int bg_build_add_param(BgGraph *g, const char *name, const char *value_text, const char *unit,
+                       BgLoc loc);
+int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, BgLoc loc);
+int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc);
+ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElementType *type,
+                      BgLoc loc, const char *where);
+void bg_build_free(BgBuild *build);
+/* An object that could not be declared: its id and name must not be reported as unknown. */
+void bg_build_poison(BgGraph *g, const char *id, const char *name);
+
+/* compose.c */
+void bg_compose_finish(BgGraph *g); /* materialises the instances; errors into the build */
+void bg_compose_free(BgBuild *build);
+/* bg_graph_add_instance, with part NULL for a part that failed to load (reported already)
+ * and source naming the part in messages. */
+BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *part,
+                                 const char *source);
+
+#endif
