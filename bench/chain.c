@@ -44,19 +44,19 @@
 #if __has_include("../libbond/nvector.h")
 #include "../libbond/nvector.h"
 #define BENCH_NVECTOR_NEW(length, context) bg_nvector_new((length), (context))
-#define BENCH_NVECTOR_NAME "libbond"
+#define BENCH_NVECTOR_NAME                 "libbond"
 #endif
 #endif
 #ifndef BENCH_NVECTOR_NEW
 #define BENCH_NVECTOR_NEW(length, context) N_VNew_Serial((length), (context))
-#define BENCH_NVECTOR_NAME "sundials-serial"
+#define BENCH_NVECTOR_NAME                 "sundials-serial"
 #endif
 
 /* chain.md's parameters, horizon and tolerances; bond's step limit (solve.c). */
 static const double L = 1.0, R = 0.5, C = 1.0, RL = 1.0, E = 1.0;
-#define T_END 10.0
-#define RTOL 1e-6
-#define ATOL 1e-8
+#define T_END     10.0
+#define RTOL      1e-6
+#define ATOL      1e-8
 #define MAX_STEPS 100000L
 
 typedef struct {
@@ -87,8 +87,8 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     for (sunindextype k = 0; k < n; k++) {
         const double p = state[2 * k], q = state[2 * k + 1];
         out[2 * k] = rate[2 * k] - (e_prev - R * p / L - q / C);
-        out[2 * k + 1] = rate[2 * k + 1] -
-                         (k + 1 < n ? p / L - state[2 * k + 2] / L : p / L - q / (C * RL));
+        out[2 * k + 1] =
+            rate[2 * k + 1] - (k + 1 < n ? p / L - state[2 * k + 2] / L : p / L - q / (C * RL));
         e_prev = q / C;
     }
     return 0;
@@ -98,8 +98,7 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
  *   column p_k: q_{k-1} (k > 1): 1/L;  p_k: cj + R/L;  q_k: -1/L
  *   column q_k: p_k: 1/C;  q_k: cj (+ 1/(C RL) for k = N);  p_{k+1} (k < N): -1/C */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
-                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
-                       N_Vector tmp3)
+                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2, N_Vector tmp3)
 {
     (void)t, (void)y, (void)yp, (void)res, (void)tmp1, (void)tmp2, (void)tmp3;
     const Chain *chain = user;

@@ -6,11 +6,11 @@
  *                      [--snake-reps R] [--columns] [--fig4 FILE]
  *
  * DIR holds the programs (chain, snakeboard) and the generated chain_N.xml; outputs go there
- * too. For each N the runs are interleaved (bond, hand, bond, hand, ...) so that a machine that
- * slows down part way slows both alike, and each figure is the median of R runs (default 3;
- * for the snakeboard, whose runs take some 50 ms and are easily disturbed, of 9).
- * A run is fork + exec + wait4: its wall time, and its max RSS from the kernel's rusage (no
- * /usr/bin/time needed).
+ * too. For each N the runs are interleaved (bond, hand, hand, bond, bond, ...) so that a machine
+ * that slows down part way slows both alike and neither always runs first, and each figure is the
+ * median of R runs (default 3; for the snakeboard, whose runs take some 50 ms and are easily
+ * disturbed, of 9). A run is fork + exec + wait4: its wall time, and its max RSS from the kernel's
+ * rusage (no /usr/bin/time needed).
  *
  * Checks: the chain.md checksums of the state at t = 10 from bond's CSV and from the hand
  * program, against chain.md's exact values; the snakeboard's CSV header and final row, bond's
@@ -33,8 +33,8 @@
 #include <unistd.h>
 
 #define MAX_SIZES 8
-#define MAX_REPS 15
-#define MAX_ARGS 32
+#define MAX_REPS  15
+#define MAX_ARGS  32
 
 /* The relative deviation from chain.md's exact checksums beyond which the answer is wrong.
  * chain.md expects 1e-7 .. 1e-5 at rtol 1e-6 / atol 1e-8 (IDA's global error is a modest
@@ -66,26 +66,32 @@ static const char *const stage_names[N_STAGES] = {"load",     "causality", "equa
                                                   "simulate", "output",    "free",      "total"};
 
 enum { SUM_P, SUM_Q, ENERGY, WSUM, P_1, Q_N, N_CHECKSUMS };
-static const char *const checksum_names[N_CHECKSUMS] = {"sum_p", "sum_q", "H", "wsum", "p_1",
-                                                        "q_N"};
+static const char *const checksum_names[N_CHECKSUMS] = {"sum_p", "sum_q", "H",
+                                                        "wsum",  "p_1",   "q_N"};
 
 /* chain.md's table: exact values (matrix exponential) at t = 10. */
 static const struct {
     long n;
     double value[N_CHECKSUMS];
 } reference[] = {
-    {10, {1.71490181335087, 5.36534324419633, 1.88874917674854, 26.3145545084792,
-          0.134807178174023, 0.124849512478785}},
-    {100, {1.73272956013434, 45.8848511056788, 11.1728022763383, 188.662248253897,
-           0.127770468642847, 0.0989934599255872}},
-    {1000, {1.73272956013439, 450.884851105679, 102.501026318969, 1809.56377968346,
-            0.127770468642847, 0.0989934599255874}},
-    {10000, {1.73272956013405, 4500.88485110568, 1015.78326674528, 18008.6695294475,
-             0.127770468642847, 0.0989934599255873}},
-    {100000, {1.73272956013407, 45000.8848511057, 10148.6056710084, 180009.024212223,
-              0.127770468642848, 0.0989934599255872}},
-    {1000000, {1.73272956013594, 450000.884851106, 101476.829713640, 1800009.03542952,
-               0.127770468642847, 0.0989934599255873}},
+    {10,
+     {1.71490181335087, 5.36534324419633, 1.88874917674854, 26.3145545084792, 0.134807178174023,
+      0.124849512478785}},
+    {100,
+     {1.73272956013434, 45.8848511056788, 11.1728022763383, 188.662248253897, 0.127770468642847,
+      0.0989934599255872}},
+    {1000,
+     {1.73272956013439, 450.884851105679, 102.501026318969, 1809.56377968346, 0.127770468642847,
+      0.0989934599255874}},
+    {10000,
+     {1.73272956013405, 4500.88485110568, 1015.78326674528, 18008.6695294475, 0.127770468642847,
+      0.0989934599255873}},
+    {100000,
+     {1.73272956013407, 45000.8848511057, 10148.6056710084, 180009.024212223, 0.127770468642848,
+      0.0989934599255872}},
+    {1000000,
+     {1.73272956013594, 450000.884851106, 101476.829713640, 1800009.03542952, 0.127770468642847,
+      0.0989934599255873}},
 };
 
 typedef struct {
@@ -212,8 +218,10 @@ static double find_seconds(const char *text, const char *name)
         double value = strtod(p, &end);
         if (end == p) continue;
         while (*end == ' ') end++;
-        if (end[0] == 'm' && end[1] == 's') value /= 1000;
-        else if (strncmp(end, "us", 2) == 0 || strncmp(end, "\xc2\xb5s", 3) == 0) value /= 1e6;
+        if (end[0] == 'm' && end[1] == 's')
+            value /= 1000;
+        else if (strncmp(end, "us", 2) == 0 || strncmp(end, "\xc2\xb5s", 3) == 0)
+            value /= 1e6;
         return value;
     }
     return NAN;
@@ -390,7 +398,8 @@ static double median_cpu(const RunResult *runs, int count)
 static double median_mib(const RunResult *runs, int count)
 {
     double values[MAX_REPS];
-    for (int i = 0; i < count; i++) values[i] = runs[i].ok ? (double)runs[i].max_rss_kib / 1024 : NAN;
+    for (int i = 0; i < count; i++)
+        values[i] = runs[i].ok ? (double)runs[i].max_rss_kib / 1024 : NAN;
     return median(values, count);
 }
 
@@ -432,11 +441,18 @@ static void run_chain(const Options *options, long n, ChainResult *result)
 
     memset(result, 0, sizeof *result);
     for (int rep = 0; rep < options->reps; rep++) {
-        printf("    N = %ld, run %d of %d: bond ...", n, rep + 1, options->reps);
-        result->bond[rep] = run_command(bond_argv, NULL, bond_err);
-        printf(" %.3f s, hand ...", result->bond[rep].seconds);
-        result->hand[rep] = run_command(hand_argv, hand_out, NULL);
-        printf(" %.3f s\n", result->hand[rep].seconds);
+        /* bond first in even runs, the hand program first in odd ones */
+        printf("    N = %ld, run %d of %d:", n, rep + 1, options->reps);
+        for (int turn = 0; turn < 2; turn++) {
+            if ((turn + rep) % 2 == 0) {
+                result->bond[rep] = run_command(bond_argv, NULL, bond_err);
+                printf(" bond %.3f s", result->bond[rep].seconds);
+            } else {
+                result->hand[rep] = run_command(hand_argv, hand_out, NULL);
+                printf(" hand %.3f s", result->hand[rep].seconds);
+            }
+        }
+        printf("\n");
         if (!result->bond[rep].ok) {
             printf("    bond failed; its stderr (%s):\n", bond_err);
             print_file(bond_err, "      ");
@@ -449,7 +465,8 @@ static void run_chain(const Options *options, long n, ChainResult *result)
             result->stage[s][rep] = NAN;
             if (err && options->timings) {
                 result->stage[s][rep] = find_seconds(err, key);
-                if (isnan(result->stage[s][rep])) result->stage[s][rep] = find_seconds(err, stage_names[s]);
+                if (isnan(result->stage[s][rep]))
+                    result->stage[s][rep] = find_seconds(err, stage_names[s]);
             }
         }
         free(err);
@@ -469,8 +486,8 @@ static void run_chain(const Options *options, long n, ChainResult *result)
         if (!result->hand[rep].ok) failures++;
     }
     /* the checksums of the last runs (every run computes the same) */
-    result->have_bond_sums = result->bond[options->reps - 1].ok &&
-                             checksums_from_csv(csv, n, result->bond_sum) == 0;
+    result->have_bond_sums =
+        result->bond[options->reps - 1].ok && checksums_from_csv(csv, n, result->bond_sum) == 0;
     result->have_hand_sums = result->hand[options->reps - 1].ok &&
                              checksums_from_output(hand_out, result->hand_sum) == 0;
 }
@@ -546,19 +563,33 @@ static void run_snakeboard(const Options *options)
     snprintf(bond_csv, sizeof bond_csv, "%s/fig4_bond.csv", options->dir);
     snprintf(hand_csv, sizeof hand_csv, "%s/fig4_hand.csv", options->dir);
     snprintf(hand_path, sizeof hand_path, "%s/snakeboard", options->dir);
-    char *bond_argv[] = {(char *)options->bond, "simulate", (char *)options->fig4, "-t", "30",
-                         "--rtol", "1e-10", "--dt", "0.01", "-o", bond_csv, NULL};
+    char *bond_argv[] = {(char *)options->bond,
+                         "simulate",
+                         (char *)options->fig4,
+                         "-t",
+                         "30",
+                         "--rtol",
+                         "1e-10",
+                         "--dt",
+                         "0.01",
+                         "-o",
+                         bond_csv,
+                         NULL};
     char *hand_argv[] = {hand_path, "-o", hand_csv, NULL};
     RunResult bond[MAX_REPS], hand[MAX_REPS];
     for (int rep = 0; rep < options->snake_reps; rep++) {
+        if (rep % 2) hand[rep] = run_command(hand_argv, NULL, NULL);
         bond[rep] = run_command(bond_argv, NULL, NULL);
-        hand[rep] = run_command(hand_argv, NULL, NULL);
+        if (rep % 2 == 0) hand[rep] = run_command(hand_argv, NULL, NULL);
         if (!bond[rep].ok || !hand[rep].ok) failures++;
     }
-    double bond_s = median_seconds(bond, options->snake_reps), hand_s = median_seconds(hand, options->snake_reps);
-    double bond_mib = median_mib(bond, options->snake_reps), hand_mib = median_mib(hand, options->snake_reps);
+    double bond_s = median_seconds(bond, options->snake_reps),
+           hand_s = median_seconds(hand, options->snake_reps);
+    double bond_mib = median_mib(bond, options->snake_reps),
+           hand_mib = median_mib(hand, options->snake_reps);
     printf("\nSnakeboard (%s -t 30 --rtol 1e-10 --dt 0.01 -o FILE, 3001 rows), median of %d "
-           "interleaved runs\n", options->fig4, options->snake_reps);
+           "interleaved runs\n",
+           options->fig4, options->snake_reps);
     printf("  %-10s %10s %10s %8s   %-16s %9s %9s\n", "", "bond s", "hand s", "ratio", "target",
            "bond MiB", "hand MiB");
     double ratio = bond_s / hand_s;
@@ -578,7 +609,8 @@ static void run_snakeboard(const Options *options)
      * not a wrong answer. */
     char *names_bond[64], *names_hand[64], bond_columns[4096];
     snprintf(bond_columns, sizeof bond_columns, "%s", header_bond);
-    int cb = split_names(header_bond, names_bond, 64), ch = split_names(header_hand, names_hand, 64);
+    int cb = split_names(header_bond, names_bond, 64),
+        ch = split_names(header_hand, names_hand, 64);
     double worst = 0;
     int missing = 0, same_order = cb == ch;
     const char *worst_name = "";
@@ -597,8 +629,8 @@ static void run_snakeboard(const Options *options)
     }
     int ok = !missing && cb == ch && worst <= SNAKE_TOLERANCE;
     printf("  final row (t = %g): max deviation %.1e relative to max(1, |value|) (%s; "
-           "tolerance %.0e): %s\n", row_hand[0], worst, worst_name, SNAKE_TOLERANCE,
-           ok ? "ok" : "WRONG");
+           "tolerance %.0e): %s\n",
+           row_hand[0], worst, worst_name, SNAKE_TOLERANCE, ok ? "ok" : "WRONG");
     printf("  the same columns (%d) in the same order: %s; files byte-identical: %s\n", ch,
            same_order ? "yes" : "NO", files_identical(bond_csv, hand_csv) ? "yes" : "no");
     if (!same_order) printf("    bond's columns: %s\n", bond_columns);
@@ -624,8 +656,10 @@ static int parse_sizes(const char *text, Options *options)
 static int usage(const char *program)
 {
     fprintf(stderr,
-            "usage: %s --bond BOND --bench-dir DIR --sizes N,N,... [--reps R] [--snake-reps R] [--timings] "
-            "[--columns] [--fig4 FILE]\n", program);
+            "usage: %s --bond BOND --bench-dir DIR --sizes N,N,... [--reps R] [--snake-reps R] "
+            "[--timings] "
+            "[--columns] [--fig4 FILE]\n",
+            program);
     return 2;
 }
 
@@ -635,9 +669,12 @@ int main(int argc, char **argv)
     for (int i = 1; i < argc; i++) {
         const char *arg = argv[i];
         const char *value = i + 1 < argc ? argv[i + 1] : NULL;
-        if (strcmp(arg, "--bond") == 0 && value) options.bond = argv[++i];
-        else if (strcmp(arg, "--bench-dir") == 0 && value) options.dir = argv[++i];
-        else if (strcmp(arg, "--fig4") == 0 && value) options.fig4 = argv[++i];
+        if (strcmp(arg, "--bond") == 0 && value)
+            options.bond = argv[++i];
+        else if (strcmp(arg, "--bench-dir") == 0 && value)
+            options.dir = argv[++i];
+        else if (strcmp(arg, "--fig4") == 0 && value)
+            options.fig4 = argv[++i];
         else if (strcmp(arg, "--sizes") == 0 && value) {
             if (parse_sizes(argv[++i], &options) < 0) return usage(argv[0]);
         } else if (strcmp(arg, "--reps") == 0 && value) {
@@ -646,9 +683,12 @@ int main(int argc, char **argv)
         } else if (strcmp(arg, "--snake-reps") == 0 && value) {
             options.snake_reps = atoi(argv[++i]);
             if (options.snake_reps < 1 || options.snake_reps > MAX_REPS) return usage(argv[0]);
-        } else if (strcmp(arg, "--timings") == 0) options.timings = 1;
-        else if (strcmp(arg, "--columns") == 0) options.columns = 1;
-        else return usage(argv[0]);
+        } else if (strcmp(arg, "--timings") == 0)
+            options.timings = 1;
+        else if (strcmp(arg, "--columns") == 0)
+            options.columns = 1;
+        else
+            return usage(argv[0]);
     }
     if (!options.bond || !options.dir || options.n_sizes == 0) return usage(argv[0]);
     setvbuf(stdout, NULL, _IOLBF, 0);
@@ -661,10 +701,10 @@ int main(int argc, char **argv)
     for (int i = 0; i < options.n_sizes; i++) run_chain(&options, options.sizes[i], &results[i]);
 
     printf("\nEnd to end, median of %d interleaved runs (whole process: fork, exec, wait4; "
-           "cpu = user + system)\n", options.reps);
+           "cpu = user + system)\n",
+           options.reps);
     printf("  %8s %9s %9s %7s  %-16s %9s %9s %9s %7s  %-14s %11s\n", "N", "bond s", "hand s",
-           "ratio", "target", "cpu ratio", "bond MiB", "hand MiB", "ratio", "target",
-           "steps b/h");
+           "ratio", "target", "cpu ratio", "bond MiB", "hand MiB", "ratio", "target", "steps b/h");
     for (int i = 0; i < options.n_sizes; i++) {
         const ChainResult *r = &results[i];
         const long n = options.sizes[i];
@@ -674,14 +714,14 @@ int main(int argc, char **argv)
             snprintf(time_target, sizeof time_target, "<= 1.1x %s", verdict(ratio <= 1.1));
             snprintf(mem_target, sizeof mem_target, "<= 2x %s", verdict(mem_ratio <= 2));
         }
-        printf("  %8ld %9.3f %9.3f %6.2fx  %-16s %8.2fx %9.1f %9.1f %6.2fx  %-14s %5ld/%-5ld\n",
-               n, r->bond_seconds, r->hand_seconds, ratio, time_target,
-               r->bond_cpu / r->hand_cpu, r->bond_mib, r->hand_mib, mem_ratio, mem_target,
-               r->bond_steps, r->hand_steps);
+        printf("  %8ld %9.3f %9.3f %6.2fx  %-16s %8.2fx %9.1f %9.1f %6.2fx  %-14s %5ld/%-5ld\n", n,
+               r->bond_seconds, r->hand_seconds, ratio, time_target, r->bond_cpu / r->hand_cpu,
+               r->bond_mib, r->hand_mib, mem_ratio, mem_target, r->bond_steps, r->hand_steps);
         if (n >= 1000000)
             printf("  %8s bond end to end %.1f s (target < 30 s: %s), max RSS %.0f MiB (target "
-                   "< 1024 MiB: %s)\n", "", r->bond_seconds, verdict(r->bond_seconds < 30),
-                   r->bond_mib, verdict(r->bond_mib < 1024));
+                   "< 1024 MiB: %s)\n",
+                   "", r->bond_seconds, verdict(r->bond_seconds < 30), r->bond_mib,
+                   verdict(r->bond_mib < 1024));
     }
 
     if (!options.timings) {
@@ -689,24 +729,27 @@ int main(int argc, char **argv)
         goto checksums;
     }
     /* the front end (load .. compile), then the rest */
-    static const int order[] = {STAGE_LOAD, STAGE_CAUSALITY, STAGE_EQUATIONS, STAGE_COMPILE, -1,
-                                STAGE_SIMULATE, STAGE_OUTPUT, STAGE_FREE, STAGE_TOTAL};
+    static const int order[] = {STAGE_LOAD,     STAGE_CAUSALITY, STAGE_EQUATIONS, STAGE_COMPILE, -1,
+                                STAGE_SIMULATE, STAGE_OUTPUT,    STAGE_FREE,      STAGE_TOTAL};
     const int n_order = (int)(sizeof order / sizeof order[0]);
     printf("\nbond's stages (wall s, median of %d, from --timings; front = load + causality + "
-           "equations + compile)\n", options.reps);
+           "equations + compile)\n",
+           options.reps);
     printf("  %8s", "N");
-    for (int j = 0; j < n_order; j++) printf(" %9s", order[j] < 0 ? "front" : stage_names[order[j]]);
+    for (int j = 0; j < n_order; j++)
+        printf(" %9s", order[j] < 0 ? "front" : stage_names[order[j]]);
     printf("\n");
     for (int i = 0; i < options.n_sizes; i++) {
         const ChainResult *r = &results[i];
         printf("  %8ld", options.sizes[i]);
         for (int j = 0; j < n_order; j++) {
             double value = order[j] < 0 ? front_end(r) : r->stage_seconds[order[j]];
-            if (isnan(value)) printf(" %9s", "n/a");
-            else printf(" %9.4f", value);
+            if (isnan(value))
+                printf(" %9s", "n/a");
+            else
+                printf(" %9.4f", value);
         }
-        if (options.sizes[i] >= 1000000)
-            printf("   front < 3 s: %s", verdict(front_end(r) < 3));
+        if (options.sizes[i] >= 1000000) printf("   front < 3 s: %s", verdict(front_end(r) < 3));
         printf("\n");
         if (i == 0 || options.sizes[i] != 10 * options.sizes[i - 1]) continue;
         /* growth per x10 of N: the target is <= 11x for each front-end stage from 1e4 on */
@@ -714,10 +757,13 @@ int main(int argc, char **argv)
         int all_met = 1;
         printf("  %8s", "x10:");
         for (int j = 0; j < n_order; j++) {
-            double growth = order[j] < 0 ? front_end(r) / front_end(before)
-                                         : r->stage_seconds[order[j]] / before->stage_seconds[order[j]];
-            if (isnan(growth) || isinf(growth)) printf(" %9s", "n/a");
-            else printf(" %8.1fx", growth);
+            double growth = order[j] < 0
+                                ? front_end(r) / front_end(before)
+                                : r->stage_seconds[order[j]] / before->stage_seconds[order[j]];
+            if (isnan(growth) || isinf(growth))
+                printf(" %9s", "n/a");
+            else
+                printf(" %8.1fx", growth);
             if (order[j] >= 0 && order[j] <= STAGE_COMPILE && !(growth <= 11)) all_met = 0;
         }
         if (options.sizes[i - 1] >= 10000)
@@ -727,7 +773,8 @@ int main(int argc, char **argv)
 
 checksums:
     printf("\nChecksums at t = 10: relative deviation from chain.md's exact values (fail beyond "
-           "%.0e)\n", CHECKSUM_TOLERANCE);
+           "%.0e)\n",
+           CHECKSUM_TOLERANCE);
     printf("  %8s  %-5s", "N", "prog");
     for (int c = 0; c < N_CHECKSUMS; c++) printf("  %8s", checksum_names[c]);
     printf("  %8s\n", "max");
@@ -738,9 +785,11 @@ checksums:
 
     if (options.fig4) run_snakeboard(&options);
 
-    if (failures) printf("\nbench: FAILED (%d wrong answer%s or failed run%s)\n", failures,
-                         failures == 1 ? "" : "s", failures == 1 ? "" : "s");
-    else printf("\nbench: all answers right (speed and memory targets are reported above, not "
-                "enforced)\n");
+    if (failures)
+        printf("\nbench: FAILED (%d wrong answer%s or failed run%s)\n", failures,
+               failures == 1 ? "" : "s", failures == 1 ? "" : "s");
+    else
+        printf("\nbench: all answers right (speed and memory targets are reported above, not "
+               "enforced)\n");
     return failures ? 1 : 0;
 }

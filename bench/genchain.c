@@ -21,7 +21,7 @@
 /* The stage's objects, in the order of the spec's table and bond list. */
 static void write_stage(FILE *out, long k, long n)
 {
-    static const char *const init[10] = {"0", "0.1", "0.2", "0.3", "0.4",
+    static const char *const init[10] = {"0",   "0.1", "0.2", "0.3", "0.4",
                                          "0.5", "0.6", "0.7", "0.8", "0.9"};
     fprintf(out,
             "<one id=\"J1_%ld\"/>\n"
@@ -43,8 +43,10 @@ static void write_stage(FILE *out, long k, long n)
 int main(int argc, char **argv)
 {
     if (argc != 3) {
-        fprintf(stderr, "usage: %s N FILE   (the chain of chain.md as libbond XML; FILE - is "
-                        "stdout)\n", argv[0]);
+        fprintf(stderr,
+                "usage: %s N FILE   (the chain of chain.md as libbond XML; FILE - is "
+                "stdout)\n",
+                argv[0]);
         return 2;
     }
     char *end = NULL;
@@ -61,24 +63,27 @@ int main(int argc, char **argv)
     }
     static char buffer[1 << 20];
     setvbuf(out, buffer, _IOFBF, sizeof buffer);
-    fprintf(out,
-            "<?xml version=\"1.0\"?>\n"
-            "<!-- The benchmark chain of chain.md, N = %ld stages (written by bench/genchain). -->\n"
-            "<bondgraph name=\"chain%ld\">\n"
-            "<parameter name=\"L\" value=\"1\"/>\n"
-            "<parameter name=\"R\" value=\"0.5\"/>\n"
-            "<parameter name=\"C\" value=\"1\"/>\n"
-            "<parameter name=\"RL\" value=\"1\"/>\n"
-            "<parameter name=\"E\" value=\"1\"/>\n"
-            "<Se id=\"Se\" effort=\"E\"/>\n"
-            "<R id=\"RL\" resistance=\"RL\"/>\n"
-            "<bond id=\"s\" from=\"Se\" to=\"J1_1\"/>\n",
-            n, n);
+    fprintf(
+        out,
+        "<?xml version=\"1.0\"?>\n"
+        "<!-- The benchmark chain of chain.md, N = %ld stages (written by bench/genchain). -->\n"
+        "<bondgraph name=\"chain%ld\">\n"
+        "<parameter name=\"L\" value=\"1\"/>\n"
+        "<parameter name=\"R\" value=\"0.5\"/>\n"
+        "<parameter name=\"C\" value=\"1\"/>\n"
+        "<parameter name=\"RL\" value=\"1\"/>\n"
+        "<parameter name=\"E\" value=\"1\"/>\n"
+        "<Se id=\"Se\" effort=\"E\"/>\n"
+        "<R id=\"RL\" resistance=\"RL\"/>\n"
+        "<bond id=\"s\" from=\"Se\" to=\"J1_1\"/>\n",
+        n, n);
     for (long k = 1; k <= n; k++) write_stage(out, k, n);
     fprintf(out, "</bondgraph>\n");
     int failed = ferror(out);
-    if (out != stdout) failed |= fclose(out) != 0;
-    else failed |= fflush(out) != 0;
+    if (out != stdout)
+        failed |= fclose(out) != 0;
+    else
+        failed |= fflush(out) != 0;
     if (failed) {
         fprintf(stderr, "%s: writing %s failed\n", argv[0], argv[2]);
         return 1;

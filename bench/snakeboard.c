@@ -58,23 +58,35 @@
 static const double m = 4, r = 0.5, Jt = 0.2, Jw = 0.05, kw = 2, kt = 1, a = 1;
 static const double x0 = 0, y0 = 0, phi0 = 0.3, xt0 = 1;
 static const double A1 = 0.2, w1 = 1, A2 = 0.02, w2 = 1.5;
-#define PI 3.14159265358979323846
+#define PI  3.14159265358979323846 /* bond's pi */
 #define PH1 (PI / 2)
 #define PH2 (PI / 2)
 
-#define T_END 30.0
-#define DT 0.01
-#define RTOL 1e-10
-#define ATOL 1e-10
-#define MAX_STEPS 100000L
+#define T_END             30.0
+#define DT                0.01
+#define RTOL              1e-10
+#define ATOL              1e-10
+#define MAX_STEPS         100000L
 #define OUTPUT_TIME_SLACK 1e-9
 
 enum { ALPHA1, ALPHA2, ALPHA3, X, Y, THETA, PSI, PHI, XT, PHI_W, N_STATES };
 
-static const char *const columns[] = {
-    "t", "board.alpha1", "board.alpha2", "board.alpha3", "board.x", "board.y", "board.theta",
-    "board.psi", "board.phi", "controller.xt", "controller.phi_w", "board.u1", "board.u2",
-    "board.beta", "board.y1", "board.y2", "controller.phi", "distance", "H"};
+/* The CSV's values after the states (signals, outputs, H), and the columns in bond's order: a
+ * value's index, states first (0 .. N_STATES - 1), then these. */
+enum { T = N_STATES, U1, U2, BETA, Y1, Y2, CONTROLLER_PHI, DISTANCE, H, N_VALUES };
+
+/* clang-format off */
+static const struct {
+    const char *name;
+    int value;
+} columns[] = {
+    {"t", T}, {"board.alpha1", ALPHA1}, {"board.alpha2", ALPHA2}, {"board.alpha3", ALPHA3},
+    {"board.x", X}, {"board.y", Y}, {"board.theta", THETA}, {"board.psi", PSI},
+    {"board.phi", PHI}, {"controller.xt", XT}, {"controller.phi_w", PHI_W},
+    {"board.u1", U1}, {"board.u2", U2}, {"board.beta", BETA}, {"board.y1", Y1},
+    {"board.y2", Y2}, {"controller.phi", CONTROLLER_PHI}, {"distance", DISTANCE}, {"H", H},
+};
+/* clang-format on */
 #define N_COLUMNS ((int)(sizeof columns / sizeof columns[0]))
 
 static void rates(const double *s, double *rate)
@@ -109,8 +121,7 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
  * d beta/d phi = -Jt sin cos/beta, so dg/dphi = cos/beta + Jt sin^2 cos/beta^3 and
  * dh/dphi = -sin/beta + Jt sin cos^2/beta^3. */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
-                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
-                       N_Vector tmp3)
+                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2, N_Vector tmp3)
 {
     (void)t, (void)yp, (void)res, (void)user, (void)tmp1, (void)tmp2, (void)tmp3;
     const double *s = N_VGetArrayPointer(y);
@@ -230,8 +241,10 @@ static int format_number(char *out, double x)
             exponent = exponent17;
             int i = k - 1;
             for (; up && i >= 0 && digits[i] == '9'; i--) digits[i] = '0';
-            if (up && i >= 0) digits[i]++;
-            else if (up) digits[0] = '1', exponent++;
+            if (up && i >= 0)
+                digits[i]++;
+            else if (up)
+                digits[0] = '1', exponent++;
         }
         int length = lay_out(out, negative, digits, k, exponent);
         if (strtod(out, NULL) == x) return length;
@@ -243,25 +256,24 @@ static void write_row(FILE *out, double t, const double *s)
 {
     const double sp = sin(s[PHI]);
     const double beta = sqrt(m * r * r - Jt * sp * sp);
-    double row[N_COLUMNS];
-    row[0] = t;
-    memcpy(row + 1, s, N_STATES * sizeof(double));
-    double *signal = row + 1 + N_STATES;
-    signal[0] = A1 * sin(w1 * t + PH1);
-    signal[1] = A2 * sin(w2 * t + PH2);
-    signal[2] = beta;
-    signal[3] = s[ALPHA2] / Jt - sp / beta * s[ALPHA1];
-    signal[4] = s[ALPHA3] / Jw;
-    signal[5] = s[PHI];
-    signal[6] = sqrt((s[X] - x0) * (s[X] - x0) + (s[Y] - y0) * (s[Y] - y0));
-    signal[7] = s[ALPHA1] * s[ALPHA1] / 2 + s[ALPHA2] * s[ALPHA2] / (2 * Jt) +
-                s[ALPHA3] * s[ALPHA3] / (2 * Jw) + kt * s[XT] * s[XT] / 2 +
-                kw * s[PHI_W] * s[PHI_W] / 2;
+    double value[N_VALUES];
+    memcpy(value, s, N_STATES * sizeof(double));
+    value[T] = t;
+    value[U1] = A1 * sin(w1 * t + PH1);
+    value[U2] = A2 * sin(w2 * t + PH2);
+    value[BETA] = beta;
+    value[Y1] = s[ALPHA2] / Jt - sp / beta * s[ALPHA1];
+    value[Y2] = s[ALPHA3] / Jw;
+    value[CONTROLLER_PHI] = s[PHI];
+    value[DISTANCE] = sqrt((s[X] - x0) * (s[X] - x0) + (s[Y] - y0) * (s[Y] - y0));
+    value[H] = s[ALPHA1] * s[ALPHA1] / 2 + s[ALPHA2] * s[ALPHA2] / (2 * Jt) +
+               s[ALPHA3] * s[ALPHA3] / (2 * Jw) + kt * s[XT] * s[XT] / 2 +
+               kw * s[PHI_W] * s[PHI_W] / 2;
     char line[N_COLUMNS * (NUMBER_MAX + 1) + 1];
     size_t used = 0;
     for (int i = 0; i < N_COLUMNS; i++) {
         if (i) line[used++] = ',';
-        used += (size_t)format_number(line + used, row[i]);
+        used += (size_t)format_number(line + used, value[columns[i].value]);
     }
     line[used++] = '\n';
     fwrite(line, 1, used, out);
@@ -276,7 +288,8 @@ static int fail(const char *what, int flag)
 int main(int argc, char **argv)
 {
     const char *output = NULL;
-    if (argc == 3 && strcmp(argv[1], "-o") == 0) output = argv[2];
+    if (argc == 3 && strcmp(argv[1], "-o") == 0)
+        output = argv[2];
     else if (argc != 1) {
         fprintf(stderr, "usage: %s [-o FILE]   (fig4.xml by hand: -t 30 --rtol 1e-10 --dt 0.01)\n",
                 argv[0]);
@@ -317,7 +330,7 @@ int main(int argc, char **argv)
         return fail("IDASetMaxNumSteps", flag);
     if ((flag = IDASetStopTime(ida, T_END)) != IDA_SUCCESS) return fail("IDASetStopTime", flag);
 
-    for (int i = 0; i < N_COLUMNS; i++) fprintf(out, "%s%s", i ? "," : "", columns[i]);
+    for (int i = 0; i < N_COLUMNS; i++) fprintf(out, "%s%s", i ? "," : "", columns[i].name);
     fputc('\n', out);
     /* bond's output times: k dt, the last one t_end itself (t_end/dt within 1e-9 of an
      * integer counts as that integer) */
