@@ -45,6 +45,11 @@ void bg_model_free(BgModel *model)
     bg_free(model->id);
     ex_tape_free(model->residual_tape);
     ex_tape_free(model->dae_jac_tape);
+    bg_free(model->jac_const);
+    bg_free(model->jac_varying);
+    bg_free(model->dae_const_y);
+    bg_free(model->dae_const_yp);
+    bg_free(model->dae_varying);
     bg_free(model->dae_colptr);
     bg_free(model->dae_rows);
     bg_free(model);
@@ -180,7 +185,19 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
             if (entries[slot] == EX_NONE) goto done;
         }
     model->jac_nnz = deps.n_columns;
-    model->jac_tape = ex_tape_new(pool, entries, deps.n_columns);
+    model->jac_const = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
+    model->jac_varying = bg_malloc(((size_t)deps.n_columns + 1) * sizeof(int));
+    if (!model->jac_const || !model->jac_varying) goto done;
+    model->n_jac_varying = 0;
+    for (int k = 0; k < deps.n_columns; k++) {
+        double value;
+        if (ex_is_const(pool, entries[k], &value) && isfinite(value)) model->jac_const[k] = value;
+        else {
+            model->jac_varying[model->n_jac_varying] = k;
+            entries[model->n_jac_varying++] = entries[k]; /* k >= the count: already read */
+        }
+    }
+    model->jac_tape = ex_tape_new(pool, entries, model->n_jac_varying);
     if (model->jac_tape) status = 0;
 done:
     bg_free(deps.columns);
@@ -259,20 +276,41 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
     model->dae_colptr = bg_calloc((size_t)n + 1, sizeof(int));
     model->dae_rows = bg_calloc((size_t)deps.n_columns + 1, sizeof(int));
     entries = bg_calloc((size_t)deps.n_columns + 1, sizeof(ExNode));
-    if (!model->dae_colptr || !model->dae_rows || !entries || cj == EX_NONE) goto done;
+    model->dae_const_y = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
+    model->dae_const_yp = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
+    model->dae_varying = bg_malloc(((size_t)deps.n_columns + 1) * sizeof(int));
+    if (!model->dae_colptr || !model->dae_rows || !entries || cj == EX_NONE || !model->dae_const_y ||
+        !model->dae_const_yp || !model->dae_varying)
+        goto done;
     for (int c = 0; c < n; c++) model->dae_colptr[c + 1] = model->dae_colptr[c] + count[c];
     for (int r = 0; r < n; r++)
         for (int k = row_start[r]; k < row_start[r + 1]; k++) {
             int c = deps.columns[k];
             int slot = model->dae_colptr[c] + fill[c]++;
             model->dae_rows[slot] = r;
-            ExNode entry = ex_diff(pool, residuals[r], model->unknown_var[c]);
-            if (model->unknown_rate_var[c] >= 0)
-                entry = ex_add(pool, entry, ex_mul(pool, cj, ex_diff(pool, residuals[r], model->unknown_rate_var[c])));
+            ExNode d_y = ex_diff(pool, residuals[r], model->unknown_var[c]);
+            ExNode d_yp = model->unknown_rate_var[c] >= 0
+                              ? ex_diff(pool, residuals[r], model->unknown_rate_var[c])
+                              : ex_const(pool, 0);
+            double value_y, value_yp;
+            if (ex_is_const(pool, d_y, &value_y) && ex_is_const(pool, d_yp, &value_yp) &&
+                isfinite(value_y) && isfinite(value_yp)) {
+                model->dae_const_y[slot] = value_y;
+                model->dae_const_yp[slot] = value_yp;
+                entries[slot] = EX_NONE; /* constant: evaluated above, once */
+                continue;
+            }
+            ExNode entry = model->unknown_rate_var[c] >= 0 ? ex_add(pool, d_y, ex_mul(pool, cj, d_yp)) : d_y;
             if ((entries[slot] = entry) == EX_NONE) goto done;
         }
     model->dae_nnz = deps.n_columns;
-    model->dae_jac_tape = ex_tape_new(pool, entries, deps.n_columns);
+    model->n_dae_varying = 0;
+    for (int k = 0; k < deps.n_columns; k++)
+        if (entries[k] != EX_NONE) {
+            model->dae_varying[model->n_dae_varying] = k;
+            entries[model->n_dae_varying++] = entries[k];
+        }
+    model->dae_jac_tape = ex_tape_new(pool, entries, model->n_dae_varying);
     if (model->dae_jac_tape) status = 0;
 done:
     bg_free(column_of_var);
@@ -521,8 +559,10 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     for (int s = 0; s < n_graph_states; s++) {
         if (system->dependent_full[s] != EX_NONE) continue;
         if ((rates[i] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
-        residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
-        if (residuals[i] == EX_NONE) goto nomem;
+        if (!model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
+            residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
+            if (residuals[i] == EX_NONE) goto nomem;
+        }
         i++;
     }
     for (int k = 0; k < system->n_algebraic; k++, i++)
@@ -557,6 +597,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
+    ex_pool_forget(pool); /* the derivatives' memo and walk marks: evaluation needs neither */
 
     ex_subst_free(fold);
     bg_free(fold_map);
@@ -644,7 +685,9 @@ BgWork *bg_work_new(const BgModel *model)
     if (!work) return NULL;
     work->vars = bg_malloc(((size_t)model->n_vars + 1) * sizeof(double));
     work->scratch = bg_malloc(((size_t)model->n_scratch + 1) * sizeof(double));
-    if (!work->vars || !work->scratch) {
+    int n_roots = model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
+    work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
+    if (!work->vars || !work->scratch || !work->roots) {
         bg_work_free(work);
         return NULL;
     }
@@ -657,6 +700,7 @@ void bg_work_free(BgWork *work)
     if (!work) return;
     bg_free(work->vars);
     bg_free(work->scratch);
+    bg_free(work->roots);
     bg_free(work);
 }
 
@@ -692,8 +736,15 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
 {
     if (!model->jac_tape) return BG_ERR_USAGE;
     load_point(model, work, t, y, NULL);
-    ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
-    return all_finite(values, model->jac_nnz);
+    if (!model->jac_const) { /* built by hand: the tape gives every entry */
+        ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
+        return all_finite(values, model->jac_nnz);
+    }
+    memcpy(values, model->jac_const, (size_t)model->jac_nnz * sizeof(double));
+    if (model->n_jac_varying == 0) return BG_OK;
+    ex_tape_eval(model->jac_tape, work->vars, work->scratch, work->roots);
+    for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
+    return all_finite(work->roots, model->n_jac_varying);
 }
 
 BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
@@ -707,10 +758,14 @@ BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const do
 BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                               const double *yp, double cj, double *values)
 {
+    /* cj*1 and 0 + cj*x are exact, so the constant entries equal what the tape gave */
+    for (int k = 0; k < model->dae_nnz; k++) values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
+    if (model->n_dae_varying == 0) return BG_OK;
     load_point(model, work, t, y, yp);
     work->vars[model->var_cj] = cj;
-    ex_tape_eval(model->dae_jac_tape, work->vars, work->scratch, values);
-    return all_finite(values, model->dae_nnz);
+    ex_tape_eval(model->dae_jac_tape, work->vars, work->scratch, work->roots);
+    for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
+    return all_finite(work->roots, model->n_dae_varying);
 }
 
 BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,

@@ -18,8 +18,14 @@ struct BgModel {
     char **column_names;   /* "t", states, signals, "H" (owned) */
 
     ExTape *rate_tape;     /* roots: dx_i/dt */
-    ExTape *jac_tape;      /* roots: d(dx_i/dt)/dx_j for the pattern below, CSC order */
+    ExTape *jac_tape;      /* roots: d(dx_i/dt)/dx_j for the pattern below, CSC order; with
+                            * jac_const, only the entries listed in jac_varying */
     int jac_nnz;
+    /* Entries that fold to constants (all of them in a linear model) are evaluated here, once:
+     * jac_const[k] is entry k, and the tape gives the n_jac_varying entries jac_varying[]. NULL
+     * in a model built by hand, whose tape gives every entry. */
+    double *jac_const;
+    int *jac_varying, n_jac_varying;
     int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
     int *jac_rows;         /* jac_nnz row indices, sorted within a column */
     ExTape *row_tape;      /* roots: every state of the graph, the signals, then H */
@@ -35,8 +41,12 @@ struct BgModel {
     double *id;            /* 1 differential, 0 algebraic (IDASetId) */
     int var_cj;
     ExTape *residual_tape; /* roots: F_i */
-    ExTape *dae_jac_tape;  /* roots: the entries below */
+    ExTape *dae_jac_tape;  /* roots: the entries dae_varying[] below */
     int dae_nnz;
+    /* Entry k is dae_const_y[k] + cj dae_const_yp[k] when both parts fold to constants; the
+     * others, dae_varying[], come from the tape. */
+    double *dae_const_y, *dae_const_yp;
+    int *dae_varying, n_dae_varying;
     int *dae_colptr, *dae_rows;
 };
 
@@ -44,6 +54,7 @@ struct BgModel {
 typedef struct {
     double *vars;
     double *scratch;
+    double *roots; /* the varying Jacobian entries, before they go to their places */
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
