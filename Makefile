@@ -1,6 +1,7 @@
 # libbond — plain GNU make.
 #
-#   make                 build/libbond.a, build/libbond.so, build/bond
+#   make                 build/libbond.a, build/libbond.so, build/bond and the render plugin
+#                        build/libbond-render.so that `bond render` loads
 #   make demo            install missing Debian packages, build, run the bundled models
 #   make check           install missing Debian packages, build and run the test suite
 #   make check-sanitize  the same suite built with AddressSanitizer and UBSan (build/asan/)
@@ -33,8 +34,15 @@ WERROR ?= 1
 
 BUILD := build
 
-LIB_SRC := $(wildcard libbond/*.c) $(wildcard elements/*.c) $(wildcard render/*.c)
-CLI_SRC := cli/bond.c
+# render/plugin.c is the entry of the render plugin only (render/plugin.h).
+RENDER_SRC := $(filter-out render/plugin.c,$(wildcard render/*.c))
+LIB_SRC := $(wildcard libbond/*.c) $(wildcard elements/*.c) $(RENDER_SRC)
+# The CLI links libbond without the render stage; `bond render` dlopens it from the plugin.
+CORE_SRC := $(filter-out $(RENDER_SRC),$(LIB_SRC))
+PLUGIN_SRC := $(RENDER_SRC) $(wildcard render/plugin.c)
+CLI_SRC := $(wildcard cli/*.c)
+# The CLI's files that the tests link too (tests/test_csv.c).
+CLI_TESTED_SRC := cli/csv.c
 TEST_SRC := tests/run.c $(wildcard tests/test_*.c)
 TEST_NAMES := $(patsubst tests/test_%.c,%,$(wildcard tests/test_*.c))
 BENCH_SRC := $(wildcard bench/*.c)
@@ -49,6 +57,9 @@ endif
 # and the -dev packages are installed.
 PKG_CFLAGS = $(eval PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(PKGS) 2>/dev/null))$(PKG_CFLAGS)
 PKG_LIBS = $(eval PKG_LIBS := $(shell $(PKG_CONFIG) --libs $(PKGS) 2>/dev/null))$(PKG_LIBS)
+XML_LIBS = $(eval XML_LIBS := $(shell $(PKG_CONFIG) --libs libxml-2.0 2>/dev/null))$(XML_LIBS)
+GRAPHVIZ_LIBS = $(eval GRAPHVIZ_LIBS := $(shell $(PKG_CONFIG) --libs libcgraph libgvc \
+	2>/dev/null))$(GRAPHVIZ_LIBS)
 
 # Debian ships no .pc files for SUNDIALS: by library name. KLU's headers are in suitesparse/.
 SUNDIALS_CFLAGS := -I/usr/include/suitesparse
@@ -64,6 +75,9 @@ endif
 BASE_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L $(WARNINGS) $(PKG_CFLAGS) $(SUNDIALS_CFLAGS) \
 	-MMD -MP
 LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) -lm
+# The CLI: no Graphviz. -rdynamic exports libbond's symbols (the whole archive) to the plugin.
+CLI_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
+CLI_LINK = -rdynamic $(CLI_OBJ) -Wl,--whole-archive $(1) -Wl,--no-whole-archive $(CLI_LIBS)
 TEST_INCLUDES := -Itests -Ilibbond -I$(BUILD)/tests
 # Every tests/test_NAME.c sees the prototypes of all suites (-Wmissing-prototypes).
 TEST_SUITE_DECLS := -include $(BUILD)/tests/suite_decls.h
@@ -74,17 +88,28 @@ SAN_ENV := ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stack
 
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
 PIC_OBJ := $(LIB_SRC:%.c=$(BUILD)/pic/%.o)
+CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
+PLUGIN_OBJ := $(PLUGIN_SRC:%.c=$(BUILD)/pic/%.o)
 CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
 TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/obj/%.o)
+CLI_TESTED_OBJ := $(CLI_TESTED_SRC:%.c=$(BUILD)/obj/%.o)
 SAN_LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_PLUGIN_OBJ := $(PLUGIN_SRC:%.c=$(BUILD)/asan/pic/%.o)
 SAN_CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/asan/obj/%.o)
 SAN_TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_CLI_TESTED_OBJ := $(CLI_TESTED_SRC:%.c=$(BUILD)/asan/obj/%.o)
 BENCH_OBJ := $(BENCH_SRC:%.c=$(BUILD)/obj/%.o)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 
 STATIC_LIB := $(BUILD)/libbond.a
 SHARED_LIB := $(BUILD)/libbond.so
+CORE_LIB := $(BUILD)/libbond-core.a
+PLUGIN := $(BUILD)/libbond-render.so
 CLI := $(BUILD)/bond
+# Where the installed CLI looks for the plugin (after the directory of its own executable).
+PLUGIN_DIR := $(LIBDIR)/libbond
+CLI_CONFIG_H := $(BUILD)/cli/config.h
 TEST_RUN := $(BUILD)/tests/run
 SUITES_H := $(BUILD)/tests/suites.h
 SUITE_DECLS_H := $(BUILD)/tests/suite_decls.h
@@ -101,7 +126,7 @@ TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1)
 .DEFAULT_GOAL := all
 .SECONDARY: $(BENCH_OBJ)
 
-all: lib $(CLI)
+all: lib $(CLI) $(PLUGIN)
 lib: $(STATIC_LIB) $(SHARED_LIB)
 
 # ---- Packages ------------------------------------------------------------------------------
@@ -118,18 +143,18 @@ demo: deps
 check: deps
 	@$(MAKE) --no-print-directory check-run
 
-check-run: $(TEST_RUN) $(CLI)
+check-run: $(TEST_RUN) $(CLI) $(PLUGIN)
 	$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
 
 check-sanitize: deps
 	@$(MAKE) --no-print-directory check-sanitize-run
 
-check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond
+check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond $(BUILD)/asan/libbond-render.so
 	$(SAN_ENV) $(call TEST_ENV,$(BUILD)/asan/bond) ./$(BUILD)/asan/run
 
 valgrind:
 	@sh scripts/deps.sh valgrind
-	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI)
+	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI) $(PLUGIN)
 	$(call TEST_ENV,$(CLI)) valgrind --error-exitcode=1 --leak-check=full --suppressions=tests/valgrind.supp -q ./$(TEST_RUN)
 
 # Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
@@ -179,7 +204,18 @@ $(BUILD)/asan/obj/%.o: %.c
 	@mkdir -p $(@D)
 	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -c $< -o $@
 
-$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond
+$(BUILD)/asan/pic/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -fPIC -c $< -o $@
+
+$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli
+$(CLI_OBJ) $(SAN_CLI_OBJ): $(CLI_CONFIG_H)
+
+# The plugin directory compiled into the CLI; rewritten only when LIBDIR changes.
+$(CLI_CONFIG_H): FORCE
+	@mkdir -p $(@D)
+	@printf '#define BG_PLUGIN_DIR "%s"\n' '$(PLUGIN_DIR)' > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
 $(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): $(SUITE_DECLS_H)
@@ -207,10 +243,20 @@ $(SHARED_LIB): $(PIC_OBJ)
 	$(CC) -shared -Wl,-soname,libbond.so.$(SOVERSION) -Wl,--no-undefined $(LDFLAGS) -o $@ $^ \
 	    $(LIBS)
 
-$(CLI): $(CLI_OBJ) $(STATIC_LIB)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+$(CORE_LIB): $(CORE_OBJ)
+	@mkdir -p $(@D)
+	rm -f $@
+	$(AR) rcs $@ $^
 
-$(TEST_RUN): $(TEST_OBJ) $(STATIC_LIB)
+$(CLI): $(CLI_OBJ) $(CORE_LIB)
+	$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CORE_LIB))
+
+# Undefined libbond symbols in the plugin resolve to the CLI's (-rdynamic).
+$(PLUGIN): $(PLUGIN_OBJ)
+	@mkdir -p $(@D)
+	$(CC) -shared $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
+
+$(TEST_RUN): $(TEST_OBJ) $(CLI_TESTED_OBJ) $(STATIC_LIB)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
 
@@ -222,10 +268,18 @@ $(BUILD)/asan/libbond.a: $(SAN_LIB_OBJ)
 	rm -f $@
 	$(AR) rcs $@ $^
 
-$(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond.a
-	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
+$(BUILD)/asan/libbond-core.a: $(SAN_CORE_OBJ)
+	rm -f $@
+	$(AR) rcs $@ $^
 
-$(BUILD)/asan/run: $(SAN_TEST_OBJ) $(BUILD)/asan/libbond.a
+$(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond-core.a
+	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ \
+	    $(subst $(CLI_OBJ),$(SAN_CLI_OBJ),$(call CLI_LINK,$(BUILD)/asan/libbond-core.a))
+
+$(BUILD)/asan/libbond-render.so: $(SAN_PLUGIN_OBJ)
+	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
+
+$(BUILD)/asan/run: $(SAN_TEST_OBJ) $(SAN_CLI_TESTED_OBJ) $(BUILD)/asan/libbond.a
 	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
 
 # ---- Install --------------------------------------------------------------------------------
@@ -247,6 +301,8 @@ install: all $(BUILD)/libbond.pc
 	$(INSTALL) -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR)/libbond \
 	    $(DESTDIR)$(PKGCONFIGDIR) $(DESTDIR)$(MANDIR)/man1
 	$(INSTALL) -m 755 $(CLI) $(DESTDIR)$(BINDIR)/bond
+	$(INSTALL) -d $(DESTDIR)$(PLUGIN_DIR)
+	$(INSTALL) -m 755 $(PLUGIN) $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so
 	$(INSTALL) -m 644 $(STATIC_LIB) $(DESTDIR)$(LIBDIR)/libbond.a
 	$(INSTALL) -m 755 $(SHARED_LIB) $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION)
 	ln -sf libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION)
@@ -259,13 +315,14 @@ uninstall:
 	rm -f $(DESTDIR)$(BINDIR)/bond $(DESTDIR)$(LIBDIR)/libbond.a \
 	    $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION) \
 	    $(DESTDIR)$(LIBDIR)/libbond.so $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h \
-	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(MANDIR)/man1/bond.1
-	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond 2>/dev/null
+	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(MANDIR)/man1/bond.1 \
+	    $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so
+	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond $(DESTDIR)$(PLUGIN_DIR) 2>/dev/null
 
 clean:
 	rm -rf $(BUILD)
 
 FORCE:
 
--include $(patsubst %.o,%.d,$(LIB_OBJ) $(PIC_OBJ) $(CLI_OBJ) $(TEST_OBJ) $(BENCH_OBJ) \
-	$(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_TEST_OBJ))
+-include $(patsubst %.o,%.d,$(LIB_OBJ) $(PIC_OBJ) $(PLUGIN_OBJ) $(CLI_OBJ) $(TEST_OBJ) \
+	$(BENCH_OBJ) $(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_PLUGIN_OBJ) $(SAN_TEST_OBJ))

@@ -9,7 +9,9 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <ctype.h>
+#include <dlfcn.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -19,7 +21,10 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "../render/plugin.h"
 #include "bond.h"
+#include "config.h" /* BG_PLUGIN_DIR, written by the Makefile */
+#include "csv.h"
 
 enum { EXIT_OK = 0, EXIT_INPUT = 1, EXIT_USAGE = 2 };
 /* Returned by argument parsers after printing a help text: the command then exits 0. */
@@ -194,6 +199,82 @@ static int finish_stdout(int status)
         return EXIT_INPUT;
     }
     return status;
+}
+
+/* ---- Stage timings and the end of the process ---------------------------------------------- */
+
+static double now_seconds(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (double)now.tv_sec + (double)now.tv_nsec * 1e-9;
+}
+
+/* --timings: each stage's wall time, one line per stage reached, "timing STAGE SECONDS s",
+ * then "timing total SECONDS s" (from the start of main). */
+typedef enum {
+    STAGE_LOAD,
+    STAGE_CAUSALITY,
+    STAGE_EQUATIONS,
+    STAGE_COMPILE,
+    STAGE_SIMULATE, /* the solver, without the time spent writing rows */
+    STAGE_OUTPUT,   /* formatting and writing the results */
+    STAGE_FREE,
+    N_STAGES
+} Stage;
+
+static const char *const stage_names[N_STAGES] = {"load",     "causality", "equations", "compile",
+                                                  "simulate", "output",    "free"};
+static int timings_on;
+static double stage_seconds[N_STAGES];
+static char stage_reached[N_STAGES];
+
+static void timing_add(Stage stage, double seconds)
+{
+    stage_seconds[stage] += seconds;
+    stage_reached[stage] = 1;
+}
+
+/* Adds the time since started to stage; returns now, the start of the next stage. */
+static double stage_done(Stage stage, double started)
+{
+    double now = now_seconds();
+    timing_add(stage, now - started);
+    return now;
+}
+
+static void print_timings(double main_started)
+{
+    if (!timings_on) return;
+    for (int stage = 0; stage < N_STAGES; stage++)
+        if (stage_reached[stage])
+            fprintf(stderr, "timing %s %.6f s\n", stage_names[stage], stage_seconds[stage]);
+    fprintf(stderr, "timing total %.6f s\n", now_seconds() - main_started);
+}
+
+/* Whether the CLI frees its graph, system and model before it exits. It does not by default:
+ * the exit frees them at once, while freeing 10^6 objects one by one takes seconds. It does
+ * under the sanitizers and valgrind, and with BG_FREE_AT_EXIT=1, so that leak checkers see
+ * every allocation freed. */
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define BG_ALWAYS_FREE 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define BG_ALWAYS_FREE 1
+#endif
+
+static int free_at_exit(void)
+{
+#ifdef BG_ALWAYS_FREE
+    return 1;
+#else
+    const char *env = getenv("BG_FREE_AT_EXIT");
+    if (env && *env && strcmp(env, "0") != 0) return 1;
+    const char *preload = getenv("LD_PRELOAD"); /* valgrind preloads its vgpreload_*.so */
+    return preload && strstr(preload, "vgpreload") != NULL;
+#endif
 }
 
 /* ---- Option parsing ------------------------------------------------------------------------ */
@@ -389,6 +470,7 @@ static int parse_file_command(int argc, char **argv, const char *usage, const Op
         case 'L':
             if (latex) *latex = 1;
             break;
+        case 'M': timings_on = 1; break;
         case OPT_OPERAND:
             if (*path) return usage_error(argv[0], "unexpected argument '%s'", value);
             *path = value;
@@ -403,7 +485,8 @@ static int parse_file_command(int argc, char **argv, const char *usage, const Op
 
 static int cmd_check(int argc, char **argv)
 {
-    static const OptionSpec specs[] = {{'h', 'h', "help", 0}, {0, 0, NULL, 0}};
+    static const OptionSpec specs[] = {
+        {'h', 'h', "help", 0}, {'M', 0, "timings", 0}, {0, 0, NULL, 0}};
     const char *path;
     int status = parse_file_command(argc, argv, check_usage, specs, NULL, &path);
     if (status) return status == HELP_SHOWN ? EXIT_OK : status;
@@ -414,9 +497,13 @@ static int cmd_check(int argc, char **argv)
         return EXIT_INPUT;
     }
     int failed = 1;
+    BgSystem *system = NULL;
+    double start = now_seconds();
     BgGraph *graph = load_graph(path, diags);
+    start = stage_done(STAGE_LOAD, start);
     if (graph) {
         BgStatus causality = bg_graph_assign_causality(graph, diags);
+        start = stage_done(STAGE_CAUSALITY, start);
         char *report = bg_graph_causality_report(graph);
         if (report) {
             fputs(report, stdout);
@@ -425,11 +512,12 @@ static int cmd_check(int argc, char **argv)
         } else {
             message("out of memory");
         }
+        start = stage_done(STAGE_OUTPUT, start);
         /* With causal problems the equations cannot be built: asking would only repeat them. */
         if (causality == BG_OK) {
-            BgSystem *system = bg_system_build(graph, diags);
+            system = bg_system_build(graph, diags);
             failed = !system || !report;
-            bg_system_free(system);
+            start = stage_done(STAGE_EQUATIONS, start);
         }
     }
     if (failed)
@@ -437,9 +525,15 @@ static int cmd_check(int argc, char **argv)
     else
         print_diags(diags);
     if (bg_diags_errors(diags) > 0) failed = 1;
-    bg_graph_free(graph);
-    bg_diags_free(diags);
-    return finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+    status = finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+    start = stage_done(STAGE_OUTPUT, start);
+    if (free_at_exit()) {
+        bg_system_free(system);
+        bg_graph_free(graph);
+        bg_diags_free(diags);
+    }
+    stage_done(STAGE_FREE, start);
+    return status;
 }
 
 /* ---- equations ----------------------------------------------------------------------------- */
@@ -447,7 +541,7 @@ static int cmd_check(int argc, char **argv)
 static int cmd_equations(int argc, char **argv)
 {
     static const OptionSpec specs[] = {
-        {'h', 'h', "help", 0}, {'L', 0, "latex", 0}, {0, 0, NULL, 0}};
+        {'h', 'h', "help", 0}, {'L', 0, "latex", 0}, {'M', 0, "timings", 0}, {0, 0, NULL, 0}};
     const char *path;
     int latex = 0;
     int status = parse_file_command(argc, argv, equations_usage, specs, &latex, &path);
@@ -459,8 +553,16 @@ static int cmd_equations(int argc, char **argv)
         return EXIT_INPUT;
     }
     int failed = 1;
+    BgSystem *system = NULL;
+    double start = now_seconds();
     BgGraph *graph = load_graph(path, diags);
-    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    start = stage_done(STAGE_LOAD, start);
+    if (graph) {
+        bg_graph_assign_causality(graph, diags);
+        start = stage_done(STAGE_CAUSALITY, start);
+        system = bg_system_build(graph, diags);
+        start = stage_done(STAGE_EQUATIONS, start);
+    }
     if (system) {
         char *text = bg_system_print(system, latex);
         if (text) {
@@ -477,35 +579,39 @@ static int cmd_equations(int argc, char **argv)
     else
         print_diags(diags);
     if (bg_diags_errors(diags) > 0) failed = 1;
-    bg_system_free(system);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
-    return finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+    status = finish_stdout(failed ? EXIT_INPUT : EXIT_OK);
+    start = stage_done(STAGE_OUTPUT, start);
+    if (free_at_exit()) {
+        bg_system_free(system);
+        bg_graph_free(graph);
+        bg_diags_free(diags);
+    }
+    stage_done(STAGE_FREE, start);
+    return status;
 }
 
 /* ---- simulate ------------------------------------------------------------------------------ */
 
 /* What the row and progress callbacks of one run share. */
 typedef struct {
-    FILE *out;
+    CsvWriter writer;
+    const int *columns; /* the chosen columns of a row, n_chosen of them */
+    int n_chosen;
     const char *out_name; /* for messages */
-    int write_errno;      /* nonzero once a write failed */
     int show_progress;
     struct timespec last_progress;
-    int progress_width; /* characters of the progress line now on screen; 0 if none */
+    int progress_width;    /* characters of the progress line now on screen; 0 if none */
+    double output_seconds; /* spent in write_row */
 } RunOutput;
 
 static int write_row(void *user, const double *row, int n_columns)
 {
     RunOutput *run = user;
-    for (int i = 0; i < n_columns; i++) fprintf(run->out, i ? ",%.17g" : "%.17g", row[i]);
-    fputc('\n', run->out);
-    /* Flushed row by row: a run that fails later leaves every row so far in the file. */
-    if (fflush(run->out) != 0 || ferror(run->out)) {
-        run->write_errno = errno ? errno : EIO;
-        return 1;
-    }
-    return 0;
+    (void)n_columns;
+    double start = now_seconds();
+    int failed = csv_writer_row(&run->writer, row, run->columns, run->n_chosen) < 0;
+    run->output_seconds += now_seconds() - start;
+    return failed;
 }
 
 static double seconds_between(const struct timespec *from, const struct timespec *to)
@@ -554,11 +660,23 @@ typedef struct {
     const char *path;
     const char *output; /* NULL: stdout */
     BgSimOptions options;
-    int have_t_end, quiet, stats;
+    int have_t_end, quiet, stats, all_columns;
     Settings params, inits;
+    const char **column_patterns; /* the values of --columns, n_column_patterns of them */
+    int n_column_patterns;
 } SimulateArgs;
 
-enum { KEY_DT = 1000, KEY_INIT, KEY_RTOL, KEY_ATOL, KEY_LINSOL, KEY_STATS };
+enum {
+    KEY_DT = 1000,
+    KEY_INIT,
+    KEY_RTOL,
+    KEY_ATOL,
+    KEY_LINSOL,
+    KEY_STATS,
+    KEY_COLUMNS,
+    KEY_ALL_COLUMNS,
+    KEY_TIMINGS
+};
 
 /* Returns 0, HELP_SHOWN, or an exit status. */
 static int parse_simulate(int argc, char **argv, SimulateArgs *args)
@@ -572,8 +690,11 @@ static int parse_simulate(int argc, char **argv, SimulateArgs *args)
         {KEY_ATOL, 0, "atol", 1},
         {KEY_LINSOL, 0, "linear-solver", 1},
         {'o', 'o', "output", 1},
+        {KEY_COLUMNS, 0, "columns", 1},
+        {KEY_ALL_COLUMNS, 0, "all-columns", 0},
         {'q', 'q', "quiet", 0},
         {KEY_STATS, 0, "stats", 0},
+        {KEY_TIMINGS, 0, "timings", 0},
         {'h', 'h', "help", 0},
         {0, 0, NULL, 0},
     };
@@ -616,52 +737,129 @@ static int parse_simulate(int argc, char **argv, SimulateArgs *args)
         case 'p': status = settings_add(&args->params, command, "-p", value); break;
         case KEY_INIT: status = settings_add(&args->inits, command, "--init", value); break;
         case 'o': args->output = value; break;
+        case KEY_COLUMNS: args->column_patterns[args->n_column_patterns++] = value; break;
+        case KEY_ALL_COLUMNS: args->all_columns = 1; break;
         case 'q': args->quiet = 1; break;
         case KEY_STATS: args->stats = 1; break;
+        case KEY_TIMINGS: timings_on = 1; break;
         }
     }
     if (status) return status;
     if (!args->path) return usage_error(command, "missing FILE");
     if (!args->have_t_end) return usage_error(command, "missing -t T (the end time)");
     if (args->output && !*args->output) return usage_error(command, "-o: empty file name");
+    if (args->all_columns && args->n_column_patterns)
+        return usage_error(command, "--columns and --all-columns exclude each other");
     return 0;
 }
 
-/* Writes the header and runs the simulation into out. Returns the exit status. */
-static int run_simulation(const BgModel *model, SimulateArgs *args, FILE *out, BgDiags *diags)
+/* Chooses the columns (n_columns entries of room in columns). Returns 0 or an exit status
+ * after the message. */
+static int choose_columns(const BgModel *model, const SimulateArgs *args, int *columns,
+                          int *n_chosen)
 {
-    RunOutput run = {out, args->output ? args->output : "standard output", 0, 0, {0, 0}, 0};
+    int n_columns = bg_model_n_columns(model);
+    const char **names = malloc((size_t)n_columns * sizeof *names);
+    if (!names) {
+        message("out of memory");
+        return EXIT_INPUT;
+    }
+    for (int i = 0; i < n_columns; i++) names[i] = bg_model_column_name(model, i);
+    CsvColumns all = {names, n_columns, bg_model_n_states(model)};
+    int status = 0;
+    if (args->n_column_patterns) {
+        char bad[256];
+        int result = csv_choose_columns(&all, args->column_patterns, args->n_column_patterns,
+                                        columns, n_chosen, bad, sizeof bad);
+        if (result == -2) {
+            message("out of memory");
+            status = EXIT_INPUT;
+        } else if (result < 0) {
+            status = usage_error("simulate",
+                                 *bad ? "--columns: '%s' matches no column of %s"
+                                      : "--columns: an empty pattern%s (in %s)",
+                                 bad, display_name(args->path));
+        }
+    } else if (args->all_columns) {
+        for (int i = 0; i < n_columns; i++) columns[i] = i;
+        *n_chosen = n_columns;
+    } else {
+        csv_default_columns(&all, columns, n_chosen);
+        if (*n_chosen < n_columns) {
+            int n_states = all.n_states, n_signals = n_columns - 2 - n_states;
+            int states_kept = n_signals > 0 ? 0 : *n_chosen - 2;
+            message("%s: %d columns (more than %d): writing t, %s and H only; %d states and %d "
+                    "signals and outputs left out (--all-columns writes every column, "
+                    "--columns PATTERN,... chooses them)",
+                    display_name(args->path), n_columns, CSV_LARGE_MODEL,
+                    n_signals > 0 ? "the signals and outputs" : "the first states",
+                    n_states - states_kept, n_signals - (n_signals > 0 ? *n_chosen - 2 : 0));
+        }
+    }
+    free(names);
+    return status;
+}
+
+/* Writes the header and runs the simulation into the file descriptor out. Returns the exit
+ * status. */
+static int run_simulation(const BgModel *model, SimulateArgs *args, int out, const int *columns,
+                          int n_chosen, BgDiags *diags)
+{
+    RunOutput run;
+    memset(&run, 0, sizeof run);
+    run.columns = columns;
+    run.n_chosen = n_chosen;
+    run.out_name = args->output ? args->output : "standard output";
     /* A progress line on the terminal the CSV is written to would garble it. */
     run.show_progress =
         !args->quiet && isatty(STDERR_FILENO) && (args->output || !isatty(STDOUT_FILENO));
     clock_gettime(CLOCK_MONOTONIC, &run.last_progress);
-
-    int n_columns = bg_model_n_columns(model);
-    for (int i = 0; i < n_columns; i++) {
-        const char *name = bg_model_column_name(model, i);
-        fprintf(out, "%s%s", i ? "," : "", name ? name : "?");
+    if (csv_writer_init(&run.writer, out) < 0) {
+        message("out of memory");
+        return EXIT_INPUT;
     }
-    fputc('\n', out);
-    if (fflush(out) != 0 || ferror(out)) run.write_errno = errno ? errno : EIO;
+
+    double start = now_seconds();
+    int n_columns = bg_model_n_columns(model);
+    const char **names = malloc((size_t)n_columns * sizeof *names);
+    if (names) {
+        for (int i = 0; i < n_columns; i++) names[i] = bg_model_column_name(model, i);
+        csv_writer_header(&run.writer, names, columns, n_chosen);
+        free(names);
+    } else {
+        run.writer.write_errno = ENOMEM;
+    }
+    run.output_seconds = now_seconds() - start;
 
     BgSimStats stats;
     memset(&stats, 0, sizeof stats);
     BgStatus result = BG_ERR_IO;
-    if (!run.write_errno) {
+    if (!run.writer.write_errno) {
         BgSimOptions options = args->options;
         options.on_row = write_row;
         options.on_progress = show_progress;
         options.user = &run;
+        double output_before = run.output_seconds;
+        start = now_seconds();
         result = bg_simulate(model, &options, &stats, diags);
+        timing_add(STAGE_SIMULATE,
+                   now_seconds() - start - (run.output_seconds - output_before));
     }
+    /* Whatever happened, the rows so far go out: the buffer holds whole rows only. */
+    start = now_seconds();
+    csv_writer_flush(&run.writer);
+    run.output_seconds += now_seconds() - start;
+    timing_add(STAGE_OUTPUT, run.output_seconds);
     clear_progress(&run);
 
-    if (run.write_errno) message("cannot write %s: %s", run.out_name, strerror(run.write_errno));
+    int write_errno = run.writer.write_errno;
+    csv_writer_free(&run.writer);
+    if (write_errno) message("cannot write %s: %s", run.out_name, strerror(write_errno));
     print_diags(diags);
-    if (result != BG_OK && !run.write_errno && bg_diags_errors(diags) == 0)
+    if (result != BG_OK && !write_errno && bg_diags_errors(diags) == 0)
         message("%s: simulation failed: %s", display_name(args->path), bg_status_message(result));
     if (args->stats) print_stats(&stats);
-    int succeeded = result == BG_OK && !run.write_errno && bg_diags_errors(diags) == 0;
+    int succeeded = result == BG_OK && !write_errno && bg_diags_errors(diags) == 0;
     return succeeded ? EXIT_OK : EXIT_INPUT;
 }
 
@@ -670,20 +868,20 @@ static int cmd_simulate(int argc, char **argv)
     SimulateArgs args;
     memset(&args, 0, sizeof args);
     bg_sim_options_init(&args.options);
-    /* Every -p and --init takes two arguments or one: argc bounds their number. */
+    /* Every -p, --init and --columns takes two arguments or one: argc bounds their number. */
     args.params.items = calloc((size_t)argc, sizeof *args.params.items);
     args.inits.items = calloc((size_t)argc, sizeof *args.inits.items);
-    if (!args.params.items || !args.inits.items) {
+    args.column_patterns = calloc((size_t)argc, sizeof *args.column_patterns);
+    int *columns = NULL;
+    int status = EXIT_INPUT;
+    if (!args.params.items || !args.inits.items || !args.column_patterns) {
         message("out of memory");
-        free(args.params.items);
-        free(args.inits.items);
-        return EXIT_INPUT;
+        goto done;
     }
-    int status = parse_simulate(argc, argv, &args);
+    status = parse_simulate(argc, argv, &args);
     if (status) {
-        settings_free(&args.params);
-        settings_free(&args.inits);
-        return status == HELP_SHOWN ? EXIT_OK : status;
+        if (status == HELP_SHOWN) status = EXIT_OK;
+        goto done;
     }
 
     status = EXIT_INPUT;
@@ -693,40 +891,62 @@ static int cmd_simulate(int argc, char **argv)
     BgDiags *diags = bg_diags_new();
     if (!diags) {
         message("out of memory");
-        goto done;
+        goto free_model;
     }
+    double start = now_seconds();
     graph = load_graph(args.path, diags);
-    if (graph) system = bg_system_build(graph, diags);
-    if (system)
+    start = stage_done(STAGE_LOAD, start);
+    if (graph) {
+        bg_graph_assign_causality(graph, diags);
+        start = stage_done(STAGE_CAUSALITY, start);
+        system = bg_system_build(graph, diags);
+        start = stage_done(STAGE_EQUATIONS, start);
+    }
+    if (system) {
         model = bg_model_compile(system, args.params.items, args.params.count, args.inits.items,
                                  args.inits.count, diags);
+        stage_done(STAGE_COMPILE, start);
+    }
     if (!model) {
         print_failure(diags, display_name(args.path), "loading the model");
-        goto done;
+        goto free_model;
     }
+
+    columns = malloc((size_t)bg_model_n_columns(model) * sizeof *columns);
+    int n_chosen = 0;
+    if (!columns) {
+        message("out of memory");
+        goto free_model;
+    }
+    status = choose_columns(model, &args, columns, &n_chosen);
+    if (status) goto free_model;
 
     /* Written in place, not through a temporary file: a run that fails part way leaves the
      * rows it reached. */
-    FILE *out = args.output ? fopen(args.output, "w") : stdout;
-    if (!out) {
+    status = EXIT_INPUT;
+    int out = args.output ? open(args.output, O_WRONLY | O_CREAT | O_TRUNC, 0666) : STDOUT_FILENO;
+    if (out < 0) {
         message("cannot write %s: %s", args.output, strerror(errno));
-        goto done;
+        goto free_model;
     }
-    status = run_simulation(model, &args, out, diags);
-    if (out != stdout) {
-        if (fclose(out) != 0 && status == EXIT_OK) {
-            message("cannot write %s: %s", args.output, strerror(errno));
-            status = EXIT_INPUT;
-        }
-    } else {
-        status = finish_stdout(status);
+    status = run_simulation(model, &args, out, columns, n_chosen, diags);
+    if (out != STDOUT_FILENO && close(out) != 0 && status == EXIT_OK) {
+        message("cannot write %s: %s", args.output, strerror(errno));
+        status = EXIT_INPUT;
     }
 
+free_model:
+    start = now_seconds();
+    if (free_at_exit()) {
+        bg_model_free(model);
+        bg_system_free(system);
+        bg_graph_free(graph);
+        bg_diags_free(diags);
+    }
+    stage_done(STAGE_FREE, start);
 done:
-    bg_model_free(model);
-    bg_system_free(system);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
+    free(columns);
+    free(args.column_patterns);
     settings_free(&args.params);
     settings_free(&args.inits);
     return status;
@@ -747,6 +967,44 @@ static int render_format_named(const char *name)
     return -1;
 }
 
+/* The render stage lives in a plugin (render/plugin.h), so that the other commands do not
+ * load Graphviz: next to this program (the build tree), else in the installed
+ * BG_PLUGIN_DIR. NULL after a message when neither loads. Never closed: Graphviz keeps a
+ * context for the process. */
+static const BgRenderPlugin *load_render_plugin(void)
+{
+    char path[4096 + sizeof BG_RENDER_PLUGIN_FILE];
+    void *handle = NULL;
+    char error[1024] = "";
+    ssize_t length = readlink("/proc/self/exe", path, 4096);
+    if (length > 0 && length < 4096) {
+        path[length] = '\0';
+        char *slash = strrchr(path, '/');
+        if (slash) {
+            strcpy(slash + 1, BG_RENDER_PLUGIN_FILE);
+            if (access(path, F_OK) == 0) {
+                handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+                if (!handle) snprintf(error, sizeof error, "%s", dlerror());
+            }
+        }
+    }
+    if (!handle) {
+        handle = dlopen(BG_PLUGIN_DIR "/" BG_RENDER_PLUGIN_FILE, RTLD_NOW | RTLD_LOCAL);
+        if (!handle && !*error) snprintf(error, sizeof error, "%s", dlerror());
+    }
+    if (!handle) {
+        message("cannot load the renderer: %s", error);
+        return NULL;
+    }
+    const BgRenderPlugin *plugin = dlsym(handle, BG_RENDER_PLUGIN_SYMBOL);
+    if (!plugin || !plugin->version || strcmp(plugin->version, BG_VERSION) != 0) {
+        message("cannot load the renderer: %s is not the plugin of libbond %s",
+                BG_RENDER_PLUGIN_FILE, BG_VERSION);
+        return NULL;
+    }
+    return plugin;
+}
+
 enum { KEY_NO_CAUSALITY = 2000, KEY_DPI };
 
 static int cmd_render(int argc, char **argv)
@@ -762,9 +1020,8 @@ static int cmd_render(int argc, char **argv)
     const char *command = argv[0];
     Parser parser = {command, argc, argv, 1, 0};
     const char *value, *path = NULL, *output = NULL;
-    int key, format = -1, status = 0;
-    BgRenderOptions options;
-    bg_render_options_init(&options);
+    int key, format = -1, status = 0, no_causality = 0;
+    double dpi = 0;
     while (status == 0 && (key = next_option(&parser, specs, &value)) != OPT_END) {
         switch (key) {
         case OPT_BAD: return EXIT_USAGE;
@@ -779,8 +1036,8 @@ static int cmd_render(int argc, char **argv)
             if (format < 0)
                 return usage_error(command, "-T: '%s' is not svg, png, pdf or dot", value);
             break;
-        case KEY_NO_CAUSALITY: options.show_causality = 0; break;
-        case KEY_DPI: status = parse_positive(command, "--dpi", value, &options.dpi); break;
+        case KEY_NO_CAUSALITY: no_causality = 1; break;
+        case KEY_DPI: status = parse_positive(command, "--dpi", value, &dpi); break;
         }
     }
     if (status) return status;
@@ -790,7 +1047,14 @@ static int cmd_render(int argc, char **argv)
         const char *extension = strrchr(output, '.');
         if (extension && !strchr(extension, '/')) format = render_format_named(extension + 1);
     }
+
+    const BgRenderPlugin *plugin = load_render_plugin();
+    if (!plugin) return EXIT_INPUT;
+    BgRenderOptions options;
+    plugin->options_init(&options);
     options.format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
+    if (no_causality) options.show_causality = 0;
+    if (dpi > 0) options.dpi = dpi;
 
     BgDiags *diags = bg_diags_new();
     if (!diags) {
@@ -800,11 +1064,11 @@ static int cmd_render(int argc, char **argv)
     status = EXIT_INPUT;
     BgGraph *graph = load_graph(path, diags);
     if (graph && output) {
-        if (bg_graph_render_file(graph, &options, output, diags) == BG_OK) status = EXIT_OK;
+        if (plugin->render_file(graph, &options, output, diags) == BG_OK) status = EXIT_OK;
     } else if (graph) {
         char *data;
         size_t length;
-        if (bg_graph_render_memory(graph, &options, &data, &length, diags) == BG_OK) {
+        if (plugin->render_memory(graph, &options, &data, &length, diags) == BG_OK) {
             if (fwrite(data, 1, length, stdout) == length) status = EXIT_OK;
             bg_free(data);
             status = finish_stdout(status);
@@ -814,8 +1078,10 @@ static int cmd_render(int argc, char **argv)
         print_diags(diags);
     else
         print_failure(diags, display_name(path), "render");
-    bg_graph_free(graph);
-    bg_diags_free(diags);
+    if (free_at_exit()) {
+        bg_graph_free(graph);
+        bg_diags_free(diags);
+    }
     return status;
 }
 
@@ -870,6 +1136,7 @@ static const Command *find_command(const char *name)
 
 int main(int argc, char **argv)
 {
+    double main_started = now_seconds();
     if (argc < 2) {
         fputs(main_usage, stderr);
         return EXIT_USAGE;
@@ -903,5 +1170,7 @@ int main(int argc, char **argv)
                 first);
         return EXIT_USAGE;
     }
-    return command->run(argc - 1, argv + 1);
+    int status = command->run(argc - 1, argv + 1);
+    print_timings(main_started);
+    return status;
 }

@@ -154,8 +154,8 @@ typedef struct {
     int n_columns, n_rows;
     char **names;   /* n_columns */
     double *values; /* n_rows * n_columns */
-    int complete;   /* every row has n_columns fields, ends in '\n', and each number reads
-                       back exactly as "%.17g" prints it */
+    int complete;   /* every row has n_columns fields, ends in '\n', and each number is written
+                       with as few digits as read back as it (shortest_digits) */
     char problem[256];
 } Csv;
 
@@ -177,6 +177,33 @@ static int csv_column(const Csv *csv, const char *name)
 static double csv_at(const Csv *csv, int row, int column)
 {
     return csv->values[(size_t)row * (size_t)csv->n_columns + (size_t)column];
+}
+
+/* The significant digits of the number text[0 .. length): from the first nonzero digit to the
+ * last, before any exponent ("0.0300" and "3e-2" have 1; "0" has 1). */
+static int significant_digits(const char *text, size_t length)
+{
+    int first = -1, last = -1, position = 0;
+    for (size_t i = 0; i < length && text[i] != 'e' && text[i] != 'E'; i++) {
+        if (text[i] < '0' || text[i] > '9') continue;
+        if (text[i] != '0') {
+            if (first < 0) first = position;
+            last = position;
+        }
+        position++;
+    }
+    return first < 0 ? 1 : last - first + 1;
+}
+
+/* The fewest significant digits ("%.*g" precision) with which value reads back as itself. */
+static int shortest_digits(double value)
+{
+    for (int precision = 1; precision < 17; precision++) {
+        char printed[64];
+        snprintf(printed, sizeof printed, "%.*g", precision, value);
+        if (strtod(printed, NULL) == value) return precision;
+    }
+    return 17;
 }
 
 /* Parses CSV text; returns 0, or -1 with the reason in csv->problem. */
@@ -215,14 +242,13 @@ static int csv_parse(const char *text, Csv *csv)
             char *end;
             double value = strtod(p, &end);
             char expected_sep = i + 1 < csv->n_columns ? ',' : '\n';
-            char printed[64];
-            snprintf(printed, sizeof printed, "%.17g", value);
             size_t length = (size_t)(end - p);
-            if (end == p || *end != expected_sep || strlen(printed) != length ||
-                strncmp(printed, p, length) != 0) {
+            if (end == p || *end != expected_sep || !isfinite(value) ||
+                significant_digits(p, length) != shortest_digits(value)) {
                 if (csv->complete)
                     snprintf(csv->problem, sizeof csv->problem,
-                             "row %d, column %d: '%.40s' is not a %%.17g number ending in '%s'",
+                             "row %d, column %d: '%.40s' is not a shortest round-trip number "
+                             "ending in '%s'",
                              csv->n_rows + 1, i + 1, p, expected_sep == ',' ? "," : "\\n");
                 csv->complete = 0;
             }
@@ -448,6 +474,104 @@ static void check_failure_part_way(void)
     free(text);
 }
 
+/* The header line of the CSV in text (a static copy), or "" without one. */
+static const char *header_of(const char *text)
+{
+    static char header[16384];
+    size_t length = text ? strcspn(text, "\n") : 0;
+    if (length >= sizeof header) length = sizeof header - 1;
+    if (text) memcpy(header, text, length);
+    header[length] = '\0';
+    return header;
+}
+
+/* The RC circuit with an output and a signal, and integrals: n_integrals states x_1 ... */
+static void write_wide_model(const char *name, int n_integrals, int with_output)
+{
+    FILE *file = fopen(in_dir(name), "w");
+    if (!file) {
+        th_fail(__FILE__, __LINE__, "cannot write %s", in_dir(name));
+        return;
+    }
+    fputs("<?xml version=\"1.0\"?>\n<bondgraph name=\"wide\">\n"
+          "  <zero id=\"j\"/>\n"
+          "  <C id=\"cap\" capacitance=\"1\" state=\"q\" init=\"1\"/>\n"
+          "  <R id=\"res\" resistance=\"1\"/>\n"
+          "  <bond id=\"b1\" from=\"j\" to=\"cap\"/>\n"
+          "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n",
+          file);
+    if (with_output) fputs("  <output name=\"current\" value=\"flow(b2)\"/>\n", file);
+    for (int i = 1; i <= n_integrals; i++)
+        fprintf(file, "  <integral name=\"x_%d\" rate=\"-x_%d\" init=\"%d\"/>\n", i, i, i);
+    fputs("</bondgraph>\n", file);
+    fclose(file);
+}
+
+/* --columns, --all-columns, the default for very large models, --timings. */
+static void check_columns_and_timings(void)
+{
+    const char *wide = in_dir("wide.xml");
+    write_wide_model("wide.xml", 3, 1);
+
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 0.5 --columns 'x_*'", wide);
+    CHECK_STR(header_of(out_text), "t,x_1,x_2,x_3");
+    /* Patterns in the order given, each column once, t first even when named. */
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 0.5 --columns H,x_2 --columns 'x_[23],t,q'", wide);
+    CHECK_STR(header_of(out_text), "t,H,x_2,x_3,q");
+    Csv csv;
+    if (load_csv(out_text, "--columns", &csv) == 0) {
+        CHECK(csv.n_rows == 3);
+        for (int r = 0; r < csv.n_rows; r++) {
+            double t = csv_at(&csv, r, 0);
+            CHECK_NEAR(csv_at(&csv, r, 2), 2 * exp(-t), 1e-6);
+            CHECK_NEAR(csv_at(&csv, r, 4), exp(-t), 1e-6);
+        }
+    }
+    csv_free(&csv);
+    /* A pattern that matches nothing is bad usage, and is named. */
+    CHECK_EXIT(2, "simulate '%s' -t 1 --columns 'x_1,y_*'", wide);
+    CHECK_MSG(contains(err_text, "'y_*'"), "the unmatched pattern is not named: %s", err_text);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --columns 'x_1,'", wide);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --columns x_1 --all-columns", wide);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --all-columns", wide);
+    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,current,H");
+    CHECK_MSG(*err_text == '\0', "a small model printed on stderr: %s", err_text);
+
+    /* More than 1000 columns: t, the outputs and H, and stderr says what was left out. */
+    write_wide_model("wide.xml", 1200, 1);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1", wide);
+    CHECK_STR(header_of(out_text), "t,current,H");
+    CHECK_MSG(contains(err_text, "1201 states") && contains(err_text, "--all-columns") &&
+                  contains(err_text, "--columns"),
+              "the left-out columns are not explained: %s", err_text);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1 --all-columns", wide);
+    CHECK(strlen(header_of(out_text)) > 1200 * 4);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1 --columns 'x_12?0'", wide);
+    CHECK_STR(header_of(out_text), "t,x_1200");
+    /* Without outputs: t, the first few states and H. */
+    write_wide_model("wide.xml", 1200, 0);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1", wide);
+    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,x_4,x_5,x_6,x_7,x_8,x_9,H");
+
+    /* --timings: one "timing STAGE SECONDS s" line per stage on stderr. */
+    const char *rc = in_dir("rc.xml");
+    CHECK_EXIT(0, "simulate '%s' -t 1 --timings -o '%s'", rc, in_dir("timed.csv"));
+    static const char *const stages[] = {"load",   "causality", "equations", "compile",
+                                         "simulate", "output",  "free",      "total"};
+    for (size_t i = 0; i < sizeof stages / sizeof stages[0]; i++) {
+        char line[64];
+        snprintf(line, sizeof line, "timing %s ", stages[i]);
+        const char *at = strstr(err_text, line);
+        char *end = NULL;
+        double seconds = at ? strtod(at + strlen(line), &end) : -1;
+        CHECK_MSG(at && end && strncmp(end, " s\n", 3) == 0 && seconds >= 0 && seconds < 60,
+                  "no line \"timing %s SECONDS s\": %s", stages[i], err_text);
+    }
+    CHECK_EXIT(0, "check '%s' --timings", rc);
+    CHECK_MSG(contains(err_text, "timing load ") && contains(err_text, "timing total "),
+              "bond check --timings: %s", err_text);
+}
+
 void suite_cli(void)
 {
     bond_path = getenv("BG_BOND");
@@ -476,6 +600,7 @@ void suite_cli(void)
     check_commands();
     check_simulate();
     check_failure_part_way();
+    check_columns_and_timings();
 
     free(out_text);
     free(err_text);
