@@ -482,6 +482,46 @@ static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgS
     return failed ? -1 : 0;
 }
 
+/* Every tape reads the unknowns from y, their rates from y', t and cj from the solver's own
+ * numbers; parameters are constants by now. A tape that reads anything else keeps the model on
+ * the path through an array of every variable (not expected, and still correct). */
+static int bind_tapes(BgModel *model, const BgGraph *graph)
+{
+    int n_vars = graph->n_vars;
+    int8_t *source = bg_malloc((size_t)n_vars + 1);
+    int32_t *index = bg_calloc((size_t)n_vars + 1, sizeof *index);
+    if (!source || !index) {
+        bg_free(source);
+        bg_free(index);
+        return -1;
+    }
+    memset(source, -1, (size_t)n_vars);
+    for (int i = 0; i < model->n_unknowns; i++) {
+        source[model->unknown_var[i]] = BG_SRC_Y;
+        index[model->unknown_var[i]] = i;
+        if (model->unknown_rate_var[i] >= 0) {
+            source[model->unknown_rate_var[i]] = BG_SRC_YP;
+            index[model->unknown_rate_var[i]] = i;
+        }
+    }
+    source[model->var_time] = BG_SRC_T;
+    if (model->var_cj >= 0 && model->var_cj < n_vars) source[model->var_cj] = BG_SRC_CJ;
+    ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
+    int bindable = 1;
+    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
+        if (tapes[t] && !ex_tape_can_bind(tapes[t], source, n_vars)) bindable = 0;
+    int status = 0;
+    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0] && bindable && status == 0; t++)
+        if (tapes[t] && ex_tape_bind(tapes[t], source, index, n_vars) < 0) status = -1;
+    bg_free(source);
+    bg_free(index);
+    if (status < 0 || !bindable) return status;
+    model->bound = 1;
+    bg_free(model->var_template);
+    model->var_template = NULL;
+    return 0;
+}
+
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags)
 {
@@ -598,6 +638,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
     ex_pool_forget(pool); /* the derivatives' memo and walk marks: evaluation needs neither */
+    if (bind_tapes(model, graph) < 0) goto nomem;
 
     ex_subst_free(fold);
     bg_free(fold_map);
@@ -683,15 +724,17 @@ BgWork *bg_work_new(const BgModel *model)
 {
     BgWork *work = bg_calloc(1, sizeof *work);
     if (!work) return NULL;
-    work->vars = bg_malloc(((size_t)model->n_vars + 1) * sizeof(double));
+    /* a bound model reads the solver's arrays: no array of every variable */
+    work->vars = model->bound ? NULL : bg_malloc(((size_t)model->n_vars + 1) * sizeof(double));
+    work->rates = bg_calloc((size_t)model->n_unknowns + 1, sizeof(double));
     work->scratch = bg_malloc(((size_t)model->n_scratch + 1) * sizeof(double));
     int n_roots = model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
-    if (!work->vars || !work->scratch || !work->roots) {
+    if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates) {
         bg_work_free(work);
         return NULL;
     }
-    memcpy(work->vars, model->var_template, (size_t)model->n_vars * sizeof(double));
+    if (!model->bound) memcpy(work->vars, model->var_template, (size_t)model->n_vars * sizeof(double));
     return work;
 }
 
@@ -701,6 +744,7 @@ void bg_work_free(BgWork *work)
     bg_free(work->vars);
     bg_free(work->scratch);
     bg_free(work->roots);
+    bg_free(work->rates);
     bg_free(work);
 }
 
@@ -724,9 +768,29 @@ static BgStatus all_finite(const double *values, int n)
     return BG_OK;
 }
 
+/* Evaluates a bound tape at (t, y, yp, cj). */
+static BgStatus eval_bound(const ExTape *tape, BgWork *work, double t, const double *y,
+                           const double *yp, double cj, const double *minus, double *out)
+{
+    const double *sources[] = {[BG_SRC_Y] = y, [BG_SRC_YP] = yp, [BG_SRC_T] = &t, [BG_SRC_CJ] = &cj};
+    return ex_tape_eval_bound(tape, sources, minus, work->scratch, out) == 0 ? BG_OK : BG_ERR_EVAL;
+}
+
+BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                              const double *yp, double *out)
+{
+    if (!model->rate_tape) return BG_ERR_USAGE;
+    if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, yp, out);
+    BgStatus status = bg_work_rates(model, work, t, y, out);
+    if (status != BG_OK) return status;
+    for (int i = 0; i < model->n_states; i++) out[i] = yp[i] - out[i];
+    return BG_OK;
+}
+
 BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
     if (!model->rate_tape) return BG_ERR_USAGE; /* an implicit DAE has no explicit rates */
+    if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, NULL, ydot);
     load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
     return all_finite(ydot, model->n_states);
@@ -735,13 +799,18 @@ BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const doubl
 BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y, double *values)
 {
     if (!model->jac_tape) return BG_ERR_USAGE;
-    load_point(model, work, t, y, NULL);
+    if (!model->bound) load_point(model, work, t, y, NULL);
     if (!model->jac_const) { /* built by hand: the tape gives every entry */
         ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
         return all_finite(values, model->jac_nnz);
     }
     memcpy(values, model->jac_const, (size_t)model->jac_nnz * sizeof(double));
     if (model->n_jac_varying == 0) return BG_OK;
+    if (model->bound) {
+        BgStatus status = eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
+        for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
+        return status;
+    }
     ex_tape_eval(model->jac_tape, work->vars, work->scratch, work->roots);
     for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
     return all_finite(work->roots, model->n_jac_varying);
@@ -750,6 +819,7 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
 BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                           const double *yp, double *out)
 {
+    if (model->bound) return eval_bound(model->residual_tape, work, t, y, yp, 0, NULL, out);
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
     return all_finite(out, model->n_unknowns);
@@ -761,6 +831,11 @@ BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, cons
     /* cj*1 and 0 + cj*x are exact, so the constant entries equal what the tape gave */
     for (int k = 0; k < model->dae_nnz; k++) values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
     if (model->n_dae_varying == 0) return BG_OK;
+    if (model->bound) {
+        BgStatus status = eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
+        for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
+        return status;
+    }
     load_point(model, work, t, y, yp);
     work->vars[model->var_cj] = cj;
     ex_tape_eval(model->dae_jac_tape, work->vars, work->scratch, work->roots);
@@ -771,8 +846,17 @@ BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, cons
 BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
                      const double *yp, double *row)
 {
-    load_point(model, work, t, y, yp);
     row[0] = t;
+    if (model->bound) {
+        /* a row reads y' only where a signal uses a derivative; none given means zeros */
+        if (!yp) {
+            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
+            yp = work->rates;
+        }
+        BgStatus status = eval_bound(model->row_tape, work, t, y, yp, 0, NULL, row + 1);
+        return isfinite(t) ? status : BG_ERR_EVAL;
+    }
+    load_point(model, work, t, y, yp);
     if (!model->unknown_var) { /* built by hand: the tape gives what follows the states */
         memcpy(row + 1, y, (size_t)model->n_states * sizeof(double));
         ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1 + model->n_states);

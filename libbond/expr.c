@@ -2046,6 +2046,7 @@ struct ExTape {
     int n_roots, n_consts, n_vars, n_ops, n_scratch;
     double *consts;     /* n_consts, copied to scratch[0 ..) */
     int32_t *var_index; /* n_vars: scratch[n_consts + i] = vars[var_index[i]] */
+    int8_t *var_source; /* bound: scratch[n_consts + i] = sources[var_source[i]][var_index[i]] */
     TapeOp *ops;        /* n_ops, in dependency order */
     int32_t *root_slot; /* n_roots */
 };
@@ -2055,6 +2056,7 @@ void ex_tape_free(ExTape *tape)
     if (!tape) return;
     bg_free(tape->consts);
     bg_free(tape->var_index);
+    bg_free(tape->var_source);
     bg_free(tape->ops);
     bg_free(tape->root_slot);
     bg_free(tape);
@@ -2128,12 +2130,9 @@ int ex_tape_n_instructions(const ExTape *tape)
     return tape ? tape->n_ops : 0;
 }
 
-void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, double *out)
+/* One pass over the operations; the variables and constants are in scratch already. */
+static inline void run_ops(const ExTape *tape, double *scratch)
 {
-    if (!tape) return;
-    if (tape->n_consts) memcpy(scratch, tape->consts, (size_t)tape->n_consts * sizeof *scratch);
-    double *var_slots = scratch + tape->n_consts;
-    for (int i = 0; i < tape->n_vars; i++) var_slots[i] = vars[tape->var_index[i]];
     const TapeOp *op = tape->ops, *end = tape->ops + tape->n_ops;
     for (; op < end; op++) {
         const double x = scratch[op->a], y = scratch[op->b];
@@ -2165,5 +2164,71 @@ void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, doubl
         }
         scratch[op->dst] = r;
     }
+}
+
+void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, double *out)
+{
+    if (!tape) return;
+    if (tape->n_consts) memcpy(scratch, tape->consts, (size_t)tape->n_consts * sizeof *scratch);
+    double *var_slots = scratch + tape->n_consts;
+    for (int i = 0; i < tape->n_vars; i++) var_slots[i] = vars[tape->var_index[i]];
+    run_ops(tape, scratch);
     for (int i = 0; i < tape->n_roots; i++) out[i] = scratch[tape->root_slot[i]];
+}
+
+int ex_tape_can_bind(const ExTape *tape, const int8_t *source_of_var, int n_map)
+{
+    if (!tape) return 0;
+    for (int i = 0; i < tape->n_vars; i++) {
+        int var = tape->var_index[i];
+        if (tape->var_source || var < 0 || var >= n_map || source_of_var[var] < 0) return 0;
+    }
+    return 1;
+}
+
+int ex_tape_bind(ExTape *tape, const int8_t *source_of_var, const int32_t *index_of_var, int n_map)
+{
+    if (!tape) return -1;
+    for (int i = 0; i < tape->n_vars; i++) {
+        int var = tape->var_index[i];
+        if (var < 0 || var >= n_map || source_of_var[var] < 0) return -1;
+    }
+    int8_t *source = bg_malloc((size_t)tape->n_vars + 1);
+    if (!source) return -1;
+    for (int i = 0; i < tape->n_vars; i++) {
+        source[i] = source_of_var[tape->var_index[i]];
+        tape->var_index[i] = index_of_var[tape->var_index[i]];
+    }
+    bg_free(tape->var_source);
+    tape->var_source = source;
+    return 0;
+}
+
+int ex_tape_eval_bound(const ExTape *tape, const double *const *sources, const double *minus,
+                       double *scratch, double *out)
+{
+    if (!tape || !tape->var_source) return -1;
+    if (tape->n_consts) memcpy(scratch, tape->consts, (size_t)tape->n_consts * sizeof *scratch);
+    double *var_slots = scratch + tape->n_consts;
+    for (int i = 0; i < tape->n_vars; i++) var_slots[i] = sources[tape->var_source[i]][tape->var_index[i]];
+    run_ops(tape, scratch);
+    /* x - x is 0 for a finite x and NaN for inf or NaN: one test covers the whole output */
+    int bad = 0;
+    if (minus) {
+        for (int i = 0; i < tape->n_roots; i++) {
+            double value = minus[i] - scratch[tape->root_slot[i]];
+            out[i] = value;
+            bad |= value - value != 0;
+        }
+    } else {
+        for (int i = 0; i < tape->n_roots; i++) {
+            double value = scratch[tape->root_slot[i]];
+            out[i] = value;
+            bad |= value - value != 0;
+        }
+    }
+    if (!bad) return 0;
+    for (int i = 0; i < tape->n_roots; i++)
+        if (!isfinite(out[i])) return 1 + i;
+    return 0;
 }

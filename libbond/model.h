@@ -48,13 +48,20 @@ struct BgModel {
     double *dae_const_y, *dae_const_yp;
     int *dae_varying, n_dae_varying;
     int *dae_colptr, *dae_rows;
+
+    /* 1 when every tape is bound to the solver's arrays (ex_tape_bind, sources in BgSource
+     * order): evaluation reads y, y', t and cj where they are, and var_template is gone. */
+    int bound;
 };
+
+typedef enum { BG_SRC_Y, BG_SRC_YP, BG_SRC_T, BG_SRC_CJ } BgSource;
 
 /* Scratch for evaluating a model, owned by one run. */
 typedef struct {
     double *vars;
     double *scratch;
     double *roots; /* the varying Jacobian entries, before they go to their places */
+    double *rates; /* a bound model's y' for a row asked without one */
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
@@ -70,6 +77,9 @@ BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double 
 /* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
 BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                           const double *yp, double *out);
+/* The residual of an explicit ODE, out[i] = yp[i] - f_i(t, y), in one pass. */
+BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                              const double *yp, double *out);
 BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                               const double *yp, double cj, double *values);
 

@@ -79,7 +79,7 @@ typedef struct {
 
 /* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
 
-/* F = y' - f(t, y). A non-finite f is reported as recoverable (1): IDA then retries with a
+/* F = y' - f(t, y), written by the tape straight into IDA's vector. A non-finite F is reported as recoverable (1): IDA then retries with a
  * smaller step, which is right when a trial step overshot into a region where the model is
  * undefined (a square root of a negative number, an overflow). If the model stays broken IDA
  * itself gives up after a bounded number of retries (IDA_REP_RES_ERR, IDA_CONV_FAIL or, on the
@@ -91,14 +91,12 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     const double *rate = N_VGetArrayPointer(yp);
     double *out = N_VGetArrayPointer(res);
     BgStatus status = run->dae ? bg_work_residual(run->model, run->work, t, state, rate, out)
-                               : bg_work_rates(run->model, run->work, t, state, out);
+                               : bg_work_ode_residual(run->model, run->work, t, state, rate, out);
     if (status != BG_OK) {
         run->eval_failures++;
         run->eval_failure_t = t;
         return status == BG_ERR_EVAL ? 1 : -1;
     }
-    if (!run->dae)
-        for (int i = 0; i < run->n; i++) out[i] = rate[i] - out[i];
     return 0;
 }
 
