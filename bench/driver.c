@@ -38,10 +38,12 @@
 
 /* The relative deviation from chain.md's exact checksums beyond which the answer is wrong.
  * chain.md expects 1e-7 .. 1e-5 at rtol 1e-6 / atol 1e-8 (IDA's global error is a modest
- * multiple of rtol on this mildly damped, non-stiff problem; measured: ~4e-6 on p_1 and q_N, the
- * worst). 1e-4 leaves 10x room over the spec's worst expectation, so a solver that takes
- * different (equally valid) steps does not fail, while a wrong sign, a wrong parameter, a lost
- * end stage or a swapped orientation moves p_1, q_N, sum_p or H by 1e-2 or more. */
+ * multiple of rtol on this mildly damped, non-stiff problem; measured: 3.5e-6 on q_N at N = 10,
+ * at most 7e-7 from N = 100 on). 1e-4 leaves 10x room over the spec's worst expectation, so a
+ * solver that takes different, equally valid steps does not fail, while an error in the
+ * equations does: a wrong parameter, sign or orientation in every stage, or at either end,
+ * moves p_1, q_N, sum_p or H by far more than 1e-4. (One wrong stage among N moves H and wsum
+ * by only ~1/N; the generator writes every stage alike, so such a bug shows at N = 1000.) */
 #define CHECKSUM_TOLERANCE 1e-4
 
 /* bond's and the hand program's final rows of the snakeboard solve the same equations with
