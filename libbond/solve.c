@@ -16,7 +16,6 @@
 #include <string.h>
 
 #include <ida/ida.h>
-#include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_types.h>
 #include <sunlinsol/sunlinsol_dense.h>
@@ -25,6 +24,7 @@
 #include <sunmatrix/sunmatrix_sparse.h>
 
 #include "internal.h"
+#include "nvector.h"
 
 /* The model evaluates in double and the callbacks hand IDA's arrays straight to it. */
 #if !defined(SUNDIALS_DOUBLE_PRECISION)
@@ -399,8 +399,10 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
         return out_of_memory(diags, "SUNDIALS context");
 #endif
 
-    run->y = N_VNew_Serial((sunindextype)n, run->context);
-    run->yp = N_VNew_Serial((sunindextype)n, run->context);
+    /* libbond's own serial vectors: Debian builds nvecserial at -O0 (its WRMS norm alone was an
+     * eighth of a large run); the arithmetic is the same, so are the results */
+    run->y = bg_nvector_new((sunindextype)n, run->context);
+    run->yp = bg_nvector_new((sunindextype)n, run->context);
     if (!run->y || !run->yp) return out_of_memory(diags, "IDA vectors");
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
@@ -457,7 +459,7 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
         return setup_failed(run, diags, "IDASetStopTime", flag);
     if (run->dae && !model->explicit_ode) {
         /* consistent initial values: the algebraic unknowns and y' from the given states */
-        N_Vector id = N_VNew_Serial((sunindextype)n, run->context);
+        N_Vector id = bg_nvector_new((sunindextype)n, run->context);
         if (!id) return out_of_memory(diags, "IDA id vector");
         memcpy(N_VGetArrayPointer(id), model->id, (size_t)n * sizeof(double));
         flag = IDASetId(run->ida, id);
