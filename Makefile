@@ -75,9 +75,26 @@ endif
 BASE_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L $(WARNINGS) $(PKG_CFLAGS) $(SUNDIALS_CFLAGS) \
 	-MMD -MP
 LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) -lm
-# The CLI: no Graphviz. -rdynamic exports libbond's symbols (the whole archive) to the plugin.
-CLI_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
-CLI_LINK = -rdynamic $(CLI_OBJ) -Wl,--whole-archive $(1) -Wl,--no-whole-archive $(CLI_LIBS)
+# The CLI: no Graphviz (the render plugin brings it). Its dependencies are linked statically
+# when their .a files are there (Debian ships them): as ~20 shared libraries (libxml2 pulls
+# ICU and libstdc++; SUNDIALS and KLU are ten small ones) the dynamic loader alone took ~10 ms
+# of every command. STATIC_CLI=0 links them dynamically. The CLI holds all of libbond (whole
+# archive) and exports only its symbols (bg_*, ex_*) to the plugin, so that the static copies
+# of libxml2, ICU and libstdc++ never interpose on shared ones the plugin's Graphviz may load.
+have_static = $(filter /%,$(shell $(CC) -print-file-name=$(1) 2>/dev/null))
+STATIC_CLI ?= $(eval STATIC_CLI := $(if $(and $(call have_static,libxml2.a),$(call \
+	have_static,libicuuc.a),$(call have_static,libsundials_ida.a),$(call \
+	have_static,libklu.a)),1,0))$(STATIC_CLI)
+XML_STATIC_LIBS = $(eval XML_STATIC_LIBS := $(filter-out -lm,$(shell $(PKG_CONFIG) --libs \
+	--static libxml-2.0 2>/dev/null)))$(XML_STATIC_LIBS)
+SUITESPARSE_LIBS := -lamd -lcolamd -lbtf -lsuitesparseconfig
+CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
+CLI_STATIC_LIBS = -Wl,-Bstatic $(XML_STATIC_LIBS) $(SUNDIALS_LIBS) $(SUITESPARSE_LIBS) -lstdc++ \
+	-Wl,-Bdynamic -lm -ldl
+CLI_LIBS = $(if $(filter 1,$(STATIC_CLI)),$(CLI_STATIC_LIBS),$(CLI_DYNAMIC_LIBS))
+CLI_EXPORTS := '-Wl,--export-dynamic-symbol=bg_*' '-Wl,--export-dynamic-symbol=ex_*'
+# $(1): the CLI's objects, $(2): the libbond archive without render/, $(3): the libraries.
+CLI_LINK = $(CLI_EXPORTS) $(1) -Wl,--whole-archive $(2) -Wl,--no-whole-archive $(3)
 TEST_INCLUDES := -Itests -Ilibbond -I$(BUILD)/tests
 # Every tests/test_NAME.c sees the prototypes of all suites (-Wmissing-prototypes).
 TEST_SUITE_DECLS := -include $(BUILD)/tests/suite_decls.h
@@ -249,9 +266,9 @@ $(CORE_LIB): $(CORE_OBJ)
 	$(AR) rcs $@ $^
 
 $(CLI): $(CLI_OBJ) $(CORE_LIB)
-	$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CORE_LIB))
+	$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ),$(CORE_LIB),$(CLI_LIBS))
 
-# Undefined libbond symbols in the plugin resolve to the CLI's (-rdynamic).
+# Undefined libbond symbols in the plugin resolve to the CLI's (CLI_EXPORTS).
 $(PLUGIN): $(PLUGIN_OBJ)
 	@mkdir -p $(@D)
 	$(CC) -shared $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
@@ -274,7 +291,7 @@ $(BUILD)/asan/libbond-core.a: $(SAN_CORE_OBJ)
 
 $(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond-core.a
 	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ \
-	    $(subst $(CLI_OBJ),$(SAN_CLI_OBJ),$(call CLI_LINK,$(BUILD)/asan/libbond-core.a))
+	    $(call CLI_LINK,$(SAN_CLI_OBJ),$(BUILD)/asan/libbond-core.a,$(CLI_DYNAMIC_LIBS))
 
 $(BUILD)/asan/libbond-render.so: $(SAN_PLUGIN_OBJ)
 	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm

@@ -6,7 +6,7 @@
  * for very large models).
  *
  * BG_CSV_SAMPLES sets how many random doubles of each kind are compared (default 10000; the
- * formatter was checked once with 10^7 of each). */
+ * formatter was checked once with BG_CSV_SAMPLES=1500000: 1.2e7 random doubles, no difference). */
 #define _POSIX_C_SOURCE 200809L
 
 #include <fcntl.h>
