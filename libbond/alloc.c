@@ -1,12 +1,36 @@
 /* Allocation through one hook (Lua's lua_Alloc), so a test can make the Nth allocation fail
  * and prove that every failure path frees what it took; plus the small string helpers that
  * sit on top of it. */
+#define _DEFAULT_SOURCE /* madvise, MADV_HUGEPAGE */
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
+/* Blocks this large are the arrays of a big model (10^6 stages: elements, bonds, name maps,
+ * tapes, vectors). On Linux the default allocator asks for transparent huge pages for them:
+ * the kernel then faults in 2 MiB at a time instead of 4 KiB, which on a virtual machine
+ * halves the time it takes to load such a model. A hint only: nothing depends on it. */
+#define HUGE_BLOCK ((size_t)4 << 20)
+#define HUGE_PAGE  ((size_t)2 << 20)
+
+static void advise_huge(void *ptr, size_t size)
+{
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    if (!ptr || size < HUGE_BLOCK) return;
+    uintptr_t start = ((uintptr_t)ptr + HUGE_PAGE - 1) & ~(uintptr_t)(HUGE_PAGE - 1);
+    uintptr_t end = ((uintptr_t)ptr + size) & ~(uintptr_t)(HUGE_PAGE - 1);
+    if (end > start) madvise((void *)start, end - start, MADV_HUGEPAGE);
+#else
+    (void)ptr, (void)size;
+#endif
+}
 
 static void *default_alloc(void *user, void *ptr, size_t new_size)
 {
@@ -15,7 +39,9 @@ static void *default_alloc(void *user, void *ptr, size_t new_size)
         free(ptr);
         return NULL;
     }
-    return realloc(ptr, new_size);
+    void *block = realloc(ptr, new_size);
+    advise_huge(block, new_size);
+    return block;
 }
 
 static BgAllocFn alloc_fn = default_alloc;

@@ -108,6 +108,9 @@ int bg_is_identifier(const char *text, int scoped)
 
 int bg_is_reserved(const char *name)
 {
+    /* every reserved word is lower case and at most 6 letters: most names stop here */
+    size_t length = strnlen(name, 7);
+    if (length > 6 || !strchr("acefilmpst", name[0]) || name[0] == '\0') return 0;
     for (size_t i = 0; i < sizeof op_names / sizeof op_names[0]; i++)
         if (op_names[i].arity > 0 && strcmp(op_names[i].text, name) == 0) return 1;
     for (size_t i = 0; i < sizeof reserved_extra / sizeof reserved_extra[0]; i++)
@@ -288,17 +291,37 @@ static int var_line(const BgGraph *g, int var)
     }
 }
 
-/* Puts a parameter, signal or state name into the shared namespace; hint follows a duplicate.
- * name is the graph's own copy. */
-static void declare_name(BgGraph *g, const char *label, const char *name, int var, const char *hint)
+/* Labels are made only when a message needs one: formatting one per object would cost more
+ * than the rest of adding it. */
+static const char *object_label(char *label, size_t size, BgObjectKind kind, const char *ident)
+{
+    if (ident)
+        snprintf(label, size, "%s '%s'", bg_object_specs[kind].tag, ident);
+    else
+        snprintf(label, size, "%s", bg_object_specs[kind].tag);
+    return label;
+}
+#define OBJECT_LABEL(kind, ident) (label[0] ? label : object_label(label, sizeof label, kind, ident))
+
+/* Puts a parameter, signal or state name into the shared namespace. The object is named in
+ * messages by kind (or its element type) and ident; name is the graph's own copy. */
+static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id);
+
+static void declare_name(BgGraph *g, int kind, const BgElementType *type, const char *ident,
+                         const char *name, int var, int state_named_after_id)
 {
     BgBuild *b = g->build;
+    char label[256] = "";
+#define OBJECT_LABEL_OR                                                                        \
+    (label[0]  ? label                                                                         \
+     : type    ? element_label(label, sizeof label, type, ident)                              \
+               : object_label(label, sizeof label, (BgObjectKind)kind, ident))
     if (!bg_is_identifier(name, b->scoped)) {
-        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", label, name);
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL_OR, name);
         return;
     }
     if (bg_is_reserved(name)) {
-        ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", label, name);
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", OBJECT_LABEL_OR, name);
         return;
     }
     int put = bg_names_put(g->names, name, var);
@@ -307,8 +330,13 @@ static void declare_name(BgGraph *g, const char *label, const char *name, int va
     } else if (put > 0) {
         int first = bg_names_get(g->names, name);
         if (first == BG_POISONED) return; /* its declaration was already reported */
+        char hint[400] = "";
+        if (state_named_after_id)
+            snprintf(hint, sizeof hint,
+                     "; the state of %s is named after its id unless state=\"...\" is given",
+                     OBJECT_LABEL_OR);
         ERROR(g, BG_ERR_NAME, "duplicate name '%s' (first defined at line %d)%s", name,
-              var_line(g, first), hint ? hint : "");
+              var_line(g, first), hint);
     }
 }
 
@@ -377,13 +405,6 @@ static int missing_attrs(BgGraph *g, BgObjectKind kind, const char *label, const
     return missing;
 }
 
-static void object_label(char *label, size_t size, BgObjectKind kind, const char *ident)
-{
-    if (ident)
-        snprintf(label, size, "%s '%s'", bg_object_specs[kind].tag, ident);
-    else
-        snprintf(label, size, "%s", bg_object_specs[kind].tag);
-}
 
 /* parameter, signal, output, integral: name plus texts */
 static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const char *first,
@@ -391,10 +412,10 @@ static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const
 {
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     int before = g->build->n_errors;
-    char label[256];
-    object_label(label, sizeof label, kind, name);
+    char label[256] = "";
     const char *values[4] = {name, first, second, NULL};
-    missing_attrs(g, kind, label, values);
+    if ((!first && (bg_object_specs[kind].required & 2)) || !name)
+        missing_attrs(g, kind, OBJECT_LABEL(kind, name), values);
     if (!name) return since(g, before);
     BgLoc loc = g->build->place;
     int var = -1;
@@ -410,7 +431,7 @@ static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const
             var = g->states[index].var;
         }
     }
-    if (var >= 0) declare_name(g, label, bg_var_name(g, var), var, NULL);
+    if (var >= 0) declare_name(g, kind, NULL, name, bg_var_name(g, var), var, 0);
     return since(g, before);
 }
 
@@ -509,6 +530,15 @@ static const char *kind_label(const BgElementType *type)
     return type->symbol;
 }
 
+static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id)
+{
+    if (id)
+        snprintf(label, size, "%s '%s'", kind_label(type), id);
+    else
+        snprintf(label, size, "%s", kind_label(type));
+    return label;
+}
+
 int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, BgLoc loc)
 {
     BgBuild *b = g->build;
@@ -557,11 +587,8 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     const char *names[BG_MAX_ATTRS + 2];
     int table_at[BG_MAX_ATTRS];
     int n_names = element_attr_names(type, names, table_at);
-    char label[256];
-    if (id)
-        snprintf(label, sizeof label, "%s '%s'", kind_label(type), id);
-    else
-        snprintf(label, sizeof label, "%s", kind_label(type));
+    char label[256] = "";
+#define ELEMENT_LABEL (label[0] ? label : element_label(label, sizeof label, type, id))
     const char *values[BG_MAX_ATTRS + 2] = {0};
     values[0] = id;
     for (int k = 0; attrs && attrs[k]; k += 2) {
@@ -571,7 +598,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
         if (found < 0) {
             char allowed[512];
             join_names(allowed, sizeof allowed, names, n_names);
-            ERROR(g, BG_ERR_SCHEMA, "%s: unknown attribute '%s' (allowed: %s)", label, attrs[k],
+            ERROR(g, BG_ERR_SCHEMA, "%s: unknown attribute '%s' (allowed: %s)", ELEMENT_LABEL, attrs[k],
                   allowed);
             continue;
         }
@@ -579,12 +606,12 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     }
     BgLoc loc = b->place;
     if (!id) {
-        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'id'", label);
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'id'", ELEMENT_LABEL);
         b->structure_broken = 1;
         return since(g, before);
     }
     if (!bg_is_identifier(id, b->scoped))
-        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", label, id);
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", ELEMENT_LABEL, id);
     int first = bg_names_get(g->element_ids, id);
     if (first != -1) {
         if (first != BG_POISONED)
@@ -615,12 +642,10 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     if (state < 0) return since(g, before);
     el = &g->elements[index];
     el->state = state;
-    char hint[400] = "";
-    if (state_slot < 0 || !el->attr_text[state_slot])
-        snprintf(hint, sizeof hint,
-                 "; the state of %s is named after its id unless state=\"...\" is given", label);
     if (bg_is_identifier(state_name, b->scoped))
-        declare_name(g, label, g->states[state].name, g->states[state].var, hint);
+        declare_name(g, 0, type, id, g->states[state].name, g->states[state].var,
+                     state_slot < 0 || !el->attr_text[state_slot]);
+#undef ELEMENT_LABEL
     return since(g, before);
 }
 
@@ -636,16 +661,8 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     BgBond *bond = &g->bonds[index];
     *bond = (BgBond){NULL, tail, head, loc, -1, -1, BG_STROKE_NONE};
     b->bond_ends[index] = (BgBondEnds){NULL, NULL};
-    /* One block: "b1\0effort(b1)\0flow(b1)\0", so that bg_var_name can name the bond's
-     * variables without a table of its own (see graph.c). */
-    size_t length = strlen(id);
-    bond->id = bg_arena_alloc(g->arena, 3 * length + 20);
-    if (!bond->id) {
-        b->nomem = 1;
-        return -1;
-    }
-    memcpy(bond->id, id, length + 1);
-    snprintf(bond->id + length + 1, 2 * length + 19, "effort(%s)%cflow(%s)", id, '\0', id);
+    bond->id = bg_build_keep(g, id);
+    if (!bond->id) return -1;
     g->n_bonds++;
     bond->effort_var = bg_build_add_var(g, BG_VAR_EFFORT, index);
     bond->flow_var = bg_build_add_var(g, BG_VAR_FLOW, index);
@@ -675,15 +692,14 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     int before = b->n_errors;
-    char label[256];
-    object_label(label, sizeof label, BG_OBJ_BOND, id);
+    char label[256] = "";
     const char *values[4] = {id, from, to, NULL};
-    int missing = missing_attrs(g, BG_OBJ_BOND, label, values);
+    int missing = !id || !from || !to ? missing_attrs(g, BG_OBJ_BOND, OBJECT_LABEL(BG_OBJ_BOND, id), values) : 0;
     const char *ends[2] = {from, to};
     const char *which[2] = {"from", "to"};
     for (int k = 0; k < 2; k++)
         if (ends[k] && !bg_is_identifier(ends[k], b->scoped)) {
-            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", label, which[k],
+            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_BOND, id), which[k],
                   ends[k]);
             ends[k] = NULL; /* reported: do not look it up as well */
             missing = 1;
@@ -693,7 +709,7 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
         return since(g, before);
     }
     if (!bg_is_identifier(id, b->scoped))
-        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", label, id);
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", OBJECT_LABEL(BG_OBJ_BOND, id), id);
     if (missing) b->structure_broken = 1;
     int first = bg_names_get(g->bond_ids, id);
     if (first >= 0) {
@@ -731,27 +747,26 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     int before = b->n_errors;
-    char label[256];
-    object_label(label, sizeof label, BG_OBJ_PORT, name);
+    char label[256] = "";
     if (!name) {
-        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'name'", label);
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'name'", OBJECT_LABEL(BG_OBJ_PORT, name));
         return since(g, before);
     }
     static const char *const text_attr[] = {"element", "value", "default"};
     if ((unsigned)kind > BG_PORT_SIGNAL_IN) {
-        ERROR(g, BG_ERR_USAGE, "%s: unknown port kind %d", label, (int)kind);
+        ERROR(g, BG_ERR_USAGE, "%s: unknown port kind %d", OBJECT_LABEL(BG_OBJ_PORT, name), (int)kind);
         return since(g, before);
     }
     if (!text) {
-        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", label, text_attr[kind]);
+        ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", OBJECT_LABEL(BG_OBJ_PORT, name), text_attr[kind]);
         return since(g, before);
     }
     if ((kind == BG_PORT_POWER || kind == BG_PORT_SIGNAL_IN) && !bg_is_identifier(name, b->scoped)) {
-        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", label, name);
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL(BG_OBJ_PORT, name), name);
         return since(g, before);
     }
     if (kind == BG_PORT_POWER && !bg_is_identifier(text, b->scoped)) {
-        ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", label, text);
+        ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_PORT, name), text);
         return since(g, before);
     }
     if (!b->port_names && !(b->port_names = bg_names_new())) return nomem(g);
@@ -773,7 +788,7 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         int var = bg_build_add_signal(g, name, text, b->place, 0);
         if (var >= 0) {
             port->signal = g->vars[var].index;
-            declare_name(g, label, g->signals[port->signal].name, var, NULL);
+            declare_name(g, BG_OBJ_PORT, NULL, name, g->signals[port->signal].name, var, 0);
         }
     }
     return since(g, before);
@@ -870,8 +885,17 @@ static int resolve(void *user, const char *name, ExRefKind kind)
     return var;
 }
 
+const char *bg_where_text(BgWhere where, char *buf, size_t size)
+{
+    if (where.attr)
+        snprintf(buf, size, "%s '%s': attribute '%s'", where.kind, where.name, where.attr);
+    else
+        snprintf(buf, size, "%s '%s'", where.kind, where.name);
+    return buf;
+}
+
 ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElementType *type,
-                      BgLoc loc, const char *where)
+                      BgLoc loc, BgWhere place)
 {
     BgBuild *b = g->build;
     Resolver r = {g, scope, type, 0, 0, ""};
@@ -889,6 +913,8 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
         return EX_NONE;
     }
     BgStatus code = strncmp(why, "unknown", 7) == 0 ? BG_ERR_NAME : BG_ERR_EXPR;
+    char where[400];
+    bg_where_text(place, where, sizeof where);
     if (err.column > 0)
         bg_build_error_at(g, code, loc, "%s: %s (column %d)", where, why, err.column);
     else
@@ -930,30 +956,26 @@ static void resolve_bonds(BgGraph *g)
 static void parse_all(BgGraph *g)
 {
     BgBuild *b = g->build;
-    char where[300];
     for (int i = 0; i < g->n_params; i++) {
         BgParam *param = &g->params[i];
         if (!b->param_text[i] || param->value != EX_NONE) continue;
-        snprintf(where, sizeof where, "parameter '%s'", param->name);
-        param->value = bg_build_parse(g, b->param_text[i], BG_SCOPE_PARAMS, NULL, param->loc, where);
+        param->value = bg_build_parse(g, b->param_text[i], BG_SCOPE_PARAMS, NULL, param->loc,
+                                      (BgWhere){"parameter", param->name, NULL});
     }
     for (int i = 0; i < g->n_signals; i++) {
         BgSignal *signal = &g->signals[i];
         if (!b->signal_text[i] || signal->value != EX_NONE) continue;
-        snprintf(where, sizeof where, "%s '%s'", signal->is_output ? "output" : "signal",
-                 signal->name);
-        signal->value = bg_build_parse(g, b->signal_text[i], BG_SCOPE_ALL, NULL, signal->loc, where);
+        signal->value = bg_build_parse(g, b->signal_text[i], BG_SCOPE_ALL, NULL, signal->loc,
+                                       (BgWhere){signal->is_output ? "output" : "signal", signal->name, NULL});
     }
     for (int e = 0; e < g->n_elements && !b->nomem; e++) {
         BgElement *el = &g->elements[e];
-        char label[256] = "";
         for (int i = 0; i < el->type->n_attrs && i < BG_MAX_ATTRS; i++) {
             const BgAttrSpec *spec = &el->type->attrs[i];
             /* an instance's attributes come parsed */
             if (spec->kind != BG_ATTR_EXPR || !el->attr_text[i] || el->attr[i] != EX_NONE) continue;
-            if (!label[0]) bg_element_label(el, label, sizeof label);
-            snprintf(where, sizeof where, "%s: attribute '%s'", label, spec->name);
-            el->attr[i] = bg_build_parse(g, el->attr_text[i], spec->scope, el->type, el->loc, where);
+            el->attr[i] = bg_build_parse(g, el->attr_text[i], spec->scope, el->type, el->loc,
+                                         (BgWhere){kind_label(el->type), el->id, spec->name});
             if (el->attr[i] == EX_NONE) b->element_bad[e] = 1;
         }
     }
@@ -970,13 +992,13 @@ static void parse_all(BgGraph *g)
         }
         const BgStateText *text = &b->state_text[s];
         if (text->rate) {
-            snprintf(where, sizeof where, "integral '%s': attribute 'rate'", state->name);
-            state->rate = bg_build_parse(g, text->rate, BG_SCOPE_ALL, NULL, state->loc, where);
+            state->rate = bg_build_parse(g, text->rate, BG_SCOPE_ALL, NULL, state->loc,
+                                         (BgWhere){"integral", state->name, "rate"});
         }
         state->init = zero;
         if (text->init) {
-            snprintf(where, sizeof where, "integral '%s': attribute 'init'", state->name);
-            state->init = bg_build_parse(g, text->init, BG_SCOPE_PARAMS, NULL, state->loc, where);
+            state->init = bg_build_parse(g, text->init, BG_SCOPE_PARAMS, NULL, state->loc,
+                                         (BgWhere){"integral", state->name, "init"});
         }
     }
 }
@@ -1078,7 +1100,8 @@ static void check_ports(BgGraph *g)
             continue;
         }
         if (decl->kind == BG_PORT_SIGNAL_OUT) {
-            port->value = bg_build_parse(g, decl->text, BG_SCOPE_ALL, NULL, decl->loc, where);
+            port->value = bg_build_parse(g, decl->text, BG_SCOPE_ALL, NULL, decl->loc,
+                                         (BgWhere){"port", decl->name, NULL});
             if (port->value != EX_NONE) g->n_ports++;
             continue;
         }

@@ -104,8 +104,14 @@ int bg_build_add_param(BgGraph *g, const char *name, const char *value_text, con
                        BgLoc loc);
 int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, BgLoc loc);
 int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc);
+/* What a message calls the text being parsed: kind 'name'[: attribute 'attr']; formatted
+ * only when there is a message. */
+typedef struct {
+    const char *kind, *name, *attr;
+} BgWhere;
+const char *bg_where_text(BgWhere where, char *buf, size_t size);
 ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElementType *type,
-                      BgLoc loc, const char *where);
+                      BgLoc loc, BgWhere where);
 void bg_build_free(BgBuild *build);
 /* An object that could not be declared: its id and name must not be reported as unknown. */
 void bg_build_poison(BgGraph *g, const char *id, const char *name);

@@ -545,8 +545,8 @@ static void copy_instance(BgGraph *g, int index)
         const BgOverride *given = find_override(b, index, param->name);
         if (given) {
             /* an expression of the composite's own names, reported at the <set> */
-            snprintf(where, sizeof where, "instance '%s': set '%s'", inst->name, param->name);
-            copy->value = bg_build_parse(g, given->value, BG_SCOPE_PARAMS, NULL, given->loc, where);
+            copy->value = bg_build_parse(g, given->value, BG_SCOPE_PARAMS, NULL, given->loc,
+                                         (BgWhere){"set", param->name, NULL});
             continue;
         }
         snprintf(where, sizeof where, "parameter '%s'", copy->name);

@@ -1,8 +1,7 @@
 /* The loaded graph: freeing it, the read-only accessors of bond.h, and how diagnostics and
  * printed expressions name its variables and elements.
  *
- * A bond's id is stored as one block "b1\0effort(b1)\0flow(b1)\0" (load.c writes it), so that
- * bg_var_name can return the name of a bond variable without a table or a static buffer. */
+ */
 #include <string.h>
 
 #include "build.h"
@@ -101,11 +100,17 @@ int bg_graph_element_derivative(const BgGraph *graph, int element)
            graph->elements[element].derivative;
 }
 
-/* The names that follow the id in a bond's block: effort first, then flow. */
+/* "effort(b1)" and "flow(b1)" are made when asked for, not stored: a graph of 10^6 stages
+ * would otherwise keep 10^7 such strings that only printing reads. Each thread has a ring of
+ * buffers, so a caller may hold the last BOND_NAME_RING names at once (printing holds one). */
+#define BOND_NAME_RING 16
 static const char *bond_var_name(const BgBond *bond, int flow)
 {
-    const char *name = bond->id + strlen(bond->id) + 1;
-    return flow ? name + strlen(name) + 1 : name;
+    static _Thread_local char ring[BOND_NAME_RING][288];
+    static _Thread_local unsigned next;
+    char *name = ring[next++ % BOND_NAME_RING];
+    snprintf(name, sizeof ring[0], "%s(%.270s)", flow ? "flow" : "effort", bond->id);
+    return name;
 }
 
 const char *bg_var_name(const BgGraph *graph, int var)

@@ -53,7 +53,10 @@ typedef struct {
 
     int depth;               /* open elements */
     int object_line;         /* the depth-2 object being read */
-    char object_label[256];  /* how messages name it */
+    const char *object_kind; /* how messages name it: kind and id, formatted when needed */
+    char object_ident[128];
+    int object_has_ident;
+    char object_label[300];
     int object_reported;     /* its content was already reported */
     int in_instance;         /* the object is an <instance>: <set> may follow */
     char instance_name[256];
@@ -79,6 +82,28 @@ static void load_error(Load *load, BgStatus code, int line, const char *fmt, ...
     bg_diag_vadd(load->diags, BG_ERROR, code, load->file, line, STAGE, fmt, args);
     va_end(args);
     load->n_errors++;
+}
+
+/* Sets what messages call the object being read; the label is formatted only if one is. */
+static void set_object(Load *load, const char *kind, const char *ident, size_t ident_length)
+{
+    load->object_kind = kind;
+    load->object_has_ident = ident != NULL;
+    if (ident) {
+        size_t n = ident_length < sizeof load->object_ident ? ident_length : sizeof load->object_ident - 1;
+        memcpy(load->object_ident, ident, n);
+        load->object_ident[n] = '\0';
+    }
+}
+
+static const char *object_label(Load *load)
+{
+    if (load->object_has_ident)
+        snprintf(load->object_label, sizeof load->object_label, "%s '%s'", load->object_kind,
+                 load->object_ident);
+    else
+        snprintf(load->object_label, sizeof load->object_label, "%s", load->object_kind);
+    return load->object_label;
 }
 
 static void trim_copy(char *out, size_t size, const char *text)
@@ -188,7 +213,8 @@ static int start_tag_line(const xmlParserCtxt *ctxt)
 typedef struct {
     const char *pairs[2 * MAX_ATTRS + 2]; /* name, value, ..., NULL */
     int n;
-    char *storage;
+    char *storage; /* NULL when small holds the values */
+    char small[1024];
 } Attrs;
 
 static void join_names(char *out, size_t size, const char *const *names, int n)
@@ -211,12 +237,14 @@ static int read_attrs(Load *load, int line, const char *label, const char *const
     size_t bytes = 0;
     for (int i = 0; i < nb_attributes; i++)
         bytes += (size_t)(attributes[5 * i + 4] - attributes[5 * i + 3]) + 1;
-    attrs->storage = bg_malloc(bytes + 1);
-    if (!attrs->storage) {
-        load->nomem = 1;
-        return -1;
+    char *at = attrs->small;
+    if (bytes + 1 > sizeof attrs->small) { /* the usual object fits in the struct */
+        attrs->storage = at = bg_malloc(bytes + 1);
+        if (!attrs->storage) {
+            load->nomem = 1;
+            return -1;
+        }
     }
-    char *at = attrs->storage;
     for (int i = 0; i < nb_attributes; i++) {
         const char *local = (const char *)attributes[5 * i];
         const char *prefix = (const char *)attributes[5 * i + 1];
@@ -225,11 +253,13 @@ static int read_attrs(Load *load, int line, const char *label, const char *const
             char names[512];
             join_names(names, sizeof names, allowed, n_allowed);
             load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s%s%s' (allowed: %s)",
-                       label, prefix ? prefix : "", prefix ? ":" : "", local, names);
+                       label ? label : object_label(load), prefix ? prefix : "", prefix ? ":" : "",
+                       local, names);
             continue;
         }
         if (attrs->n >= MAX_ATTRS) {
-            load_error(load, BG_ERR_SCHEMA, line, "%s: too many attributes", label);
+            load_error(load, BG_ERR_SCHEMA, line, "%s: too many attributes",
+                       label ? label : object_label(load));
             break;
         }
         memcpy(at, attributes[5 * i + 3], length);
@@ -268,8 +298,8 @@ static void spec_values(Load *load, int line, const char *label, BgObjectKind ki
         }
         char allowed[512];
         join_names(allowed, sizeof allowed, spec->attrs, n);
-        load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s' (allowed: %s)", label,
-                   attrs->pairs[2 * a], allowed);
+        load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s' (allowed: %s)",
+                   label ? label : object_label(load), attrs->pairs[2 * a], allowed);
     }
 }
 
@@ -287,6 +317,20 @@ static const char *element_kind_label(const BgElementType *type)
     if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
     if (strcmp(type->xml_name, "one") == 0) return "1-junction";
     return type->symbol;
+}
+
+/* Names the object by kind and the value of its attribute ident_attr, before its attributes
+ * are read (their messages name it). */
+static void set_object_sax(Load *load, const char *kind, const char *ident_attr,
+                           const xmlChar **attributes, int nb_attributes)
+{
+    for (int i = 0; i < nb_attributes; i++)
+        if (!attributes[5 * i + 1] && strcmp((const char *)attributes[5 * i], ident_attr) == 0) {
+            set_object(load, kind, (const char *)attributes[5 * i + 3],
+                       (size_t)(attributes[5 * i + 4] - attributes[5 * i + 3]));
+            return;
+        }
+    set_object(load, kind, NULL, 0);
 }
 
 /* The value of plain attribute name in the SAX2 array, copied into out ("" if absent). */
@@ -315,16 +359,9 @@ static void read_element(Load *load, const BgElementType *type, int line, int nb
         for (int k = 0; k < n_allowed; k++) same |= strcmp(allowed[k], type->attrs[i].name) == 0;
         if (!same) allowed[n_allowed++] = type->attrs[i].name;
     }
-    char id_text[200];
-    const char *id = sax_attr(attributes, nb_attributes, "id", id_text, sizeof id_text);
-    if (id)
-        snprintf(load->object_label, sizeof load->object_label, "%s '%s'",
-                 element_kind_label(type), id);
-    else
-        snprintf(load->object_label, sizeof load->object_label, "%s", element_kind_label(type));
+    set_object_sax(load, element_kind_label(type), "id", attributes, nb_attributes);
     Attrs attrs;
-    if (read_attrs(load, line, load->object_label, allowed, n_allowed, nb_attributes, attributes,
-                   &attrs) < 0)
+    if (read_attrs(load, line, NULL, allowed, n_allowed, nb_attributes, attributes, &attrs) < 0)
         return;
     /* the API gets the id apart from the other attributes */
     const char *pairs[2 * MAX_ATTRS + 2];
@@ -378,10 +415,10 @@ static BgGraph *load_part(Load *load, const char *name, const char *file_attr, i
     return part;
 }
 
-static void read_instance(Load *load, int line, const char *label, const Attrs *attrs)
+static void read_instance(Load *load, int line, const Attrs *attrs)
 {
     const char *values[4];
-    spec_values(load, line, label, BG_OBJ_INSTANCE, attrs, values);
+    spec_values(load, line, NULL, BG_OBJ_INSTANCE, attrs, values);
     const char *name = values[0], *file = values[1];
     load->in_instance = 0;
     if (!name || !file) {
@@ -406,20 +443,12 @@ static void read_instance(Load *load, int line, const char *label, const Attrs *
 static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *attrs)
 {
     BgGraph *g = load->graph;
-    const BgObjectSpec *spec = &bg_object_specs[kind];
-    const char *ident = attr_get(attrs, spec->attrs[0]);
-    char label[256];
-    if (ident)
-        snprintf(label, sizeof label, "%s '%s'", spec->tag, ident);
-    else
-        snprintf(label, sizeof label, "%s", spec->tag);
-    snprintf(load->object_label, sizeof load->object_label, "%s", label);
     if (kind == BG_OBJ_INSTANCE) {
-        read_instance(load, line, label, attrs);
+        read_instance(load, line, attrs);
         return;
     }
     const char *v[4];
-    spec_values(load, line, label, kind, attrs, v);
+    spec_values(load, line, NULL, kind, attrs, v);
     bg_graph_set_place(g, NULL, line);
     BgStatus status = BG_OK;
     switch (kind) {
@@ -431,7 +460,7 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     case BG_OBJ_CONNECT: status = bg_graph_connect(g, v[0], v[1]); break;
     case BG_OBJ_PORT: {
         if (!v[0]) {
-            load_error(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'", label);
+            load_error(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'", object_label(load));
             return;
         }
         int given = !!v[1] + !!v[2] + !!v[3];
@@ -439,7 +468,7 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
             load_error(load, BG_ERR_SCHEMA, line,
                        "%s: give exactly one of 'element' (a power port), 'value' (a signal "
                        "output) or 'default' (a signal input)",
-                       label);
+                       object_label(load));
             return;
         }
         BgPortKind port_kind = v[1] ? BG_PORT_POWER : v[2] ? BG_PORT_SIGNAL_OUT : BG_PORT_SIGNAL_IN;
@@ -530,7 +559,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         }
         if (!load->object_reported)
             load_error(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
-                       load->object_label, tag);
+                       object_label(load), tag);
         load->object_reported = 1;
         return;
     }
@@ -552,14 +581,16 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         const BgObjectSpec *spec = &bg_object_specs[kind];
         int n = 0;
         while (n < 4 && spec->attrs[n]) n++;
-        if (read_attrs(load, line, tag, spec->attrs, n, nb_attributes, attributes, &attrs) < 0)
+        set_object_sax(load, spec->tag, spec->attrs[0], attributes, nb_attributes);
+        if (read_attrs(load, line, NULL, spec->attrs, n, nb_attributes, attributes, &attrs) < 0)
             return;
         read_object(load, (BgObjectKind)kind, line, &attrs);
         bg_free(attrs.storage);
         return;
     }
     /* unknown: say so once, and keep its id and name from being reported as unknown later */
-    snprintf(load->object_label, sizeof load->object_label, "<%s>", tag);
+    snprintf(load->object_ident, sizeof load->object_ident, "<%s>", tag);
+    set_object(load, load->object_ident, NULL, 0);
     char id[200], name[200];
     const char *id_value = sax_attr(attributes, nb_attributes, "id", id, sizeof id);
     const char *name_value = sax_attr(attributes, nb_attributes, "name", name, sizeof name);
@@ -602,7 +633,7 @@ static void on_text(void *user, const xmlChar *text, int length)
                    "unexpected text in <bondgraph>");
     } else if (load->depth == 2 && !load->object_reported) {
         load_error(load, BG_ERR_SCHEMA, load->object_line, "%s: unexpected text inside it",
-                   load->object_label);
+                   object_label(load));
         load->object_reported = 1;
     }
 }

@@ -13,8 +13,10 @@ const int bg_registry_count = (int)(sizeof bg_registry / sizeof bg_registry[0]);
 
 const BgElementType *bg_registry_find(const char *xml_name)
 {
+    /* called for every object a file holds: the first letter rules most types out */
     for (int i = 0; i < bg_registry_count; i++)
-        if (strcmp(bg_registry[i]->xml_name, xml_name) == 0) return bg_registry[i];
+        if (bg_registry[i]->xml_name[0] == xml_name[0] && strcmp(bg_registry[i]->xml_name, xml_name) == 0)
+            return bg_registry[i];
     return NULL;
 }
 

@@ -19,7 +19,7 @@ struct BgArena {
     size_t bytes;
 };
 
-enum { ARENA_FIRST_CHUNK = 4096, ARENA_MAX_CHUNK = 1 << 22 };
+enum { ARENA_FIRST_CHUNK = 4096, ARENA_MAX_CHUNK = 1 << 24 };
 
 BgArena *bg_arena_new(void)
 {
@@ -43,7 +43,7 @@ void *bg_arena_alloc(BgArena *arena, size_t size)
     if (size == 0) size = 8;
     ArenaChunk *chunk = arena->head;
     if (!chunk || chunk->size - chunk->used < size) {
-        /* chunks double up to 4 MiB: few mallocs for a big graph, little waste for a small one */
+        /* chunks double up to 16 MiB: few mallocs for a big graph, little waste for a small one */
         size_t chunk_size = chunk ? chunk->size * 2 : ARENA_FIRST_CHUNK;
         if (chunk_size > ARENA_MAX_CHUNK) chunk_size = ARENA_MAX_CHUNK;
         if (chunk_size < size) chunk_size = size;
