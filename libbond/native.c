@@ -1,0 +1,688 @@
+/* Native kernels (native.h): the expressions of a compiled model as C, compiled by the system
+ * compiler into a shared object in a cache directory and loaded with dlopen.
+ *
+ * The generated C is a straight-line function per kernel: one local per operation node of the
+ * DAG (each shared node once, in dependency order), leaves written in place (y[3], t, a hex
+ * float), then the outputs, then the finiteness check. Every node maps to the very operation
+ * ex_tape_eval performs (expr.c), so that the two agree bit for bit:
+ *   - the same libm calls (pow is pow, abs is fabs, min/max are fmin/fmax, neg is unary -);
+ *   - -ffp-contract=off: a*b + c must stay two roundings, not become one fused multiply-add;
+ *   - -fno-fast-math: no reassociation, no reciprocal tricks, NaN and signed zero honoured;
+ *   - -fno-builtin-<f> for the transcendental functions: otherwise gcc folds sin(constant) at
+ *     compile time with MPFR (correctly rounded, glibc is not always) and rewrites pow(x, 2.0)
+ *     as x*x, each a possible last-bit difference; fmin and fmax too, because gcc takes them
+ *     for commutative and may swap the operands, and fmin(+0, -0) returns its second one.
+ *     sqrt and fabs stay builtins: exact (or correctly rounded) whoever computes them.
+ * Constants are printed as hex floats by hand (printf's %a follows the locale's decimal point).
+ * Assumes double arithmetic without excess precision (FLT_EVAL_METHOD 0: x86-64, aarch64).
+ *
+ * The cache key is an FNV-1a 64 hash of the C text, the compiler command and the machine; the
+ * shared object also carries the hash and the text's length, checked after loading, so a stale
+ * or foreign file is compiled again rather than trusted. */
+#include "native.h"
+
+#include <dlfcn.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <spawn.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/utsname.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "internal.h"
+
+extern char **environ; /* for posix_spawnp; POSIX declares it nowhere */
+
+struct BgNative {
+    void *handle;
+    BgKernelFn *kernels;
+    int n_kernels;
+    int cache_hit;
+    char *path;
+};
+
+/* Flags after the compiler words; see the file comment for why each is there.
+ * -fno-tree-slp-vectorize only saves a third of the compile time: straight-line code of libm
+ * calls gains little from SLP. */
+static const char *const compile_flags[] = {
+    "-O2", "-fno-fast-math", "-ffp-contract=off", "-fno-builtin-sin", "-fno-builtin-cos",
+    "-fno-builtin-tan", "-fno-builtin-asin", "-fno-builtin-acos", "-fno-builtin-atan",
+    "-fno-builtin-sinh", "-fno-builtin-cosh", "-fno-builtin-tanh", "-fno-builtin-exp",
+    "-fno-builtin-log", "-fno-builtin-pow", "-fno-builtin-atan2", "-fno-builtin-fmin",
+    "-fno-builtin-fmax", "-fno-tree-slp-vectorize", "-fPIC", "-shared",
+};
+#define N_COMPILE_FLAGS ((int)(sizeof compile_flags / sizeof compile_flags[0]))
+
+static void say(char *why, size_t why_size, const char *fmt, ...) BG_PRINTF(3, 4);
+static void say(char *why, size_t why_size, const char *fmt, ...)
+{
+    if (!why || !why_size) return;
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(why, why_size, fmt, args);
+    va_end(args);
+}
+
+/* ---- Generating the C text ------------------------------------------------------------------- */
+
+/* A double as a C literal that reads back to the same bits, whatever the locale. */
+static void append_double(BgBuf *buf, double value)
+{
+    uint64_t bits;
+    memcpy(&bits, &value, sizeof bits);
+    if (!isfinite(value)) { /* no literal for NaN payloads: rebuild from the bits */
+        bg_buf_printf(buf, "bg_bits(0x%016llxULL)", (unsigned long long)bits);
+        return;
+    }
+    int negative = (int)(bits >> 63);
+    int biased = (int)((bits >> 52) & 0x7ff);
+    unsigned long long mantissa = (unsigned long long)(bits & ((UINT64_C(1) << 52) - 1));
+    int lead = biased != 0, exponent = biased ? biased - 1023 : (mantissa ? -1022 : 0);
+    bg_buf_printf(buf, "%s0x%d.%013llxp%+d%s", negative ? "(-" : "", lead, mantissa, exponent,
+                  negative ? ")" : "");
+}
+
+/* The C function name of each operation node: a prefix function call or an infix operator. */
+static const char *op_function(int op)
+{
+    switch (op) {
+    case EX_SIN: return "sin";
+    case EX_COS: return "cos";
+    case EX_TAN: return "tan";
+    case EX_ASIN: return "asin";
+    case EX_ACOS: return "acos";
+    case EX_ATAN: return "atan";
+    case EX_SINH: return "sinh";
+    case EX_COSH: return "cosh";
+    case EX_TANH: return "tanh";
+    case EX_EXP: return "exp";
+    case EX_LOG: return "log";
+    case EX_SQRT: return "sqrt";
+    case EX_ABS: return "fabs";
+    case EX_POW: return "pow";
+    case EX_ATAN2: return "atan2";
+    case EX_MIN: return "fmin";
+    case EX_MAX: return "fmax";
+    default: return NULL;
+    }
+}
+
+static const char *op_infix(int op)
+{
+    switch (op) {
+    case EX_ADD: return "+";
+    case EX_SUB: return "-";
+    case EX_MUL: return "*";
+    case EX_DIV: return "/";
+    default: return NULL;
+    }
+}
+
+typedef struct {
+    const ExPool *pool;
+    const BgInput *inputs;
+    int n_inputs;
+    BgBuf *text;
+    int *stamp;       /* per pool node: kernel number + 1 once emitted in that kernel */
+    int32_t *local;   /* per pool node: its local's number in the current kernel */
+    ExNode *stack;
+    int stack_capacity;
+    long n_statements; /* nodes and outputs over all kernels, against BG_NATIVE_MAX_STATEMENTS */
+    char *why;
+    size_t why_size;
+} Emitter;
+
+/* A leaf or an emitted node as a C primary expression. */
+static void append_operand(Emitter *emit, ExNode node)
+{
+    const ExNodeData *data = ex_node(emit->pool, node);
+    if (data->op == EX_CONST) {
+        append_double(emit->text, data->value);
+        return;
+    }
+    if (emit->local[node] >= 0) { /* an operation, or a variable that is a root */
+        bg_buf_printf(emit->text, "v%d", (int)emit->local[node]);
+        return;
+    }
+    const BgInput *input = &emit->inputs[data->var]; /* checked by emit_kernel */
+    switch (input->kind) {
+    case BG_IN_CONST: append_double(emit->text, input->value); break;
+    case BG_IN_T: bg_buf_append(emit->text, "t"); break;
+    case BG_IN_Y: bg_buf_printf(emit->text, "y[%d]", input->index); break;
+    case BG_IN_YP: bg_buf_printf(emit->text, "yp[%d]", input->index); break;
+    case BG_IN_P: bg_buf_printf(emit->text, "p[%d]", input->index); break;
+    case BG_IN_CJ: bg_buf_append(emit->text, "cj"); break;
+    }
+}
+
+static int too_large(Emitter *emit)
+{
+    say(emit->why, emit->why_size, "model too large for native code: over %d statements",
+        BG_NATIVE_MAX_STATEMENTS);
+    return -1;
+}
+
+static int check_leaf(Emitter *emit, const ExNodeData *data)
+{
+    if (data->op == EX_CONST) return 0;
+    if (data->var < 0 || data->var >= emit->n_inputs) {
+        say(emit->why, emit->why_size, "variable %d has no input (%d inputs)", (int)data->var,
+            emit->n_inputs);
+        return -1;
+    }
+    const BgInput *input = &emit->inputs[data->var];
+    int indexed = input->kind == BG_IN_Y || input->kind == BG_IN_YP || input->kind == BG_IN_P;
+    if ((int)input->kind < BG_IN_CONST || (int)input->kind > BG_IN_CJ ||
+        (indexed && input->index < 0)) {
+        say(emit->why, emit->why_size, "variable %d: bad input (kind %d, index %d)",
+            (int)data->var, (int)input->kind, input->index);
+        return -1;
+    }
+    return 0;
+}
+
+/* Emits the locals of kernel number k for its roots: an iterative post-order walk (a DAG's
+ * depth must not be bounded by the C stack), each node once. Leaves are written in place, except that a
+ * variable that is a root gets a local: every input is then read before the first output is
+ * written, even when out overlaps y. */
+static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
+{
+    int n_locals = 0;
+    for (int r = 0; r < n_roots; r++) {
+        if (!ex_node(emit->pool, roots[r])) {
+            say(emit->why, emit->why_size, "kernel %d: root %d is not a node", k, r);
+            return -1;
+        }
+        int depth = 0;
+        emit->stack[depth++] = roots[r];
+        while (depth > 0) {
+            ExNode node = emit->stack[depth - 1];
+            if (emit->stamp[node] == k + 1) {
+                depth--;
+                continue;
+            }
+            const ExNodeData *data = ex_node(emit->pool, node);
+            if (data->op == EX_CONST || data->op == EX_VAR) {
+                if (check_leaf(emit, data) < 0) return -1;
+                emit->local[node] = -1; /* written in place where used */
+                emit->stamp[node] = k + 1;
+                depth--;
+                continue;
+            }
+            /* operands first: the node stays on the stack and is emitted when met again */
+            if (bg_grow(&emit->stack, &emit->stack_capacity, depth + 2, sizeof *emit->stack) < 0)
+                goto nomem;
+            int pushed = 0;
+            if (data->b != EX_NONE && emit->stamp[data->b] != k + 1) {
+                emit->stack[depth++] = data->b;
+                pushed = 1;
+            }
+            if (emit->stamp[data->a] != k + 1) {
+                emit->stack[depth++] = data->a;
+                pushed = 1;
+            }
+            if (pushed) continue;
+            if (++emit->n_statements > BG_NATIVE_MAX_STATEMENTS) return too_large(emit);
+            const char *infix = op_infix(data->op), *function = op_function(data->op);
+            emit->local[node] = n_locals;
+            bg_buf_printf(emit->text, "    const double v%d = ", n_locals++);
+            if (data->op == EX_NEG) {
+                bg_buf_append(emit->text, "-");
+                append_operand(emit, data->a);
+            } else if (infix) {
+                append_operand(emit, data->a);
+                bg_buf_printf(emit->text, " %s ", infix);
+                append_operand(emit, data->b);
+            } else if (function) {
+                bg_buf_printf(emit->text, "%s(", function);
+                append_operand(emit, data->a);
+                if (data->b != EX_NONE) {
+                    bg_buf_append(emit->text, ", ");
+                    append_operand(emit, data->b);
+                }
+                bg_buf_append(emit->text, ")");
+            } else {
+                say(emit->why, emit->why_size, "node %d: unknown operation %d", (int)node,
+                    (int)data->op);
+                return -1;
+            }
+            bg_buf_append(emit->text, ";\n");
+            emit->stamp[node] = k + 1;
+            depth--;
+        }
+        const ExNodeData *root = ex_node(emit->pool, roots[r]);
+        if (root->op == EX_VAR && emit->local[roots[r]] < 0) {
+            bg_buf_printf(emit->text, "    const double v%d = ", n_locals);
+            append_operand(emit, roots[r]);
+            bg_buf_append(emit->text, ";\n");
+            emit->local[roots[r]] = n_locals++;
+        }
+    }
+    return emit->text->failed ? -1 : 0;
+nomem:
+    say(emit->why, emit->why_size, "out of memory");
+    return -1;
+}
+
+static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
+{
+    if (spec->n_roots < 0 || (spec->n_roots > 0 && !spec->roots)) {
+        say(emit->why, emit->why_size, "kernel %d: bad roots", k);
+        return -1;
+    }
+    if ((emit->n_statements += spec->n_roots) > BG_NATIVE_MAX_STATEMENTS) return too_large(emit);
+    bg_buf_append(emit->text, "\n/* ");
+    for (const char *c = spec->name ? spec->name : ""; *c; c++) { /* a comment, never code */
+        char safe = (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
+                    (*c >= '0' && *c <= '9') || *c == '_' || *c == ' ' || *c == '.'
+                        ? *c : '_';
+        bg_buf_append_n(emit->text, &safe, 1);
+    }
+    bg_buf_printf(emit->text, " */\nint bg_kernel_%d(double t, const double *y, const double *yp, "
+                  "const double *p, double cj, double *out)\n{\n"
+                  "    (void)t; (void)y; (void)yp; (void)p; (void)cj;\n", k);
+    if (emit_locals(emit, k, spec->roots, spec->n_roots) < 0) return -1;
+    for (int r = 0; r < spec->n_roots; r++) {
+        bg_buf_printf(emit->text, "    out[%d] = ", r);
+        append_operand(emit, spec->roots[r]);
+        bg_buf_append(emit->text, ";\n");
+    }
+    bg_buf_printf(emit->text, "    for (int i = 0; i < %d; i++)\n"
+                  "        if (!isfinite(out[i])) return i + 1;\n"
+                  "    return 0;\n}\n", spec->n_roots);
+    return emit->text->failed ? -1 : 0;
+}
+
+/* The whole C file but its trailer (which records the hash of this text). */
+static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
+                      const BgInput *inputs, int n_inputs, char *why, size_t why_size)
+{
+    size_t pool_size = ex_pool_size(pool);
+    BgBuf text = {0};
+    Emitter emit = {.pool = pool, .inputs = inputs, .n_inputs = n_inputs, .text = &text,
+                    .why = why, .why_size = why_size};
+    emit.stamp = bg_calloc(pool_size + 1, sizeof *emit.stamp);
+    emit.local = bg_malloc((pool_size + 1) * sizeof *emit.local);
+    if (!emit.stamp || !emit.local ||
+        bg_grow(&emit.stack, &emit.stack_capacity, 64, sizeof *emit.stack) < 0) {
+        say(why, why_size, "out of memory");
+        goto fail;
+    }
+    bg_buf_append(&text, "/* libbond native kernels: generated, do not edit (libbond/native.c). */\n"
+                         "#include <math.h>\n"
+                         "static double bg_bits(unsigned long long bits)\n{\n"
+                         "    union { unsigned long long bits; double value; } cast = {bits};\n"
+                         "    return cast.value;\n}\n");
+    for (int k = 0; k < n_kernels; k++)
+        if (emit_kernel(&emit, k, &kernels[k]) < 0) goto fail;
+    if (text.failed) goto fail;
+    bg_free(emit.stamp);
+    bg_free(emit.local);
+    bg_free(emit.stack);
+    return bg_buf_take(&text);
+fail:
+    if (text.failed) say(why, why_size, "out of memory");
+    bg_free(emit.stamp);
+    bg_free(emit.local);
+    bg_free(emit.stack);
+    bg_free(bg_buf_take(&text));
+    return NULL;
+}
+
+/* ---- Cache and compiler ---------------------------------------------------------------------- */
+
+static uint64_t fnv1a(uint64_t hash, const void *bytes, size_t length)
+{
+    const unsigned char *byte = bytes;
+    for (size_t i = 0; i < length; i++) {
+        hash ^= byte[i];
+        hash *= UINT64_C(0x100000001b3);
+    }
+    return hash;
+}
+
+/* The compiler's words from BG_CC (default "cc"), split on spaces, in one allocation: a NULL-
+ * terminated array whose strings live after it. */
+static char **compiler_words(int *n_words)
+{
+    const char *command = getenv("BG_CC");
+    if (!command || !*command) command = "cc";
+    size_t length = strlen(command);
+    int count = 0;
+    for (size_t i = 0; i < length; i++)
+        if (command[i] != ' ' && (i == 0 || command[i - 1] == ' ')) count++;
+    char **words = bg_malloc(((size_t)count + 1) * sizeof *words + length + 1);
+    if (!words) return NULL;
+    char *copy = (char *)(words + count + 1);
+    memcpy(copy, command, length + 1);
+    int n = 0;
+    for (char *c = copy; *c;) {
+        while (*c == ' ') *c++ = '\0';
+        if (!*c) break;
+        words[n++] = c;
+        while (*c && *c != ' ') c++;
+    }
+    words[n] = NULL;
+    *n_words = n;
+    return words;
+}
+
+/* 1 if program is an executable file: the path itself when it has a '/', else along $PATH.
+ * Checked before spawning because a failed exec is not always reported by posix_spawnp (under
+ * valgrind, or a glibc without CLONE_VFORK, it becomes a child exiting with 127). */
+static int program_exists(const char *program)
+{
+    if (strchr(program, '/')) return access(program, X_OK) == 0;
+    const char *path = getenv("PATH");
+    if (!path || !*path) path = "/usr/bin:/bin";
+    size_t program_length = strlen(program);
+    char candidate[4096];
+    for (const char *dir = path;; dir++) {
+        const char *end = strchr(dir, ':');
+        size_t dir_length = end ? (size_t)(end - dir) : strlen(dir);
+        if (dir_length + program_length + 2 <= sizeof candidate) {
+            memcpy(candidate, dir_length ? dir : ".", dir_length ? dir_length : 1);
+            size_t at = dir_length ? dir_length : 1;
+            candidate[at] = '/';
+            memcpy(candidate + at + 1, program, program_length + 1);
+            struct stat info;
+            if (stat(candidate, &info) == 0 && S_ISREG(info.st_mode) && access(candidate, X_OK) == 0)
+                return 1;
+        }
+        if (!end) return 0;
+        dir = end;
+    }
+}
+
+/* Creates path and its missing parents with mode 0700. */
+static int make_dirs(char *path)
+{
+    for (char *c = path + 1; *c; c++) {
+        if (*c != '/') continue;
+        *c = '\0';
+        int failed = mkdir(path, 0700) < 0 && errno != EEXIST;
+        *c = '/';
+        if (failed) return -1;
+    }
+    return mkdir(path, 0700) < 0 && errno != EEXIST ? -1 : 0;
+}
+
+/* The cache directory (caller frees), created if missing, or NULL with why. We dlopen what is
+ * in it, so a directory that someone else could write to is refused. */
+static char *cache_dir(char *why, size_t why_size)
+{
+    const char *dir = getenv("BG_CACHE_DIR"), *xdg = getenv("XDG_CACHE_HOME");
+    const char *home = getenv("HOME");
+    char *path = dir && *dir ? bg_strdup(dir)
+                 : xdg && *xdg ? bg_strprintf("%s/libbond", xdg)
+                 : home && *home ? bg_strprintf("%s/.cache/libbond", home)
+                 : NULL;
+    if (!path) {
+        say(why, why_size, dir || xdg || home ? "out of memory" : "no cache directory (HOME unset)");
+        return NULL;
+    }
+    struct stat info;
+    if (make_dirs(path) < 0 || lstat(path, &info) < 0) {
+        say(why, why_size, "cache directory %s: %s", path, strerror(errno));
+    } else if (!S_ISDIR(info.st_mode) || info.st_uid != geteuid() || (info.st_mode & 022)) {
+        say(why, why_size, "cache directory %s: not a directory of ours closed to others", path);
+    } else {
+        return path;
+    }
+    bg_free(path);
+    return NULL;
+}
+
+/* Runs the compiler on source into output; 0, or -1 with why (the start of its messages). */
+static int run_compiler(char **words, int n_words, const char *source, const char *output,
+                        const char *log_path, char *why, size_t why_size)
+{
+    const char *argv_tail[] = {"-x", "c", source, "-x", "none", "-o", output, "-lm"};
+    int n_tail = (int)(sizeof argv_tail / sizeof argv_tail[0]);
+    char **argv = bg_malloc(((size_t)n_words + N_COMPILE_FLAGS + (size_t)n_tail + 1) * sizeof *argv);
+    if (!argv) {
+        say(why, why_size, "out of memory");
+        return -1;
+    }
+    int argc = 0;
+    for (int i = 0; i < n_words; i++) argv[argc++] = words[i];
+    for (int i = 0; i < N_COMPILE_FLAGS; i++) argv[argc++] = (char *)compile_flags[i];
+    for (int i = 0; i < n_tail; i++) argv[argc++] = (char *)argv_tail[i];
+    argv[argc] = NULL;
+
+    posix_spawn_file_actions_t actions;
+    int status = -1, spawn_error = posix_spawn_file_actions_init(&actions);
+    if (!spawn_error) {
+        spawn_error = posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+        if (!spawn_error)
+            spawn_error = posix_spawn_file_actions_addopen(&actions, 1, log_path,
+                                                           O_WRONLY | O_TRUNC, 0);
+        if (!spawn_error) spawn_error = posix_spawn_file_actions_adddup2(&actions, 1, 2);
+        pid_t pid;
+        if (!spawn_error) spawn_error = posix_spawnp(&pid, argv[0], &actions, NULL, argv, environ);
+        posix_spawn_file_actions_destroy(&actions);
+        while (!spawn_error && waitpid(pid, &status, 0) < 0) {
+            if (errno != EINTR) {
+                spawn_error = errno;
+                break;
+            }
+        }
+    }
+    bg_free(argv);
+    if (spawn_error) {
+        say(why, why_size, "no compiler: cannot run '%s': %s", words[0], strerror(spawn_error));
+        return -1;
+    }
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return 0;
+    char message[512] = "";
+    FILE *log = fopen(log_path, "r");
+    if (log) {
+        size_t got = fread(message, 1, sizeof message - 1, log);
+        message[got] = '\0';
+        fclose(log);
+        for (char *c = message; *c; c++)
+            if (*c == '\n') *c = ' ';
+    }
+    if (WIFEXITED(status))
+        say(why, why_size, "compiler '%s' failed (exit %d)%s%s", words[0], WEXITSTATUS(status),
+            *message ? ": " : "", message);
+    else
+        say(why, why_size, "compiler '%s' killed by signal %d", words[0],
+            WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+    return -1;
+}
+
+static int write_all(int fd, const char *text, size_t length)
+{
+    while (length > 0) {
+        ssize_t wrote = write(fd, text, length);
+        if (wrote < 0 && errno == EINTR) continue;
+        if (wrote <= 0) return -1;
+        text += wrote;
+        length -= (size_t)wrote;
+    }
+    return 0;
+}
+
+/* Compiles text (with its trailer) into final_path: through temporary files in dir and a rename,
+ * so a concurrent reader sees the old file or the whole new one. */
+static int compile_into(const char *dir, const char *final_path, const char *text,
+                        const char *trailer, char **words, int n_words, char *why, size_t why_size)
+{
+    char *source = bg_strprintf("%s/tmp-XXXXXX", dir), *output = bg_strprintf("%s/tmp-XXXXXX", dir);
+    char *log_path = bg_strprintf("%s/tmp-XXXXXX", dir);
+    int source_fd = -1, output_fd = -1, log_fd = -1, result = -1;
+    if (!source || !output || !log_path) {
+        say(why, why_size, "out of memory");
+        goto done;
+    }
+    if ((source_fd = mkstemp(source)) < 0 || (output_fd = mkstemp(output)) < 0 ||
+        (log_fd = mkstemp(log_path)) < 0) {
+        say(why, why_size, "cache directory %s: %s", dir, strerror(errno));
+        goto done;
+    }
+    close(output_fd); /* the compiler replaces it; mkstemp only reserved the name */
+    output_fd = -1;
+    int written = write_all(source_fd, text, strlen(text)) == 0 &&
+                  write_all(source_fd, trailer, strlen(trailer)) == 0;
+    int closed = close(source_fd) == 0;
+    source_fd = -1;
+    if (!written || !closed) {
+        say(why, why_size, "writing %s: %s", source, strerror(errno));
+        goto done;
+    }
+    if (run_compiler(words, n_words, source, output, log_path, why, why_size) < 0) goto done;
+    if (rename(output, final_path) < 0) {
+        say(why, why_size, "rename to %s: %s", final_path, strerror(errno));
+        goto done;
+    }
+    result = 0;
+done:
+    if (source_fd >= 0) close(source_fd);
+    if (output_fd >= 0) close(output_fd);
+    if (log_fd >= 0) close(log_fd);
+    if (source) unlink(source);
+    if (output && result < 0) unlink(output);
+    if (log_path) unlink(log_path);
+    bg_free(source);
+    bg_free(output);
+    bg_free(log_path);
+    return result;
+}
+
+/* Loads path and checks that it is the object of this text; NULL (why set) otherwise. */
+static void *load_object(const char *path, uint64_t hash, size_t length, char *why,
+                         size_t why_size)
+{
+    void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!handle) {
+        const char *error = dlerror();
+        say(why, why_size, "dlopen: %s", error ? error : path);
+        return NULL;
+    }
+    const unsigned long long *stored_hash = dlsym(handle, "bg_native_hash");
+    const unsigned long long *stored_length = dlsym(handle, "bg_native_length");
+    if (!stored_hash || !stored_length || *stored_hash != hash || *stored_length != length) {
+        say(why, why_size, "%s is not the object of this model", path);
+        dlclose(handle);
+        return NULL;
+    }
+    return handle;
+}
+
+/* ---- The API ----------------------------------------------------------------------------------- */
+
+BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
+                          const BgInput *inputs, int n_inputs, char *why, size_t why_size)
+{
+    say(why, why_size, "%s", "");
+    const char *enabled = getenv("BG_NATIVE");
+    if (enabled && strcmp(enabled, "0") == 0) {
+        say(why, why_size, "native code disabled (BG_NATIVE=0)");
+        return NULL;
+    }
+    if (!pool || n_kernels < 0 || (n_kernels > 0 && !kernels) || n_inputs < 0 ||
+        (n_inputs > 0 && !inputs)) {
+        say(why, why_size, "bad arguments");
+        return NULL;
+    }
+    BgNative *native = NULL;
+    char *text = NULL, *dir = NULL, *trailer = NULL, **words = NULL;
+    int n_words = 0;
+    if (!(text = generate(pool, kernels, n_kernels, inputs, n_inputs, why, why_size))) goto fail;
+    if (!(words = compiler_words(&n_words))) goto nomem;
+    if (n_words == 0) {
+        say(why, why_size, "no compiler: BG_CC is blank");
+        goto fail;
+    }
+
+    /* key: the text, the command that compiles it and the machine it runs on */
+    size_t length = strlen(text);
+    uint64_t hash = fnv1a(UINT64_C(0xcbf29ce484222325), text, length + 1);
+    for (int i = 0; i < n_words; i++) hash = fnv1a(hash, words[i], strlen(words[i]) + 1);
+    for (int i = 0; i < N_COMPILE_FLAGS; i++)
+        hash = fnv1a(hash, compile_flags[i], strlen(compile_flags[i]) + 1);
+    struct utsname machine;
+    if (uname(&machine) == 0) hash = fnv1a(hash, machine.machine, strlen(machine.machine));
+    trailer = bg_strprintf("\nconst unsigned long long bg_native_hash = 0x%016llxULL;\n"
+                           "const unsigned long long bg_native_length = %lluULL;\n",
+                           (unsigned long long)hash, (unsigned long long)length);
+    native = bg_calloc(1, sizeof *native);
+    if (!trailer || !native) goto nomem;
+    native->kernels = bg_calloc((size_t)n_kernels + 1, sizeof *native->kernels);
+    if (!native->kernels) goto nomem;
+    native->n_kernels = n_kernels;
+    if (!(dir = cache_dir(why, why_size))) goto fail;
+    native->path = bg_strprintf("%s/kernels-%016llx.so", dir, (unsigned long long)hash);
+    if (!native->path) goto nomem;
+
+    if (access(native->path, R_OK) == 0 &&
+        (native->handle = load_object(native->path, hash, length, why, why_size)))
+        native->cache_hit = 1;
+    if (!native->handle) { /* a miss: a cached object needs no compiler */
+        if (!program_exists(words[0])) {
+            say(why, why_size, "no compiler: %s not found", words[0]);
+            goto fail;
+        }
+        if (compile_into(dir, native->path, text, trailer, words, n_words, why, why_size) < 0)
+            goto fail;
+        if (!(native->handle = load_object(native->path, hash, length, why, why_size)))
+            goto fail;
+    }
+    for (int k = 0; k < n_kernels; k++) {
+        char symbol[32];
+        snprintf(symbol, sizeof symbol, "bg_kernel_%d", k);
+        void *address = dlsym(native->handle, symbol);
+        if (!address) {
+            say(why, why_size, "%s: no symbol %s", native->path, symbol);
+            goto fail;
+        }
+        memcpy(&native->kernels[k], &address, sizeof address); /* object to function pointer */
+    }
+    say(why, why_size, "%s", "");
+    bg_free(text);
+    bg_free(dir);
+    bg_free(trailer);
+    bg_free(words);
+    return native;
+nomem:
+    say(why, why_size, "out of memory");
+fail:
+    bg_free(text);
+    bg_free(dir);
+    bg_free(trailer);
+    bg_free(words);
+    bg_native_free(native);
+    return NULL;
+}
+
+BgKernelFn bg_native_kernel(const BgNative *native, int k)
+{
+    return native && k >= 0 && k < native->n_kernels ? native->kernels[k] : NULL;
+}
+
+int bg_native_cache_hit(const BgNative *native)
+{
+    return native ? native->cache_hit : 0;
+}
+
+const char *bg_native_path(const BgNative *native)
+{
+    return native ? native->path : NULL;
+}
+
+void bg_native_free(BgNative *native)
+{
+    if (!native) return;
+    if (native->handle) dlclose(native->handle);
+    bg_free(native->kernels);
+    bg_free(native->path);
+    bg_free(native);
+}
