@@ -58,26 +58,28 @@ static const char main_usage[] =
     "Exit status: 0 success, 1 bad input (file, model or solver failure), 2 bad usage.\n";
 
 static const char check_usage[] =
-    "Usage: bond check FILE\n"
+    "Usage: bond check FILE [--timings]\n"
     "\n"
     "Loads FILE, assigns causality and builds the state equations. Prints the causality\n"
     "report (states, storage elements in derivative causality, algebraic loops, conflicts)\n"
     "on stdout and every diagnostic on stderr as \"file:line: error: message [stage]\".\n"
     "\n"
     "Options:\n"
-    "  -h, --help    show this help\n"
+    "      --timings   print each stage's wall time on stderr (\"timing STAGE SECONDS s\")\n"
+    "  -h, --help      show this help\n"
     "\n"
     "Exit status: 0 when there is no error, 1 when there is one, 2 on bad usage.\n";
 
 static const char equations_usage[] =
-    "Usage: bond equations FILE [--latex]\n"
+    "Usage: bond equations FILE [--latex] [--timings]\n"
     "\n"
     "Loads FILE, assigns causality and prints the state equations: one line per state\n"
     "derivative, then one per output.\n"
     "\n"
     "Options:\n"
-    "      --latex   print LaTeX instead of plain text\n"
-    "  -h, --help    show this help\n"
+    "      --latex     print LaTeX instead of plain text\n"
+    "      --timings   print each stage's wall time on stderr (\"timing STAGE SECONDS s\")\n"
+    "  -h, --help      show this help\n"
     "\n"
     "Exit status: 0 success, 1 bad input, 2 bad usage.\n";
 
@@ -86,8 +88,11 @@ static const char simulate_usage[] =
     "\n"
     "Simulates FILE from t = 0 to T with IDA (SUNDIALS) and writes CSV: a header of column\n"
     "names (t, the states, the signals and outputs, H), then one row per output time, each\n"
-    "number with 17 significant digits. Rows are written as they come, so a run that fails\n"
-    "part way leaves a valid CSV up to the failure.\n"
+    "number with the fewest digits that read back as the same double (0.3, 1e-05). Rows are\n"
+    "buffered and written out at least once a second and always at the end, whole rows only:\n"
+    "a run that fails part way leaves a valid CSV up to the failure. A model of more than\n"
+    "1000 columns writes only t, its signals and outputs (or its first 10 states) and H,\n"
+    "unless --columns or --all-columns is given, and says what it left out.\n"
     "\n"
     "Options:\n"
     "  -t, --t-end T            end time (required, > 0)\n"
@@ -98,8 +103,13 @@ static const char simulate_usage[] =
     "      --atol A             absolute tolerance (> 0; default 1e-10)\n"
     "      --linear-solver S    auto, dense or klu (default auto)\n"
     "  -o, --output FILE        write the CSV to FILE instead of stdout\n"
+    "      --columns PATTERN,...  write only t and the columns matching the patterns\n"
+    "                           (names or globs such as p_*, in the order given; repeatable)\n"
+    "      --all-columns        write every column, however many\n"
     "  -q, --quiet              no progress line on stderr\n"
     "      --stats              print the solver's counters on stderr at the end\n"
+    "      --timings            print each stage's wall time on stderr at the end, one line\n"
+    "                           per stage: \"timing STAGE SECONDS s\"\n"
     "  -h, --help               show this help\n"
     "\n"
     "A progress line is shown when stderr is a terminal (and the CSV does not go to it).\n"
@@ -842,8 +852,7 @@ static int run_simulation(const BgModel *model, SimulateArgs *args, int out, con
         double output_before = run.output_seconds;
         start = now_seconds();
         result = bg_simulate(model, &options, &stats, diags);
-        timing_add(STAGE_SIMULATE,
-                   now_seconds() - start - (run.output_seconds - output_before));
+        timing_add(STAGE_SIMULATE, now_seconds() - start - (run.output_seconds - output_before));
     }
     /* Whatever happened, the rows so far go out: the buffer holds whole rows only. */
     start = now_seconds();
@@ -960,8 +969,11 @@ static int render_format_named(const char *name)
     static const struct {
         const char *name;
         BgRenderFormat format;
-    } names[] = {{"svg", BG_RENDER_SVG}, {"png", BG_RENDER_PNG}, {"pdf", BG_RENDER_PDF},
-                 {"dot", BG_RENDER_DOT}, {"gv", BG_RENDER_DOT}};
+    } names[] = {{"svg", BG_RENDER_SVG},
+                 {"png", BG_RENDER_PNG},
+                 {"pdf", BG_RENDER_PDF},
+                 {"dot", BG_RENDER_DOT},
+                 {"gv", BG_RENDER_DOT}};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
         if (strcmp(names[i].name, name) == 0) return (int)names[i].format;
     return -1;
@@ -1010,12 +1022,8 @@ enum { KEY_NO_CAUSALITY = 2000, KEY_DPI };
 static int cmd_render(int argc, char **argv)
 {
     static const OptionSpec specs[] = {
-        {'o', 'o', "output", 1},
-        {'T', 'T', "format", 1},
-        {KEY_NO_CAUSALITY, 0, "no-causality", 0},
-        {KEY_DPI, 0, "dpi", 1},
-        {'h', 'h', "help", 0},
-        {0, 0, NULL, 0},
+        {'o', 'o', "output", 1}, {'T', 'T', "format", 1}, {KEY_NO_CAUSALITY, 0, "no-causality", 0},
+        {KEY_DPI, 0, "dpi", 1},  {'h', 'h', "help", 0},   {0, 0, NULL, 0},
     };
     const char *command = argv[0];
     Parser parser = {command, argc, argv, 1, 0};
@@ -1120,10 +1128,8 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
-    {"check", check_usage, cmd_check},
-    {"equations", equations_usage, cmd_equations},
-    {"simulate", simulate_usage, cmd_simulate},
-    {"render", render_usage, cmd_render},
+    {"check", check_usage, cmd_check},          {"equations", equations_usage, cmd_equations},
+    {"simulate", simulate_usage, cmd_simulate}, {"render", render_usage, cmd_render},
     {"schema", schema_usage, cmd_schema},
 };
 

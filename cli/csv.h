@@ -29,7 +29,7 @@ typedef struct {
     char *buf;
     size_t length, capacity;
     double last_flush; /* seconds, CLOCK_MONOTONIC */
-    int write_errno; /* nonzero once a write failed: later writes are dropped */
+    int write_errno;   /* nonzero once a write failed: later writes are dropped */
 } CsvWriter;
 
 /* Returns 0, or -1 when out of memory. */

@@ -1,8 +1,8 @@
 /* The render stage as a plugin: build/libbond-render.so holds render.c and labels.c and links
  * Graphviz, so that the `bond` program loads Graphviz (and its dozen libraries) only for
- * `bond render`, with dlopen. The plugin's libbond symbols resolve to the program's own copy (it is linked
- * with -rdynamic). Library users do not need this: libbond.a and libbond.so contain the render
- * stage and export bg_graph_render_* directly. Not installed. */
+ * `bond render`, with dlopen. The plugin's libbond symbols resolve to the program's own copy
+ * (the program exports bg_* and ex_*). Library users do not need this: libbond.a and
+ * libbond.so contain the render stage and export bg_graph_render_* directly. Not installed. */
 #ifndef BG_RENDER_PLUGIN_H
 #define BG_RENDER_PLUGIN_H
 
@@ -19,6 +19,6 @@ typedef struct {
 } BgRenderPlugin;
 
 #define BG_RENDER_PLUGIN_SYMBOL "bg_render_plugin"
-#define BG_RENDER_PLUGIN_FILE "libbond-render.so"
+#define BG_RENDER_PLUGIN_FILE   "libbond-render.so"
 
 #endif

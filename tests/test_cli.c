@@ -556,8 +556,8 @@ static void check_columns_and_timings(void)
     /* --timings: one "timing STAGE SECONDS s" line per stage on stderr. */
     const char *rc = in_dir("rc.xml");
     CHECK_EXIT(0, "simulate '%s' -t 1 --timings -o '%s'", rc, in_dir("timed.csv"));
-    static const char *const stages[] = {"load",   "causality", "equations", "compile",
-                                         "simulate", "output",  "free",      "total"};
+    static const char *const stages[] = {"load",     "causality", "equations", "compile",
+                                         "simulate", "output",    "free",      "total"};
     for (size_t i = 0; i < sizeof stages / sizeof stages[0]; i++) {
         char line[64];
         snprintf(line, sizeof line, "timing %s ", stages[i]);

@@ -6,7 +6,8 @@
  * for very large models).
  *
  * BG_CSV_SAMPLES sets how many random doubles of each kind are compared (default 10000; the
- * formatter was checked once with BG_CSV_SAMPLES=1500000: 1.2e7 random doubles, no difference). */
+ * formatter was checked once with BG_CSV_SAMPLES=1500000: 1.2e7 random doubles, no
+ * difference). */
 #define _POSIX_C_SOURCE 200809L
 
 #include <fcntl.h>
@@ -55,7 +56,8 @@ static void compare(double x)
     }
     double back = strtod(fast, NULL);
     int exact = isnan(x) ? isnan(back) : memcmp(&back, &x, sizeof x) == 0;
-    if (!exact && not_exact++ < 5) th_fail(__FILE__, __LINE__, "%a: \"%s\" reads back as %a", x, fast, back);
+    if (!exact && not_exact++ < 5)
+        th_fail(__FILE__, __LINE__, "%a: \"%s\" reads back as %a", x, fast, back);
 }
 
 static void check_format(double x, const char *expected)
@@ -105,8 +107,9 @@ static void test_against_reference(void)
     long samples = env && *env ? atol(env) : 10000;
     mismatches = not_exact = 0;
 
-    double specials[] = {0.0, -0.0, HUGE_VAL, -HUGE_VAL, NAN, -NAN, DBL_MAX, -DBL_MAX,
-                         DBL_MIN, DBL_TRUE_MIN, DBL_EPSILON, 0.1, 0.2, 0.5, 1e23, 9.5, 0.95};
+    double specials[] = {0.0,     -0.0,     HUGE_VAL, -HUGE_VAL,    NAN,         -NAN,
+                         DBL_MAX, -DBL_MAX, DBL_MIN,  DBL_TRUE_MIN, DBL_EPSILON, 0.1,
+                         0.2,     0.5,      1e23,     9.5,          0.95};
     for (size_t i = 0; i < sizeof specials / sizeof specials[0]; i++) compare(specials[i]);
 
     /* Powers of two over the whole range (subnormal ones too) and their neighbours: the
@@ -129,11 +132,11 @@ static void test_against_reference(void)
     }
     for (long i = 0; i < samples; i++) {
         uint64_t bits = next_random();
-        compare(from_bits(bits));                              /* any double */
-        compare(from_bits(bits & 0x800fffffffffffffu));         /* subnormal */
+        compare(from_bits(bits));                       /* any double */
+        compare(from_bits(bits & 0x800fffffffffffffu)); /* subnormal */
         compare(from_bits((bits & 0x000fffffffffffffu) | 0x3ff0000000000000u) - 1.0); /* [0, 1) */
-        compare((double)(int64_t)(next_random() >> (next_random() % 64)));  /* integers */
-        compare((double)(int64_t)(next_random() % 100001) / 100.0);        /* t = k dt */
+        compare((double)(int64_t)(next_random() >> (next_random() % 64)));            /* integers */
+        compare((double)(int64_t)(next_random() % 100001) / 100.0);                   /* t = k dt */
         compare((double)(int64_t)(next_random() % 100001) * 0.01);
         /* short decimals: few digits, any exponent */
         char text[40];
@@ -205,7 +208,8 @@ static void test_writer(void)
             wide_row[i] = -1.0 / (i + 3.0);
         }
         CHECK(csv_writer_init(&writer, null_fd) == 0);
-        for (int i = 0; i < 3; i++) CHECK(csv_writer_row(&writer, wide_row, wide_columns, WIDE) == 0);
+        for (int i = 0; i < 3; i++)
+            CHECK(csv_writer_row(&writer, wide_row, wide_columns, WIDE) == 0);
         CHECK(csv_writer_flush(&writer) == 0);
         csv_writer_free(&writer);
     }
