@@ -363,6 +363,7 @@ static void declare_instance(BgGraph *g, BgInstance *inst)
         char *name = scoped_name(g, inst->name, param->name);
         if (!name) return;
         int var = bg_build_add_param(g, name, NULL, param->unit, moved(g, param->loc));
+        if (var < 0) return;
         put_name(g, g->params[g->n_params - 1].name, var);
         inst->var_map[param->var] = var;
     }
@@ -371,6 +372,7 @@ static void declare_instance(BgGraph *g, BgInstance *inst)
         char *name = scoped_name(g, inst->name, signal->name);
         if (!name) return;
         int var = bg_build_add_signal(g, name, NULL, moved(g, signal->loc), signal->is_output);
+        if (var < 0) return;
         put_name(g, g->signals[g->n_signals - 1].name, var);
         inst->var_map[signal->var] = var;
     }
