@@ -22,7 +22,9 @@
  *     digits are exactly "5" or "50" (then x may lie on either side of the midpoint: that case
  *     asks snprintf for k digits).
  * (d) The text is then written from the digits (trailing zeros removed, an exponent of at
- *     least two digits), and the final text itself is what strtod checks.
+ *     least two digits). Whether it reads back is asked of strtod, or, for the usual numbers
+ *     (at most 2^53 as an integer times 10^-22 .. 10^22), worked out exactly without it
+ *     (Clinger's fast path, reads_back).
  * Subnormals have fewer than 53 bits, so (a) fails there (5e-324 reads back, and so does
  * 4.94065645841247e-324): below 1e-307 the reference is used. tests/test_csv.c compares the
  * two on a few hundred thousand doubles of every kind on each run (BG_CSV_SAMPLES for more).
@@ -34,6 +36,7 @@
 #include <errno.h>
 #include <fnmatch.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -152,6 +155,26 @@ static int round_digits(const char *digits17, int exponent17, int k, char *digit
     return 0;
 }
 
+/* Whether the decimal digits[0 .. n) x 10^(exponent - n + 1) reads back as x. Without strtod
+ * when Clinger's fast path applies: an integer below 2^53 and a power of ten up to 10^22 are
+ * both exact doubles, so one IEEE multiplication or division rounds their product or quotient
+ * correctly, which is what strtod returns. */
+static int reads_back(const char *digits, int n, int exponent, const char *text, double x)
+{
+    static const double powers[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                      1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                      1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+    int scale = exponent - n + 1;
+    uint64_t mantissa = 0;
+    for (int i = 0; i < n; i++) mantissa = mantissa * 10 + (uint64_t)(digits[i] - '0');
+    if (mantissa <= (UINT64_C(1) << 53) && scale >= -22 && scale <= 22) {
+        double magnitude =
+            scale >= 0 ? (double)mantissa * powers[scale] : (double)mantissa / powers[-scale];
+        return (x < 0 ? -magnitude : magnitude) == x;
+    }
+    return strtod(text, NULL) == x;
+}
+
 static int significant(const char *digits, int n)
 {
     while (n > 1 && digits[n - 1] == '0') n--;
@@ -176,7 +199,7 @@ int csv_format_double(char *out, double x)
         }
         int n = significant(digits, k);
         int length = write_number(out, negative, digits, n, exponent);
-        if (strtod(out, NULL) == x) return length;
+        if (reads_back(digits, n, exponent, out, x)) return length;
     }
     return write_number(out, negative, digits17, significant(digits17, 17), exponent17);
 }
