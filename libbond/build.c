@@ -205,6 +205,22 @@ const char *bg_build_file(BgGraph *g, const char *file)
 
 /* ---- Creating the graph -------------------------------------------------------------------- */
 
+/* The keys of the graph's maps are the names in its objects. */
+static const char *var_key(const void *ctx, int var)
+{
+    return bg_var_name(ctx, var);
+}
+
+static const char *element_key(const void *ctx, int index)
+{
+    return ((const BgGraph *)ctx)->elements[index].id;
+}
+
+static const char *bond_key(const void *ctx, int index)
+{
+    return ((const BgGraph *)ctx)->bonds[index].id;
+}
+
 BgGraph *bg_graph_new(const char *file, BgDiags *diags)
 {
     BgGraph *g = bg_calloc(1, sizeof *g);
@@ -218,9 +234,9 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
     g->build = bg_calloc(1, sizeof *g->build);
     if (g->build) g->build->arena = bg_arena_new();
     g->pool = ex_pool_new();
-    g->names = bg_names_new();
-    g->element_ids = bg_names_new();
-    g->bond_ids = bg_names_new();
+    g->names = bg_names_new_keyed(var_key, g);
+    g->element_ids = bg_names_new_keyed(element_key, g);
+    g->bond_ids = bg_names_new_keyed(bond_key, g);
     g->files = bg_names_new();
     if (g->arena) g->file = bg_arena_strdup(g->arena, file ? file : "<memory>");
     if (!g->arena || !g->build || !g->build->arena || !g->pool || !g->names || !g->element_ids ||
@@ -724,7 +740,7 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     if (first >= 0) {
         /* a nameless twin: keep it out of the id map so the first keeps its name */
         BgNameMap *ids = g->bond_ids;
-        BgNameMap *scratch = bg_names_new();
+        BgNameMap *scratch = bg_names_new_keyed(bond_key, g);
         if (!scratch) return nomem(g);
         g->bond_ids = scratch;
         index = bg_build_new_bond(g, id, tail, head, b->place);
@@ -1169,7 +1185,7 @@ static DepItem dep_item(const BgGraph *g, BgVarKind kind, int i)
 /* Orders the n parameters or signals so that each comes after those it uses: an iterative
  * depth-first search in file order, which keeps the file order wherever it is already a valid
  * one. Reports every cycle it meets once. Returns the order (caller frees) or NULL. */
-static int *dependency_order(BgGraph *g, BgVarKind kind, int n)
+static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
 {
     BgBuild *b = g->build;
     Deps deps = {g, kind, NULL, 0, 0};
@@ -1191,7 +1207,10 @@ static int *dependency_order(BgGraph *g, BgVarKind kind, int n)
     offset[n] = deps.n_edges;
 
     int n_order = 0;
-    for (int start = 0; start < n; start++) {
+    /* visited from first_visit on, then from 0: a composite's own signals come after its
+     * instances' (they read the instances' names) */
+    for (int visit = 0; visit < n; visit++) {
+        int start = (first_visit + visit) % n;
         if (color[start] & 3) continue;
         int top = 0;
         stack[top++] = start;
@@ -1256,14 +1275,15 @@ fail:
 
 static void order_params(BgGraph *g)
 {
-    g->param_order = dependency_order(g, BG_VAR_PARAM, g->n_params);
+    g->param_order = dependency_order(g, BG_VAR_PARAM, g->n_params, 0);
 }
 
 static void order_signals(BgGraph *g)
 {
     BgBuild *b = g->build;
     int n = g->n_signals;
-    int *order = dependency_order(g, BG_VAR_SIGNAL, n);
+    int first = b->n_own_signals > 0 && b->n_own_signals < n ? b->n_own_signals : 0;
+    int *order = dependency_order(g, BG_VAR_SIGNAL, n, first);
     BgSignal *sorted = order ? bg_malloc(((size_t)n + 1) * sizeof *sorted) : NULL;
     int *moved_to = order ? bg_malloc(((size_t)n + 1) * sizeof *moved_to) : NULL;
     if (!order || !sorted || !moved_to) {

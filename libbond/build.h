@@ -83,6 +83,7 @@ struct BgBuild {
     int n_file_names, cap_file_names;
 
     /* composition (compose.c) */
+    int n_own_signals; /* signals added before the instances' copies (0: no instances) */
     BgInstance *instances;
     int n_instances, cap_instances;
     BgNameMap *instance_names;

@@ -601,6 +601,7 @@ void bg_compose_finish(BgGraph *g)
         if (!b->instances[i].part) return; /* reported when it failed */
     int scoped = b->scoped;
     b->scoped = 1;
+    b->n_own_signals = g->n_signals;
     for (int i = 0; i < b->n_instances && !b->nomem; i++) declare_instance(g, &b->instances[i]);
     for (int i = 0; i < b->n_instances && !b->nomem; i++) bond_instance(g, &b->instances[i]);
     for (int i = 0; i < b->n_instances && !b->nomem; i++) map_vars(g, &b->instances[i]);

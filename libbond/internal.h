@@ -63,8 +63,10 @@ int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
 /* Adds name -> value. Returns 0, 1 if the name was already there (value left unchanged), or
  * -1 when out of memory. */
 int bg_names_put(BgNameMap *map, const char *name, int value);
-/* Sets the value of a name that is there (0), or returns -1. */
-int bg_names_set(BgNameMap *map, const char *name, int value);
+/* A map that stores no names: key(ctx, value) gives the name of a value >= 0 (it must stay
+ * the same while the map lives); names of negative values are kept. Half the memory. */
+typedef const char *(*BgNameKeyFn)(const void *ctx, int value);
+BgNameMap *bg_names_new_keyed(BgNameKeyFn key, const void *ctx);
 
 /* ---- Identifiers (build.c) ---- */
 /* [A-Za-z_][A-Za-z0-9_]*; scoped also allows dots between parts (board.alpha1). */

@@ -81,14 +81,32 @@ size_t bg_arena_bytes(const BgArena *arena)
 
 /* ---- Name map ------------------------------------------------------------------------------ */
 
+/* Two layouts. A plain map keeps a pointer to each name (16 bytes a slot). A keyed map keeps
+ * only the hash and the value (8 bytes a slot) and asks key(ctx, value) for the name when a
+ * hash matches: the graph's big maps (element ids, bond ids, variable names) find their names
+ * in the objects themselves, so a 10^6-stage model does not pay for 10^7 pointers twice.
+ * Values below -1 have no object to ask: a keyed map keeps their names in a side list. */
 typedef struct {
     const char *name; /* NULL marks an empty slot; not owned */
     int value;
     uint32_t hash;
 } NameSlot;
 
+typedef struct {
+    uint32_t hash;
+    int32_t value; /* KEYED_EMPTY marks an empty slot; <= KEYED_SIDE: side[KEYED_SIDE - value] */
+} KeyedSlot;
+
+enum { KEYED_EMPTY = -1, KEYED_SIDE = -3 };
+
 struct BgNameMap {
-    NameSlot *slots;
+    NameSlot *slots;  /* plain */
+    KeyedSlot *keyed; /* keyed */
+    BgNameKeyFn key;
+    const void *key_ctx;
+    const char **side; /* keyed: names of negative values */
+    int *side_value;
+    int n_side, cap_side;
     size_t capacity; /* power of two */
     size_t count;
 };
@@ -103,23 +121,44 @@ static uint32_t hash_name(const char *name)
     return hash;
 }
 
-BgNameMap *bg_names_new(void)
+static BgNameMap *map_new(BgNameKeyFn key, const void *ctx)
 {
     BgNameMap *map = bg_calloc(1, sizeof *map);
     if (!map) return NULL;
     map->capacity = 16;
-    map->slots = bg_calloc(map->capacity, sizeof *map->slots);
-    if (!map->slots) {
+    map->key = key;
+    map->key_ctx = ctx;
+    if (key) {
+        map->keyed = bg_malloc(map->capacity * sizeof *map->keyed);
+        if (map->keyed)
+            for (size_t i = 0; i < map->capacity; i++) map->keyed[i].value = KEYED_EMPTY;
+    } else {
+        map->slots = bg_calloc(map->capacity, sizeof *map->slots);
+    }
+    if (!map->slots && !map->keyed) {
         bg_free(map);
         return NULL;
     }
     return map;
 }
 
+BgNameMap *bg_names_new(void)
+{
+    return map_new(NULL, NULL);
+}
+
+BgNameMap *bg_names_new_keyed(BgNameKeyFn key, const void *ctx)
+{
+    return map_new(key, ctx);
+}
+
 void bg_names_free(BgNameMap *map)
 {
     if (!map) return;
     bg_free(map->slots);
+    bg_free(map->keyed);
+    bg_free(map->side);
+    bg_free(map->side_value);
     bg_free(map);
 }
 
@@ -132,16 +171,54 @@ static NameSlot *find_slot(NameSlot *slots, size_t capacity, const char *name, u
     }
 }
 
+static const char *keyed_name(const BgNameMap *map, int32_t value)
+{
+    return value <= KEYED_SIDE ? map->side[KEYED_SIDE - value] : map->key(map->key_ctx, value);
+}
+
+static KeyedSlot *find_keyed(const BgNameMap *map, const char *name, uint32_t hash)
+{
+    size_t mask = map->capacity - 1;
+    for (size_t i = hash & mask;; i = (i + 1) & mask) {
+        KeyedSlot *slot = &map->keyed[i];
+        if (slot->value == KEYED_EMPTY) return slot;
+        if (slot->hash == hash && strcmp(keyed_name(map, slot->value), name) == 0) return slot;
+    }
+}
+
 int bg_names_get(const BgNameMap *map, const char *name)
 {
     if (!map || !name) return -1;
-    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash_name(name));
+    uint32_t hash = hash_name(name);
+    if (map->keyed) {
+        const KeyedSlot *slot = find_keyed(map, name, hash);
+        if (slot->value == KEYED_EMPTY) return -1;
+        return slot->value <= KEYED_SIDE ? map->side_value[KEYED_SIDE - slot->value] : slot->value;
+    }
+    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
     return slot->name ? slot->value : -1;
 }
 
 static int grow(BgNameMap *map)
 {
     size_t capacity = map->capacity * 2;
+    if (map->keyed) {
+        KeyedSlot *keyed = bg_malloc(capacity * sizeof *keyed);
+        if (!keyed) return -1;
+        for (size_t i = 0; i < capacity; i++) keyed[i].value = KEYED_EMPTY;
+        size_t mask = capacity - 1;
+        for (size_t i = 0; i < map->capacity; i++) {
+            KeyedSlot old = map->keyed[i];
+            if (old.value == KEYED_EMPTY) continue;
+            size_t k = old.hash & mask;
+            while (keyed[k].value != KEYED_EMPTY) k = (k + 1) & mask;
+            keyed[k] = old;
+        }
+        bg_free(map->keyed);
+        map->keyed = keyed;
+        map->capacity = capacity;
+        return 0;
+    }
     NameSlot *slots = bg_calloc(capacity, sizeof *slots);
     if (!slots) return -1;
     for (size_t i = 0; i < map->capacity; i++) {
@@ -158,20 +235,30 @@ int bg_names_put(BgNameMap *map, const char *name, int value)
 {
     if ((map->count + 1) * 4 > map->capacity * 3 && grow(map) < 0) return -1;
     uint32_t hash = hash_name(name);
+    if (map->keyed) {
+        KeyedSlot *slot = find_keyed(map, name, hash);
+        if (slot->value != KEYED_EMPTY) return 1;
+        int32_t stored = value;
+        if (value < 0) { /* no object to name it: keep the name aside */
+            if (bg_grow(&map->side, &map->cap_side, map->n_side + 1, sizeof *map->side) < 0) return -1;
+            int cap = map->cap_side;
+            int *values = bg_realloc(map->side_value, (size_t)cap * sizeof *values);
+            if (!values) return -1;
+            map->side_value = values;
+            map->side[map->n_side] = name;
+            map->side_value[map->n_side] = value;
+            stored = KEYED_SIDE - map->n_side++;
+        }
+        slot->hash = hash;
+        slot->value = stored;
+        map->count++;
+        return 0;
+    }
     NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
     if (slot->name) return 1;
     slot->name = name;
     slot->value = value;
     slot->hash = hash;
     map->count++;
-    return 0;
-}
-
-int bg_names_set(BgNameMap *map, const char *name, int value)
-{
-    if (!map || !name) return -1;
-    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash_name(name));
-    if (!slot->name) return -1;
-    slot->value = value;
     return 0;
 }
