@@ -19,7 +19,7 @@
  *   theta' = sin(phi)/beta alpha1  psi' = y1             phi' = alpha3/Jw
  *   xt' = a xt sin(phi) y1         phi_w' = alpha3/Jw
  * The CSV columns are bond's: t, the ten states, then the signals and outputs in bond's order
- * (fig4.xml's own output distance, then the instances' signals and outputs; the board's own
+ * (the instances' signals and outputs, then fig4.xml's own output distance; the board's own
  * input signals u1 and u2 are still columns, though the controller replaces them as inputs;
  * the table `columns` below), and H = alpha1^2/2 + alpha2^2/(2 Jt) + alpha3^2/(2 Jw) + kt xt^2/2 +
  * kw phi_w^2/2.
@@ -84,8 +84,8 @@ static const struct {
     {"t", T}, {"board.alpha1", ALPHA1}, {"board.alpha2", ALPHA2}, {"board.alpha3", ALPHA3},
     {"board.x", X}, {"board.y", Y}, {"board.theta", THETA}, {"board.psi", PSI},
     {"board.phi", PHI}, {"controller.xt", XT}, {"controller.phi_w", PHI_W},
-    {"distance", DISTANCE}, {"board.u1", U1}, {"board.u2", U2}, {"board.beta", BETA},
-    {"board.y1", Y1}, {"board.y2", Y2}, {"controller.phi", CONTROLLER_PHI}, {"H", H},
+    {"board.u1", U1}, {"board.u2", U2}, {"board.beta", BETA},
+    {"board.y1", Y1}, {"board.y2", Y2}, {"controller.phi", CONTROLLER_PHI}, {"distance", DISTANCE}, {"H", H},
 };
 /* clang-format on */
 #define N_COLUMNS ((int)(sizeof columns / sizeof columns[0]))
