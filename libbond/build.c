@@ -176,6 +176,22 @@ char *bg_build_keep(BgGraph *g, const char *text)
     return copy;
 }
 
+/* A copy of an attribute's text, shared with an earlier equal one when it is short: a big
+ * model repeats "L", "C" and "0.5" on every stage. The texts are never written to. */
+static char *keep_short(BgGraph *g, const char *text)
+{
+    BgBuild *b = g->build;
+    size_t length = strnlen(text, BG_SHORT_TEXT);
+    if (length >= BG_SHORT_TEXT) return bg_build_keep(g, text);
+    uint32_t hash = 2166136261u;
+    for (size_t i = 0; i < length; i++) hash = (hash ^ (unsigned char)text[i]) * 16777619u;
+    char **slot = &b->short_texts[hash % BG_SHORT_SLOTS];
+    if (*slot && strcmp(*slot, text) == 0) return *slot;
+    char *copy = bg_build_keep(g, text);
+    if (copy) *slot = copy;
+    return copy;
+}
+
 /* Text needed only until finish. */
 static const char *keep_for_finish(BgGraph *g, const char *text)
 {
@@ -265,7 +281,7 @@ void bg_build_free(BgBuild *b)
     bg_free(b->param_text);
     bg_free(b->signal_text);
     bg_free(b->state_text);
-    bg_free(b->bond_ends);
+    bg_free(b->pending_ends);
     bg_free(b->element_bad);
     bg_free(b->ports);
     bg_free(b->file_names);
@@ -365,7 +381,10 @@ int bg_build_add_state(BgGraph *g, const char *name, BgStateKind kind, int eleme
     int index = g->n_states;
     BgState *state = &g->states[index];
     *state = (BgState){NULL, kind, element, EX_NONE, EX_NONE, loc, -1};
-    state->name = bg_build_keep(g, name);
+    /* an element's state is named by its id or its state attribute: the graph's copies */
+    state->name = (char *)(element >= 0 && kind == BG_STATE_STORAGE && b->name_is_kept == name
+                               ? name
+                               : bg_build_keep(g, name));
     b->state_text[index] = (BgStateText){NULL, NULL};
     g->n_states++;
     state->var = bg_build_add_var(g, BG_VAR_STATE, index);
@@ -643,7 +662,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     for (int i = 0; i < type->n_attrs && i < BG_MAX_ATTRS; i++) {
         const char *value = values[table_at[i]];
         if (!value) continue;
-        el->attr_text[i] = bg_build_keep(g, value);
+        el->attr_text[i] = keep_short(g, value);
         if (type->attrs[i].kind == BG_ATTR_NAME && !bg_is_identifier(value, b->scoped)) {
             ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid name", label,
                   type->attrs[i].name, value);
@@ -654,7 +673,9 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     int state_slot = bg_type_attr_index(type, "state");
     const char *state_name =
         state_slot >= 0 && el->attr_text[state_slot] ? el->attr_text[state_slot] : el->id;
+    b->name_is_kept = state_name;
     int state = bg_build_add_state(g, state_name, BG_STATE_STORAGE, index, loc);
+    b->name_is_kept = NULL;
     if (state < 0) return since(g, before);
     el = &g->elements[index];
     el->state = state;
@@ -671,12 +692,9 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
 {
     BgBuild *b = g->build;
     int index = g->n_bonds;
-    if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0 ||
-        grow(g, &b->bond_ends, &b->cap_bond_ends, index + 1, sizeof *b->bond_ends) < 0)
-        return -1;
+    if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0) return -1;
     BgBond *bond = &g->bonds[index];
     *bond = (BgBond){NULL, tail, head, loc, -1, -1, BG_STROKE_NONE};
-    b->bond_ends[index] = (BgBondEnds){NULL, NULL};
     bond->id = bg_build_keep(g, id);
     if (!bond->id) return -1;
     g->n_bonds++;
@@ -749,7 +767,13 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     } else {
         index = bg_build_new_bond(g, id, tail, head, b->place);
     }
-    if (index >= 0) b->bond_ends[index] = (BgBondEnds){later[0], later[1]};
+    for (int k = 0; k < 2 && index >= 0; k++) {
+        if (!later[k]) continue;
+        if (grow(g, &b->pending_ends, &b->cap_pending_ends, b->n_pending_ends + 1,
+                 sizeof *b->pending_ends) < 0)
+            return since(g, before);
+        b->pending_ends[b->n_pending_ends++] = (BgPendingEnd){index, k, later[k]};
+    }
     if (index >= 0 && ((ends[0] && tail < 0 && !later[0]) || (ends[1] && head < 0 && !later[1])))
         b->structure_broken = 1; /* an end names a poisoned element */
     if (index >= 0 && (!ends[0] || !ends[1])) b->structure_broken = 1;
@@ -941,23 +965,23 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
 static void resolve_bonds(BgGraph *g)
 {
     BgBuild *b = g->build;
+    for (int i = 0; i < b->n_pending_ends; i++) {
+        const BgPendingEnd *end = &b->pending_ends[i];
+        BgBond *bond = &g->bonds[end->bond];
+        int index = bg_names_get(g->element_ids, end->name);
+        if (index == BG_POISONED) {
+            b->structure_broken = 1;
+            index = -1;
+        } else if (index < 0) {
+            bg_build_error_at(g, BG_ERR_GRAPH, bond->loc, "bond '%s': unknown element '%s'",
+                              bond->id, end->name);
+            b->structure_broken = 1;
+        }
+        if (end->end == 0) bond->tail = index;
+        else bond->head = index;
+    }
     for (int i = 0; i < g->n_bonds; i++) {
         BgBond *bond = &g->bonds[i];
-        const char *later[2] = {b->bond_ends[i].from, b->bond_ends[i].to};
-        int *ends[2] = {&bond->tail, &bond->head};
-        for (int k = 0; k < 2; k++) {
-            if (!later[k]) continue;
-            int index = bg_names_get(g->element_ids, later[k]);
-            if (index == BG_POISONED) {
-                b->structure_broken = 1;
-                index = -1;
-            } else if (index < 0) {
-                bg_build_error_at(g, BG_ERR_GRAPH, bond->loc, "bond '%s': unknown element '%s'",
-                                  bond->id, later[k]);
-                b->structure_broken = 1;
-            }
-            *ends[k] = index;
-        }
         if (bond->tail >= 0 && bond->tail == bond->head) {
             bg_build_error_at(g, BG_ERR_GRAPH, bond->loc,
                               "bond '%s': connects element '%s' to itself", bond->id,

@@ -6,6 +6,8 @@
 #include "internal.h"
 
 #define BG_POISONED (-2) /* value in a name map: declared by a rejected object */
+#define BG_SHORT_TEXT 16  /* attribute texts shorter than this are shared when equal */
+#define BG_SHORT_SLOTS 256
 
 /* The fixed objects of the file format and their attributes (the elements have theirs in
  * the registry). attrs[0] identifies the object in messages. */
@@ -39,8 +41,9 @@ typedef struct {
 } BgStateText;
 
 typedef struct {
-    const char *from, *to; /* ends still to resolve (NULL when resolved at once) */
-} BgBondEnds;
+    int bond, end;    /* end 0: from (tail), 1: to (head) */
+    const char *name; /* an element not known when the bond was added */
+} BgPendingEnd;
 
 typedef struct {
     const char *name;
@@ -70,14 +73,18 @@ struct BgBuild {
     const char **param_text;  /* per parameter */
     const char **signal_text; /* per signal */
     BgStateText *state_text;  /* per state (integrals) */
-    BgBondEnds *bond_ends;    /* per bond */
-    int cap_param_text, cap_signal_text, cap_state_text, cap_bond_ends;
+    BgPendingEnd *pending_ends; /* bond ends that name elements added later */
+    int n_pending_ends, cap_pending_ends;
+    int cap_param_text, cap_signal_text, cap_state_text;
     unsigned char *element_bad; /* per element: an attribute failed; skip its check */
     int cap_element_bad;
 
     BgPortDecl *ports;
     int n_ports, cap_ports;
     BgNameMap *port_names;
+
+    const char *name_is_kept; /* a name bg_build_add_state may take as it is */
+    char *short_texts[BG_SHORT_SLOTS];   /* recent short attribute texts, for sharing (keep_short) */
 
     char **file_names; /* graph->files' keys by index */
     int n_file_names, cap_file_names;
