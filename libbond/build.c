@@ -112,9 +112,9 @@ int bg_is_reserved(const char *name)
     size_t length = strnlen(name, 7);
     if (length > 6 || !strchr("acefilmpst", name[0]) || name[0] == '\0') return 0;
     for (size_t i = 0; i < sizeof op_names / sizeof op_names[0]; i++)
-        if (op_names[i].arity > 0 && strcmp(op_names[i].text, name) == 0) return 1;
+        if (op_names[i].arity > 0 && bg_same(op_names[i].text, name)) return 1;
     for (size_t i = 0; i < sizeof reserved_extra / sizeof reserved_extra[0]; i++)
-        if (strcmp(reserved_extra[i], name) == 0) return 1;
+        if (bg_same(reserved_extra[i], name)) return 1;
     return 0;
 }
 
@@ -522,7 +522,7 @@ static int element_attr_names(const BgElementType *type, const char **names, int
     for (int i = 0; i < type->n_attrs && i < BG_MAX_ATTRS; i++) {
         int same = -1;
         for (int k = 0; k < n; k++)
-            if (strcmp(names[k], type->attrs[i].name) == 0) same = k;
+            if (bg_same(names[k], type->attrs[i].name)) same = k;
         if (same < 0) {
             same = n;
             names[n++] = type->attrs[i].name;
@@ -535,7 +535,7 @@ static int element_attr_names(const BgElementType *type, const char **names, int
 static const char *attr_of(const char *const *attrs, const char *name)
 {
     for (int k = 0; attrs && attrs[k]; k += 2)
-        if (strcmp(attrs[k], name) == 0) return attrs[k + 1] ? attrs[k + 1] : "";
+        if (bg_same(attrs[k], name)) return attrs[k + 1] ? attrs[k + 1] : "";
     return NULL;
 }
 
@@ -629,7 +629,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     for (int k = 0; attrs && attrs[k]; k += 2) {
         int found = -1;
         for (int n = 1; n < n_names && found < 0; n++)
-            if (strcmp(attrs[k], names[n]) == 0) found = n;
+            if (bg_same(attrs[k], names[n])) found = n;
         if (found < 0) {
             char allowed[512];
             join_names(allowed, sizeof allowed, names, n_names);

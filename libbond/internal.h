@@ -11,6 +11,7 @@
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "bond.h"
 #include "expr.h"
@@ -28,6 +29,11 @@ void *bg_realloc(void *ptr, size_t size);
 /* Grows *array (of elem_size items, *capacity of them) to hold at least need; 0 or -1. */
 int bg_grow(void *array_ptr, int *capacity, int need, size_t elem_size);
 char *bg_strdup(const char *text);
+/* strcmp(a, b) == 0, for the loader's hot loops: most candidates differ in the first byte. */
+static inline int bg_same(const char *a, const char *b)
+{
+    return a[0] == b[0] && strcmp(a, b) == 0;
+}
 char *bg_strprintf(const char *fmt, ...) BG_PRINTF(1, 2);
 
 /* A growing string. On out-of-memory it sets failed and further appends do nothing. */

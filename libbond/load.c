@@ -12,7 +12,7 @@
  * before a single entity is declared (so a "billion laughs" file costs nothing). Files must
  * be regular and at most 2 GiB.
  */
-#define _XOPEN_SOURCE 700 /* realpath */
+#define _GNU_SOURCE /* realpath, memrchr */
 #include <errno.h>
 #include <limits.h>
 #include <stdint.h>
@@ -197,13 +197,12 @@ static int start_tag_line(const xmlParserCtxt *ctxt)
     const xmlParserInput *input = ctxt->input;
     if (!input) return 0;
     int line = input->line;
-    if (!input->base || !input->cur) return line;
-    for (const xmlChar *p = input->cur; p > input->base;) {
-        p--;
-        if (*p == '<') return line > 0 ? line : input->line;
-        if (*p == '\n') line--;
-    }
-    return input->line;
+    if (!input->base || !input->cur || input->cur <= input->base) return line;
+    const xmlChar *lt = memrchr(input->base, '<', (size_t)(input->cur - input->base));
+    if (!lt) return line;
+    /* a tag spans lines rarely: usually one memchr finds no newline */
+    for (const xmlChar *p = lt; (p = memchr(p, '\n', (size_t)(input->cur - p))); p++) line--;
+    return line > 0 ? line : input->line;
 }
 
 /* ---- Attributes ---------------------------------------------------------------------------- */
@@ -276,7 +275,7 @@ static int read_attrs(Load *load, int line, const char *label, const char *const
 static const char *attr_get(const Attrs *attrs, const char *name)
 {
     for (int k = 0; k < attrs->n; k++)
-        if (strcmp(attrs->pairs[2 * k], name) == 0) return attrs->pairs[2 * k + 1];
+        if (bg_same(attrs->pairs[2 * k], name)) return attrs->pairs[2 * k + 1];
     return NULL;
 }
 
@@ -291,7 +290,7 @@ static void spec_values(Load *load, int line, const char *label, BgObjectKind ki
     for (int a = 0; a < attrs->n; a++) {
         int found = -1;
         for (int k = 0; k < n && found < 0; k++)
-            if (strcmp(attrs->pairs[2 * a], spec->attrs[k]) == 0) found = k;
+            if (bg_same(attrs->pairs[2 * a], spec->attrs[k])) found = k;
         if (found >= 0) {
             values[found] = attrs->pairs[2 * a + 1];
             continue;
@@ -325,7 +324,7 @@ static void set_object_sax(Load *load, const char *kind, const char *ident_attr,
                            const xmlChar **attributes, int nb_attributes)
 {
     for (int i = 0; i < nb_attributes; i++)
-        if (!attributes[5 * i + 1] && strcmp((const char *)attributes[5 * i], ident_attr) == 0) {
+        if (!attributes[5 * i + 1] && bg_same((const char *)attributes[5 * i], ident_attr)) {
             set_object(load, kind, (const char *)attributes[5 * i + 3],
                        (size_t)(attributes[5 * i + 4] - attributes[5 * i + 3]));
             return;
@@ -338,7 +337,7 @@ static const char *sax_attr(const xmlChar **attributes, int nb_attributes, const
                             char *out, size_t size)
 {
     for (int i = 0; i < nb_attributes; i++) {
-        if (attributes[5 * i + 1] || strcmp((const char *)attributes[5 * i], name) != 0) continue;
+        if (attributes[5 * i + 1] || !bg_same((const char *)attributes[5 * i], name)) continue;
         size_t length = (size_t)(attributes[5 * i + 4] - attributes[5 * i + 3]);
         snprintf(out, size, "%.*s", (int)(length < size ? length : size - 1),
                  (const char *)attributes[5 * i + 3]);
@@ -356,7 +355,7 @@ static void read_element(Load *load, const BgElementType *type, int line, int nb
     allowed[n_allowed++] = "label";
     for (int i = 0; i < type->n_attrs && n_allowed < BG_MAX_ATTRS + 2; i++) {
         int same = 0;
-        for (int k = 0; k < n_allowed; k++) same |= strcmp(allowed[k], type->attrs[i].name) == 0;
+        for (int k = 0; k < n_allowed; k++) same |= bg_same(allowed[k], type->attrs[i].name);
         if (!same) allowed[n_allowed++] = type->attrs[i].name;
     }
     set_object_sax(load, element_kind_label(type), "id", attributes, nb_attributes);
@@ -367,7 +366,7 @@ static void read_element(Load *load, const BgElementType *type, int line, int nb
     const char *pairs[2 * MAX_ATTRS + 2];
     int n = 0;
     for (int k = 0; k < attrs.n; k++) {
-        if (strcmp(attrs.pairs[2 * k], "id") == 0) continue;
+        if (bg_same(attrs.pairs[2 * k], "id")) continue;
         pairs[n++] = attrs.pairs[2 * k];
         pairs[n++] = attrs.pairs[2 * k + 1];
     }
@@ -574,7 +573,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         return;
     }
     int kind = 0;
-    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || strcmp(bg_object_specs[kind].tag, tag) != 0))
+    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || !bg_same(bg_object_specs[kind].tag, tag)))
         kind++;
     if (!uri && kind < BG_OBJ_COUNT) {
         Attrs attrs;
