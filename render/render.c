@@ -1011,6 +1011,11 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
                     "bg_graph_render_memory: graph, data and length must not be NULL");
         return BG_ERR_USAGE;
     }
+    if (graph->finished != 1) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, STAGE,
+                    "the graph is not finished (bg_graph_finish did not return BG_OK)");
+        return BG_ERR_USAGE;
+    }
     BgRenderOptions defaults;
     bg_render_options_init(&defaults);
     if (!options) options = &defaults;
