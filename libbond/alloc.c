@@ -12,6 +12,9 @@
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
+#if defined(__GLIBC__)
+#include <malloc.h> /* malloc_usable_size */
+#endif
 
 /* Blocks this large are the arrays of a big model (10^6 stages: elements, bonds, name maps,
  * tapes, vectors). On Linux the default allocator asks for transparent huge pages for them:
@@ -39,8 +42,23 @@ static void *default_alloc(void *user, void *ptr, size_t new_size)
         free(ptr);
         return NULL;
     }
+#if defined(__GLIBC__) && defined(__linux__)
+    /* A big block that grows is copied into a fresh one rather than grown in place: the
+     * advice splits the kernel's mapping, after which glibc cannot mremap it and would copy
+     * anyway, and a copy costs less than the 4 KiB faults it saves. */
+    if (ptr && new_size >= HUGE_BLOCK) {
+        size_t old_size = malloc_usable_size(ptr);
+        if (old_size >= new_size) return ptr;
+        void *fresh = malloc(new_size);
+        if (!fresh) return NULL;
+        advise_huge(fresh, new_size);
+        memcpy(fresh, ptr, old_size);
+        free(ptr);
+        return fresh;
+    }
+#endif
     void *block = realloc(ptr, new_size);
-    advise_huge(block, new_size);
+    if (!ptr) advise_huge(block, new_size);
     return block;
 }
 

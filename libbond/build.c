@@ -607,6 +607,11 @@ int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, 
         b->nomem = 1;
         return -1;
     }
+    if (put > 0) { /* the id is taken: this element was never added */
+        g->n_elements--;
+        return BG_DUPLICATE;
+    }
+    b->recent[b->n_recent++ % BG_RECENT] = index;
     return index;
 }
 
@@ -647,15 +652,15 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     }
     if (!bg_is_identifier(id, b->scoped))
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", ELEMENT_LABEL, id);
-    int first = bg_names_get(g->element_ids, id);
-    if (first != -1) {
+    int index = bg_build_new_element(g, type, id, loc);
+    if (index == BG_DUPLICATE) {
+        int first = bg_names_get(g->element_ids, id);
         if (first != BG_POISONED)
             ERROR(g, BG_ERR_NAME, "duplicate element id '%s' (first defined at line %d)", id,
                   g->elements[first].loc.line);
         b->structure_broken = 1;
         return since(g, before);
     }
-    int index = bg_build_new_element(g, type, id, loc);
     if (index < 0) return since(g, before);
     BgElement *el = &g->elements[index];
     if (values[1]) el->label = bg_build_keep(g, values[1]); /* names[1] is "label" */
@@ -701,11 +706,13 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     bond->effort_var = bg_build_add_var(g, BG_VAR_EFFORT, index);
     bond->flow_var = bg_build_add_var(g, BG_VAR_FLOW, index);
     if (bond->flow_var < 0) return -1;
+    /* a bond whose id is taken stays a bond (its ends count for the ports), without a name */
     int put = bg_names_put(g->bond_ids, bond->id, index);
     if (put < 0) {
         b->nomem = 1;
         return -1;
     }
+    b->bond_id_taken = put > 0;
     return index;
 }
 
@@ -715,6 +722,13 @@ static int end_now(BgGraph *g, const char *name, const char **later)
 {
     *later = NULL;
     if (!name) return -1;
+    /* bonds mostly name the elements just added: look there before the map */
+    const BgBuild *b = g->build;
+    unsigned n = b->n_recent < BG_RECENT ? b->n_recent : BG_RECENT;
+    for (unsigned k = 0; k < n; k++) {
+        int recent = b->recent[(b->n_recent - 1 - k) % BG_RECENT];
+        if (bg_same(g->elements[recent].id, name)) return recent;
+    }
     int index = bg_names_get(g->element_ids, name);
     if (index >= 0) return index;
     *later = keep_for_finish(g, name);
@@ -745,27 +759,14 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     if (!bg_is_identifier(id, b->scoped))
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", OBJECT_LABEL(BG_OBJ_BOND, id), id);
     if (missing) b->structure_broken = 1;
-    int first = bg_names_get(g->bond_ids, id);
-    if (first >= 0) {
-        ERROR(g, BG_ERR_NAME, "duplicate bond id '%s' (first defined at line %d)", id,
-              g->bonds[first].loc.line);
-        /* still a bond (its ends count for the ports), but not under this name */
-    }
     const char *later[2];
     int tail = end_now(g, ends[0], &later[0]);
     int head = end_now(g, ends[1], &later[1]);
-    int index;
-    if (first >= 0) {
-        /* a nameless twin: keep it out of the id map so the first keeps its name */
-        BgNameMap *ids = g->bond_ids;
-        BgNameMap *scratch = bg_names_new_keyed(bond_key, g);
-        if (!scratch) return nomem(g);
-        g->bond_ids = scratch;
-        index = bg_build_new_bond(g, id, tail, head, b->place);
-        g->bond_ids = ids;
-        bg_names_free(scratch);
-    } else {
-        index = bg_build_new_bond(g, id, tail, head, b->place);
+    int index = bg_build_new_bond(g, id, tail, head, b->place);
+    if (index >= 0 && b->bond_id_taken) {
+        int first = bg_names_get(g->bond_ids, id);
+        ERROR(g, BG_ERR_NAME, "duplicate bond id '%s' (first defined at line %d)", id,
+              g->bonds[first].loc.line);
     }
     for (int k = 0; k < 2 && index >= 0; k++) {
         if (!later[k]) continue;
