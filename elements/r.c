@@ -44,13 +44,16 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
 {
     ExPool *pool = bg_eq_pool(ctx);
     int sign = bg_eq_sign(ctx, element, 0);
-    ExNode effort = bg_eq_effort(ctx, element, 0);
-    ExNode port_flow = bg_eq_flow(ctx, element, 0);
-    if (sign < 0) port_flow = ex_neg(pool, port_flow);
+    int effort_in = bg_eq_effort_in(ctx, element, 0);
+    int linear = element->attr[R_RESISTANCE] != EX_NONE;
+    /* the linear law reads only its input: no node for the output it defines */
+    ExNode effort = linear && !effort_in ? EX_NONE : bg_eq_effort(ctx, element, 0);
+    ExNode port_flow = linear && effort_in ? EX_NONE : bg_eq_flow(ctx, element, 0);
+    if (sign < 0 && port_flow != EX_NONE) port_flow = ex_neg(pool, port_flow);
 
-    if (bg_eq_effort_in(ctx, element, 0)) { /* flow out: f = e/R or psi(e) */
+    if (effort_in) { /* flow out: f = e/R or psi(e) */
         ExNode flow;
-        if (element->attr[R_RESISTANCE] != EX_NONE)
+        if (linear)
             flow = ex_div(pool, effort, element->attr[R_RESISTANCE]);
         else if (element->attr[R_FLOW_LAW] != EX_NONE)
             flow = bg_eq_port_law(ctx, element->attr[R_FLOW_LAW], effort, port_flow);
@@ -62,7 +65,7 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
         return bg_eq_set_flow(ctx, element, 0, flow);
     }
     ExNode value; /* effort out: e = R*f or phi(f) */
-    if (element->attr[R_RESISTANCE] != EX_NONE)
+    if (linear)
         value = ex_mul(pool, element->attr[R_RESISTANCE], port_flow);
     else if (element->attr[R_EFFORT_LAW] != EX_NONE)
         value = bg_eq_port_law(ctx, element->attr[R_EFFORT_LAW], effort, port_flow);

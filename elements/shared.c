@@ -108,15 +108,15 @@ int bg_gyrator_equations(BgEqCtx *ctx, const BgElement *element)
 
 /* Junctions. The strong bond brings in the common variable (the effort of a 0-junction, the
  * flow of a 1-junction); every other bond gets it, and the strong bond's other variable closes
- * the balance: x_k = -s_k * sum_{j != k} s_j x_j, with s = +1 for bonds pointing in. */
-static ExNode junction_common(BgEqCtx *ctx, const BgElement *element, int port, int common_is_effort)
+ * the balance: x_k = -s_k * sum_{j != k} s_j x_j, with s = +1 for bonds pointing in. Both are
+ * sums of bond variables, which equations keeps as lists: a junction makes no nodes. */
+static int junction_var(const BgEqCtx *ctx, const BgElement *element, int port, int effort)
 {
-    return common_is_effort ? bg_eq_effort(ctx, element, port) : bg_eq_flow(ctx, element, port);
+    return effort ? bg_eq_effort_var(ctx, element, port) : bg_eq_flow_var(ctx, element, port);
 }
 
 int bg_junction_equations(BgEqCtx *ctx, const BgElement *element, int common_is_effort)
 {
-    ExPool *pool = bg_eq_pool(ctx);
     int strong = -1;
     for (int port = 0; port < element->n_ports && strong < 0; port++)
         if (bg_eq_effort_in(ctx, element, port) == common_is_effort) strong = port;
@@ -125,24 +125,21 @@ int bg_junction_equations(BgEqCtx *ctx, const BgElement *element, int common_is_
                     common_is_effort ? "effort" : "flow");
         return -1;
     }
-    ExNode *terms = bg_calloc((size_t)element->n_ports, sizeof *terms);
+    BgEqTerm *terms = bg_calloc((size_t)element->n_ports, sizeof *terms);
     if (!terms) {
         bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
         return -1;
     }
     int n_terms = 0, status = 0;
     int strong_sign = bg_eq_sign(ctx, element, strong);
-    ExNode common = junction_common(ctx, element, strong, common_is_effort);
+    const BgEqTerm common = {junction_var(ctx, element, strong, common_is_effort), 0};
     for (int port = 0; port < element->n_ports; port++) {
         if (port == strong) continue;
-        ExNode other = junction_common(ctx, element, port, !common_is_effort);
-        if (common_is_effort) status |= bg_eq_set_effort(ctx, element, port, common);
-        else status |= bg_eq_set_flow(ctx, element, port, common);
-        terms[n_terms++] = bg_eq_sign(ctx, element, port) == strong_sign ? ex_neg(pool, other) : other;
+        status |= bg_eq_set_sum(ctx, element, junction_var(ctx, element, port, common_is_effort), &common, 1);
+        terms[n_terms++] = (BgEqTerm){junction_var(ctx, element, port, !common_is_effort),
+                                      bg_eq_sign(ctx, element, port) == strong_sign};
     }
-    ExNode balance = ex_sum(pool, terms, n_terms);
-    if (common_is_effort) status |= bg_eq_set_flow(ctx, element, strong, balance);
-    else status |= bg_eq_set_effort(ctx, element, strong, balance);
+    status |= bg_eq_set_sum(ctx, element, junction_var(ctx, element, strong, !common_is_effort), terms, n_terms);
     bg_free(terms);
     return status;
 }

@@ -11,6 +11,7 @@
  * so no step recurses along a long chain of the graph.
  */
 #include <stdarg.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
@@ -22,17 +23,31 @@ struct BgEqCtx {
     BgGraph *graph;
     ExPool *pool;
     BgDiags *diags;
-    ExNode *def;         /* per var: defining expression, or EX_NONE */
+    ExNode *def;         /* per var: defining expression, a sum (SUM_DEF), or EX_NONE */
     int *def_element;    /* per var: element that defined it, -1 for signals */
     ExNode *rate;        /* per state */
     ExNode *constraint;  /* per state: derivative causality, residual tying it to the rest */
-    ExNode *port_map;    /* n_vars entries, EX_NONE but while substituting port laws */
+    ExNode *port_map;    /* n_port_map entries, EX_NONE but while substituting port laws */
+    int n_port_map;
+    /* Sums of bond variables (bg_eq_set_sum): sum k's terms are sum_terms[sum_start[k] ..
+     * sum_start[k+1]), each var << 1 | negative. They are built only in their inlined forms,
+     * in the scratch pool first, so that the graph's pool never holds their variable form. */
+    int *sum_start, *sum_terms;
+    int n_sums, cap_sum_start, n_sum_terms, cap_sum_terms;
+    ExPool *scratch;
     int8_t *implicit;    /* per var: defined by a residual instead of an expression */
     BgAlgebraic *algebraic; /* implicit definitions and torn loop variables */
     int n_algebraic, cap_algebraic;
     int n_loops_reported;
     int failed;
 };
+
+/* def[v] of a sum: sum k is stored as -2 - k, so that def[v] != EX_NONE still says defined */
+#define SUM_DEF(k) (-2 - (k))
+static int sum_of(ExNode def)
+{
+    return def <= -2 ? -2 - def : -1;
+}
 
 /* ---- What elements call ---- */
 
@@ -57,6 +72,16 @@ int bg_eq_sign(const BgEqCtx *ctx, const BgElement *element, int port)
 {
     const BgBond *bond = &ctx->graph->bonds[element->ports[port]];
     return bond->head == (int)(element - ctx->graph->elements) ? 1 : -1;
+}
+
+int bg_eq_effort_var(const BgEqCtx *ctx, const BgElement *element, int port)
+{
+    return ctx->graph->bonds[element->ports[port]].effort_var;
+}
+
+int bg_eq_flow_var(const BgEqCtx *ctx, const BgElement *element, int port)
+{
+    return ctx->graph->bonds[element->ports[port]].flow_var;
 }
 
 ExNode bg_eq_effort(BgEqCtx *ctx, const BgElement *element, int port)
@@ -94,6 +119,64 @@ static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
     }
     ctx->def[var] = value;
     ctx->def_element[var] = (int)(element - ctx->graph->elements);
+    return 0;
+}
+
+/* The sum's variable form in pool: the terms and their negations summed by ex_sum, which is
+ * what a junction built before sums were kept as lists. EX_NONE when out of memory. */
+static ExNode build_sum(ExPool *pool, const int *terms, int n)
+{
+    ExNode small[16] = {0}, *nodes = n <= 16 ? small : bg_malloc((size_t)n * sizeof *nodes);
+    if (!nodes) return EX_NONE;
+    for (int k = 0; k < n; k++) {
+        nodes[k] = ex_var(pool, terms[k] >> 1);
+        if (terms[k] & 1) nodes[k] = ex_neg(pool, nodes[k]);
+    }
+    ExNode sum = ex_sum(pool, nodes, n);
+    if (nodes != small) bg_free(nodes);
+    return sum;
+}
+
+static int compare_ints(const void *a, const void *b)
+{
+    int x = *(const int *)a, y = *(const int *)b;
+    return (x > y) - (x < y);
+}
+
+/* 1 if some variable occurs twice among the terms (then the sum may cancel, and it is kept as
+ * an expression). */
+static int has_repeat(const int *terms, int n)
+{
+    if (n <= 32) {
+        for (int i = 0; i < n; i++)
+            for (int j = 0; j < i; j++)
+                if (terms[i] >> 1 == terms[j] >> 1) return 1;
+        return 0;
+    }
+    int *vars = bg_malloc((size_t)n * sizeof *vars);
+    if (!vars) return 1;
+    for (int i = 0; i < n; i++) vars[i] = terms[i] >> 1;
+    qsort(vars, (size_t)n, sizeof *vars, compare_ints);
+    int repeat = 0;
+    for (int i = 1; i < n && !repeat; i++) repeat = vars[i] == vars[i - 1];
+    bg_free(vars);
+    return repeat;
+}
+
+int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n)
+{
+    if (bg_grow(&ctx->sum_terms, &ctx->cap_sum_terms, ctx->n_sum_terms + n + 1, sizeof(int)) < 0 ||
+        bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0) {
+        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+        return -1;
+    }
+    int *packed = ctx->sum_terms + ctx->n_sum_terms;
+    for (int k = 0; k < n; k++) packed[k] = terms[k].var << 1 | (terms[k].negative != 0);
+    if (has_repeat(packed, n)) return define(ctx, element, var, build_sum(ctx->pool, packed, n));
+    if (define(ctx, element, var, SUM_DEF(ctx->n_sums)) < 0) return -1;
+    ctx->sum_start[ctx->n_sums] = ctx->n_sum_terms;
+    ctx->n_sum_terms += n;
+    ctx->sum_start[++ctx->n_sums] = ctx->n_sum_terms;
     return 0;
 }
 
@@ -170,7 +253,7 @@ ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
     BgGraph *graph = ctx->graph;
     ctx->port_map[graph->var_port_effort] = effort;
     ctx->port_map[graph->var_port_flow] = flow;
-    ExSubst *subst = ex_subst_new(ctx->pool, ctx->port_map, graph->n_vars);
+    ExSubst *subst = ex_subst_new(ctx->pool, ctx->port_map, ctx->n_port_map);
     ExNode result = subst ? ex_subst_apply(subst, law) : EX_NONE;
     ex_subst_free(subst);
     ctx->port_map[graph->var_port_effort] = EX_NONE;
@@ -222,7 +305,12 @@ static int build_deps(BgEqCtx *ctx, DepGraph *dg)
     for (int v = 0; v < n_vars; v++) {
         dg->dep_start[v] = collector.n_edges;
         if (ctx->def[v] == EX_NONE) continue;
-        if (ex_visit_vars(ctx->pool, ctx->def[v], collect_dep, &collector) < 0) collector.failed = 1;
+        int sum = sum_of(ctx->def[v]);
+        if (sum >= 0) /* the terms in the order ex_visit_vars meets them in the sum's form */
+            for (int k = ctx->sum_start[sum]; k < ctx->sum_start[sum + 1]; k++)
+                collect_dep(&collector, ctx->sum_terms[k] >> 1);
+        else if (ex_visit_vars(ctx->pool, ctx->def[v], collect_dep, &collector) < 0)
+            collector.failed = 1;
     }
     dg->dep_start[n_vars] = collector.n_edges;
     dg->deps = collector.edges;
@@ -268,6 +356,30 @@ done:
     bg_free(users);
     bg_free(fill);
     return status;
+}
+
+/* The definition of var as an expression of bond variables (a sum built in the graph's pool:
+ * only for the few variables that need that form). */
+static ExNode def_expr(BgEqCtx *ctx, int var)
+{
+    int sum = sum_of(ctx->def[var]);
+    if (sum < 0) return ctx->def[var];
+    return build_sum(ctx->pool, ctx->sum_terms + ctx->sum_start[sum],
+                     ctx->sum_start[sum + 1] - ctx->sum_start[sum]);
+}
+
+/* A sum with every variable v replaced by map[v] (kept where that is EX_NONE): the sum's
+ * variable form is built in the scratch pool and only its image joins the graph's pool. */
+static ExNode inline_sum(BgEqCtx *ctx, int sum, const ExNode *map)
+{
+    const int *terms = ctx->sum_terms + ctx->sum_start[sum];
+    int n = ctx->sum_start[sum + 1] - ctx->sum_start[sum];
+    if (n == 1 && !(terms[0] & 1)) /* a copy */
+        return map[terms[0] >> 1] != EX_NONE ? map[terms[0] >> 1] : ex_var(ctx->pool, terms[0] >> 1);
+    if (!ctx->scratch && !(ctx->scratch = ex_pool_new())) return EX_NONE;
+    ex_pool_clear(ctx->scratch);
+    ExNode form = build_sum(ctx->scratch, terms, n);
+    return form == EX_NONE ? EX_NONE : ex_import(ctx->pool, ctx->scratch, form, map, ctx->graph->n_vars);
 }
 
 /* The variable that breaks a loop: the one on most of its cycles, as far as the count of
@@ -411,14 +523,14 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
                 for (int k = first; k < stack_top && size > LARGE_LOOP; k++) {
                     int var = stack[k], el = ctx->def_element[var];
                     if (ctx->def[var] == EX_NONE || graph->vars[var].kind == BG_VAR_SIGNAL) continue;
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), ctx->def[var]);
+                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), def_expr(ctx, var));
                     if (add_algebraic(ctx, var, residual, el, 1) < 0) goto done;
                     ctx->def[var] = EX_NONE;
                     n_torn++;
                     torn_here++;
                 }
                 if (!torn_here) {
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), ctx->def[tear]);
+                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), def_expr(ctx, tear));
                     if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
                     ctx->def[tear] = EX_NONE;
                     n_torn++;
@@ -450,7 +562,6 @@ done:
 void bg_system_free(BgSystem *system)
 {
     if (!system) return;
-    bg_free(system->assigns);
     bg_free(system->rate);
     bg_free(system->rate_full);
     bg_free(system->signal_keep);
@@ -672,14 +783,15 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     if (!keep || !full) goto done;
     for (int k = 0; k < dg->n_order; k++) {
         int v = dg->order[k];
-        full_map[v] = ex_subst_apply(full, ctx->def[v]);
-        ExNode kept = one_form ? full_map[v] : ex_subst_apply(keep, ctx->def[v]);
+        int sum = sum_of(ctx->def[v]);
+        full_map[v] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->def[v]);
+        ExNode kept = one_form ? full_map[v]
+                      : sum >= 0 ? inline_sum(ctx, sum, keep_map)
+                                 : ex_subst_apply(keep, ctx->def[v]);
         if (graph->vars[v].kind == BG_VAR_SIGNAL) system->signal_keep[graph->vars[v].index] = kept;
         else keep_map[v] = kept;
         if (kept == EX_NONE || full_map[v] == EX_NONE) goto done;
-        system->assigns[k] = (BgAssign){v, ctx->def[v], ctx->def_element[v]};
     }
-    system->n_assigns = dg->n_order;
     for (int s = 0; s < graph->n_states; s++) {
         if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
         system->rate_full[s] = ex_subst_apply(full, ctx->rate[s]);
@@ -745,6 +857,20 @@ done:
     return status;
 }
 
+static void ctx_free(BgEqCtx *ctx)
+{
+    bg_free(ctx->def);
+    bg_free(ctx->def_element);
+    bg_free(ctx->port_map);
+    bg_free(ctx->implicit);
+    bg_free(ctx->rate);
+    bg_free(ctx->constraint);
+    bg_free(ctx->algebraic);
+    bg_free(ctx->sum_start);
+    bg_free(ctx->sum_terms);
+    ex_pool_free(ctx->scratch);
+}
+
 BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
 {
     if (!graph->causality_done) bg_graph_assign_causality(graph, diags);
@@ -764,7 +890,10 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     int n_vars = graph->n_vars;
     ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
     ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
-    ctx.port_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx.n_port_map = (graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
+                                                                     : graph->var_port_flow) + 1;
+    if (ctx.n_port_map < 1) ctx.n_port_map = 1;
+    ctx.port_map = bg_malloc((size_t)ctx.n_port_map * sizeof(ExNode));
     ctx.implicit = bg_calloc((size_t)n_vars + 1, 1);
     ctx.rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
     ctx.constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
@@ -775,9 +904,10 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     system->graph = graph;
     system->pool = graph->pool;
     for (int v = 0; v < n_vars; v++) {
-        ctx.def[v] = ctx.port_map[v] = EX_NONE;
+        ctx.def[v] = EX_NONE;
         ctx.def_element[v] = -1;
     }
+    for (int v = 0; v < ctx.n_port_map; v++) ctx.port_map[v] = EX_NONE;
     for (int s = 0; s < graph->n_states; s++) {
         ctx.rate[s] = graph->states[s].rate;
         ctx.constraint[s] = EX_NONE;
@@ -811,14 +941,13 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
         }
     }
     size_t n_states = (size_t)graph->n_states + 1, n_signals = (size_t)graph->n_signals + 1;
-    system->assigns = bg_calloc((size_t)dg.n_order + 1, sizeof(BgAssign));
     system->rate = bg_calloc(n_states, sizeof(ExNode));
     system->rate_full = bg_calloc(n_states, sizeof(ExNode));
     system->signal_keep = bg_calloc(n_signals, sizeof(ExNode));
     system->signal_full = bg_calloc(n_signals, sizeof(ExNode));
     system->dependent_keep = bg_malloc(n_states * sizeof(ExNode));
     system->dependent_full = bg_malloc(n_states * sizeof(ExNode));
-    if (!system->assigns || !system->rate || !system->rate_full || !system->signal_keep ||
+    if (!system->rate || !system->rate_full || !system->signal_keep ||
         !system->signal_full || !system->dependent_keep || !system->dependent_full) {
         nomem(&ctx);
         goto fail;
@@ -837,22 +966,11 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     ctx.algebraic = NULL;
     ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     dep_graph_free(&dg);
-    bg_free(ctx.def);
-    bg_free(ctx.def_element);
-    bg_free(ctx.port_map);
-    bg_free(ctx.implicit);
-    bg_free(ctx.rate);
-    bg_free(ctx.constraint);
+    ctx_free(&ctx);
     return system;
 fail:
     dep_graph_free(&dg);
-    bg_free(ctx.def);
-    bg_free(ctx.def_element);
-    bg_free(ctx.port_map);
-    bg_free(ctx.implicit);
-    bg_free(ctx.rate);
-    bg_free(ctx.constraint);
-    bg_free(ctx.algebraic);
+    ctx_free(&ctx);
     bg_system_free(system);
     return NULL;
 }

@@ -293,6 +293,20 @@ void ex_pool_forget(ExPool *pool)
     pool->stack_capacity = 0;
 }
 
+void ex_pool_clear(ExPool *pool)
+{
+    if (!pool) return;
+    size_t mask = pool->table_capacity - 1;
+    for (ExNode id = 0; id < pool->n_nodes; id++) { /* every stored id leaves its slot */
+        const ExNodeData *data = &REC(pool, id).data;
+        size_t at = node_hash(data->op, data->a, data->b, data->var, double_bits(data->value)) & mask;
+        while (pool->table[at].id != id) at = (at + 1) & mask;
+        pool->table[at].id = -1;
+    }
+    pool->n_nodes = 0;
+    map_free(&pool->diff_memo); /* keyed by the ids just given up */
+}
+
 size_t ex_pool_size(const ExPool *pool)
 {
     return pool ? (size_t)pool->n_nodes : 0;
@@ -1380,6 +1394,41 @@ ExNode ex_subst_apply(ExSubst *subst, ExNode node)
     }
     subst_known(subst, node, &result);
     return result;
+}
+
+/* ---- Import from another pool ----------------------------------------------------------- */
+
+ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n_map)
+{
+    if (!to || !from || !valid_node(from, node) || n_map < 0 || (n_map > 0 && !map)) return EX_NONE;
+    /* image[id] of every node of from up to node: -2 while only known to be needed, -1 when
+     * not needed. Ids are a topological order, so one pass down marks what node needs and
+     * one pass up builds it, operands first. */
+    const int n = node + 1;
+    if (from->stack_capacity < n && bg_grow(&from->stack, &from->stack_capacity, n, sizeof *from->stack) < 0)
+        return EX_NONE;
+    ExNode *image = from->stack;
+    for (int id = 0; id < n; id++) image[id] = EX_NONE;
+    image[node] = -2;
+    for (int id = node; id >= 0; id--) {
+        if (image[id] != -2) continue;
+        const ExNodeData *data = &REC(from, id).data;
+        if (data->a >= 0) image[data->a] = -2;
+        if (data->b >= 0) image[data->b] = -2;
+    }
+    for (int id = 0; id < n; id++) {
+        if (image[id] != -2) continue;
+        const ExNodeData data = REC(from, id).data;
+        ExNode built;
+        if (data.op == EX_CONST) built = ex_const(to, data.value);
+        else if (data.op == EX_VAR)
+            built = data.var < n_map && map[data.var] != EX_NONE ? map[data.var] : ex_var(to, data.var);
+        else if (data.b == EX_NONE) built = ex_unary(to, data.op, image[data.a]);
+        else built = ex_binary(to, data.op, image[data.a], image[data.b]);
+        if (built == EX_NONE || !valid_node(to, built)) return EX_NONE;
+        image[id] = built;
+    }
+    return image[node];
 }
 
 /* ---- Variables of an expression ------------------------------------------------------------ */

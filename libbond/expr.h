@@ -57,6 +57,9 @@ size_t ex_pool_size(const ExPool *pool); /* number of nodes */
  * every node: for after the symbolic work, when only evaluation remains. ex_diff still works
  * afterwards, it just starts from an empty memo. */
 void ex_pool_forget(ExPool *pool);
+/* Removes every node, keeping the memory for the next ones: for a scratch pool reused many
+ * times. Every ExNode of the pool is invalid afterwards. */
+void ex_pool_clear(ExPool *pool);
 const ExNodeData *ex_node(const ExPool *pool, ExNode node); /* NULL for EX_NONE */
 int ex_op_arity(ExOp op);
 const char *ex_op_name(ExOp op);
@@ -107,6 +110,12 @@ typedef struct ExSubst ExSubst;
 ExSubst *ex_subst_new(ExPool *pool, const ExNode *map, int n_map);
 ExNode ex_subst_apply(ExSubst *subst, ExNode node);
 void ex_subst_free(ExSubst *subst);
+
+/* Builds in pool to the node of pool from, with variable v (0 <= v < n_map) replaced by map[v]
+ * unless that is EX_NONE, the way substitution rebuilds it (the same constructors, operands
+ * first). Only what node depends on is built. For building an expression in a small scratch
+ * pool and keeping only its image. EX_NONE when out of memory. */
+ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n_map);
 
 /* Calls fn once for every distinct variable that node depends on. Returns 0, or -1 when out
  * of memory. */

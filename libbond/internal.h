@@ -325,6 +325,19 @@ ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port);
 /* Defines the bond variable of port as value. Each bond variable is defined exactly once. */
 int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value);
 int bg_eq_set_flow(BgEqCtx *ctx, const BgElement *element, int port, ExNode value);
+/* The variable numbers of the port's bond effort and flow (no node made). */
+int bg_eq_effort_var(const BgEqCtx *ctx, const BgElement *element, int port);
+int bg_eq_flow_var(const BgEqCtx *ctx, const BgElement *element, int port);
+/* A term of a sum of bond variables: the variable, added or (negative) subtracted. */
+typedef struct {
+    int var;
+    int negative;
+} BgEqTerm;
+/* Defines bond variable var (of one of the element's ports) as the sum of the n terms, in the
+ * form ex_sum gives the terms and their negations (n == 1 and not negative: a copy). A
+ * junction's laws are such sums; they are kept as lists and built only once inlined, so they
+ * add no nodes in terms of bond variables. */
+int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n);
 /* The element's state variable, and the definition of its time derivative. */
 ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element);
 int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value);
@@ -343,12 +356,6 @@ void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const ch
     BG_PRINTF(4, 5);
 
 /* ---- The symbolic system (equations.c) ---- */
-typedef struct {
-    int var;     /* bond effort/flow or signal */
-    ExNode value;
-    int element; /* element that defined it, -1 for a signal */
-} BgAssign;
-
 /* An algebraic unknown of the DAE: a bond variable that breaks an algebraic loop (torn) or
  * that an element defines only implicitly. */
 typedef struct {
@@ -368,8 +375,6 @@ struct BgSystem {
     BgAlgebraic *algebraic;
     int n_algebraic;
     int implicit;        /* some rate uses a RATE variable, or there are algebraic unknowns */
-    BgAssign *assigns;   /* causal order: each value uses only earlier ones, states, params, t */
-    int n_assigns;
     ExNode *rate;        /* per state: dx/dt in states, params, signals, t */
     ExNode *rate_full;   /* per state: dx/dt in states, params, t (signals inlined) */
     ExNode *signal_keep; /* per signal: bond variables inlined, other signals kept */

@@ -1269,6 +1269,47 @@ static void test_subst(void)
     ex_pool_free(pool);
 }
 
+/* ex_import gives what substitution gives, builds only what the node needs, and a cleared
+ * pool is empty and reusable. */
+static void test_import(void)
+{
+    ExPool *pool = ex_pool_new(), *scratch = ex_pool_new();
+    ExNode map[N_NAMED];
+    for (int v = 0; v < N_NAMED; v++) map[v] = EX_NONE;
+    map[X] = parse_ok(pool, "y + 1");
+    map[Z] = parse_ok(pool, "-u1");
+    ExSubst *subst = ex_subst_new(pool, map, N_NAMED);
+    static const char *const texts[] = {"x*x - z", "sin(x)/(2*z) + y", "x - -z", "-z - x + 3*z",
+                                        "atan2(z, x)^2", "alpha1"};
+    for (int round = 0; round < 2; round++) /* the second time in the cleared scratch pool */
+        for (size_t i = 0; i < sizeof texts / sizeof texts[0]; i++) {
+            ExNode form = parse_ok(scratch, texts[i]);
+            CHECK_MSG(ex_import(pool, scratch, form, map, N_NAMED) ==
+                          ex_subst_apply(subst, parse_ok(pool, texts[i])), "%s", texts[i]);
+            if (round) ex_pool_clear(scratch);
+        }
+    CHECK(ex_pool_size(scratch) == 0);
+    ex_subst_free(subst);
+
+    /* Only what the node depends on joins the pool: x - y - z from its terms leaves -y behind
+     * in the scratch pool, not in the target. */
+    ExNode terms[3] = {ex_var(scratch, X), ex_neg(scratch, ex_var(scratch, Y)),
+                       ex_neg(scratch, ex_var(scratch, Z))};
+    ExNode sum = ex_sum(scratch, terms, 3);
+    ExPool *target = ex_pool_new();
+    for (int v = 0; v < N_NAMED; v++) map[v] = EX_NONE;
+    CHECK(ex_import(target, scratch, sum, map, N_NAMED) == parse_ok(target, "x - y - z"));
+    CHECK(ex_pool_size(target) == 5); /* x, y, z, x - y, x - y - z */
+    CHECK(ex_import(target, scratch, EX_NONE, map, N_NAMED) == EX_NONE);
+    CHECK(ex_import(target, scratch, sum, NULL, 2) == EX_NONE);
+    ex_pool_clear(scratch);
+    CHECK(ex_var(scratch, Y) == 0); /* ids start again */
+    ex_pool_clear(NULL);
+    ex_pool_free(target);
+    ex_pool_free(scratch);
+    ex_pool_free(pool);
+}
+
 typedef struct {
     int count[300];
     int calls;
@@ -1469,6 +1510,7 @@ void suite_expr(void)
     test_sum();
     test_scale();
     test_subst();
+    test_import();
     test_visit_vars();
     test_locale();
     test_out_of_memory();
