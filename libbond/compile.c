@@ -6,6 +6,9 @@
  * really depends on), and stored in compressed-column form with every diagonal present, which
  * is what IDA's dense and KLU solvers both need. Three flat tapes come out: rates, Jacobian
  * entries, and the result row (signals and H). Evaluating them never touches the pool.
+ * What the solver evaluates every step (rates and Jacobian, or the DAE's residual and
+ * Jacobian) is also compiled to native code when a compiler is there (native.c); it gives the
+ * tapes' bits, and the tapes stay as the fallback and for the rows.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -52,6 +55,7 @@ void bg_model_free(BgModel *model)
     bg_free(model->dae_varying);
     bg_free(model->dae_colptr);
     bg_free(model->dae_rows);
+    bg_native_free(model->native);
     bg_free(model);
 }
 
@@ -145,9 +149,10 @@ static void collect_state(void *user, int var)
     deps->columns[deps->n_columns++] = state;
 }
 
-/* The Jacobian pattern and its entries, in compressed columns, diagonal always present. */
+/* The Jacobian pattern and its entries, in compressed columns, diagonal always present.
+ * *varying gets the varying entries' expressions (caller frees), for the native kernels. */
 static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int n_states,
-                          int *state_of_var)
+                          int *state_of_var, ExNode **varying)
 {
     int status = -1;
     StateDeps deps = {state_of_var, NULL, 0, 0, 0};
@@ -198,7 +203,11 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
         }
     }
     model->jac_tape = ex_tape_new(pool, entries, model->n_jac_varying);
-    if (model->jac_tape) status = 0;
+    if (model->jac_tape) {
+        status = 0;
+        *varying = entries;
+        entries = NULL;
+    }
 done:
     bg_free(deps.columns);
     bg_free(row_start);
@@ -247,7 +256,8 @@ static void collect_column(void *user, int var)
 
 /* The DAE Jacobian dF/dy + cj dF/dy': pattern in compressed columns with every diagonal, and
  * one expression per entry. */
-static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residuals, int n_vars)
+static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residuals, int n_vars,
+                              ExNode **varying)
 {
     int n = model->n_unknowns, status = -1;
     int *column_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
@@ -311,7 +321,11 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
             entries[model->n_dae_varying++] = entries[k];
         }
     model->dae_jac_tape = ex_tape_new(pool, entries, model->n_dae_varying);
-    if (model->dae_jac_tape) status = 0;
+    if (model->dae_jac_tape) {
+        status = 0;
+        *varying = entries;
+        entries = NULL;
+    }
 done:
     bg_free(column_of_var);
     bg_free(mark);
@@ -522,6 +536,67 @@ static int bind_tapes(BgModel *model, const BgGraph *graph)
     return 0;
 }
 
+/* Native kernels of what the solver evaluates every step, from the roots its tapes were made of
+ * and reading what the bound tapes read. Never an error: without native code (no compiler,
+ * BG_NATIVE=0, too large, out of memory) the tapes do the work and native_why says why. */
+static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates,
+                         const ExNode *residuals, const ExNode *jac_entries,
+                         const ExNode *dae_entries)
+{
+    if (!model->bound || model->n_unknowns == 0) {
+        snprintf(model->native_why, sizeof model->native_why, "%s",
+                 model->bound ? "no unknowns" : "tapes not bound to the solver's arrays");
+        return;
+    }
+    BgKernelSpec specs[2];
+    const ExTape *tapes[2];
+    if (model->explicit_ode) {
+        specs[0] = (BgKernelSpec){"rates", rates, model->n_states};
+        specs[1] = (BgKernelSpec){"jacobian", jac_entries, model->n_jac_varying};
+        tapes[0] = model->rate_tape, tapes[1] = model->jac_tape;
+    } else {
+        specs[0] = (BgKernelSpec){"residual", residuals, model->n_unknowns};
+        specs[1] = (BgKernelSpec){"dae jacobian", dae_entries, model->n_dae_varying};
+        tapes[0] = model->residual_tape, tapes[1] = model->dae_jac_tape;
+    }
+    /* the tapes hold the same operations, each once per tape, as native.c counts them: a model
+     * too large is declined here, before the generator's per-node arrays over the whole pool */
+    long statements = 0;
+    for (int k = 0; k < 2; k++) statements += ex_tape_n_instructions(tapes[k]) + specs[k].n_roots;
+    if (statements > BG_NATIVE_MAX_STATEMENTS) {
+        snprintf(model->native_why, sizeof model->native_why,
+                 "model too large for native code: %ld statements, over %d", statements,
+                 BG_NATIVE_MAX_STATEMENTS);
+        return;
+    }
+    int n_vars = model->n_vars;
+    BgInput *inputs = bg_malloc(((size_t)n_vars + 1) * sizeof *inputs);
+    if (!inputs) {
+        snprintf(model->native_why, sizeof model->native_why, "out of memory");
+        return;
+    }
+    /* as bind_tapes maps them; being bound, the roots read no other variable */
+    for (int v = 0; v < n_vars; v++) inputs[v] = (BgInput){BG_IN_CONST, 0, NAN};
+    for (int i = 0; i < model->n_unknowns; i++) {
+        inputs[model->unknown_var[i]] = (BgInput){BG_IN_Y, i, 0};
+        if (model->unknown_rate_var[i] >= 0)
+            inputs[model->unknown_rate_var[i]] = (BgInput){BG_IN_YP, i, 0};
+    }
+    inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
+    if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
+    model->native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
+                                    sizeof model->native_why);
+    bg_free(inputs);
+    if (!model->native) return;
+    if (model->explicit_ode) {
+        model->rate_kernel = bg_native_kernel(model->native, 0);
+        model->jac_kernel = bg_native_kernel(model->native, 1);
+    } else {
+        model->residual_kernel = bg_native_kernel(model->native, 0);
+        model->dae_jac_kernel = bg_native_kernel(model->native, 1);
+    }
+}
+
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags)
 {
@@ -529,6 +604,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     ExPool *pool = system->pool;
     int n_vars = graph->n_vars, n_graph_states = graph->n_states;
     ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL, *residuals = NULL;
+    ExNode *jac_entries = NULL, *dae_entries = NULL;
     int *state_of_var = NULL;
     double *init_value = NULL;
     int8_t *given = NULL;
@@ -624,14 +700,14 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         /* y' = f(t, y): the solver works from the rates and df/dy (J = cj I - df/dy) */
         model->rate_tape = ex_tape_new(pool, rates, n_states);
         if (!model->rate_tape) goto nomem;
-        if (build_jacobian(model, pool, rates, n_states, state_of_var) < 0) goto nomem;
+        if (build_jacobian(model, pool, rates, n_states, state_of_var, &jac_entries) < 0) goto nomem;
     } else {
         int structure = check_structure(model, system, pool, residuals, diags);
         if (structure < 0) goto nomem;
         if (structure > 0) goto fail;
         model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
         if (!model->residual_tape) goto nomem;
-        if (build_dae_jacobian(model, pool, residuals, n_vars) < 0) goto nomem;
+        if (build_dae_jacobian(model, pool, residuals, n_vars, &dae_entries) < 0) goto nomem;
     }
     if (name_columns(model, graph) < 0) goto nomem;
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
@@ -639,6 +715,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
     ex_pool_forget(pool); /* the derivatives' memo and walk marks: evaluation needs neither */
     if (bind_tapes(model, graph) < 0) goto nomem;
+    build_native(model, pool, rates, residuals, jac_entries, dae_entries);
 
     ex_subst_free(fold);
     bg_free(fold_map);
@@ -646,6 +723,8 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     bg_free(rates);
     bg_free(residuals);
     bg_free(row_roots);
+    bg_free(jac_entries);
+    bg_free(dae_entries);
     bg_free(init_value);
     bg_free(given);
     return model;
@@ -658,6 +737,8 @@ fail:
     bg_free(rates);
     bg_free(residuals);
     bg_free(row_roots);
+    bg_free(jac_entries);
+    bg_free(dae_entries);
     bg_free(init_value);
     bg_free(given);
     bg_model_free(model);
@@ -780,6 +861,17 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
                               const double *yp, double *out)
 {
     if (!model->rate_tape) return BG_ERR_USAGE;
+    if (model->rate_kernel) {
+        /* yp - f tested as the tape tests it: f not finite makes yp - f not finite too */
+        model->rate_kernel(t, y, NULL, NULL, 0, out);
+        int bad = 0;
+        for (int i = 0; i < model->n_states; i++) {
+            double value = yp[i] - out[i];
+            out[i] = value;
+            bad |= value - value != 0;
+        }
+        return bad ? BG_ERR_EVAL : BG_OK;
+    }
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, yp, out);
     BgStatus status = bg_work_rates(model, work, t, y, out);
     if (status != BG_OK) return status;
@@ -790,6 +882,7 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
 BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
     if (!model->rate_tape) return BG_ERR_USAGE; /* an implicit DAE has no explicit rates */
+    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, NULL, 0, ydot) ? BG_ERR_EVAL : BG_OK;
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, NULL, ydot);
     load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
@@ -807,7 +900,9 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
     memcpy(values, model->jac_const, (size_t)model->jac_nnz * sizeof(double));
     if (model->n_jac_varying == 0) return BG_OK;
     if (model->bound) {
-        BgStatus status = eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
+        BgStatus status = model->jac_kernel
+                              ? (model->jac_kernel(t, y, NULL, NULL, 0, work->roots) ? BG_ERR_EVAL : BG_OK)
+                              : eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
         for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
         return status;
     }
@@ -819,6 +914,7 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
 BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                           const double *yp, double *out)
 {
+    if (model->residual_kernel) return model->residual_kernel(t, y, yp, NULL, 0, out) ? BG_ERR_EVAL : BG_OK;
     if (model->bound) return eval_bound(model->residual_tape, work, t, y, yp, 0, NULL, out);
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
@@ -832,7 +928,9 @@ BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, cons
     for (int k = 0; k < model->dae_nnz; k++) values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
     if (model->n_dae_varying == 0) return BG_OK;
     if (model->bound) {
-        BgStatus status = eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
+        BgStatus status = model->dae_jac_kernel
+                              ? (model->dae_jac_kernel(t, y, yp, NULL, cj, work->roots) ? BG_ERR_EVAL : BG_OK)
+                              : eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
         for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
         return status;
     }

@@ -5,6 +5,7 @@
 #define BG_MODEL_H
 
 #include "internal.h"
+#include "native.h"
 
 /* ---- The compiled model (compile.c) ---- */
 struct BgModel {
@@ -52,6 +53,14 @@ struct BgModel {
     /* 1 when every tape is bound to the solver's arrays (ex_tape_bind, sources in BgSource
      * order): evaluation reads y, y', t and cj where they are, and var_template is gone. */
     int bound;
+
+    /* Native kernels (native.h) of what the solver evaluates every step, built when the model
+     * is bound and small: the rates and df/dy's varying entries (explicit), or F and its
+     * Jacobian's varying entries (implicit). Each returns the bits its tape would; NULL kernels
+     * mean the tapes, which always stay. native_why says why there is no native code. */
+    BgNative *native;
+    BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel;
+    char native_why[200];
 };
 
 typedef enum { BG_SRC_Y, BG_SRC_YP, BG_SRC_T, BG_SRC_CJ } BgSource;
