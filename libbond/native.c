@@ -557,6 +557,34 @@ done:
     return result;
 }
 
+/* 1 (why set) when this text has not been seen before: a marker file says it has, for the next
+ * build. Also 1 when the marker cannot be made (then the directory is of no use anyway). */
+static int first_sight(const char *dir, uint64_t hash, char *why, size_t why_size)
+{
+    char *marker = bg_strprintf("%s/seen-%016llx", dir, (unsigned long long)hash);
+    if (!marker) {
+        say(why, why_size, "out of memory");
+        return 1;
+    }
+    int fd = open(marker, O_WRONLY | O_CREAT | O_EXCL, 0600), seen = fd < 0 && errno == EEXIST;
+    if (fd >= 0) {
+        close(fd);
+        say(why, why_size, "first build of these kernels: compiled from the next build on "
+                           "(BG_NATIVE=1 compiles at once)");
+    } else if (!seen) {
+        say(why, why_size, "cache directory %s: %s", dir, strerror(errno));
+    }
+    bg_free(marker);
+    return !seen;
+}
+
+static void forget_sight(const char *dir, uint64_t hash)
+{
+    char *marker = bg_strprintf("%s/seen-%016llx", dir, (unsigned long long)hash);
+    if (marker) unlink(marker);
+    bg_free(marker);
+}
+
 /* Loads path and checks that it is the object of this text; NULL (why set) otherwise. */
 static void *load_object(const char *path, uint64_t hash, size_t length, char *why,
                          size_t why_size)
@@ -588,6 +616,7 @@ BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n
         say(why, why_size, "native code disabled (BG_NATIVE=0)");
         return NULL;
     }
+    int eager = enabled && strcmp(enabled, "1") == 0;
     if (!pool || n_kernels < 0 || (n_kernels > 0 && !kernels) || n_inputs < 0 ||
         (n_inputs > 0 && !inputs)) {
         say(why, why_size, "bad arguments");
@@ -627,6 +656,7 @@ BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n
         (native->handle = load_object(native->path, hash, length, why, why_size)))
         native->cache_hit = 1;
     if (!native->handle) { /* a miss: a cached object needs no compiler */
+        if (!eager && first_sight(dir, hash, why, why_size)) goto fail;
         if (!program_exists(words[0])) {
             say(why, why_size, "no compiler: %s not found", words[0]);
             goto fail;
@@ -635,6 +665,7 @@ BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n
             goto fail;
         if (!(native->handle = load_object(native->path, hash, length, why, why_size)))
             goto fail;
+        forget_sight(dir, hash);
     }
     for (int k = 0; k < n_kernels; k++) {
         char symbol[32];

@@ -10,8 +10,15 @@
  * node, compiled with -ffp-contract=off (no fused multiply-add) and with the libm functions
  * opaque to the compiler (no compile-time folding with another libm, no pow(x, 2) -> x*x).
  *
+ * Kernels not in the cache are compiled the second time the same text is built, not the first
+ * (a marker file in the cache remembers the first): a compile costs 0.1-0.3 s, which a model
+ * built once and run briefly never earns back (a parameter sweep folds new constants into every
+ * text; the random-graph tests build 800 models), while a model run again (the CLI on one file)
+ * gets native code from its second run on.
+ *
  * Environment:
  *   BG_NATIVE=0    disables native code (bg_native_build returns NULL)
+ *   BG_NATIVE=1    compiles on the first build too
  *   BG_CC          the compiler command, split on spaces (no shell quoting); default "cc"
  *   BG_CACHE_DIR   the cache directory; else $XDG_CACHE_HOME/libbond, else $HOME/.cache/libbond.
  *                  Created 0700 when missing; refused when not ours or writable by others.

@@ -470,6 +470,30 @@ static void test_damaged_cache(void)
     ex_pool_free(pool);
 }
 
+/* Without BG_NATIVE=1, new kernels are compiled on their second build, not the first. */
+static void test_second_sight(void)
+{
+    ExPool *pool = ex_pool_new();
+    ExNode root = ex_unary(pool, EX_TANH, ex_var(pool, 0));
+    BgInput input = {BG_IN_T, 0, 0};
+    BgKernelSpec spec = {"second sight", &root, 1};
+    char why[512];
+    SavedEnv native_env = env_set("BG_NATIVE", NULL);
+    BgNative *native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
+    CHECK_MSG(!native && strstr(why, "first build"), "first build: %s", why);
+    bg_native_free(native);
+    native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
+    CHECK_MSG(native && !bg_native_cache_hit(native), "second build: %s", why);
+    double out = 1;
+    CHECK(native && bg_native_kernel(native, 0)(0, NULL, NULL, NULL, 0, &out) == 0 && out == 0);
+    bg_native_free(native);
+    native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
+    CHECK_MSG(native && bg_native_cache_hit(native), "third build: %s", why);
+    bg_native_free(native);
+    env_restore(&native_env);
+    ex_pool_free(pool);
+}
+
 /* Is there a compiler at all? Without one, only the declining paths can be tested. */
 static int have_compiler(void)
 {
@@ -498,7 +522,7 @@ void suite_native(void)
     char cache_dir[sizeof cache + 16];
     snprintf(cache_dir, sizeof cache_dir, "%s/cache", cache); /* created by the build */
     SavedEnv dir_env = env_set("BG_CACHE_DIR", cache_dir);
-    SavedEnv native_env = env_set("BG_NATIVE", NULL);
+    SavedEnv native_env = env_set("BG_NATIVE", "1"); /* compile on the first build */
     SavedEnv cc_env = env_set("BG_CC", NULL);
     test_declines();
     if (have_compiler()) {
@@ -507,6 +531,7 @@ void suite_native(void)
         remove_dir(cache_dir); /* the probe's object: test_random counts the files */
         test_random(cache_dir);
         test_damaged_cache();
+        test_second_sight();
         test_model_file("graphs/fig2.xml");
         test_model_file("graphs/fig4.xml");
     }

@@ -4,7 +4,8 @@
  * residual y' - f, the Jacobian entries and the DAE residual and Jacobian, with the same
  * status, at many random points (a NaN matches any NaN, see native.h). A full simulation of a
  * few models must then give the same rows bit for bit, since IDA sees the same numbers.
- * Native code must be used wherever it can be (a bound model under the size cap), and a model
+ * Native code must be used wherever it can be (a bound model under the size cap; BG_NATIVE=1
+ * compiles it at the first compile, the default at the second), and a model
  * without a usable cache directory (no HOME, a HOME that cannot be written) must fall back to
  * its tapes and still simulate.
  *
@@ -75,10 +76,10 @@ static void remove_dir(const char *path)
     rmdir(path);
 }
 
-/* Compiles system with native code on or off (BG_NATIVE set around the call only). */
+/* Compiles system with native code off or compiled at once (BG_NATIVE set around the call). */
 static BgModel *compile_with(const BgSystem *system, int native, BgDiags *diags)
 {
-    SavedEnv saved = env_set("BG_NATIVE", native ? NULL : "0");
+    SavedEnv saved = env_set("BG_NATIVE", native ? "1" : "0");
     BgModel *model = bg_model_compile(system, NULL, 0, NULL, 0, diags);
     env_restore(&saved);
     return model;
@@ -249,6 +250,37 @@ static void test_dir(const char *dir, Tally *tally)
     }
 }
 
+/* By default a model gets native code from its second compile on (native.h), with no
+ * diagnostic either way; the runs agree. */
+static void test_second_compile(const char *cache)
+{
+    char dir[1200];
+    snprintf(dir, sizeof dir, "%s/second", cache);
+    SavedEnv dir_env = env_set("BG_CACHE_DIR", dir), native_env = env_set("BG_NATIVE", NULL);
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load(th_path("graphs/fig4.xml"), diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    int before = bg_diags_count(diags);
+    BgModel *first = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    int after_first = bg_diags_count(diags);
+    BgModel *second = first ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK_MSG(first && !first->native && strstr(first->native_why, "first build"),
+              "first compile: %s", first ? first->native_why : "failed");
+    CHECK_MSG(second && second->native, "second compile: %s", second ? second->native_why : "failed");
+    CHECK_MSG(bg_diags_count(diags) - after_first == after_first - before,
+              "compiles with and without native code say different things (%d, %d diagnostics)",
+              after_first - before, bg_diags_count(diags) - after_first);
+    if (first && second) compare_runs("graphs/fig4.xml (second compile)", first, second, 2, 0.01);
+    bg_model_free(second);
+    bg_model_free(first);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    env_restore(&native_env);
+    env_restore(&dir_env);
+    remove_dir(dir);
+}
+
 /* Without a cache directory the model keeps its tapes and still runs. */
 static void test_no_cache_dir(void)
 {
@@ -313,6 +345,7 @@ void suite_native_model(void)
         fprintf(stderr, "  note: [native_model] %d files, %d compiled, %d native, %d on tapes\n",
                 tally.files, tally.compiled, tally.native, tally.declined);
         CHECK_MSG(tally.native >= 10, "only %d models with native code", tally.native);
+        test_second_compile(cache);
     }
     test_no_cache_dir();
     env_restore(&cc);
