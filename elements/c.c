@@ -24,9 +24,8 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
         return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_effort(ctx, element, 0))) |
                bg_eq_set_flow(ctx, element, 0, flow);
     }
-    ExNode rate = bg_eq_flow(ctx, element, 0);
-    if (bg_eq_sign(ctx, element, 0) < 0) rate = ex_neg(pool, rate);
-    return bg_eq_set_rate(ctx, element, rate) | bg_eq_set_effort(ctx, element, 0, dH);
+    const BgEqTerm flow = {bg_eq_flow_var(ctx, element, 0), bg_eq_sign(ctx, element, 0) < 0};
+    return bg_eq_set_rate_sum(ctx, element, &flow, 1) | bg_eq_set_effort(ctx, element, 0, dH);
 }
 
 const BgElementType bg_type_C = {

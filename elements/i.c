@@ -25,8 +25,8 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
         return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_flow(ctx, element, 0))) |
                bg_eq_set_effort(ctx, element, 0, bg_eq_rate(ctx, element));
     }
-    return bg_eq_set_rate(ctx, element, bg_eq_effort(ctx, element, 0)) |
-           bg_eq_set_flow(ctx, element, 0, dH);
+    const BgEqTerm effort = {bg_eq_effort_var(ctx, element, 0), 0};
+    return bg_eq_set_rate_sum(ctx, element, &effort, 1) | bg_eq_set_flow(ctx, element, 0, dH);
 }
 
 const BgElementType bg_type_I = {

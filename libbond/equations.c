@@ -163,7 +163,10 @@ static int has_repeat(const int *terms, int n)
     return repeat;
 }
 
-int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n)
+/* Stores the terms as a new sum and returns its number. When a variable repeats (the sum may
+ * cancel) the sum is built as an expression instead, into *expr, and -2 is returned; -1 when
+ * out of memory. */
+static int store_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n, ExNode *expr)
 {
     if (bg_grow(&ctx->sum_terms, &ctx->cap_sum_terms, ctx->n_sum_terms + n + 1, sizeof(int)) < 0 ||
         bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0) {
@@ -172,12 +175,32 @@ int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTer
     }
     int *packed = ctx->sum_terms + ctx->n_sum_terms;
     for (int k = 0; k < n; k++) packed[k] = terms[k].var << 1 | (terms[k].negative != 0);
-    if (has_repeat(packed, n)) return define(ctx, element, var, build_sum(ctx->pool, packed, n));
-    if (define(ctx, element, var, SUM_DEF(ctx->n_sums)) < 0) return -1;
+    if (has_repeat(packed, n)) {
+        *expr = build_sum(ctx->pool, packed, n);
+        return -2;
+    }
     ctx->sum_start[ctx->n_sums] = ctx->n_sum_terms;
     ctx->n_sum_terms += n;
     ctx->sum_start[++ctx->n_sums] = ctx->n_sum_terms;
-    return 0;
+    return ctx->n_sums - 1;
+}
+
+/* The terms as a definition: SUM_DEF of a stored sum, or the built expression; EX_NONE out of
+ * memory (reported). */
+static ExNode sum_def(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
+{
+    ExNode expr = EX_NONE;
+    int sum = store_sum(ctx, element, terms, n, &expr);
+    if (sum == -1) return EX_NONE;
+    if (sum >= 0) return SUM_DEF(sum);
+    if (expr == EX_NONE) bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
+    return expr;
+}
+
+int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n)
+{
+    ExNode value = sum_def(ctx, element, terms, n);
+    return value == EX_NONE ? -1 : define(ctx, element, var, value);
 }
 
 int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
@@ -201,6 +224,14 @@ int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value)
         bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
         return -1;
     }
+    ctx->rate[element->state] = value;
+    return 0;
+}
+
+int bg_eq_set_rate_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
+{
+    ExNode value = sum_def(ctx, element, terms, n);
+    if (value == EX_NONE) return -1;
     ctx->rate[element->state] = value;
     return 0;
 }
@@ -794,8 +825,11 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     }
     for (int s = 0; s < graph->n_states; s++) {
         if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
-        system->rate_full[s] = ex_subst_apply(full, ctx->rate[s]);
-        system->rate[s] = one_form ? system->rate_full[s] : ex_subst_apply(keep, ctx->rate[s]);
+        int sum = sum_of(ctx->rate[s]);
+        system->rate_full[s] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->rate[s]);
+        system->rate[s] = one_form ? system->rate_full[s]
+                          : sum >= 0 ? inline_sum(ctx, sum, keep_map)
+                                     : ex_subst_apply(keep, ctx->rate[s]);
         if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
     }
     for (int k = 0; k < ctx->n_algebraic; k++) {

@@ -69,6 +69,8 @@ int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
 /* Adds name -> value. Returns 0, 1 if the name was already there (value left unchanged), or
  * -1 when out of memory. */
 int bg_names_put(BgNameMap *map, const char *name, int value);
+/* Makes room for count names without growing again; 0 or -1. */
+int bg_names_reserve(BgNameMap *map, int count);
 /* A map that stores no names: key(ctx, value) gives the name of a value >= 0 (it must stay
  * the same while the map lives); names of negative values are kept. Half the memory. */
 typedef const char *(*BgNameKeyFn)(const void *ctx, int value);
@@ -341,6 +343,8 @@ int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTer
 /* The element's state variable, and the definition of its time derivative. */
 ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element);
 int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value);
+/* The rate as a sum of bond variables (as bg_eq_set_sum): dp/dt = e makes no node. */
+int bg_eq_set_rate_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n);
 /* Derivative causality: the element's d(state)/dt as a variable, and the constraint
  * (residual = 0) that ties its state to the rest; equations.c eliminates the state when the
  * constraint is affine in it. */
