@@ -106,6 +106,9 @@ void bg_graph_free(BgGraph *graph);
  * expressions, ports, cycles among parameters) at the place each object was added. A graph
  * goes to causality only once bg_graph_finish returned BG_OK. Strings are copied. */
 BgGraph *bg_graph_new(const char *file, BgDiags *diags); /* file: for messages; may be NULL */
+/* Optional: room for this many elements and bonds, so that a big model is built without its
+ * arrays being moved as they grow. Room that is never used costs address space, not memory. */
+BgStatus bg_graph_reserve(BgGraph *graph, int elements, int bonds);
 /* The file and line that the following calls' objects come from (file NULL: the graph's). */
 void bg_graph_set_place(BgGraph *graph, const char *file, int line);
 BgStatus bg_graph_set_name(BgGraph *graph, const char *name); /* the model's display name */

@@ -296,6 +296,24 @@ static int open_for_adding(BgGraph *g)
     return g && g->build && !g->finished;
 }
 
+BgStatus bg_graph_reserve(BgGraph *g, int elements, int bonds)
+{
+    if (!open_for_adding(g) || elements < 0 || bonds < 0) return BG_ERR_USAGE;
+    BgBuild *b = g->build;
+    /* every element may hold a state; every bond brings two variables */
+    int states = elements, vars = 2 * bonds + elements + 8;
+    if (grow(g, &g->elements, &b->cap_elements, elements, sizeof *g->elements) < 0 ||
+        grow(g, &b->element_bad, &b->cap_element_bad, elements, 1) < 0 ||
+        grow(g, &g->bonds, &b->cap_bonds, bonds, sizeof *g->bonds) < 0 ||
+        grow(g, &g->states, &b->cap_states, states, sizeof *g->states) < 0 ||
+        grow(g, &b->state_text, &b->cap_state_text, states, sizeof *b->state_text) < 0 ||
+        grow(g, &g->vars, &b->cap_vars, vars, sizeof *g->vars) < 0)
+        return nomem(g);
+    /* the name maps are not reserved: a table is written whole when it is made, so room for
+     * a guess would cost memory, and rehashing as they fill costs little */
+    return BG_OK;
+}
+
 void bg_graph_set_place(BgGraph *g, const char *file, int line)
 {
     if (!open_for_adding(g)) return;

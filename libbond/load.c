@@ -697,6 +697,11 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
     return status;
 }
 
+/* Room for the objects a file of this size can hold, in the usual layout of one object per
+ * line (a generated chain takes ~45 bytes an object); more only costs address space. */
+#define BYTES_PER_OBJECT_GUESS 32
+#define RESERVE_FROM_BYTES ((size_t)1 << 20) /* smaller files grow as they go */
+
 static BgGraph *load_stream(FILE *file, const char *text, size_t length, const char *name,
                             BgDiags *diags, const BgIncludeStack *stack)
 {
@@ -705,6 +710,14 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
     load.stack = stack;
     BgGraph *g = bg_graph_new(name, diags);
     if (!g) return NULL;
+    if (file) {
+        struct stat info;
+        if (fstat(fileno(file), &info) == 0 && info.st_size > 0) length = (size_t)info.st_size;
+    }
+    if (length >= RESERVE_FROM_BYTES && length <= MAX_FILE_BYTES) {
+        int guess = (int)(length / BYTES_PER_OBJECT_GUESS / 2);
+        if (bg_graph_reserve(g, guess, guess) != BG_OK) load.nomem = 1;
+    }
     load.graph = g;
     load.file = g->file;
     if (!file && !text) {

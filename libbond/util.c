@@ -231,6 +231,13 @@ static int grow(BgNameMap *map)
     return 0;
 }
 
+int bg_names_reserve(BgNameMap *map, int count)
+{
+    while (count > 0 && ((size_t)count + 1) * 4 > map->capacity * 3)
+        if (grow(map) < 0) return -1;
+    return 0;
+}
+
 int bg_names_put(BgNameMap *map, const char *name, int value)
 {
     if ((map->count + 1) * 4 > map->capacity * 3 && grow(map) < 0) return -1;
