@@ -704,6 +704,9 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
 {
     BgGraph *graph = ctx->graph;
     ExPool *pool = ctx->pool;
+    int any_constraint = 0;
+    for (int s = 0; s < graph->n_states && !any_constraint; s++) any_constraint = ctx->constraint[s] != EX_NONE;
+    if (!any_constraint) return 0; /* and no per-variable arrays for it */
     int8_t *is_algebraic = bg_calloc((size_t)graph->n_vars + 1, 1);
     ExNode *zero_map = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(ExNode));
     if (!is_algebraic || !zero_map) {
@@ -800,15 +803,18 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
 {
     BgGraph *graph = ctx->graph;
     int n_vars = graph->n_vars, status = -1;
-    ExNode *keep_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *dep_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
-    ExSubst *keep = NULL, *full = NULL, *dep = NULL;
-    if (!keep_map || !full_map || !dep_map || !energies) goto done;
-    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = dep_map[v] = EX_NONE;
     /* Without signals nothing is kept apart: both forms are one, and are built once. */
     const int one_form = graph->n_signals == 0;
+    int any_dependent = 0;
+    for (int s = 0; s < graph->n_states; s++) any_dependent |= ctx->constraint[s] != EX_NONE;
+    ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    ExNode *keep_map = one_form ? full_map : bg_malloc((size_t)n_vars * sizeof(ExNode));
+    ExNode *dep_map = any_dependent ? bg_malloc((size_t)n_vars * sizeof(ExNode)) : NULL;
+    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    ExSubst *keep = NULL, *full = NULL, *dep = NULL;
+    if (!keep_map || !full_map || (any_dependent && !dep_map) || !energies) goto done;
+    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = EX_NONE;
+    for (int v = 0; v < n_vars && dep_map; v++) dep_map[v] = EX_NONE;
     full = ex_subst_new(ctx->pool, full_map, n_vars);
     keep = one_form ? full : ex_subst_new(ctx->pool, keep_map, n_vars);
     if (!keep || !full) goto done;
@@ -847,8 +853,6 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     }
     /* put the eliminated states and their rates in place everywhere (when there are any:
      * otherwise the substitution is the identity, and walking every rate for it is waste) */
-    int any_dependent = 0;
-    for (int s = 0; s < graph->n_states; s++) any_dependent |= ctx->constraint[s] != EX_NONE;
     if (any_dependent) {
         dep = ex_subst_new(ctx->pool, dep_map, n_vars);
         if (!dep) goto done;
@@ -884,7 +888,7 @@ done:
     if (keep != full) ex_subst_free(keep);
     ex_subst_free(full);
     ex_subst_free(dep);
-    bg_free(keep_map);
+    if (keep_map != full_map) bg_free(keep_map);
     bg_free(full_map);
     bg_free(dep_map);
     bg_free(energies);

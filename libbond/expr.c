@@ -210,7 +210,9 @@ struct ExPool {
     NodeRecord **chunks;
     int n_chunks, chunks_capacity;
     int n_nodes, first_capacity; /* first_capacity: records in chunks[0] */
-    TableSlot *table;      /* node ids by hash, id -1 when free; at most half full */
+    TableSlot *table;      /* node ids by hash, id -1 when free; at most 3/4 full: a probe
+                            * reads the stored hash, so a longer run costs only the next
+                            * slots of the same cache line or two */
     size_t table_capacity; /* power of two */
     NodeMap diff_memo;     /* (node << 32 | var) -> d node / d var */
     ExNode *stack;         /* work stack of ex_diff and ex_visit_vars (never both at once) */
@@ -383,7 +385,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
             return id;
     }
     if (pool->n_nodes >= INT32_MAX - 1) return EX_NONE;
-    if (((size_t)pool->n_nodes + 1) * 2 > pool->table_capacity) {
+    if (((size_t)pool->n_nodes + 1) * 4 > pool->table_capacity * 3) {
         if (table_grow(pool) < 0) return EX_NONE;
         mask = pool->table_capacity - 1;
         at = hash & mask;
