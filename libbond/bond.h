@@ -100,11 +100,13 @@ void bg_graph_free(BgGraph *graph);
  * program that builds a model without writing XML. Objects may come in any order: names and
  * expressions are resolved by bg_graph_finish, so a bond may name an element added after it.
  *
- * Each call checks what it can at once (the syntax of names, duplicates, known attributes)
- * and returns BG_OK or an error code, with the message in the graph's diags at the place last
- * set by bg_graph_set_place. bg_graph_finish reports the rest (unknown names, bad
- * expressions, ports, cycles among parameters) at the place each object was added. A graph
- * goes to causality only once bg_graph_finish returned BG_OK. Strings are copied. */
+ * Each call checks what it can at once (the syntax of names and ids, reserved words, known
+ * element types and attributes, missing values) and returns BG_OK or an error code, with the
+ * message in the graph's diags at the place last set by bg_graph_set_place. bg_graph_finish
+ * reports the rest (names and ids given twice, unknown names, bad expressions, ports, cycles
+ * among parameters) at the place each object was added: adding stays a sequential append,
+ * however big the model. A graph goes to causality only once bg_graph_finish returned BG_OK.
+ * Strings are copied. */
 BgGraph *bg_graph_new(const char *file, BgDiags *diags); /* file: for messages; may be NULL */
 /* Optional: room for this many elements and bonds, so that a big model is built without its
  * arrays being moved as they grow. Room that is never used costs address space, not memory. */

@@ -13,6 +13,7 @@
  * until finish (expression sources of parameters and signals, unresolved bond ends) live in
  * the builder's arena, which finish frees.
  */
+#include <stdlib.h>
 #include <string.h>
 
 #include "build.h"
@@ -250,9 +251,9 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
     g->build = bg_calloc(1, sizeof *g->build);
     if (g->build) g->build->arena = bg_arena_new();
     g->pool = ex_pool_new();
-    g->names = bg_names_new_keyed(var_key, g);
-    g->element_ids = bg_names_new_keyed(element_key, g);
-    g->bond_ids = bg_names_new_keyed(bond_key, g);
+    g->names = bg_names_new_sorted(var_key, g);
+    g->element_ids = bg_names_new_sorted(element_key, g);
+    g->bond_ids = bg_names_new_sorted(bond_key, g);
     g->files = bg_names_new();
     if (g->arena) g->file = bg_arena_strdup(g->arena, file ? file : "<memory>");
     if (!g->arena || !g->build || !g->build->arena || !g->pool || !g->names || !g->element_ids ||
@@ -282,6 +283,7 @@ void bg_build_free(BgBuild *b)
     bg_free(b->signal_text);
     bg_free(b->state_text);
     bg_free(b->pending_ends);
+    bg_free(b->duplicates);
     bg_free(b->element_bad);
     bg_free(b->ports);
     bg_free(b->file_names);
@@ -309,8 +311,10 @@ BgStatus bg_graph_reserve(BgGraph *g, int elements, int bonds)
         grow(g, &b->state_text, &b->cap_state_text, states, sizeof *b->state_text) < 0 ||
         grow(g, &g->vars, &b->cap_vars, vars, sizeof *g->vars) < 0)
         return nomem(g);
-    /* the name maps are not reserved: a table is written whole when it is made, so room for
-     * a guess would cost memory, and rehashing as they fill costs little */
+    /* the name maps only append until finish: their room is address space too */
+    if (bg_names_reserve(g->element_ids, elements) < 0 || bg_names_reserve(g->bond_ids, bonds) < 0 ||
+        bg_names_reserve(g->names, states) < 0)
+        return nomem(g);
     return BG_OK;
 }
 
@@ -630,6 +634,14 @@ int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, 
         return BG_DUPLICATE;
     }
     b->recent[b->n_recent++ % BG_RECENT] = index;
+    /* a bond that named this element before it came (a chain's link to the next stage) */
+    for (int k = b->n_pending_ends - 1; k >= 0 && k >= b->n_pending_ends - BG_RECENT; k--) {
+        BgPendingEnd *end = &b->pending_ends[k];
+        if (!end->name || !bg_same(end->name, el->id)) continue;
+        if (end->end == 0) g->bonds[end->bond].tail = index;
+        else g->bonds[end->bond].head = index;
+        end->name = NULL;
+    }
     return index;
 }
 
@@ -747,8 +759,7 @@ static int end_now(BgGraph *g, const char *name, const char **later)
         int recent = b->recent[(b->n_recent - 1 - k) % BG_RECENT];
         if (bg_same(g->elements[recent].id, name)) return recent;
     }
-    int index = bg_names_get(g->element_ids, name);
-    if (index >= 0) return index;
+    /* the others wait for finish, when the ids are sorted and duplicates known */
     *later = keep_for_finish(g, name);
     return -1;
 }
@@ -986,6 +997,7 @@ static void resolve_bonds(BgGraph *g)
     BgBuild *b = g->build;
     for (int i = 0; i < b->n_pending_ends; i++) {
         const BgPendingEnd *end = &b->pending_ends[i];
+        if (!end->name) continue; /* resolved when its element came */
         BgBond *bond = &g->bonds[end->bond];
         int index = bg_names_get(g->element_ids, end->name);
         if (index == BG_POISONED) {
@@ -1365,6 +1377,112 @@ static void run_checks(BgGraph *g)
 
 /* ---- Finishing ----------------------------------------------------------------------------- */
 
+/* ---- Finishing: duplicates ---------------------------------------------------------------- */
+
+static void note_duplicate(BgGraph *g, int kind, int first, int again)
+{
+    BgBuild *b = g->build;
+    if (grow(g, &b->duplicates, &b->cap_duplicates, b->n_duplicates + 1, sizeof *b->duplicates) < 0)
+        return;
+    b->duplicates[b->n_duplicates++] = (struct BgDuplicate){kind, first, again};
+}
+
+static void element_twice(void *user, int first, int again)
+{
+    note_duplicate(user, 0, first, again);
+}
+
+static void name_twice(void *user, int first, int again)
+{
+    note_duplicate(user, 1, first, again);
+}
+
+static void bond_twice(void *user, int first, int again)
+{
+    note_duplicate(user, 2, first, again);
+}
+
+static BgLoc duplicate_loc(const BgGraph *g, const struct BgDuplicate *d)
+{
+    if (d->again < 0) return (BgLoc){g->file, 0};
+    if (d->kind == 0) return g->elements[d->again].loc;
+    if (d->kind == 2) return g->bonds[d->again].loc;
+    const BgVar *v = &g->vars[d->again];
+    if (v->kind == BG_VAR_PARAM) return g->params[v->index].loc;
+    if (v->kind == BG_VAR_STATE) return g->states[v->index].loc;
+    if (v->kind == BG_VAR_SIGNAL) return g->signals[v->index].loc;
+    return (BgLoc){g->file, 0};
+}
+
+static int by_place(const void *a, const void *b)
+{
+    const struct BgDuplicate *x = a, *y = b;
+    if (x->kind != y->kind) return x->kind == 0 ? -1 : y->kind == 0 ? 1 : 0;
+    return x->again < y->again ? -1 : x->again > y->again;
+}
+
+/* The state of an element refused as a duplicate: its name is not reported again. */
+static int state_of_refused(const BgGraph *g, int var, const unsigned char *refused)
+{
+    if (var < 0 || g->vars[var].kind != BG_VAR_STATE) return 0;
+    const BgState *state = &g->states[g->vars[var].index];
+    return state->kind == BG_STATE_STORAGE && refused[state->element];
+}
+
+/* Sorts the big maps and reports what was declared twice: the later declaration loses, as
+ * if it had never been made (an element), or keeps no name (a bond). */
+static void freeze_names(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    if (bg_names_freeze(g->element_ids, element_twice, g) < 0 ||
+        bg_names_freeze(g->names, name_twice, g) < 0 ||
+        bg_names_freeze(g->bond_ids, bond_twice, g) < 0) {
+        b->nomem = 1;
+        return;
+    }
+    if (b->n_duplicates == 0) return;
+    qsort(b->duplicates, (size_t)b->n_duplicates, sizeof *b->duplicates, by_place);
+    unsigned char *refused = bg_calloc((size_t)g->n_elements + 1, 1);
+    if (!refused) {
+        b->nomem = 1;
+        return;
+    }
+    for (int i = 0; i < b->n_duplicates; i++) {
+        const struct BgDuplicate *d = &b->duplicates[i];
+        if (d->first == BG_POISONED || d->again < 0) continue; /* reported with the poison */
+        BgLoc loc = duplicate_loc(g, d);
+        b->last_code = BG_ERR_NAME;
+        if (d->kind == 0) {
+            const BgElement *el = &g->elements[d->again];
+            bg_build_error_at(g, BG_ERR_NAME, loc,
+                              "duplicate element id '%s' (first defined at line %d)", el->id,
+                              g->elements[d->first].loc.line);
+            refused[d->again] = 1;
+            b->element_bad[d->again] = 1;
+            b->structure_broken = 1;
+        } else if (d->kind == 2) {
+            bg_build_error_at(g, BG_ERR_NAME, loc,
+                              "duplicate bond id '%s' (first defined at line %d)",
+                              g->bonds[d->again].id, g->bonds[d->first].loc.line);
+        } else {
+            if (state_of_refused(g, d->again, refused)) continue;
+            char hint[400] = "", label[256];
+            const BgVar *v = &g->vars[d->again];
+            if (v->kind == BG_VAR_STATE && g->states[v->index].kind == BG_STATE_STORAGE) {
+                const BgElement *el = &g->elements[g->states[v->index].element];
+                if (g->states[v->index].name == el->id)
+                    snprintf(hint, sizeof hint,
+                             "; the state of %s is named after its id unless state=\"...\" is given",
+                             element_label(label, sizeof label, el->type, el->id));
+            }
+            int first_line = var_line(g, d->first);
+            bg_build_error_at(g, BG_ERR_NAME, loc, "duplicate name '%s' (first defined at line %d)%s",
+                              bg_var_name(g, d->again), first_line, hint);
+        }
+    }
+    bg_free(refused);
+}
+
 BgStatus bg_graph_finish(BgGraph *g)
 {
     if (!g) return BG_ERR_USAGE;
@@ -1372,7 +1490,9 @@ BgStatus bg_graph_finish(BgGraph *g)
     BgBuild *b = g->build;
     /* Instances first: the graph's own expressions may use their names, and their bonds count
      * for the ports. */
-    if (!b->nomem) bg_compose_finish(g);
+    if (!b->nomem) bg_compose_declare(g);
+    if (!b->nomem) freeze_names(g);
+    if (!b->nomem) bg_compose_copy(g);
     if (!b->nomem) resolve_bonds(g);
     if (!b->nomem) parse_all(g);
     if (!b->nomem && !b->structure_broken) build_ports(g);

@@ -96,6 +96,13 @@ struct BgBuild {
 
     /* composition (compose.c) */
     int n_own_signals; /* signals added before the instances' copies (0: no instances) */
+    int instances_declared;
+    /* names added twice, found when the maps are frozen, reported in file order */
+    struct BgDuplicate {
+        int kind; /* 0 element id, 1 name, 2 bond id */
+        int first, again;
+    } *duplicates;
+    int n_duplicates, cap_duplicates;
     BgInstance *instances;
     int n_instances, cap_instances;
     BgNameMap *instance_names;
@@ -130,7 +137,10 @@ void bg_build_free(BgBuild *build);
 void bg_build_poison(BgGraph *g, const char *id, const char *name);
 
 /* compose.c */
-void bg_compose_finish(BgGraph *g); /* materialises the instances; errors into the build */
+/* bg_graph_finish materialises the instances in two steps: their objects and names first, then
+ * (once the names are frozen) their expressions. Errors go into the build. */
+void bg_compose_declare(BgGraph *g);
+void bg_compose_copy(BgGraph *g);
 void bg_compose_free(BgBuild *build);
 /* bg_graph_add_instance, with part NULL for a part that failed to load (reported already)
  * and source naming the part in messages. */

@@ -593,7 +593,7 @@ static void copy_instance(BgGraph *g, int index)
     }
 }
 
-void bg_compose_finish(BgGraph *g)
+void bg_compose_declare(BgGraph *g)
 {
     BgBuild *b = g->build;
     if (b->n_instances == 0 && b->n_overrides == 0 && b->n_connections == 0) return;
@@ -607,6 +607,13 @@ void bg_compose_finish(BgGraph *g)
     for (int i = 0; i < b->n_instances && !b->nomem; i++) declare_instance(g, &b->instances[i]);
     for (int i = 0; i < b->n_instances && !b->nomem; i++) bond_instance(g, &b->instances[i]);
     for (int i = 0; i < b->n_instances && !b->nomem; i++) map_vars(g, &b->instances[i]);
-    for (int i = 0; i < b->n_instances && !b->nomem; i++) copy_instance(g, i);
     b->scoped = scoped;
+    b->instances_declared = !b->nomem;
+}
+
+void bg_compose_copy(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    if (!b->instances_declared) return;
+    for (int i = 0; i < b->n_instances && !b->nomem; i++) copy_instance(g, i);
 }

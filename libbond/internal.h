@@ -75,6 +75,13 @@ int bg_names_reserve(BgNameMap *map, int count);
  * the same while the map lives); names of negative values are kept. Half the memory. */
 typedef const char *(*BgNameKeyFn)(const void *ctx, int value);
 BgNameMap *bg_names_new_keyed(BgNameKeyFn key, const void *ctx);
+/* Keyed too, but built in two steps, for the graph's big maps: put only appends (8 bytes, in
+ * order: no random access while a file is read), and bg_names_freeze sorts by hash once, calls
+ * duplicate(user, first, again) for each name put twice (the values; the later entry is
+ * dropped) and makes get a binary search. A get before the freeze looks at every entry. */
+BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx);
+int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
+                    void *user); /* 0, or -1 when out of memory */
 
 /* ---- Identifiers (build.c) ---- */
 /* [A-Za-z_][A-Za-z0-9_]*; scoped also allows dots between parts (board.alpha1). */

@@ -101,7 +101,10 @@ enum { KEYED_EMPTY = -1, KEYED_SIDE = -3 };
 
 struct BgNameMap {
     NameSlot *slots;  /* plain */
-    KeyedSlot *keyed; /* keyed */
+    KeyedSlot *keyed; /* keyed: the hash table; sorted: the entries, in order once frozen */
+    int sorted;       /* a sorted map: put appends, freeze sorts, get searches */
+    int frozen;
+    size_t cap_entries;
     BgNameKeyFn key;
     const void *key_ctx;
     const char **side; /* keyed: names of negative values */
@@ -186,10 +189,39 @@ static KeyedSlot *find_keyed(const BgNameMap *map, const char *name, uint32_t ha
     }
 }
 
+static int stored_value(const BgNameMap *map, int32_t stored)
+{
+    return stored <= KEYED_SIDE ? map->side_value[KEYED_SIDE - stored] : stored;
+}
+
+/* A sorted map: the first entry of the run with this hash and name, by binary search once
+ * frozen; before that (rare: the builder does not ask), by looking at every entry. */
+static int sorted_get(const BgNameMap *map, const char *name, uint32_t hash)
+{
+    size_t n = map->count;
+    if (!map->frozen) {
+        for (size_t i = 0; i < n; i++)
+            if (map->keyed[i].hash == hash && strcmp(keyed_name(map, map->keyed[i].value), name) == 0)
+                return stored_value(map, map->keyed[i].value);
+        return -1;
+    }
+    size_t lo = 0, hi = n;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (map->keyed[mid].hash < hash) lo = mid + 1;
+        else hi = mid;
+    }
+    for (size_t i = lo; i < n && map->keyed[i].hash == hash; i++)
+        if (strcmp(keyed_name(map, map->keyed[i].value), name) == 0)
+            return stored_value(map, map->keyed[i].value);
+    return -1;
+}
+
 int bg_names_get(const BgNameMap *map, const char *name)
 {
     if (!map || !name) return -1;
     uint32_t hash = hash_name(name);
+    if (map->sorted) return sorted_get(map, name, hash);
     if (map->keyed) {
         const KeyedSlot *slot = find_keyed(map, name, hash);
         if (slot->value == KEYED_EMPTY) return -1;
@@ -231,8 +263,111 @@ static int grow(BgNameMap *map)
     return 0;
 }
 
+/* Keeps the name of a value with no object to ask; returns what the slot stores. */
+static int32_t store_value(BgNameMap *map, const char *name, int value)
+{
+    if (value >= 0) return value;
+    if (bg_grow(&map->side, &map->cap_side, map->n_side + 1, sizeof *map->side) < 0) return KEYED_EMPTY;
+    int cap = map->cap_side;
+    int *values = bg_realloc(map->side_value, (size_t)cap * sizeof *values);
+    if (!values) return KEYED_EMPTY;
+    map->side_value = values;
+    map->side[map->n_side] = name;
+    map->side_value[map->n_side] = value;
+    return KEYED_SIDE - map->n_side++;
+}
+
+static int sorted_put(BgNameMap *map, const char *name, int value)
+{
+    if (map->count == map->cap_entries) {
+        size_t cap = map->cap_entries ? map->cap_entries * 2 : 64;
+        KeyedSlot *grown = bg_realloc(map->keyed, cap * sizeof *grown);
+        if (!grown) return -1;
+        map->keyed = grown;
+        map->cap_entries = cap;
+    }
+    int32_t stored = store_value(map, name, value);
+    if (stored == KEYED_EMPTY) return -1;
+    map->keyed[map->count++] = (KeyedSlot){hash_name(name), stored};
+    map->frozen = 0;
+    return 0;
+}
+
+BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx)
+{
+    BgNameMap *map = bg_calloc(1, sizeof *map);
+    if (!map) return NULL;
+    map->key = key;
+    map->key_ctx = ctx;
+    map->sorted = 1;
+    map->frozen = 1; /* empty */
+    return map;
+}
+
+int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
+                    void *user)
+{
+    if (!map->sorted || map->frozen) return 0;
+    size_t n = map->count;
+    KeyedSlot *other = bg_malloc((n + 1) * sizeof *other);
+    if (!other) return -1;
+    /* least significant digit first, 16 bits a pass, stable: equal hashes keep the order
+     * they were added in, so the first of a duplicate pair is the one added first */
+    size_t *count = bg_malloc(65537 * sizeof *count);
+    if (!count) {
+        bg_free(other);
+        return -1;
+    }
+    KeyedSlot *from = map->keyed, *to = other;
+    for (int shift = 0; shift < 32; shift += 16) {
+        memset(count, 0, 65537 * sizeof *count);
+        for (size_t i = 0; i < n; i++) count[((from[i].hash >> shift) & 0xffff) + 1]++;
+        for (size_t d = 1; d <= 65536; d++) count[d] += count[d - 1];
+        for (size_t i = 0; i < n; i++) to[count[(from[i].hash >> shift) & 0xffff]++] = from[i];
+        KeyedSlot *swap = from;
+        from = to;
+        to = swap;
+    }
+    bg_free(count);
+    /* two passes: the sorted entries are back in map->keyed */
+    bg_free(other);
+    /* runs of equal hashes: drop every entry whose name came earlier in its run */
+    size_t kept = 0;
+    for (size_t i = 0; i < n;) {
+        size_t end = i;
+        while (end < n && from[end].hash == from[i].hash) end++;
+        if (end == i + 1) { /* the usual run of one: no name to look at */
+            from[kept++] = from[i++];
+            continue;
+        }
+        size_t run_start = kept;
+        for (size_t k = i; k < end; k++) {
+            const char *name = keyed_name(map, from[k].value);
+            size_t same = run_start;
+            while (same < kept && strcmp(keyed_name(map, from[same].value), name) != 0) same++;
+            if (same < kept) {
+                if (duplicate) duplicate(user, stored_value(map, from[same].value), stored_value(map, from[k].value));
+                continue;
+            }
+            from[kept++] = from[k];
+        }
+        i = end;
+    }
+    map->count = kept;
+    map->frozen = 1;
+    return 0;
+}
+
 int bg_names_reserve(BgNameMap *map, int count)
 {
+    if (map->sorted) {
+        if ((size_t)count <= map->cap_entries) return 0;
+        KeyedSlot *grown = bg_realloc(map->keyed, (size_t)count * sizeof *grown);
+        if (!grown) return -1;
+        map->keyed = grown;
+        map->cap_entries = (size_t)count;
+        return 0;
+    }
     while (count > 0 && ((size_t)count + 1) * 4 > map->capacity * 3)
         if (grow(map) < 0) return -1;
     return 0;
@@ -240,6 +375,7 @@ int bg_names_reserve(BgNameMap *map, int count)
 
 int bg_names_put(BgNameMap *map, const char *name, int value)
 {
+    if (map->sorted) return sorted_put(map, name, value);
     if ((map->count + 1) * 4 > map->capacity * 3 && grow(map) < 0) return -1;
     uint32_t hash = hash_name(name);
     if (map->keyed) {

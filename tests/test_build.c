@@ -146,8 +146,7 @@ static void test_errors(void)
     CHECK(bg_graph_add_element(g, "I", "mass", typo) == BG_ERR_SCHEMA);
     CHECK(find_diag(diags, "model.c", 11, "I 'mass': unknown attribute 'inertanse'") != NULL);
     bg_graph_set_place(g, "model.c", 12);
-    CHECK(bg_graph_add_element(g, "R", "mass", NULL) == BG_ERR_NAME);
-    CHECK(find_diag(diags, "model.c", 12, "duplicate element id 'mass' (first defined at line 11)") != NULL);
+    CHECK(bg_graph_add_element(g, "R", "mass", NULL) == BG_OK); /* a duplicate: found at finish */
     bg_graph_set_place(g, "model.c", 13);
     CHECK(bg_graph_add_parameter(g, "sin", "1", NULL) == BG_ERR_NAME);
     CHECK(find_diag(diags, "model.c", 13, "'sin' is a reserved name") != NULL);
@@ -167,6 +166,7 @@ static void test_errors(void)
     CHECK(bg_graph_add_bond(g, "b2", "q1", "mass") == BG_OK);
     int before = bg_diags_count(diags);
     CHECK(bg_graph_finish(g) != BG_OK);
+    CHECK(find_diag(diags, "model.c", 12, "duplicate element id 'mass' (first defined at line 11)") != NULL);
     CHECK(find_diag(diags, "model.c", 16, "bond 'b1': unknown element 'nowhere'") != NULL);
     CHECK(find_diag(diags, "model.c", 17, "signal 's'") != NULL);
     for (int i = before; i < bg_diags_count(diags); i++)
