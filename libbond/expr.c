@@ -192,10 +192,12 @@ typedef struct {
     uint64_t var_mask;
 } NodeRecord; /* 32 bytes: the hash is not kept, table_grow recomputes it from the data */
 
-/* Nodes live in chunks of 2^16 that never move once full, so growing the pool copies nothing
+/* Nodes live in chunks of 2^18 that never move once full, so growing the pool copies nothing
  * (a 10^6-stage model has ~10^7 nodes) and a record's address stays valid. Chunk 0 starts
- * small and grows by doubling, so that a small pool stays small. */
-#define NODE_CHUNK_BITS 16
+ * small and grows by doubling, so that a small pool stays small. A full chunk is 8 MiB, big
+ * enough for the allocator's huge-page advice: hash-consing reads nodes all over the pool,
+ * and with 4 KiB pages nearly every such read was a TLB miss as well as a cache miss. */
+#define NODE_CHUNK_BITS 18
 #define NODE_CHUNK ((int)1 << NODE_CHUNK_BITS)
 #define NODE_CHUNK_MASK ((uint32_t)NODE_CHUNK - 1)
 
