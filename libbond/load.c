@@ -40,6 +40,7 @@ typedef xmlErrorPtr XmlErrorArg;
 #define MAX_FILE_BYTES ((size_t)INT32_MAX)
 #define CHUNK_BYTES    (256 * 1024)
 #define MAX_ATTRS      16 /* more is an error anyway: no object has that many */
+#define MAX_DEPTH      256 /* as libxml2's own limit outside push mode */
 
 typedef struct {
     BgGraph *graph;
@@ -52,6 +53,9 @@ typedef struct {
     int stopped; /* the root was wrong: nothing more is read */
 
     int depth;               /* open elements */
+    int seen_root;
+    char open_tag[64];       /* the outermost open element but the root, or the root */
+    int open_line, root_line;
     int object_line;         /* the depth-2 object being read */
     const char *object_kind; /* how messages name it: kind and id, formatted when needed */
     char object_ident[128];
@@ -532,9 +536,22 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
     (void)nb_namespaces, (void)namespaces, (void)nb_defaulted;
     Load *load = user;
     load->depth++;
+    load->seen_root = 1;
     if (load->stopped || load->nomem) return;
     const char *tag = (const char *)localname;
     int line = start_tag_line(load->ctxt);
+    if (load->depth > MAX_DEPTH) { /* the parser keeps a stack of open elements: bound it */
+        load_error(load, BG_ERR_XML, line, "malformed XML: elements nested deeper than %d",
+                   MAX_DEPTH);
+        load->n_xml_errors++;
+        load->stopped = 1;
+        xmlStopParser(load->ctxt);
+        return;
+    }
+    if (load->depth <= 2) { /* for the message of a file that ends too soon */
+        snprintf(load->open_tag, sizeof load->open_tag, "%s", tag);
+        load->open_line = line;
+    }
     if (load->depth == 1) {
         if (prefix) {
             char full[300];
@@ -543,6 +560,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
             load->stopped = 1;
             return;
         }
+        load->root_line = line;
         read_root(load, tag, uri, line, nb_attributes, attributes);
         return;
     }
@@ -612,7 +630,11 @@ static void on_end(void *user, const xmlChar *localname, const xmlChar *prefix, 
 {
     (void)localname, (void)prefix, (void)uri;
     Load *load = user;
-    if (load->depth == 2) load->in_instance = 0;
+    if (load->depth == 2) {
+        load->in_instance = 0;
+        snprintf(load->open_tag, sizeof load->open_tag, "%s", "bondgraph");
+        load->open_line = load->root_line;
+    }
     load->depth--;
 }
 
@@ -688,7 +710,21 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
             break;
         }
         if (got == 0) {
-            xmlParseChunk(load->ctxt, NULL, 0, 1);
+            /* libxml2's push parser says "Extra content at the end of the document" for an
+             * empty or truncated file: say what it is */
+            if (total == 0 || !load->seen_root) {
+                if (load->n_errors == 0)
+                    load_error(load, BG_ERR_XML, 0, "malformed XML: the document is empty");
+                load->n_xml_errors++;
+            } else if (load->depth > 0) {
+                if (load->n_errors == 0)
+                    load_error(load, BG_ERR_XML, load->open_line,
+                               "malformed XML: the file ends inside <%s> (line %d)",
+                               load->open_tag, load->open_line);
+                load->n_xml_errors++;
+            } else {
+                xmlParseChunk(load->ctxt, NULL, 0, 1);
+            }
             break;
         }
         xmlParseChunk(load->ctxt, at, (int)got, 0);

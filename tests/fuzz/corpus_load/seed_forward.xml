@@ -1,0 +1,1 @@
+<bondgraph><one id="a"/><bond id="b" from="a" to="c"/><zero id="c"/><set name="x" value="1"/></bondgraph>
