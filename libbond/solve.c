@@ -79,7 +79,8 @@ typedef struct {
 
 /* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
 
-/* F = y' - f(t, y), written by the tape straight into IDA's vector. A non-finite F is reported as recoverable (1): IDA then retries with a
+/* F = y' - f(t, y), written by the model's native kernel or its tape (compile.c, the same bits)
+ * straight into IDA's vector. A non-finite F is reported as recoverable (1): IDA then retries with a
  * smaller step, which is right when a trial step overshot into a region where the model is
  * undefined (a square root of a negative number, an overflow). If the model stays broken IDA
  * itself gives up after a bounded number of retries (IDA_REP_RES_ERR, IDA_CONV_FAIL or, on the

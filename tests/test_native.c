@@ -412,10 +412,12 @@ static void test_declines(void)
     CHECK(bg_native_build(pool, &spec, 1, inputs, 2, why, sizeof why) == NULL);
     CHECK_MSG(strstr(why, "no compiler") != NULL, "why: %s", why);
     env_restore(&cc_env);
-    /* a compiler that runs but rejects its input: its message comes back (no compile made) */
+    /* a compiler that runs but rejects its input: its message comes back (no compile made);
+     * on a machine without cc, that is what is said */
     cc_env = env_set("BG_CC", "cc -fno-such-option-anywhere");
     CHECK(bg_native_build(pool, &spec, 1, inputs, 2, why, sizeof why) == NULL);
-    CHECK_MSG(strstr(why, "no-such-option") != NULL, "why: %s", why);
+    CHECK_MSG(strstr(why, "no-such-option") || strstr(why, "no compiler: cc not found"), "why: %s",
+              why);
     env_restore(&cc_env);
 
     /* variable 1 without an input, and a bad index: declined before any compiling */
