@@ -1580,6 +1580,18 @@ static int text_prec(const ExPool *pool, ExNode node)
  * left operands of + - * / are bare when they bind at least as tightly (left-associative),
  * right operands need strictly tighter binding, a ^ base must be an atom, and a negative
  * right operand is always wrapped (x*(-2), x^(-2)) because that is how people write it. */
+/* 1 if the text of node, printed bare, begins with the number 0 (its leftmost leaf down the
+ * operands of products, quotients and powers is the constant 0). */
+static int starts_with_zero(const ExPool *pool, ExNode node)
+{
+    for (;;) {
+        const ExNodeData *data = &REC(pool, node).data;
+        if (data->op == EX_CONST) return data->value == 0;
+        if (data->op != EX_MUL && data->op != EX_DIV && data->op != EX_POW) return 0;
+        node = data->a;
+    }
+}
+
 static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
     const ExNodeData *data = &REC(pool, node).data;
@@ -1590,9 +1602,10 @@ static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
     switch (op) {
     case EX_NEG:
         /* -a*b is printed bare: the parser reads it as (-a)*b, which ex_mul turns back
-         * into -(a*b). Only a sum (or a stray negation) needs parentheses. */
+         * into -(a*b). Only a sum (or a stray negation) needs parentheses, and a product
+         * that starts with a zero: -0 is the constant 0, so -(0/0) would come back as 0/0. */
         layout->open = "-";
-        layout->paren_a = prec_a == PREC_SUM || prec_a == PREC_NEG;
+        layout->paren_a = prec_a == PREC_SUM || prec_a == PREC_NEG || starts_with_zero(pool, data->a);
         break;
     case EX_ADD:
     case EX_SUB:

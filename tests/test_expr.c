@@ -735,6 +735,9 @@ static void test_round_trip(void)
         "-(3 - x)",
         "min(x, x + 1)",
         "x^0.5 + x^1.5",
+        /* found by make fuzz: a negated quotient that starts with 0 (-0 is the constant 0) */
+        "0 /+0 /+01e-3*x /+-3*x /+4",
+        "-(0*x/y)",
     };
     ExPool *pool = ex_pool_new();
     for (size_t i = 0; i < sizeof texts / sizeof texts[0]; i++)
