@@ -136,7 +136,8 @@ DEMO_MODELS ?= graphs/fig2.xml graphs/fig3.xml graphs/fig4.xml:30 graphs/fig4-ba
 DEMO_T ?= 20
 
 # The test runner finds the repository and the CLI through these.
-TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1)
+# Native kernels the tests compile go to build/, not to the user's ~/.cache.
+TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUILD)/cache
 
 .PHONY: bench-large all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
 	uninstall clean bench schema FORCE

@@ -311,25 +311,21 @@ int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int
     size_t n = map->count;
     KeyedSlot *other = bg_malloc((n + 1) * sizeof *other);
     if (!other) return -1;
-    /* least significant digit first, 16 bits a pass, stable: equal hashes keep the order
-     * they were added in, so the first of a duplicate pair is the one added first */
-    size_t *count = bg_malloc(65537 * sizeof *count);
-    if (!count) {
-        bg_free(other);
-        return -1;
-    }
+    /* least significant digit first, 8 bits a pass, stable: equal hashes keep the order
+     * they were added in, so the first of a duplicate pair is the one added first; four
+     * sequential passes, and counts small enough for the stack */
+    size_t count[257];
     KeyedSlot *from = map->keyed, *to = other;
-    for (int shift = 0; shift < 32; shift += 16) {
-        memset(count, 0, 65537 * sizeof *count);
-        for (size_t i = 0; i < n; i++) count[((from[i].hash >> shift) & 0xffff) + 1]++;
-        for (size_t d = 1; d <= 65536; d++) count[d] += count[d - 1];
-        for (size_t i = 0; i < n; i++) to[count[(from[i].hash >> shift) & 0xffff]++] = from[i];
+    for (int shift = 0; shift < 32; shift += 8) {
+        memset(count, 0, sizeof count);
+        for (size_t i = 0; i < n; i++) count[((from[i].hash >> shift) & 0xff) + 1]++;
+        for (size_t d = 1; d <= 256; d++) count[d] += count[d - 1];
+        for (size_t i = 0; i < n; i++) to[count[(from[i].hash >> shift) & 0xff]++] = from[i];
         KeyedSlot *swap = from;
         from = to;
         to = swap;
     }
-    bg_free(count);
-    /* two passes: the sorted entries are back in map->keyed */
+    /* an even number of passes: the sorted entries are back in map->keyed */
     bg_free(other);
     /* runs of equal hashes: drop every entry whose name came earlier in its run */
     size_t kept = 0;
