@@ -640,17 +640,6 @@ static int ensure_rate_vars(BgGraph *graph)
     BgVar *vars = bg_realloc(graph->vars, (size_t)(graph->n_vars + n_new) * sizeof *vars);
     if (!vars) return -1;
     graph->vars = vars;
-    char **names = bg_calloc((size_t)graph->n_states + 1, sizeof *names);
-    if (!names) return -1;
-    for (int s = 0; s < graph->n_states; s++) {
-        names[s] = bg_strprintf("d(%s)/dt", graph->states[s].name);
-        if (!names[s]) {
-            for (int k = 0; k < s; k++) bg_free(names[k]);
-            bg_free(names);
-            return -1;
-        }
-    }
-    graph->rate_names = names;
     graph->var_rate0 = graph->n_vars;
     for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, s};
     graph->var_cj = graph->n_vars;

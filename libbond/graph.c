@@ -23,9 +23,6 @@ void bg_graph_free(BgGraph *graph)
     bg_names_free(graph->bond_ids);
     bg_names_free(graph->files);
     ex_pool_free(graph->pool);
-    if (graph->rate_names)
-        for (int i = 0; i < graph->n_states; i++) bg_free(graph->rate_names[i]);
-    bg_free(graph->rate_names);
     bg_arena_free(graph->arena);
     bg_free(graph);
 }
@@ -102,14 +99,23 @@ int bg_graph_element_derivative(const BgGraph *graph, int element)
 
 /* "effort(b1)" and "flow(b1)" are made when asked for, not stored: a graph of 10^6 stages
  * would otherwise keep 10^7 such strings that only printing reads. Each thread has a ring of
- * buffers, so a caller may hold the last BOND_NAME_RING names at once (printing holds one). */
-#define BOND_NAME_RING 16
+ * buffers, so a caller may hold the last NAME_RING names at once (printing holds one). */
+#define NAME_RING 16
+static _Thread_local char name_ring[NAME_RING][288];
+static _Thread_local unsigned name_next;
+
 static const char *bond_var_name(const BgBond *bond, int flow)
 {
-    static _Thread_local char ring[BOND_NAME_RING][288];
-    static _Thread_local unsigned next;
-    char *name = ring[next++ % BOND_NAME_RING];
-    snprintf(name, sizeof ring[0], "%s(%.270s)", flow ? "flow" : "effort", bond->id);
+    char *name = name_ring[name_next++ % NAME_RING];
+    snprintf(name, sizeof name_ring[0], "%s(%.270s)", flow ? "flow" : "effort", bond->id);
+    return name;
+}
+
+/* "d(x)/dt", the name of IDA's y' of a state, likewise made when asked for. */
+static const char *rate_var_name(const BgState *state)
+{
+    char *name = name_ring[name_next++ % NAME_RING];
+    snprintf(name, sizeof name_ring[0], "d(%.270s)/dt", state->name);
     return name;
 }
 
@@ -126,7 +132,7 @@ const char *bg_var_name(const BgGraph *graph, int var)
     case BG_VAR_FLOW: return bond_var_name(&graph->bonds[v->index], 1);
     case BG_VAR_PORT_EFFORT: return "e";
     case BG_VAR_PORT_FLOW: return "f";
-    case BG_VAR_RATE: return graph->rate_names ? graph->rate_names[v->index] : "d(?)/dt";
+    case BG_VAR_RATE: return rate_var_name(&graph->states[v->index]);
     case BG_VAR_CJ: return "cj";
     }
     return "?";

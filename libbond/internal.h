@@ -312,7 +312,6 @@ struct BgGraph {
     /* added once by the first bg_system_build: d(x)/dt of every state, and cj */
     int var_rate0;     /* var of d(state 0)/dt; the others follow; -1 before */
     int var_cj;
-    char **rate_names; /* "d(x)/dt" per state */
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */
