@@ -247,6 +247,12 @@ static void report_derivative(Scap *scap)
 
 BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags)
 {
+    if (!graph) return BG_ERR_USAGE;
+    if (graph->finished != 1) { /* its ports and expressions are not there yet */
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, "causality",
+                    "the graph is not finished (bg_graph_finish did not return BG_OK)");
+        return BG_ERR_USAGE;
+    }
     int n = graph->n_elements;
     Scap scap = {.graph = graph, .diags = diags, .status = BG_OK};
     scap.n_free = bg_calloc((size_t)n + 1, sizeof *scap.n_free);

@@ -900,6 +900,8 @@ static void ctx_free(BgEqCtx *ctx)
 
 BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
 {
+    if (!graph) return NULL;
+    if (graph->finished != 1) return bg_graph_assign_causality(graph, diags), NULL; /* says why */
     if (!graph->causality_done) bg_graph_assign_causality(graph, diags);
     if (graph->causality_status != BG_OK) {
         bg_diag_add(diags, BG_ERROR, graph->causality_status, graph->file, 0, "equations",

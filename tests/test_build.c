@@ -172,6 +172,9 @@ static void test_errors(void)
     for (int i = before; i < bg_diags_count(diags); i++)
         CHECK_MSG(!strstr(bg_diags_get(diags, i)->message, "'q1'"), "q1 reported again: %s",
                   bg_diags_get(diags, i)->message);
+    /* a graph that did not finish goes no further */
+    CHECK(bg_graph_assign_causality(g, diags) != BG_OK);
+    CHECK(bg_system_build(g, diags) == NULL);
     /* finished: nothing more can be added, and finish says the same again */
     CHECK(bg_graph_add_parameter(g, "late", "1", NULL) == BG_ERR_USAGE);
     CHECK(bg_graph_finish(g) != BG_OK);
@@ -240,6 +243,29 @@ static BgGraph *build_composite(BgDiags *diags, BgGraph **mass, BgGraph **damper
         return NULL;
     }
     return g;
+}
+
+/* The stages after the builder refuse a graph that was never finished. */
+static void test_unfinished(void)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *g = bg_graph_new("open.c", diags);
+    const char *c[] = {"capacitance", "1", NULL};
+    CHECK(g && bg_graph_add_element(g, "C", "c", c) == BG_OK);
+    CHECK(bg_graph_add_element(g, "Se", "s", (const char *[]){"effort", "1", NULL}) == BG_OK);
+    CHECK(bg_graph_add_bond(g, "b", "s", "c") == BG_OK);
+    CHECK(bg_graph_assign_causality(g, diags) == BG_ERR_USAGE);
+    CHECK(bg_system_build(g, diags) == NULL);
+    char *svg = NULL;
+    size_t length = 0;
+    CHECK(bg_graph_render_memory(g, NULL, &svg, &length, diags) == BG_ERR_USAGE && !svg);
+    /* once finished, the same graph goes all the way */
+    CHECK(bg_graph_finish(g) == BG_OK);
+    BgSystem *system = bg_system_build(g, diags);
+    CHECK(system != NULL && bg_system_n_states(system) == 1);
+    bg_system_free(system);
+    bg_graph_free(g);
+    bg_diags_free(diags);
 }
 
 static void test_compose_in_code(void)
@@ -439,6 +465,7 @@ void suite_build(void)
 {
     test_msd_in_code();
     test_errors();
+    test_unfinished();
     test_compose_in_code();
     test_compose_errors();
     test_alloc_failure();
