@@ -54,7 +54,9 @@ typedef struct {
 
     int depth;               /* open elements */
     int seen_root;
-    char open_tag[64];       /* the outermost open element but the root, or the root */
+    const char *open_tag;    /* the outermost open element but the root, or the root (the
+                              * parser's dictionary keeps the names while it runs) */
+    const char *root_tag;
     int open_line, root_line;
     int object_line;         /* the depth-2 object being read */
     const char *object_kind; /* how messages name it: kind and id, formatted when needed */
@@ -549,8 +551,9 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         return;
     }
     if (load->depth <= 2) { /* for the message of a file that ends too soon */
-        snprintf(load->open_tag, sizeof load->open_tag, "%s", tag);
+        load->open_tag = tag;
         load->open_line = line;
+        if (load->depth == 1) load->root_tag = tag;
     }
     if (load->depth == 1) {
         if (prefix) {
@@ -632,7 +635,7 @@ static void on_end(void *user, const xmlChar *localname, const xmlChar *prefix, 
     Load *load = user;
     if (load->depth == 2) {
         load->in_instance = 0;
-        snprintf(load->open_tag, sizeof load->open_tag, "%s", "bondgraph");
+        load->open_tag = load->root_tag;
         load->open_line = load->root_line;
     }
     load->depth--;
@@ -716,7 +719,7 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
                 if (load->n_errors == 0)
                     load_error(load, BG_ERR_XML, 0, "malformed XML: the document is empty");
                 load->n_xml_errors++;
-            } else if (load->depth > 0) {
+            } else if (load->depth > 0 && load->open_tag) {
                 if (load->n_errors == 0)
                     load_error(load, BG_ERR_XML, load->open_line,
                                "malformed XML: the file ends inside <%s> (line %d)",
