@@ -375,6 +375,29 @@ static void test_alloc_failure(void)
     CHECK(completed);
 }
 
+/* The same for a composite read from its files: the streaming loader, the parts it loads and
+ * the copying of their objects. */
+static void test_alloc_failure_composite_file(void)
+{
+    int completed = 0;
+    char path[1024];
+    snprintf(path, sizeof path, "%s", th_path("tests/models/compose_linear.xml"));
+    for (long fail_at = 1; fail_at < 20000 && !completed; fail_at++) {
+        memset(&counter, 0, sizeof counter);
+        counter.fail_at = fail_at;
+        bg_set_allocator(counting_alloc, &counter);
+        BgDiags *diags = bg_diags_new();
+        BgGraph *g = diags ? bg_graph_load(path, diags) : NULL;
+        completed = g != NULL;
+        bg_graph_free(g);
+        bg_diags_free(diags);
+        bg_set_allocator(NULL, NULL);
+        CHECK_MSG(counter.live == 0, "allocation %ld failing leaks %ld blocks", fail_at, counter.live);
+        if (counter.live != 0) break;
+    }
+    CHECK(completed);
+}
+
 /* ---- The schema and the loader agree ----------------------------------------------------- */
 
 static xmlRelaxNGPtr schema_parse(void)
@@ -469,5 +492,6 @@ void suite_build(void)
     test_compose_in_code();
     test_compose_errors();
     test_alloc_failure();
+    test_alloc_failure_composite_file();
     test_schema_agrees();
 }
