@@ -30,6 +30,9 @@ static BgGraph *build_msd(BgDiags *diags)
 {
     BgGraph *g = bg_graph_new("msd-in-code", diags);
     if (!g) return NULL;
+    /* room for more than it needs: costs address space only, changes nothing */
+    CHECK(bg_graph_reserve(g, -1, 4) == BG_ERR_USAGE);
+    CHECK(bg_graph_reserve(g, 1000, 1000) == BG_OK);
     BgStatus status = BG_OK;
     status |= bg_graph_set_name(g, "msd");
     status |= bg_graph_add_bond(g, "b1", "force", "v");
