@@ -520,6 +520,10 @@ static int bind_tapes(BgModel *model, const BgGraph *graph)
     }
     source[model->var_time] = BG_SRC_T;
     if (model->var_cj >= 0 && model->var_cj < n_vars) source[model->var_cj] = BG_SRC_CJ;
+    for (int p = 0; p < graph->n_params; p++) {
+        source[graph->params[p].var] = BG_SRC_P;
+        index[graph->params[p].var] = p;
+    }
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     int bindable = 1;
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
@@ -688,11 +692,10 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     for (int s = 0; s < n_graph_states; s++) {
         ExNode value = system->dependent_full[s] != EX_NONE ? system->dependent_full[s]
                                                              : ex_var(pool, graph->states[s].var);
-        if ((row_roots[r++] = ex_subst_apply(fold, value)) == EX_NONE) goto nomem;
+        if ((row_roots[r++] = value) == EX_NONE) goto nomem;
     }
-    for (int k = 0; k < graph->n_signals; k++)
-        if ((row_roots[r++] = ex_subst_apply(fold, system->signal_full[k])) == EX_NONE) goto nomem;
-    if ((row_roots[r++] = ex_subst_apply(fold, system->energy)) == EX_NONE) goto nomem;
+    for (int k = 0; k < graph->n_signals; k++) row_roots[r++] = system->signal_full[k];
+    row_roots[r++] = system->energy;
 
     model->row_tape = ex_tape_new(pool, row_roots, r);
     if (!model->row_tape) goto nomem;
@@ -811,6 +814,7 @@ BgWork *bg_work_new(const BgModel *model)
     work->scratch = bg_malloc(((size_t)model->n_scratch + 1) * sizeof(double));
     int n_roots = model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
+    work->params = model->params;
     if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates) {
         bg_work_free(work);
         return NULL;
@@ -853,7 +857,8 @@ static BgStatus all_finite(const double *values, int n)
 static BgStatus eval_bound(const ExTape *tape, BgWork *work, double t, const double *y,
                            const double *yp, double cj, const double *minus, double *out)
 {
-    const double *sources[] = {[BG_SRC_Y] = y, [BG_SRC_YP] = yp, [BG_SRC_T] = &t, [BG_SRC_CJ] = &cj};
+    const double *sources[] = {[BG_SRC_Y] = y, [BG_SRC_YP] = yp, [BG_SRC_T] = &t, [BG_SRC_CJ] = &cj,
+                               [BG_SRC_P] = work->params};
     return ex_tape_eval_bound(tape, sources, minus, work->scratch, out) == 0 ? BG_OK : BG_ERR_EVAL;
 }
 

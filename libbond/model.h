@@ -29,7 +29,8 @@ struct BgModel {
     int *jac_varying, n_jac_varying;
     int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
     int *jac_rows;         /* jac_nnz row indices, sorted within a column */
-    ExTape *row_tape;      /* roots: every state of the graph, the signals, then H */
+    ExTape *row_tape;      /* roots: every state of the graph, the signals, then H; reads the
+                            * parameters (not folded: a row is evaluated once per output) */
     int n_scratch;         /* max scratch over the tapes */
 
     /* y = (independent states, algebraic unknowns). An explicit system (explicit_ode = 1) is
@@ -63,7 +64,9 @@ struct BgModel {
     char native_why[200];
 };
 
-typedef enum { BG_SRC_Y, BG_SRC_YP, BG_SRC_T, BG_SRC_CJ } BgSource;
+/* BG_SRC_P: the parameters (params above), read only by the row tape, which is made from the
+ * expressions as equations gave them rather than from a folded copy. */
+typedef enum { BG_SRC_Y, BG_SRC_YP, BG_SRC_T, BG_SRC_CJ, BG_SRC_P } BgSource;
 
 /* Scratch for evaluating a model, owned by one run. */
 typedef struct {
@@ -71,6 +74,7 @@ typedef struct {
     double *scratch;
     double *roots; /* the varying Jacobian entries, before they go to their places */
     double *rates; /* a bound model's y' for a row asked without one */
+    const double *params; /* the model's, for the row tape */
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
