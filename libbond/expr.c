@@ -224,6 +224,9 @@ struct ExPool {
     uint32_t epoch;
     int *visit_vars; /* ex_visit_vars: the variables found, kept between calls */
     int visit_capacity;
+    /* The constants 0, 1 and 2, EX_NONE until made: derivatives ask for them at nearly every
+     * node (half of all lookups in building a big model's equations), so they skip the table. */
+    ExNode small_const[3];
 };
 
 /* Node id -> its record: chunk id >> NODE_CHUNK_BITS, slot id & NODE_CHUNK_MASK. */
@@ -261,6 +264,7 @@ ExPool *ex_pool_new(void)
     ExPool *pool = bg_calloc(1, sizeof *pool);
     if (!pool) return NULL;
     pool->table_capacity = 1024;
+    for (int k = 0; k < 3; k++) pool->small_const[k] = EX_NONE;
     pool->table = table_alloc(pool->table_capacity);
     if (!pool->table) {
         bg_free(pool);
@@ -308,6 +312,7 @@ void ex_pool_clear(ExPool *pool)
         pool->table[at].id = -1;
     }
     pool->n_nodes = 0;
+    for (int k = 0; k < 3; k++) pool->small_const[k] = EX_NONE;
     map_free(&pool->diff_memo); /* keyed by the ids just given up */
 }
 
@@ -419,6 +424,11 @@ ExNode ex_const(ExPool *pool, double value)
     if (isnan(value)) {
         uint64_t quiet_nan = 0x7ff8000000000000ull; /* one NaN node, whatever the payload */
         memcpy(&value, &quiet_nan, sizeof value);
+    }
+    if (value == 0 || value == 1 || value == 2) { /* 0.0 only: -0.0 became 0.0 above */
+        ExNode *known = &pool->small_const[(int)value];
+        if (*known == EX_NONE) *known = intern(pool, EX_CONST, EX_NONE, EX_NONE, -1, value);
+        return *known;
     }
     return intern(pool, EX_CONST, EX_NONE, EX_NONE, -1, value);
 }
