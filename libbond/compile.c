@@ -149,6 +149,13 @@ static void collect_state(void *user, int var)
     deps->columns[deps->n_columns++] = state;
 }
 
+/* Rows are differentiated in blocks of this many, the pool's memo of derivatives forgotten
+ * between blocks: a row shares subexpressions with its neighbours (a chain stage's flow p/L is
+ * in three rates), hardly ever with rows far away, and a memo of the whole Jacobian was the
+ * peak of the process's memory (64 MiB at 10^5 chain stages) and missed the cache on every
+ * lookup. Forgetting changes no result: the derivatives are rebuilt as the same nodes. */
+#define DIFF_BLOCK 1024
+
 /* The Jacobian pattern and its entries, in compressed columns, diagonal always present.
  * *varying gets the varying entries' expressions (caller frees), for the native kernels. */
 static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int n_states,
@@ -181,7 +188,8 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
     entries = bg_calloc((size_t)deps.n_columns + 1, sizeof(ExNode));
     if (!model->jac_colptr || !model->jac_rows || !entries) goto done;
     for (int c = 0; c < n_states; c++) model->jac_colptr[c + 1] = model->jac_colptr[c] + count[c];
-    for (int r = 0; r < n_states; r++)
+    for (int r = 0; r < n_states; r++) {
+        if (r % DIFF_BLOCK == 0) ex_pool_forget(pool);
         for (int k = row_start[r]; k < row_start[r + 1]; k++) {
             int c = deps.columns[k];
             int slot = model->jac_colptr[c] + fill[c]++;
@@ -189,6 +197,7 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
             entries[slot] = ex_diff(pool, rates[r], model->state_var[c]);
             if (entries[slot] == EX_NONE) goto done;
         }
+    }
     model->jac_nnz = deps.n_columns;
     model->jac_const = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
     model->jac_varying = bg_malloc(((size_t)deps.n_columns + 1) * sizeof(int));
@@ -293,7 +302,8 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
         !model->dae_const_yp || !model->dae_varying)
         goto done;
     for (int c = 0; c < n; c++) model->dae_colptr[c + 1] = model->dae_colptr[c] + count[c];
-    for (int r = 0; r < n; r++)
+    for (int r = 0; r < n; r++) {
+        if (r % DIFF_BLOCK == 0) ex_pool_forget(pool);
         for (int k = row_start[r]; k < row_start[r + 1]; k++) {
             int c = deps.columns[k];
             int slot = model->dae_colptr[c] + fill[c]++;
@@ -313,6 +323,7 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
             ExNode entry = model->unknown_rate_var[c] >= 0 ? ex_add(pool, d_y, ex_mul(pool, cj, d_yp)) : d_y;
             if ((entries[slot] = entry) == EX_NONE) goto done;
         }
+    }
     model->dae_nnz = deps.n_columns;
     model->n_dae_varying = 0;
     for (int k = 0; k < deps.n_columns; k++)
