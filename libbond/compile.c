@@ -35,9 +35,10 @@ void bg_model_free(BgModel *model)
     bg_free(model->y0);
     bg_free(model->var_template);
     bg_free(model->state_var);
-    if (model->column_names)
+    if (model->column_names && !model->column_text)
         for (int i = 0; i < model->n_columns; i++) bg_free(model->column_names[i]);
     bg_free(model->column_names);
+    bg_free(model->column_text);
     ex_tape_free(model->rate_tape);
     ex_tape_free(model->jac_tape);
     ex_tape_free(model->row_tape);
@@ -227,18 +228,30 @@ done:
     return status;
 }
 
+/* The names in one block: a column per state is no allocation per state. */
 static int name_columns(BgModel *model, const BgGraph *graph)
 {
     model->n_columns = 1 + graph->n_states + graph->n_signals + 1;
     model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
     if (!model->column_names) return -1;
+    size_t size = sizeof "t" + sizeof "H";
+    for (int s = 0; s < graph->n_states; s++) size += strlen(graph->states[s].name) + 1;
+    for (int i = 0; i < graph->n_signals; i++) size += strlen(graph->signals[i].name) + 1;
+    char *text = model->column_text = bg_malloc(size);
+    if (!text) return -1;
     int c = 0;
-    model->column_names[c++] = bg_strdup("t");
-    for (int s = 0; s < graph->n_states; s++) model->column_names[c++] = bg_strdup(graph->states[s].name);
-    for (int i = 0; i < graph->n_signals; i++) model->column_names[c++] = bg_strdup(graph->signals[i].name);
-    model->column_names[c++] = bg_strdup("H");
-    for (int i = 0; i < c; i++)
-        if (!model->column_names[i]) return -1;
+#define PUT_NAME(name)                                    \
+    do {                                                  \
+        size_t length = strlen(name) + 1;                 \
+        memcpy(text, name, length);                       \
+        model->column_names[c++] = text;                  \
+        text += length;                                   \
+    } while (0)
+    PUT_NAME("t");
+    for (int s = 0; s < graph->n_states; s++) PUT_NAME(graph->states[s].name);
+    for (int i = 0; i < graph->n_signals; i++) PUT_NAME(graph->signals[i].name);
+    PUT_NAME("H");
+#undef PUT_NAME
     return 0;
 }
 

@@ -16,7 +16,9 @@ struct BgModel {
     double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
     int *state_var;        /* var of state i */
     int var_time;
-    char **column_names;   /* "t", states, signals, "H" (owned) */
+    char **column_names;   /* "t", states, signals, "H": into column_text when compiled,
+                            * else each owned */
+    char *column_text;     /* every column name, one after the other (owned) */
 
     ExTape *rate_tape;     /* roots: dx_i/dt */
     ExTape *jac_tape;      /* roots: d(dx_i/dt)/dx_j for the pattern below, CSC order; with
