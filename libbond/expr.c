@@ -185,12 +185,24 @@ static void map_free(NodeMap *map)
 
 /* ---- The pool ------------------------------------------------------------------------- */
 
+/* Where a node is found again. Most nodes of a model have a single parent, so a node is not
+ * put in the hash table when it is the first parent of one of its operands: it is found
+ * through that operand's first_parent, a record that hash-consing has just read anyway and
+ * that is near in memory, where a table slot is one cache and TLB miss per lookup in a big
+ * pool. The table keeps the leaves and the nodes all of whose operands already had a parent.
+ * So a node (op, a, b) that is not first_parent of a or b exists only if a and b both have two
+ * parents or more (NODE_SHARED): otherwise it is certainly new, and the table is not read. */
 typedef struct {
     ExNodeData data;
-    /* Bit (v % 64) is set for every variable v the node depends on: a false "may depend" is
-     * possible, a false "does not depend" is not, so ex_diff can return 0 without walking. */
-    uint64_t var_mask;
-} NodeRecord; /* 32 bytes: the hash is not kept, table_grow recomputes it from the data */
+    /* Bit (v % 31) is set for every variable v the node depends on: a false "may depend" is
+     * possible, a false "does not depend" is not, so ex_diff can return 0 without walking.
+     * Bit 31 is NODE_SHARED. */
+    uint32_t var_mask;
+    ExNode first_parent; /* the first node made with this one as an operand, or EX_NONE */
+} NodeRecord;          /* 32 bytes: the hash is not kept, table_grow recomputes it from the data */
+
+#define NODE_SHARED ((uint32_t)1 << 31) /* the node is an operand of two nodes or more */
+#define VAR_BIT(var) ((uint32_t)1 << ((uint32_t)(var) % 31))
 
 /* Nodes live in chunks of 2^18 that never move once full, so growing the pool copies nothing
  * (a 10^6-stage model has ~10^7 nodes) and a record's address stays valid. Chunk 0 starts
@@ -216,6 +228,7 @@ struct ExPool {
                             * reads the stored hash, so a longer run costs only the next
                             * slots of the same cache line or two */
     size_t table_capacity; /* power of two */
+    size_t table_count;    /* nodes in the table */
     NodeMap diff_memo;     /* (node << 32 | var) -> d node / d var */
     ExNode *stack;         /* work stack of ex_diff and ex_visit_vars (never both at once) */
     int stack_capacity;
@@ -305,11 +318,15 @@ void ex_pool_clear(ExPool *pool)
 {
     if (!pool) return;
     size_t mask = pool->table_capacity - 1;
-    for (ExNode id = 0; id < pool->n_nodes; id++) { /* every stored id leaves its slot */
-        const ExNodeData *data = &REC(pool, id).data;
+    for (ExNode id = 0; id < pool->n_nodes && pool->table_count > 0; id++) {
+        const ExNodeData *data = &REC(pool, id).data; /* every id in the table leaves its slot */
+        if ((data->a >= 0 && REC(pool, data->a).first_parent == id) ||
+            (data->b >= 0 && REC(pool, data->b).first_parent == id))
+            continue;
         size_t at = node_hash(data->op, data->a, data->b, data->var, double_bits(data->value)) & mask;
         while (pool->table[at].id != id) at = (at + 1) & mask;
         pool->table[at].id = -1;
+        pool->table_count--;
     }
     pool->n_nodes = 0;
     for (int k = 0; k < 3; k++) pool->small_const[k] = EX_NONE;
@@ -375,43 +392,70 @@ static int node_room(ExPool *pool)
     return 0;
 }
 
+static int node_is(const NodeRecord *record, ExOp op, ExNode a, ExNode b, int32_t var, uint64_t bits)
+{
+    return record->data.op == op && record->data.a == a && record->data.b == b &&
+           record->data.var == var && double_bits(record->data.value) == bits;
+}
+
 /* Returns the node (op, a, b, var, value), storing it if new. Only the constructors call
  * this, as their last step. */
 static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, double value)
 {
     uint64_t bits = double_bits(value);
+    int search_table = 1;
+    if (a >= 0) {
+        const NodeRecord *ra = &REC(pool, a), *rb = b >= 0 ? &REC(pool, b) : NULL;
+        if (ra->first_parent >= 0 && node_is(&REC(pool, ra->first_parent), op, a, b, var, bits))
+            return ra->first_parent;
+        if (rb && rb->first_parent >= 0 && node_is(&REC(pool, rb->first_parent), op, a, b, var, bits))
+            return rb->first_parent;
+        search_table = (ra->var_mask & NODE_SHARED) && (!rb || (rb->var_mask & NODE_SHARED));
+    }
     uint32_t hash = node_hash(op, a, b, var, bits);
     size_t mask = pool->table_capacity - 1;
-    size_t at = hash & mask;
-    for (int32_t id; (id = pool->table[at].id) >= 0; at = (at + 1) & mask) {
-        if (pool->table[at].hash != hash) continue; /* decided without touching the node */
-        const NodeRecord *record = &REC(pool, id);
-        if (record->data.op == op && record->data.a == a &&
-            record->data.b == b && record->data.var == var &&
-            double_bits(record->data.value) == bits)
-            return id;
-    }
+    if (search_table)
+        for (size_t at = hash & mask; pool->table[at].id >= 0; at = (at + 1) & mask) {
+            if (pool->table[at].hash != hash) continue; /* decided without touching the node */
+            int32_t id = pool->table[at].id;
+            if (node_is(&REC(pool, id), op, a, b, var, bits)) return id;
+        }
     if (pool->n_nodes >= INT32_MAX - 1) return EX_NONE;
-    if (((size_t)pool->n_nodes + 1) * 4 > pool->table_capacity * 3) {
-        if (table_grow(pool) < 0) return EX_NONE;
-        mask = pool->table_capacity - 1;
-        at = hash & mask;
-        while (pool->table[at].id >= 0) at = (at + 1) & mask;
-    }
     if (node_room(pool) < 0) return EX_NONE;
-    ExNode id = pool->n_nodes++;
+    /* Records are fetched after node_room, which may move chunk 0. */
+    NodeRecord *ra = a >= 0 ? &REC(pool, a) : NULL, *rb = b >= 0 && b != a ? &REC(pool, b) : NULL;
+    int in_table = 1;
+    ExNode id = pool->n_nodes;
+    if (ra && ra->first_parent < 0) in_table = 0;
+    if (rb && rb->first_parent < 0) in_table = 0;
+    if (in_table) {
+        if ((pool->table_count + 1) * 4 > pool->table_capacity * 3 && table_grow(pool) < 0)
+            return EX_NONE;
+        mask = pool->table_capacity - 1;
+        size_t at = hash & mask;
+        while (pool->table[at].id >= 0) at = (at + 1) & mask;
+        pool->table[at] = (TableSlot){hash, id};
+        pool->table_count++;
+    }
+    pool->n_nodes++;
     NodeRecord *record = &REC(pool, id);
     record->data.op = (uint8_t)op;
     record->data.a = a;
     record->data.b = b;
     record->data.var = var;
     record->data.value = value;
-    if (op == EX_VAR)
-        record->var_mask = 1ull << (var & 63);
-    else
-        record->var_mask =
-            (a >= 0 ? REC(pool, a).var_mask : 0) | (b >= 0 ? REC(pool, b).var_mask : 0);
-    pool->table[at] = (TableSlot){hash, id};
+    record->first_parent = EX_NONE;
+    record->var_mask = op == EX_VAR ? VAR_BIT(var) : 0;
+    if (ra) {
+        record->var_mask |= ra->var_mask & ~NODE_SHARED;
+        if (ra->first_parent < 0) ra->first_parent = id;
+        else ra->var_mask |= NODE_SHARED;
+    }
+    if (rb) {
+        record->var_mask |= rb->var_mask & ~NODE_SHARED;
+        if (rb->first_parent < 0) rb->first_parent = id;
+        else rb->var_mask |= NODE_SHARED;
+    }
     return id;
 }
 
@@ -1142,7 +1186,7 @@ static int diff_known(ExPool *pool, ExNode node, int var, ExNode *d)
         *d = ex_const(pool, record->data.var == var ? 1 : 0);
         return 1;
     }
-    if (!(record->var_mask & 1ull << (var & 63))) {
+    if (!(record->var_mask & VAR_BIT(var))) {
         *d = ex_const(pool, 0);
         return 1;
     }
