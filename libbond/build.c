@@ -92,17 +92,28 @@ static const OpName op_names[] = {
 };
 static const char *const reserved_extra[] = {"t", "pi", "pow", "effort", "flow"};
 
-static int is_ident_start(int c)
-{
-    return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || c == '_';
-}
+/* 1 for [A-Za-z_], 2 for [0-9]: every id of a file passes through here */
+static const unsigned char ident_class[256] = {
+    ['_'] = 1,
+    ['0'] = 2, ['1'] = 2, ['2'] = 2, ['3'] = 2, ['4'] = 2,
+    ['5'] = 2, ['6'] = 2, ['7'] = 2, ['8'] = 2, ['9'] = 2,
+    ['A'] = 1, ['B'] = 1, ['C'] = 1, ['D'] = 1, ['E'] = 1, ['F'] = 1, ['G'] = 1, ['H'] = 1,
+    ['I'] = 1, ['J'] = 1, ['K'] = 1, ['L'] = 1, ['M'] = 1, ['N'] = 1, ['O'] = 1, ['P'] = 1,
+    ['Q'] = 1, ['R'] = 1, ['S'] = 1, ['T'] = 1, ['U'] = 1, ['V'] = 1, ['W'] = 1, ['X'] = 1,
+    ['Y'] = 1, ['Z'] = 1,
+    ['a'] = 1, ['b'] = 1, ['c'] = 1, ['d'] = 1, ['e'] = 1, ['f'] = 1, ['g'] = 1, ['h'] = 1,
+    ['i'] = 1, ['j'] = 1, ['k'] = 1, ['l'] = 1, ['m'] = 1, ['n'] = 1, ['o'] = 1, ['p'] = 1,
+    ['q'] = 1, ['r'] = 1, ['s'] = 1, ['t'] = 1, ['u'] = 1, ['v'] = 1, ['w'] = 1, ['x'] = 1,
+    ['y'] = 1, ['z'] = 1,
+};
 
 int bg_is_identifier(const char *text, int scoped)
 {
-    if (!text || !is_ident_start((unsigned char)*text)) return 0;
-    for (const char *p = text + 1; *p; p++) {
-        if (scoped && *p == '.' && is_ident_start((unsigned char)p[1])) continue;
-        if (!is_ident_start((unsigned char)*p) && !(*p >= '0' && *p <= '9')) return 0;
+    if (!text || ident_class[(unsigned char)*text] != 1) return 0;
+    for (const unsigned char *p = (const unsigned char *)text + 1; *p; p++) {
+        if (ident_class[*p]) continue;
+        if (scoped && *p == '.' && ident_class[p[1]] == 1) continue;
+        return 0;
     }
     return 1;
 }
@@ -1024,9 +1035,18 @@ static void resolve_bonds(BgGraph *g)
     }
 }
 
+typedef struct {
+    const char *text;
+    const BgElementType *type;
+    int slot;
+    ExNode node;
+} ParseMemo;
+#define N_PARSE_MEMOS 64
+
 static void parse_all(BgGraph *g)
 {
     BgBuild *b = g->build;
+    ParseMemo memos[N_PARSE_MEMOS] = {{0}};
     for (int i = 0; i < g->n_params; i++) {
         BgParam *param = &g->params[i];
         if (!b->param_text[i] || param->value != EX_NONE) continue;
@@ -1045,8 +1065,16 @@ static void parse_all(BgGraph *g)
             const BgAttrSpec *spec = &el->type->attrs[i];
             /* an instance's attributes come parsed */
             if (spec->kind != BG_ATTR_EXPR || !el->attr_text[i] || el->attr[i] != EX_NONE) continue;
+            /* equal short texts share one copy (keep_short), and a text parses to the same
+             * node wherever the same type's attribute holds it: parse it once */
+            ParseMemo *memo = &memos[((uintptr_t)el->attr_text[i] >> 3) % N_PARSE_MEMOS];
+            if (memo->text == el->attr_text[i] && memo->type == el->type && memo->slot == i) {
+                el->attr[i] = memo->node;
+                continue;
+            }
             el->attr[i] = bg_build_parse(g, el->attr_text[i], spec->scope, el->type, el->loc,
                                          (BgWhere){kind_label(el->type), el->id, spec->name});
+            if (el->attr[i] != EX_NONE) *memo = (ParseMemo){el->attr_text[i], el->type, i, el->attr[i]};
             if (el->attr[i] == EX_NONE) b->element_bad[e] = 1;
         }
     }
