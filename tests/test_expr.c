@@ -1313,6 +1313,56 @@ static void test_import(void)
     ex_pool_free(pool);
 }
 
+/* Hash-consing finds a node again however it was stored: as the first parent of an operand,
+ * in the table (both operands already had a parent), with a == b, unary, and across the
+ * growth of the first chunk; a cleared pool builds the same ids again. */
+static void test_sharing(void)
+{
+    ExPool *pool = ex_pool_new();
+    enum { N_BUILT = 3000 };
+    static ExNode built[N_BUILT], left[N_BUILT], right[N_BUILT];
+    static int op_of[N_BUILT];
+    static const int ops[] = {EX_ADD, EX_SUB, EX_MUL, EX_DIV, EX_POW, EX_ATAN2, EX_MIN, EX_SIN, EX_EXP};
+    for (int round = 0; round < 2; round++) {
+        uint32_t seed = 12345;
+        ExNode leaves[8];
+        for (int v = 0; v < 6; v++) leaves[v] = ex_var(pool, v);
+        leaves[6] = ex_const(pool, 2);
+        leaves[7] = ex_const(pool, 3.5);
+        int n = 0;
+        for (int i = 0; i < N_BUILT; i++) {
+            seed = seed * 1103515245u + 12345u;
+            int pick = (int)(seed >> 16);
+            /* operands: leaves, recent nodes (a fresh first parent), or old ones (shared) */
+            ExNode a = n > 0 && pick % 3 ? built[n - 1 - (pick >> 4) % (n < 4 ? n : 4)] : leaves[pick % 8];
+            ExNode b = n > 0 && pick % 5 < 2 ? built[(pick >> 6) % n] : leaves[(pick >> 3) % 8];
+            if (pick % 11 == 0) b = a;
+            int op = ops[(pick >> 9) % (int)(sizeof ops / sizeof ops[0])];
+            ExNode node = op == EX_SIN || op == EX_EXP ? ex_unary(pool, op, a) : ex_binary(pool, op, a, b);
+            CHECK(node != EX_NONE);
+            if (round == 0) {
+                op_of[i] = op;
+                left[i] = a;
+                right[i] = b;
+                built[n++] = node;
+            } else {
+                CHECK_MSG(node == built[n], "node %d: %d in the cleared pool, %d before", i, node, built[n]);
+                n++;
+            }
+        }
+        size_t size = ex_pool_size(pool);
+        for (int i = 0; i < N_BUILT; i++) { /* every one found again, nothing new */
+            ExNode again = op_of[i] == EX_SIN || op_of[i] == EX_EXP ? ex_unary(pool, op_of[i], left[i])
+                                                                      : ex_binary(pool, op_of[i], left[i], right[i]);
+            CHECK_MSG(again == built[i], "node %d built again gives %d, not %d", i, again, built[i]);
+        }
+        CHECK(ex_pool_size(pool) == size && size > 1000);
+        ex_pool_clear(pool);
+        CHECK(ex_pool_size(pool) == 0);
+    }
+    ex_pool_free(pool);
+}
+
 typedef struct {
     int count[300];
     int calls;
@@ -1514,6 +1564,7 @@ void suite_expr(void)
     test_scale();
     test_subst();
     test_import();
+    test_sharing();
     test_visit_vars();
     test_locale();
     test_out_of_memory();
