@@ -88,6 +88,13 @@ static void test_rates_and_jacobian(void)
         two_mass_rates(param, t, mine, expected);
         for (int s = 0; s < 3; s++)
             CHECK_NEAR(ydot[idx[s]], expected[s], 1e-12 * (1 + fabs(expected[s])));
+        /* the row's H reads the parameters as overridden (the row tape is not folded) */
+        double row[16], p1 = mine[0], p2 = mine[1], q = mine[2];
+        double energy = p1 * p1 / (2 * 1.5) + p2 * p2 / (2 * 0.9) + 3 * q * q / 2 + 1.1 * q * q * q * q / 4;
+        CHECK(model->n_columns <= 16 && bg_model_eval_row(model, t, y, row) == BG_OK);
+        int column_h = bg_model_column_index(model, "H");
+        CHECK(column_h >= 0);
+        if (column_h >= 0) CHECK_NEAR(row[column_h], energy, 1e-12 * (1 + energy));
 
         /* Jacobian vs central differences of the hand-coded rates: truncation error is
          * O(h^2 * f''') ~ 1e-10 for h = 1e-5 at these magnitudes, rounding O(eps/h) ~ 1e-11. */
