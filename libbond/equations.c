@@ -912,7 +912,8 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
     DepGraph dg = {0};
     BgSystem *system = bg_calloc(1, sizeof *system);
-    if (!system || ensure_rate_vars(graph) < 0) {
+    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
+    if (!system || ensure_rate_vars(graph) < 0 || ex_pool_index_vars(graph->pool, graph->n_vars) < 0) {
         nomem(&ctx);
         goto fail;
     }

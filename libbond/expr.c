@@ -240,6 +240,16 @@ struct ExPool {
     /* The constants 0, 1 and 2, EX_NONE until made: derivatives ask for them at nearly every
      * node (half of all lookups in building a big model's equations), so they skip the table. */
     ExNode small_const[3];
+    /* var_node[v] is the node of variable v, or EX_NONE, for every v < var_node_capacity: those
+     * are not in the table, so a variable is found, or known to be new, in one read of an
+     * array walked in the order the caller numbered its variables. Larger variables are in the
+     * table (table_var_nodes of them); the array grows only while there are none there, and
+     * only to variables that the pool's size makes likely (a scratch pool holding a few nodes
+     * of a big model's variables stays small). */
+    ExNode *var_node;
+    int var_node_capacity;
+    size_t table_var_nodes;
+    int table_stale; /* ex_pool_index_vars left var nodes in the table that the array now has */
 };
 
 /* Node id -> its record: chunk id >> NODE_CHUNK_BITS, slot id & NODE_CHUNK_MASK. */
@@ -292,6 +302,7 @@ void ex_pool_free(ExPool *pool)
     for (int c = 0; c < pool->n_chunks; c++) bg_free(pool->chunks[c]);
     bg_free(pool->chunks);
     bg_free(pool->visit_vars);
+    bg_free(pool->var_node);
     bg_free(pool->table);
     map_free(&pool->diff_memo);
     bg_free(pool->stack);
@@ -318,8 +329,18 @@ void ex_pool_clear(ExPool *pool)
 {
     if (!pool) return;
     size_t mask = pool->table_capacity - 1;
-    for (ExNode id = 0; id < pool->n_nodes && pool->table_count > 0; id++) {
+    if (pool->table_stale) {
+        for (size_t i = 0; i < pool->table_capacity; i++) pool->table[i].id = -1;
+        pool->table_count = 0;
+        pool->table_stale = 0;
+    }
+    for (ExNode id = 0; id < pool->n_nodes; id++) {
         const ExNodeData *data = &REC(pool, id).data; /* every id in the table leaves its slot */
+        if (data->op == EX_VAR && data->var < pool->var_node_capacity) {
+            pool->var_node[data->var] = EX_NONE;
+            continue;
+        }
+        if (pool->table_count == 0) continue;
         if ((data->a >= 0 && REC(pool, data->a).first_parent == id) ||
             (data->b >= 0 && REC(pool, data->b).first_parent == id))
             continue;
@@ -328,9 +349,32 @@ void ex_pool_clear(ExPool *pool)
         pool->table[at].id = -1;
         pool->table_count--;
     }
+    pool->table_var_nodes = 0;
     pool->n_nodes = 0;
     for (int k = 0; k < 3; k++) pool->small_const[k] = EX_NONE;
     map_free(&pool->diff_memo); /* keyed by the ids just given up */
+}
+
+int ex_pool_index_vars(ExPool *pool, int n_vars)
+{
+    if (!pool || n_vars < 0) return -1;
+    int old = pool->var_node_capacity;
+    if (n_vars <= old) return 0;
+    if (bg_grow(&pool->var_node, &pool->var_node_capacity, n_vars, sizeof *pool->var_node) < 0) return -1;
+    for (int v = old; v < pool->var_node_capacity; v++) pool->var_node[v] = EX_NONE;
+    if (pool->table_var_nodes == 0) return 0;
+    /* The variables already made move to the array. Their table slots stay (linear probing
+     * has no cheap removal) and are never read for them again; ex_pool_clear then empties the
+     * whole table rather than slot by slot. */
+    for (ExNode id = 0; id < pool->n_nodes; id++) {
+        const ExNodeData *data = &REC(pool, id).data;
+        if (data->op == EX_VAR && data->var >= old && data->var < pool->var_node_capacity) {
+            pool->var_node[data->var] = id;
+            pool->table_var_nodes--;
+            pool->table_stale = 1;
+        }
+    }
+    return 0;
 }
 
 size_t ex_pool_size(const ExPool *pool)
@@ -403,7 +447,8 @@ static int node_is(const NodeRecord *record, ExOp op, ExNode a, ExNode b, int32_
 static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, double value)
 {
     uint64_t bits = double_bits(value);
-    int search_table = 1;
+    int in_array = op == EX_VAR && var < pool->var_node_capacity; /* ex_var looked there */
+    int search_table = !in_array;
     if (a >= 0) {
         const NodeRecord *ra = &REC(pool, a), *rb = b >= 0 ? &REC(pool, b) : NULL;
         if (ra->first_parent >= 0 && node_is(&REC(pool, ra->first_parent), op, a, b, var, bits))
@@ -424,7 +469,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     if (node_room(pool) < 0) return EX_NONE;
     /* Records are fetched after node_room, which may move chunk 0. */
     NodeRecord *ra = a >= 0 ? &REC(pool, a) : NULL, *rb = b >= 0 && b != a ? &REC(pool, b) : NULL;
-    int in_table = 1;
+    int in_table = !in_array;
     ExNode id = pool->n_nodes;
     if (ra && ra->first_parent < 0) in_table = 0;
     if (rb && rb->first_parent < 0) in_table = 0;
@@ -436,6 +481,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
         while (pool->table[at].id >= 0) at = (at + 1) & mask;
         pool->table[at] = (TableSlot){hash, id};
         pool->table_count++;
+        if (op == EX_VAR) pool->table_var_nodes++;
     }
     pool->n_nodes++;
     NodeRecord *record = &REC(pool, id);
@@ -480,7 +526,17 @@ ExNode ex_const(ExPool *pool, double value)
 ExNode ex_var(ExPool *pool, int var)
 {
     if (!pool || var < 0) return EX_NONE;
-    return intern(pool, EX_VAR, EX_NONE, EX_NONE, var, 0.0);
+    if (var >= pool->var_node_capacity && pool->table_var_nodes == 0 &&
+        (size_t)var < 4 * (size_t)pool->n_nodes + 4096) {
+        int old = pool->var_node_capacity;
+        if (bg_grow(&pool->var_node, &pool->var_node_capacity, var + 1, sizeof *pool->var_node) < 0)
+            return EX_NONE;
+        for (int v = old; v < pool->var_node_capacity; v++) pool->var_node[v] = EX_NONE;
+    }
+    if (var >= pool->var_node_capacity) return intern(pool, EX_VAR, EX_NONE, EX_NONE, var, 0.0);
+    if (pool->var_node[var] == EX_NONE)
+        pool->var_node[var] = intern(pool, EX_VAR, EX_NONE, EX_NONE, var, 0.0);
+    return pool->var_node[var];
 }
 
 int ex_is_const(const ExPool *pool, ExNode node, double *value)

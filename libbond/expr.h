@@ -53,6 +53,10 @@ typedef struct ExPool ExPool;
 ExPool *ex_pool_new(void); /* NULL when out of memory */
 void ex_pool_free(ExPool *pool);
 size_t ex_pool_size(const ExPool *pool); /* number of nodes */
+/* Tells the pool that variables 0 .. n_vars-1 will be used: their nodes are then found in an
+ * array rather than the hash table (cheaper, and in the order of the caller's numbering), for
+ * a pool that will hold most of them. Only speed changes. 0, or -1 when out of memory. */
+int ex_pool_index_vars(ExPool *pool, int n_vars);
 /* Frees the pool's memos and work buffers (derivatives already taken, visit marks), keeping
  * every node: for after the symbolic work, when only evaluation remains. ex_diff still works
  * afterwards, it just starts from an empty memo. */
