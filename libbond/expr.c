@@ -457,14 +457,16 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
             return rb->first_parent;
         search_table = (ra->var_mask & NODE_SHARED) && (!rb || (rb->var_mask & NODE_SHARED));
     }
-    uint32_t hash = node_hash(op, a, b, var, bits);
+    uint32_t hash = 0; /* computed only when the table is read or written */
     size_t mask = pool->table_capacity - 1;
-    if (search_table)
+    if (search_table) {
+        hash = node_hash(op, a, b, var, bits);
         for (size_t at = hash & mask; pool->table[at].id >= 0; at = (at + 1) & mask) {
             if (pool->table[at].hash != hash) continue; /* decided without touching the node */
             int32_t id = pool->table[at].id;
             if (node_is(&REC(pool, id), op, a, b, var, bits)) return id;
         }
+    }
     if (pool->n_nodes >= INT32_MAX - 1) return EX_NONE;
     if (node_room(pool) < 0) return EX_NONE;
     /* Records are fetched after node_room, which may move chunk 0. */
@@ -476,6 +478,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     if (in_table) {
         if ((pool->table_count + 1) * 4 > pool->table_capacity * 3 && table_grow(pool) < 0)
             return EX_NONE;
+        if (!search_table) hash = node_hash(op, a, b, var, bits);
         mask = pool->table_capacity - 1;
         size_t at = hash & mask;
         while (pool->table[at].id >= 0) at = (at + 1) & mask;
