@@ -1363,6 +1363,29 @@ static void test_sharing(void)
     ex_pool_free(pool);
 }
 
+/* Variables made before ex_pool_index_vars are found again after it (moved from the table to
+ * the array), new ones too, beyond the indexed range as well, and a cleared pool is clean. */
+static void test_index_vars(void)
+{
+    ExPool *pool = ex_pool_new();
+    for (int round = 0; round < 2; round++) {
+        ExNode early = ex_var(pool, 90000), sum = ex_add(pool, early, ex_var(pool, 7));
+        CHECK(ex_pool_index_vars(pool, 100000) == 0);
+        CHECK(ex_var(pool, 90000) == early);
+        CHECK(ex_add(pool, ex_var(pool, 90000), ex_var(pool, 7)) == sum);
+        ExNode late = ex_var(pool, 5), beyond = ex_var(pool, 200000);
+        CHECK(late != early && beyond != late && ex_var(pool, 5) == late && ex_var(pool, 200000) == beyond);
+        CHECK(node_of(pool, beyond)->var == 200000 && node_of(pool, late)->var == 5);
+        CHECK(ex_pool_size(pool) == 5);
+        ex_pool_clear(pool); /* the second round starts from the cleared pool */
+        CHECK(ex_pool_size(pool) == 0);
+        CHECK(ex_var(pool, 3) == 0 && ex_var(pool, 200000) == 1 && ex_var(pool, 3) == 0);
+        ex_pool_clear(pool);
+    }
+    CHECK(ex_pool_index_vars(NULL, 3) == -1 && ex_pool_index_vars(pool, -1) == -1);
+    ex_pool_free(pool);
+}
+
 typedef struct {
     int count[300];
     int calls;
@@ -1565,6 +1588,7 @@ void suite_expr(void)
     test_subst();
     test_import();
     test_sharing();
+    test_index_vars();
     test_visit_vars();
     test_locale();
     test_out_of_memory();
