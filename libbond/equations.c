@@ -943,7 +943,12 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
         ctx.constraint[s] = EX_NONE;
     }
 
-    for (int i = 0; i < graph->n_elements; i++) graph->elements[i].type->equations(&ctx, &graph->elements[i]);
+    for (int i = 0; i < graph->n_elements; i++) {
+        /* Elements differentiate their own laws, which share no derivative with the next
+         * thousand elements' laws: the memo is emptied now and then, staying in cache. */
+        if (i % 1024 == 1023) ex_diff_forget(graph->pool);
+        graph->elements[i].type->equations(&ctx, &graph->elements[i]);
+    }
     for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
     if (ctx.failed) goto fail;
     check_complete(&ctx);

@@ -355,6 +355,13 @@ void ex_pool_clear(ExPool *pool)
     map_free(&pool->diff_memo); /* keyed by the ids just given up */
 }
 
+void ex_diff_forget(ExPool *pool)
+{
+    if (!pool || pool->diff_memo.count == 0) return;
+    memset(pool->diff_memo.slots, 0xff, pool->diff_memo.capacity * sizeof *pool->diff_memo.slots);
+    pool->diff_memo.count = 0;
+}
+
 int ex_pool_index_vars(ExPool *pool, int n_vars)
 {
     if (!pool || n_vars < 0) return -1;

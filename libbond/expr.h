@@ -106,6 +106,10 @@ ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user,
 /* ---- Symbolic operations ---- */
 /* d(node)/d(var), simplified. Memoized inside the pool. */
 ExNode ex_diff(ExPool *pool, ExNode node, int var);
+/* Empties the memo of ex_diff, keeping its memory: for a caller that differentiates many
+ * unrelated expressions (one per element), so that the memo stays small and in cache. Only
+ * speed changes: a derivative taken again is the same node. */
+void ex_diff_forget(ExPool *pool);
 
 /* Substitution with a memo shared by all calls of one ExSubst. map[v] (for 0 <= v < n_map) is
  * the replacement of variable v, or EX_NONE to keep it. The map is read when a variable is

@@ -1383,6 +1383,15 @@ static void test_index_vars(void)
         ex_pool_clear(pool);
     }
     CHECK(ex_pool_index_vars(NULL, 3) == -1 && ex_pool_index_vars(pool, -1) == -1);
+    /* ex_diff_forget: a derivative taken again after it is the same node, and nothing new */
+    ExNode law = ex_div(pool, ex_binary(pool, EX_POW, ex_var(pool, 4), ex_const(pool, 2)),
+                        ex_mul(pool, ex_const(pool, 2), ex_var(pool, 9)));
+    ExNode d = ex_diff(pool, law, 4);
+    size_t size = ex_pool_size(pool);
+    ex_diff_forget(pool);
+    ex_diff_forget(pool);
+    CHECK(ex_diff(pool, law, 4) == d && ex_pool_size(pool) == size);
+    ex_diff_forget(NULL);
     ex_pool_free(pool);
 }
 
