@@ -1233,7 +1233,7 @@ ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user,
 
 static int push_node(ExNode **stack, int *capacity, int *count, ExNode node)
 {
-    if (bg_grow(stack, capacity, *count + 1, sizeof **stack) < 0) return -1;
+    if (*count >= *capacity && bg_grow(stack, capacity, *count + 1, sizeof **stack) < 0) return -1;
     (*stack)[(*count)++] = node;
     return 0;
 }
@@ -1585,7 +1585,8 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
         ExNode top = pool->stack[--count];
         const ExNodeData *data = &REC(pool, top).data;
         if (data->op == EX_VAR) {
-            if (bg_grow(&vars, &vars_capacity, n_vars + 1, sizeof *vars) < 0) goto done;
+            if (n_vars >= vars_capacity && bg_grow(&vars, &vars_capacity, n_vars + 1, sizeof *vars) < 0)
+                goto done;
             vars[n_vars++] = data->var;
             continue;
         }
@@ -2122,7 +2123,7 @@ static int reach_put(Reachable *reach, ExNode node, int32_t position)
 
 static int walk_push(WalkFrame **stack, int *capacity, int *count, ExNode node)
 {
-    if (bg_grow(stack, capacity, *count + 1, sizeof **stack) < 0) return -1;
+    if (*count >= *capacity && bg_grow(stack, capacity, *count + 1, sizeof **stack) < 0) return -1;
     (*stack)[(*count)++] = (WalkFrame){node, 0};
     return 0;
 }
