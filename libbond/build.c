@@ -525,7 +525,7 @@ BgStatus bg_graph_add_integral(BgGraph *g, const char *name, const char *rate, c
 
 /* ---- Elements ------------------------------------------------------------------------------ */
 
-static void join_names(char *out, size_t size, const char *const *names, int n)
+void bg_join_names(char *out, size_t size, const char *const *names, int n)
 {
     size_t used = 0;
     out[0] = '\0';
@@ -543,7 +543,7 @@ void bg_known_tags(char *out, size_t size)
     for (int i = 0; i < bg_registry_count && n < 48; i++) names[n++] = bg_registry[i]->xml_name;
     for (int k = 0; k < BG_OBJ_COUNT; k++)
         if (k != BG_OBJ_SET) names[n++] = bg_object_specs[k].tag;
-    join_names(out, size, names, n);
+    bg_join_names(out, size, names, n);
 }
 
 /* The attribute names an element of type may have: id, label, then its table's. */
@@ -591,19 +591,13 @@ void bg_build_poison(BgGraph *g, const char *id, const char *name)
     if (name_copy && bg_names_put(g->names, name_copy, BG_POISONED) < 0) g->build->nomem = 1;
 }
 
-static const char *kind_label(const BgElementType *type)
-{
-    if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
-    if (strcmp(type->xml_name, "one") == 0) return "1-junction";
-    return type->symbol;
-}
 
 static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id)
 {
     if (id)
-        snprintf(label, size, "%s '%s'", kind_label(type), id);
+        snprintf(label, size, "%s '%s'", bg_type_label(type), id);
     else
-        snprintf(label, size, "%s", kind_label(type));
+        snprintf(label, size, "%s", bg_type_label(type));
     return label;
 }
 
@@ -678,7 +672,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
             if (bg_same(attrs[k], names[n])) found = n;
         if (found < 0) {
             char allowed[512];
-            join_names(allowed, sizeof allowed, names, n_names);
+            bg_join_names(allowed, sizeof allowed, names, n_names);
             ERROR(g, BG_ERR_SCHEMA, "%s: unknown attribute '%s' (allowed: %s)", ELEMENT_LABEL, attrs[k],
                   allowed);
             continue;
@@ -1073,7 +1067,7 @@ static void parse_all(BgGraph *g)
                 continue;
             }
             el->attr[i] = bg_build_parse(g, el->attr_text[i], spec->scope, el->type, el->loc,
-                                         (BgWhere){kind_label(el->type), el->id, spec->name});
+                                         (BgWhere){bg_type_label(el->type), el->id, spec->name});
             if (el->attr[i] != EX_NONE) *memo = (ParseMemo){el->attr_text[i], el->type, i, el->attr[i]};
             if (el->attr[i] == EX_NONE) b->element_bad[e] = 1;
         }

@@ -37,6 +37,8 @@ typedef struct {
 extern const BgObjectSpec bg_object_specs[BG_OBJ_COUNT];
 /* "Se, Sf, ..., parameter, ...": the tags <bondgraph> may hold, for messages. */
 void bg_known_tags(char *out, size_t size);
+/* names[0], names[1], ... joined by ", " into out (cut at size). */
+void bg_join_names(char *out, size_t size, const char *const *names, int n);
 
 typedef struct {
     const char *rate, *init;

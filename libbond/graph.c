@@ -143,17 +143,17 @@ const char *bg_var_name_fn(void *graph, int var)
     return bg_var_name(graph, var);
 }
 
+const char *bg_type_label(const BgElementType *type)
+{
+    if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
+    if (strcmp(type->xml_name, "one") == 0) return "1-junction";
+    return type->symbol;
+}
+
 const char *bg_element_label(const BgElement *element, char *buf, size_t size)
 {
     if (!buf || size == 0) return "";
-    const char *kind = "element";
-    if (element && element->type) {
-        kind = element->type->symbol;
-        if (strcmp(element->type->xml_name, "zero") == 0)
-            kind = "0-junction";
-        else if (strcmp(element->type->xml_name, "one") == 0)
-            kind = "1-junction";
-    }
+    const char *kind = element && element->type ? bg_type_label(element->type) : "element";
     snprintf(buf, size, "%s '%s'", kind, element && element->id ? element->id : "?");
     return buf;
 }

@@ -320,6 +320,8 @@ const char *bg_var_name_fn(void *graph, int var);
 /* "I 'm1'", "0-junction 'j2'": how diagnostics name an element. Static buffer per call site
  * is not allowed: writes into buf. */
 const char *bg_element_label(const BgElement *element, char *buf, size_t size);
+/* How messages name a type: "0-junction", "1-junction", else its symbol ("I", "MTF"). */
+const char *bg_type_label(const BgElementType *type);
 
 /* ---- Equation building (equations.c): what an element sees ---- */
 ExPool *bg_eq_pool(BgEqCtx *ctx);

@@ -222,17 +222,6 @@ typedef struct {
     char small[1024];
 } Attrs;
 
-static void join_names(char *out, size_t size, const char *const *names, int n)
-{
-    size_t used = 0;
-    out[0] = '\0';
-    for (int i = 0; i < n && used < size; i++) {
-        int wrote = snprintf(out + used, size - used, "%s%s", i ? ", " : "", names[i]);
-        if (wrote < 0) break;
-        used += (size_t)wrote;
-    }
-}
-
 /* Fills attrs from the SAX2 array; a namespaced attribute is reported against allowed. */
 static int read_attrs(Load *load, int line, const char *label, const char *const *allowed,
                       int n_allowed, int nb_attributes, const xmlChar **attributes, Attrs *attrs)
@@ -256,7 +245,7 @@ static int read_attrs(Load *load, int line, const char *label, const char *const
         size_t length = (size_t)(attributes[5 * i + 4] - attributes[5 * i + 3]);
         if (prefix || attributes[5 * i + 2]) {
             char names[512];
-            join_names(names, sizeof names, allowed, n_allowed);
+            bg_join_names(names, sizeof names, allowed, n_allowed);
             load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s%s%s' (allowed: %s)",
                        label ? label : object_label(load), prefix ? prefix : "", prefix ? ":" : "",
                        local, names);
@@ -302,7 +291,7 @@ static void spec_values(Load *load, int line, const char *label, BgObjectKind ki
             continue;
         }
         char allowed[512];
-        join_names(allowed, sizeof allowed, spec->attrs, n);
+        bg_join_names(allowed, sizeof allowed, spec->attrs, n);
         load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s' (allowed: %s)",
                    label ? label : object_label(load), attrs->pairs[2 * a], allowed);
     }
@@ -317,12 +306,6 @@ static void count_status(Load *load, BgStatus status)
     else if (status != BG_OK) load->n_errors++;
 }
 
-static const char *element_kind_label(const BgElementType *type)
-{
-    if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
-    if (strcmp(type->xml_name, "one") == 0) return "1-junction";
-    return type->symbol;
-}
 
 /* Names the object by kind and the value of its attribute ident_attr, before its attributes
  * are read (their messages name it). */
@@ -364,7 +347,7 @@ static void read_element(Load *load, const BgElementType *type, int line, int nb
         for (int k = 0; k < n_allowed; k++) same |= bg_same(allowed[k], type->attrs[i].name);
         if (!same) allowed[n_allowed++] = type->attrs[i].name;
     }
-    set_object_sax(load, element_kind_label(type), "id", attributes, nb_attributes);
+    set_object_sax(load, bg_type_label(type), "id", attributes, nb_attributes);
     Attrs attrs;
     if (read_attrs(load, line, NULL, allowed, n_allowed, nb_attributes, attributes, &attrs) < 0)
         return;

@@ -10,6 +10,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
+#include <unistd.h>
 
 #include "../libbond/bond.h"
 #include "harness.h"
@@ -316,6 +318,48 @@ static inline void *counting_alloc(void *user, void *ptr, size_t size)
     void *result = realloc(ptr, size);
     if (result && !ptr) counter->live++;
     return result;
+}
+
+/* An environment variable set for a while and put back afterwards. */
+typedef struct {
+    const char *name;
+    char *saved; /* NULL when it was unset */
+} SavedEnv;
+
+static inline SavedEnv env_set(const char *name, const char *value)
+{
+    const char *old = getenv(name);
+    SavedEnv saved = {name, old ? strdup(old) : NULL};
+    if (value)
+        setenv(name, value, 1);
+    else
+        unsetenv(name);
+    return saved;
+}
+
+static inline void env_restore(SavedEnv *saved)
+{
+    if (saved->saved)
+        setenv(saved->name, saved->saved, 1);
+    else
+        unsetenv(saved->name);
+    free(saved->saved);
+    saved->saved = NULL;
+}
+
+/* Removes a directory of plain files (a test's temporary cache). */
+static inline void remove_dir(const char *path)
+{
+    DIR *dir = opendir(path);
+    if (!dir) return;
+    char file[4096];
+    for (struct dirent *entry; (entry = readdir(dir));) {
+        if (strcmp(entry->d_name, ".") == 0 || strcmp(entry->d_name, "..") == 0) continue;
+        if (snprintf(file, sizeof file, "%.3800s/%s", path, entry->d_name) < (int)sizeof file)
+            unlink(file);
+    }
+    closedir(dir);
+    rmdir(path);
 }
 
 #endif

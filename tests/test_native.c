@@ -49,48 +49,6 @@ static int same_double(double a, double b)
     return memcmp(&a, &b, sizeof a) == 0;
 }
 
-/* An environment variable set for a while and put back afterwards. */
-typedef struct {
-    const char *name;
-    char *saved; /* NULL when it was unset */
-} SavedEnv;
-
-static SavedEnv env_set(const char *name, const char *value)
-{
-    const char *old = getenv(name);
-    SavedEnv saved = {name, old ? strdup(old) : NULL};
-    if (value)
-        setenv(name, value, 1);
-    else
-        unsetenv(name);
-    return saved;
-}
-
-static void env_restore(SavedEnv *saved)
-{
-    if (saved->saved)
-        setenv(saved->name, saved->saved, 1);
-    else
-        unsetenv(saved->name);
-    free(saved->saved);
-    saved->saved = NULL;
-}
-
-static void remove_dir(const char *path)
-{
-    DIR *dir = opendir(path);
-    if (!dir) return;
-    struct dirent *entry;
-    char file[1200];
-    while ((entry = readdir(dir))) {
-        if (strcmp(entry->d_name, ".") == 0 || strcmp(entry->d_name, "..") == 0) continue;
-        snprintf(file, sizeof file, "%s/%s", path, entry->d_name);
-        unlink(file);
-    }
-    closedir(dir);
-    rmdir(path);
-}
-
 static int count_files(const char *path)
 {
     DIR *dir = opendir(path);

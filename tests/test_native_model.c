@@ -35,47 +35,6 @@ static int same_bits(double a, double b)
     return memcmp(&a, &b, sizeof a) == 0;
 }
 
-/* An environment variable set for a while and put back afterwards. */
-typedef struct {
-    const char *name;
-    char *saved;
-} SavedEnv;
-
-static SavedEnv env_set(const char *name, const char *value)
-{
-    const char *old = getenv(name);
-    SavedEnv saved = {name, old ? strdup(old) : NULL};
-    if (value)
-        setenv(name, value, 1);
-    else
-        unsetenv(name);
-    return saved;
-}
-
-static void env_restore(SavedEnv *saved)
-{
-    if (saved->saved)
-        setenv(saved->name, saved->saved, 1);
-    else
-        unsetenv(saved->name);
-    free(saved->saved);
-    saved->saved = NULL;
-}
-
-static void remove_dir(const char *path)
-{
-    DIR *dir = opendir(path);
-    if (!dir) return;
-    char file[1200];
-    for (struct dirent *entry; (entry = readdir(dir));) {
-        if (strcmp(entry->d_name, ".") == 0 || strcmp(entry->d_name, "..") == 0) continue;
-        snprintf(file, sizeof file, "%s/%s", path, entry->d_name);
-        unlink(file);
-    }
-    closedir(dir);
-    rmdir(path);
-}
-
 /* Compiles system with native code off or compiled at once (BG_NATIVE set around the call). */
 static BgModel *compile_with(const BgSystem *system, int native, BgDiags *diags)
 {

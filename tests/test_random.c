@@ -190,7 +190,7 @@ static int bond_between(Gen *g, const End *a, const End *b, int forward)
 
 /* Links a and b: directly (random orientation) or through a TF or GY whose port 1 faces a
  * random one of them. Returns the bond that touches b and whether it points into b. */
-static int link(Gen *g, const End *a, const End *b, double p_direct, int *into_b)
+static int join_ends(Gen *g, const End *a, const End *b, double p_direct, int *into_b)
 {
     if (chance(g, p_direct)) {
         int forward = chance(g, 0.5);
@@ -252,7 +252,7 @@ static void one_port(Gen *g, int j, int kind)
     const char *id = port.id;
     End junction = end_junction(j);
     int into; /* the bond points into the one-port */
-    int b = link(g, &junction, &port, 0.85, &into);
+    int b = join_ends(g, &junction, &port, 0.85, &into);
     /* the one-port's port flow, written for power into a passive element */
     char pf[48], name1[32], name2[32], lhs[256], rhs[256];
     if (into) snprintf(pf, sizeof pf, "flow(b%d)", b);
@@ -375,14 +375,14 @@ static void generate(uint64_t seed, Buf *xml, Gen *g)
     for (int j = 1; j < g->n_junctions; j++) {
         End a = end_junction(pick(g, j)), b = end_junction(j);
         int into;
-        link(g, &a, &b, 0.5, &into);
+        join_ends(g, &a, &b, 0.5, &into);
     }
     if (g->n_junctions >= 2 && chance(g, 0.3)) {
         int x = pick(g, g->n_junctions), y = pick(g, g->n_junctions - 1);
         if (y >= x) y++;
         End a = end_junction(x), b = end_junction(y);
         int into;
-        link(g, &a, &b, 0.5, &into);
+        join_ends(g, &a, &b, 0.5, &into);
         g->loop = 1;
     }
     /* sources: one, sometimes two */
