@@ -677,6 +677,10 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
                   allowed);
             continue;
         }
+        if (values[found]) {
+            ERROR(g, BG_ERR_SCHEMA, "%s: attribute '%s' given twice", ELEMENT_LABEL, attrs[k]);
+            continue;
+        }
         values[found] = attrs[k + 1] ? attrs[k + 1] : "";
     }
     BgLoc loc = b->place;
@@ -836,7 +840,7 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", OBJECT_LABEL(BG_OBJ_PORT, name), text_attr[kind]);
         return since(g, before);
     }
-    if ((kind == BG_PORT_POWER || kind == BG_PORT_SIGNAL_IN) && !bg_is_identifier(name, b->scoped)) {
+    if (!bg_is_identifier(name, 0)) { /* "instance.port" names it in a parent */
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL(BG_OBJ_PORT, name), name);
         return since(g, before);
     }

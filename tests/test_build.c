@@ -148,6 +148,12 @@ static void test_errors(void)
     const char *typo[] = {"inertanse", "m", NULL};
     CHECK(bg_graph_add_element(g, "I", "mass", typo) == BG_ERR_SCHEMA);
     CHECK(find_diag(diags, "model.c", 11, "I 'mass': unknown attribute 'inertanse'") != NULL);
+    bg_graph_set_place(g, "model.c", 20);
+    const char *twice[] = {"resistance", "1", "resistance", "2", NULL};
+    CHECK(bg_graph_add_element(g, "R", "r2", twice) == BG_ERR_SCHEMA);
+    CHECK(find_diag(diags, "model.c", 20, "R 'r2': attribute 'resistance' given twice") != NULL);
+    bg_graph_set_place(g, "model.c", 21);
+    CHECK(bg_graph_add_port(g, "a.b", BG_PORT_SIGNAL_OUT, "1") == BG_ERR_NAME);
     bg_graph_set_place(g, "model.c", 12);
     CHECK(bg_graph_add_element(g, "R", "mass", NULL) == BG_OK); /* a duplicate: found at finish */
     bg_graph_set_place(g, "model.c", 13);
