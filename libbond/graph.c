@@ -145,8 +145,8 @@ const char *bg_var_name_fn(void *graph, int var)
 
 const char *bg_type_label(const BgElementType *type)
 {
-    if (strcmp(type->xml_name, "zero") == 0) return "0-junction";
-    if (strcmp(type->xml_name, "one") == 0) return "1-junction";
+    if (bg_same(type->xml_name, "zero")) return "0-junction";
+    if (bg_same(type->xml_name, "one")) return "1-junction";
     return type->symbol;
 }
 
