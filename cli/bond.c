@@ -9,6 +9,9 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include <ctype.h>
+#if defined(__GLIBC__) || defined(__linux__)
+#include <malloc.h>
+#endif
 #include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
@@ -274,6 +277,15 @@ static void print_timings(double main_started)
 #if defined(__SANITIZE_ADDRESS__)
 #define BG_ALWAYS_FREE 1
 #endif
+
+/* Each stage frees its working arrays, but glibc keeps freed heap memory for the process;
+ * handing it back between stages keeps a big model's peak to what the stages hold. */
+static void release_free_memory(void)
+{
+#if defined(__GLIBC__)
+    malloc_trim(0);
+#endif
+}
 
 static int free_at_exit(void)
 {
@@ -912,8 +924,10 @@ static int cmd_simulate(int argc, char **argv)
         start = stage_done(STAGE_EQUATIONS, start);
     }
     if (system) {
+        release_free_memory();
         model = bg_model_compile(system, args.params.items, args.params.count, args.inits.items,
                                  args.inits.count, diags);
+        release_free_memory();
         stage_done(STAGE_COMPILE, start);
     }
     if (!model) {
