@@ -373,15 +373,14 @@ static const char *object_label(char *label, size_t size, BgObjectKind kind, con
 static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id);
 
 static void declare_name(BgGraph *g, int kind, const BgElementType *type, const char *ident,
-                         const char *name, int var, int state_named_after_id)
+                         const char *name, int var)
 {
-    BgBuild *b = g->build;
     char label[256] = "";
 #define OBJECT_LABEL_OR                                                                        \
     (label[0]  ? label                                                                         \
      : type    ? element_label(label, sizeof label, type, ident)                              \
                : object_label(label, sizeof label, (BgObjectKind)kind, ident))
-    if (!bg_is_identifier(name, b->scoped)) {
+    if (!bg_is_identifier(name, g->build->scoped)) {
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL_OR, name);
         return;
     }
@@ -389,20 +388,8 @@ static void declare_name(BgGraph *g, int kind, const BgElementType *type, const 
         ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", OBJECT_LABEL_OR, name);
         return;
     }
-    int put = bg_names_put(g->names, name, var);
-    if (put < 0) {
-        b->nomem = 1;
-    } else if (put > 0) {
-        int first = bg_names_get(g->names, name);
-        if (first == BG_POISONED) return; /* its declaration was already reported */
-        char hint[400] = "";
-        if (state_named_after_id)
-            snprintf(hint, sizeof hint,
-                     "; the state of %s is named after its id unless state=\"...\" is given",
-                     OBJECT_LABEL_OR);
-        ERROR(g, BG_ERR_NAME, "duplicate name '%s' (first defined at line %d)%s", name,
-              var_line(g, first), hint);
-    }
+    /* a name given twice is found when the names are sorted at finish (freeze_names) */
+    if (bg_names_put(g->names, name, var) < 0) g->build->nomem = 1;
 }
 
 int bg_build_add_state(BgGraph *g, const char *name, BgStateKind kind, int element, BgLoc loc)
@@ -499,7 +486,7 @@ static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const
             var = g->states[index].var;
         }
     }
-    if (var >= 0) declare_name(g, kind, NULL, name, bg_var_name(g, var), var, 0);
+    if (var >= 0) declare_name(g, kind, NULL, name, bg_var_name(g, var), var);
     return since(g, before);
 }
 
@@ -629,14 +616,10 @@ int bg_build_new_element(BgGraph *g, const BgElementType *type, const char *id, 
     }
     g->n_elements++;
     if (!el->id) return -1;
-    int put = bg_names_put(g->element_ids, el->id, index);
-    if (put < 0) {
+    /* an id given twice is found when the ids are sorted at finish (freeze_names) */
+    if (bg_names_put(g->element_ids, el->id, index) < 0) {
         b->nomem = 1;
         return -1;
-    }
-    if (put > 0) { /* the id is taken: this element was never added */
-        g->n_elements--;
-        return BG_DUPLICATE;
     }
     b->recent[b->n_recent++ % BG_RECENT] = index;
     /* a bond that named this element before it came (a chain's link to the next stage) */
@@ -692,14 +675,6 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     if (!bg_is_identifier(id, b->scoped))
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", ELEMENT_LABEL, id);
     int index = bg_build_new_element(g, type, id, loc);
-    if (index == BG_DUPLICATE) {
-        int first = bg_names_get(g->element_ids, id);
-        if (first != BG_POISONED)
-            ERROR(g, BG_ERR_NAME, "duplicate element id '%s' (first defined at line %d)", id,
-                  g->elements[first].loc.line);
-        b->structure_broken = 1;
-        return since(g, before);
-    }
     if (index < 0) return since(g, before);
     BgElement *el = &g->elements[index];
     if (values[1]) el->label = bg_build_keep(g, values[1]); /* names[1] is "label" */
@@ -724,8 +699,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     el = &g->elements[index];
     el->state = state;
     if (bg_is_identifier(state_name, b->scoped))
-        declare_name(g, 0, type, id, g->states[state].name, g->states[state].var,
-                     state_slot < 0 || !el->attr_text[state_slot]);
+        declare_name(g, 0, type, id, g->states[state].name, g->states[state].var);
 #undef ELEMENT_LABEL
     return since(g, before);
 }
@@ -745,13 +719,12 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     bond->effort_var = bg_build_add_var(g, BG_VAR_EFFORT, index);
     bond->flow_var = bg_build_add_var(g, BG_VAR_FLOW, index);
     if (bond->flow_var < 0) return -1;
-    /* a bond whose id is taken stays a bond (its ends count for the ports), without a name */
-    int put = bg_names_put(g->bond_ids, bond->id, index);
-    if (put < 0) {
+    /* an id given twice is found at finish; that bond stays a bond (its ends count for the
+     * ports), without a name */
+    if (bg_names_put(g->bond_ids, bond->id, index) < 0) {
         b->nomem = 1;
         return -1;
     }
-    b->bond_id_taken = put > 0;
     return index;
 }
 
@@ -801,11 +774,6 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     int tail = end_now(g, ends[0], &later[0]);
     int head = end_now(g, ends[1], &later[1]);
     int index = bg_build_new_bond(g, id, tail, head, b->place);
-    if (index >= 0 && b->bond_id_taken) {
-        int first = bg_names_get(g->bond_ids, id);
-        ERROR(g, BG_ERR_NAME, "duplicate bond id '%s' (first defined at line %d)", id,
-              g->bonds[first].loc.line);
-    }
     for (int k = 0; k < 2 && index >= 0; k++) {
         if (!later[k]) continue;
         if (grow(g, &b->pending_ends, &b->cap_pending_ends, b->n_pending_ends + 1,
@@ -867,7 +835,7 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         int var = bg_build_add_signal(g, name, text, b->place, 0);
         if (var >= 0) {
             port->signal = g->vars[var].index;
-            declare_name(g, BG_OBJ_PORT, NULL, name, g->signals[port->signal].name, var, 0);
+            declare_name(g, BG_OBJ_PORT, NULL, name, g->signals[port->signal].name, var);
         }
     }
     return since(g, before);

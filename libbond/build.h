@@ -6,7 +6,6 @@
 #include "internal.h"
 
 #define BG_POISONED (-2) /* value in a name map: declared by a rejected object */
-#define BG_DUPLICATE (-3) /* bg_build_new_element: the id is taken */
 #define BG_RECENT 8       /* elements remembered for the bonds that follow them */
 #define BG_SHORT_TEXT 16  /* attribute texts shorter than this are shared when equal */
 #define BG_SHORT_SLOTS 256
@@ -90,7 +89,6 @@ struct BgBuild {
     const char *name_is_kept; /* a name bg_build_add_state may take as it is */
     int recent[BG_RECENT];    /* the last elements added, for end_now */
     unsigned n_recent;
-    int bond_id_taken;        /* the last bg_build_new_bond found its id taken */
     char *short_texts[BG_SHORT_SLOTS];   /* recent short attribute texts, for sharing (keep_short) */
 
     char **file_names; /* graph->files' keys by index */

@@ -383,8 +383,6 @@ static void declare_instance(BgGraph *g, BgInstance *inst)
         char *id = scoped_name(g, inst->name, el->id);
         if (!id) return;
         int index = bg_build_new_element(g, el->type, id, moved(g, el->loc));
-        if (index == BG_DUPLICATE)
-            compose_error(g, inst->loc, "instance '%s': element id '%s' is taken", inst->name, id);
         if (index < 0) return;
         inst->element_map[e] = index;
         BgElement *copy = &g->elements[index];

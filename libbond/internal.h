@@ -59,26 +59,24 @@ char *bg_arena_strdup(BgArena *arena, const char *text);
 char *bg_arena_strndup(BgArena *arena, const char *text, size_t length);
 size_t bg_arena_bytes(const BgArena *arena); /* bytes taken from the allocator */
 
-/* ---- Name map (util.c): string -> int, open addressing ---- */
+/* ---- Name map (util.c): string -> int ---- */
 /* The map does not copy names: each name must outlive the map (graphs keep theirs in their
- * arena). */
+ * arena). A plain map (bg_names_new) is a hash table for the small maps of a build. */
 typedef struct BgNameMap BgNameMap;
 BgNameMap *bg_names_new(void);
 void bg_names_free(BgNameMap *map);
 int bg_names_get(const BgNameMap *map, const char *name); /* -1 when absent */
-/* Adds name -> value. Returns 0, 1 if the name was already there (value left unchanged), or
- * -1 when out of memory. */
+/* Adds name -> value. Returns 0, 1 if the name was already there (value left unchanged; a
+ * sorted map never says so: see bg_names_freeze), or -1 when out of memory. */
 int bg_names_put(BgNameMap *map, const char *name, int value);
-/* Makes room for count names without growing again; 0 or -1. */
+/* Makes room for count names without moving the entries again; 0 or -1 (sorted maps). */
 int bg_names_reserve(BgNameMap *map, int count);
-/* A map that stores no names: key(ctx, value) gives the name of a value >= 0 (it must stay
- * the same while the map lives); names of negative values are kept. Half the memory. */
-typedef const char *(*BgNameKeyFn)(const void *ctx, int value);
-BgNameMap *bg_names_new_keyed(BgNameKeyFn key, const void *ctx);
-/* Keyed too, but built in two steps, for the graph's big maps: put only appends (8 bytes, in
- * order: no random access while a file is read), and bg_names_freeze sorts by hash once, calls
+/* A sorted map, for the graph's big maps: it stores no names (key(ctx, value) gives the name
+ * of a value >= 0; names of negative values are kept), put only appends (8 bytes, in order:
+ * no random access while a file is read), and bg_names_freeze sorts by hash once, calls
  * duplicate(user, first, again) for each name put twice (the values; the later entry is
  * dropped) and makes get a binary search. A get before the freeze looks at every entry. */
+typedef const char *(*BgNameKeyFn)(const void *ctx, int value);
 BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx);
 int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
                     void *user); /* 0, or -1 when out of memory */

@@ -81,11 +81,13 @@ size_t bg_arena_bytes(const BgArena *arena)
 
 /* ---- Name map ------------------------------------------------------------------------------ */
 
-/* Two layouts. A plain map keeps a pointer to each name (16 bytes a slot). A keyed map keeps
- * only the hash and the value (8 bytes a slot) and asks key(ctx, value) for the name when a
- * hash matches: the graph's big maps (element ids, bond ids, variable names) find their names
- * in the objects themselves, so a 10^6-stage model does not pay for 10^7 pointers twice.
- * Values below -1 have no object to ask: a keyed map keeps their names in a side list. */
+/* Two layouts. A plain map is a hash table of pointers to the names (16 bytes a slot), for
+ * the small maps of a build (ports, instances, files). A sorted map, for the graph's big maps
+ * (element ids, bond ids, variable names), keeps only a hash and a value (8 bytes an entry)
+ * and asks key(ctx, value) for the name, which the objects themselves hold: while a file is
+ * read it only appends, in order, and bg_names_freeze sorts it once by hash, so loading a
+ * 10^6-stage model touches no table at random. Negative values (poisoned names) have no
+ * object to ask: their names are kept in a side list. */
 typedef struct {
     const char *name; /* NULL marks an empty slot; not owned */
     int value;
@@ -94,23 +96,25 @@ typedef struct {
 
 typedef struct {
     uint32_t hash;
-    int32_t value; /* KEYED_EMPTY marks an empty slot; <= KEYED_SIDE: side[KEYED_SIDE - value] */
-} KeyedSlot;
+    int32_t value; /* <= SIDE: a negative value, its name at side[SIDE - value] */
+} Entry;
 
-enum { KEYED_EMPTY = -1, KEYED_SIDE = -3 };
+enum { NO_ENTRY = -1, SIDE = -3 };
 
 struct BgNameMap {
-    NameSlot *slots;  /* plain */
-    KeyedSlot *keyed; /* keyed: the hash table; sorted: the entries, in order once frozen */
-    int sorted;       /* a sorted map: put appends, freeze sorts, get searches */
-    int frozen;
+    /* plain */
+    NameSlot *slots;
+    size_t capacity; /* power of two */
+    /* sorted */
+    Entry *entries;
     size_t cap_entries;
+    int frozen; /* entries in hash order, names unique */
     BgNameKeyFn key;
     const void *key_ctx;
-    const char **side; /* keyed: names of negative values */
+    const char **side;
     int *side_value;
     int n_side, cap_side;
-    size_t capacity; /* power of two */
+
     size_t count;
 };
 
@@ -124,46 +128,40 @@ static uint32_t hash_name(const char *name)
     return hash;
 }
 
-static BgNameMap *map_new(BgNameKeyFn key, const void *ctx)
+BgNameMap *bg_names_new(void)
 {
     BgNameMap *map = bg_calloc(1, sizeof *map);
     if (!map) return NULL;
     map->capacity = 16;
-    map->key = key;
-    map->key_ctx = ctx;
-    if (key) {
-        map->keyed = bg_malloc(map->capacity * sizeof *map->keyed);
-        if (map->keyed)
-            for (size_t i = 0; i < map->capacity; i++) map->keyed[i].value = KEYED_EMPTY;
-    } else {
-        map->slots = bg_calloc(map->capacity, sizeof *map->slots);
-    }
-    if (!map->slots && !map->keyed) {
+    map->slots = bg_calloc(map->capacity, sizeof *map->slots);
+    if (!map->slots) {
         bg_free(map);
         return NULL;
     }
     return map;
 }
 
-BgNameMap *bg_names_new(void)
+BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx)
 {
-    return map_new(NULL, NULL);
-}
-
-BgNameMap *bg_names_new_keyed(BgNameKeyFn key, const void *ctx)
-{
-    return map_new(key, ctx);
+    BgNameMap *map = bg_calloc(1, sizeof *map);
+    if (!map) return NULL;
+    map->key = key;
+    map->key_ctx = ctx;
+    map->frozen = 1; /* empty */
+    return map;
 }
 
 void bg_names_free(BgNameMap *map)
 {
     if (!map) return;
     bg_free(map->slots);
-    bg_free(map->keyed);
+    bg_free(map->entries);
     bg_free(map->side);
     bg_free(map->side_value);
     bg_free(map);
 }
+
+/* ---- plain ---- */
 
 static NameSlot *find_slot(NameSlot *slots, size_t capacity, const char *name, uint32_t hash)
 {
@@ -174,83 +172,9 @@ static NameSlot *find_slot(NameSlot *slots, size_t capacity, const char *name, u
     }
 }
 
-static const char *keyed_name(const BgNameMap *map, int32_t value)
-{
-    return value <= KEYED_SIDE ? map->side[KEYED_SIDE - value] : map->key(map->key_ctx, value);
-}
-
-static KeyedSlot *find_keyed(const BgNameMap *map, const char *name, uint32_t hash)
-{
-    size_t mask = map->capacity - 1;
-    for (size_t i = hash & mask;; i = (i + 1) & mask) {
-        KeyedSlot *slot = &map->keyed[i];
-        if (slot->value == KEYED_EMPTY) return slot;
-        if (slot->hash == hash && strcmp(keyed_name(map, slot->value), name) == 0) return slot;
-    }
-}
-
-static int stored_value(const BgNameMap *map, int32_t stored)
-{
-    return stored <= KEYED_SIDE ? map->side_value[KEYED_SIDE - stored] : stored;
-}
-
-/* A sorted map: the first entry of the run with this hash and name, by binary search once
- * frozen; before that (rare: the builder does not ask), by looking at every entry. */
-static int sorted_get(const BgNameMap *map, const char *name, uint32_t hash)
-{
-    size_t n = map->count;
-    if (!map->frozen) {
-        for (size_t i = 0; i < n; i++)
-            if (map->keyed[i].hash == hash && strcmp(keyed_name(map, map->keyed[i].value), name) == 0)
-                return stored_value(map, map->keyed[i].value);
-        return -1;
-    }
-    size_t lo = 0, hi = n;
-    while (lo < hi) {
-        size_t mid = lo + (hi - lo) / 2;
-        if (map->keyed[mid].hash < hash) lo = mid + 1;
-        else hi = mid;
-    }
-    for (size_t i = lo; i < n && map->keyed[i].hash == hash; i++)
-        if (strcmp(keyed_name(map, map->keyed[i].value), name) == 0)
-            return stored_value(map, map->keyed[i].value);
-    return -1;
-}
-
-int bg_names_get(const BgNameMap *map, const char *name)
-{
-    if (!map || !name) return -1;
-    uint32_t hash = hash_name(name);
-    if (map->sorted) return sorted_get(map, name, hash);
-    if (map->keyed) {
-        const KeyedSlot *slot = find_keyed(map, name, hash);
-        if (slot->value == KEYED_EMPTY) return -1;
-        return slot->value <= KEYED_SIDE ? map->side_value[KEYED_SIDE - slot->value] : slot->value;
-    }
-    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
-    return slot->name ? slot->value : -1;
-}
-
 static int grow(BgNameMap *map)
 {
     size_t capacity = map->capacity * 2;
-    if (map->keyed) {
-        KeyedSlot *keyed = bg_malloc(capacity * sizeof *keyed);
-        if (!keyed) return -1;
-        for (size_t i = 0; i < capacity; i++) keyed[i].value = KEYED_EMPTY;
-        size_t mask = capacity - 1;
-        for (size_t i = 0; i < map->capacity; i++) {
-            KeyedSlot old = map->keyed[i];
-            if (old.value == KEYED_EMPTY) continue;
-            size_t k = old.hash & mask;
-            while (keyed[k].value != KEYED_EMPTY) k = (k + 1) & mask;
-            keyed[k] = old;
-        }
-        bg_free(map->keyed);
-        map->keyed = keyed;
-        map->capacity = capacity;
-        return 0;
-    }
     NameSlot *slots = bg_calloc(capacity, sizeof *slots);
     if (!slots) return -1;
     for (size_t i = 0; i < map->capacity; i++) {
@@ -263,69 +187,94 @@ static int grow(BgNameMap *map)
     return 0;
 }
 
-/* Keeps the name of a value with no object to ask; returns what the slot stores. */
-static int32_t store_value(BgNameMap *map, const char *name, int value)
+static int plain_put(BgNameMap *map, const char *name, int value)
 {
-    if (value >= 0) return value;
-    if (bg_grow(&map->side, &map->cap_side, map->n_side + 1, sizeof *map->side) < 0) return KEYED_EMPTY;
-    int cap = map->cap_side;
-    int *values = bg_realloc(map->side_value, (size_t)cap * sizeof *values);
-    if (!values) return KEYED_EMPTY;
-    map->side_value = values;
-    map->side[map->n_side] = name;
-    map->side_value[map->n_side] = value;
-    return KEYED_SIDE - map->n_side++;
+    if ((map->count + 1) * 4 > map->capacity * 3 && grow(map) < 0) return -1;
+    uint32_t hash = hash_name(name);
+    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
+    if (slot->name) return 1;
+    *slot = (NameSlot){name, value, hash};
+    map->count++;
+    return 0;
+}
+
+/* ---- sorted ---- */
+
+static const char *entry_name(const BgNameMap *map, int32_t stored)
+{
+    return stored <= SIDE ? map->side[SIDE - stored] : map->key(map->key_ctx, stored);
+}
+
+static int entry_value(const BgNameMap *map, int32_t stored)
+{
+    return stored <= SIDE ? map->side_value[SIDE - stored] : stored;
+}
+
+/* The entry with this hash and name: by binary search once frozen; before that (rare: the
+ * builder does not ask) by looking at every entry. */
+static int sorted_get(const BgNameMap *map, const char *name, uint32_t hash)
+{
+    size_t lo = 0, n = map->count;
+    if (map->frozen) {
+        size_t hi = n;
+        while (lo < hi) {
+            size_t mid = lo + (hi - lo) / 2;
+            if (map->entries[mid].hash < hash) lo = mid + 1;
+            else hi = mid;
+        }
+    }
+    for (size_t i = lo; i < n && (!map->frozen || map->entries[i].hash == hash); i++)
+        if (map->entries[i].hash == hash && strcmp(entry_name(map, map->entries[i].value), name) == 0)
+            return entry_value(map, map->entries[i].value);
+    return -1;
 }
 
 static int sorted_put(BgNameMap *map, const char *name, int value)
 {
     if (map->count == map->cap_entries) {
         size_t cap = map->cap_entries ? map->cap_entries * 2 : 64;
-        KeyedSlot *grown = bg_realloc(map->keyed, cap * sizeof *grown);
+        Entry *grown = bg_realloc(map->entries, cap * sizeof *grown);
         if (!grown) return -1;
-        map->keyed = grown;
+        map->entries = grown;
         map->cap_entries = cap;
     }
-    int32_t stored = store_value(map, name, value);
-    if (stored == KEYED_EMPTY) return -1;
-    map->keyed[map->count++] = (KeyedSlot){hash_name(name), stored};
+    int32_t stored = value;
+    if (value < 0) { /* no object to name it: keep the name aside */
+        if (bg_grow(&map->side, &map->cap_side, map->n_side + 1, sizeof *map->side) < 0) return -1;
+        int *values = bg_realloc(map->side_value, (size_t)map->cap_side * sizeof *values);
+        if (!values) return -1;
+        map->side_value = values;
+        map->side[map->n_side] = name;
+        map->side_value[map->n_side] = value;
+        stored = SIDE - map->n_side++;
+    }
+    map->entries[map->count++] = (Entry){hash_name(name), stored};
     map->frozen = 0;
     return 0;
-}
-
-BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx)
-{
-    BgNameMap *map = bg_calloc(1, sizeof *map);
-    if (!map) return NULL;
-    map->key = key;
-    map->key_ctx = ctx;
-    map->sorted = 1;
-    map->frozen = 1; /* empty */
-    return map;
 }
 
 int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
                     void *user)
 {
-    if (!map->sorted || map->frozen) return 0;
+    if (map->slots || map->frozen) return 0;
     size_t n = map->count;
-    KeyedSlot *other = bg_malloc((n + 1) * sizeof *other);
+    Entry *other = bg_malloc((n + 1) * sizeof *other);
     if (!other) return -1;
     /* least significant digit first, 8 bits a pass, stable: equal hashes keep the order
      * they were added in, so the first of a duplicate pair is the one added first; four
      * sequential passes, and counts small enough for the stack */
     size_t count[257];
-    KeyedSlot *from = map->keyed, *to = other;
+    Entry *from = map->entries, *to = other;
     for (int shift = 0; shift < 32; shift += 8) {
         memset(count, 0, sizeof count);
         for (size_t i = 0; i < n; i++) count[((from[i].hash >> shift) & 0xff) + 1]++;
         for (size_t d = 1; d <= 256; d++) count[d] += count[d - 1];
         for (size_t i = 0; i < n; i++) to[count[(from[i].hash >> shift) & 0xff]++] = from[i];
-        KeyedSlot *swap = from;
+        Entry *swap = from;
         from = to;
         to = swap;
     }
-    /* an even number of passes: the sorted entries are back in map->keyed */
+    /* an even number of passes: the sorted entries are back in map->entries */
     bg_free(other);
     /* runs of equal hashes: drop every entry whose name came earlier in its run */
     size_t kept = 0;
@@ -338,11 +287,12 @@ int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int
         }
         size_t run_start = kept;
         for (size_t k = i; k < end; k++) {
-            const char *name = keyed_name(map, from[k].value);
+            const char *name = entry_name(map, from[k].value);
             size_t same = run_start;
-            while (same < kept && strcmp(keyed_name(map, from[same].value), name) != 0) same++;
+            while (same < kept && strcmp(entry_name(map, from[same].value), name) != 0) same++;
             if (same < kept) {
-                if (duplicate) duplicate(user, stored_value(map, from[same].value), stored_value(map, from[k].value));
+                if (duplicate)
+                    duplicate(user, entry_value(map, from[same].value), entry_value(map, from[k].value));
                 continue;
             }
             from[kept++] = from[k];
@@ -356,48 +306,26 @@ int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int
 
 int bg_names_reserve(BgNameMap *map, int count)
 {
-    if (map->sorted) {
-        if ((size_t)count <= map->cap_entries) return 0;
-        KeyedSlot *grown = bg_realloc(map->keyed, (size_t)count * sizeof *grown);
-        if (!grown) return -1;
-        map->keyed = grown;
-        map->cap_entries = (size_t)count;
-        return 0;
-    }
-    while (count > 0 && ((size_t)count + 1) * 4 > map->capacity * 3)
-        if (grow(map) < 0) return -1;
+    if (map->slots || count <= 0 || (size_t)count <= map->cap_entries) return 0;
+    Entry *grown = bg_realloc(map->entries, (size_t)count * sizeof *grown);
+    if (!grown) return -1;
+    map->entries = grown;
+    map->cap_entries = (size_t)count;
     return 0;
+}
+
+/* ---- both ---- */
+
+int bg_names_get(const BgNameMap *map, const char *name)
+{
+    if (!map || !name) return -1;
+    uint32_t hash = hash_name(name);
+    if (!map->slots) return sorted_get(map, name, hash);
+    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
+    return slot->name ? slot->value : -1;
 }
 
 int bg_names_put(BgNameMap *map, const char *name, int value)
 {
-    if (map->sorted) return sorted_put(map, name, value);
-    if ((map->count + 1) * 4 > map->capacity * 3 && grow(map) < 0) return -1;
-    uint32_t hash = hash_name(name);
-    if (map->keyed) {
-        KeyedSlot *slot = find_keyed(map, name, hash);
-        if (slot->value != KEYED_EMPTY) return 1;
-        int32_t stored = value;
-        if (value < 0) { /* no object to name it: keep the name aside */
-            if (bg_grow(&map->side, &map->cap_side, map->n_side + 1, sizeof *map->side) < 0) return -1;
-            int cap = map->cap_side;
-            int *values = bg_realloc(map->side_value, (size_t)cap * sizeof *values);
-            if (!values) return -1;
-            map->side_value = values;
-            map->side[map->n_side] = name;
-            map->side_value[map->n_side] = value;
-            stored = KEYED_SIDE - map->n_side++;
-        }
-        slot->hash = hash;
-        slot->value = stored;
-        map->count++;
-        return 0;
-    }
-    NameSlot *slot = find_slot(map->slots, map->capacity, name, hash);
-    if (slot->name) return 1;
-    slot->name = name;
-    slot->value = value;
-    slot->hash = hash;
-    map->count++;
-    return 0;
+    return map->slots ? plain_put(map, name, value) : sorted_put(map, name, value);
 }
