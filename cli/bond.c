@@ -112,7 +112,8 @@ static const char simulate_usage[] =
     "  -q, --quiet              no progress line on stderr\n"
     "      --stats              print the solver's counters on stderr at the end\n"
     "      --timings            print each stage's wall time on stderr at the end, one line\n"
-    "                           per stage: \"timing STAGE SECONDS s\"\n"
+    "                           per stage: \"timing STAGE SECONDS s\", then the peak memory\n"
+    "                           at the end of each: \"memory STAGE peak MIB MiB\"\n"
     "  -h, --help               show this help\n"
     "\n"
     "A progress line is shown when stderr is a terminal (and the CSV does not go to it).\n"
@@ -242,10 +243,29 @@ static int timings_on;
 static double stage_seconds[N_STAGES];
 static char stage_reached[N_STAGES];
 
+static long stage_peak_kib[N_STAGES];
+
+/* The process's peak resident size so far (VmHWM), in KiB; 0 where /proc is not there. */
+static long peak_rss_kib(void)
+{
+    FILE *status = fopen("/proc/self/status", "r");
+    if (!status) return 0;
+    char line[256];
+    long kib = 0;
+    while (fgets(line, sizeof line, status))
+        if (strncmp(line, "VmHWM:", 6) == 0) {
+            kib = strtol(line + 6, NULL, 10);
+            break;
+        }
+    fclose(status);
+    return kib;
+}
+
 static void timing_add(Stage stage, double seconds)
 {
     stage_seconds[stage] += seconds;
     stage_reached[stage] = 1;
+    if (timings_on) stage_peak_kib[stage] = peak_rss_kib();
 }
 
 /* Adds the time since started to stage; returns now, the start of the next stage. */
@@ -263,6 +283,11 @@ static void print_timings(double main_started)
         if (stage_reached[stage])
             fprintf(stderr, "timing %s %.6f s\n", stage_names[stage], stage_seconds[stage]);
     fprintf(stderr, "timing total %.6f s\n", now_seconds() - main_started);
+    /* Peak memory at the end of each stage: which stage raised it. */
+    for (int stage = 0; stage < N_STAGES; stage++)
+        if (stage_reached[stage] && stage_peak_kib[stage] > 0)
+            fprintf(stderr, "memory %s peak %.1f MiB\n", stage_names[stage],
+                    (double)stage_peak_kib[stage] / 1024.0);
 }
 
 /* Whether the CLI frees its graph, system and model before it exits. It does not by default:

@@ -80,6 +80,13 @@ void *bg_calloc(size_t count, size_t size)
 {
     if (size && count > SIZE_MAX / size) return NULL;
     size_t total = count * size;
+    if (alloc_fn == default_alloc) {
+        /* calloc knows when its pages are fresh from the kernel, hence already zero: a big
+         * array then costs a page only where it is written, not a pass over all of it. */
+        void *block = calloc(1, total ? total : 1);
+        advise_huge(block, total);
+        return block;
+    }
     void *ptr = bg_malloc(total);
     if (ptr) memset(ptr, 0, total ? total : 1);
     return ptr;

@@ -487,7 +487,8 @@ static ExNode copy_expr(BgGraph *g, BgInstance *inst, ExNode root, BgLoc loc, co
             top--;
             continue;
         }
-        const ExNodeData *data = ex_node(src, node);
+        ExNodeData data_copy;
+        const ExNodeData *data = ex_node(src, node, &data_copy);
         ExNode made = EX_NONE;
         if (data->op == EX_CONST) {
             made = ex_const(g->pool, data->value);

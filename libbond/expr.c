@@ -193,20 +193,62 @@ static void map_free(NodeMap *map)
  * So a node (op, a, b) that is not first_parent of a or b exists only if a and b both have two
  * parents or more (NODE_SHARED): otherwise it is certainly new, and the table is not read. */
 typedef struct {
-    ExNodeData data;
-    /* Bit (v % 31) is set for every variable v the node depends on: a false "may depend" is
-     * possible, a false "does not depend" is not, so ex_diff can return 0 without walking.
-     * Bit 31 is NODE_SHARED. */
-    uint32_t var_mask;
+    /* Operands, EX_NONE when unused. A leaf keeps its payload here instead: EX_VAR the
+     * variable in a, EX_CONST the 64 bits of its value in a (low half) and b (high half). */
+    int32_t a, b;
     ExNode first_parent; /* the first node made with this one as an operand, or EX_NONE */
-} NodeRecord;          /* 32 bytes: the hash is not kept, table_grow recomputes it from the data */
+    /* Bits 0-4: the op. Bit 5: NODE_SHARED. Bits 6-31: bit 6 + (v % 26) is set for every
+     * variable v the node depends on: a false "may depend" is possible, a false "does not
+     * depend" is not, so ex_diff can return 0 without walking. */
+    uint32_t head;
+} NodeRecord; /* 16 bytes: a big model has ~20 nodes per stage, and they are read all over the
+               * pool; the hash is not kept, table_grow recomputes it from the record */
 
-#define NODE_SHARED ((uint32_t)1 << 31) /* the node is an operand of two nodes or more */
-#define VAR_BIT(var) ((uint32_t)1 << ((uint32_t)(var) % 31))
+#define NODE_OP_MASK ((uint32_t)31)
+#define NODE_SHARED ((uint32_t)1 << 5) /* the node is an operand of two nodes or more */
+#define NODE_VAR_MASK (~(uint32_t)63)
+#define VAR_BIT(var) ((uint32_t)1 << (6 + (uint32_t)(var) % 26))
+
+static ExOp rec_op(const NodeRecord *record)
+{
+    return (ExOp)(record->head & NODE_OP_MASK);
+}
+
+/* The record's two words for a node (op, a, b, var, value). */
+static void pack_operands(ExOp op, ExNode a, ExNode b, int32_t var, uint64_t bits, int32_t *pa,
+                          int32_t *pb)
+{
+    if (op == EX_CONST) {
+        *pa = (int32_t)(uint32_t)bits;
+        *pb = (int32_t)(uint32_t)(bits >> 32);
+    } else if (op == EX_VAR) {
+        *pa = var;
+        *pb = EX_NONE;
+    } else {
+        *pa = a;
+        *pb = b;
+    }
+}
+
+/* The node as the rest of the code reads it. */
+static ExNodeData unpack(const NodeRecord *record)
+{
+    ExNodeData data = {(uint8_t)rec_op(record), EX_NONE, EX_NONE, -1, 0.0};
+    if (data.op == EX_CONST) {
+        uint64_t bits = (uint64_t)(uint32_t)record->a | (uint64_t)(uint32_t)record->b << 32;
+        memcpy(&data.value, &bits, sizeof bits);
+    } else if (data.op == EX_VAR) {
+        data.var = record->a;
+    } else {
+        data.a = record->a;
+        data.b = record->b;
+    }
+    return data;
+}
 
 /* Nodes live in chunks of 2^18 that never move once full, so growing the pool copies nothing
  * (a 10^6-stage model has ~10^7 nodes) and a record's address stays valid. Chunk 0 starts
- * small and grows by doubling, so that a small pool stays small. A full chunk is 8 MiB, big
+ * small and grows by doubling, so that a small pool stays small. A full chunk is 4 MiB, big
  * enough for the allocator's huge-page advice: hash-consing reads nodes all over the pool,
  * and with 4 KiB pages nearly every such read was a TLB miss as well as a cache miss. */
 #define NODE_CHUNK_BITS 18
@@ -335,7 +377,8 @@ void ex_pool_clear(ExPool *pool)
         pool->table_stale = 0;
     }
     for (ExNode id = 0; id < pool->n_nodes; id++) {
-        const ExNodeData *data = &REC(pool, id).data; /* every id in the table leaves its slot */
+        /* every id in the table leaves its slot */
+        const ExNodeData data_copy = unpack(&REC(pool, id)), *data = &data_copy;
         if (data->op == EX_VAR && data->var < pool->var_node_capacity) {
             pool->var_node[data->var] = EX_NONE;
             continue;
@@ -374,7 +417,7 @@ int ex_pool_index_vars(ExPool *pool, int n_vars)
      * has no cheap removal) and are never read for them again; ex_pool_clear then empties the
      * whole table rather than slot by slot. */
     for (ExNode id = 0; id < pool->n_nodes; id++) {
-        const ExNodeData *data = &REC(pool, id).data;
+        const ExNodeData data_copy = unpack(&REC(pool, id)), *data = &data_copy;
         if (data->op == EX_VAR && data->var >= old && data->var < pool->var_node_capacity) {
             pool->var_node[data->var] = id;
             pool->table_var_nodes--;
@@ -389,9 +432,11 @@ size_t ex_pool_size(const ExPool *pool)
     return pool ? (size_t)pool->n_nodes : 0;
 }
 
-const ExNodeData *ex_node(const ExPool *pool, ExNode node)
+const ExNodeData *ex_node(const ExPool *pool, ExNode node, ExNodeData *copy)
 {
-    return pool && valid_node(pool, node) ? &REC(pool, node).data : NULL;
+    if (!pool || !valid_node(pool, node)) return NULL;
+    *copy = unpack(&REC(pool, node));
+    return copy;
 }
 
 /* Doubles the table. The old slots are walked in order, and a slot's hash sends it to the same
@@ -445,8 +490,9 @@ static int node_room(ExPool *pool)
 
 static int node_is(const NodeRecord *record, ExOp op, ExNode a, ExNode b, int32_t var, uint64_t bits)
 {
-    return record->data.op == op && record->data.a == a && record->data.b == b &&
-           record->data.var == var && double_bits(record->data.value) == bits;
+    int32_t pa, pb;
+    pack_operands(op, a, b, var, bits, &pa, &pb);
+    return rec_op(record) == op && record->a == pa && record->b == pb;
 }
 
 /* Returns the node (op, a, b, var, value), storing it if new. Only the constructors call
@@ -462,7 +508,7 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
             return ra->first_parent;
         if (rb && rb->first_parent >= 0 && node_is(&REC(pool, rb->first_parent), op, a, b, var, bits))
             return rb->first_parent;
-        search_table = (ra->var_mask & NODE_SHARED) && (!rb || (rb->var_mask & NODE_SHARED));
+        search_table = (ra->head & NODE_SHARED) && (!rb || (rb->head & NODE_SHARED));
     }
     uint32_t hash = 0; /* computed only when the table is read or written */
     size_t mask = pool->table_capacity - 1;
@@ -495,22 +541,18 @@ static ExNode intern(ExPool *pool, ExOp op, ExNode a, ExNode b, int32_t var, dou
     }
     pool->n_nodes++;
     NodeRecord *record = &REC(pool, id);
-    record->data.op = (uint8_t)op;
-    record->data.a = a;
-    record->data.b = b;
-    record->data.var = var;
-    record->data.value = value;
+    pack_operands(op, a, b, var, bits, &record->a, &record->b);
     record->first_parent = EX_NONE;
-    record->var_mask = op == EX_VAR ? VAR_BIT(var) : 0;
+    record->head = (uint32_t)op | (op == EX_VAR ? VAR_BIT(var) : 0);
     if (ra) {
-        record->var_mask |= ra->var_mask & ~NODE_SHARED;
+        record->head |= ra->head & NODE_VAR_MASK;
         if (ra->first_parent < 0) ra->first_parent = id;
-        else ra->var_mask |= NODE_SHARED;
+        else ra->head |= NODE_SHARED;
     }
     if (rb) {
-        record->var_mask |= rb->var_mask & ~NODE_SHARED;
+        record->head |= rb->head & NODE_VAR_MASK;
         if (rb->first_parent < 0) rb->first_parent = id;
-        else rb->var_mask |= NODE_SHARED;
+        else rb->head |= NODE_SHARED;
     }
     return id;
 }
@@ -551,14 +593,14 @@ ExNode ex_var(ExPool *pool, int var)
 
 int ex_is_const(const ExPool *pool, ExNode node, double *value)
 {
-    if (!pool || !valid_node(pool, node) || REC(pool, node).data.op != EX_CONST) return 0;
-    if (value) *value = REC(pool, node).data.value;
+    if (!pool || !valid_node(pool, node) || rec_op(&REC(pool, node)) != EX_CONST) return 0;
+    if (value) *value = unpack(&REC(pool, node)).value;
     return 1;
 }
 
 static int node_op(const ExPool *pool, ExNode node)
 {
-    return REC(pool, node).data.op;
+    return rec_op(&REC(pool, node));
 }
 
 static int is_neg(const ExPool *pool, ExNode node)
@@ -568,7 +610,7 @@ static int is_neg(const ExPool *pool, ExNode node)
 
 static ExNode first_operand(const ExPool *pool, ExNode node)
 {
-    return REC(pool, node).data.a;
+    return REC(pool, node).a; /* an operator's: never a leaf */
 }
 
 static int operands_valid(const ExPool *pool, ExNode a, ExNode b)
@@ -635,7 +677,7 @@ ExNode ex_sub(ExPool *pool, ExNode a, ExNode b)
 static int split_factor(const ExPool *pool, ExNode node, double *factor, ExNode *rest)
 {
     if (node_op(pool, node) != EX_MUL) return 0;
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     if (!ex_is_const(pool, data->a, factor) || !isfinite(*factor) || *factor == 1) return 0;
     *rest = data->b;
     return 1;
@@ -673,7 +715,7 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (!ca && split_factor(pool, b, &inner, &rest)) /* x*(2*y) = 2*(x*y) */
         return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, a, rest));
     if (node_op(pool, b) == EX_DIV) /* a*(x/y) = (a*x)/y: reads a*x/y */
-        return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), REC(pool, b).data.b);
+        return ex_div(pool, ex_mul(pool, a, first_operand(pool, b)), REC(pool, b).b);
     return intern(pool, EX_MUL, a, b, -1, 0.0);
 }
 
@@ -694,7 +736,7 @@ ExNode ex_div(ExPool *pool, ExNode a, ExNode b)
     if (ca && va < 0) return ex_neg(pool, ex_div(pool, ex_const(pool, -va), b));
     if (cb && vb < 0) return ex_neg(pool, ex_div(pool, a, ex_const(pool, -vb)));
     if (node_op(pool, b) == EX_DIV && !ca) /* a/(x/y) = (a*y)/x: x/(1/k) reads x*k */
-        return ex_div(pool, ex_mul(pool, a, REC(pool, b).data.b), first_operand(pool, b));
+        return ex_div(pool, ex_mul(pool, a, REC(pool, b).b), first_operand(pool, b));
     /* (k*x)/(k*y) = x/y and (k*x)/k = x: derivatives of energies like q^2/(2*C) produce these.
      * Only an exact ratio of the two factors is taken out, so no value changes by rounding. */
     double ka, kb;
@@ -1248,11 +1290,11 @@ static uint64_t diff_key(ExNode node, int var)
 static int diff_known(ExPool *pool, ExNode node, int var, ExNode *d)
 {
     const NodeRecord *record = &REC(pool, node);
-    if (record->data.op == EX_VAR) {
-        *d = ex_const(pool, record->data.var == var ? 1 : 0);
+    if (rec_op(record) == EX_VAR) {
+        *d = ex_const(pool, record->a == var ? 1 : 0);
         return 1;
     }
-    if (!(record->var_mask & VAR_BIT(var))) {
+    if (!(record->head & VAR_BIT(var))) {
         *d = ex_const(pool, 0);
         return 1;
     }
@@ -1278,7 +1320,7 @@ static int is_zero(const ExPool *pool, ExNode node)
 /* d node given the derivatives da, db of its operands. */
 static ExNode diff_rule(ExPool *pool, ExNode node, ExNode da, ExNode db)
 {
-    const ExNodeData data = REC(pool, node).data;
+    const ExNodeData data = unpack(&REC(pool, node));
     const ExNode a = data.a, b = data.b;
     ExNode one = ex_const(pool, 1), two = ex_const(pool, 2);
     switch (data.op) {
@@ -1355,7 +1397,7 @@ ExNode ex_diff(ExPool *pool, ExNode node, int var)
             count--;
             continue;
         }
-        const ExNode a = REC(pool, top).data.a, b = REC(pool, top).data.b;
+        const ExNode a = REC(pool, top).a, b = REC(pool, top).b; /* top is no leaf */
         int ready = 1;
         if (!diff_known(pool, a, var, &da)) {
             if (push_node(&pool->stack, &pool->stack_capacity, &count, a) < 0) return EX_NONE;
@@ -1417,7 +1459,7 @@ void ex_subst_free(ExSubst *subst)
  * entry that is not a node of the pool. */
 static int subst_known(const ExSubst *subst, ExNode node, ExNode *out)
 {
-    const ExNodeData *data = &REC(subst->pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(subst->pool, node)), *data = &data_copy;
     if (data->op == EX_CONST) {
         *out = node;
         return 1;
@@ -1487,7 +1529,7 @@ ExNode ex_subst_apply(ExSubst *subst, ExNode node)
             count--;
             continue;
         }
-        const ExNodeData data = REC(pool, top).data;
+        const ExNodeData data = unpack(&REC(pool, top));
         int ready = 1;
         if (!subst_known(subst, data.a, &image_a)) {
             if (push_node(&subst->stack, &subst->stack_capacity, &count, data.a) < 0)
@@ -1536,13 +1578,13 @@ ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n
     image[node] = -2;
     for (int id = node; id >= 0; id--) {
         if (image[id] != -2) continue;
-        const ExNodeData *data = &REC(from, id).data;
+        const ExNodeData data_copy = unpack(&REC(from, id)), *data = &data_copy;
         if (data->a >= 0) image[data->a] = -2;
         if (data->b >= 0) image[data->b] = -2;
     }
     for (int id = 0; id < n; id++) {
         if (image[id] != -2) continue;
-        const ExNodeData data = REC(from, id).data;
+        const ExNodeData data = unpack(&REC(from, id));
         ExNode built;
         if (data.op == EX_CONST) built = ex_const(to, data.value);
         else if (data.op == EX_VAR)
@@ -1583,7 +1625,7 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
     pool->marks[node] = epoch;
     while (count > 0) {
         ExNode top = pool->stack[--count];
-        const ExNodeData *data = &REC(pool, top).data;
+        const ExNodeData data_copy = unpack(&REC(pool, top)), *data = &data_copy;
         if (data->op == EX_VAR) {
             if (n_vars >= vars_capacity && bg_grow(&vars, &vars_capacity, n_vars + 1, sizeof *vars) < 0)
                 goto done;
@@ -1649,7 +1691,7 @@ static char *print_with(const ExPool *pool, ExNode root, const PrintStyle *style
     if (push_frame(&frames, &capacity, &count, root, 0) < 0) return NULL;
     while (count > 0 && !buf.failed) {
         PrintFrame *frame = &frames[count - 1];
-        const ExNodeData *data = &REC(pool, frame->node).data;
+        const ExNodeData data_copy = unpack(&REC(pool, frame->node)), *data = &data_copy;
         int arity = op_arities[data->op];
         if (arity == 0) {
             if (frame->paren) bg_buf_append(&buf, style->paren_open);
@@ -1684,7 +1726,7 @@ enum { PREC_SUM = 1, PREC_PRODUCT, PREC_NEG, PREC_POWER, PREC_ATOM };
 
 static int text_prec(const ExPool *pool, ExNode node)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     switch (data->op) {
     case EX_CONST: return signbit(data->value) && !isnan(data->value) ? PREC_NEG : PREC_ATOM;
     case EX_NEG: return PREC_NEG;
@@ -1706,7 +1748,7 @@ static int text_prec(const ExPool *pool, ExNode node)
 static int starts_with_zero(const ExPool *pool, ExNode node)
 {
     for (;;) {
-        const ExNodeData *data = &REC(pool, node).data;
+        const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
         if (data->op == EX_CONST) return data->value == 0;
         if (data->op != EX_MUL && data->op != EX_DIV && data->op != EX_POW) return 0;
         node = data->a;
@@ -1715,7 +1757,7 @@ static int starts_with_zero(const ExPool *pool, ExNode node)
 
 static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     int op = data->op;
     int prec_a = text_prec(pool, data->a);
     int prec_b = data->b != EX_NONE ? text_prec(pool, data->b) : PREC_ATOM;
@@ -1754,7 +1796,7 @@ static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 
 static void text_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *user, BgBuf *buf)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     if (data->op == EX_CONST) {
         char number[64];
         format_number(data->value, number, sizeof number);
@@ -1782,7 +1824,7 @@ enum { LK_SUM, LK_PRODUCT, LK_FRAC, LK_NEG, LK_POWER, LK_ATOM };
 
 static int latex_kind(const ExPool *pool, ExNode node)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     switch (data->op) {
     case EX_CONST: {
         if (isnan(data->value)) return LK_ATOM;
@@ -1807,7 +1849,7 @@ static int latex_kind(const ExPool *pool, ExNode node)
 static int latex_starts_with_digit(const ExPool *pool, ExNode node)
 {
     for (;;) {
-        const ExNodeData *data = &REC(pool, node).data;
+        const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
         if (data->op == EX_CONST) return isfinite(data->value) && !signbit(data->value);
         if (data->op == EX_MUL && latex_kind(pool, data->a) != LK_SUM)
             node = data->a;
@@ -1820,7 +1862,7 @@ static int latex_starts_with_digit(const ExPool *pool, ExNode node)
 
 static void latex_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     int kind_a = latex_kind(pool, data->a);
     int kind_b = data->b != EX_NONE ? latex_kind(pool, data->b) : LK_ATOM;
     *layout = (Layout){"", "", "", 0, 0};
@@ -1908,7 +1950,7 @@ static void latex_number(double value, BgBuf *buf)
 
 static void latex_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *user, BgBuf *buf)
 {
-    const ExNodeData *data = &REC(pool, node).data;
+    const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
     if (data->op == EX_CONST) {
         latex_number(data->value, buf);
         return;
@@ -2156,7 +2198,7 @@ static int collect_reachable(const ExPool *pool, const ExNode *roots, int n_root
                 count--; /* reached twice before being emitted: done the first time */
                 continue;
             }
-            const ExNodeData *data = &REC(pool, node).data;
+            const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
             if (!frame->expanded && data->a != EX_NONE) {
                 frame->expanded = 1;
                 if (data->b != EX_NONE && !reach_get(reach, data->b, &position) &&
@@ -2192,7 +2234,7 @@ static int32_t position_of(const Reachable *reach, ExNode node)
 double ex_eval(const ExPool *pool, ExNode node, const double *vars)
 {
     if (!pool || !valid_node(pool, node)) return NAN;
-    const ExNodeData *root = &REC(pool, node).data;
+    const ExNodeData root_copy = unpack(&REC(pool, node)), *root = &root_copy;
     if (root->op == EX_CONST) return root->value;
     if (root->op == EX_VAR) return vars ? vars[root->var] : NAN;
     Reachable reach;
@@ -2203,7 +2245,7 @@ double ex_eval(const ExPool *pool, ExNode node, const double *vars)
         return NAN;
     }
     for (int i = 0; i < reach.count; i++) {
-        const ExNodeData *data = &REC(pool, reach.order[i]).data;
+        const ExNodeData data_copy = unpack(&REC(pool, reach.order[i])), *data = &data_copy;
         if (data->op == EX_CONST)
             values[i] = data->value;
         else if (data->op == EX_VAR)
@@ -2258,7 +2300,7 @@ ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots)
     int32_t *slot = bg_malloc(((size_t)reach.count + 1) * sizeof *slot);
     if (!tape || !slot) goto fail;
     for (int i = 0; i < reach.count; i++) {
-        int op = REC(pool, reach.order[i]).data.op;
+        int op = rec_op(&REC(pool, reach.order[i]));
         if (op == EX_CONST)
             tape->n_consts++;
         else if (op == EX_VAR)
@@ -2275,7 +2317,7 @@ ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots)
     if (!tape->consts || !tape->var_index || !tape->ops || !tape->root_slot) goto fail;
     int next_const = 0, next_var = 0, next_op = 0;
     for (int i = 0; i < reach.count; i++) {
-        const ExNodeData *data = &REC(pool, reach.order[i]).data;
+        const ExNodeData data_copy = unpack(&REC(pool, reach.order[i])), *data = &data_copy;
         if (data->op == EX_CONST) {
             tape->consts[next_const] = data->value;
             slot[i] = next_const++;

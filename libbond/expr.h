@@ -39,7 +39,7 @@ typedef enum {
         EX_N_OPS
 } ExOp;
 
-/* A node as stored. a, b are operands (EX_NONE when unused); var is set for EX_VAR; value
+/* A node as read (ex_node). a, b are operands (EX_NONE when unused); var is set for EX_VAR; value
  * for EX_CONST. */
 typedef struct {
     uint8_t op;
@@ -64,7 +64,9 @@ void ex_pool_forget(ExPool *pool);
 /* Removes every node, keeping the memory for the next ones: for a scratch pool reused many
  * times. Every ExNode of the pool is invalid afterwards. */
 void ex_pool_clear(ExPool *pool);
-const ExNodeData *ex_node(const ExPool *pool, ExNode node); /* NULL for EX_NONE */
+/* The node as data: fills *copy and returns it, or NULL for EX_NONE (the pool stores nodes
+ * packed, so there is no record to point into). */
+const ExNodeData *ex_node(const ExPool *pool, ExNode node, ExNodeData *copy);
 int ex_op_arity(ExOp op);
 const char *ex_op_name(ExOp op);
 

@@ -142,7 +142,8 @@ typedef struct {
 /* A leaf or an emitted node as a C primary expression. */
 static void append_operand(Emitter *emit, ExNode node)
 {
-    const ExNodeData *data = ex_node(emit->pool, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = ex_node(emit->pool, node, &data_copy);
     if (data->op == EX_CONST) {
         append_double(emit->text, data->value);
         return;
@@ -196,7 +197,8 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
 {
     int n_locals = 0;
     for (int r = 0; r < n_roots; r++) {
-        if (!ex_node(emit->pool, roots[r])) {
+        ExNodeData root_copy;
+        if (!ex_node(emit->pool, roots[r], &root_copy)) {
             say(emit->why, emit->why_size, "kernel %d: root %d is not a node", k, r);
             return -1;
         }
@@ -208,7 +210,8 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
                 depth--;
                 continue;
             }
-            const ExNodeData *data = ex_node(emit->pool, node);
+            ExNodeData data_copy;
+            const ExNodeData *data = ex_node(emit->pool, node, &data_copy);
             if (data->op == EX_CONST || data->op == EX_VAR) {
                 if (check_leaf(emit, data) < 0) return -1;
                 emit->local[node] = -1; /* written in place where used */
@@ -257,7 +260,8 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
             emit->stamp[node] = k + 1;
             depth--;
         }
-        const ExNodeData *root = ex_node(emit->pool, roots[r]);
+        ExNodeData root_data;
+        const ExNodeData *root = ex_node(emit->pool, roots[r], &root_data);
         if (root->op == EX_VAR && emit->local[roots[r]] < 0) {
             bg_buf_printf(emit->text, "    const double v%d = ", n_locals);
             append_operand(emit, roots[r]);

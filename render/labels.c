@@ -82,20 +82,22 @@ typedef struct {
     BgBuf *buf;
 } Printer;
 
-static const ExNodeData *node_data(const Printer *printer, ExNode node)
+static const ExNodeData *node_data(const Printer *printer, ExNode node, ExNodeData *copy)
 {
-    return ex_node(printer->pool, node);
+    return ex_node(printer->pool, node, copy);
 }
 
 static int is_const(const Printer *printer, ExNode node, double value)
 {
-    const ExNodeData *data = node_data(printer, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = node_data(printer, node, &data_copy);
     return data && data->op == EX_CONST && data->value == value;
 }
 
 static int prec(const Printer *printer, ExNode node)
 {
-    const ExNodeData *data = node_data(printer, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = node_data(printer, node, &data_copy);
     if (!data) return PREC_ATOM;
     switch (data->op) {
     case EX_CONST: return signbit(data->value) ? PREC_NEG : PREC_ATOM;
@@ -106,7 +108,8 @@ static int prec(const Printer *printer, ExNode node)
     case EX_DIV: return PREC_PRODUCT;
     case EX_POW: {
         /* x^0.5 is drawn √x: an atom when x is one */
-        const ExNodeData *exponent = node_data(printer, data->b);
+        ExNodeData exponent_copy;
+        const ExNodeData *exponent = node_data(printer, data->b, &exponent_copy);
         if (exponent && exponent->op == EX_CONST && exponent->value == 0.5)
             return prec(printer, data->a) == PREC_ATOM ? PREC_ATOM : PREC_POWER;
         return PREC_POWER;
@@ -120,7 +123,8 @@ static int prec(const Printer *printer, ExNode node)
 static int starts_with_digit(const Printer *printer, ExNode node)
 {
     for (int depth = 0; depth < MAX_DEPTH; depth++) {
-        const ExNodeData *data = node_data(printer, node);
+        ExNodeData data_copy;
+        const ExNodeData *data = node_data(printer, node, &data_copy);
         if (!data) return 0;
         if (data->op == EX_CONST) return isfinite(data->value) && !signbit(data->value);
         if ((data->op == EX_MUL || data->op == EX_DIV) && prec(printer, data->a) >= PREC_PRODUCT)
@@ -202,7 +206,8 @@ static void append_var(Printer *printer, int var)
 static int append_superscript(Printer *printer, ExNode exponent)
 {
     static const char *const digits[10] = {"⁰", "¹", "²", "³", "⁴", "⁵", "⁶", "⁷", "⁸", "⁹"};
-    const ExNodeData *data = node_data(printer, exponent);
+    ExNodeData data_copy;
+    const ExNodeData *data = node_data(printer, exponent, &data_copy);
     if (!data || data->op != EX_CONST) return 0;
     double value = data->value;
     if (value != floor(value) || fabs(value) > 999) return 0;
@@ -225,7 +230,8 @@ static void print_operand(Printer *printer, ExNode node, int parens, int depth)
 /* The operand of a negation, or of a negative constant, drawn without its minus. */
 static void print_negated(Printer *printer, ExNode node, int depth)
 {
-    const ExNodeData *data = node_data(printer, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = node_data(printer, node, &data_copy);
     if (data->op == EX_CONST) {
         append_number(printer, -data->value);
         return;
@@ -247,7 +253,8 @@ static void print_call(Printer *printer, const char *name, const ExNodeData *dat
 
 static void print_node(Printer *printer, ExNode node, int depth)
 {
-    const ExNodeData *data = node_data(printer, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = node_data(printer, node, &data_copy);
     if (!data) {
         bg_buf_append(printer->buf, "?");
         return;
@@ -285,7 +292,8 @@ static void print_node(Printer *printer, ExNode node, int depth)
         if (is_const(printer, data->a, 0.5)) {
             bg_buf_append(printer->buf, "½");
         } else {
-            const ExNodeData *a = node_data(printer, data->a);
+            ExNodeData a_copy;
+            const ExNodeData *a = node_data(printer, data->a, &a_copy);
             print_operand(printer, data->a, prec_a < PREC_PRODUCT, depth);
             /* a constant factor is written before the rest without a sign: 2Jt */
             int juxtapose = a->op == EX_CONST && !signbit(a->value) &&
@@ -299,7 +307,8 @@ static void print_node(Printer *printer, ExNode node, int depth)
         /* the paper's ½α1²: halves, thirds and quarters of a product as a leading fraction */
         if (prec_a >= PREC_PRODUCT && !starts_with_digit(printer, data->a)) {
             static const char *const fractions[] = {NULL, NULL, "½", "⅓", "¼"};
-            const ExNodeData *b = node_data(printer, data->b);
+            ExNodeData b_copy;
+            const ExNodeData *b = node_data(printer, data->b, &b_copy);
             if (b->op == EX_CONST && b->value >= 2 && b->value <= 4 &&
                 b->value == floor(b->value)) {
                 bg_buf_append(printer->buf, fractions[(int)b->value]);

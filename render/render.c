@@ -460,7 +460,8 @@ static int integrated_bond(const BgGraph *graph, int var)
 {
     const BgVar *v = &graph->vars[var];
     if (v->kind != BG_VAR_STATE || graph->states[v->index].kind != BG_STATE_INTEGRAL) return -1;
-    const ExNodeData *data = ex_node(graph->pool, graph->states[v->index].rate);
+    ExNodeData data_copy;
+    const ExNodeData *data = ex_node(graph->pool, graph->states[v->index].rate, &data_copy);
     if (!data || data->op != EX_VAR) return -1;
     int kind = var_kind(graph, data->var);
     return kind == BG_VAR_EFFORT || kind == BG_VAR_FLOW ? graph->vars[data->var].index : -1;
@@ -704,7 +705,8 @@ static void bond_variable_names(Builder *builder, int var, BgBuf *buf)
     const BgGraph *graph = builder->graph;
     const char *separator = "";
     for (int s = 0; s < graph->n_signals; s++) {
-        const ExNodeData *data = ex_node(graph->pool, graph->signals[s].value);
+        ExNodeData data_copy;
+        const ExNodeData *data = ex_node(graph->pool, graph->signals[s].value, &data_copy);
         if (!data || data->op != EX_VAR || data->var != var) continue;
         bg_buf_append(buf, separator);
         append_var_label(builder, buf, graph->signals[s].var);
@@ -713,7 +715,8 @@ static void bond_variable_names(Builder *builder, int var, BgBuf *buf)
     for (int s = 0; s < graph->n_states; s++) {
         const BgState *state = &graph->states[s];
         if (integrated_bond(graph, state->var) < 0) continue;
-        const ExNodeData *data = ex_node(graph->pool, state->rate);
+        ExNodeData data_copy;
+        const ExNodeData *data = ex_node(graph->pool, state->rate, &data_copy);
         if (data->var != var) continue;
         bg_buf_append(buf, separator);
         append_var_label(builder, buf, state->var);

@@ -96,10 +96,12 @@ static void check_latex(ExPool *pool, const char *text, const char *expected)
     bg_free(printed);
 }
 
+/* The node's data, valid until the next call (read it at once). */
 static const ExNodeData *node_of(ExPool *pool, ExNode node)
 {
     static const ExNodeData none = {EX_N_OPS, EX_NONE, EX_NONE, -1, 0};
-    const ExNodeData *data = ex_node(pool, node);
+    static ExNodeData copy;
+    const ExNodeData *data = ex_node(pool, node, &copy);
     return data ? data : &none;
 }
 
@@ -248,8 +250,9 @@ static void test_construction(void)
     CHECK(ex_var(pool, -1) == EX_NONE);
     CHECK(ex_diff(pool, EX_NONE, X) == EX_NONE);
     CHECK(ex_pool_size(pool) == before);
-    CHECK(ex_node(pool, EX_NONE) == NULL);
-    CHECK(ex_node(pool, (ExNode)ex_pool_size(pool)) == NULL);
+    ExNodeData copy;
+    CHECK(ex_node(pool, EX_NONE, &copy) == NULL);
+    CHECK(ex_node(pool, (ExNode)ex_pool_size(pool), &copy) == NULL);
     CHECK(ex_const(NULL, 1) == EX_NONE);
     CHECK(!ex_is_const(pool, x, NULL));
     CHECK(ex_is_const(pool, c, NULL));
@@ -285,8 +288,8 @@ static void test_simplify(void)
         CHECK(ex_div(pool, four_x, two_y) == ex_mul(pool, two, ex_div(pool, x, y)));
         /* 2x/(3y): the ratio 2/3 is not exact, the quotient stays as written */
         ExNode kept = ex_div(pool, two_x, ex_mul(pool, three, y));
-        CHECK(ex_node(pool, kept)->op == EX_DIV && ex_node(pool, kept)->a == two_x);
-        CHECK(ex_node(pool, ex_div(pool, x, two))->op == EX_DIV); /* x/2 is not 0.5*x */
+        CHECK(node_of(pool, kept)->op == EX_DIV && node_of(pool, kept)->a == two_x);
+        CHECK(node_of(pool, ex_div(pool, x, two))->op == EX_DIV); /* x/2 is not 0.5*x */
     }
 
     /* Folding when the result is finite. */
@@ -1022,7 +1025,8 @@ static int count_operators(ExPool *pool, ExNode root, unsigned char *seen)
     stack[top++] = root;
     seen[root] = 1;
     while (top > 0) {
-        const ExNodeData *data = ex_node(pool, stack[--top]);
+        ExNodeData data_copy;
+        const ExNodeData *data = ex_node(pool, stack[--top], &data_copy);
         if (data->op == EX_CONST || data->op == EX_VAR) continue;
         count++;
         ExNode operands[2] = {data->a, data->b};
@@ -1159,7 +1163,8 @@ static void test_long_chain(void)
 
 static int tree_depth(ExPool *pool, ExNode node)
 {
-    const ExNodeData *data = ex_node(pool, node);
+    ExNodeData data_copy;
+    const ExNodeData *data = ex_node(pool, node, &data_copy);
     if (data->a == EX_NONE) return 0;
     int depth_a = tree_depth(pool, data->a);
     int depth_b = data->b == EX_NONE ? 0 : tree_depth(pool, data->b);

@@ -115,7 +115,8 @@ static void test_msd(BgDiags *diags)
           strcmp(mass->attr_text[inertance], "m") == 0);
     CHECK(inertance >= 0 && mass->attr[inertance] != EX_NONE);
     CHECK(energy >= 0 && mass->attr_text[energy] == NULL && mass->attr[energy] == EX_NONE);
-    const ExNodeData *node = ex_node(g->pool, mass->attr[inertance]);
+    ExNodeData node_copy;
+    const ExNodeData *node = ex_node(g->pool, mass->attr[inertance], &node_copy);
     CHECK(node && node->op == EX_VAR && node->var == g->params[0].var);
 
     /* states in file order, with their elements */
@@ -235,12 +236,15 @@ static void test_port_names(BgDiags *diags)
     if (!g) return;
     const BgElement *r = &g->elements[1];
     int flow_law = bg_type_attr_index(r->type, "flow");
-    const ExNodeData *node = ex_node(g->pool, r->attr[flow_law]);
+    ExNodeData node_copy;
+    const ExNodeData *node = ex_node(g->pool, r->attr[flow_law], &node_copy);
     CHECK(node && node->op == EX_VAR && node->var == g->var_port_effort);
-    const ExNodeData *se = ex_node(g->pool, g->elements[0].attr[0]);
+    ExNodeData se_copy;
+    const ExNodeData *se = ex_node(g->pool, g->elements[0].attr[0], &se_copy);
     CHECK(se && se->op == EX_ADD);
     if (se && se->op == EX_ADD) {
-        const ExNodeData *left = ex_node(g->pool, se->a);
+        ExNodeData left_copy;
+        const ExNodeData *left = ex_node(g->pool, se->a, &left_copy);
         CHECK(left && left->op == EX_VAR && left->var == g->params[0].var);
     }
     bg_graph_free(g);
