@@ -952,6 +952,12 @@ static int cmd_simulate(int argc, char **argv)
         release_free_memory();
         model = bg_model_compile(system, args.params.items, args.params.count, args.inits.items,
                                  args.inits.count, diags);
+        /* The model keeps what the run needs: the equations and the graph go before the
+         * solver takes its memory, which then comes from theirs. */
+        bg_system_free(system);
+        bg_graph_free(graph);
+        system = NULL;
+        graph = NULL;
         release_free_memory();
         stage_done(STAGE_COMPILE, start);
     }

@@ -219,7 +219,8 @@ typedef struct {
 /* Binds numbers to a system and compiles it into flat evaluation tapes with an analytic
  * Jacobian. params overrides parameter values by name; inits overrides initial values of
  * states by name. Unknown names are errors. Returns the model (caller frees), or NULL. The
- * model is read-only afterwards: any number of runs may share it. The system must outlive it. */
+ * model is read-only afterwards: any number of runs may share it. It keeps everything it
+ * needs, names included: the system and its graph may be freed as soon as it is compiled. */
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags);
 void bg_model_free(BgModel *model);

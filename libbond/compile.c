@@ -31,6 +31,9 @@ static void compile_error(BgDiags *diags, const BgGraph *graph, BgStatus code, i
 void bg_model_free(BgModel *model)
 {
     if (!model) return;
+    bg_free(model->unknown_names);
+    bg_free(model->param_names);
+    bg_free(model->name_text);
     bg_free(model->params);
     bg_free(model->y0);
     bg_free(model->var_template);
@@ -252,6 +255,36 @@ static int name_columns(BgModel *model, const BgGraph *graph)
     for (int i = 0; i < graph->n_signals; i++) PUT_NAME(graph->signals[i].name);
     PUT_NAME("H");
 #undef PUT_NAME
+    return 0;
+}
+
+/* The names of the unknowns and the parameters, for the accessors below. */
+static int name_unknowns(BgModel *model, const BgGraph *graph)
+{
+    model->n_params = graph->n_params;
+    model->unknown_names = bg_calloc((size_t)model->n_unknowns + 1, sizeof(char *));
+    model->param_names = bg_calloc((size_t)graph->n_params + 1, sizeof(char *));
+    if (!model->unknown_names || !model->param_names) return -1;
+    size_t size = 1;
+    for (int i = 0; i < model->n_unknowns; i++)
+        size += strlen(bg_var_name(graph, model->unknown_var[i])) + 1;
+    for (int p = 0; p < graph->n_params; p++) size += strlen(graph->params[p].name) + 1;
+    char *text = model->name_text = bg_malloc(size);
+    if (!text) return -1;
+    for (int i = 0; i < model->n_unknowns; i++) {
+        /* bg_var_name may make the name in a ring of buffers: copied at once */
+        const char *name = bg_var_name(graph, model->unknown_var[i]);
+        size_t length = strlen(name) + 1;
+        memcpy(text, name, length);
+        model->unknown_names[i] = text;
+        text += length;
+    }
+    for (int p = 0; p < graph->n_params; p++) {
+        size_t length = strlen(graph->params[p].name) + 1;
+        memcpy(text, graph->params[p].name, length);
+        model->param_names[p] = text;
+        text += length;
+    }
     return 0;
 }
 
@@ -642,7 +675,6 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     int n_states = 0;
     for (int s = 0; s < n_graph_states; s++) n_states += system->dependent_full[s] == EX_NONE;
     int n_unknowns = n_states + system->n_algebraic;
-    model->system = system;
     model->n_states = n_states;
     model->n_unknowns = n_unknowns;
     model->n_vars = n_vars;
@@ -736,7 +768,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if (!model->residual_tape) goto nomem;
         if (build_dae_jacobian(model, pool, residuals, n_vars, &dae_entries) < 0) goto nomem;
     }
-    if (name_columns(model, graph) < 0) goto nomem;
+    if (name_columns(model, graph) < 0 || name_unknowns(model, graph) < 0) goto nomem;
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
@@ -782,17 +814,15 @@ int bg_model_n_states(const BgModel *model)
 const char *bg_model_state_name(const BgModel *model, int i)
 {
     if (i < 0 || i >= model->n_states) return NULL;
-    return bg_var_name(model->system->graph, model->unknown_var[i]);
+    return model->unknown_names[i];
 }
 
 int bg_model_state_index(const BgModel *model, const char *name)
 {
-    const BgGraph *graph = model->system->graph;
-    int var = bg_names_get(graph->names, name);
-    if (var < 0 || graph->vars[var].kind != BG_VAR_STATE) return -1;
+    if (!name) return -1;
     for (int i = 0; i < model->n_states; i++)
-        if (model->unknown_var[i] == var) return i;
-    return -1; /* a dependent state: not one of the unknowns */
+        if (strcmp(model->unknown_names[i], name) == 0) return i;
+    return -1; /* not a state, or a dependent one: not one of the unknowns */
 }
 
 const double *bg_model_initial_state(const BgModel *model)
@@ -802,11 +832,13 @@ const double *bg_model_initial_state(const BgModel *model)
 
 int bg_model_param(const BgModel *model, const char *name, double *value)
 {
-    const BgGraph *graph = model->system->graph;
-    int var = bg_names_get(graph->names, name);
-    if (var < 0 || graph->vars[var].kind != BG_VAR_PARAM) return -1;
-    *value = model->params[graph->vars[var].index];
-    return 0;
+    if (!name) return -1;
+    for (int p = 0; p < model->n_params; p++)
+        if (strcmp(model->param_names[p], name) == 0) {
+            *value = model->params[p];
+            return 0;
+        }
+    return -1;
 }
 
 int bg_model_n_columns(const BgModel *model)

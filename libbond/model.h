@@ -9,8 +9,13 @@
 
 /* ---- The compiled model (compile.c) ---- */
 struct BgModel {
-    const BgSystem *system;
     int n_states, n_vars, n_columns;
+    /* The model keeps every name it answers for, so that its system and graph may be freed
+     * once it is compiled (a big model's run then has their memory to itself). */
+    char **unknown_names;  /* n_unknowns: the states, then the algebraic unknowns */
+    char **param_names;    /* n_params */
+    char *name_text;       /* the text of both (owned) */
+    int n_params;
     double *params;        /* per parameter, after overrides */
     double *y0;            /* initial state */
     double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */

@@ -69,8 +69,17 @@ static void test_rates_and_jacobian(void)
         print_diags(diags);
         goto done;
     }
+    /* The model keeps what it needs: everything below runs with its system and graph gone
+     * (under the sanitizers and valgrind a read of either is an error). */
+    bg_system_free(system);
+    bg_graph_free(graph);
+    system = NULL;
+    graph = NULL;
+    CHECK(bg_model_state_index(model, "b3") == -1 && bg_model_state_index(model, NULL) == -1);
+    CHECK(bg_model_n_states(model) == 3 && strcmp(bg_model_state_name(model, 0), "p1") == 0);
     double param[6] = {1.5, 0.9, 3, 1.1, 0.4, 0.9};
-    double k_sum;
+    double k_sum, unknown_param = 7;
+    CHECK(bg_model_param(model, "p1", &unknown_param) == -1 && unknown_param == 7);
     CHECK(bg_model_param(model, "k_sum", &k_sum) == 0);
     CHECK_NEAR(k_sum, 3 + 1.1, 1e-15); /* a dependent parameter follows its override */
     int idx[3] = {bg_model_state_index(model, "p1"), bg_model_state_index(model, "p2"),
@@ -187,6 +196,10 @@ static void test_long_chain(void)
     BgModel *model = compile_text(text, &graph, &system, NULL, 0, diags);
     CHECK_MSG(model != NULL, "100000-stage chain did not compile");
     if (!model) print_diags(diags);
+    bg_system_free(system); /* the model keeps what it needs */
+    bg_graph_free(graph);
+    system = NULL;
+    graph = NULL;
     if (model) {
         CHECK(bg_model_n_states(model) == 2 * stages);
         /* each rate depends on a few neighbours only: the pattern stays sparse */
