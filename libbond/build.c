@@ -175,8 +175,13 @@ static int grow(BgGraph *g, void *array, int *capacity, int need, size_t size)
 
 int bg_build_add_var(BgGraph *g, BgVarKind kind, int index)
 {
+    /* a variable's index has 28 bits: 2.7e8 objects of one kind is past any file we read */
+    if (index < 0 || index >= (1 << 28)) {
+        g->build->nomem = 1;
+        return -1;
+    }
     if (grow(g, &g->vars, &g->build->cap_vars, g->n_vars + 1, sizeof *g->vars) < 0) return -1;
-    g->vars[g->n_vars] = (BgVar){kind, index};
+    g->vars[g->n_vars] = (BgVar){(unsigned)kind, (unsigned)index};
     return g->n_vars++;
 }
 

@@ -641,7 +641,7 @@ static int ensure_rate_vars(BgGraph *graph)
     if (!vars) return -1;
     graph->vars = vars;
     graph->var_rate0 = graph->n_vars;
-    for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, s};
+    for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, (unsigned)s};
     graph->var_cj = graph->n_vars;
     graph->vars[graph->n_vars++] = (BgVar){BG_VAR_CJ, 0};
     return 0;

@@ -198,9 +198,10 @@ typedef enum {
     BG_VAR_CJ           /* IDA's cj in Jacobian expressions (added by equations.c) */
 } BgVarKind;
 
+/* 4 bytes: a big model has ~12 variables per stage (two per bond). */
 typedef struct {
-    BgVarKind kind;
-    int index; /* into params, states, signals or bonds */
+    unsigned kind : 4;   /* BgVarKind */
+    unsigned index : 28; /* into params, states, signals or bonds (BG_MAX_OBJECTS bounds it) */
 } BgVar;
 
 typedef struct {
