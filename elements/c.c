@@ -14,8 +14,7 @@ static const BgAttrSpec attrs[] = {
 static int equations(BgEqCtx *ctx, const BgElement *element)
 {
     ExPool *pool = bg_eq_pool(ctx);
-    const BgGraph *graph = bg_eq_graph(ctx);
-    ExNode dH = ex_diff(pool, bg_storage_energy(ctx, element), graph->states[element->state].var);
+    ExNode dH = bg_storage_gradient(ctx, element);
     if (bg_eq_effort_in(ctx, element, 0)) {
         /* derivative causality: the effort is imposed, so e = dH/dq fixes q, and the flow is
          * dq/dt (with the bond's sign) */

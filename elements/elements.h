@@ -27,6 +27,7 @@ int bg_source_effort_equations(BgEqCtx *ctx, const BgElement *element);
 int bg_source_flow_equations(BgEqCtx *ctx, const BgElement *element);
 int bg_storage_check(const BgGraph *graph, const BgElement *element, BgDiags *diags);
 ExNode bg_storage_energy(BgEqCtx *ctx, const BgElement *element);
+ExNode bg_storage_gradient(BgEqCtx *ctx, const BgElement *element); /* dH/dx */
 int bg_transformer_equations(BgEqCtx *ctx, const BgElement *element);
 int bg_gyrator_equations(BgEqCtx *ctx, const BgElement *element);
 int bg_twoport_check(const BgGraph *graph, const BgElement *element, BgDiags *diags);

@@ -76,6 +76,18 @@ ExNode bg_storage_energy(BgEqCtx *ctx, const BgElement *element)
     return ex_div(pool, square, ex_mul(pool, ex_const(pool, 2), element->attr[BG_STORE_LINEAR]));
 }
 
+/* dH/dx: x/parameter for the linear law, written directly (differentiating x^2/(2*parameter)
+ * gives the same node for a parameter, after four intermediate ones per element that stay in
+ * the pool: eight of a chain stage's nineteen), else the energy differentiated. */
+ExNode bg_storage_gradient(BgEqCtx *ctx, const BgElement *element)
+{
+    ExPool *pool = bg_eq_pool(ctx);
+    if (element->attr[BG_STORE_ENERGY] == EX_NONE)
+        return ex_div(pool, bg_eq_state(ctx, element), element->attr[BG_STORE_LINEAR]);
+    return ex_diff(pool, element->attr[BG_STORE_ENERGY],
+                   bg_eq_graph(ctx)->states[element->state].var);
+}
+
 /* Port 0 points in, port 1 out; e1 = n*e2, f2 = n*f1. */
 int bg_transformer_equations(BgEqCtx *ctx, const BgElement *element)
 {
