@@ -597,6 +597,8 @@ static int bind_tapes(BgModel *model, const BgGraph *graph)
     return 0;
 }
 
+static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKernelSpec *specs);
+
 /* Native kernels of what the solver evaluates every step, from the roots its tapes were made of
  * and reading what the bound tapes read. Never an error: without native code (no compiler,
  * BG_NATIVE=0, too large, out of memory) the tapes do the work and native_why says why. */
@@ -625,16 +627,30 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
     long statements = 0;
     for (int k = 0; k < 2; k++) statements += ex_tape_n_instructions(tapes[k]) + specs[k].n_roots;
     if (statements > BG_NATIVE_MAX_STATEMENTS) {
-        snprintf(model->native_why, sizeof model->native_why,
-                 "model too large for native code: %ld statements, over %d", statements,
-                 BG_NATIVE_MAX_STATEMENTS);
-        return;
+        /* too long as one statement per node: from the tapes, whose repeating runs (a big
+         * model's many equal stages) become loops */
+        model->native = bg_native_build_tapes(tapes, 2, model->native_why, sizeof model->native_why);
+    } else {
+        model->native = build_from_nodes(model, pool, specs);
     }
+    if (!model->native) return;
+    if (model->explicit_ode) {
+        model->rate_kernel = bg_native_kernel(model->native, 0);
+        model->jac_kernel = bg_native_kernel(model->native, 1);
+    } else {
+        model->residual_kernel = bg_native_kernel(model->native, 0);
+        model->dae_jac_kernel = bg_native_kernel(model->native, 1);
+    }
+}
+
+/* Kernels from the expressions of specs, reading what the bound tapes read. */
+static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKernelSpec *specs)
+{
     int n_vars = model->n_vars;
     BgInput *inputs = bg_malloc(((size_t)n_vars + 1) * sizeof *inputs);
     if (!inputs) {
         snprintf(model->native_why, sizeof model->native_why, "out of memory");
-        return;
+        return NULL;
     }
     /* as bind_tapes maps them; being bound, the roots read no other variable */
     for (int v = 0; v < n_vars; v++) inputs[v] = (BgInput){BG_IN_CONST, 0, NAN};
@@ -645,17 +661,10 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
     }
     inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
     if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
-    model->native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
-                                    sizeof model->native_why);
+    BgNative *native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
+                                       sizeof model->native_why);
     bg_free(inputs);
-    if (!model->native) return;
-    if (model->explicit_ode) {
-        model->rate_kernel = bg_native_kernel(model->native, 0);
-        model->jac_kernel = bg_native_kernel(model->native, 1);
-    } else {
-        model->residual_kernel = bg_native_kernel(model->native, 0);
-        model->dae_jac_kernel = bg_native_kernel(model->native, 1);
-    }
+    return native;
 }
 
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
@@ -924,7 +933,7 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
     if (!model->rate_tape) return BG_ERR_USAGE;
     if (model->rate_kernel) {
         /* yp - f tested as the tape tests it: f not finite makes yp - f not finite too */
-        model->rate_kernel(t, y, NULL, NULL, 0, out);
+        model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, out);
         int bad = 0;
         for (int i = 0; i < model->n_states; i++) {
             double value = yp[i] - out[i];
@@ -943,7 +952,7 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
 BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
     if (!model->rate_tape) return BG_ERR_USAGE; /* an implicit DAE has no explicit rates */
-    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, NULL, 0, ydot) ? BG_ERR_EVAL : BG_OK;
+    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, ydot) ? BG_ERR_EVAL : BG_OK;
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, NULL, ydot);
     load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
@@ -962,7 +971,7 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
     if (model->n_jac_varying == 0) return BG_OK;
     if (model->bound) {
         BgStatus status = model->jac_kernel
-                              ? (model->jac_kernel(t, y, NULL, NULL, 0, work->roots) ? BG_ERR_EVAL : BG_OK)
+                              ? (model->jac_kernel(t, y, NULL, work->params, 0, work->scratch, work->roots) ? BG_ERR_EVAL : BG_OK)
                               : eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
         for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
         return status;
@@ -975,7 +984,7 @@ BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const do
 BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                           const double *yp, double *out)
 {
-    if (model->residual_kernel) return model->residual_kernel(t, y, yp, NULL, 0, out) ? BG_ERR_EVAL : BG_OK;
+    if (model->residual_kernel) return model->residual_kernel(t, y, yp, work->params, 0, work->scratch, out) ? BG_ERR_EVAL : BG_OK;
     if (model->bound) return eval_bound(model->residual_tape, work, t, y, yp, 0, NULL, out);
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
@@ -990,7 +999,7 @@ BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, cons
     if (model->n_dae_varying == 0) return BG_OK;
     if (model->bound) {
         BgStatus status = model->dae_jac_kernel
-                              ? (model->dae_jac_kernel(t, y, yp, NULL, cj, work->roots) ? BG_ERR_EVAL : BG_OK)
+                              ? (model->dae_jac_kernel(t, y, yp, work->params, cj, work->scratch, work->roots) ? BG_ERR_EVAL : BG_OK)
                               : eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
         for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
         return status;

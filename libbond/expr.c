@@ -2264,10 +2264,6 @@ double ex_eval(const ExPool *pool, ExNode node, const double *vars)
 
 /* ---- Tapes --------------------------------------------------------------------------------- */
 
-/* scratch[dst] = op(scratch[a], scratch[b]); b == a for unary operators. */
-typedef struct {
-    int32_t op, dst, a, b;
-} TapeOp;
 
 /* Scratch layout: [constants | variables | one slot per operator node], so evaluation is a
  * memcpy of the constants, a gather of the variables and one pass over the operations. */
@@ -2276,7 +2272,7 @@ struct ExTape {
     double *consts;     /* n_consts, copied to scratch[0 ..) */
     int32_t *var_index; /* n_vars: scratch[n_consts + i] = vars[var_index[i]] */
     int8_t *var_source; /* bound: scratch[n_consts + i] = sources[var_source[i]][var_index[i]] */
-    TapeOp *ops;        /* n_ops, in dependency order */
+    ExTapeOp *ops;        /* n_ops, in dependency order */
     int32_t *root_slot; /* n_roots */
 };
 
@@ -2325,7 +2321,7 @@ ExTape *ex_tape_new(const ExPool *pool, const ExNode *roots, int n_roots)
             tape->var_index[next_var] = data->var;
             slot[i] = tape->n_consts + next_var++;
         } else {
-            TapeOp *op = &tape->ops[next_op];
+            ExTapeOp *op = &tape->ops[next_op];
             slot[i] = tape->n_consts + tape->n_vars + next_op++;
             op->op = data->op;
             op->dst = slot[i];
@@ -2342,6 +2338,13 @@ fail:
     reachable_free(&reach);
     ex_tape_free(tape);
     return NULL;
+}
+
+void ex_tape_view(const ExTape *tape, ExTapeView *view)
+{
+    *view = (ExTapeView){tape->n_consts, tape->n_vars, tape->n_ops, tape->n_roots, tape->n_scratch,
+                         tape->consts, tape->var_index, tape->var_source, tape->ops,
+                         tape->root_slot};
 }
 
 int ex_tape_n_roots(const ExTape *tape)
@@ -2362,7 +2365,7 @@ int ex_tape_n_instructions(const ExTape *tape)
 /* One pass over the operations; the variables and constants are in scratch already. */
 static inline void run_ops(const ExTape *tape, double *scratch)
 {
-    const TapeOp *op = tape->ops, *end = tape->ops + tape->n_ops;
+    const ExTapeOp *op = tape->ops, *end = tape->ops + tape->n_ops;
     for (; op < end; op++) {
         const double x = scratch[op->a], y = scratch[op->b];
         double r;

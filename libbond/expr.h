@@ -155,6 +155,23 @@ void ex_tape_free(ExTape *tape);
 int ex_tape_n_roots(const ExTape *tape);
 int ex_tape_n_scratch(const ExTape *tape); /* doubles of scratch that ex_tape_eval needs */
 int ex_tape_n_instructions(const ExTape *tape);
+/* The tape's program, for code generators (native.c). Scratch holds [constants | variables |
+ * one slot per operation]: scratch[view.n_consts + i] is variable i (var_index[i]; from source
+ * var_source[i] once bound, else NULL), each operation writes scratch[dst] = op(scratch[a],
+ * scratch[b]) (b == a for a unary one) in order, and root r is scratch[root_slot[r]]. Valid
+ * while the tape lives. */
+typedef struct {
+    int32_t op, dst, a, b;
+} ExTapeOp;
+typedef struct {
+    int n_consts, n_vars, n_ops, n_roots, n_scratch;
+    const double *consts;
+    const int32_t *var_index;
+    const int8_t *var_source;
+    const ExTapeOp *ops;
+    const int32_t *root_slot;
+} ExTapeView;
+void ex_tape_view(const ExTape *tape, ExTapeView *view);
 /* out[i] = value of roots[i] with variable v = vars[v]. scratch holds ex_tape_n_scratch
  * doubles. */
 void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, double *out);

@@ -290,8 +290,8 @@ static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
         bg_buf_append_n(emit->text, &safe, 1);
     }
     bg_buf_printf(emit->text, " */\nint bg_kernel_%d(double t, const double *y, const double *yp, "
-                  "const double *p, double cj, double *out)\n{\n"
-                  "    (void)t; (void)y; (void)yp; (void)p; (void)cj;\n", k);
+                  "const double *p, double cj, double *scratch, double *out)\n{\n"
+                  "    (void)t; (void)y; (void)yp; (void)p; (void)cj; (void)scratch;\n", k);
     if (emit_locals(emit, k, spec->roots, spec->n_roots) < 0) return -1;
     for (int r = 0; r < spec->n_roots; r++) {
         bg_buf_printf(emit->text, "    out[%d] = ", r);
@@ -303,6 +303,13 @@ static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
                   "    return 0;\n}\n", spec->n_roots);
     return emit->text->failed ? -1 : 0;
 }
+
+static const char file_head[] =
+    "/* libbond native kernels: generated, do not edit (libbond/native.c). */\n"
+    "#include <math.h>\n"
+    "static double bg_bits(unsigned long long bits)\n{\n"
+    "    union { unsigned long long bits; double value; } cast = {bits};\n"
+    "    return cast.value;\n}\n";
 
 /* The whole C file but its trailer (which records the hash of this text). */
 static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
@@ -319,11 +326,7 @@ static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_ker
         say(why, why_size, "out of memory");
         goto fail;
     }
-    bg_buf_append(&text, "/* libbond native kernels: generated, do not edit (libbond/native.c). */\n"
-                         "#include <math.h>\n"
-                         "static double bg_bits(unsigned long long bits)\n{\n"
-                         "    union { unsigned long long bits; double value; } cast = {bits};\n"
-                         "    return cast.value;\n}\n");
+    bg_buf_append(&text, file_head);
     for (int k = 0; k < n_kernels; k++)
         if (emit_kernel(&emit, k, &kernels[k]) < 0) goto fail;
     if (text.failed) goto fail;
@@ -338,6 +341,239 @@ fail:
     bg_free(emit.stack);
     bg_free(bg_buf_take(&text));
     return NULL;
+}
+
+/* ---- Kernels from tapes: the tape's program, with repeating runs rolled into loops ------------ */
+
+/* A statement of a tape kernel as a row of integers: field 0 is its kind (which a run must keep),
+ * the others are indices that may grow by a constant step from one period of a run to the next. */
+enum { ST_CONST, ST_READ, ST_OP = 16 }; /* ST_OP + operation */
+#define ST_FIELDS 5 /* kind, then: const: slot; read: slot, source, index; op: dst, a, b; */
+#define ST_OUT 15   /* out: index, slot */
+
+typedef struct {
+    int64_t *rows; /* n rows of ST_FIELDS */
+    long n;
+} Statements;
+
+/* The number of whole periods from at on (the first included; 0 if fewer than two) in which row
+ * at + m*period + j equals row at + j plus m times the step between the first two periods, in
+ * every field. */
+static long repeats(const Statements *st, long at, long period)
+{
+    if (at + 2 * period > st->n) return 0;
+    const int64_t *first = st->rows + at * ST_FIELDS;
+    int64_t step[ST_FIELDS * 64];
+    for (long j = 0; j < period * ST_FIELDS; j++) {
+        step[j] = first[period * ST_FIELDS + j] - first[j];
+        if (j % ST_FIELDS == 0 && step[j] != 0) return 0; /* the kinds must repeat */
+    }
+    long m = 1;
+    for (; at + (m + 1) * period <= st->n; m++) {
+        const int64_t *row = first + m * period * ST_FIELDS;
+        for (long j = 0; j < period * ST_FIELDS; j++)
+            if (row[j] != first[j] + m * step[j]) return m;
+    }
+    return m;
+}
+
+/* "base" or "base + step*m" for field f of statement j in a loop (m the loop counter). */
+static void append_index(BgBuf *text, const int64_t *first, const int64_t *next, int f, int looped)
+{
+    int64_t step = looped ? next[f] - first[f] : 0;
+    if (step == 0) bg_buf_printf(text, "%lld", (long long)first[f]);
+    else bg_buf_printf(text, "%lld + %lld * m", (long long)first[f], (long long)step);
+}
+
+static const char *const source_array[] = {[BG_SRC_Y] = "y", [BG_SRC_YP] = "yp",
+                                           [BG_SRC_T] = "&t", [BG_SRC_CJ] = "&cj",
+                                           [BG_SRC_P] = "p"};
+
+/* One statement; next is the same statement one period later when looped. */
+static void append_statement(BgBuf *text, const int64_t *row, const int64_t *next, int looped,
+                             const char *indent)
+{
+    bg_buf_append(text, indent);
+    int kind = (int)row[0];
+    if (kind == ST_READ) {
+        bg_buf_append(text, "s[");
+        append_index(text, row, next, 1, looped);
+        bg_buf_printf(text, "] = (%s)[", source_array[row[2]]);
+        append_index(text, row, next, 3, looped);
+        bg_buf_append(text, "];\n");
+        return;
+    }
+    if (kind == ST_OUT) {
+        bg_buf_append(text, "out[");
+        append_index(text, row, next, 1, looped);
+        bg_buf_append(text, "] = s[");
+        append_index(text, row, next, 2, looped);
+        bg_buf_append(text, "];\n");
+        return;
+    }
+    int op = kind - ST_OP;
+    const char *infix = op_infix(op), *function = op_function(op);
+    bg_buf_append(text, "s[");
+    append_index(text, row, next, 1, looped);
+    bg_buf_append(text, "] = ");
+    if (op == EX_NEG) bg_buf_append(text, "-");
+    else if (function) bg_buf_printf(text, "%s(", function);
+    bg_buf_append(text, "s[");
+    append_index(text, row, next, 2, looped);
+    bg_buf_append(text, "]");
+    if (infix || ex_op_arity((ExOp)op) == 2) {
+        bg_buf_append(text, infix ? " " : ", ");
+        if (infix) bg_buf_printf(text, "%s ", infix);
+        bg_buf_append(text, "s[");
+        append_index(text, row, next, 3, looped);
+        bg_buf_append(text, "]");
+    }
+    if (function) bg_buf_append(text, ")");
+    bg_buf_append(text, ";\n");
+}
+
+#define MAX_PERIOD 64
+#define MIN_REPEATS 3 /* a run rolls into a loop from this many periods on */
+
+/* Emits the statements, each run found rolled into a loop. Returns the number of statements
+ * written (a loop counts its body and itself), or -1 past the limit. */
+static long emit_rolled(BgBuf *text, const Statements *st, long limit)
+{
+    long written = 0;
+    for (long at = 0; at < st->n;) {
+        long best_period = 0, best_count = 0, best_cover = 0;
+        unsigned char covered[MAX_PERIOD + 1] = {0}; /* a multiple of a period found */
+        for (long period = 1; period <= MAX_PERIOD && at + 2 * period <= st->n; period++) {
+            /* a multiple of a period that repeats repeats too, over no more of the rows: not
+             * worth walking the run again */
+            if (covered[period]) continue;
+            long count = repeats(st, at, period);
+            if (count < MIN_REPEATS) continue;
+            for (long multiple = 2 * period; multiple <= MAX_PERIOD; multiple += period)
+                covered[multiple] = 1;
+            if (period * count > best_cover) {
+                best_period = period;
+                best_count = count;
+                best_cover = period * count;
+            }
+        }
+        const int64_t *row = st->rows + at * ST_FIELDS;
+        if (best_period == 0) {
+            append_statement(text, row, NULL, 0, "    ");
+            at++;
+            if (++written > limit) return -1;
+            continue;
+        }
+        bg_buf_printf(text, "    for (long m = 0; m < %ld; m++) {\n", best_count);
+        for (long j = 0; j < best_period; j++)
+            append_statement(text, row + j * ST_FIELDS, row + (best_period + j) * ST_FIELDS, 1,
+                             "        ");
+        bg_buf_append(text, "    }\n");
+        at += best_cover;
+        if ((written += best_period + 1) > limit) return -1;
+    }
+    return written;
+}
+
+/* The statements of a bound tape, in the order ex_tape_eval_bound performs them. */
+static int tape_statements(const ExTapeView *view, Statements *st)
+{
+    long n = (long)view->n_vars + view->n_ops + view->n_roots;
+    st->rows = bg_malloc(((size_t)n + 1) * ST_FIELDS * sizeof *st->rows);
+    if (!st->rows) return -1;
+    st->n = 0;
+    for (int i = 0; i < view->n_vars; i++) {
+        int64_t *row = st->rows + st->n++ * ST_FIELDS;
+        int source = view->var_source[i];
+        int scalar = source == BG_SRC_T || source == BG_SRC_CJ;
+        row[0] = ST_READ, row[1] = view->n_consts + i, row[2] = source;
+        row[3] = scalar ? 0 : view->var_index[i], row[4] = 0;
+    }
+    for (int i = 0; i < view->n_ops; i++) {
+        int64_t *row = st->rows + st->n++ * ST_FIELDS;
+        const ExTapeOp *op = &view->ops[i];
+        row[0] = ST_OP + op->op, row[1] = op->dst, row[2] = op->a, row[3] = op->b, row[4] = 0;
+    }
+    for (int r = 0; r < view->n_roots; r++) {
+        int64_t *row = st->rows + st->n++ * ST_FIELDS;
+        row[0] = ST_OUT, row[1] = r, row[2] = view->root_slot[r], row[3] = row[4] = 0;
+    }
+    return 0;
+}
+
+static int too_large_tapes(char *why, size_t why_size)
+{
+    say(why, why_size, "model too large for native code: over %d statements even with its "
+        "repeating runs rolled into loops", BG_NATIVE_MAX_STATEMENTS);
+    return -1;
+}
+
+static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, long *budget, char *why,
+                            size_t why_size)
+{
+    ExTapeView view;
+    ex_tape_view(tape, &view);
+    if (!view.var_source && view.n_vars > 0) {
+        say(why, why_size, "tape %d is not bound to the solver's arrays", k);
+        return -1;
+    }
+    for (int i = 0; i < view.n_vars; i++)
+        if (view.var_source[i] < BG_SRC_Y || view.var_source[i] > BG_SRC_P) {
+            say(why, why_size, "tape %d: variable %d has no source", k, i);
+            return -1;
+        }
+    for (int i = 0; i < view.n_ops; i++)
+        if (!op_infix(view.ops[i].op) && !op_function(view.ops[i].op) && view.ops[i].op != EX_NEG) {
+            say(why, why_size, "tape %d: unknown operation %d", k, (int)view.ops[i].op);
+            return -1;
+        }
+    if ((*budget -= view.n_consts) < 0) return too_large_tapes(why, why_size);
+    bg_buf_printf(text, "\nint bg_kernel_%d(double t, const double *y, const double *yp, "
+                  "const double *p, double cj, double *s, double *out)\n{\n"
+                  "    (void)t; (void)y; (void)yp; (void)p; (void)cj;\n", k);
+    if (view.n_consts > 0) {
+        bg_buf_append(text, "    static const double c[] = {");
+        for (int i = 0; i < view.n_consts; i++) {
+            bg_buf_append(text, i ? ", " : "");
+            append_double(text, view.consts[i]);
+        }
+        bg_buf_printf(text, "};\n    for (int i = 0; i < %d; i++) s[i] = c[i];\n", view.n_consts);
+    }
+    Statements st = {0};
+    if (tape_statements(&view, &st) < 0) {
+        say(why, why_size, "out of memory");
+        return -1;
+    }
+    long written = emit_rolled(text, &st, *budget);
+    bg_free(st.rows);
+    if (written < 0) return too_large_tapes(why, why_size);
+    *budget -= written;
+    bg_buf_printf(text, "    for (long i = 0; i < %d; i++)\n"
+                  "        if (!isfinite(out[i])) return (int)i + 1;\n"
+                  "    return 0;\n}\n", view.n_roots);
+    return text->failed ? -1 : 0;
+}
+
+static char *generate_from_tapes(const ExTape *const *tapes, int n_tapes, char *why,
+                                 size_t why_size)
+{
+    BgBuf text = {0};
+    bg_buf_append(&text, file_head);
+    long budget = BG_NATIVE_MAX_STATEMENTS;
+    for (int k = 0; k < n_tapes; k++) {
+        if (!tapes[k]) {
+            say(why, why_size, "tape %d is missing", k);
+            bg_free(bg_buf_take(&text));
+            return NULL;
+        }
+        if (emit_tape_kernel(&text, k, tapes[k], &budget, why, why_size) < 0) {
+            bg_free(bg_buf_take(&text));
+            return NULL;
+        }
+    }
+    char *result = bg_buf_take(&text);
+    if (!result) say(why, why_size, "out of memory");
+    return result;
 }
 
 /* ---- Cache and compiler ---------------------------------------------------------------------- */
@@ -611,25 +847,26 @@ static void *load_object(const char *path, uint64_t hash, size_t length, char *w
 
 /* ---- The API ----------------------------------------------------------------------------------- */
 
-BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
-                          const BgInput *inputs, int n_inputs, char *why, size_t why_size)
+/* BG_NATIVE: -1 disabled (why set), 1 eager, 0 the default (compile on the second sight). */
+static int native_mode(char *why, size_t why_size)
 {
     say(why, why_size, "%s", "");
     const char *enabled = getenv("BG_NATIVE");
     if (enabled && strcmp(enabled, "0") == 0) {
         say(why, why_size, "native code disabled (BG_NATIVE=0)");
-        return NULL;
+        return -1;
     }
-    int eager = enabled && strcmp(enabled, "1") == 0;
-    if (!pool || n_kernels < 0 || (n_kernels > 0 && !kernels) || n_inputs < 0 ||
-        (n_inputs > 0 && !inputs)) {
-        say(why, why_size, "bad arguments");
-        return NULL;
-    }
+    return enabled && strcmp(enabled, "1") == 0;
+}
+
+/* Finds the object of text (which it frees) in the cache or compiles it, and loads its
+ * n_kernels kernels. */
+static BgNative *native_from_text(char *text, int n_kernels, int eager, char *why, size_t why_size)
+{
     BgNative *native = NULL;
-    char *text = NULL, *dir = NULL, *trailer = NULL, **words = NULL;
+    char *dir = NULL, *trailer = NULL, **words = NULL;
     int n_words = 0;
-    if (!(text = generate(pool, kernels, n_kernels, inputs, n_inputs, why, why_size))) goto fail;
+    if (!text) goto fail;
     if (!(words = compiler_words(&n_words))) goto nomem;
     if (n_words == 0) {
         say(why, why_size, "no compiler: BG_CC is blank");
@@ -696,6 +933,33 @@ fail:
     bg_free(words);
     bg_native_free(native);
     return NULL;
+}
+
+BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
+                          const BgInput *inputs, int n_inputs, char *why, size_t why_size)
+{
+    int mode = native_mode(why, why_size);
+    if (mode < 0) return NULL;
+    if (!pool || n_kernels < 0 || (n_kernels > 0 && !kernels) || n_inputs < 0 ||
+        (n_inputs > 0 && !inputs)) {
+        say(why, why_size, "bad arguments");
+        return NULL;
+    }
+    return native_from_text(generate(pool, kernels, n_kernels, inputs, n_inputs, why, why_size),
+                            n_kernels, mode, why, why_size);
+}
+
+BgNative *bg_native_build_tapes(const ExTape *const *tapes, int n_tapes, char *why,
+                                size_t why_size)
+{
+    int mode = native_mode(why, why_size);
+    if (mode < 0) return NULL;
+    if (n_tapes < 0 || (n_tapes > 0 && !tapes)) {
+        say(why, why_size, "bad arguments");
+        return NULL;
+    }
+    return native_from_text(generate_from_tapes(tapes, n_tapes, why, why_size), n_tapes, mode,
+                            why, why_size);
 }
 
 BgKernelFn bg_native_kernel(const BgNative *native, int k)

@@ -34,7 +34,8 @@
 #include "expr.h"
 
 /* Above this many statements (operation nodes plus outputs, summed over the kernels; a node
- * shared by two kernels counts twice) bg_native_build declines. gcc -O2 is superlinear in the
+ * shared by two kernels counts twice) bg_native_build declines, and so does
+ * bg_native_build_tapes counting a rolled loop as its body plus one (and each constant as one). gcc -O2 is superlinear in the
  * length of a function, in its stores above all (alias walking, dead-store elimination, CSE):
  * measured on gcc 12, x86-64, a 2-state-per-stage chain's rates and Jacobian take 0.5 s of
  * compiler time at 1,400 statements, 2.8 s at 4,200, 5.4 s at 7,000 and 15 s at 14,000. At
@@ -53,9 +54,10 @@ typedef struct {
 /* out[i] = root i. Returns 0 when every output is finite, else 1 + the index of the first
  * non-finite output (all outputs are written either way). Allocates nothing. Pointers a kernel
  * does not read (e.g. yp for a kernel without YP inputs) may be NULL. out may overlap y, yp or
- * p: every input is read before the first output is written. */
+ * p: every input is read before the first output is written. scratch is for a kernel made from
+ * a tape (bg_native_build_tapes): ex_tape_n_scratch doubles of its tape; others ignore it. */
 typedef int (*BgKernelFn)(double t, const double *y, const double *yp, const double *p,
-                          double cj, double *out);
+                          double cj, double *scratch, double *out);
 
 /* One kernel: its roots, in output order. name is only a comment in the generated C. */
 typedef struct {
@@ -74,6 +76,14 @@ typedef struct BgNative BgNative;
  * directory, out of memory. */
 BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
                           const BgInput *inputs, int n_inputs, char *why, size_t why_size);
+/* The same from bound tapes (ex_tape_bind, sources in BgSource order), for models too large
+ * for a statement per node: the C keeps the tape's scratch layout and rolls each run of
+ * operations, reads and writes that repeats with constant strides (the stages of a chain) into
+ * a loop, so its length follows the variety of the model rather than its size. A kernel gives
+ * the bits ex_tape_eval_bound gives on its tape (same operations in the same order, compiled as
+ * above). Declines like bg_native_build, and when a tape is not bound. */
+BgNative *bg_native_build_tapes(const ExTape *const *tapes, int n_tapes, char *why,
+                                size_t why_size);
 /* Kernel k (in the order given to bg_native_build); NULL when k is out of range. */
 BgKernelFn bg_native_kernel(const BgNative *native, int k);
 /* 1 if the shared object came from the cache without running the compiler. */

@@ -86,7 +86,7 @@ static int compare_at(const char *what, const ExTape *tape, BgKernelFn kernel, c
     double tape_out[4096], native_out[4096], scratch[65536];
     if (n_roots > 4096 || ex_tape_n_scratch(tape) > 65536) return -1;
     ex_tape_eval(tape, point->vars, scratch, tape_out);
-    int status = kernel(point->t, point->y, point->yp, point->p, point->cj, native_out);
+    int status = kernel(point->t, point->y, point->yp, point->p, point->cj, NULL, native_out);
     int first_bad = 0, differ = 0;
     for (int i = 0; i < n_roots; i++) {
         if (!first_bad && !isfinite(tape_out[i])) first_bad = i + 1;
@@ -217,16 +217,16 @@ static void test_random(const char *cache)
     BgKernelFn report = bg_native_kernel(native, 4);
     double y[3], out[3];
     y[0] = 1, y[1] = 2, y[2] = 4;
-    CHECK(report(0, y, NULL, NULL, 0, out) == 0 && out[2] == 0.25);
+    CHECK(report(0, y, NULL, NULL, 0, NULL, out) == 0 && out[2] == 0.25);
     y[1] = -1;
-    CHECK(report(0, y, NULL, NULL, 0, out) == 2 && isnan(out[1]) && out[2] == 0.25);
+    CHECK(report(0, y, NULL, NULL, 0, NULL, out) == 2 && isnan(out[1]) && out[2] == 0.25);
     y[2] = 0;
-    CHECK(report(0, y, NULL, NULL, 0, out) == 2 && isinf(out[2]));
+    CHECK(report(0, y, NULL, NULL, 0, NULL, out) == 2 && isinf(out[2]));
     y[0] = INFINITY, y[1] = 1;
-    CHECK(report(0, y, NULL, NULL, 0, out) == 1);
+    CHECK(report(0, y, NULL, NULL, 0, NULL, out) == 1);
     /* out may be y itself: every input is read before the first output is written */
     double in_place[3] = {3, 1, 2};
-    CHECK(report(0, in_place, NULL, NULL, 0, in_place) == 0 && in_place[0] == 3 &&
+    CHECK(report(0, in_place, NULL, NULL, 0, NULL, in_place) == 0 && in_place[0] == 3 &&
           in_place[1] == 0 && in_place[2] == 0.5);
 
     /* the cache: the same text loads the same file without compiling */
@@ -424,7 +424,7 @@ static void test_damaged_cache(void)
     native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
     CHECK_MSG(native && !bg_native_cache_hit(native), "rebuild after damage: %s", why);
     double out = 0;
-    CHECK(native && bg_native_kernel(native, 0)(0, NULL, (double[]){7, 0}, NULL, 0, &out) == 0 &&
+    CHECK(native && bg_native_kernel(native, 0)(0, NULL, (double[]){7, 0}, NULL, 0, NULL, &out) == 0 &&
           out == 1);
     bg_native_free(native);
     ex_pool_free(pool);
@@ -445,7 +445,7 @@ static void test_second_sight(void)
     native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
     CHECK_MSG(native && !bg_native_cache_hit(native), "second build: %s", why);
     double out = 1;
-    CHECK(native && bg_native_kernel(native, 0)(0, NULL, NULL, NULL, 0, &out) == 0 && out == 0);
+    CHECK(native && bg_native_kernel(native, 0)(0, NULL, NULL, NULL, 0, NULL, &out) == 0 && out == 0);
     bg_native_free(native);
     native = bg_native_build(pool, &spec, 1, &input, 1, why, sizeof why);
     CHECK_MSG(native && bg_native_cache_hit(native), "third build: %s", why);
