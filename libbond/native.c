@@ -350,29 +350,57 @@ fail:
 enum { ST_CONST, ST_READ, ST_OP = 16 }; /* ST_OP + operation */
 #define ST_FIELDS 5 /* kind, then: const: slot; read: slot, source, index; op: dst, a, b; */
 #define ST_OUT 15   /* out: index, slot */
+#define MAX_PERIOD 64
+#define MIN_REPEATS 3 /* a run rolls into a loop from this many periods on */
 
+/* The statements of a bound tape, in the order ex_tape_eval_bound performs them: the reads of
+ * the variables, the operations, the outputs. Rows are made when asked for, not stored. */
 typedef struct {
-    int64_t *rows; /* n rows of ST_FIELDS */
+    const ExTapeView *view;
     long n;
 } Statements;
 
+static void get_row(const Statements *st, long i, int64_t *row)
+{
+    const ExTapeView *view = st->view;
+    row[4] = 0;
+    if (i < view->n_vars) {
+        int source = view->var_source[i];
+        int scalar = source == BG_SRC_T || source == BG_SRC_CJ;
+        row[0] = ST_READ, row[1] = view->n_consts + i, row[2] = source;
+        row[3] = scalar ? 0 : view->var_index[i];
+        return;
+    }
+    i -= view->n_vars;
+    if (i < view->n_ops) {
+        const ExTapeOp *op = &view->ops[i];
+        row[0] = ST_OP + op->op, row[1] = op->dst, row[2] = op->a, row[3] = op->b;
+        return;
+    }
+    i -= view->n_ops;
+    row[0] = ST_OUT, row[1] = i, row[2] = view->root_slot[i], row[3] = 0;
+}
+
 /* The number of whole periods from at on (the first included; 0 if fewer than two) in which row
  * at + m*period + j equals row at + j plus m times the step between the first two periods, in
- * every field. */
-static long repeats(const Statements *st, long at, long period)
+ * every field. first receives the first two periods' rows. */
+static long repeats(const Statements *st, long at, long period, int64_t *first)
 {
     if (at + 2 * period > st->n) return 0;
-    const int64_t *first = st->rows + at * ST_FIELDS;
-    int64_t step[ST_FIELDS * 64];
+    for (long j = 0; j < 2 * period; j++) get_row(st, at + j, first + j * ST_FIELDS);
+    int64_t step[ST_FIELDS * MAX_PERIOD];
     for (long j = 0; j < period * ST_FIELDS; j++) {
         step[j] = first[period * ST_FIELDS + j] - first[j];
         if (j % ST_FIELDS == 0 && step[j] != 0) return 0; /* the kinds must repeat */
     }
-    long m = 1;
+    long m = 2;
     for (; at + (m + 1) * period <= st->n; m++) {
-        const int64_t *row = first + m * period * ST_FIELDS;
-        for (long j = 0; j < period * ST_FIELDS; j++)
-            if (row[j] != first[j] + m * step[j]) return m;
+        for (long j = 0; j < period; j++) {
+            int64_t row[ST_FIELDS];
+            get_row(st, at + m * period + j, row);
+            for (int f = 0; f < ST_FIELDS; f++)
+                if (row[f] != first[j * ST_FIELDS + f] + m * step[j * ST_FIELDS + f]) return m;
+        }
     }
     return m;
 }
@@ -432,14 +460,13 @@ static void append_statement(BgBuf *text, const int64_t *row, const int64_t *nex
     bg_buf_append(text, ";\n");
 }
 
-#define MAX_PERIOD 64
-#define MIN_REPEATS 3 /* a run rolls into a loop from this many periods on */
 
 /* Emits the statements, each run found rolled into a loop. Returns the number of statements
  * written (a loop counts its body and itself), or -1 past the limit. */
 static long emit_rolled(BgBuf *text, const Statements *st, long limit)
 {
     long written = 0;
+    int64_t rows[2 * MAX_PERIOD * ST_FIELDS], best_rows[2 * MAX_PERIOD * ST_FIELDS];
     for (long at = 0; at < st->n;) {
         long best_period = 0, best_count = 0, best_cover = 0;
         unsigned char covered[MAX_PERIOD + 1] = {0}; /* a multiple of a period found */
@@ -447,7 +474,7 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
             /* a multiple of a period that repeats repeats too, over no more of the rows: not
              * worth walking the run again */
             if (covered[period]) continue;
-            long count = repeats(st, at, period);
+            long count = repeats(st, at, period, rows);
             if (count < MIN_REPEATS) continue;
             for (long multiple = 2 * period; multiple <= MAX_PERIOD; multiple += period)
                 covered[multiple] = 1;
@@ -455,10 +482,12 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
                 best_period = period;
                 best_count = count;
                 best_cover = period * count;
+                memcpy(best_rows, rows, (size_t)(2 * period * ST_FIELDS) * sizeof *rows);
             }
         }
-        const int64_t *row = st->rows + at * ST_FIELDS;
         if (best_period == 0) {
+            int64_t row[ST_FIELDS];
+            get_row(st, at, row);
             append_statement(text, row, NULL, 0, "    ");
             at++;
             if (++written > limit) return -1;
@@ -466,39 +495,13 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
         }
         bg_buf_printf(text, "    for (long m = 0; m < %ld; m++) {\n", best_count);
         for (long j = 0; j < best_period; j++)
-            append_statement(text, row + j * ST_FIELDS, row + (best_period + j) * ST_FIELDS, 1,
-                             "        ");
+            append_statement(text, best_rows + j * ST_FIELDS,
+                             best_rows + (best_period + j) * ST_FIELDS, 1, "        ");
         bg_buf_append(text, "    }\n");
         at += best_cover;
         if ((written += best_period + 1) > limit) return -1;
     }
     return written;
-}
-
-/* The statements of a bound tape, in the order ex_tape_eval_bound performs them. */
-static int tape_statements(const ExTapeView *view, Statements *st)
-{
-    long n = (long)view->n_vars + view->n_ops + view->n_roots;
-    st->rows = bg_malloc(((size_t)n + 1) * ST_FIELDS * sizeof *st->rows);
-    if (!st->rows) return -1;
-    st->n = 0;
-    for (int i = 0; i < view->n_vars; i++) {
-        int64_t *row = st->rows + st->n++ * ST_FIELDS;
-        int source = view->var_source[i];
-        int scalar = source == BG_SRC_T || source == BG_SRC_CJ;
-        row[0] = ST_READ, row[1] = view->n_consts + i, row[2] = source;
-        row[3] = scalar ? 0 : view->var_index[i], row[4] = 0;
-    }
-    for (int i = 0; i < view->n_ops; i++) {
-        int64_t *row = st->rows + st->n++ * ST_FIELDS;
-        const ExTapeOp *op = &view->ops[i];
-        row[0] = ST_OP + op->op, row[1] = op->dst, row[2] = op->a, row[3] = op->b, row[4] = 0;
-    }
-    for (int r = 0; r < view->n_roots; r++) {
-        int64_t *row = st->rows + st->n++ * ST_FIELDS;
-        row[0] = ST_OUT, row[1] = r, row[2] = view->root_slot[r], row[3] = row[4] = 0;
-    }
-    return 0;
 }
 
 static int too_large_tapes(char *why, size_t why_size)
@@ -539,13 +542,8 @@ static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, long *budget
         }
         bg_buf_printf(text, "};\n    for (int i = 0; i < %d; i++) s[i] = c[i];\n", view.n_consts);
     }
-    Statements st = {0};
-    if (tape_statements(&view, &st) < 0) {
-        say(why, why_size, "out of memory");
-        return -1;
-    }
+    Statements st = {&view, (long)view.n_vars + view.n_ops + view.n_roots};
     long written = emit_rolled(text, &st, *budget);
-    bg_free(st.rows);
     if (written < 0) return too_large_tapes(why, why_size);
     *budget -= written;
     bg_buf_printf(text, "    for (long i = 0; i < %d; i++)\n"
