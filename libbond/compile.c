@@ -12,6 +12,7 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
@@ -136,7 +137,8 @@ static int bind_inits(const BgModel *model, const BgGraph *graph, const BgSettin
 }
 
 typedef struct {
-    const int *state_of_var; /* -1 unless the var is a state */
+    const BgVar *vars;
+    const int *unknown_of_state; /* per graph state: its index in y, -1 if dependent */
     int *columns;
     int n_columns, capacity, failed;
 } StateDeps;
@@ -144,7 +146,8 @@ typedef struct {
 static void collect_state(void *user, int var)
 {
     StateDeps *deps = user;
-    int state = deps->state_of_var[var];
+    if (deps->vars[var].kind != BG_VAR_STATE) return;
+    int state = deps->unknown_of_state[deps->vars[var].index];
     if (state < 0) return;
     if (bg_grow(&deps->columns, &deps->capacity, deps->n_columns + 1, sizeof(int)) < 0) {
         deps->failed = 1;
@@ -163,10 +166,10 @@ static void collect_state(void *user, int var)
 /* The Jacobian pattern and its entries, in compressed columns, diagonal always present.
  * *varying gets the varying entries' expressions (caller frees), for the native kernels. */
 static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int n_states,
-                          int *state_of_var, ExNode **varying)
+                          const BgVar *vars, const int *unknown_of_state, ExNode **varying)
 {
     int status = -1;
-    StateDeps deps = {state_of_var, NULL, 0, 0, 0};
+    StateDeps deps = {vars, unknown_of_state, NULL, 0, 0, 0};
     int *row_start = bg_calloc((size_t)n_states + 1, sizeof(int));
     int *count = bg_calloc((size_t)n_states + 1, sizeof(int));
     int *fill = bg_calloc((size_t)n_states + 1, sizeof(int));
@@ -556,40 +559,87 @@ static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgS
 /* Every tape reads the unknowns from y, their rates from y', t and cj from the solver's own
  * numbers; parameters are constants by now. A tape that reads anything else keeps the model on
  * the path through an array of every variable (not expected, and still correct). */
-static int bind_tapes(BgModel *model, const BgGraph *graph)
+/* Where the bound tapes read each variable: y, y', t, cj or the parameters (BgSource). */
+typedef struct {
+    const BgModel *model;
+    const BgGraph *graph;
+    const int *unknown_of_state;
+    const int *algebraic_var; /* the algebraic unknowns' variables, sorted */
+    const int *algebraic_index; /* and their indices in y, in the same order */
+    int n_algebraic;
+} Sources;
+
+static int source_of(void *user, int var, int32_t *index)
 {
-    int n_vars = graph->n_vars;
-    int8_t *source = bg_malloc((size_t)n_vars + 1);
-    int32_t *index = bg_calloc((size_t)n_vars + 1, sizeof *index);
-    if (!source || !index) {
-        bg_free(source);
-        bg_free(index);
+    const Sources *where = user;
+    const BgGraph *graph = where->graph;
+    *index = 0;
+    if (var < 0 || var >= graph->n_vars) return -1;
+    if (var == graph->var_time) return BG_SRC_T;
+    if (var == graph->var_cj) return BG_SRC_CJ;
+    const BgVar *v = &graph->vars[var];
+    int unknown;
+    switch (v->kind) {
+    case BG_VAR_PARAM: *index = (int32_t)v->index; return BG_SRC_P;
+    case BG_VAR_STATE:
+    case BG_VAR_RATE:
+        unknown = where->unknown_of_state[v->index];
+        if (unknown < 0) return -1; /* a dependent state is an expression, never read */
+        *index = unknown;
+        return v->kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
+    default: { /* an algebraic unknown, found by bisection */
+        int lo = 0, hi = where->n_algebraic;
+        while (lo < hi) {
+            int mid = lo + (hi - lo) / 2;
+            if (where->algebraic_var[mid] < var) lo = mid + 1;
+            else hi = mid;
+        }
+        if (lo == where->n_algebraic || where->algebraic_var[lo] != var) return -1;
+        *index = where->algebraic_index[lo];
+        return BG_SRC_Y;
+    }
+    }
+}
+
+static int compare_pairs(const void *a, const void *b)
+{
+    const int *x = a, *y = b;
+    return (x[0] > y[0]) - (x[0] < y[0]);
+}
+
+static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *system,
+                      const int *unknown_of_state)
+{
+    int n_algebraic = system->n_algebraic;
+    int *pairs = bg_malloc(((size_t)n_algebraic + 1) * 2 * sizeof *pairs);
+    int *algebraic_var = bg_malloc(((size_t)n_algebraic + 1) * sizeof *algebraic_var);
+    int *algebraic_index = bg_malloc(((size_t)n_algebraic + 1) * sizeof *algebraic_index);
+    if (!pairs || !algebraic_var || !algebraic_index) {
+        bg_free(pairs);
+        bg_free(algebraic_var);
+        bg_free(algebraic_index);
         return -1;
     }
-    memset(source, -1, (size_t)n_vars);
-    for (int i = 0; i < model->n_unknowns; i++) {
-        source[model->unknown_var[i]] = BG_SRC_Y;
-        index[model->unknown_var[i]] = i;
-        if (model->unknown_rate_var[i] >= 0) {
-            source[model->unknown_rate_var[i]] = BG_SRC_YP;
-            index[model->unknown_rate_var[i]] = i;
-        }
+    for (int k = 0; k < n_algebraic; k++) {
+        pairs[2 * k] = system->algebraic[k].var;
+        pairs[2 * k + 1] = model->n_states + k;
     }
-    source[model->var_time] = BG_SRC_T;
-    if (model->var_cj >= 0 && model->var_cj < n_vars) source[model->var_cj] = BG_SRC_CJ;
-    for (int p = 0; p < graph->n_params; p++) {
-        source[graph->params[p].var] = BG_SRC_P;
-        index[graph->params[p].var] = p;
+    qsort(pairs, (size_t)n_algebraic, 2 * sizeof *pairs, compare_pairs);
+    for (int k = 0; k < n_algebraic; k++) {
+        algebraic_var[k] = pairs[2 * k];
+        algebraic_index[k] = pairs[2 * k + 1];
     }
+    bg_free(pairs);
+    Sources where = {model, graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     int bindable = 1;
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
-        if (tapes[t] && !ex_tape_can_bind(tapes[t], source, n_vars)) bindable = 0;
+        if (tapes[t] && !ex_tape_can_bind(tapes[t], source_of, &where)) bindable = 0;
     int status = 0;
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0] && bindable && status == 0; t++)
-        if (tapes[t] && ex_tape_bind(tapes[t], source, index, n_vars) < 0) status = -1;
-    bg_free(source);
-    bg_free(index);
+        if (tapes[t] && ex_tape_bind(tapes[t], source_of, &where) < 0) status = -1;
+    bg_free(algebraic_var);
+    bg_free(algebraic_index);
     if (status < 0 || !bindable) return status;
     model->bound = 1;
     bg_free(model->var_template);
@@ -675,7 +725,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     int n_vars = graph->n_vars, n_graph_states = graph->n_states;
     ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL, *residuals = NULL;
     ExNode *jac_entries = NULL, *dae_entries = NULL;
-    int *state_of_var = NULL;
+    int *unknown_of_state = NULL;
     double *init_value = NULL;
     int8_t *given = NULL;
     ExSubst *fold = NULL;
@@ -721,22 +771,25 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     }
 
     /* fold parameters into constants */
-    fold_map = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
-    state_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    /* the map covers the parameters' variables only (a substitution keeps those past it): no
+     * array over every variable */
+    int n_fold = 0;
+    for (int p = 0; p < graph->n_params; p++)
+        if (graph->params[p].var + 1 > n_fold) n_fold = graph->params[p].var + 1;
+    fold_map = bg_malloc(((size_t)n_fold + 1) * sizeof(ExNode));
+    unknown_of_state = bg_malloc(((size_t)n_graph_states + 1) * sizeof(int));
     rates = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
     residuals = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
     row_roots = bg_calloc((size_t)n_graph_states + graph->n_signals + 1, sizeof(ExNode));
-    if (!fold_map || !state_of_var || !rates || !residuals || !row_roots) goto nomem;
-    for (int v = 0; v < n_vars; v++) {
-        fold_map[v] = EX_NONE;
-        state_of_var[v] = -1;
-    }
+    if (!fold_map || !unknown_of_state || !rates || !residuals || !row_roots) goto nomem;
+    for (int v = 0; v < n_fold; v++) fold_map[v] = EX_NONE;
     for (int p = 0; p < graph->n_params; p++) {
         fold_map[graph->params[p].var] = ex_const(pool, model->params[p]);
         if (fold_map[graph->params[p].var] == EX_NONE) goto nomem;
     }
-    for (int k = 0; k < n_states; k++) state_of_var[model->unknown_var[k]] = k;
-    fold = ex_subst_new(pool, fold_map, n_vars);
+    for (int s = 0, k = 0; s < n_graph_states; s++)
+        unknown_of_state[s] = system->dependent_full[s] == EX_NONE ? k++ : -1;
+    fold = ex_subst_new(pool, fold_map, n_fold);
     if (!fold) goto nomem;
     if (check_dependent_inits(model, graph, system, fold, init_value, given, diags) < 0) goto fail;
 
@@ -768,7 +821,8 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         /* y' = f(t, y): the solver works from the rates and df/dy (J = cj I - df/dy) */
         model->rate_tape = ex_tape_new(pool, rates, n_states);
         if (!model->rate_tape) goto nomem;
-        if (build_jacobian(model, pool, rates, n_states, state_of_var, &jac_entries) < 0) goto nomem;
+        if (build_jacobian(model, pool, rates, n_states, graph->vars, unknown_of_state, &jac_entries) < 0)
+            goto nomem;
     } else {
         int structure = check_structure(model, system, pool, residuals, diags);
         if (structure < 0) goto nomem;
@@ -782,12 +836,12 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
     ex_pool_forget(pool); /* the derivatives' memo and walk marks: evaluation needs neither */
-    if (bind_tapes(model, graph) < 0) goto nomem;
+    if (bind_tapes(model, graph, system, unknown_of_state) < 0) goto nomem;
     build_native(model, pool, rates, residuals, jac_entries, dae_entries);
 
     ex_subst_free(fold);
     bg_free(fold_map);
-    bg_free(state_of_var);
+    bg_free(unknown_of_state);
     bg_free(rates);
     bg_free(residuals);
     bg_free(row_roots);
@@ -801,7 +855,7 @@ nomem:
 fail:
     ex_subst_free(fold);
     bg_free(fold_map);
-    bg_free(state_of_var);
+    bg_free(unknown_of_state);
     bg_free(rates);
     bg_free(residuals);
     bg_free(row_roots);

@@ -2408,28 +2408,24 @@ void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, doubl
     for (int i = 0; i < tape->n_roots; i++) out[i] = scratch[tape->root_slot[i]];
 }
 
-int ex_tape_can_bind(const ExTape *tape, const int8_t *source_of_var, int n_map)
+int ex_tape_can_bind(const ExTape *tape, ExWhereFn where, void *user)
 {
-    if (!tape) return 0;
-    for (int i = 0; i < tape->n_vars; i++) {
-        int var = tape->var_index[i];
-        if (tape->var_source || var < 0 || var >= n_map || source_of_var[var] < 0) return 0;
-    }
+    if (!tape || tape->var_source) return 0;
+    int32_t index;
+    for (int i = 0; i < tape->n_vars; i++)
+        if (tape->var_index[i] < 0 || where(user, tape->var_index[i], &index) < 0) return 0;
     return 1;
 }
 
-int ex_tape_bind(ExTape *tape, const int8_t *source_of_var, const int32_t *index_of_var, int n_map)
+int ex_tape_bind(ExTape *tape, ExWhereFn where, void *user)
 {
-    if (!tape) return -1;
-    for (int i = 0; i < tape->n_vars; i++) {
-        int var = tape->var_index[i];
-        if (var < 0 || var >= n_map || source_of_var[var] < 0) return -1;
-    }
+    if (!ex_tape_can_bind(tape, where, user)) return -1;
     int8_t *source = bg_malloc((size_t)tape->n_vars + 1);
     if (!source) return -1;
     for (int i = 0; i < tape->n_vars; i++) {
-        source[i] = source_of_var[tape->var_index[i]];
-        tape->var_index[i] = index_of_var[tape->var_index[i]];
+        int32_t index = 0;
+        source[i] = (int8_t)where(user, tape->var_index[i], &index);
+        tape->var_index[i] = index;
     }
     bg_free(tape->var_source);
     tape->var_source = source;

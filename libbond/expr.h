@@ -177,12 +177,14 @@ void ex_tape_view(const ExTape *tape, ExTapeView *view);
 void ex_tape_eval(const ExTape *tape, const double *vars, double *scratch, double *out);
 
 /* Binding a tape to the solver's own arrays, so that evaluating it is no scatter into an array
- * of every variable and no gather out of it: variable v is read from sources[source_of_var[v]]
- * at index_of_var[v] (arrays of n_map entries; a source < 0 means the variable may not occur).
- * Returns 0, or -1 if the tape reads a variable without a source (the tape is unchanged). */
-/* 1 if every variable the tape reads has a source (source_of_var[v] >= 0, v < n_map). */
-int ex_tape_can_bind(const ExTape *tape, const int8_t *source_of_var, int n_map);
-int ex_tape_bind(ExTape *tape, const int8_t *source_of_var, const int32_t *index_of_var, int n_map);
+ * of every variable and no gather out of it: variable v is read from sources[where(user, v,
+ * &index)] at index. where returns the source, or -1 when the variable may not occur (it is
+ * asked about the tape's variables only: no array over every variable is needed). Returns 0,
+ * or -1 if the tape reads a variable without a source (the tape is unchanged). */
+typedef int (*ExWhereFn)(void *user, int var, int32_t *index);
+/* 1 if every variable the tape reads has a source. */
+int ex_tape_can_bind(const ExTape *tape, ExWhereFn where, void *user);
+int ex_tape_bind(ExTape *tape, ExWhereFn where, void *user);
 /* A bound tape: out[i] = root i, or minus[i] - root i when minus is not NULL (a residual
  * y' - f written in place). Returns 0 when every output is finite, else 1 + the index of the
  * first that is not (every output is written either way). */
