@@ -262,19 +262,22 @@ static int name_columns(BgModel *model, const BgGraph *graph)
 }
 
 /* The names of the unknowns and the parameters, for the accessors below. */
-static int name_unknowns(BgModel *model, const BgGraph *graph)
+static int name_unknowns(BgModel *model, const BgGraph *graph, const int *unknown_of_state)
 {
     model->n_params = graph->n_params;
     model->unknown_names = bg_calloc((size_t)model->n_unknowns + 1, sizeof(char *));
     model->param_names = bg_calloc((size_t)graph->n_params + 1, sizeof(char *));
     if (!model->unknown_names || !model->param_names) return -1;
+    /* a state's name is its column's (column 1 + s, after t) */
+    for (int st = 0; st < graph->n_states; st++)
+        if (unknown_of_state[st] >= 0) model->unknown_names[unknown_of_state[st]] = model->column_names[1 + st];
     size_t size = 1;
-    for (int i = 0; i < model->n_unknowns; i++)
+    for (int i = model->n_states; i < model->n_unknowns; i++)
         size += strlen(bg_var_name(graph, model->unknown_var[i])) + 1;
     for (int p = 0; p < graph->n_params; p++) size += strlen(graph->params[p].name) + 1;
     char *text = model->name_text = bg_malloc(size);
     if (!text) return -1;
-    for (int i = 0; i < model->n_unknowns; i++) {
+    for (int i = model->n_states; i < model->n_unknowns; i++) {
         /* bg_var_name may make the name in a ring of buffers: copied at once */
         const char *name = bg_var_name(graph, model->unknown_var[i]);
         size_t length = strlen(name) + 1;
@@ -831,7 +834,8 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if (!model->residual_tape) goto nomem;
         if (build_dae_jacobian(model, pool, residuals, n_vars, &dae_entries) < 0) goto nomem;
     }
-    if (name_columns(model, graph) < 0 || name_unknowns(model, graph) < 0) goto nomem;
+    if (name_columns(model, graph) < 0 || name_unknowns(model, graph, unknown_of_state) < 0)
+        goto nomem;
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
         if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);

@@ -12,9 +12,10 @@ struct BgModel {
     int n_states, n_vars, n_columns;
     /* The model keeps every name it answers for, so that its system and graph may be freed
      * once it is compiled (a big model's run then has their memory to itself). */
-    char **unknown_names;  /* n_unknowns: the states, then the algebraic unknowns */
-    char **param_names;    /* n_params */
-    char *name_text;       /* the text of both (owned) */
+    char **unknown_names;  /* n_unknowns: the states (into column_text), then the algebraic
+                            * unknowns (into name_text) */
+    char **param_names;    /* n_params (into name_text) */
+    char *name_text;       /* owned */
     int n_params;
     double *params;        /* per parameter, after overrides */
     double *y0;            /* initial state */
