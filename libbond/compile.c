@@ -270,7 +270,8 @@ static int name_unknowns(BgModel *model, const BgGraph *graph, const int *unknow
     if (!model->unknown_names || !model->param_names) return -1;
     /* a state's name is its column's (column 1 + s, after t) */
     for (int st = 0; st < graph->n_states; st++)
-        if (unknown_of_state[st] >= 0) model->unknown_names[unknown_of_state[st]] = model->column_names[1 + st];
+        if (unknown_of_state[st] >= 0)
+            model->unknown_names[unknown_of_state[st]] = model->column_names[1 + st];
     size_t size = 1;
     for (int i = model->n_states; i < model->n_unknowns; i++)
         size += strlen(bg_var_name(graph, model->unknown_var[i])) + 1;
@@ -564,7 +565,6 @@ static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgS
  * the path through an array of every variable (not expected, and still correct). */
 /* Where the bound tapes read each variable: y, y', t, cj or the parameters (BgSource). */
 typedef struct {
-    const BgModel *model;
     const BgGraph *graph;
     const int *unknown_of_state;
     const int *algebraic_var; /* the algebraic unknowns' variables, sorted */
@@ -633,7 +633,7 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
         algebraic_index[k] = pairs[2 * k + 1];
     }
     bg_free(pairs);
-    Sources where = {model, graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
+    Sources where = {graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     int bindable = 1;
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)

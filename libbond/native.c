@@ -346,10 +346,10 @@ fail:
 /* ---- Kernels from tapes: the tape's program, with repeating runs rolled into loops ------------ */
 
 /* A statement of a tape kernel as a row of integers: field 0 is its kind (which a run must keep),
- * the others are indices that may grow by a constant step from one period of a run to the next. */
-enum { ST_CONST, ST_READ, ST_OP = 16 }; /* ST_OP + operation */
-#define ST_FIELDS 5 /* kind, then: const: slot; read: slot, source, index; op: dst, a, b; */
-#define ST_OUT 15   /* out: index, slot */
+ * the others are indices that may grow by a constant step from one period of a run to the next:
+ * a read (slot, source, index), an output (index, slot) or an operation (dst, a, b). */
+enum { ST_READ = 1, ST_OUT = 2, ST_OP = 16 }; /* ST_OP + the operation */
+#define ST_FIELDS 5
 #define MAX_PERIOD 64
 #define MIN_REPEATS 3 /* a run rolls into a loop from this many periods on */
 
@@ -459,7 +459,6 @@ static void append_statement(BgBuf *text, const int64_t *row, const int64_t *nex
     if (function) bg_buf_append(text, ")");
     bg_buf_append(text, ";\n");
 }
-
 
 /* Emits the statements, each run found rolled into a loop. Returns the number of statements
  * written (a loop counts its body and itself), or -1 past the limit. */
