@@ -3,8 +3,11 @@
  *
  * The generated C is a straight-line function per kernel: one local per operation node of the
  * DAG (each shared node once, in dependency order), leaves written in place (y[3], t, a hex
- * float), then the outputs, then the finiteness check. Every node maps to the very operation
- * ex_tape_eval performs (expr.c), so that the two agree bit for bit:
+ * float), then the outputs, then the finiteness check. A model too big for that gets its
+ * kernels from its bound tapes instead (bg_native_build_tapes): the tape's own statements on its
+ * scratch array, each run that repeats with constant strides rolled into a loop. Every node or
+ * statement maps to the very operation ex_tape_eval performs (expr.c), so that the two agree
+ * bit for bit:
  *   - the same libm calls (pow is pow, abs is fabs, min/max are fmin/fmax, neg is unary -);
  *   - -ffp-contract=off: a*b + c must stay two roundings, not become one fused multiply-add;
  *   - -fno-fast-math: no reassociation, no reciprocal tricks, NaN and signed zero honoured;
