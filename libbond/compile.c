@@ -682,7 +682,11 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
     if (statements > BG_NATIVE_MAX_STATEMENTS) {
         /* too long as one statement per node: from the tapes, whose repeating runs (a big
          * model's many equal stages) become loops */
-        model->native = bg_native_build_tapes(tapes, 2, model->native_why, sizeof model->native_why);
+        /* the explicit rates subtract y' themselves: the residual in one pass */
+        const int subtract[2] = {model->explicit_ode, 0};
+        model->native = bg_native_build_tapes(tapes, subtract, 2, model->native_why,
+                                              sizeof model->native_why);
+        model->rate_kernel_minus = model->native && model->explicit_ode;
     } else {
         model->native = build_from_nodes(model, pool, specs);
     }
@@ -989,6 +993,9 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
                               const double *yp, double *out)
 {
     if (!model->rate_tape) return BG_ERR_USAGE;
+    if (model->rate_kernel && model->rate_kernel_minus)
+        return model->rate_kernel(t, y, yp, work->params, 0, work->scratch, out) ? BG_ERR_EVAL
+                                                                                  : BG_OK;
     if (model->rate_kernel) {
         /* yp - f tested as the tape tests it: f not finite makes yp - f not finite too */
         model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, out);

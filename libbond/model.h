@@ -69,6 +69,7 @@ struct BgModel {
      * mean the tapes, which always stay. native_why says why there is no native code. */
     BgNative *native;
     BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel;
+    int rate_kernel_minus; /* rate_kernel writes y' - f when given y' (a kernel from a tape) */
     char native_why[200];
 };
 

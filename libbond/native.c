@@ -360,12 +360,14 @@ enum { ST_READ = 1, ST_OUT = 2, ST_OP = 16 }; /* ST_OP + the operation */
  * the variables, the operations, the outputs. Rows are made when asked for, not stored. */
 typedef struct {
     const ExTapeView *view;
-    long n;
+    long first, n; /* the statements first .. first + n - 1 */
+    int minus;     /* outputs written as yp[i] - root i */
 } Statements;
 
 static void get_row(const Statements *st, long i, int64_t *row)
 {
     const ExTapeView *view = st->view;
+    i += st->first;
     row[4] = 0;
     if (i < view->n_vars) {
         int source = view->var_source[i];
@@ -422,7 +424,7 @@ static const char *const source_array[] = {[BG_SRC_Y] = "y", [BG_SRC_YP] = "yp",
 
 /* One statement; next is the same statement one period later when looped. */
 static void append_statement(BgBuf *text, const int64_t *row, const int64_t *next, int looped,
-                             const char *indent)
+                             int minus, const char *indent)
 {
     bg_buf_append(text, indent);
     int kind = (int)row[0];
@@ -437,7 +439,13 @@ static void append_statement(BgBuf *text, const int64_t *row, const int64_t *nex
     if (kind == ST_OUT) {
         bg_buf_append(text, "out[");
         append_index(text, row, next, 1, looped);
-        bg_buf_append(text, "] = s[");
+        bg_buf_append(text, "] = ");
+        if (minus) {
+            bg_buf_append(text, "yp[");
+            append_index(text, row, next, 1, looped);
+            bg_buf_append(text, "] - ");
+        }
+        bg_buf_append(text, "s[");
         append_index(text, row, next, 2, looped);
         bg_buf_append(text, "];\n");
         return;
@@ -490,7 +498,7 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
         if (best_period == 0) {
             int64_t row[ST_FIELDS];
             get_row(st, at, row);
-            append_statement(text, row, NULL, 0, "    ");
+            append_statement(text, row, NULL, 0, st->minus, "    ");
             at++;
             if (++written > limit) return -1;
             continue;
@@ -498,7 +506,7 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
         bg_buf_printf(text, "    for (long m = 0; m < %ld; m++) {\n", best_count);
         for (long j = 0; j < best_period; j++)
             append_statement(text, best_rows + j * ST_FIELDS,
-                             best_rows + (best_period + j) * ST_FIELDS, 1, "        ");
+                             best_rows + (best_period + j) * ST_FIELDS, 1, st->minus, "        ");
         bg_buf_append(text, "    }\n");
         at += best_cover;
         if ((written += best_period + 1) > limit) return -1;
@@ -513,8 +521,8 @@ static int too_large_tapes(char *why, size_t why_size)
     return -1;
 }
 
-static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, long *budget, char *why,
-                            size_t why_size)
+static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, int subtract, long *budget,
+                            char *why, size_t why_size)
 {
     ExTapeView view;
     ex_tape_view(tape, &view);
@@ -544,18 +552,36 @@ static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, long *budget
         }
         bg_buf_printf(text, "};\n    for (int i = 0; i < %d; i++) s[i] = c[i];\n", view.n_consts);
     }
-    Statements st = {&view, (long)view.n_vars + view.n_ops + view.n_roots};
-    long written = emit_rolled(text, &st, *budget);
+    /* the reads and the operations, then the outputs: a kernel asked to subtract writes
+     * yp[i] - root i when given a yp, an explicit ODE's residual in the same pass */
+    for (int i = 0; i < view.n_vars && subtract; i++)
+        if (view.var_source[i] == BG_SRC_YP) {
+            say(why, why_size, "tape %d reads y' and cannot subtract it", k);
+            return -1;
+        }
+    Statements body = {&view, 0, (long)view.n_vars + view.n_ops, 0};
+    Statements plain = {&view, body.n, view.n_roots, 0}, minus = {&view, body.n, view.n_roots, 1};
+    long written = emit_rolled(text, &body, *budget);
     if (written < 0) return too_large_tapes(why, why_size);
     *budget -= written;
+    if (subtract) {
+        bg_buf_append(text, "    if (yp) {\n");
+        written = emit_rolled(text, &minus, *budget);
+        if (written < 0) return too_large_tapes(why, why_size);
+        *budget -= written;
+        bg_buf_append(text, "    } else {\n");
+    }
+    if ((written = emit_rolled(text, &plain, *budget)) < 0) return too_large_tapes(why, why_size);
+    *budget -= written;
+    if (subtract) bg_buf_append(text, "    }\n");
     bg_buf_printf(text, "    for (long i = 0; i < %d; i++)\n"
                   "        if (!isfinite(out[i])) return (int)i + 1;\n"
                   "    return 0;\n}\n", view.n_roots);
     return text->failed ? -1 : 0;
 }
 
-static char *generate_from_tapes(const ExTape *const *tapes, int n_tapes, char *why,
-                                 size_t why_size)
+static char *generate_from_tapes(const ExTape *const *tapes, const int *subtract, int n_tapes,
+                                 char *why, size_t why_size)
 {
     BgBuf text = {0};
     bg_buf_append(&text, file_head);
@@ -566,7 +592,8 @@ static char *generate_from_tapes(const ExTape *const *tapes, int n_tapes, char *
             bg_free(bg_buf_take(&text));
             return NULL;
         }
-        if (emit_tape_kernel(&text, k, tapes[k], &budget, why, why_size) < 0) {
+        int subtract_k = subtract && subtract[k];
+        if (emit_tape_kernel(&text, k, tapes[k], subtract_k, &budget, why, why_size) < 0) {
             bg_free(bg_buf_take(&text));
             return NULL;
         }
@@ -949,8 +976,8 @@ BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n
                             n_kernels, mode, why, why_size);
 }
 
-BgNative *bg_native_build_tapes(const ExTape *const *tapes, int n_tapes, char *why,
-                                size_t why_size)
+BgNative *bg_native_build_tapes(const ExTape *const *tapes, const int *subtract, int n_tapes,
+                                char *why, size_t why_size)
 {
     int mode = native_mode(why, why_size);
     if (mode < 0) return NULL;
@@ -958,8 +985,8 @@ BgNative *bg_native_build_tapes(const ExTape *const *tapes, int n_tapes, char *w
         say(why, why_size, "bad arguments");
         return NULL;
     }
-    return native_from_text(generate_from_tapes(tapes, n_tapes, why, why_size), n_tapes, mode,
-                            why, why_size);
+    return native_from_text(generate_from_tapes(tapes, subtract, n_tapes, why, why_size), n_tapes,
+                            mode, why, why_size);
 }
 
 BgKernelFn bg_native_kernel(const BgNative *native, int k)

@@ -81,9 +81,12 @@ BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n
  * operations, reads and writes that repeats with constant strides (the stages of a chain) into
  * a loop, so its length follows the variety of the model rather than its size. A kernel gives
  * the bits ex_tape_eval_bound gives on its tape (same operations in the same order, compiled as
- * above). Declines like bg_native_build, and when a tape is not bound. */
-BgNative *bg_native_build_tapes(const ExTape *const *tapes, int n_tapes, char *why,
-                                size_t why_size);
+ * above). Kernel k with subtract[k] set (subtract may be NULL: none), whose tape must then read
+ * no y', takes a non-NULL yp as what to subtract: out[i] = yp[i] - root i, an explicit ODE's
+ * residual in one pass, as ex_tape_eval_bound with minus.
+ * Declines like bg_native_build, and when a tape is not bound. */
+BgNative *bg_native_build_tapes(const ExTape *const *tapes, const int *subtract, int n_tapes,
+                                char *why, size_t why_size);
 /* Kernel k (in the order given to bg_native_build); NULL when k is out of range. */
 BgKernelFn bg_native_kernel(const BgNative *native, int k);
 /* 1 if the shared object came from the cache without running the compiler. */
