@@ -812,6 +812,10 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     }
     for (int k = 0; k < system->n_algebraic; k++, i++)
         if ((residuals[i] = ex_subst_apply(fold, system->algebraic[k].residual_full)) == EX_NONE) goto nomem;
+    /* the folded forms are built: the substitution's memo (4 bytes a node of the pool) goes
+     * before the tapes and the Jacobian take their memory */
+    ex_subst_free(fold);
+    fold = NULL;
     /* the row: every state of the graph (the dependent ones from the others), signals, H */
     int r = 0;
     for (int s = 0; s < n_graph_states; s++) {
