@@ -262,6 +262,8 @@ typedef struct {
     int32_t id;
 } TableSlot;
 
+#define SMALL_SEEN 256 /* slots of ex_visit_vars' small set: a power of two */
+
 struct ExPool {
     NodeRecord **chunks;
     int n_chunks, chunks_capacity;
@@ -274,7 +276,12 @@ struct ExPool {
     NodeMap diff_memo;     /* (node << 32 | var) -> d node / d var */
     ExNode *stack;         /* work stack of ex_diff and ex_visit_vars (never both at once) */
     int stack_capacity;
-    uint32_t *marks; /* ex_visit_vars: marks[node] == epoch when already seen */
+    /* ex_visit_vars marks the nodes a walk has seen in a small hash set first (the walk of a
+     * rate or a definition sees tens of nodes: an array over a 10^7-node pool for it was a
+     * stage's largest block); a walk that outgrows it moves to marks[node] == epoch. */
+    int32_t small_seen[SMALL_SEEN];  /* node + 1, or 0 for a free slot */
+    int32_t small_nodes[SMALL_SEEN / 2]; /* the nodes in it, to clear it after the walk */
+    uint32_t *marks;
     int mark_capacity;
     uint32_t epoch;
     int *visit_vars; /* ex_visit_vars: the variables found, kept between calls */
@@ -1599,21 +1606,82 @@ ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n
 
 /* ---- Variables of an expression ------------------------------------------------------------ */
 
-int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), void *user)
+/* A walk's marks: the small set while it holds under half its slots, then the dense array. */
+typedef struct {
+    ExPool *pool;
+    int n_small, dense;
+    uint32_t epoch;
+} Seen;
+
+static uint32_t small_slot(const ExPool *pool, ExNode node)
 {
-    if (!pool || !valid_node(pool, node)) return -1;
-    if (!fn) return 0;
+    uint32_t at = ((uint32_t)node * 2654435761u) >> 24; /* 8 bits: SMALL_SEEN slots */
+    while (pool->small_seen[at] != 0 && pool->small_seen[at] != node + 1)
+        at = (at + 1) & (SMALL_SEEN - 1);
+    return at;
+}
+
+/* Empties the small set slot by slot, in reverse order of insertion: a probe run then never
+ * has a hole before an entry still to be found. */
+static void seen_clear_small(Seen *seen)
+{
+    ExPool *pool = seen->pool;
+    for (int i = seen->n_small - 1; i >= 0; i--)
+        pool->small_seen[small_slot(pool, pool->small_nodes[i])] = 0;
+    seen->n_small = 0;
+}
+
+/* The dense marks, fresh (a new epoch), holding the nodes of the small set. */
+static int go_dense(Seen *seen)
+{
+    ExPool *pool = seen->pool;
     if (pool->mark_capacity < pool->n_nodes) {
-        int old = pool->mark_capacity;
-        if (bg_grow(&pool->marks, &pool->mark_capacity, pool->n_nodes, sizeof *pool->marks) < 0)
-            return -1;
-        memset(pool->marks + old, 0, (size_t)(pool->mark_capacity - old) * sizeof *pool->marks);
+        /* replaced, not grown: marks only matter within a walk, and fresh zero pages cost
+         * nothing until a walk marks them */
+        int capacity = pool->n_nodes + pool->n_nodes / 8 + 64;
+        uint32_t *marks = bg_calloc((size_t)capacity, sizeof *marks);
+        if (!marks) return -1;
+        bg_free(pool->marks);
+        pool->marks = marks;
+        pool->mark_capacity = capacity;
+        pool->epoch = 0;
     }
     if (++pool->epoch == 0) { /* wrapped: old marks could look current */
         memset(pool->marks, 0, (size_t)pool->mark_capacity * sizeof *pool->marks);
         pool->epoch = 1;
     }
-    const uint32_t epoch = pool->epoch;
+    seen->epoch = pool->epoch;
+    for (int i = 0; i < seen->n_small; i++) pool->marks[pool->small_nodes[i]] = seen->epoch;
+    seen_clear_small(seen);
+    seen->dense = 1;
+    return 0;
+}
+
+/* 1 if node was seen already, else marks it and returns 0; -1 when out of memory. */
+static int seen_before(Seen *seen, ExNode node)
+{
+    ExPool *pool = seen->pool;
+    if (!seen->dense) {
+        uint32_t at = small_slot(pool, node);
+        if (pool->small_seen[at] == node + 1) return 1;
+        if (seen->n_small < SMALL_SEEN / 2) {
+            pool->small_seen[at] = node + 1;
+            pool->small_nodes[seen->n_small++] = node;
+            return 0;
+        }
+        if (go_dense(seen) < 0) return -1;
+    }
+    if (pool->marks[node] == seen->epoch) return 1;
+    pool->marks[node] = seen->epoch;
+    return 0;
+}
+
+
+int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), void *user)
+{
+    if (!pool || !valid_node(pool, node)) return -1;
+    if (!fn) return 0;
+    Seen seen = {pool, 0, 0, 0};
     /* The callbacks run after the walk, so that fn may itself use the pool. The list of
      * variables is the pool's, taken for the duration of the call so that a callback may
      * call ex_visit_vars again; it is put back afterwards, so a walk allocates nothing. */
@@ -1622,7 +1690,7 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
     pool->visit_vars = NULL;
     pool->visit_capacity = 0;
     if (push_node(&pool->stack, &pool->stack_capacity, &count, node) < 0) goto done;
-    pool->marks[node] = epoch;
+    if (seen_before(&seen, node) < 0) goto done;
     while (count > 0) {
         ExNode top = pool->stack[--count];
         const ExNodeData data_copy = unpack(&REC(pool, top)), *data = &data_copy;
@@ -1635,14 +1703,18 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
         const ExNode operands[2] = {data->b, data->a};
         for (int i = 0; i < 2; i++) {
             ExNode operand = operands[i];
-            if (operand == EX_NONE || pool->marks[operand] == epoch) continue;
-            pool->marks[operand] = epoch;
+            if (operand == EX_NONE) continue;
+            int before = seen_before(&seen, operand);
+            if (before < 0) goto done;
+            if (before) continue;
             if (push_node(&pool->stack, &pool->stack_capacity, &count, operand) < 0) goto done;
         }
     }
+    seen_clear_small(&seen);
     for (int i = 0; i < n_vars; i++) fn(user, vars[i]);
     status = 0;
 done:
+    seen_clear_small(&seen);
     if (pool->visit_capacity < vars_capacity) { /* keep the larger list */
         bg_free(pool->visit_vars);
         pool->visit_vars = vars;
