@@ -1436,6 +1436,25 @@ static void test_visit_vars(void)
         for (int v = 0; v < 300; v++) all_once &= counts.count[v] == 1;
         CHECK(all_once);
     }
+    /* Small walks (marked in the pool's little set) between big ones (marked in the array):
+     * each walk must start clean. Walk k sees x_k, x_{k+1} and the shared y; its nodes are
+     * shared with walks k-1 and k+1. */
+    ExNode shared = ex_mul(pool, ex_var(pool, 299), ex_var(pool, 298));
+    int clean = 1;
+    for (int k = 0; k < 250; k++) {
+        ExNode small = ex_add(pool, ex_mul(pool, ex_var(pool, k), ex_var(pool, k + 1)), shared);
+        memset(&counts, 0, sizeof counts);
+        clean &= ex_visit_vars(pool, small, count_var, &counts) == 0 && counts.calls == 4 &&
+                 counts.count[k] == 1 && counts.count[k + 1] == 1 && counts.count[299] == 1;
+        if (k % 50 == 0) { /* a big walk in between */
+            ExNode terms[200];
+            for (int i = 0; i < 200; i++) terms[i] = ex_mul(pool, ex_var(pool, i), ex_const(pool, i + 2));
+            memset(&counts, 0, sizeof counts);
+            clean &= ex_visit_vars(pool, ex_sum(pool, terms, 200), count_var, &counts) == 0 &&
+                     counts.calls == 200;
+        }
+    }
+    CHECK(clean);
     ex_pool_free(pool);
 }
 
