@@ -171,30 +171,29 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
     int status = -1;
     StateDeps deps = {vars, unknown_of_state, NULL, 0, 0, 0};
     int *row_start = bg_calloc((size_t)n_states + 1, sizeof(int));
-    int *count = bg_calloc((size_t)n_states + 1, sizeof(int));
-    int *fill = bg_calloc((size_t)n_states + 1, sizeof(int));
-    int *has_diagonal = bg_calloc((size_t)n_states + 1, sizeof(int));
+    int *fill = bg_calloc((size_t)n_states + 1, sizeof(int)); /* per column: count, then next */
     ExNode *entries = NULL;
-    if (!row_start || !count || !fill || !has_diagonal) goto done;
+    if (!row_start || !fill) goto done;
     /* rows: the states each rate depends on (CSR), plus the diagonal */
     for (int i = 0; i < n_states; i++) {
         row_start[i] = deps.n_columns;
         if (ex_visit_vars(pool, rates[i], collect_state, &deps) < 0 || deps.failed) goto done;
-        for (int k = row_start[i]; k < deps.n_columns; k++)
-            if (deps.columns[k] == i) has_diagonal[i] = 1;
-        if (!has_diagonal[i]) {
+        int has_diagonal = 0;
+        for (int k = row_start[i]; k < deps.n_columns; k++) has_diagonal |= deps.columns[k] == i;
+        if (!has_diagonal) {
             if (bg_grow(&deps.columns, &deps.capacity, deps.n_columns + 1, sizeof(int)) < 0) goto done;
             deps.columns[deps.n_columns++] = i;
         }
     }
     row_start[n_states] = deps.n_columns;
     /* transpose into columns; rows come out sorted because rows are visited in order */
-    for (int k = 0; k < deps.n_columns; k++) count[deps.columns[k]]++;
+    for (int k = 0; k < deps.n_columns; k++) fill[deps.columns[k]]++;
     model->jac_colptr = bg_calloc((size_t)n_states + 1, sizeof(int));
     model->jac_rows = bg_calloc((size_t)deps.n_columns + 1, sizeof(int));
     entries = bg_calloc((size_t)deps.n_columns + 1, sizeof(ExNode));
     if (!model->jac_colptr || !model->jac_rows || !entries) goto done;
-    for (int c = 0; c < n_states; c++) model->jac_colptr[c + 1] = model->jac_colptr[c] + count[c];
+    for (int c = 0; c < n_states; c++) model->jac_colptr[c + 1] = model->jac_colptr[c] + fill[c];
+    memset(fill, 0, (size_t)n_states * sizeof *fill);
     for (int r = 0; r < n_states; r++) {
         if (r % DIFF_BLOCK == 0) ex_pool_forget(pool);
         for (int k = row_start[r]; k < row_start[r + 1]; k++) {
@@ -227,9 +226,7 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
 done:
     bg_free(deps.columns);
     bg_free(row_start);
-    bg_free(count);
     bg_free(fill);
-    bg_free(has_diagonal);
     bg_free(entries);
     return status;
 }
