@@ -717,13 +717,13 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     int index = g->n_bonds;
     if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0) return -1;
     BgBond *bond = &g->bonds[index];
-    *bond = (BgBond){NULL, tail, head, loc, -1, -1, BG_STROKE_NONE};
+    *bond = (BgBond){NULL, tail, head, loc, -1, BG_STROKE_NONE};
     bond->id = bg_build_keep(g, id);
     if (!bond->id) return -1;
     g->n_bonds++;
-    bond->effort_var = bg_build_add_var(g, BG_VAR_EFFORT, index);
-    bond->flow_var = bg_build_add_var(g, BG_VAR_FLOW, index);
-    if (bond->flow_var < 0) return -1;
+    int effort = bg_build_add_var(g, BG_VAR_EFFORT, index);
+    if (effort < 0 || bg_build_add_var(g, BG_VAR_FLOW, index) != effort + 1) return -1;
+    bond->effort_var = effort;
     /* an id given twice is found at finish; that bond stays a bond (its ends count for the
      * ports), without a name */
     if (bg_names_put(g->bond_ids, bond->id, index) < 0) {
@@ -901,7 +901,8 @@ static int resolve(void *user, const char *name, ExRefKind kind)
             reject(r, 1, "%s(%s) is not allowed here", word, name);
             return -1;
         }
-        return kind == EX_REF_EFFORT ? g->bonds[bond].effort_var : g->bonds[bond].flow_var;
+        return kind == EX_REF_EFFORT ? g->bonds[bond].effort_var
+                                     : bg_bond_flow_var(&g->bonds[bond]);
     }
     if (r->scope & BG_SCOPE_PORT) {
         if (strcmp(name, "e") == 0) return g->var_port_effort;

@@ -452,7 +452,7 @@ static void map_vars(BgGraph *g, BgInstance *inst)
             int bond = inst->bond_map[var->index];
             if (bond >= 0)
                 inst->var_map[v] = var->kind == BG_VAR_EFFORT ? g->bonds[bond].effort_var
-                                                              : g->bonds[bond].flow_var;
+                                                              : bg_bond_flow_var(&g->bonds[bond]);
             break;
         }
         default: break;

@@ -81,7 +81,7 @@ int bg_eq_effort_var(const BgEqCtx *ctx, const BgElement *element, int port)
 
 int bg_eq_flow_var(const BgEqCtx *ctx, const BgElement *element, int port)
 {
-    return ctx->graph->bonds[element->ports[port]].flow_var;
+    return bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]);
 }
 
 ExNode bg_eq_effort(BgEqCtx *ctx, const BgElement *element, int port)
@@ -91,7 +91,7 @@ ExNode bg_eq_effort(BgEqCtx *ctx, const BgElement *element, int port)
 
 ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port)
 {
-    return ex_var(ctx->pool, ctx->graph->bonds[element->ports[port]].flow_var);
+    return ex_var(ctx->pool, bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]));
 }
 
 void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
@@ -210,7 +210,7 @@ int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode va
 
 int bg_eq_set_flow(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
 {
-    return define(ctx, element, ctx->graph->bonds[element->ports[port]].flow_var, value);
+    return define(ctx, element, bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]), value);
 }
 
 ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element)
@@ -276,7 +276,8 @@ int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, 
 
 int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual)
 {
-    return define_implicit(ctx, element, ctx->graph->bonds[element->ports[port]].flow_var, residual);
+    int var = bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]);
+    return define_implicit(ctx, element, var, residual);
 }
 
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
@@ -616,7 +617,8 @@ static void check_complete(BgEqCtx *ctx)
     for (int b = 0; b < graph->n_bonds; b++) {
         const BgBond *bond = &graph->bonds[b];
         int effort = ctx->def[bond->effort_var] != EX_NONE || ctx->implicit[bond->effort_var];
-        int flow = ctx->def[bond->flow_var] != EX_NONE || ctx->implicit[bond->flow_var];
+        int flow_var = bg_bond_flow_var(bond);
+        int flow = ctx->def[flow_var] != EX_NONE || ctx->implicit[flow_var];
         if (effort && flow) continue;
         bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, bond->loc.file, bond->loc.line,
                     "equations", "bond '%s': its %s is defined by neither end", bond->id,

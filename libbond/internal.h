@@ -236,9 +236,15 @@ typedef struct {
     char *id;
     int tail, head; /* element indices; power flows tail -> head */
     BgLoc loc;
-    int effort_var, flow_var;
+    int effort_var; /* the flow's is the next one: bg_bond_flow_var */
     int8_t stroke; /* BgStroke */
-} BgBond;
+} BgBond;        /* 40 bytes: a big model has five bonds a stage */
+
+/* build.c makes a bond's two variables one after the other. */
+static inline int bg_bond_flow_var(const BgBond *bond)
+{
+    return bond->effort_var + 1;
+}
 
 struct BgElement {
     char *id;

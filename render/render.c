@@ -757,7 +757,7 @@ static void add_bond(Builder *builder, int b)
     /* effort names over flow names, as the paper writes u1 over y1 = ψ̇ */
     BgBuf effort = {0}, flow = {0};
     bond_variable_names(builder, bond->effort_var, &effort);
-    bond_variable_names(builder, bond->flow_var, &flow);
+    bond_variable_names(builder, bg_bond_flow_var(bond), &flow);
     char *effort_text = bg_buf_take(&effort), *flow_text = bg_buf_take(&flow);
     if (!effort_text || !flow_text) {
         builder->failed = 1;

@@ -135,7 +135,7 @@ static void test_msd(BgDiags *diags)
     CHECK_STR(bg_var_name(g, g->var_port_effort), "e");
     CHECK_STR(bg_var_name(g, g->var_port_flow), "f");
     CHECK_STR(bg_var_name(g, g->bonds[0].effort_var), "effort(b1)");
-    CHECK_STR(bg_var_name(g, g->bonds[3].flow_var), "flow(b4)");
+    CHECK_STR(bg_var_name(g, bg_bond_flow_var(&g->bonds[3])), "flow(b4)");
     CHECK_STR(bg_var_name(g, g->params[4].var), "w");
     CHECK_STR(bg_var_name(g, g->states[1].var), "x");
     CHECK_STR(bg_var_name_fn(g, g->signals[1].var), "velocity");
