@@ -246,19 +246,19 @@ static inline int bg_bond_flow_var(const BgBond *bond)
     return bond->effort_var + 1;
 }
 
-struct BgElement {
+struct BgElement { /* 72 bytes: a big model has five elements a stage */
     char *id;
     const BgElementType *type;
     BgLoc loc;
     char *label; /* the common `label` attribute (display text), or NULL */
-    int n_ports;
     int *ports;       /* bond indices; see BgPortRule for the order (in the graph's arena) */
     /* Both by the type's attribute table (type->n_attrs entries, in the arena; NULL when the
      * type has no attributes): */
     ExNode *attr;     /* BG_ATTR_EXPR attributes parsed; EX_NONE when absent or not an expr */
     char **attr_text; /* every given attribute as written; NULL if absent */
+    int n_ports : 31;
+    unsigned derivative : 1; /* causality: storage element in derivative causality */
     int state;        /* index into states, or -1 */
-    int8_t derivative; /* causality: storage element in derivative causality */
 };
 
 /* A port for composition (<port>): what a parent may connect to. */
