@@ -362,4 +362,37 @@ static inline void remove_dir(const char *path)
     rmdir(path);
 }
 
+/* A chain of stages as text (caller frees): stage i is a 1-junction v_i with a mass M_i and a
+ * damper D_i, then a 0-junction s_i with a spring K_i leading on to v_{i+1}, driven by sin(t).
+ * With every mass and spring in integral causality. kind 0: linear; 1: a hardening spring
+ * and a cubic damper (Jacobian entries that vary); 2: cubic dampers given by their flow law only, in
+ * a causality that needs the effort (an algebraic unknown per stage: a DAE). */
+static inline char *stage_chain_text(int stages, int kind)
+{
+    size_t cap = (size_t)stages * 640 + 1024, used = 0;
+    char *text = malloc(cap);
+    used += (size_t)snprintf(text + used, cap - used,
+                             "<bondgraph><parameter name='m' value='1.5'/><parameter name='k' value='2'/>"
+                             "<parameter name='k3' value='0.25'/><parameter name='c' value='0.3'/>"
+                             "<Se id='F' effort='sin(t)'/><bond id='in' from='F' to='v0'/>\n");
+    for (int i = 0; i < stages; i++) {
+        char spring[128], damper[96];
+        if (kind == 1) snprintf(spring, sizeof spring, "energy='k*K%d^2/2 + k3*K%d^4/4'", i, i);
+        else snprintf(spring, sizeof spring, "capacitance='1/k'");
+        snprintf(damper, sizeof damper, "%s", kind == 0 ? "resistance='c'"
+                                              : kind == 1 ? "effort='c*f + c*f^3'" : "flow='e/c + e^3'");
+        used += (size_t)snprintf(text + used, cap - used,
+            "<one id='v%d'/><I id='M%d' inertance='m'/><R id='D%d' %s/>"
+            "<bond id='bm%d' from='v%d' to='M%d'/><bond id='bd%d' from='v%d' to='D%d'/>"
+            "<bond id='bs%d' from='v%d' to='s%d'/>"
+            "<zero id='s%d'/><C id='K%d' %s/><bond id='bk%d' from='s%d' to='K%d'/>",
+            i, i, i, damper, i, i, i, i, i, i, i, i, i, i, i, spring, i, i, i);
+        if (i + 1 < stages)
+            used += (size_t)snprintf(text + used, cap - used, "<bond id='bn%d' from='s%d' to='v%d'/>\n",
+                                     i, i, i + 1);
+    }
+    snprintf(text + used, cap - used, "</bondgraph>\n");
+    return text;
+}
+
 #endif

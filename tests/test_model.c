@@ -161,35 +161,10 @@ static void test_bad_settings(void)
     bg_diags_free(diags);
 }
 
-/* Stage i: 1-junction v_i with mass M_i and damper D_i, then 0-junction s_i with spring K_i
- * leading on to v_{i+1}. Every mass and spring gets integral causality. */
-static char *chain_text(int stages)
-{
-    size_t cap = (size_t)stages * 520 + 1024, used = 0;
-    char *text = malloc(cap);
-    used += (size_t)snprintf(text + used, cap - used,
-                             "<bondgraph><parameter name='m' value='1'/><parameter name='k' value='1'/>"
-                             "<parameter name='c' value='0.1'/><Se id='F' effort='sin(t)'/>"
-                             "<bond id='in' from='F' to='v0'/>\n");
-    for (int i = 0; i < stages; i++) {
-        used += (size_t)snprintf(text + used, cap - used,
-            "<one id='v%d'/><I id='M%d' inertance='m'/><R id='D%d' resistance='c'/>"
-            "<bond id='bm%d' from='v%d' to='M%d'/><bond id='bd%d' from='v%d' to='D%d'/>"
-            "<bond id='bs%d' from='v%d' to='s%d'/>"
-            "<zero id='s%d'/><C id='K%d' capacitance='1/k'/><bond id='bk%d' from='s%d' to='K%d'/>",
-            i, i, i, i, i, i, i, i, i, i, i, i, i, i, i, i, i);
-        if (i + 1 < stages)
-            used += (size_t)snprintf(text + used, cap - used, "<bond id='bn%d' from='s%d' to='v%d'/>\n",
-                                     i, i, i + 1);
-    }
-    snprintf(text + used, cap - used, "</bondgraph>\n");
-    return text;
-}
-
 static void test_long_chain(void)
 {
     int stages = 100000;
-    char *text = chain_text(stages);
+    char *text = stage_chain_text(stages, 0);
     BgDiags *diags = bg_diags_new();
     BgGraph *graph;
     BgSystem *system;
