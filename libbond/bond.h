@@ -15,6 +15,7 @@
 #define BOND_H
 
 #include <stddef.h>
+#include <stdio.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -93,6 +94,9 @@ typedef struct BgGraph BgGraph;
 BgGraph *bg_graph_load(const char *path, BgDiags *diags);
 /* Same from memory; name is used as the file name in diagnostics. */
 BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags);
+/* Same from an open stream (a pipe, standard input), read in chunks up to the size limit of
+ * files (2 GiB); the stream stays open. */
+BgGraph *bg_graph_load_stream(FILE *stream, const char *name, BgDiags *diags);
 void bg_graph_free(BgGraph *graph);
 
 /* ---- Graph: building ------------------------------------------------------------------------ */

@@ -2,6 +2,7 @@
  * entries and goes on where it can, so one run reports several problems. The status messages
  * come from the same X-macro list as the enum. */
 #include <stdarg.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "internal.h"
@@ -118,4 +119,26 @@ int bg_diag_format(const BgDiag *diag, char *buf, size_t size)
         return snprintf(buf, size, "%s%s: %s [%s]", place, severity_name(diag->severity),
                         diag->message, diag->stage);
     return snprintf(buf, size, "%s%s: %s", place, severity_name(diag->severity), diag->message);
+}
+
+int bg_error_at(BgDiags *diags, BgStatus code, const char *stage, BgLoc at, const char *fmt, ...)
+{
+    va_list args;
+    va_start(args, fmt);
+    bg_diag_vadd(diags, BG_ERROR, code, at.file, at.line, stage, fmt, args);
+    va_end(args);
+    return -1;
+}
+
+int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgElement *element,
+                     const char *fmt, ...)
+{
+    char label[160], text[768];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(text, sizeof text, fmt, args);
+    va_end(args);
+    bg_diag_add(diags, BG_ERROR, code, element->loc.file, element->loc.line, stage, "%s: %s",
+                bg_element_label(element, label, sizeof label), text);
+    return -1;
 }

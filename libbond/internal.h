@@ -96,18 +96,44 @@ typedef struct BgIncludeStack {
 /* Loads a file inside a composition (stack for cycles). */
 BgGraph *bg_load_path(const char *path, BgDiags *diags, const BgIncludeStack *stack);
 
-/* ---- Diagnostics (diag.c) ---- */
+/* ---- Errors: one convention for the whole library (diag.c) ----
+ *
+ * Returns. An internal function that can fail returns int: 0 when it did its work, -1 when
+ * it did not, and by then the reason is in the diagnostics (or, for out of memory deep in a
+ * stage, in a flag the stage reports once). A function that finds something returns an index
+ * or -1 when absent; a predicate returns 0 or 1. Nothing else travels in the sign, and
+ * statuses are never OR-ed together. Only bond.h's functions return BgStatus: the code of the
+ * first error, at the boundary.
+ *
+ * Reports. Every diagnostic goes through bg_diag_vadd: at a place (file, line), with a code
+ * and the stage that found it, named by a BG_STAGE_* constant, never by a literal. The two
+ * error forms return -1, so that a failing function can end with `return bg_error_at(...)`. */
+#define BG_STAGE_LOAD "load"
+#define BG_STAGE_CAUSALITY "causality"
+#define BG_STAGE_EQUATIONS "equations"
+#define BG_STAGE_COMPILE "compile"
+#define BG_STAGE_SIMULATE "simulate"
+#define BG_STAGE_RENDER "render"
+
+typedef struct {
+    const char *file; /* owned by the graph */
+    int line;         /* 0 when unknown */
+} BgLoc;
+
+typedef struct BgElement BgElement;
+
 void bg_diag_add(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file, int line,
                  const char *stage, const char *fmt, ...) BG_PRINTF(7, 8);
 void bg_diag_vadd(BgDiags *diags, BgSeverity severity, BgStatus code, const char *file,
                   int line, const char *stage, const char *fmt, va_list args);
+/* An error at a place. Returns -1. */
+int bg_error_at(BgDiags *diags, BgStatus code, const char *stage, BgLoc at, const char *fmt, ...)
+    BG_PRINTF(5, 6);
+/* An error about an element: at its place, its label first ("I 'm1': ..."). Returns -1. */
+int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgElement *element,
+                     const char *fmt, ...) BG_PRINTF(5, 6);
 
 /* ---- Element types ---- */
-typedef struct {
-    const char *file; /* owned by the graph */
-    int line;
-} BgLoc;
-
 typedef enum {
     BG_ATTR_EXPR, /* parsed as an expression in the scope below */
     BG_ATTR_NAME, /* an identifier, e.g. the name of a state */
@@ -153,7 +179,6 @@ typedef enum {
 
 #define BG_MAX_ATTRS 8
 
-typedef struct BgElement BgElement;
 typedef struct BgEqCtx BgEqCtx;
 typedef struct BgGraph BgGraph;
 

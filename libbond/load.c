@@ -845,6 +845,15 @@ BgGraph *bg_graph_load(const char *path, BgDiags *diags)
     return bg_load_path(path, diags, NULL);
 }
 
+BgGraph *bg_graph_load_stream(FILE *stream, const char *name, BgDiags *diags)
+{
+    if (!stream) {
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, name, 0, STAGE, "no stream given");
+        return NULL;
+    }
+    return load_stream(stream, NULL, 0, name ? name : "<stream>", diags, NULL);
+}
+
 BgGraph *bg_graph_load_memory(const char *text, size_t length, const char *name, BgDiags *diags)
 {
     return load_stream(NULL, text, length, name ? name : "<memory>", diags, NULL);
