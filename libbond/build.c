@@ -79,56 +79,8 @@ const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
 
 /* ---- Names --------------------------------------------------------------------------------- */
 
-/* Names an expression may not declare: time, pi, the functions, effort() and flow(). */
-typedef struct {
-    const char *text;
-    int arity;
-} OpName;
-
-static const OpName op_names[] = {
-#define OP_NAME(op, text, arity) {text, arity},
-    EX_OP_LIST(OP_NAME)
-#undef OP_NAME
-};
-static const char *const reserved_extra[] = {"t", "pi", "pow", "effort", "flow"};
-
-/* 1 for [A-Za-z_], 2 for [0-9]: every id of a file passes through here */
-static const unsigned char ident_class[256] = {
-    ['_'] = 1,
-    ['0'] = 2, ['1'] = 2, ['2'] = 2, ['3'] = 2, ['4'] = 2,
-    ['5'] = 2, ['6'] = 2, ['7'] = 2, ['8'] = 2, ['9'] = 2,
-    ['A'] = 1, ['B'] = 1, ['C'] = 1, ['D'] = 1, ['E'] = 1, ['F'] = 1, ['G'] = 1, ['H'] = 1,
-    ['I'] = 1, ['J'] = 1, ['K'] = 1, ['L'] = 1, ['M'] = 1, ['N'] = 1, ['O'] = 1, ['P'] = 1,
-    ['Q'] = 1, ['R'] = 1, ['S'] = 1, ['T'] = 1, ['U'] = 1, ['V'] = 1, ['W'] = 1, ['X'] = 1,
-    ['Y'] = 1, ['Z'] = 1,
-    ['a'] = 1, ['b'] = 1, ['c'] = 1, ['d'] = 1, ['e'] = 1, ['f'] = 1, ['g'] = 1, ['h'] = 1,
-    ['i'] = 1, ['j'] = 1, ['k'] = 1, ['l'] = 1, ['m'] = 1, ['n'] = 1, ['o'] = 1, ['p'] = 1,
-    ['q'] = 1, ['r'] = 1, ['s'] = 1, ['t'] = 1, ['u'] = 1, ['v'] = 1, ['w'] = 1, ['x'] = 1,
-    ['y'] = 1, ['z'] = 1,
-};
-
-int bg_is_identifier(const char *text, int scoped)
-{
-    if (!text || ident_class[(unsigned char)*text] != 1) return 0;
-    for (const unsigned char *p = (const unsigned char *)text + 1; *p; p++) {
-        if (ident_class[*p]) continue;
-        if (scoped && *p == '.' && ident_class[p[1]] == 1) continue;
-        return 0;
-    }
-    return 1;
-}
-
-int bg_is_reserved(const char *name)
-{
-    /* every reserved word is lower case and at most 6 letters: most names stop here */
-    size_t length = strnlen(name, 7);
-    if (length > 6 || !strchr("acefilmpst", name[0]) || name[0] == '\0') return 0;
-    for (size_t i = 0; i < sizeof op_names / sizeof op_names[0]; i++)
-        if (op_names[i].arity > 0 && bg_same(op_names[i].text, name)) return 1;
-    for (size_t i = 0; i < sizeof reserved_extra / sizeof reserved_extra[0]; i++)
-        if (bg_same(reserved_extra[i], name)) return 1;
-    return 0;
-}
+/* What a name is and which names are reserved: the lexer decides (ex_is_identifier,
+ * ex_is_reserved), for expressions and ids alike. */
 
 /* ---- Errors -------------------------------------------------------------------------------- */
 
@@ -385,11 +337,11 @@ static void declare_name(BgGraph *g, int kind, const BgElementType *type, const 
     (label[0]  ? label                                                                         \
      : type    ? element_label(label, sizeof label, type, ident)                              \
                : object_label(label, sizeof label, (BgObjectKind)kind, ident))
-    if (!bg_is_identifier(name, g->build->scoped)) {
+    if (!ex_is_identifier(name, g->build->scoped)) {
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL_OR, name);
         return;
     }
-    if (bg_is_reserved(name)) {
+    if (ex_is_reserved(name)) {
         ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", OBJECT_LABEL_OR, name);
         return;
     }
@@ -677,7 +629,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
         b->structure_broken = 1;
         return since(g, before);
     }
-    if (!bg_is_identifier(id, b->scoped))
+    if (!ex_is_identifier(id, b->scoped))
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", ELEMENT_LABEL, id);
     int index = bg_build_new_element(g, type, id, loc);
     if (index < 0) return since(g, before);
@@ -687,7 +639,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
         const char *value = values[table_at[i]];
         if (!value) continue;
         el->attr_text[i] = keep_short(g, value);
-        if (type->attrs[i].kind == BG_ATTR_NAME && !bg_is_identifier(value, b->scoped)) {
+        if (type->attrs[i].kind == BG_ATTR_NAME && !ex_is_identifier(value, b->scoped)) {
             ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid name", label,
                   type->attrs[i].name, value);
             b->element_bad[index] = 1;
@@ -703,7 +655,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     if (state < 0) return since(g, before);
     el = &g->elements[index];
     el->state = state;
-    if (bg_is_identifier(state_name, b->scoped))
+    if (ex_is_identifier(state_name, b->scoped))
         declare_name(g, 0, type, id, g->states[state].name, g->states[state].var);
 #undef ELEMENT_LABEL
     return since(g, before);
@@ -762,7 +714,7 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     const char *ends[2] = {from, to};
     const char *which[2] = {"from", "to"};
     for (int k = 0; k < 2; k++)
-        if (ends[k] && !bg_is_identifier(ends[k], b->scoped)) {
+        if (ends[k] && !ex_is_identifier(ends[k], b->scoped)) {
             ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_BOND, id), which[k],
                   ends[k]);
             ends[k] = NULL; /* reported: do not look it up as well */
@@ -772,7 +724,7 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
         b->structure_broken = 1;
         return since(g, before);
     }
-    if (!bg_is_identifier(id, b->scoped))
+    if (!ex_is_identifier(id, b->scoped))
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid id (letters, digits, _)", OBJECT_LABEL(BG_OBJ_BOND, id), id);
     if (missing) b->structure_broken = 1;
     const char *later[2];
@@ -813,11 +765,11 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute '%s'", OBJECT_LABEL(BG_OBJ_PORT, name), text_attr[kind]);
         return since(g, before);
     }
-    if (!bg_is_identifier(name, 0)) { /* "instance.port" names it in a parent */
+    if (!ex_is_identifier(name, 0)) { /* "instance.port" names it in a parent */
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL(BG_OBJ_PORT, name), name);
         return since(g, before);
     }
-    if (kind == BG_PORT_POWER && !bg_is_identifier(text, b->scoped)) {
+    if (kind == BG_PORT_POWER && !ex_is_identifier(text, b->scoped)) {
         ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_PORT, name), text);
         return since(g, before);
     }

@@ -98,7 +98,7 @@ BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *pa
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     int before = b->n_errors;
-    if (!name || !bg_is_identifier(name, 0)) {
+    if (!name || !ex_is_identifier(name, 0)) {
         compose_error(g, b->place, "instance '%s': not a valid name (letters, digits, _)",
                       name ? name : "");
         return BG_ERR_NAME;

@@ -86,6 +86,36 @@ ExNode ex_sum(ExPool *pool, const ExNode *terms, int n);
 /* 1 and *value set if node is a constant. */
 int ex_is_const(const ExPool *pool, ExNode node, double *value);
 
+/* ---- The lexer (expr_lex.c): what a number and a name look like, for every reader of text ---- */
+/* Bit 1 for [A-Za-z_], bit 2 for [0-9]: ids and names of a whole file pass through here. */
+extern const unsigned char ex_char_class[256];
+static inline int ex_is_name_start(char c)
+{
+    return ex_char_class[(unsigned char)c] == 1;
+}
+static inline int ex_is_digit(char c)
+{
+    return ex_char_class[(unsigned char)c] == 2;
+}
+static inline int ex_is_name_char(char c)
+{
+    return ex_char_class[(unsigned char)c] != 0;
+}
+#define EX_NUMBER_MAX 400 /* longest literal accepted; longer ones are an error, not truncation */
+/* Length of the number literal at text (digits [. digits] [e [+-] digits]), 0 if none. */
+size_t ex_number_length(const char *text);
+/* Length of the name at text: [A-Za-z_][A-Za-z0-9_]*, and the parts of a scoped name of a
+ * composed graph joined by dots (board.alpha1); 0 if none. */
+size_t ex_name_length(const char *text);
+/* 1 if the whole text is a name (scoped: dots allowed between parts), else 0. */
+int ex_is_identifier(const char *text, int scoped);
+/* 1 for the words a model may not declare as names: t, pi, the functions, pow, effort, flow. */
+int ex_is_reserved(const char *name);
+/* text[0 .. length) (a literal ex_number_length accepted) as a double, in any C locale. */
+double ex_read_number(const char *text, size_t length);
+/* The shortest of %.15g, %.16g, %.17g that ex_read_number reads back to the same double. */
+void ex_format_number(double value, char *out, size_t size);
+
 /* ---- Parsing ---- */
 /* How a name appears in the text: plain `alpha1`, or `effort(b7)` / `flow(b7)`. */
 typedef enum { EX_REF_NAME, EX_REF_EFFORT, EX_REF_FLOW } ExRefKind;
@@ -139,8 +169,15 @@ typedef const char *(*ExNameFn)(void *user, int var);
 char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user);
 /* LaTeX: \frac, \sin, \sqrt{}, names as symbols (alpha1 -> \alpha_{1}, J_t -> J_{t}). */
 char *ex_print_latex(const ExPool *pool, ExNode node, ExNameFn name, void *user);
-/* The LaTeX form of a bare name (used by ex_print_latex; shared with rendering). Caller frees. */
+/* The LaTeX form of a bare name (as ex_print_latex writes variables). Caller frees. */
 char *ex_latex_name(const char *name);
+/* The Greek letters a name may spell (alpha, Omega, varphi): the printers' and the drawings'
+ * one table. NULL when name[0 .. length) is none of them. latex is the command, or the Latin
+ * capital that looks the same where LaTeX has none (Alpha -> A). */
+typedef struct {
+    const char *name, *utf8, *latex;
+} ExGreekLetter;
+const ExGreekLetter *ex_greek_letter(const char *name, size_t length);
 
 /* ---- Evaluation ---- */
 /* Evaluates node with variable v taking vars[v]. Cost linear in the DAG size (shared nodes are

@@ -81,12 +81,6 @@ BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx);
 int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
                     void *user); /* 0, or -1 when out of memory */
 
-/* ---- Identifiers (build.c) ---- */
-/* [A-Za-z_][A-Za-z0-9_]*; scoped also allows dots between parts (board.alpha1). */
-int bg_is_identifier(const char *text, int scoped);
-/* Names an expression may not declare: t, pi, the functions, effort and flow. */
-int bg_is_reserved(const char *name);
-
 /* ---- Loading files (load.c) ---- */
 /* The chain of files being loaded, innermost first: an include cycle is a path met twice. */
 typedef struct BgIncludeStack {

@@ -6,7 +6,7 @@
  * float), then the outputs, then the finiteness check. A model too big for that gets its
  * kernels from its bound tapes instead (bg_native_build_tapes): the tape's own statements on its
  * scratch array, each run that repeats with constant strides rolled into a loop. Every node or
- * statement maps to the very operation ex_tape_eval performs (expr.c), so that the two agree
+ * statement maps to the very operation ex_tape_eval performs (expr_eval.c), so that the two agree
  * bit for bit:
  *   - the same libm calls (pow is pow, abs is fabs, min/max are fmin/fmax, neg is unary -);
  *   - -ffp-contract=off: a*b + c must stay two roundings, not become one fused multiply-add;

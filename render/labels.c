@@ -11,26 +11,6 @@
 
 #define PI 3.14159265358979323846
 
-static const struct {
-    const char *name, *letter;
-} greek[] = {
-    /* clang-format off */
-    {"alpha", "α"},   {"beta", "β"},    {"gamma", "γ"},      {"delta", "δ"},
-    {"epsilon", "ε"}, {"zeta", "ζ"},    {"eta", "η"},        {"theta", "θ"},
-    {"iota", "ι"},    {"kappa", "κ"},   {"lambda", "λ"},     {"mu", "μ"},
-    {"nu", "ν"},      {"xi", "ξ"},      {"omicron", "ο"},    {"pi", "π"},
-    {"rho", "ρ"},     {"sigma", "σ"},   {"tau", "τ"},        {"upsilon", "υ"},
-    {"phi", "φ"},     {"chi", "χ"},     {"psi", "ψ"},        {"omega", "ω"},
-    {"varepsilon", "ε"}, {"vartheta", "ϑ"}, {"varpi", "ϖ"}, {"varrho", "ϱ"},
-    {"varsigma", "ς"}, {"varphi", "φ"},
-    {"Alpha", "Α"},   {"Beta", "Β"},    {"Gamma", "Γ"},      {"Delta", "Δ"},
-    {"Epsilon", "Ε"}, {"Zeta", "Ζ"},    {"Eta", "Η"},        {"Theta", "Θ"},
-    {"Iota", "Ι"},    {"Kappa", "Κ"},   {"Lambda", "Λ"},     {"Mu", "Μ"},
-    {"Nu", "Ν"},      {"Xi", "Ξ"},      {"Omicron", "Ο"},    {"Pi", "Π"},
-    {"Rho", "Ρ"},     {"Sigma", "Σ"},   {"Tau", "Τ"},        {"Upsilon", "Υ"},
-    {"Phi", "Φ"},     {"Chi", "Χ"},     {"Psi", "Ψ"},        {"Omega", "Ω"},
-    /* clang-format on */
-};
 
 static void append_bytes(BgBuf *buf, const char *text, size_t length)
 {
@@ -43,13 +23,11 @@ static void append_piece(BgBuf *buf, const char *piece, size_t length)
 {
     size_t letters = length;
     while (letters > 0 && piece[letters - 1] >= '0' && piece[letters - 1] <= '9') letters--;
-    for (size_t i = 0; i < sizeof greek / sizeof greek[0]; i++) {
-        if (letters > 0 && strlen(greek[i].name) == letters &&
-            memcmp(greek[i].name, piece, letters) == 0) {
-            bg_buf_append(buf, greek[i].letter);
-            append_bytes(buf, piece + letters, length - letters);
-            return;
-        }
+    const ExGreekLetter *greek = letters > 0 ? ex_greek_letter(piece, letters) : NULL;
+    if (greek) {
+        bg_buf_append(buf, greek->utf8);
+        append_bytes(buf, piece + letters, length - letters);
+        return;
     }
     append_bytes(buf, piece, length);
 }

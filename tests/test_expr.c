@@ -1,4 +1,4 @@
-/* Tests of the expression core (libbond/expr.c).
+/* Tests of the expression core (libbond/expr.h, libbond/expr_*.c).
  *
  * Expected values come from outside the code under test: node structure from the rules the
  * interface promises (x*1 is x, constants on the left, -(a*b) rather than (-a)*b), numbers
