@@ -18,7 +18,6 @@
 
 #include "build.h"
 
-#define STAGE "load"
 #define MAX_CYCLE_NAMES 12
 
 /* ---- The fixed objects and their attributes ------------------------------------------------ */
@@ -84,15 +83,17 @@ const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
 
 /* ---- Errors -------------------------------------------------------------------------------- */
 
-void bg_build_error_at(BgGraph *g, BgStatus code, BgLoc loc, const char *fmt, ...)
+/* Other stages' errors in the list (a caller may try causality on an unfinished graph) are
+ * not the build's. */
+int bg_build_errors(BgBuild *b)
 {
-    BgBuild *b = g->build;
-    va_list args;
-    va_start(args, fmt);
-    bg_diag_vadd(b->diags, BG_ERROR, code, loc.file, loc.line, STAGE, fmt, args);
-    va_end(args);
-    b->n_errors++;
-    if (b->first_error == BG_OK) b->first_error = code;
+    return bg_tally_errors(&b->errors, b->diags);
+}
+
+BgStatus bg_build_error_code(BgBuild *b, int latest)
+{
+    if (bg_build_errors(b) == 0) return BG_OK;
+    return latest ? b->errors.latest : b->errors.first;
 }
 
 /* Out of memory is reported once, at finish. */
@@ -105,16 +106,13 @@ static BgStatus nomem(BgGraph *g)
 /* The status an add call returns: what it reported, if anything. */
 static BgStatus since(const BgGraph *g, int errors_before)
 {
-    const BgBuild *b = g->build;
+    BgBuild *b = g->build;
     if (b->nomem) return BG_ERR_NOMEM;
-    return b->n_errors > errors_before ? b->last_code : BG_OK;
+    return bg_build_errors(b) > errors_before ? bg_build_error_code(b, 1) : BG_OK;
 }
 
-#define ERROR(g, code, ...)                                                                    \
-    do {                                                                                       \
-        (g)->build->last_code = (code);                                                        \
-        bg_build_error_at((g), (code), (g)->build->place, __VA_ARGS__);                        \
-    } while (0)
+/* An error about the object being added, at the place set by bg_graph_set_place. */
+#define ERROR(g, code, ...) bg_error_at((g)->build->diags, (code), BG_STAGE_LOAD, (g)->build->place, __VA_ARGS__)
 
 /* ---- Growing arrays ------------------------------------------------------------------------ */
 
@@ -210,7 +208,7 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
 {
     BgGraph *g = bg_calloc(1, sizeof *g);
     if (!g) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, BG_STAGE_LOAD, "out of memory");
         return NULL;
     }
     g->var_time = g->var_port_effort = g->var_port_flow = g->var_rate0 = g->var_cj = -1;
@@ -227,17 +225,23 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
     if (!g->arena || !g->build || !g->build->arena || !g->pool || !g->names || !g->element_ids ||
         !g->bond_ids || !g->files || !g->file) {
         bg_graph_free(g);
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, BG_STAGE_LOAD, "out of memory");
+        return NULL;
+    }
+    if (!diags) diags = g->build->own_diags = bg_diags_new();
+    if (!diags) {
+        bg_graph_free(g);
         return NULL;
     }
     g->build->diags = diags;
+    g->build->errors = bg_tally_start(diags, BG_STAGE_LOAD);
     g->build->place = (BgLoc){g->file, 0};
     g->var_time = bg_build_add_var(g, BG_VAR_TIME, 0);
     g->var_port_effort = bg_build_add_var(g, BG_VAR_PORT_EFFORT, 0);
     g->var_port_flow = bg_build_add_var(g, BG_VAR_PORT_FLOW, 0);
     if (g->var_port_flow < 0) {
         bg_graph_free(g);
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, BG_STAGE_LOAD, "out of memory");
         return NULL;
     }
     return g;
@@ -246,6 +250,7 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
 void bg_build_free(BgBuild *b)
 {
     if (!b) return;
+    bg_diags_free(b->own_diags);
     bg_arena_free(b->arena);
     bg_free(b->param_text);
     bg_free(b->signal_text);
@@ -423,7 +428,7 @@ static BgStatus add_named(BgGraph *g, BgObjectKind kind, const char *name, const
                           const char *second)
 {
     if (!open_for_adding(g)) return BG_ERR_USAGE;
-    int before = g->build->n_errors;
+    int before = bg_build_errors(g->build);
     char label[256] = "";
     const char *values[4] = {name, first, second, NULL};
     if ((!first && (bg_object_specs[kind].required & 2)) || !name)
@@ -595,7 +600,7 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
 {
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     BgBuild *b = g->build;
-    int before = b->n_errors;
+    int before = bg_build_errors(b);
     const BgElementType *type = type_name ? bg_registry_find(type_name) : NULL;
     if (!type) return unknown_type(g, type_name ? type_name : "", id, attrs);
 
@@ -707,7 +712,7 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
 {
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     BgBuild *b = g->build;
-    int before = b->n_errors;
+    int before = bg_build_errors(b);
     char label[256] = "";
     const char *values[4] = {id, from, to, NULL};
     int missing = !id || !from || !to ? missing_attrs(g, BG_OBJ_BOND, OBJECT_LABEL(BG_OBJ_BOND, id), values) : 0;
@@ -750,7 +755,7 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
 {
     if (!open_for_adding(g)) return BG_ERR_USAGE;
     BgBuild *b = g->build;
-    int before = b->n_errors;
+    int before = bg_build_errors(b);
     char label[256] = "";
     if (!name) {
         ERROR(g, BG_ERR_SCHEMA, "%s: missing attribute 'name'", OBJECT_LABEL(BG_OBJ_PORT, name));
@@ -908,9 +913,7 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
     ExNode node = ex_parse(g->pool, text, resolve, &r, &err);
     if (node != EX_NONE) return node;
     if (r.silent) {
-        b->n_errors++; /* the poisoned declaration has been reported */
-        if (b->first_error == BG_OK) b->first_error = BG_ERR_NAME;
-        return EX_NONE;
+        return EX_NONE; /* the poisoned declaration has been reported */
     }
     const char *why = r.rejected ? r.why : err.message[0] ? err.message : "bad expression";
     if (!r.rejected && strcmp(why, "out of memory") == 0) {
@@ -921,9 +924,9 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
     char where[400];
     bg_where_text(place, where, sizeof where);
     if (err.column > 0)
-        bg_build_error_at(g, code, loc, "%s: %s (column %d)", where, why, err.column);
+        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s (column %d)", where, why, err.column);
     else
-        bg_build_error_at(g, BG_ERR_EXPR, loc, "%s: %s", where, why);
+        bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, loc, "%s: %s", where, why);
     return EX_NONE;
 }
 
@@ -939,7 +942,7 @@ static void resolve_bonds(BgGraph *g)
             b->structure_broken = 1;
             index = -1;
         } else if (index < 0) {
-            bg_build_error_at(g, BG_ERR_GRAPH, bond->loc, "bond '%s': unknown element '%s'",
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc, "bond '%s': unknown element '%s'",
                               bond->id, end->name);
             b->structure_broken = 1;
         }
@@ -949,7 +952,7 @@ static void resolve_bonds(BgGraph *g)
     for (int i = 0; i < g->n_bonds; i++) {
         BgBond *bond = &g->bonds[i];
         if (bond->tail >= 0 && bond->tail == bond->head) {
-            bg_build_error_at(g, BG_ERR_GRAPH, bond->loc,
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
                               "bond '%s': connects element '%s' to itself", bond->id,
                               g->elements[bond->tail].id);
             b->structure_broken = 1;
@@ -1060,16 +1063,16 @@ static void build_ports(BgGraph *g)
         BgElement *el = &g->elements[e];
         char label[256];
         if (el->n_ports == 0) {
-            bg_build_error_at(g, BG_ERR_GRAPH, el->loc, "%s: has no bonds",
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc, "%s: has no bonds",
                               bg_element_label(el, label, sizeof label));
             continue;
         }
         if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
-            bg_build_error_at(g, BG_ERR_GRAPH, el->loc, "%s: needs exactly 1 bond, has %d",
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc, "%s: needs exactly 1 bond, has %d",
                               bg_element_label(el, label, sizeof label), el->n_ports);
         } else if (el->type->ports == BG_PORTS_THROUGH) {
             if (el->n_ports != 2) {
-                bg_build_error_at(g, BG_ERR_GRAPH, el->loc,
+                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
                                   "%s: needs one bond in and one bond out, has %d bond%s",
                                   bg_element_label(el, label, sizeof label), el->n_ports,
                                   el->n_ports == 1 ? "" : "s");
@@ -1078,8 +1081,7 @@ static void build_ports(BgGraph *g)
             const BgBond *first = &g->bonds[el->ports[0]], *second = &g->bonds[el->ports[1]];
             int first_in = first->head == e, second_in = second->head == e;
             if (first_in == second_in) {
-                bg_build_error_at(
-                    g, BG_ERR_GRAPH, el->loc,
+                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
                     "%s: needs one bond in and one bond out; bonds %s and %s both point %s",
                     bg_element_label(el, label, sizeof label), first->id, second->id,
                     first_in ? "into it" : "out of it");
@@ -1107,8 +1109,7 @@ static void check_ports(BgGraph *g)
         for (int k = 0; k < i; k++)
             if (b->ports[i].kind == BG_PORT_POWER && b->ports[k].kind == BG_PORT_POWER &&
                 strcmp(b->ports[i].text, b->ports[k].text) == 0)
-                bg_build_error_at(
-                    g, BG_ERR_GRAPH, b->ports[i].loc,
+                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->ports[i].loc,
                     "port '%s': element '%s' is already the stand-in of port '%s' (line %d)",
                     b->ports[i].name, b->ports[i].text, b->ports[k].name, b->ports[k].loc.line);
     for (int i = 0; i < b->n_ports; i++) {
@@ -1131,15 +1132,14 @@ static void check_ports(BgGraph *g)
         int element = bg_names_get(g->element_ids, decl->text);
         if (element == BG_POISONED) continue;
         if (element < 0) {
-            bg_build_error_at(g, BG_ERR_GRAPH, decl->loc, "%s: unknown element '%s'", where,
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc, "%s: unknown element '%s'", where,
                               decl->text);
             continue;
         }
         const BgElement *el = &g->elements[element];
         if (el->type->ports != BG_PORTS_ONE) {
             char label[160];
-            bg_build_error_at(
-                g, BG_ERR_GRAPH, decl->loc,
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
                 "%s: its stand-in %s must be a one-port element (Se, Sf, MSe, MSf, I, C, R)",
                 where, bg_element_label(el, label, sizeof label));
             continue;
@@ -1250,7 +1250,7 @@ static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
                     bg_buf_append(&path, item.name);
                     char *text = bg_buf_take(&path);
                     if (!text) b->nomem = 1;
-                    bg_build_error_at(g, BG_ERR_EXPR, item.loc,
+                    bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, item.loc,
                                       "%s '%s': defined in terms of itself (%s)", item.word,
                                       item.name, text ? text : "");
                     bg_free(text);
@@ -1320,10 +1320,9 @@ static void run_checks(BgGraph *g)
     for (int e = 0; e < g->n_elements; e++) {
         const BgElement *el = &g->elements[e];
         if (!el->type->check || b->element_bad[e]) continue;
-        if (el->type->check(g, el, b->diags) != 0) {
-            b->n_errors++;
-            if (b->first_error == BG_OK) b->first_error = BG_ERR_SCHEMA;
-        }
+        int before = bg_build_errors(b);
+        /* a check that fails reports why; one that cannot had no memory to */
+        if (el->type->check(g, el, b->diags) != 0 && bg_build_errors(b) == before) b->nomem = 1;
     }
 }
 
@@ -1403,17 +1402,16 @@ static void freeze_names(BgGraph *g)
         const struct BgDuplicate *d = &b->duplicates[i];
         if (d->first == BG_POISONED || d->again < 0) continue; /* reported with the poison */
         BgLoc loc = duplicate_loc(g, d);
-        b->last_code = BG_ERR_NAME;
         if (d->kind == 0) {
             const BgElement *el = &g->elements[d->again];
-            bg_build_error_at(g, BG_ERR_NAME, loc,
+            bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc,
                               "duplicate element id '%s' (first defined at line %d)", el->id,
                               g->elements[d->first].loc.line);
             refused[d->again] = 1;
             b->element_bad[d->again] = 1;
             b->structure_broken = 1;
         } else if (d->kind == 2) {
-            bg_build_error_at(g, BG_ERR_NAME, loc,
+            bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc,
                               "duplicate bond id '%s' (first defined at line %d)",
                               g->bonds[d->again].id, g->bonds[d->first].loc.line);
         } else {
@@ -1428,7 +1426,7 @@ static void freeze_names(BgGraph *g)
                              element_label(label, sizeof label, el->type, el->id));
             }
             int first_line = var_line(g, d->first);
-            bg_build_error_at(g, BG_ERR_NAME, loc, "duplicate name '%s' (first defined at line %d)%s",
+            bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc, "duplicate name '%s' (first defined at line %d)%s",
                               bg_var_name(g, d->again), first_line, hint);
         }
     }
@@ -1452,8 +1450,8 @@ BgStatus bg_graph_finish(BgGraph *g)
     if (!b->nomem) order_params(g);
     if (!b->nomem) order_signals(g);
     if (!b->nomem && !b->structure_broken) run_checks(g);
-    if (b->nomem) bg_build_error_at(g, BG_ERR_NOMEM, (BgLoc){g->file, 0}, "out of memory");
-    BgStatus status = b->n_errors == 0 ? BG_OK : b->first_error != BG_OK ? b->first_error : BG_ERR_GRAPH;
+    if (b->nomem) bg_error_at(g->build->diags, BG_ERR_NOMEM, BG_STAGE_LOAD, (BgLoc){g->file, 0}, "out of memory");
+    BgStatus status = bg_build_errors(b) == 0 ? BG_OK : bg_build_error_code(b, 0);
     if (status == BG_OK && b->structure_broken) status = BG_ERR_GRAPH;
     bg_build_free(b);
     g->build = NULL;

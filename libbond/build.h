@@ -65,8 +65,10 @@ struct BgBuild {
     BgArena *arena; /* texts needed only until finish */
     BgLoc place;    /* of the objects being added */
     int scoped;     /* names may be scoped (board.alpha1): objects copied from instances */
-    int n_errors;
-    BgStatus first_error, last_code;
+    /* The build's errors are the load-stage errors it finds in diags, read back from the
+     * list (bg_build_errors), so that every error takes the one path of bg_error_at. */
+    BgDiags *own_diags; /* the list when the caller gave none */
+    BgTally errors;     /* load-stage errors since the build began */
     int nomem;
     /* Set when a bond end or an element is missing: port counts and the types' checks would
      * only repeat the problem in other words. */
@@ -113,7 +115,10 @@ struct BgBuild {
 };
 
 /* build.c */
-void bg_build_error_at(BgGraph *g, BgStatus code, BgLoc loc, const char *fmt, ...) BG_PRINTF(4, 5);
+/* The errors the build has reported so far, and the code of its first or of its latest
+ * (BG_OK when there is none). */
+int bg_build_errors(BgBuild *b);
+BgStatus bg_build_error_code(BgBuild *b, int latest);
 int bg_build_add_var(BgGraph *g, BgVarKind kind, int index);
 char *bg_build_keep(BgGraph *g, const char *text); /* a copy in the graph's arena */
 const char *bg_build_file(BgGraph *g, const char *file);

@@ -59,19 +59,6 @@ static const char *keep(BgGraph *g, const char *text)
     return copy;
 }
 
-static void compose_error(BgGraph *g, BgLoc loc, const char *fmt, ...) BG_PRINTF(3, 4);
-
-static void compose_error(BgGraph *g, BgLoc loc, const char *fmt, ...)
-{
-    char text[1024];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    g->build->last_code = BG_ERR_GRAPH;
-    bg_build_error_at(g, BG_ERR_GRAPH, loc, "%s", text);
-}
-
 void bg_compose_free(BgBuild *b)
 {
     for (int i = 0; i < b->n_instances; i++) {
@@ -97,21 +84,21 @@ BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *pa
 {
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
-    int before = b->n_errors;
+    int before = bg_build_errors(b);
     if (!name || !ex_is_identifier(name, 0)) {
-        compose_error(g, b->place, "instance '%s': not a valid name (letters, digits, _)",
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': not a valid name (letters, digits, _)",
                       name ? name : "");
         return BG_ERR_NAME;
     }
     if (part && part->finished != 1) {
-        compose_error(g, b->place, "instance '%s': its part is not a finished graph", name);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': its part is not a finished graph", name);
         return BG_ERR_USAGE;
     }
     if (!b->instance_names && !(b->instance_names = bg_names_new())) return b->nomem = 1, BG_ERR_NOMEM;
     const char *copy = keep(g, name);
     if (!copy) return BG_ERR_NOMEM;
     if (bg_names_get(b->instance_names, copy) >= 0) {
-        compose_error(g, b->place, "duplicate instance name '%s'", name);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "duplicate instance name '%s'", name);
         return BG_ERR_NAME;
     }
     if (grow(g, &b->instances, &b->cap_instances, b->n_instances + 1, sizeof *b->instances) < 0)
@@ -135,14 +122,14 @@ BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *pa
         }
         for (size_t k = 0; k < n; k++) inst->peer_instance[k] = inst->peer_port[k] = -1;
     }
-    return b->n_errors > before ? BG_ERR_GRAPH : BG_OK;
+    return bg_build_errors(b) > before ? BG_ERR_GRAPH : BG_OK;
 }
 
 BgStatus bg_graph_add_instance(BgGraph *g, const char *name, const BgGraph *part)
 {
     if (!part) {
         if (g && g->build && !g->finished)
-            compose_error(g, g->build->place, "instance '%s': no part given", name ? name : "");
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, g->build->place, "instance '%s': no part given", name ? name : "");
         return BG_ERR_USAGE;
     }
     return bg_compose_add_instance(g, name, part, NULL);
@@ -154,31 +141,31 @@ BgStatus bg_graph_set_instance_parameter(BgGraph *g, const char *instance, const
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     if (!instance || !parameter || !value) {
-        compose_error(g, b->place, "instance '%s': expected <set name=\"...\" value=\"...\"/>",
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': expected <set name=\"...\" value=\"...\"/>",
                       instance ? instance : "");
         return BG_ERR_SCHEMA;
     }
     int index = b->instance_names ? bg_names_get(b->instance_names, instance) : -1;
     if (index < 0) {
-        compose_error(g, b->place, "set: unknown instance '%s'", instance);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "set: unknown instance '%s'", instance);
         return BG_ERR_NAME;
     }
     for (int i = 0; i < b->n_overrides; i++)
         if (b->overrides[i].instance == index && strcmp(b->overrides[i].name, parameter) == 0) {
-            compose_error(g, b->place, "instance '%s': parameter '%s' is set twice (first at line %d)",
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': parameter '%s' is set twice (first at line %d)",
                           instance, parameter, b->overrides[i].loc.line);
             return BG_ERR_NAME;
         }
     const BgInstance *inst = &b->instances[index];
     if (inst->part && bg_names_get(inst->part->names, parameter) < 0) {
-        compose_error(g, b->place, "instance '%s': %s has no parameter '%s'", instance,
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': %s has no parameter '%s'", instance,
                       inst->source, parameter);
         return BG_ERR_NAME;
     }
     if (inst->part) {
         int var = bg_names_get(inst->part->names, parameter);
         if (inst->part->vars[var].kind != BG_VAR_PARAM) {
-            compose_error(g, b->place, "instance '%s': '%s' of %s is not a parameter", instance,
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': '%s' of %s is not a parameter", instance,
                           parameter, inst->source);
             return BG_ERR_NAME;
         }
@@ -196,7 +183,7 @@ BgStatus bg_graph_connect(BgGraph *g, const char *from, const char *to)
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     if (!from || !to) {
-        compose_error(g, b->place, "connect: needs attributes 'from' and 'to'");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "connect: needs attributes 'from' and 'to'");
         return BG_ERR_SCHEMA;
     }
     if (grow(g, &b->connections, &b->cap_connections, b->n_connections + 1,
@@ -223,7 +210,7 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
     BgBuild *b = g->build;
     const char *dot = strchr(text, '.');
     if (!dot) {
-        compose_error(g, loc, "connect: '%s' is not of the form instance.port", text);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: '%s' is not of the form instance.port", text);
         return -1;
     }
     char name[256];
@@ -232,7 +219,7 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
                     ? bg_names_get(b->instance_names, name)
                     : -1;
     if (*instance < 0) {
-        compose_error(g, loc, "connect: unknown instance '%s' in '%s'", name, text);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: unknown instance '%s' in '%s'", name, text);
         return -1;
     }
     BgInstance *inst = &b->instances[*instance];
@@ -245,12 +232,12 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
             snprintf(list + used, sizeof list - used, "%s%s", i ? ", " : "",
                      inst->part->ports[i].name);
         }
-        compose_error(g, loc, "connect: instance '%s' has no port '%s' (ports: %s)", inst->name,
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: instance '%s' has no port '%s' (ports: %s)", inst->name,
                       dot + 1, inst->part->n_ports ? list : "none");
         return -1;
     }
     if (inst->connected_line[*port]) {
-        compose_error(g, loc, "connect: port '%s' is already connected (line %d)", text,
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: port '%s' is already connected (line %d)", text,
                       inst->connected_line[*port]);
         return -1;
     }
@@ -273,11 +260,11 @@ static void connect_ports(BgGraph *g, const BgConnection *c)
     BgInstance *inst_a = &b->instances[ia], *inst_b = &b->instances[ib];
     const BgPort *a = &inst_a->part->ports[pa], *p_b = &inst_b->part->ports[pb];
     if (ia == ib && pa == pb) {
-        compose_error(g, c->loc, "connect: '%s' is connected to itself", c->from);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: '%s' is connected to itself", c->from);
         return;
     }
     if ((a->kind == BG_PORT_KIND_POWER) != (p_b->kind == BG_PORT_KIND_POWER)) {
-        compose_error(g, c->loc,
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
                       "connect: '%s' is %s and '%s' is %s; a power port connects only to a "
                       "power port",
                       c->from, kind_word(a->kind), c->to, kind_word(p_b->kind));
@@ -285,19 +272,19 @@ static void connect_ports(BgGraph *g, const BgConnection *c)
     }
     if (a->kind == BG_PORT_KIND_POWER) {
         if (a->bond < 0 || p_b->bond < 0) {
-            compose_error(g, c->loc, "connect: power port '%s' has no bond",
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: power port '%s' has no bond",
                           a->bond >= 0 ? c->to : c->from);
             return;
         }
         if (a->power_in == p_b->power_in) {
-            compose_error(g, c->loc,
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
                           "connect: power ports '%s' and '%s' both %s; one must give power out "
                           "and the other take it in",
                           c->from, c->to, a->power_in ? "take power in" : "give power out");
             return;
         }
     } else if (a->kind == p_b->kind) {
-        compose_error(g, c->loc, "connect: '%s' and '%s' are both %ss", c->from, c->to,
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: '%s' and '%s' are both %ss", c->from, c->to,
                       a->kind == BG_PORT_KIND_SIGNAL_OUT ? "signal output" : "signal input");
         return;
     }
@@ -495,7 +482,7 @@ static ExNode copy_expr(BgGraph *g, BgInstance *inst, ExNode root, BgLoc loc, co
         } else if (data->op == EX_VAR) {
             int var = data->var >= 0 && data->var < inst->part->n_vars ? inst->var_map[data->var] : -1;
             if (var < 0) {
-                compose_error(g, loc, "instance '%s': %s uses '%s', which the connections remove",
+                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "instance '%s': %s uses '%s', which the connections remove",
                               inst->name, what, bg_var_name(inst->part, data->var));
                 goto done;
             }
@@ -597,7 +584,7 @@ void bg_compose_declare(BgGraph *g)
     BgBuild *b = g->build;
     if (b->n_instances == 0 && b->n_overrides == 0 && b->n_connections == 0) return;
     for (int i = 0; i < b->n_connections && !b->nomem; i++) connect_ports(g, &b->connections[i]);
-    if (b->n_errors > 0 || b->nomem) return;
+    if (bg_build_errors(b) > 0 || b->nomem) return;
     for (int i = 0; i < b->n_instances; i++)
         if (!b->instances[i].part) return; /* reported when it failed */
     int scoped = b->scoped;

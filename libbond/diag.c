@@ -142,3 +142,21 @@ int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgE
                 bg_element_label(element, label, sizeof label), text);
     return -1;
 }
+
+BgTally bg_tally_start(const BgDiags *diags, const char *stage)
+{
+    return (BgTally){stage, bg_diags_count(diags), 0, BG_OK, BG_OK};
+}
+
+int bg_tally_errors(BgTally *tally, const BgDiags *diags)
+{
+    int count = bg_diags_count(diags);
+    if (tally->read > count) tally->read = count; /* the caller cleared the list */
+    for (; tally->read < count; tally->read++) {
+        const BgDiag *diag = &diags->entries[tally->read].public_view;
+        if (diag->severity != BG_ERROR || strcmp(diag->stage, tally->stage) != 0) continue;
+        if (tally->errors++ == 0) tally->first = diag->code;
+        tally->latest = diag->code;
+    }
+    return tally->errors;
+}

@@ -126,6 +126,18 @@ int bg_error_at(BgDiags *diags, BgStatus code, const char *stage, BgLoc at, cons
 /* An error about an element: at its place, its label first ("I 'm1': ..."). Returns -1. */
 int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgElement *element,
                      const char *fmt, ...) BG_PRINTF(5, 6);
+/* A stage's count of its own errors in a list it shares with others (the loader, the builder
+ * and a composite's parts all write into the caller's list): errors are not counted where they
+ * are made but read back from the list. Start with bg_tally_start, then bg_tally_errors reads
+ * the entries added since the last look. */
+typedef struct {
+    const char *stage;
+    int read;   /* entries already looked at */
+    int errors; /* the stage's errors among them, since the start */
+    BgStatus first, latest;
+} BgTally;
+BgTally bg_tally_start(const BgDiags *diags, const char *stage);
+int bg_tally_errors(BgTally *tally, const BgDiags *diags);
 
 /* ---- Element types ---- */
 typedef enum {

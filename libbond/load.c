@@ -34,7 +34,6 @@ typedef const xmlError *XmlErrorArg;
 typedef xmlErrorPtr XmlErrorArg;
 #endif
 
-#define STAGE          "load"
 #define MAX_XML_ERRORS 1 /* libxml2's first error is the real one; the rest follow from it */
 #define MAX_NESTING    32 /* compositions inside compositions */
 #define MAX_FILE_BYTES ((size_t)INT32_MAX)
@@ -48,7 +47,7 @@ typedef struct {
     const char *file; /* graph->file */
     const BgIncludeStack *stack;
     xmlParserCtxtPtr ctxt;
-    int n_errors;
+    BgTally errors;
     int nomem;
     int stopped; /* the root was wrong: nothing more is read */
 
@@ -79,16 +78,15 @@ typedef struct {
 static BgGraph *load_stream(FILE *file, const char *text, size_t length, const char *name,
                             BgDiags *diags, const BgIncludeStack *stack);
 
-static void load_error(Load *load, BgStatus code, int line, const char *fmt, ...) BG_PRINTF(4, 5);
-
-static void load_error(Load *load, BgStatus code, int line, const char *fmt, ...)
+/* The file's errors so far: the reader's own and those of the graph's builder. */
+static int load_errors(Load *load)
 {
-    va_list args;
-    va_start(args, fmt);
-    bg_diag_vadd(load->diags, BG_ERROR, code, load->file, line, STAGE, fmt, args);
-    va_end(args);
-    load->n_errors++;
+    return bg_tally_errors(&load->errors, load->diags);
 }
+
+/* An error at a line of the file being read. */
+#define LOAD_ERROR(load, code, line, ...) \
+    bg_error_at((load)->diags, (code), BG_STAGE_LOAD, (BgLoc){(load)->file, (line)}, __VA_ARGS__)
 
 /* Sets what messages call the object being read; the label is formatted only if one is. */
 static void set_object(Load *load, const char *kind, const char *ident, size_t ident_length)
@@ -131,7 +129,7 @@ static void on_parse_error(void *user, XmlErrorArg error)
     if (load->n_xml_errors++ >= MAX_XML_ERRORS) return;
     char text[512];
     trim_copy(text, sizeof text, error->message);
-    load_error(load, BG_ERR_XML, error->line, "malformed XML: %s", text);
+    LOAD_ERROR(load, BG_ERR_XML, error->line, "malformed XML: %s", text);
 }
 
 /* Errors that reach libxml2's global channels (none should while we parse). */
@@ -141,7 +139,7 @@ static void on_global_error(void *user, XmlErrorArg error)
     if (!load || !error || error->level == XML_ERR_WARNING) return;
     char text[512];
     trim_copy(text, sizeof text, error->message);
-    load_error(load, BG_ERR_XML, error->line, "XML: %s", text);
+    LOAD_ERROR(load, BG_ERR_XML, error->line, "XML: %s", text);
 }
 
 static void on_generic_error(void *user, const char *fmt, ...)
@@ -191,7 +189,7 @@ static void on_reference(void *user, const xmlChar *name)
 {
     Load *load = user;
     (void)name;
-    load_error(load, BG_ERR_XML, load->ctxt->input ? load->ctxt->input->line : 0,
+    LOAD_ERROR(load, BG_ERR_XML, load->ctxt->input ? load->ctxt->input->line : 0,
                "DTDs and entities are not allowed");
 }
 
@@ -246,13 +244,13 @@ static int read_attrs(Load *load, int line, const char *label, const char *const
         if (prefix || attributes[5 * i + 2]) {
             char names[512];
             bg_join_names(names, sizeof names, allowed, n_allowed);
-            load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s%s%s' (allowed: %s)",
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s%s%s' (allowed: %s)",
                        label ? label : object_label(load), prefix ? prefix : "", prefix ? ":" : "",
                        local, names);
             continue;
         }
         if (attrs->n >= MAX_ATTRS) {
-            load_error(load, BG_ERR_SCHEMA, line, "%s: too many attributes",
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: too many attributes",
                        label ? label : object_label(load));
             break;
         }
@@ -292,7 +290,7 @@ static void spec_values(Load *load, int line, const char *label, BgObjectKind ki
         }
         char allowed[512];
         bg_join_names(allowed, sizeof allowed, spec->attrs, n);
-        load_error(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s' (allowed: %s)",
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unknown attribute '%s' (allowed: %s)",
                    label ? label : object_label(load), attrs->pairs[2 * a], allowed);
     }
 }
@@ -303,7 +301,6 @@ static void count_status(Load *load, BgStatus status)
 {
     /* the graph's diags hold the message; count it so the load fails */
     if (status == BG_ERR_NOMEM) load->nomem = 1;
-    else if (status != BG_OK) load->n_errors++;
 }
 
 
@@ -377,28 +374,28 @@ static BgGraph *load_part(Load *load, const char *name, const char *file_attr, i
         snprintf(path, sizeof path, "%.*s/%s", (int)(slash - load->file), load->file, file_attr);
     char real[PATH_MAX];
     if (!realpath(path, real)) {
-        load_error(load, BG_ERR_GRAPH, line, "instance '%s': cannot open '%s': %s", name, path,
+        LOAD_ERROR(load, BG_ERR_GRAPH, line, "instance '%s': cannot open '%s': %s", name, path,
                    strerror(errno));
         return NULL;
     }
     int depth = 0;
     for (const BgIncludeStack *s = load->stack; s; s = s->parent) {
         if (strcmp(s->path, real) == 0) {
-            load_error(load, BG_ERR_GRAPH, line,
+            LOAD_ERROR(load, BG_ERR_GRAPH, line,
                        "instance '%s': '%s' includes itself (include cycle)", name, path);
             return NULL;
         }
         depth++;
     }
     if (depth >= MAX_NESTING) {
-        load_error(load, BG_ERR_GRAPH, line, "instance '%s': compositions nested deeper than %d",
+        LOAD_ERROR(load, BG_ERR_GRAPH, line, "instance '%s': compositions nested deeper than %d",
                    name, MAX_NESTING);
         return NULL;
     }
     BgIncludeStack here = {real, load->stack};
     BgGraph *part = bg_load_path(path, load->diags, &here);
     if (!part)
-        load_error(load, BG_ERR_GRAPH, line, "instance '%s': '%s' has errors (see above)", name,
+        LOAD_ERROR(load, BG_ERR_GRAPH, line, "instance '%s': '%s' has errors (see above)", name,
                    path);
     return part;
 }
@@ -410,7 +407,7 @@ static void read_instance(Load *load, int line, const Attrs *attrs)
     const char *name = values[0], *file = values[1];
     load->in_instance = 0;
     if (!name || !file) {
-        load_error(load, BG_ERR_SCHEMA, line, "instance: needs attributes 'name' and 'file'");
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "instance: needs attributes 'name' and 'file'");
         return;
     }
     BgGraph *part = load_part(load, name, file, line);
@@ -448,12 +445,12 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     case BG_OBJ_CONNECT: status = bg_graph_connect(g, v[0], v[1]); break;
     case BG_OBJ_PORT: {
         if (!v[0]) {
-            load_error(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'", object_label(load));
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'", object_label(load));
             return;
         }
         int given = !!v[1] + !!v[2] + !!v[3];
         if (given != 1) {
-            load_error(load, BG_ERR_SCHEMA, line,
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line,
                        "%s: give exactly one of 'element' (a power port), 'value' (a signal "
                        "output) or 'default' (a signal input)",
                        object_label(load));
@@ -474,7 +471,7 @@ static void read_set(Load *load, int line, const Attrs *attrs)
     spec_values(load, line, "set", BG_OBJ_SET, attrs, values);
     bg_graph_set_place(load->graph, NULL, line);
     if (!values[0] || !values[1]) {
-        load_error(load, BG_ERR_SCHEMA, line,
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line,
                    "instance '%s': expected <set name=\"...\" value=\"...\"/>", load->instance_name);
         return;
     }
@@ -488,14 +485,14 @@ static void read_root(Load *load, const char *tag, const xmlChar *uri, int line,
                       int nb_attributes, const xmlChar **attributes)
 {
     if (uri && strcmp(tag, "bondgraph") == 0) {
-        load_error(load, BG_ERR_SCHEMA, line,
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line,
                    "<bondgraph> is in namespace '%s'; bond-graph files use no namespace",
                    (const char *)uri);
         load->stopped = 1;
         return;
     }
     if (uri || strcmp(tag, "bondgraph") != 0) {
-        load_error(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", tag);
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", tag);
         load->stopped = 1;
         return;
     }
@@ -507,7 +504,7 @@ static void read_root(Load *load, const char *tag, const xmlChar *uri, int line,
         if (strcmp(attrs.pairs[2 * k], "name") == 0) {
             count_status(load, bg_graph_set_name(load->graph, attrs.pairs[2 * k + 1]));
         } else {
-            load_error(load, BG_ERR_SCHEMA, line,
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line,
                        "bondgraph: unknown attribute '%s' (allowed: name)", attrs.pairs[2 * k]);
         }
     }
@@ -526,7 +523,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
     const char *tag = (const char *)localname;
     int line = start_tag_line(load->ctxt);
     if (load->depth > MAX_DEPTH) { /* the parser keeps a stack of open elements: bound it */
-        load_error(load, BG_ERR_XML, line, "malformed XML: elements nested deeper than %d",
+        LOAD_ERROR(load, BG_ERR_XML, line, "malformed XML: elements nested deeper than %d",
                    MAX_DEPTH);
         load->n_xml_errors++;
         load->stopped = 1;
@@ -542,7 +539,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         if (prefix) {
             char full[300];
             snprintf(full, sizeof full, "%s:%s", (const char *)prefix, tag);
-            load_error(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", full);
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", full);
             load->stopped = 1;
             return;
         }
@@ -561,7 +558,7 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
             return;
         }
         if (!load->object_reported)
-            load_error(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
                        object_label(load), tag);
         load->object_reported = 1;
         return;
@@ -600,14 +597,14 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
     char known[512];
     bg_known_tags(known, sizeof known);
     if (uri && !prefix) {
-        load_error(load, BG_ERR_SCHEMA, line,
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line,
                    "element <%s> is in namespace '%s'; bond-graph files use no namespace", tag,
                    (const char *)uri);
     } else if (prefix) {
-        load_error(load, BG_ERR_SCHEMA, line, "unknown element type '%s:%s' (known: %s)",
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s:%s' (known: %s)",
                    (const char *)prefix, tag, known);
     } else {
-        load_error(load, BG_ERR_SCHEMA, line, "unknown element type '%s' (known: %s)", tag, known);
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s' (known: %s)", tag, known);
     }
     bg_build_poison(load->graph, id_value, name_value);
 }
@@ -636,10 +633,10 @@ static void on_text(void *user, const xmlChar *text, int length)
     Load *load = user;
     if (load->stopped || is_blank(text, length)) return;
     if (load->depth == 1) {
-        load_error(load, BG_ERR_SCHEMA, load->ctxt->input ? load->ctxt->input->line : 0,
+        LOAD_ERROR(load, BG_ERR_SCHEMA, load->ctxt->input ? load->ctxt->input->line : 0,
                    "unexpected text in <bondgraph>");
     } else if (load->depth == 2 && !load->object_reported) {
-        load_error(load, BG_ERR_SCHEMA, load->object_line, "%s: unexpected text inside it",
+        LOAD_ERROR(load, BG_ERR_SCHEMA, load->object_line, "%s: unexpected text inside it",
                    object_label(load));
         load->object_reported = 1;
     }
@@ -681,7 +678,7 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
             got = fread(chunk, 1, CHUNK_BYTES, file);
             at = chunk;
             if (got == 0 && ferror(file)) {
-                load_error(load, BG_ERR_IO, 0, "cannot read file: %s", strerror(errno));
+                LOAD_ERROR(load, BG_ERR_IO, 0, "cannot read file: %s", strerror(errno));
                 status = -1;
                 break;
             }
@@ -691,7 +688,7 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
         }
         total += got;
         if (total > MAX_FILE_BYTES) {
-            load_error(load, BG_ERR_IO, 0, "cannot read file: larger than 2 GiB");
+            LOAD_ERROR(load, BG_ERR_IO, 0, "cannot read file: larger than 2 GiB");
             status = -1;
             break;
         }
@@ -699,12 +696,12 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
             /* libxml2's push parser says "Extra content at the end of the document" for an
              * empty or truncated file: say what it is */
             if (total == 0 || !load->seen_root) {
-                if (load->n_errors == 0)
-                    load_error(load, BG_ERR_XML, 0, "malformed XML: the document is empty");
+                if (load_errors(load) == 0)
+                    LOAD_ERROR(load, BG_ERR_XML, 0, "malformed XML: the document is empty");
                 load->n_xml_errors++;
             } else if (load->depth > 0 && load->open_tag) {
-                if (load->n_errors == 0)
-                    load_error(load, BG_ERR_XML, load->open_line,
+                if (load_errors(load) == 0)
+                    LOAD_ERROR(load, BG_ERR_XML, load->open_line,
                                "malformed XML: the file ends inside <%s> (line %d)",
                                load->open_tag, load->open_line);
                 load->n_xml_errors++;
@@ -727,11 +724,18 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
 static BgGraph *load_stream(FILE *file, const char *text, size_t length, const char *name,
                             BgDiags *diags, const BgIncludeStack *stack)
 {
+    /* errors are read back from the list: without the caller's, the load keeps its own */
+    BgDiags *own_diags = diags ? NULL : bg_diags_new();
+    if (!diags && !(diags = own_diags)) return NULL;
     Load load = {0};
     load.diags = diags;
+    load.errors = bg_tally_start(diags, BG_STAGE_LOAD);
     load.stack = stack;
     BgGraph *g = bg_graph_new(name, diags);
-    if (!g) return NULL;
+    if (!g) {
+        bg_diags_free(own_diags);
+        return NULL;
+    }
     if (file) {
         struct stat info;
         if (fstat(fileno(file), &info) == 0 && info.st_size > 0) length = (size_t)info.st_size;
@@ -743,9 +747,9 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
     load.graph = g;
     load.file = g->file;
     if (!file && !text) {
-        load_error(&load, BG_ERR_USAGE, 0, "no text given");
+        LOAD_ERROR(&load, BG_ERR_USAGE, 0, "no text given");
     } else if (!file && length > MAX_FILE_BYTES) {
-        load_error(&load, BG_ERR_IO, 0, "file too large (%zu bytes)", length);
+        LOAD_ERROR(&load, BG_ERR_IO, 0, "file too large (%zu bytes)", length);
     } else {
         xmlInitParser();
         /* libxml2 must not print: its global channels point at us for the duration. */
@@ -764,14 +768,14 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
         } else {
             xmlCtxtUseOptions(load.ctxt, XML_PARSE_NONET);
             int fed = feed(&load, file, text, length);
-            if (fed == 0 && load.n_errors == 0 && !load.dtd_line && !load.nomem &&
+            if (fed == 0 && load_errors(&load) == 0 && !load.dtd_line && !load.nomem &&
                 !load.ctxt->wellFormed)
-                load_error(&load, BG_ERR_XML, 0, "malformed XML");
+                LOAD_ERROR(&load, BG_ERR_XML, 0, "malformed XML");
             if (load.dtd_line)
-                load_error(&load, BG_ERR_XML, load.dtd_line, "DTDs and entities are not allowed");
-            else if (fed == 0 && load.depth == 0 && load.n_errors == 0 && !load.nomem &&
+                LOAD_ERROR(&load, BG_ERR_XML, load.dtd_line, "DTDs and entities are not allowed");
+            else if (fed == 0 && load.depth == 0 && load_errors(&load) == 0 && !load.nomem &&
                      load.ctxt->wellFormed && !load.ctxt->nbChars && load.ctxt->instate != XML_PARSER_EOF)
-                load_error(&load, BG_ERR_XML, 0, "malformed XML");
+                LOAD_ERROR(&load, BG_ERR_XML, 0, "malformed XML");
             xmlFreeParserCtxt(load.ctxt);
         }
         xmlSetGenericErrorFunc(old_generic_context, old_generic);
@@ -782,17 +786,19 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
     if (generic && *generic) {
         char trimmed[512];
         trim_copy(trimmed, sizeof trimmed, generic);
-        bg_diag_add(diags, BG_WARNING, BG_ERR_XML, load.file, 0, STAGE, "libxml2: %s", trimmed);
+        bg_diag_add(diags, BG_WARNING, BG_ERR_XML, load.file, 0, BG_STAGE_LOAD, "libxml2: %s", trimmed);
     }
     bg_free(generic);
-    if (load.nomem) load_error(&load, BG_ERR_NOMEM, 0, "out of memory");
+    if (load.nomem) LOAD_ERROR(&load, BG_ERR_NOMEM, 0, "out of memory");
     /* finish even after errors of the file's own: it reports what the references miss too,
      * unless the XML itself is broken (then only the parser's message makes sense) */
     int xml_broken = load.dtd_line || load.n_xml_errors > 0 || load.stopped || load.nomem;
-    if (!xml_broken && bg_graph_finish(g) != BG_OK) load.n_errors++;
+    if (!xml_broken) bg_graph_finish(g); /* its errors are the file's */
     for (int i = 0; i < load.n_parts; i++) bg_graph_free(load.parts[i]);
     bg_free(load.parts);
-    if (load.n_errors > 0 || xml_broken) {
+    int failed = load_errors(&load) > 0 || xml_broken;
+    bg_diags_free(own_diags);
+    if (failed) {
         bg_graph_free(g);
         return NULL;
     }
@@ -804,12 +810,12 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
 static FILE *open_model(const char *path, BgDiags *diags)
 {
     if (!path) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE, "no file name given");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, BG_STAGE_LOAD, "no file name given");
         return NULL;
     }
     FILE *file = fopen(path, "rb");
     if (!file) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, path, 0, STAGE, "cannot open file: %s",
+        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, path, 0, BG_STAGE_LOAD, "cannot open file: %s",
                     strerror(errno));
         return NULL;
     }
@@ -818,7 +824,7 @@ static FILE *open_model(const char *path, BgDiags *diags)
         (uintmax_t)info.st_size > (uintmax_t)MAX_FILE_BYTES) {
         int is_regular = fstat(fileno(file), &info) == 0 && S_ISREG(info.st_mode);
         fclose(file);
-        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, path, 0, STAGE, "cannot read file: %s",
+        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, path, 0, BG_STAGE_LOAD, "cannot read file: %s",
                     is_regular ? "larger than 2 GiB" : "not a regular file");
         return NULL;
     }
@@ -848,7 +854,7 @@ BgGraph *bg_graph_load(const char *path, BgDiags *diags)
 BgGraph *bg_graph_load_stream(FILE *stream, const char *name, BgDiags *diags)
 {
     if (!stream) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, name, 0, STAGE, "no stream given");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, name, 0, BG_STAGE_LOAD, "no stream given");
         return NULL;
     }
     return load_stream(stream, NULL, 0, name ? name : "<stream>", diags, NULL);
