@@ -208,7 +208,7 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags);
 void bg_system_free(BgSystem *system);
 int bg_system_n_states(const BgSystem *system);
 const char *bg_system_state_name(const BgSystem *system, int i);
-/* One line per state derivative, then one per output: "d(alpha1)/dt = -(sin(phi)/beta)*u1".
+/* One line per state derivative, then one per output: "d(alpha1)/dt = -sin(phi)/beta*u1".
  * latex != 0 gives LaTeX. Caller frees with bg_free. */
 char *bg_system_print(const BgSystem *system, int latex);
 
@@ -280,20 +280,12 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
                      BgDiags *diags);
 
 /* ---- Rendering ----------------------------------------------------------------------------- */
-/* Draws a graph through Graphviz (libcgraph and libgvc, in-process: no `dot` program is run) in
- * the conventions of bond-graph papers: elements as their text without boxes ("I :: ½α1²",
- * "MTF : −sin(φ)/β", "0", "1"; an element's `label` attribute when the file gives one), bonds
- * as half arrows at the end that receives power with the causal stroke at the end that
- * receives effort, modulations as dashed full arrows from the state or signal to the element
- * they modulate, the names of port variables on their bonds ("y1 = ψ̇"), and the elements of a
- * composed graph (ids "instance.element") in one cluster per instance. Names spelling Greek
- * letters are drawn as those letters (alpha1 -> α1, phi -> φ). The layout reads left to right
- * from the sources. A graph that is not causal is drawn without strokes, with the elements and
- * bonds in conflict in red; a storage element in derivative causality is red, with its strokes.
- *
- * Graphviz's own errors and warnings are routed into diags (stage "render"). Graphviz keeps
- * process-wide state (its error handler, one layout context the library keeps for the
- * process): rendering is not thread-safe. */
+/* Draws a graph through Graphviz (in-process) the way bond-graph papers do: half arrows,
+ * causal strokes, dashed modulation signals, Greek names, one cluster per instance (the
+ * README's "Drawing bond graphs" lists them). A graph that is not causal is drawn without strokes, its
+ * conflicts in red; a storage element in derivative causality is red, with its strokes.
+ * Graphviz's messages go into diags (stage "render"). Graphviz keeps process-wide state:
+ * rendering is not thread-safe. */
 typedef enum {
     BG_RENDER_SVG, /* UTF-8 SVG; each element is a <g class="node ..."> with id "element-ID",
                     * each bond a <g class="edge bond"> with id "bond-ID" */
