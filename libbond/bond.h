@@ -282,10 +282,10 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
 /* ---- Rendering ----------------------------------------------------------------------------- */
 /* Draws a graph through Graphviz (in-process) the way bond-graph papers do: half arrows,
  * causal strokes, dashed modulation signals, Greek names, one cluster per instance (the
- * README's "Drawing bond graphs" lists them). A graph that is not causal is drawn without strokes, its
- * conflicts in red; a storage element in derivative causality is red, with its strokes.
- * Graphviz's messages go into diags (stage "render"). Graphviz keeps process-wide state:
- * rendering is not thread-safe. */
+ * README's "Drawing bond graphs" lists the conventions). A graph that is not causal is drawn
+ * without strokes, its conflicts in red; a storage element in derivative causality is red,
+ * with its strokes. Graphviz's messages go into diags (stage "render"). Graphviz keeps
+ * process-wide state: rendering is not thread-safe. */
 typedef enum {
     BG_RENDER_SVG, /* UTF-8 SVG; each element is a <g class="node ..."> with id "element-ID",
                     * each bond a <g class="edge bond"> with id "bond-ID" */
