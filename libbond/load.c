@@ -511,6 +511,95 @@ static void read_root(Load *load, const char *tag, const xmlChar *uri, int line,
     bg_free(attrs.storage);
 }
 
+/* Depth 1: the root, <bondgraph>. */
+static void start_root(Load *load, const char *tag, const xmlChar *prefix, const xmlChar *uri,
+                       int line, int nb_attributes, const xmlChar **attributes)
+{
+    if (prefix) {
+        char full[300];
+        snprintf(full, sizeof full, "%s:%s", (const char *)prefix, tag);
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", full);
+        load->stopped = 1;
+        return;
+    }
+    load->root_line = line;
+    read_root(load, tag, uri, line, nb_attributes, attributes);
+}
+
+/* Depth 3: inside an object, only an instance's <set> belongs. */
+static void start_inner(Load *load, const char *tag, const xmlChar *uri, int line,
+                        int nb_attributes, const xmlChar **attributes)
+{
+    if (load->in_instance && !uri && strcmp(tag, "set") == 0) {
+        Attrs attrs;
+        if (read_attrs(load, line, "set", bg_object_specs[BG_OBJ_SET].attrs, 2, nb_attributes,
+                       attributes, &attrs) < 0)
+            return;
+        read_set(load, line, &attrs);
+        bg_free(attrs.storage);
+        return;
+    }
+    if (!load->object_reported)
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
+                   object_label(load), tag);
+    load->object_reported = 1;
+}
+
+/* An unknown tag at depth 2: said once, and its id and name are kept from being reported as
+ * unknown later. */
+static void start_unknown(Load *load, const char *tag, const xmlChar *prefix, const xmlChar *uri,
+                          int line, int nb_attributes, const xmlChar **attributes)
+{
+    snprintf(load->object_ident, sizeof load->object_ident, "<%s>", tag);
+    set_object(load, load->object_ident, NULL, 0);
+    char id[200], name[200];
+    const char *id_value = sax_attr(attributes, nb_attributes, "id", id, sizeof id);
+    const char *name_value = sax_attr(attributes, nb_attributes, "name", name, sizeof name);
+    char known[512];
+    bg_known_tags(known, sizeof known);
+    if (uri && !prefix) {
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line,
+                   "element <%s> is in namespace '%s'; bond-graph files use no namespace", tag,
+                   (const char *)uri);
+    } else if (prefix) {
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s:%s' (known: %s)",
+                   (const char *)prefix, tag, known);
+    } else {
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s' (known: %s)", tag, known);
+    }
+    bg_build_poison(load->graph, id_value, name_value);
+}
+
+/* Depth 2: an object of the graph, an element type or one of the other objects' tags. */
+static void start_object(Load *load, const char *tag, const xmlChar *prefix, const xmlChar *uri,
+                         int line, int nb_attributes, const xmlChar **attributes)
+{
+    load->object_line = line;
+    load->object_reported = 0;
+    load->in_instance = 0;
+    const BgElementType *type = uri ? NULL : bg_registry_find(tag);
+    if (type) {
+        read_element(load, type, line, nb_attributes, attributes);
+        return;
+    }
+    int kind = 0;
+    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || !bg_same(bg_object_specs[kind].tag, tag)))
+        kind++;
+    if (uri || kind == BG_OBJ_COUNT) {
+        start_unknown(load, tag, prefix, uri, line, nb_attributes, attributes);
+        return;
+    }
+    Attrs attrs;
+    const BgObjectSpec *spec = &bg_object_specs[kind];
+    int n = 0;
+    while (n < 4 && spec->attrs[n]) n++;
+    set_object_sax(load, spec->tag, spec->attrs[0], attributes, nb_attributes);
+    if (read_attrs(load, line, NULL, spec->attrs, n, nb_attributes, attributes, &attrs) < 0)
+        return;
+    read_object(load, (BgObjectKind)kind, line, &attrs);
+    bg_free(attrs.storage);
+}
+
 static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix,
                      const xmlChar *uri, int nb_namespaces, const xmlChar **namespaces,
                      int nb_attributes, int nb_defaulted, const xmlChar **attributes)
@@ -535,78 +624,13 @@ static void on_start(void *user, const xmlChar *localname, const xmlChar *prefix
         load->open_line = line;
         if (load->depth == 1) load->root_tag = tag;
     }
-    if (load->depth == 1) {
-        if (prefix) {
-            char full[300];
-            snprintf(full, sizeof full, "%s:%s", (const char *)prefix, tag);
-            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "root element is <%s>, expected <bondgraph>", full);
-            load->stopped = 1;
-            return;
-        }
-        load->root_line = line;
-        read_root(load, tag, uri, line, nb_attributes, attributes);
-        return;
-    }
-    if (load->depth == 3) {
-        if (load->in_instance && !uri && strcmp(tag, "set") == 0) {
-            Attrs attrs;
-            if (read_attrs(load, line, "set", bg_object_specs[BG_OBJ_SET].attrs, 2, nb_attributes,
-                           attributes, &attrs) < 0)
-                return;
-            read_set(load, line, &attrs);
-            bg_free(attrs.storage);
-            return;
-        }
-        if (!load->object_reported)
-            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
-                       object_label(load), tag);
-        load->object_reported = 1;
-        return;
-    }
-    if (load->depth > 3) return; /* inside something reported already */
-
-    load->object_line = line;
-    load->object_reported = 0;
-    load->in_instance = 0;
-    const BgElementType *type = uri ? NULL : bg_registry_find(tag);
-    if (type) {
-        read_element(load, type, line, nb_attributes, attributes);
-        return;
-    }
-    int kind = 0;
-    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || !bg_same(bg_object_specs[kind].tag, tag)))
-        kind++;
-    if (!uri && kind < BG_OBJ_COUNT) {
-        Attrs attrs;
-        const BgObjectSpec *spec = &bg_object_specs[kind];
-        int n = 0;
-        while (n < 4 && spec->attrs[n]) n++;
-        set_object_sax(load, spec->tag, spec->attrs[0], attributes, nb_attributes);
-        if (read_attrs(load, line, NULL, spec->attrs, n, nb_attributes, attributes, &attrs) < 0)
-            return;
-        read_object(load, (BgObjectKind)kind, line, &attrs);
-        bg_free(attrs.storage);
-        return;
-    }
-    /* unknown: say so once, and keep its id and name from being reported as unknown later */
-    snprintf(load->object_ident, sizeof load->object_ident, "<%s>", tag);
-    set_object(load, load->object_ident, NULL, 0);
-    char id[200], name[200];
-    const char *id_value = sax_attr(attributes, nb_attributes, "id", id, sizeof id);
-    const char *name_value = sax_attr(attributes, nb_attributes, "name", name, sizeof name);
-    char known[512];
-    bg_known_tags(known, sizeof known);
-    if (uri && !prefix) {
-        LOAD_ERROR(load, BG_ERR_SCHEMA, line,
-                   "element <%s> is in namespace '%s'; bond-graph files use no namespace", tag,
-                   (const char *)uri);
-    } else if (prefix) {
-        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s:%s' (known: %s)",
-                   (const char *)prefix, tag, known);
-    } else {
-        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unknown element type '%s' (known: %s)", tag, known);
-    }
-    bg_build_poison(load->graph, id_value, name_value);
+    if (load->depth == 1)
+        start_root(load, tag, prefix, uri, line, nb_attributes, attributes);
+    else if (load->depth == 2)
+        start_object(load, tag, prefix, uri, line, nb_attributes, attributes);
+    else if (load->depth == 3)
+        start_inner(load, tag, uri, line, nb_attributes, attributes);
+    /* deeper: inside something reported already */
 }
 
 static void on_end(void *user, const xmlChar *localname, const xmlChar *prefix, const xmlChar *uri)
