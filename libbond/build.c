@@ -1189,6 +1189,44 @@ static DepItem dep_item(const BgGraph *g, BgVarKind kind, int i)
     return (DepItem){s->value, s->name, s->is_output ? "output" : "signal", s->loc};
 }
 
+/* The CSR lists of what each of the n items uses: edges[offset[i] .. offset[i+1]). 0 or -1. */
+static int collect_deps(BgGraph *g, BgVarKind kind, int n, Deps *deps, int *offset)
+{
+    for (int i = 0; i < n; i++) {
+        offset[i] = deps->n_edges;
+        ExNode value = dep_item(g, kind, i).value;
+        if (value != EX_NONE && ex_visit_vars(g->pool, value, collect_dep, deps) < 0) return -1;
+        if (g->build->nomem) return -1;
+    }
+    offset[n] = deps->n_edges;
+    return 0;
+}
+
+/* The cycle stack[from .. top-1] -> back to dep, each of its items marked (4) so that it is
+ * reported once: "a -> b -> ... -> a". */
+static void report_cycle(BgGraph *g, BgVarKind kind, const int *stack, int from, int top, int dep,
+                         unsigned char *color)
+{
+    BgBuf path = {0};
+    int length = top - from;
+    for (int k = from; k < top; k++) color[stack[k]] |= 4;
+    for (int k = from; k < top; k++) {
+        if (length > MAX_CYCLE_NAMES && k - from == MAX_CYCLE_NAMES - 2) {
+            bg_buf_append(&path, "... -> ");
+            k = top - 2;
+            continue;
+        }
+        bg_buf_printf(&path, "%s -> ", dep_item(g, kind, stack[k]).name);
+    }
+    DepItem item = dep_item(g, kind, dep);
+    bg_buf_append(&path, item.name);
+    char *text = bg_buf_take(&path);
+    if (!text) g->build->nomem = 1;
+    bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, item.loc,
+                "%s '%s': defined in terms of itself (%s)", item.word, item.name, text ? text : "");
+    bg_free(text);
+}
+
 /* Orders the n parameters or signals so that each comes after those it uses: an iterative
  * depth-first search in file order, which keeps the file order wherever it is already a valid
  * one. Reports every cycle it meets once. Returns the order (caller frees) or NULL. */
@@ -1203,16 +1241,13 @@ static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
     int *depth = bg_malloc(((size_t)n + 1) * sizeof(int)); /* per node: position on the stack */
     /* per node: 0 new, 1 on the stack, 2 done; plus 4 once it is in a reported cycle */
     unsigned char *color = bg_calloc((size_t)n + 1, 1);
-    if (!offset || !order || !stack || !next || !depth || !color) b->nomem = 1;
-    for (int i = 0; i < n && !b->nomem; i++) {
-        offset[i] = deps.n_edges;
-        ExNode value = dep_item(g, kind, i).value;
-        if (value != EX_NONE && ex_visit_vars(g->pool, value, collect_dep, &deps) < 0)
-            b->nomem = 1;
+    if (!offset || !order || !stack || !next || !depth || !color ||
+        collect_deps(g, kind, n, &deps, offset) < 0) {
+        b->nomem = 1;
+        bg_free(order);
+        order = NULL;
+        goto done;
     }
-    if (b->nomem) goto fail;
-    offset[n] = deps.n_edges;
-
     int n_order = 0;
     /* visited from first_visit on, then from 0: a composite's own signals come after its
      * instances' (they read the instances' names) */
@@ -1226,42 +1261,24 @@ static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
         depth[start] = 0;
         while (top > 0) {
             int node = stack[top - 1];
-            if (next[node] < offset[node + 1]) {
-                int dep = deps.edges[next[node]++];
-                if ((color[dep] & 3) == 0) {
-                    color[dep] = (unsigned char)((color[dep] & 4) | 1);
-                    next[dep] = offset[dep];
-                    depth[dep] = top;
-                    stack[top++] = dep;
-                } else if ((color[dep] & 3) == 1 && !(color[dep] & 4)) {
-                    /* a cycle: stack[depth[dep]] .. stack[top-1], then back to dep */
-                    BgBuf path = {0};
-                    int from = depth[dep], length = top - from;
-                    for (int k = from; k < top; k++) color[stack[k]] |= 4;
-                    for (int k = from; k < top; k++) {
-                        if (length > MAX_CYCLE_NAMES && k - from == MAX_CYCLE_NAMES - 2) {
-                            bg_buf_append(&path, "... -> ");
-                            k = top - 2;
-                            continue;
-                        }
-                        bg_buf_printf(&path, "%s -> ", dep_item(g, kind, stack[k]).name);
-                    }
-                    DepItem item = dep_item(g, kind, dep);
-                    bg_buf_append(&path, item.name);
-                    char *text = bg_buf_take(&path);
-                    if (!text) b->nomem = 1;
-                    bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, item.loc,
-                                      "%s '%s': defined in terms of itself (%s)", item.word,
-                                      item.name, text ? text : "");
-                    bg_free(text);
-                }
-            } else {
+            if (next[node] == offset[node + 1]) { /* every dependency is done: so is node */
                 color[node] = (unsigned char)((color[node] & 4) | 2);
                 order[n_order++] = node;
                 top--;
+                continue;
+            }
+            int dep = deps.edges[next[node]++];
+            if ((color[dep] & 3) == 0) {
+                color[dep] = (unsigned char)((color[dep] & 4) | 1);
+                next[dep] = offset[dep];
+                depth[dep] = top;
+                stack[top++] = dep;
+            } else if ((color[dep] & 3) == 1 && !(color[dep] & 4)) {
+                report_cycle(g, kind, stack, depth[dep], top, dep, color);
             }
         }
     }
+done:
     bg_free(deps.edges);
     bg_free(offset);
     bg_free(stack);
@@ -1269,15 +1286,6 @@ static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
     bg_free(depth);
     bg_free(color);
     return order;
-fail:
-    bg_free(deps.edges);
-    bg_free(offset);
-    bg_free(order);
-    bg_free(stack);
-    bg_free(next);
-    bg_free(depth);
-    bg_free(color);
-    return NULL;
 }
 
 static void order_params(BgGraph *g)
