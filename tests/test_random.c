@@ -5,10 +5,11 @@
  * |n| in [0.3, 3]), with I, C and R one-ports (linear, or an energy with a small quartic term,
  * or a cubic resistor law in either causal form) and one or two Se / Sf driven by
  * A sin(w t + p) + B. Every bond is oriented at random, the two-ports' ports too (port 1 is
- * the bond pointing in). Storage gets random initial values (the file's init of a state that
- * ends in derivative causality is only a guess: the library replaces it and warns).
+ * the bond pointing in). Storage gets random initial values (the init of a state that ends in
+ * derivative causality is only a guess: the library replaces it and warns). The graph is built
+ * with the graph-building functions of bond.h, object by object as the generator draws it.
  *
- * The generated file carries its own checks:
+ * The generated graph carries its own checks:
  *   - integrals work = power the sources deliver, loss = power the R elements absorb, each
  *     written per docs/format.md from the bond's orientation (+e*f when the bond points out of
  *     the source / into the R, -e*f otherwise); H(t) - H(0) = work(t) - loss(t) at every row.
@@ -35,9 +36,10 @@
  * The checks were validated by mutation: flipping any one sign of the R, I, C, Se, Sf, TF, GY
  * or junction equations in the library makes 45 to 230 of the first 300 graphs fail.
  *
- * Reproduction: a failure prints the graph's index and seed, its diagnostics and its XML on
- * stderr (the XML of the first MAX_PRINTED failures). BG_RANDOM_ONLY=index runs one graph;
- * BG_RANDOM_SEED and BG_RANDOM_COUNT change the master seed and the count. */
+ * Reproduction: a failure prints the graph's index and seed, its diagnostics and the graph
+ * written as a file, which `bond` loads into the same graph (on stderr, for the first
+ * MAX_PRINTED failures; the diagnostics' lines are lines of that file). BG_RANDOM_ONLY=index
+ * runs one graph; BG_RANDOM_SEED and BG_RANDOM_COUNT change the master seed and the count. */
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -52,9 +54,9 @@
 #define RANDOM_COUNT 1000
 #define T_END 3.0
 #define DT 0.05
-#define MAX_PRINTED 3 /* graphs whose XML is printed on failure */
+#define MAX_PRINTED 3 /* failing graphs printed as files */
 
-/* ---- A growing string --------------------------------------------------------------------- */
+/* ---- A growing string: the integrals' rates, and the listing of a graph ------------------- */
 
 typedef struct {
     char *text;
@@ -99,7 +101,7 @@ static void buf_printf(Buf *buf, const char *fmt, ...)
 
 /* ---- The generator ------------------------------------------------------------------------ */
 
-enum { MAX_J = 6, MAX_JB = 32, MAX_ELEMS = 64 };
+enum { MAX_J = 6, MAX_JB = 32 };
 
 typedef struct {
     int bond[MAX_JB], in[MAX_JB]; /* in: the bond points into the junction */
@@ -107,12 +109,21 @@ typedef struct {
     int zero;
 } Junction;
 
+/* The generator adds each object to the graph as it draws it, through bond.h as a C program
+ * would. It also writes each object to listing in the file format, for the report of a graph
+ * that fails: saved as a file, the listing loads into the same calls in the same order, so
+ * `bond` sees the very same graph. Each object's place is its line in the listing, so the
+ * diagnostics point into it. */
 typedef struct {
     uint64_t rng;
-    Buf elems, bonds, extra; /* elements and parameters; bonds; laws, integrals */
-    Buf work, loss;          /* the integrals' rates */
+    BgGraph *graph;
+    BgStatus status; /* the first call that failed; BG_OK while none has */
+    int overflow;    /* a junction ran out of room: a bug of the generator */
+    int line;        /* the listing's line of the next object */
+    Buf listing;
+    Buf work, loss; /* the integrals' rates */
     Junction junction[MAX_J];
-    int n_junctions, n_bonds, n_laws, n_elems;
+    int n_junctions, n_bonds, n_laws;
     int n_I, n_C, n_R, n_S, n_T;
     int n_nonlinear; /* storage with a quartic term */
     int loop;        /* the junction structure has a loop */
@@ -132,24 +143,74 @@ static int chance(Gen *g, double p)
     return uniform(g, 0, 1) < p;
 }
 
+/* Keeps the first failure of the calls that build the graph. */
+static void track(Gen *g, BgStatus status)
+{
+    if (g->status == BG_OK) g->status = status;
+}
+
+/* The next object comes from the next line of the listing. */
+static void next_place(Gen *g)
+{
+    bg_graph_set_place(g->graph, NULL, g->line++);
+}
+
 static void param(Gen *g, const char *name, double value)
 {
-    buf_printf(&g->elems, "  <parameter name=\"%s\" value=\"%.6g\"/>\n", name, value);
+    char text[32]; /* a value is text, as in a file: 6 digits */
+    snprintf(text, sizeof text, "%.6g", value);
+    next_place(g);
+    track(g, bg_graph_add_parameter(g->graph, name, text, NULL));
+    buf_printf(&g->listing, "  <parameter name=\"%s\" value=\"%s\"/>\n", name, text);
+}
+
+/* An element of the given tag; attrs: name/value pairs ending with NULL, or NULL. */
+static void element(Gen *g, const char *type, const char *id, const char *const *attrs)
+{
+    next_place(g);
+    track(g, bg_graph_add_element(g->graph, type, id, attrs));
+    buf_printf(&g->listing, "  <%s id=\"%s\"", type, id);
+    for (int k = 0; attrs && attrs[k]; k += 2)
+        buf_printf(&g->listing, " %s=\"%s\"", attrs[k], attrs[k + 1]);
+    buf_printf(&g->listing, "/>\n");
 }
 
 /* A bond from -> to; returns its index. */
 static int bond(Gen *g, const char *from, const char *to)
 {
     int b = g->n_bonds++;
-    buf_printf(&g->bonds, "  <bond id=\"b%d\" from=\"%s\" to=\"%s\"/>\n", b, from, to);
+    char id[16];
+    snprintf(id, sizeof id, "b%d", b);
+    next_place(g);
+    track(g, bg_graph_add_bond(g->graph, id, from, to));
+    buf_printf(&g->listing, "  <bond id=\"%s\" from=\"%s\" to=\"%s\"/>\n", id, from, to);
     return b;
+}
+
+static void output(Gen *g, const char *name, const char *value)
+{
+    next_place(g);
+    track(g, bg_graph_add_output(g->graph, name, value));
+    buf_printf(&g->listing, "  <output name=\"%s\" value=\"%s\"/>\n", name, value);
+}
+
+/* A state that integrates rate (whose text must be whole) from 0. */
+static void integral(Gen *g, const char *name, const Buf *rate)
+{
+    if (rate->failed) {
+        track(g, BG_ERR_NOMEM);
+        return;
+    }
+    next_place(g);
+    track(g, bg_graph_add_integral(g->graph, name, rate->text, NULL));
+    buf_printf(&g->listing, "  <integral name=\"%s\" rate=\"%s\"/>\n", name, rate->text);
 }
 
 static void junction_add(Gen *g, int j, int b, int in)
 {
     Junction *J = &g->junction[j];
     if (J->n == MAX_JB) { /* the generator never gets here; a full list would be a bug */
-        g->elems.failed = 1;
+        g->overflow = 1;
         return;
     }
     J->bond[J->n] = b;
@@ -160,8 +221,11 @@ static void junction_add(Gen *g, int j, int b, int in)
 /* One constitutive law, lhs = rhs, as two outputs. */
 static void law(Gen *g, const char *lhs, const char *rhs)
 {
-    buf_printf(&g->extra, "  <output name=\"La%d\" value=\"%s\"/>\n", g->n_laws, lhs);
-    buf_printf(&g->extra, "  <output name=\"Lb%d\" value=\"%s\"/>\n", g->n_laws, rhs);
+    char name[32];
+    snprintf(name, sizeof name, "La%d", g->n_laws);
+    output(g, name, lhs);
+    snprintf(name, sizeof name, "Lb%d", g->n_laws);
+    output(g, name, rhs);
     g->n_laws++;
 }
 
@@ -204,8 +268,10 @@ static int join_ends(Gen *g, const End *a, const End *b, double p_direct, int *i
     snprintf(two.id, sizeof two.id, "T%d", t);
     char name[32];
     snprintf(name, sizeof name, "T%d_n", t);
-    param(g, name, (chance(g, 0.5) ? -1 : 1) * uniform(g, 0.3, 3));
-    buf_printf(&g->elems, "  <%s id=\"T%d\" modulus=\"%s\"/>\n", gyrator ? "GY" : "TF", t, name);
+    double sign = chance(g, 0.5) ? -1 : 1; /* before the size: the operands of * are unsequenced */
+    param(g, name, sign * uniform(g, 0.3, 3));
+    const char *modulus[] = {"modulus", name, NULL};
+    element(g, gyrator ? "GY" : "TF", two.id, modulus);
     /* port 1: the bond pointing into the two-port; it comes from a or from b */
     int a_is_port1 = chance(g, 0.5);
     int b1, b2, b_bond;
@@ -261,22 +327,23 @@ static void one_port(Gen *g, int j, int kind)
     case KIND_I:
     case KIND_C: {
         int is_i = kind == KIND_I;
-        char state[32];
+        char state[32], init[32], energy[160];
         snprintf(state, sizeof state, "%s_%s", id, is_i ? "p" : "q");
         snprintf(name1, sizeof name1, "%s_%s", id, is_i ? "m" : "c");
         param(g, name1, uniform(g, 0.3, 3));
-        double init = uniform(g, -1, 1);
+        snprintf(init, sizeof init, "%.6g", uniform(g, -1, 1));
         if (chance(g, 0.12)) {
             snprintf(name2, sizeof name2, "%s_k", id);
             param(g, name2, uniform(g, 0.01, 0.1));
             g->n_nonlinear++;
-            buf_printf(&g->elems,
-                       "  <%s id=\"%s\" energy=\"%s^2/(2*%s) + %s*%s^4\" state=\"%s\" init=\"%.6g\"/>\n",
-                       tags[kind], id, state, name1, name2, state, state, init);
+            snprintf(energy, sizeof energy, "%s^2/(2*%s) + %s*%s^4", state, name1, name2, state);
+            const char *attrs[] = {"energy", energy, "state", state, "init", init, NULL};
+            element(g, tags[kind], id, attrs);
             snprintf(rhs, sizeof rhs, "%s/%s + 4*%s*%s^3", state, name1, name2, state);
         } else {
-            buf_printf(&g->elems, "  <%s id=\"%s\" %s=\"%s\" state=\"%s\" init=\"%.6g\"/>\n",
-                       tags[kind], id, is_i ? "inertance" : "capacitance", name1, state, init);
+            const char *attrs[] = {is_i ? "inertance" : "capacitance", name1, "state", state,
+                                   "init", init, NULL};
+            element(g, tags[kind], id, attrs);
             snprintf(rhs, sizeof rhs, "%s/%s", state, name1);
         }
         /* I: port flow = dH/dp; C: effort = dH/dq */
@@ -293,18 +360,24 @@ static void one_port(Gen *g, int j, int kind)
         snprintf(lhs, sizeof lhs, "effort(b%d)", b);
         double form = uniform(g, 0, 1);
         if (form < 0.6) {
-            buf_printf(&g->elems, "  <R id=\"%s\" resistance=\"%s\"/>\n", id, name1);
+            const char *attrs[] = {"resistance", name1, NULL};
+            element(g, "R", id, attrs);
             snprintf(rhs, sizeof rhs, "%s*%s", name1, pf);
             law(g, lhs, rhs);
         } else {
+            char constitutive[160];
             snprintf(name2, sizeof name2, "%s_k", id);
             param(g, name2, uniform(g, 0.01, 0.2));
             if (form < 0.85) {
-                buf_printf(&g->elems, "  <R id=\"%s\" effort=\"%s*f + %s*f^3\"/>\n", id, name1, name2);
+                snprintf(constitutive, sizeof constitutive, "%s*f + %s*f^3", name1, name2);
+                const char *attrs[] = {"effort", constitutive, NULL};
+                element(g, "R", id, attrs);
                 snprintf(rhs, sizeof rhs, "%s*%s + %s*%s^3", name1, pf, name2, pf);
                 law(g, lhs, rhs);
             } else {
-                buf_printf(&g->elems, "  <R id=\"%s\" flow=\"e/%s + %s*e^3\"/>\n", id, name1, name2);
+                snprintf(constitutive, sizeof constitutive, "e/%s + %s*e^3", name1, name2);
+                const char *attrs[] = {"flow", constitutive, NULL};
+                element(g, "R", id, attrs);
                 snprintf(rhs, sizeof rhs, "effort(b%d)/%s + %s*effort(b%d)^3", b, name1, name2, b);
                 law(g, pf, rhs);
             }
@@ -315,8 +388,9 @@ static void one_port(Gen *g, int j, int kind)
     default: { /* a source: A sin(w t + p) + B */
         char value[160];
         const char *const names[] = {"A", "w", "p", "B"};
-        double values[] = {uniform(g, 0.5, 2), uniform(g, 0.5, 3), uniform(g, 0, 2 * M_PI),
-                           uniform(g, -0.5, 0.5)};
+        const double lo[] = {0.5, 0.5, 0, -0.5}, hi[] = {2, 3, 2 * M_PI, 0.5};
+        double values[4];
+        for (int i = 0; i < 4; i++) values[i] = uniform(g, lo[i], hi[i]); /* one draw after the other */
         char pn[4][32];
         for (int i = 0; i < 4; i++) {
             snprintf(pn[i], sizeof pn[i], "%s_%s", id, names[i]);
@@ -324,8 +398,8 @@ static void one_port(Gen *g, int j, int kind)
         }
         snprintf(value, sizeof value, "%s*sin(%s*t + %s) + %s", pn[0], pn[1], pn[2], pn[3]);
         int effort = kind == KIND_SE;
-        buf_printf(&g->elems, "  <%s id=\"%s\" %s=\"%s\"/>\n", effort ? "Se" : "Sf", id,
-                   effort ? "effort" : "flow", value);
+        const char *attrs[] = {effort ? "effort" : "flow", value, NULL};
+        element(g, effort ? "Se" : "Sf", id, attrs);
         /* Se: the bond's effort whichever way; Sf: the bond's flow if it points out of it */
         if (effort) snprintf(lhs, sizeof lhs, "effort(b%d)", b);
         else snprintf(lhs, sizeof lhs, "%sflow(b%d)", into ? "-" : "", b);
@@ -361,15 +435,28 @@ static void junction_laws(Gen *g)
     }
 }
 
-/* Writes one random graph into *xml (caller frees xml->text). */
-static void generate(uint64_t seed, Buf *xml, Gen *g)
+/* Builds the random graph of seed into g->graph (file: its name in diagnostics). g->status is
+ * BG_OK when every call succeeded and the graph is finished; g->graph is NULL when out of
+ * memory. Free with generated_free. */
+static void generate(uint64_t seed, const char *file, Gen *g, BgDiags *diags)
 {
     memset(g, 0, sizeof *g);
     g->rng = seed ? seed : 1;
+    g->graph = bg_graph_new(file, diags);
+    if (!g->graph) {
+        g->status = BG_ERR_NOMEM;
+        return;
+    }
+    buf_printf(&g->listing, "<?xml version=\"1.0\"?>\n<bondgraph name=\"random\">\n");
+    g->line = 3;
+    track(g, bg_graph_set_name(g->graph, "random"));
+    buf_printf(&g->work, "0");
+    buf_printf(&g->loss, "0");
     g->n_junctions = 1 + pick(g, MAX_J);
     for (int j = 0; j < g->n_junctions; j++) {
         g->junction[j].zero = chance(g, 0.5);
-        buf_printf(&g->elems, "  <%s id=\"J%d\"/>\n", g->junction[j].zero ? "zero" : "one", j);
+        End junction = end_junction(j);
+        element(g, g->junction[j].zero ? "zero" : "one", junction.id, NULL);
     }
     /* the tree, and now and then one more link: a loop */
     for (int j = 1; j < g->n_junctions; j++) {
@@ -394,18 +481,16 @@ static void generate(uint64_t seed, Buf *xml, Gen *g)
         for (int k = 0; k < n || g->junction[j].n < 2; k++) one_port(g, j, pick(g, 3));
     }
     junction_laws(g);
-    memset(xml, 0, sizeof *xml);
-    buf_printf(xml, "<?xml version=\"1.0\"?>\n<bondgraph name=\"random\">\n");
-    buf_printf(xml, "%s%s%s", g->elems.text ? g->elems.text : "", g->bonds.text ? g->bonds.text : "",
-               g->extra.text ? g->extra.text : "");
-    buf_printf(xml, "  <integral name=\"work\" rate=\"0%s\"/>\n", g->work.text ? g->work.text : "");
-    buf_printf(xml, "  <integral name=\"loss\" rate=\"0%s\"/>\n", g->loss.text ? g->loss.text : "");
-    buf_printf(xml, "</bondgraph>\n");
-    if (g->elems.failed || g->bonds.failed || g->extra.failed || g->work.failed || g->loss.failed)
-        xml->failed = 1;
-    free(g->elems.text);
-    free(g->bonds.text);
-    free(g->extra.text);
+    integral(g, "work", &g->work);
+    integral(g, "loss", &g->loss);
+    buf_printf(&g->listing, "</bondgraph>\n");
+    track(g, bg_graph_finish(g->graph));
+}
+
+static void generated_free(Gen *g)
+{
+    bg_graph_free(g->graph);
+    free(g->listing.text);
     free(g->work.text);
     free(g->loss.text);
 }
@@ -428,12 +513,12 @@ static int count_code(const BgDiags *diags, BgSeverity severity, BgStatus code)
     return n;
 }
 
-static void report_graph(Tally *tally, int index, uint64_t seed, const Buf *xml,
+static void report_graph(Tally *tally, int index, uint64_t seed, const Gen *gen,
                          const BgDiags *diags)
 {
     tally->failed++;
     if (tally->printed >= MAX_PRINTED) {
-        fprintf(stderr, "  random graph %d (seed 0x%016llx) failed too; XML not printed\n", index,
+        fprintf(stderr, "  random graph %d (seed 0x%016llx) failed too; not printed\n", index,
                 (unsigned long long)seed);
         return;
     }
@@ -441,30 +526,26 @@ static void report_graph(Tally *tally, int index, uint64_t seed, const Buf *xml,
     fprintf(stderr, "  random graph %d (seed 0x%016llx), diagnostics:\n", index,
             (unsigned long long)seed);
     print_diags(diags);
-    fprintf(stderr, "---- random-%d.xml ----\n%s---- end ----\n", index, xml->text);
+    fprintf(stderr, "---- random-%d.xml ----\n%s---- end ----\n", index,
+            gen->listing.text && !gen->listing.failed ? gen->listing.text : "(out of memory)\n");
 }
 
 static void run_graph(Tally *tally, int index, uint64_t seed)
 {
-    Gen gen;
-    Buf xml;
-    generate(seed, &xml, &gen);
-    tally->generated++;
-    if (xml.failed) {
-        CHECK_MSG(0, "random graph %d: out of memory generating it", index);
-        free(xml.text);
-        return;
-    }
     char name[64];
     snprintf(name, sizeof name, "random-%d.xml", index);
     BgDiags *diags = bg_diags_new();
-    BgGraph *graph = bg_graph_load_memory(xml.text, xml.length, name, diags);
+    Gen gen;
+    generate(seed, name, &gen, diags);
+    tally->generated++;
+    BgGraph *graph = gen.graph;
     BgSystem *system = NULL;
     BgModel *model = NULL;
     Rows rows = {0};
     int ok = 1;
-    if (!graph) {
-        CHECK_MSG(0, "random graph %d does not load", index);
+    if (gen.status != BG_OK || gen.overflow) {
+        CHECK_MSG(0, "random graph %d is not built: %s%s", index, bg_status_message(gen.status),
+                  gen.overflow ? " (a junction with too many bonds)" : "");
         ok = 0;
         goto done;
     }
@@ -575,13 +656,12 @@ static void run_graph(Tally *tally, int index, uint64_t seed)
               laws_failed, gen.n_laws);
     ok &= laws_failed == 0;
 done:
-    if (!ok) report_graph(tally, index, seed, &xml, diags);
+    if (!ok) report_graph(tally, index, seed, &gen, diags);
     free(rows.data);
     bg_model_free(model);
     bg_system_free(system);
-    bg_graph_free(graph);
+    generated_free(&gen);
     bg_diags_free(diags);
-    free(xml.text);
 }
 
 static uint64_t splitmix64(uint64_t x)
