@@ -12,8 +12,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "../libbond/bond.h"
 #include "../libbond/expr.h"
-#include "../libbond/internal.h"
 #include "harness.h"
 
 void suite_expr(void);
