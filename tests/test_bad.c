@@ -1,36 +1,40 @@
-/* Broken models: every file tests/bad/NAME.xml states on its first line the error it must produce,
+/* Broken models: every file tests/bad/NAME.xml opens with the error it must produce,
  *
  *     <!-- expect: LINE: MESSAGE-SUBSTRING -->
  *
  * and nothing else comes before that comment (so these files have no XML declaration: it
- * would have to come first). The runner loads each file; if it loads, it assigns causality
- * and builds the equations, since some mistakes only show there. One of the diagnostics must
- * have that line and contain that text, and every diagnostic must name the file. The files
- * double as the seed corpus of the loader's fuzz target: keep them small. */
+ * would have to come first). The text may end with the stage that must report the error,
+ * written as a diagnostic ends: "... [load]". A file may state several errors, one such
+ * comment a line; then they must be all it produces: exactly those diagnostics and no other
+ * (independent mistakes are all reported, and a rejected object causes no follow-up errors).
+ *
+ * The runner loads each file; if it loads, it assigns causality and builds the equations,
+ * since some mistakes only show there. Each stated error must be among the diagnostics, an
+ * error at that line containing that text, and every diagnostic must name the file. Loading
+ * itself keeps its promise either way: a file that does not load has only diagnostics of the
+ * stage "load", and a file that loads had no error while loading. The files double as the seed
+ * corpus of the loader's fuzz target: keep them small. */
 #include <dirent.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "../libbond/bond.h"
 #include "harness.h"
-#include "internal.h"
+
+enum { MAX_EXPECT = 16 };
 
 typedef struct {
     int line;
     char text[512];
+    char stage[32]; /* "" when any stage may report it */
 } Expect;
 
-/* Reads the first line of path into expect; 0 or -1 if it is not an expect comment. */
-static int read_expect(const char *path, Expect *expect)
+/* Parses one line "<!-- expect: LINE: TEXT -->\n" into expect; -1 if it is not one. */
+static int parse_expect(char *line_text, Expect *expect)
 {
-    FILE *file = fopen(path, "rb");
-    if (!file) return -1;
-    char first[700];
-    int ok = fgets(first, sizeof first, file) != NULL;
-    fclose(file);
-    if (!ok) return -1;
     static const char prefix[] = "<!-- expect: ";
-    if (strncmp(first, prefix, sizeof prefix - 1) != 0) return -1;
-    char *rest = first + sizeof prefix - 1;
+    if (strncmp(line_text, prefix, sizeof prefix - 1) != 0) return -1;
+    char *rest = line_text + sizeof prefix - 1;
     char *end;
     long line = strtol(rest, &end, 10);
     if (end == rest || *end != ':' || end[1] != ' ') return -1;
@@ -39,8 +43,30 @@ static int read_expect(const char *path, Expect *expect)
     if (!close || close == rest) return -1;
     *close = '\0';
     expect->line = (int)line;
+    expect->stage[0] = '\0';
+    char *stage = strrchr(rest, '[');
+    if (stage && stage > rest && stage[-1] == ' ' && close[-1] == ']') {
+        snprintf(expect->stage, sizeof expect->stage, "%.*s", (int)(close - 1 - (stage + 1)),
+                 stage + 1);
+        stage[-1] = '\0';
+    }
     snprintf(expect->text, sizeof expect->text, "%s", rest);
     return 0;
+}
+
+/* Reads the expect comments that open path into expect[]; returns how many (0 if the first
+ * line is not one), -1 if path cannot be read. */
+static int read_expects(const char *path, Expect *expect)
+{
+    FILE *file = fopen(path, "rb");
+    if (!file) return -1;
+    char line_text[700];
+    int n = 0;
+    while (n < MAX_EXPECT && fgets(line_text, sizeof line_text, file) &&
+           parse_expect(line_text, &expect[n]) == 0)
+        n++;
+    fclose(file);
+    return n;
 }
 
 static int by_name(const void *a, const void *b)
@@ -50,36 +76,66 @@ static int by_name(const void *a, const void *b)
 
 static void run_file(const char *path, const char *name)
 {
-    Expect expect;
-    if (read_expect(path, &expect) < 0) {
+    Expect expect[MAX_EXPECT];
+    int n_expect = read_expects(path, expect);
+    if (n_expect <= 0) {
         CHECK_MSG(0, "%s: first line is not <!-- expect: LINE: MESSAGE -->", name);
         return;
     }
     BgDiags *diags = bg_diags_new();
     BgGraph *graph = bg_graph_load(path, diags);
+    int loaded = graph != NULL, load_kept_promise = 1;
     if (graph) {
+        load_kept_promise = bg_diags_errors(diags) == 0;
         if (bg_graph_assign_causality(graph, diags) == BG_OK) {
             BgSystem *system = bg_system_build(graph, diags);
             bg_system_free(system);
         }
         bg_graph_free(graph);
-    }
-    int found = 0, named = 1;
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        const BgDiag *diag = bg_diags_get(diags, i);
-        int in_file = diag->file && strcmp(diag->file, path) == 0;
-        if (diag->severity == BG_ERROR && in_file && diag->line == expect.line &&
-            strstr(diag->message, expect.text))
-            found = 1;
-        /* a composition may also report a part's own errors, against the part's file */
-        if (!in_file && !(diag->file && strstr(diag->file, "/tests/bad/parts/"))) named = 0;
-    }
-    CHECK_MSG(bg_diags_errors(diags) > 0, "%s: no error reported", name);
-    CHECK_MSG(found, "%s: expected an error at line %d containing \"%s\"", name, expect.line,
-              expect.text);
-    CHECK_MSG(named, "%s: a diagnostic does not name the file", name);
-    if (!found || !named) {
+    } else {
         for (int i = 0; i < bg_diags_count(diags); i++) {
+            const char *stage = bg_diags_get(diags, i)->stage;
+            if (!stage || strcmp(stage, "load") != 0) load_kept_promise = 0;
+        }
+    }
+    int n_diags = bg_diags_count(diags);
+    char *matched = calloc((size_t)n_diags + 1, 1); /* diagnostic i answers a stated error */
+    if (!matched) CHECK_MSG(0, "%s: out of memory", name);
+    int all_found = matched != NULL, named = 1;
+    for (int e = 0; e < n_expect && matched; e++) {
+        int found = 0;
+        for (int i = 0; i < n_diags && !found; i++) {
+            const BgDiag *diag = bg_diags_get(diags, i);
+            if (!matched[i] && diag->severity == BG_ERROR && diag->file &&
+                strcmp(diag->file, path) == 0 && diag->line == expect[e].line &&
+                strstr(diag->message, expect[e].text) &&
+                (!expect[e].stage[0] || (diag->stage && strcmp(diag->stage, expect[e].stage) == 0)))
+                matched[i] = found = 1;
+        }
+        CHECK_MSG(found, "%s: expected an error at line %d containing \"%s\"%s%s%s", name,
+                  expect[e].line, expect[e].text, expect[e].stage[0] ? " [" : "", expect[e].stage,
+                  expect[e].stage[0] ? "]" : "");
+        all_found &= found;
+    }
+    free(matched);
+    for (int i = 0; i < n_diags; i++) {
+        const BgDiag *diag = bg_diags_get(diags, i);
+        /* a composition may also report a part's own errors, against the part's file */
+        if (!(diag->file &&
+              (strcmp(diag->file, path) == 0 || strstr(diag->file, "/tests/bad/parts/"))))
+            named = 0;
+    }
+    int only_those = n_expect == 1 || n_diags == n_expect;
+    CHECK_MSG(bg_diags_errors(diags) > 0, "%s: no error reported", name);
+    CHECK_MSG(named, "%s: a diagnostic does not name the file", name);
+    CHECK_MSG(load_kept_promise, "%s: %s", name,
+              loaded ? "it loads, with an error"
+                     : "it does not load, and a diagnostic is not of the stage \"load\"");
+    if (n_expect > 1)
+        CHECK_MSG(only_those, "%s: %d diagnostics for the %d errors stated", name, n_diags,
+                  n_expect);
+    if (!all_found || !named || !load_kept_promise || !only_those) {
+        for (int i = 0; i < n_diags; i++) {
             char text[1200];
             bg_diag_format(bg_diags_get(diags, i), text, sizeof text);
             fprintf(stderr, "    got: %s\n", text);
@@ -100,8 +156,14 @@ void suite_bad(void)
     for (struct dirent *entry; (entry = readdir(dir)) != NULL;) {
         size_t length = strlen(entry->d_name);
         if (length < 5 || strcmp(entry->d_name + length - 4, ".xml") != 0) continue;
-        if (bg_grow(&names, &capacity, n + 1, sizeof *names) < 0) break;
-        names[n] = bg_strdup(entry->d_name);
+        if (n == capacity) {
+            int grown = capacity ? 2 * capacity : 64;
+            char **more = realloc(names, (size_t)grown * sizeof *names);
+            if (!more) break;
+            names = more;
+            capacity = grown;
+        }
+        names[n] = strdup(entry->d_name);
         if (names[n]) n++;
     }
     closedir(dir);
@@ -111,7 +173,7 @@ void suite_bad(void)
         char path[1024];
         snprintf(path, sizeof path, "%s/%s", dir_path, names[i]);
         run_file(path, names[i]);
-        bg_free(names[i]);
+        free(names[i]);
     }
-    bg_free(names);
+    free(names);
 }
