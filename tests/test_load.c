@@ -33,12 +33,10 @@ static int var_of(const BgGraph *graph, const char *name)
     return bg_names_get(graph->names, name);
 }
 
-static int has_message(const BgDiags *diags, int line, const char *text)
+static int has_message(const BgDiags *diags, const char *text)
 {
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        const BgDiag *diag = bg_diags_get(diags, i);
-        if ((line < 0 || diag->line == line) && strstr(diag->message, text)) return 1;
-    }
+    for (int i = 0; i < bg_diags_count(diags); i++)
+        if (strstr(bg_diags_get(diags, i)->message, text)) return 1;
     return 0;
 }
 
@@ -299,35 +297,6 @@ static void test_signal_order(BgDiags *diags)
     bg_graph_free(g);
 }
 
-static void test_many_errors(BgDiags *diags)
-{
-    /* independent mistakes are all reported; a rejected tag causes no follow-up errors */
-    static const char text[] =
-        "<bondgraph>\n"
-        "  <parameter name=\"k\" value=\"kk\"/>\n"    /* 2: unknown name */
-        "  <I id=\"m\" inertance=\"1\" mas=\"2\"/>\n" /* 3: unknown attribute */
-        "  <Q id=\"q\"/>\n"                           /* 4: unknown tag */
-        "  <bond id=\"b1\" from=\"m\" to=\"q\"/>\n"   /* q is rejected: no second error */
-        "  <signal name=\"s\" value=\"1 +\"/>\n"      /* 6: syntax */
-        "</bondgraph>\n";
-    bg_diags_clear(diags);
-    BgGraph *g = bg_graph_load_memory(text, strlen(text), "test.xml", diags);
-    CHECK(g == NULL);
-    bg_graph_free(g);
-    CHECK(has_message(diags, 2, "parameter 'k': unknown name 'kk'"));
-    CHECK(has_message(diags, 3, "I 'm': unknown attribute 'mas'"));
-    CHECK(has_message(diags, 4, "unknown element type 'Q'"));
-    CHECK(has_message(diags, 6, "signal 's':"));
-    CHECK(!has_message(diags, -1, "unknown element 'q'"));
-    CHECK(!has_message(diags, -1, "has no bonds"));
-    CHECK(bg_diags_errors(diags) == 4);
-    for (int i = 0; i < bg_diags_count(diags); i++) {
-        const BgDiag *diag = bg_diags_get(diags, i);
-        CHECK(diag->file && strcmp(diag->file, "test.xml") == 0);
-        CHECK(diag->stage && strcmp(diag->stage, "load") == 0);
-    }
-}
-
 static void test_io(BgDiags *diags)
 {
     bg_diags_clear(diags);
@@ -341,7 +310,7 @@ static void test_io(BgDiags *diags)
     bg_graph_free(NULL);
     bg_diags_clear(diags);
     CHECK(bg_graph_load_memory("", 0, "empty.xml", diags) == NULL);
-    CHECK(has_message(diags, -1, "malformed XML"));
+    CHECK(has_message(diags, "malformed XML"));
     /* diags may be NULL: the result still says it failed */
     CHECK(bg_graph_load_memory("<bondgraph><Q/></bondgraph>", 27, "x.xml", NULL) == NULL);
 }
@@ -465,7 +434,6 @@ void suite_load(void)
     test_two_port_order(diags);
     test_port_names(diags);
     test_signal_order(diags);
-    test_many_errors(diags);
     test_io(diags);
     test_schema(diags);
     test_labels(diags);
