@@ -117,6 +117,20 @@ static inline double xorshift_uniform(uint64_t *state, double lo, double hi)
     return lo + (hi - lo) * ((double)(bits >> 11) / 9007199254740992.0);
 }
 
+/* ---- Lines of a text ------------------------------------------------------------------------ */
+
+/* The line (1 for the first) of the one place where marker occurs in text, so that a test
+ * names the object whose line it expects instead of counting lines by hand; -1 when marker
+ * does not occur or occurs twice, which no line a loader gives can equal. */
+static inline int line_of_marker(const char *text, const char *marker)
+{
+    const char *at = strstr(text, marker);
+    if (!at || strstr(at + 1, marker)) return -1;
+    int line = 1;
+    for (const char *c = text; c < at; c++) line += *c == '\n';
+    return line;
+}
+
 /* ---- The snakeboard files (graphs/fig2.xml, graphs/fig3.xml) ------------------------------------
  * Both files have the same parameters, inputs and eight states (in an order of each file's
  * own: state_names). tag ("fig2", "fig3") starts every failure message. */

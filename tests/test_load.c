@@ -1,7 +1,12 @@
 /* The loader on good input: counts, ids, bond ends, port order, states and their defaults,
  * the dependency order of parameters and signals, the variables and their names, the schema
  * (it must parse as XML and as RELAX NG, and accept the documented example), and a generated
- * chain of 100,000 stages that must load in linear time with correct lines past 65535. */
+ * chain of 100,000 stages that must load in linear time with correct lines past 65535.
+ *
+ * Most of this is what the loaded graph holds inside (ports, parsed attributes, variables, the
+ * line of each object), which bond.h does not show: the suite reads the graph through
+ * internal.h. The line an object must have is the line of its text (line_of_marker). Bad
+ * input lives in tests/bad/, run by test_bad.c. */
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -11,6 +16,7 @@
 
 #include "harness.h"
 #include "internal.h"
+#include "support.h"
 
 /* Loads text that must load: says why when it does not. */
 static BgGraph *load_text(const char *text, BgDiags *diags)
@@ -42,24 +48,24 @@ static int has_message(const BgDiags *diags, const char *text)
 
 static const char msd[] =
     "<?xml version=\"1.0\"?>\n"
-    "<bondgraph name=\"msd\">\n"                          /* 2 */
-    "  <parameter name=\"m\" value=\"2\" unit=\"kg\"/>\n" /* 3 */
+    "<bondgraph name=\"msd\">\n"
+    "  <parameter name=\"m\" value=\"2\" unit=\"kg\"/>\n"
     "  <parameter name=\"k\" value=\"8\" unit=\"N/m\"/>\n"
     "  <parameter name=\"b\" value=\"0.4\" unit=\"N s/m\"/>\n"
     "  <parameter name=\"F0\" value=\"1\"/>\n"
-    "  <parameter name=\"w\" value=\"0.5*sqrt(k/m)\"/>\n" /* 7 */
+    "  <parameter name=\"w\" value=\"0.5*sqrt(k/m)\"/>\n"
     "  <parameter name=\"x0\" value=\"0.1\"/>\n"
-    "  <signal name=\"F\" value=\"F0*sin(w*t)\"/>\n"     /* 9 */
-    "  <Se id=\"force\" effort=\"F\" label=\"F(t)\"/>\n" /* 10 */
+    "  <signal name=\"F\" value=\"F0*sin(w*t)\"/>\n"
+    "  <Se id=\"force\" effort=\"F\" label=\"F(t)\"/>\n"
     "  <one id=\"v\"/>\n"
-    "  <I id=\"mass\" inertance=\"m\" state=\"p\" init=\"0\"/>\n" /* 12 */
+    "  <I id=\"mass\" inertance=\"m\" state=\"p\" init=\"0\"/>\n"
     "  <C id=\"spring\" capacitance=\"1/k\" state=\"x\" init=\"x0\"/>\n"
     "  <R id=\"damper\" resistance=\"b\"/>\n"
-    "  <bond id=\"b1\" from=\"force\" to=\"v\"/>\n" /* 15 */
+    "  <bond id=\"b1\" from=\"force\" to=\"v\"/>\n"
     "  <bond id=\"b2\" from=\"v\" to=\"mass\"/>\n"
     "  <bond id=\"b3\" from=\"v\" to=\"spring\"/>\n"
     "  <bond id=\"b4\" from=\"v\" to=\"damper\"/>\n"
-    "  <integral name=\"work\" rate=\"effort(b1)*flow(b1)\" init=\"0\"/>\n" /* 19 */
+    "  <integral name=\"work\" rate=\"effort(b1)*flow(b1)\" init=\"0\"/>\n"
     "  <output name=\"velocity\" value=\"flow(b2)\"/>\n"
     "</bondgraph>\n";
 
@@ -92,11 +98,11 @@ static void test_msd(BgDiags *diags)
     CHECK(bg_graph_element_derivative(g, 2) == 0);
 
     /* lines and file pointers */
-    CHECK(g->elements[0].loc.line == 10);
-    CHECK(g->elements[2].loc.line == 12);
+    CHECK(g->elements[0].loc.line == line_of_marker(msd, "<Se id=\"force\""));
+    CHECK(g->elements[2].loc.line == line_of_marker(msd, "<I id=\"mass\""));
     CHECK(g->elements[2].loc.file == g->file);
-    CHECK(g->bonds[0].loc.line == 15);
-    CHECK(g->params[4].loc.line == 7);
+    CHECK(g->bonds[0].loc.line == line_of_marker(msd, "<bond id=\"b1\""));
+    CHECK(g->params[4].loc.line == line_of_marker(msd, "<parameter name=\"w\""));
 
     /* ports: the 1-junction has all four in file order */
     const BgElement *v = &g->elements[1];
@@ -209,12 +215,12 @@ static void test_two_port_order(BgDiags *diags)
     CHECK(g != NULL);
     if (!g) return;
     const BgElement *tf = &g->elements[1];
-    CHECK(tf->loc.line == 3); /* where its start tag begins */
-    CHECK(g->elements[2].loc.line == 6);
+    CHECK(tf->loc.line == line_of_marker(text, "<TF id=\"tf1\"")); /* where its start tag begins */
+    CHECK(g->elements[2].loc.line == line_of_marker(text, "<R id=\"r\""));
     CHECK(tf->n_ports == 2);
     if (tf->n_ports == 2) {
-        CHECK_STR(g->bonds[tf->ports[0]].id, "in");
-        CHECK_STR(g->bonds[tf->ports[1]].id, "out");
+        CHECK_STR(bg_graph_bond_id(g, tf->ports[0]), "in");
+        CHECK_STR(bg_graph_bond_id(g, tf->ports[1]), "out");
     }
     bg_graph_free(g);
 }
@@ -276,7 +282,7 @@ static void test_signal_order(BgDiags *diags)
         CHECK(var_of(g, signal->name) == signal->var);
         CHECK_STR(bg_var_name(g, signal->var), signal->name);
     }
-    CHECK(g->signals[1].loc.line == 2);
+    CHECK(g->signals[1].loc.line == line_of_marker(text, "<signal name=\"s1\""));
     bg_graph_free(g);
 
     /* already in order: unchanged */
@@ -385,6 +391,12 @@ static void test_big_chain(BgDiags *diags)
     char *text = bg_buf_take(&buf);
     CHECK(text != NULL);
     if (!text) return;
+    /* the last capacitor and the last element sit near line 500,000: past 65535 */
+    char last_c[32], last_c_tag[48];
+    snprintf(last_c, sizeof last_c, "c%d", N - 1);
+    snprintf(last_c_tag, sizeof last_c_tag, "<C id=\"%s\"", last_c);
+    int line_last_c = line_of_marker(text, last_c_tag);
+    int line_end = line_of_marker(text, "<R id=\"end\"");
     clock_t start = clock();
     bg_diags_clear(diags);
     BgGraph *g = bg_graph_load_memory(text, length, "chain.xml", diags);
@@ -400,10 +412,10 @@ static void test_big_chain(BgDiags *diags)
     CHECK(g->param_order[0] == N - 1 && g->param_order[N - 1] == 0);
     int last = bg_graph_find_element(g, "end");
     CHECK(last == 2 * N + 1);
-    /* lines past 65535 are exact: 3 header lines, N parameters, then per stage 4 lines */
-    int c_last = bg_graph_find_element(g, "c99999");
-    CHECK(c_last >= 0 && g->elements[c_last].loc.line == 3 + N + 4 * (N - 1) + 2);
-    CHECK(g->elements[last].loc.line == 3 + N + 4 * N);
+    /* lines past 65535 are exact */
+    int c_last = bg_graph_find_element(g, last_c);
+    CHECK(c_last >= 0 && g->elements[c_last].loc.line == line_last_c);
+    CHECK(last >= 0 && g->elements[last].loc.line == line_end);
     CHECK(g->elements[bg_graph_find_element(g, "j5")].n_ports == 3);
     /* about 2 s here; anything quadratic would take hours, so the bound only needs to leave
      * room for valgrind and sanitizer builds */
