@@ -390,7 +390,7 @@ static void one_port(Gen *g, int j, int kind)
         const char *const names[] = {"A", "w", "p", "B"};
         const double lo[] = {0.5, 0.5, 0, -0.5}, hi[] = {2, 3, 2 * M_PI, 0.5};
         double values[4];
-        for (int i = 0; i < 4; i++) values[i] = uniform(g, lo[i], hi[i]); /* one draw after the other */
+        for (int i = 0; i < 4; i++) values[i] = uniform(g, lo[i], hi[i]); /* one after another */
         char pn[4][32];
         for (int i = 0; i < 4; i++) {
             snprintf(pn[i], sizeof pn[i], "%s_%s", id, names[i]);
