@@ -38,7 +38,6 @@ void bg_model_free(BgModel *model)
     bg_free(model->params);
     bg_free(model->y0);
     bg_free(model->var_template);
-    bg_free(model->state_var);
     if (model->column_names && !model->column_text)
         for (int i = 0; i < model->n_columns; i++) bg_free(model->column_names[i]);
     bg_free(model->column_names);
@@ -200,7 +199,7 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
             int c = deps.columns[k];
             int slot = model->jac_colptr[c] + fill[c]++;
             model->jac_rows[slot] = r;
-            entries[slot] = ex_diff(pool, rates[r], model->state_var[c]);
+            entries[slot] = ex_diff(pool, rates[r], model->unknown_var[c]);
             if (entries[slot] == EX_NONE) goto done;
         }
     }
@@ -747,13 +746,12 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
     model->y0 = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
     model->var_template = bg_calloc((size_t)n_vars + 1, sizeof(double));
-    model->state_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->unknown_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->unknown_rate_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->id = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
     init_value = bg_calloc((size_t)n_graph_states + 1, sizeof(double));
     given = bg_calloc((size_t)n_graph_states + 1, 1);
-    if (!model->params || !model->y0 || !model->var_template || !model->state_var ||
+    if (!model->params || !model->y0 || !model->var_template ||
         !model->unknown_var || !model->unknown_rate_var || !model->id || !init_value || !given)
         goto nomem;
 
@@ -763,14 +761,14 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     int i = 0;
     for (int s = 0; s < n_graph_states; s++) {
         if (system->dependent_full[s] != EX_NONE) continue;
-        model->unknown_var[i] = model->state_var[i] = graph->states[s].var;
+        model->unknown_var[i] = graph->states[s].var;
         model->unknown_rate_var[i] = graph->var_rate0 + s;
         model->id[i] = 1;
         model->y0[i] = init_value[s];
         i++;
     }
     for (int k = 0; k < system->n_algebraic; k++, i++) {
-        model->unknown_var[i] = model->state_var[i] = system->algebraic[k].var;
+        model->unknown_var[i] = system->algebraic[k].var;
         model->unknown_rate_var[i] = -1;
     }
 
@@ -964,10 +962,6 @@ void bg_work_free(BgWork *work)
 static void load_point(const BgModel *model, BgWork *work, double t, const double *y, const double *yp)
 {
     work->vars[model->var_time] = t;
-    if (!model->unknown_var) { /* a model built by hand as y' = f(y): states only */
-        for (int s = 0; s < model->n_states; s++) work->vars[model->state_var[s]] = y[s];
-        return;
-    }
     for (int i = 0; i < model->n_unknowns; i++) {
         work->vars[model->unknown_var[i]] = y[i];
         if (model->unknown_rate_var[i] >= 0) work->vars[model->unknown_rate_var[i]] = yp ? yp[i] : 0.0;
@@ -1091,12 +1085,7 @@ BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double 
         return isfinite(t) ? status : BG_ERR_EVAL;
     }
     load_point(model, work, t, y, yp);
-    if (!model->unknown_var) { /* built by hand: the tape gives what follows the states */
-        memcpy(row + 1, y, (size_t)model->n_states * sizeof(double));
-        ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1 + model->n_states);
-    } else {
-        ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1);
-    }
+    ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1);
     return all_finite(row, model->n_columns);
 }
 

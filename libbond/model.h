@@ -20,7 +20,6 @@ struct BgModel {
     double *params;        /* per parameter, after overrides */
     double *y0;            /* initial state */
     double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
-    int *state_var;        /* var of state i */
     int var_time;
     char **column_names;   /* "t", states, signals, "H": into column_text when compiled,
                             * else each owned */
@@ -46,8 +45,9 @@ struct BgModel {
      * F(t, y, y') = 0 and its Jacobian dF/dy + cj dF/dy' in CSC form, below. */
     int explicit_ode;
     int n_unknowns;        /* n_states + algebraic unknowns */
-    int *unknown_var;      /* var of y_i */
-    int *unknown_rate_var; /* var of y'_i, -1 for algebraic unknowns */
+    int *unknown_var;      /* var of y_i: the states, then the algebraic unknowns */
+    int *unknown_rate_var; /* var of y'_i; -1 where y'_i is no variable (an algebraic unknown,
+                            * or any unknown of a model built by hand) */
     double *id;            /* 1 differential, 0 algebraic (IDASetId) */
     int var_cj;
     ExTape *residual_tape; /* roots: F_i */

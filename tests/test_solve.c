@@ -11,7 +11,9 @@
 #include "internal.h"
 
 /* ---- Hand-built models ---------------------------------------------------------------------
- * Variables: 0 is t, 1..n the states, n+1.. the parameters. Row roots are signals then H. */
+ * Explicit ODEs without algebraic unknowns or rate variables. Variables: 0 is t, 1..n the
+ * states, n+1.. the parameters. Row roots are the states, the signals, then H, as compile.c
+ * makes them. */
 
 typedef struct {
     BgModel model;
@@ -45,7 +47,8 @@ static void test_model_free(TestModel *tm)
     bg_free(m->column_names);
     bg_free(m->y0);
     bg_free(m->var_template);
-    bg_free(m->state_var);
+    bg_free(m->unknown_var);
+    bg_free(m->unknown_rate_var);
     bg_free(m->jac_colptr);
     bg_free(m->jac_rows);
     ex_pool_free(tm->pool);
@@ -63,35 +66,43 @@ static TestModel *test_model_finish(TestModel *tm, int n, const double *y0, int 
     BgModel *m = &tm->model;
     int ok = 1;
     int nnz = colptr[n];
-    m->n_states = n;
+    m->n_states = m->n_unknowns = n;
+    m->explicit_ode = 1;
     m->n_vars = 1 + n + n_params;
     m->n_columns = 1 + n + n_outputs;
     m->var_time = 0;
     m->y0 = bg_calloc((size_t)n + 1, sizeof(double));
     m->var_template = bg_calloc((size_t)m->n_vars, sizeof(double));
-    m->state_var = bg_calloc((size_t)n + 1, sizeof(int));
+    m->unknown_var = bg_calloc((size_t)n + 1, sizeof(int));
+    m->unknown_rate_var = bg_calloc((size_t)n + 1, sizeof(int));
     m->jac_colptr = bg_calloc((size_t)n + 1, sizeof(int));
     m->jac_rows = bg_calloc((size_t)nnz + 1, sizeof(int));
     m->column_names = bg_calloc((size_t)m->n_columns, sizeof(char *));
-    if (!m->y0 || !m->var_template || !m->state_var || !m->jac_colptr || !m->jac_rows ||
-        !m->column_names) {
+    ExNode *row_roots = bg_calloc((size_t)n + (size_t)n_outputs + 1, sizeof(ExNode));
+    if (!m->y0 || !m->var_template || !m->unknown_var || !m->unknown_rate_var ||
+        !m->jac_colptr || !m->jac_rows || !m->column_names || !row_roots) {
+        bg_free(row_roots);
         test_model_free(tm);
         return NULL;
     }
     for (int i = 0; i < n; i++) {
         m->y0[i] = y0[i];
-        m->state_var[i] = 1 + i;
+        m->unknown_var[i] = 1 + i;
+        m->unknown_rate_var[i] = -1;
+        row_roots[i] = state_var(tm->pool, i);
     }
+    for (int i = 0; i < n_outputs; i++) row_roots[n + i] = outputs[i];
     for (int j = 0; j < n_params; j++) m->var_template[1 + n + j] = params[j];
     for (int c = 0; c <= n; c++) m->jac_colptr[c] = colptr[c];
     for (int k = 0; k < nnz; k++) m->jac_rows[k] = rows[k];
     m->jac_nnz = nnz;
     for (int i = 0; i < n; i++) ok = ok && rates[i] != EX_NONE;
     for (int k = 0; k < nnz; k++) ok = ok && jac[k] != EX_NONE;
-    for (int i = 0; i < n_outputs; i++) ok = ok && outputs[i] != EX_NONE;
+    for (int i = 0; i < n + n_outputs; i++) ok = ok && row_roots[i] != EX_NONE;
     m->rate_tape = ex_tape_new(tm->pool, rates, n);
     m->jac_tape = ex_tape_new(tm->pool, jac, nnz);
-    m->row_tape = ex_tape_new(tm->pool, outputs, n_outputs);
+    m->row_tape = ex_tape_new(tm->pool, row_roots, n + n_outputs);
+    bg_free(row_roots);
     m->column_names[0] = bg_strdup("t");
     for (int i = 0; i < n; i++) m->column_names[1 + i] = bg_strprintf("x%d", i);
     for (int i = 0; i < n_outputs; i++) m->column_names[1 + n + i] = bg_strdup(output_names[i]);
