@@ -968,29 +968,28 @@ static void load_point(const BgModel *model, BgWork *work, double t, const doubl
     }
 }
 
-static BgStatus all_finite(const double *values, int n)
+static int all_finite(const double *values, int n)
 {
     for (int i = 0; i < n; i++)
-        if (!isfinite(values[i])) return BG_ERR_EVAL;
-    return BG_OK;
+        if (!isfinite(values[i])) return 0;
+    return 1;
 }
 
-/* Evaluates a bound tape at (t, y, yp, cj). */
-static BgStatus eval_bound(const ExTape *tape, BgWork *work, double t, const double *y,
-                           const double *yp, double cj, const double *minus, double *out)
+/* Evaluates a bound tape at (t, y, yp, cj). 0, or -1 when an output is not finite. */
+static int eval_bound(const ExTape *tape, BgWork *work, double t, const double *y,
+                      const double *yp, double cj, const double *minus, double *out)
 {
     const double *sources[] = {[BG_SRC_Y] = y, [BG_SRC_YP] = yp, [BG_SRC_T] = &t, [BG_SRC_CJ] = &cj,
                                [BG_SRC_P] = work->params};
-    return ex_tape_eval_bound(tape, sources, minus, work->scratch, out) == 0 ? BG_OK : BG_ERR_EVAL;
+    return ex_tape_eval_bound(tape, sources, minus, work->scratch, out) == 0 ? 0 : -1;
 }
 
-BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double *out)
+int bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double *out)
 {
-    if (!model->rate_tape) return BG_ERR_USAGE;
+    if (!model->rate_tape) return -1;
     if (model->rate_kernel && model->rate_kernel_minus)
-        return model->rate_kernel(t, y, yp, work->params, 0, work->scratch, out) ? BG_ERR_EVAL
-                                                                                  : BG_OK;
+        return model->rate_kernel(t, y, yp, work->params, 0, work->scratch, out) ? -1 : 0;
     if (model->rate_kernel) {
         /* yp - f tested as the tape tests it: f not finite makes yp - f not finite too */
         model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, out);
@@ -1000,67 +999,66 @@ BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, cons
             out[i] = value;
             bad |= value - value != 0;
         }
-        return bad ? BG_ERR_EVAL : BG_OK;
+        return bad ? -1 : 0;
     }
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, yp, out);
-    BgStatus status = bg_work_rates(model, work, t, y, out);
-    if (status != BG_OK) return status;
+    if (bg_work_rates(model, work, t, y, out) < 0) return -1;
     for (int i = 0; i < model->n_states; i++) out[i] = yp[i] - out[i];
-    return BG_OK;
+    return 0;
 }
 
-BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
+int bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
-    if (!model->rate_tape) return BG_ERR_USAGE; /* an implicit DAE has no explicit rates */
-    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, ydot) ? BG_ERR_EVAL : BG_OK;
+    if (!model->rate_tape) return -1; /* a DAE has no explicit rates */
+    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, ydot) ? -1 : 0;
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, NULL, ydot);
     load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
-    return all_finite(ydot, model->n_states);
+    return all_finite(ydot, model->n_states) ? 0 : -1;
 }
 
-BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y, double *values)
+int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y, double *values)
 {
-    if (!model->jac_tape) return BG_ERR_USAGE;
+    if (!model->jac_tape) return -1;
     if (!model->bound) load_point(model, work, t, y, NULL);
     if (!model->jac_const) { /* built by hand: the tape gives every entry */
         ex_tape_eval(model->jac_tape, work->vars, work->scratch, values);
-        return all_finite(values, model->jac_nnz);
+        return all_finite(values, model->jac_nnz) ? 0 : -1;
     }
     memcpy(values, model->jac_const, (size_t)model->jac_nnz * sizeof(double));
-    if (model->n_jac_varying == 0) return BG_OK;
+    if (model->n_jac_varying == 0) return 0;
     if (model->bound) {
-        BgStatus status = model->jac_kernel
-                              ? (model->jac_kernel(t, y, NULL, work->params, 0, work->scratch, work->roots) ? BG_ERR_EVAL : BG_OK)
-                              : eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
+        int status = model->jac_kernel
+                         ? (model->jac_kernel(t, y, NULL, work->params, 0, work->scratch, work->roots) ? -1 : 0)
+                         : eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
         for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
         return status;
     }
     ex_tape_eval(model->jac_tape, work->vars, work->scratch, work->roots);
     for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
-    return all_finite(work->roots, model->n_jac_varying);
+    return all_finite(work->roots, model->n_jac_varying) ? 0 : -1;
 }
 
-BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                          const double *yp, double *out)
+int bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *out)
 {
-    if (model->residual_kernel) return model->residual_kernel(t, y, yp, work->params, 0, work->scratch, out) ? BG_ERR_EVAL : BG_OK;
+    if (model->residual_kernel) return model->residual_kernel(t, y, yp, work->params, 0, work->scratch, out) ? -1 : 0;
     if (model->bound) return eval_bound(model->residual_tape, work, t, y, yp, 0, NULL, out);
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
-    return all_finite(out, model->n_unknowns);
+    return all_finite(out, model->n_unknowns) ? 0 : -1;
 }
 
-BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double cj, double *values)
+int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double cj, double *values)
 {
     /* cj*1 and 0 + cj*x are exact, so the constant entries equal what the tape gave */
     for (int k = 0; k < model->dae_nnz; k++) values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
-    if (model->n_dae_varying == 0) return BG_OK;
+    if (model->n_dae_varying == 0) return 0;
     if (model->bound) {
-        BgStatus status = model->dae_jac_kernel
-                              ? (model->dae_jac_kernel(t, y, yp, work->params, cj, work->scratch, work->roots) ? BG_ERR_EVAL : BG_OK)
-                              : eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
+        int status = model->dae_jac_kernel
+                         ? (model->dae_jac_kernel(t, y, yp, work->params, cj, work->scratch, work->roots) ? -1 : 0)
+                         : eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
         for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
         return status;
     }
@@ -1068,11 +1066,11 @@ BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, cons
     work->vars[model->var_cj] = cj;
     ex_tape_eval(model->dae_jac_tape, work->vars, work->scratch, work->roots);
     for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
-    return all_finite(work->roots, model->n_dae_varying);
+    return all_finite(work->roots, model->n_dae_varying) ? 0 : -1;
 }
 
-BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
-                     const double *yp, double *row)
+int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
+                double *row)
 {
     row[0] = t;
     if (model->bound) {
@@ -1081,12 +1079,12 @@ BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double 
             memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
             yp = work->rates;
         }
-        BgStatus status = eval_bound(model->row_tape, work, t, y, yp, 0, NULL, row + 1);
-        return isfinite(t) ? status : BG_ERR_EVAL;
+        int status = eval_bound(model->row_tape, work, t, y, yp, 0, NULL, row + 1);
+        return isfinite(t) ? status : -1;
     }
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1);
-    return all_finite(row, model->n_columns);
+    return all_finite(row, model->n_columns) ? 0 : -1;
 }
 
 /* The public evaluators make their own scratch: convenient for tests and tools, not for the
@@ -1095,7 +1093,9 @@ BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, do
 {
     BgWork *work = bg_work_new(model);
     if (!work) return BG_ERR_NOMEM;
-    BgStatus status = bg_work_rates(model, work, t, y, ydot);
+    BgStatus status = !model->rate_tape                          ? BG_ERR_USAGE
+                      : bg_work_rates(model, work, t, y, ydot) < 0 ? BG_ERR_EVAL
+                                                                   : BG_OK;
     bg_work_free(work);
     return status;
 }
@@ -1107,8 +1107,9 @@ BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, doub
     /* an explicit model knows its own y'; an implicit one is evaluated with y' = 0 */
     double *yp = bg_calloc((size_t)model->n_unknowns + 1, sizeof(double));
     BgStatus status = yp ? BG_OK : BG_ERR_NOMEM;
-    if (status == BG_OK && model->rate_tape) status = bg_work_rates(model, work, t, y, yp);
-    if (status == BG_OK) status = bg_work_row(model, work, t, y, yp, row);
+    if (status == BG_OK && model->rate_tape && bg_work_rates(model, work, t, y, yp) < 0)
+        status = BG_ERR_EVAL;
+    if (status == BG_OK && bg_work_row(model, work, t, y, yp, row) < 0) status = BG_ERR_EVAL;
     bg_free(yp);
     bg_work_free(work);
     return status;

@@ -87,23 +87,22 @@ typedef struct {
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
-/* These allocate nothing. They return BG_ERR_EVAL if an output is not finite. */
-BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y,
-                       double *ydot);
+/* These allocate nothing. Each returns 0, or -1 when an output is not finite (or the model
+ * has no such tape: rates and df/dy are an explicit ODE's, F and its Jacobian a DAE's). */
+int bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot);
 /* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
-BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                          double *values);
+int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                     double *values);
 /* yp may be NULL (zeros): rows only need it when a signal reads a derivative. */
-BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
-                     const double *yp, double *row);
+int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
+                double *row);
 /* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
-BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                          const double *yp, double *out);
+int bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *out);
 /* The residual of an explicit ODE, out[i] = yp[i] - f_i(t, y), in one pass. */
-BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double *out);
-BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double cj, double *values);
-
+int bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double *out);
+int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double cj, double *values);
 
 #endif

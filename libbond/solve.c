@@ -91,12 +91,12 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     const double *state = N_VGetArrayPointer(y);
     const double *rate = N_VGetArrayPointer(yp);
     double *out = N_VGetArrayPointer(res);
-    BgStatus status = run->dae ? bg_work_residual(run->model, run->work, t, state, rate, out)
-                               : bg_work_ode_residual(run->model, run->work, t, state, rate, out);
-    if (status != BG_OK) {
+    int status = run->dae ? bg_work_residual(run->model, run->work, t, state, rate, out)
+                          : bg_work_ode_residual(run->model, run->work, t, state, rate, out);
+    if (status < 0) {
         run->eval_failures++;
         run->eval_failure_t = t;
-        return status == BG_ERR_EVAL ? 1 : -1;
+        return 1;
     }
     return 0;
 }
@@ -114,13 +114,13 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
     const int *colptr_in = run->colptr, *rows_in = run->rows;
     /* the DAE's entries already hold cj; the explicit form's are df/dy: J = cj I - df/dy */
     const double sign = run->dae ? 1.0 : -1.0, diagonal = run->dae ? 0.0 : cj;
-    BgStatus status = run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
-                                                      N_VGetArrayPointer(yp), cj, run->jac_values)
-                               : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
-    if (status != BG_OK) {
+    int status = run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
+                                                 N_VGetArrayPointer(yp), cj, run->jac_values)
+                          : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    if (status < 0) {
         run->eval_failures++;
         run->eval_failure_t = t;
-        return status == BG_ERR_EVAL ? 1 : -1;
+        return 1;
     }
     if (run->sparse) {
         /* Rewritten every time because IDA zeroes the whole matrix, pattern included, before it
@@ -293,7 +293,7 @@ static int algebraic_block(SimRun *run, double t, const double *y, const double 
                            int first, int n_alg)
 {
     const BgModel *model = run->model;
-    if (bg_work_dae_jacobian(model, run->work, t, y, yp, 0.0, run->jac_values) != BG_OK) return -1;
+    if (bg_work_dae_jacobian(model, run->work, t, y, yp, 0.0, run->jac_values) < 0) return -1;
     memset(block, 0, (size_t)n_alg * (size_t)n_alg * sizeof(double));
     for (int c = first; c < first + n_alg; c++)
         for (int k = run->colptr[c]; k < run->colptr[c + 1]; k++)
@@ -321,7 +321,7 @@ static int prepare_algebraic(SimRun *run, double *y, double *yp, int derivatives
     if (!block || !res || !trial || !step || !moved) goto done;
     if (!derivatives) {
         for (int iteration = 0; iteration < 100; iteration++) {
-            if (bg_work_residual(model, run->work, 0.0, y, yp, res) != BG_OK) goto done;
+            if (bg_work_residual(model, run->work, 0.0, y, yp, res) < 0) goto done;
             double norm = 0;
             for (int i = first; i < n; i++) norm = fmax(norm, fabs(res[i]));
             if (norm <= 1e-14) break;
@@ -332,7 +332,7 @@ static int prepare_algebraic(SimRun *run, double *y, double *yp, int derivatives
             for (; lambda > 1e-6; lambda /= 2) { /* backtrack until the residual shrinks */
                 memcpy(trial, y, (size_t)n * sizeof(double));
                 for (int i = 0; i < n_alg; i++) trial[first + i] += lambda * step[i];
-                if (bg_work_residual(model, run->work, 0.0, trial, yp, moved) != BG_OK) continue;
+                if (bg_work_residual(model, run->work, 0.0, trial, yp, moved) < 0) continue;
                 double trial_norm = 0;
                 for (int i = first; i < n; i++) trial_norm = fmax(trial_norm, fabs(moved[i]));
                 if (trial_norm < norm) break;
@@ -344,10 +344,10 @@ static int prepare_algebraic(SimRun *run, double *y, double *yp, int derivatives
     }
     /* z' from g_z z' = -(d g / dt along x'), the right side by a forward difference */
     double h = 1e-7;
-    if (bg_work_residual(model, run->work, 0.0, y, yp, res) != BG_OK) goto done;
+    if (bg_work_residual(model, run->work, 0.0, y, yp, res) < 0) goto done;
     memcpy(trial, y, (size_t)n * sizeof(double));
     for (int i = 0; i < first; i++) trial[i] += h * yp[i];
-    if (bg_work_residual(model, run->work, h, trial, yp, moved) != BG_OK) goto done;
+    if (bg_work_residual(model, run->work, h, trial, yp, moved) < 0) goto done;
     if (algebraic_block(run, 0.0, y, yp, block, first, n_alg) < 0) goto done;
     for (int i = 0; i < n_alg; i++) step[i] = -(moved[first + i] - res[first + i]) / h;
     if (dense_solve(block, step, n_alg) < 0) goto done;
@@ -413,7 +413,7 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
      * implicit DAE starts from y' = 0 and the algebraic unknowns at 0, and IDACalcIC below
      * makes them consistent with the differential states, which it keeps. */
     memset(yp, 0, (size_t)n * sizeof(double));
-    if (model->rate_tape && bg_work_rates(model, run->work, 0.0, y, yp) != BG_OK) {
+    if (model->rate_tape && bg_work_rates(model, run->work, 0.0, y, yp) < 0) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_EVAL, NULL, 0, STAGE,
                     "the state rates are not finite at t = 0 (check the initial values and "
                     "parameters)");
@@ -644,7 +644,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         }
         t_reached = t;
         const double *yp = run.yp ? N_VGetArrayPointer(run.yp) : NULL;
-        if (bg_work_row(model, run.work, t, y, yp, run.row) != BG_OK && !row_warned) {
+        if (bg_work_row(model, run.work, t, y, yp, run.row) < 0 && !row_warned) {
             /* The dynamics are fine (the residual would have failed otherwise); an output such
              * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
             bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, STAGE,

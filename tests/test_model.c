@@ -107,7 +107,7 @@ static void test_rates_and_jacobian(void)
 
         /* Jacobian vs central differences of the hand-coded rates: truncation error is
          * O(h^2 * f''') ~ 1e-10 for h = 1e-5 at these magnitudes, rounding O(eps/h) ~ 1e-11. */
-        CHECK(bg_work_jacobian(model, work, t, y, jac) == BG_OK);
+        CHECK(bg_work_jacobian(model, work, t, y, jac) == 0);
         double dense[3][3] = {{0}};
         for (int c = 0; c < 3; c++)
             for (int k = model->jac_colptr[c]; k < model->jac_colptr[c + 1]; k++)

@@ -46,7 +46,7 @@ static BgModel *compile_with(const BgSystem *system, int native, BgDiags *diags)
 
 /* Counts outputs whose bits differ, naming the first. */
 static int compare(const char *file, const char *what, const double *tape, const double *native,
-                   int n, BgStatus tape_status, BgStatus native_status)
+                   int n, int tape_status, int native_status)
 {
     int differ = 0;
     for (int i = 0; i < n; i++)
@@ -54,8 +54,8 @@ static int compare(const char *file, const char *what, const double *tape, const
             th_fail(__FILE__, __LINE__, "%s: %s[%d]: tape %a, native %a", file, what, i, tape[i],
                     native[i]);
     if (tape_status != native_status) {
-        th_fail(__FILE__, __LINE__, "%s: %s: tape says %s, native %s", file, what,
-                bg_status_message(tape_status), bg_status_message(native_status));
+        th_fail(__FILE__, __LINE__, "%s: %s: tape returns %d, native %d", file, what,
+                tape_status, native_status);
         differ++;
     }
     return differ;
@@ -81,10 +81,10 @@ static int compare_points(const char *file, const BgModel *tape, const BgModel *
             yp[i] = uniform(-spread, spread);
         }
         if (tape->explicit_ode) {
-            BgStatus sa = bg_work_rates(tape, work_tape, t, y, a);
-            BgStatus sb = bg_work_rates(native, work_native, t, y, b);
+            int sa = bg_work_rates(tape, work_tape, t, y, a);
+            int sb = bg_work_rates(native, work_native, t, y, b);
             differ += compare(file, "rates", a, b, n, sa, sb);
-            failures += sa != BG_OK;
+            failures += sa < 0;
             sa = bg_work_ode_residual(tape, work_tape, t, y, yp, a);
             sb = bg_work_ode_residual(native, work_native, t, y, yp, b);
             differ += compare(file, "y' - f", a, b, n, sa, sb);
@@ -92,10 +92,10 @@ static int compare_points(const char *file, const BgModel *tape, const BgModel *
             sb = bg_work_jacobian(native, work_native, t, y, jb);
             differ += compare(file, "df/dy", ja, jb, nnz, sa, sb);
         } else {
-            BgStatus sa = bg_work_residual(tape, work_tape, t, y, yp, a);
-            BgStatus sb = bg_work_residual(native, work_native, t, y, yp, b);
+            int sa = bg_work_residual(tape, work_tape, t, y, yp, a);
+            int sb = bg_work_residual(native, work_native, t, y, yp, b);
             differ += compare(file, "F", a, b, n, sa, sb);
-            failures += sa != BG_OK;
+            failures += sa < 0;
             sa = bg_work_dae_jacobian(tape, work_tape, t, y, yp, cj, ja);
             sb = bg_work_dae_jacobian(native, work_native, t, y, yp, cj, jb);
             differ += compare(file, "dF/dy + cj dF/dy'", ja, jb, nnz, sa, sb);
