@@ -1,7 +1,10 @@
 /* The simulation stage: runs IDA (SUNDIALS) on a compiled model and hands each output row to
- * the caller. A model is an explicit ODE dx/dt = f(t, x); IDA sees it as the residual
- * F(t, y, y') = y' - f(t, y) with the analytic iteration matrix dF/dy + cj dF/dy' =
- * cj I - df/dy, solved densely for small models and with KLU for large ones.
+ * the caller. A model is one of two forms. An explicit ODE dx/dt = f(t, x) goes to IDA as the
+ * residual F(t, y, y') = y' - f(t, y) with the iteration matrix dF/dy + cj dF/dy' = cj I - df/dy.
+ * A DAE, y holding the states and then the algebraic unknowns, gives its residual
+ * F(t, y, y') = 0 and the entries of dF/dy + cj dF/dy' itself, and starts from initial values
+ * made consistent before the first step (a Newton on the algebraic unknowns, then IDACalcIC).
+ * Either matrix is solved densely for small models and with KLU for large ones.
  *
  * Each call of bg_simulate owns everything it uses (SUNContext, vectors, matrix, linear solver,
  * IDA memory, the model's scratch), so runs of one read-only model never interfere and may even
@@ -31,11 +34,9 @@
 #error "libbond needs SUNDIALS built in double precision"
 #endif
 
-#define STAGE "simulate"
-
-/* Above this many states AUTO picks KLU: a dense LU costs n^3/3 per Jacobian and n^2 memory,
+/* Above this many unknowns AUTO picks KLU: a dense LU costs n^3/3 per Jacobian and n^2 memory,
  * while bond-graph Jacobians are sparse (a state only sees its neighbours in the graph). */
-#define DENSE_MAX_STATES 100
+#define DENSE_MAX_UNKNOWNS 100
 
 /* IDA's limit on internal steps per IDASolve call, that is per output interval. Large on
  * purpose: a run that needs more between two output rows is stuck, not merely slow. */
@@ -51,22 +52,26 @@
 typedef struct {
     const BgModel *model;
     BgWork *work;
-    double *jac_values; /* jac_nnz numbers, filled by bg_work_jacobian */
+    double *jac_values; /* nnz numbers, filled by bg_work_jacobian or bg_work_dae_jacobian */
     double *row;        /* n_columns numbers */
     int sparse;
-    /* The form solved: the model's DAE (F(t, y, y') = 0 with its own Jacobian entries), or,
-     * for a model that only has explicit rates (built by hand), y' - f with cj I - df/dy. */
+    /* The form solved: a DAE (F(t, y, y') = 0 with the model's own Jacobian entries), or an
+     * explicit ODE (y' - f with cj I - df/dy). n unknowns, a pattern of nnz entries. */
     int dae;
     int n, nnz;
     const int *colptr, *rows;
+
+    /* The code of the error that stopped the set-up, reported in the diagnostics; bg_simulate
+     * returns it. */
+    BgStatus failure;
 
     /* What SUNDIALS said, captured by the error handler instead of printed. */
     char ida_error[512];
     char ida_warning[512];
     long n_warnings;
 
-    /* Non-finite rates or Jacobian entries seen by the callbacks: IDA only learns "recoverable
-     * failure", so the diagnostic adds where the model itself broke down. */
+    /* Non-finite residuals or Jacobian entries seen by the callbacks: IDA only learns
+     * "recoverable failure", so the diagnostic adds where the model itself broke down. */
     long eval_failures;
     double eval_failure_t;
 
@@ -79,12 +84,13 @@ typedef struct {
 
 /* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
 
-/* F = y' - f(t, y), written by the model's native kernel or its tape (compile.c, the same bits)
- * straight into IDA's vector. A non-finite F is reported as recoverable (1): IDA then retries with a
- * smaller step, which is right when a trial step overshot into a region where the model is
- * undefined (a square root of a negative number, an overflow). If the model stays broken IDA
- * itself gives up after a bounded number of retries (IDA_REP_RES_ERR, IDA_CONV_FAIL or, on the
- * very first call, IDA_FIRST_RES_FAIL), so we never need to escalate to -1 ourselves. */
+/* F, the DAE's residual or y' - f(t, y), written by the model's native kernel or its tape
+ * (compile.c, the same bits) straight into IDA's vector. A non-finite F is reported as
+ * recoverable (1): IDA then retries with a smaller step, which is right when a trial step
+ * overshot into a region where the model is undefined (a square root of a negative number, an
+ * overflow). If the model stays broken IDA itself gives up after a bounded number of retries
+ * (IDA_REP_RES_ERR, IDA_CONV_FAIL or, on the very first call, IDA_FIRST_RES_FAIL), so we never
+ * need to escalate to -1 ourselves. */
 static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
 {
     SimRun *run = user;
@@ -101,7 +107,7 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     return 0;
 }
 
-/* J = cj I - df/dy on the model's fixed CSC pattern. */
+/* J = dF/dy + cj dF/dy' on the model's fixed CSC pattern: the DAE's entries, or cj I - df/dy. */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
                        SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
                        N_Vector tmp3)
@@ -114,9 +120,10 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
     const int *colptr_in = run->colptr, *rows_in = run->rows;
     /* the DAE's entries already hold cj; the explicit form's are df/dy: J = cj I - df/dy */
     const double sign = run->dae ? 1.0 : -1.0, diagonal = run->dae ? 0.0 : cj;
-    int status = run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
-                                                 N_VGetArrayPointer(yp), cj, run->jac_values)
-                          : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    int status =
+        run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
+                                        N_VGetArrayPointer(yp), cj, run->jac_values)
+                 : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
     if (status < 0) {
         run->eval_failures++;
         run->eval_failure_t = t;
@@ -140,7 +147,8 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
         SUNMatZero(matrix);
         for (int c = 0; c < n; c++) {
             double *column = SUNDenseMatrix_Column(matrix, c);
-            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++) column[rows_in[k]] = sign * values[k];
+            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++)
+                column[rows_in[k]] = sign * values[k];
             column[c] += diagonal;
         }
     }
@@ -189,7 +197,7 @@ static const char *linear_solver_name(BgLinearSolver solver)
     return "?";
 }
 
-/* Checks what the callbacks rely on: a CSC pattern of jac_nnz entries with rows in range and
+/* Checks what the callbacks rely on: a CSC pattern of nnz entries with rows in range and
  * the diagonal in every column (where cj goes). A failure here is a bug in compile.c. */
 static int pattern_is_valid(const SimRun *run)
 {
@@ -218,25 +226,30 @@ static const char *flag_name(int flag, char *buf, size_t size)
     return buf;
 }
 
-/* Reports a failed SUNDIALS set-up call. A NULL from a constructor is out of memory. */
-static BgStatus setup_failed(SimRun *run, BgDiags *diags, const char *call, int flag)
+/* A run's errors are of the run, not of a place in the file. */
+static const BgLoc no_place = {NULL, 0};
+
+/* Reports a failed SUNDIALS set-up call (IDA_MEM_FAIL is out of memory). Returns -1. */
+static int setup_failed(SimRun *run, BgDiags *diags, const char *call, int flag)
 {
     char name[64];
     if (flag == IDA_MEM_FAIL) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, NULL, 0, STAGE,
-                    "IDA set-up: %s: out of memory", call);
-        return BG_ERR_NOMEM;
+        run->failure = BG_ERR_NOMEM;
+        return bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_SIMULATE, no_place,
+                           "IDA set-up: %s: out of memory", call);
     }
-    bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE, "IDA set-up failed in %s: %s%s%s",
-                call, flag_name(flag, name, sizeof name), run->ida_error[0] ? ": " : "",
-                run->ida_error);
-    return BG_ERR_SOLVER;
+    run->failure = BG_ERR_SOLVER;
+    return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+                       "IDA set-up failed in %s: %s%s%s", call, flag_name(flag, name, sizeof name),
+                       run->ida_error[0] ? ": " : "", run->ida_error);
 }
 
-static BgStatus out_of_memory(BgDiags *diags, const char *what)
+/* Reports that `what` could not be made (a constructor's NULL included). Returns -1. */
+static int out_of_memory(SimRun *run, BgDiags *diags, const char *what)
 {
-    bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, NULL, 0, STAGE, "out of memory (%s)", what);
-    return BG_ERR_NOMEM;
+    run->failure = BG_ERR_NOMEM;
+    return bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_SIMULATE, no_place, "out of memory (%s)",
+                       what);
 }
 
 static void run_free(SimRun *run)
@@ -297,7 +310,8 @@ static int algebraic_block(SimRun *run, double t, const double *y, const double 
     memset(block, 0, (size_t)n_alg * (size_t)n_alg * sizeof(double));
     for (int c = first; c < first + n_alg; c++)
         for (int k = run->colptr[c]; k < run->colptr[c + 1]; k++)
-            if (run->rows[k] >= first) block[(run->rows[k] - first) * n_alg + (c - first)] = run->jac_values[k];
+            if (run->rows[k] >= first)
+                block[(run->rows[k] - first) * n_alg + (c - first)] = run->jac_values[k];
     return 0;
 }
 
@@ -309,119 +323,190 @@ static int algebraic_block(SimRun *run, double t, const double *y, const double 
  * than ALGEBRAIC_DENSE_MAX unknowns are left to IDACalcIC alone. */
 #define ALGEBRAIC_DENSE_MAX 400
 
-static int prepare_algebraic(SimRun *run, double *y, double *yp, int derivatives)
+/* The algebraic unknowns, y[first .. first + n_alg - 1], and the arrays both steps work in:
+ * the block g_z (n_alg by n_alg) and vectors of all n unknowns. */
+typedef struct {
+    int n, first, n_alg;
+    double *block, *res, *trial, *step, *moved;
+} Algebraic;
+
+static int algebraic_is_dense(const SimRun *run)
+{
+    int n_alg = run->n - run->model->n_states;
+    return n_alg > 0 && n_alg <= ALGEBRAIC_DENSE_MAX;
+}
+
+static void algebraic_free(Algebraic *alg)
+{
+    bg_free(alg->block);
+    bg_free(alg->res);
+    bg_free(alg->trial);
+    bg_free(alg->step);
+    bg_free(alg->moved);
+}
+
+/* 0, or -1 when out of memory (alg is then for algebraic_free all the same). */
+static int algebraic_new(const SimRun *run, Algebraic *alg)
+{
+    const int n = run->n, first = run->model->n_states, n_alg = n - first;
+    *alg = (Algebraic){n, first, n_alg, NULL, NULL, NULL, NULL, NULL};
+    alg->block = bg_malloc((size_t)n_alg * (size_t)n_alg * sizeof(double));
+    alg->res = bg_malloc((size_t)n * sizeof(double));
+    alg->trial = bg_malloc((size_t)n * sizeof(double));
+    alg->step = bg_malloc((size_t)n_alg * sizeof(double));
+    alg->moved = bg_malloc((size_t)n * sizeof(double));
+    return alg->block && alg->res && alg->trial && alg->step && alg->moved ? 0 : -1;
+}
+
+/* The largest residual of the algebraic equations. */
+static double algebraic_norm(const Algebraic *alg, const double *res)
+{
+    double norm = 0;
+    for (int i = alg->first; i < alg->n; i++) norm = fmax(norm, fabs(res[i]));
+    return norm;
+}
+
+/* Newton on g(x, z) = 0 for z at t = 0, each step halved until the residual shrinks. */
+static int newton_on_algebraic(SimRun *run, Algebraic *alg, double *y, const double *yp)
 {
     const BgModel *model = run->model;
-    const int n = run->n, first = model->n_states, n_alg = n - first;
-    if (n_alg <= 0 || n_alg > ALGEBRAIC_DENSE_MAX) return 0;
-    double *block = bg_malloc((size_t)n_alg * (size_t)n_alg * sizeof(double));
-    double *res = bg_malloc((size_t)n * sizeof(double)), *trial = bg_malloc((size_t)n * sizeof(double));
-    double *step = bg_malloc((size_t)n_alg * sizeof(double)), *moved = bg_malloc((size_t)n * sizeof(double));
-    int status = -1;
-    if (!block || !res || !trial || !step || !moved) goto done;
-    if (!derivatives) {
-        for (int iteration = 0; iteration < 100; iteration++) {
-            if (bg_work_residual(model, run->work, 0.0, y, yp, res) < 0) goto done;
-            double norm = 0;
-            for (int i = first; i < n; i++) norm = fmax(norm, fabs(res[i]));
-            if (norm <= 1e-14) break;
-            if (algebraic_block(run, 0.0, y, yp, block, first, n_alg) < 0) goto done;
-            for (int i = 0; i < n_alg; i++) step[i] = -res[first + i];
-            if (dense_solve(block, step, n_alg) < 0) goto done;
-            double lambda = 1;
-            for (; lambda > 1e-6; lambda /= 2) { /* backtrack until the residual shrinks */
-                memcpy(trial, y, (size_t)n * sizeof(double));
-                for (int i = 0; i < n_alg; i++) trial[first + i] += lambda * step[i];
-                if (bg_work_residual(model, run->work, 0.0, trial, yp, moved) < 0) continue;
-                double trial_norm = 0;
-                for (int i = first; i < n; i++) trial_norm = fmax(trial_norm, fabs(moved[i]));
-                if (trial_norm < norm) break;
-            }
-            memcpy(y, trial, (size_t)n * sizeof(double));
+    const int n = alg->n, first = alg->first, n_alg = alg->n_alg;
+    for (int iteration = 0; iteration < 100; iteration++) {
+        if (bg_work_residual(model, run->work, 0.0, y, yp, alg->res) < 0) return -1;
+        double norm = algebraic_norm(alg, alg->res);
+        if (norm <= 1e-14) break;
+        if (algebraic_block(run, 0.0, y, yp, alg->block, first, n_alg) < 0) return -1;
+        for (int i = 0; i < n_alg; i++) alg->step[i] = -alg->res[first + i];
+        if (dense_solve(alg->block, alg->step, n_alg) < 0) return -1;
+        for (double lambda = 1; lambda > 1e-6; lambda /= 2) {
+            memcpy(alg->trial, y, (size_t)n * sizeof(double));
+            for (int i = 0; i < n_alg; i++) alg->trial[first + i] += lambda * alg->step[i];
+            if (bg_work_residual(model, run->work, 0.0, alg->trial, yp, alg->moved) < 0) continue;
+            if (algebraic_norm(alg, alg->moved) < norm) break;
         }
-        status = 0;
-        goto done;
+        memcpy(y, alg->trial, (size_t)n * sizeof(double));
     }
-    /* z' from g_z z' = -(d g / dt along x'), the right side by a forward difference */
+    return 0;
+}
+
+/* z' from g_z z' = -(d g / dt along x'), the right side by a forward difference. */
+static int differentiate_algebraic(SimRun *run, Algebraic *alg, const double *y, double *yp)
+{
+    const BgModel *model = run->model;
+    const int n = alg->n, first = alg->first, n_alg = alg->n_alg;
     double h = 1e-7;
-    if (bg_work_residual(model, run->work, 0.0, y, yp, res) < 0) goto done;
-    memcpy(trial, y, (size_t)n * sizeof(double));
-    for (int i = 0; i < first; i++) trial[i] += h * yp[i];
-    if (bg_work_residual(model, run->work, h, trial, yp, moved) < 0) goto done;
-    if (algebraic_block(run, 0.0, y, yp, block, first, n_alg) < 0) goto done;
-    for (int i = 0; i < n_alg; i++) step[i] = -(moved[first + i] - res[first + i]) / h;
-    if (dense_solve(block, step, n_alg) < 0) goto done;
-    for (int i = 0; i < n_alg; i++) yp[first + i] = step[i];
-    status = 0;
-done:
-    bg_free(block);
-    bg_free(res);
-    bg_free(trial);
-    bg_free(step);
-    bg_free(moved);
+    if (bg_work_residual(model, run->work, 0.0, y, yp, alg->res) < 0) return -1;
+    memcpy(alg->trial, y, (size_t)n * sizeof(double));
+    for (int i = 0; i < first; i++) alg->trial[i] += h * yp[i];
+    if (bg_work_residual(model, run->work, h, alg->trial, yp, alg->moved) < 0) return -1;
+    if (algebraic_block(run, 0.0, y, yp, alg->block, first, n_alg) < 0) return -1;
+    for (int i = 0; i < n_alg; i++)
+        alg->step[i] = -(alg->moved[first + i] - alg->res[first + i]) / h;
+    if (dense_solve(alg->block, alg->step, n_alg) < 0) return -1;
+    for (int i = 0; i < n_alg; i++) yp[first + i] = alg->step[i];
+    return 0;
+}
+
+/* Before IDACalcIC: a better guess of the algebraic unknowns in y. A failure only leaves
+ * IDACalcIC less help, so nothing is reported. */
+static void guess_algebraic(SimRun *run, double *y, const double *yp)
+{
+    if (!algebraic_is_dense(run)) return;
+    Algebraic alg;
+    if (algebraic_new(run, &alg) == 0) newton_on_algebraic(run, &alg, y, yp);
+    algebraic_free(&alg);
+}
+
+/* After IDACalcIC: the algebraic unknowns' derivatives in yp. 0 when done or left to IDA (too
+ * many unknowns), -1 when they could not be computed (then IDACalcIC's stand). */
+static int differentiate_algebraic_start(SimRun *run, const double *y, double *yp)
+{
+    if (!algebraic_is_dense(run)) return 0;
+    Algebraic alg;
+    int status = algebraic_new(run, &alg) < 0 ? -1 : differentiate_algebraic(run, &alg, y, yp);
+    algebraic_free(&alg);
     return status;
 }
 
-/* Everything the callbacks need, made before the first step. Every failure path leaves the run
- * for run_free to release. */
-static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
-                          double t_end, BgDiags *diags)
+/* ---- Set-up steps: each returns 0, or -1 with the reason reported and its code in
+ * run->failure; what it made stays in the run for run_free. ------------------------------- */
+
+/* The form to solve, from what the model has. */
+static void choose_form(SimRun *run, const BgModel *model)
 {
     run->model = model;
-    run->dae = model->residual_tape != NULL;
+    run->dae = !model->explicit_ode;
     run->n = run->dae ? model->n_unknowns : model->n_states;
     run->nnz = run->dae ? model->dae_nnz : model->jac_nnz;
     run->colptr = run->dae ? model->dae_colptr : model->jac_colptr;
     run->rows = run->dae ? model->dae_rows : model->jac_rows;
-    const int n = run->n;
-    run->work = bg_work_new(model);
-    run->row = bg_calloc((size_t)model->n_columns, sizeof(double));
-    if (!run->work || !run->row) return out_of_memory(diags, "simulation scratch");
-    if (n == 0) return BG_OK; /* nothing to integrate: rows only */
+}
 
+static int make_scratch(SimRun *run, BgDiags *diags)
+{
+    run->work = bg_work_new(run->model);
+    run->row = bg_calloc((size_t)run->model->n_columns, sizeof(double));
+    if (!run->work || !run->row) return out_of_memory(run, diags, "simulation scratch");
+    return 0;
+}
+
+static int make_jacobian_values(SimRun *run, BgDiags *diags)
+{
     if (!pattern_is_valid(run)) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
-                    "internal error: the model's Jacobian pattern is not a CSC pattern with "
-                    "every diagonal entry");
-        return BG_ERR_SOLVER;
+        run->failure = BG_ERR_SOLVER;
+        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+                           "internal error: the model's Jacobian pattern is not a CSC pattern "
+                           "with every diagonal entry");
     }
     run->jac_values = bg_calloc((size_t)run->nnz + 1, sizeof(double));
-    if (!run->jac_values) return out_of_memory(diags, "Jacobian values");
+    if (!run->jac_values) return out_of_memory(run, diags, "Jacobian values");
+    return 0;
+}
 
+static int make_context(SimRun *run, BgDiags *diags)
+{
 #if SUNDIALS_VERSION_MAJOR >= 7
     if (SUNContext_Create(SUN_COMM_NULL, &run->context) != 0 || !run->context)
-        return out_of_memory(diags, "SUNDIALS context");
+        return out_of_memory(run, diags, "SUNDIALS context");
     /* The default handler logs to stderr; the library never prints. */
     if (SUNContext_ClearErrHandlers(run->context) != 0 ||
         SUNContext_PushErrHandler(run->context, error_handler_fn, run) != 0)
-        return out_of_memory(diags, "SUNDIALS error handler");
+        return out_of_memory(run, diags, "SUNDIALS error handler");
 #else
     if (SUNContext_Create(NULL, &run->context) != 0 || !run->context)
-        return out_of_memory(diags, "SUNDIALS context");
+        return out_of_memory(run, diags, "SUNDIALS context");
 #endif
+    return 0;
+}
 
+/* y = y0; y' = f(0, y0) for an explicit ODE, which is then consistent without IDACalcIC, and 0
+ * for a DAE (find_consistent_start makes it consistent, with the algebraic unknowns). */
+static int make_start_vectors(SimRun *run, BgDiags *diags)
+{
+    const BgModel *model = run->model;
+    const int n = run->n;
     /* libbond's own serial vectors: Debian builds nvecserial at -O0 (its WRMS norm alone was an
      * eighth of a large run); the arithmetic is the same, so are the results */
     run->y = bg_nvector_new((sunindextype)n, run->context);
     run->yp = bg_nvector_new((sunindextype)n, run->context);
-    if (!run->y || !run->yp) return out_of_memory(diags, "IDA vectors");
+    if (!run->y || !run->yp) return out_of_memory(run, diags, "IDA vectors");
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
-
-    /* For y' = f(t, y) the consistent initial y' is f(0, y0) itself: no IDACalcIC needed. An
-     * implicit DAE starts from y' = 0 and the algebraic unknowns at 0, and IDACalcIC below
-     * makes them consistent with the differential states, which it keeps. */
     memset(yp, 0, (size_t)n * sizeof(double));
-    if (model->rate_tape && bg_work_rates(model, run->work, 0.0, y, yp) < 0) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_EVAL, NULL, 0, STAGE,
-                    "the state rates are not finite at t = 0 (check the initial values and "
-                    "parameters)");
-        return BG_ERR_EVAL;
+    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0) {
+        run->failure = BG_ERR_EVAL;
+        return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
+                           "the state rates are not finite at t = 0 (check the initial values "
+                           "and parameters)");
     }
+    return 0;
+}
 
-    BgLinearSolver solver = options->linear_solver;
-    if (solver == BG_LINSOL_AUTO) solver = n > DENSE_MAX_STATES ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
+static int make_linear_solver(SimRun *run, BgLinearSolver solver, BgDiags *diags)
+{
+    const int n = run->n;
+    if (solver == BG_LINSOL_AUTO) solver = n > DENSE_MAX_UNKNOWNS ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
     run->sparse = solver == BG_LINSOL_KLU;
     if (run->sparse) {
         run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
@@ -432,10 +517,14 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
         if (run->matrix) run->linear_solver = SUNLinSol_Dense(run->y, run->matrix, run->context);
     }
     if (!run->matrix || !run->linear_solver)
-        return out_of_memory(diags, run->sparse ? "KLU linear solver" : "dense linear solver");
+        return out_of_memory(run, diags, run->sparse ? "KLU linear solver" : "dense linear solver");
+    return 0;
+}
 
+static int make_ida(SimRun *run, const BgSimOptions *options, double t_end, BgDiags *diags)
+{
     run->ida = IDACreate(run->context);
-    if (!run->ida) return out_of_memory(diags, "IDA");
+    if (!run->ida) return out_of_memory(run, diags, "IDA");
     int flag;
 #if SUNDIALS_VERSION_MAJOR < 7
     /* First of all, so that the calls below report into the run and not to stderr. */
@@ -458,39 +547,64 @@ static BgStatus run_setup(SimRun *run, const BgModel *model, const BgSimOptions 
      * defined beyond it. */
     if ((flag = IDASetStopTime(run->ida, t_end)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetStopTime", flag);
-    if (run->dae && !model->explicit_ode) {
-        /* consistent initial values: the algebraic unknowns and y' from the given states */
-        N_Vector id = bg_nvector_new((sunindextype)n, run->context);
-        if (!id) return out_of_memory(diags, "IDA id vector");
-        memcpy(N_VGetArrayPointer(id), model->id, (size_t)n * sizeof(double));
-        flag = IDASetId(run->ida, id);
-        N_VDestroy(id);
-        if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
-        double first_output = options->dt > 0 && options->dt < t_end ? options->dt : t_end / 100;
-        /* a better start for IDACalcIC, and more room for its Newton iteration */
-        prepare_algebraic(run, y, yp, 0);
-        if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAReInit", flag);
-        IDASetMaxNumItersIC(run->ida, 50);
-        IDASetMaxNumJacsIC(run->ida, 20);
-        IDASetMaxBacksIC(run->ida, 200);
-        if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, first_output)) != IDA_SUCCESS) {
-            char name[64];
-            bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
-                        "no consistent initial values found (IDACalcIC: %s%s%s); the algebraic "
-                        "equations may have no solution near the initial guess, or the DAE may be "
-                        "singular or of higher index", flag_name(flag, name, sizeof name),
-                        run->ida_error[0] ? ": " : "", run->ida_error);
-            return BG_ERR_SOLVER;
-        }
-        if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAGetConsistentIC", flag);
-        /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right */
-        if (prepare_algebraic(run, y, yp, 1) == 0 &&
-            (flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAReInit", flag);
+    return 0;
+}
+
+/* A DAE's consistent initial values: the algebraic unknowns and y' from the given states,
+ * which IDACalcIC keeps. */
+static int find_consistent_start(SimRun *run, const BgSimOptions *options, double t_end,
+                                 BgDiags *diags)
+{
+    const int n = run->n;
+    double *y = N_VGetArrayPointer(run->y);
+    double *yp = N_VGetArrayPointer(run->yp);
+    N_Vector id = bg_nvector_new((sunindextype)n, run->context);
+    if (!id) return out_of_memory(run, diags, "IDA id vector");
+    memcpy(N_VGetArrayPointer(id), run->model->id, (size_t)n * sizeof(double));
+    int flag = IDASetId(run->ida, id);
+    N_VDestroy(id);
+    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
+    double first_output = options->dt > 0 && options->dt < t_end ? options->dt : t_end / 100;
+    /* a better start for IDACalcIC, and more room for its Newton iteration */
+    guess_algebraic(run, y, yp);
+    if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAReInit", flag);
+    IDASetMaxNumItersIC(run->ida, 50);
+    IDASetMaxNumJacsIC(run->ida, 20);
+    IDASetMaxBacksIC(run->ida, 200);
+    if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, first_output)) != IDA_SUCCESS) {
+        char name[64];
+        run->failure = BG_ERR_SOLVER;
+        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+                           "no consistent initial values found (IDACalcIC: %s%s%s); the "
+                           "algebraic equations may have no solution near the initial guess, or "
+                           "the DAE may be singular or of higher index",
+                           flag_name(flag, name, sizeof name), run->ida_error[0] ? ": " : "",
+                           run->ida_error);
     }
-    return BG_OK;
+    if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAGetConsistentIC", flag);
+    /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right */
+    if (differentiate_algebraic_start(run, y, yp) == 0 &&
+        (flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAReInit", flag);
+    return 0;
+}
+
+/* Everything the callbacks need, made before the first step. 0, or -1 with the reason
+ * reported and its code in run->failure; every failure leaves the run for run_free. */
+static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
+                     double t_end, BgDiags *diags)
+{
+    choose_form(run, model);
+    if (make_scratch(run, diags) < 0) return -1;
+    if (run->n == 0) return 0; /* nothing to integrate: rows only */
+    if (make_jacobian_values(run, diags) < 0 || make_context(run, diags) < 0 ||
+        make_start_vectors(run, diags) < 0 ||
+        make_linear_solver(run, options->linear_solver, diags) < 0 ||
+        make_ida(run, options, t_end, diags) < 0)
+        return -1;
+    return run->dae ? find_consistent_start(run, options, t_end, diags) : 0;
 }
 
 /* ---- The run ------------------------------------------------------------------------------ */
@@ -513,7 +627,8 @@ static const char *failure_hint(int flag)
     }
 }
 
-static void report_failure(const SimRun *run, BgDiags *diags, int flag, double t, double t_end)
+/* Reports IDASolve's failure at t. Returns -1. */
+static int report_failure(const SimRun *run, BgDiags *diags, int flag, double t, double t_end)
 {
     char name[64];
     char message[sizeof run->ida_error];
@@ -528,10 +643,10 @@ static void report_failure(const SimRun *run, BgDiags *diags, int flag, double t
     if (run->eval_failures > 0)
         snprintf(detail, sizeof detail, "; the model's rates were not finite at t = %.9g",
                  run->eval_failure_t);
-    bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, NULL, 0, STAGE,
-                "IDA failed at t = %.9g (of %g): %s: %s%s%s%s", t, t_end,
-                flag_name(flag, name, sizeof name), message, detail, hint ? "; " : "",
-                hint ? hint : "");
+    return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+                       "IDA failed at t = %.9g (of %g): %s: %s%s%s%s", t, t_end,
+                       flag_name(flag, name, sizeof name), message, detail, hint ? "; " : "",
+                       hint ? hint : "");
 }
 
 /* The number of output intervals: rows are at k*dt for k < count and at t_end for k = count. */
@@ -545,8 +660,8 @@ static long output_intervals(double t_end, double dt)
     return count < 1 ? 1 : count;
 }
 
-static BgStatus check_options(const BgModel *model, const BgSimOptions *options,
-                              BgDiags *diags)
+/* 0, or -1 with the problem reported (a usage error). */
+static int check_options(const BgModel *model, const BgSimOptions *options, BgDiags *diags)
 {
     const char *problem = NULL;
     char text[160];
@@ -575,9 +690,44 @@ static BgStatus check_options(const BgModel *model, const BgSimOptions *options,
                  options->dt, MAX_OUTPUT_ROWS, options->t_end);
         problem = text;
     }
-    if (!problem) return BG_OK;
-    bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE, "%s", problem);
-    return BG_ERR_USAGE;
+    if (!problem) return 0;
+    return bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, no_place, "%s", problem);
+}
+
+/* IDA from *t_reached on to t. 0, or -1 with the failure reported and *t_reached where IDA
+ * stopped. */
+static int step_to(SimRun *run, double t, double t_end, double *t_reached, BgDiags *diags)
+{
+    sunrealtype t_ida = *t_reached;
+    int flag = IDASolve(run->ida, t, &t_ida, run->y, run->yp, IDA_NORMAL);
+    if (flag >= 0) return 0;
+    *t_reached = t_ida;
+    return report_failure(run, diags, flag, t_ida, t_end);
+}
+
+/* The result row at t into run->row. */
+static void evaluate_row(SimRun *run, double t, const double *y, int *row_warned, BgDiags *diags)
+{
+    const double *yp = run->yp ? N_VGetArrayPointer(run->yp) : NULL;
+    if (bg_work_row(run->model, run->work, t, y, yp, run->row) < 0 && !*row_warned) {
+        /* The dynamics are fine (the residual would have failed otherwise); an output such
+         * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
+        bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, BG_STAGE_SIMULATE,
+                    "a signal or the energy is not finite at t = %.9g (reported for the "
+                    "first such row only)", t);
+        *row_warned = 1;
+    }
+}
+
+/* IDA's warnings, once for the run: they are many and alike. */
+static void report_warnings(const SimRun *run, BgDiags *diags)
+{
+    if (run->n_warnings == 0) return;
+    bg_diag_add(diags, BG_WARNING, BG_ERR_SOLVER, NULL, 0, BG_STAGE_SIMULATE,
+                "IDA warned %ld time%s (%s solver); last: %s", run->n_warnings,
+                run->n_warnings == 1 ? "" : "s",
+                linear_solver_name(run->sparse ? BG_LINSOL_KLU : BG_LINSOL_DENSE),
+                run->ida_warning);
 }
 
 static void collect_stats(const SimRun *run, BgSimStats *stats)
@@ -611,8 +761,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
                      BgDiags *diags)
 {
     if (stats) memset(stats, 0, sizeof *stats);
-    BgStatus status = check_options(model, options, diags);
-    if (status != BG_OK) return status;
+    if (check_options(model, options, diags) < 0) return BG_ERR_USAGE;
 
     const double t_end = options->t_end;
     const double dt = options->dt > 0 ? options->dt : t_end / 100;
@@ -623,7 +772,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     long rows = 0;
     int row_warned = 0;
 
-    status = run_setup(&run, model, options, t_end, diags);
+    BgStatus status = run_setup(&run, model, options, t_end, diags) < 0 ? run.failure : BG_OK;
     /* A model without states still has rows (signals of t alone); bg_work_row gets a valid
      * pointer to nothing rather than NULL. */
     double no_state = 0;
@@ -632,26 +781,12 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     for (long k = 0; status == BG_OK && k <= intervals; k++) {
         /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
         const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
-        if (k > 0 && run.ida) {
-            sunrealtype t_ida = t_reached;
-            int flag = IDASolve(run.ida, t, &t_ida, run.y, run.yp, IDA_NORMAL);
-            if (flag < 0) {
-                t_reached = t_ida;
-                report_failure(&run, diags, flag, t_ida, t_end);
-                status = BG_ERR_SOLVER;
-                break;
-            }
+        if (k > 0 && run.ida && step_to(&run, t, t_end, &t_reached, diags) < 0) {
+            status = BG_ERR_SOLVER;
+            break;
         }
         t_reached = t;
-        const double *yp = run.yp ? N_VGetArrayPointer(run.yp) : NULL;
-        if (bg_work_row(model, run.work, t, y, yp, run.row) < 0 && !row_warned) {
-            /* The dynamics are fine (the residual would have failed otherwise); an output such
-             * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
-            bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, STAGE,
-                        "a signal or the energy is not finite at t = %.9g (reported for the "
-                        "first such row only)", t);
-            row_warned = 1;
-        }
+        evaluate_row(&run, t, y, &row_warned, diags);
         rows++;
         if (options->on_row && options->on_row(options->user, run.row, model->n_columns) != 0) {
             status = BG_ERR_STOPPED;
@@ -660,12 +795,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         if (options->on_progress) options->on_progress(options->user, t, t_end);
     }
 
-    if (run.n_warnings > 0)
-        bg_diag_add(diags, BG_WARNING, BG_ERR_SOLVER, NULL, 0, STAGE,
-                    "IDA warned %ld time%s (%s solver); last: %s", run.n_warnings,
-                    run.n_warnings == 1 ? "" : "s",
-                    linear_solver_name(run.sparse ? BG_LINSOL_KLU : BG_LINSOL_DENSE),
-                    run.ida_warning);
+    report_warnings(&run, diags);
     if (stats) {
         collect_stats(&run, stats);
         stats->t_reached = t_reached;
