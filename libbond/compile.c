@@ -1,33 +1,21 @@
 /* Compile: a symbolic system plus numbers becomes a read-only model.
  *
  * Parameters are evaluated in dependency order (after the caller's overrides) and folded into
- * the expressions as constants, so the tapes see only t and the states. The Jacobian of the
- * rates is taken symbolically, entry by entry over its structural pattern (the states each rate
- * really depends on), and stored in compressed-column form with every diagonal present, which
- * is what IDA's dense and KLU solvers both need. Three flat tapes come out: rates, Jacobian
- * entries, and the result row (signals and H). Evaluating them never touches the pool.
- * What the solver evaluates every step (rates and Jacobian, or the DAE's residual and
- * Jacobian) is also compiled to native code when a compiler is there (native.c); it gives the
- * tapes' bits, and the tapes stay as the fallback and for the rows.
+ * the equations as constants, so what the solver evaluates sees only t, the unknowns, their
+ * rates and cj. Its Jacobian is taken symbolically, entry by entry over its structural pattern
+ * (the unknowns each equation really depends on), and stored in compressed-column form with
+ * every diagonal present, which is what IDA's dense and KLU solvers both need. Of the five
+ * kinds of flat tape a model has three: the rates and df/dy's entries (an explicit ODE) or the
+ * residual F and the entries of dF/dy + cj dF/dy' (a DAE), and the result row (states, signals
+ * and H, reading the parameters unfolded). Evaluating them never touches the pool. What the
+ * solver evaluates every step is also compiled to native code when a compiler is there
+ * (native.c); it gives the tapes' bits, and the tapes stay as the fallback and for the rows.
  */
 #include <math.h>
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
-
-static void compile_error(BgDiags *diags, const BgGraph *graph, BgStatus code, int line,
-                          const char *fmt, ...) BG_PRINTF(5, 6);
-
-static void compile_error(BgDiags *diags, const BgGraph *graph, BgStatus code, int line,
-                          const char *fmt, ...)
-{
-    va_list args;
-    va_start(args, fmt);
-    bg_diag_vadd(diags, BG_ERROR, code, graph->file, line, "compile", fmt, args);
-    va_end(args);
-}
 
 void bg_model_free(BgModel *model)
 {
@@ -63,26 +51,61 @@ void bg_model_free(BgModel *model)
     bg_free(model);
 }
 
-/* Parameter values in dependency order; overrides replace a value (and its expression). */
-static int bind_params(BgModel *model, const BgGraph *graph, const BgSetting *params, int n_params,
-                       BgDiags *diags)
+/* One compilation in progress: the model being made and what its steps pass on to each other.
+ * Each step returns 0 or -1; compile_end frees everything but a finished model. */
+typedef struct {
+    const BgSystem *system;
+    const BgGraph *graph;
+    ExPool *pool;
+    BgDiags *diags;
+    BgModel *model;
+    /* Set by the step that ran out of memory; reported once, at the end, at the graph's file. */
+    int out_of_memory;
+
+    double *init_value;    /* per graph state: its initial value, overrides applied */
+    int8_t *given;         /* per graph state: 1 if the caller set it */
+    int *unknown_of_state; /* per graph state: its index in y, -1 if dependent */
+    ExNode *fold_map;      /* per parameter variable: its value as a constant */
+    ExSubst *fold;         /* the substitution of fold_map, until the equations are folded */
+    ExNode *rates;         /* per independent state: dx/dt, folded */
+    ExNode *residuals;     /* per unknown: F_i, folded (a DAE) */
+    ExNode *row_roots;     /* every graph state, the signals, H */
+    ExNode *jac_entries;   /* df/dy's varying entries (explicit), for the native kernels */
+    ExNode *dae_entries;   /* the DAE Jacobian's varying entries, likewise */
+} Compile;
+
+/* A step out of memory: flagged for compile_end, which reports it once. Returns -1. */
+static int ran_out(Compile *c)
 {
+    c->out_of_memory = 1;
+    return -1;
+}
+
+/* Line `line` of the graph's file (0: the file as a whole), where compile errors point. */
+static BgLoc in_file(const BgGraph *graph, int line)
+{
+    return (BgLoc){graph->file, line};
+}
+
+/* Parameter values in dependency order; overrides replace a value (and its expression). */
+static int bind_params(Compile *c, const BgSetting *params, int n_params)
+{
+    const BgGraph *graph = c->graph;
+    BgModel *model = c->model;
     int failed = 0;
     int8_t *overridden = bg_calloc((size_t)graph->n_params + 1, 1);
-    if (!overridden) return -1;
+    if (!overridden) return ran_out(c);
     for (int k = 0; k < n_params; k++) {
         int var = bg_names_get(graph->names, params[k].name);
         if (var < 0 || graph->vars[var].kind != BG_VAR_PARAM) {
-            compile_error(diags, graph, BG_ERR_USAGE, 0, "unknown parameter '%s'%s", params[k].name,
-                          var >= 0 ? " (it is not a parameter)" : "");
-            failed = 1;
+            failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                                 "unknown parameter '%s'%s", params[k].name,
+                                 var >= 0 ? " (it is not a parameter)" : "");
             continue;
         }
-        if (!isfinite(params[k].value)) {
-            compile_error(diags, graph, BG_ERR_USAGE, 0, "parameter '%s': value is not finite",
-                          params[k].name);
-            failed = 1;
-        }
+        if (!isfinite(params[k].value))
+            failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                                 "parameter '%s': value is not finite", params[k].name);
         int p = graph->vars[var].index;
         overridden[p] = 1;
         model->params[p] = params[k].value;
@@ -95,44 +118,44 @@ static int bind_params(BgModel *model, const BgGraph *graph, const BgSetting *pa
             model->params[p] = ex_eval(graph->pool, param->value, model->var_template);
             model->var_template[param->var] = model->params[p];
         }
-        if (!isfinite(model->params[p])) {
-            compile_error(diags, graph, BG_ERR_EVAL, param->loc.line,
-                          "parameter '%s' evaluates to %g", param->name, model->params[p]);
-            failed = 1;
-        }
+        if (!isfinite(model->params[p]))
+            failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE,
+                                 in_file(graph, param->loc.line), "parameter '%s' evaluates to %g",
+                                 param->name, model->params[p]);
     }
     bg_free(overridden);
-    return failed ? -1 : 0;
+    return failed;
 }
 
-/* Initial values of every graph state (init_value, per graph state) with the overrides;
- * given[s] says whether the user set it. */
-static int bind_inits(const BgModel *model, const BgGraph *graph, const BgSetting *inits, int n_inits,
-                      double *init_value, int8_t *given, BgDiags *diags)
+/* Initial values of every graph state (c->init_value) with the overrides; c->given says which
+ * the caller set. */
+static int bind_inits(Compile *c, const BgSetting *inits, int n_inits)
 {
+    const BgGraph *graph = c->graph;
     int failed = 0;
     for (int s = 0; s < graph->n_states; s++) {
         const BgState *state = &graph->states[s];
-        init_value[s] = state->init == EX_NONE ? 0.0 : ex_eval(graph->pool, state->init, model->var_template);
+        c->init_value[s] = state->init == EX_NONE
+                               ? 0.0
+                               : ex_eval(graph->pool, state->init, c->model->var_template);
     }
     for (int k = 0; k < n_inits; k++) {
         int var = bg_names_get(graph->names, inits[k].name);
         if (var < 0 || graph->vars[var].kind != BG_VAR_STATE) {
-            compile_error(diags, graph, BG_ERR_USAGE, 0, "unknown state '%s' in initial values",
-                          inits[k].name);
-            failed = 1;
+            failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                                 "unknown state '%s' in initial values", inits[k].name);
             continue;
         }
-        init_value[graph->vars[var].index] = inits[k].value;
-        given[graph->vars[var].index] = 1;
+        c->init_value[graph->vars[var].index] = inits[k].value;
+        c->given[graph->vars[var].index] = 1;
     }
     for (int s = 0; s < graph->n_states && !failed; s++) {
-        if (isfinite(init_value[s])) continue;
-        compile_error(diags, graph, BG_ERR_EVAL, graph->states[s].loc.line,
-                      "initial value of state '%s' is %g", graph->states[s].name, init_value[s]);
-        failed = 1;
+        if (isfinite(c->init_value[s])) continue;
+        failed = bg_error_at(
+            c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, graph->states[s].loc.line),
+            "initial value of state '%s' is %g", graph->states[s].name, c->init_value[s]);
     }
-    return failed ? -1 : 0;
+    return failed;
 }
 
 typedef struct {
@@ -180,7 +203,8 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
         int has_diagonal = 0;
         for (int k = row_start[i]; k < deps.n_columns; k++) has_diagonal |= deps.columns[k] == i;
         if (!has_diagonal) {
-            if (bg_grow(&deps.columns, &deps.capacity, deps.n_columns + 1, sizeof(int)) < 0) goto done;
+            if (bg_grow(&deps.columns, &deps.capacity, deps.n_columns + 1, sizeof(int)) < 0)
+                goto done;
             deps.columns[deps.n_columns++] = i;
         }
     }
@@ -210,7 +234,8 @@ static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int
     model->n_jac_varying = 0;
     for (int k = 0; k < deps.n_columns; k++) {
         double value;
-        if (ex_is_const(pool, entries[k], &value) && isfinite(value)) model->jac_const[k] = value;
+        if (ex_is_const(pool, entries[k], &value) && isfinite(value))
+            model->jac_const[k] = value;
         else {
             model->jac_varying[model->n_jac_varying] = k;
             entries[model->n_jac_varying++] = entries[k]; /* k >= the count: already read */
@@ -312,8 +337,29 @@ static void collect_column(void *user, int var)
     deps->columns[deps->n_columns++] = column;
 }
 
+/* Entry (r, c) of dF/dy + cj dF/dy': *entry its expression, or EX_NONE when both parts fold to
+ * constants, which then go to dae_const_y and dae_const_yp at slot. 0, or -1 out of memory. */
+static int dae_entry(BgModel *model, ExPool *pool, ExNode residual, int c, ExNode cj, int slot,
+                     ExNode *entry)
+{
+    int rate_var = model->unknown_rate_var[c];
+    ExNode d_y = ex_diff(pool, residual, model->unknown_var[c]);
+    ExNode d_yp = rate_var >= 0 ? ex_diff(pool, residual, rate_var) : ex_const(pool, 0);
+    double value_y, value_yp;
+    if (ex_is_const(pool, d_y, &value_y) && ex_is_const(pool, d_yp, &value_yp) &&
+        isfinite(value_y) && isfinite(value_yp)) {
+        model->dae_const_y[slot] = value_y;
+        model->dae_const_yp[slot] = value_yp;
+        *entry = EX_NONE; /* constant: evaluated once, by bg_work_dae_jacobian */
+        return 0;
+    }
+    *entry = rate_var >= 0 ? ex_add(pool, d_y, ex_mul(pool, cj, d_yp)) : d_y;
+    return *entry == EX_NONE ? -1 : 0;
+}
+
 /* The DAE Jacobian dF/dy + cj dF/dy': pattern in compressed columns with every diagonal, and
- * one expression per entry. */
+ * one expression per entry. *varying gets the varying entries' expressions (caller frees), for
+ * the native kernels. 0, or -1 out of memory. */
 static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residuals, int n_vars,
                               ExNode **varying)
 {
@@ -326,6 +372,7 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
     ExNode *entries = NULL;
     ColumnDeps deps = {column_of_var, mark, 0, NULL, 0, 0, 0};
     if (!column_of_var || !mark || !row_start || !count || !fill) goto done;
+    /* rows: the unknowns each residual reads, through y or y' (CSR), diagonal first */
     for (int v = 0; v < n_vars; v++) column_of_var[v] = -1;
     for (int j = 0; j < n; j++) {
         mark[j] = -1;
@@ -336,10 +383,11 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
     for (int i = 0; i < n; i++) {
         deps.row = i;
         row_start[i] = deps.n_columns;
-        collect_column(&deps, model->unknown_var[i]); /* the diagonal, always */
+        collect_column(&deps, model->unknown_var[i]);
         if (ex_visit_vars(pool, residuals[i], collect_column, &deps) < 0 || deps.failed) goto done;
     }
     row_start[n] = deps.n_columns;
+    /* transpose into columns, each entry made as its row is visited */
     for (int k = 0; k < deps.n_columns; k++) count[deps.columns[k]]++;
     model->dae_colptr = bg_calloc((size_t)n + 1, sizeof(int));
     model->dae_rows = bg_calloc((size_t)deps.n_columns + 1, sizeof(int));
@@ -347,8 +395,8 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
     model->dae_const_y = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
     model->dae_const_yp = bg_calloc((size_t)deps.n_columns + 1, sizeof(double));
     model->dae_varying = bg_malloc(((size_t)deps.n_columns + 1) * sizeof(int));
-    if (!model->dae_colptr || !model->dae_rows || !entries || cj == EX_NONE || !model->dae_const_y ||
-        !model->dae_const_yp || !model->dae_varying)
+    if (!model->dae_colptr || !model->dae_rows || !entries || cj == EX_NONE ||
+        !model->dae_const_y || !model->dae_const_yp || !model->dae_varying)
         goto done;
     for (int c = 0; c < n; c++) model->dae_colptr[c + 1] = model->dae_colptr[c] + count[c];
     for (int r = 0; r < n; r++) {
@@ -357,22 +405,10 @@ static int build_dae_jacobian(BgModel *model, ExPool *pool, const ExNode *residu
             int c = deps.columns[k];
             int slot = model->dae_colptr[c] + fill[c]++;
             model->dae_rows[slot] = r;
-            ExNode d_y = ex_diff(pool, residuals[r], model->unknown_var[c]);
-            ExNode d_yp = model->unknown_rate_var[c] >= 0
-                              ? ex_diff(pool, residuals[r], model->unknown_rate_var[c])
-                              : ex_const(pool, 0);
-            double value_y, value_yp;
-            if (ex_is_const(pool, d_y, &value_y) && ex_is_const(pool, d_yp, &value_yp) &&
-                isfinite(value_y) && isfinite(value_yp)) {
-                model->dae_const_y[slot] = value_y;
-                model->dae_const_yp[slot] = value_yp;
-                entries[slot] = EX_NONE; /* constant: evaluated above, once */
-                continue;
-            }
-            ExNode entry = model->unknown_rate_var[c] >= 0 ? ex_add(pool, d_y, ex_mul(pool, cj, d_yp)) : d_y;
-            if ((entries[slot] = entry) == EX_NONE) goto done;
+            if (dae_entry(model, pool, residuals[r], c, cj, slot, &entries[slot]) < 0) goto done;
         }
     }
+    /* the varying entries to the front, for the tape */
     model->dae_nnz = deps.n_columns;
     model->n_dae_varying = 0;
     for (int k = 0; k < deps.n_columns; k++)
@@ -430,84 +466,120 @@ static void collect_structure(void *user, int var)
     scan->edges[scan->n_edges++] = column;
 }
 
-static int check_structure(const BgModel *model, const BgSystem *system, ExPool *pool,
-                           const ExNode *residuals, BgDiags *diags)
+/* A matching of rows to columns, and the arrays of the search for augmenting paths. */
+typedef struct {
+    int n;
+    const int *start, *edges;   /* row i's columns: edges[start[i] .. start[i + 1] - 1] */
+    int *row_of, *column_of;    /* the matching: -1 where free */
+    int *visited;               /* per row: 1 + the row whose search last reached it */
+    int *stack, *edge_at, *via; /* per level of the path: its row, next edge, column taken */
+} Matching;
+
+/* Each row takes its first free column. */
+static void match_greedily(Matching *m)
+{
+    for (int i = 0; i < m->n; i++)
+        for (int k = m->start[i]; k < m->start[i + 1] && m->column_of[i] < 0; k++) {
+            int j = m->edges[k];
+            if (m->row_of[j] < 0) {
+                m->row_of[j] = i;
+                m->column_of[i] = j;
+            }
+        }
+}
+
+/* Looks for an augmenting path from the free row i (depth first, without recursion) and flips
+ * it: 1 if row i is matched now, 0 if there is no such path. */
+static int match_by_path(Matching *m, int i)
+{
+    int top = 0, found = -1;
+    m->stack[top] = i;
+    m->edge_at[top] = m->start[i];
+    m->visited[i] = i + 1;
+    while (top >= 0 && found < 0) {
+        int row = m->stack[top];
+        if (m->edge_at[top] >= m->start[row + 1]) {
+            top--;
+            continue;
+        }
+        int j = m->edges[m->edge_at[top]++];
+        m->via[top] = j;
+        if (m->row_of[j] < 0) {
+            found = top;
+            break;
+        }
+        int next = m->row_of[j];
+        if (m->visited[next] == i + 1) continue;
+        m->visited[next] = i + 1;
+        top++;
+        m->stack[top] = next;
+        m->edge_at[top] = m->start[next];
+    }
+    if (found < 0) return 0;
+    for (int level = found; level >= 0; level--) {
+        int row = m->stack[level], j = m->via[level];
+        m->row_of[j] = row;
+        m->column_of[row] = j;
+    }
+    return 1;
+}
+
+/* The equation of unknown i matches no unknown: named, with its element if it has one. */
+static void report_unmatched(const BgModel *model, const BgSystem *system, int i, BgDiags *diags)
 {
     const BgGraph *graph = system->graph;
-    int n = model->n_unknowns, status = -1, singular = 0;
+    const char *name = bg_var_name(graph, model->unknown_var[i]);
+    int element = i < model->n_states ? -1 : system->algebraic[i - model->n_states].element;
+    char label[160] = "";
+    if (element >= 0) bg_element_label(&graph->elements[element], label, sizeof label);
+    BgLoc at = element >= 0 ? graph->elements[element].loc : in_file(graph, 0);
+    bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_COMPILE, at,
+                "the DAE is singular or of higher index: the equation for %s%s%s%s cannot be "
+                "matched to an unknown it determines (a hidden constraint among the states, or a "
+                "law that does not involve its output)",
+                name, element >= 0 ? " (" : "", label, element >= 0 ? ")" : "");
+}
+
+/* 0 with *n_unmatched the rows that match no column (each reported), or -1 out of memory. */
+static int check_structure(const BgModel *model, const BgSystem *system, ExPool *pool,
+                           const ExNode *residuals, BgDiags *diags, int *n_unmatched)
+{
+    const BgGraph *graph = system->graph;
+    int n = model->n_unknowns, status = -1;
+    *n_unmatched = 0;
     int *column_of_var = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(int));
     int *start = bg_calloc((size_t)n + 1, sizeof(int));
-    int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int)), *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
-    int *visited = bg_calloc((size_t)n + 1, sizeof(int)), *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
-    int *edge_at = bg_malloc(((size_t)n + 1) * sizeof(int)), *via = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *visited = bg_calloc((size_t)n + 1, sizeof(int));
+    int *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *edge_at = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *via = bg_malloc(((size_t)n + 1) * sizeof(int));
     StructureScan scan = {model, column_of_var, pool, EX_NONE, NULL, 0, 0, 0};
-    if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via) goto done;
+    if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via)
+        goto done;
     for (int v = 0; v < graph->n_vars; v++) column_of_var[v] = -1;
     for (int j = 0; j < n; j++) {
-        int var = model->unknown_rate_var[j] >= 0 ? model->unknown_rate_var[j] : model->unknown_var[j];
+        int var =
+            model->unknown_rate_var[j] >= 0 ? model->unknown_rate_var[j] : model->unknown_var[j];
         column_of_var[var] = j;
         row_of[j] = column_of[j] = -1;
     }
     for (int i = 0; i < n; i++) {
         start[i] = scan.n_edges;
         scan.row = residuals[i];
-        if (ex_visit_vars(pool, residuals[i], collect_structure, &scan) < 0 || scan.failed) goto done;
+        if (ex_visit_vars(pool, residuals[i], collect_structure, &scan) < 0 || scan.failed)
+            goto done;
     }
     start[n] = scan.n_edges;
-    for (int i = 0; i < n; i++) /* greedy: the first free column of each row */
-        for (int k = start[i]; k < start[i + 1] && column_of[i] < 0; k++) {
-            int j = scan.edges[k];
-            if (row_of[j] < 0) {
-                row_of[j] = i;
-                column_of[i] = j;
-            }
-        }
-    for (int i = 0; i < n; i++) { /* augmenting paths for the rows left, iteratively */
-        if (column_of[i] >= 0) continue;
-        int top = 0, found = -1;
-        stack[top] = i;
-        edge_at[top] = start[i];
-        visited[i] = i + 1;
-        while (top >= 0 && found < 0) {
-            int row = stack[top];
-            if (edge_at[top] >= start[row + 1]) {
-                top--;
-                continue;
-            }
-            int j = scan.edges[edge_at[top]++];
-            via[top] = j;
-            if (row_of[j] < 0) {
-                found = top;
-                break;
-            }
-            int next = row_of[j];
-            if (visited[next] == i + 1) continue;
-            visited[next] = i + 1;
-            top++;
-            stack[top] = next;
-            edge_at[top] = start[next];
-        }
-        if (found < 0) {
-            singular++;
-            const char *name = bg_var_name(graph, model->unknown_var[i]);
-            int element = i < model->n_states ? -1 : system->algebraic[i - model->n_states].element;
-            char label[160] = "";
-            if (element >= 0) bg_element_label(&graph->elements[element], label, sizeof label);
-            const BgLoc *loc = element >= 0 ? &graph->elements[element].loc : NULL;
-            bg_diag_add(diags, BG_ERROR, BG_ERR_SOLVER, loc ? loc->file : graph->file, loc ? loc->line : 0,
-                        "compile", "the DAE is singular or of higher index: the equation for "
-                        "%s%s%s%s cannot be matched to an unknown it determines (a hidden "
-                        "constraint among the states, or a law that does not involve its output)",
-                        name, element >= 0 ? " (" : "", label, element >= 0 ? ")" : "");
-            continue;
-        }
-        for (int level = found; level >= 0; level--) { /* flip the path */
-            int row = stack[level], j = via[level];
-            row_of[j] = row;
-            column_of[row] = j;
-        }
+    Matching matching = {n, start, scan.edges, row_of, column_of, visited, stack, edge_at, via};
+    match_greedily(&matching);
+    for (int i = 0; i < n; i++) {
+        if (column_of[i] >= 0 || match_by_path(&matching, i)) continue;
+        (*n_unmatched)++;
+        report_unmatched(model, system, i, diags);
     }
-    status = singular ? 1 : 0;
+    status = 0;
 done:
     bg_free(column_of_var);
     bg_free(start);
@@ -523,15 +595,16 @@ done:
 
 /* A user's initial value for a state in derivative causality must agree with the value the
  * other states give it; the file's own init is only a guess (a warning if it disagrees). */
-static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgSystem *system,
-                                 ExSubst *fold, const double *init_value, const int8_t *given,
-                                 BgDiags *diags)
+static int check_dependent_inits(Compile *c)
 {
+    const BgGraph *graph = c->graph;
+    const BgSystem *system = c->system;
+    BgModel *model = c->model;
     int failed = 0;
     for (int s = 0; s < graph->n_states; s++) {
         if (system->dependent_full[s] == EX_NONE) continue;
-        ExNode value = ex_subst_apply(fold, system->dependent_full[s]);
-        if (value == EX_NONE) return -1;
+        ExNode value = ex_subst_apply(c->fold, system->dependent_full[s]);
+        if (value == EX_NONE) return ran_out(c);
         double *vars = model->var_template; /* t = 0, independent states at their y0 */
         vars[graph->var_time] = 0;
         for (int i = 0; i < model->n_states; i++) vars[model->unknown_var[i]] = model->y0[i];
@@ -540,26 +613,28 @@ static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgS
         const BgState *state = &graph->states[s];
         const BgElement *element = &graph->elements[state->element];
         int slot = bg_type_attr_index(element->type, "init");
-        int in_file = slot >= 0 && element->attr_text[slot];
-        double wanted = init_value[s];
-        if (!(given[s] || in_file) || fabs(wanted - derived) <= 1e-9 * (1 + fabs(derived))) continue;
+        int init_in_file = slot >= 0 && element->attr_text[slot];
+        double wanted = c->init_value[s];
+        int given = c->given[s];
+        if (!(given || init_in_file) || fabs(wanted - derived) <= 1e-9 * (1 + fabs(derived)))
+            continue;
         char label[160];
         bg_element_label(element, label, sizeof label);
-        bg_diag_add(diags, given[s] ? BG_ERROR : BG_WARNING, BG_ERR_USAGE, element->loc.file,
-                    element->loc.line, "compile",
+        bg_diag_add(c->diags, given ? BG_ERROR : BG_WARNING, BG_ERR_USAGE, element->loc.file,
+                    element->loc.line, BG_STAGE_COMPILE,
                     "initial value %s = %.17g is inconsistent: %s is in derivative causality, so "
                     "its state follows from the others (%s = %.17g at t = 0)%s",
                     state->name, wanted, label, state->name, derived,
-                    given[s] ? "" : "; the file's init is ignored");
-        if (given[s]) failed = 1;
+                    given ? "" : "; the file's init is ignored");
+        if (given) failed = -1;
     }
-    return failed ? -1 : 0;
+    return failed;
 }
 
-/* Every tape reads the unknowns from y, their rates from y', t and cj from the solver's own
- * numbers; parameters are constants by now. A tape that reads anything else keeps the model on
- * the path through an array of every variable (not expected, and still correct). */
-/* Where the bound tapes read each variable: y, y', t, cj or the parameters (BgSource). */
+/* Binding: every tape reads the unknowns from y, their rates from y', t and cj from the solver's
+ * own numbers, and the row tape the parameters from the model's (the others have them folded).
+ * A tape that reads anything else keeps the model on the path through an array of every
+ * variable (not expected, and still correct). Sources says where each variable is read. */
 typedef struct {
     const BgGraph *graph;
     const int *unknown_of_state;
@@ -606,6 +681,18 @@ static int compare_pairs(const void *a, const void *b)
     return (x[0] > y[0]) - (x[0] < y[0]);
 }
 
+/* The model's tapes, NULL where its form has none. */
+#define N_TAPE_KINDS 5
+static void list_tapes(const BgModel *model, ExTape *tapes[N_TAPE_KINDS])
+{
+    tapes[0] = model->rate_tape;
+    tapes[1] = model->jac_tape;
+    tapes[2] = model->row_tape;
+    tapes[3] = model->residual_tape;
+    tapes[4] = model->dae_jac_tape;
+}
+
+/* Binds the tapes when every one of them can be: 0 (bound or not), or -1 out of memory. */
 static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *system,
                       const int *unknown_of_state)
 {
@@ -630,12 +717,13 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
     }
     bg_free(pairs);
     Sources where = {graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
-    ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
+    ExTape *tapes[N_TAPE_KINDS];
+    list_tapes(model, tapes);
     int bindable = 1;
-    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
+    for (int t = 0; t < N_TAPE_KINDS; t++)
         if (tapes[t] && !ex_tape_can_bind(tapes[t], source_of, &where)) bindable = 0;
     int status = 0;
-    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0] && bindable && status == 0; t++)
+    for (int t = 0; t < N_TAPE_KINDS && bindable && status == 0; t++)
         if (tapes[t] && ex_tape_bind(tapes[t], source_of, &where) < 0) status = -1;
     bg_free(algebraic_var);
     bg_free(algebraic_index);
@@ -720,158 +808,217 @@ static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKe
     return native;
 }
 
-BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
-                          const BgSetting *inits, int n_inits, BgDiags *diags)
+/* ---- The steps of bg_model_compile ---- */
+
+/* The model's arrays, sized: y = (independent states, algebraic unknowns). */
+static int start_model(Compile *c)
 {
-    const BgGraph *graph = system->graph;
-    ExPool *pool = system->pool;
-    int n_vars = graph->n_vars, n_graph_states = graph->n_states;
-    ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL, *residuals = NULL;
-    ExNode *jac_entries = NULL, *dae_entries = NULL;
-    int *unknown_of_state = NULL;
-    double *init_value = NULL;
-    int8_t *given = NULL;
-    ExSubst *fold = NULL;
-    BgModel *model = bg_calloc(1, sizeof *model);
-    if (!model) goto nomem;
+    const BgSystem *system = c->system;
+    const BgGraph *graph = c->graph;
+    int n_graph_states = graph->n_states;
+    BgModel *model = c->model = bg_calloc(1, sizeof *model);
+    if (!model) return ran_out(c);
     int n_states = 0;
     for (int s = 0; s < n_graph_states; s++) n_states += system->dependent_full[s] == EX_NONE;
     int n_unknowns = n_states + system->n_algebraic;
     model->n_states = n_states;
     model->n_unknowns = n_unknowns;
-    model->n_vars = n_vars;
+    model->n_vars = graph->n_vars;
     model->var_time = graph->var_time;
     model->var_cj = graph->var_cj;
     model->explicit_ode = !system->implicit;
     model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
     model->y0 = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
-    model->var_template = bg_calloc((size_t)n_vars + 1, sizeof(double));
+    model->var_template = bg_calloc((size_t)graph->n_vars + 1, sizeof(double));
     model->unknown_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->unknown_rate_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->id = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
-    init_value = bg_calloc((size_t)n_graph_states + 1, sizeof(double));
-    given = bg_calloc((size_t)n_graph_states + 1, 1);
-    if (!model->params || !model->y0 || !model->var_template ||
-        !model->unknown_var || !model->unknown_rate_var || !model->id || !init_value || !given)
-        goto nomem;
+    c->init_value = bg_calloc((size_t)n_graph_states + 1, sizeof(double));
+    c->given = bg_calloc((size_t)n_graph_states + 1, 1);
+    if (!model->params || !model->y0 || !model->var_template || !model->unknown_var ||
+        !model->unknown_rate_var || !model->id || !c->init_value || !c->given)
+        return ran_out(c);
+    return 0;
+}
 
-    if (bind_params(model, graph, params, n_params, diags) < 0) goto fail;
-    if (bind_inits(model, graph, inits, n_inits, init_value, given, diags) < 0) goto fail;
-    /* y: the independent states in file order, then the algebraic unknowns (guess 0) */
+/* y: the independent states in file order (at their initial values), then the algebraic
+ * unknowns (guess 0). */
+static int order_unknowns(Compile *c)
+{
+    const BgSystem *system = c->system;
+    const BgGraph *graph = c->graph;
+    BgModel *model = c->model;
+    c->unknown_of_state = bg_malloc(((size_t)graph->n_states + 1) * sizeof(int));
+    if (!c->unknown_of_state) return ran_out(c);
     int i = 0;
-    for (int s = 0; s < n_graph_states; s++) {
+    for (int s = 0; s < graph->n_states; s++) {
+        c->unknown_of_state[s] = system->dependent_full[s] == EX_NONE ? i : -1;
         if (system->dependent_full[s] != EX_NONE) continue;
         model->unknown_var[i] = graph->states[s].var;
         model->unknown_rate_var[i] = graph->var_rate0 + s;
         model->id[i] = 1;
-        model->y0[i] = init_value[s];
+        model->y0[i] = c->init_value[s];
         i++;
     }
     for (int k = 0; k < system->n_algebraic; k++, i++) {
         model->unknown_var[i] = system->algebraic[k].var;
         model->unknown_rate_var[i] = -1;
     }
+    return 0;
+}
 
-    /* fold parameters into constants */
-    /* the map covers the parameters' variables only (a substitution keeps those past it): no
-     * array over every variable */
+/* The substitution of every parameter by its value. The map covers the parameters' variables
+ * only (a substitution keeps those past it): no array over every variable. */
+static int make_fold(Compile *c)
+{
+    const BgGraph *graph = c->graph;
     int n_fold = 0;
     for (int p = 0; p < graph->n_params; p++)
         if (graph->params[p].var + 1 > n_fold) n_fold = graph->params[p].var + 1;
-    fold_map = bg_malloc(((size_t)n_fold + 1) * sizeof(ExNode));
-    unknown_of_state = bg_malloc(((size_t)n_graph_states + 1) * sizeof(int));
-    rates = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
-    residuals = bg_calloc((size_t)n_unknowns + 1, sizeof(ExNode));
-    row_roots = bg_calloc((size_t)n_graph_states + graph->n_signals + 1, sizeof(ExNode));
-    if (!fold_map || !unknown_of_state || !rates || !residuals || !row_roots) goto nomem;
-    for (int v = 0; v < n_fold; v++) fold_map[v] = EX_NONE;
+    c->fold_map = bg_malloc(((size_t)n_fold + 1) * sizeof(ExNode));
+    if (!c->fold_map) return ran_out(c);
+    for (int v = 0; v < n_fold; v++) c->fold_map[v] = EX_NONE;
     for (int p = 0; p < graph->n_params; p++) {
-        fold_map[graph->params[p].var] = ex_const(pool, model->params[p]);
-        if (fold_map[graph->params[p].var] == EX_NONE) goto nomem;
+        c->fold_map[graph->params[p].var] = ex_const(c->pool, c->model->params[p]);
+        if (c->fold_map[graph->params[p].var] == EX_NONE) return ran_out(c);
     }
-    for (int s = 0, k = 0; s < n_graph_states; s++)
-        unknown_of_state[s] = system->dependent_full[s] == EX_NONE ? k++ : -1;
-    fold = ex_subst_new(pool, fold_map, n_fold);
-    if (!fold) goto nomem;
-    if (check_dependent_inits(model, graph, system, fold, init_value, given, diags) < 0) goto fail;
+    c->fold = ex_subst_new(c->pool, c->fold_map, n_fold);
+    return c->fold ? 0 : ran_out(c);
+}
 
-    i = 0;
-    for (int s = 0; s < n_graph_states; s++) {
+/* The rates of the independent states and, for a DAE, the residuals, parameters folded:
+ * F_i = x_i' - f_i for a state, the system's residual for an algebraic unknown. */
+static int fold_equations(Compile *c)
+{
+    const BgSystem *system = c->system;
+    const BgGraph *graph = c->graph;
+    ExPool *pool = c->pool;
+    ExNode *rates = c->rates = bg_calloc((size_t)c->model->n_unknowns + 1, sizeof(ExNode));
+    ExNode *residuals = c->residuals = bg_calloc((size_t)c->model->n_unknowns + 1, sizeof(ExNode));
+    if (!rates || !residuals) return ran_out(c);
+    int i = 0;
+    for (int s = 0; s < graph->n_states; s++) {
         if (system->dependent_full[s] != EX_NONE) continue;
-        if ((rates[i] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
-        if (!model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
+        if ((rates[i] = ex_subst_apply(c->fold, system->rate_full[s])) == EX_NONE)
+            return ran_out(c);
+        if (!c->model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
             residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
-            if (residuals[i] == EX_NONE) goto nomem;
+            if (residuals[i] == EX_NONE) return ran_out(c);
         }
         i++;
     }
     for (int k = 0; k < system->n_algebraic; k++, i++)
-        if ((residuals[i] = ex_subst_apply(fold, system->algebraic[k].residual_full)) == EX_NONE) goto nomem;
-    /* the folded forms are built: the substitution's memo (4 bytes a node of the pool) goes
-     * before the tapes and the Jacobian take their memory */
-    ex_subst_free(fold);
-    fold = NULL;
-    /* the row: every state of the graph (the dependent ones from the others), signals, H */
+        if ((residuals[i] = ex_subst_apply(c->fold, system->algebraic[k].residual_full)) == EX_NONE)
+            return ran_out(c);
+    /* the substitution's memo (4 bytes a node of the pool) goes before the tapes and the
+     * Jacobian take their memory */
+    ex_subst_free(c->fold);
+    c->fold = NULL;
+    return 0;
+}
+
+/* The row: every state of the graph (the dependent ones from the others), the signals, H,
+ * from the expressions as the system gave them (the parameters read, not folded). */
+static int build_row_tape(Compile *c)
+{
+    const BgSystem *system = c->system;
+    const BgGraph *graph = c->graph;
+    c->row_roots = bg_calloc((size_t)graph->n_states + graph->n_signals + 1, sizeof(ExNode));
+    if (!c->row_roots) return ran_out(c);
     int r = 0;
-    for (int s = 0; s < n_graph_states; s++) {
+    for (int s = 0; s < graph->n_states; s++) {
         ExNode value = system->dependent_full[s] != EX_NONE ? system->dependent_full[s]
-                                                             : ex_var(pool, graph->states[s].var);
-        if ((row_roots[r++] = value) == EX_NONE) goto nomem;
+                                                            : ex_var(c->pool, graph->states[s].var);
+        if ((c->row_roots[r++] = value) == EX_NONE) return ran_out(c);
     }
-    for (int k = 0; k < graph->n_signals; k++) row_roots[r++] = system->signal_full[k];
-    row_roots[r++] = system->energy;
+    for (int k = 0; k < graph->n_signals; k++) c->row_roots[r++] = system->signal_full[k];
+    c->row_roots[r++] = system->energy;
+    c->model->row_tape = ex_tape_new(c->pool, c->row_roots, r);
+    return c->model->row_tape ? 0 : ran_out(c);
+}
 
-    model->row_tape = ex_tape_new(pool, row_roots, r);
-    if (!model->row_tape) goto nomem;
-    if (model->explicit_ode) {
-        /* y' = f(t, y): the solver works from the rates and df/dy (J = cj I - df/dy) */
-        model->rate_tape = ex_tape_new(pool, rates, n_states);
-        if (!model->rate_tape) goto nomem;
-        if (build_jacobian(model, pool, rates, n_states, graph->vars, unknown_of_state, &jac_entries) < 0)
-            goto nomem;
-    } else {
-        int structure = check_structure(model, system, pool, residuals, diags);
-        if (structure < 0) goto nomem;
-        if (structure > 0) goto fail;
-        model->residual_tape = ex_tape_new(pool, residuals, n_unknowns);
-        if (!model->residual_tape) goto nomem;
-        if (build_dae_jacobian(model, pool, residuals, n_vars, &dae_entries) < 0) goto nomem;
-    }
-    if (name_columns(model, graph) < 0 || name_unknowns(model, graph, unknown_of_state) < 0)
-        goto nomem;
-    ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
-    for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
-        if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch) model->n_scratch = ex_tape_n_scratch(tapes[t]);
-    ex_pool_forget(pool); /* the derivatives' memo and walk marks: evaluation needs neither */
-    if (bind_tapes(model, graph, system, unknown_of_state) < 0) goto nomem;
-    build_native(model, pool, rates, residuals, jac_entries, dae_entries);
+/* y' = f(t, y): the solver works from the rates and df/dy (J = cj I - df/dy). */
+static int build_explicit_tapes(Compile *c)
+{
+    BgModel *model = c->model;
+    model->rate_tape = ex_tape_new(c->pool, c->rates, model->n_states);
+    if (!model->rate_tape) return ran_out(c);
+    if (build_jacobian(model, c->pool, c->rates, model->n_states, c->graph->vars,
+                       c->unknown_of_state, &c->jac_entries) < 0)
+        return ran_out(c);
+    return 0;
+}
 
-    ex_subst_free(fold);
-    bg_free(fold_map);
-    bg_free(unknown_of_state);
-    bg_free(rates);
-    bg_free(residuals);
-    bg_free(row_roots);
-    bg_free(jac_entries);
-    bg_free(dae_entries);
-    bg_free(init_value);
-    bg_free(given);
-    return model;
-nomem:
-    compile_error(diags, graph, BG_ERR_NOMEM, 0, "out of memory");
-fail:
-    ex_subst_free(fold);
-    bg_free(fold_map);
-    bg_free(unknown_of_state);
-    bg_free(rates);
-    bg_free(residuals);
-    bg_free(row_roots);
-    bg_free(jac_entries);
-    bg_free(dae_entries);
-    bg_free(init_value);
-    bg_free(given);
-    bg_model_free(model);
+/* F(t, y, y') = 0: checked for index 1 (structurally), then F and dF/dy + cj dF/dy'. */
+static int build_dae_tapes(Compile *c)
+{
+    BgModel *model = c->model;
+    int n_unmatched;
+    if (check_structure(model, c->system, c->pool, c->residuals, c->diags, &n_unmatched) < 0)
+        return ran_out(c);
+    if (n_unmatched > 0) return -1;
+    model->residual_tape = ex_tape_new(c->pool, c->residuals, model->n_unknowns);
+    if (!model->residual_tape) return ran_out(c);
+    if (build_dae_jacobian(model, c->pool, c->residuals, model->n_vars, &c->dae_entries) < 0)
+        return ran_out(c);
+    return 0;
+}
+
+/* What the solver evaluates every step, by the model's form. */
+static int build_solver_tapes(Compile *c)
+{
+    return c->model->explicit_ode ? build_explicit_tapes(c) : build_dae_tapes(c);
+}
+
+/* Names and scratch for evaluation, the tapes bound to the solver's arrays if they can be,
+ * and native kernels if there is a compiler: what the model needs once the pool is gone. */
+static int finish_model(Compile *c)
+{
+    BgModel *model = c->model;
+    if (name_columns(model, c->graph) < 0 ||
+        name_unknowns(model, c->graph, c->unknown_of_state) < 0)
+        return ran_out(c);
+    ExTape *tapes[N_TAPE_KINDS];
+    list_tapes(model, tapes);
+    for (int t = 0; t < N_TAPE_KINDS; t++)
+        if (tapes[t] && ex_tape_n_scratch(tapes[t]) > model->n_scratch)
+            model->n_scratch = ex_tape_n_scratch(tapes[t]);
+    ex_pool_forget(c->pool); /* the derivatives' memo and walk marks: evaluation needs neither */
+    if (bind_tapes(model, c->graph, c->system, c->unknown_of_state) < 0) return ran_out(c);
+    build_native(model, c->pool, c->rates, c->residuals, c->jac_entries, c->dae_entries);
+    return 0;
+}
+
+/* Frees what the steps made; the model too unless it is finished. Returns the model or NULL. */
+static BgModel *compile_end(Compile *c, int failed)
+{
+    if (failed && c->out_of_memory)
+        bg_error_at(c->diags, BG_ERR_NOMEM, BG_STAGE_COMPILE, in_file(c->graph, 0),
+                    "out of memory");
+    ex_subst_free(c->fold);
+    bg_free(c->fold_map);
+    bg_free(c->unknown_of_state);
+    bg_free(c->rates);
+    bg_free(c->residuals);
+    bg_free(c->row_roots);
+    bg_free(c->jac_entries);
+    bg_free(c->dae_entries);
+    bg_free(c->init_value);
+    bg_free(c->given);
+    if (!failed) return c->model;
+    bg_model_free(c->model);
     return NULL;
+}
+
+BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
+                          const BgSetting *inits, int n_inits, BgDiags *diags)
+{
+    Compile c = {.system = system, .graph = system->graph, .pool = system->pool, .diags = diags};
+    int failed = start_model(&c) < 0 || bind_params(&c, params, n_params) < 0 ||
+                 bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
+                 make_fold(&c) < 0 || check_dependent_inits(&c) < 0 || fold_equations(&c) < 0 ||
+                 build_row_tape(&c) < 0 || build_solver_tapes(&c) < 0 || finish_model(&c) < 0;
+    return compile_end(&c, failed);
 }
 
 /* ---- Accessors ---- */
@@ -938,14 +1085,16 @@ BgWork *bg_work_new(const BgModel *model)
     work->vars = model->bound ? NULL : bg_malloc(((size_t)model->n_vars + 1) * sizeof(double));
     work->rates = bg_calloc((size_t)model->n_unknowns + 1, sizeof(double));
     work->scratch = bg_malloc(((size_t)model->n_scratch + 1) * sizeof(double));
-    int n_roots = model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
+    int n_roots =
+        model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
     work->params = model->params;
     if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates) {
         bg_work_free(work);
         return NULL;
     }
-    if (!model->bound) memcpy(work->vars, model->var_template, (size_t)model->n_vars * sizeof(double));
+    if (!model->bound)
+        memcpy(work->vars, model->var_template, (size_t)model->n_vars * sizeof(double));
     return work;
 }
 
@@ -959,12 +1108,14 @@ void bg_work_free(BgWork *work)
     bg_free(work);
 }
 
-static void load_point(const BgModel *model, BgWork *work, double t, const double *y, const double *yp)
+static void load_point(const BgModel *model, BgWork *work, double t, const double *y,
+                       const double *yp)
 {
     work->vars[model->var_time] = t;
     for (int i = 0; i < model->n_unknowns; i++) {
         work->vars[model->unknown_var[i]] = y[i];
-        if (model->unknown_rate_var[i] >= 0) work->vars[model->unknown_rate_var[i]] = yp ? yp[i] : 0.0;
+        if (model->unknown_rate_var[i] >= 0)
+            work->vars[model->unknown_rate_var[i]] = yp ? yp[i] : 0.0;
     }
 }
 
@@ -1010,7 +1161,8 @@ int bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const dou
 int bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot)
 {
     if (!model->rate_tape) return -1; /* a DAE has no explicit rates */
-    if (model->rate_kernel) return model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, ydot) ? -1 : 0;
+    if (model->rate_kernel)
+        return model->rate_kernel(t, y, NULL, work->params, 0, work->scratch, ydot) ? -1 : 0;
     if (model->bound) return eval_bound(model->rate_tape, work, t, y, NULL, 0, NULL, ydot);
     load_point(model, work, t, y, NULL);
     ex_tape_eval(model->rate_tape, work->vars, work->scratch, ydot);
@@ -1028,10 +1180,14 @@ int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double 
     memcpy(values, model->jac_const, (size_t)model->jac_nnz * sizeof(double));
     if (model->n_jac_varying == 0) return 0;
     if (model->bound) {
-        int status = model->jac_kernel
-                         ? (model->jac_kernel(t, y, NULL, work->params, 0, work->scratch, work->roots) ? -1 : 0)
-                         : eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
-        for (int i = 0; i < model->n_jac_varying; i++) values[model->jac_varying[i]] = work->roots[i];
+        int status;
+        if (model->jac_kernel)
+            status =
+                model->jac_kernel(t, y, NULL, work->params, 0, work->scratch, work->roots) ? -1 : 0;
+        else
+            status = eval_bound(model->jac_tape, work, t, y, NULL, 0, NULL, work->roots);
+        for (int i = 0; i < model->n_jac_varying; i++)
+            values[model->jac_varying[i]] = work->roots[i];
         return status;
     }
     ex_tape_eval(model->jac_tape, work->vars, work->scratch, work->roots);
@@ -1042,7 +1198,8 @@ int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double 
 int bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                      const double *yp, double *out)
 {
-    if (model->residual_kernel) return model->residual_kernel(t, y, yp, work->params, 0, work->scratch, out) ? -1 : 0;
+    if (model->residual_kernel)
+        return model->residual_kernel(t, y, yp, work->params, 0, work->scratch, out) ? -1 : 0;
     if (model->bound) return eval_bound(model->residual_tape, work, t, y, yp, 0, NULL, out);
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->residual_tape, work->vars, work->scratch, out);
@@ -1053,13 +1210,19 @@ int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const dou
                          const double *yp, double cj, double *values)
 {
     /* cj*1 and 0 + cj*x are exact, so the constant entries equal what the tape gave */
-    for (int k = 0; k < model->dae_nnz; k++) values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
+    for (int k = 0; k < model->dae_nnz; k++)
+        values[k] = model->dae_const_y[k] + cj * model->dae_const_yp[k];
     if (model->n_dae_varying == 0) return 0;
     if (model->bound) {
-        int status = model->dae_jac_kernel
-                         ? (model->dae_jac_kernel(t, y, yp, work->params, cj, work->scratch, work->roots) ? -1 : 0)
-                         : eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
-        for (int i = 0; i < model->n_dae_varying; i++) values[model->dae_varying[i]] = work->roots[i];
+        int status;
+        if (model->dae_jac_kernel)
+            status = model->dae_jac_kernel(t, y, yp, work->params, cj, work->scratch, work->roots)
+                         ? -1
+                         : 0;
+        else
+            status = eval_bound(model->dae_jac_tape, work, t, y, yp, cj, NULL, work->roots);
+        for (int i = 0; i < model->n_dae_varying; i++)
+            values[model->dae_varying[i]] = work->roots[i];
         return status;
     }
     load_point(model, work, t, y, yp);
@@ -1093,7 +1256,7 @@ BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, do
 {
     BgWork *work = bg_work_new(model);
     if (!work) return BG_ERR_NOMEM;
-    BgStatus status = !model->rate_tape                          ? BG_ERR_USAGE
+    BgStatus status = !model->rate_tape                            ? BG_ERR_USAGE
                       : bg_work_rates(model, work, t, y, ydot) < 0 ? BG_ERR_EVAL
                                                                    : BG_OK;
     bg_work_free(work);
