@@ -734,7 +734,29 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
     return 0;
 }
 
-static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKernelSpec *specs);
+/* Kernels from the expressions of specs, reading what the bound tapes read. */
+static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKernelSpec *specs)
+{
+    int n_vars = model->n_vars;
+    BgInput *inputs = bg_malloc(((size_t)n_vars + 1) * sizeof *inputs);
+    if (!inputs) {
+        snprintf(model->native_why, sizeof model->native_why, "out of memory");
+        return NULL;
+    }
+    /* as bind_tapes maps them; being bound, the roots read no other variable */
+    for (int v = 0; v < n_vars; v++) inputs[v] = (BgInput){BG_IN_CONST, 0, NAN};
+    for (int i = 0; i < model->n_unknowns; i++) {
+        inputs[model->unknown_var[i]] = (BgInput){BG_IN_Y, i, 0};
+        if (model->unknown_rate_var[i] >= 0)
+            inputs[model->unknown_rate_var[i]] = (BgInput){BG_IN_YP, i, 0};
+    }
+    inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
+    if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
+    BgNative *native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
+                                       sizeof model->native_why);
+    bg_free(inputs);
+    return native;
+}
 
 /* Native kernels of what the solver evaluates every step, from the roots its tapes were made of
  * and reading what the bound tapes read. Never an error: without native code (no compiler,
@@ -765,8 +787,8 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
     for (int k = 0; k < 2; k++) statements += ex_tape_n_instructions(tapes[k]) + specs[k].n_roots;
     if (statements > BG_NATIVE_MAX_STATEMENTS) {
         /* too long as one statement per node: from the tapes, whose repeating runs (a big
-         * model's many equal stages) become loops */
-        /* the explicit rates subtract y' themselves: the residual in one pass */
+         * model's many equal stages) become loops; the explicit rates subtract y' themselves,
+         * the residual in one pass */
         const int subtract[2] = {model->explicit_ode, 0};
         model->native = bg_native_build_tapes(tapes, subtract, 2, model->native_why,
                                               sizeof model->native_why);
@@ -782,30 +804,6 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
         model->residual_kernel = bg_native_kernel(model->native, 0);
         model->dae_jac_kernel = bg_native_kernel(model->native, 1);
     }
-}
-
-/* Kernels from the expressions of specs, reading what the bound tapes read. */
-static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKernelSpec *specs)
-{
-    int n_vars = model->n_vars;
-    BgInput *inputs = bg_malloc(((size_t)n_vars + 1) * sizeof *inputs);
-    if (!inputs) {
-        snprintf(model->native_why, sizeof model->native_why, "out of memory");
-        return NULL;
-    }
-    /* as bind_tapes maps them; being bound, the roots read no other variable */
-    for (int v = 0; v < n_vars; v++) inputs[v] = (BgInput){BG_IN_CONST, 0, NAN};
-    for (int i = 0; i < model->n_unknowns; i++) {
-        inputs[model->unknown_var[i]] = (BgInput){BG_IN_Y, i, 0};
-        if (model->unknown_rate_var[i] >= 0)
-            inputs[model->unknown_rate_var[i]] = (BgInput){BG_IN_YP, i, 0};
-    }
-    inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
-    if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
-    BgNative *native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
-                                       sizeof model->native_why);
-    bg_free(inputs);
-    return native;
 }
 
 /* ---- The steps of bg_model_compile ---- */

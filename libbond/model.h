@@ -9,7 +9,8 @@
 
 /* ---- The compiled model (compile.c) ---- */
 struct BgModel {
-    int n_states, n_vars, n_columns;
+    int n_states;          /* the independent states: y's first n_states unknowns */
+    int n_vars, n_columns;
     /* The model keeps every name it answers for, so that its system and graph may be freed
      * once it is compiled (a big model's run then has their memory to itself). */
     char **unknown_names;  /* n_unknowns: the states (into column_text), then the algebraic
@@ -18,7 +19,8 @@ struct BgModel {
     char *name_text;       /* owned */
     int n_params;
     double *params;        /* per parameter, after overrides */
-    double *y0;            /* initial state */
+    double *y0;            /* n_unknowns: the states' initial values, then 0 for the algebraic
+                            * unknowns (a DAE's start is made consistent by the solver) */
     double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
     int var_time;
     char **column_names;   /* "t", states, signals, "H": into column_text when compiled,
@@ -60,13 +62,15 @@ struct BgModel {
     int *dae_colptr, *dae_rows;
 
     /* 1 when every tape is bound to the solver's arrays (ex_tape_bind, sources in BgSource
-     * order): evaluation reads y, y', t and cj where they are, and var_template is gone. */
+     * order): evaluation reads y, y', t, cj and the parameters where they are, and
+     * var_template is gone. */
     int bound;
 
     /* Native kernels (native.h) of what the solver evaluates every step, built when the model
-     * is bound and small: the rates and df/dy's varying entries (explicit), or F and its
-     * Jacobian's varying entries (implicit). Each returns the bits its tape would; NULL kernels
-     * mean the tapes, which always stay. native_why says why there is no native code. */
+     * is bound (from its expressions, or from its tapes when that would be too long): the
+     * rates and df/dy's varying entries (explicit), or F and its Jacobian's varying entries (a
+     * DAE). Each returns the bits its tape would; NULL kernels mean the tapes, which always
+     * stay. native_why says why there is no native code. */
     BgNative *native;
     BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel;
     int rate_kernel_minus; /* rate_kernel writes y' - f when given y' (a kernel from a tape) */
