@@ -192,10 +192,40 @@ static int check_leaf(Emitter *emit, const ExNodeData *data)
     return 0;
 }
 
+/* "const double v<local> = <operation>;" for an operation node whose operands are emitted. */
+static int emit_operation(Emitter *emit, ExNode node, const ExNodeData *data, int local)
+{
+    const char *infix = op_infix(data->op), *function = op_function(data->op);
+    if (data->op != EX_NEG && !infix && !function) {
+        say(emit->why, emit->why_size, "node %d: unknown operation %d", (int)node, (int)data->op);
+        return -1;
+    }
+    emit->local[node] = local;
+    bg_buf_printf(emit->text, "    const double v%d = ", local);
+    if (data->op == EX_NEG) {
+        bg_buf_append(emit->text, "-");
+        append_operand(emit, data->a);
+    } else if (infix) {
+        append_operand(emit, data->a);
+        bg_buf_printf(emit->text, " %s ", infix);
+        append_operand(emit, data->b);
+    } else {
+        bg_buf_printf(emit->text, "%s(", function);
+        append_operand(emit, data->a);
+        if (data->b != EX_NONE) {
+            bg_buf_append(emit->text, ", ");
+            append_operand(emit, data->b);
+        }
+        bg_buf_append(emit->text, ")");
+    }
+    bg_buf_append(emit->text, ";\n");
+    return 0;
+}
+
 /* Emits the locals of kernel number k for its roots: an iterative post-order walk (a DAG's
- * depth must not be bounded by the C stack), each node once. Leaves are written in place, except that a
- * variable that is a root gets a local: every input is then read before the first output is
- * written, even when out overlaps y. */
+ * depth must not be bounded by the C stack), each node once. Leaves are written in place,
+ * except that a variable that is a root gets a local: every input is then read before the
+ * first output is written, even when out overlaps y. */
 static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
 {
     int n_locals = 0;
@@ -223,8 +253,10 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
                 continue;
             }
             /* operands first: the node stays on the stack and is emitted when met again */
-            if (bg_grow(&emit->stack, &emit->stack_capacity, depth + 2, sizeof *emit->stack) < 0)
-                goto nomem;
+            if (bg_grow(&emit->stack, &emit->stack_capacity, depth + 2, sizeof *emit->stack) < 0) {
+                say(emit->why, emit->why_size, "out of memory");
+                return -1;
+            }
             int pushed = 0;
             if (data->b != EX_NONE && emit->stamp[data->b] != k + 1) {
                 emit->stack[depth++] = data->b;
@@ -236,30 +268,7 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
             }
             if (pushed) continue;
             if (++emit->n_statements > BG_NATIVE_MAX_STATEMENTS) return too_large(emit);
-            const char *infix = op_infix(data->op), *function = op_function(data->op);
-            emit->local[node] = n_locals;
-            bg_buf_printf(emit->text, "    const double v%d = ", n_locals++);
-            if (data->op == EX_NEG) {
-                bg_buf_append(emit->text, "-");
-                append_operand(emit, data->a);
-            } else if (infix) {
-                append_operand(emit, data->a);
-                bg_buf_printf(emit->text, " %s ", infix);
-                append_operand(emit, data->b);
-            } else if (function) {
-                bg_buf_printf(emit->text, "%s(", function);
-                append_operand(emit, data->a);
-                if (data->b != EX_NONE) {
-                    bg_buf_append(emit->text, ", ");
-                    append_operand(emit, data->b);
-                }
-                bg_buf_append(emit->text, ")");
-            } else {
-                say(emit->why, emit->why_size, "node %d: unknown operation %d", (int)node,
-                    (int)data->op);
-                return -1;
-            }
-            bg_buf_append(emit->text, ";\n");
+            if (emit_operation(emit, node, data, n_locals++) < 0) return -1;
             emit->stamp[node] = k + 1;
             depth--;
         }
@@ -273,9 +282,6 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
         }
     }
     return emit->text->failed ? -1 : 0;
-nomem:
-    say(emit->why, emit->why_size, "out of memory");
-    return -1;
 }
 
 static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
@@ -346,7 +352,7 @@ fail:
     return NULL;
 }
 
-/* ---- Kernels from tapes: the tape's program, with repeating runs rolled into loops ------------ */
+/* ---- Kernels from tapes: the tape's program, with repeating runs rolled into loops ---------- */
 
 /* A statement of a tape kernel as a row of integers: field 0 is its kind (which a run must keep),
  * the others are indices that may grow by a constant step from one period of a run to the next:
@@ -471,11 +477,10 @@ static void append_statement(BgBuf *text, const int64_t *row, const int64_t *nex
     bg_buf_append(text, ";\n");
 }
 
-/* Emits the statements, each run found rolled into a loop. Returns the number of statements
- * written (a loop counts its body and itself), or -1 past the limit. */
-static long emit_rolled(BgBuf *text, const Statements *st, long limit)
+/* Emits the statements, each run found rolled into a loop, and takes what it writes from
+ * *budget (a loop counts its body and itself). 0, or -1 past the budget. */
+static int emit_rolled(BgBuf *text, const Statements *st, long *budget)
 {
-    long written = 0;
     int64_t rows[2 * MAX_PERIOD * ST_FIELDS], best_rows[2 * MAX_PERIOD * ST_FIELDS];
     for (long at = 0; at < st->n;) {
         long best_period = 0, best_count = 0, best_cover = 0;
@@ -500,7 +505,7 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
             get_row(st, at, row);
             append_statement(text, row, NULL, 0, st->minus, "    ");
             at++;
-            if (++written > limit) return -1;
+            if (--*budget < 0) return -1;
             continue;
         }
         bg_buf_printf(text, "    for (long m = 0; m < %ld; m++) {\n", best_count);
@@ -509,9 +514,9 @@ static long emit_rolled(BgBuf *text, const Statements *st, long limit)
                              best_rows + (best_period + j) * ST_FIELDS, 1, st->minus, "        ");
         bg_buf_append(text, "    }\n");
         at += best_cover;
-        if ((written += best_period + 1) > limit) return -1;
+        if ((*budget -= best_period + 1) < 0) return -1;
     }
-    return written;
+    return 0;
 }
 
 static int too_large_tapes(char *why, size_t why_size)
@@ -561,18 +566,13 @@ static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, int subtract
         }
     Statements body = {&view, 0, (long)view.n_vars + view.n_ops, 0};
     Statements plain = {&view, body.n, view.n_roots, 0}, minus = {&view, body.n, view.n_roots, 1};
-    long written = emit_rolled(text, &body, *budget);
-    if (written < 0) return too_large_tapes(why, why_size);
-    *budget -= written;
+    if (emit_rolled(text, &body, budget) < 0) return too_large_tapes(why, why_size);
     if (subtract) {
         bg_buf_append(text, "    if (yp) {\n");
-        written = emit_rolled(text, &minus, *budget);
-        if (written < 0) return too_large_tapes(why, why_size);
-        *budget -= written;
+        if (emit_rolled(text, &minus, budget) < 0) return too_large_tapes(why, why_size);
         bg_buf_append(text, "    } else {\n");
     }
-    if ((written = emit_rolled(text, &plain, *budget)) < 0) return too_large_tapes(why, why_size);
-    *budget -= written;
+    if (emit_rolled(text, &plain, budget) < 0) return too_large_tapes(why, why_size);
     if (subtract) bg_buf_append(text, "    }\n");
     bg_buf_printf(text, "    for (long i = 0; i < %d; i++)\n"
                   "        if (!isfinite(out[i])) return (int)i + 1;\n"
@@ -660,7 +660,8 @@ static int program_exists(const char *program)
             candidate[at] = '/';
             memcpy(candidate + at + 1, program, program_length + 1);
             struct stat info;
-            if (stat(candidate, &info) == 0 && S_ISREG(info.st_mode) && access(candidate, X_OK) == 0)
+            if (stat(candidate, &info) == 0 && S_ISREG(info.st_mode) &&
+                access(candidate, X_OK) == 0)
                 return 1;
         }
         if (!end) return 0;
@@ -692,7 +693,8 @@ static char *cache_dir(char *why, size_t why_size)
                  : home && *home ? bg_strprintf("%s/.cache/libbond", home)
                  : NULL;
     if (!path) {
-        say(why, why_size, dir || xdg || home ? "out of memory" : "no cache directory (HOME unset)");
+        say(why, why_size,
+            dir || xdg || home ? "out of memory" : "no cache directory (HOME unset)");
         return NULL;
     }
     struct stat info;
@@ -713,7 +715,8 @@ static int run_compiler(char **words, int n_words, const char *source, const cha
 {
     const char *argv_tail[] = {"-x", "c", source, "-x", "none", "-o", output, "-lm"};
     int n_tail = (int)(sizeof argv_tail / sizeof argv_tail[0]);
-    char **argv = bg_malloc(((size_t)n_words + N_COMPILE_FLAGS + (size_t)n_tail + 1) * sizeof *argv);
+    char **argv =
+        bg_malloc(((size_t)n_words + N_COMPILE_FLAGS + (size_t)n_tail + 1) * sizeof *argv);
     if (!argv) {
         say(why, why_size, "out of memory");
         return -1;
@@ -872,18 +875,73 @@ static void *load_object(const char *path, uint64_t hash, size_t length, char *w
     return handle;
 }
 
-/* ---- The API ----------------------------------------------------------------------------------- */
+/* ---- The API ---------------------------------------------------------------------------------- */
 
-/* BG_NATIVE: -1 disabled (why set), 1 eager, 0 the default (compile on the second sight). */
-static int native_mode(char *why, size_t why_size)
+/* 1 if BG_NATIVE=0 turns native code off (why says so). */
+static int native_disabled(char *why, size_t why_size)
 {
-    say(why, why_size, "%s", "");
     const char *enabled = getenv("BG_NATIVE");
-    if (enabled && strcmp(enabled, "0") == 0) {
-        say(why, why_size, "native code disabled (BG_NATIVE=0)");
+    if (!enabled || strcmp(enabled, "0") != 0) return 0;
+    say(why, why_size, "native code disabled (BG_NATIVE=0)");
+    return 1;
+}
+
+/* 1 if BG_NATIVE=1 asks for a compile on the first build too, not from the second on. */
+static int compile_at_once(void)
+{
+    const char *enabled = getenv("BG_NATIVE");
+    return enabled && strcmp(enabled, "1") == 0;
+}
+
+/* The cache key of text: the text, the command that compiles it and the machine it runs on. */
+static uint64_t cache_key(const char *text, size_t length, char **words, int n_words)
+{
+    uint64_t hash = fnv1a(UINT64_C(0xcbf29ce484222325), text, length + 1);
+    for (int i = 0; i < n_words; i++) hash = fnv1a(hash, words[i], strlen(words[i]) + 1);
+    for (int i = 0; i < N_COMPILE_FLAGS; i++)
+        hash = fnv1a(hash, compile_flags[i], strlen(compile_flags[i]) + 1);
+    struct utsname machine;
+    if (uname(&machine) == 0) hash = fnv1a(hash, machine.machine, strlen(machine.machine));
+    return hash;
+}
+
+/* Loads native->path from the cache, or compiles text (with its trailer) into it first. A
+ * miss needs a compiler, and (unless eager) a second sight of the text. 0, or -1 with why. */
+static int load_or_compile(BgNative *native, const char *dir, const char *text, size_t length,
+                           const char *trailer, uint64_t hash, char **words, int n_words,
+                           int eager, char *why, size_t why_size)
+{
+    if (access(native->path, R_OK) == 0 &&
+        (native->handle = load_object(native->path, hash, length, why, why_size))) {
+        native->cache_hit = 1;
+        return 0;
+    }
+    if (!eager && first_sight(dir, hash, why, why_size)) return -1;
+    if (!program_exists(words[0])) {
+        say(why, why_size, "no compiler: %s not found", words[0]);
         return -1;
     }
-    return enabled && strcmp(enabled, "1") == 0;
+    if (compile_into(dir, native->path, text, trailer, words, n_words, why, why_size) < 0)
+        return -1;
+    if (!(native->handle = load_object(native->path, hash, length, why, why_size))) return -1;
+    forget_sight(dir, hash);
+    return 0;
+}
+
+/* The kernels bg_kernel_0 .. bg_kernel_<n_kernels - 1> of the loaded object. 0, or -1 with why. */
+static int find_kernels(BgNative *native, char *why, size_t why_size)
+{
+    for (int k = 0; k < native->n_kernels; k++) {
+        char symbol[32];
+        snprintf(symbol, sizeof symbol, "bg_kernel_%d", k);
+        void *address = dlsym(native->handle, symbol);
+        if (!address) {
+            say(why, why_size, "%s: no symbol %s", native->path, symbol);
+            return -1;
+        }
+        memcpy(&native->kernels[k], &address, sizeof address); /* object to function pointer */
+    }
+    return 0;
 }
 
 /* Finds the object of text (which it frees) in the cache or compiles it, and loads its
@@ -899,15 +957,8 @@ static BgNative *native_from_text(char *text, int n_kernels, int eager, char *wh
         say(why, why_size, "no compiler: BG_CC is blank");
         goto fail;
     }
-
-    /* key: the text, the command that compiles it and the machine it runs on */
     size_t length = strlen(text);
-    uint64_t hash = fnv1a(UINT64_C(0xcbf29ce484222325), text, length + 1);
-    for (int i = 0; i < n_words; i++) hash = fnv1a(hash, words[i], strlen(words[i]) + 1);
-    for (int i = 0; i < N_COMPILE_FLAGS; i++)
-        hash = fnv1a(hash, compile_flags[i], strlen(compile_flags[i]) + 1);
-    struct utsname machine;
-    if (uname(&machine) == 0) hash = fnv1a(hash, machine.machine, strlen(machine.machine));
+    uint64_t hash = cache_key(text, length, words, n_words);
     trailer = bg_strprintf("\nconst unsigned long long bg_native_hash = 0x%016llxULL;\n"
                            "const unsigned long long bg_native_length = %lluULL;\n",
                            (unsigned long long)hash, (unsigned long long)length);
@@ -919,32 +970,10 @@ static BgNative *native_from_text(char *text, int n_kernels, int eager, char *wh
     if (!(dir = cache_dir(why, why_size))) goto fail;
     native->path = bg_strprintf("%s/kernels-%016llx.so", dir, (unsigned long long)hash);
     if (!native->path) goto nomem;
-
-    if (access(native->path, R_OK) == 0 &&
-        (native->handle = load_object(native->path, hash, length, why, why_size)))
-        native->cache_hit = 1;
-    if (!native->handle) { /* a miss: a cached object needs no compiler */
-        if (!eager && first_sight(dir, hash, why, why_size)) goto fail;
-        if (!program_exists(words[0])) {
-            say(why, why_size, "no compiler: %s not found", words[0]);
-            goto fail;
-        }
-        if (compile_into(dir, native->path, text, trailer, words, n_words, why, why_size) < 0)
-            goto fail;
-        if (!(native->handle = load_object(native->path, hash, length, why, why_size)))
-            goto fail;
-        forget_sight(dir, hash);
-    }
-    for (int k = 0; k < n_kernels; k++) {
-        char symbol[32];
-        snprintf(symbol, sizeof symbol, "bg_kernel_%d", k);
-        void *address = dlsym(native->handle, symbol);
-        if (!address) {
-            say(why, why_size, "%s: no symbol %s", native->path, symbol);
-            goto fail;
-        }
-        memcpy(&native->kernels[k], &address, sizeof address); /* object to function pointer */
-    }
+    if (load_or_compile(native, dir, text, length, trailer, hash, words, n_words, eager, why,
+                        why_size) < 0 ||
+        find_kernels(native, why, why_size) < 0)
+        goto fail;
     say(why, why_size, "%s", "");
     bg_free(text);
     bg_free(dir);
@@ -965,28 +994,28 @@ fail:
 BgNative *bg_native_build(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
                           const BgInput *inputs, int n_inputs, char *why, size_t why_size)
 {
-    int mode = native_mode(why, why_size);
-    if (mode < 0) return NULL;
+    say(why, why_size, "%s", "");
+    if (native_disabled(why, why_size)) return NULL;
     if (!pool || n_kernels < 0 || (n_kernels > 0 && !kernels) || n_inputs < 0 ||
         (n_inputs > 0 && !inputs)) {
         say(why, why_size, "bad arguments");
         return NULL;
     }
     return native_from_text(generate(pool, kernels, n_kernels, inputs, n_inputs, why, why_size),
-                            n_kernels, mode, why, why_size);
+                            n_kernels, compile_at_once(), why, why_size);
 }
 
 BgNative *bg_native_build_tapes(const ExTape *const *tapes, const int *subtract, int n_tapes,
                                 char *why, size_t why_size)
 {
-    int mode = native_mode(why, why_size);
-    if (mode < 0) return NULL;
+    say(why, why_size, "%s", "");
+    if (native_disabled(why, why_size)) return NULL;
     if (n_tapes < 0 || (n_tapes > 0 && !tapes)) {
         say(why, why_size, "bad arguments");
         return NULL;
     }
     return native_from_text(generate_from_tapes(tapes, subtract, n_tapes, why, why_size), n_tapes,
-                            mode, why, why_size);
+                            compile_at_once(), why, why_size);
 }
 
 BgKernelFn bg_native_kernel(const BgNative *native, int k)

@@ -1,6 +1,6 @@
 /* Native kernels: the model's expressions as generated C, compiled by the system compiler into
- * a shared object, loaded with dlopen and cached by the hash of their text. Internal, not
- * installed.
+ * a shared object, loaded with dlopen and cached under a hash of their text, the compiler
+ * command and the machine. Internal, not installed.
  *
  * The tape (ExTape) stays the reference and the fallback: bg_native_build returns NULL whenever
  * native code is unavailable, and the caller keeps evaluating its tapes. When it does build, a
@@ -35,11 +35,12 @@
 
 /* Above this many statements (operation nodes plus outputs, summed over the kernels; a node
  * shared by two kernels counts twice) bg_native_build declines, and so does
- * bg_native_build_tapes counting a rolled loop as its body plus one (and each constant as one). gcc -O2 is superlinear in the
- * length of a function, in its stores above all (alias walking, dead-store elimination, CSE):
- * measured on gcc 12, x86-64, a 2-state-per-stage chain's rates and Jacobian take 0.5 s of
- * compiler time at 1,400 statements, 2.8 s at 4,200, 5.4 s at 7,000 and 15 s at 14,000. At
- * 5,000 the one-time cost (the object is cached) stays a few seconds. */
+ * bg_native_build_tapes counting a rolled loop as its body plus one (and each constant as
+ * one). gcc -O2 is superlinear in the length of a function, in its stores above all (alias
+ * walking, dead-store elimination, CSE): measured on gcc 12, x86-64, a 2-state-per-stage
+ * chain's rates and Jacobian take 0.5 s of compiler time at 1,400 statements, 2.8 s at 4,200,
+ * 5.4 s at 7,000 and 15 s at 14,000. At 5,000 the one-time cost (the object is cached) stays a
+ * few seconds. */
 #define BG_NATIVE_MAX_STATEMENTS 5000
 
 /* Where a variable of the expressions comes from when a kernel runs. */
