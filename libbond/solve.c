@@ -320,7 +320,7 @@ static int algebraic_block(SimRun *run, double t, const double *y, const double 
  * with a full, damped Newton at t = 0 (the differential states fixed), and after IDACalcIC
  * their derivatives are made consistent too, from the differentiated algebraic equations
  * g_z z' = -(g_t + g_x x'), which IDA's error test on the first steps needs. Models with more
- * than ALGEBRAIC_DENSE_MAX unknowns are left to IDACalcIC alone. */
+ * than ALGEBRAIC_DENSE_MAX algebraic unknowns are left to IDACalcIC alone. */
 #define ALGEBRAIC_DENSE_MAX 400
 
 /* The algebraic unknowns, y[first .. first + n_alg - 1], and the arrays both steps work in:
