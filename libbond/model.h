@@ -9,7 +9,8 @@
 
 /* ---- The compiled model (compile.c) ---- */
 struct BgModel {
-    int n_states, n_vars, n_columns;
+    int n_states;          /* the independent states: y's first n_states unknowns */
+    int n_vars, n_columns;
     /* The model keeps every name it answers for, so that its system and graph may be freed
      * once it is compiled (a big model's run then has their memory to itself). */
     char **unknown_names;  /* n_unknowns: the states (into column_text), then the algebraic
@@ -18,9 +19,9 @@ struct BgModel {
     char *name_text;       /* owned */
     int n_params;
     double *params;        /* per parameter, after overrides */
-    double *y0;            /* initial state */
+    double *y0;            /* n_unknowns: the states' initial values, then 0 for the algebraic
+                            * unknowns (a DAE's start is made consistent by the solver) */
     double *var_template;  /* n_vars numbers: parameters filled in, the rest 0 */
-    int *state_var;        /* var of state i */
     int var_time;
     char **column_names;   /* "t", states, signals, "H": into column_text when compiled,
                             * else each owned */
@@ -46,8 +47,9 @@ struct BgModel {
      * F(t, y, y') = 0 and its Jacobian dF/dy + cj dF/dy' in CSC form, below. */
     int explicit_ode;
     int n_unknowns;        /* n_states + algebraic unknowns */
-    int *unknown_var;      /* var of y_i */
-    int *unknown_rate_var; /* var of y'_i, -1 for algebraic unknowns */
+    int *unknown_var;      /* var of y_i: the states, then the algebraic unknowns */
+    int *unknown_rate_var; /* var of y'_i; -1 where y'_i is no variable (an algebraic unknown,
+                            * or any unknown of a model built by hand) */
     double *id;            /* 1 differential, 0 algebraic (IDASetId) */
     int var_cj;
     ExTape *residual_tape; /* roots: F_i */
@@ -60,13 +62,15 @@ struct BgModel {
     int *dae_colptr, *dae_rows;
 
     /* 1 when every tape is bound to the solver's arrays (ex_tape_bind, sources in BgSource
-     * order): evaluation reads y, y', t and cj where they are, and var_template is gone. */
+     * order): evaluation reads y, y', t, cj and the parameters where they are, and
+     * var_template is gone. */
     int bound;
 
     /* Native kernels (native.h) of what the solver evaluates every step, built when the model
-     * is bound and small: the rates and df/dy's varying entries (explicit), or F and its
-     * Jacobian's varying entries (implicit). Each returns the bits its tape would; NULL kernels
-     * mean the tapes, which always stay. native_why says why there is no native code. */
+     * is bound (from its expressions, or from its tapes when that would be too long): the
+     * rates and df/dy's varying entries (explicit), or F and its Jacobian's varying entries (a
+     * DAE). Each returns the bits its tape would; NULL kernels mean the tapes, which always
+     * stay. native_why says why there is no native code. */
     BgNative *native;
     BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel;
     int rate_kernel_minus; /* rate_kernel writes y' - f when given y' (a kernel from a tape) */
@@ -87,23 +91,22 @@ typedef struct {
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
-/* These allocate nothing. They return BG_ERR_EVAL if an output is not finite. */
-BgStatus bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y,
-                       double *ydot);
+/* These allocate nothing. Each returns 0, or -1 when an output is not finite (or the model
+ * has no such tape: rates and df/dy are an explicit ODE's, F and its Jacobian a DAE's). */
+int bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y, double *ydot);
 /* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
-BgStatus bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                          double *values);
+int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                     double *values);
 /* yp may be NULL (zeros): rows only need it when a signal reads a derivative. */
-BgStatus bg_work_row(const BgModel *model, BgWork *work, double t, const double *y,
-                     const double *yp, double *row);
+int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
+                double *row);
 /* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
-BgStatus bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                          const double *yp, double *out);
+int bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *out);
 /* The residual of an explicit ODE, out[i] = yp[i] - f_i(t, y), in one pass. */
-BgStatus bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double *out);
-BgStatus bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
-                              const double *yp, double cj, double *values);
-
+int bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double *out);
+int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                         const double *yp, double cj, double *values);
 
 #endif
