@@ -1,6 +1,6 @@
 /* The CSV side of `bond simulate`: the shortest round-trip form of a double, a buffered writer
  * that only ever writes whole rows, and the choice of columns (--columns, --all-columns, the
- * default for very large models). Used by cli/bond.c and tested by tests/test_csv.c. */
+ * default for very large models). Used by cli/cmd_simulate.c and tested by tests/test_csv.c. */
 #ifndef BG_CLI_CSV_H
 #define BG_CLI_CSV_H
 

@@ -1,0 +1,108 @@
+/* What the files of the bond command share: messages and diagnostics on stderr, option
+ * parsing, stage timings, loading FILE, and the commands that main.c dispatches to (one file
+ * each, cmd_NAME.c, with its usage text). Not installed.
+ *
+ * This is the only part of the toolkit that prints or exits. Diagnostics collected by the
+ * library go to stderr as "file:line: error: message [stage]"; results go to stdout or to the
+ * -o file. Exit status: 0 success, 1 bad input (the file, the model, a solver failure, an
+ * unwritable output), 2 bad usage (unknown option, missing or malformed argument). */
+#ifndef BG_CLI_H
+#define BG_CLI_H
+
+#include "bond.h"
+
+enum { CLI_EXIT_OK = 0, CLI_EXIT_INPUT = 1, CLI_EXIT_USAGE = 2 };
+/* Returned by argument parsers after printing a help text: the command then exits 0. */
+enum { CLI_HELP_SHOWN = -1 };
+
+#if defined(__GNUC__)
+#define CLI_PRINTF(f, a) __attribute__((format(printf, f, a)))
+#else
+#define CLI_PRINTF(f, a)
+#endif
+
+/* ---- The commands (cmd_*.c): argv[0] is the command's name; each returns the exit status */
+int cmd_check(int argc, char **argv);
+int cmd_equations(int argc, char **argv);
+int cmd_simulate(int argc, char **argv);
+int cmd_render(int argc, char **argv);
+int cmd_schema(int argc, char **argv);
+extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[],
+    cmd_render_usage[], cmd_schema_usage[];
+
+/* ---- Messages (output.c) ---- */
+/* "bond: ..." on stderr. */
+void cli_message(const char *fmt, ...) CLI_PRINTF(1, 2);
+/* Reports bad usage of a command and returns the usage exit status. */
+int cli_usage_error(const char *command, const char *fmt, ...) CLI_PRINTF(2, 3);
+void cli_print_diags(const BgDiags *diags);
+/* Prints the diagnostics; when a stage failed without saying why, says so in general terms. */
+void cli_print_failure(const BgDiags *diags, const char *file, const char *what);
+/* Flushes stdout and reports a write error (a full disk, a closed pipe) as bad input. */
+int cli_finish_stdout(int status);
+
+/* ---- Option parsing (options.c) ---- */
+typedef struct {
+    int key;         /* returned by cli_next_option */
+    char short_name; /* 0 if none */
+    const char *long_name;
+    int takes_value;
+} CliOption;
+
+typedef struct {
+    const char *command;
+    int argc;
+    char **argv;
+    int next;          /* index of the next argument */
+    int operands_only; /* after "--" */
+} CliParser;
+
+enum { CLI_OPT_END = -1, CLI_OPT_OPERAND = 0, CLI_OPT_BAD = -2 };
+
+/* Returns the key of the next option (its value in *value when it takes one), CLI_OPT_OPERAND
+ * with the operand in *value, CLI_OPT_END after the last argument, or CLI_OPT_BAD after
+ * printing a usage error. Long options take "--name VALUE" or "--name=VALUE"; short ones
+ * "-x VALUE" or "-xVALUE". */
+int cli_next_option(CliParser *parser, const CliOption *specs, const char **value);
+/* Parses a whole, finite number (no leading blanks, nothing after it). 0 or -1. */
+int cli_parse_number(const char *text, double *number);
+/* A number option that must be > 0. Returns 0, or the usage exit status after the message. */
+int cli_parse_positive(const char *command, const char *option, const char *text, double *number);
+
+/* ---- Stage timings and the end of the process (timings.c) ---- */
+/* --timings: each stage's wall time, one line per stage reached, "timing STAGE SECONDS s",
+ * then "timing total SECONDS s" (from the start of main). */
+typedef enum {
+    CLI_STAGE_LOAD,
+    CLI_STAGE_CAUSALITY,
+    CLI_STAGE_EQUATIONS,
+    CLI_STAGE_COMPILE,
+    CLI_STAGE_SIMULATE, /* the solver, without the time spent writing rows */
+    CLI_STAGE_OUTPUT,   /* formatting and writing the results */
+    CLI_STAGE_FREE,
+    CLI_N_STAGES
+} CliStage;
+
+double cli_now_seconds(void); /* CLOCK_MONOTONIC */
+void cli_timings_enable(void);
+void cli_timing_add(CliStage stage, double seconds);
+/* Adds the time since started to stage; returns now, the start of the next stage. */
+double cli_stage_done(CliStage stage, double started);
+void cli_print_timings(double main_started);
+/* Hands the heap freed by a stage back to the system (glibc keeps it otherwise). */
+void cli_release_free_memory(void);
+/* 1 when the command is to free its graph, system and model before it exits (see timings.c). */
+int cli_free_at_exit(void);
+
+/* ---- FILE (file_command.c) ---- */
+/* Loads path, or standard input when path is "-". NULL with the reasons in diags (or printed,
+ * for a failure to read standard input). */
+BgGraph *cli_load_graph(const char *path, BgDiags *diags);
+/* path as diagnostics name it: "<stdin>" for "-". */
+const char *cli_display_name(const char *path);
+/* Parses the arguments of a command that takes FILE and flags only (-h, 'L' --latex, 'M'
+ * --timings). Returns 0 with *path set, CLI_HELP_SHOWN, or an exit status. */
+int cli_parse_file_command(int argc, char **argv, const char *usage, const CliOption *specs,
+                           int *latex, const char **path);
+
+#endif
