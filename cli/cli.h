@@ -95,8 +95,8 @@ void cli_release_free_memory(void);
 int cli_free_at_exit(void);
 
 /* ---- FILE (file_command.c) ---- */
-/* Loads path, or standard input when path is "-". NULL with the reasons in diags (or printed,
- * for a failure to read standard input). */
+/* Loads path, or standard input when path is "-" (read by the library, in chunks, under its
+ * file size cap). NULL with the reasons in diags. */
 BgGraph *cli_load_graph(const char *path, BgDiags *diags);
 /* path as diagnostics name it: "<stdin>" for "-". */
 const char *cli_display_name(const char *path);

@@ -1,39 +1,14 @@
 /* FILE, the operand of check, equations, simulate and render: loading it (or standard input)
  * and parsing the arguments of the commands that take it and flags only. */
-#include <errno.h>
-#include <stdint.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "cli.h"
 
 BgGraph *cli_load_graph(const char *path, BgDiags *diags)
 {
-    if (strcmp(path, "-") != 0) return bg_graph_load(path, diags);
-
-    size_t length = 0, capacity = 65536;
-    char *text = malloc(capacity);
-    while (text) {
-        length += fread(text + length, 1, capacity - length, stdin);
-        if (length < capacity) break;
-        char *grown = capacity <= SIZE_MAX / 2 ? realloc(text, capacity * 2) : NULL;
-        if (!grown) {
-            free(text);
-            text = NULL;
-            break;
-        }
-        text = grown;
-        capacity *= 2;
-    }
-    if (!text || ferror(stdin)) {
-        cli_message(text ? "cannot read standard input: %s" : "out of memory", strerror(errno));
-        free(text);
-        return NULL;
-    }
-    BgGraph *graph = bg_graph_load_memory(text, length, "<stdin>", diags);
-    free(text);
-    return graph;
+    if (strcmp(path, "-") == 0) return bg_graph_load_stream(stdin, "<stdin>", diags);
+    return bg_graph_load(path, diags);
 }
 
 const char *cli_display_name(const char *path)

@@ -358,6 +358,14 @@ static void check_commands(void)
     /* FILE "-" reads standard input. */
     int exit_code = run_bond(rc, "check -");
     CHECK_MSG(exit_code == 0, "bond check - < rc.xml: exit %d; stderr: %s", exit_code, err_text);
+    /* The library reads it (bg_graph_load_stream) and names it <stdin> in its diagnostics. */
+    exit_code = run_bond("/dev/null", "check -");
+    CHECK_MSG(exit_code == 1 && contains(err_text, "<stdin>: error: malformed XML: the document "
+                                                   "is empty [load]"),
+              "bond check - < /dev/null: exit %d; stderr: %s", exit_code, err_text);
+    exit_code = run_bond("/", "equations -");
+    CHECK_MSG(exit_code == 1 && contains(err_text, "<stdin>: error: cannot read file: "),
+              "bond equations - < /: exit %d; stderr: %s", exit_code, err_text);
 }
 
 /* Reads and parses a CSV file of the test directory; fails the check when it is not one. */
