@@ -40,6 +40,9 @@ void cli_print_diags(const BgDiags *diags);
 void cli_print_failure(const BgDiags *diags, const char *file, const char *what);
 /* Flushes stdout and reports a write error (a full disk, a closed pipe) as bad input. */
 int cli_finish_stdout(int status);
+/* Prints text (from the library) on stdout, ending in a newline, and frees it. Returns 0, or
+ * -1 after "out of memory" when text is NULL (the library's way of saying so). */
+int cli_print_text(char *text);
 
 /* ---- Option parsing (options.c) ---- */
 typedef struct {
@@ -100,6 +103,23 @@ int cli_free_at_exit(void);
 BgGraph *cli_load_graph(const char *path, BgDiags *diags);
 /* path as diagnostics name it: "<stdin>" for "-". */
 const char *cli_display_name(const char *path);
+/* What check and equations make from FILE, for cli_run_file_command to free at the end. */
+typedef struct {
+    BgDiags *diags;
+    BgGraph *graph;
+    BgSystem *system;     /* NULL unless the command builds the equations */
+    double stage_started; /* when the stage now running began (for cli_stage_done) */
+} CliFileRun;
+
+/* The stages a command runs on the loaded graph, printing its results on stdout. Returns 0, or
+ * -1 when the command failed (the reasons in run->diags, or printed). */
+typedef int (*CliFileStages)(CliFileRun *run, int latex);
+
+/* The whole of check and equations after their arguments: loads path, runs stages on the
+ * graph, prints the diagnostics (and "FILE: WHAT failed" when a stage failed without saying
+ * why), flushes stdout and frees. Returns the exit status: 1 when anything failed or any
+ * error was reported. */
+int cli_run_file_command(const char *path, const char *what, CliFileStages stages, int latex);
 /* Parses the arguments of a command that takes FILE and flags only (-h, 'L' --latex, 'M'
  * --timings). Returns 0 with *path set, CLI_HELP_SHOWN, or an exit status. */
 int cli_parse_file_command(int argc, char **argv, const char *usage, const CliOption *specs,

@@ -1,5 +1,6 @@
-/* FILE, the operand of check, equations, simulate and render: loading it (or standard input)
- * and parsing the arguments of the commands that take it and flags only. */
+/* FILE, the operand of check, equations, simulate and render: loading it (or standard input),
+ * and for check and equations, which take it and flags only, their arguments and the one
+ * sequence both run (load, their stages, diagnostics, free). */
 #include <stdio.h>
 #include <string.h>
 
@@ -41,4 +42,38 @@ int cli_parse_file_command(int argc, char **argv, const char *usage, const CliOp
     }
     if (!*path) return cli_usage_error(argv[0], "missing FILE");
     return 0;
+}
+
+/* The diagnostics, and the exit status they and failed give. */
+static int report_file_command(const CliFileRun *run, const char *path, const char *what,
+                               int failed)
+{
+    if (failed)
+        cli_print_failure(run->diags, cli_display_name(path), what);
+    else
+        cli_print_diags(run->diags);
+    if (bg_diags_errors(run->diags) > 0) failed = 1;
+    return cli_finish_stdout(failed ? CLI_EXIT_INPUT : CLI_EXIT_OK);
+}
+
+int cli_run_file_command(const char *path, const char *what, CliFileStages stages, int latex)
+{
+    CliFileRun run = {bg_diags_new(), NULL, NULL, 0};
+    if (!run.diags) {
+        cli_message("out of memory");
+        return CLI_EXIT_INPUT;
+    }
+    run.stage_started = cli_now_seconds();
+    run.graph = cli_load_graph(path, run.diags);
+    run.stage_started = cli_stage_done(CLI_STAGE_LOAD, run.stage_started);
+    int failed = !run.graph || stages(&run, latex) < 0;
+    int status = report_file_command(&run, path, what, failed);
+    double start = cli_stage_done(CLI_STAGE_OUTPUT, run.stage_started);
+    if (cli_free_at_exit()) {
+        bg_system_free(run.system);
+        bg_graph_free(run.graph);
+        bg_diags_free(run.diags);
+    }
+    cli_stage_done(CLI_STAGE_FREE, start);
+    return status;
 }

@@ -65,3 +65,15 @@ int cli_finish_stdout(int status)
     }
     return status;
 }
+
+int cli_print_text(char *text)
+{
+    if (!text) {
+        cli_message("out of memory");
+        return -1;
+    }
+    fputs(text, stdout);
+    if (*text && text[strlen(text) - 1] != '\n') fputc('\n', stdout);
+    bg_free(text);
+    return 0;
+}
