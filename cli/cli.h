@@ -5,15 +5,20 @@
  * This is the only part of the toolkit that prints or exits. Diagnostics collected by the
  * library go to stderr as "file:line: error: message [stage]"; results go to stdout or to the
  * -o file. Exit status: 0 success, 1 bad input (the file, the model, a solver failure, an
- * unwritable output), 2 bad usage (unknown option, missing or malformed argument). */
+ * unwritable output), 2 bad usage (unknown option, missing or malformed argument).
+ *
+ * Returns follow libbond's convention (libbond/internal.h, "Errors: one convention"): a
+ * function that can fail returns 0 when it did its work and -1 when it did not, by then with
+ * the reason printed; a lookup returns an index (or a pointer) or -1 (NULL); a predicate 0 or
+ * 1. Exit statuses are to the CLI what BgStatus is to the library, for the boundary only: main
+ * and the commands return one, and so do the few functions named for how a command ends
+ * (cli_finish_stdout, cli_print_usage, cli_run_file_command). */
 #ifndef BG_CLI_H
 #define BG_CLI_H
 
 #include "bond.h"
 
 enum { CLI_EXIT_OK = 0, CLI_EXIT_INPUT = 1, CLI_EXIT_USAGE = 2 };
-/* Returned by argument parsers after printing a help text: the command then exits 0. */
-enum { CLI_HELP_SHOWN = -1 };
 
 #if defined(__GNUC__)
 #define CLI_PRINTF(f, a) __attribute__((format(printf, f, a)))
@@ -33,24 +38,28 @@ extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[]
 /* ---- Messages (output.c) ---- */
 /* "bond: ..." on stderr. */
 void cli_message(const char *fmt, ...) CLI_PRINTF(1, 2);
-/* Reports bad usage of a command and returns the usage exit status. */
+/* Reports bad usage of a command ("bond COMMAND: ...", then where its help is). Returns -1:
+ * the command then exits CLI_EXIT_USAGE. */
 int cli_usage_error(const char *command, const char *fmt, ...) CLI_PRINTF(2, 3);
 void cli_print_diags(const BgDiags *diags);
 /* Prints the diagnostics; when a stage failed without saying why, says so in general terms. */
 void cli_print_failure(const BgDiags *diags, const char *file, const char *what);
-/* Flushes stdout and reports a write error (a full disk, a closed pipe) as bad input. */
+/* Flushes stdout and reports a write error (a full disk, a closed pipe) as bad input: returns
+ * status, or CLI_EXIT_INPUT after the message. */
 int cli_finish_stdout(int status);
+/* Prints a command's help on stdout. Returns the exit status (0, or 1 if stdout failed). */
+int cli_print_usage(const char *usage);
 /* Prints text (from the library) on stdout, ending in a newline, and frees it. Returns 0, or
  * -1 after "out of memory" when text is NULL (the library's way of saying so). */
 int cli_print_text(char *text);
 
 /* ---- Option parsing (options.c) ---- */
 typedef struct {
-    int key;         /* returned by cli_next_option */
+    int key;         /* returned by cli_next_option: a letter, or a number from 1000 */
     char short_name; /* 0 if none */
     const char *long_name;
     int takes_value;
-} CliOption;
+} CliOption; /* a command's table of them ends with key 0 */
 
 typedef struct {
     const char *command;
@@ -60,16 +69,16 @@ typedef struct {
     int operands_only; /* after "--" */
 } CliParser;
 
-enum { CLI_OPT_END = -1, CLI_OPT_OPERAND = 0, CLI_OPT_BAD = -2 };
+/* What cli_next_option returns besides the keys of the table. */
+enum { CLI_OPT_END = 0, CLI_OPT_OPERAND = 1 };
 
 /* Returns the key of the next option (its value in *value when it takes one), CLI_OPT_OPERAND
- * with the operand in *value, CLI_OPT_END after the last argument, or CLI_OPT_BAD after
- * printing a usage error. Long options take "--name VALUE" or "--name=VALUE"; short ones
- * "-x VALUE" or "-xVALUE". */
-int cli_next_option(CliParser *parser, const CliOption *specs, const char **value);
+ * with the operand in *value, CLI_OPT_END after the last argument, or -1 after a usage error.
+ * Long options take "--name VALUE" or "--name=VALUE"; short ones "-x VALUE" or "-xVALUE". */
+int cli_next_option(CliParser *parser, const CliOption *options, const char **value);
 /* Parses a whole, finite number (no leading blanks, nothing after it). 0 or -1. */
 int cli_parse_number(const char *text, double *number);
-/* A number option that must be > 0. Returns 0, or the usage exit status after the message. */
+/* A number option that must be > 0. Returns 0, or -1 after a usage error. */
 int cli_parse_positive(const char *command, const char *option, const char *text, double *number);
 
 /* ---- Stage timings and the end of the process (timings.c) ---- */
@@ -103,6 +112,18 @@ int cli_free_at_exit(void);
 BgGraph *cli_load_graph(const char *path, BgDiags *diags);
 /* path as diagnostics name it: "<stdin>" for "-". */
 const char *cli_display_name(const char *path);
+
+/* The arguments of a command that takes FILE and flags only (check, equations). */
+typedef struct {
+    const char *path;
+    int latex; /* --latex */
+    int help;  /* -h: print the help, do nothing else */
+} CliFileArgs;
+
+/* Parses them with options, whose keys are 'h' (--help), 'L' (--latex) and 'M' (--timings,
+ * which calls cli_timings_enable). Returns 0, or -1 after a usage error. */
+int cli_parse_file_args(int argc, char **argv, const CliOption *options, CliFileArgs *args);
+
 /* What check and equations make from FILE, for cli_run_file_command to free at the end. */
 typedef struct {
     BgDiags *diags;
@@ -113,16 +134,12 @@ typedef struct {
 
 /* The stages a command runs on the loaded graph, printing its results on stdout. Returns 0, or
  * -1 when the command failed (the reasons in run->diags, or printed). */
-typedef int (*CliFileStages)(CliFileRun *run, int latex);
+typedef int (*CliFileStages)(CliFileRun *run, const CliFileArgs *args);
 
-/* The whole of check and equations after their arguments: loads path, runs stages on the
+/* The whole of check and equations after their arguments: loads the file, runs stages on the
  * graph, prints the diagnostics (and "FILE: WHAT failed" when a stage failed without saying
  * why), flushes stdout and frees. Returns the exit status: 1 when anything failed or any
  * error was reported. */
-int cli_run_file_command(const char *path, const char *what, CliFileStages stages, int latex);
-/* Parses the arguments of a command that takes FILE and flags only (-h, 'L' --latex, 'M'
- * --timings). Returns 0 with *path set, CLI_HELP_SHOWN, or an exit status. */
-int cli_parse_file_command(int argc, char **argv, const char *usage, const CliOption *specs,
-                           int *latex, const char **path);
+int cli_run_file_command(const CliFileArgs *args, const char *what, CliFileStages stages);
 
 #endif

@@ -16,9 +16,9 @@ const char cmd_check_usage[] =
     "Exit status: 0 when there is no error, 1 when there is one, 2 on bad usage.\n";
 
 /* Causality, its report, then the equations when the graph is causal. */
-static int check_stages(CliFileRun *run, int latex)
+static int check_stages(CliFileRun *run, const CliFileArgs *args)
 {
-    (void)latex;
+    (void)args;
     BgStatus causality = bg_graph_assign_causality(run->graph, run->diags);
     run->stage_started = cli_stage_done(CLI_STAGE_CAUSALITY, run->stage_started);
     int printed = cli_print_text(bg_graph_causality_report(run->graph));
@@ -32,10 +32,10 @@ static int check_stages(CliFileRun *run, int latex)
 
 int cmd_check(int argc, char **argv)
 {
-    static const CliOption specs[] = {
+    static const CliOption options[] = {
         {'h', 'h', "help", 0}, {'M', 0, "timings", 0}, {0, 0, NULL, 0}};
-    const char *path;
-    int status = cli_parse_file_command(argc, argv, cmd_check_usage, specs, NULL, &path);
-    if (status) return status == CLI_HELP_SHOWN ? CLI_EXIT_OK : status;
-    return cli_run_file_command(path, "check", check_stages, 0);
+    CliFileArgs args;
+    if (cli_parse_file_args(argc, argv, options, &args) < 0) return CLI_EXIT_USAGE;
+    if (args.help) return cli_print_usage(cmd_check_usage);
+    return cli_run_file_command(&args, "check", check_stages);
 }

@@ -15,23 +15,22 @@ const char cmd_equations_usage[] =
     "Exit status: 0 success, 1 bad input, 2 bad usage.\n";
 
 /* Causality, the equations, and their text. */
-static int equations_stages(CliFileRun *run, int latex)
+static int equations_stages(CliFileRun *run, const CliFileArgs *args)
 {
     bg_graph_assign_causality(run->graph, run->diags);
     run->stage_started = cli_stage_done(CLI_STAGE_CAUSALITY, run->stage_started);
     run->system = bg_system_build(run->graph, run->diags);
     run->stage_started = cli_stage_done(CLI_STAGE_EQUATIONS, run->stage_started);
     if (!run->system) return -1;
-    return cli_print_text(bg_system_print(run->system, latex));
+    return cli_print_text(bg_system_print(run->system, args->latex));
 }
 
 int cmd_equations(int argc, char **argv)
 {
-    static const CliOption specs[] = {
+    static const CliOption options[] = {
         {'h', 'h', "help", 0}, {'L', 0, "latex", 0}, {'M', 0, "timings", 0}, {0, 0, NULL, 0}};
-    const char *path;
-    int latex = 0;
-    int status = cli_parse_file_command(argc, argv, cmd_equations_usage, specs, &latex, &path);
-    if (status) return status == CLI_HELP_SHOWN ? CLI_EXIT_OK : status;
-    return cli_run_file_command(path, "equations", equations_stages, latex);
+    CliFileArgs args;
+    if (cli_parse_file_args(argc, argv, options, &args) < 0) return CLI_EXIT_USAGE;
+    if (args.help) return cli_print_usage(cmd_equations_usage);
+    return cli_run_file_command(&args, "equations", equations_stages);
 }

@@ -46,27 +46,30 @@ static int render_format_named(const char *name)
     return -1;
 }
 
-/* The render stage lives in a plugin (render/plugin.h), so that the other commands do not
- * load Graphviz: next to this program (the build tree), else in the installed
- * BG_PLUGIN_DIR. NULL after a message when neither loads. Never closed: Graphviz keeps a
- * context for the process. */
-static const BgRenderPlugin *load_render_plugin(void)
+/* The plugin beside this program (the build tree), NULL if it is not there or does not load
+ * (dlerror's reason in error). */
+static void *open_plugin_beside_program(char *error, size_t error_size)
 {
     char path[4096 + sizeof BG_RENDER_PLUGIN_FILE];
-    void *handle = NULL;
-    char error[1024] = "";
     ssize_t length = readlink("/proc/self/exe", path, 4096);
-    if (length > 0 && length < 4096) {
-        path[length] = '\0';
-        char *slash = strrchr(path, '/');
-        if (slash) {
-            strcpy(slash + 1, BG_RENDER_PLUGIN_FILE);
-            if (access(path, F_OK) == 0) {
-                handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-                if (!handle) snprintf(error, sizeof error, "%s", dlerror());
-            }
-        }
-    }
+    if (length <= 0 || length >= 4096) return NULL;
+    path[length] = '\0';
+    char *slash = strrchr(path, '/');
+    if (!slash) return NULL;
+    strcpy(slash + 1, BG_RENDER_PLUGIN_FILE);
+    if (access(path, F_OK) != 0) return NULL;
+    void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!handle) snprintf(error, error_size, "%s", dlerror());
+    return handle;
+}
+
+/* The render stage lives in a plugin (render/plugin.h), so that the other commands do not
+ * load Graphviz: next to this program, else in the installed BG_PLUGIN_DIR. NULL after a
+ * message when neither loads. Never closed: Graphviz keeps a context for the process. */
+static const BgRenderPlugin *load_render_plugin(void)
+{
+    char error[1024] = "";
+    void *handle = open_plugin_beside_program(error, sizeof error);
     if (!handle) {
         handle = dlopen(BG_PLUGIN_DIR "/" BG_RENDER_PLUGIN_FILE, RTLD_NOW | RTLD_LOCAL);
         if (!handle && !*error) snprintf(error, sizeof error, "%s", dlerror());
@@ -84,78 +87,109 @@ static const BgRenderPlugin *load_render_plugin(void)
     return plugin;
 }
 
+typedef struct {
+    const char *path;
+    const char *output; /* NULL: standard output */
+    int format;         /* a BgRenderFormat, or -1: from the output's extension, else SVG */
+    int no_causality;
+    double dpi; /* 0: the plugin's default */
+    int help;   /* -h: print the help, do nothing else */
+} RenderArgs;
+
 enum { KEY_NO_CAUSALITY = 2000, KEY_DPI };
 
-int cmd_render(int argc, char **argv)
+/* Returns 0, or -1 after a usage error. */
+static int parse_render(int argc, char **argv, RenderArgs *args)
 {
-    static const CliOption specs[] = {
+    static const CliOption options[] = {
         {'o', 'o', "output", 1}, {'T', 'T', "format", 1}, {KEY_NO_CAUSALITY, 0, "no-causality", 0},
         {KEY_DPI, 0, "dpi", 1},  {'h', 'h', "help", 0},   {0, 0, NULL, 0},
     };
     const char *command = argv[0];
     CliParser parser = {command, argc, argv, 1, 0};
-    const char *value, *path = NULL, *output = NULL;
-    int key, format = -1, status = 0, no_causality = 0;
-    double dpi = 0;
-    while (status == 0 && (key = cli_next_option(&parser, specs, &value)) != CLI_OPT_END) {
+    const char *value;
+    int key;
+    memset(args, 0, sizeof *args);
+    args->format = -1;
+    while ((key = cli_next_option(&parser, options, &value)) != CLI_OPT_END) {
         switch (key) {
-        case CLI_OPT_BAD: return CLI_EXIT_USAGE;
-        case 'h': fputs(cmd_render_usage, stdout); return cli_finish_stdout(CLI_EXIT_OK);
+        case -1: return -1;
+        case 'h': args->help = 1; return 0;
         case CLI_OPT_OPERAND:
-            if (path) return cli_usage_error(command, "unexpected argument '%s'", value);
-            path = value;
+            if (args->path) return cli_usage_error(command, "unexpected argument '%s'", value);
+            args->path = value;
             break;
-        case 'o': output = value; break;
+        case 'o': args->output = value; break;
         case 'T':
-            format = render_format_named(value);
-            if (format < 0)
+            args->format = render_format_named(value);
+            if (args->format < 0)
                 return cli_usage_error(command, "-T: '%s' is not svg, png, pdf or dot", value);
             break;
-        case KEY_NO_CAUSALITY: no_causality = 1; break;
-        case KEY_DPI: status = cli_parse_positive(command, "--dpi", value, &dpi); break;
+        case KEY_NO_CAUSALITY: args->no_causality = 1; break;
+        case KEY_DPI:
+            if (cli_parse_positive(command, "--dpi", value, &args->dpi) < 0) return -1;
+            break;
         }
     }
-    if (status) return status;
-    if (!path) return cli_usage_error(command, "missing FILE");
-    if (output && !*output) return cli_usage_error(command, "-o: empty file name");
-    if (format < 0 && output) {
-        const char *extension = strrchr(output, '.');
+    if (!args->path) return cli_usage_error(command, "missing FILE");
+    if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
+    return 0;
+}
+
+/* The plugin's defaults with what the command line changes. */
+static void render_options(const BgRenderPlugin *plugin, const RenderArgs *args,
+                           BgRenderOptions *options)
+{
+    int format = args->format;
+    if (format < 0 && args->output) {
+        const char *extension = strrchr(args->output, '.');
         if (extension && !strchr(extension, '/')) format = render_format_named(extension + 1);
     }
+    plugin->options_init(options);
+    options->format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
+    if (args->no_causality) options->show_causality = 0;
+    if (args->dpi > 0) options->dpi = args->dpi;
+}
 
+/* Draws graph into the file output, or on stdout when output is NULL. Returns 0, or -1 with
+ * the reasons in diags or printed. */
+static int write_drawing(const BgRenderPlugin *plugin, BgGraph *graph,
+                         const BgRenderOptions *options, const char *output, BgDiags *diags)
+{
+    if (output) return plugin->render_file(graph, options, output, diags) == BG_OK ? 0 : -1;
+    char *data;
+    size_t length;
+    if (plugin->render_memory(graph, options, &data, &length, diags) != BG_OK) return -1;
+    int written = fwrite(data, 1, length, stdout) == length;
+    bg_free(data);
+    int flushed = cli_finish_stdout(CLI_EXIT_OK) == CLI_EXIT_OK; /* says why when it is not */
+    return written && flushed ? 0 : -1;
+}
+
+int cmd_render(int argc, char **argv)
+{
+    RenderArgs args;
+    if (parse_render(argc, argv, &args) < 0) return CLI_EXIT_USAGE;
+    if (args.help) return cli_print_usage(cmd_render_usage);
     const BgRenderPlugin *plugin = load_render_plugin();
     if (!plugin) return CLI_EXIT_INPUT;
     BgRenderOptions options;
-    plugin->options_init(&options);
-    options.format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
-    if (no_causality) options.show_causality = 0;
-    if (dpi > 0) options.dpi = dpi;
+    render_options(plugin, &args, &options);
 
     BgDiags *diags = bg_diags_new();
     if (!diags) {
         cli_message("out of memory");
         return CLI_EXIT_INPUT;
     }
-    status = CLI_EXIT_INPUT;
-    BgGraph *graph = cli_load_graph(path, diags);
-    if (graph && output) {
-        if (plugin->render_file(graph, &options, output, diags) == BG_OK) status = CLI_EXIT_OK;
-    } else if (graph) {
-        char *data;
-        size_t length;
-        if (plugin->render_memory(graph, &options, &data, &length, diags) == BG_OK) {
-            if (fwrite(data, 1, length, stdout) == length) status = CLI_EXIT_OK;
-            bg_free(data);
-            status = cli_finish_stdout(status);
-        }
-    }
-    if (status == CLI_EXIT_OK)
+    BgGraph *graph = cli_load_graph(args.path, diags);
+    int drawn = graph && write_drawing(plugin, graph, &options, args.output, diags) == 0;
+    if (drawn)
         cli_print_diags(diags);
     else
-        cli_print_failure(diags, cli_display_name(path), "render");
+        cli_print_failure(diags, cli_display_name(args.path), "render");
     if (cli_free_at_exit()) {
         bg_graph_free(graph);
         bg_diags_free(diags);
     }
-    return status;
+    return drawn ? CLI_EXIT_OK : CLI_EXIT_INPUT;
 }

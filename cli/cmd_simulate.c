@@ -5,7 +5,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "cli.h"
@@ -44,24 +43,58 @@ const char cmd_simulate_usage[] =
     "A progress line is shown when stderr is a terminal (and the CSV does not go to it).\n"
     "Exit status: 0 success, 1 bad input or solver failure, 2 bad usage.\n";
 
-/* NAME=VALUE overrides, with their names copied. */
+/* ---- Arguments ----------------------------------------------------------------------------- */
+
+/* NAME=VALUE overrides. */
 typedef struct {
     BgSetting *items;
     int count;
 } Settings;
 
-static void settings_free(Settings *settings)
+typedef struct {
+    const char *path;
+    const char *output; /* NULL: stdout */
+    BgSimOptions options;
+    int have_t_end, quiet, stats, all_columns;
+    int help; /* -h: print the help, do nothing else */
+    Settings params, inits;
+    const char **column_patterns; /* the values of --columns, n_column_patterns of them */
+    int n_column_patterns;
+    char *names; /* the NAMEs of params and inits, one after the other, names_used bytes */
+    size_t names_used;
+} SimulateArgs;
+
+/* Makes room for every -p, --init and --columns there can be, so that parsing allocates
+ * nothing: each takes one or two arguments and each NAME is part of one, so the argument count
+ * bounds their number and the arguments' length the names'. Returns 0, or -1 after "out of
+ * memory". */
+static int simulate_args_init(SimulateArgs *args, int argc, char **argv)
 {
-    for (int i = 0; i < settings->count; i++) free((char *)settings->items[i].name);
-    free(settings->items);
-    settings->items = NULL;
-    settings->count = 0;
+    memset(args, 0, sizeof *args);
+    bg_sim_options_init(&args->options);
+    size_t arguments_length = 0;
+    for (int i = 0; i < argc; i++) arguments_length += strlen(argv[i]) + 1;
+    args->params.items = calloc((size_t)argc, sizeof *args->params.items);
+    args->inits.items = calloc((size_t)argc, sizeof *args->inits.items);
+    args->column_patterns = calloc((size_t)argc, sizeof *args->column_patterns);
+    args->names = malloc(arguments_length);
+    if (args->params.items && args->inits.items && args->column_patterns && args->names) return 0;
+    cli_message("out of memory");
+    return -1;
 }
 
-/* Adds "NAME=VALUE" (items has room: the caller sized it by the argument count). Returns 0,
- * CLI_EXIT_USAGE after a usage message, or CLI_EXIT_INPUT when out of memory. */
-static int settings_add(Settings *settings, const char *command, const char *option,
-                        const char *text)
+static void simulate_args_free(SimulateArgs *args)
+{
+    free(args->params.items);
+    free(args->inits.items);
+    free(args->column_patterns);
+    free(args->names);
+}
+
+/* Adds "NAME=VALUE" to settings, NAME copied into args->names. Returns 0, or -1 after a usage
+ * error. */
+static int add_setting(SimulateArgs *args, Settings *settings, const char *command,
+                       const char *option, const char *text)
 {
     const char *equals = strchr(text, '=');
     if (!equals || equals == text)
@@ -71,34 +104,255 @@ static int settings_add(Settings *settings, const char *command, const char *opt
         return cli_usage_error(command, "%s: '%s' is not a number in '%s'", option, equals + 1,
                                text);
     size_t length = (size_t)(equals - text);
-    char *name = malloc(length + 1);
-    if (!name) {
-        cli_message("out of memory");
-        return CLI_EXIT_INPUT;
-    }
+    char *name = args->names + args->names_used;
     memcpy(name, text, length);
     name[length] = '\0';
+    args->names_used += length + 1;
     settings->items[settings->count].name = name;
     settings->items[settings->count].value = value;
     settings->count++;
     return 0;
 }
 
-/* What the row and progress callbacks of one run share. */
+/* The solver named by --linear-solver; -1 if none. */
+static int linear_solver_named(const char *name)
+{
+    static const struct {
+        const char *name;
+        BgLinearSolver solver;
+    } names[] = {{"auto", BG_LINSOL_AUTO}, {"dense", BG_LINSOL_DENSE}, {"klu", BG_LINSOL_KLU}};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        if (strcmp(names[i].name, name) == 0) return (int)names[i].solver;
+    return -1;
+}
+
+enum {
+    KEY_DT = 1000,
+    KEY_INIT,
+    KEY_RTOL,
+    KEY_ATOL,
+    KEY_LINSOL,
+    KEY_STATS,
+    KEY_COLUMNS,
+    KEY_ALL_COLUMNS,
+    KEY_TIMINGS
+};
+
+static const CliOption simulate_options[] = {
+    {'t', 't', "t-end", 1},
+    {KEY_DT, 0, "dt", 1},
+    {'p', 'p', "param", 1},
+    {KEY_INIT, 0, "init", 1},
+    {KEY_RTOL, 0, "rtol", 1},
+    {KEY_ATOL, 0, "atol", 1},
+    {KEY_LINSOL, 0, "linear-solver", 1},
+    {'o', 'o', "output", 1},
+    {KEY_COLUMNS, 0, "columns", 1},
+    {KEY_ALL_COLUMNS, 0, "all-columns", 0},
+    {'q', 'q', "quiet", 0},
+    {KEY_STATS, 0, "stats", 0},
+    {KEY_TIMINGS, 0, "timings", 0},
+    {'h', 'h', "help", 0},
+    {0, 0, NULL, 0},
+};
+
+/* Takes one argument: FILE, or an option other than -h with its value. Returns 0, or -1 after
+ * a usage error. */
+static int take_argument(SimulateArgs *args, const char *command, int key, const char *value)
+{
+    BgSimOptions *options = &args->options;
+    switch (key) {
+    case CLI_OPT_OPERAND:
+        if (args->path) return cli_usage_error(command, "unexpected argument '%s'", value);
+        args->path = value;
+        return 0;
+    case 't':
+        args->have_t_end = 1;
+        return cli_parse_positive(command, "-t", value, &options->t_end);
+    case KEY_DT: return cli_parse_positive(command, "--dt", value, &options->dt);
+    case KEY_RTOL: return cli_parse_positive(command, "--rtol", value, &options->rtol);
+    case KEY_ATOL: return cli_parse_positive(command, "--atol", value, &options->atol);
+    case KEY_LINSOL: {
+        int solver = linear_solver_named(value);
+        if (solver < 0)
+            return cli_usage_error(command, "--linear-solver: '%s' is not auto, dense or klu",
+                                   value);
+        options->linear_solver = (BgLinearSolver)solver;
+        return 0;
+    }
+    case 'p': return add_setting(args, &args->params, command, "-p", value);
+    case KEY_INIT: return add_setting(args, &args->inits, command, "--init", value);
+    case 'o': args->output = value; return 0;
+    case KEY_COLUMNS: args->column_patterns[args->n_column_patterns++] = value; return 0;
+    case KEY_ALL_COLUMNS: args->all_columns = 1; return 0;
+    case 'q': args->quiet = 1; return 0;
+    case KEY_STATS: args->stats = 1; return 0;
+    case KEY_TIMINGS: cli_timings_enable(); return 0;
+    }
+    return 0;
+}
+
+/* Returns 0, or -1 after a usage error. */
+static int parse_simulate(int argc, char **argv, SimulateArgs *args)
+{
+    const char *command = argv[0];
+    CliParser parser = {command, argc, argv, 1, 0};
+    const char *value;
+    int key;
+    while ((key = cli_next_option(&parser, simulate_options, &value)) != CLI_OPT_END) {
+        if (key < 0) return -1;
+        if (key == 'h') {
+            args->help = 1;
+            return 0;
+        }
+        if (take_argument(args, command, key, value) < 0) return -1;
+    }
+    if (!args->path) return cli_usage_error(command, "missing FILE");
+    if (!args->have_t_end) return cli_usage_error(command, "missing -t T (the end time)");
+    if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
+    if (args->all_columns && args->n_column_patterns)
+        return cli_usage_error(command, "--columns and --all-columns exclude each other");
+    return 0;
+}
+
+/* ---- The model and its columns ------------------------------------------------------------- */
+
+/* What the command has made, freed at its end. */
+typedef struct {
+    const SimulateArgs *args;
+    BgDiags *diags;
+    BgGraph *graph;   /* freed once the model is compiled */
+    BgSystem *system; /* the same */
+    BgModel *model;
+    int *columns; /* the chosen columns of a row, n_chosen of them */
+    int n_chosen;
+    int exit_status; /* when a step fails: bad input, unless the step says otherwise */
+} Simulation;
+
+/* Load, causality, equations and compile, each timed. Returns 0, or -1 after the
+ * diagnostics. */
+static int compile_model(Simulation *sim)
+{
+    const SimulateArgs *args = sim->args;
+    double start = cli_now_seconds();
+    sim->graph = cli_load_graph(args->path, sim->diags);
+    start = cli_stage_done(CLI_STAGE_LOAD, start);
+    if (sim->graph) {
+        bg_graph_assign_causality(sim->graph, sim->diags);
+        start = cli_stage_done(CLI_STAGE_CAUSALITY, start);
+        sim->system = bg_system_build(sim->graph, sim->diags);
+        start = cli_stage_done(CLI_STAGE_EQUATIONS, start);
+    }
+    if (sim->system) {
+        cli_release_free_memory();
+        sim->model = bg_model_compile(sim->system, args->params.items, args->params.count,
+                                      args->inits.items, args->inits.count, sim->diags);
+        /* The model keeps what the run needs: the equations and the graph go before the
+         * solver takes its memory, which then comes from theirs. */
+        bg_system_free(sim->system);
+        bg_graph_free(sim->graph);
+        sim->system = NULL;
+        sim->graph = NULL;
+        cli_release_free_memory();
+        cli_stage_done(CLI_STAGE_COMPILE, start);
+    }
+    if (sim->model) return 0;
+    cli_print_failure(sim->diags, cli_display_name(args->path), "loading the model");
+    return -1;
+}
+
+/* The names of the model's columns (caller frees); NULL when out of memory. */
+static const char **column_names(const BgModel *model)
+{
+    int n_columns = bg_model_n_columns(model);
+    const char **names = malloc((size_t)n_columns * sizeof *names);
+    if (names)
+        for (int i = 0; i < n_columns; i++) names[i] = bg_model_column_name(model, i);
+    return names;
+}
+
+/* --columns: t and what the patterns match. A pattern that matches nothing is bad usage.
+ * Returns 0, or -1 after the message. */
+static int choose_matching_columns(Simulation *sim, const CsvColumns *all)
+{
+    const SimulateArgs *args = sim->args;
+    char bad[256];
+    int result = csv_choose_columns(all, args->column_patterns, args->n_column_patterns,
+                                    sim->columns, &sim->n_chosen, bad, sizeof bad);
+    if (result == -2) {
+        cli_message("out of memory");
+        return -1;
+    }
+    if (result < 0) {
+        sim->exit_status = CLI_EXIT_USAGE;
+        return cli_usage_error("simulate",
+                               *bad ? "--columns: '%s' matches no column of %s"
+                                    : "--columns: an empty pattern%s (in %s)",
+                               bad, cli_display_name(args->path));
+    }
+    return 0;
+}
+
+/* A very large model's default: says what csv_default_columns left out. */
+static void say_columns_left_out(const CsvColumns *all, int n_chosen, const char *path)
+{
+    int n_columns = all->n_names, n_states = all->n_states;
+    int n_signals = n_columns - 2 - n_states;
+    int states_kept = n_signals > 0 ? 0 : n_chosen - 2;
+    cli_message("%s: %d columns (more than %d): writing t, %s and H only; %d states and %d "
+                "signals and outputs left out (--all-columns writes every column, "
+                "--columns PATTERN,... chooses them)",
+                cli_display_name(path), n_columns, CSV_LARGE_MODEL,
+                n_signals > 0 ? "the signals and outputs" : "the first states",
+                n_states - states_kept, n_signals - (n_signals > 0 ? n_chosen - 2 : 0));
+}
+
+/* The columns to write: --columns, --all-columns or the default. Returns 0, or -1 after the
+ * message. */
+static int choose_columns(Simulation *sim)
+{
+    const SimulateArgs *args = sim->args;
+    int n_columns = bg_model_n_columns(sim->model);
+    sim->columns = malloc((size_t)n_columns * sizeof *sim->columns);
+    const char **names = sim->columns ? column_names(sim->model) : NULL;
+    if (!names) {
+        cli_message("out of memory");
+        return -1;
+    }
+    CsvColumns all = {names, n_columns, bg_model_n_states(sim->model)};
+    int result = 0;
+    if (args->n_column_patterns) {
+        result = choose_matching_columns(sim, &all);
+    } else if (args->all_columns) {
+        for (int i = 0; i < n_columns; i++) sim->columns[i] = i;
+        sim->n_chosen = n_columns;
+    } else {
+        csv_default_columns(&all, sim->columns, &sim->n_chosen);
+        if (sim->n_chosen < n_columns) say_columns_left_out(&all, sim->n_chosen, args->path);
+    }
+    free(names);
+    return result;
+}
+
+/* ---- The run ------------------------------------------------------------------------------- */
+
+/* One run of the solver, shared with its row and progress callbacks. */
 typedef struct {
     CsvWriter writer;
     const int *columns; /* the chosen columns of a row, n_chosen of them */
     int n_chosen;
     const char *out_name; /* for messages */
     int show_progress;
-    struct timespec last_progress;
+    double last_progress;  /* when the progress line was last drawn */
     int progress_width;    /* characters of the progress line now on screen; 0 if none */
-    double output_seconds; /* spent in write_row */
-} RunOutput;
+    double output_seconds; /* spent writing the header and the rows */
+    BgSimStats stats;
+    BgStatus solved; /* what bg_simulate returned; BG_ERR_IO when the header failed first */
+} Run;
 
 static int write_row(void *user, const double *row, int n_columns)
 {
-    RunOutput *run = user;
+    Run *run = user;
     (void)n_columns;
     double start = cli_now_seconds();
     int failed = csv_writer_row(&run->writer, row, run->columns, run->n_chosen) < 0;
@@ -106,18 +360,12 @@ static int write_row(void *user, const double *row, int n_columns)
     return failed;
 }
 
-static double seconds_between(const struct timespec *from, const struct timespec *to)
-{
-    return (double)(to->tv_sec - from->tv_sec) + (double)(to->tv_nsec - from->tv_nsec) * 1e-9;
-}
-
 static void show_progress(void *user, double t, double t_end)
 {
-    RunOutput *run = user;
+    Run *run = user;
     if (!run->show_progress) return;
-    struct timespec now;
-    clock_gettime(CLOCK_MONOTONIC, &now);
-    if (seconds_between(&run->last_progress, &now) < 0.1) return; /* at most ~10 a second */
+    double now = cli_now_seconds();
+    if (now - run->last_progress < 0.1) return; /* at most ~10 a second */
     run->last_progress = now;
     char text[96];
     int width = snprintf(text, sizeof text, "t = %.6g / %g", t, t_end);
@@ -128,7 +376,7 @@ static void show_progress(void *user, double t, double t_end)
     run->progress_width = width + pad;
 }
 
-static void clear_progress(RunOutput *run)
+static void clear_progress(Run *run)
 {
     if (run->progress_width > 0) fprintf(stderr, "\r%*s\r", run->progress_width, "");
     run->progress_width = 0;
@@ -148,307 +396,152 @@ static void print_stats(const BgSimStats *stats)
             stats->jacobian_evals, stats->error_test_failures, stats->convergence_failures);
 }
 
-typedef struct {
-    const char *path;
-    const char *output; /* NULL: stdout */
-    BgSimOptions options;
-    int have_t_end, quiet, stats, all_columns;
-    Settings params, inits;
-    const char **column_patterns; /* the values of --columns, n_column_patterns of them */
-    int n_column_patterns;
-} SimulateArgs;
-
-enum {
-    KEY_DT = 1000,
-    KEY_INIT,
-    KEY_RTOL,
-    KEY_ATOL,
-    KEY_LINSOL,
-    KEY_STATS,
-    KEY_COLUMNS,
-    KEY_ALL_COLUMNS,
-    KEY_TIMINGS
-};
-
-/* Returns 0, CLI_HELP_SHOWN, or an exit status. */
-static int parse_simulate(int argc, char **argv, SimulateArgs *args)
+/* Returns 0, or -1 after "out of memory". */
+static int start_run(Run *run, const Simulation *sim, int out)
 {
-    static const CliOption specs[] = {
-        {'t', 't', "t-end", 1},
-        {KEY_DT, 0, "dt", 1},
-        {'p', 'p', "param", 1},
-        {KEY_INIT, 0, "init", 1},
-        {KEY_RTOL, 0, "rtol", 1},
-        {KEY_ATOL, 0, "atol", 1},
-        {KEY_LINSOL, 0, "linear-solver", 1},
-        {'o', 'o', "output", 1},
-        {KEY_COLUMNS, 0, "columns", 1},
-        {KEY_ALL_COLUMNS, 0, "all-columns", 0},
-        {'q', 'q', "quiet", 0},
-        {KEY_STATS, 0, "stats", 0},
-        {KEY_TIMINGS, 0, "timings", 0},
-        {'h', 'h', "help", 0},
-        {0, 0, NULL, 0},
-    };
-    const char *command = argv[0];
-    CliParser parser = {command, argc, argv, 1, 0};
-    const char *value;
-    int key, status = 0;
-    while (status == 0 && (key = cli_next_option(&parser, specs, &value)) != CLI_OPT_END) {
-        switch (key) {
-        case CLI_OPT_BAD: return CLI_EXIT_USAGE;
-        case 'h':
-            fputs(cmd_simulate_usage, stdout);
-            return cli_finish_stdout(CLI_EXIT_OK) ? CLI_EXIT_INPUT : CLI_HELP_SHOWN;
-        case CLI_OPT_OPERAND:
-            if (args->path) return cli_usage_error(command, "unexpected argument '%s'", value);
-            args->path = value;
-            break;
-        case 't':
-            status = cli_parse_positive(command, "-t", value, &args->options.t_end);
-            args->have_t_end = 1;
-            break;
-        case KEY_DT: status = cli_parse_positive(command, "--dt", value, &args->options.dt); break;
-        case KEY_RTOL:
-            status = cli_parse_positive(command, "--rtol", value, &args->options.rtol);
-            break;
-        case KEY_ATOL:
-            status = cli_parse_positive(command, "--atol", value, &args->options.atol);
-            break;
-        case KEY_LINSOL:
-            if (strcmp(value, "auto") == 0)
-                args->options.linear_solver = BG_LINSOL_AUTO;
-            else if (strcmp(value, "dense") == 0)
-                args->options.linear_solver = BG_LINSOL_DENSE;
-            else if (strcmp(value, "klu") == 0)
-                args->options.linear_solver = BG_LINSOL_KLU;
-            else
-                status = cli_usage_error(command, "--linear-solver: '%s' is not auto, dense or klu",
-                                         value);
-            break;
-        case 'p': status = settings_add(&args->params, command, "-p", value); break;
-        case KEY_INIT: status = settings_add(&args->inits, command, "--init", value); break;
-        case 'o': args->output = value; break;
-        case KEY_COLUMNS: args->column_patterns[args->n_column_patterns++] = value; break;
-        case KEY_ALL_COLUMNS: args->all_columns = 1; break;
-        case 'q': args->quiet = 1; break;
-        case KEY_STATS: args->stats = 1; break;
-        case KEY_TIMINGS: cli_timings_enable(); break;
-        }
-    }
-    if (status) return status;
-    if (!args->path) return cli_usage_error(command, "missing FILE");
-    if (!args->have_t_end) return cli_usage_error(command, "missing -t T (the end time)");
-    if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
-    if (args->all_columns && args->n_column_patterns)
-        return cli_usage_error(command, "--columns and --all-columns exclude each other");
-    return 0;
-}
-
-/* Chooses the columns (n_columns entries of room in columns). Returns 0 or an exit status
- * after the message. */
-static int choose_columns(const BgModel *model, const SimulateArgs *args, int *columns,
-                          int *n_chosen)
-{
-    int n_columns = bg_model_n_columns(model);
-    const char **names = malloc((size_t)n_columns * sizeof *names);
-    if (!names) {
-        cli_message("out of memory");
-        return CLI_EXIT_INPUT;
-    }
-    for (int i = 0; i < n_columns; i++) names[i] = bg_model_column_name(model, i);
-    CsvColumns all = {names, n_columns, bg_model_n_states(model)};
-    int status = 0;
-    if (args->n_column_patterns) {
-        char bad[256];
-        int result = csv_choose_columns(&all, args->column_patterns, args->n_column_patterns,
-                                        columns, n_chosen, bad, sizeof bad);
-        if (result == -2) {
-            cli_message("out of memory");
-            status = CLI_EXIT_INPUT;
-        } else if (result < 0) {
-            status = cli_usage_error("simulate",
-                                     *bad ? "--columns: '%s' matches no column of %s"
-                                          : "--columns: an empty pattern%s (in %s)",
-                                     bad, cli_display_name(args->path));
-        }
-    } else if (args->all_columns) {
-        for (int i = 0; i < n_columns; i++) columns[i] = i;
-        *n_chosen = n_columns;
-    } else {
-        csv_default_columns(&all, columns, n_chosen);
-        if (*n_chosen < n_columns) {
-            int n_states = all.n_states, n_signals = n_columns - 2 - n_states;
-            int states_kept = n_signals > 0 ? 0 : *n_chosen - 2;
-            cli_message("%s: %d columns (more than %d): writing t, %s and H only; %d states and %d "
-                        "signals and outputs left out (--all-columns writes every column, "
-                        "--columns PATTERN,... chooses them)",
-                        cli_display_name(args->path), n_columns, CSV_LARGE_MODEL,
-                        n_signals > 0 ? "the signals and outputs" : "the first states",
-                        n_states - states_kept, n_signals - (n_signals > 0 ? *n_chosen - 2 : 0));
-        }
-    }
-    free(names);
-    return status;
-}
-
-/* Writes the header and runs the simulation into the file descriptor out. Returns the exit
- * status. */
-static int run_simulation(const BgModel *model, SimulateArgs *args, int out, const int *columns,
-                          int n_chosen, BgDiags *diags)
-{
-    RunOutput run;
-    memset(&run, 0, sizeof run);
-    run.columns = columns;
-    run.n_chosen = n_chosen;
-    run.out_name = args->output ? args->output : "standard output";
+    const SimulateArgs *args = sim->args;
+    memset(run, 0, sizeof *run);
+    run->columns = sim->columns;
+    run->n_chosen = sim->n_chosen;
+    run->out_name = args->output ? args->output : "standard output";
     /* A progress line on the terminal the CSV is written to would garble it. */
-    run.show_progress =
+    run->show_progress =
         !args->quiet && isatty(STDERR_FILENO) && (args->output || !isatty(STDOUT_FILENO));
-    clock_gettime(CLOCK_MONOTONIC, &run.last_progress);
-    if (csv_writer_init(&run.writer, out) < 0) {
-        cli_message("out of memory");
-        return CLI_EXIT_INPUT;
-    }
+    run->last_progress = cli_now_seconds();
+    run->solved = BG_ERR_IO;
+    if (csv_writer_init(&run->writer, out) == 0) return 0;
+    cli_message("out of memory");
+    return -1;
+}
 
+/* The header, written out at once. A failure is the writer's (write_errno). */
+static void write_header(Run *run, const BgModel *model)
+{
     double start = cli_now_seconds();
-    int n_columns = bg_model_n_columns(model);
-    const char **names = malloc((size_t)n_columns * sizeof *names);
+    const char **names = column_names(model);
     if (names) {
-        for (int i = 0; i < n_columns; i++) names[i] = bg_model_column_name(model, i);
-        csv_writer_header(&run.writer, names, columns, n_chosen);
+        csv_writer_header(&run->writer, names, run->columns, run->n_chosen);
         free(names);
     } else {
-        run.writer.write_errno = ENOMEM;
+        run->writer.write_errno = ENOMEM;
     }
-    run.output_seconds = cli_now_seconds() - start;
+    run->output_seconds = cli_now_seconds() - start;
+}
 
-    BgSimStats stats;
-    memset(&stats, 0, sizeof stats);
-    BgStatus result = BG_ERR_IO;
-    if (!run.writer.write_errno) {
-        BgSimOptions options = args->options;
-        options.on_row = write_row;
-        options.on_progress = show_progress;
-        options.user = &run;
-        double output_before = run.output_seconds;
-        start = cli_now_seconds();
-        result = bg_simulate(model, &options, &stats, diags);
-        cli_timing_add(CLI_STAGE_SIMULATE,
-                       cli_now_seconds() - start - (run.output_seconds - output_before));
+/* IDA, with the rows going to the writer: the stage's time is the solver's, without theirs. */
+static void solve(Run *run, const Simulation *sim)
+{
+    BgSimOptions options = sim->args->options;
+    options.on_row = write_row;
+    options.on_progress = show_progress;
+    options.user = run;
+    double output_before = run->output_seconds;
+    double start = cli_now_seconds();
+    run->solved = bg_simulate(sim->model, &options, &run->stats, sim->diags);
+    cli_timing_add(CLI_STAGE_SIMULATE,
+                   cli_now_seconds() - start - (run->output_seconds - output_before));
+}
+
+/* Whatever happened, the rows so far go out: the buffer holds whole rows only. */
+static void end_run(Run *run)
+{
+    double start = cli_now_seconds();
+    csv_writer_flush(&run->writer);
+    run->output_seconds += cli_now_seconds() - start;
+    cli_timing_add(CLI_STAGE_OUTPUT, run->output_seconds);
+    clear_progress(run);
+    csv_writer_free(&run->writer);
+}
+
+/* Says what went wrong, if anything, then --stats. Returns 0 when every row was written and
+ * nothing failed, else -1. */
+static int report_run(const Run *run, const Simulation *sim)
+{
+    int write_errno = run->writer.write_errno;
+    if (write_errno) cli_message("cannot write %s: %s", run->out_name, strerror(write_errno));
+    cli_print_diags(sim->diags);
+    if (run->solved != BG_OK && !write_errno && bg_diags_errors(sim->diags) == 0)
+        cli_message("%s: simulation failed: %s", cli_display_name(sim->args->path),
+                    bg_status_message(run->solved));
+    if (sim->args->stats) print_stats(&run->stats);
+    return run->solved == BG_OK && !write_errno && bg_diags_errors(sim->diags) == 0 ? 0 : -1;
+}
+
+/* Writes the header and runs the simulation into the file descriptor out. Returns 0, or -1
+ * after the messages. */
+static int run_simulation(const Simulation *sim, int out)
+{
+    Run run;
+    if (start_run(&run, sim, out) < 0) return -1;
+    write_header(&run, sim->model);
+    if (!run.writer.write_errno) solve(&run, sim);
+    end_run(&run);
+    return report_run(&run, sim);
+}
+
+/* The CSV's file descriptor: stdout, or the -o file, created or truncated (written in place,
+ * not through a temporary file: a run that fails part way leaves the rows it reached). -1
+ * after the message. */
+static int open_output(const char *output)
+{
+    if (!output) return STDOUT_FILENO;
+    int out = open(output, O_WRONLY | O_CREAT | O_TRUNC, 0666);
+    if (out < 0) cli_message("cannot write %s: %s", output, strerror(errno));
+    return out;
+}
+
+/* Returns 0, or -1 after the messages. */
+static int write_csv(const Simulation *sim)
+{
+    const char *output = sim->args->output;
+    int out = open_output(output);
+    if (out < 0) return -1;
+    int result = run_simulation(sim, out);
+    if (out != STDOUT_FILENO && close(out) != 0 && result == 0) {
+        cli_message("cannot write %s: %s", output, strerror(errno));
+        result = -1;
     }
-    /* Whatever happened, the rows so far go out: the buffer holds whole rows only. */
-    start = cli_now_seconds();
-    csv_writer_flush(&run.writer);
-    run.output_seconds += cli_now_seconds() - start;
-    cli_timing_add(CLI_STAGE_OUTPUT, run.output_seconds);
-    clear_progress(&run);
+    return result;
+}
 
-    int write_errno = run.writer.write_errno;
-    csv_writer_free(&run.writer);
-    if (write_errno) cli_message("cannot write %s: %s", run.out_name, strerror(write_errno));
-    cli_print_diags(diags);
-    if (result != BG_OK && !write_errno && bg_diags_errors(diags) == 0)
-        cli_message("%s: simulation failed: %s", cli_display_name(args->path),
-                    bg_status_message(result));
-    if (args->stats) print_stats(&stats);
-    int succeeded = result == BG_OK && !write_errno && bg_diags_errors(diags) == 0;
-    return succeeded ? CLI_EXIT_OK : CLI_EXIT_INPUT;
+static void free_simulation(Simulation *sim)
+{
+    if (cli_free_at_exit()) {
+        bg_model_free(sim->model);
+        bg_system_free(sim->system);
+        bg_graph_free(sim->graph);
+        bg_diags_free(sim->diags);
+    }
+    free(sim->columns);
+}
+
+/* Everything after the arguments. Returns the exit status. */
+static int simulate(const SimulateArgs *args)
+{
+    Simulation sim = {args, bg_diags_new(), NULL, NULL, NULL, NULL, 0, CLI_EXIT_INPUT};
+    int succeeded = 0;
+    if (!sim.diags)
+        cli_message("out of memory");
+    else if (compile_model(&sim) == 0 && choose_columns(&sim) == 0)
+        succeeded = write_csv(&sim) == 0;
+    double start = cli_now_seconds();
+    free_simulation(&sim);
+    cli_stage_done(CLI_STAGE_FREE, start);
+    return succeeded ? CLI_EXIT_OK : sim.exit_status;
 }
 
 int cmd_simulate(int argc, char **argv)
 {
     SimulateArgs args;
-    memset(&args, 0, sizeof args);
-    bg_sim_options_init(&args.options);
-    /* Every -p, --init and --columns takes two arguments or one: argc bounds their number. */
-    args.params.items = calloc((size_t)argc, sizeof *args.params.items);
-    args.inits.items = calloc((size_t)argc, sizeof *args.inits.items);
-    args.column_patterns = calloc((size_t)argc, sizeof *args.column_patterns);
-    int *columns = NULL;
     int status = CLI_EXIT_INPUT;
-    if (!args.params.items || !args.inits.items || !args.column_patterns) {
-        cli_message("out of memory");
-        goto done;
+    if (simulate_args_init(&args, argc, argv) == 0) {
+        if (parse_simulate(argc, argv, &args) < 0)
+            status = CLI_EXIT_USAGE;
+        else if (args.help)
+            status = cli_print_usage(cmd_simulate_usage);
+        else
+            status = simulate(&args);
     }
-    status = parse_simulate(argc, argv, &args);
-    if (status) {
-        if (status == CLI_HELP_SHOWN) status = CLI_EXIT_OK;
-        goto done;
-    }
-
-    status = CLI_EXIT_INPUT;
-    BgGraph *graph = NULL;
-    BgSystem *system = NULL;
-    BgModel *model = NULL;
-    BgDiags *diags = bg_diags_new();
-    if (!diags) {
-        cli_message("out of memory");
-        goto free_model;
-    }
-    double start = cli_now_seconds();
-    graph = cli_load_graph(args.path, diags);
-    start = cli_stage_done(CLI_STAGE_LOAD, start);
-    if (graph) {
-        bg_graph_assign_causality(graph, diags);
-        start = cli_stage_done(CLI_STAGE_CAUSALITY, start);
-        system = bg_system_build(graph, diags);
-        start = cli_stage_done(CLI_STAGE_EQUATIONS, start);
-    }
-    if (system) {
-        cli_release_free_memory();
-        model = bg_model_compile(system, args.params.items, args.params.count, args.inits.items,
-                                 args.inits.count, diags);
-        /* The model keeps what the run needs: the equations and the graph go before the
-         * solver takes its memory, which then comes from theirs. */
-        bg_system_free(system);
-        bg_graph_free(graph);
-        system = NULL;
-        graph = NULL;
-        cli_release_free_memory();
-        cli_stage_done(CLI_STAGE_COMPILE, start);
-    }
-    if (!model) {
-        cli_print_failure(diags, cli_display_name(args.path), "loading the model");
-        goto free_model;
-    }
-
-    columns = malloc((size_t)bg_model_n_columns(model) * sizeof *columns);
-    int n_chosen = 0;
-    if (!columns) {
-        cli_message("out of memory");
-        goto free_model;
-    }
-    status = choose_columns(model, &args, columns, &n_chosen);
-    if (status) goto free_model;
-
-    /* Written in place, not through a temporary file: a run that fails part way leaves the
-     * rows it reached. */
-    status = CLI_EXIT_INPUT;
-    int out = args.output ? open(args.output, O_WRONLY | O_CREAT | O_TRUNC, 0666) : STDOUT_FILENO;
-    if (out < 0) {
-        cli_message("cannot write %s: %s", args.output, strerror(errno));
-        goto free_model;
-    }
-    status = run_simulation(model, &args, out, columns, n_chosen, diags);
-    if (out != STDOUT_FILENO && close(out) != 0 && status == CLI_EXIT_OK) {
-        cli_message("cannot write %s: %s", args.output, strerror(errno));
-        status = CLI_EXIT_INPUT;
-    }
-
-free_model:
-    start = cli_now_seconds();
-    if (cli_free_at_exit()) {
-        bg_model_free(model);
-        bg_system_free(system);
-        bg_graph_free(graph);
-        bg_diags_free(diags);
-    }
-    cli_stage_done(CLI_STAGE_FREE, start);
-done:
-    free(columns);
-    free(args.column_patterns);
-    settings_free(&args.params);
-    settings_free(&args.inits);
+    simulate_args_free(&args);
     return status;
 }

@@ -17,30 +17,25 @@ const char *cli_display_name(const char *path)
     return strcmp(path, "-") == 0 ? "<stdin>" : path;
 }
 
-int cli_parse_file_command(int argc, char **argv, const char *usage, const CliOption *specs,
-                           int *latex, const char **path)
+int cli_parse_file_args(int argc, char **argv, const CliOption *options, CliFileArgs *args)
 {
     CliParser parser = {argv[0], argc, argv, 1, 0};
     const char *value;
     int key;
-    *path = NULL;
-    while ((key = cli_next_option(&parser, specs, &value)) != CLI_OPT_END) {
+    memset(args, 0, sizeof *args);
+    while ((key = cli_next_option(&parser, options, &value)) != CLI_OPT_END) {
         switch (key) {
-        case CLI_OPT_BAD: return CLI_EXIT_USAGE;
-        case 'h':
-            fputs(usage, stdout);
-            return cli_finish_stdout(CLI_EXIT_OK) ? CLI_EXIT_INPUT : CLI_HELP_SHOWN;
-        case 'L':
-            if (latex) *latex = 1;
-            break;
+        case -1: return -1;
+        case 'h': args->help = 1; return 0;
+        case 'L': args->latex = 1; break;
         case 'M': cli_timings_enable(); break;
         case CLI_OPT_OPERAND:
-            if (*path) return cli_usage_error(argv[0], "unexpected argument '%s'", value);
-            *path = value;
+            if (args->path) return cli_usage_error(argv[0], "unexpected argument '%s'", value);
+            args->path = value;
             break;
         }
     }
-    if (!*path) return cli_usage_error(argv[0], "missing FILE");
+    if (!args->path) return cli_usage_error(argv[0], "missing FILE");
     return 0;
 }
 
@@ -56,7 +51,7 @@ static int report_file_command(const CliFileRun *run, const char *path, const ch
     return cli_finish_stdout(failed ? CLI_EXIT_INPUT : CLI_EXIT_OK);
 }
 
-int cli_run_file_command(const char *path, const char *what, CliFileStages stages, int latex)
+int cli_run_file_command(const CliFileArgs *args, const char *what, CliFileStages stages)
 {
     CliFileRun run = {bg_diags_new(), NULL, NULL, 0};
     if (!run.diags) {
@@ -64,10 +59,10 @@ int cli_run_file_command(const char *path, const char *what, CliFileStages stage
         return CLI_EXIT_INPUT;
     }
     run.stage_started = cli_now_seconds();
-    run.graph = cli_load_graph(path, run.diags);
+    run.graph = cli_load_graph(args->path, run.diags);
     run.stage_started = cli_stage_done(CLI_STAGE_LOAD, run.stage_started);
-    int failed = !run.graph || stages(&run, latex) < 0;
-    int status = report_file_command(&run, path, what, failed);
+    int failed = !run.graph || stages(&run, args) < 0;
+    int status = report_file_command(&run, args->path, what, failed);
     double start = cli_stage_done(CLI_STAGE_OUTPUT, run.stage_started);
     if (cli_free_at_exit()) {
         bg_system_free(run.system);

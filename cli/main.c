@@ -49,6 +49,18 @@ static const Command *find_command(const char *name)
     return NULL;
 }
 
+/* bond help [COMMAND]: the main help, or the command's. */
+static int print_help(const char *name)
+{
+    if (!name) return cli_print_usage(main_usage);
+    const Command *command = find_command(name);
+    if (!command) {
+        cli_message("unknown command '%s'\nTry 'bond --help'.", name);
+        return CLI_EXIT_USAGE;
+    }
+    return cli_print_usage(command->usage);
+}
+
 int main(int argc, char **argv)
 {
     double main_started = cli_now_seconds();
@@ -57,27 +69,12 @@ int main(int argc, char **argv)
         return CLI_EXIT_USAGE;
     }
     const char *first = argv[1];
-    if (strcmp(first, "--help") == 0 || strcmp(first, "-h") == 0) {
-        fputs(main_usage, stdout);
-        return cli_finish_stdout(CLI_EXIT_OK);
-    }
+    if (strcmp(first, "--help") == 0 || strcmp(first, "-h") == 0) return print_help(NULL);
     if (strcmp(first, "--version") == 0 || strcmp(first, "-V") == 0) {
         printf("bond (libbond) %s\n", BG_VERSION);
         return cli_finish_stdout(CLI_EXIT_OK);
     }
-    if (strcmp(first, "help") == 0) {
-        if (argc < 3) {
-            fputs(main_usage, stdout);
-            return cli_finish_stdout(CLI_EXIT_OK);
-        }
-        const Command *command = find_command(argv[2]);
-        if (!command) {
-            cli_message("unknown command '%s'\nTry 'bond --help'.", argv[2]);
-            return CLI_EXIT_USAGE;
-        }
-        fputs(command->usage, stdout);
-        return cli_finish_stdout(CLI_EXIT_OK);
-    }
+    if (strcmp(first, "help") == 0) return print_help(argc < 3 ? NULL : argv[2]);
     const Command *command = find_command(first);
     if (!command) {
         cli_message(first[0] == '-' ? "unknown option '%s'\nTry 'bond --help'."

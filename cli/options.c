@@ -8,7 +8,36 @@
 
 #include "cli.h"
 
-int cli_next_option(CliParser *parser, const CliOption *specs, const char **value)
+/* "--name" or "--name=VALUE" (name is what follows "--"): the option, NULL if none, with
+ * what follows '=' in *inline_value. */
+static const CliOption *long_option(const CliOption *options, const char *name,
+                                    const char **inline_value)
+{
+    size_t length = strcspn(name, "=");
+    const CliOption *found = NULL;
+    for (const CliOption *option = options; option->key; option++)
+        if (option->long_name && strlen(option->long_name) == length &&
+            strncmp(option->long_name, name, length) == 0)
+            found = option;
+    if (found && name[length] == '=') *inline_value = name + length + 1;
+    return found;
+}
+
+/* "-x" or "-xVALUE": the option, NULL if none, with VALUE in *inline_value. */
+static const CliOption *short_option(const CliOption *options, const char *arg,
+                                     const char **inline_value)
+{
+    const CliOption *found = NULL;
+    for (const CliOption *option = options; option->key; option++)
+        if (option->short_name && option->short_name == arg[1]) found = option;
+    if (found && arg[2] != '\0') {
+        if (!found->takes_value) return NULL; /* "-qx": not an option we know */
+        *inline_value = arg + 2;
+    }
+    return found;
+}
+
+int cli_next_option(CliParser *parser, const CliOption *options, const char **value)
 {
     *value = NULL;
     if (parser->next >= parser->argc) return CLI_OPT_END;
@@ -19,50 +48,29 @@ int cli_next_option(CliParser *parser, const CliOption *specs, const char **valu
     }
     if (strcmp(arg, "--") == 0) {
         parser->operands_only = 1;
-        return cli_next_option(parser, specs, value);
+        return cli_next_option(parser, options, value);
     }
 
-    const CliOption *spec = NULL;
     const char *inline_value = NULL;
+    const CliOption *option;
     if (arg[1] == '-') {
-        const char *name = arg + 2;
-        size_t length = strcspn(name, "=");
-        for (const CliOption *s = specs; s->key; s++)
-            if (s->long_name && strlen(s->long_name) == length &&
-                strncmp(s->long_name, name, length) == 0)
-                spec = s;
-        if (spec && name[length] == '=') {
-            if (!spec->takes_value) {
-                cli_usage_error(parser->command, "option '--%s' takes no value", spec->long_name);
-                return CLI_OPT_BAD;
-            }
-            inline_value = name + length + 1;
-        }
+        option = long_option(options, arg + 2, &inline_value);
+        if (option && inline_value && !option->takes_value)
+            return cli_usage_error(parser->command, "option '--%s' takes no value",
+                                   option->long_name);
     } else {
-        for (const CliOption *s = specs; s->key; s++)
-            if (s->short_name && s->short_name == arg[1]) spec = s;
-        if (spec && arg[2] != '\0') {
-            if (!spec->takes_value)
-                spec = NULL; /* "-qx": not an option we know */
-            else
-                inline_value = arg + 2;
-        }
+        option = short_option(options, arg, &inline_value);
     }
-    if (!spec) {
-        cli_usage_error(parser->command, "unknown option '%s'", arg);
-        return CLI_OPT_BAD;
-    }
-    if (spec->takes_value) {
+    if (!option) return cli_usage_error(parser->command, "unknown option '%s'", arg);
+    if (option->takes_value) {
         if (!inline_value) {
-            if (parser->next >= parser->argc) {
-                cli_usage_error(parser->command, "option '%s' needs a value", arg);
-                return CLI_OPT_BAD;
-            }
+            if (parser->next >= parser->argc)
+                return cli_usage_error(parser->command, "option '%s' needs a value", arg);
             inline_value = parser->argv[parser->next++];
         }
         *value = inline_value;
     }
-    return spec->key;
+    return option->key;
 }
 
 int cli_parse_number(const char *text, double *number)

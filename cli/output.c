@@ -26,7 +26,7 @@ int cli_usage_error(const char *command, const char *fmt, ...)
     vfprintf(stderr, fmt, args);
     va_end(args);
     fprintf(stderr, "\nTry 'bond %s --help'.\n", command);
-    return CLI_EXIT_USAGE;
+    return -1;
 }
 
 void cli_print_diags(const BgDiags *diags)
@@ -64,6 +64,12 @@ int cli_finish_stdout(int status)
         return CLI_EXIT_INPUT;
     }
     return status;
+}
+
+int cli_print_usage(const char *usage)
+{
+    fputs(usage, stdout);
+    return cli_finish_stdout(CLI_EXIT_OK);
 }
 
 int cli_print_text(char *text)
