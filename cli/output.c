@@ -1,5 +1,6 @@
-/* What the bond command prints on stderr: its own messages ("bond: ..."), usage errors, the
- * library's diagnostics, and the check that stdout was written. */
+/* What the bond command prints besides its results: on stderr its own messages ("bond: ...")
+ * and usage errors and the library's diagnostics; on stdout help texts and the library's text;
+ * and the check that stdout was written. */
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
