@@ -1,0 +1,36 @@
+/* bond equations FILE: prints the state equations, as text or LaTeX. */
+#include "cli.h"
+
+const char cmd_equations_usage[] =
+    "Usage: bond equations FILE [--latex] [--timings]\n"
+    "\n"
+    "Loads FILE, assigns causality and prints the state equations: one line per state\n"
+    "derivative, then one per output.\n"
+    "\n"
+    "Options:\n"
+    "      --latex     print LaTeX instead of plain text\n"
+    "      --timings   print each stage's wall time on stderr (\"timing STAGE SECONDS s\")\n"
+    "  -h, --help      show this help\n"
+    "\n"
+    "Exit status: 0 success, 1 bad input, 2 bad usage.\n";
+
+/* Causality, the equations, and their text. */
+static int equations_stages(CliFileRun *run, const CliFileArgs *args)
+{
+    bg_graph_assign_causality(run->graph, run->diags);
+    run->stage_started = cli_stage_done(CLI_STAGE_CAUSALITY, run->stage_started);
+    run->system = bg_system_build(run->graph, run->diags);
+    run->stage_started = cli_stage_done(CLI_STAGE_EQUATIONS, run->stage_started);
+    if (!run->system) return -1;
+    return cli_print_text(bg_system_print(run->system, args->latex));
+}
+
+int cmd_equations(int argc, char **argv)
+{
+    static const CliOption options[] = {
+        {'h', 'h', "help", 0}, {'L', 0, "latex", 0}, {'M', 0, "timings", 0}, {0, 0, NULL, 0}};
+    CliFileArgs args;
+    if (cli_parse_file_args(argc, argv, options, &args) < 0) return CLI_EXIT_USAGE;
+    if (args.help) return cli_print_usage(cmd_equations_usage);
+    return cli_run_file_command(&args, "equations", equations_stages);
+}

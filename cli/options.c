@@ -1,0 +1,93 @@
+/* Option parsing for every command: a table of CliOption, one cli_next_option call per
+ * argument, and the numbers options take. */
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+/* "--name" or "--name=VALUE" (name is what follows "--"): the option, NULL if none, with
+ * what follows '=' in *inline_value. */
+static const CliOption *long_option(const CliOption *options, const char *name,
+                                    const char **inline_value)
+{
+    size_t length = strcspn(name, "=");
+    const CliOption *found = NULL;
+    for (const CliOption *option = options; option->key; option++)
+        if (option->long_name && strlen(option->long_name) == length &&
+            strncmp(option->long_name, name, length) == 0)
+            found = option;
+    if (found && name[length] == '=') *inline_value = name + length + 1;
+    return found;
+}
+
+/* "-x" or "-xVALUE": the option, NULL if none, with VALUE in *inline_value. */
+static const CliOption *short_option(const CliOption *options, const char *arg,
+                                     const char **inline_value)
+{
+    const CliOption *found = NULL;
+    for (const CliOption *option = options; option->key; option++)
+        if (option->short_name && option->short_name == arg[1]) found = option;
+    if (found && arg[2] != '\0') {
+        if (!found->takes_value) return NULL; /* "-qx": not an option we know */
+        *inline_value = arg + 2;
+    }
+    return found;
+}
+
+int cli_next_option(CliParser *parser, const CliOption *options, const char **value)
+{
+    *value = NULL;
+    if (parser->next >= parser->argc) return CLI_OPT_END;
+    const char *arg = parser->argv[parser->next++];
+    if (parser->operands_only || arg[0] != '-' || arg[1] == '\0') {
+        *value = arg;
+        return CLI_OPT_OPERAND;
+    }
+    if (strcmp(arg, "--") == 0) {
+        parser->operands_only = 1;
+        return cli_next_option(parser, options, value);
+    }
+
+    const char *inline_value = NULL;
+    const CliOption *option;
+    if (arg[1] == '-') {
+        option = long_option(options, arg + 2, &inline_value);
+        if (option && inline_value && !option->takes_value)
+            return cli_usage_error(parser->command, "option '--%s' takes no value",
+                                   option->long_name);
+    } else {
+        option = short_option(options, arg, &inline_value);
+    }
+    if (!option) return cli_usage_error(parser->command, "unknown option '%s'", arg);
+    if (option->takes_value) {
+        if (!inline_value) {
+            if (parser->next >= parser->argc)
+                return cli_usage_error(parser->command, "option '%s' needs a value", arg);
+            inline_value = parser->argv[parser->next++];
+        }
+        *value = inline_value;
+    }
+    return option->key;
+}
+
+int cli_parse_number(const char *text, double *number)
+{
+    if (!*text || isspace((unsigned char)*text)) return -1;
+    char *end;
+    errno = 0;
+    double parsed = strtod(text, &end);
+    if (*end != '\0' || !isfinite(parsed)) return -1;
+    *number = parsed;
+    return 0;
+}
+
+int cli_parse_positive(const char *command, const char *option, const char *text, double *number)
+{
+    if (cli_parse_number(text, number) < 0)
+        return cli_usage_error(command, "%s: '%s' is not a number", option, text);
+    if (!(*number > 0)) return cli_usage_error(command, "%s: '%s' must be > 0", option, text);
+    return 0;
+}
