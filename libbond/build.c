@@ -717,7 +717,7 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     int index = g->n_bonds;
     if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0) return -1;
     BgBond *bond = &g->bonds[index];
-    *bond = (BgBond){NULL, tail, head, loc, -1, BG_STROKE_NONE};
+    *bond = (BgBond){NULL, tail, head, loc, -1, BG_STROKE_NONE, 0};
     bond->id = bg_build_keep(g, id);
     if (!bond->id) return -1;
     g->n_bonds++;

@@ -10,9 +10,10 @@
  * each junction is scanned a bounded number of times: the whole pass is linear in the graph.
  *
  * A stroke sits at the end of the bond where effort is received (BG_STROKE_HEAD: the head
- * element receives effort).
+ * element receives effort). What the stage finds stays in the graph beside the strokes: the
+ * elements in conflict and the bonds that carry each conflict (which rendering draws in red),
+ * and the storage elements in derivative causality.
  */
-#include <stdarg.h>
 #include <string.h>
 
 #include "internal.h"
@@ -22,12 +23,10 @@ typedef struct {
     BgDiags *diags;
     int *n_free;      /* per element: bonds without a stroke */
     int *n_strong;    /* per junction: bonds bringing in its common variable */
-    int8_t *conflict; /* per element: a conflict was reported, stop propagating through it */
     int *queue;       /* elements to visit */
     int8_t *queued;
     int queue_head, queue_tail; /* ring buffer of n_elements + 1 slots */
     BgStatus status;
-    int n_conflicts, n_derivative;
 } Scap;
 
 static int end_is_head(const BgBond *bond, int element)
@@ -46,6 +45,12 @@ static int brings_common(const BgElement *element, const BgBond *bond, int eleme
 {
     int gets_effort = receives_effort(bond, element_index);
     return element->type->causal == BG_CAUSAL_ONE_EFFORT_IN ? gets_effort : !gets_effort;
+}
+
+static int is_source(const BgElement *element)
+{
+    return element->type->causal == BG_CAUSAL_EFFORT_OUT ||
+           element->type->causal == BG_CAUSAL_FLOW_OUT;
 }
 
 static int is_junction(const BgElement *element)
@@ -79,21 +84,11 @@ static void assign(Scap *scap, int bond_index, int element, int gets_effort)
     }
 }
 
-static void conflict(Scap *scap, int element, const char *fmt, ...) BG_PRINTF(3, 4);
-
-static void conflict(Scap *scap, int element, const char *fmt, ...)
+/* The element's pattern is broken: propagation stops at it (the caller reports why). */
+static void mark_conflict(Scap *scap, BgElement *element)
 {
-    BgElement *el = &scap->graph->elements[element];
-    char label[160], text[768];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    scap->conflict[element] = 1;
-    scap->n_conflicts++;
-    if (scap->status == BG_OK) scap->status = BG_ERR_CAUSALITY;
-    bg_diag_add(scap->diags, BG_ERROR, BG_ERR_CAUSALITY, el->loc.file, el->loc.line, "causality",
-                "%s: %s", bg_element_label(el, label, sizeof label), text);
+    element->conflict = 1;
+    scap->status = BG_ERR_CAUSALITY;
 }
 
 /* "b1 and b2", "b1, b2 and b3": the bonds of element whose test matches want. */
@@ -127,8 +122,10 @@ static void visit_junction(Scap *scap, int index)
     char bonds[512];
     if (scap->n_strong[index] > 1) {
         list_bonds(scap, element, index, 1, bonds, sizeof bonds);
-        conflict(scap, index, "bonds %s %s impose %s", bonds,
-                 scap->n_strong[index] == 2 ? "both" : "all", common);
+        mark_conflict(scap, element);
+        bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
+                         "bonds %s %s impose %s", bonds,
+                         scap->n_strong[index] == 2 ? "both" : "all", common);
         return;
     }
     if (scap->n_strong[index] == 1 && scap->n_free[index] > 0) {
@@ -146,8 +143,10 @@ static void visit_junction(Scap *scap, int index)
     }
     if (scap->n_strong[index] == 0 && scap->n_free[index] == 0) {
         list_bonds(scap, element, index, 0, bonds, sizeof bonds);
-        conflict(scap, index, "no bond brings in its %s (bonds %s all impose %s)", common, bonds,
-                 other);
+        mark_conflict(scap, element);
+        bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
+                         "no bond brings in its %s (bonds %s all impose %s)", common, bonds,
+                         other);
     }
 }
 
@@ -159,13 +158,18 @@ static void visit_twoport(Scap *scap, int index, int same_on_both)
     int in_set = in->stroke != BG_STROKE_NONE, out_set = out->stroke != BG_STROKE_NONE;
     if (in_set && out_set) {
         int in_effort = receives_effort(in, index), out_effort = receives_effort(out, index);
-        if (same_on_both && in_effort != out_effort)
-            conflict(scap, index, "bond %s imposes %s and bond %s imposes %s; a gyrator needs "
-                     "the same on both", in->id, in_effort ? "effort" : "flow", out->id,
-                     out_effort ? "effort" : "flow");
-        else if (!same_on_both && in_effort == out_effort)
-            conflict(scap, index, "bonds %s and %s both impose %s", in->id, out->id,
-                     in_effort ? "effort" : "flow");
+        if (same_on_both && in_effort != out_effort) {
+            mark_conflict(scap, element);
+            bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
+                             "bond %s imposes %s and bond %s imposes %s; a gyrator needs the "
+                             "same on both", in->id, in_effort ? "effort" : "flow", out->id,
+                             out_effort ? "effort" : "flow");
+        } else if (!same_on_both && in_effort == out_effort) {
+            mark_conflict(scap, element);
+            bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
+                             "bonds %s and %s both impose %s", in->id, out->id,
+                             in_effort ? "effort" : "flow");
+        }
         return;
     }
     if (in_set) {
@@ -180,7 +184,7 @@ static void visit_twoport(Scap *scap, int index, int same_on_both)
 static void visit(Scap *scap, int index)
 {
     BgElement *element = &scap->graph->elements[index];
-    if (scap->conflict[index]) return;
+    if (element->conflict) return;
     switch (element->type->causal) {
     case BG_CAUSAL_ONE_EFFORT_IN:
     case BG_CAUSAL_ONE_FLOW_IN: visit_junction(scap, index); break;
@@ -194,8 +198,10 @@ static void visit(Scap *scap, int index)
             char other[160];
             int far = bond->tail == index ? bond->head : bond->tail;
             bg_element_label(&scap->graph->elements[far], other, sizeof other);
-            conflict(scap, index, "bond %s: %s also imposes %s on it", bond->id, other,
-                     wants_effort ? "flow" : "effort");
+            mark_conflict(scap, element);
+            bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
+                             "bond %s: %s also imposes %s on it", bond->id, other,
+                             wants_effort ? "flow" : "effort");
         }
         break;
     }
@@ -223,22 +229,55 @@ static void choose(Scap *scap, int index, int gets_effort)
     propagate(scap);
 }
 
-static void report_derivative(Scap *scap)
+/* Once every bond has its stroke: the bonds that carry each conflict. A junction's are the
+ * bonds that all impose its common variable (every bond, when none brings it in), a source's
+ * or a two-port's are all of its bonds; of those only the ones from sources when two or more
+ * are, since the bonds stroked after the conflict was found follow it and do not cause it. */
+static void mark_conflict_bonds(BgGraph *graph)
 {
-    BgGraph *graph = scap->graph;
+    for (int i = 0; i < graph->n_elements; i++) {
+        const BgElement *element = &graph->elements[i];
+        if (!element->conflict) continue;
+        int n_effort_in = 0;
+        for (int p = 0; p < element->n_ports; p++)
+            n_effort_in += receives_effort(&graph->bonds[element->ports[p]], i);
+        /* the bonds that carry it: those that receive effort (1), impose it (0), or all (-1) */
+        int blame = -1;
+        if (element->type->causal == BG_CAUSAL_ONE_EFFORT_IN && n_effort_in > 1) blame = 1;
+        if (element->type->causal == BG_CAUSAL_ONE_FLOW_IN && element->n_ports - n_effort_in > 1)
+            blame = 0;
+        int n_from_sources = 0;
+        for (int p = 0; p < element->n_ports; p++) {
+            const BgBond *bond = &graph->bonds[element->ports[p]];
+            int other = bond->tail == i ? bond->head : bond->tail;
+            if ((blame < 0 || receives_effort(bond, i) == blame) &&
+                is_source(&graph->elements[other]))
+                n_from_sources++;
+        }
+        for (int p = 0; p < element->n_ports; p++) {
+            BgBond *bond = &graph->bonds[element->ports[p]];
+            int other = bond->tail == i ? bond->head : bond->tail;
+            if (blame >= 0 && receives_effort(bond, i) != blame) continue;
+            if (n_from_sources >= 2 && !is_source(&graph->elements[other])) continue;
+            bond->conflict = 1;
+        }
+    }
+}
+
+/* Storage that ended in derivative causality: marked, with a warning each. */
+static void mark_derivative(BgGraph *graph, BgDiags *diags)
+{
     for (int i = 0; i < graph->n_elements; i++) {
         BgElement *element = &graph->elements[i];
-        element->derivative = 0;
         BgCausalPattern causal = element->type->causal;
         if (causal != BG_CAUSAL_STORE_EFFORT && causal != BG_CAUSAL_STORE_FLOW) continue;
         const BgBond *bond = &graph->bonds[element->ports[0]];
         if (bond->stroke == BG_STROKE_NONE) continue;
         if (receives_effort(bond, i) == (causal == BG_CAUSAL_STORE_EFFORT)) continue;
         element->derivative = 1;
-        scap->n_derivative++;
         char label[160];
-        bg_diag_add(scap->diags, BG_WARNING, BG_ERR_DERIVATIVE, element->loc.file,
-                    element->loc.line, "causality",
+        bg_diag_add(diags, BG_WARNING, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
+                    BG_STAGE_CAUSALITY,
                     "%s: in derivative causality (bond %s gives it %s); its state depends on "
                     "the others", bg_element_label(element, label, sizeof label), bond->id,
                     causal == BG_CAUSAL_STORE_EFFORT ? "flow" : "effort");
@@ -249,7 +288,7 @@ BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags)
 {
     if (!graph) return BG_ERR_USAGE;
     if (graph->finished != 1) { /* its ports and expressions are not there yet */
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, "causality",
+        bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_CAUSALITY, (BgLoc){graph->file, 0},
                     "the graph is not finished (bg_graph_finish did not return BG_OK)");
         return BG_ERR_USAGE;
     }
@@ -257,16 +296,23 @@ BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags)
     Scap scap = {.graph = graph, .diags = diags, .status = BG_OK};
     scap.n_free = bg_calloc((size_t)n + 1, sizeof *scap.n_free);
     scap.n_strong = bg_calloc((size_t)n + 1, sizeof *scap.n_strong);
-    scap.conflict = bg_calloc((size_t)n + 1, 1);
     scap.queue = bg_calloc((size_t)n + 1, sizeof *scap.queue);
     scap.queued = bg_calloc((size_t)n + 1, 1);
-    if (!scap.n_free || !scap.n_strong || !scap.conflict || !scap.queue || !scap.queued) {
+    if (!scap.n_free || !scap.n_strong || !scap.queue || !scap.queued) {
         scap.status = BG_ERR_NOMEM;
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, "causality", "out of memory");
+        bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_CAUSALITY, (BgLoc){graph->file, 0},
+                    "out of memory");
         goto done;
     }
-    for (int b = 0; b < graph->n_bonds; b++) graph->bonds[b].stroke = BG_STROKE_NONE;
-    for (int i = 0; i < n; i++) scap.n_free[i] = graph->elements[i].n_ports;
+    /* a second run starts afresh */
+    for (int b = 0; b < graph->n_bonds; b++) {
+        graph->bonds[b].stroke = BG_STROKE_NONE;
+        graph->bonds[b].conflict = 0;
+    }
+    for (int i = 0; i < n; i++) {
+        scap.n_free[i] = graph->elements[i].n_ports;
+        graph->elements[i].conflict = graph->elements[i].derivative = 0;
+    }
 
     /* 1. sources, all at once, so that two sources meeting at a junction are both named */
     for (int i = 0; i < n; i++) {
@@ -297,12 +343,12 @@ BgStatus bg_graph_assign_causality(BgGraph *graph, BgDiags *diags)
         assign(&scap, b, graph->bonds[b].head, 1);
         propagate(&scap);
     }
-    report_derivative(&scap);
+    mark_conflict_bonds(graph);
+    mark_derivative(graph, diags);
 
 done:
     bg_free(scap.n_free);
     bg_free(scap.n_strong);
-    bg_free(scap.conflict);
     bg_free(scap.queue);
     bg_free(scap.queued);
     graph->causality_done = 1;

@@ -261,9 +261,10 @@ typedef struct {
     char *id;
     int tail, head; /* element indices; power flows tail -> head */
     BgLoc loc;
-    int effort_var; /* the flow's is the next one: bg_bond_flow_var */
-    int8_t stroke; /* BgStroke */
-} BgBond;        /* 40 bytes: a big model has five bonds a stage */
+    int effort_var;  /* the flow's is the next one: bg_bond_flow_var */
+    int8_t stroke;   /* BgStroke */
+    int8_t conflict; /* causality: carries the conflict of an end in conflict */
+} BgBond;            /* 40 bytes: a big model has five bonds a stage */
 
 /* build.c makes a bond's two variables one after the other. */
 static inline int bg_bond_flow_var(const BgBond *bond)
@@ -281,8 +282,9 @@ struct BgElement { /* 72 bytes: a big model has five elements a stage */
      * type has no attributes): */
     ExNode *attr;     /* BG_ATTR_EXPR attributes parsed; EX_NONE when absent or not an expr */
     char **attr_text; /* every given attribute as written; NULL if absent */
-    int n_ports : 31;
+    int n_ports : 30;
     unsigned derivative : 1; /* causality: storage element in derivative causality */
+    unsigned conflict : 1;   /* causality: its causal pattern is broken (reported) */
     int state;        /* index into states, or -1 */
 };
 

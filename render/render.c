@@ -1,32 +1,14 @@
-/* The render stage: a loaded graph, with the strokes of its causality, drawn through Graphviz
+/* The render stage: a graph with the strokes of its causality, drawn through Graphviz
  * (libcgraph builds the graph, libgvc lays it out and renders it, in-process) in the
- * conventions of bond-graph papers.
+ * conventions of bond-graph papers. What is drawn is in the README ("What is drawn, and how");
+ * labels.c writes the math of the labels.
  *
- * What is drawn:
- *   - each element as its text, without a box: the `label` attribute when the file gives one
- *     (it is the paper's text), otherwise "I :: ½α1²" for an energy, "I : m", "MTF : −sin(φ)/β",
- *     "Se : u1" for a law or a modulus, "0" and "1" for junctions (labels.c writes the math);
- *   - each bond as an edge with a half arrow at the end that receives power, and the causal
- *     stroke at the end that receives effort;
- *   - each modulation as a dashed full arrow into the element it modulates, from the storage
- *     element whose state it reads or from a small node named after the integral state or
- *     input signal (φ into the MTF of the snakeboard);
- *   - the effort and flow names of a bond (outputs and integrals defined as exactly that bond
- *     variable: "y1 = ψ̇") as the bond's label;
- *   - elements of a composed graph (ids "board.I1") in one cluster per instance.
- *
- * Arrows. Graphviz draws arrowhead at the edge's head node and arrowtail at its tail node;
- * every bond edge has dir=both and says both ends explicitly:
- *   power-receiving end (the bond's `to`):   "lvee" (the left half of a vee: ⇀), or "teelvee"
- *                                            when the stroke is there too (the bar at the
- *                                            element, the half arrow touching it);
- *   the other end (the bond's `from`):        "tee" when the stroke is there, else "none".
- * To make the picture read left to right, an edge points away from where the power comes in
- * (the sources; see plan_order): a bond that points back is written head -> tail, and then the
- * two ends above swap between arrowtail and arrowhead.
- * A graph that is not causal (a conflict, a bond without a stroke) is drawn without strokes,
- * with the elements and bonds in conflict in red; a storage element in derivative causality is
- * red too, with its strokes drawn.
+ * Arrows. Graphviz draws arrowhead at the edge's head node and arrowtail at its tail node, so
+ * every bond edge has dir=both and sets both: "lvee" (the half arrow ⇀) at the end that
+ * receives power, "teelvee" when the causal stroke is there too, and "tee" or "none" at the
+ * other end. An edge points away from where the power comes in (plan_order): a bond that
+ * points back is written head -> tail, and its two ends swap between arrowtail and arrowhead.
+ * The conflicts drawn in red are the ones causality marked on the graph.
  *
  * Graphviz and global state. Graphviz reports problems through one process-wide handler
  * (agseterrf): while we call it, the handler routes them into the caller's diagnostics, and
@@ -45,7 +27,6 @@
 
 #include "render.h"
 
-#define STAGE "render"
 #define FONT  "DejaVu Sans" /* has Greek, superscripts and the math signs we use */
 
 /* ---- Graphviz's messages into our diagnostics ------------------------------------------ */
@@ -77,7 +58,7 @@ static void sink_flush(MessageSink *sink)
     while (*line == ' ') line++;
     if (!*line) return;
     if (sink->severity == BG_ERROR) sink->n_errors++;
-    bg_diag_add(sink->diags, sink->severity, BG_ERR_RENDER, sink->file, 0, STAGE, "Graphviz: %s",
+    bg_diag_add(sink->diags, sink->severity, BG_ERR_RENDER, sink->file, 0, BG_STAGE_RENDER, "Graphviz: %s",
                 line);
 }
 
@@ -150,79 +131,24 @@ static const char *format_name(BgRenderFormat format)
 
 /* ---- Causality as drawn ---------------------------------------------------------------- */
 
-static int receives_effort(const BgBond *bond, int element)
-{
-    return (bond->stroke == BG_STROKE_HEAD) == (bond->head == element);
-}
-
 static int is_source(const BgElement *element)
 {
     return element->type->causal == BG_CAUSAL_EFFORT_OUT ||
            element->type->causal == BG_CAUSAL_FLOW_OUT;
 }
 
-/* Marks the elements whose causal pattern the strokes break, and the bonds that break it.
- * Returns the number of marked elements and bonds. */
-static int find_conflicts(const BgGraph *graph, int8_t *element_bad, int8_t *bond_bad)
+/* Drawn in conflict: marked so by causality, or left without a stroke (causality ran out of
+ * memory before its first). */
+static int bond_in_conflict(const BgBond *bond)
 {
-    int n_bad = 0;
-    for (int b = 0; b < graph->n_bonds; b++)
-        if (graph->bonds[b].stroke == BG_STROKE_NONE) bond_bad[b] = 1, n_bad++;
-    for (int i = 0; i < graph->n_elements; i++) {
-        const BgElement *element = &graph->elements[i];
-        int n_effort_in = 0, complete = 1;
-        for (int p = 0; p < element->n_ports; p++) {
-            const BgBond *bond = &graph->bonds[element->ports[p]];
-            if (bond->stroke == BG_STROKE_NONE)
-                complete = 0;
-            else
-                n_effort_in += receives_effort(bond, i);
-        }
-        if (!complete) {
-            element_bad[i] = 1, n_bad++;
-            continue;
-        }
-        int bad = 0;
-        /* the bonds that carry the broken constraint: which ones receive effort (1), impose
-         * it (0), or all of them (-1) */
-        int blame = -1;
-        switch (element->type->causal) {
-        case BG_CAUSAL_EFFORT_OUT: bad = n_effort_in != 0; break;
-        case BG_CAUSAL_FLOW_OUT: bad = n_effort_in != 1; break;
-        case BG_CAUSAL_PASS: bad = element->n_ports == 2 && n_effort_in != 1; break;
-        case BG_CAUSAL_SWAP: bad = element->n_ports == 2 && n_effort_in == 1; break;
-        case BG_CAUSAL_ONE_EFFORT_IN:
-            bad = n_effort_in != 1;
-            blame = n_effort_in > 1 ? 1 : -1;
-            break;
-        case BG_CAUSAL_ONE_FLOW_IN:
-            bad = element->n_ports - n_effort_in != 1;
-            blame = element->n_ports - n_effort_in > 1 ? 0 : -1;
-            break;
-        default: break; /* storage and R take what they are given */
-        }
-        if (!bad) continue;
-        element_bad[i] = 1, n_bad++;
-        /* of the bonds that carry it, the ones from sources when two or more are: the bonds
-         * stroked after the conflict was found follow it, they do not cause it */
-        int n_from_sources = 0;
-        for (int p = 0; p < element->n_ports; p++) {
-            const BgBond *bond = &graph->bonds[element->ports[p]];
-            int other = bond->tail == i ? bond->head : bond->tail;
-            if ((blame < 0 || receives_effort(bond, i) == blame) &&
-                is_source(&graph->elements[other]))
-                n_from_sources++;
-        }
-        for (int p = 0; p < element->n_ports; p++) {
-            int b = element->ports[p];
-            const BgBond *bond = &graph->bonds[b];
-            int other = bond->tail == i ? bond->head : bond->tail;
-            if (blame >= 0 && receives_effort(bond, i) != blame) continue;
-            if (n_from_sources >= 2 && !is_source(&graph->elements[other])) continue;
-            bond_bad[b] = 1;
-        }
-    }
-    return n_bad;
+    return bond->conflict || bond->stroke == BG_STROKE_NONE;
+}
+
+static int element_in_conflict(const BgGraph *graph, const BgElement *element)
+{
+    for (int p = 0; p < element->n_ports; p++)
+        if (graph->bonds[element->ports[p]].stroke == BG_STROKE_NONE) return 1;
+    return element->conflict;
 }
 
 /* Runs causality into a list of its own and hands its findings on as warnings: a graph that
@@ -253,16 +179,15 @@ typedef struct {
     BgGraph *graph;
     const BgRenderOptions *options;
     Agraph_t *root;
-    int draw_strokes;
+    int draw_strokes;   /* causality succeeded */
+    int show_conflicts; /* causality ran: what it found in conflict is drawn red */
     /* per element */
     Agnode_t **nodes;
     int *component;      /* connected component over the bonds */
     int *depth;          /* breadth-first distance from the sources of its component */
     int *order;          /* the order elements are given to Graphviz */
-    int8_t *element_bad; /* in conflict */
     /* per bond */
     int *bond_order;
-    int8_t *bond_bad; /* carries a conflict */
     /* per signal: depends on a state or a bond variable */
     int8_t *signal_moving;
     /* what modulates what */
@@ -687,7 +612,7 @@ static void add_element(Builder *builder, int i)
     char kind[160];
     bg_element_label(element, kind, sizeof kind);
     int derivative = element->state >= 0 && element->derivative && builder->draw_strokes;
-    int bad = builder->element_bad[i];
+    int bad = builder->show_conflicts && element_in_conflict(builder->graph, element);
     bg_buf_printf(&buf, "%s%s", kind,
                   bad          ? ": causal conflict"
                   : derivative ? ": derivative causality"
@@ -740,8 +665,9 @@ static void add_bond(Builder *builder, int b)
     set(edge, "dir", "both");
     set(edge, "arrowhead", reversed ? other_end : power_end);
     set(edge, "arrowtail", reversed ? power_end : other_end);
-    set(edge, "class", builder->bond_bad[b] ? "bond conflict" : "bond");
-    if (builder->bond_bad[b]) {
+    int bad = builder->show_conflicts && bond_in_conflict(bond);
+    set(edge, "class", bad ? "bond conflict" : "bond");
+    if (bad) {
         set(edge, "color", "red");
         set(edge, "fontcolor", "red");
     }
@@ -893,9 +819,7 @@ static void builder_free(Builder *builder)
     bg_free(builder->component);
     bg_free(builder->depth);
     bg_free(builder->order);
-    bg_free(builder->element_bad);
     bg_free(builder->bond_order);
-    bg_free(builder->bond_bad);
     bg_free(builder->signal_moving);
     bg_free(builder->modulations);
     bg_free(builder->pending);
@@ -911,21 +835,18 @@ static BgStatus build(Builder *builder)
     builder->component = bg_calloc(n, sizeof *builder->component);
     builder->depth = bg_calloc(n, sizeof *builder->depth);
     builder->order = bg_calloc(n, sizeof *builder->order);
-    builder->element_bad = bg_calloc(n, 1);
     builder->bond_order = bg_calloc(n_bonds, sizeof *builder->bond_order);
-    builder->bond_bad = bg_calloc(n_bonds, 1);
     builder->signal_moving = bg_calloc((size_t)graph->n_signals + 1, 1);
     builder->mark = bg_calloc((size_t)graph->n_vars + 1, sizeof *builder->mark);
     if (!builder->nodes || !builder->component || !builder->depth || !builder->order ||
-        !builder->element_bad || !builder->bond_order || !builder->bond_bad ||
-        !builder->signal_moving || !builder->mark)
+        !builder->bond_order || !builder->signal_moving || !builder->mark)
         return BG_ERR_NOMEM;
 
     if (builder->options->show_causality && graph->causality_done) {
         BgStatus status = graph->causality_status;
-        int causal = status == BG_OK || status == BG_ERR_DERIVATIVE || status == BG_ERR_ALGEBRAIC;
-        int n_bad = find_conflicts(graph, builder->element_bad, builder->bond_bad);
-        builder->draw_strokes = causal && n_bad == 0;
+        builder->show_conflicts = 1;
+        builder->draw_strokes =
+            status == BG_OK || status == BG_ERR_DERIVATIVE || status == BG_ERR_ALGEBRAIC;
     }
     find_moving_signals(builder);
     for (int i = 0; i < graph->n_elements && !builder->failed; i++) find_modulation(builder, i);
@@ -978,13 +899,13 @@ static BgStatus lay_out_and_render(Builder *builder, const char *file, char **da
 {
     GVC_t *context = graphviz_context();
     if (!context) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, BG_STAGE_RENDER,
                     "cannot start Graphviz (gvContext failed)");
         return BG_ERR_RENDER;
     }
     const char *engine = builder->options->engine ? builder->options->engine : "dot";
     if (gvLayout(context, builder->root, engine) != 0) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, BG_STAGE_RENDER,
                     "Graphviz could not lay out the graph with engine '%s'", engine);
         return BG_ERR_RENDER;
     }
@@ -993,7 +914,7 @@ static BgStatus lay_out_and_render(Builder *builder, const char *file, char **da
     const char *format = format_name(builder->options->format);
     BgStatus status = BG_OK;
     if (gvRenderData(context, builder->root, format, &bytes, &size) != 0 || !bytes) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, BG_STAGE_RENDER,
                     "Graphviz could not render %s (is its plugin installed?)", format);
         status = BG_ERR_RENDER;
     } else {
@@ -1010,12 +931,12 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
     if (data) *data = NULL;
     if (length) *length = 0;
     if (!graph || !data || !length) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, BG_STAGE_RENDER,
                     "bg_graph_render_memory: graph, data and length must not be NULL");
         return BG_ERR_USAGE;
     }
     if (graph->finished != 1) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, BG_STAGE_RENDER,
                     "the graph is not finished (bg_graph_finish did not return BG_OK)");
         return BG_ERR_USAGE;
     }
@@ -1023,13 +944,13 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
     bg_render_options_init(&defaults);
     if (!options) options = &defaults;
     if (!format_name(options->format)) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, graph->file, 0, BG_STAGE_RENDER,
                     "unknown render format %d", (int)options->format);
         return BG_ERR_USAGE;
     }
     if (options->show_causality && !graph->causality_done &&
         assign_causality(graph, diags) == BG_ERR_NOMEM) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, STAGE, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER, "out of memory");
         return BG_ERR_NOMEM;
     }
 
@@ -1042,7 +963,7 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
     else if (status == BG_OK)
         status = lay_out_and_render(&builder, graph->file, data, length, diags);
     if (status == BG_ERR_NOMEM)
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, STAGE, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER, "out of memory");
     builder_free(&builder);
     sink_close(&sink, saved);
     if (status == BG_OK && sink.n_errors > 0) status = BG_ERR_RENDER;
@@ -1059,7 +980,7 @@ BgStatus bg_graph_render_file(BgGraph *graph, const BgRenderOptions *options, co
                               BgDiags *diags)
 {
     if (!out_path || !*out_path) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, STAGE,
+        bg_diag_add(diags, BG_ERROR, BG_ERR_USAGE, NULL, 0, BG_STAGE_RENDER,
                     "bg_graph_render_file: no output file name");
         return BG_ERR_USAGE;
     }
@@ -1076,7 +997,7 @@ BgStatus bg_graph_render_file(BgGraph *graph, const BgRenderOptions *options, co
     }
     bg_free(data);
     if (failed) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, out_path, 0, STAGE, "cannot write: %s",
+        bg_diag_add(diags, BG_ERROR, BG_ERR_IO, out_path, 0, BG_STAGE_RENDER, "cannot write: %s",
                     strerror(saved_errno));
         return BG_ERR_IO;
     }
