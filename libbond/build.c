@@ -261,7 +261,7 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
         bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, STAGE, "out of memory");
         return NULL;
     }
-    g->var_time = g->var_port_effort = g->var_port_flow = g->var_rate0 = g->var_cj = -1;
+    g->var_time = g->var_port_effort = g->var_port_flow = -1;
     g->causality_status = BG_OK;
     g->arena = bg_arena_new();
     g->build = bg_calloc(1, sizeof *g->build);

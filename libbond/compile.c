@@ -436,14 +436,14 @@ static int check_structure(const BgModel *model, const BgSystem *system, ExPool 
 {
     const BgGraph *graph = system->graph;
     int n = model->n_unknowns, status = -1, singular = 0;
-    int *column_of_var = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(int));
+    int *column_of_var = bg_malloc(((size_t)system->n_vars + 1) * sizeof(int));
     int *start = bg_calloc((size_t)n + 1, sizeof(int));
     int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int)), *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
     int *visited = bg_calloc((size_t)n + 1, sizeof(int)), *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
     int *edge_at = bg_malloc(((size_t)n + 1) * sizeof(int)), *via = bg_malloc(((size_t)n + 1) * sizeof(int));
     StructureScan scan = {model, column_of_var, pool, EX_NONE, NULL, 0, 0, 0};
     if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via) goto done;
-    for (int v = 0; v < graph->n_vars; v++) column_of_var[v] = -1;
+    for (int v = 0; v < system->n_vars; v++) column_of_var[v] = -1;
     for (int j = 0; j < n; j++) {
         int var = model->unknown_rate_var[j] >= 0 ? model->unknown_rate_var[j] : model->unknown_var[j];
         column_of_var[var] = j;
@@ -563,6 +563,7 @@ static int check_dependent_inits(BgModel *model, const BgGraph *graph, const BgS
 /* Where the bound tapes read each variable: y, y', t, cj or the parameters (BgSource). */
 typedef struct {
     const BgGraph *graph;
+    const BgSystem *system; /* the rates and cj are its variables */
     const int *unknown_of_state;
     const int *algebraic_var; /* the algebraic unknowns' variables, sorted */
     const int *algebraic_index; /* and their indices in y, in the same order */
@@ -574,19 +575,19 @@ static int source_of(void *user, int var, int32_t *index)
     const Sources *where = user;
     const BgGraph *graph = where->graph;
     *index = 0;
-    if (var < 0 || var >= graph->n_vars) return -1;
+    if (var < 0 || var >= where->system->n_vars) return -1;
     if (var == graph->var_time) return BG_SRC_T;
-    if (var == graph->var_cj) return BG_SRC_CJ;
-    const BgVar *v = &graph->vars[var];
+    if (var == where->system->var_cj) return BG_SRC_CJ;
+    const BgVar v = bg_system_var(where->system, var);
     int unknown;
-    switch (v->kind) {
-    case BG_VAR_PARAM: *index = (int32_t)v->index; return BG_SRC_P;
+    switch (v.kind) {
+    case BG_VAR_PARAM: *index = (int32_t)v.index; return BG_SRC_P;
     case BG_VAR_STATE:
     case BG_VAR_RATE:
-        unknown = where->unknown_of_state[v->index];
+        unknown = where->unknown_of_state[v.index];
         if (unknown < 0) return -1; /* a dependent state is an expression, never read */
         *index = unknown;
-        return v->kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
+        return v.kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
     default: { /* an algebraic unknown, found by bisection */
         int lo = 0, hi = where->n_algebraic;
         while (lo < hi) {
@@ -630,7 +631,7 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
         algebraic_index[k] = pairs[2 * k + 1];
     }
     bg_free(pairs);
-    Sources where = {graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
+    Sources where = {graph, system, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
     ExTape *tapes[] = {model->rate_tape, model->jac_tape, model->row_tape, model->residual_tape, model->dae_jac_tape};
     int bindable = 1;
     for (size_t t = 0; t < sizeof tapes / sizeof tapes[0]; t++)
@@ -726,7 +727,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
 {
     const BgGraph *graph = system->graph;
     ExPool *pool = system->pool;
-    int n_vars = graph->n_vars, n_graph_states = graph->n_states;
+    int n_vars = system->n_vars, n_graph_states = graph->n_states;
     ExNode *fold_map = NULL, *rates = NULL, *row_roots = NULL, *residuals = NULL;
     ExNode *jac_entries = NULL, *dae_entries = NULL;
     int *unknown_of_state = NULL;
@@ -742,7 +743,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     model->n_unknowns = n_unknowns;
     model->n_vars = n_vars;
     model->var_time = graph->var_time;
-    model->var_cj = graph->var_cj;
+    model->var_cj = system->var_cj;
     model->explicit_ode = !system->implicit;
     model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
     model->y0 = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
@@ -764,7 +765,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     for (int s = 0; s < n_graph_states; s++) {
         if (system->dependent_full[s] != EX_NONE) continue;
         model->unknown_var[i] = model->state_var[i] = graph->states[s].var;
-        model->unknown_rate_var[i] = graph->var_rate0 + s;
+        model->unknown_rate_var[i] = system->var_rate0 + s;
         model->id[i] = 1;
         model->y0[i] = init_value[s];
         i++;
@@ -802,7 +803,7 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
         if (system->dependent_full[s] != EX_NONE) continue;
         if ((rates[i] = ex_subst_apply(fold, system->rate_full[s])) == EX_NONE) goto nomem;
         if (!model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
-            residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
+            residuals[i] = ex_sub(pool, ex_var(pool, system->var_rate0 + s), rates[i]);
             if (residuals[i] == EX_NONE) goto nomem;
         }
         i++;

@@ -9,6 +9,9 @@
  * keeping named signals (for printing) and once down to states, parameters and t (for
  * compiling). Sums over junctions are balanced trees and the inlining follows the sorted order,
  * so no step recurses along a long chain of the graph.
+ *
+ * The rate variables and cj are the system's, numbered after the graph's: the graph's
+ * variables stay as they are (only its expression pool grows).
  */
 #include <stdarg.h>
 #include <stdlib.h>
@@ -21,8 +24,10 @@
 
 struct BgEqCtx {
     BgGraph *graph;
+    const BgSystem *system; /* being built: its own variables (var_rate0, var_cj) */
     ExPool *pool;
     BgDiags *diags;
+    int n_vars;          /* system->n_vars: the graph's, then the rates and cj */
     ExNode *def;         /* per var: defining expression, a sum (SUM_DEF), or EX_NONE */
     int *def_element;    /* per var: element that defined it, -1 for signals */
     ExNode *rate;        /* per state */
@@ -238,7 +243,7 @@ int bg_eq_set_rate_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *t
 
 ExNode bg_eq_rate(BgEqCtx *ctx, const BgElement *element)
 {
-    return ex_var(ctx->pool, ctx->graph->var_rate0 + element->state);
+    return ex_var(ctx->pool, ctx->system->var_rate0 + element->state);
 }
 
 int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual)
@@ -330,7 +335,7 @@ static void dep_graph_free(DepGraph *dg)
 
 static int build_deps(BgEqCtx *ctx, DepGraph *dg)
 {
-    int n_vars = ctx->graph->n_vars;
+    int n_vars = ctx->n_vars;
     DepCollector collector = {ctx->graph, ctx->def, NULL, 0, 0, 0};
     dg->dep_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
     if (!dg->dep_start) return -1;
@@ -352,7 +357,7 @@ static int build_deps(BgEqCtx *ctx, DepGraph *dg)
 /* Kahn's algorithm on the reversed edges. Returns the number of defined vars left unsorted. */
 static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *unsorted_out)
 {
-    int n_vars = ctx->graph->n_vars, n_defined = 0, status = -1;
+    int n_vars = ctx->n_vars, n_defined = 0, status = -1;
     int *missing = bg_calloc((size_t)n_vars, sizeof(int));  /* unsorted dependencies */
     int *user_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
     int *users = bg_calloc((size_t)dg->dep_start[n_vars] + 1, sizeof(int));
@@ -411,7 +416,7 @@ static ExNode inline_sum(BgEqCtx *ctx, int sum, const ExNode *map)
     if (!ctx->scratch && !(ctx->scratch = ex_pool_new())) return EX_NONE;
     ex_pool_clear(ctx->scratch);
     ExNode form = build_sum(ctx->scratch, terms, n);
-    return form == EX_NONE ? EX_NONE : ex_import(ctx->pool, ctx->scratch, form, map, ctx->graph->n_vars);
+    return form == EX_NONE ? EX_NONE : ex_import(ctx->pool, ctx->scratch, form, map, ctx->n_vars);
 }
 
 /* The variable that breaks a loop: the one on most of its cycles, as far as the count of
@@ -456,7 +461,7 @@ static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
 {
     int n_torn = 0;
     BgGraph *graph = ctx->graph;
-    int n_vars = graph->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
+    int n_vars = ctx->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
     int *index = bg_calloc((size_t)n_vars, sizeof(int)); /* 0 = unvisited, else 1-based */
     int *low = bg_calloc((size_t)n_vars, sizeof(int));
     int8_t *on_stack = bg_calloc((size_t)n_vars, 1);
@@ -634,56 +639,42 @@ static void check_complete(BgEqCtx *ctx)
     }
 }
 
-/* The d/dt variables of the states and IDA's cj join the graph's variables, once. */
-static int ensure_rate_vars(BgGraph *graph)
-{
-    if (graph->var_rate0 >= 0) return 0;
-    int n_new = graph->n_states + 1;
-    BgVar *vars = bg_realloc(graph->vars, (size_t)(graph->n_vars + n_new) * sizeof *vars);
-    if (!vars) return -1;
-    graph->vars = vars;
-    graph->var_rate0 = graph->n_vars;
-    for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, (unsigned)s};
-    graph->var_cj = graph->n_vars;
-    graph->vars[graph->n_vars++] = (BgVar){BG_VAR_CJ, 0};
-    return 0;
-}
-
 typedef struct {
-    const BgGraph *graph;
+    const BgSystem *system;
     int state_var;      /* the variable being solved for */
     int uses_state, uses_rate, uses_algebraic, uses_dependent;
     const int8_t *is_algebraic;
-    const ExNode *dependent; /* per state, EX_NONE unless eliminated */
 } DependentScan;
 
 static void scan_var(void *user, int var)
 {
     DependentScan *scan = user;
-    const BgVar *v = &scan->graph->vars[var];
+    const BgGraph *graph = scan->system->graph;
+    BgVar v = bg_system_var(scan->system, var);
     if (var == scan->state_var) scan->uses_state = 1;
-    else if (v->kind == BG_VAR_RATE) scan->uses_rate = 1;
+    else if (v.kind == BG_VAR_RATE) scan->uses_rate = 1;
     else if (scan->is_algebraic[var]) scan->uses_algebraic = 1;
-    else if (v->kind == BG_VAR_STATE && scan->graph->states[v->index].element >= 0 &&
-             scan->graph->elements[scan->graph->states[v->index].element].derivative)
+    else if (v.kind == BG_VAR_STATE && graph->states[v.index].element >= 0 &&
+             graph->elements[graph->states[v.index].element].derivative)
         scan->uses_dependent = 1;
 }
 
 typedef struct {
     ExPool *pool;
-    const BgGraph *graph;
+    const BgSystem *system;
     ExNode value, derivative;
-    int failed;
 } TimeDerivative;
 
 /* d/dt of an expression of t and independent states: sum of partials times the RATE vars. */
 static void add_partial(void *user, int var)
 {
     TimeDerivative *td = user;
-    const BgVar *v = &td->graph->vars[var];
+    BgVar v = bg_system_var(td->system, var);
     ExNode rate;
-    if (v->kind == BG_VAR_TIME) rate = ex_const(td->pool, 1);
-    else if (v->kind == BG_VAR_STATE) rate = ex_var(td->pool, td->graph->var_rate0 + v->index);
+    if (v.kind == BG_VAR_TIME)
+        rate = ex_const(td->pool, 1);
+    else if (v.kind == BG_VAR_STATE)
+        rate = ex_var(td->pool, td->system->var_rate0 + (int)v.index);
     else return; /* parameters are constant */
     td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, ex_diff(td->pool, td->value, var), rate));
 }
@@ -698,15 +689,15 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
     int any_constraint = 0;
     for (int s = 0; s < graph->n_states && !any_constraint; s++) any_constraint = ctx->constraint[s] != EX_NONE;
     if (!any_constraint) return 0; /* and no per-variable arrays for it */
-    int8_t *is_algebraic = bg_calloc((size_t)graph->n_vars + 1, 1);
-    ExNode *zero_map = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(ExNode));
+    int8_t *is_algebraic = bg_calloc((size_t)ctx->n_vars + 1, 1);
+    ExNode *zero_map = bg_malloc(((size_t)ctx->n_vars + 1) * sizeof(ExNode));
     if (!is_algebraic || !zero_map) {
         bg_free(is_algebraic);
         bg_free(zero_map);
         return -1;
     }
     for (int k = 0; k < ctx->n_algebraic; k++) is_algebraic[ctx->algebraic[k].var] = 1;
-    for (int v = 0; v < graph->n_vars; v++) zero_map[v] = EX_NONE;
+    for (int v = 0; v < ctx->n_vars; v++) zero_map[v] = EX_NONE;
     int status = 0;
     for (int s = 0; s < graph->n_states && status == 0; s++) {
         if (ctx->constraint[s] == EX_NONE) continue;
@@ -720,7 +711,7 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
             status = -1;
             break;
         }
-        DependentScan scan = {graph, state->var, 0, 0, 0, 0, is_algebraic, system->dependent_full};
+        DependentScan scan = {system, state->var, 0, 0, 0, 0, is_algebraic};
         ExNode slope = ex_diff(pool, c_full, state->var);
         if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) {
             status = -1;
@@ -751,7 +742,7 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
         }
         /* c = slope*x + rest  =>  x = -rest/slope */
         zero_map[state->var] = ex_const(pool, 0);
-        ExSubst *at_zero = ex_subst_new(pool, zero_map, graph->n_vars);
+        ExSubst *at_zero = ex_subst_new(pool, zero_map, ctx->n_vars);
         ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
         ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
         ex_subst_free(at_zero);
@@ -759,16 +750,16 @@ static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, Ex
         ExNode slope_keep = ex_diff(pool, c_keep, state->var);
         system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
         system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
-        TimeDerivative td = {pool, graph, system->dependent_full[s], ex_const(pool, 0), 0};
+        TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0)};
         if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
             system->dependent_keep[s] == EX_NONE) {
             status = -1;
             break;
         }
         dep_map[state->var] = system->dependent_full[s];
-        dep_map[graph->var_rate0 + s] = td.derivative;
+        dep_map[system->var_rate0 + s] = td.derivative;
         system->rate_full[s] = td.derivative;
-        char *text = ex_print(pool, system->dependent_keep[s], bg_var_name_fn, graph);
+        char *text = ex_print(pool, system->dependent_keep[s], bg_system_var_name_fn, system);
         bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line, "equations",
                     "%s: its state is eliminated: %s = %s", label, state->name, text ? text : "?");
         bg_free(text);
@@ -793,7 +784,7 @@ static void scan_rate(void *user, int var)
 static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
 {
     BgGraph *graph = ctx->graph;
-    int n_vars = graph->n_vars, status = -1;
+    int n_vars = ctx->n_vars, status = -1;
     /* Without signals nothing is kept apart: both forms are one, and are built once. */
     const int one_form = graph->n_signals == 0;
     int any_dependent = 0;
@@ -869,7 +860,7 @@ static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
     system->energy = ex_sum(ctx->pool, energies, n_energies);
     if (system->energy == EX_NONE) goto done;
 
-    RateScan scan = {graph->var_rate0, graph->n_states, 0};
+    RateScan scan = {system->var_rate0, graph->n_states, 0};
     for (int s = 0; s < graph->n_states; s++)
         if (ctx->rate[s] != EX_NONE && ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
             goto done;
@@ -914,12 +905,22 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
     BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
     DepGraph dg = {0};
     BgSystem *system = bg_calloc(1, sizeof *system);
-    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
-    if (!system || ensure_rate_vars(graph) < 0 || ex_pool_index_vars(graph->pool, graph->n_vars) < 0) {
+    if (!system) {
         nomem(&ctx);
         goto fail;
     }
-    int n_vars = graph->n_vars;
+    /* the system's own variables follow the graph's */
+    system->var_rate0 = graph->n_vars;
+    system->var_cj = graph->n_vars + graph->n_states;
+    system->n_vars = system->var_cj + 1;
+    ctx.system = system;
+    ctx.n_vars = system->n_vars;
+    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
+    if (ex_pool_index_vars(graph->pool, system->n_vars) < 0) {
+        nomem(&ctx);
+        goto fail;
+    }
+    int n_vars = system->n_vars;
     ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
     ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
     ctx.n_port_map = (graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
@@ -1023,12 +1024,25 @@ const char *bg_system_state_name(const BgSystem *system, int i)
     return system->graph->states[i].name;
 }
 
+const char *bg_system_var_name(const BgSystem *system, int var)
+{
+    if (var == system->var_cj) return "cj";
+    if (var >= system->var_rate0 && var < system->var_cj)
+        return bg_state_rate_name(&system->graph->states[var - system->var_rate0]);
+    return bg_var_name(system->graph, var);
+}
+
+const char *bg_system_var_name_fn(void *system, int var)
+{
+    return bg_system_var_name(system, var);
+}
+
 /* One expression as text or LaTeX; NULL when out of memory. */
 static char *print_expr(const BgSystem *system, ExNode node, int latex)
 {
-    void *names = (void *)system->graph;
-    return latex ? ex_print_latex(system->pool, node, bg_var_name_fn, names)
-                 : ex_print(system->pool, node, bg_var_name_fn, names);
+    void *names = (void *)system;
+    return latex ? ex_print_latex(system->pool, node, bg_system_var_name_fn, names)
+                 : ex_print(system->pool, node, bg_system_var_name_fn, names);
 }
 
 static char *print_name(const char *name, int latex)

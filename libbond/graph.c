@@ -112,7 +112,7 @@ static const char *bond_var_name(const BgBond *bond, int flow)
 }
 
 /* "d(x)/dt", the name of IDA's y' of a state, likewise made when asked for. */
-static const char *rate_var_name(const BgState *state)
+const char *bg_state_rate_name(const BgState *state)
 {
     char *name = name_ring[name_next++ % NAME_RING];
     snprintf(name, sizeof name_ring[0], "d(%.270s)/dt", state->name);
@@ -132,8 +132,6 @@ const char *bg_var_name(const BgGraph *graph, int var)
     case BG_VAR_FLOW: return bond_var_name(&graph->bonds[v->index], 1);
     case BG_VAR_PORT_EFFORT: return "e";
     case BG_VAR_PORT_FLOW: return "f";
-    case BG_VAR_RATE: return rate_var_name(&graph->states[v->index]);
-    case BG_VAR_CJ: return "cj";
     }
     return "?";
 }

@@ -219,8 +219,8 @@ typedef enum {
     BG_VAR_FLOW,        /* index = bond */
     BG_VAR_PORT_EFFORT, /* the `e` of an R law, replaced per element */
     BG_VAR_PORT_FLOW,   /* the `f` of an R law */
-    BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (added by equations.c) */
-    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (added by equations.c) */
+    BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (a system's: bg_system_var) */
+    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (a system's) */
 } BgVarKind;
 
 /* 4 bytes: a big model has ~12 variables per stage (two per bond). */
@@ -340,15 +340,13 @@ struct BgGraph {
 
     BgPort *ports;
     int n_ports;
-
-    /* added once by the first bg_system_build: d(x)/dt of every state, and cj */
-    int var_rate0;     /* var of d(state 0)/dt; the others follow; -1 before */
-    int var_cj;
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */
 /* ExNameFn adapter: user is the graph. */
 const char *bg_var_name_fn(void *graph, int var);
+/* "d(x)/dt": how a system prints the rate of a state (made as bg_var_name makes its names). */
+const char *bg_state_rate_name(const BgState *state);
 /* "I 'm1'", "0-junction 'j2'": how diagnostics name an element. Static buffer per call site
  * is not allowed: writes into buf. */
 const char *bg_element_label(const BgElement *element, char *buf, size_t size);
@@ -412,6 +410,9 @@ typedef struct {
 struct BgSystem {
     BgGraph *graph;
     ExPool *pool;        /* the graph's pool */
+    /* The system's own variables, numbered after the graph's (which it leaves as they are):
+     * var_rate0 + s is d(state s)/dt, then var_cj; n_vars counts the graph's and these. */
+    int var_rate0, var_cj, n_vars;
     /* DAE structure. A dependent state (storage in derivative causality) is eliminated:
      * dependent_keep/full[s] is its value in terms of the others (EX_NONE for independent
      * states), and its d/dt appears inside other rates through the RATE variables. */
@@ -425,6 +426,17 @@ struct BgSystem {
     ExNode *signal_full; /* per signal: in states, params, t */
     ExNode energy;       /* H in states, params */
 };
+
+/* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */
+static inline BgVar bg_system_var(const BgSystem *system, int var)
+{
+    if (var < system->var_rate0) return system->graph->vars[var];
+    if (var == system->var_cj) return (BgVar){BG_VAR_CJ, 0};
+    return (BgVar){BG_VAR_RATE, (unsigned)(var - system->var_rate0)};
+}
+const char *bg_system_var_name(const BgSystem *system, int var); /* for printing; never NULL */
+/* ExNameFn adapter: user is the system. */
+const char *bg_system_var_name_fn(void *system, int var);
 
 /* The compiled model and its scratch: compile.c and solve.c (model.h). */
 #include "model.h"

@@ -287,22 +287,22 @@ static void test_model_file(const char *relative)
         goto done;
     }
     ExPool *pool = graph->pool;
-    int n_states = graph->n_states, n_vars = graph->n_vars;
+    int n_states = graph->n_states, n_vars = system->n_vars;
     if (n_states > 64 || graph->n_params > 64 || n_vars > 256) {
         th_fail(__FILE__, __LINE__, "%s is larger than the test's points", relative);
         goto done;
     }
     inputs = calloc((size_t)n_vars, sizeof *inputs);
     for (int v = 0; v < n_vars; v++) {
-        const BgVar *var = &graph->vars[v];
+        const BgVar var = bg_system_var(system, v);
         /* anything but t, states, parameters, rates and cj must not survive in rate_full:
          * left as a NaN constant, it would show in every output */
-        inputs[v] = var->kind == BG_VAR_TIME    ? (BgInput){BG_IN_T, 0, 0}
-                    : var->kind == BG_VAR_STATE ? (BgInput){BG_IN_Y, var->index, 0}
-                    : var->kind == BG_VAR_PARAM ? (BgInput){BG_IN_P, var->index, 0}
-                    : var->kind == BG_VAR_RATE  ? (BgInput){BG_IN_YP, var->index, 0}
-                    : var->kind == BG_VAR_CJ    ? (BgInput){BG_IN_CJ, 0, 0}
-                                                : (BgInput){BG_IN_CONST, 0, NAN};
+        inputs[v] = var.kind == BG_VAR_TIME    ? (BgInput){BG_IN_T, 0, 0}
+                    : var.kind == BG_VAR_STATE ? (BgInput){BG_IN_Y, var.index, 0}
+                    : var.kind == BG_VAR_PARAM ? (BgInput){BG_IN_P, var.index, 0}
+                    : var.kind == BG_VAR_RATE  ? (BgInput){BG_IN_YP, var.index, 0}
+                    : var.kind == BG_VAR_CJ    ? (BgInput){BG_IN_CJ, 0, 0}
+                                               : (BgInput){BG_IN_CONST, 0, NAN};
     }
     jacobian = calloc((size_t)n_states * (size_t)n_states + 1, sizeof *jacobian);
     int n_jacobian = 0;
