@@ -20,11 +20,15 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
          * dq/dt (with the bond's sign) */
         ExNode flow = bg_eq_rate(ctx, element);
         if (bg_eq_sign(ctx, element, 0) < 0) flow = ex_neg(pool, flow);
-        return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_effort(ctx, element, 0))) |
-               bg_eq_set_flow(ctx, element, 0, flow);
+        int status =
+            bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_effort(ctx, element, 0)));
+        if (bg_eq_set_flow(ctx, element, 0, flow) < 0) status = -1;
+        return status;
     }
     const BgEqTerm flow = {bg_eq_flow_var(ctx, element, 0), bg_eq_sign(ctx, element, 0) < 0};
-    return bg_eq_set_rate_sum(ctx, element, &flow, 1) | bg_eq_set_effort(ctx, element, 0, dH);
+    int status = bg_eq_set_rate_sum(ctx, element, &flow, 1);
+    if (bg_eq_set_effort(ctx, element, 0, dH) < 0) status = -1;
+    return status;
 }
 
 const BgElementType bg_type_C = {

@@ -20,8 +20,6 @@ int bg_elem_exactly_one(const BgGraph *graph, const BgElement *element, int firs
                         BgDiags *diags);
 /* Checks that the attribute in slot is given. */
 int bg_elem_required(const BgGraph *graph, const BgElement *element, int slot, BgDiags *diags);
-/* Reports an error at the element's line in the load stage. */
-void bg_elem_error(const BgElement *element, BgDiags *diags, const char *fmt, ...) BG_PRINTF(3, 4);
 
 int bg_source_effort_equations(BgEqCtx *ctx, const BgElement *element);
 int bg_source_flow_equations(BgEqCtx *ctx, const BgElement *element);

@@ -21,11 +21,15 @@ static int equations(BgEqCtx *ctx, const BgElement *element)
     if (!bg_eq_effort_in(ctx, element, 0)) {
         /* derivative causality: the flow is imposed, so the law dH/dp = f fixes p, and the
          * effort is dp/dt */
-        return bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_flow(ctx, element, 0))) |
-               bg_eq_set_effort(ctx, element, 0, bg_eq_rate(ctx, element));
+        int status =
+            bg_eq_set_constraint(ctx, element, ex_sub(pool, dH, bg_eq_flow(ctx, element, 0)));
+        if (bg_eq_set_effort(ctx, element, 0, bg_eq_rate(ctx, element)) < 0) status = -1;
+        return status;
     }
     const BgEqTerm effort = {bg_eq_effort_var(ctx, element, 0), 0};
-    return bg_eq_set_rate_sum(ctx, element, &effort, 1) | bg_eq_set_flow(ctx, element, 0, dH);
+    int status = bg_eq_set_rate_sum(ctx, element, &effort, 1);
+    if (bg_eq_set_flow(ctx, element, 0, dH) < 0) status = -1;
+    return status;
 }
 
 const BgElementType bg_type_I = {

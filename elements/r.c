@@ -19,14 +19,12 @@ static int check(const BgGraph *graph, const BgElement *element, BgDiags *diags)
     (void)graph;
     int linear = element->attr_text[R_RESISTANCE] != NULL;
     int law = element->attr_text[R_EFFORT_LAW] || element->attr_text[R_FLOW_LAW];
-    if (linear && law) {
-        bg_elem_error(element, diags, "give either 'resistance' or a law ('effort', 'flow'), not both");
-        return -1;
-    }
-    if (!linear && !law) {
-        bg_elem_error(element, diags, "needs attribute 'resistance', 'effort' or 'flow'");
-        return -1;
-    }
+    if (linear && law)
+        return bg_element_error(diags, BG_ERR_SCHEMA, BG_STAGE_LOAD, element,
+                                "give either 'resistance' or a law ('effort', 'flow'), not both");
+    if (!linear && !law)
+        return bg_element_error(diags, BG_ERR_SCHEMA, BG_STAGE_LOAD, element,
+                                "needs attribute 'resistance', 'effort' or 'flow'");
     return 0;
 }
 

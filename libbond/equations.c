@@ -13,7 +13,6 @@
  * The rate variables and cj are the system's, numbered after the graph's: the graph's
  * variables stay as they are (only its expression pool grows).
  */
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -66,6 +65,11 @@ const BgGraph *bg_eq_graph(BgEqCtx *ctx)
     return ctx->graph;
 }
 
+BgDiags *bg_eq_diags(BgEqCtx *ctx)
+{
+    return ctx->diags;
+}
+
 int bg_eq_effort_in(const BgEqCtx *ctx, const BgElement *element, int port)
 {
     const BgBond *bond = &ctx->graph->bonds[element->ports[port]];
@@ -99,29 +103,14 @@ ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port)
     return ex_var(ctx->pool, bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]));
 }
 
-void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
-{
-    char label[160], text[768];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    ctx->failed = 1;
-    bg_diag_add(ctx->diags, BG_ERROR, code, element->loc.file, element->loc.line, "equations",
-                "%s: %s", bg_element_label(element, label, sizeof label), text);
-}
-
 static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
 {
-    if (value == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
-    if (ctx->def[var] != EX_NONE) { /* causality gave two elements the same output */
-        bg_eq_error(ctx, element, BG_ERR_CAUSALITY, "%s is defined twice",
-                    bg_var_name(ctx->graph, var));
-        return -1;
-    }
+    if (value == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
+    if (ctx->def[var] != EX_NONE) /* causality gave two elements the same output */
+        return bg_element_error(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, element,
+                                "%s is defined twice", bg_var_name(ctx->graph, var));
     ctx->def[var] = value;
     ctx->def_element[var] = (int)(element - ctx->graph->elements);
     return 0;
@@ -168,44 +157,34 @@ static int has_repeat(const int *terms, int n)
     return repeat;
 }
 
-/* Stores the terms as a new sum and returns its number. When a variable repeats (the sum may
- * cancel) the sum is built as an expression instead, into *expr, and -2 is returned; -1 when
- * out of memory. */
-static int store_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n, ExNode *expr)
+/* The terms as a definition, into *def: stored as a new sum (SUM_DEF), or, when a variable
+ * repeats (the sum may cancel), built as an expression. 0, or -1 out of memory (reported). */
+static int sum_def(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n,
+                   ExNode *def)
 {
     if (bg_grow(&ctx->sum_terms, &ctx->cap_sum_terms, ctx->n_sum_terms + n + 1, sizeof(int)) < 0 ||
-        bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+        bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     int *packed = ctx->sum_terms + ctx->n_sum_terms;
     for (int k = 0; k < n; k++) packed[k] = terms[k].var << 1 | (terms[k].negative != 0);
     if (has_repeat(packed, n)) {
-        *expr = build_sum(ctx->pool, packed, n);
-        return -2;
+        *def = build_sum(ctx->pool, packed, n);
+        return *def == EX_NONE ? bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS,
+                                                  element, "out of memory")
+                               : 0;
     }
     ctx->sum_start[ctx->n_sums] = ctx->n_sum_terms;
     ctx->n_sum_terms += n;
     ctx->sum_start[++ctx->n_sums] = ctx->n_sum_terms;
-    return ctx->n_sums - 1;
-}
-
-/* The terms as a definition: SUM_DEF of a stored sum, or the built expression; EX_NONE out of
- * memory (reported). */
-static ExNode sum_def(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
-{
-    ExNode expr = EX_NONE;
-    int sum = store_sum(ctx, element, terms, n, &expr);
-    if (sum == -1) return EX_NONE;
-    if (sum >= 0) return SUM_DEF(sum);
-    if (expr == EX_NONE) bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-    return expr;
+    *def = SUM_DEF(ctx->n_sums - 1);
+    return 0;
 }
 
 int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n)
 {
-    ExNode value = sum_def(ctx, element, terms, n);
-    return value == EX_NONE ? -1 : define(ctx, element, var, value);
+    ExNode value;
+    return sum_def(ctx, element, terms, n, &value) < 0 ? -1 : define(ctx, element, var, value);
 }
 
 int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
@@ -225,18 +204,17 @@ ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element)
 
 int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value)
 {
-    if (value == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (value == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->rate[element->state] = value;
     return 0;
 }
 
 int bg_eq_set_rate_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
 {
-    ExNode value = sum_def(ctx, element, terms, n);
-    if (value == EX_NONE) return -1;
+    ExNode value;
+    if (sum_def(ctx, element, terms, n, &value) < 0) return -1;
     ctx->rate[element->state] = value;
     return 0;
 }
@@ -248,10 +226,9 @@ ExNode bg_eq_rate(BgEqCtx *ctx, const BgElement *element)
 
 int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual)
 {
-    if (residual == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (residual == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->constraint[element->state] = residual;
     return 0;
 }
@@ -266,10 +243,10 @@ static int add_algebraic(BgEqCtx *ctx, int var, ExNode residual, int element, in
 
 static int define_implicit(BgEqCtx *ctx, const BgElement *element, int var, ExNode residual)
 {
-    if (residual == EX_NONE || add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (residual == EX_NONE ||
+        add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->implicit[var] = 1;
     return 0;
 }
@@ -950,7 +927,7 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
         /* Elements differentiate their own laws, which share no derivative with the next
          * thousand elements' laws: the memo is emptied now and then, staying in cache. */
         if (i % 1024 == 1023) ex_diff_forget(graph->pool);
-        graph->elements[i].type->equations(&ctx, &graph->elements[i]);
+        if (graph->elements[i].type->equations(&ctx, &graph->elements[i]) < 0) ctx.failed = 1;
     }
     for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
     if (ctx.failed) goto fail;

@@ -354,6 +354,7 @@ const char *bg_element_label(const BgElement *element, char *buf, size_t size);
 const char *bg_type_label(const BgElementType *type);
 
 /* ---- Equation building (equations.c): what an element sees ---- */
+/* The set calls return 0, or -1 with the reason reported at the element. */
 ExPool *bg_eq_pool(BgEqCtx *ctx);
 const BgGraph *bg_eq_graph(BgEqCtx *ctx);
 /* 1 if the element receives effort on port (the causal stroke is at its end). */
@@ -394,8 +395,9 @@ int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, 
 int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
 /* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
-void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
-    BG_PRINTF(4, 5);
+/* Where an element says why it cannot give its equations (bg_element_error with
+ * BG_STAGE_EQUATIONS) before it returns -1. */
+BgDiags *bg_eq_diags(BgEqCtx *ctx);
 
 /* ---- The symbolic system (equations.c) ---- */
 /* An algebraic unknown of the DAE: a bond variable that breaks an algebraic loop (torn) or
