@@ -145,8 +145,7 @@ static void visit_junction(Scap *scap, int index)
         list_bonds(scap, element, index, 0, bonds, sizeof bonds);
         mark_conflict(scap, element);
         bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
-                         "no bond brings in its %s (bonds %s all impose %s)", common, bonds,
-                         other);
+                         "no bond brings in its %s (bonds %s all impose %s)", common, bonds, other);
     }
 }
 
@@ -162,7 +161,8 @@ static void visit_twoport(Scap *scap, int index, int same_on_both)
             mark_conflict(scap, element);
             bg_element_error(scap->diags, BG_ERR_CAUSALITY, BG_STAGE_CAUSALITY, element,
                              "bond %s imposes %s and bond %s imposes %s; a gyrator needs the "
-                             "same on both", in->id, in_effort ? "effort" : "flow", out->id,
+                             "same on both",
+                             in->id, in_effort ? "effort" : "flow", out->id,
                              out_effort ? "effort" : "flow");
         } else if (!same_on_both && in_effort == out_effort) {
             mark_conflict(scap, element);
@@ -279,7 +279,8 @@ static void mark_derivative(BgGraph *graph, BgDiags *diags)
         bg_diag_add(diags, BG_WARNING, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
                     BG_STAGE_CAUSALITY,
                     "%s: in derivative causality (bond %s gives it %s); its state depends on "
-                    "the others", bg_element_label(element, label, sizeof label), bond->id,
+                    "the others",
+                    bg_element_label(element, label, sizeof label), bond->id,
                     causal == BG_CAUSAL_STORE_EFFORT ? "flow" : "effort");
     }
 }

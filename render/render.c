@@ -58,8 +58,8 @@ static void sink_flush(MessageSink *sink)
     while (*line == ' ') line++;
     if (!*line) return;
     if (sink->severity == BG_ERROR) sink->n_errors++;
-    bg_diag_add(sink->diags, sink->severity, BG_ERR_RENDER, sink->file, 0, BG_STAGE_RENDER, "Graphviz: %s",
-                line);
+    bg_diag_add(sink->diags, sink->severity, BG_ERR_RENDER, sink->file, 0, BG_STAGE_RENDER,
+                "Graphviz: %s", line);
 }
 
 static int on_graphviz_message(char *text)
@@ -950,7 +950,8 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
     }
     if (options->show_causality && !graph->causality_done &&
         assign_causality(graph, diags) == BG_ERR_NOMEM) {
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER,
+                    "out of memory");
         return BG_ERR_NOMEM;
     }
 
@@ -963,7 +964,8 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
     else if (status == BG_OK)
         status = lay_out_and_render(&builder, graph->file, data, length, diags);
     if (status == BG_ERR_NOMEM)
-        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER, "out of memory");
+        bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, graph->file, 0, BG_STAGE_RENDER,
+                    "out of memory");
     builder_free(&builder);
     sink_close(&sink, saved);
     if (status == BG_OK && sink.n_errors > 0) status = BG_ERR_RENDER;
