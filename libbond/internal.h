@@ -263,7 +263,7 @@ typedef struct {
     BgLoc loc;
     int effort_var;  /* the flow's is the next one: bg_bond_flow_var */
     int8_t stroke;   /* BgStroke */
-    int8_t conflict; /* causality: carries the conflict of an end in conflict */
+    int8_t conflict; /* causality: its stroke is part of an end's conflict */
 } BgBond;            /* 40 bytes: a big model has five bonds a stage */
 
 /* build.c makes a bond's two variables one after the other. */
@@ -334,7 +334,7 @@ struct BgGraph {
     BgNameMap *bond_ids;    /* -> bond index */
 
     int causality_done;
-    BgStatus causality_status;
+    BgStatus causality_status; /* causality's result (a failed bg_graph_finish keeps its own) */
 
     BgNameMap *files; /* the files objects come from (a composed graph has several), -> 0 */
 
@@ -347,8 +347,7 @@ const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never N
 const char *bg_var_name_fn(void *graph, int var);
 /* "d(x)/dt": how a system prints the rate of a state (made as bg_var_name makes its names). */
 const char *bg_state_rate_name(const BgState *state);
-/* "I 'm1'", "0-junction 'j2'": how diagnostics name an element. Static buffer per call site
- * is not allowed: writes into buf. */
+/* "I 'm1'", "0-junction 'j2'": how diagnostics name an element, written into buf. */
 const char *bg_element_label(const BgElement *element, char *buf, size_t size);
 /* How messages name a type: "0-junction", "1-junction", else its symbol ("I", "MTF"). */
 const char *bg_type_label(const BgElementType *type);
@@ -422,8 +421,10 @@ struct BgSystem {
     BgAlgebraic *algebraic;
     int n_algebraic;
     int implicit;        /* some rate uses a RATE variable, or there are algebraic unknowns */
-    ExNode *rate;        /* per state: dx/dt in states, params, signals, t */
-    ExNode *rate_full;   /* per state: dx/dt in states, params, t (signals inlined) */
+    ExNode *rate;        /* per state: dx/dt in states, params, signals, t (in a DAE also
+                          * rates and algebraic unknowns); EX_NONE for a dependent state */
+    ExNode *rate_full;   /* per state: dx/dt with signals inlined and dependent states in
+                          * place (a dependent one's: the time derivative of its value) */
     ExNode *signal_keep; /* per signal: bond variables inlined, other signals kept */
     ExNode *signal_full; /* per signal: in states, params, t */
     ExNode energy;       /* H in states, params */
