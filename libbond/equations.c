@@ -1,14 +1,18 @@
 /* Equations: from a causal graph to a symbolic system.
  *
  * Every element is asked for its equations in its causality (through the BgEqCtx calls below):
- * each bond effort and flow gets exactly one defining expression, each state its rate. Signals
- * add their own definitions. The definitions are then sorted in causal order (Kahn's algorithm);
- * what cannot be sorted lies on or behind a cycle, and the cycles (strongly connected
- * components, found by an iterative Tarjan pass) are the algebraic loops, reported with their
- * elements and bonds. Finally the sorted definitions are inlined into the state rates, once
- * keeping named signals (for printing) and once down to states, parameters and t (for
- * compiling). Sums over junctions are balanced trees and the inlining follows the sorted order,
- * so no step recurses along a long chain of the graph.
+ * each bond effort and flow gets exactly one defining expression (or a residual, when an R law
+ * is given only in the other form), each state its rate, or, in derivative causality, a
+ * constraint. Signals add their own definitions. The definitions are then sorted in causal
+ * order (Kahn's algorithm); what cannot be sorted lies on or behind a cycle, and the cycles
+ * (strongly connected components, found by an iterative Tarjan pass) are the algebraic loops:
+ * each is reported and torn at one variable, which becomes an algebraic unknown of the DAE,
+ * and the rest is sorted again. The sorted definitions are inlined into the rates and
+ * residuals, once keeping named signals (for printing) and once down to states, parameters
+ * and t (for compiling). Last, a state in derivative causality is eliminated: its constraint,
+ * affine in it, makes it an expression of the others (a dependent state), whose time
+ * derivative stands for its rate. Sums over junctions are balanced trees and the inlining
+ * follows the sorted order, so no step recurses along a long chain of the graph.
  *
  * The rate variables and cj are the system's, numbered after the graph's: the graph's
  * variables stay as they are (only its expression pool grows).
@@ -432,142 +436,204 @@ static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *member
     return best;
 }
 
-/* Finds every cycle among the unsorted definitions (iterative Tarjan) and breaks each at one
- * variable, which becomes an algebraic unknown; returns the number broken, -1 out of memory. */
-static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
-{
-    int n_torn = 0;
-    BgGraph *graph = ctx->graph;
-    int n_vars = ctx->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
-    int *index = bg_calloc((size_t)n_vars, sizeof(int)); /* 0 = unvisited, else 1-based */
-    int *low = bg_calloc((size_t)n_vars, sizeof(int));
-    int8_t *on_stack = bg_calloc((size_t)n_vars, 1);
-    int8_t *sorted = bg_calloc((size_t)n_vars, 1);
-    int *stack = bg_calloc((size_t)n_vars, sizeof(int));
-    int *call_var = bg_calloc((size_t)n_vars, sizeof(int));
-    int *call_edge = bg_calloc((size_t)n_vars, sizeof(int));
-    int8_t *seen_element = bg_calloc((size_t)graph->n_elements + 1, 1);
-    int8_t *in_component = bg_calloc((size_t)n_vars + 1, 1);
-    int *in_count = bg_calloc((size_t)n_vars + 1, sizeof(int));
-    if (!index || !low || !on_stack || !sorted || !stack || !call_var || !call_edge || !seen_element ||
-        !in_component || !in_count)
-        goto done;
-    for (int k = 0; k < dg->n_order; k++) sorted[dg->order[k]] = 1;
+/* Tarjan's strongly connected components over the unsorted definitions, walked with a stack of
+ * its own (a chain of 10^6 stages would overflow the C stack). Per variable: */
+typedef struct {
+    int *index; /* 0 unvisited, else the 1-based order of the visit */
+    int *low;   /* the lowest index reachable on the stack */
+    int8_t *on_stack;
+    int8_t *sorted;            /* Kahn's pass placed it: not on any cycle */
+    int *stack;                /* the visited variables not yet in a component */
+    int *call_var, *call_edge; /* the walk: the variable, and its next edge to follow */
+    int8_t *in_component;
+    int *in_count;        /* choose_tear's scratch */
+    int8_t *seen_element; /* per element: named in the loop's report already */
+    int counter, stack_top, call_top;
+} LoopFinder;
 
-    for (int root = 0; root < n_vars; root++) {
-        if (ctx->def[root] == EX_NONE || sorted[root] || index[root]) continue;
-        call_var[0] = root;
-        call_edge[0] = dg->dep_start[root];
-        call_top = 1;
-        index[root] = low[root] = ++counter;
-        stack[stack_top++] = root;
-        on_stack[root] = 1;
-        while (call_top > 0) {
-            int v = call_var[call_top - 1];
-            if (call_edge[call_top - 1] < dg->dep_start[v + 1]) {
-                int w = dg->deps[call_edge[call_top - 1]++];
-                if (sorted[w]) continue;
-                if (!index[w]) {
-                    index[w] = low[w] = ++counter;
-                    stack[stack_top++] = w;
-                    on_stack[w] = 1;
-                    call_var[call_top] = w;
-                    call_edge[call_top] = dg->dep_start[w];
-                    call_top++;
-                } else if (on_stack[w] && index[w] < low[v]) {
-                    low[v] = index[w];
-                }
-                continue;
-            }
-            call_top--;
-            if (call_top > 0) {
-                int parent = call_var[call_top - 1];
-                if (low[v] < low[parent]) low[parent] = low[v];
-            }
-            if (low[v] != index[v]) continue;
-            /* v roots a component: pop it */
-            int first = stack_top;
-            do first--; while (stack[first] != v);
-            int size = stack_top - first, self_loop = 0;
-            for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
-                if (dg->deps[k] == v) self_loop = 1;
-            if (size > 1 || self_loop) {
-                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 1;
-                int tear = choose_tear(ctx, dg, stack + first, size, in_component, in_count);
-                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 0;
-                BgBuf elements = {0}, bonds = {0};
-                int first_element = -1;
-                char label[160];
-                for (int k = first; k < stack_top; k++) {
-                    int var = stack[k], el = ctx->def_element[var];
-                    const BgVar *info = &graph->vars[var];
-                    if (info->kind == BG_VAR_EFFORT || info->kind == BG_VAR_FLOW)
-                        bg_buf_printf(&bonds, "%s%s", bonds.length ? ", " : "", bg_var_name(graph, var));
-                    else bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
-                                       bg_var_name(graph, var));
-                    if (el < 0 || seen_element[el]) continue;
-                    seen_element[el] = 1;
-                    if (first_element < 0 || graph->elements[el].loc.line < graph->elements[first_element].loc.line)
-                        first_element = el;
-                    bg_buf_printf(&elements, "%s%s", elements.length ? ", " : "",
-                                  bg_element_label(&graph->elements[el], label, sizeof label));
-                }
-                char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
-                int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
-                const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
-                /* a network of many meshes is torn mesh by mesh: say the first few in full */
-                ctx->n_loops_reported++;
-                if (ctx->n_loops_reported <= MAX_LOOP_REPORTS)
-                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, "causality",
-                                "algebraic loop through %s (%s); broken at %s, solved as an "
-                                "algebraic unknown of the DAE", element_text ? element_text : "?",
-                                bond_text ? bond_text : "", bg_var_name(graph, tear));
-                else if (ctx->n_loops_reported == MAX_LOOP_REPORTS + 1)
-                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, graph->file, 0, "causality",
-                                "more algebraic loops; each is broken at one variable (`bond "
-                                "equations` lists them all)");
-                bg_free(element_text);
-                bg_free(bond_text);
-                /* A big component (a resistor network of many meshes) would take one sorting
-                 * round per mesh, quadratic in its size, and inlining would sum whole branches
-                 * of the network into dense rows. There every bond variable of the component
-                 * becomes an unknown with its own local equation: more unknowns, but a sparse
-                 * system that KLU factors in linear time. */
-                int torn_here = 0;
-                for (int k = first; k < stack_top && size > LARGE_LOOP; k++) {
-                    int var = stack[k], el = ctx->def_element[var];
-                    if (ctx->def[var] == EX_NONE || graph->vars[var].kind == BG_VAR_SIGNAL) continue;
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), def_expr(ctx, var));
-                    if (add_algebraic(ctx, var, residual, el, 1) < 0) goto done;
-                    ctx->def[var] = EX_NONE;
-                    n_torn++;
-                    torn_here++;
-                }
-                if (!torn_here) {
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), def_expr(ctx, tear));
-                    if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
-                    ctx->def[tear] = EX_NONE;
-                    n_torn++;
-                }
-                for (int k = first; k < stack_top; k++)
-                    if (ctx->def_element[stack[k]] >= 0) seen_element[ctx->def_element[stack[k]]] = 0;
-            }
-            for (int k = first; k < stack_top; k++) on_stack[stack[k]] = 0;
-            stack_top = first;
-        }
+static void loop_finder_free(LoopFinder *finder)
+{
+    bg_free(finder->index);
+    bg_free(finder->low);
+    bg_free(finder->on_stack);
+    bg_free(finder->sorted);
+    bg_free(finder->stack);
+    bg_free(finder->call_var);
+    bg_free(finder->call_edge);
+    bg_free(finder->in_component);
+    bg_free(finder->in_count);
+    bg_free(finder->seen_element);
+}
+
+static int loop_finder_init(LoopFinder *finder, const BgEqCtx *ctx, const DepGraph *dg)
+{
+    size_t n_vars = (size_t)ctx->n_vars;
+    *finder = (LoopFinder){0};
+    finder->index = bg_calloc(n_vars, sizeof(int));
+    finder->low = bg_calloc(n_vars, sizeof(int));
+    finder->on_stack = bg_calloc(n_vars, 1);
+    finder->sorted = bg_calloc(n_vars, 1);
+    finder->stack = bg_calloc(n_vars, sizeof(int));
+    finder->call_var = bg_calloc(n_vars, sizeof(int));
+    finder->call_edge = bg_calloc(n_vars, sizeof(int));
+    finder->seen_element = bg_calloc((size_t)ctx->graph->n_elements + 1, 1);
+    finder->in_component = bg_calloc(n_vars + 1, 1);
+    finder->in_count = bg_calloc(n_vars + 1, sizeof(int));
+    if (!finder->index || !finder->low || !finder->on_stack || !finder->sorted || !finder->stack ||
+        !finder->call_var || !finder->call_edge || !finder->seen_element || !finder->in_component ||
+        !finder->in_count)
+        return -1;
+    for (int k = 0; k < dg->n_order; k++) finder->sorted[dg->order[k]] = 1;
+    return 0;
+}
+
+/* Visits var: numbered, on the stack, its edges next in the walk. */
+static void enter(LoopFinder *finder, const DepGraph *dg, int var)
+{
+    finder->index[var] = finder->low[var] = ++finder->counter;
+    finder->stack[finder->stack_top++] = var;
+    finder->on_stack[var] = 1;
+    finder->call_var[finder->call_top] = var;
+    finder->call_edge[finder->call_top] = dg->dep_start[var];
+    finder->call_top++;
+}
+
+/* Warns of the loop through the component's variables (the first MAX_LOOP_REPORTS in full),
+ * naming its elements and bonds and where it is broken. */
+static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, int size, int tear)
+{
+    const BgGraph *graph = ctx->graph;
+    BgBuf elements = {0}, bonds = {0};
+    int first_element = -1;
+    char label[160];
+    for (int k = 0; k < size; k++) {
+        int var = members[k], el = ctx->def_element[var];
+        const BgVar *info = &graph->vars[var];
+        if (info->kind == BG_VAR_EFFORT || info->kind == BG_VAR_FLOW)
+            bg_buf_printf(&bonds, "%s%s", bonds.length ? ", " : "", bg_var_name(graph, var));
+        else
+            bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
+                          bg_var_name(graph, var));
+        if (el < 0 || finder->seen_element[el]) continue;
+        finder->seen_element[el] = 1;
+        if (first_element < 0 ||
+            graph->elements[el].loc.line < graph->elements[first_element].loc.line)
+            first_element = el;
+        bg_buf_printf(&elements, "%s%s", elements.length ? ", " : "",
+                      bg_element_label(&graph->elements[el], label, sizeof label));
     }
-    status = n_torn;
-done:
-    bg_free(index);
-    bg_free(low);
-    bg_free(on_stack);
-    bg_free(sorted);
-    bg_free(stack);
-    bg_free(call_var);
-    bg_free(call_edge);
-    bg_free(seen_element);
-    bg_free(in_component);
-    bg_free(in_count);
+    for (int k = 0; k < size; k++)
+        if (ctx->def_element[members[k]] >= 0)
+            finder->seen_element[ctx->def_element[members[k]]] = 0;
+    char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
+    int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
+    const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
+    /* a network of many meshes is torn mesh by mesh: say the first few in full */
+    ctx->n_loops_reported++;
+    if (ctx->n_loops_reported <= MAX_LOOP_REPORTS)
+        bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, BG_STAGE_CAUSALITY,
+                    "algebraic loop through %s (%s); broken at %s, solved as an "
+                    "algebraic unknown of the DAE",
+                    element_text ? element_text : "?", bond_text ? bond_text : "",
+                    bg_var_name(graph, tear));
+    else if (ctx->n_loops_reported == MAX_LOOP_REPORTS + 1)
+        bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, graph->file, 0, BG_STAGE_CAUSALITY,
+                    "more algebraic loops; each is broken at one variable (`bond "
+                    "equations` lists them all)");
+    bg_free(element_text);
+    bg_free(bond_text);
+}
+
+/* Makes var an algebraic unknown: its definition becomes the residual var - definition. */
+static int tear_at(BgEqCtx *ctx, int var)
+{
+    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), def_expr(ctx, var));
+    if (add_algebraic(ctx, var, residual, ctx->def_element[var], 1) < 0) return -1;
+    ctx->def[var] = EX_NONE;
+    return 0;
+}
+
+/* Breaks the loop at tear, or, in a big component (a resistor network of many meshes), at every
+ * bond variable: torn one at a time it would take one sorting round per mesh, quadratic in its
+ * size, and inlining would sum whole branches of the network into dense rows; as unknowns with
+ * their own local equations it is a sparse system that KLU factors in linear time. Adds the
+ * number torn to *n_torn; 0, or -1 out of memory. */
+static int break_loop(BgEqCtx *ctx, const int *members, int size, int tear, int *n_torn)
+{
+    int torn_here = 0;
+    for (int k = 0; k < size && size > LARGE_LOOP; k++) {
+        int var = members[k];
+        if (ctx->def[var] == EX_NONE || ctx->graph->vars[var].kind == BG_VAR_SIGNAL) continue;
+        if (tear_at(ctx, var) < 0) return -1;
+        torn_here++;
+    }
+    if (!torn_here) {
+        if (tear_at(ctx, tear) < 0) return -1;
+        torn_here++;
+    }
+    *n_torn += torn_here;
+    return 0;
+}
+
+/* v roots a component: pops it off the stack and, if it is a loop, reports and breaks it. */
+static int close_component(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int v, int *n_torn)
+{
+    int first = finder->stack_top - 1;
+    while (finder->stack[first] != v) first--;
+    const int *members = finder->stack + first;
+    int size = finder->stack_top - first, self_loop = 0;
+    for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
+        if (dg->deps[k] == v) self_loop = 1;
+    if (size > 1 || self_loop) {
+        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 1;
+        int tear = choose_tear(ctx, dg, members, size, finder->in_component, finder->in_count);
+        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 0;
+        report_loop(ctx, finder, members, size, tear);
+        if (break_loop(ctx, members, size, tear, n_torn) < 0) return -1;
+    }
+    for (int k = 0; k < size; k++) finder->on_stack[members[k]] = 0;
+    finder->stack_top = first;
+    return 0;
+}
+
+/* The walk from root through the unsorted definitions, closing each component it finishes. */
+static int walk_from(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int root, int *n_torn)
+{
+    finder->call_top = 0;
+    enter(finder, dg, root);
+    while (finder->call_top > 0) {
+        int top = finder->call_top - 1, v = finder->call_var[top];
+        if (finder->call_edge[top] < dg->dep_start[v + 1]) {
+            int w = dg->deps[finder->call_edge[top]++];
+            if (finder->sorted[w]) continue;
+            if (!finder->index[w])
+                enter(finder, dg, w);
+            else if (finder->on_stack[w] && finder->index[w] < finder->low[v])
+                finder->low[v] = finder->index[w];
+            continue;
+        }
+        finder->call_top--;
+        if (finder->call_top > 0) {
+            int parent = finder->call_var[finder->call_top - 1];
+            if (finder->low[v] < finder->low[parent]) finder->low[parent] = finder->low[v];
+        }
+        if (finder->low[v] == finder->index[v] && close_component(ctx, finder, dg, v, n_torn) < 0)
+            return -1;
+    }
+    return 0;
+}
+
+/* Finds every cycle among the unsorted definitions and breaks each at one variable, which
+ * becomes an algebraic unknown; *n_torn gets the number broken. 0, or -1 out of memory. */
+static int tear_loops(BgEqCtx *ctx, const DepGraph *dg, int *n_torn)
+{
+    LoopFinder finder;
+    int status = loop_finder_init(&finder, ctx, dg);
+    *n_torn = 0;
+    for (int root = 0; root < ctx->n_vars && status == 0; root++)
+        if (ctx->def[root] != EX_NONE && !finder.sorted[root] && !finder.index[root])
+            status = walk_from(ctx, &finder, dg, root, n_torn);
+    loop_finder_free(&finder);
     return status;
 }
 
@@ -942,10 +1008,10 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
             goto fail;
         }
         if (unsorted == 0) break;
-        int torn = tear_loops(&ctx, &dg);
+        int torn = 0, status = tear_loops(&ctx, &dg, &torn);
         dep_graph_free(&dg);
         memset(&dg, 0, sizeof dg);
-        if (torn < 0) {
+        if (status < 0) {
             nomem(&ctx);
             goto fail;
         }
