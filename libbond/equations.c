@@ -47,7 +47,7 @@ struct BgEqCtx {
     BgAlgebraic *algebraic; /* implicit definitions and torn loop variables */
     int n_algebraic, cap_algebraic;
     int n_loops_reported;
-    int failed;
+    int out_of_memory; /* reported once, by bg_system_build */
 };
 
 /* def[v] of a sum: sum k is stored as -2 - k, so that def[v] != EX_NONE still says defined */
@@ -335,7 +335,8 @@ static int build_deps(BgEqCtx *ctx, DepGraph *dg)
     return collector.failed ? -1 : 0;
 }
 
-/* Kahn's algorithm on the reversed edges. Returns the number of defined vars left unsorted. */
+/* Kahn's algorithm on the reversed edges; *unsorted_out gets the number of defined vars left
+ * unsorted. 0, or -1 out of memory. */
 static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *unsorted_out)
 {
     int n_vars = ctx->n_vars, n_defined = 0, status = -1;
@@ -652,34 +653,36 @@ void bg_system_free(BgSystem *system)
     bg_free(system);
 }
 
-static void nomem(BgEqCtx *ctx)
+/* Out of memory in the stage's own work (not an element's): flagged, and reported once by
+ * bg_system_build. Returns -1. */
+static int out_of_memory(BgEqCtx *ctx)
 {
-    ctx->failed = 1;
-    bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_NOMEM, ctx->graph->file, 0, "equations", "out of memory");
+    ctx->out_of_memory = 1;
+    return -1;
 }
 
-/* Checks that every bond variable got a definition and every state a rate or a constraint. */
-static void check_complete(BgEqCtx *ctx)
+/* Checks that every bond variable got a definition and every state a rate or a constraint.
+ * 0, or -1 (reported). */
+static int check_complete(BgEqCtx *ctx)
 {
     BgGraph *graph = ctx->graph;
+    int status = 0;
     for (int b = 0; b < graph->n_bonds; b++) {
         const BgBond *bond = &graph->bonds[b];
         int effort = ctx->def[bond->effort_var] != EX_NONE || ctx->implicit[bond->effort_var];
         int flow_var = bg_bond_flow_var(bond);
         int flow = ctx->def[flow_var] != EX_NONE || ctx->implicit[flow_var];
         if (effort && flow) continue;
-        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, bond->loc.file, bond->loc.line,
-                    "equations", "bond '%s': its %s is defined by neither end", bond->id,
-                    effort ? "flow" : "effort");
-        ctx->failed = 1;
+        status = bg_error_at(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, bond->loc,
+                             "bond '%s': its %s is defined by neither end", bond->id,
+                             effort ? "flow" : "effort");
     }
     for (int s = 0; s < graph->n_states; s++) {
         if (ctx->rate[s] != EX_NONE || ctx->constraint[s] != EX_NONE) continue;
-        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, graph->states[s].loc.file,
-                    graph->states[s].loc.line, "equations", "state '%s' has no rate",
-                    graph->states[s].name);
-        ctx->failed = 1;
+        status = bg_error_at(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, graph->states[s].loc,
+                             "state '%s' has no rate", graph->states[s].name);
     }
+    return status;
 }
 
 typedef struct {
@@ -694,9 +697,12 @@ static void scan_var(void *user, int var)
     DependentScan *scan = user;
     const BgGraph *graph = scan->system->graph;
     BgVar v = bg_system_var(scan->system, var);
-    if (var == scan->state_var) scan->uses_state = 1;
-    else if (v.kind == BG_VAR_RATE) scan->uses_rate = 1;
-    else if (scan->is_algebraic[var]) scan->uses_algebraic = 1;
+    if (var == scan->state_var)
+        scan->uses_state = 1;
+    else if (v.kind == BG_VAR_RATE)
+        scan->uses_rate = 1;
+    else if (scan->is_algebraic[var])
+        scan->uses_algebraic = 1;
     else if (v.kind == BG_VAR_STATE && graph->states[v.index].element >= 0 &&
              graph->elements[graph->states[v.index].element].derivative)
         scan->uses_dependent = 1;
@@ -718,98 +724,214 @@ static void add_partial(void *user, int var)
         rate = ex_const(td->pool, 1);
     else if (v.kind == BG_VAR_STATE)
         rate = ex_var(td->pool, td->system->var_rate0 + (int)v.index);
-    else return; /* parameters are constant */
-    td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, ex_diff(td->pool, td->value, var), rate));
+    else
+        return; /* parameters are constant */
+    ExNode partial = ex_diff(td->pool, td->value, var);
+    td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, partial, rate));
 }
 
-/* Storage in derivative causality: solve its constraint for its state (it must be affine in
- * it) and put the solution and its time derivative in place of the state and its rate. */
-static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, ExSubst *full,
-                               ExNode *dep_map)
+/* The two inlined forms of the definitions, by substitution in sorted order: full (down to
+ * states, parameters and t) and keep (named signals kept); dep puts the eliminated states and
+ * their rates in place. Maps are per variable. */
+typedef struct {
+    int one_form;      /* no signals, nothing kept apart: both forms are one, built once */
+    int any_dependent; /* some state is in derivative causality */
+    ExNode *full_map, *keep_map, *dep_map;
+    ExSubst *full, *keep, *dep;
+    ExNode *energies; /* per element */
+} Inlining;
+
+static void inlining_free(Inlining *in)
+{
+    if (in->keep != in->full) ex_subst_free(in->keep);
+    ex_subst_free(in->full);
+    ex_subst_free(in->dep);
+    if (in->keep_map != in->full_map) bg_free(in->keep_map);
+    bg_free(in->full_map);
+    bg_free(in->dep_map);
+    bg_free(in->energies);
+}
+
+static int inlining_init(Inlining *in, BgEqCtx *ctx)
+{
+    const BgGraph *graph = ctx->graph;
+    int n_vars = ctx->n_vars;
+    *in = (Inlining){.one_form = graph->n_signals == 0};
+    for (int s = 0; s < graph->n_states; s++) in->any_dependent |= ctx->constraint[s] != EX_NONE;
+    in->full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    in->keep_map = in->one_form ? in->full_map : bg_malloc((size_t)n_vars * sizeof(ExNode));
+    in->dep_map = in->any_dependent ? bg_malloc((size_t)n_vars * sizeof(ExNode)) : NULL;
+    in->energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    if (!in->keep_map || !in->full_map || (in->any_dependent && !in->dep_map) || !in->energies)
+        return out_of_memory(ctx);
+    for (int v = 0; v < n_vars; v++) in->keep_map[v] = in->full_map[v] = EX_NONE;
+    for (int v = 0; v < n_vars && in->dep_map; v++) in->dep_map[v] = EX_NONE;
+    in->full = ex_subst_new(ctx->pool, in->full_map, n_vars);
+    in->keep = in->one_form ? in->full : ex_subst_new(ctx->pool, in->keep_map, n_vars);
+    return in->keep && in->full ? 0 : out_of_memory(ctx);
+}
+
+/* Each sorted definition in both forms, into the maps (a signal's kept form into the system). */
+static int inline_definitions(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    for (int k = 0; k < dg->n_order; k++) {
+        int v = dg->order[k];
+        int sum = sum_of(ctx->def[v]);
+        in->full_map[v] =
+            sum >= 0 ? inline_sum(ctx, sum, in->full_map) : ex_subst_apply(in->full, ctx->def[v]);
+        ExNode kept = in->one_form ? in->full_map[v]
+                      : sum >= 0   ? inline_sum(ctx, sum, in->keep_map)
+                                   : ex_subst_apply(in->keep, ctx->def[v]);
+        if (graph->vars[v].kind == BG_VAR_SIGNAL)
+            system->signal_keep[graph->vars[v].index] = kept;
+        else
+            in->keep_map[v] = kept;
+        if (kept == EX_NONE || in->full_map[v] == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
+}
+
+/* The rates of the independent states and the algebraic residuals, in both forms. */
+static int inline_rates_and_residuals(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue; /* dependent: eliminate_dependent */
+        int sum = sum_of(ctx->rate[s]);
+        system->rate_full[s] =
+            sum >= 0 ? inline_sum(ctx, sum, in->full_map) : ex_subst_apply(in->full, ctx->rate[s]);
+        system->rate[s] = in->one_form ? system->rate_full[s]
+                          : sum >= 0   ? inline_sum(ctx, sum, in->keep_map)
+                                       : ex_subst_apply(in->keep, ctx->rate[s]);
+        if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE)
+            return out_of_memory(ctx);
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++) {
+        BgAlgebraic *a = &ctx->algebraic[k];
+        a->residual_full = ex_subst_apply(in->full, a->residual_full);
+        a->residual_keep =
+            in->one_form ? a->residual_full : ex_subst_apply(in->keep, a->residual_keep);
+        if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
+}
+
+/* Solves the constraint of state s (storage in derivative causality, its constraint inlined)
+ * for the state: it must be affine in it, and depend on no derivative, algebraic unknown or
+ * other dependent state (a DAE of higher index). The solution and its time derivative go
+ * into the system and into the dep map. 0, or -1 (reported, or out of memory). */
+static int eliminate_state(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
+                           const int8_t *is_algebraic, ExNode *zero_map)
 {
     BgGraph *graph = ctx->graph;
     ExPool *pool = ctx->pool;
-    int any_constraint = 0;
-    for (int s = 0; s < graph->n_states && !any_constraint; s++) any_constraint = ctx->constraint[s] != EX_NONE;
-    if (!any_constraint) return 0; /* and no per-variable arrays for it */
+    const BgState *state = &graph->states[s];
+    const BgElement *element = &graph->elements[state->element];
+    ExNode c_full = ex_subst_apply(in->full, ctx->constraint[s]);
+    ExNode c_keep = ex_subst_apply(in->keep, ctx->constraint[s]);
+    if (c_full == EX_NONE || c_keep == EX_NONE) return out_of_memory(ctx);
+    DependentScan scan = {system, state->var, 0, 0, 0, 0, is_algebraic};
+    ExNode slope = ex_diff(pool, c_full, state->var);
+    if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) return out_of_memory(ctx);
+    int nonlinear = scan.uses_state;
+    scan.uses_state = 0;
+    if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) return out_of_memory(ctx);
+    double slope_value;
+    if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0))
+        return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
+                                "in derivative causality with a law that is not linear in its "
+                                "state; it cannot be eliminated (not supported)");
+    if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent)
+        return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
+                                "in derivative causality, and its state depends on %s: the DAE "
+                                "is of higher index (not supported)",
+                                scan.uses_algebraic ? "an algebraic loop"
+                                : scan.uses_rate    ? "a derivative"
+                                                    : "another dependent state");
+    /* c = slope*x + rest  =>  x = -rest/slope */
+    zero_map[state->var] = ex_const(pool, 0);
+    ExSubst *at_zero = ex_subst_new(pool, zero_map, ctx->n_vars);
+    ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
+    ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
+    ex_subst_free(at_zero);
+    zero_map[state->var] = EX_NONE;
+    ExNode slope_keep = ex_diff(pool, c_keep, state->var);
+    system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
+    system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
+    TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0)};
+    if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
+        system->dependent_keep[s] == EX_NONE)
+        return out_of_memory(ctx);
+    in->dep_map[state->var] = system->dependent_full[s];
+    in->dep_map[system->var_rate0 + s] = td.derivative;
+    system->rate_full[s] = td.derivative;
+    char label[160];
+    char *text = ex_print(pool, system->dependent_keep[s], bg_system_var_name_fn, system);
+    bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line,
+                BG_STAGE_EQUATIONS, "%s: its state is eliminated: %s = %s",
+                bg_element_label(element, label, sizeof label), state->name, text ? text : "?");
+    bg_free(text);
+    return 0;
+}
+
+/* Eliminates every state in derivative causality, in file order, stopping at the first that
+ * cannot be. 0, or -1 (reported, or out of memory). */
+static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    if (!in->any_dependent) return 0; /* and no per-variable arrays for it */
     int8_t *is_algebraic = bg_calloc((size_t)ctx->n_vars + 1, 1);
     ExNode *zero_map = bg_malloc(((size_t)ctx->n_vars + 1) * sizeof(ExNode));
-    if (!is_algebraic || !zero_map) {
-        bg_free(is_algebraic);
-        bg_free(zero_map);
-        return -1;
-    }
-    for (int k = 0; k < ctx->n_algebraic; k++) is_algebraic[ctx->algebraic[k].var] = 1;
-    for (int v = 0; v < ctx->n_vars; v++) zero_map[v] = EX_NONE;
-    int status = 0;
-    for (int s = 0; s < graph->n_states && status == 0; s++) {
-        if (ctx->constraint[s] == EX_NONE) continue;
-        const BgState *state = &graph->states[s];
-        const BgElement *element = &graph->elements[state->element];
-        char label[160];
-        bg_element_label(element, label, sizeof label);
-        ExNode c_full = ex_subst_apply(full, ctx->constraint[s]);
-        ExNode c_keep = ex_subst_apply(keep, ctx->constraint[s]);
-        if (c_full == EX_NONE || c_keep == EX_NONE) {
-            status = -1;
-            break;
-        }
-        DependentScan scan = {system, state->var, 0, 0, 0, 0, is_algebraic};
-        ExNode slope = ex_diff(pool, c_full, state->var);
-        if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) {
-            status = -1;
-            break;
-        }
-        int nonlinear = scan.uses_state;
-        scan.uses_state = 0;
-        if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) {
-            status = -1;
-            break;
-        }
-        double slope_value;
-        if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0)) {
-            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
-                        "equations", "%s: in derivative causality with a law that is not linear in "
-                        "its state; it cannot be eliminated (not supported)", label);
-            status = 1;
-            break;
-        }
-        if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent) {
-            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
-                        "equations", "%s: in derivative causality, and its state depends on %s: the "
-                        "DAE is of higher index (not supported)", label,
-                        scan.uses_algebraic ? "an algebraic loop" : scan.uses_rate ? "a derivative"
-                                                                    : "another dependent state");
-            status = 1;
-            break;
-        }
-        /* c = slope*x + rest  =>  x = -rest/slope */
-        zero_map[state->var] = ex_const(pool, 0);
-        ExSubst *at_zero = ex_subst_new(pool, zero_map, ctx->n_vars);
-        ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
-        ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
-        ex_subst_free(at_zero);
-        zero_map[state->var] = EX_NONE;
-        ExNode slope_keep = ex_diff(pool, c_keep, state->var);
-        system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
-        system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
-        TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0)};
-        if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
-            system->dependent_keep[s] == EX_NONE) {
-            status = -1;
-            break;
-        }
-        dep_map[state->var] = system->dependent_full[s];
-        dep_map[system->var_rate0 + s] = td.derivative;
-        system->rate_full[s] = td.derivative;
-        char *text = ex_print(pool, system->dependent_keep[s], bg_system_var_name_fn, system);
-        bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line, "equations",
-                    "%s: its state is eliminated: %s = %s", label, state->name, text ? text : "?");
-        bg_free(text);
-    }
+    int status = is_algebraic && zero_map ? 0 : out_of_memory(ctx);
+    for (int k = 0; k < ctx->n_algebraic && status == 0; k++)
+        is_algebraic[ctx->algebraic[k].var] = 1;
+    for (int v = 0; v < ctx->n_vars && status == 0; v++) zero_map[v] = EX_NONE;
+    for (int s = 0; s < graph->n_states && status == 0; s++)
+        if (ctx->constraint[s] != EX_NONE)
+            status = eliminate_state(ctx, system, in, s, is_algebraic, zero_map);
     bg_free(is_algebraic);
     bg_free(zero_map);
     return status;
+}
+
+/* Puts the eliminated states and their rates in place in the rates and residuals (when there
+ * are any: otherwise the substitution is the identity, and walking every rate for it is
+ * waste). */
+static int put_dependent_in_place(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    if (!in->any_dependent) return 0;
+    in->dep = ex_subst_new(ctx->pool, in->dep_map, ctx->n_vars);
+    if (!in->dep) return out_of_memory(ctx);
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue;
+        if ((system->rate_full[s] = ex_subst_apply(in->dep, system->rate_full[s])) == EX_NONE)
+            return out_of_memory(ctx);
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++)
+        if ((ctx->algebraic[k].residual_full =
+                 ex_subst_apply(in->dep, ctx->algebraic[k].residual_full)) == EX_NONE)
+            return out_of_memory(ctx);
+    return 0;
+}
+
+/* The signals' full forms and the energy H, the dependent states put in place. */
+static int inline_signals_and_energy(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    for (int i = 0; i < graph->n_signals; i++) {
+        ExNode value = in->full_map[graph->signals[i].var];
+        system->signal_full[i] = in->dep ? ex_subst_apply(in->dep, value) : value;
+        if (system->signal_full[i] == EX_NONE) return out_of_memory(ctx);
+    }
+    int n_energies = 0;
+    for (int i = 0; i < graph->n_elements; i++)
+        if (graph->elements[i].type->energy) {
+            ExNode energy =
+                ex_subst_apply(in->full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
+            in->energies[n_energies++] = in->dep ? ex_subst_apply(in->dep, energy) : energy;
+        }
+    system->energy = ex_sum(ctx->pool, in->energies, n_energies);
+    return system->energy == EX_NONE ? out_of_memory(ctx) : 0;
 }
 
 typedef struct {
@@ -822,101 +944,32 @@ static void scan_rate(void *user, int var)
     if (var >= scan->rate0 && var < scan->rate0 + scan->n_states) scan->found = 1;
 }
 
-/* Inlines the sorted definitions into rates, signals, residuals and the energy, then
- * eliminates the dependent states. */
-static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
+/* Implicit: some rate reads a derivative, or there are algebraic unknowns. */
+static int find_implicit(BgEqCtx *ctx, BgSystem *system)
 {
-    BgGraph *graph = ctx->graph;
-    int n_vars = ctx->n_vars, status = -1;
-    /* Without signals nothing is kept apart: both forms are one, and are built once. */
-    const int one_form = graph->n_signals == 0;
-    int any_dependent = 0;
-    for (int s = 0; s < graph->n_states; s++) any_dependent |= ctx->constraint[s] != EX_NONE;
-    ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *keep_map = one_form ? full_map : bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *dep_map = any_dependent ? bg_malloc((size_t)n_vars * sizeof(ExNode)) : NULL;
-    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
-    ExSubst *keep = NULL, *full = NULL, *dep = NULL;
-    if (!keep_map || !full_map || (any_dependent && !dep_map) || !energies) goto done;
-    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = EX_NONE;
-    for (int v = 0; v < n_vars && dep_map; v++) dep_map[v] = EX_NONE;
-    full = ex_subst_new(ctx->pool, full_map, n_vars);
-    keep = one_form ? full : ex_subst_new(ctx->pool, keep_map, n_vars);
-    if (!keep || !full) goto done;
-    for (int k = 0; k < dg->n_order; k++) {
-        int v = dg->order[k];
-        int sum = sum_of(ctx->def[v]);
-        full_map[v] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->def[v]);
-        ExNode kept = one_form ? full_map[v]
-                      : sum >= 0 ? inline_sum(ctx, sum, keep_map)
-                                 : ex_subst_apply(keep, ctx->def[v]);
-        if (graph->vars[v].kind == BG_VAR_SIGNAL) system->signal_keep[graph->vars[v].index] = kept;
-        else keep_map[v] = kept;
-        if (kept == EX_NONE || full_map[v] == EX_NONE) goto done;
+    RateScan scan = {system->var_rate0, ctx->graph->n_states, 0};
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue; /* dependent: its rate reads the others' */
+        if (ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
+            return out_of_memory(ctx);
     }
-    for (int s = 0; s < graph->n_states; s++) {
-        if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
-        int sum = sum_of(ctx->rate[s]);
-        system->rate_full[s] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->rate[s]);
-        system->rate[s] = one_form ? system->rate_full[s]
-                          : sum >= 0 ? inline_sum(ctx, sum, keep_map)
-                                     : ex_subst_apply(keep, ctx->rate[s]);
-        if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
-    }
-    for (int k = 0; k < ctx->n_algebraic; k++) {
-        BgAlgebraic *a = &ctx->algebraic[k];
-        a->residual_full = ex_subst_apply(full, a->residual_full);
-        a->residual_keep = one_form ? a->residual_full : ex_subst_apply(keep, a->residual_keep);
-        if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) goto done;
-    }
-    int eliminated = eliminate_dependent(ctx, system, keep, full, dep_map);
-    if (eliminated < 0) goto done;
-    if (eliminated > 0) {
-        ctx->failed = 1;
-        status = 0;
-        goto done;
-    }
-    /* put the eliminated states and their rates in place everywhere (when there are any:
-     * otherwise the substitution is the identity, and walking every rate for it is waste) */
-    if (any_dependent) {
-        dep = ex_subst_new(ctx->pool, dep_map, n_vars);
-        if (!dep) goto done;
-        for (int s = 0; s < graph->n_states; s++) {
-            if (ctx->rate[s] == EX_NONE) continue;
-            if ((system->rate_full[s] = ex_subst_apply(dep, system->rate_full[s])) == EX_NONE) goto done;
-        }
-        for (int k = 0; k < ctx->n_algebraic; k++)
-            if ((ctx->algebraic[k].residual_full = ex_subst_apply(dep, ctx->algebraic[k].residual_full)) == EX_NONE)
-                goto done;
-    }
-    for (int i = 0; i < graph->n_signals; i++) {
-        ExNode value = full_map[graph->signals[i].var];
-        system->signal_full[i] = dep ? ex_subst_apply(dep, value) : value;
-        if (system->signal_full[i] == EX_NONE) goto done;
-    }
-    int n_energies = 0;
-    for (int i = 0; i < graph->n_elements; i++)
-        if (graph->elements[i].type->energy) {
-            ExNode energy = ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
-            energies[n_energies++] = dep ? ex_subst_apply(dep, energy) : energy;
-        }
-    system->energy = ex_sum(ctx->pool, energies, n_energies);
-    if (system->energy == EX_NONE) goto done;
-
-    RateScan scan = {system->var_rate0, graph->n_states, 0};
-    for (int s = 0; s < graph->n_states; s++)
-        if (ctx->rate[s] != EX_NONE && ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
-            goto done;
     system->implicit = scan.found || ctx->n_algebraic > 0;
-    status = 0;
-done:
-    if (keep != full) ex_subst_free(keep);
-    ex_subst_free(full);
-    ex_subst_free(dep);
-    if (keep_map != full_map) bg_free(keep_map);
-    bg_free(full_map);
-    bg_free(dep_map);
-    bg_free(energies);
+    return 0;
+}
+
+/* Inlines the sorted definitions into rates, residuals, signals and the energy, eliminating
+ * the dependent states on the way. */
+static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
+{
+    Inlining in;
+    int status = inlining_init(&in, ctx);
+    if (status == 0) status = inline_definitions(ctx, dg, system, &in);
+    if (status == 0) status = inline_rates_and_residuals(ctx, system, &in);
+    if (status == 0) status = eliminate_dependent(ctx, system, &in);
+    if (status == 0) status = put_dependent_in_place(ctx, system, &in);
+    if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
+    if (status == 0) status = find_implicit(ctx, system);
+    inlining_free(&in);
     return status;
 }
 
@@ -934,124 +987,146 @@ static void ctx_free(BgEqCtx *ctx)
     ex_pool_free(ctx->scratch);
 }
 
-BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
+/* 1 if the graph's causality (assigned now if it was not) is one to build equations on; 0 if
+ * not, said why. */
+static int causality_usable(BgGraph *graph, BgDiags *diags)
 {
-    if (!graph) return NULL;
-    if (graph->finished != 1) return bg_graph_assign_causality(graph, diags), NULL; /* says why */
+    if (graph->finished != 1) return bg_graph_assign_causality(graph, diags), 0; /* says why */
     if (!graph->causality_done) bg_graph_assign_causality(graph, diags);
-    if (graph->causality_status != BG_OK) {
-        bg_diag_add(diags, BG_ERROR, graph->causality_status, graph->file, 0, "equations",
-                    "no equations: the graph's causality is not usable (%s)",
-                    bg_status_message(graph->causality_status));
-        return NULL;
-    }
-    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
-    DepGraph dg = {0};
+    if (graph->causality_status == BG_OK) return 1;
+    bg_error_at(diags, graph->causality_status, BG_STAGE_EQUATIONS, (BgLoc){graph->file, 0},
+                "no equations: the graph's causality is not usable (%s)",
+                bg_status_message(graph->causality_status));
+    return 0;
+}
+
+/* A system without equations yet: its own variables numbered after the graph's. */
+static BgSystem *system_new(BgGraph *graph)
+{
     BgSystem *system = bg_calloc(1, sizeof *system);
-    if (!system) {
-        nomem(&ctx);
-        goto fail;
-    }
-    /* the system's own variables follow the graph's */
+    if (!system) return NULL;
+    system->graph = graph;
+    system->pool = graph->pool;
     system->var_rate0 = graph->n_vars;
     system->var_cj = graph->n_vars + graph->n_states;
     system->n_vars = system->var_cj + 1;
-    ctx.system = system;
-    ctx.n_vars = system->n_vars;
-    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
-    if (ex_pool_index_vars(graph->pool, system->n_vars) < 0) {
-        nomem(&ctx);
-        goto fail;
-    }
-    int n_vars = system->n_vars;
-    ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
-    ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
-    ctx.n_port_map = (graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
-                                                                     : graph->var_port_flow) + 1;
-    if (ctx.n_port_map < 1) ctx.n_port_map = 1;
-    ctx.port_map = bg_malloc((size_t)ctx.n_port_map * sizeof(ExNode));
-    ctx.implicit = bg_calloc((size_t)n_vars + 1, 1);
-    ctx.rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
-    ctx.constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
-    if (!ctx.def || !ctx.def_element || !ctx.port_map || !ctx.implicit || !ctx.rate || !ctx.constraint) {
-        nomem(&ctx);
-        goto fail;
-    }
-    system->graph = graph;
-    system->pool = graph->pool;
-    for (int v = 0; v < n_vars; v++) {
-        ctx.def[v] = EX_NONE;
-        ctx.def_element[v] = -1;
-    }
-    for (int v = 0; v < ctx.n_port_map; v++) ctx.port_map[v] = EX_NONE;
-    for (int s = 0; s < graph->n_states; s++) {
-        ctx.rate[s] = graph->states[s].rate;
-        ctx.constraint[s] = EX_NONE;
-    }
+    return system;
+}
 
+/* The tables the elements fill: nothing defined yet. 0, or -1 out of memory. */
+static int start_definitions(BgEqCtx *ctx, const BgSystem *system)
+{
+    const BgGraph *graph = ctx->graph;
+    int n_vars = system->n_vars;
+    ctx->system = system;
+    ctx->n_vars = n_vars;
+    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
+    if (ex_pool_index_vars(graph->pool, n_vars) < 0) return out_of_memory(ctx);
+    ctx->def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx->def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    int last_port_var = graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
+                                                                       : graph->var_port_flow;
+    ctx->n_port_map = last_port_var + 1;
+    if (ctx->n_port_map < 1) ctx->n_port_map = 1;
+    ctx->port_map = bg_malloc((size_t)ctx->n_port_map * sizeof(ExNode));
+    ctx->implicit = bg_calloc((size_t)n_vars + 1, 1);
+    ctx->rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    ctx->constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    if (!ctx->def || !ctx->def_element || !ctx->port_map || !ctx->implicit || !ctx->rate ||
+        !ctx->constraint)
+        return out_of_memory(ctx);
+    for (int v = 0; v < n_vars; v++) {
+        ctx->def[v] = EX_NONE;
+        ctx->def_element[v] = -1;
+    }
+    for (int v = 0; v < ctx->n_port_map; v++) ctx->port_map[v] = EX_NONE;
+    for (int s = 0; s < graph->n_states; s++) {
+        ctx->rate[s] = graph->states[s].rate; /* an integral's integrand; storage sets its own */
+        ctx->constraint[s] = EX_NONE;
+    }
+    return 0;
+}
+
+/* Every element's equations in its causality, then the signals' definitions. 0, or -1 when an
+ * element could not give them (it said why). */
+static int collect_definitions(BgEqCtx *ctx)
+{
+    BgGraph *graph = ctx->graph;
+    int status = 0;
     for (int i = 0; i < graph->n_elements; i++) {
         /* Elements differentiate their own laws, which share no derivative with the next
          * thousand elements' laws: the memo is emptied now and then, staying in cache. */
         if (i % 1024 == 1023) ex_diff_forget(graph->pool);
-        if (graph->elements[i].type->equations(&ctx, &graph->elements[i]) < 0) ctx.failed = 1;
+        if (graph->elements[i].type->equations(ctx, &graph->elements[i]) < 0) status = -1;
     }
-    for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
-    if (ctx.failed) goto fail;
-    check_complete(&ctx);
-    if (ctx.failed) goto fail;
+    for (int i = 0; i < graph->n_signals; i++)
+        ctx->def[graph->signals[i].var] = graph->signals[i].value;
+    return status;
+}
 
-    /* sort; whatever cannot be sorted lies on loops: break each and sort again */
+/* Sorts the definitions; whatever cannot be sorted lies on loops: breaks each and sorts again. */
+static int sort_definitions(BgEqCtx *ctx, DepGraph *dg)
+{
     for (int round = 0;; round++) {
-        int unsorted = 0;
-        if (build_deps(&ctx, &dg) < 0 || sort_deps(&ctx, &dg, &unsorted) < 0) {
-            nomem(&ctx);
-            goto fail;
-        }
-        if (unsorted == 0) break;
-        int torn = 0, status = tear_loops(&ctx, &dg, &torn);
-        dep_graph_free(&dg);
-        memset(&dg, 0, sizeof dg);
-        if (status < 0) {
-            nomem(&ctx);
-            goto fail;
-        }
-        if (torn == 0 || round > n_vars) {
-            bg_diag_add(diags, BG_ERROR, BG_ERR_ALGEBRAIC, graph->file, 0, "equations",
-                        "the definitions cannot be put in causal order");
-            goto fail;
-        }
+        int unsorted = 0, torn = 0;
+        if (build_deps(ctx, dg) < 0 || sort_deps(ctx, dg, &unsorted) < 0) return out_of_memory(ctx);
+        if (unsorted == 0) return 0;
+        int status = tear_loops(ctx, dg, &torn);
+        dep_graph_free(dg);
+        memset(dg, 0, sizeof *dg);
+        if (status < 0) return out_of_memory(ctx);
+        if (torn == 0 || round > ctx->n_vars)
+            return bg_error_at(ctx->diags, BG_ERR_ALGEBRAIC, BG_STAGE_EQUATIONS,
+                               (BgLoc){ctx->graph->file, 0},
+                               "the definitions cannot be put in causal order");
     }
-    size_t n_states = (size_t)graph->n_states + 1, n_signals = (size_t)graph->n_signals + 1;
+}
+
+/* The system's per-state and per-signal expressions, none made yet. */
+static int start_results(BgEqCtx *ctx, BgSystem *system)
+{
+    size_t n_states = (size_t)ctx->graph->n_states + 1;
+    size_t n_signals = (size_t)ctx->graph->n_signals + 1;
     system->rate = bg_calloc(n_states, sizeof(ExNode));
     system->rate_full = bg_calloc(n_states, sizeof(ExNode));
     system->signal_keep = bg_calloc(n_signals, sizeof(ExNode));
     system->signal_full = bg_calloc(n_signals, sizeof(ExNode));
     system->dependent_keep = bg_malloc(n_states * sizeof(ExNode));
     system->dependent_full = bg_malloc(n_states * sizeof(ExNode));
-    if (!system->rate || !system->rate_full || !system->signal_keep ||
-        !system->signal_full || !system->dependent_keep || !system->dependent_full) {
-        nomem(&ctx);
-        goto fail;
-    }
+    if (!system->rate || !system->rate_full || !system->signal_keep || !system->signal_full ||
+        !system->dependent_keep || !system->dependent_full)
+        return out_of_memory(ctx);
     for (size_t s = 0; s < n_states; s++) {
         system->rate[s] = EX_NONE;
         system->dependent_keep[s] = system->dependent_full[s] = EX_NONE;
     }
-    if (inline_all(&ctx, &dg, system) < 0) {
-        nomem(&ctx);
-        goto fail;
+    return 0;
+}
+
+BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
+{
+    if (!graph || !causality_usable(graph, diags)) return NULL;
+    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
+    DepGraph dg = {0};
+    BgSystem *system = system_new(graph);
+    int status = system ? start_definitions(&ctx, system) : out_of_memory(&ctx);
+    if (status == 0) status = collect_definitions(&ctx);
+    if (status == 0) status = check_complete(&ctx);
+    if (status == 0) status = sort_definitions(&ctx, &dg);
+    if (status == 0) status = start_results(&ctx, system);
+    if (status == 0) status = inline_all(&ctx, &dg, system);
+    if (ctx.out_of_memory)
+        bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, (BgLoc){graph->file, 0},
+                    "out of memory");
+    if (status == 0) {
+        system->algebraic = ctx.algebraic;
+        system->n_algebraic = ctx.n_algebraic;
+        ctx.algebraic = NULL;
+        ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     }
-    if (ctx.failed) goto fail;
-    system->algebraic = ctx.algebraic;
-    system->n_algebraic = ctx.n_algebraic;
-    ctx.algebraic = NULL;
-    ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     dep_graph_free(&dg);
     ctx_free(&ctx);
-    return system;
-fail:
-    dep_graph_free(&dg);
-    ctx_free(&ctx);
+    if (status == 0) return system;
     bg_system_free(system);
     return NULL;
 }
