@@ -1,6 +1,7 @@
-/* What several element types share: the source laws (Se/MSe, Sf/MSf differ only in what
- * their value may depend on), the storage energy (I and C), and the two-port laws (TF/MTF,
- * GY/MGY differ only in what their modulus may depend on). Conventions in docs/format.md. */
+/* What several element types share: the attribute checks, the source laws (Se/MSe, Sf/MSf
+ * differ only in what their value may depend on), the storage energy (I and C), the two-port
+ * laws (TF/MTF, GY/MGY differ only in what their modulus may depend on) and the junction laws.
+ * Conventions in docs/format.md. */
 #include "elements.h"
 
 int bg_elem_exactly_one(const BgGraph *graph, const BgElement *element, int first, int second,

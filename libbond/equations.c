@@ -120,8 +120,8 @@ static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
     return 0;
 }
 
-/* The sum's variable form in pool: the terms and their negations summed by ex_sum, which is
- * what a junction built before sums were kept as lists. EX_NONE when out of memory. */
+/* The sum's variable form in pool: the terms and their negations summed by ex_sum, the
+ * expression a junction's law stands for. EX_NONE when out of memory. */
 static ExNode build_sum(ExPool *pool, const int *terms, int n)
 {
     ExNode small[16] = {0}, *nodes = n <= 16 ? small : bg_malloc((size_t)n * sizeof *nodes);
