@@ -211,7 +211,7 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
         bg_diag_add(diags, BG_ERROR, BG_ERR_NOMEM, file, 0, BG_STAGE_LOAD, "out of memory");
         return NULL;
     }
-    g->var_time = g->var_port_effort = g->var_port_flow = g->var_rate0 = g->var_cj = -1;
+    g->var_time = g->var_port_effort = g->var_port_flow = -1;
     g->causality_status = BG_OK;
     g->arena = bg_arena_new();
     g->build = bg_calloc(1, sizeof *g->build);
@@ -674,7 +674,7 @@ int bg_build_new_bond(BgGraph *g, const char *id, int tail, int head, BgLoc loc)
     int index = g->n_bonds;
     if (grow(g, &g->bonds, &b->cap_bonds, index + 1, sizeof *g->bonds) < 0) return -1;
     BgBond *bond = &g->bonds[index];
-    *bond = (BgBond){NULL, tail, head, loc, -1, BG_STROKE_NONE};
+    *bond = (BgBond){NULL, tail, head, loc, -1, BG_STROKE_NONE, 0};
     bond->id = bg_build_keep(g, id);
     if (!bond->id) return -1;
     g->n_bonds++;

@@ -544,10 +544,9 @@ static void report_unmatched(const BgModel *model, const BgSystem *system, int i
 static int check_structure(const BgModel *model, const BgSystem *system, ExPool *pool,
                            const ExNode *residuals, BgDiags *diags, int *n_unmatched)
 {
-    const BgGraph *graph = system->graph;
     int n = model->n_unknowns, status = -1;
     *n_unmatched = 0;
-    int *column_of_var = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(int));
+    int *column_of_var = bg_malloc(((size_t)system->n_vars + 1) * sizeof(int));
     int *start = bg_calloc((size_t)n + 1, sizeof(int));
     int *row_of = bg_malloc(((size_t)n + 1) * sizeof(int));
     int *column_of = bg_malloc(((size_t)n + 1) * sizeof(int));
@@ -558,7 +557,7 @@ static int check_structure(const BgModel *model, const BgSystem *system, ExPool 
     StructureScan scan = {model, column_of_var, pool, EX_NONE, NULL, 0, 0, 0};
     if (!column_of_var || !start || !row_of || !column_of || !visited || !stack || !edge_at || !via)
         goto done;
-    for (int v = 0; v < graph->n_vars; v++) column_of_var[v] = -1;
+    for (int v = 0; v < system->n_vars; v++) column_of_var[v] = -1;
     for (int j = 0; j < n; j++) {
         int var =
             model->unknown_rate_var[j] >= 0 ? model->unknown_rate_var[j] : model->unknown_var[j];
@@ -637,6 +636,7 @@ static int check_dependent_inits(Compile *c)
  * variable (not expected, and still correct). Sources says where each variable is read. */
 typedef struct {
     const BgGraph *graph;
+    const BgSystem *system; /* the rates and cj are its variables */
     const int *unknown_of_state;
     const int *algebraic_var; /* the algebraic unknowns' variables, sorted */
     const int *algebraic_index; /* and their indices in y, in the same order */
@@ -648,19 +648,19 @@ static int source_of(void *user, int var, int32_t *index)
     const Sources *where = user;
     const BgGraph *graph = where->graph;
     *index = 0;
-    if (var < 0 || var >= graph->n_vars) return -1;
+    if (var < 0 || var >= where->system->n_vars) return -1;
     if (var == graph->var_time) return BG_SRC_T;
-    if (var == graph->var_cj) return BG_SRC_CJ;
-    const BgVar *v = &graph->vars[var];
+    if (var == where->system->var_cj) return BG_SRC_CJ;
+    const BgVar v = bg_system_var(where->system, var);
     int unknown;
-    switch (v->kind) {
-    case BG_VAR_PARAM: *index = (int32_t)v->index; return BG_SRC_P;
+    switch (v.kind) {
+    case BG_VAR_PARAM: *index = (int32_t)v.index; return BG_SRC_P;
     case BG_VAR_STATE:
     case BG_VAR_RATE:
-        unknown = where->unknown_of_state[v->index];
+        unknown = where->unknown_of_state[v.index];
         if (unknown < 0) return -1; /* a dependent state is an expression, never read */
         *index = unknown;
-        return v->kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
+        return v.kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
     default: { /* an algebraic unknown, found by bisection */
         int lo = 0, hi = where->n_algebraic;
         while (lo < hi) {
@@ -716,7 +716,7 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
         algebraic_index[k] = pairs[2 * k + 1];
     }
     bg_free(pairs);
-    Sources where = {graph, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
+    Sources where = {graph, system, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
     ExTape *tapes[N_TAPE_KINDS];
     list_tapes(model, tapes);
     int bindable = 1;
@@ -821,13 +821,13 @@ static int start_model(Compile *c)
     int n_unknowns = n_states + system->n_algebraic;
     model->n_states = n_states;
     model->n_unknowns = n_unknowns;
-    model->n_vars = graph->n_vars;
+    model->n_vars = system->n_vars;
     model->var_time = graph->var_time;
-    model->var_cj = graph->var_cj;
+    model->var_cj = system->var_cj;
     model->explicit_ode = !system->implicit;
     model->params = bg_calloc((size_t)graph->n_params + 1, sizeof(double));
     model->y0 = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
-    model->var_template = bg_calloc((size_t)graph->n_vars + 1, sizeof(double));
+    model->var_template = bg_calloc((size_t)system->n_vars + 1, sizeof(double));
     model->unknown_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->unknown_rate_var = bg_calloc((size_t)n_unknowns + 1, sizeof(int));
     model->id = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
@@ -853,7 +853,7 @@ static int order_unknowns(Compile *c)
         c->unknown_of_state[s] = system->dependent_full[s] == EX_NONE ? i : -1;
         if (system->dependent_full[s] != EX_NONE) continue;
         model->unknown_var[i] = graph->states[s].var;
-        model->unknown_rate_var[i] = graph->var_rate0 + s;
+        model->unknown_rate_var[i] = system->var_rate0 + s;
         model->id[i] = 1;
         model->y0[i] = c->init_value[s];
         i++;
@@ -900,7 +900,7 @@ static int fold_equations(Compile *c)
         if ((rates[i] = ex_subst_apply(c->fold, system->rate_full[s])) == EX_NONE)
             return ran_out(c);
         if (!c->model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
-            residuals[i] = ex_sub(pool, ex_var(pool, graph->var_rate0 + s), rates[i]);
+            residuals[i] = ex_sub(pool, ex_var(pool, system->var_rate0 + s), rates[i]);
             if (residuals[i] == EX_NONE) return ran_out(c);
         }
         i++;

@@ -1,16 +1,22 @@
 /* Equations: from a causal graph to a symbolic system.
  *
  * Every element is asked for its equations in its causality (through the BgEqCtx calls below):
- * each bond effort and flow gets exactly one defining expression, each state its rate. Signals
- * add their own definitions. The definitions are then sorted in causal order (Kahn's algorithm);
- * what cannot be sorted lies on or behind a cycle, and the cycles (strongly connected
- * components, found by an iterative Tarjan pass) are the algebraic loops, reported with their
- * elements and bonds. Finally the sorted definitions are inlined into the state rates, once
- * keeping named signals (for printing) and once down to states, parameters and t (for
- * compiling). Sums over junctions are balanced trees and the inlining follows the sorted order,
- * so no step recurses along a long chain of the graph.
+ * each bond effort and flow gets exactly one defining expression (or a residual, when an R law
+ * is given only in the other form), each state its rate, or, in derivative causality, a
+ * constraint. Signals add their own definitions. The definitions are then sorted in causal
+ * order (Kahn's algorithm); what cannot be sorted lies on or behind a cycle, and the cycles
+ * (strongly connected components, found by an iterative Tarjan pass) are the algebraic loops:
+ * each is reported and torn at one variable, which becomes an algebraic unknown of the DAE,
+ * and the rest is sorted again. The sorted definitions are inlined into the rates and
+ * residuals, once keeping named signals (for printing) and once down to states, parameters
+ * and t (for compiling). Last, a state in derivative causality is eliminated: its constraint,
+ * affine in it, makes it an expression of the others (a dependent state), whose time
+ * derivative stands for its rate. Sums over junctions are balanced trees and the inlining
+ * follows the sorted order, so no step recurses along a long chain of the graph.
+ *
+ * The rate variables and cj are the system's, numbered after the graph's: the graph's
+ * variables stay as they are (only its expression pool grows).
  */
-#include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -21,8 +27,10 @@
 
 struct BgEqCtx {
     BgGraph *graph;
+    const BgSystem *system; /* being built: its own variables (var_rate0, var_cj) */
     ExPool *pool;
     BgDiags *diags;
+    int n_vars;          /* system->n_vars: the graph's, then the rates and cj */
     ExNode *def;         /* per var: defining expression, a sum (SUM_DEF), or EX_NONE */
     int *def_element;    /* per var: element that defined it, -1 for signals */
     ExNode *rate;        /* per state */
@@ -39,7 +47,7 @@ struct BgEqCtx {
     BgAlgebraic *algebraic; /* implicit definitions and torn loop variables */
     int n_algebraic, cap_algebraic;
     int n_loops_reported;
-    int failed;
+    int out_of_memory; /* reported once, by bg_system_build */
 };
 
 /* def[v] of a sum: sum k is stored as -2 - k, so that def[v] != EX_NONE still says defined */
@@ -59,6 +67,11 @@ ExPool *bg_eq_pool(BgEqCtx *ctx)
 const BgGraph *bg_eq_graph(BgEqCtx *ctx)
 {
     return ctx->graph;
+}
+
+BgDiags *bg_eq_diags(BgEqCtx *ctx)
+{
+    return ctx->diags;
 }
 
 int bg_eq_effort_in(const BgEqCtx *ctx, const BgElement *element, int port)
@@ -94,36 +107,21 @@ ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port)
     return ex_var(ctx->pool, bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]));
 }
 
-void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
-{
-    char label[160], text[768];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    ctx->failed = 1;
-    bg_diag_add(ctx->diags, BG_ERROR, code, element->loc.file, element->loc.line, "equations",
-                "%s: %s", bg_element_label(element, label, sizeof label), text);
-}
-
 static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
 {
-    if (value == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
-    if (ctx->def[var] != EX_NONE) { /* causality gave two elements the same output */
-        bg_eq_error(ctx, element, BG_ERR_CAUSALITY, "%s is defined twice",
-                    bg_var_name(ctx->graph, var));
-        return -1;
-    }
+    if (value == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
+    if (ctx->def[var] != EX_NONE) /* causality gave two elements the same output */
+        return bg_element_error(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, element,
+                                "%s is defined twice", bg_var_name(ctx->graph, var));
     ctx->def[var] = value;
     ctx->def_element[var] = (int)(element - ctx->graph->elements);
     return 0;
 }
 
-/* The sum's variable form in pool: the terms and their negations summed by ex_sum, which is
- * what a junction built before sums were kept as lists. EX_NONE when out of memory. */
+/* The sum's variable form in pool: the terms and their negations summed by ex_sum, the
+ * expression a junction's law stands for. EX_NONE when out of memory. */
 static ExNode build_sum(ExPool *pool, const int *terms, int n)
 {
     ExNode small[16] = {0}, *nodes = n <= 16 ? small : bg_malloc((size_t)n * sizeof *nodes);
@@ -163,44 +161,34 @@ static int has_repeat(const int *terms, int n)
     return repeat;
 }
 
-/* Stores the terms as a new sum and returns its number. When a variable repeats (the sum may
- * cancel) the sum is built as an expression instead, into *expr, and -2 is returned; -1 when
- * out of memory. */
-static int store_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n, ExNode *expr)
+/* The terms as a definition, into *def: stored as a new sum (SUM_DEF), or, when a variable
+ * repeats (the sum may cancel), built as an expression. 0, or -1 out of memory (reported). */
+static int sum_def(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n,
+                   ExNode *def)
 {
     if (bg_grow(&ctx->sum_terms, &ctx->cap_sum_terms, ctx->n_sum_terms + n + 1, sizeof(int)) < 0 ||
-        bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+        bg_grow(&ctx->sum_start, &ctx->cap_sum_start, ctx->n_sums + 2, sizeof(int)) < 0)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     int *packed = ctx->sum_terms + ctx->n_sum_terms;
     for (int k = 0; k < n; k++) packed[k] = terms[k].var << 1 | (terms[k].negative != 0);
     if (has_repeat(packed, n)) {
-        *expr = build_sum(ctx->pool, packed, n);
-        return -2;
+        *def = build_sum(ctx->pool, packed, n);
+        return *def == EX_NONE ? bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS,
+                                                  element, "out of memory")
+                               : 0;
     }
     ctx->sum_start[ctx->n_sums] = ctx->n_sum_terms;
     ctx->n_sum_terms += n;
     ctx->sum_start[++ctx->n_sums] = ctx->n_sum_terms;
-    return ctx->n_sums - 1;
-}
-
-/* The terms as a definition: SUM_DEF of a stored sum, or the built expression; EX_NONE out of
- * memory (reported). */
-static ExNode sum_def(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
-{
-    ExNode expr = EX_NONE;
-    int sum = store_sum(ctx, element, terms, n, &expr);
-    if (sum == -1) return EX_NONE;
-    if (sum >= 0) return SUM_DEF(sum);
-    if (expr == EX_NONE) bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-    return expr;
+    *def = SUM_DEF(ctx->n_sums - 1);
+    return 0;
 }
 
 int bg_eq_set_sum(BgEqCtx *ctx, const BgElement *element, int var, const BgEqTerm *terms, int n)
 {
-    ExNode value = sum_def(ctx, element, terms, n);
-    return value == EX_NONE ? -1 : define(ctx, element, var, value);
+    ExNode value;
+    return sum_def(ctx, element, terms, n, &value) < 0 ? -1 : define(ctx, element, var, value);
 }
 
 int bg_eq_set_effort(BgEqCtx *ctx, const BgElement *element, int port, ExNode value)
@@ -220,33 +208,31 @@ ExNode bg_eq_state(BgEqCtx *ctx, const BgElement *element)
 
 int bg_eq_set_rate(BgEqCtx *ctx, const BgElement *element, ExNode value)
 {
-    if (value == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (value == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->rate[element->state] = value;
     return 0;
 }
 
 int bg_eq_set_rate_sum(BgEqCtx *ctx, const BgElement *element, const BgEqTerm *terms, int n)
 {
-    ExNode value = sum_def(ctx, element, terms, n);
-    if (value == EX_NONE) return -1;
+    ExNode value;
+    if (sum_def(ctx, element, terms, n, &value) < 0) return -1;
     ctx->rate[element->state] = value;
     return 0;
 }
 
 ExNode bg_eq_rate(BgEqCtx *ctx, const BgElement *element)
 {
-    return ex_var(ctx->pool, ctx->graph->var_rate0 + element->state);
+    return ex_var(ctx->pool, ctx->system->var_rate0 + element->state);
 }
 
 int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual)
 {
-    if (residual == EX_NONE) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (residual == EX_NONE)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->constraint[element->state] = residual;
     return 0;
 }
@@ -261,10 +247,10 @@ static int add_algebraic(BgEqCtx *ctx, int var, ExNode residual, int element, in
 
 static int define_implicit(BgEqCtx *ctx, const BgElement *element, int var, ExNode residual)
 {
-    if (residual == EX_NONE || add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0) {
-        bg_eq_error(ctx, element, BG_ERR_NOMEM, "out of memory");
-        return -1;
-    }
+    if (residual == EX_NONE ||
+        add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0)
+        return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
+                                "out of memory");
     ctx->implicit[var] = 1;
     return 0;
 }
@@ -330,7 +316,7 @@ static void dep_graph_free(DepGraph *dg)
 
 static int build_deps(BgEqCtx *ctx, DepGraph *dg)
 {
-    int n_vars = ctx->graph->n_vars;
+    int n_vars = ctx->n_vars;
     DepCollector collector = {ctx->graph, ctx->def, NULL, 0, 0, 0};
     dg->dep_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
     if (!dg->dep_start) return -1;
@@ -349,10 +335,11 @@ static int build_deps(BgEqCtx *ctx, DepGraph *dg)
     return collector.failed ? -1 : 0;
 }
 
-/* Kahn's algorithm on the reversed edges. Returns the number of defined vars left unsorted. */
+/* Kahn's algorithm on the reversed edges; *unsorted_out gets the number of defined vars left
+ * unsorted. 0, or -1 out of memory. */
 static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *unsorted_out)
 {
-    int n_vars = ctx->graph->n_vars, n_defined = 0, status = -1;
+    int n_vars = ctx->n_vars, n_defined = 0, status = -1;
     int *missing = bg_calloc((size_t)n_vars, sizeof(int));  /* unsorted dependencies */
     int *user_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
     int *users = bg_calloc((size_t)dg->dep_start[n_vars] + 1, sizeof(int));
@@ -411,7 +398,7 @@ static ExNode inline_sum(BgEqCtx *ctx, int sum, const ExNode *map)
     if (!ctx->scratch && !(ctx->scratch = ex_pool_new())) return EX_NONE;
     ex_pool_clear(ctx->scratch);
     ExNode form = build_sum(ctx->scratch, terms, n);
-    return form == EX_NONE ? EX_NONE : ex_import(ctx->pool, ctx->scratch, form, map, ctx->graph->n_vars);
+    return form == EX_NONE ? EX_NONE : ex_import(ctx->pool, ctx->scratch, form, map, ctx->n_vars);
 }
 
 /* The variable that breaks a loop: the one on most of its cycles, as far as the count of
@@ -450,142 +437,204 @@ static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *member
     return best;
 }
 
-/* Finds every cycle among the unsorted definitions (iterative Tarjan) and breaks each at one
- * variable, which becomes an algebraic unknown; returns the number broken, -1 out of memory. */
-static int tear_loops(BgEqCtx *ctx, DepGraph *dg)
-{
-    int n_torn = 0;
-    BgGraph *graph = ctx->graph;
-    int n_vars = graph->n_vars, status = -1, counter = 0, stack_top = 0, call_top = 0;
-    int *index = bg_calloc((size_t)n_vars, sizeof(int)); /* 0 = unvisited, else 1-based */
-    int *low = bg_calloc((size_t)n_vars, sizeof(int));
-    int8_t *on_stack = bg_calloc((size_t)n_vars, 1);
-    int8_t *sorted = bg_calloc((size_t)n_vars, 1);
-    int *stack = bg_calloc((size_t)n_vars, sizeof(int));
-    int *call_var = bg_calloc((size_t)n_vars, sizeof(int));
-    int *call_edge = bg_calloc((size_t)n_vars, sizeof(int));
-    int8_t *seen_element = bg_calloc((size_t)graph->n_elements + 1, 1);
-    int8_t *in_component = bg_calloc((size_t)n_vars + 1, 1);
-    int *in_count = bg_calloc((size_t)n_vars + 1, sizeof(int));
-    if (!index || !low || !on_stack || !sorted || !stack || !call_var || !call_edge || !seen_element ||
-        !in_component || !in_count)
-        goto done;
-    for (int k = 0; k < dg->n_order; k++) sorted[dg->order[k]] = 1;
+/* Tarjan's strongly connected components over the unsorted definitions, walked with a stack of
+ * its own (a chain of 10^6 stages would overflow the C stack). Per variable: */
+typedef struct {
+    int *index; /* 0 unvisited, else the 1-based order of the visit */
+    int *low;   /* the lowest index reachable on the stack */
+    int8_t *on_stack;
+    int8_t *sorted;            /* Kahn's pass placed it: not on any cycle */
+    int *stack;                /* the visited variables not yet in a component */
+    int *call_var, *call_edge; /* the walk: the variable, and its next edge to follow */
+    int8_t *in_component;
+    int *in_count;        /* choose_tear's scratch */
+    int8_t *seen_element; /* per element: named in the loop's report already */
+    int counter, stack_top, call_top;
+} LoopFinder;
 
-    for (int root = 0; root < n_vars; root++) {
-        if (ctx->def[root] == EX_NONE || sorted[root] || index[root]) continue;
-        call_var[0] = root;
-        call_edge[0] = dg->dep_start[root];
-        call_top = 1;
-        index[root] = low[root] = ++counter;
-        stack[stack_top++] = root;
-        on_stack[root] = 1;
-        while (call_top > 0) {
-            int v = call_var[call_top - 1];
-            if (call_edge[call_top - 1] < dg->dep_start[v + 1]) {
-                int w = dg->deps[call_edge[call_top - 1]++];
-                if (sorted[w]) continue;
-                if (!index[w]) {
-                    index[w] = low[w] = ++counter;
-                    stack[stack_top++] = w;
-                    on_stack[w] = 1;
-                    call_var[call_top] = w;
-                    call_edge[call_top] = dg->dep_start[w];
-                    call_top++;
-                } else if (on_stack[w] && index[w] < low[v]) {
-                    low[v] = index[w];
-                }
-                continue;
-            }
-            call_top--;
-            if (call_top > 0) {
-                int parent = call_var[call_top - 1];
-                if (low[v] < low[parent]) low[parent] = low[v];
-            }
-            if (low[v] != index[v]) continue;
-            /* v roots a component: pop it */
-            int first = stack_top;
-            do first--; while (stack[first] != v);
-            int size = stack_top - first, self_loop = 0;
-            for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
-                if (dg->deps[k] == v) self_loop = 1;
-            if (size > 1 || self_loop) {
-                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 1;
-                int tear = choose_tear(ctx, dg, stack + first, size, in_component, in_count);
-                for (int k = first; k < stack_top; k++) in_component[stack[k]] = 0;
-                BgBuf elements = {0}, bonds = {0};
-                int first_element = -1;
-                char label[160];
-                for (int k = first; k < stack_top; k++) {
-                    int var = stack[k], el = ctx->def_element[var];
-                    const BgVar *info = &graph->vars[var];
-                    if (info->kind == BG_VAR_EFFORT || info->kind == BG_VAR_FLOW)
-                        bg_buf_printf(&bonds, "%s%s", bonds.length ? ", " : "", bg_var_name(graph, var));
-                    else bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
-                                       bg_var_name(graph, var));
-                    if (el < 0 || seen_element[el]) continue;
-                    seen_element[el] = 1;
-                    if (first_element < 0 || graph->elements[el].loc.line < graph->elements[first_element].loc.line)
-                        first_element = el;
-                    bg_buf_printf(&elements, "%s%s", elements.length ? ", " : "",
-                                  bg_element_label(&graph->elements[el], label, sizeof label));
-                }
-                char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
-                int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
-                const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
-                /* a network of many meshes is torn mesh by mesh: say the first few in full */
-                ctx->n_loops_reported++;
-                if (ctx->n_loops_reported <= MAX_LOOP_REPORTS)
-                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, "causality",
-                                "algebraic loop through %s (%s); broken at %s, solved as an "
-                                "algebraic unknown of the DAE", element_text ? element_text : "?",
-                                bond_text ? bond_text : "", bg_var_name(graph, tear));
-                else if (ctx->n_loops_reported == MAX_LOOP_REPORTS + 1)
-                    bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, graph->file, 0, "causality",
-                                "more algebraic loops; each is broken at one variable (`bond "
-                                "equations` lists them all)");
-                bg_free(element_text);
-                bg_free(bond_text);
-                /* A big component (a resistor network of many meshes) would take one sorting
-                 * round per mesh, quadratic in its size, and inlining would sum whole branches
-                 * of the network into dense rows. There every bond variable of the component
-                 * becomes an unknown with its own local equation: more unknowns, but a sparse
-                 * system that KLU factors in linear time. */
-                int torn_here = 0;
-                for (int k = first; k < stack_top && size > LARGE_LOOP; k++) {
-                    int var = stack[k], el = ctx->def_element[var];
-                    if (ctx->def[var] == EX_NONE || graph->vars[var].kind == BG_VAR_SIGNAL) continue;
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), def_expr(ctx, var));
-                    if (add_algebraic(ctx, var, residual, el, 1) < 0) goto done;
-                    ctx->def[var] = EX_NONE;
-                    n_torn++;
-                    torn_here++;
-                }
-                if (!torn_here) {
-                    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, tear), def_expr(ctx, tear));
-                    if (add_algebraic(ctx, tear, residual, ctx->def_element[tear], 1) < 0) goto done;
-                    ctx->def[tear] = EX_NONE;
-                    n_torn++;
-                }
-                for (int k = first; k < stack_top; k++)
-                    if (ctx->def_element[stack[k]] >= 0) seen_element[ctx->def_element[stack[k]]] = 0;
-            }
-            for (int k = first; k < stack_top; k++) on_stack[stack[k]] = 0;
-            stack_top = first;
-        }
+static void loop_finder_free(LoopFinder *finder)
+{
+    bg_free(finder->index);
+    bg_free(finder->low);
+    bg_free(finder->on_stack);
+    bg_free(finder->sorted);
+    bg_free(finder->stack);
+    bg_free(finder->call_var);
+    bg_free(finder->call_edge);
+    bg_free(finder->in_component);
+    bg_free(finder->in_count);
+    bg_free(finder->seen_element);
+}
+
+static int loop_finder_init(LoopFinder *finder, const BgEqCtx *ctx, const DepGraph *dg)
+{
+    size_t n_vars = (size_t)ctx->n_vars;
+    *finder = (LoopFinder){0};
+    finder->index = bg_calloc(n_vars, sizeof(int));
+    finder->low = bg_calloc(n_vars, sizeof(int));
+    finder->on_stack = bg_calloc(n_vars, 1);
+    finder->sorted = bg_calloc(n_vars, 1);
+    finder->stack = bg_calloc(n_vars, sizeof(int));
+    finder->call_var = bg_calloc(n_vars, sizeof(int));
+    finder->call_edge = bg_calloc(n_vars, sizeof(int));
+    finder->seen_element = bg_calloc((size_t)ctx->graph->n_elements + 1, 1);
+    finder->in_component = bg_calloc(n_vars + 1, 1);
+    finder->in_count = bg_calloc(n_vars + 1, sizeof(int));
+    if (!finder->index || !finder->low || !finder->on_stack || !finder->sorted || !finder->stack ||
+        !finder->call_var || !finder->call_edge || !finder->seen_element || !finder->in_component ||
+        !finder->in_count)
+        return -1;
+    for (int k = 0; k < dg->n_order; k++) finder->sorted[dg->order[k]] = 1;
+    return 0;
+}
+
+/* Visits var: numbered, on the stack, its edges next in the walk. */
+static void enter(LoopFinder *finder, const DepGraph *dg, int var)
+{
+    finder->index[var] = finder->low[var] = ++finder->counter;
+    finder->stack[finder->stack_top++] = var;
+    finder->on_stack[var] = 1;
+    finder->call_var[finder->call_top] = var;
+    finder->call_edge[finder->call_top] = dg->dep_start[var];
+    finder->call_top++;
+}
+
+/* Warns of the loop through the component's variables (the first MAX_LOOP_REPORTS in full),
+ * naming its elements and bonds and where it is broken. */
+static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, int size, int tear)
+{
+    const BgGraph *graph = ctx->graph;
+    BgBuf elements = {0}, bonds = {0};
+    int first_element = -1;
+    char label[160];
+    for (int k = 0; k < size; k++) {
+        int var = members[k], el = ctx->def_element[var];
+        const BgVar *info = &graph->vars[var];
+        if (info->kind == BG_VAR_EFFORT || info->kind == BG_VAR_FLOW)
+            bg_buf_printf(&bonds, "%s%s", bonds.length ? ", " : "", bg_var_name(graph, var));
+        else
+            bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
+                          bg_var_name(graph, var));
+        if (el < 0 || finder->seen_element[el]) continue;
+        finder->seen_element[el] = 1;
+        if (first_element < 0 ||
+            graph->elements[el].loc.line < graph->elements[first_element].loc.line)
+            first_element = el;
+        bg_buf_printf(&elements, "%s%s", elements.length ? ", " : "",
+                      bg_element_label(&graph->elements[el], label, sizeof label));
     }
-    status = n_torn;
-done:
-    bg_free(index);
-    bg_free(low);
-    bg_free(on_stack);
-    bg_free(sorted);
-    bg_free(stack);
-    bg_free(call_var);
-    bg_free(call_edge);
-    bg_free(seen_element);
-    bg_free(in_component);
-    bg_free(in_count);
+    for (int k = 0; k < size; k++)
+        if (ctx->def_element[members[k]] >= 0)
+            finder->seen_element[ctx->def_element[members[k]]] = 0;
+    char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
+    int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
+    const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
+    /* a network of many meshes is torn mesh by mesh: say the first few in full */
+    ctx->n_loops_reported++;
+    if (ctx->n_loops_reported <= MAX_LOOP_REPORTS)
+        bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, file, line, BG_STAGE_CAUSALITY,
+                    "algebraic loop through %s (%s); broken at %s, solved as an "
+                    "algebraic unknown of the DAE",
+                    element_text ? element_text : "?", bond_text ? bond_text : "",
+                    bg_var_name(graph, tear));
+    else if (ctx->n_loops_reported == MAX_LOOP_REPORTS + 1)
+        bg_diag_add(ctx->diags, BG_WARNING, BG_ERR_ALGEBRAIC, graph->file, 0, BG_STAGE_CAUSALITY,
+                    "more algebraic loops; each is broken at one variable (`bond "
+                    "equations` lists them all)");
+    bg_free(element_text);
+    bg_free(bond_text);
+}
+
+/* Makes var an algebraic unknown: its definition becomes the residual var - definition. */
+static int tear_at(BgEqCtx *ctx, int var)
+{
+    ExNode residual = ex_sub(ctx->pool, ex_var(ctx->pool, var), def_expr(ctx, var));
+    if (add_algebraic(ctx, var, residual, ctx->def_element[var], 1) < 0) return -1;
+    ctx->def[var] = EX_NONE;
+    return 0;
+}
+
+/* Breaks the loop at tear, or, in a big component (a resistor network of many meshes), at every
+ * bond variable: torn one at a time it would take one sorting round per mesh, quadratic in its
+ * size, and inlining would sum whole branches of the network into dense rows; as unknowns with
+ * their own local equations it is a sparse system that KLU factors in linear time. Adds the
+ * number torn to *n_torn; 0, or -1 out of memory. */
+static int break_loop(BgEqCtx *ctx, const int *members, int size, int tear, int *n_torn)
+{
+    int torn_here = 0;
+    for (int k = 0; k < size && size > LARGE_LOOP; k++) {
+        int var = members[k];
+        if (ctx->def[var] == EX_NONE || ctx->graph->vars[var].kind == BG_VAR_SIGNAL) continue;
+        if (tear_at(ctx, var) < 0) return -1;
+        torn_here++;
+    }
+    if (!torn_here) {
+        if (tear_at(ctx, tear) < 0) return -1;
+        torn_here++;
+    }
+    *n_torn += torn_here;
+    return 0;
+}
+
+/* v roots a component: pops it off the stack and, if it is a loop, reports and breaks it. */
+static int close_component(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int v, int *n_torn)
+{
+    int first = finder->stack_top - 1;
+    while (finder->stack[first] != v) first--;
+    const int *members = finder->stack + first;
+    int size = finder->stack_top - first, self_loop = 0;
+    for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
+        if (dg->deps[k] == v) self_loop = 1;
+    if (size > 1 || self_loop) {
+        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 1;
+        int tear = choose_tear(ctx, dg, members, size, finder->in_component, finder->in_count);
+        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 0;
+        report_loop(ctx, finder, members, size, tear);
+        if (break_loop(ctx, members, size, tear, n_torn) < 0) return -1;
+    }
+    for (int k = 0; k < size; k++) finder->on_stack[members[k]] = 0;
+    finder->stack_top = first;
+    return 0;
+}
+
+/* The walk from root through the unsorted definitions, closing each component it finishes. */
+static int walk_from(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int root, int *n_torn)
+{
+    finder->call_top = 0;
+    enter(finder, dg, root);
+    while (finder->call_top > 0) {
+        int top = finder->call_top - 1, v = finder->call_var[top];
+        if (finder->call_edge[top] < dg->dep_start[v + 1]) {
+            int w = dg->deps[finder->call_edge[top]++];
+            if (finder->sorted[w]) continue;
+            if (!finder->index[w])
+                enter(finder, dg, w);
+            else if (finder->on_stack[w] && finder->index[w] < finder->low[v])
+                finder->low[v] = finder->index[w];
+            continue;
+        }
+        finder->call_top--;
+        if (finder->call_top > 0) {
+            int parent = finder->call_var[finder->call_top - 1];
+            if (finder->low[v] < finder->low[parent]) finder->low[parent] = finder->low[v];
+        }
+        if (finder->low[v] == finder->index[v] && close_component(ctx, finder, dg, v, n_torn) < 0)
+            return -1;
+    }
+    return 0;
+}
+
+/* Finds every cycle among the unsorted definitions and breaks each at one variable, which
+ * becomes an algebraic unknown; *n_torn gets the number broken. 0, or -1 out of memory. */
+static int tear_loops(BgEqCtx *ctx, const DepGraph *dg, int *n_torn)
+{
+    LoopFinder finder;
+    int status = loop_finder_init(&finder, ctx, dg);
+    *n_torn = 0;
+    for (int root = 0; root < ctx->n_vars && status == 0; root++)
+        if (ctx->def[root] != EX_NONE && !finder.sorted[root] && !finder.index[root])
+            status = walk_from(ctx, &finder, dg, root, n_torn);
+    loop_finder_free(&finder);
     return status;
 }
 
@@ -604,178 +653,285 @@ void bg_system_free(BgSystem *system)
     bg_free(system);
 }
 
-static void nomem(BgEqCtx *ctx)
+/* Out of memory in the stage's own work (not an element's): flagged, and reported once by
+ * bg_system_build. Returns -1. */
+static int out_of_memory(BgEqCtx *ctx)
 {
-    ctx->failed = 1;
-    bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_NOMEM, ctx->graph->file, 0, "equations", "out of memory");
+    ctx->out_of_memory = 1;
+    return -1;
 }
 
-/* Checks that every bond variable got a definition and every state a rate or a constraint. */
-static void check_complete(BgEqCtx *ctx)
+/* Checks that every bond variable got a definition and every state a rate or a constraint.
+ * 0, or -1 (reported). */
+static int check_complete(BgEqCtx *ctx)
 {
     BgGraph *graph = ctx->graph;
+    int status = 0;
     for (int b = 0; b < graph->n_bonds; b++) {
         const BgBond *bond = &graph->bonds[b];
         int effort = ctx->def[bond->effort_var] != EX_NONE || ctx->implicit[bond->effort_var];
         int flow_var = bg_bond_flow_var(bond);
         int flow = ctx->def[flow_var] != EX_NONE || ctx->implicit[flow_var];
         if (effort && flow) continue;
-        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, bond->loc.file, bond->loc.line,
-                    "equations", "bond '%s': its %s is defined by neither end", bond->id,
-                    effort ? "flow" : "effort");
-        ctx->failed = 1;
+        status = bg_error_at(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, bond->loc,
+                             "bond '%s': its %s is defined by neither end", bond->id,
+                             effort ? "flow" : "effort");
     }
     for (int s = 0; s < graph->n_states; s++) {
         if (ctx->rate[s] != EX_NONE || ctx->constraint[s] != EX_NONE) continue;
-        bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_CAUSALITY, graph->states[s].loc.file,
-                    graph->states[s].loc.line, "equations", "state '%s' has no rate",
-                    graph->states[s].name);
-        ctx->failed = 1;
+        status = bg_error_at(ctx->diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, graph->states[s].loc,
+                             "state '%s' has no rate", graph->states[s].name);
     }
-}
-
-/* The d/dt variables of the states and IDA's cj join the graph's variables, once. */
-static int ensure_rate_vars(BgGraph *graph)
-{
-    if (graph->var_rate0 >= 0) return 0;
-    int n_new = graph->n_states + 1;
-    BgVar *vars = bg_realloc(graph->vars, (size_t)(graph->n_vars + n_new) * sizeof *vars);
-    if (!vars) return -1;
-    graph->vars = vars;
-    graph->var_rate0 = graph->n_vars;
-    for (int s = 0; s < graph->n_states; s++) graph->vars[graph->n_vars++] = (BgVar){BG_VAR_RATE, (unsigned)s};
-    graph->var_cj = graph->n_vars;
-    graph->vars[graph->n_vars++] = (BgVar){BG_VAR_CJ, 0};
-    return 0;
+    return status;
 }
 
 typedef struct {
-    const BgGraph *graph;
+    const BgSystem *system;
     int state_var;      /* the variable being solved for */
     int uses_state, uses_rate, uses_algebraic, uses_dependent;
     const int8_t *is_algebraic;
-    const ExNode *dependent; /* per state, EX_NONE unless eliminated */
 } DependentScan;
 
 static void scan_var(void *user, int var)
 {
     DependentScan *scan = user;
-    const BgVar *v = &scan->graph->vars[var];
-    if (var == scan->state_var) scan->uses_state = 1;
-    else if (v->kind == BG_VAR_RATE) scan->uses_rate = 1;
-    else if (scan->is_algebraic[var]) scan->uses_algebraic = 1;
-    else if (v->kind == BG_VAR_STATE && scan->graph->states[v->index].element >= 0 &&
-             scan->graph->elements[scan->graph->states[v->index].element].derivative)
+    const BgGraph *graph = scan->system->graph;
+    BgVar v = bg_system_var(scan->system, var);
+    if (var == scan->state_var)
+        scan->uses_state = 1;
+    else if (v.kind == BG_VAR_RATE)
+        scan->uses_rate = 1;
+    else if (scan->is_algebraic[var])
+        scan->uses_algebraic = 1;
+    else if (v.kind == BG_VAR_STATE && graph->states[v.index].element >= 0 &&
+             graph->elements[graph->states[v.index].element].derivative)
         scan->uses_dependent = 1;
 }
 
 typedef struct {
     ExPool *pool;
-    const BgGraph *graph;
+    const BgSystem *system;
     ExNode value, derivative;
-    int failed;
 } TimeDerivative;
 
 /* d/dt of an expression of t and independent states: sum of partials times the RATE vars. */
 static void add_partial(void *user, int var)
 {
     TimeDerivative *td = user;
-    const BgVar *v = &td->graph->vars[var];
+    BgVar v = bg_system_var(td->system, var);
     ExNode rate;
-    if (v->kind == BG_VAR_TIME) rate = ex_const(td->pool, 1);
-    else if (v->kind == BG_VAR_STATE) rate = ex_var(td->pool, td->graph->var_rate0 + v->index);
-    else return; /* parameters are constant */
-    td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, ex_diff(td->pool, td->value, var), rate));
+    if (v.kind == BG_VAR_TIME)
+        rate = ex_const(td->pool, 1);
+    else if (v.kind == BG_VAR_STATE)
+        rate = ex_var(td->pool, td->system->var_rate0 + (int)v.index);
+    else
+        return; /* parameters are constant */
+    ExNode partial = ex_diff(td->pool, td->value, var);
+    td->derivative = ex_add(td->pool, td->derivative, ex_mul(td->pool, partial, rate));
 }
 
-/* Storage in derivative causality: solve its constraint for its state (it must be affine in
- * it) and put the solution and its time derivative in place of the state and its rate. */
-static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, ExSubst *keep, ExSubst *full,
-                               ExNode *dep_map)
+/* The two inlined forms of the definitions, by substitution in sorted order: full (down to
+ * states, parameters and t) and keep (named signals kept); dep puts the eliminated states and
+ * their rates in place. Maps are per variable. */
+typedef struct {
+    int one_form;      /* no signals, nothing kept apart: both forms are one, built once */
+    int any_dependent; /* some state is in derivative causality */
+    ExNode *full_map, *keep_map, *dep_map;
+    ExSubst *full, *keep, *dep;
+    ExNode *energies; /* per element */
+} Inlining;
+
+static void inlining_free(Inlining *in)
+{
+    if (in->keep != in->full) ex_subst_free(in->keep);
+    ex_subst_free(in->full);
+    ex_subst_free(in->dep);
+    if (in->keep_map != in->full_map) bg_free(in->keep_map);
+    bg_free(in->full_map);
+    bg_free(in->dep_map);
+    bg_free(in->energies);
+}
+
+static int inlining_init(Inlining *in, BgEqCtx *ctx)
+{
+    const BgGraph *graph = ctx->graph;
+    int n_vars = ctx->n_vars;
+    *in = (Inlining){.one_form = graph->n_signals == 0};
+    for (int s = 0; s < graph->n_states; s++) in->any_dependent |= ctx->constraint[s] != EX_NONE;
+    in->full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
+    in->keep_map = in->one_form ? in->full_map : bg_malloc((size_t)n_vars * sizeof(ExNode));
+    in->dep_map = in->any_dependent ? bg_malloc((size_t)n_vars * sizeof(ExNode)) : NULL;
+    in->energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    if (!in->keep_map || !in->full_map || (in->any_dependent && !in->dep_map) || !in->energies)
+        return out_of_memory(ctx);
+    for (int v = 0; v < n_vars; v++) in->keep_map[v] = in->full_map[v] = EX_NONE;
+    for (int v = 0; v < n_vars && in->dep_map; v++) in->dep_map[v] = EX_NONE;
+    in->full = ex_subst_new(ctx->pool, in->full_map, n_vars);
+    in->keep = in->one_form ? in->full : ex_subst_new(ctx->pool, in->keep_map, n_vars);
+    return in->keep && in->full ? 0 : out_of_memory(ctx);
+}
+
+/* Each sorted definition in both forms, into the maps (a signal's kept form into the system). */
+static int inline_definitions(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    for (int k = 0; k < dg->n_order; k++) {
+        int v = dg->order[k];
+        int sum = sum_of(ctx->def[v]);
+        in->full_map[v] =
+            sum >= 0 ? inline_sum(ctx, sum, in->full_map) : ex_subst_apply(in->full, ctx->def[v]);
+        ExNode kept = in->one_form ? in->full_map[v]
+                      : sum >= 0   ? inline_sum(ctx, sum, in->keep_map)
+                                   : ex_subst_apply(in->keep, ctx->def[v]);
+        if (graph->vars[v].kind == BG_VAR_SIGNAL)
+            system->signal_keep[graph->vars[v].index] = kept;
+        else
+            in->keep_map[v] = kept;
+        if (kept == EX_NONE || in->full_map[v] == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
+}
+
+/* The rates of the independent states and the algebraic residuals, in both forms. */
+static int inline_rates_and_residuals(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue; /* dependent: eliminate_dependent */
+        int sum = sum_of(ctx->rate[s]);
+        system->rate_full[s] =
+            sum >= 0 ? inline_sum(ctx, sum, in->full_map) : ex_subst_apply(in->full, ctx->rate[s]);
+        system->rate[s] = in->one_form ? system->rate_full[s]
+                          : sum >= 0   ? inline_sum(ctx, sum, in->keep_map)
+                                       : ex_subst_apply(in->keep, ctx->rate[s]);
+        if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE)
+            return out_of_memory(ctx);
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++) {
+        BgAlgebraic *a = &ctx->algebraic[k];
+        a->residual_full = ex_subst_apply(in->full, a->residual_full);
+        a->residual_keep =
+            in->one_form ? a->residual_full : ex_subst_apply(in->keep, a->residual_keep);
+        if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
+}
+
+/* Solves the constraint of state s (storage in derivative causality, its constraint inlined)
+ * for the state: it must be affine in it, and depend on no derivative, algebraic unknown or
+ * other dependent state (a DAE of higher index). The solution and its time derivative go
+ * into the system and into the dep map. 0, or -1 (reported, or out of memory). */
+static int eliminate_state(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
+                           const int8_t *is_algebraic, ExNode *zero_map)
 {
     BgGraph *graph = ctx->graph;
     ExPool *pool = ctx->pool;
-    int any_constraint = 0;
-    for (int s = 0; s < graph->n_states && !any_constraint; s++) any_constraint = ctx->constraint[s] != EX_NONE;
-    if (!any_constraint) return 0; /* and no per-variable arrays for it */
-    int8_t *is_algebraic = bg_calloc((size_t)graph->n_vars + 1, 1);
-    ExNode *zero_map = bg_malloc(((size_t)graph->n_vars + 1) * sizeof(ExNode));
-    if (!is_algebraic || !zero_map) {
-        bg_free(is_algebraic);
-        bg_free(zero_map);
-        return -1;
-    }
-    for (int k = 0; k < ctx->n_algebraic; k++) is_algebraic[ctx->algebraic[k].var] = 1;
-    for (int v = 0; v < graph->n_vars; v++) zero_map[v] = EX_NONE;
-    int status = 0;
-    for (int s = 0; s < graph->n_states && status == 0; s++) {
-        if (ctx->constraint[s] == EX_NONE) continue;
-        const BgState *state = &graph->states[s];
-        const BgElement *element = &graph->elements[state->element];
-        char label[160];
-        bg_element_label(element, label, sizeof label);
-        ExNode c_full = ex_subst_apply(full, ctx->constraint[s]);
-        ExNode c_keep = ex_subst_apply(keep, ctx->constraint[s]);
-        if (c_full == EX_NONE || c_keep == EX_NONE) {
-            status = -1;
-            break;
-        }
-        DependentScan scan = {graph, state->var, 0, 0, 0, 0, is_algebraic, system->dependent_full};
-        ExNode slope = ex_diff(pool, c_full, state->var);
-        if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) {
-            status = -1;
-            break;
-        }
-        int nonlinear = scan.uses_state;
-        scan.uses_state = 0;
-        if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) {
-            status = -1;
-            break;
-        }
-        double slope_value;
-        if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0)) {
-            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
-                        "equations", "%s: in derivative causality with a law that is not linear in "
-                        "its state; it cannot be eliminated (not supported)", label);
-            status = 1;
-            break;
-        }
-        if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent) {
-            bg_diag_add(ctx->diags, BG_ERROR, BG_ERR_DERIVATIVE, element->loc.file, element->loc.line,
-                        "equations", "%s: in derivative causality, and its state depends on %s: the "
-                        "DAE is of higher index (not supported)", label,
-                        scan.uses_algebraic ? "an algebraic loop" : scan.uses_rate ? "a derivative"
-                                                                    : "another dependent state");
-            status = 1;
-            break;
-        }
-        /* c = slope*x + rest  =>  x = -rest/slope */
-        zero_map[state->var] = ex_const(pool, 0);
-        ExSubst *at_zero = ex_subst_new(pool, zero_map, graph->n_vars);
-        ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
-        ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
-        ex_subst_free(at_zero);
-        zero_map[state->var] = EX_NONE;
-        ExNode slope_keep = ex_diff(pool, c_keep, state->var);
-        system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
-        system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
-        TimeDerivative td = {pool, graph, system->dependent_full[s], ex_const(pool, 0), 0};
-        if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
-            system->dependent_keep[s] == EX_NONE) {
-            status = -1;
-            break;
-        }
-        dep_map[state->var] = system->dependent_full[s];
-        dep_map[graph->var_rate0 + s] = td.derivative;
-        system->rate_full[s] = td.derivative;
-        char *text = ex_print(pool, system->dependent_keep[s], bg_var_name_fn, graph);
-        bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line, "equations",
-                    "%s: its state is eliminated: %s = %s", label, state->name, text ? text : "?");
-        bg_free(text);
-    }
+    const BgState *state = &graph->states[s];
+    const BgElement *element = &graph->elements[state->element];
+    ExNode c_full = ex_subst_apply(in->full, ctx->constraint[s]);
+    ExNode c_keep = ex_subst_apply(in->keep, ctx->constraint[s]);
+    if (c_full == EX_NONE || c_keep == EX_NONE) return out_of_memory(ctx);
+    DependentScan scan = {system, state->var, 0, 0, 0, 0, is_algebraic};
+    ExNode slope = ex_diff(pool, c_full, state->var);
+    if (ex_visit_vars(pool, slope, scan_var, &scan) < 0) return out_of_memory(ctx);
+    int nonlinear = scan.uses_state;
+    scan.uses_state = 0;
+    if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) return out_of_memory(ctx);
+    double slope_value;
+    if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0))
+        return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
+                                "in derivative causality with a law that is not linear in its "
+                                "state; it cannot be eliminated (not supported)");
+    if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent)
+        return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
+                                "in derivative causality, and its state depends on %s: the DAE "
+                                "is of higher index (not supported)",
+                                scan.uses_algebraic ? "an algebraic loop"
+                                : scan.uses_rate    ? "a derivative"
+                                                    : "another dependent state");
+    /* c = slope*x + rest  =>  x = -rest/slope */
+    zero_map[state->var] = ex_const(pool, 0);
+    ExSubst *at_zero = ex_subst_new(pool, zero_map, ctx->n_vars);
+    ExNode rest_full = at_zero ? ex_subst_apply(at_zero, c_full) : EX_NONE;
+    ExNode rest_keep = at_zero ? ex_subst_apply(at_zero, c_keep) : EX_NONE;
+    ex_subst_free(at_zero);
+    zero_map[state->var] = EX_NONE;
+    ExNode slope_keep = ex_diff(pool, c_keep, state->var);
+    system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
+    system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
+    TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0)};
+    if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
+        system->dependent_keep[s] == EX_NONE)
+        return out_of_memory(ctx);
+    in->dep_map[state->var] = system->dependent_full[s];
+    in->dep_map[system->var_rate0 + s] = td.derivative;
+    system->rate_full[s] = td.derivative;
+    char label[160];
+    char *text = ex_print(pool, system->dependent_keep[s], bg_system_var_name_fn, system);
+    bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line,
+                BG_STAGE_EQUATIONS, "%s: its state is eliminated: %s = %s",
+                bg_element_label(element, label, sizeof label), state->name, text ? text : "?");
+    bg_free(text);
+    return 0;
+}
+
+/* Eliminates every state in derivative causality, in file order, stopping at the first that
+ * cannot be. 0, or -1 (reported, or out of memory). */
+static int eliminate_dependent(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    if (!in->any_dependent) return 0; /* and no per-variable arrays for it */
+    int8_t *is_algebraic = bg_calloc((size_t)ctx->n_vars + 1, 1);
+    ExNode *zero_map = bg_malloc(((size_t)ctx->n_vars + 1) * sizeof(ExNode));
+    int status = is_algebraic && zero_map ? 0 : out_of_memory(ctx);
+    for (int k = 0; k < ctx->n_algebraic && status == 0; k++)
+        is_algebraic[ctx->algebraic[k].var] = 1;
+    for (int v = 0; v < ctx->n_vars && status == 0; v++) zero_map[v] = EX_NONE;
+    for (int s = 0; s < graph->n_states && status == 0; s++)
+        if (ctx->constraint[s] != EX_NONE)
+            status = eliminate_state(ctx, system, in, s, is_algebraic, zero_map);
     bg_free(is_algebraic);
     bg_free(zero_map);
     return status;
+}
+
+/* Puts the eliminated states and their rates in place in the rates and residuals (when there
+ * are any: otherwise the substitution is the identity, and walking every rate for it is
+ * waste). */
+static int put_dependent_in_place(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    if (!in->any_dependent) return 0;
+    in->dep = ex_subst_new(ctx->pool, in->dep_map, ctx->n_vars);
+    if (!in->dep) return out_of_memory(ctx);
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue;
+        if ((system->rate_full[s] = ex_subst_apply(in->dep, system->rate_full[s])) == EX_NONE)
+            return out_of_memory(ctx);
+    }
+    for (int k = 0; k < ctx->n_algebraic; k++)
+        if ((ctx->algebraic[k].residual_full =
+                 ex_subst_apply(in->dep, ctx->algebraic[k].residual_full)) == EX_NONE)
+            return out_of_memory(ctx);
+    return 0;
+}
+
+/* The signals' full forms and the energy H, the dependent states put in place. */
+static int inline_signals_and_energy(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    for (int i = 0; i < graph->n_signals; i++) {
+        ExNode value = in->full_map[graph->signals[i].var];
+        system->signal_full[i] = in->dep ? ex_subst_apply(in->dep, value) : value;
+        if (system->signal_full[i] == EX_NONE) return out_of_memory(ctx);
+    }
+    int n_energies = 0;
+    for (int i = 0; i < graph->n_elements; i++)
+        if (graph->elements[i].type->energy) {
+            ExNode energy =
+                ex_subst_apply(in->full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
+            in->energies[n_energies++] = in->dep ? ex_subst_apply(in->dep, energy) : energy;
+        }
+    system->energy = ex_sum(ctx->pool, in->energies, n_energies);
+    return system->energy == EX_NONE ? out_of_memory(ctx) : 0;
 }
 
 typedef struct {
@@ -788,101 +944,32 @@ static void scan_rate(void *user, int var)
     if (var >= scan->rate0 && var < scan->rate0 + scan->n_states) scan->found = 1;
 }
 
-/* Inlines the sorted definitions into rates, signals, residuals and the energy, then
- * eliminates the dependent states. */
-static int inline_all(BgEqCtx *ctx, DepGraph *dg, BgSystem *system)
+/* Implicit: some rate reads a derivative, or there are algebraic unknowns. */
+static int find_implicit(BgEqCtx *ctx, BgSystem *system)
 {
-    BgGraph *graph = ctx->graph;
-    int n_vars = graph->n_vars, status = -1;
-    /* Without signals nothing is kept apart: both forms are one, and are built once. */
-    const int one_form = graph->n_signals == 0;
-    int any_dependent = 0;
-    for (int s = 0; s < graph->n_states; s++) any_dependent |= ctx->constraint[s] != EX_NONE;
-    ExNode *full_map = bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *keep_map = one_form ? full_map : bg_malloc((size_t)n_vars * sizeof(ExNode));
-    ExNode *dep_map = any_dependent ? bg_malloc((size_t)n_vars * sizeof(ExNode)) : NULL;
-    ExNode *energies = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
-    ExSubst *keep = NULL, *full = NULL, *dep = NULL;
-    if (!keep_map || !full_map || (any_dependent && !dep_map) || !energies) goto done;
-    for (int v = 0; v < n_vars; v++) keep_map[v] = full_map[v] = EX_NONE;
-    for (int v = 0; v < n_vars && dep_map; v++) dep_map[v] = EX_NONE;
-    full = ex_subst_new(ctx->pool, full_map, n_vars);
-    keep = one_form ? full : ex_subst_new(ctx->pool, keep_map, n_vars);
-    if (!keep || !full) goto done;
-    for (int k = 0; k < dg->n_order; k++) {
-        int v = dg->order[k];
-        int sum = sum_of(ctx->def[v]);
-        full_map[v] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->def[v]);
-        ExNode kept = one_form ? full_map[v]
-                      : sum >= 0 ? inline_sum(ctx, sum, keep_map)
-                                 : ex_subst_apply(keep, ctx->def[v]);
-        if (graph->vars[v].kind == BG_VAR_SIGNAL) system->signal_keep[graph->vars[v].index] = kept;
-        else keep_map[v] = kept;
-        if (kept == EX_NONE || full_map[v] == EX_NONE) goto done;
+    RateScan scan = {system->var_rate0, ctx->graph->n_states, 0};
+    for (int s = 0; s < ctx->graph->n_states; s++) {
+        if (ctx->rate[s] == EX_NONE) continue; /* dependent: its rate reads the others' */
+        if (ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
+            return out_of_memory(ctx);
     }
-    for (int s = 0; s < graph->n_states; s++) {
-        if (ctx->rate[s] == EX_NONE) continue; /* dependent: below */
-        int sum = sum_of(ctx->rate[s]);
-        system->rate_full[s] = sum >= 0 ? inline_sum(ctx, sum, full_map) : ex_subst_apply(full, ctx->rate[s]);
-        system->rate[s] = one_form ? system->rate_full[s]
-                          : sum >= 0 ? inline_sum(ctx, sum, keep_map)
-                                     : ex_subst_apply(keep, ctx->rate[s]);
-        if (system->rate[s] == EX_NONE || system->rate_full[s] == EX_NONE) goto done;
-    }
-    for (int k = 0; k < ctx->n_algebraic; k++) {
-        BgAlgebraic *a = &ctx->algebraic[k];
-        a->residual_full = ex_subst_apply(full, a->residual_full);
-        a->residual_keep = one_form ? a->residual_full : ex_subst_apply(keep, a->residual_keep);
-        if (a->residual_keep == EX_NONE || a->residual_full == EX_NONE) goto done;
-    }
-    int eliminated = eliminate_dependent(ctx, system, keep, full, dep_map);
-    if (eliminated < 0) goto done;
-    if (eliminated > 0) {
-        ctx->failed = 1;
-        status = 0;
-        goto done;
-    }
-    /* put the eliminated states and their rates in place everywhere (when there are any:
-     * otherwise the substitution is the identity, and walking every rate for it is waste) */
-    if (any_dependent) {
-        dep = ex_subst_new(ctx->pool, dep_map, n_vars);
-        if (!dep) goto done;
-        for (int s = 0; s < graph->n_states; s++) {
-            if (ctx->rate[s] == EX_NONE) continue;
-            if ((system->rate_full[s] = ex_subst_apply(dep, system->rate_full[s])) == EX_NONE) goto done;
-        }
-        for (int k = 0; k < ctx->n_algebraic; k++)
-            if ((ctx->algebraic[k].residual_full = ex_subst_apply(dep, ctx->algebraic[k].residual_full)) == EX_NONE)
-                goto done;
-    }
-    for (int i = 0; i < graph->n_signals; i++) {
-        ExNode value = full_map[graph->signals[i].var];
-        system->signal_full[i] = dep ? ex_subst_apply(dep, value) : value;
-        if (system->signal_full[i] == EX_NONE) goto done;
-    }
-    int n_energies = 0;
-    for (int i = 0; i < graph->n_elements; i++)
-        if (graph->elements[i].type->energy) {
-            ExNode energy = ex_subst_apply(full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
-            energies[n_energies++] = dep ? ex_subst_apply(dep, energy) : energy;
-        }
-    system->energy = ex_sum(ctx->pool, energies, n_energies);
-    if (system->energy == EX_NONE) goto done;
-
-    RateScan scan = {graph->var_rate0, graph->n_states, 0};
-    for (int s = 0; s < graph->n_states; s++)
-        if (ctx->rate[s] != EX_NONE && ex_visit_vars(ctx->pool, system->rate_full[s], scan_rate, &scan) < 0)
-            goto done;
     system->implicit = scan.found || ctx->n_algebraic > 0;
-    status = 0;
-done:
-    if (keep != full) ex_subst_free(keep);
-    ex_subst_free(full);
-    ex_subst_free(dep);
-    if (keep_map != full_map) bg_free(keep_map);
-    bg_free(full_map);
-    bg_free(dep_map);
-    bg_free(energies);
+    return 0;
+}
+
+/* Inlines the sorted definitions into rates, residuals, signals and the energy, eliminating
+ * the dependent states on the way. */
+static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
+{
+    Inlining in;
+    int status = inlining_init(&in, ctx);
+    if (status == 0) status = inline_definitions(ctx, dg, system, &in);
+    if (status == 0) status = inline_rates_and_residuals(ctx, system, &in);
+    if (status == 0) status = eliminate_dependent(ctx, system, &in);
+    if (status == 0) status = put_dependent_in_place(ctx, system, &in);
+    if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
+    if (status == 0) status = find_implicit(ctx, system);
+    inlining_free(&in);
     return status;
 }
 
@@ -900,114 +987,146 @@ static void ctx_free(BgEqCtx *ctx)
     ex_pool_free(ctx->scratch);
 }
 
-BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
+/* 1 if the graph's causality (assigned now if it was not) is one to build equations on; 0 if
+ * not, said why. */
+static int causality_usable(BgGraph *graph, BgDiags *diags)
 {
-    if (!graph) return NULL;
-    if (graph->finished != 1) return bg_graph_assign_causality(graph, diags), NULL; /* says why */
+    if (graph->finished != 1) return bg_graph_assign_causality(graph, diags), 0; /* says why */
     if (!graph->causality_done) bg_graph_assign_causality(graph, diags);
-    if (graph->causality_status != BG_OK) {
-        bg_diag_add(diags, BG_ERROR, graph->causality_status, graph->file, 0, "equations",
-                    "no equations: the graph's causality is not usable (%s)",
-                    bg_status_message(graph->causality_status));
-        return NULL;
-    }
-    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
-    DepGraph dg = {0};
+    if (graph->causality_status == BG_OK) return 1;
+    bg_error_at(diags, graph->causality_status, BG_STAGE_EQUATIONS, (BgLoc){graph->file, 0},
+                "no equations: the graph's causality is not usable (%s)",
+                bg_status_message(graph->causality_status));
+    return 0;
+}
+
+/* A system without equations yet: its own variables numbered after the graph's. */
+static BgSystem *system_new(BgGraph *graph)
+{
     BgSystem *system = bg_calloc(1, sizeof *system);
-    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
-    if (!system || ensure_rate_vars(graph) < 0 || ex_pool_index_vars(graph->pool, graph->n_vars) < 0) {
-        nomem(&ctx);
-        goto fail;
-    }
-    int n_vars = graph->n_vars;
-    ctx.def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
-    ctx.def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
-    ctx.n_port_map = (graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
-                                                                     : graph->var_port_flow) + 1;
-    if (ctx.n_port_map < 1) ctx.n_port_map = 1;
-    ctx.port_map = bg_malloc((size_t)ctx.n_port_map * sizeof(ExNode));
-    ctx.implicit = bg_calloc((size_t)n_vars + 1, 1);
-    ctx.rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
-    ctx.constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
-    if (!ctx.def || !ctx.def_element || !ctx.port_map || !ctx.implicit || !ctx.rate || !ctx.constraint) {
-        nomem(&ctx);
-        goto fail;
-    }
+    if (!system) return NULL;
     system->graph = graph;
     system->pool = graph->pool;
-    for (int v = 0; v < n_vars; v++) {
-        ctx.def[v] = EX_NONE;
-        ctx.def_element[v] = -1;
-    }
-    for (int v = 0; v < ctx.n_port_map; v++) ctx.port_map[v] = EX_NONE;
-    for (int s = 0; s < graph->n_states; s++) {
-        ctx.rate[s] = graph->states[s].rate;
-        ctx.constraint[s] = EX_NONE;
-    }
+    system->var_rate0 = graph->n_vars;
+    system->var_cj = graph->n_vars + graph->n_states;
+    system->n_vars = system->var_cj + 1;
+    return system;
+}
 
+/* The tables the elements fill: nothing defined yet. 0, or -1 out of memory. */
+static int start_definitions(BgEqCtx *ctx, const BgSystem *system)
+{
+    const BgGraph *graph = ctx->graph;
+    int n_vars = system->n_vars;
+    ctx->system = system;
+    ctx->n_vars = n_vars;
+    /* Every variable gets a node here, so the pool finds them by number, not by hash. */
+    if (ex_pool_index_vars(graph->pool, n_vars) < 0) return out_of_memory(ctx);
+    ctx->def = bg_malloc(((size_t)n_vars + 1) * sizeof(ExNode));
+    ctx->def_element = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    int last_port_var = graph->var_port_effort > graph->var_port_flow ? graph->var_port_effort
+                                                                       : graph->var_port_flow;
+    ctx->n_port_map = last_port_var + 1;
+    if (ctx->n_port_map < 1) ctx->n_port_map = 1;
+    ctx->port_map = bg_malloc((size_t)ctx->n_port_map * sizeof(ExNode));
+    ctx->implicit = bg_calloc((size_t)n_vars + 1, 1);
+    ctx->rate = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    ctx->constraint = bg_malloc(((size_t)graph->n_states + 1) * sizeof(ExNode));
+    if (!ctx->def || !ctx->def_element || !ctx->port_map || !ctx->implicit || !ctx->rate ||
+        !ctx->constraint)
+        return out_of_memory(ctx);
+    for (int v = 0; v < n_vars; v++) {
+        ctx->def[v] = EX_NONE;
+        ctx->def_element[v] = -1;
+    }
+    for (int v = 0; v < ctx->n_port_map; v++) ctx->port_map[v] = EX_NONE;
+    for (int s = 0; s < graph->n_states; s++) {
+        ctx->rate[s] = graph->states[s].rate; /* an integral's integrand; storage sets its own */
+        ctx->constraint[s] = EX_NONE;
+    }
+    return 0;
+}
+
+/* Every element's equations in its causality, then the signals' definitions. 0, or -1 when an
+ * element could not give them (it said why). */
+static int collect_definitions(BgEqCtx *ctx)
+{
+    BgGraph *graph = ctx->graph;
+    int status = 0;
     for (int i = 0; i < graph->n_elements; i++) {
         /* Elements differentiate their own laws, which share no derivative with the next
          * thousand elements' laws: the memo is emptied now and then, staying in cache. */
         if (i % 1024 == 1023) ex_diff_forget(graph->pool);
-        graph->elements[i].type->equations(&ctx, &graph->elements[i]);
+        if (graph->elements[i].type->equations(ctx, &graph->elements[i]) < 0) status = -1;
     }
-    for (int i = 0; i < graph->n_signals; i++) ctx.def[graph->signals[i].var] = graph->signals[i].value;
-    if (ctx.failed) goto fail;
-    check_complete(&ctx);
-    if (ctx.failed) goto fail;
+    for (int i = 0; i < graph->n_signals; i++)
+        ctx->def[graph->signals[i].var] = graph->signals[i].value;
+    return status;
+}
 
-    /* sort; whatever cannot be sorted lies on loops: break each and sort again */
+/* Sorts the definitions; whatever cannot be sorted lies on loops: breaks each and sorts again. */
+static int sort_definitions(BgEqCtx *ctx, DepGraph *dg)
+{
     for (int round = 0;; round++) {
-        int unsorted = 0;
-        if (build_deps(&ctx, &dg) < 0 || sort_deps(&ctx, &dg, &unsorted) < 0) {
-            nomem(&ctx);
-            goto fail;
-        }
-        if (unsorted == 0) break;
-        int torn = tear_loops(&ctx, &dg);
-        dep_graph_free(&dg);
-        memset(&dg, 0, sizeof dg);
-        if (torn < 0) {
-            nomem(&ctx);
-            goto fail;
-        }
-        if (torn == 0 || round > n_vars) {
-            bg_diag_add(diags, BG_ERROR, BG_ERR_ALGEBRAIC, graph->file, 0, "equations",
-                        "the definitions cannot be put in causal order");
-            goto fail;
-        }
+        int unsorted = 0, torn = 0;
+        if (build_deps(ctx, dg) < 0 || sort_deps(ctx, dg, &unsorted) < 0) return out_of_memory(ctx);
+        if (unsorted == 0) return 0;
+        int status = tear_loops(ctx, dg, &torn);
+        dep_graph_free(dg);
+        memset(dg, 0, sizeof *dg);
+        if (status < 0) return out_of_memory(ctx);
+        if (torn == 0 || round > ctx->n_vars)
+            return bg_error_at(ctx->diags, BG_ERR_ALGEBRAIC, BG_STAGE_EQUATIONS,
+                               (BgLoc){ctx->graph->file, 0},
+                               "the definitions cannot be put in causal order");
     }
-    size_t n_states = (size_t)graph->n_states + 1, n_signals = (size_t)graph->n_signals + 1;
+}
+
+/* The system's per-state and per-signal expressions, none made yet. */
+static int start_results(BgEqCtx *ctx, BgSystem *system)
+{
+    size_t n_states = (size_t)ctx->graph->n_states + 1;
+    size_t n_signals = (size_t)ctx->graph->n_signals + 1;
     system->rate = bg_calloc(n_states, sizeof(ExNode));
     system->rate_full = bg_calloc(n_states, sizeof(ExNode));
     system->signal_keep = bg_calloc(n_signals, sizeof(ExNode));
     system->signal_full = bg_calloc(n_signals, sizeof(ExNode));
     system->dependent_keep = bg_malloc(n_states * sizeof(ExNode));
     system->dependent_full = bg_malloc(n_states * sizeof(ExNode));
-    if (!system->rate || !system->rate_full || !system->signal_keep ||
-        !system->signal_full || !system->dependent_keep || !system->dependent_full) {
-        nomem(&ctx);
-        goto fail;
-    }
+    if (!system->rate || !system->rate_full || !system->signal_keep || !system->signal_full ||
+        !system->dependent_keep || !system->dependent_full)
+        return out_of_memory(ctx);
     for (size_t s = 0; s < n_states; s++) {
         system->rate[s] = EX_NONE;
         system->dependent_keep[s] = system->dependent_full[s] = EX_NONE;
     }
-    if (inline_all(&ctx, &dg, system) < 0) {
-        nomem(&ctx);
-        goto fail;
+    return 0;
+}
+
+BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
+{
+    if (!graph || !causality_usable(graph, diags)) return NULL;
+    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
+    DepGraph dg = {0};
+    BgSystem *system = system_new(graph);
+    int status = system ? start_definitions(&ctx, system) : out_of_memory(&ctx);
+    if (status == 0) status = collect_definitions(&ctx);
+    if (status == 0) status = check_complete(&ctx);
+    if (status == 0) status = sort_definitions(&ctx, &dg);
+    if (status == 0) status = start_results(&ctx, system);
+    if (status == 0) status = inline_all(&ctx, &dg, system);
+    if (ctx.out_of_memory)
+        bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, (BgLoc){graph->file, 0},
+                    "out of memory");
+    if (status == 0) {
+        system->algebraic = ctx.algebraic;
+        system->n_algebraic = ctx.n_algebraic;
+        ctx.algebraic = NULL;
+        ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     }
-    if (ctx.failed) goto fail;
-    system->algebraic = ctx.algebraic;
-    system->n_algebraic = ctx.n_algebraic;
-    ctx.algebraic = NULL;
-    ex_pool_forget(graph->pool); /* the memos of the symbolic work: compile makes its own */
     dep_graph_free(&dg);
     ctx_free(&ctx);
-    return system;
-fail:
-    dep_graph_free(&dg);
-    ctx_free(&ctx);
+    if (status == 0) return system;
     bg_system_free(system);
     return NULL;
 }
@@ -1023,12 +1142,25 @@ const char *bg_system_state_name(const BgSystem *system, int i)
     return system->graph->states[i].name;
 }
 
+const char *bg_system_var_name(const BgSystem *system, int var)
+{
+    if (var == system->var_cj) return "cj";
+    if (var >= system->var_rate0 && var < system->var_cj)
+        return bg_state_rate_name(&system->graph->states[var - system->var_rate0]);
+    return bg_var_name(system->graph, var);
+}
+
+const char *bg_system_var_name_fn(void *system, int var)
+{
+    return bg_system_var_name(system, var);
+}
+
 /* One expression as text or LaTeX; NULL when out of memory. */
 static char *print_expr(const BgSystem *system, ExNode node, int latex)
 {
-    void *names = (void *)system->graph;
-    return latex ? ex_print_latex(system->pool, node, bg_var_name_fn, names)
-                 : ex_print(system->pool, node, bg_var_name_fn, names);
+    void *names = (void *)system;
+    return latex ? ex_print_latex(system->pool, node, bg_system_var_name_fn, names)
+                 : ex_print(system->pool, node, bg_system_var_name_fn, names);
 }
 
 static char *print_name(const char *name, int latex)

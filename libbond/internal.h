@@ -225,8 +225,8 @@ typedef enum {
     BG_VAR_FLOW,        /* index = bond */
     BG_VAR_PORT_EFFORT, /* the `e` of an R law, replaced per element */
     BG_VAR_PORT_FLOW,   /* the `f` of an R law */
-    BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (added by equations.c) */
-    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (added by equations.c) */
+    BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (a system's: bg_system_var) */
+    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (a system's) */
 } BgVarKind;
 
 /* 4 bytes: a big model has ~12 variables per stage (two per bond). */
@@ -267,9 +267,10 @@ typedef struct {
     char *id;
     int tail, head; /* element indices; power flows tail -> head */
     BgLoc loc;
-    int effort_var; /* the flow's is the next one: bg_bond_flow_var */
-    int8_t stroke; /* BgStroke */
-} BgBond;        /* 40 bytes: a big model has five bonds a stage */
+    int effort_var;  /* the flow's is the next one: bg_bond_flow_var */
+    int8_t stroke;   /* BgStroke */
+    int8_t conflict; /* causality: its stroke is part of an end's conflict */
+} BgBond;            /* 40 bytes: a big model has five bonds a stage */
 
 /* build.c makes a bond's two variables one after the other. */
 static inline int bg_bond_flow_var(const BgBond *bond)
@@ -287,8 +288,9 @@ struct BgElement { /* 72 bytes: a big model has five elements a stage */
      * type has no attributes): */
     ExNode *attr;     /* BG_ATTR_EXPR attributes parsed; EX_NONE when absent or not an expr */
     char **attr_text; /* every given attribute as written; NULL if absent */
-    int n_ports : 31;
+    int n_ports : 30;
     unsigned derivative : 1; /* causality: storage element in derivative causality */
+    unsigned conflict : 1;   /* causality: its causal pattern is broken (reported) */
     int state;        /* index into states, or -1 */
 };
 
@@ -338,28 +340,26 @@ struct BgGraph {
     BgNameMap *bond_ids;    /* -> bond index */
 
     int causality_done;
-    BgStatus causality_status;
+    BgStatus causality_status; /* causality's result (a failed bg_graph_finish keeps its own) */
 
     BgNameMap *files; /* the files objects come from (a composed graph has several), -> 0 */
 
     BgPort *ports;
     int n_ports;
-
-    /* added once by the first bg_system_build: d(x)/dt of every state, and cj */
-    int var_rate0;     /* var of d(state 0)/dt; the others follow; -1 before */
-    int var_cj;
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */
 /* ExNameFn adapter: user is the graph. */
 const char *bg_var_name_fn(void *graph, int var);
-/* "I 'm1'", "0-junction 'j2'": how diagnostics name an element. Static buffer per call site
- * is not allowed: writes into buf. */
+/* "d(x)/dt": how a system prints the rate of a state (made as bg_var_name makes its names). */
+const char *bg_state_rate_name(const BgState *state);
+/* "I 'm1'", "0-junction 'j2'": how diagnostics name an element, written into buf. */
 const char *bg_element_label(const BgElement *element, char *buf, size_t size);
 /* How messages name a type: "0-junction", "1-junction", else its symbol ("I", "MTF"). */
 const char *bg_type_label(const BgElementType *type);
 
 /* ---- Equation building (equations.c): what an element sees ---- */
+/* The set calls return 0, or -1 with the reason reported at the element. */
 ExPool *bg_eq_pool(BgEqCtx *ctx);
 const BgGraph *bg_eq_graph(BgEqCtx *ctx);
 /* 1 if the element receives effort on port (the causal stroke is at its end). */
@@ -400,8 +400,9 @@ int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, 
 int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
 /* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
-void bg_eq_error(BgEqCtx *ctx, const BgElement *element, BgStatus code, const char *fmt, ...)
-    BG_PRINTF(4, 5);
+/* Where an element says why it cannot give its equations (bg_element_error with
+ * BG_STAGE_EQUATIONS) before it returns -1. */
+BgDiags *bg_eq_diags(BgEqCtx *ctx);
 
 /* ---- The symbolic system (equations.c) ---- */
 /* An algebraic unknown of the DAE: a bond variable that breaks an algebraic loop (torn) or
@@ -416,6 +417,9 @@ typedef struct {
 struct BgSystem {
     BgGraph *graph;
     ExPool *pool;        /* the graph's pool */
+    /* The system's own variables, numbered after the graph's (which it leaves as they are):
+     * var_rate0 + s is d(state s)/dt, then var_cj; n_vars counts the graph's and these. */
+    int var_rate0, var_cj, n_vars;
     /* DAE structure. A dependent state (storage in derivative causality) is eliminated:
      * dependent_keep/full[s] is its value in terms of the others (EX_NONE for independent
      * states), and its d/dt appears inside other rates through the RATE variables. */
@@ -423,12 +427,25 @@ struct BgSystem {
     BgAlgebraic *algebraic;
     int n_algebraic;
     int implicit;        /* some rate uses a RATE variable, or there are algebraic unknowns */
-    ExNode *rate;        /* per state: dx/dt in states, params, signals, t */
-    ExNode *rate_full;   /* per state: dx/dt in states, params, t (signals inlined) */
+    ExNode *rate;        /* per state: dx/dt in states, params, signals, t (in a DAE also
+                          * rates and algebraic unknowns); EX_NONE for a dependent state */
+    ExNode *rate_full;   /* per state: dx/dt with signals inlined and dependent states in
+                          * place (a dependent one's: the time derivative of its value) */
     ExNode *signal_keep; /* per signal: bond variables inlined, other signals kept */
     ExNode *signal_full; /* per signal: in states, params, t */
     ExNode energy;       /* H in states, params */
 };
+
+/* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */
+static inline BgVar bg_system_var(const BgSystem *system, int var)
+{
+    if (var < system->var_rate0) return system->graph->vars[var];
+    if (var == system->var_cj) return (BgVar){BG_VAR_CJ, 0};
+    return (BgVar){BG_VAR_RATE, (unsigned)(var - system->var_rate0)};
+}
+const char *bg_system_var_name(const BgSystem *system, int var); /* for printing; never NULL */
+/* ExNameFn adapter: user is the system. */
+const char *bg_system_var_name_fn(void *system, int var);
 
 /* The compiled model and its scratch: compile.c and solve.c (model.h). */
 #include "model.h"
