@@ -204,6 +204,28 @@ static const char *bond_key(const void *ctx, int index)
     return ((const BgGraph *)ctx)->bonds[index].id;
 }
 
+/* The builder makes graphs and frees them: the stages after it only read. */
+void bg_graph_free(BgGraph *graph)
+{
+    if (!graph) return;
+    /* ids, names, texts and port lists live in the arena */
+    bg_build_free(graph->build);
+    bg_free(graph->elements);
+    bg_free(graph->bonds);
+    bg_free(graph->params);
+    bg_free(graph->signals);
+    bg_free(graph->states);
+    bg_free(graph->param_order);
+    bg_free(graph->vars);
+    bg_names_free(graph->names);
+    bg_names_free(graph->element_ids);
+    bg_names_free(graph->bond_ids);
+    bg_names_free(graph->files);
+    ex_pool_free(graph->pool);
+    bg_arena_free(graph->arena);
+    bg_free(graph);
+}
+
 BgGraph *bg_graph_new(const char *file, BgDiags *diags)
 {
     BgGraph *g = bg_calloc(1, sizeof *g);
@@ -261,7 +283,7 @@ void bg_build_free(BgBuild *b)
     bg_free(b->ports);
     bg_free(b->file_names);
     bg_names_free(b->port_names);
-    bg_compose_free(b);
+    if (b->compose) b->compose->release(b);
     bg_free(b);
 }
 
@@ -1448,9 +1470,9 @@ BgStatus bg_graph_finish(BgGraph *g)
     BgBuild *b = g->build;
     /* Instances first: the graph's own expressions may use their names, and their bonds count
      * for the ports. */
-    if (!b->nomem) bg_compose_declare(g);
+    if (!b->nomem && b->compose) b->compose->declare(g);
     if (!b->nomem) freeze_names(g);
-    if (!b->nomem) bg_compose_copy(g);
+    if (!b->nomem && b->compose) b->compose->copy(g);
     if (!b->nomem) resolve_bonds(g);
     if (!b->nomem) parse_all(g);
     if (!b->nomem && !b->structure_broken) build_ports(g);

@@ -57,11 +57,23 @@ typedef struct {
 } BgPortDecl;
 
 typedef struct BgInstance BgInstance; /* compose.c */
+
+/* What composition adds to finishing and freeing a build. bg_graph_finish materialises the
+ * instances in two steps: their objects and names first, then (once the names are frozen)
+ * their expressions; errors go into the build. compose.c sets the hooks when a graph first
+ * records an instance or a connection, so that the builder, which composition is built on,
+ * never calls it by name. */
+typedef struct {
+    void (*declare)(BgGraph *g);
+    void (*copy)(BgGraph *g);
+    void (*release)(BgBuild *b);
+} BgComposeOps;
 typedef struct BgOverride BgOverride;
 typedef struct BgConnection BgConnection;
 
 struct BgBuild {
     BgDiags *diags;
+    const BgComposeOps *compose; /* NULL while the graph has no instance nor connection */
     BgArena *arena; /* texts needed only until finish */
     BgLoc place;    /* of the objects being added */
     int scoped;     /* names may be scoped (board.alpha1): objects copied from instances */
@@ -142,11 +154,6 @@ void bg_build_free(BgBuild *build);
 void bg_build_poison(BgGraph *g, const char *id, const char *name);
 
 /* compose.c */
-/* bg_graph_finish materialises the instances in two steps: their objects and names first, then
- * (once the names are frozen) their expressions. Errors go into the build. */
-void bg_compose_declare(BgGraph *g);
-void bg_compose_copy(BgGraph *g);
-void bg_compose_free(BgBuild *build);
 /* bg_graph_add_instance, with part NULL for a part that failed to load (reported already)
  * and source naming the part in messages. */
 BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *part,

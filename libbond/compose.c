@@ -59,7 +59,7 @@ static const char *keep(BgGraph *g, const char *text)
     return copy;
 }
 
-void bg_compose_free(BgBuild *b)
+static void release(BgBuild *b)
 {
     for (int i = 0; i < b->n_instances; i++) {
         BgInstance *inst = &b->instances[i];
@@ -77,6 +77,8 @@ void bg_compose_free(BgBuild *b)
     bg_names_free(b->instance_names);
 }
 
+static const BgComposeOps compose_ops;
+
 /* ---- Recording ----------------------------------------------------------------------------- */
 
 BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *part,
@@ -84,6 +86,7 @@ BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *pa
 {
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
+    b->compose = &compose_ops;
     int before = bg_build_errors(b);
     if (!name || !ex_is_identifier(name, 0)) {
         bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': not a valid name (letters, digits, _)",
@@ -182,6 +185,7 @@ BgStatus bg_graph_connect(BgGraph *g, const char *from, const char *to)
 {
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
+    b->compose = &compose_ops;
     if (!from || !to) {
         bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "connect: needs attributes 'from' and 'to'");
         return BG_ERR_SCHEMA;
@@ -579,7 +583,7 @@ static void copy_instance(BgGraph *g, int index)
     }
 }
 
-void bg_compose_declare(BgGraph *g)
+static void declare(BgGraph *g)
 {
     BgBuild *b = g->build;
     if (b->n_instances == 0 && b->n_overrides == 0 && b->n_connections == 0) return;
@@ -597,9 +601,11 @@ void bg_compose_declare(BgGraph *g)
     b->instances_declared = !b->nomem;
 }
 
-void bg_compose_copy(BgGraph *g)
+static void copy(BgGraph *g)
 {
     BgBuild *b = g->build;
     if (!b->instances_declared) return;
     for (int i = 0; i < b->n_instances && !b->nomem; i++) copy_instance(g, i);
 }
+
+static const BgComposeOps compose_ops = {declare, copy, release};

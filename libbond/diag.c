@@ -130,19 +130,6 @@ int bg_error_at(BgDiags *diags, BgStatus code, const char *stage, BgLoc at, cons
     return -1;
 }
 
-int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgElement *element,
-                     const char *fmt, ...)
-{
-    char label[160], text[768];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(text, sizeof text, fmt, args);
-    va_end(args);
-    bg_diag_add(diags, BG_ERROR, code, element->loc.file, element->loc.line, stage, "%s: %s",
-                bg_element_label(element, label, sizeof label), text);
-    return -1;
-}
-
 BgTally bg_tally_start(const BgDiags *diags, const char *stage)
 {
     return (BgTally){stage, bg_diags_count(diags), 0, BG_OK, BG_OK};

@@ -1,31 +1,10 @@
-/* The loaded graph: freeing it, the read-only accessors of bond.h, and how diagnostics and
- * printed expressions name its variables and elements.
- *
- */
+/* The graph as the stages read it: the read-only accessors of bond.h, and how diagnostics and
+ * printed expressions name its variables and elements. (build.c makes and frees graphs.) */
+#include <stdarg.h>
+#include <stdio.h>
 #include <string.h>
 
-#include "build.h"
-
-void bg_graph_free(BgGraph *graph)
-{
-    if (!graph) return;
-    /* ids, names, texts and port lists live in the arena */
-    bg_build_free(graph->build);
-    bg_free(graph->elements);
-    bg_free(graph->bonds);
-    bg_free(graph->params);
-    bg_free(graph->signals);
-    bg_free(graph->states);
-    bg_free(graph->param_order);
-    bg_free(graph->vars);
-    bg_names_free(graph->names);
-    bg_names_free(graph->element_ids);
-    bg_names_free(graph->bond_ids);
-    bg_names_free(graph->files);
-    ex_pool_free(graph->pool);
-    bg_arena_free(graph->arena);
-    bg_free(graph);
-}
+#include "internal.h"
 
 int bg_graph_n_elements(const BgGraph *graph)
 {
@@ -154,4 +133,17 @@ const char *bg_element_label(const BgElement *element, char *buf, size_t size)
     const char *kind = element && element->type ? bg_type_label(element->type) : "element";
     snprintf(buf, size, "%s '%s'", kind, element && element->id ? element->id : "?");
     return buf;
+}
+
+int bg_element_error(BgDiags *diags, BgStatus code, const char *stage, const BgElement *element,
+                     const char *fmt, ...)
+{
+    char label[160], text[768];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(text, sizeof text, fmt, args);
+    va_end(args);
+    bg_diag_add(diags, BG_ERROR, code, element->loc.file, element->loc.line, stage, "%s: %s",
+                bg_element_label(element, label, sizeof label), text);
+    return -1;
 }
