@@ -5,7 +5,7 @@
 static const BgAttrSpec attrs[] = {
     [BG_STORE_LINEAR] = {"capacitance", BG_ATTR_EXPR, BG_SCOPE_PARAMS,
                          "linear law: H = q^2/(2*capacitance), an expression of parameters"},
-    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_ALL,
+    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_MODEL,
                          "stored energy as an expression of the state (and parameters)"},
     [BG_STORE_STATE] = {"state", BG_ATTR_NAME, 0, "name of the displacement state (default: id)"},
     [BG_STORE_INIT] = {"init", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "initial displacement (default 0)"},

@@ -7,7 +7,7 @@
 static const BgAttrSpec attrs[] = {
     [BG_STORE_LINEAR] = {"inertance", BG_ATTR_EXPR, BG_SCOPE_PARAMS,
                          "linear law: H = p^2/(2*inertance), an expression of parameters"},
-    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_ALL,
+    [BG_STORE_ENERGY] = {"energy", BG_ATTR_EXPR, BG_SCOPE_MODEL,
                          "stored energy as an expression of the state (and parameters)"},
     [BG_STORE_STATE] = {"state", BG_ATTR_NAME, 0, "name of the momentum state (default: id)"},
     [BG_STORE_INIT] = {"init", BG_ATTR_EXPR, BG_SCOPE_PARAMS, "initial momentum (default 0)"},

@@ -2,7 +2,7 @@
 #include "elements.h"
 
 static const BgAttrSpec attrs[] = {
-    [BG_SOURCE_VALUE] = {"effort", BG_ATTR_EXPR, BG_SCOPE_ALL, "effort imposed on the bond: any expression of t, parameters, signals, states and bond variables"},
+    [BG_SOURCE_VALUE] = {"effort", BG_ATTR_EXPR, BG_SCOPE_MODEL, "effort imposed on the bond: any expression of t, parameters, signals, states and bond variables"},
 };
 
 const BgElementType bg_type_MSe = {

@@ -2,7 +2,7 @@
 #include "elements.h"
 
 static const BgAttrSpec attrs[] = {
-    [BG_SOURCE_VALUE] = {"flow", BG_ATTR_EXPR, BG_SCOPE_ALL, "flow delivered into the bond: any expression of t, parameters, signals, states and bond variables"},
+    [BG_SOURCE_VALUE] = {"flow", BG_ATTR_EXPR, BG_SCOPE_MODEL, "flow delivered into the bond: any expression of t, parameters, signals, states and bond variables"},
 };
 
 const BgElementType bg_type_MSf = {

@@ -2,7 +2,7 @@
 #include "elements.h"
 
 static const BgAttrSpec attrs[] = {
-    [BG_TWOPORT_MODULUS] = {"modulus", BG_ATTR_EXPR, BG_SCOPE_ALL, "ratio n: any expression of t, parameters, signals, states and bond variables"},
+    [BG_TWOPORT_MODULUS] = {"modulus", BG_ATTR_EXPR, BG_SCOPE_MODEL, "ratio n: any expression of t, parameters, signals, states and bond variables"},
 };
 
 const BgElementType bg_type_MTF = {

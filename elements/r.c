@@ -6,11 +6,11 @@
 enum { R_RESISTANCE, R_EFFORT_LAW, R_FLOW_LAW };
 
 static const BgAttrSpec attrs[] = {
-    [R_RESISTANCE] = {"resistance", BG_ATTR_EXPR, BG_SCOPE_ALL & ~BG_SCOPE_BONDS,
+    [R_RESISTANCE] = {"resistance", BG_ATTR_EXPR, BG_SCOPE_MODEL & ~BG_SCOPE_BONDS,
                       "linear law e = resistance*f"},
-    [R_EFFORT_LAW] = {"effort", BG_ATTR_EXPR, BG_SCOPE_ALL | BG_SCOPE_PORT,
+    [R_EFFORT_LAW] = {"effort", BG_ATTR_EXPR, BG_SCOPE_MODEL | BG_SCOPE_PORT,
                       "nonlinear law: effort as an expression of the port flow f"},
-    [R_FLOW_LAW] = {"flow", BG_ATTR_EXPR, BG_SCOPE_ALL | BG_SCOPE_PORT,
+    [R_FLOW_LAW] = {"flow", BG_ATTR_EXPR, BG_SCOPE_MODEL | BG_SCOPE_PORT,
                     "nonlinear law: flow as an expression of the port effort e"},
 };
 

@@ -310,7 +310,7 @@ void bg_render_options_init(BgRenderOptions *options);
 /* Renders graph into memory: *data (caller frees with bg_free; a NUL byte follows the
  * *length bytes, handy for the text formats) and *length. options may be NULL (the defaults).
  * Returns BG_OK, or an error with *data NULL and the reasons in diags: BG_ERR_USAGE for bad
- * arguments, BG_ERR_GRAPH when Graphviz fails (an unknown engine, a missing plugin),
+ * arguments, BG_ERR_RENDER when Graphviz fails (an unknown engine, a missing plugin),
  * BG_ERR_NOMEM. The graph is modified only by assigning causality. */
 BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, char **data,
                                 size_t *length, BgDiags *diags);

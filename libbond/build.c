@@ -112,7 +112,8 @@ static BgStatus since(const BgGraph *g, int errors_before)
 }
 
 /* An error about the object being added, at the place set by bg_graph_set_place. */
-#define ERROR(g, code, ...) bg_error_at((g)->build->diags, (code), BG_STAGE_LOAD, (g)->build->place, __VA_ARGS__)
+#define ERROR(g, code, ...)                                                                        \
+    bg_error_at((g)->build->diags, (code), BG_STAGE_LOAD, (g)->build->place, __VA_ARGS__)
 
 /* ---- Growing arrays ------------------------------------------------------------------------ */
 
@@ -946,7 +947,8 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
     char where[400];
     bg_where_text(place, where, sizeof where);
     if (err.column > 0)
-        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s (column %d)", where, why, err.column);
+        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s (column %d)", where, why,
+                    err.column);
     else
         bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, loc, "%s: %s", where, why);
     return EX_NONE;
@@ -964,8 +966,8 @@ static void resolve_bonds(BgGraph *g)
             b->structure_broken = 1;
             index = -1;
         } else if (index < 0) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc, "bond '%s': unknown element '%s'",
-                              bond->id, end->name);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
+                        "bond '%s': unknown element '%s'", bond->id, end->name);
             b->structure_broken = 1;
         }
         if (end->end == 0) bond->tail = index;
@@ -975,8 +977,8 @@ static void resolve_bonds(BgGraph *g)
         BgBond *bond = &g->bonds[i];
         if (bond->tail >= 0 && bond->tail == bond->head) {
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
-                              "bond '%s': connects element '%s' to itself", bond->id,
-                              g->elements[bond->tail].id);
+                        "bond '%s': connects element '%s' to itself", bond->id,
+                        g->elements[bond->tail].id);
             b->structure_broken = 1;
             bond->tail = bond->head = -1;
         }
@@ -1005,8 +1007,9 @@ static void parse_all(BgGraph *g)
     for (int i = 0; i < g->n_signals; i++) {
         BgSignal *signal = &g->signals[i];
         if (!b->signal_text[i] || signal->value != EX_NONE) continue;
-        signal->value = bg_build_parse(g, b->signal_text[i], BG_SCOPE_ALL, NULL, signal->loc,
-                                       (BgWhere){signal->is_output ? "output" : "signal", signal->name, NULL});
+        signal->value =
+            bg_build_parse(g, b->signal_text[i], BG_SCOPE_MODEL, NULL, signal->loc,
+                           (BgWhere){signal->is_output ? "output" : "signal", signal->name, NULL});
     }
     for (int e = 0; e < g->n_elements && !b->nomem; e++) {
         BgElement *el = &g->elements[e];
@@ -1040,7 +1043,7 @@ static void parse_all(BgGraph *g)
         }
         const BgStateText *text = &b->state_text[s];
         if (text->rate) {
-            state->rate = bg_build_parse(g, text->rate, BG_SCOPE_ALL, NULL, state->loc,
+            state->rate = bg_build_parse(g, text->rate, BG_SCOPE_MODEL, NULL, state->loc,
                                          (BgWhere){"integral", state->name, "rate"});
         }
         state->init = zero;
@@ -1086,27 +1089,28 @@ static void build_ports(BgGraph *g)
         char label[256];
         if (el->n_ports == 0) {
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc, "%s: has no bonds",
-                              bg_element_label(el, label, sizeof label));
+                        bg_element_label(el, label, sizeof label));
             continue;
         }
         if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc, "%s: needs exactly 1 bond, has %d",
-                              bg_element_label(el, label, sizeof label), el->n_ports);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
+                        "%s: needs exactly 1 bond, has %d",
+                        bg_element_label(el, label, sizeof label), el->n_ports);
         } else if (el->type->ports == BG_PORTS_THROUGH) {
             if (el->n_ports != 2) {
                 bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
-                                  "%s: needs one bond in and one bond out, has %d bond%s",
-                                  bg_element_label(el, label, sizeof label), el->n_ports,
-                                  el->n_ports == 1 ? "" : "s");
+                            "%s: needs one bond in and one bond out, has %d bond%s",
+                            bg_element_label(el, label, sizeof label), el->n_ports,
+                            el->n_ports == 1 ? "" : "s");
                 continue;
             }
             const BgBond *first = &g->bonds[el->ports[0]], *second = &g->bonds[el->ports[1]];
             int first_in = first->head == e, second_in = second->head == e;
             if (first_in == second_in) {
                 bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
-                    "%s: needs one bond in and one bond out; bonds %s and %s both point %s",
-                    bg_element_label(el, label, sizeof label), first->id, second->id,
-                    first_in ? "into it" : "out of it");
+                            "%s: needs one bond in and one bond out; bonds %s and %s both point %s",
+                            bg_element_label(el, label, sizeof label), first->id, second->id,
+                            first_in ? "into it" : "out of it");
             } else if (!first_in) { /* port 0 is the bond pointing in */
                 int swap = el->ports[0];
                 el->ports[0] = el->ports[1];
@@ -1131,7 +1135,8 @@ static void check_ports(BgGraph *g)
         for (int k = 0; k < i; k++)
             if (b->ports[i].kind == BG_PORT_POWER && b->ports[k].kind == BG_PORT_POWER &&
                 strcmp(b->ports[i].text, b->ports[k].text) == 0)
-                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->ports[i].loc,
+                bg_error_at(
+                    g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->ports[i].loc,
                     "port '%s': element '%s' is already the stand-in of port '%s' (line %d)",
                     b->ports[i].name, b->ports[i].text, b->ports[k].name, b->ports[k].loc.line);
     for (int i = 0; i < b->n_ports; i++) {
@@ -1146,7 +1151,7 @@ static void check_ports(BgGraph *g)
             continue;
         }
         if (decl->kind == BG_PORT_SIGNAL_OUT) {
-            port->value = bg_build_parse(g, decl->text, BG_SCOPE_ALL, NULL, decl->loc,
+            port->value = bg_build_parse(g, decl->text, BG_SCOPE_MODEL, NULL, decl->loc,
                                          (BgWhere){"port", decl->name, NULL});
             if (port->value != EX_NONE) g->n_ports++;
             continue;
@@ -1154,16 +1159,17 @@ static void check_ports(BgGraph *g)
         int element = bg_names_get(g->element_ids, decl->text);
         if (element == BG_POISONED) continue;
         if (element < 0) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc, "%s: unknown element '%s'", where,
-                              decl->text);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
+                        "%s: unknown element '%s'", where, decl->text);
             continue;
         }
         const BgElement *el = &g->elements[element];
         if (el->type->ports != BG_PORTS_ONE) {
             char label[160];
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
-                "%s: its stand-in %s must be a one-port element (Se, Sf, MSe, MSf, I, C, R)",
-                where, bg_element_label(el, label, sizeof label));
+            bg_error_at(
+                g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
+                "%s: its stand-in %s must be a one-port element (Se, Sf, MSe, MSf, I, C, R)", where,
+                bg_element_label(el, label, sizeof label));
             continue;
         }
         port->element = element;
@@ -1435,15 +1441,15 @@ static void freeze_names(BgGraph *g)
         if (d->kind == 0) {
             const BgElement *el = &g->elements[d->again];
             bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc,
-                              "duplicate element id '%s' (first defined at line %d)", el->id,
-                              g->elements[d->first].loc.line);
+                        "duplicate element id '%s' (first defined at line %d)", el->id,
+                        g->elements[d->first].loc.line);
             refused[d->again] = 1;
             b->element_bad[d->again] = 1;
             b->structure_broken = 1;
         } else if (d->kind == 2) {
             bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc,
-                              "duplicate bond id '%s' (first defined at line %d)",
-                              g->bonds[d->again].id, g->bonds[d->first].loc.line);
+                        "duplicate bond id '%s' (first defined at line %d)", g->bonds[d->again].id,
+                        g->bonds[d->first].loc.line);
         } else {
             if (state_of_refused(g, d->again, refused)) continue;
             char hint[400] = "", label[256];
@@ -1456,8 +1462,9 @@ static void freeze_names(BgGraph *g)
                              element_label(label, sizeof label, el->type, el->id));
             }
             int first_line = var_line(g, d->first);
-            bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc, "duplicate name '%s' (first defined at line %d)%s",
-                              bg_var_name(g, d->again), first_line, hint);
+            bg_error_at(g->build->diags, BG_ERR_NAME, BG_STAGE_LOAD, loc,
+                        "duplicate name '%s' (first defined at line %d)%s",
+                        bg_var_name(g, d->again), first_line, hint);
         }
     }
     bg_free(refused);
@@ -1480,7 +1487,9 @@ BgStatus bg_graph_finish(BgGraph *g)
     if (!b->nomem) order_params(g);
     if (!b->nomem) order_signals(g);
     if (!b->nomem && !b->structure_broken) run_checks(g);
-    if (b->nomem) bg_error_at(g->build->diags, BG_ERR_NOMEM, BG_STAGE_LOAD, (BgLoc){g->file, 0}, "out of memory");
+    if (b->nomem)
+        bg_error_at(g->build->diags, BG_ERR_NOMEM, BG_STAGE_LOAD, (BgLoc){g->file, 0},
+                    "out of memory");
     BgStatus status = bg_build_errors(b) == 0 ? BG_OK : bg_build_error_code(b, 0);
     if (status == BG_OK && b->structure_broken) status = BG_ERR_GRAPH;
     bg_build_free(b);

@@ -89,19 +89,21 @@ BgStatus bg_compose_add_instance(BgGraph *g, const char *name, const BgGraph *pa
     b->compose = &compose_ops;
     int before = bg_build_errors(b);
     if (!name || !ex_is_identifier(name, 0)) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': not a valid name (letters, digits, _)",
-                      name ? name : "");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "instance '%s': not a valid name (letters, digits, _)", name ? name : "");
         return BG_ERR_NAME;
     }
     if (part && part->finished != 1) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': its part is not a finished graph", name);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "instance '%s': its part is not a finished graph", name);
         return BG_ERR_USAGE;
     }
     if (!b->instance_names && !(b->instance_names = bg_names_new())) return b->nomem = 1, BG_ERR_NOMEM;
     const char *copy = keep(g, name);
     if (!copy) return BG_ERR_NOMEM;
     if (bg_names_get(b->instance_names, copy) >= 0) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "duplicate instance name '%s'", name);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "duplicate instance name '%s'", name);
         return BG_ERR_NAME;
     }
     if (grow(g, &b->instances, &b->cap_instances, b->n_instances + 1, sizeof *b->instances) < 0)
@@ -132,7 +134,8 @@ BgStatus bg_graph_add_instance(BgGraph *g, const char *name, const BgGraph *part
 {
     if (!part) {
         if (g && g->build && !g->finished)
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, g->build->place, "instance '%s': no part given", name ? name : "");
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, g->build->place,
+                        "instance '%s': no part given", name ? name : "");
         return BG_ERR_USAGE;
     }
     return bg_compose_add_instance(g, name, part, NULL);
@@ -144,32 +147,36 @@ BgStatus bg_graph_set_instance_parameter(BgGraph *g, const char *instance, const
     if (!g || !g->build || g->finished) return BG_ERR_USAGE;
     BgBuild *b = g->build;
     if (!instance || !parameter || !value) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': expected <set name=\"...\" value=\"...\"/>",
-                      instance ? instance : "");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "instance '%s': expected <set name=\"...\" value=\"...\"/>",
+                    instance ? instance : "");
         return BG_ERR_SCHEMA;
     }
     int index = b->instance_names ? bg_names_get(b->instance_names, instance) : -1;
     if (index < 0) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "set: unknown instance '%s'", instance);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "set: unknown instance '%s'", instance);
         return BG_ERR_NAME;
     }
     for (int i = 0; i < b->n_overrides; i++)
         if (b->overrides[i].instance == index && strcmp(b->overrides[i].name, parameter) == 0) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': parameter '%s' is set twice (first at line %d)",
-                          instance, parameter, b->overrides[i].loc.line);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                        "instance '%s': parameter '%s' is set twice (first at line %d)", instance,
+                        parameter, b->overrides[i].loc.line);
             return BG_ERR_NAME;
         }
     const BgInstance *inst = &b->instances[index];
     if (inst->part && bg_names_get(inst->part->names, parameter) < 0) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': %s has no parameter '%s'", instance,
-                      inst->source, parameter);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "instance '%s': %s has no parameter '%s'", instance, inst->source, parameter);
         return BG_ERR_NAME;
     }
     if (inst->part) {
         int var = bg_names_get(inst->part->names, parameter);
         if (inst->part->vars[var].kind != BG_VAR_PARAM) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "instance '%s': '%s' of %s is not a parameter", instance,
-                          parameter, inst->source);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                        "instance '%s': '%s' of %s is not a parameter", instance, parameter,
+                        inst->source);
             return BG_ERR_NAME;
         }
     }
@@ -187,7 +194,8 @@ BgStatus bg_graph_connect(BgGraph *g, const char *from, const char *to)
     BgBuild *b = g->build;
     b->compose = &compose_ops;
     if (!from || !to) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place, "connect: needs attributes 'from' and 'to'");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, b->place,
+                    "connect: needs attributes 'from' and 'to'");
         return BG_ERR_SCHEMA;
     }
     if (grow(g, &b->connections, &b->cap_connections, b->n_connections + 1,
@@ -214,7 +222,8 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
     BgBuild *b = g->build;
     const char *dot = strchr(text, '.');
     if (!dot) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: '%s' is not of the form instance.port", text);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "connect: '%s' is not of the form instance.port", text);
         return -1;
     }
     char name[256];
@@ -223,7 +232,8 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
                     ? bg_names_get(b->instance_names, name)
                     : -1;
     if (*instance < 0) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: unknown instance '%s' in '%s'", name, text);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "connect: unknown instance '%s' in '%s'", name, text);
         return -1;
     }
     BgInstance *inst = &b->instances[*instance];
@@ -236,13 +246,15 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
             snprintf(list + used, sizeof list - used, "%s%s", i ? ", " : "",
                      inst->part->ports[i].name);
         }
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: instance '%s' has no port '%s' (ports: %s)", inst->name,
-                      dot + 1, inst->part->n_ports ? list : "none");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "connect: instance '%s' has no port '%s' (ports: %s)", inst->name, dot + 1,
+                    inst->part->n_ports ? list : "none");
         return -1;
     }
     if (inst->connected_line[*port]) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "connect: port '%s' is already connected (line %d)", text,
-                      inst->connected_line[*port]);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "connect: port '%s' is already connected (line %d)", text,
+                    inst->connected_line[*port]);
         return -1;
     }
     return 0;
@@ -264,32 +276,34 @@ static void connect_ports(BgGraph *g, const BgConnection *c)
     BgInstance *inst_a = &b->instances[ia], *inst_b = &b->instances[ib];
     const BgPort *a = &inst_a->part->ports[pa], *p_b = &inst_b->part->ports[pb];
     if (ia == ib && pa == pb) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: '%s' is connected to itself", c->from);
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
+                    "connect: '%s' is connected to itself", c->from);
         return;
     }
     if ((a->kind == BG_PORT_KIND_POWER) != (p_b->kind == BG_PORT_KIND_POWER)) {
         bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
-                      "connect: '%s' is %s and '%s' is %s; a power port connects only to a "
-                      "power port",
-                      c->from, kind_word(a->kind), c->to, kind_word(p_b->kind));
+                    "connect: '%s' is %s and '%s' is %s; a power port connects only to a "
+                    "power port",
+                    c->from, kind_word(a->kind), c->to, kind_word(p_b->kind));
         return;
     }
     if (a->kind == BG_PORT_KIND_POWER) {
         if (a->bond < 0 || p_b->bond < 0) {
-            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: power port '%s' has no bond",
-                          a->bond >= 0 ? c->to : c->from);
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
+                        "connect: power port '%s' has no bond", a->bond >= 0 ? c->to : c->from);
             return;
         }
         if (a->power_in == p_b->power_in) {
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
-                          "connect: power ports '%s' and '%s' both %s; one must give power out "
-                          "and the other take it in",
-                          c->from, c->to, a->power_in ? "take power in" : "give power out");
+                        "connect: power ports '%s' and '%s' both %s; one must give power out "
+                        "and the other take it in",
+                        c->from, c->to, a->power_in ? "take power in" : "give power out");
             return;
         }
     } else if (a->kind == p_b->kind) {
-        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc, "connect: '%s' and '%s' are both %ss", c->from, c->to,
-                      a->kind == BG_PORT_KIND_SIGNAL_OUT ? "signal output" : "signal input");
+        bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, c->loc,
+                    "connect: '%s' and '%s' are both %ss", c->from, c->to,
+                    a->kind == BG_PORT_KIND_SIGNAL_OUT ? "signal output" : "signal input");
         return;
     }
     inst_a->connected_line[pa] = inst_b->connected_line[pb] = c->loc.line > 0 ? c->loc.line : -1;
@@ -486,8 +500,9 @@ static ExNode copy_expr(BgGraph *g, BgInstance *inst, ExNode root, BgLoc loc, co
         } else if (data->op == EX_VAR) {
             int var = data->var >= 0 && data->var < inst->part->n_vars ? inst->var_map[data->var] : -1;
             if (var < 0) {
-                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc, "instance '%s': %s uses '%s', which the connections remove",
-                              inst->name, what, bg_var_name(inst->part, data->var));
+                bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                            "instance '%s': %s uses '%s', which the connections remove", inst->name,
+                            what, bg_var_name(inst->part, data->var));
                 goto done;
             }
             made = ex_var(g->pool, var);

@@ -154,7 +154,9 @@ enum {
     BG_SCOPE_STATES = 8,  /* states of storage elements and integrals */
     BG_SCOPE_BONDS = 16,  /* effort(b), flow(b) */
     BG_SCOPE_PORT = 32,   /* e and f: the element's own port effort and flow (R laws) */
-    BG_SCOPE_ALL = 31
+    /* every name of the model; not the port's own e and f, which only R laws may add */
+    BG_SCOPE_MODEL =
+        BG_SCOPE_PARAMS | BG_SCOPE_TIME | BG_SCOPE_SIGNALS | BG_SCOPE_STATES | BG_SCOPE_BONDS
 };
 
 typedef struct {

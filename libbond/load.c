@@ -85,7 +85,7 @@ static int load_errors(Load *load)
 }
 
 /* An error at a line of the file being read. */
-#define LOAD_ERROR(load, code, line, ...) \
+#define LOAD_ERROR(load, code, line, ...)                                                          \
     bg_error_at((load)->diags, (code), BG_STAGE_LOAD, (BgLoc){(load)->file, (line)}, __VA_ARGS__)
 
 /* Sets what messages call the object being read; the label is formatted only if one is. */
@@ -445,7 +445,8 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     case BG_OBJ_CONNECT: status = bg_graph_connect(g, v[0], v[1]); break;
     case BG_OBJ_PORT: {
         if (!v[0]) {
-            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'", object_label(load));
+            LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'",
+                       object_label(load));
             return;
         }
         int given = !!v[1] + !!v[2] + !!v[3];
@@ -472,7 +473,8 @@ static void read_set(Load *load, int line, const Attrs *attrs)
     bg_graph_set_place(load->graph, NULL, line);
     if (!values[0] || !values[1]) {
         LOAD_ERROR(load, BG_ERR_SCHEMA, line,
-                   "instance '%s': expected <set name=\"...\" value=\"...\"/>", load->instance_name);
+                   "instance '%s': expected <set name=\"...\" value=\"...\"/>",
+                   load->instance_name);
         return;
     }
     count_status(load, bg_graph_set_instance_parameter(load->graph, load->instance_name,
@@ -594,8 +596,7 @@ static void start_object(Load *load, const char *tag, const xmlChar *prefix, con
     int n = 0;
     while (n < 4 && spec->attrs[n]) n++;
     set_object_sax(load, spec->tag, spec->attrs[0], attributes, nb_attributes);
-    if (read_attrs(load, line, NULL, spec->attrs, n, nb_attributes, attributes, &attrs) < 0)
-        return;
+    if (read_attrs(load, line, NULL, spec->attrs, n, nb_attributes, attributes, &attrs) < 0) return;
     read_object(load, (BgObjectKind)kind, line, &attrs);
     bg_free(attrs.storage);
 }
@@ -726,8 +727,8 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
             } else if (load->depth > 0 && load->open_tag) {
                 if (load_errors(load) == 0)
                     LOAD_ERROR(load, BG_ERR_XML, load->open_line,
-                               "malformed XML: the file ends inside <%s> (line %d)",
-                               load->open_tag, load->open_line);
+                               "malformed XML: the file ends inside <%s> (line %d)", load->open_tag,
+                               load->open_line);
                 load->n_xml_errors++;
             } else {
                 xmlParseChunk(load->ctxt, NULL, 0, 1);
@@ -798,7 +799,8 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
             if (load.dtd_line)
                 LOAD_ERROR(&load, BG_ERR_XML, load.dtd_line, "DTDs and entities are not allowed");
             else if (fed == 0 && load.depth == 0 && load_errors(&load) == 0 && !load.nomem &&
-                     load.ctxt->wellFormed && !load.ctxt->nbChars && load.ctxt->instate != XML_PARSER_EOF)
+                     load.ctxt->wellFormed && !load.ctxt->nbChars &&
+                     load.ctxt->instate != XML_PARSER_EOF)
                 LOAD_ERROR(&load, BG_ERR_XML, 0, "malformed XML");
             xmlFreeParserCtxt(load.ctxt);
         }
@@ -810,7 +812,8 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
     if (generic && *generic) {
         char trimmed[512];
         trim_copy(trimmed, sizeof trimmed, generic);
-        bg_diag_add(diags, BG_WARNING, BG_ERR_XML, load.file, 0, BG_STAGE_LOAD, "libxml2: %s", trimmed);
+        bg_diag_add(diags, BG_WARNING, BG_ERR_XML, load.file, 0, BG_STAGE_LOAD, "libxml2: %s",
+                    trimmed);
     }
     bg_free(generic);
     if (load.nomem) LOAD_ERROR(&load, BG_ERR_NOMEM, 0, "out of memory");

@@ -11,7 +11,6 @@
 
 #define PI 3.14159265358979323846
 
-
 static void append_bytes(BgBuf *buf, const char *text, size_t length)
 {
     bg_buf_append_n(buf, text, length);
