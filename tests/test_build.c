@@ -254,6 +254,27 @@ static BgGraph *build_composite(BgDiags *diags, BgGraph **mass, BgGraph **damper
     return g;
 }
 
+/* Without a diagnostics list the build still knows its errors (they are read back from a list
+ * of its own), and a bad graph is refused all the same; a good one still finishes. */
+static void test_no_diags(void)
+{
+    BgGraph *g = bg_graph_new("quiet.c", NULL);
+    CHECK(g != NULL);
+    CHECK(bg_graph_add_element(g, "C", "c", (const char *[]){"capacitance", "1", NULL}) == BG_OK);
+    CHECK(bg_graph_add_bond(g, "b", "c", "nowhere") == BG_OK); /* resolved at finish */
+    CHECK(bg_graph_finish(g) == BG_ERR_GRAPH);
+    bg_graph_free(g);
+    g = bg_graph_new("quiet.c", NULL);
+    CHECK(g && bg_graph_add_element(g, "C", "c", (const char *[]){"capacitance", "1", NULL}) == BG_OK);
+    CHECK(bg_graph_add_element(g, "Se", "s", (const char *[]){"effort", "1", NULL}) == BG_OK);
+    CHECK(bg_graph_add_bond(g, "b", "s", "c") == BG_OK);
+    CHECK(bg_graph_finish(g) == BG_OK);
+    bg_graph_free(g);
+    /* the loader too: a law naming no parameter fails without a list */
+    const char *unknown_name = "<bondgraph><R id=\"r\" resistance=\"q\"/></bondgraph>";
+    CHECK(bg_graph_load_memory(unknown_name, strlen(unknown_name), "q.xml", NULL) == NULL);
+}
+
 /* The stages after the builder refuse a graph that was never finished. */
 static void test_unfinished(void)
 {
@@ -497,6 +518,7 @@ void suite_build(void)
 {
     test_msd_in_code();
     test_errors();
+    test_no_diags();
     test_unfinished();
     test_compose_in_code();
     test_compose_errors();
