@@ -1230,90 +1230,76 @@ static int collect_deps(BgGraph *g, BgVarKind kind, int n, Deps *deps, int *offs
     return 0;
 }
 
-/* The cycle stack[from .. top-1] -> back to dep, each of its items marked (4) so that it is
- * reported once: "a -> b -> ... -> a". */
-static void report_cycle(BgGraph *g, BgVarKind kind, const int *stack, int from, int top, int dep,
-                         unsigned char *color)
+/* A cycle path[0] -> ... -> path[n-1] -> path[0] (each uses the next): "a -> b -> ... -> a". */
+static void report_cycle(BgGraph *g, BgVarKind kind, const int *path, int n)
 {
-    BgBuf path = {0};
-    int length = top - from;
-    for (int k = from; k < top; k++) color[stack[k]] |= 4;
-    for (int k = from; k < top; k++) {
-        if (length > MAX_CYCLE_NAMES && k - from == MAX_CYCLE_NAMES - 2) {
-            bg_buf_append(&path, "... -> ");
-            k = top - 2;
+    BgBuf text = {0};
+    for (int k = 0; k < n; k++) {
+        if (n > MAX_CYCLE_NAMES && k == MAX_CYCLE_NAMES - 2) {
+            bg_buf_append(&text, "... -> ");
+            k = n - 2;
             continue;
         }
-        bg_buf_printf(&path, "%s -> ", dep_item(g, kind, stack[k]).name);
+        bg_buf_printf(&text, "%s -> ", dep_item(g, kind, path[k]).name);
     }
-    DepItem item = dep_item(g, kind, dep);
-    bg_buf_append(&path, item.name);
-    char *text = bg_buf_take(&path);
-    if (!text) g->build->nomem = 1;
+    DepItem item = dep_item(g, kind, path[0]);
+    bg_buf_append(&text, item.name);
+    char *cycle = bg_buf_take(&text);
+    if (!cycle) g->build->nomem = 1;
     bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, item.loc,
-                "%s '%s': defined in terms of itself (%s)", item.word, item.name, text ? text : "");
-    bg_free(text);
+                "%s '%s': defined in terms of itself (%s)", item.word, item.name,
+                cycle ? cycle : "");
+    bg_free(cycle);
 }
 
-/* Orders the n parameters or signals so that each comes after those it uses: an iterative
- * depth-first search in file order, which keeps the file order wherever it is already a valid
- * one. Reports every cycle it meets once. Returns the order (caller frees) or NULL. */
+typedef struct {
+    BgGraph *graph;
+    BgVarKind kind;
+    int *order, n_order;
+    unsigned char *in_reported_cycle; /* each cycle is reported once */
+} DepOrder;
+
+static int append_component(void *user, const int *members, int n, int cycle)
+{
+    DepOrder *dep_order = user;
+    (void)cycle; /* reported at its back edge */
+    for (int k = 0; k < n; k++) dep_order->order[dep_order->n_order++] = members[k];
+    return 0;
+}
+
+static void on_back_edge(void *user, const int *path, int n)
+{
+    DepOrder *dep_order = user;
+    if (dep_order->in_reported_cycle[path[0]]) return;
+    for (int k = 0; k < n; k++) dep_order->in_reported_cycle[path[k]] = 1;
+    report_cycle(dep_order->graph, dep_order->kind, path, n);
+}
+
+/* Orders the n parameters or signals so that each comes after those it uses (bg_dep_components:
+ * the file order wherever it is already a valid one), starting at first_visit. Reports every
+ * cycle it meets once. Returns the order (caller frees) or NULL. */
 static int *dependency_order(BgGraph *g, BgVarKind kind, int n, int first_visit)
 {
-    BgBuild *b = g->build;
     Deps deps = {g, kind, NULL, 0, 0};
     int *offset = bg_malloc(((size_t)n + 1) * sizeof(int));
-    int *order = bg_malloc(((size_t)n + 1) * sizeof(int));
-    int *stack = bg_malloc(((size_t)n + 1) * sizeof(int));
-    int *next = bg_malloc(((size_t)n + 1) * sizeof(int));  /* per node: next edge to follow */
-    int *depth = bg_malloc(((size_t)n + 1) * sizeof(int)); /* per node: position on the stack */
-    /* per node: 0 new, 1 on the stack, 2 done; plus 4 once it is in a reported cycle */
-    unsigned char *color = bg_calloc((size_t)n + 1, 1);
-    if (!offset || !order || !stack || !next || !depth || !color ||
-        collect_deps(g, kind, n, &deps, offset) < 0) {
-        b->nomem = 1;
-        bg_free(order);
-        order = NULL;
-        goto done;
+    DepOrder dep_order = {g, kind, bg_malloc(((size_t)n + 1) * sizeof(int)), 0,
+                          bg_calloc((size_t)n + 1, 1)};
+    int ok = offset && dep_order.order && dep_order.in_reported_cycle &&
+             collect_deps(g, kind, n, &deps, offset) == 0;
+    if (ok) {
+        BgDepGraph graph = {n, offset, deps.edges};
+        BgDepVisitor visitor = {&dep_order, NULL, on_back_edge, append_component};
+        ok = bg_dep_components(&graph, first_visit, &visitor) == 0;
     }
-    int n_order = 0;
-    /* visited from first_visit on, then from 0: a composite's own signals come after its
-     * instances' (they read the instances' names) */
-    for (int visit = 0; visit < n; visit++) {
-        int start = (first_visit + visit) % n;
-        if (color[start] & 3) continue;
-        int top = 0;
-        stack[top++] = start;
-        color[start] = (unsigned char)((color[start] & 4) | 1);
-        next[start] = offset[start];
-        depth[start] = 0;
-        while (top > 0) {
-            int node = stack[top - 1];
-            if (next[node] == offset[node + 1]) { /* every dependency is done: so is node */
-                color[node] = (unsigned char)((color[node] & 4) | 2);
-                order[n_order++] = node;
-                top--;
-                continue;
-            }
-            int dep = deps.edges[next[node]++];
-            if ((color[dep] & 3) == 0) {
-                color[dep] = (unsigned char)((color[dep] & 4) | 1);
-                next[dep] = offset[dep];
-                depth[dep] = top;
-                stack[top++] = dep;
-            } else if ((color[dep] & 3) == 1 && !(color[dep] & 4)) {
-                report_cycle(g, kind, stack, depth[dep], top, dep, color);
-            }
-        }
+    if (!ok) {
+        g->build->nomem = 1;
+        bg_free(dep_order.order);
+        dep_order.order = NULL;
     }
-done:
     bg_free(deps.edges);
     bg_free(offset);
-    bg_free(stack);
-    bg_free(next);
-    bg_free(depth);
-    bg_free(color);
-    return order;
+    bg_free(dep_order.in_reported_cycle);
+    return dep_order.order;
 }
 
 static void order_params(BgGraph *g)

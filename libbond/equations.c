@@ -4,15 +4,14 @@
  * each bond effort and flow gets exactly one defining expression (or a residual, when an R law
  * is given only in the other form), each state its rate, or, in derivative causality, a
  * constraint. Signals add their own definitions. The definitions are then sorted in causal
- * order (Kahn's algorithm); what cannot be sorted lies on or behind a cycle, and the cycles
- * (strongly connected components, found by an iterative Tarjan pass) are the algebraic loops:
- * each is reported and torn at one variable, which becomes an algebraic unknown of the DAE,
- * and the rest is sorted again. The sorted definitions are inlined into the rates and
- * residuals, once keeping named signals (for printing) and once down to states, parameters
- * and t (for compiling). Last, a state in derivative causality is eliminated: its constraint,
- * affine in it, makes it an expression of the others (a dependent state), whose time
- * derivative stands for its rate. Sums over junctions are balanced trees and the inlining
- * follows the sorted order, so no step recurses along a long chain of the graph.
+ * order by libbond's one dependency sort (bg_dep_components, order.c); its components of more
+ * than one definition are the algebraic loops: each is reported and torn at one variable,
+ * which becomes an algebraic unknown of the DAE, and the definitions are sorted again. The sorted
+ * definitions are inlined into the rates and residuals, once keeping named signals (for printing)
+ * and once down to states, parameters and t (for compiling). Last, a state in derivative causality
+ * is eliminated: its constraint, affine in it, makes it an expression of the others (a dependent
+ * state), whose time derivative stands for its rate. Sums over junctions are balanced trees and the
+ * inlining follows the sorted order, so no step recurses along a long chain of the graph.
  *
  * The rate variables and cj are the system's, numbered after the graph's: the graph's
  * variables stay as they are (only its expression pool grows).
@@ -335,48 +334,6 @@ static int build_deps(BgEqCtx *ctx, DepGraph *dg)
     return collector.failed ? -1 : 0;
 }
 
-/* Kahn's algorithm on the reversed edges; *unsorted_out gets the number of defined vars left
- * unsorted. 0, or -1 out of memory. */
-static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *unsorted_out)
-{
-    int n_vars = ctx->n_vars, n_defined = 0, status = -1;
-    int *missing = bg_calloc((size_t)n_vars, sizeof(int));  /* unsorted dependencies */
-    int *user_start = bg_calloc((size_t)n_vars + 1, sizeof(int));
-    int *users = bg_calloc((size_t)dg->dep_start[n_vars] + 1, sizeof(int));
-    int *fill = bg_calloc((size_t)n_vars + 1, sizeof(int));
-    dg->order = bg_calloc((size_t)n_vars + 1, sizeof(int));
-    if (!missing || !user_start || !users || !fill || !dg->order) goto done;
-    for (int v = 0; v < n_vars; v++) {
-        if (ctx->def[v] == EX_NONE) continue;
-        n_defined++;
-        missing[v] = dg->dep_start[v + 1] - dg->dep_start[v];
-        for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++) user_start[dg->deps[k] + 1]++;
-    }
-    for (int v = 0; v < n_vars; v++) user_start[v + 1] += user_start[v];
-    for (int v = 0; v < n_vars; v++)
-        for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++) {
-            int dep = dg->deps[k];
-            users[user_start[dep] + fill[dep]++] = v;
-        }
-    int n_order = 0;
-    for (int v = 0; v < n_vars; v++)
-        if (ctx->def[v] != EX_NONE && missing[v] == 0) dg->order[n_order++] = v;
-    for (int head = 0; head < n_order; head++) {
-        int v = dg->order[head];
-        for (int k = user_start[v]; k < user_start[v + 1]; k++)
-            if (--missing[users[k]] == 0) dg->order[n_order++] = users[k];
-    }
-    dg->n_order = n_order;
-    *unsorted_out = n_defined - n_order;
-    status = 0;
-done:
-    bg_free(missing);
-    bg_free(user_start);
-    bg_free(users);
-    bg_free(fill);
-    return status;
-}
-
 /* The definition of var as an expression of bond variables (a sum built in the graph's pool:
  * only for the few variables that need that form). */
 static ExNode def_expr(BgEqCtx *ctx, int var)
@@ -437,71 +394,19 @@ static int choose_tear(const BgEqCtx *ctx, const DepGraph *dg, const int *member
     return best;
 }
 
-/* Tarjan's strongly connected components over the unsorted definitions, walked with a stack of
- * its own (a chain of 10^6 stages would overflow the C stack). Per variable: */
+/* What the sort of the definitions keeps while it walks (bg_dep_components). */
 typedef struct {
-    int *index; /* 0 unvisited, else the 1-based order of the visit */
-    int *low;   /* the lowest index reachable on the stack */
-    int8_t *on_stack;
-    int8_t *sorted;            /* Kahn's pass placed it: not on any cycle */
-    int *stack;                /* the visited variables not yet in a component */
-    int *call_var, *call_edge; /* the walk: the variable, and its next edge to follow */
-    int8_t *in_component;
-    int *in_count;        /* choose_tear's scratch */
+    BgEqCtx *ctx;
+    DepGraph *dg;
+    int8_t *in_component; /* choose_tear's scratch */
+    int *in_count;
     int8_t *seen_element; /* per element: named in the loop's report already */
-    int counter, stack_top, call_top;
-} LoopFinder;
-
-static void loop_finder_free(LoopFinder *finder)
-{
-    bg_free(finder->index);
-    bg_free(finder->low);
-    bg_free(finder->on_stack);
-    bg_free(finder->sorted);
-    bg_free(finder->stack);
-    bg_free(finder->call_var);
-    bg_free(finder->call_edge);
-    bg_free(finder->in_component);
-    bg_free(finder->in_count);
-    bg_free(finder->seen_element);
-}
-
-static int loop_finder_init(LoopFinder *finder, const BgEqCtx *ctx, const DepGraph *dg)
-{
-    size_t n_vars = (size_t)ctx->n_vars;
-    *finder = (LoopFinder){0};
-    finder->index = bg_calloc(n_vars, sizeof(int));
-    finder->low = bg_calloc(n_vars, sizeof(int));
-    finder->on_stack = bg_calloc(n_vars, 1);
-    finder->sorted = bg_calloc(n_vars, 1);
-    finder->stack = bg_calloc(n_vars, sizeof(int));
-    finder->call_var = bg_calloc(n_vars, sizeof(int));
-    finder->call_edge = bg_calloc(n_vars, sizeof(int));
-    finder->seen_element = bg_calloc((size_t)ctx->graph->n_elements + 1, 1);
-    finder->in_component = bg_calloc(n_vars + 1, 1);
-    finder->in_count = bg_calloc(n_vars + 1, sizeof(int));
-    if (!finder->index || !finder->low || !finder->on_stack || !finder->sorted || !finder->stack ||
-        !finder->call_var || !finder->call_edge || !finder->seen_element || !finder->in_component ||
-        !finder->in_count)
-        return -1;
-    for (int k = 0; k < dg->n_order; k++) finder->sorted[dg->order[k]] = 1;
-    return 0;
-}
-
-/* Visits var: numbered, on the stack, its edges next in the walk. */
-static void enter(LoopFinder *finder, const DepGraph *dg, int var)
-{
-    finder->index[var] = finder->low[var] = ++finder->counter;
-    finder->stack[finder->stack_top++] = var;
-    finder->on_stack[var] = 1;
-    finder->call_var[finder->call_top] = var;
-    finder->call_edge[finder->call_top] = dg->dep_start[var];
-    finder->call_top++;
-}
+    int n_torn;
+} LoopSort;
 
 /* Warns of the loop through the component's variables (the first MAX_LOOP_REPORTS in full),
  * naming its elements and bonds and where it is broken. */
-static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, int size, int tear)
+static void report_loop(BgEqCtx *ctx, LoopSort *sort, const int *members, int size, int tear)
 {
     const BgGraph *graph = ctx->graph;
     BgBuf elements = {0}, bonds = {0};
@@ -515,8 +420,8 @@ static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, in
         else
             bg_buf_printf(&elements, "%ssignal '%s'", elements.length ? ", " : "",
                           bg_var_name(graph, var));
-        if (el < 0 || finder->seen_element[el]) continue;
-        finder->seen_element[el] = 1;
+        if (el < 0 || sort->seen_element[el]) continue;
+        sort->seen_element[el] = 1;
         if (first_element < 0 ||
             graph->elements[el].loc.line < graph->elements[first_element].loc.line)
             first_element = el;
@@ -524,8 +429,7 @@ static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, in
                       bg_element_label(&graph->elements[el], label, sizeof label));
     }
     for (int k = 0; k < size; k++)
-        if (ctx->def_element[members[k]] >= 0)
-            finder->seen_element[ctx->def_element[members[k]]] = 0;
+        if (ctx->def_element[members[k]] >= 0) sort->seen_element[ctx->def_element[members[k]]] = 0;
     char *element_text = bg_buf_take(&elements), *bond_text = bg_buf_take(&bonds);
     int line = first_element >= 0 ? graph->elements[first_element].loc.line : 0;
     const char *file = first_element >= 0 ? graph->elements[first_element].loc.file : graph->file;
@@ -544,7 +448,6 @@ static void report_loop(BgEqCtx *ctx, LoopFinder *finder, const int *members, in
     bg_free(element_text);
     bg_free(bond_text);
 }
-
 /* Makes var an algebraic unknown: its definition becomes the residual var - definition. */
 static int tear_at(BgEqCtx *ctx, int var)
 {
@@ -553,7 +456,6 @@ static int tear_at(BgEqCtx *ctx, int var)
     ctx->def[var] = EX_NONE;
     return 0;
 }
-
 /* Breaks the loop at tear, or, in a big component (a resistor network of many meshes), at every
  * bond variable: torn one at a time it would take one sorting round per mesh, quadratic in its
  * size, and inlining would sum whole branches of the network into dense rows; as unknowns with
@@ -575,66 +477,48 @@ static int break_loop(BgEqCtx *ctx, const int *members, int size, int tear, int 
     *n_torn += torn_here;
     return 0;
 }
-
-/* v roots a component: pops it off the stack and, if it is a loop, reports and breaks it. */
-static int close_component(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int v, int *n_torn)
+/* A component of the definitions: a definition joins the order; a loop is reported and broken. */
+static int sort_component(void *user, const int *members, int size, int cycle)
 {
-    int first = finder->stack_top - 1;
-    while (finder->stack[first] != v) first--;
-    const int *members = finder->stack + first;
-    int size = finder->stack_top - first, self_loop = 0;
-    for (int k = dg->dep_start[v]; k < dg->dep_start[v + 1]; k++)
-        if (dg->deps[k] == v) self_loop = 1;
-    if (size > 1 || self_loop) {
-        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 1;
-        int tear = choose_tear(ctx, dg, members, size, finder->in_component, finder->in_count);
-        for (int k = 0; k < size; k++) finder->in_component[members[k]] = 0;
-        report_loop(ctx, finder, members, size, tear);
-        if (break_loop(ctx, members, size, tear, n_torn) < 0) return -1;
+    LoopSort *sort = user;
+    BgEqCtx *ctx = sort->ctx;
+    DepGraph *dg = sort->dg;
+    if (!cycle) {
+        if (ctx->def[members[0]] != EX_NONE) dg->order[dg->n_order++] = members[0];
+        return 0;
     }
-    for (int k = 0; k < size; k++) finder->on_stack[members[k]] = 0;
-    finder->stack_top = first;
-    return 0;
+    if (!sort->in_component) { /* the first loop: most models have none */
+        size_t n_vars = (size_t)ctx->n_vars + 1;
+        sort->in_component = bg_calloc(n_vars, 1);
+        sort->in_count = bg_calloc(n_vars, sizeof(int));
+        sort->seen_element = bg_calloc((size_t)ctx->graph->n_elements + 1, 1);
+        if (!sort->in_component || !sort->in_count || !sort->seen_element) return -1;
+    }
+    for (int k = 0; k < size; k++) sort->in_component[members[k]] = 1;
+    int tear = choose_tear(ctx, dg, members, size, sort->in_component, sort->in_count);
+    for (int k = 0; k < size; k++) sort->in_component[members[k]] = 0;
+    report_loop(ctx, sort, members, size, tear);
+    return break_loop(ctx, members, size, tear, &sort->n_torn);
 }
 
-/* The walk from root through the unsorted definitions, closing each component it finishes. */
-static int walk_from(BgEqCtx *ctx, LoopFinder *finder, const DepGraph *dg, int root, int *n_torn)
+/* Puts the definitions in causal order (dg->order), breaking every loop it meets at one
+ * variable, which becomes an algebraic unknown; *n_torn gets the number broken (the order is
+ * complete when it is 0). 0, or -1 out of memory. */
+static int sort_deps(BgEqCtx *ctx, DepGraph *dg, int *n_torn)
 {
-    finder->call_top = 0;
-    enter(finder, dg, root);
-    while (finder->call_top > 0) {
-        int top = finder->call_top - 1, v = finder->call_var[top];
-        if (finder->call_edge[top] < dg->dep_start[v + 1]) {
-            int w = dg->deps[finder->call_edge[top]++];
-            if (finder->sorted[w]) continue;
-            if (!finder->index[w])
-                enter(finder, dg, w);
-            else if (finder->on_stack[w] && finder->index[w] < finder->low[v])
-                finder->low[v] = finder->index[w];
-            continue;
-        }
-        finder->call_top--;
-        if (finder->call_top > 0) {
-            int parent = finder->call_var[finder->call_top - 1];
-            if (finder->low[v] < finder->low[parent]) finder->low[parent] = finder->low[v];
-        }
-        if (finder->low[v] == finder->index[v] && close_component(ctx, finder, dg, v, n_torn) < 0)
-            return -1;
+    LoopSort sort = {ctx, dg, NULL, NULL, NULL, 0};
+    dg->order = bg_malloc(((size_t)ctx->n_vars + 1) * sizeof(int));
+    dg->n_order = 0;
+    int status = -1;
+    if (dg->order) {
+        BgDepGraph graph = {ctx->n_vars, dg->dep_start, dg->deps};
+        BgDepVisitor visitor = {&sort, NULL, NULL, sort_component};
+        status = bg_dep_components(&graph, 0, &visitor);
     }
-    return 0;
-}
-
-/* Finds every cycle among the unsorted definitions and breaks each at one variable, which
- * becomes an algebraic unknown; *n_torn gets the number broken. 0, or -1 out of memory. */
-static int tear_loops(BgEqCtx *ctx, const DepGraph *dg, int *n_torn)
-{
-    LoopFinder finder;
-    int status = loop_finder_init(&finder, ctx, dg);
-    *n_torn = 0;
-    for (int root = 0; root < ctx->n_vars && status == 0; root++)
-        if (ctx->def[root] != EX_NONE && !finder.sorted[root] && !finder.index[root])
-            status = walk_from(ctx, &finder, dg, root, n_torn);
-    loop_finder_free(&finder);
+    *n_torn = sort.n_torn;
+    bg_free(sort.in_component);
+    bg_free(sort.in_count);
+    bg_free(sort.seen_element);
     return status;
 }
 
@@ -1064,18 +948,17 @@ static int collect_definitions(BgEqCtx *ctx)
     return status;
 }
 
-/* Sorts the definitions; whatever cannot be sorted lies on loops: breaks each and sorts again. */
+/* Sorts the definitions; a loop is broken where it is met, and the definitions are sorted
+ * again until no loop is left. */
 static int sort_definitions(BgEqCtx *ctx, DepGraph *dg)
 {
     for (int round = 0;; round++) {
-        int unsorted = 0, torn = 0;
-        if (build_deps(ctx, dg) < 0 || sort_deps(ctx, dg, &unsorted) < 0) return out_of_memory(ctx);
-        if (unsorted == 0) return 0;
-        int status = tear_loops(ctx, dg, &torn);
+        int torn = 0;
+        if (build_deps(ctx, dg) < 0 || sort_deps(ctx, dg, &torn) < 0) return out_of_memory(ctx);
+        if (torn == 0) return 0;
         dep_graph_free(dg);
         memset(dg, 0, sizeof *dg);
-        if (status < 0) return out_of_memory(ctx);
-        if (torn == 0 || round > ctx->n_vars)
+        if (round > ctx->n_vars)
             return bg_error_at(ctx->diags, BG_ERR_ALGEBRAIC, BG_STAGE_EQUATIONS,
                                (BgLoc){ctx->graph->file, 0},
                                "the definitions cannot be put in causal order");

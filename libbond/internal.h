@@ -81,6 +81,28 @@ BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx);
 int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
                     void *user); /* 0, or -1 when out of memory */
 
+/* ---- Dependency order (order.c): the one sort of libbond ---- */
+/* Items 0 .. n-1; item i uses the items edges[start[i] .. start[i+1]). */
+typedef struct {
+    int n;
+    const int *start, *edges;
+} BgDepGraph;
+typedef struct {
+    void *user;
+    /* Optional: items left out (edges to them are not followed). */
+    int (*skip)(void *user, int item);
+    /* Optional: an edge that closes a cycle on the walk's path: path[k] uses path[k + 1], and
+     * path[n - 1] uses path[0]. */
+    void (*back_edge)(void *user, const int *path, int n);
+    /* Each strongly connected component, in dependency order (after those it uses): cycle is 1
+     * for more than one item or one that uses itself. 0, or -1 to stop the walk. */
+    int (*component)(void *user, const int *members, int n, int cycle);
+} BgDepVisitor;
+/* Walks the items depth-first from first on (then from 0), edges in their order: without
+ * cycles the components come in depth-first postorder, so an order that is already valid is
+ * kept. 0, or -1 when out of memory or when the visitor stopped it. */
+int bg_dep_components(const BgDepGraph *graph, int first, const BgDepVisitor *visitor);
+
 /* ---- Loading files (load.c) ---- */
 /* The chain of files being loaded, innermost first: an include cycle is a path met twice. */
 typedef struct BgIncludeStack {
