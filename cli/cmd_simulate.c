@@ -277,20 +277,19 @@ static int choose_matching_columns(Simulation *sim, const CsvColumns *all)
 {
     const SimulateArgs *args = sim->args;
     char bad[256];
-    int result = csv_choose_columns(all, args->column_patterns, args->n_column_patterns,
-                                    sim->columns, &sim->n_chosen, bad, sizeof bad);
-    if (result == -2) {
+    int no_memory = 0;
+    if (csv_choose_columns(all, args->column_patterns, args->n_column_patterns, sim->columns,
+                           &sim->n_chosen, bad, sizeof bad, &no_memory) == 0)
+        return 0;
+    if (no_memory) {
         cli_message("out of memory");
         return -1;
     }
-    if (result < 0) {
-        sim->exit_status = CLI_EXIT_USAGE;
-        return cli_usage_error("simulate",
-                               *bad ? "--columns: '%s' matches no column of %s"
-                                    : "--columns: an empty pattern%s (in %s)",
-                               bad, cli_display_name(args->path));
-    }
-    return 0;
+    sim->exit_status = CLI_EXIT_USAGE;
+    return cli_usage_error("simulate",
+                           *bad ? "--columns: '%s' matches no column of %s"
+                                : "--columns: an empty pattern%s (in %s)",
+                           bad, cli_display_name(args->path));
 }
 
 /* A very large model's default: says what csv_default_columns left out. */

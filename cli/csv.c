@@ -326,13 +326,14 @@ static void copy_cut(char *bad, size_t bad_size, const char *text, size_t length
 }
 
 int csv_choose_columns(const CsvColumns *model, const char *const *patterns, int n_patterns,
-                       int *columns, int *n_chosen, char *bad, size_t bad_size)
+                       int *columns, int *n_chosen, char *bad, size_t bad_size, int *no_memory)
 {
     char *chosen = calloc((size_t)model->n_names + 1, 1);
     char *pattern = NULL;
     size_t pattern_capacity = 0;
     int status = 0;
-    if (!chosen) return -2;
+    *no_memory = 0;
+    if (!chosen) return *no_memory = 1, -1;
     int n = 0;
     columns[n++] = 0;
     chosen[0] = 1;
@@ -343,7 +344,8 @@ int csv_choose_columns(const CsvColumns *model, const char *const *patterns, int
             if (length + 1 > pattern_capacity) {
                 char *grown = realloc(pattern, length + 1);
                 if (!grown) {
-                    status = -2;
+                    *no_memory = 1;
+                    status = -1;
                     break;
                 }
                 pattern = grown;

@@ -57,11 +57,11 @@ typedef struct {
 
 /* Chooses the columns for the comma-separated fnmatch patterns in patterns (several lists, one
  * per string): "t" first, then for each pattern in turn the columns it matches, in the model's
- * order, each column once. Fills columns (room for n_names) and *n_chosen. Returns 0; -1 with
- * the first pattern that matches nothing (or is empty) in bad (NUL-terminated, cut to
- * bad_size); -2 when out of memory. */
+ * order, each column once. Fills columns (room for n_names) and *n_chosen. Returns 0, or -1:
+ * with *no_memory 1 when out of memory, else with the first pattern that matches nothing (or
+ * is empty) in bad (NUL-terminated, cut to bad_size). */
 int csv_choose_columns(const CsvColumns *model, const char *const *patterns, int n_patterns,
-                       int *columns, int *n_chosen, char *bad, size_t bad_size);
+                       int *columns, int *n_chosen, char *bad, size_t bad_size, int *no_memory);
 /* The default choice: every column, or for a very large model the reduced set above. */
 void csv_default_columns(const CsvColumns *model, int *columns, int *n_chosen);
 

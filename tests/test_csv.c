@@ -234,23 +234,23 @@ static void test_columns(void)
 {
     const char *names[] = {"t", "p_1", "p_2", "q_1", "board.x", "speed", "H"};
     CsvColumns model = {names, 7, 4};
-    int columns[7], n;
+    int columns[7], n, no_memory = 0;
     char bad[64];
 
     const char *one[] = {"p_*"};
-    CHECK(csv_choose_columns(&model, one, 1, columns, &n, bad, sizeof bad) == 0);
+    CHECK(csv_choose_columns(&model, one, 1, columns, &n, bad, sizeof bad, &no_memory) == 0);
     th_passed += chosen_are(columns, n, "t,p_1,p_2", names);
 
     const char *order[] = {"H,q_?", "t,board.*,p_2,p_*"};
-    CHECK(csv_choose_columns(&model, order, 2, columns, &n, bad, sizeof bad) == 0);
+    CHECK(csv_choose_columns(&model, order, 2, columns, &n, bad, sizeof bad, &no_memory) == 0);
     th_passed += chosen_are(columns, n, "t,H,q_1,board.x,p_2,p_1", names);
 
     const char *unknown[] = {"H", "speed,nothing_*"};
-    CHECK(csv_choose_columns(&model, unknown, 2, columns, &n, bad, sizeof bad) == -1);
+    CHECK(csv_choose_columns(&model, unknown, 2, columns, &n, bad, sizeof bad, &no_memory) == -1 && !no_memory);
     CHECK_STR(bad, "nothing_*");
 
     const char *empty[] = {"H,"};
-    CHECK(csv_choose_columns(&model, empty, 1, columns, &n, bad, sizeof bad) == -1);
+    CHECK(csv_choose_columns(&model, empty, 1, columns, &n, bad, sizeof bad, &no_memory) == -1 && !no_memory);
     CHECK_STR(bad, "");
 
     csv_default_columns(&model, columns, &n);
