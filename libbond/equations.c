@@ -818,6 +818,51 @@ static int inline_signals_and_energy(BgEqCtx *ctx, BgSystem *system, Inlining *i
     return system->energy == EX_NONE ? out_of_memory(ctx) : 0;
 }
 
+/* A bond variable in full form: its inlined definition, or itself for an algebraic unknown;
+ * the dependent states put in place. */
+static ExNode full_value(BgEqCtx *ctx, Inlining *in, int var)
+{
+    ExNode value = in->full_map[var] != EX_NONE ? in->full_map[var] : ex_var(ctx->pool, var);
+    return in->dep && value != EX_NONE ? ex_subst_apply(in->dep, value) : value;
+}
+
+/* The power e*f that the one-port element takes in through its bond (power flows tail -> head). */
+static ExNode power_in(BgEqCtx *ctx, Inlining *in, int element)
+{
+    const BgGraph *graph = ctx->graph;
+    const BgBond *bond = &graph->bonds[graph->elements[element].ports[0]];
+    ExNode power = ex_mul(ctx->pool, full_value(ctx, in, bond->effort_var),
+                          full_value(ctx, in, bg_bond_flow_var(bond)));
+    return bond->head == element ? power : ex_neg(ctx->pool, power);
+}
+
+/* The power the sources deliver and the power the R elements take, for the energy audit: sums
+ * as balanced trees (ex_sum), since a big model has an R in every stage. */
+static int inline_power(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    ExNode *supplied = bg_malloc(((size_t)graph->n_elements + 1) * sizeof(ExNode));
+    ExNode *dissipated = bg_malloc(((size_t)graph->n_elements + 1) * sizeof(ExNode));
+    int n_supplied = 0, n_dissipated = 0, failed = !supplied || !dissipated;
+    for (int i = 0; i < graph->n_elements && !failed; i++) {
+        const BgElement *el = &graph->elements[i];
+        BgCausalPattern pattern = el->type->causal;
+        if (el->n_ports != 1) continue;
+        if (pattern == BG_CAUSAL_EFFORT_OUT || pattern == BG_CAUSAL_FLOW_OUT)
+            failed = (supplied[n_supplied++] = ex_neg(ctx->pool, power_in(ctx, in, i))) == EX_NONE;
+        else if (pattern == BG_CAUSAL_FREE)
+            failed = (dissipated[n_dissipated++] = power_in(ctx, in, i)) == EX_NONE;
+    }
+    if (!failed) {
+        system->supply = ex_sum(ctx->pool, supplied, n_supplied);
+        system->dissipation = ex_sum(ctx->pool, dissipated, n_dissipated);
+        failed = system->supply == EX_NONE || system->dissipation == EX_NONE;
+    }
+    bg_free(supplied);
+    bg_free(dissipated);
+    return failed ? out_of_memory(ctx) : 0;
+}
+
 typedef struct {
     int rate0, n_states, found;
 } RateScan;
@@ -852,6 +897,7 @@ static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
     if (status == 0) status = eliminate_dependent(ctx, system, &in);
     if (status == 0) status = put_dependent_in_place(ctx, system, &in);
     if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
+    if (status == 0) status = inline_power(ctx, system, &in);
     if (status == 0) status = find_implicit(ctx, system);
     inlining_free(&in);
     return status;

@@ -458,6 +458,10 @@ struct BgSystem {
     ExNode *signal_keep; /* per signal: bond variables inlined, other signals kept */
     ExNode *signal_full; /* per signal: in states, params, t */
     ExNode energy;       /* H in states, params */
+    /* The energy audit, in the unknowns (states, algebraic unknowns), params and t: the power
+     * the sources and unconnected ports deliver into the graph, and the power the R elements
+     * take out of it. dH/dt = supply - dissipation. */
+    ExNode supply, dissipation;
 };
 
 /* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */
