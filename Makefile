@@ -63,7 +63,7 @@ GRAPHVIZ_LIBS = $(eval GRAPHVIZ_LIBS := $(shell $(PKG_CONFIG) --libs libcgraph l
 
 # Debian ships no .pc files for SUNDIALS: by library name. KLU's headers are in suitesparse/.
 SUNDIALS_CFLAGS := -I/usr/include/suitesparse
-SUNDIALS_LIBS := -lsundials_ida -lsundials_nvecserial -lsundials_sunmatrixdense \
+SUNDIALS_LIBS := -lsundials_idas -lsundials_nvecserial -lsundials_sunmatrixdense \
 	-lsundials_sunlinsoldense -lsundials_sunmatrixsparse -lsundials_sunlinsolklu -lklu
 
 WARNINGS := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
@@ -83,7 +83,7 @@ LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) -lm
 # of libxml2, ICU and libstdc++ never interpose on shared ones the plugin's Graphviz may load.
 have_static = $(filter /%,$(shell $(CC) -print-file-name=$(1) 2>/dev/null))
 STATIC_CLI ?= $(eval STATIC_CLI := $(if $(and $(call have_static,libxml2.a),$(call \
-	have_static,libicuuc.a),$(call have_static,libsundials_ida.a),$(call \
+	have_static,libicuuc.a),$(call have_static,libsundials_idas.a),$(call \
 	have_static,libklu.a)),1,0))$(STATIC_CLI)
 XML_STATIC_LIBS = $(eval XML_STATIC_LIBS := $(filter-out -lm,$(shell $(PKG_CONFIG) --libs \
 	--static libxml-2.0 2>/dev/null)))$(XML_STATIC_LIBS)

@@ -32,7 +32,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <ida/ida.h>
+#include <idas/idas.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_types.h>

@@ -38,7 +38,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <ida/ida.h>
+#include <idas/idas.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_types.h>
@@ -72,9 +72,10 @@ static const double A1 = 0.2, w1 = 1, A2 = 0.02, w2 = 1.5;
 
 enum { ALPHA1, ALPHA2, ALPHA3, X, Y, THETA, PSI, PHI, XT, PHI_W, N_STATES };
 
-/* The CSV's values after the states (signals, outputs, H), and the columns in bond's order: a
- * value's index, states first (0 .. N_STATES - 1), then these. */
-enum { T = N_STATES, U1, U2, BETA, Y1, Y2, CONTROLLER_PHI, DISTANCE, H, N_VALUES };
+/* The CSV's values after the states (signals, outputs, H and the energy audit), and the columns
+ * in bond's order: a value's index, states first (0 .. N_STATES - 1), then these. */
+enum { T = N_STATES, U1, U2, BETA, Y1, Y2, CONTROLLER_PHI, DISTANCE, H, P_SUPPLY, P_DISS, E_ERR,
+       N_VALUES };
 
 /* clang-format off */
 static const struct {
@@ -86,6 +87,7 @@ static const struct {
     {"board.phi", PHI}, {"controller.xt", XT}, {"controller.phi_w", PHI_W},
     {"board.u1", U1}, {"board.u2", U2}, {"board.beta", BETA},
     {"board.y1", Y1}, {"board.y2", Y2}, {"controller.phi", CONTROLLER_PHI}, {"distance", DISTANCE}, {"H", H},
+    {"P_supply", P_SUPPLY}, {"P_diss", P_DISS}, {"E_err", E_ERR},
 };
 /* clang-format on */
 #define N_COLUMNS ((int)(sizeof columns / sizeof columns[0]))
@@ -270,6 +272,13 @@ static void write_row(FILE *out, double t, const double *s)
     value[H] = s[ALPHA1] * s[ALPHA1] / 2 + s[ALPHA2] * s[ALPHA2] / (2 * Jt) +
                s[ALPHA3] * s[ALPHA3] / (2 * Jw) + kt * s[XT] * s[XT] / 2 +
                kw * s[PHI_W] * s[PHI_W] / 2;
+    /* the closed loop has no source and no resistor: nothing supplied, nothing dissipated, so
+     * the energy error is how far H has drifted from its start */
+    static double h0;
+    if (t == 0) h0 = value[H];
+    value[P_SUPPLY] = 0;
+    value[P_DISS] = 0;
+    value[E_ERR] = value[H] - h0;
     char line[N_COLUMNS * (NUMBER_MAX + 1) + 1];
     size_t used = 0;
     for (int i = 0; i < N_COLUMNS; i++) {

@@ -14,12 +14,14 @@ const char cmd_simulate_usage[] =
     "Usage: bond simulate FILE -t T [OPTION]...\n"
     "\n"
     "Simulates FILE from t = 0 to T with IDA (SUNDIALS) and writes CSV: a header of column\n"
-    "names (t, the states, the signals and outputs, H), then one row per output time, each\n"
-    "number with the fewest digits that read back as the same double (0.3, 1e-05). Rows are\n"
+    "names (t, the states, the signals and outputs, H, then the energy audit: P_supply the\n"
+    "power the sources deliver, P_diss the power the R elements dissipate, and E_err, H - H(0)\n"
+    "minus the integral of P_supply - P_diss), then one row per output time, each number\n"
+    "with the fewest digits that read back as the same double (0.3, 1e-05). Rows are\n"
     "buffered and written out at least once a second and always at the end, whole rows only:\n"
     "a run that fails part way leaves a valid CSV up to the failure. A model of more than\n"
-    "1000 columns writes only t, its signals and outputs (or its first 10 states) and H,\n"
-    "unless --columns or --all-columns is given, and says what it left out.\n"
+    "1000 columns writes only t, its signals and outputs (or its first 10 states), H and the\n"
+    "audit, unless --columns or --all-columns is given, and says what it left out.\n"
     "\n"
     "Options:\n"
     "  -t, --t-end T            end time (required, > 0)\n"
@@ -295,15 +297,15 @@ static int choose_matching_columns(Simulation *sim, const CsvColumns *all)
 /* A very large model's default: says what csv_default_columns left out. */
 static void say_columns_left_out(const CsvColumns *all, int n_chosen, const char *path)
 {
-    int n_columns = all->n_names, n_states = all->n_states;
-    int n_signals = n_columns - 2 - n_states;
-    int states_kept = n_signals > 0 ? 0 : n_chosen - 2;
-    cli_message("%s: %d columns (more than %d): writing t, %s and H only; %d states and %d "
-                "signals and outputs left out (--all-columns writes every column, "
+    int n_columns = all->n_names, n_states = all->n_states, fixed = 1 + CSV_ENERGY_COLUMNS;
+    int n_signals = n_columns - fixed - n_states;
+    int states_kept = n_signals > 0 ? 0 : n_chosen - fixed;
+    cli_message("%s: %d columns (more than %d): writing t, %s, H and the energy audit only; %d "
+                "states and %d signals and outputs left out (--all-columns writes every column, "
                 "--columns PATTERN,... chooses them)",
                 cli_display_name(path), n_columns, CSV_LARGE_MODEL,
                 n_signals > 0 ? "the signals and outputs" : "the first states",
-                n_states - states_kept, n_signals - (n_signals > 0 ? n_chosen - 2 : 0));
+                n_states - states_kept, n_signals - (n_signals > 0 ? n_chosen - fixed : 0));
 }
 
 /* The columns to write: --columns, --all-columns or the default. Returns 0, or -1 after the

@@ -386,13 +386,14 @@ void csv_default_columns(const CsvColumns *model, int *columns, int *n_chosen)
         *n_chosen = n;
         return;
     }
-    int first_signal = 1 + model->n_states, h = model->n_names - 1;
+    int first_signal = 1 + model->n_states, h = model->n_names - CSV_ENERGY_COLUMNS;
     columns[n++] = 0;
     if (h > first_signal) {
-        for (int c = first_signal; c < h && n < CSV_LARGE_MODEL - 1; c++) columns[n++] = c;
+        for (int c = first_signal; c < h && n < CSV_LARGE_MODEL - CSV_ENERGY_COLUMNS; c++)
+            columns[n++] = c;
     } else {
         for (int c = 1; c <= model->n_states && c <= CSV_FEW_STATES; c++) columns[n++] = c;
     }
-    columns[n++] = h;
+    for (int c = h; c < model->n_names; c++) columns[n++] = c;
     *n_chosen = n;
 }

@@ -44,12 +44,15 @@ int csv_writer_flush(CsvWriter *writer);
 void csv_writer_free(CsvWriter *writer);
 
 /* Above this many columns a model is "very large": without --columns or --all-columns only
- * t, the signals and outputs (or, without any, the first CSV_FEW_STATES states) and H are
- * written. */
+ * t, the signals and outputs (or, without any, the first CSV_FEW_STATES states), H and the
+ * energy audit are written. */
 enum { CSV_LARGE_MODEL = 1000, CSV_FEW_STATES = 10 };
 
+/* The columns after the signals: H, P_supply, P_diss, E_err (bond.h). */
+enum { CSV_ENERGY_COLUMNS = 4 };
+
 /* The columns of a model's row: names[0] is "t", names[1 .. n_states] the states, then the
- * signals and outputs, and names[n_names - 1] "H". */
+ * signals and outputs, and the last CSV_ENERGY_COLUMNS ones H and the energy audit. */
 typedef struct {
     const char *const *names;
     int n_names, n_states;

@@ -237,7 +237,10 @@ const double *bg_model_initial_state(const BgModel *model);
 /* The value of a parameter after overrides; returns 0 and sets *value, or -1 if unknown. */
 int bg_model_param(const BgModel *model, const char *name, double *value);
 
-/* Columns of a result row: "t", every state, every signal and output, then "H". */
+/* Columns of a result row: "t", every state, every signal and output, then "H" and the energy
+ * audit: "P_supply" (the power the sources and unconnected ports deliver into the graph),
+ * "P_diss" (the power the R elements take) and "E_err" = H(t) - H(0) - the integral of
+ * P_supply - P_diss, which a run integrates with the states (bg_model_eval_row gives 0). */
 int bg_model_n_columns(const BgModel *model);
 const char *bg_model_column_name(const BgModel *model, int i);
 int bg_model_column_index(const BgModel *model, const char *name); /* -1 if absent */

@@ -33,6 +33,7 @@ void bg_model_free(BgModel *model)
     ex_tape_free(model->rate_tape);
     ex_tape_free(model->jac_tape);
     ex_tape_free(model->row_tape);
+    ex_tape_free(model->audit_tape);
     bg_free(model->jac_colptr);
     bg_free(model->jac_rows);
     bg_free(model->unknown_var);
@@ -69,7 +70,8 @@ typedef struct {
     ExSubst *fold;         /* the substitution of fold_map, until the equations are folded */
     ExNode *rates;         /* per independent state: dx/dt, folded */
     ExNode *residuals;     /* per unknown: F_i, folded (a DAE) */
-    ExNode *row_roots;     /* every graph state, the signals, H */
+    ExNode *row_roots;     /* every graph state, the signals, H, P_supply, P_diss */
+    ExNode audit_roots[2]; /* P_supply and P_diss, folded */
     ExNode *jac_entries;   /* df/dy's varying entries (explicit), for the native kernels */
     ExNode *dae_entries;   /* the DAE Jacobian's varying entries, likewise */
 } Compile;
@@ -258,10 +260,10 @@ done:
 /* The names in one block: a column per state is no allocation per state. */
 static int name_columns(BgModel *model, const BgGraph *graph)
 {
-    model->n_columns = 1 + graph->n_states + graph->n_signals + 1;
+    model->n_columns = 1 + graph->n_states + graph->n_signals + BG_AUDIT_COLUMNS;
     model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
     if (!model->column_names) return -1;
-    size_t size = sizeof "t" + sizeof "H";
+    size_t size = sizeof "t" + sizeof "H" + sizeof "P_supply" + sizeof "P_diss" + sizeof "E_err";
     for (int s = 0; s < graph->n_states; s++) size += strlen(graph->states[s].name) + 1;
     for (int i = 0; i < graph->n_signals; i++) size += strlen(graph->signals[i].name) + 1;
     char *text = model->column_text = bg_malloc(size);
@@ -278,6 +280,9 @@ static int name_columns(BgModel *model, const BgGraph *graph)
     for (int s = 0; s < graph->n_states; s++) PUT_NAME(graph->states[s].name);
     for (int i = 0; i < graph->n_signals; i++) PUT_NAME(graph->signals[i].name);
     PUT_NAME("H");
+    PUT_NAME("P_supply");
+    PUT_NAME("P_diss");
+    PUT_NAME("E_err");
 #undef PUT_NAME
     return 0;
 }
@@ -682,7 +687,7 @@ static int compare_pairs(const void *a, const void *b)
 }
 
 /* The model's tapes, NULL where its form has none. */
-#define N_TAPE_KINDS 5
+#define N_TAPE_KINDS 6
 static void list_tapes(const BgModel *model, ExTape *tapes[N_TAPE_KINDS])
 {
     tapes[0] = model->rate_tape;
@@ -690,6 +695,7 @@ static void list_tapes(const BgModel *model, ExTape *tapes[N_TAPE_KINDS])
     tapes[2] = model->row_tape;
     tapes[3] = model->residual_tape;
     tapes[4] = model->dae_jac_tape;
+    tapes[5] = model->audit_tape;
 }
 
 /* Binds the tapes when every one of them can be: 0 (bound or not), or -1 out of memory. */
@@ -752,7 +758,7 @@ static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKe
     }
     inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
     if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
-    BgNative *native = bg_native_build(pool, specs, 2, inputs, n_vars, model->native_why,
+    BgNative *native = bg_native_build(pool, specs, 3, inputs, n_vars, model->native_why,
                                        sizeof model->native_why);
     bg_free(inputs);
     return native;
@@ -763,15 +769,15 @@ static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKe
  * BG_NATIVE=0, too large, out of memory) the tapes do the work and native_why says why. */
 static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates,
                          const ExNode *residuals, const ExNode *jac_entries,
-                         const ExNode *dae_entries)
+                         const ExNode *dae_entries, const ExNode *audit_roots)
 {
     if (!model->bound || model->n_unknowns == 0) {
         snprintf(model->native_why, sizeof model->native_why, "%s",
                  model->bound ? "no unknowns" : "tapes not bound to the solver's arrays");
         return;
     }
-    BgKernelSpec specs[2];
-    const ExTape *tapes[2];
+    BgKernelSpec specs[3];
+    const ExTape *tapes[3];
     if (model->explicit_ode) {
         specs[0] = (BgKernelSpec){"rates", rates, model->n_states};
         specs[1] = (BgKernelSpec){"jacobian", jac_entries, model->n_jac_varying};
@@ -781,22 +787,25 @@ static void build_native(BgModel *model, const ExPool *pool, const ExNode *rates
         specs[1] = (BgKernelSpec){"dae jacobian", dae_entries, model->n_dae_varying};
         tapes[0] = model->residual_tape, tapes[1] = model->dae_jac_tape;
     }
+    specs[2] = (BgKernelSpec){"energy audit", audit_roots, 2};
+    tapes[2] = model->audit_tape;
     /* the tapes hold the same operations, each once per tape, as native.c counts them: a model
      * too large is declined here, before the generator's per-node arrays over the whole pool */
     long statements = 0;
-    for (int k = 0; k < 2; k++) statements += ex_tape_n_instructions(tapes[k]) + specs[k].n_roots;
+    for (int k = 0; k < 3; k++) statements += ex_tape_n_instructions(tapes[k]) + specs[k].n_roots;
     if (statements > BG_NATIVE_MAX_STATEMENTS) {
         /* too long as one statement per node: from the tapes, whose repeating runs (a big
          * model's many equal stages) become loops; the explicit rates subtract y' themselves,
          * the residual in one pass */
-        const int subtract[2] = {model->explicit_ode, 0};
-        model->native = bg_native_build_tapes(tapes, subtract, 2, model->native_why,
+        const int subtract[3] = {model->explicit_ode, 0, 0};
+        model->native = bg_native_build_tapes(tapes, subtract, 3, model->native_why,
                                               sizeof model->native_why);
         model->rate_kernel_minus = model->native && model->explicit_ode;
     } else {
         model->native = build_from_nodes(model, pool, specs);
     }
     if (!model->native) return;
+    model->audit_kernel = bg_native_kernel(model->native, 2);
     if (model->explicit_ode) {
         model->rate_kernel = bg_native_kernel(model->native, 0);
         model->jac_kernel = bg_native_kernel(model->native, 1);
@@ -884,7 +893,8 @@ static int make_fold(Compile *c)
     return c->fold ? 0 : ran_out(c);
 }
 
-/* The rates of the independent states and, for a DAE, the residuals, parameters folded:
+/* The rates of the independent states, for a DAE the residuals, and the audit's power,
+ * parameters folded:
  * F_i = x_i' - f_i for a state, the system's residual for an algebraic unknown. */
 static int fold_equations(Compile *c)
 {
@@ -908,6 +918,10 @@ static int fold_equations(Compile *c)
     for (int k = 0; k < system->n_algebraic; k++, i++)
         if ((residuals[i] = ex_subst_apply(c->fold, system->algebraic[k].residual_full)) == EX_NONE)
             return ran_out(c);
+    /* the energy audit's power, integrated by a run every step */
+    c->audit_roots[0] = ex_subst_apply(c->fold, system->supply);
+    c->audit_roots[1] = ex_subst_apply(c->fold, system->dissipation);
+    if (c->audit_roots[0] == EX_NONE || c->audit_roots[1] == EX_NONE) return ran_out(c);
     /* the substitution's memo (4 bytes a node of the pool) goes before the tapes and the
      * Jacobian take their memory */
     ex_subst_free(c->fold);
@@ -921,7 +935,7 @@ static int build_row_tape(Compile *c)
 {
     const BgSystem *system = c->system;
     const BgGraph *graph = c->graph;
-    c->row_roots = bg_calloc((size_t)graph->n_states + graph->n_signals + 1, sizeof(ExNode));
+    c->row_roots = bg_calloc((size_t)graph->n_states + graph->n_signals + 3, sizeof(ExNode));
     if (!c->row_roots) return ran_out(c);
     int r = 0;
     for (int s = 0; s < graph->n_states; s++) {
@@ -931,6 +945,8 @@ static int build_row_tape(Compile *c)
     }
     for (int k = 0; k < graph->n_signals; k++) c->row_roots[r++] = system->signal_full[k];
     c->row_roots[r++] = system->energy;
+    c->row_roots[r++] = system->supply;
+    c->row_roots[r++] = system->dissipation;
     c->model->row_tape = ex_tape_new(c->pool, c->row_roots, r);
     return c->model->row_tape ? 0 : ran_out(c);
 }
@@ -963,8 +979,16 @@ static int build_dae_tapes(Compile *c)
 }
 
 /* What the solver evaluates every step, by the model's form. */
+/* The power supplied and dissipated (folded with the rates): a run integrates them. */
+static int build_audit_tape(Compile *c)
+{
+    c->model->audit_tape = ex_tape_new(c->pool, c->audit_roots, 2);
+    return c->model->audit_tape ? 0 : ran_out(c);
+}
+
 static int build_solver_tapes(Compile *c)
 {
+    if (build_audit_tape(c) < 0) return -1;
     return c->model->explicit_ode ? build_explicit_tapes(c) : build_dae_tapes(c);
 }
 
@@ -983,7 +1007,8 @@ static int finish_model(Compile *c)
             model->n_scratch = ex_tape_n_scratch(tapes[t]);
     ex_pool_forget(c->pool); /* the derivatives' memo and walk marks: evaluation needs neither */
     if (bind_tapes(model, c->graph, c->system, c->unknown_of_state) < 0) return ran_out(c);
-    build_native(model, c->pool, c->rates, c->residuals, c->jac_entries, c->dae_entries);
+    build_native(model, c->pool, c->rates, c->residuals, c->jac_entries, c->dae_entries,
+                 c->audit_roots);
     return 0;
 }
 
@@ -1240,12 +1265,32 @@ int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, c
             memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
             yp = work->rates;
         }
+        if (model->audit_tape) row[model->n_columns - 1] = 0; /* E_err: the run's integral */
         int status = eval_bound(model->row_tape, work, t, y, yp, 0, NULL, row + 1);
         return isfinite(t) ? status : -1;
     }
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->row_tape, work->vars, work->scratch, row + 1);
+    if (model->audit_tape) row[model->n_columns - 1] = 0;
     return all_finite(row, model->n_columns) ? 0 : -1;
+}
+
+int bg_work_audit(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
+                  double *power)
+{
+    if (!model->audit_tape) return -1;
+    if (model->audit_kernel)
+        return model->audit_kernel(t, y, yp, work->params, 0, work->scratch, power) ? -1 : 0;
+    if (model->bound) {
+        if (!yp) {
+            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
+            yp = work->rates;
+        }
+        return eval_bound(model->audit_tape, work, t, y, yp, 0, NULL, power);
+    }
+    load_point(model, work, t, y, yp);
+    ex_tape_eval(model->audit_tape, work->vars, work->scratch, power);
+    return all_finite(power, 2) ? 0 : -1;
 }
 
 /* The public evaluators make their own scratch: convenient for tests and tools, not for the

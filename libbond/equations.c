@@ -836,31 +836,26 @@ static ExNode power_in(BgEqCtx *ctx, Inlining *in, int element)
     return bond->head == element ? power : ex_neg(ctx->pool, power);
 }
 
-/* The power the sources deliver and the power the R elements take, for the energy audit: sums
- * as balanced trees (ex_sum), since a big model has an R in every stage. */
+/* The power the sources deliver and the power the R elements take, for the energy audit. Each
+ * a sum in element order, left to right: a run evaluates it every step, and a big model's one
+ * term per stage repeats with constant strides, which native code rolls into a loop (a
+ * balanced tree would not roll). Nothing recurses on its depth. */
 static int inline_power(BgEqCtx *ctx, BgSystem *system, Inlining *in)
 {
     const BgGraph *graph = ctx->graph;
-    ExNode *supplied = bg_malloc(((size_t)graph->n_elements + 1) * sizeof(ExNode));
-    ExNode *dissipated = bg_malloc(((size_t)graph->n_elements + 1) * sizeof(ExNode));
-    int n_supplied = 0, n_dissipated = 0, failed = !supplied || !dissipated;
-    for (int i = 0; i < graph->n_elements && !failed; i++) {
+    ExNode supply = ex_const(ctx->pool, 0), dissipation = supply;
+    for (int i = 0; i < graph->n_elements && supply != EX_NONE && dissipation != EX_NONE; i++) {
         const BgElement *el = &graph->elements[i];
         BgCausalPattern pattern = el->type->causal;
         if (el->n_ports != 1) continue;
         if (pattern == BG_CAUSAL_EFFORT_OUT || pattern == BG_CAUSAL_FLOW_OUT)
-            failed = (supplied[n_supplied++] = ex_neg(ctx->pool, power_in(ctx, in, i))) == EX_NONE;
+            supply = ex_sub(ctx->pool, supply, power_in(ctx, in, i));
         else if (pattern == BG_CAUSAL_FREE)
-            failed = (dissipated[n_dissipated++] = power_in(ctx, in, i)) == EX_NONE;
+            dissipation = ex_add(ctx->pool, dissipation, power_in(ctx, in, i));
     }
-    if (!failed) {
-        system->supply = ex_sum(ctx->pool, supplied, n_supplied);
-        system->dissipation = ex_sum(ctx->pool, dissipated, n_dissipated);
-        failed = system->supply == EX_NONE || system->dissipation == EX_NONE;
-    }
-    bg_free(supplied);
-    bg_free(dissipated);
-    return failed ? out_of_memory(ctx) : 0;
+    system->supply = supply;
+    system->dissipation = dissipation;
+    return supply == EX_NONE || dissipation == EX_NONE ? out_of_memory(ctx) : 0;
 }
 
 typedef struct {

@@ -7,6 +7,9 @@
 #include "internal.h"
 #include "native.h"
 
+/* The columns of a row after the signals: H, then the energy audit P_supply, P_diss, E_err. */
+#define BG_AUDIT_COLUMNS 4
+
 /* ---- The compiled model (compile.c) ---- */
 struct BgModel {
     int n_states;          /* the independent states: y's first n_states unknowns */
@@ -38,8 +41,11 @@ struct BgModel {
     int *jac_varying, n_jac_varying;
     int *jac_colptr;       /* n_states + 1; every column holds its diagonal entry */
     int *jac_rows;         /* jac_nnz row indices, sorted within a column */
-    ExTape *row_tape;      /* roots: every state of the graph, the signals, then H; reads the
+    ExTape *row_tape;      /* roots: every state of the graph, the signals, H, P_supply and
+                            * P_diss (E_err, the row's last column, is the run's); reads the
                             * parameters (not folded: a row is evaluated once per output) */
+    ExTape *audit_tape;    /* roots: P_supply and P_diss, integrated by the run for E_err;
+                            * NULL in a model built by hand (tests), which has no audit */
     int n_scratch;         /* max scratch over the tapes */
 
     /* y = (independent states, algebraic unknowns). An explicit system (explicit_ode = 1) is
@@ -72,7 +78,7 @@ struct BgModel {
      * DAE). Each returns the bits its tape would; NULL kernels mean the tapes, which always
      * stay. native_why says why there is no native code. */
     BgNative *native;
-    BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel;
+    BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel, audit_kernel;
     int rate_kernel_minus; /* rate_kernel writes y' - f when given y' (a kernel from a tape) */
     char native_why[200];
 };
@@ -97,9 +103,13 @@ int bg_work_rates(const BgModel *model, BgWork *work, double t, const double *y,
 /* values[k] = d(dx_r/dt)/dx_c for the k-th pattern entry (row jac_rows[k], column c). */
 int bg_work_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                      double *values);
-/* yp may be NULL (zeros): rows only need it when a signal reads a derivative. */
+/* yp may be NULL (zeros): rows only need it when a signal reads a derivative. The row's last
+ * column, E_err, is 0: only a run, which integrates the power, knows it. */
 int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
                 double *row);
+/* power[0] = P_supply, power[1] = P_diss at (t, y, yp): what a run integrates for E_err. */
+int bg_work_audit(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
+                  double *power);
 /* The DAE: out[i] = F_i(t, y, yp); values[k] = entry k of dF/dy + cj dF/dyp. */
 int bg_work_residual(const BgModel *model, BgWork *work, double t, const double *y,
                      const double *yp, double *out);

@@ -18,7 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <ida/ida.h>
+#include <idas/idas.h>
 #include <sundials/sundials_context.h>
 #include <sundials/sundials_types.h>
 #include <sunlinsol/sunlinsol_dense.h>
@@ -77,6 +77,8 @@ typedef struct {
 
     SUNContext context;
     N_Vector y, yp;
+    N_Vector supplied_net; /* the energy audit: the integral of P_supply - P_diss so far */
+    double h0;             /* H at t = 0 */
     SUNMatrix matrix;
     SUNLinearSolver linear_solver;
     void *ida;
@@ -260,6 +262,7 @@ static void run_free(SimRun *run)
     if (run->linear_solver) SUNLinSolFree(run->linear_solver);
     if (run->matrix) SUNMatDestroy(run->matrix);
     if (run->y) N_VDestroy(run->y);
+    if (run->supplied_net) N_VDestroy(run->supplied_net);
     if (run->yp) N_VDestroy(run->yp);
     if (run->context) SUNContext_Free(&run->context);
     bg_work_free(run->work);
@@ -591,6 +594,31 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     return 0;
 }
 
+/* The energy audit's integrand, IDA's quadrature: P_supply - P_diss. A power that is not
+ * finite is a recoverable failure, like a residual that is not. */
+static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void *user)
+{
+    SimRun *run = user;
+    double power[2];
+    if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp),
+                      power) < 0)
+        return 1;
+    N_VGetArrayPointer(rate)[0] = power[0] - power[1];
+    return 0;
+}
+
+/* The integral of the net power supplied, from 0 at t = 0: E_err = H - H(0) - that. Left out
+ * of IDA's error test: it follows the states' steps and does not choose them. */
+static int make_audit(SimRun *run, BgDiags *diags)
+{
+    if (!run->model->audit_tape) return 0;
+    run->supplied_net = bg_nvector_new(1, run->context);
+    if (!run->supplied_net) return out_of_memory(run, diags, "energy audit");
+    N_VGetArrayPointer(run->supplied_net)[0] = 0;
+    int flag = IDAQuadInit(run->ida, audit_fn, run->supplied_net);
+    return flag == IDA_SUCCESS ? 0 : setup_failed(run, diags, "IDAQuadInit", flag);
+}
+
 /* Everything the callbacks need, made before the first step. 0, or -1 with the reason
  * reported and its code in run->failure; every failure leaves the run for run_free. */
 static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *options,
@@ -604,7 +632,8 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
         make_linear_solver(run, options->linear_solver, diags) < 0 ||
         make_ida(run, options, t_end, diags) < 0)
         return -1;
-    return run->dae ? find_consistent_start(run, options, t_end, diags) : 0;
+    if (run->dae && find_consistent_start(run, options, t_end, diags) < 0) return -1;
+    return make_audit(run, diags);
 }
 
 /* ---- The run ------------------------------------------------------------------------------ */
@@ -719,6 +748,23 @@ static void evaluate_row(SimRun *run, double t, const double *y, int *row_warned
     }
 }
 
+/* The row's E_err = H - H(0) - the integral of P_supply - P_diss (0 without states: no energy
+ * is stored, and the power balance holds at each instant). */
+static void audit_row(SimRun *run, int first)
+{
+    int n_columns = run->model->n_columns;
+    double *energy = &run->row[n_columns - BG_AUDIT_COLUMNS], *error = &run->row[n_columns - 1];
+    if (!run->model->audit_tape) return;
+    if (first) run->h0 = *energy;
+    if (!run->ida) return;
+    sunrealtype t_quad = 0;
+    if (!first && IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS) {
+        *error = NAN;
+        return;
+    }
+    *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->supplied_net)[0]);
+}
+
 /* IDA's warnings, once for the run: they are many and alike. */
 static void report_warnings(const SimRun *run, BgDiags *diags)
 {
@@ -787,6 +833,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         }
         t_reached = t;
         evaluate_row(&run, t, y, &row_warned, diags);
+        audit_row(&run, k == 0);
         rows++;
         if (options->on_row && options->on_row(options->user, run.row, model->n_columns) != 0) {
             status = BG_ERR_STOPPED;

@@ -304,7 +304,7 @@ static inline void snake_check_defaults(const char *tag, const BgSystem *system,
     /* the CSV columns of the shared interface */
     static const char *const columns[] = {"t",     "alpha1", "alpha2", "alpha3", "x",  "y",
                                           "theta", "psi",    "phi",    "u1",     "u2", "beta",
-                                          "y1",    "y2",     "H"};
+                                          "y1",    "y2",     "H",      "P_supply", "P_diss", "E_err"};
     int n_columns = (int)(sizeof columns / sizeof columns[0]);
     CHECK(bg_model_n_columns(model) == n_columns);
     for (int i = 0; i < n_columns && i < bg_model_n_columns(model); i++)

@@ -394,17 +394,29 @@ static void check_simulate(void)
     if (load_csv(text, "rc.csv", &csv) == 0) {
         CHECK(csv.n_columns >= 3);
         CHECK_STR(csv.names[0], "t");
-        CHECK_STR(csv.names[csv.n_columns - 1], "H");
+        /* the row ends with H and the energy audit */
+        CHECK(csv.n_columns >= 5 && strcmp(csv.names[csv.n_columns - 4], "H") == 0 &&
+              strcmp(csv.names[csv.n_columns - 3], "P_supply") == 0 &&
+              strcmp(csv.names[csv.n_columns - 2], "P_diss") == 0 &&
+              strcmp(csv.names[csv.n_columns - 1], "E_err") == 0);
         CHECK_MSG(strncmp(text, "t,", 2) == 0, "header does not start with \"t,\"");
-        int q = csv_column(&csv, "q"), h = csv.n_columns - 1;
-        CHECK_MSG(q > 0, "no column q");
+        int q = csv_column(&csv, "q"), h = csv_column(&csv, "H");
+        int supply = csv_column(&csv, "P_supply"), diss = csv_column(&csv, "P_diss");
+        int error = csv_column(&csv, "E_err");
+        CHECK_MSG(q > 0 && h > 0 && supply > 0 && diss > 0 && error > 0, "columns missing");
         CHECK_MSG(csv.n_rows == 11, "%d rows for t = 0, 0.1, ..., 1; expected 11", csv.n_rows);
-        for (int r = 0; q > 0 && r < csv.n_rows; r++) {
+        for (int r = 0; q > 0 && h > 0 && supply > 0 && r < csv.n_rows; r++) {
             double t = csv_at(&csv, r, 0), charge = csv_at(&csv, r, q);
             CHECK_NEAR(t, 0.1 * r, 1e-12);
             CHECK_NEAR(charge, exp(-t), 1e-6);
             CHECK_NEAR(csv_at(&csv, r, h), 0.5 * charge * charge, 1e-12);
+            /* C = 1 discharging through R = 1: no source, R takes (q/C)^2/R; the stored energy
+             * lost is what R took, to the solver's tolerance (rtol 1e-8: 100 times that) */
+            CHECK(csv_at(&csv, r, supply) == 0);
+            CHECK_NEAR(csv_at(&csv, r, diss), charge * charge, 1e-12);
+            CHECK_NEAR(csv_at(&csv, r, error), 0, 1e-6);
         }
+        CHECK(error > 0 && csv_at(&csv, 0, error) == 0);
     }
     csv_free(&csv);
     free(text);
@@ -542,13 +554,14 @@ static void check_columns_and_timings(void)
     CHECK_EXIT(2, "simulate '%s' -t 1 --columns 'x_1,'", wide);
     CHECK_EXIT(2, "simulate '%s' -t 1 --columns x_1 --all-columns", wide);
     CHECK_EXIT(0, "simulate '%s' -t 1 --all-columns", wide);
-    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,current,H");
+    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,current,H,P_supply,P_diss,E_err");
     CHECK_MSG(*err_text == '\0', "a small model printed on stderr: %s", err_text);
 
-    /* More than 1000 columns: t, the outputs and H, and stderr says what was left out. */
+    /* More than 1000 columns: t, the outputs, H and the audit, and stderr says what was left
+     * out. */
     write_wide_model("wide.xml", 1200, 1);
     CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1", wide);
-    CHECK_STR(header_of(out_text), "t,current,H");
+    CHECK_STR(header_of(out_text), "t,current,H,P_supply,P_diss,E_err");
     CHECK_MSG(contains(err_text, "1201 states") && contains(err_text, "--all-columns") &&
                   contains(err_text, "--columns"),
               "the left-out columns are not explained: %s", err_text);
@@ -556,10 +569,10 @@ static void check_columns_and_timings(void)
     CHECK(strlen(header_of(out_text)) > 1200 * 4);
     CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1 --columns 'x_12?0'", wide);
     CHECK_STR(header_of(out_text), "t,x_1200");
-    /* Without outputs: t, the first few states and H. */
+    /* Without outputs: t, the first few states, H and the audit. */
     write_wide_model("wide.xml", 1200, 0);
     CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1", wide);
-    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,x_4,x_5,x_6,x_7,x_8,x_9,H");
+    CHECK_STR(header_of(out_text), "t,q,x_1,x_2,x_3,x_4,x_5,x_6,x_7,x_8,x_9,H,P_supply,P_diss,E_err");
 
     /* --timings: one "timing STAGE SECONDS s" line per stage on stderr. */
     const char *rc = in_dir("rc.xml");

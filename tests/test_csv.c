@@ -256,7 +256,8 @@ static void test_columns(void)
     csv_default_columns(&model, columns, &n);
     th_passed += chosen_are(columns, n, "t,p_1,p_2,q_1,board.x,speed,H", names);
 
-    /* A very large model: t, its signals and H; without signals, t, the first states, H. */
+    /* A very large model: t, its signals, H and the audit; without signals, t, the first states,
+     * H and the audit. */
     enum { LARGE = CSV_LARGE_MODEL + 10 };
     const char **large = malloc(LARGE * sizeof *large);
     int *large_columns = malloc(LARGE * sizeof *large_columns);
@@ -265,16 +266,22 @@ static void test_columns(void)
     } else {
         for (int i = 0; i < LARGE; i++) large[i] = "x";
         large[0] = "t";
-        large[LARGE - 1] = "H";
-        CsvColumns with_signals = {large, LARGE, LARGE - 4};
+        large[LARGE - 4] = "H";
+        large[LARGE - 3] = "P_supply";
+        large[LARGE - 2] = "P_diss";
+        large[LARGE - 1] = "E_err";
+        /* two signals before H: t, the two, H and the audit */
+        CsvColumns with_signals = {large, LARGE, LARGE - 7};
         csv_default_columns(&with_signals, large_columns, &n);
-        CHECK(n == 4);
-        CHECK(large_columns[0] == 0 && large_columns[1] == LARGE - 3 &&
-              large_columns[3] == LARGE - 1);
-        CsvColumns states_only = {large, LARGE, LARGE - 2};
+        CHECK(n == 7);
+        CHECK(large_columns[0] == 0 && large_columns[1] == LARGE - 6 &&
+              large_columns[2] == LARGE - 5 && large_columns[3] == LARGE - 4 &&
+              large_columns[6] == LARGE - 1);
+        CsvColumns states_only = {large, LARGE, LARGE - 5};
         csv_default_columns(&states_only, large_columns, &n);
-        CHECK(n == CSV_FEW_STATES + 2);
-        CHECK(large_columns[1] == 1 && large_columns[n - 1] == LARGE - 1);
+        CHECK(n == 1 + CSV_FEW_STATES + 4);
+        CHECK(large_columns[1] == 1 && large_columns[n - 4] == LARGE - 4 &&
+              large_columns[n - 1] == LARGE - 1);
     }
     free(large);
     free(large_columns);
