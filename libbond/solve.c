@@ -607,16 +607,23 @@ static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void 
     return 0;
 }
 
-/* The integral of the net power supplied, from 0 at t = 0: E_err = H - H(0) - that. Left out
- * of IDA's error test: it follows the states' steps and does not choose them. */
-static int make_audit(SimRun *run, BgDiags *diags)
+/* The integral of the net power supplied, from 0 at t = 0: E_err = H - H(0) - that. It is in
+ * IDA's error test at the run's tolerances: a state that moves linearly lets IDA take steps
+ * as long as the run, over which an uncontrolled integral of its (quadratic) power would be
+ * off by far more than the tolerance. */
+static int make_audit(SimRun *run, const BgSimOptions *options, BgDiags *diags)
 {
     if (!run->model->audit_tape) return 0;
     run->supplied_net = bg_nvector_new(1, run->context);
     if (!run->supplied_net) return out_of_memory(run, diags, "energy audit");
     N_VGetArrayPointer(run->supplied_net)[0] = 0;
     int flag = IDAQuadInit(run->ida, audit_fn, run->supplied_net);
-    return flag == IDA_SUCCESS ? 0 : setup_failed(run, diags, "IDAQuadInit", flag);
+    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDAQuadInit", flag);
+    if ((flag = IDAQuadSStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAQuadSStolerances", flag);
+    if ((flag = IDASetQuadErrCon(run->ida, SUNTRUE)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDASetQuadErrCon", flag);
+    return 0;
 }
 
 /* Everything the callbacks need, made before the first step. 0, or -1 with the reason
@@ -633,7 +640,7 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
         make_ida(run, options, t_end, diags) < 0)
         return -1;
     if (run->dae && find_consistent_start(run, options, t_end, diags) < 0) return -1;
-    return make_audit(run, diags);
+    return make_audit(run, options, diags);
 }
 
 /* ---- The run ------------------------------------------------------------------------------ */

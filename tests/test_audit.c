@@ -7,7 +7,12 @@
  * identity the equations must satisfy for every graph, whatever its orientations. The tolerance
  * is 1e-12 of the sum of the terms' magnitudes: each side is a few hundred roundings of 1.1e-16
  * at most. Closed forms pin the terms one by one on the RLC circuit and the DC motor, and the
- * closed loop of Fig. 4 has no source and no R. */
+ * closed loop of Fig. 4 has no source and no R.
+ *
+ * In a run, E_err = H(t) - H(0) - the integral of P_supply - P_diss closes to the solver's
+ * accuracy: at rtol 1e-10 the global error of a few thousand steps stays below 1e-7 of the
+ * energy that moves, so 1e-6 of (1 + max H + the integral of |P_supply| + |P_diss|) is the
+ * bound, on explicit and implicit models (DAEs, derivative causality) alike. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -203,8 +208,66 @@ static void test_fig4_closed(void)
     audit_free(&a);
 }
 
+/* One run's audit: E_err starts at 0 and stays within the bound above; P_diss >= 0 where
+ * every R is a positive linear resistance (passive). */
+static void check_run(const char *relative, double t_end, int passive)
+{
+    Audit a;
+    if (audit_load(&a, relative) < 0) {
+        CHECK_MSG(0, "%s: does not build", relative);
+        return;
+    }
+    BgModel *model = bg_model_compile(a.system, NULL, 0, NULL, 0, a.diags);
+    CHECK_MSG(model != NULL, "%s: does not compile", relative);
+    Rows rows;
+    memset(&rows, 0, sizeof rows);
+    if (model) {
+        BgStatus status = simulate_rows(model, t_end, t_end / 200, 1e-10, 1e-12, &rows, NULL, a.diags);
+        CHECK_MSG(status == BG_OK && !rows.failed && rows.n_rows == 201, "%s: run failed", relative);
+        int n = bg_model_n_columns(model);
+        int h = bg_model_column_index(model, "H"), supply = bg_model_column_index(model, "P_supply");
+        int diss = bg_model_column_index(model, "P_diss"), error = bg_model_column_index(model, "E_err");
+        CHECK(h == n - 4 && supply == n - 3 && diss == n - 2 && error == n - 1);
+        double max_h = 0, moved = 0, worst = 0, worst_t = 0, least_diss = 0;
+        for (int r = 0; r < rows.n_rows && h >= 0 && error >= 0; r++) {
+            double power = fabs(rows_cell(&rows, r, supply)) + fabs(rows_cell(&rows, r, diss));
+            if (r > 0) moved += power * (rows_cell(&rows, r, 0) - rows_cell(&rows, r - 1, 0));
+            max_h = fmax(max_h, fabs(rows_cell(&rows, r, h)));
+            least_diss = fmin(least_diss, rows_cell(&rows, r, diss));
+            if (fabs(rows_cell(&rows, r, error)) > worst)
+                worst = fabs(rows_cell(&rows, r, error)), worst_t = rows_cell(&rows, r, 0);
+        }
+        CHECK_MSG(rows.n_rows > 0 && rows_cell(&rows, 0, error) == 0, "%s: E_err(0) != 0", relative);
+        double bound = 1e-6 * (1 + max_h + moved);
+        CHECK_MSG(worst <= bound, "%s: |E_err| = %.3g at t = %g, above %.3g", relative, worst,
+                  worst_t, bound);
+        if (passive) CHECK_MSG(least_diss >= 0, "%s: P_diss = %g < 0", relative, least_diss);
+    }
+    free(rows.data);
+    bg_model_free(model);
+    audit_free(&a);
+}
+
+static void test_runs_close(void)
+{
+    check_run("graphs/fig2.xml", 5, 1);
+    check_run("graphs/fig3.xml", 5, 1);
+    check_run("graphs/fig4.xml", 30, 1);
+    check_run("graphs/fig4-basis2.xml", 30, 1);
+    check_run("tests/models/rlc.xml", 2, 1);
+    check_run("tests/models/dcmotor.xml", 2, 1);
+    check_run("tests/models/msd.xml", 5, 1);
+    check_run("tests/models/rc_parallel.xml", 5, 1);
+    check_run("tests/models/driven_oscillator.xml", 5, 0);
+    check_run("tests/models/algebraic_ladder.xml", 2, 1);
+    check_run("tests/models/derivative_chain.xml", 2, 1);
+    check_run("tests/models/derivative_two_i.xml", 2, 1);
+    check_run("tests/models/compose_linear.xml", 2, 1);
+}
+
 void suite_audit(void)
 {
+    test_runs_close();
     test_balance_everywhere();
     test_rlc_terms();
     test_dcmotor_terms();
