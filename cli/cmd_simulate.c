@@ -36,7 +36,8 @@ const char cmd_simulate_usage[] =
     "                           (names or globs such as p_*, in the order given; repeatable)\n"
     "      --all-columns        write every column, however many\n"
     "  -q, --quiet              no progress line on stderr\n"
-    "      --stats              print the solver's counters on stderr at the end\n"
+    "      --stats              print the solver's counters and the largest energy error\n"
+    "                           (max |E_err|, and relative to max |H|) on stderr at the end\n"
     "      --timings            print each stage's wall time on stderr at the end, one line\n"
     "                           per stage: \"timing STAGE SECONDS s\", then the peak memory\n"
     "                           at the end of each: \"memory STAGE peak MIB MiB\"\n"
@@ -395,6 +396,10 @@ static void print_stats(const BgSimStats *stats)
             "convergence failures  %ld\n",
             stats->t_reached, stats->rows, stats->steps, stats->residual_evals,
             stats->jacobian_evals, stats->error_test_failures, stats->convergence_failures);
+    /* the audit: how far the run's energy strayed from the power it was given, against H */
+    fprintf(stderr, "energy error          %.3g (max |E_err|; %.3g of max |H|)\n",
+            stats->max_energy_error,
+            stats->max_energy > 0 ? stats->max_energy_error / stats->max_energy : 0.0);
 }
 
 /* Returns 0, or -1 after "out of memory". */

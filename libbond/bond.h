@@ -272,6 +272,8 @@ typedef struct {
     double t_reached;
     long steps, residual_evals, jacobian_evals, error_test_failures, convergence_failures;
     long rows;
+    /* The energy audit over the rows: the largest |E_err| and the largest |H|. */
+    double max_energy_error, max_energy;
 } BgSimStats;
 
 /* Fills options with the defaults (t_end = 0 still has to be set). */

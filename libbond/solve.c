@@ -79,6 +79,7 @@ typedef struct {
     N_Vector y, yp;
     N_Vector supplied_net; /* the energy audit: the integral of P_supply - P_diss so far */
     double h0;             /* H at t = 0 */
+    double max_energy_error, max_energy; /* over the rows so far */
     SUNMatrix matrix;
     SUNLinearSolver linear_solver;
     void *ida;
@@ -770,6 +771,8 @@ static void audit_row(SimRun *run, int first)
         return;
     }
     *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->supplied_net)[0]);
+    run->max_energy_error = fmax(run->max_energy_error, fabs(*error));
+    run->max_energy = fmax(run->max_energy, fabs(*energy));
 }
 
 /* IDA's warnings, once for the run: they are many and alike. */
@@ -854,6 +857,8 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         collect_stats(&run, stats);
         stats->t_reached = t_reached;
         stats->rows = rows;
+        stats->max_energy_error = run.max_energy_error;
+        stats->max_energy = run.max_energy;
     }
     run_free(&run);
     return status;

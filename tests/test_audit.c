@@ -222,7 +222,8 @@ static void check_run(const char *relative, double t_end, int passive)
     Rows rows;
     memset(&rows, 0, sizeof rows);
     if (model) {
-        BgStatus status = simulate_rows(model, t_end, t_end / 200, 1e-10, 1e-12, &rows, NULL, a.diags);
+        BgSimStats stats;
+        BgStatus status = simulate_rows(model, t_end, t_end / 200, 1e-10, 1e-12, &rows, &stats, a.diags);
         CHECK_MSG(status == BG_OK && !rows.failed && rows.n_rows == 201, "%s: run failed", relative);
         int n = bg_model_n_columns(model);
         int h = bg_model_column_index(model, "H"), supply = bg_model_column_index(model, "P_supply");
@@ -242,6 +243,8 @@ static void check_run(const char *relative, double t_end, int passive)
         CHECK_MSG(worst <= bound, "%s: |E_err| = %.3g at t = %g, above %.3g", relative, worst,
                   worst_t, bound);
         if (passive) CHECK_MSG(least_diss >= 0, "%s: P_diss = %g < 0", relative, least_diss);
+        /* the run's own account of the audit is the rows' */
+        CHECK(stats.max_energy_error == worst && stats.max_energy == max_h);
     }
     free(rows.data);
     bg_model_free(model);

@@ -444,6 +444,8 @@ static void check_simulate(void)
 
     CHECK_EXIT(0, "simulate '%s' -t 1 -q --stats -o '%s'", rc, csv_path);
     CHECK_MSG(contains(err_text, "steps"), "--stats printed: %s", err_text);
+    CHECK_MSG(contains(err_text, "energy error") && contains(err_text, "of max |H|"),
+              "--stats gives no energy error: %s", err_text);
 }
 
 /* Finds "t = NUMBER" or "t=NUMBER" in text; returns 0 with the number, or -1. */
