@@ -621,6 +621,15 @@ static void run_graph(Tally *tally, int index, uint64_t seed)
               "random graph %d: H(t) - H(0) != work - loss by %.3g at t = %g (scale %.3g)", index,
               worst, worst_t, scale);
     ok &= worst <= energy_tol;
+    /* the library's own audit closes to the same bound; its E_err integrates P_supply - P_diss,
+     * which the graph's work and loss integrals compute independently */
+    int error = bg_model_column_index(model, "E_err");
+    double worst_error = 0;
+    for (int r = 0; error >= 0 && r < rows.n_rows; r++)
+        worst_error = fmax(worst_error, fabs(rows_cell(&rows, r, error)));
+    CHECK_MSG(error >= 0 && worst_error <= energy_tol,
+              "random graph %d: |E_err| = %.3g above %.3g", index, worst_error, energy_tol);
+    ok &= error >= 0 && worst_error <= energy_tol;
 
     /* the constitutive laws */
     char col_name[32];
