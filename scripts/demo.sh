@@ -36,7 +36,7 @@ for item in "$@"; do
     echo
 done
 if [ -n "$written" ]; then
-    echo "demo: results (CSV: t, states, signals, H) in:$written"
+    echo "demo: results (CSV: t, states, signals, H and the energy audit) in:$written"
     echo "demo: drawings (SVG) in:$drawn"
 else
     echo "demo: no models to run"
