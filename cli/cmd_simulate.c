@@ -36,6 +36,8 @@ const char cmd_simulate_usage[] =
     "                           (names or globs such as p_*, in the order given; repeatable)\n"
     "      --all-columns        write every column, however many\n"
     "  -q, --quiet              no progress line on stderr\n"
+    "      --power              add a column P_ID per element: the power it takes in (e*f\n"
+    "                           over its bonds; a source's is minus what it delivers)\n"
     "      --stats              print the solver's counters and the largest energy error\n"
     "                           (max |E_err|, and relative to max |H|) on stderr at the end\n"
     "      --timings            print each stage's wall time on stderr at the end, one line\n"
@@ -58,7 +60,7 @@ typedef struct {
     const char *path;
     const char *output; /* NULL: stdout */
     BgSimOptions options;
-    int have_t_end, quiet, stats, all_columns;
+    int have_t_end, quiet, stats, all_columns, power;
     int help; /* -h: print the help, do nothing else */
     Settings params, inits;
     const char **column_patterns; /* the values of --columns, n_column_patterns of them */
@@ -136,6 +138,7 @@ enum {
     KEY_ATOL,
     KEY_LINSOL,
     KEY_STATS,
+    KEY_POWER,
     KEY_COLUMNS,
     KEY_ALL_COLUMNS,
     KEY_TIMINGS
@@ -154,6 +157,7 @@ static const CliOption simulate_options[] = {
     {KEY_ALL_COLUMNS, 0, "all-columns", 0},
     {'q', 'q', "quiet", 0},
     {KEY_STATS, 0, "stats", 0},
+    {KEY_POWER, 0, "power", 0},
     {KEY_TIMINGS, 0, "timings", 0},
     {'h', 'h', "help", 0},
     {0, 0, NULL, 0},
@@ -190,6 +194,7 @@ static int take_argument(SimulateArgs *args, const char *command, int key, const
     case KEY_ALL_COLUMNS: args->all_columns = 1; return 0;
     case 'q': args->quiet = 1; return 0;
     case KEY_STATS: args->stats = 1; return 0;
+    case KEY_POWER: args->power = 1; return 0;
     case KEY_TIMINGS: cli_timings_enable(); return 0;
     }
     return 0;
@@ -243,7 +248,10 @@ static int compile_model(Simulation *sim)
     if (sim->graph) {
         bg_graph_assign_causality(sim->graph, sim->diags);
         start = cli_stage_done(CLI_STAGE_CAUSALITY, start);
-        sim->system = bg_system_build(sim->graph, sim->diags);
+        BgSystemOptions system_options;
+        bg_system_options_init(&system_options);
+        system_options.element_power = sim->args->power;
+        sim->system = bg_system_build_with(sim->graph, &system_options, sim->diags);
         start = cli_stage_done(CLI_STAGE_EQUATIONS, start);
     }
     if (sim->system) {

@@ -205,6 +205,15 @@ typedef struct BgSystem BgSystem;
  * NULL with diagnostics (a causal conflict, a higher-index or unsupported case). The graph
  * must outlive it. */
 BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags);
+/* What bg_system_build_with adds; bg_system_options_init gives bg_system_build's (none). */
+typedef struct {
+    /* 1: the power every element takes in through its bonds (the sum of e*f, positive into
+     * the element: a source's is minus what it delivers; a junction's, TF's and GY's are 0),
+     * as a result column "P_ID" per element, after the signals (bond simulate --power). */
+    int element_power;
+} BgSystemOptions;
+void bg_system_options_init(BgSystemOptions *options);
+BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, BgDiags *diags);
 void bg_system_free(BgSystem *system);
 int bg_system_n_states(const BgSystem *system);
 const char *bg_system_state_name(const BgSystem *system, int i);

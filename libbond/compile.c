@@ -258,14 +258,17 @@ done:
 }
 
 /* The names in one block: a column per state is no allocation per state. */
-static int name_columns(BgModel *model, const BgGraph *graph)
+static int name_columns(BgModel *model, const BgSystem *system)
 {
-    model->n_columns = 1 + graph->n_states + graph->n_signals + BG_AUDIT_COLUMNS;
+    const BgGraph *graph = system->graph;
+    int n_power = system->element_power ? graph->n_elements : 0;
+    model->n_columns = 1 + graph->n_states + graph->n_signals + n_power + BG_AUDIT_COLUMNS;
     model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
     if (!model->column_names) return -1;
     size_t size = sizeof "t" + sizeof "H" + sizeof "P_supply" + sizeof "P_diss" + sizeof "E_err";
     for (int s = 0; s < graph->n_states; s++) size += strlen(graph->states[s].name) + 1;
     for (int i = 0; i < graph->n_signals; i++) size += strlen(graph->signals[i].name) + 1;
+    for (int i = 0; i < n_power; i++) size += sizeof "P_" + strlen(graph->elements[i].id);
     char *text = model->column_text = bg_malloc(size);
     if (!text) return -1;
     int c = 0;
@@ -279,6 +282,13 @@ static int name_columns(BgModel *model, const BgGraph *graph)
     PUT_NAME("t");
     for (int s = 0; s < graph->n_states; s++) PUT_NAME(graph->states[s].name);
     for (int i = 0; i < graph->n_signals; i++) PUT_NAME(graph->signals[i].name);
+    for (int i = 0; i < n_power; i++) {
+        memcpy(text, "P_", 2);
+        size_t length = strlen(graph->elements[i].id) + 1;
+        memcpy(text + 2, graph->elements[i].id, length);
+        model->column_names[c++] = text;
+        text += 2 + length;
+    }
     PUT_NAME("H");
     PUT_NAME("P_supply");
     PUT_NAME("P_diss");
@@ -935,7 +945,9 @@ static int build_row_tape(Compile *c)
 {
     const BgSystem *system = c->system;
     const BgGraph *graph = c->graph;
-    c->row_roots = bg_calloc((size_t)graph->n_states + graph->n_signals + 3, sizeof(ExNode));
+    int n_power = system->element_power ? graph->n_elements : 0;
+    c->row_roots =
+        bg_calloc((size_t)graph->n_states + graph->n_signals + n_power + 3, sizeof(ExNode));
     if (!c->row_roots) return ran_out(c);
     int r = 0;
     for (int s = 0; s < graph->n_states; s++) {
@@ -944,6 +956,7 @@ static int build_row_tape(Compile *c)
         if ((c->row_roots[r++] = value) == EX_NONE) return ran_out(c);
     }
     for (int k = 0; k < graph->n_signals; k++) c->row_roots[r++] = system->signal_full[k];
+    for (int k = 0; k < n_power; k++) c->row_roots[r++] = system->element_power[k];
     c->row_roots[r++] = system->energy;
     c->row_roots[r++] = system->supply;
     c->row_roots[r++] = system->dissipation;
@@ -997,7 +1010,7 @@ static int build_solver_tapes(Compile *c)
 static int finish_model(Compile *c)
 {
     BgModel *model = c->model;
-    if (name_columns(model, c->graph) < 0 ||
+    if (name_columns(model, c->system) < 0 ||
         name_unknowns(model, c->graph, c->unknown_of_state) < 0)
         return ran_out(c);
     ExTape *tapes[N_TAPE_KINDS];

@@ -47,6 +47,7 @@ struct BgEqCtx {
     int n_algebraic, cap_algebraic;
     int n_loops_reported;
     int out_of_memory; /* reported once, by bg_system_build */
+    int element_power; /* BgSystemOptions */
 };
 
 /* def[v] of a sum: sum k is stored as -2 - k, so that def[v] != EX_NONE still says defined */
@@ -534,6 +535,7 @@ void bg_system_free(BgSystem *system)
     bg_free(system->dependent_keep);
     bg_free(system->dependent_full);
     bg_free(system->algebraic);
+    bg_free(system->element_power);
     bg_free(system);
 }
 
@@ -858,6 +860,27 @@ static int inline_power(BgEqCtx *ctx, BgSystem *system, Inlining *in)
     return supply == EX_NONE || dissipation == EX_NONE ? out_of_memory(ctx) : 0;
 }
 
+/* --power: what each element takes in through all its bonds. */
+static int inline_element_power(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    system->element_power = bg_calloc((size_t)graph->n_elements + 1, sizeof(ExNode));
+    if (!system->element_power) return out_of_memory(ctx);
+    for (int i = 0; i < graph->n_elements; i++) {
+        const BgElement *el = &graph->elements[i];
+        ExNode total = ex_const(ctx->pool, 0);
+        for (int p = 0; p < el->n_ports && total != EX_NONE; p++) {
+            const BgBond *bond = &graph->bonds[el->ports[p]];
+            ExNode power = ex_mul(ctx->pool, full_value(ctx, in, bond->effort_var),
+                                  full_value(ctx, in, bg_bond_flow_var(bond)));
+            total = bond->head == i ? ex_add(ctx->pool, total, power)
+                                    : ex_sub(ctx->pool, total, power);
+        }
+        if ((system->element_power[i] = total) == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
+}
+
 typedef struct {
     int rate0, n_states, found;
 } RateScan;
@@ -893,6 +916,7 @@ static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
     if (status == 0) status = put_dependent_in_place(ctx, system, &in);
     if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
     if (status == 0) status = inline_power(ctx, system, &in);
+    if (status == 0 && ctx->element_power) status = inline_element_power(ctx, system, &in);
     if (status == 0) status = find_implicit(ctx, system);
     inlining_free(&in);
     return status;
@@ -1027,10 +1051,21 @@ static int start_results(BgEqCtx *ctx, BgSystem *system)
     return 0;
 }
 
+void bg_system_options_init(BgSystemOptions *options)
+{
+    if (options) memset(options, 0, sizeof *options);
+}
+
 BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
 {
+    return bg_system_build_with(graph, NULL, diags);
+}
+
+BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, BgDiags *diags)
+{
     if (!graph || !causality_usable(graph, diags)) return NULL;
-    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags};
+    BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags,
+                   .element_power = options && options->element_power};
     DepGraph dg = {0};
     BgSystem *system = system_new(graph);
     int status = system ? start_definitions(&ctx, system) : out_of_memory(&ctx);

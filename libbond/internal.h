@@ -462,6 +462,7 @@ struct BgSystem {
      * the sources and unconnected ports deliver into the graph, and the power the R elements
      * take out of it. dH/dt = supply - dissipation. */
     ExNode supply, dissipation;
+    ExNode *element_power; /* per element when asked (BgSystemOptions), else NULL */
 };
 
 /* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */

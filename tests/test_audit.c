@@ -268,8 +268,57 @@ static void test_runs_close(void)
     check_run("tests/models/compose_linear.xml", 2, 1);
 }
 
+/* --power: every bond's power leaves one element and enters the other, so the elements' powers
+ * sum to 0; the sources' are minus P_supply, the R elements' add up to P_diss. */
+static void test_element_power(const char *relative)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load(th_path(relative), diags);
+    BgSystemOptions options;
+    bg_system_options_init(&options);
+    options.element_power = 1;
+    BgSystem *system = graph ? bg_system_build_with(graph, &options, diags) : NULL;
+    CHECK_MSG(system && system->element_power, "%s: no element power", relative);
+    if (system && system->element_power && !system->implicit) {
+        double *vars = calloc((size_t)system->n_vars + 1, sizeof(double));
+        for (int k = 0; k < graph->n_params; k++) {
+            const BgParam *p = &graph->params[graph->param_order[k]];
+            vars[p->var] = ex_eval(graph->pool, p->value, vars);
+        }
+        uint64_t seed = 99;
+        for (int point = 0; point < 20; point++) {
+            for (int st = 0; st < graph->n_states; st++)
+                vars[graph->states[st].var] = xorshift_uniform(&seed, -1, 1);
+            double total = 0, scale = 0, sources = 0, resistors = 0;
+            for (int e = 0; e < graph->n_elements; e++) {
+                double power = ex_eval(graph->pool, system->element_power[e], vars);
+                BgCausalPattern pattern = graph->elements[e].type->causal;
+                total += power;
+                scale += fabs(power);
+                if (pattern == BG_CAUSAL_EFFORT_OUT || pattern == BG_CAUSAL_FLOW_OUT) sources += power;
+                if (pattern == BG_CAUSAL_FREE) resistors += power;
+            }
+            double supply = ex_eval(graph->pool, system->supply, vars);
+            double dissipation = ex_eval(graph->pool, system->dissipation, vars);
+            if (!isfinite(total) || !isfinite(scale)) continue;
+            CHECK_NEAR(total, 0, 1e-12 * (1 + scale));
+            CHECK_NEAR(sources, -supply, 1e-12 * (1 + scale));
+            CHECK_NEAR(resistors, dissipation, 1e-12 * (1 + scale));
+        }
+        free(vars);
+    }
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 void suite_audit(void)
 {
+    test_element_power("tests/models/rlc.xml");
+    test_element_power("tests/models/dcmotor.xml");
+    test_element_power("graphs/fig2.xml");
+    test_element_power("graphs/fig3.xml");
+    test_element_power("tests/models/tfchain.xml");
     test_runs_close();
     test_balance_everywhere();
     test_rlc_terms();

@@ -446,6 +446,12 @@ static void check_simulate(void)
     CHECK_MSG(contains(err_text, "steps"), "--stats printed: %s", err_text);
     CHECK_MSG(contains(err_text, "energy error") && contains(err_text, "of max |H|"),
               "--stats gives no energy error: %s", err_text);
+    /* --power: a column per element, between the signals and H */
+    CHECK_EXIT(0, "simulate '%s' -t 1 -q --power -o '%s'", rc, csv_path);
+    char *power_text = read_file(csv_path);
+    CHECK_MSG(power_text && contains(power_text, ",P_") && strstr(power_text, ",P_") < strstr(power_text, ",H,"),
+              "--power wrote no P_ column before H: %.200s", power_text ? power_text : "");
+    free(power_text);
 }
 
 /* Finds "t = NUMBER" or "t=NUMBER" in text; returns 0 with the number, or -1. */
