@@ -63,7 +63,7 @@ GRAPHVIZ_LIBS = $(eval GRAPHVIZ_LIBS := $(shell $(PKG_CONFIG) --libs libcgraph l
 
 # Debian ships no .pc files for SUNDIALS: by library name. KLU's headers are in suitesparse/.
 SUNDIALS_CFLAGS := -I/usr/include/suitesparse
-SUNDIALS_LIBS := -lsundials_idas -lsundials_nvecserial -lsundials_sunmatrixdense \
+SUNDIALS_LIBS := -lsundials_idas -lsundials_kinsol -lsundials_nvecserial -lsundials_sunmatrixdense \
 	-lsundials_sunlinsoldense -lsundials_sunmatrixsparse -lsundials_sunlinsolklu -lklu
 
 WARNINGS := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes

@@ -21,6 +21,7 @@ static const char main_usage[] =
     "                        algebraic loops and conflicts\n"
     "  equations FILE        print the state equations (--latex for LaTeX)\n"
     "  simulate FILE -t T    simulate from t = 0 to T and write CSV\n"
+    "  equilibrium FILE      the states at which every rate is zero (Newton, KINSOL)\n"
     "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
@@ -39,6 +40,7 @@ static const Command commands[] = {
     {"equations", cmd_equations_usage, cmd_equations},
     {"simulate", cmd_simulate_usage, cmd_simulate},
     {"render", cmd_render_usage, cmd_render},
+    {"equilibrium", cmd_equilibrium_usage, cmd_equilibrium},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

@@ -258,6 +258,13 @@ int bg_model_column_index(const BgModel *model, const char *name); /* -1 if abse
  * value is not finite. Makes its own scratch on each call (the solver uses
  * preallocated scratch instead); BG_ERR_NOMEM if that fails. */
 BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, double *ydot);
+/* An equilibrium: the states at which every rate is 0 (for a DAE with its algebraic
+ * unknowns, F(t, y, 0) = 0), the sources at time t, found by Newton's method (KINSOL) from
+ * guess (n_states numbers; NULL: the initial state). Writes n_states numbers into x. BG_OK,
+ * or BG_ERR_SOLVER with the reason in diags (no convergence, a singular Jacobian: a family of
+ * equilibria). Models of more than 2000 unknowns are refused (BG_ERR_USAGE). */
+BgStatus bg_model_equilibrium(const BgModel *model, double t, const double *guess, double *x,
+                              BgDiags *diags);
 /* Evaluates a full result row (n_columns numbers) at (t, y). */
 BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
 

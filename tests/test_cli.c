@@ -446,6 +446,15 @@ static void check_simulate(void)
     CHECK_MSG(contains(err_text, "steps"), "--stats printed: %s", err_text);
     CHECK_MSG(contains(err_text, "energy error") && contains(err_text, "of max |H|"),
               "--stats gives no energy error: %s", err_text);
+    /* bond equilibrium: one line per state */
+    const char *msd = th_path("tests/models/msd.xml");
+    CHECK_EXIT(0, "equilibrium '%s'", msd);
+    CHECK_MSG(contains(out_text, "x = 0.125\n") && contains(out_text, "p = 0\n") &&
+                  contains(out_text, "max |rate| = "),
+              "equilibrium printed: %s", out_text);
+    CHECK_EXIT(1, "equilibrium '%s'", th_path("tests/models/derivative_chain.xml"));
+    CHECK_MSG(contains(err_text, "equilibrium: "), "no reason given: %s", err_text);
+    CHECK_EXIT(2, "equilibrium '%s' --at-time x", msd);
     /* --power: a column per element, between the signals and H */
     CHECK_EXIT(0, "simulate '%s' -t 1 -q --power -o '%s'", rc, csv_path);
     char *power_text = read_file(csv_path);
