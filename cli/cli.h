@@ -79,6 +79,10 @@ enum { CLI_OPT_END = 0, CLI_OPT_OPERAND = 1 };
 int cli_next_option(CliParser *parser, const CliOption *options, const char **value);
 /* Parses a whole, finite number (no leading blanks, nothing after it). 0 or -1. */
 int cli_parse_number(const char *text, double *number);
+/* NAME=VALUE (-p, --init): the value, and the length of the name that starts text. Returns 0,
+ * or -1 after a usage error. */
+int cli_parse_setting(const char *command, const char *option, const char *text,
+                      size_t *name_length, double *value);
 /* A number option that must be > 0. Returns 0, or -1 after a usage error. */
 int cli_parse_positive(const char *command, const char *option, const char *text, double *number);
 

@@ -37,13 +37,10 @@ typedef struct {
 /* NAME=VALUE into settings[*count] (the name points into text, cut at '='). 0 or -1. */
 static int add_setting(char *text, const char *option, BgSetting *settings, int *count)
 {
-    char *equals = strchr(text, '=');
+    size_t length;
     double value;
-    if (!equals || equals == text)
-        return cli_usage_error("equilibrium", "%s: expected NAME=VALUE, got '%s'", option, text);
-    if (cli_parse_number(equals + 1, &value) < 0)
-        return cli_usage_error("equilibrium", "%s: '%s' is not a number", option, equals + 1);
-    *equals = '\0';
+    if (cli_parse_setting("equilibrium", option, text, &length, &value) < 0) return -1;
+    text[length] = '\0';
     settings[(*count)++] = (BgSetting){text, value};
     return 0;
 }

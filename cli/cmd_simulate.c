@@ -101,14 +101,9 @@ static void simulate_args_free(SimulateArgs *args)
 static int add_setting(SimulateArgs *args, Settings *settings, const char *command,
                        const char *option, const char *text)
 {
-    const char *equals = strchr(text, '=');
-    if (!equals || equals == text)
-        return cli_usage_error(command, "%s: expected NAME=VALUE, got '%s'", option, text);
+    size_t length;
     double value;
-    if (cli_parse_number(equals + 1, &value) < 0)
-        return cli_usage_error(command, "%s: '%s' is not a number in '%s'", option, equals + 1,
-                               text);
-    size_t length = (size_t)(equals - text);
+    if (cli_parse_setting(command, option, text, &length, &value) < 0) return -1;
     char *name = args->names + args->names_used;
     memcpy(name, text, length);
     name[length] = '\0';

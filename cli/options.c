@@ -91,3 +91,16 @@ int cli_parse_positive(const char *command, const char *option, const char *text
     if (!(*number > 0)) return cli_usage_error(command, "%s: '%s' must be > 0", option, text);
     return 0;
 }
+
+int cli_parse_setting(const char *command, const char *option, const char *text,
+                      size_t *name_length, double *value)
+{
+    const char *equals = strchr(text, '=');
+    if (!equals || equals == text)
+        return cli_usage_error(command, "%s: expected NAME=VALUE, got '%s'", option, text);
+    if (cli_parse_number(equals + 1, value) < 0)
+        return cli_usage_error(command, "%s: '%s' is not a number in '%s'", option, equals + 1,
+                               text);
+    *name_length = (size_t)(equals - text);
+    return 0;
+}
