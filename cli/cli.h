@@ -33,8 +33,9 @@ int cmd_simulate(int argc, char **argv);
 int cmd_render(int argc, char **argv);
 int cmd_schema(int argc, char **argv);
 int cmd_equilibrium(int argc, char **argv);
+int cmd_linearize(int argc, char **argv);
 extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[],
-    cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[];
+    cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[], cmd_linearize_usage[];
 
 /* ---- Messages (output.c) ---- */
 /* "bond: ..." on stderr. */

@@ -22,6 +22,7 @@ static const char main_usage[] =
     "  equations FILE        print the state equations (--latex for LaTeX)\n"
     "  simulate FILE -t T    simulate from t = 0 to T and write CSV\n"
     "  equilibrium FILE      the states at which every rate is zero (Newton, KINSOL)\n"
+    "  linearize FILE        the state matrix A = df/dx and its eigenvalues\n"
     "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
@@ -41,6 +42,7 @@ static const Command commands[] = {
     {"simulate", cmd_simulate_usage, cmd_simulate},
     {"render", cmd_render_usage, cmd_render},
     {"equilibrium", cmd_equilibrium_usage, cmd_equilibrium},
+    {"linearize", cmd_linearize_usage, cmd_linearize},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

@@ -265,6 +265,14 @@ BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, do
  * equilibria). Models of more than 2000 unknowns are refused (BG_ERR_USAGE). */
 BgStatus bg_model_equilibrium(const BgModel *model, double t, const double *guess, double *x,
                               BgDiags *diags);
+/* The state matrix A = df/dx at (t, x) (n_states numbers in x), n_states x n_states row-major
+ * into a; a DAE's algebraic unknowns are eliminated (A = -M^-1 (F_x - F_z G_z^-1 G_x)). BG_OK,
+ * or an error in diags (a singular G_z or mass matrix, a value not finite). */
+BgStatus bg_model_state_matrix(const BgModel *model, double t, const double *x, double *a,
+                               BgDiags *diags);
+/* The eigenvalues of the n x n row-major matrix a (LAPACK's dgeev): re[i] + im[i] i, complex
+ * pairs next to each other. */
+BgStatus bg_eigenvalues(int n, const double *a, double *re, double *im, BgDiags *diags);
 /* Evaluates a full result row (n_columns numbers) at (t, y). */
 BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
 

@@ -10,7 +10,8 @@ set -eu
 
 # gcc and libc6-dev: with --no-install-recommends gcc alone brings no C library headers.
 # libsuitesparse-dev: klu.h and libklu.so (libsundials-dev does not pull them in).
-PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev"
+# liblapacke-dev: lapacke.h and LAPACK for the eigenvalues of linearisation.
+PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PACKAGES

@@ -455,6 +455,11 @@ static void check_simulate(void)
     CHECK_EXIT(1, "equilibrium '%s'", th_path("tests/models/derivative_chain.xml"));
     CHECK_MSG(contains(err_text, "equilibrium: "), "no reason given: %s", err_text);
     CHECK_EXIT(2, "equilibrium '%s' --at-time x", msd);
+    /* bond linearize: A, then the eigenvalues with wn and zeta */
+    CHECK_EXIT(0, "linearize '%s'", th_path("tests/models/msd.xml"));
+    CHECK_MSG(contains(out_text, "p: -0.2 -8\n") && contains(out_text, "x: 0.5 0\n") &&
+                  contains(out_text, "eigenvalues") && contains(out_text, "(2, 0.0"),
+              "linearize printed: %s", out_text);
     /* --power: a column per element, between the signals and H */
     CHECK_EXIT(0, "simulate '%s' -t 1 -q --power -o '%s'", rc, csv_path);
     char *power_text = read_file(csv_path);
