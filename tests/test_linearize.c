@@ -138,7 +138,7 @@ static void test_chain(void)
         CHECK(0);
     } else {
         int p[3], q[3];
-        char name[8];
+        char name[16];
         for (int k = 0; k < 3; k++) {
             snprintf(name, sizeof name, "p_%d", k + 1);
             p[k] = bg_model_state_index(model, name);
