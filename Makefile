@@ -66,9 +66,7 @@ SUNDIALS_CFLAGS := -I/usr/include/suitesparse
 SUNDIALS_LIBS := -lsundials_idas -lsundials_kinsol -lsundials_nvecserial -lsundials_sunmatrixdense \
 	-lsundials_sunlinsoldense -lsundials_sunmatrixsparse -lsundials_sunlinsolklu -lklu
 
-# LAPACK(E) for the eigenvalues and the eliminations of linearize.c; always shared (its static
-# archive would drag in libgfortran).
-LAPACK_LIBS := -llapacke -llapack
+# LAPACK(E) is not linked: linearize.c loads liblapacke.so.3 when it is first needed.
 
 WARNINGS := -Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
 ifeq ($(WERROR),1)
@@ -78,7 +76,7 @@ endif
 # C11 plus POSIX.1-2008 (clock_gettime, isatty, mkdtemp, popen for the CLI, tests and benches).
 BASE_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L $(WARNINGS) $(PKG_CFLAGS) $(SUNDIALS_CFLAGS) \
 	-MMD -MP
-LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) $(LAPACK_LIBS) -lm
+LIBS = $(PKG_LIBS) $(SUNDIALS_LIBS) -lm -ldl
 # The CLI: no Graphviz (the render plugin brings it). Its dependencies are linked statically
 # when their .a files are there (Debian ships them): as ~20 shared libraries (libxml2 pulls
 # ICU and libstdc++; SUNDIALS and KLU are ten small ones) the dynamic loader alone took ~10 ms
@@ -92,9 +90,9 @@ STATIC_CLI ?= $(eval STATIC_CLI := $(if $(and $(call have_static,libxml2.a),$(ca
 XML_STATIC_LIBS = $(eval XML_STATIC_LIBS := $(filter-out -lm,$(shell $(PKG_CONFIG) --libs \
 	--static libxml-2.0 2>/dev/null)))$(XML_STATIC_LIBS)
 SUITESPARSE_LIBS := -lamd -lcolamd -lbtf -lsuitesparseconfig
-CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) $(LAPACK_LIBS) -lm -ldl
+CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
 CLI_STATIC_LIBS = -Wl,-Bstatic $(XML_STATIC_LIBS) $(SUNDIALS_LIBS) $(SUITESPARSE_LIBS) -lstdc++ \
-	-Wl,-Bdynamic $(LAPACK_LIBS) -lm -ldl
+	-Wl,-Bdynamic -lm -ldl
 CLI_LIBS = $(if $(filter 1,$(STATIC_CLI)),$(CLI_STATIC_LIBS),$(CLI_DYNAMIC_LIBS))
 CLI_EXPORTS := '-Wl,--export-dynamic-symbol=bg_*' '-Wl,--export-dynamic-symbol=ex_*'
 # $(1): the CLI's objects, $(2): the libbond archive without render/, $(3): the libraries.

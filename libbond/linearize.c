@@ -3,13 +3,45 @@
  *   M x' + F_x x + F_z z = 0 (state rows),  G_x x + G_z z = 0 (algebraic rows)
  *   A = -M^-1 (F_x - F_z G_z^-1 G_x)
  * with the Jacobian's entries at cj = 0 (F_y) and at cj = 1 (F_y + F_y'), dense, solved by
- * LAPACK. Eigenvalues by LAPACK's dgeev. */
+ * LAPACK. Eigenvalues by LAPACK's dgeev.
+ *
+ * LAPACK is loaded when first needed (dlopen), not linked: linked, its libraries (LAPACKE,
+ * LAPACK, BLAS, gfortran) cost every bond command 2.4 ms of dynamic loading before main. Not
+ * thread-safe on its first call, like rendering. */
+#include <dlfcn.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
+
+typedef lapack_int (*DgesvFn)(int, lapack_int, lapack_int, double *, lapack_int, lapack_int *,
+                              double *, lapack_int);
+typedef lapack_int (*DgeevFn)(int, char, char, lapack_int, double *, lapack_int, double *,
+                              double *, double *, lapack_int, double *, lapack_int);
+static struct {
+    int tried;
+    DgesvFn dgesv;
+    DgeevFn dgeev;
+} lapack;
+
+/* 0 when LAPACKE's two functions are there, or -1 with the reason in diags. */
+static int load_lapack(BgDiags *diags)
+{
+    if (!lapack.tried) {
+        lapack.tried = 1;
+        void *library = dlopen("liblapacke.so.3", RTLD_NOW | RTLD_LOCAL);
+        if (library) {
+            lapack.dgesv = (DgesvFn)dlsym(library, "LAPACKE_dgesv");
+            lapack.dgeev = (DgeevFn)dlsym(library, "LAPACKE_dgeev");
+        }
+    }
+    if (lapack.dgesv && lapack.dgeev) return 0;
+    return bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, (BgLoc){NULL, 0},
+                       "LAPACK is not available (liblapacke.so.3 could not be loaded: install "
+                       "Debian's liblapacke-dev)");
+}
 
 /* Dense row-major n x n from a CSC pattern. */
 static void scatter(int n, const int *colptr, const int *rows, const double *values, double *dense)
@@ -45,7 +77,7 @@ static int eliminate(const BgModel *model, const double *f_y, const double *mass
         for (int c = 0; c < nz; c++) gz[(size_t)r * nz + c] = f_y[(size_t)(ns + r) * n + ns + c];
         for (int c = 0; c < ns; c++) gx[(size_t)r * ns + c] = f_y[(size_t)(ns + r) * n + c];
     }
-    if (nz > 0 && LAPACKE_dgesv(LAPACK_ROW_MAJOR, nz, ns, gz, nz, pivots, gx, ns) != 0) {
+    if (nz > 0 && lapack.dgesv(LAPACK_ROW_MAJOR, nz, ns, gz, nz, pivots, gx, ns) != 0) {
         bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, nowhere,
                     "linearize: the algebraic unknowns do not follow from the states there "
                     "(G_z singular)");
@@ -60,7 +92,7 @@ static int eliminate(const BgModel *model, const double *f_y, const double *mass
             m[(size_t)r * ns + c] = mass[(size_t)r * n + c];
         }
     }
-    if (LAPACKE_dgesv(LAPACK_ROW_MAJOR, ns, ns, m, ns, pivots, rhs, ns) != 0) {
+    if (lapack.dgesv(LAPACK_ROW_MAJOR, ns, ns, m, ns, pivots, rhs, ns) != 0) {
         bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, nowhere,
                     "linearize: the derivatives do not follow from the states there (singular "
                     "mass matrix)");
@@ -87,6 +119,7 @@ BgStatus bg_model_state_matrix(const BgModel *model, double t, const double *x, 
     }
     int ns = model->n_states, n = model->n_unknowns;
     if (ns == 0) return BG_OK;
+    if (!model->explicit_ode && load_lapack(diags) < 0) return BG_ERR_USAGE;
     BgWork *work = bg_work_new(model);
     int nnz = model->explicit_ode ? model->jac_nnz : model->dae_nnz;
     double *values = bg_calloc((size_t)nnz + 1, sizeof *values);
@@ -132,13 +165,14 @@ BgStatus bg_eigenvalues(int n, const double *a, double *re, double *im, BgDiags 
 {
     const BgLoc nowhere = {NULL, 0};
     if (n <= 0) return BG_OK;
+    if (load_lapack(diags) < 0) return BG_ERR_USAGE;
     double *copy = bg_malloc((size_t)n * (size_t)n * sizeof *copy);
     if (!copy) {
         bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_SIMULATE, nowhere, "eigenvalues: out of memory");
         return BG_ERR_NOMEM;
     }
     memcpy(copy, a, (size_t)n * (size_t)n * sizeof *copy);
-    lapack_int info = LAPACKE_dgeev(LAPACK_ROW_MAJOR, 'N', 'N', n, copy, n, re, im, NULL, 1, NULL, 1);
+    lapack_int info = lapack.dgeev(LAPACK_ROW_MAJOR, 'N', 'N', n, copy, n, re, im, NULL, 1, NULL, 1);
     bg_free(copy);
     if (info == 0) return BG_OK;
     bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, nowhere,
