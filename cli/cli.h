@@ -148,4 +148,29 @@ typedef int (*CliFileStages)(CliFileRun *run, const CliFileArgs *args);
  * error was reported. */
 int cli_run_file_command(const CliFileArgs *args, const char *what, CliFileStages stages);
 
+/* ---- Commands on a compiled model: equilibrium, linearize (model_command.c) ---- */
+typedef struct {
+    const char *path;
+    BgSetting *params, *inits; /* -p and --init, names cut in the arguments themselves */
+    int n_params, n_inits;
+    double t;        /* --at-time: the sources' time */
+    int equilibrium; /* --equilibrium, where the command takes it */
+    int help;
+} CliModelArgs;
+/* Parses FILE, -p, --init, --at-time, -h (and --equilibrium when with_equilibrium). Returns 0,
+ * or -1 after the message; free with cli_model_args_free either way. */
+int cli_parse_model_args(const char *command, int argc, char **argv, int with_equilibrium,
+                         CliModelArgs *args);
+void cli_model_args_free(CliModelArgs *args);
+typedef struct {
+    BgDiags *diags;
+    BgGraph *graph;
+    BgSystem *system;
+    BgModel *model;
+} CliModel;
+/* Loads, builds and compiles FILE with the settings. 0, or -1 (the reasons in model->diags). */
+int cli_compile_model(const CliModelArgs *args, CliModel *model);
+/* Prints the diagnostics, flushes stdout and frees: the exit status (1 after any error). */
+int cli_end_model(CliModel *model, int exit_status);
+
 #endif

@@ -24,60 +24,8 @@ const char cmd_equilibrium_usage[] =
     "\n"
     "Exit status: 0 when an equilibrium was found, 1 when not or on bad input, 2 on bad usage.\n";
 
-enum { KEY_INIT = 1000, KEY_AT_TIME };
-
-typedef struct {
-    const char *path;
-    BgSetting *params, *inits;
-    int n_params, n_inits;
-    double t;
-    int help;
-} EquilibriumArgs;
-
-/* NAME=VALUE into settings[*count] (the name points into text, cut at '='). 0 or -1. */
-static int add_setting(char *text, const char *option, BgSetting *settings, int *count)
-{
-    size_t length;
-    double value;
-    if (cli_parse_setting("equilibrium", option, text, &length, &value) < 0) return -1;
-    text[length] = '\0';
-    settings[(*count)++] = (BgSetting){text, value};
-    return 0;
-}
-
-static int parse_equilibrium(int argc, char **argv, EquilibriumArgs *args)
-{
-    static const CliOption options[] = {{'p', 'p', "param", 1}, {KEY_INIT, 0, "init", 1},
-                                        {KEY_AT_TIME, 0, "at-time", 1}, {'h', 'h', "help", 0},
-                                        {0, 0, NULL, 0}};
-    CliParser parser = {"equilibrium", argc, argv, 1, 0};
-    const char *value;
-    for (int key; (key = cli_next_option(&parser, options, &value)) != CLI_OPT_END;) {
-        int status = 0;
-        switch (key) {
-        case -1: return -1;
-        case CLI_OPT_OPERAND:
-            if (args->path) return cli_usage_error("equilibrium", "one FILE only");
-            args->path = value;
-            break;
-        case 'p': status = add_setting((char *)value, "-p", args->params, &args->n_params); break;
-        case KEY_INIT:
-            status = add_setting((char *)value, "--init", args->inits, &args->n_inits);
-            break;
-        case KEY_AT_TIME:
-            if (cli_parse_number(value, &args->t) < 0)
-                return cli_usage_error("equilibrium", "--at-time: '%s' is not a number", value);
-            break;
-        case 'h': args->help = 1; break;
-        }
-        if (status < 0) return -1;
-    }
-    if (!args->path && !args->help) return cli_usage_error("equilibrium", "no FILE given");
-    return 0;
-}
-
 /* The equilibrium's lines; the largest rate there, as a check anyone can read. 0 or -1. */
-static int print_equilibrium(const BgModel *model, const double *x, double t, BgDiags *diags)
+static int print_equilibrium(const BgModel *model, const double *x, double t)
 {
     int n = bg_model_n_states(model);
     double *rates = calloc((size_t)n + 1, sizeof(double));
@@ -94,43 +42,31 @@ static int print_equilibrium(const BgModel *model, const double *x, double t, Bg
         csv_format_double(number, largest);
         printf("max |rate| = %s\n", number);
     }
-    (void)diags;
     free(rates);
     return 0;
 }
 
 int cmd_equilibrium(int argc, char **argv)
 {
-    EquilibriumArgs args = {NULL, calloc((size_t)argc + 1, sizeof(BgSetting)),
-                            calloc((size_t)argc + 1, sizeof(BgSetting)), 0, 0, 0.0, 0};
-    int exit_status = CLI_EXIT_INPUT;
-    if (!args.params || !args.inits) {
-        cli_message("out of memory");
-    } else if (parse_equilibrium(argc, argv, &args) < 0) {
-        exit_status = CLI_EXIT_USAGE;
+    CliModelArgs args;
+    int exit_status = CLI_EXIT_USAGE;
+    if (cli_parse_model_args("equilibrium", argc, argv, 0, &args) < 0) {
+        if (!args.params || !args.inits) exit_status = CLI_EXIT_INPUT; /* out of memory */
     } else if (args.help) {
         exit_status = cli_print_usage(cmd_equilibrium_usage);
     } else {
-        BgDiags *diags = bg_diags_new();
-        BgGraph *graph = diags ? cli_load_graph(args.path, diags) : NULL;
-        BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
-        BgModel *model = system ? bg_model_compile(system, args.params, args.n_params, args.inits,
-                                                   args.n_inits, diags)
-                                : NULL;
-        double *x = model ? calloc((size_t)bg_model_n_states(model) + 1, sizeof(double)) : NULL;
-        int found = x && bg_model_equilibrium(model, args.t, bg_model_initial_state(model), x,
-                                              diags) == BG_OK;
-        if (found && print_equilibrium(model, x, args.t, diags) == 0) exit_status = CLI_EXIT_OK;
-        cli_print_diags(diags);
-        if (bg_diags_errors(diags) > 0) exit_status = CLI_EXIT_INPUT;
-        exit_status = cli_finish_stdout(exit_status);
+        CliModel run;
+        exit_status = CLI_EXIT_INPUT;
+        double *x = NULL;
+        if (cli_compile_model(&args, &run) == 0 &&
+            (x = calloc((size_t)bg_model_n_states(run.model) + 1, sizeof *x)) != NULL &&
+            bg_model_equilibrium(run.model, args.t, bg_model_initial_state(run.model), x,
+                                 run.diags) == BG_OK &&
+            print_equilibrium(run.model, x, args.t) == 0)
+            exit_status = CLI_EXIT_OK;
         free(x);
-        bg_model_free(model);
-        bg_system_free(system);
-        bg_graph_free(graph);
-        bg_diags_free(diags);
+        exit_status = cli_end_model(&run, exit_status);
     }
-    free(args.params);
-    free(args.inits);
+    cli_model_args_free(&args);
     return exit_status;
 }

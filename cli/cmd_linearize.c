@@ -23,58 +23,6 @@ const char cmd_linearize_usage[] =
     "\n"
     "Exit status: 0 on success, 1 on bad input or a failure, 2 on bad usage.\n";
 
-enum { KEY_INIT = 1000, KEY_AT_TIME, KEY_EQUILIBRIUM };
-
-typedef struct {
-    const char *path;
-    BgSetting *params, *inits;
-    int n_params, n_inits, equilibrium, help;
-    double t;
-} LinearizeArgs;
-
-static int add_setting(char *text, const char *option, BgSetting *settings, int *count)
-{
-    size_t length;
-    double value;
-    if (cli_parse_setting("linearize", option, text, &length, &value) < 0) return -1;
-    text[length] = '\0';
-    settings[(*count)++] = (BgSetting){text, value};
-    return 0;
-}
-
-static int parse_linearize(int argc, char **argv, LinearizeArgs *args)
-{
-    static const CliOption options[] = {
-        {'p', 'p', "param", 1},       {KEY_INIT, 0, "init", 1},
-        {KEY_AT_TIME, 0, "at-time", 1}, {KEY_EQUILIBRIUM, 0, "equilibrium", 0},
-        {'h', 'h', "help", 0},        {0, 0, NULL, 0}};
-    CliParser parser = {"linearize", argc, argv, 1, 0};
-    const char *value;
-    for (int key; (key = cli_next_option(&parser, options, &value)) != CLI_OPT_END;) {
-        int status = 0;
-        switch (key) {
-        case -1: return -1;
-        case CLI_OPT_OPERAND:
-            if (args->path) return cli_usage_error("linearize", "one FILE only");
-            args->path = value;
-            break;
-        case 'p': status = add_setting((char *)value, "-p", args->params, &args->n_params); break;
-        case KEY_INIT:
-            status = add_setting((char *)value, "--init", args->inits, &args->n_inits);
-            break;
-        case KEY_AT_TIME:
-            if (cli_parse_number(value, &args->t) < 0)
-                return cli_usage_error("linearize", "--at-time: '%s' is not a number", value);
-            break;
-        case KEY_EQUILIBRIUM: args->equilibrium = 1; break;
-        case 'h': args->help = 1; break;
-        }
-        if (status < 0) return -1;
-    }
-    if (!args->path && !args->help) return cli_usage_error("linearize", "no FILE given");
-    return 0;
-}
-
 /* A's rows, then the eigenvalues. 0 or -1. */
 static int print_linearization(const BgModel *model, const double *a, BgDiags *diags)
 {
@@ -112,44 +60,40 @@ static int print_linearization(const BgModel *model, const double *a, BgDiags *d
     return status;
 }
 
+/* A at the operating point: the initial state, or the equilibrium found from it. 0 or -1. */
+static int linearize_at(const BgModel *model, const CliModelArgs *args, double *x, double *a,
+                        BgDiags *diags)
+{
+    memcpy(x, bg_model_initial_state(model), (size_t)bg_model_n_states(model) * sizeof *x);
+    if (args->equilibrium && bg_model_equilibrium(model, args->t, x, x, diags) != BG_OK)
+        return -1;
+    return bg_model_state_matrix(model, args->t, x, a, diags) == BG_OK ? 0 : -1;
+}
+
 int cmd_linearize(int argc, char **argv)
 {
-    LinearizeArgs args = {NULL, calloc((size_t)argc + 1, sizeof(BgSetting)),
-                          calloc((size_t)argc + 1, sizeof(BgSetting)), 0, 0, 0, 0, 0.0};
-    int exit_status = CLI_EXIT_INPUT;
-    if (!args.params || !args.inits) {
-        cli_message("out of memory");
-    } else if (parse_linearize(argc, argv, &args) < 0) {
-        exit_status = CLI_EXIT_USAGE;
+    CliModelArgs args;
+    int exit_status = CLI_EXIT_USAGE;
+    if (cli_parse_model_args("linearize", argc, argv, 1, &args) < 0) {
+        if (!args.params || !args.inits) exit_status = CLI_EXIT_INPUT; /* out of memory */
     } else if (args.help) {
         exit_status = cli_print_usage(cmd_linearize_usage);
     } else {
-        BgDiags *diags = bg_diags_new();
-        BgGraph *graph = diags ? cli_load_graph(args.path, diags) : NULL;
-        BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
-        BgModel *model = system ? bg_model_compile(system, args.params, args.n_params, args.inits,
-                                                   args.n_inits, diags)
-                                : NULL;
-        int n = model ? bg_model_n_states(model) : 0;
-        double *x = model ? calloc((size_t)n + 1, sizeof *x) : NULL;
-        double *a = model ? calloc((size_t)n * (size_t)n + 1, sizeof *a) : NULL;
-        int ok = x && a;
-        if (ok) memcpy(x, bg_model_initial_state(model), (size_t)n * sizeof *x);
-        if (ok && args.equilibrium)
-            ok = bg_model_equilibrium(model, args.t, x, x, diags) == BG_OK;
-        if (ok) ok = bg_model_state_matrix(model, args.t, x, a, diags) == BG_OK;
-        if (ok && print_linearization(model, a, diags) == 0) exit_status = CLI_EXIT_OK;
-        cli_print_diags(diags);
-        if (bg_diags_errors(diags) > 0) exit_status = CLI_EXIT_INPUT;
-        exit_status = cli_finish_stdout(exit_status);
+        CliModel run;
+        exit_status = CLI_EXIT_INPUT;
+        double *x = NULL, *a = NULL;
+        if (cli_compile_model(&args, &run) == 0) {
+            int n = bg_model_n_states(run.model);
+            x = calloc((size_t)n + 1, sizeof *x);
+            a = calloc((size_t)n * (size_t)n + 1, sizeof *a);
+            if (x && a && linearize_at(run.model, &args, x, a, run.diags) == 0 &&
+                print_linearization(run.model, a, run.diags) == 0)
+                exit_status = CLI_EXIT_OK;
+        }
         free(x);
         free(a);
-        bg_model_free(model);
-        bg_system_free(system);
-        bg_graph_free(graph);
-        bg_diags_free(diags);
+        exit_status = cli_end_model(&run, exit_status);
     }
-    free(args.params);
-    free(args.inits);
+    cli_model_args_free(&args);
     return exit_status;
 }
