@@ -45,13 +45,13 @@ int bg_storage_check(const BgGraph *graph, const BgElement *element, BgDiags *di
 /* Sources are written for power flowing out of them (docs/format.md). */
 int bg_source_effort_equations(BgEqCtx *ctx, const BgElement *element)
 {
-    return bg_eq_set_effort(ctx, element, 0, element->attr[BG_SOURCE_VALUE]);
+    return bg_eq_set_effort(ctx, element, 0, bg_eq_source_value(ctx, element));
 }
 
 int bg_source_flow_equations(BgEqCtx *ctx, const BgElement *element)
 {
     ExPool *pool = bg_eq_pool(ctx);
-    ExNode value = element->attr[BG_SOURCE_VALUE];
+    ExNode value = bg_eq_source_value(ctx, element);
     if (bg_eq_sign(ctx, element, 0) > 0) value = ex_neg(pool, value);
     return bg_eq_set_flow(ctx, element, 0, value);
 }

@@ -211,6 +211,14 @@ typedef struct {
      * the element: a source's is minus what it delivers; a junction's, TF's and GY's are 0),
      * as a result column "P_ID" per element, after the signals (bond simulate --power). */
     int element_power;
+    /* 1: the analysis form (bond linearize, bond ph): every source's value gets an input u_k
+     * added (0 in a run, so the model is unchanged) and its power conjugate y_k is kept. */
+    int inputs;
+    /* 1 (with inputs): also each storage element in integral causality gives a co-energy
+     * variable z = dH/dx instead of its law, and each R element a variable w for its output,
+     * its law kept apart as a slope dw/dv: the rates then show the port-Hamiltonian structure
+     * (bond ph). Such a system is for analysis only: it cannot be compiled. */
+    int coenergy;
 } BgSystemOptions;
 void bg_system_options_init(BgSystemOptions *options);
 BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, BgDiags *diags);

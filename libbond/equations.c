@@ -48,6 +48,12 @@ struct BgEqCtx {
     int n_loops_reported;
     int out_of_memory; /* reported once, by bg_system_build */
     int element_power; /* BgSystemOptions */
+    /* The analysis form (BgSystemOptions.inputs, .coenergy): per element, its input or R
+     * number (-1 for none), and per R the slope of its law in bond variables. */
+    int inputs, coenergy;
+    int *input_of_element, *resistor_of_element;
+    ExNode *resistor_slope_raw;
+    int *resistor_input_var;
 };
 
 /* def[v] of a sum: sum k is stored as -2 - k, so that def[v] != EX_NONE still says defined */
@@ -107,7 +113,38 @@ ExNode bg_eq_flow(BgEqCtx *ctx, const BgElement *element, int port)
     return ex_var(ctx->pool, bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]));
 }
 
+static int define_as(BgEqCtx *ctx, const BgElement *element, int var, ExNode value);
+
+/* The other variable of the bond that var (an effort or a flow) belongs to. */
+static int conjugate_var(const BgGraph *graph, int var)
+{
+    BgVar v = graph->vars[var];
+    const BgBond *bond = &graph->bonds[v.index];
+    return v.kind == BG_VAR_EFFORT ? bg_bond_flow_var(bond) : bond->effort_var;
+}
+
+/* The co-energy form: a storage element in integral causality gives z = dH/dx, an R element
+ * its variable w, its law kept as a slope. */
 static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
+{
+    if (ctx->coenergy && value != EX_NONE) {
+        const BgSystem *system = ctx->system;
+        int index = (int)(element - ctx->graph->elements);
+        if (element->type->has_state && !element->derivative)
+            return define_as(ctx, element, var,
+                             ex_var(ctx->pool, system->var_coenergy0 + element->state));
+        int k = ctx->resistor_of_element[index];
+        if (k >= 0) {
+            int input = conjugate_var(ctx->graph, var);
+            ctx->resistor_input_var[k] = input;
+            ctx->resistor_slope_raw[k] = ex_diff(ctx->pool, value, input);
+            return define_as(ctx, element, var, ex_var(ctx->pool, system->var_resistor0 + k));
+        }
+    }
+    return define_as(ctx, element, var, value);
+}
+
+static int define_as(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
 {
     if (value == EX_NONE)
         return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
@@ -247,6 +284,14 @@ static int add_algebraic(BgEqCtx *ctx, int var, ExNode residual, int element, in
 
 static int define_implicit(BgEqCtx *ctx, const BgElement *element, int var, ExNode residual)
 {
+    int k = ctx->coenergy ? ctx->resistor_of_element[element - ctx->graph->elements] : -1;
+    if (k >= 0 && residual != EX_NONE) { /* w = phi(v) from r(v, w) = 0: dw/dv = -r_v/r_w */
+        int input = conjugate_var(ctx->graph, var);
+        ctx->resistor_input_var[k] = input;
+        ctx->resistor_slope_raw[k] = ex_neg(ctx->pool, ex_div(ctx->pool, ex_diff(ctx->pool, residual, input),
+                                                        ex_diff(ctx->pool, residual, var)));
+        return define_as(ctx, element, var, ex_var(ctx->pool, ctx->system->var_resistor0 + k));
+    }
     if (residual == EX_NONE ||
         add_algebraic(ctx, var, residual, (int)(element - ctx->graph->elements), 0) < 0)
         return bg_element_error(ctx->diags, BG_ERR_NOMEM, BG_STAGE_EQUATIONS, element,
@@ -264,6 +309,14 @@ int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, Ex
 {
     int var = bg_bond_flow_var(&ctx->graph->bonds[element->ports[port]]);
     return define_implicit(ctx, element, var, residual);
+}
+
+ExNode bg_eq_source_value(BgEqCtx *ctx, const BgElement *element)
+{
+    ExNode value = element->attr[0]; /* every source type's value is its first attribute */
+    if (!ctx->inputs) return value;
+    int k = ctx->input_of_element[element - ctx->graph->elements];
+    return ex_add(ctx->pool, value, ex_var(ctx->pool, ctx->system->var_input0 + k));
 }
 
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
@@ -536,6 +589,11 @@ void bg_system_free(BgSystem *system)
     bg_free(system->dependent_full);
     bg_free(system->algebraic);
     bg_free(system->element_power);
+    bg_free(system->input_element);
+    bg_free(system->input_conjugate);
+    bg_free(system->resistor_element);
+    bg_free(system->resistor_input);
+    bg_free(system->resistor_slope);
     bg_free(system);
 }
 
@@ -904,6 +962,8 @@ static int find_implicit(BgEqCtx *ctx, BgSystem *system)
     return 0;
 }
 
+static int inline_analysis(BgEqCtx *ctx, BgSystem *system, Inlining *in);
+
 /* Inlines the sorted definitions into rates, residuals, signals and the energy, eliminating
  * the dependent states on the way. */
 static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
@@ -917,6 +977,7 @@ static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
     if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
     if (status == 0) status = inline_power(ctx, system, &in);
     if (status == 0 && ctx->element_power) status = inline_element_power(ctx, system, &in);
+    if (status == 0 && ctx->inputs) status = inline_analysis(ctx, system, &in);
     if (status == 0) status = find_implicit(ctx, system);
     inlining_free(&in);
     return status;
@@ -933,6 +994,10 @@ static void ctx_free(BgEqCtx *ctx)
     bg_free(ctx->algebraic);
     bg_free(ctx->sum_start);
     bg_free(ctx->sum_terms);
+    bg_free(ctx->input_of_element);
+    bg_free(ctx->resistor_of_element);
+    bg_free(ctx->resistor_slope_raw);
+    bg_free(ctx->resistor_input_var);
     ex_pool_free(ctx->scratch);
 }
 
@@ -950,7 +1015,7 @@ static int causality_usable(BgGraph *graph, BgDiags *diags)
 }
 
 /* A system without equations yet: its own variables numbered after the graph's. */
-static BgSystem *system_new(BgGraph *graph)
+static BgSystem *system_new(BgGraph *graph, const BgEqCtx *ctx)
 {
     BgSystem *system = bg_calloc(1, sizeof *system);
     if (!system) return NULL;
@@ -958,8 +1023,80 @@ static BgSystem *system_new(BgGraph *graph)
     system->pool = graph->pool;
     system->var_rate0 = graph->n_vars;
     system->var_cj = graph->n_vars + graph->n_states;
-    system->n_vars = system->var_cj + 1;
+    /* the analysis form's variables after cj: inputs, co-energies, R outputs */
+    for (int i = 0; i < graph->n_elements; i++) {
+        BgCausalPattern pattern = graph->elements[i].type->causal;
+        if (ctx->inputs && (pattern == BG_CAUSAL_EFFORT_OUT || pattern == BG_CAUSAL_FLOW_OUT))
+            system->n_inputs++;
+        if (ctx->coenergy && pattern == BG_CAUSAL_FREE) system->n_resistors++;
+    }
+    system->var_input0 = system->var_cj + 1;
+    system->var_coenergy0 = system->var_input0 + system->n_inputs;
+    system->var_resistor0 = system->var_coenergy0 + (ctx->coenergy ? graph->n_states : 0);
+    system->n_vars = system->var_resistor0 + system->n_resistors;
     return system;
+}
+
+/* The analysis form's tables: which element is which input or R. 0, or -1 out of memory. */
+static int start_analysis(BgEqCtx *ctx, BgSystem *system)
+{
+    const BgGraph *graph = ctx->graph;
+    if (!ctx->inputs) return 0;
+    size_t n_elements = (size_t)graph->n_elements + 1;
+    ctx->input_of_element = bg_malloc(n_elements * sizeof(int));
+    ctx->resistor_of_element = bg_malloc(n_elements * sizeof(int));
+    system->input_element = bg_malloc(((size_t)system->n_inputs + 1) * sizeof(int));
+    system->input_conjugate = bg_calloc((size_t)system->n_inputs + 1, sizeof(ExNode));
+    system->resistor_element = bg_malloc(((size_t)system->n_resistors + 1) * sizeof(int));
+    system->resistor_input = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
+    system->resistor_slope = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
+    ctx->resistor_slope_raw = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
+    ctx->resistor_input_var = bg_calloc((size_t)system->n_resistors + 1, sizeof(int));
+    if (!ctx->input_of_element || !ctx->resistor_of_element || !system->input_element ||
+        !system->input_conjugate || !system->resistor_element || !system->resistor_input ||
+        !system->resistor_slope || !ctx->resistor_slope_raw || !ctx->resistor_input_var)
+        return out_of_memory(ctx);
+    int n_inputs = 0, n_resistors = 0;
+    for (int i = 0; i < graph->n_elements; i++) {
+        BgCausalPattern pattern = graph->elements[i].type->causal;
+        ctx->input_of_element[i] = ctx->resistor_of_element[i] = -1;
+        if (pattern == BG_CAUSAL_EFFORT_OUT || pattern == BG_CAUSAL_FLOW_OUT) {
+            system->input_element[n_inputs] = i;
+            ctx->input_of_element[i] = n_inputs++;
+        } else if (ctx->coenergy && pattern == BG_CAUSAL_FREE) {
+            system->resistor_element[n_resistors] = i;
+            ctx->resistor_of_element[i] = n_resistors++;
+        }
+    }
+    return 0;
+}
+
+/* The analysis form's outputs, inlined: each input's power conjugate, each R's input and the
+ * slope of its law. */
+static int inline_analysis(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    for (int k = 0; k < system->n_inputs; k++) {
+        int e = system->input_element[k];
+        const BgBond *bond = &graph->bonds[graph->elements[e].ports[0]];
+        ExNode y;
+        if (graph->elements[e].type->causal == BG_CAUSAL_EFFORT_OUT) {
+            /* it delivers -sign e f with e = value + u: y = -sign f */
+            y = full_value(ctx, in, bg_bond_flow_var(bond));
+            if (bond->head == e) y = ex_neg(ctx->pool, y);
+        } else { /* f = -sign (value + u), so the power -sign e f is e (value + u): y = e */
+            y = full_value(ctx, in, bond->effort_var);
+        }
+        if ((system->input_conjugate[k] = y) == EX_NONE) return out_of_memory(ctx);
+    }
+    for (int k = 0; k < system->n_resistors; k++) {
+        system->resistor_input[k] = full_value(ctx, in, ctx->resistor_input_var[k]);
+        ExNode slope = ex_subst_apply(in->full, ctx->resistor_slope_raw[k]);
+        if (in->dep && slope != EX_NONE) slope = ex_subst_apply(in->dep, slope);
+        system->resistor_slope[k] = slope;
+        if (system->resistor_input[k] == EX_NONE || slope == EX_NONE) return out_of_memory(ctx);
+    }
+    return 0;
 }
 
 /* The tables the elements fill: nothing defined yet. 0, or -1 out of memory. */
@@ -1064,11 +1201,14 @@ BgSystem *bg_system_build(BgGraph *graph, BgDiags *diags)
 BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, BgDiags *diags)
 {
     if (!graph || !causality_usable(graph, diags)) return NULL;
+    int inputs = options && (options->inputs || options->coenergy);
     BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags,
-                   .element_power = options && options->element_power};
+                   .element_power = options && options->element_power, .inputs = inputs,
+                   .coenergy = inputs && options->coenergy};
     DepGraph dg = {0};
-    BgSystem *system = system_new(graph);
+    BgSystem *system = system_new(graph, &ctx);
     int status = system ? start_definitions(&ctx, system) : out_of_memory(&ctx);
+    if (status == 0) status = start_analysis(&ctx, system);
     if (status == 0) status = collect_definitions(&ctx);
     if (status == 0) status = check_complete(&ctx);
     if (status == 0) status = sort_definitions(&ctx, &dg);
@@ -1104,6 +1244,13 @@ const char *bg_system_state_name(const BgSystem *system, int i)
 const char *bg_system_var_name(const BgSystem *system, int var)
 {
     if (var == system->var_cj) return "cj";
+    if (var >= system->var_input0) { /* the analysis form's */
+        const BgGraph *graph = system->graph;
+        BgVar v = bg_system_var(system, var);
+        if (v.kind == BG_VAR_INPUT) return graph->elements[system->input_element[v.index]].id;
+        if (v.kind == BG_VAR_COENERGY) return graph->states[v.index].name;
+        return graph->elements[system->resistor_element[v.index]].id;
+    }
     if (var >= system->var_rate0 && var < system->var_cj)
         return bg_state_rate_name(&system->graph->states[var - system->var_rate0]);
     return bg_var_name(system->graph, var);

@@ -250,7 +250,10 @@ typedef enum {
     BG_VAR_PORT_EFFORT, /* the `e` of an R law, replaced per element */
     BG_VAR_PORT_FLOW,   /* the `f` of an R law */
     BG_VAR_RATE,        /* d(state)/dt, index = state: IDA's y' (a system's: bg_system_var) */
-    BG_VAR_CJ           /* IDA's cj in Jacobian expressions (a system's) */
+    BG_VAR_CJ,          /* IDA's cj in Jacobian expressions (a system's) */
+    BG_VAR_INPUT,       /* u_k, index = input: added to a source's value (analysis form) */
+    BG_VAR_COENERGY,    /* z_s = dH/dx_s, index = state (analysis form, BgSystemOptions) */
+    BG_VAR_RESISTOR     /* w_k, the output of R element k (analysis form) */
 } BgVarKind;
 
 /* 4 bytes: a big model has ~12 variables per stage (two per bond). */
@@ -422,6 +425,8 @@ int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual
  * form): it becomes an algebraic unknown of the DAE. */
 int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
 int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
+/* A source's value: its attribute, plus the input u_k in the analysis form. */
+ExNode bg_eq_source_value(BgEqCtx *ctx, const BgElement *element);
 /* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
 /* Where an element says why it cannot give its equations (bg_element_error with
@@ -463,6 +468,20 @@ struct BgSystem {
      * take out of it. dH/dt = supply - dissipation. */
     ExNode supply, dissipation;
     ExNode *element_power; /* per element when asked (BgSystemOptions), else NULL */
+
+    /* The analysis form (BgSystemOptions.inputs, .coenergy; all 0 or NULL without it). */
+    int var_input0, n_inputs; /* u_k = var_input0 + k is added to source input_element[k]'s
+                               * value: u = 0 is the model's own run */
+    int *input_element;
+    ExNode *input_conjugate;  /* per input, full: y_k, so that (value + u_k) y_k is the power
+                               * the source delivers */
+    /* coenergy: z_s = var_coenergy0 + s stands for dH/dx_s where storage s (in integral
+     * causality) gives its effort or flow, and w_k = var_resistor0 + k for the output of R
+     * element resistor_element[k], whose input is resistor_input[k] (full) and whose law has
+     * the slope dw/dv resistor_slope[k] (full; implicit laws differentiated implicitly). */
+    int var_coenergy0, var_resistor0, n_resistors;
+    int *resistor_element;
+    ExNode *resistor_input, *resistor_slope;
 };
 
 /* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */
@@ -470,7 +489,11 @@ static inline BgVar bg_system_var(const BgSystem *system, int var)
 {
     if (var < system->var_rate0) return system->graph->vars[var];
     if (var == system->var_cj) return (BgVar){BG_VAR_CJ, 0};
-    return (BgVar){BG_VAR_RATE, (unsigned)(var - system->var_rate0)};
+    if (var < system->var_cj) return (BgVar){BG_VAR_RATE, (unsigned)(var - system->var_rate0)};
+    if (var < system->var_coenergy0) return (BgVar){BG_VAR_INPUT, (unsigned)(var - system->var_input0)};
+    if (var < system->var_resistor0)
+        return (BgVar){BG_VAR_COENERGY, (unsigned)(var - system->var_coenergy0)};
+    return (BgVar){BG_VAR_RESISTOR, (unsigned)(var - system->var_resistor0)};
 }
 const char *bg_system_var_name(const BgSystem *system, int var); /* for printing; never NULL */
 /* ExNameFn adapter: user is the system. */
