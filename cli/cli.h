@@ -34,8 +34,9 @@ int cmd_render(int argc, char **argv);
 int cmd_schema(int argc, char **argv);
 int cmd_equilibrium(int argc, char **argv);
 int cmd_linearize(int argc, char **argv);
+int cmd_ph(int argc, char **argv);
 extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[],
-    cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[], cmd_linearize_usage[];
+    cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[], cmd_linearize_usage[], cmd_ph_usage[];
 
 /* ---- Messages (output.c) ---- */
 /* "bond: ..." on stderr. */
@@ -147,6 +148,10 @@ typedef int (*CliFileStages)(CliFileRun *run, const CliFileArgs *args);
  * why), flushes stdout and frees. Returns the exit status: 1 when anything failed or any
  * error was reported. */
 int cli_run_file_command(const CliFileArgs *args, const char *what, CliFileStages stages);
+
+/* ---- JSON output (json.c) ---- */
+void cli_json_string(FILE *out, const char *text); /* quoted and escaped; NULL as "" */
+void cli_json_number(FILE *out, double value);     /* shortest round trip; null if not finite */
 
 /* ---- Commands on a compiled model: equilibrium, linearize (model_command.c) ---- */
 typedef struct {

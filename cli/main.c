@@ -23,6 +23,7 @@ static const char main_usage[] =
     "  simulate FILE -t T    simulate from t = 0 to T and write CSV\n"
     "  equilibrium FILE      the states at which every rate is zero (Newton, KINSOL)\n"
     "  linearize FILE        the state matrix A = df/dx and its eigenvalues\n"
+    "  ph FILE               the port-Hamiltonian form: H, J, R, g, D, with its checks\n"
     "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
@@ -43,6 +44,7 @@ static const Command commands[] = {
     {"render", cmd_render_usage, cmd_render},
     {"equilibrium", cmd_equilibrium_usage, cmd_equilibrium},
     {"linearize", cmd_linearize_usage, cmd_linearize},
+    {"ph", cmd_ph_usage, cmd_ph},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

@@ -72,6 +72,8 @@ ExNode bg_storage_energy(BgEqCtx *ctx, const BgElement *element)
 ExNode bg_storage_gradient(BgEqCtx *ctx, const BgElement *element)
 {
     ExPool *pool = bg_eq_pool(ctx);
+    ExNode coenergy = bg_eq_coenergy(ctx, element);
+    if (coenergy != EX_NONE) return coenergy;
     if (element->attr[BG_STORE_ENERGY] == EX_NONE)
         return ex_div(pool, bg_eq_state(ctx, element), element->attr[BG_STORE_LINEAR]);
     return ex_diff(pool, element->attr[BG_STORE_ENERGY],

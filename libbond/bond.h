@@ -284,6 +284,55 @@ BgStatus bg_eigenvalues(int n, const double *a, double *re, double *im, BgDiags 
 /* Evaluates a full result row (n_columns numbers) at (t, y). */
 BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
 
+/* ---- The port-Hamiltonian form (ph.c) ------------------------------------------------------
+ *   dx/dt = (J(x) - R(x)) dH/dx + g(x) u,   y = C(x) dH/dx + D(x) u
+ * over the energy states x (storage elements, in integral causality), the inputs u being the
+ * sources (named by element id: an effort source's effort, a flow source's flow) and y their
+ * power-conjugate outputs, so that u^T y is the power supplied (C = g^T without resistive
+ * feedthrough). States without energy (integrals) are listed with their rates. */
+typedef struct BgPhForm BgPhForm;
+typedef enum { BG_PH_J, BG_PH_R, BG_PH_G, BG_PH_C, BG_PH_D, BG_PH_N_MATRICES } BgPhMatrix;
+/* The checks made with the form. A symbolic answer is 1 (shown), 0 (not shown: the expansion
+ * does not vanish) or -1 (undecided); the errors are the largest numeric deviations at the
+ * evaluation point. */
+typedef struct {
+    int j_skew, r_symmetric, output_conjugate; /* J + J^T = 0, R = R^T, C = g^T */
+    double j_skew_error, r_symmetry_error, output_error;
+    double r_min_eigenvalue; /* of R at the point: >= 0 for a passive R */
+} BgPhChecks;
+/* The form of graph, evaluated with the parameters of model (compiled from the same graph)
+ * at time t and the states x (model order; NULL: the initial state). BG_OK with *form (free
+ * with bg_ph_free), or an error in diags naming what prevents the form: derivative
+ * causality, an algebraic loop, a part of a rate no port drives, a resistive network. */
+BgStatus bg_ph_form(BgGraph *graph, const BgModel *model, double t, const double *x,
+                    BgPhForm **form, BgDiags *diags);
+void bg_ph_free(BgPhForm *form);
+int bg_ph_n_states(const BgPhForm *form);
+int bg_ph_n_inputs(const BgPhForm *form);
+int bg_ph_n_reconstructed(const BgPhForm *form);
+const char *bg_ph_state_name(const BgPhForm *form, int i);
+const char *bg_ph_input_name(const BgPhForm *form, int k);
+const char *bg_ph_reconstructed_name(const BgPhForm *form, int i);
+/* J, R: n x n; g: n x m; C: m x n; D: m x m (n states, m inputs). */
+void bg_ph_matrix_size(const BgPhForm *form, BgPhMatrix which, int *rows, int *cols);
+const double *bg_ph_values(const BgPhForm *form, BgPhMatrix which); /* row-major, at the point */
+/* An entry, H, or a reconstruction rate as text (latex = 0) or LaTeX; caller frees (bg_free). */
+char *bg_ph_entry(const BgPhForm *form, BgPhMatrix which, int row, int col, int latex);
+char *bg_ph_hamiltonian(const BgPhForm *form, int latex);
+double bg_ph_hamiltonian_value(const BgPhForm *form);
+const double *bg_ph_input_values(const BgPhForm *form); /* u at the point: the sources' values */
+char *bg_ph_reconstruction(const BgPhForm *form, int i, int latex);
+char *bg_ph_latex_name(const char *name); /* a name as the LaTeX entries write it; bg_free */
+double bg_ph_reconstruction_value(const BgPhForm *form, int i);
+void bg_ph_checks(const BgPhForm *form, BgPhChecks *checks);
+/* R elements whose law is nonlinear in their port: not in R but listed, each with its law (the
+ * attribute's text; *attribute says which: "effort" or "flow") and its port's column of
+ * the rates (n entries: how its output enters dx/dt). */
+int bg_ph_n_nonlinear(const BgPhForm *form);
+const char *bg_ph_nonlinear_id(const BgPhForm *form, int k);
+const char *bg_ph_nonlinear_law(const BgPhForm *form, int k, const char **attribute);
+char *bg_ph_nonlinear_port(const BgPhForm *form, int k, int i, int latex);
+
 /* ---- Simulation ---------------------------------------------------------------------------- */
 typedef enum { BG_LINSOL_AUTO, BG_LINSOL_DENSE, BG_LINSOL_KLU } BgLinearSolver;
 

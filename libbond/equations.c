@@ -123,25 +123,24 @@ static int conjugate_var(const BgGraph *graph, int var)
     return v.kind == BG_VAR_EFFORT ? bg_bond_flow_var(bond) : bond->effort_var;
 }
 
-/* The co-energy form: a storage element in integral causality gives z = dH/dx, an R element
- * its variable w, its law kept as a slope. */
+/* The co-energy form: an R element gives its variable w, its law kept as a slope (a storage
+ * element's z comes through bg_eq_coenergy). */
 static int define(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
 {
-    if (ctx->coenergy && value != EX_NONE) {
-        const BgSystem *system = ctx->system;
-        int index = (int)(element - ctx->graph->elements);
-        if (element->type->has_state && !element->derivative)
-            return define_as(ctx, element, var,
-                             ex_var(ctx->pool, system->var_coenergy0 + element->state));
-        int k = ctx->resistor_of_element[index];
-        if (k >= 0) {
-            int input = conjugate_var(ctx->graph, var);
-            ctx->resistor_input_var[k] = input;
-            ctx->resistor_slope_raw[k] = ex_diff(ctx->pool, value, input);
-            return define_as(ctx, element, var, ex_var(ctx->pool, system->var_resistor0 + k));
-        }
+    int k = ctx->coenergy ? ctx->resistor_of_element[element - ctx->graph->elements] : -1;
+    if (k >= 0 && value != EX_NONE) {
+        int input = conjugate_var(ctx->graph, var);
+        ctx->resistor_input_var[k] = input;
+        ctx->resistor_slope_raw[k] = ex_diff(ctx->pool, value, input);
+        return define_as(ctx, element, var, ex_var(ctx->pool, ctx->system->var_resistor0 + k));
     }
     return define_as(ctx, element, var, value);
+}
+
+ExNode bg_eq_coenergy(BgEqCtx *ctx, const BgElement *element)
+{
+    if (!ctx->coenergy || element->derivative) return EX_NONE;
+    return ex_var(ctx->pool, ctx->system->var_coenergy0 + element->state);
 }
 
 static int define_as(BgEqCtx *ctx, const BgElement *element, int var, ExNode value)
@@ -315,8 +314,9 @@ ExNode bg_eq_source_value(BgEqCtx *ctx, const BgElement *element)
 {
     ExNode value = element->attr[0]; /* every source type's value is its first attribute */
     if (!ctx->inputs) return value;
-    int k = ctx->input_of_element[element - ctx->graph->elements];
-    return ex_add(ctx->pool, value, ex_var(ctx->pool, ctx->system->var_input0 + k));
+    ExNode input = ex_var(ctx->pool, ctx->system->var_input0 +
+                                         ctx->input_of_element[element - ctx->graph->elements]);
+    return ctx->coenergy ? input : ex_add(ctx->pool, value, input);
 }
 
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow)
@@ -591,6 +591,7 @@ void bg_system_free(BgSystem *system)
     bg_free(system->element_power);
     bg_free(system->input_element);
     bg_free(system->input_conjugate);
+    bg_free(system->input_value);
     bg_free(system->resistor_element);
     bg_free(system->resistor_input);
     bg_free(system->resistor_slope);
@@ -1047,13 +1048,14 @@ static int start_analysis(BgEqCtx *ctx, BgSystem *system)
     ctx->resistor_of_element = bg_malloc(n_elements * sizeof(int));
     system->input_element = bg_malloc(((size_t)system->n_inputs + 1) * sizeof(int));
     system->input_conjugate = bg_calloc((size_t)system->n_inputs + 1, sizeof(ExNode));
+    system->input_value = bg_calloc((size_t)system->n_inputs + 1, sizeof(ExNode));
     system->resistor_element = bg_malloc(((size_t)system->n_resistors + 1) * sizeof(int));
     system->resistor_input = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
     system->resistor_slope = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
     ctx->resistor_slope_raw = bg_calloc((size_t)system->n_resistors + 1, sizeof(ExNode));
     ctx->resistor_input_var = bg_calloc((size_t)system->n_resistors + 1, sizeof(int));
     if (!ctx->input_of_element || !ctx->resistor_of_element || !system->input_element ||
-        !system->input_conjugate || !system->resistor_element || !system->resistor_input ||
+        !system->input_conjugate || !system->input_value || !system->resistor_element || !system->resistor_input ||
         !system->resistor_slope || !ctx->resistor_slope_raw || !ctx->resistor_input_var)
         return out_of_memory(ctx);
     int n_inputs = 0, n_resistors = 0;
@@ -1087,7 +1089,11 @@ static int inline_analysis(BgEqCtx *ctx, BgSystem *system, Inlining *in)
         } else { /* f = -sign (value + u), so the power -sign e f is e (value + u): y = e */
             y = full_value(ctx, in, bond->effort_var);
         }
-        if ((system->input_conjugate[k] = y) == EX_NONE) return out_of_memory(ctx);
+        ExNode value = ex_subst_apply(in->full, graph->elements[e].attr[0]);
+        if (in->dep && value != EX_NONE) value = ex_subst_apply(in->dep, value);
+        system->input_value[k] = value;
+        if ((system->input_conjugate[k] = y) == EX_NONE || value == EX_NONE)
+            return out_of_memory(ctx);
     }
     for (int k = 0; k < system->n_resistors; k++) {
         system->resistor_input[k] = full_value(ctx, in, ctx->resistor_input_var[k]);

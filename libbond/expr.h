@@ -161,6 +161,13 @@ ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n
  * of memory. */
 int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), void *user);
 
+/* 1 if a and b are the same function: a - b expands to 0 as a sum of monomials over the
+ * atoms (variables, and nodes other than + - * / and integer powers, by identity), 0 if the
+ * expansion does not vanish (they may still be equal through an identity such as
+ * sin^2 + cos^2 = 1), -1 when undecided (the expansion too long, or out of memory)
+ * (expr_normal.c). */
+int ex_same_value(const ExPool *pool, ExNode a, ExNode b);
+
 /* ---- Printing ---- */
 /* Returns the name of a variable for printing (never NULL). */
 typedef const char *(*ExNameFn)(void *user, int var);

@@ -425,8 +425,11 @@ int bg_eq_set_constraint(BgEqCtx *ctx, const BgElement *element, ExNode residual
  * form): it becomes an algebraic unknown of the DAE. */
 int bg_eq_set_effort_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
 int bg_eq_set_flow_implicit(BgEqCtx *ctx, const BgElement *element, int port, ExNode residual);
-/* A source's value: its attribute, plus the input u_k in the analysis form. */
+/* A source's value: its attribute; in the analysis form plus the input u_k, and in its
+ * co-energy form u_k alone. */
 ExNode bg_eq_source_value(BgEqCtx *ctx, const BgElement *element);
+/* The co-energy form's z = dH/dx of a storage element in integral causality, else EX_NONE. */
+ExNode bg_eq_coenergy(BgEqCtx *ctx, const BgElement *element);
 /* An R-law attribute with its port placeholders e and f replaced by the given nodes. */
 ExNode bg_eq_port_law(BgEqCtx *ctx, ExNode law, ExNode effort, ExNode flow);
 /* Where an element says why it cannot give its equations (bg_element_error with
@@ -473,8 +476,10 @@ struct BgSystem {
     int var_input0, n_inputs; /* u_k = var_input0 + k is added to source input_element[k]'s
                                * value: u = 0 is the model's own run */
     int *input_element;
+    ExNode *input_value;      /* per input, full: the source's own value (u's in a run) */
     ExNode *input_conjugate;  /* per input, full: y_k, so that (value + u_k) y_k is the power
-                               * the source delivers */
+                               * the source delivers (u_k y_k in the co-energy form, where u_k
+                               * is the whole value) */
     /* coenergy: z_s = var_coenergy0 + s stands for dH/dx_s where storage s (in integral
      * causality) gives its effort or flow, and w_k = var_resistor0 + k for the output of R
      * element resistor_element[k], whose input is resistor_input[k] (full) and whose law has
