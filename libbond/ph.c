@@ -117,10 +117,10 @@ static int check_reducible(const BgSystem *system, BgDiags *diags)
         const BgElement *element = &graph->elements[graph->states[s].element];
         return bg_element_error(
             diags, BG_ERR_CAUSALITY, BG_STAGE_EQUATIONS, element,
-            "no port-Hamiltonian form: %s is in derivative causality, so its state '%s' is "
+            "no port-Hamiltonian form: it is in derivative causality, so its state '%s' is "
             "fixed by the others and is no independent energy variable (combine it with the "
             "storage it is tied to)",
-            bg_element_label(element, label, sizeof label), graph->states[s].name);
+            graph->states[s].name);
     }
     if (system->n_algebraic > 0) {
         const BgAlgebraic *a = &system->algebraic[0];
