@@ -11,7 +11,9 @@
  * independent paths through the equations, which differ by roundings only, so 1e-12 relative.
  * The entries themselves are exact expressions evaluated once: 1e-14. */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
+#include <sys/wait.h>
 #include <string.h>
 
 #include "../libbond/bond.h"
@@ -389,6 +391,72 @@ static void test_same_value(void)
     ex_pool_free(pool);
 }
 
+/* bond ph ARGS on stdout and stderr, and its exit status; NULL when it cannot be run. */
+static char *run_ph(const char *args, int *status)
+{
+    const char *bond = getenv("BG_BOND");
+    if (!bond) return NULL;
+    char command[1024];
+    snprintf(command, sizeof command, "'%s' ph %s 2>&1", bond, args);
+    FILE *pipe = popen(command, "r");
+    if (!pipe) return NULL;
+    size_t length = 0, capacity = 1 << 16;
+    char *text = malloc(capacity);
+    for (size_t got; text && (got = fread(text + length, 1, capacity - 1 - length, pipe)) > 0;) {
+        length += got;
+        if (length + 1 == capacity) {
+            char *grown = realloc(text, capacity *= 2);
+            if (!grown) free(text);
+            text = grown;
+        }
+    }
+    int raw = pclose(pipe);
+    *status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+    if (text) text[length] = '\0';
+    return text;
+}
+
+/* The command's three formats and its refusal. */
+static void test_cli(void)
+{
+    char args[512];
+    int status;
+    snprintf(args, sizeof args, "'%s' -p Rs=2.5", th_path("tests/models/rlc.xml"));
+    char *text = run_ph(args, &status);
+    CHECK_MSG(text && status == 0, "bond ph rlc.xml: exit %d: %s", status, text ? text : "");
+    CHECK(text && strstr(text, "[lambda, lambda] = Rs  (2.5)"));
+    CHECK(text && strstr(text, "J + J^T = 0: yes, symbolically"));
+    CHECK(text && strstr(text, "R >= 0: smallest eigenvalue at the point 0"));
+    free(text);
+    snprintf(args, sizeof args, "'%s' --latex", th_path("graphs/fig3.xml"));
+    text = run_ph(args, &status);
+    CHECK(text && status == 0 && strstr(text, "\\begin{align}") && strstr(text, "\\end{align}"));
+    CHECK(text && strstr(text, "J &= \\begin{pmatrix}"));
+    free(text);
+    snprintf(args, sizeof args, "'%s' --json --at alpha3=2 --at phi=0.4",
+             th_path("graphs/fig3.xml"));
+    text = run_ph(args, &status);
+    CHECK(text && status == 0 && text[0] == '{');
+    CHECK(text && strstr(text, "\"J\": [[{\"expr\": \"0\", \"value\": 0}"));
+    CHECK(text && strstr(text, "\"J_skew\": {\"symbolic\": true"));
+    /* J[alpha1][alpha2] at alpha3 = 2, phi = 0.4 */
+    double m = 4, r = 0.5, Jt = 0.2, Jw = 0.05, phi = 0.4; /* graphs/fig3.xml */
+    double expected = Jt * m * cos(phi) * 2 / (Jw * sqrt(m * r * r - Jt * sin(phi) * sin(phi)));
+    const char *at = text ? strstr(text, "\"J\": [[") : NULL;
+    at = at ? strstr(at + 8, "\"value\": ") : NULL; /* J[0][0] */
+    at = at ? strstr(at + 9, "\"value\": ") : NULL; /* J[0][1] */
+    CHECK_MSG(at && fabs(strtod(at + 9, NULL) - expected) <= 1e-14 * expected,
+              "J[alpha1][alpha2] in the JSON: %s, expected %.17g", at ? at : "none", expected);
+    free(text);
+    snprintf(args, sizeof args, "'%s'", th_path("tests/models/derivative_two_i.xml"));
+    text = run_ph(args, &status);
+    CHECK(text && status == 1 && strstr(text, "I 'inertia_b': no port-Hamiltonian form"));
+    free(text);
+    text = run_ph("--latex --json x.xml", &status);
+    CHECK(text && status == 2);
+    free(text);
+}
+
 void suite_ph(void)
 {
     test_rlc();
@@ -399,4 +467,5 @@ void suite_ph(void)
     test_reversed_sources();
     test_refusals();
     test_same_value();
+    test_cli();
 }
