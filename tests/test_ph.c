@@ -338,6 +338,40 @@ static void test_reversed_sources(void)
     unload(&l);
 }
 
+/* A nonlinear R stays out of R: listed with its law and its port's column (-1: its effort
+ * opposes the mass's). */
+static void test_nonlinear_r(void)
+{
+    static const char text[] =
+        "<bondgraph><parameter name='m' value='2'/><Se id='push' effort='1'/><one id='j1'/>"
+        "<I id='mass' inertance='m' state='p'/><R id='drag' effort='0.3*f^3'/>"
+        "<bond id='b1' from='push' to='j1'/><bond id='b2' from='j1' to='mass'/>"
+        "<bond id='b3' from='j1' to='drag'/></bondgraph>";
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load_memory(text, strlen(text), "drag.xml", diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    BgPhForm *form = NULL;
+    CHECK(model && bg_ph_form(graph, model, 0, NULL, &form, diags) == BG_OK);
+    if (form) {
+        const double zero[1] = {0};
+        check_matrix(form, BG_PH_R, zero, "R without the nonlinear drag");
+        CHECK(bg_ph_n_nonlinear(form) == 1);
+        const char *attribute = NULL;
+        CHECK_STR(bg_ph_nonlinear_id(form, 0), "drag");
+        CHECK_STR(bg_ph_nonlinear_law(form, 0, &attribute), "0.3*f^3");
+        CHECK_STR(attribute, "effort");
+        char *port = bg_ph_nonlinear_port(form, 0, 0, 0);
+        CHECK_STR(port, "-1");
+        bg_free(port);
+    }
+    bg_ph_free(form);
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 /* What prevents the form is named. */
 static void test_refusals(void)
 {
@@ -465,6 +499,7 @@ void suite_ph(void)
     test_fig3();
     test_fig4();
     test_reversed_sources();
+    test_nonlinear_r();
     test_refusals();
     test_same_value();
     test_cli();
