@@ -123,7 +123,7 @@ static Poly poly_add(Expander *x, Poly a, Poly b, double b_sign)
 {
     Poly sum = {0};
     if (!x->failed && poly_reserve(x, &sum, a.n + b.n) == 0) {
-        memcpy(sum.terms, a.terms, (size_t)a.n * sizeof *a.terms);
+        if (a.n > 0) memcpy(sum.terms, a.terms, (size_t)a.n * sizeof *a.terms);
         for (int k = 0; k < b.n; k++) {
             sum.terms[a.n + k] = b.terms[k];
             sum.terms[a.n + k].coef *= b_sign;
@@ -187,7 +187,7 @@ static Poly expand(Expander *x, ExNode node)
             for (int k = 0; k < n && !x->failed; k++) {
                 Poly copy = {0};
                 if (poly_reserve(x, &copy, base.n) < 0) break;
-                memcpy(copy.terms, base.terms, (size_t)base.n * sizeof *base.terms);
+                if (base.n > 0) memcpy(copy.terms, base.terms, (size_t)base.n * sizeof *base.terms);
                 copy.n = base.n;
                 result = poly_mul(x, result, copy);
             }
