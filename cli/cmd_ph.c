@@ -106,6 +106,12 @@ static int print_text(const BgPhForm *form)
     print_value(bg_ph_hamiltonian_value(form));
     printf(")\n");
     bg_free(h);
+    for (int k = 0; k < bg_ph_n_signals(form); k++) {
+        char *definition = bg_ph_signal(form, k, 0);
+        if (!definition) return -1;
+        printf("%s  %s = %s\n", k ? "" : "where\n", bg_ph_signal_name(form, k), definition);
+        bg_free(definition);
+    }
     for (int k = 0; k < BG_PH_N_MATRICES; k++)
         if (print_text_matrix(form, (BgPhMatrix)k) < 0) return -1;
     for (int i = 0; i < bg_ph_n_reconstructed(form); i++) {
@@ -174,6 +180,14 @@ static int print_latex(const BgPhForm *form)
     if (!h) return -1;
     printf("\\begin{align}\nH &= %s \\\\\n", h);
     bg_free(h);
+    for (int k = 0; k < bg_ph_n_signals(form); k++) {
+        char *definition = bg_ph_signal(form, k, 1);
+        char *name = definition ? bg_ph_latex_name(bg_ph_signal_name(form, k)) : NULL;
+        if (!definition || !name) return bg_free(definition), -1;
+        printf("%s &= %s \\\\\n", name, definition);
+        bg_free(definition);
+        bg_free(name);
+    }
     for (int k = 0; k < BG_PH_N_MATRICES; k++) {
         if (print_latex_matrix(form, (BgPhMatrix)k) < 0) return -1;
         printf(k + 1 < BG_PH_N_MATRICES || bg_ph_n_reconstructed(form) ? " \\\\\n" : "\n");
@@ -258,8 +272,19 @@ static int print_json(const BgPhForm *form, double t)
     if (!h) return -1;
     printf("  \"H\": ");
     json_entry(h, bg_ph_hamiltonian_value(form));
-    printf(",\n");
+    printf(",\n  \"signals\": [");
     bg_free(h);
+    for (int k = 0; k < bg_ph_n_signals(form); k++) {
+        char *definition = bg_ph_signal(form, k, 0);
+        if (!definition) return -1;
+        printf("%s{\"name\": ", k ? ", " : "");
+        cli_json_string(stdout, bg_ph_signal_name(form, k));
+        printf(", \"expr\": ");
+        cli_json_string(stdout, definition);
+        printf("}");
+        bg_free(definition);
+    }
+    printf("],\n");
     for (int k = 0; k < BG_PH_N_MATRICES; k++)
         if (print_json_matrix(form, (BgPhMatrix)k) < 0) return -1;
     printf("  \"reconstruction\": [");

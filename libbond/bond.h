@@ -323,6 +323,12 @@ double bg_ph_hamiltonian_value(const BgPhForm *form);
 const double *bg_ph_input_values(const BgPhForm *form); /* u at the point: the sources' values */
 char *bg_ph_reconstruction(const BgPhForm *form, int i, int latex);
 char *bg_ph_latex_name(const char *name); /* a name as the LaTeX entries write it; bg_free */
+/* The entries of J and g and the reconstruction rates are printed with the model's named
+ * signals (the paper's beta) where that is exact; these are the signals they read, each
+ * after those it reads, with their definitions (bg_free). */
+int bg_ph_n_signals(const BgPhForm *form);
+const char *bg_ph_signal_name(const BgPhForm *form, int k);
+char *bg_ph_signal(const BgPhForm *form, int k, int latex);
 double bg_ph_reconstruction_value(const BgPhForm *form, int i);
 void bg_ph_checks(const BgPhForm *form, BgPhChecks *checks);
 /* R elements whose law is nonlinear in their port: not in R but listed, each with its law (the

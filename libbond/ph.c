@@ -33,6 +33,11 @@ struct BgPhForm {
     int n_x, n_u, n_other, n_nonlinear;
     int *x_state, *other_state; /* graph state indices */
     ExNode *matrix[BG_PH_N_MATRICES];
+    /* As printed: J, g and the reconstruction rates with the model's named signals kept (the
+     * paper's beta), where no signal they read depends on a co-energy, input or resistor
+     * output; the same function as matrix[] and other_rate[], which give the numbers. */
+    ExNode *shown[BG_PH_N_MATRICES], *other_shown;
+    int *signals, n_signals; /* the signals the printed entries read, each after those it reads */
     double *value[BG_PH_N_MATRICES];
     ExNode hamiltonian;
     double hamiltonian_value;
@@ -55,9 +60,12 @@ void bg_ph_free(BgPhForm *form)
 {
     if (!form) return;
     for (int k = 0; k < BG_PH_N_MATRICES; k++) {
+        if (form->shown[k] != form->matrix[k]) bg_free(form->shown[k]);
         bg_free(form->matrix[k]);
         bg_free(form->value[k]);
     }
+    if (form->other_shown != form->other_rate) bg_free(form->other_shown);
+    bg_free(form->signals);
     for (int k = 0; k < form->n_nonlinear; k++) bg_free(form->nonlinear[k].column);
     bg_free(form->nonlinear);
     bg_free(form->x_state);
@@ -395,6 +403,114 @@ static int reconstruct(BgPhForm *form, BgDiags *diags)
     return status < 0 ? out_of_memory(graph, diags) : 0;
 }
 
+/* ---- As printed: the named signals kept ---- */
+
+typedef struct {
+    const BgPhForm *form;
+    int usable; /* every signal read depends on no analysis variable */
+    int8_t *listed;
+    int *list, n_list, failed;
+} SignalScan;
+
+static void scan_signal(void *user, int var)
+{
+    SignalScan *scan = user;
+    const BgGraph *graph = scan->form->graph;
+    if (var >= graph->n_vars || graph->vars[var].kind != BG_VAR_SIGNAL) return;
+    int k = graph->vars[var].index;
+    if (reads_analysis(scan->form, scan->form->system->signal_full[k])) scan->usable = 0;
+    if (scan->listed && !scan->listed[k]) {
+        scan->listed[k] = 1;
+        scan->list[scan->n_list++] = k;
+    }
+}
+
+/* 1 if node's signals may be kept: none depends on z, u or w. */
+static int keeps_signals(const BgPhForm *form, ExNode node)
+{
+    SignalScan scan = {form, 1, NULL, NULL, 0, 0};
+    if (ex_visit_vars(form->pool, node, scan_signal, &scan) < 0) return 0;
+    return scan.usable;
+}
+
+/* J's and g's rows and the reconstruction rates from the rates' kept forms where they can be
+ * (g only in a row no R enters: R's closing is in full form), and the signals they read. */
+static int show_with_signals(BgPhForm *form, const Structure *st, BgDiags *diags)
+{
+    const BgSystem *system = form->system;
+    const BgGraph *graph = form->graph;
+    int n = form->n_x, m = form->n_u, r = system->n_resistors;
+    for (int k = 0; k < BG_PH_N_MATRICES; k++) form->shown[k] = form->matrix[k];
+    form->other_shown = form->other_rate;
+    if (graph->n_signals == 0) return 0;
+    ExNode *j = new_matrix(n * n), *g = new_matrix(n * m), *other = new_matrix(form->n_other);
+    ExNode *map = new_matrix(system->n_vars);
+    SignalScan scan = {form, 1, bg_calloc((size_t)graph->n_signals + 1, 1),
+                       bg_malloc(((size_t)graph->n_signals + 1) * sizeof(int)), 0, 0};
+    ExSubst *subst = NULL;
+    int status = -1;
+    if (!j || !g || !other || !map || !scan.listed || !scan.list) goto done;
+    memcpy(j, form->matrix[BG_PH_J], (size_t)n * n * sizeof *j);
+    memcpy(g, form->matrix[BG_PH_G], (size_t)n * m * sizeof *g);
+    memcpy(other, form->other_rate, (size_t)form->n_other * sizeof *other);
+    for (int i = 0; i < n; i++) {
+        ExNode kept = system->rate[form->x_state[i]];
+        if (!keeps_signals(form, kept)) continue;
+        for (int c = 0; c < n; c++) j[i * n + c] = ex_diff(form->pool, kept, coenergy(form, c));
+        int resistive = 0;
+        for (int k = 0; k < r; k++) {
+            double value;
+            resistive |= !ex_is_const(form->pool, st->gw[(size_t)i * r + k], &value) || value != 0;
+        }
+        for (int l = 0; l < m && !resistive; l++)
+            g[i * m + l] = ex_diff(form->pool, kept, system->var_input0 + l);
+    }
+    for (int i = 0; i < n; i++)
+        map[coenergy(form, i)] =
+            ex_diff(form->pool, system->energy, graph->states[form->x_state[i]].var);
+    for (int k = 0; k < m; k++) map[system->var_input0 + k] = ex_const(form->pool, 0);
+    if (!(subst = ex_subst_new(form->pool, map, system->n_vars))) goto done;
+    for (int i = 0; i < form->n_other; i++) {
+        ExNode kept = system->rate[form->other_state[i]];
+        if (keeps_signals(form, kept)) other[i] = ex_subst_apply(subst, kept);
+    }
+    /* the signals read, then the signals those read */
+    for (int e = 0; e < n * n; e++) ex_visit_vars(form->pool, j[e], scan_signal, &scan);
+    for (int e = 0; e < n * m; e++) ex_visit_vars(form->pool, g[e], scan_signal, &scan);
+    for (int i = 0; i < form->n_other; i++)
+        ex_visit_vars(form->pool, other[i], scan_signal, &scan);
+    for (int k = 0; k < scan.n_list; k++)
+        ex_visit_vars(form->pool, system->signal_keep[scan.list[k]], scan_signal, &scan);
+    status = 0;
+    for (int e = 0; e < n * n; e++) status |= j[e] == EX_NONE ? -1 : 0;
+    for (int e = 0; e < n * m; e++) status |= g[e] == EX_NONE ? -1 : 0;
+    for (int i = 0; i < form->n_other; i++) status |= other[i] == EX_NONE ? -1 : 0;
+done:
+    ex_subst_free(subst);
+    bg_free(map);
+    bg_free(scan.listed);
+    if (status < 0) {
+        bg_free(j);
+        bg_free(g);
+        bg_free(other);
+        bg_free(scan.list);
+        return out_of_memory(graph, diags);
+    }
+    form->shown[BG_PH_J] = j;
+    form->shown[BG_PH_G] = g;
+    form->other_shown = other;
+    /* graph signals are in dependency order: listing them so puts each after those it reads */
+    for (int a = 1; a < scan.n_list; a++)
+        for (int b = a; b > 0 && scan.list[b] < scan.list[b - 1]; b--) {
+            int swap = scan.list[b];
+            scan.list[b] = scan.list[b - 1];
+            scan.list[b - 1] = swap;
+        }
+    form->signals = scan.list;
+    form->n_signals = scan.n_list;
+    return 0;
+}
+
 /* ---- Numbers at the point, and the checks ---- */
 
 static int evaluate(BgPhForm *form, const BgModel *model, double t, const double *x,
@@ -461,6 +577,14 @@ static int check(BgPhForm *form, BgDiags *diags)
                                             ex_same_value(pool, c[l * n + i], g[i * m + l]));
             out->output_error = fmax(out->output_error, fabs(cv[l * n + i] - gv[i * m + l]));
         }
+    /* C = g^T shown: print C as g's transpose, signals kept alike */
+    if (out->output_conjugate == 1 && form->shown[BG_PH_G] != form->matrix[BG_PH_G]) {
+        ExNode *shown = new_matrix(m * n);
+        if (!shown) return out_of_memory(form->graph, diags);
+        for (int l = 0; l < m; l++)
+            for (int i = 0; i < n; i++) shown[l * n + i] = form->shown[BG_PH_G][i * m + l];
+        form->shown[BG_PH_C] = shown;
+    }
     out->r_min_eigenvalue = 0;
     if (n == 0) return 0;
     double *sym = bg_malloc((size_t)n * n * sizeof *sym), *re = bg_malloc((size_t)n * sizeof *re);
@@ -517,6 +641,7 @@ BgStatus bg_ph_form(BgGraph *graph, const BgModel *model, double t, const double
     if (status == 0) status = read_structure(form, &st, diags);
     if (status == 0) status = assemble(form, &st, diags);
     if (status == 0) status = reconstruct(form, diags);
+    if (status == 0) status = show_with_signals(form, &st, diags);
     if (status == 0) status = evaluate(form, model, t, x ? x : model->y0, diags);
     if (status == 0) status = check(form, diags);
     structure_free(&st);
@@ -583,7 +708,7 @@ char *bg_ph_entry(const BgPhForm *form, BgPhMatrix which, int row, int col, int 
     int rows, cols;
     matrix_shape(form, which, &rows, &cols);
     if (row < 0 || row >= rows || col < 0 || col >= cols) return NULL;
-    return print_node(form, form->matrix[which][row * cols + col], latex);
+    return print_node(form, form->shown[which][row * cols + col], latex);
 }
 
 char *bg_ph_hamiltonian(const BgPhForm *form, int latex)
@@ -603,7 +728,7 @@ const double *bg_ph_input_values(const BgPhForm *form)
 
 char *bg_ph_reconstruction(const BgPhForm *form, int i, int latex)
 {
-    return i >= 0 && i < form->n_other ? print_node(form, form->other_rate[i], latex) : NULL;
+    return i >= 0 && i < form->n_other ? print_node(form, form->other_shown[i], latex) : NULL;
 }
 
 double bg_ph_reconstruction_value(const BgPhForm *form, int i)
@@ -650,4 +775,20 @@ char *bg_ph_nonlinear_port(const BgPhForm *form, int k, int i, int latex)
 char *bg_ph_latex_name(const char *name)
 {
     return ex_latex_name(name);
+}
+
+int bg_ph_n_signals(const BgPhForm *form)
+{
+    return form->n_signals;
+}
+
+const char *bg_ph_signal_name(const BgPhForm *form, int k)
+{
+    return k >= 0 && k < form->n_signals ? form->graph->signals[form->signals[k]].name : NULL;
+}
+
+char *bg_ph_signal(const BgPhForm *form, int k, int latex)
+{
+    if (k < 0 || k >= form->n_signals) return NULL;
+    return print_node(form, form->system->signal_keep[form->signals[k]], latex);
 }

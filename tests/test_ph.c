@@ -462,6 +462,21 @@ static void test_cli(void)
     CHECK(text && strstr(text, "J + J^T = 0: yes, symbolically"));
     CHECK(text && strstr(text, "R >= 0: smallest eigenvalue at the point 0"));
     free(text);
+    /* the paper's forms as printed, beta kept as the models name it */
+    snprintf(args, sizeof args, "'%s'", th_path("graphs/fig3.xml"));
+    text = run_ph(args, &status);
+    CHECK(text && status == 0 && strstr(text, "  beta = sqrt(m*r^2 - Jt*sin(phi)^2)\n"));
+    CHECK(text && strstr(text, "[alpha1, alpha2] = Jt*m*cos(phi)*alpha3/(Jw*beta)"));
+    CHECK(text && strstr(text, "[alpha2, alpha1] = -Jt*m*cos(phi)*alpha3/(Jw*beta)"));
+    CHECK(text && strstr(text, "[alpha2, torso] = m*r/beta"));
+    CHECK(text && strstr(text, "[torso, alpha2] = m*r/beta"));
+    free(text);
+    snprintf(args, sizeof args, "'%s'", th_path("graphs/fig2.xml"));
+    text = run_ph(args, &status);
+    CHECK(text && status == 0 && strstr(text, "\nJ: 0\nR: 0\n"));
+    CHECK(text && strstr(text, "[alpha1, torso] = -sin(phi)/beta"));
+    CHECK(text && strstr(text, "d(psi)/dt = alpha2/Jt - sin(phi)/beta*alpha1"));
+    free(text);
     snprintf(args, sizeof args, "'%s' --latex", th_path("graphs/fig3.xml"));
     text = run_ph(args, &status);
     CHECK(text && status == 0 && strstr(text, "\\begin{align}") && strstr(text, "\\end{align}"));
