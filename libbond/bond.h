@@ -281,6 +281,43 @@ BgStatus bg_model_state_matrix(const BgModel *model, double t, const double *x, 
 /* The eigenvalues of the n x n row-major matrix a (LAPACK's dgeev): re[i] + im[i] i, complex
  * pairs next to each other. */
 BgStatus bg_eigenvalues(int n, const double *a, double *re, double *im, BgDiags *diags);
+/* The linearisation x' = A x + B u, y = C x + D u at an operating point, from the analysis
+ * form of graph (BgSystemOptions.inputs; the inputs u are added to the sources' values) with
+ * model's numbers (its parameters after overrides): model must be compiled from a system of
+ * graph. A DAE's algebraic unknowns are made consistent at the point (Newton) and eliminated. */
+typedef struct {
+    double t;                  /* the time: the sources' values are taken there */
+    const double *x;           /* n_states numbers (model order); NULL: the initial state */
+    const char *const *inputs; /* source element ids; NULL or n_inputs 0: every source */
+    int n_inputs;
+    /* names of signals, outputs or states, or source ids (the source's power-conjugate
+     * output: its flow for an effort source); NULL or n_outputs 0: the declared outputs */
+    const char *const *outputs;
+    int n_outputs;
+} BgLinearizeOptions;
+typedef struct {
+    int n_states, n_inputs, n_outputs, n_eliminated;
+    double t, *x;         /* the operating point: n_states numbers */
+    double *a, *b, *c, *d; /* row-major: n_states^2, n_states x n_inputs, n_outputs x n_states,
+                           * n_outputs x n_inputs */
+    char **state_names, **input_names, **output_names;
+    char **eliminated_names; /* the algebraic unknowns eliminated (n_eliminated) */
+} BgLinearization;
+/* *out (free with bg_linearization_free), or an error in diags: an unknown name (BG_ERR_NAME),
+ * an input that drives a state in derivative causality (BG_ERR_DERIVATIVE: its derivative
+ * would need du/dt), no consistent point or a singular elimination (BG_ERR_SOLVER). Models of
+ * more than 2000 unknowns are refused (BG_ERR_USAGE). */
+BgStatus bg_linearize(BgGraph *graph, const BgModel *model, const BgLinearizeOptions *options,
+                      BgLinearization **out, BgDiags *diags);
+void bg_linearization_free(BgLinearization *lin);
+/* G(jw) = C (jwI - A)^-1 B + D (LAPACK's zgesv) at w = omega rad/s: n_outputs x n_inputs
+ * row-major into re and im. BG_ERR_SOLVER at a pole on the imaginary axis. */
+BgStatus bg_frequency_response(const BgLinearization *lin, double omega, double *re, double *im,
+                               BgDiags *diags);
+/* The transfer function from input to output (indices) as num(s)/den(s): n_states + 1
+ * coefficients each, highest power first, den monic (the characteristic polynomial of A). */
+BgStatus bg_transfer_function(const BgLinearization *lin, int output, int input, double *num,
+                              double *den, BgDiags *diags);
 /* Evaluates a full result row (n_columns numbers) at (t, y). */
 BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
 
