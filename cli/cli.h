@@ -161,6 +161,12 @@ typedef struct {
  * or -1 after the message; free with cli_model_args_free either way. */
 int cli_parse_model_args(const char *command, int argc, char **argv, int with_equilibrium,
                          CliModelArgs *args);
+/* The same with a command's own options (keys from 2000, the table ending with key 0): each
+ * goes to on_extra, which returns 0, or -1 after a usage error. */
+typedef int (*CliExtraOptionFn)(void *user, int key, const char *value);
+int cli_parse_model_args_with(const char *command, int argc, char **argv, int with_equilibrium,
+                              const CliOption *extra, CliExtraOptionFn on_extra, void *user,
+                              CliModelArgs *args);
 void cli_model_args_free(CliModelArgs *args);
 typedef struct {
     BgDiags *diags;

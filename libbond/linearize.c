@@ -10,6 +10,7 @@
  * thread-safe on its first call, like rendering. */
 #include <complex.h>
 #include <dlfcn.h>
+#include <float.h>
 #include <lapacke.h>
 #include <math.h>
 #include <stdlib.h>
@@ -868,9 +869,14 @@ BgStatus bg_transfer_function(const BgLinearization *lin, int output, int input,
                                         lin->b[(size_t)r * m + input] * lin->c[(size_t)output * n + c];
     BgStatus status = characteristic_polynomial(n, lin->a, den, diags);
     if (status == BG_OK) status = characteristic_polynomial(n, closed, num, diags);
-    if (status == BG_OK)
-        for (int k = 0; k <= n; k++) num[k] = num[k] - den[k] + d * den[k];
-    if (status == BG_OK) num[0] = d; /* the s^n terms cancel exactly */
+    /* a difference below the rounding of its two terms (each coefficient is a sum of n-fold
+     * products of eigenvalues, good to about n ulps) is no coefficient: 0 */
+    for (int k = 0; status == BG_OK && k <= n; k++) {
+        double difference = num[k] - den[k];
+        if (fabs(difference) <= 16.0 * (n + 1) * DBL_EPSILON * fmax(fabs(num[k]), fabs(den[k])))
+            difference = 0;
+        num[k] = difference + d * den[k];
+    }
     bg_free(closed);
     return status;
 }
