@@ -666,6 +666,25 @@ static BgStatus copy_errors(const BgDiags *from, BgDiags *to)
     return first;
 }
 
+/* A warning for each row of the result with an entry that is not finite: a law that is not
+ * differentiable at the point (sqrt at 0, abs at 0). */
+static void warn_not_finite(const BgLinearization *lin, const BgGraph *graph, BgDiags *diags)
+{
+    int ns = lin->n_states, nu = lin->n_inputs;
+    for (int r = 0; r < ns + lin->n_outputs; r++) {
+        int finite = 1;
+        const double *left = r < ns ? lin->a + (size_t)r * ns : lin->c + (size_t)(r - ns) * ns;
+        const double *right = r < ns ? lin->b + (size_t)r * nu : lin->d + (size_t)(r - ns) * nu;
+        for (int c = 0; c < ns; c++) finite = finite && isfinite(left[c]);
+        for (int c = 0; c < nu; c++) finite = finite && isfinite(right[c]);
+        if (!finite)
+            bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, graph->file, 0, BG_STAGE_SIMULATE,
+                        "linearize: %s '%s' is not differentiable at the operating point (a "
+                        "derivative that is not finite)", r < ns ? "the rate of" : "output",
+                        r < ns ? lin->state_names[r] : lin->output_names[r - ns]);
+    }
+}
+
 BgStatus bg_linearize(BgGraph *graph, const BgModel *model, const BgLinearizeOptions *options,
                       BgLinearization **out, BgDiags *diags)
 {
@@ -729,6 +748,7 @@ BgStatus bg_linearize(BgGraph *graph, const BgModel *model, const BgLinearizeOpt
         bg_linearization_free(result);
         goto done;
     }
+    warn_not_finite(result, graph, diags);
     *out = result;
     status = BG_OK;
     goto done;
