@@ -216,10 +216,12 @@ typedef struct {
     ExTape *tape;      /* roots: the rows, then row-major d(row)/d(column) */
     double *vars, *scratch, *values;
     BgDiags *diags;
+    BgStatus failure; /* what choose_inputs refused for, when not a name */
 } Lin;
 
 static int lin_nomem(Lin *lin)
 {
+    lin->failure = BG_ERR_NOMEM;
     return bg_error_at(lin->diags, BG_ERR_NOMEM, BG_STAGE_SIMULATE, (BgLoc){NULL, 0},
                        "linearize: out of memory");
 }
@@ -304,6 +306,7 @@ static int choose_inputs(Lin *lin, const BgLinearizeOptions *options)
             if (!system->dependent_full || system->dependent_full[s] == EX_NONE) continue;
             int reads = depends_on(system->pool, system->dependent_full[s], var);
             if (reads < 0) return lin_nomem(lin);
+            if (reads) lin->failure = BG_ERR_DERIVATIVE;
             if (reads)
                 return bg_error_at(lin->diags, BG_ERR_DERIVATIVE, BG_STAGE_SIMULATE,
                                    graph->states[s].loc,
@@ -345,6 +348,7 @@ static int choose_outputs(Lin *lin, const BgLinearizeOptions *options, ExNode *r
         for (int k = 0; k < system->n_inputs && rows[o] == EX_NONE; k++)
             if (strcmp(graph->elements[system->input_element[k]].id, name) == 0)
                 rows[o] = system->input_conjugate[k];
+        if (rows[o] == EX_NONE) lin->failure = BG_ERR_NAME;
         if (rows[o] == EX_NONE)
             return bg_error_at(lin->diags, BG_ERR_NAME, BG_STAGE_SIMULATE, (BgLoc){graph->file, 0},
                                "linearize: no output '%s' (not a signal, a state or a source)",
@@ -410,6 +414,7 @@ static int lin_prepare(Lin *lin, const BgLinearizeOptions *options, const char *
             double value;
             ExNode d = roots[n_rows + (size_t)(lin->ns + k) * lin->n_cols + lin->ns + lin->nz + i];
             if (!ex_is_const(pool, d, &value) || value != 0) {
+                lin->failure = BG_ERR_USAGE;
                 bg_error_at(lin->diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, (BgLoc){graph->file, 0},
                             "linearize: an algebraic equation reads a derivative: not a "
                             "semi-explicit DAE of index 1");
@@ -732,19 +737,27 @@ BgStatus bg_linearize(BgGraph *graph, const BgModel *model, const BgLinearizeOpt
                     "linearize: the model was not compiled from this graph");
         goto done;
     }
-    status = BG_ERR_NAME;
-    if (choose_inputs(&lin, options) < 0) goto done;
+    if (choose_inputs(&lin, options) < 0) {
+        status = lin.failure != BG_OK ? lin.failure : BG_ERR_NAME;
+        goto done;
+    }
     lin.ny = count_outputs(graph, options);
     output_names = bg_calloc((size_t)lin.ny + 1, sizeof *output_names);
     if (!output_names) goto nomem;
-    if (lin_prepare(&lin, options, output_names) < 0) goto done;
+    if (lin_prepare(&lin, options, output_names) < 0) {
+        status = lin.failure;
+        goto done;
+    }
     const double *x = options && options->x ? options->x : model->y0;
     double t = options ? options->t : 0;
-    status = BG_ERR_SOLVER;
-    if (lin_point(&lin, model, t, x) < 0) goto done;
+    if (lin_point(&lin, model, t, x) < 0) {
+        status = lin.failure != BG_OK ? lin.failure : BG_ERR_SOLVER;
+        goto done;
+    }
     BgLinearization *result = lin_result(&lin, output_names, t, x);
     if (!result) goto nomem;
     if (lin_matrices(&lin, result) < 0) {
+        status = lin.failure != BG_OK ? lin.failure : BG_ERR_SOLVER;
         bg_linearization_free(result);
         goto done;
     }
