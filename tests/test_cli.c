@@ -18,6 +18,10 @@
 #include "../libbond/bond.h"
 #include "harness.h"
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 void suite_cli(void);
 
 static const char *bond_path;
@@ -615,6 +619,230 @@ static void check_columns_and_timings(void)
               "bond check --timings: %s", err_text);
 }
 
+
+/* ---- bond linearize ------------------------------------------------------------------------ */
+
+/* A JSON value at *p (RFC 8259's grammar, no more): 0 with *p after it, or -1. */
+static int json_value(const char **p);
+
+static void json_space(const char **p)
+{
+    while (**p == ' ' || **p == '\n' || **p == '\t' || **p == '\r') (*p)++;
+}
+
+static int json_string_at(const char **p)
+{
+    if (**p != '"') return -1;
+    for ((*p)++; **p != '"'; (*p)++) {
+        if ((unsigned char)**p < 0x20) return -1;
+        if (**p == '\\' && !*++*p) return -1;
+    }
+    (*p)++;
+    return 0;
+}
+
+static int json_list(const char **p, char close, int with_keys)
+{
+    (*p)++;
+    json_space(p);
+    if (**p == close) {
+        (*p)++;
+        return 0;
+    }
+    for (;;) {
+        if (with_keys) {
+            json_space(p);
+            if (json_string_at(p) < 0) return -1;
+            json_space(p);
+            if (*(*p)++ != ':') return -1;
+        }
+        if (json_value(p) < 0) return -1;
+        json_space(p);
+        char next = *(*p)++;
+        if (next == close) return 0;
+        if (next != ',') return -1;
+    }
+}
+
+static int json_value(const char **p)
+{
+    json_space(p);
+    if (**p == '{') return json_list(p, '}', 1);
+    if (**p == '[') return json_list(p, ']', 0);
+    if (**p == '"') return json_string_at(p);
+    static const char *const words[] = {"true", "false", "null"};
+    for (int i = 0; i < 3; i++)
+        if (strncmp(*p, words[i], strlen(words[i])) == 0) {
+            *p += strlen(words[i]);
+            return 0;
+        }
+    char *end;
+    if (!(**p == '-' || (**p >= '0' && **p <= '9'))) return -1;
+    strtod(*p, &end);
+    if (end == *p) return -1;
+    *p = end;
+    return 0;
+}
+
+static int json_valid(const char *text)
+{
+    const char *p = text;
+    if (json_value(&p) < 0) return 0;
+    json_space(&p);
+    return *p == '\0';
+}
+
+/* The chain of chain.md with 3 stages: its last capacitor's charge lags the source by six
+ * poles' worth of phase, -540 degrees at high frequency. */
+static void write_chain3(const char *name)
+{
+    char text[8192];
+    size_t used = (size_t)snprintf(
+        text, sizeof text,
+        "<bondgraph><parameter name=\"L\" value=\"1\"/><parameter name=\"R\" value=\"0.5\"/>"
+        "<parameter name=\"C\" value=\"1\"/><Se id=\"Se\" effort=\"1\"/>"
+        "<R id=\"RL\" resistance=\"1\"/><bond id=\"s\" from=\"Se\" to=\"J1_1\"/>"
+        "<bond id=\"l\" from=\"J0_3\" to=\"RL\"/>\n");
+    for (int k = 1; k <= 3; k++) {
+        used += (size_t)snprintf(
+            text + used, sizeof text - used,
+            "<one id=\"J1_%d\"/><I id=\"I_%d\" inertance=\"L\" state=\"p_%d\"/>"
+            "<R id=\"R_%d\" resistance=\"R\"/><zero id=\"J0_%d\"/>"
+            "<C id=\"C_%d\" capacitance=\"C\" state=\"q_%d\"/>"
+            "<bond id=\"i%d\" from=\"J1_%d\" to=\"I_%d\"/><bond id=\"r%d\" from=\"J1_%d\" "
+            "to=\"R_%d\"/><bond id=\"j%d\" from=\"J1_%d\" to=\"J0_%d\"/>"
+            "<bond id=\"c%d\" from=\"J0_%d\" to=\"C_%d\"/>\n",
+            k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k);
+        if (k < 3)
+            used += (size_t)snprintf(text + used, sizeof text - used,
+                                     "<bond id=\"n%d\" from=\"J0_%d\" to=\"J1_%d\"/>\n", k, k,
+                                     k + 1);
+    }
+    snprintf(text + used, sizeof text - used, "</bondgraph>\n");
+    write_file(name, text);
+}
+
+static void check_linearize(void)
+{
+    const char *msd = th_path("tests/models/msd.xml"), *rlc = th_path("tests/models/rlc.xml");
+    /* text: A, B, C, D with their names */
+    CHECK_EXIT(0, "linearize '%s'", msd);
+    CHECK_MSG(contains(out_text, "B (rows: d(STATE)/dt; columns: force)\np: 1\nx: 0\n") &&
+                  contains(out_text, "C (rows: OUTPUT; columns: p x)\nvelocity: 0.5 0\n") &&
+                  contains(out_text, "D (rows: OUTPUT; columns: force)\nvelocity: 0\n") &&
+                  contains(out_text, "operating point: t = 0; p = 0.3, x = 0.1\n"),
+              "linearize printed: %s", out_text);
+    /* JSON: valid, with the matrices as arrays of rows */
+    CHECK_EXIT(0, "linearize '%s' --json", msd);
+    CHECK_MSG(json_valid(out_text), "not JSON: %s", out_text);
+    CHECK_MSG(contains(out_text, "\"A\": [[-0.2, -8], [0.5, 0]]") &&
+                  contains(out_text, "\"B\": [[1], [0]]") &&
+                  contains(out_text, "\"C\": [[0.5, 0]]") && contains(out_text, "\"D\": [[0]]") &&
+                  contains(out_text, "\"states\": [\"p\", \"x\"]") &&
+                  contains(out_text, "\"inputs\": [\"force\"]") &&
+                  contains(out_text, "\"outputs\": [\"velocity\"]") &&
+                  contains(out_text, "\"eigenvalues\": [{\"re\": "),
+              "linearize --json printed: %s", out_text);
+    /* Fig. 4 has no input: B is rows of nothing, and a sqrt at 0 gives a null, still JSON */
+    CHECK_EXIT(0, "linearize '%s' -p phi0=0 --format json", th_path("graphs/fig4.xml"));
+    CHECK_MSG(json_valid(out_text) && contains(out_text, "\"inputs\": []") &&
+                  contains(out_text, "\"B\": [[], [], ") && contains(out_text, "null"),
+              "linearize fig4 --json printed: %s", out_text);
+    /* Octave */
+    CHECK_EXIT(0, "linearize '%s' --format octave", msd);
+    CHECK_MSG(contains(out_text, "\nA = [-0.2, -8; 0.5, 0];\n") &&
+                  contains(out_text, "\nB = [1; 0];\n") && contains(out_text, "\nC = [0.5, 0];\n") &&
+                  contains(out_text, "\nD = [0];\n") &&
+                  contains(out_text, "\nstates = {'p', 'x'};\n") &&
+                  contains(out_text, "\ninputs = {'force'};\n") &&
+                  contains(out_text, "\noutputs = {'velocity'};\n"),
+              "linearize --format octave printed: %s", out_text);
+    /* --tf: I/V = 2 s / (s^2 + 24 s + 100) */
+    CHECK_EXIT(0, "linearize '%s' --tf --output current", rlc);
+    CHECK_MSG(contains(out_text, "transfer function current/source, degree 2") &&
+                  contains(out_text, "\nnum: 0 2 0\nden: 1 24 100\n"),
+              "linearize --tf printed: %s", out_text);
+    /* --bode: the header, and the row at 1 Hz against the closed form of I/V */
+    CHECK_EXIT(0, "linearize '%s' --bode --freq 1:10:3", rlc);
+    CHECK_MSG(contains(out_text, "f_Hz,omega,mag_dB(current/source),phase_deg(current/source),"
+                                 "mag_dB(v_cap/source),phase_deg(v_cap/source)\n"),
+              "linearize --bode header: %s", out_text);
+    Csv csv;
+    if (csv_parse(out_text, &csv) == 0 && csv.n_rows == 3 && csv.n_columns == 6) {
+        double w = 2 * M_PI, q_re = 100 - w * w, q_im = 24 * w;
+        CHECK_NEAR(csv_at(&csv, 0, 0), 1, 0);
+        CHECK_NEAR(csv_at(&csv, 1, 0), sqrt(10), 1e-14 * sqrt(10)); /* log-spaced */
+        CHECK_NEAR(csv_at(&csv, 0, 1), w, 1e-15 * w);
+        /* printed in round-trip digits: only the arithmetic's rounding, 1e-12 */
+        CHECK_NEAR(csv_at(&csv, 0, 2), 20 * log10(2 * w / hypot(q_re, q_im)), 1e-12);
+        CHECK_NEAR(csv_at(&csv, 0, 3), 90 - atan2(q_im, q_re) * 180 / M_PI, 1e-12);
+    } else {
+        CHECK_MSG(0, "linearize --bode: %d rows, %d columns: %s", csv.n_rows, csv.n_columns,
+                  out_text);
+    }
+    csv_free(&csv);
+    /* the phase is continuous: the chain's six poles take it past -180 without a jump */
+    write_chain3("chain3.xml");
+    CHECK_EXIT(0, "linearize '%s' --bode --freq 0.01:10:200 --output q_3", in_dir("chain3.xml"));
+    if (csv_parse(out_text, &csv) == 0 && csv.n_rows == 200 && csv.n_columns == 4) {
+        double largest_step = 0;
+        for (int r = 1; r < csv.n_rows; r++)
+            largest_step = fmax(largest_step, fabs(csv_at(&csv, r, 3) - csv_at(&csv, r - 1, 3)));
+        CHECK_MSG(largest_step < 20, "the phase jumps by %g degrees", largest_step);
+        CHECK_MSG(csv_at(&csv, csv.n_rows - 1, 3) < -400, "phase at 10 Hz: %g",
+                  csv_at(&csv, csv.n_rows - 1, 3));
+    } else {
+        CHECK_MSG(0, "chain --bode: %s %s", out_text, err_text);
+    }
+    csv_free(&csv);
+    /* a DAE says what it eliminated */
+    write_file("rcnl.xml",
+               "<bondgraph><Se id=\"source\" effort=\"4\"/><one id=\"loop\"/>"
+               "<R id=\"res\" effort=\"f + f^3\"/><C id=\"cap\" capacitance=\"0.5\" state=\"q\" "
+               "init=\"1\"/><bond id=\"b1\" from=\"source\" to=\"loop\"/><bond id=\"b2\" "
+               "from=\"loop\" to=\"res\"/><bond id=\"b3\" from=\"loop\" to=\"cap\"/>"
+               "<output name=\"current\" value=\"flow(b2)\"/></bondgraph>\n");
+    CHECK_EXIT(0, "linearize '%s'", in_dir("rcnl.xml"));
+    CHECK_MSG(contains(out_text, "eliminated 1 algebraic unknown: flow(b2)\n") &&
+                  contains(out_text, "q: -0.5\n"),
+              "linearize of a DAE printed: %s", out_text);
+    /* --at-time: the state a run reaches, as bond simulate writes it */
+    CHECK_EXIT(0, "linearize '%s' --at-time 1 --json", msd);
+    char *json = strdup(out_text);
+    CHECK_EXIT(0, "simulate '%s' -t 1 --dt 1", msd);
+    if (csv_parse(out_text, &csv) == 0 && csv.n_rows == 2 && json) {
+        const char *at = strstr(json, "\"operating_point\": {\"p\": ");
+        double p = at ? strtod(at + strlen("\"operating_point\": {\"p\": "), NULL) : NAN;
+        CHECK_NEAR(p, csv_at(&csv, 1, csv_column(&csv, "p")), 0);
+        CHECK(fabs(p - 0.3) > 0.01);
+        CHECK(contains(json, "\"t\": 1,"));
+    } else {
+        CHECK_MSG(0, "simulate -t 1 --dt 1: %s", out_text);
+    }
+    csv_free(&csv);
+    free(json);
+    /* usage errors */
+    CHECK_EXIT(2, "linearize '%s' --tf", rlc);
+    CHECK_MSG(contains(err_text, "--tf needs exactly one input and one output; there are 1 and 2"),
+              "--tf with two outputs: %s", err_text);
+    CHECK_EXIT(2, "linearize '%s' --tf --output current --input source --input source", rlc);
+    CHECK_MSG(contains(err_text, "there are 2 and 1"), "--tf with two inputs: %s", err_text);
+    CHECK_EXIT(2, "linearize '%s' --bode --freq 10:1", rlc);
+    CHECK_MSG(contains(err_text, "--freq: expected FMIN:FMAX[:N]"), "bad --freq: %s", err_text);
+    CHECK_EXIT(2, "linearize '%s' --bode --freq 1:10:0", rlc);
+    CHECK_EXIT(2, "linearize '%s' --bode --freq 0:10", rlc);
+    CHECK_EXIT(2, "linearize '%s' --bode --freq x", rlc);
+    CHECK_EXIT(2, "linearize '%s' --freq 1:10", rlc);
+    CHECK_EXIT(2, "linearize '%s' --format matlab", rlc);
+    CHECK_EXIT(2, "linearize '%s' --bode --json", rlc);
+    CHECK_EXIT(2, "linearize '%s' --at-time -1", rlc);
+    CHECK_EXIT(1, "linearize '%s' --input nosuch", rlc);
+    CHECK_MSG(contains(err_text, "no input 'nosuch'") && contains(err_text, "'source'"),
+              "unknown --input: %s", err_text);
+    CHECK_EXIT(1, "linearize '%s' --output nosuch", rlc);
+    CHECK_MSG(contains(err_text, "no output 'nosuch'"), "unknown --output: %s", err_text);
+}
+
 void suite_cli(void)
 {
     bond_path = getenv("BG_BOND");
@@ -644,6 +872,7 @@ void suite_cli(void)
     check_simulate();
     check_failure_part_way();
     check_columns_and_timings();
+    check_linearize();
 
     free(out_text);
     free(err_text);
