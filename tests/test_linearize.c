@@ -489,6 +489,13 @@ static void test_dae_elimination(void)
             CHECK_NEAR(lin->b[0], 0.25, 1e-11);
             CHECK_NEAR(lin->c[0], -0.5, 1e-11);
             CHECK_NEAR(lin->d[0], 0.25, 1e-11);
+            /* G = C B/(s - A) + D = -0.125/(s + 0.5) + 0.25 = 0.25 s/(s + 0.5) */
+            double num[2], den[2];
+            CHECK(bg_transfer_function(lin, 0, 0, num, den, kept.diags) == BG_OK);
+            CHECK_NEAR(num[0], 0.25, 1e-11);
+            CHECK_NEAR(num[1], 0, 1e-11);
+            CHECK_NEAR(den[0], 1, 0);
+            CHECK_NEAR(den[1], 0.5, 1e-11);
         }
         bg_linearization_free(lin);
     }
@@ -519,21 +526,35 @@ static void test_dae_elimination(void)
     kept_free(&kept);
 }
 
-/* Derivative causality. derivative_two_i.xml: pb = 2 pa is eliminated, and pa' = F + u - pb' =
- * F + u - 2 pa' (an implicit rate, M = 3): A = 0, B = 1/3; pb as an output: C = 2. A flow
- * source that sets an I's momentum (p = m (flow + u)) is improper in u: refused by name. */
+/* Derivative causality. derivative_two_i.xml with an output: pb = 2 pa is eliminated, and
+ * pa' = F + u - pb' = F + u - 2 pa' (an implicit rate, M = 3): A = 0, B = 1/3; pb as an
+ * output: C = 2; the effort on inertia_b, pb' = 2 pa' = 2 (F + u)/3, reads a rate: through
+ * Y_x' [A | B], C = 0 and D = 2/3. A flow source that sets an I's momentum (p = m (flow + u))
+ * is improper in u: refused by name. */
 static void test_derivative_causality(void)
 {
+    static const char two_i[] =
+        "<bondgraph><parameter name=\"F\" value=\"1\"/><Se id=\"push\" effort=\"F\"/>"
+        "<one id=\"rigid\"/><I id=\"inertia_a\" inertance=\"1\" state=\"pa\"/>"
+        "<I id=\"inertia_b\" inertance=\"2\" state=\"pb\"/>"
+        "<bond id=\"bond_push\" from=\"push\" to=\"rigid\"/>"
+        "<bond id=\"bond_ia\" from=\"rigid\" to=\"inertia_a\"/>"
+        "<bond id=\"bond_ib\" from=\"rigid\" to=\"inertia_b\"/>"
+        "<output name=\"force_b\" value=\"effort(bond_ib)\"/></bondgraph>";
     Kept kept;
-    if (keep(&kept, "tests/models/derivative_two_i.xml", NULL, NULL, 0) == 0) {
-        static const char *const outputs[] = {"pb", "push"};
-        BgLinearization *lin = lin_of(&kept, outputs, 2);
+    if (keep(&kept, NULL, two_i, NULL, 0) == 0) {
+        static const char *const outputs[] = {"pb", "push", "force_b"};
+        BgLinearization *lin = lin_of(&kept, outputs, 3);
         if (lin) {
-            CHECK(lin->n_states == 1 && lin->n_inputs == 1 && lin->n_outputs == 2);
+            CHECK(lin->n_states == 1 && lin->n_inputs == 1 && lin->n_outputs == 3);
             CHECK_NEAR(lin->a[0], 0, 1e-15);
             CHECK_NEAR(lin->b[0], 1.0 / 3, 1e-15);
             CHECK_NEAR(lin->c[0], 2, 1e-15);
             CHECK_NEAR(lin->c[1], 1, 1e-15); /* the common flow pa/1 */
+            CHECK_NEAR(lin->c[2], 0, 1e-15);
+            CHECK_NEAR(lin->d[0], 0, 1e-15);
+            CHECK_NEAR(lin->d[1], 0, 1e-15);
+            CHECK_NEAR(lin->d[2], 2.0 / 3, 1e-15);
             check_same_a(kept.model, lin);
         }
         bg_linearization_free(lin);
