@@ -76,8 +76,7 @@ static int parse_freq(const char *text, LinArgs *lin)
     if (n_fields < 2 || cli_parse_number(fields[0], &lin->f_min) < 0 ||
         cli_parse_number(fields[1], &lin->f_max) < 0 ||
         (n_fields == 3 && cli_parse_number(fields[2], &n) < 0) || !(lin->f_min > 0) ||
-        !(lin->f_max >= lin->f_min) || !isfinite(lin->f_max) || n < 1 || n > 1e6 ||
-        n != floor(n))
+        !(lin->f_max >= lin->f_min) || !isfinite(lin->f_max) || n < 1 || n > 1e6 || n != floor(n))
         return cli_usage_error("linearize", what, text);
     lin->n_freq = (int)n;
     lin->freq_given = 1;
@@ -93,10 +92,15 @@ static int on_option(void *user, int key, const char *value)
     case KEY_JSON: lin->format = FORMAT_JSON, lin->format_given = 1; return 0;
     case KEY_FORMAT:
         lin->format_given = 1;
-        if (strcmp(value, "text") == 0) lin->format = FORMAT_TEXT;
-        else if (strcmp(value, "json") == 0) lin->format = FORMAT_JSON;
-        else if (strcmp(value, "octave") == 0) lin->format = FORMAT_OCTAVE;
-        else return cli_usage_error("linearize", "--format: '%s' is not text, json or octave", value);
+        if (strcmp(value, "text") == 0)
+            lin->format = FORMAT_TEXT;
+        else if (strcmp(value, "json") == 0)
+            lin->format = FORMAT_JSON;
+        else if (strcmp(value, "octave") == 0)
+            lin->format = FORMAT_OCTAVE;
+        else
+            return cli_usage_error("linearize", "--format: '%s' is not text, json or octave",
+                                   value);
         return 0;
     case KEY_BODE: lin->bode = 1; return 0;
     case KEY_FREQ: return parse_freq(value, lin);
@@ -157,8 +161,8 @@ static void print_matrix(const char *title, const char *rows_are, int n_rows, in
                          const double *m, char **row_names, char **col_names)
 {
     if (n_rows == 0 || n_cols == 0) {
-        int rows_are_states = rows_are[0] == 'd', cols_are_states = col_names == row_names ||
-                                                                     title[0] == 'C';
+        int rows_are_states = rows_are[0] == 'd',
+            cols_are_states = col_names == row_names || title[0] == 'C';
         printf("%s: %d x %d (no %s)\n", title, n_rows, n_cols,
                n_rows == 0 ? (rows_are_states ? "states" : "outputs")
                            : (cols_are_states ? "states" : "inputs"));
@@ -207,8 +211,7 @@ static void print_text(const BgLinearization *lin, const double *re, const doubl
         csv_format_double(im_text, fabs(im[i]));
         csv_format_double(w_text, magnitude);
         if (magnitude > 0) csv_format_double(zeta_text, -re[i] / magnitude);
-        printf("%s %s %si  (%s, %s)\n", re_text, im[i] < 0 ? "-" : "+", im_text, w_text,
-               zeta_text);
+        printf("%s %s %si  (%s, %s)\n", re_text, im[i] < 0 ? "-" : "+", im_text, w_text, zeta_text);
     }
 }
 
@@ -217,9 +220,12 @@ static void json_string(const char *text)
 {
     putchar('"');
     for (const unsigned char *p = (const unsigned char *)text; *p; p++) {
-        if (*p == '"' || *p == '\\') printf("\\%c", *p);
-        else if (*p < 0x20) printf("\\u%04x", *p);
-        else putchar(*p);
+        if (*p == '"' || *p == '\\')
+            printf("\\%c", *p);
+        else if (*p < 0x20)
+            printf("\\u%04x", *p);
+        else
+            putchar(*p);
     }
     putchar('"');
 }
@@ -290,8 +296,10 @@ static void print_json(const BgLinearization *lin, const double *re, const doubl
         printf(", \"natural_frequency\": ");
         json_number(magnitude);
         printf(", \"damping_ratio\": ");
-        if (magnitude > 0) json_number(-re[i] / magnitude);
-        else printf("null");
+        if (magnitude > 0)
+            json_number(-re[i] / magnitude);
+        else
+            printf("null");
         printf("}");
     }
     printf("]\n}\n");
@@ -422,8 +430,7 @@ static int print_tf(const BgLinearization *lin, BgDiags *diags)
 }
 
 /* What the command prints for the linearisation lin. 0, -1 (failure) or -2 (bad usage). */
-static int print_result(const BgLinearization *lin, LinArgs *args, const char *path,
-                        BgDiags *diags)
+static int print_result(const BgLinearization *lin, LinArgs *args, const char *path, BgDiags *diags)
 {
     int n = lin->n_states, status = -1;
     double *re = calloc((size_t)n + 1, sizeof *re), *im = calloc((size_t)n + 1, sizeof *im);
@@ -445,9 +452,12 @@ static int print_result(const BgLinearization *lin, LinArgs *args, const char *p
         if (!args->freq_given) default_range(n, re, im, args);
         status = print_bode(lin, args, diags);
     } else {
-        if (args->format == FORMAT_JSON) print_json(lin, re, im);
-        else if (args->format == FORMAT_OCTAVE) print_octave(lin, path);
-        else print_text(lin, re, im);
+        if (args->format == FORMAT_JSON)
+            print_json(lin, re, im);
+        else if (args->format == FORMAT_OCTAVE)
+            print_octave(lin, path);
+        else
+            print_text(lin, re, im);
         status = 0;
     }
 done:
@@ -471,14 +481,23 @@ static int check_args(const CliModelArgs *args, const LinArgs *lin)
 
 int cmd_linearize(int argc, char **argv)
 {
-    static const CliOption options[] = {
-        {KEY_INPUT, 0, "input", 1}, {KEY_OUTPUT, 0, "output", 1}, {KEY_JSON, 0, "json", 0},
-        {KEY_FORMAT, 0, "format", 1}, {KEY_BODE, 0, "bode", 0}, {KEY_FREQ, 0, "freq", 1},
-        {KEY_TF, 0, "tf", 0}, {0, 0, NULL, 0}};
+    static const CliOption options[] = {{KEY_INPUT, 0, "input", 1}, {KEY_OUTPUT, 0, "output", 1},
+                                        {KEY_JSON, 0, "json", 0},   {KEY_FORMAT, 0, "format", 1},
+                                        {KEY_BODE, 0, "bode", 0},   {KEY_FREQ, 0, "freq", 1},
+                                        {KEY_TF, 0, "tf", 0},       {0, 0, NULL, 0}};
     CliModelArgs args;
     LinArgs lin_args = {calloc((size_t)argc + 1, sizeof(char *)),
-                        calloc((size_t)argc + 1, sizeof(char *)), 0, 0, FORMAT_TEXT,
-                        0, 0, 0, 0, 0, 0, 50};
+                        calloc((size_t)argc + 1, sizeof(char *)),
+                        0,
+                        0,
+                        FORMAT_TEXT,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                        50};
     int exit_status = CLI_EXIT_USAGE;
     if (!lin_args.inputs || !lin_args.outputs) {
         cli_message("out of memory");
@@ -499,13 +518,15 @@ int cmd_linearize(int argc, char **argv)
         exit_status = CLI_EXIT_INPUT;
         if (cli_compile_model(&args, &run) == 0) {
             x = calloc((size_t)bg_model_n_states(run.model) + 1, sizeof *x);
-            BgLinearizeOptions choice = {args.t, x, lin_args.inputs, lin_args.n_inputs,
+            BgLinearizeOptions choice = {args.t,           x,
+                                         lin_args.inputs,  lin_args.n_inputs,
                                          lin_args.outputs, lin_args.n_outputs};
             if (x && operating_point(run.model, &args, x, run.diags) == 0 &&
                 bg_linearize(run.graph, run.model, &choice, &lin, run.diags) == BG_OK) {
                 int printed = print_result(lin, &lin_args, args.path, run.diags);
-                exit_status = printed == 0 ? CLI_EXIT_OK : printed == -2 ? CLI_EXIT_USAGE
-                                                                           : CLI_EXIT_INPUT;
+                exit_status = printed == 0    ? CLI_EXIT_OK
+                              : printed == -2 ? CLI_EXIT_USAGE
+                                              : CLI_EXIT_INPUT;
             }
         }
         bg_linearization_free(lin);

@@ -22,23 +22,24 @@ static int add_setting(const char *command, char *text, const char *option, BgSe
 int cli_parse_model_args(const char *command, int argc, char **argv, int with_equilibrium,
                          CliModelArgs *args)
 {
-    return cli_parse_model_args_with(command, argc, argv, with_equilibrium, NULL, NULL, NULL,
-                                     args);
+    return cli_parse_model_args_with(command, argc, argv, with_equilibrium, NULL, NULL, NULL, args);
 }
 
 int cli_parse_model_args_with(const char *command, int argc, char **argv, int with_equilibrium,
                               const CliOption *extra, CliExtraOptionFn on_extra, void *user,
                               CliModelArgs *args)
 {
-    static const CliOption common[] = {
-        {'p', 'p', "param", 1},         {KEY_INIT, 0, "init", 1},
-        {KEY_AT_TIME, 0, "at-time", 1}, {KEY_EQUILIBRIUM, 0, "equilibrium", 0},
-        {'h', 'h', "help", 0}};
+    static const CliOption common[] = {{'p', 'p', "param", 1},
+                                       {KEY_INIT, 0, "init", 1},
+                                       {KEY_AT_TIME, 0, "at-time", 1},
+                                       {KEY_EQUILIBRIUM, 0, "equilibrium", 0},
+                                       {'h', 'h', "help", 0}};
     enum { N_COMMON = sizeof common / sizeof common[0], MAX_EXTRA = 24 };
     CliOption options[N_COMMON + MAX_EXTRA + 1];
     int n_options = N_COMMON;
     memcpy(options, common, sizeof common);
-    for (int i = 0; extra && extra[i].key != 0 && i < MAX_EXTRA; i++) options[n_options++] = extra[i];
+    for (int i = 0; extra && extra[i].key != 0 && i < MAX_EXTRA; i++)
+        options[n_options++] = extra[i];
     options[n_options] = (CliOption){0, 0, NULL, 0};
     memset(args, 0, sizeof *args);
     args->params = calloc((size_t)argc + 1, sizeof(BgSetting));

@@ -297,9 +297,9 @@ typedef struct {
 } BgLinearizeOptions;
 typedef struct {
     int n_states, n_inputs, n_outputs, n_eliminated;
-    double t, *x;         /* the operating point: n_states numbers */
+    double t, *x;          /* the operating point: n_states numbers */
     double *a, *b, *c, *d; /* row-major: n_states^2, n_states x n_inputs, n_outputs x n_states,
-                           * n_outputs x n_inputs */
+                            * n_outputs x n_inputs */
     char **state_names, **input_names, **output_names;
     char **eliminated_names; /* the algebraic unknowns eliminated (n_eliminated) */
 } BgLinearization;

@@ -208,12 +208,12 @@ typedef struct {
     BgSystem *system;
     const BgGraph *graph;
     int ns, nz, nu, ny;
-    int *state;        /* per independent state i: its graph state */
-    int *input;        /* per chosen input j: the system's input */
-    ExNode *row;       /* ns rate rows R, nz algebraic rows G, ny output rows Y */
-    int n_cols;        /* x, z, x', u: ns + nz + ns + nu */
-    int *col_var;      /* the variable of each column */
-    ExTape *tape;      /* roots: the rows, then row-major d(row)/d(column) */
+    int *state;   /* per independent state i: its graph state */
+    int *input;   /* per chosen input j: the system's input */
+    ExNode *row;  /* ns rate rows R, nz algebraic rows G, ny output rows Y */
+    int n_cols;   /* x, z, x', u: ns + nz + ns + nu */
+    int *col_var; /* the variable of each column */
+    ExTape *tape; /* roots: the rows, then row-major d(row)/d(column) */
     double *vars, *scratch, *values;
     BgDiags *diags;
     BgStatus failure; /* what choose_inputs refused for, when not a name */
@@ -293,7 +293,9 @@ static int choose_inputs(Lin *lin, const BgLinearizeOptions *options)
             char *text = bg_buf_take(&known);
             bg_error_at(lin->diags, BG_ERR_NAME, BG_STAGE_SIMULATE, (BgLoc){graph->file, 0},
                         "linearize: no input '%s' (the inputs are the sources: %s)", name,
-                        system->n_inputs == 0 ? "the model has none" : text ? text : "?");
+                        system->n_inputs == 0 ? "the model has none"
+                        : text                ? text
+                                              : "?");
             bg_free(text);
             return -1;
         }
@@ -404,7 +406,8 @@ static int lin_prepare(Lin *lin, const BgLinearizeOptions *options, const char *
     for (int r = 0; r < n_rows; r++) {
         roots[r] = lin->row[r];
         for (int c = 0; c < lin->n_cols; c++)
-            roots[n_rows + (size_t)r * lin->n_cols + c] = ex_diff(pool, lin->row[r], lin->col_var[c]);
+            roots[n_rows + (size_t)r * lin->n_cols + c] =
+                ex_diff(pool, lin->row[r], lin->col_var[c]);
     }
     for (size_t k = 0; k < n_roots; k++)
         if (roots[k] == EX_NONE) goto nomem;
@@ -475,7 +478,8 @@ static int lin_newton(Lin *lin, int first, int col, int n, const char *what)
     }
     bg_error_at(lin->diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, (BgLoc){lin->graph->file, 0},
                 "linearize: %s: Newton's method did not converge there (or a singular "
-                "Jacobian)", what);
+                "Jacobian)",
+                what);
 done:
     bg_free(jac);
     bg_free(step);
@@ -585,8 +589,10 @@ static int lin_matrices(Lin *lin, BgLinearization *out)
             double value = lin_d(lin, row, c < ns ? c : u0 + c - ns);
             for (int k = 0; k < nz; k++) value -= lin_d(lin, row, ns + k) * w[(size_t)k * m + c];
             for (int i = 0; i < ns; i++) value += lin_d(lin, row, xp + i) * ab[(size_t)i * m + c];
-            if (c < ns) out->c[(size_t)o * ns + c] = value;
-            else out->d[(size_t)o * nu + c - ns] = value;
+            if (c < ns)
+                out->c[(size_t)o * ns + c] = value;
+            else
+                out->d[(size_t)o * nu + c - ns] = value;
         }
     }
     status = 0;
@@ -643,7 +649,8 @@ static BgLinearization *lin_result(const Lin *lin, const char *const *output_nam
     for (int j = 0; !failed && j < nu; j++)
         failed = !(out->input_names[j] =
                        bg_strdup(graph->elements[lin->system->input_element[lin->input[j]]].id));
-    for (int o = 0; !failed && o < ny; o++) failed = !(out->output_names[o] = bg_strdup(output_names[o]));
+    for (int o = 0; !failed && o < ny; o++)
+        failed = !(out->output_names[o] = bg_strdup(output_names[o]));
     for (int k = 0; !failed && k < nz; k++)
         failed = !(out->eliminated_names[k] =
                        bg_strdup(bg_system_var_name(lin->system, lin->system->algebraic[k].var)));
@@ -685,7 +692,8 @@ static void warn_not_finite(const BgLinearization *lin, const BgGraph *graph, Bg
         if (!finite)
             bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, graph->file, 0, BG_STAGE_SIMULATE,
                         "linearize: %s '%s' is not differentiable at the operating point (a "
-                        "derivative that is not finite)", r < ns ? "the rate of" : "output",
+                        "derivative that is not finite)",
+                        r < ns ? "the rate of" : "output",
                         r < ns ? lin->state_names[r] : lin->output_names[r - ns]);
     }
 }
@@ -788,7 +796,8 @@ BgStatus bg_frequency_response(const BgLinearization *lin, double omega, double 
 {
     const BgLoc nowhere = {NULL, 0};
     if (!lin || !re || !im) {
-        bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, nowhere, "frequency response: no "
+        bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, nowhere,
+                    "frequency response: no "
                     "linearisation");
         return BG_ERR_USAGE;
     }
@@ -808,14 +817,14 @@ BgStatus bg_frequency_response(const BgLinearization *lin, double omega, double 
     for (int r = 0; r < n; r++) {
         for (int c = 0; c < n; c++)
             k[(size_t)r * n + c] = -lin->a[(size_t)r * n + c] + (r == c ? omega : 0) * I;
-        for (int c = 0; c < m; c++)
-            x[(size_t)r * m + c] = lin->b[(size_t)r * m + c];
+        for (int c = 0; c < m; c++) x[(size_t)r * m + c] = lin->b[(size_t)r * m + c];
     }
     if (lapack.zgesv(LAPACK_ROW_MAJOR, n, m, k, n, pivots, x, m) != 0) {
         status = BG_ERR_SOLVER;
         bg_error_at(diags, status, BG_STAGE_SIMULATE, nowhere,
                     "frequency response: jwI - A is singular at w = %.9g rad/s (a pole on the "
-                    "imaginary axis)", omega);
+                    "imaginary axis)",
+                    omega);
         goto done;
     }
     for (int o = 0; o < p; o++)
@@ -838,10 +847,12 @@ done:
  * for each pair (dgeev gives a pair next to each other, the positive imaginary part first). */
 static BgStatus characteristic_polynomial(int n, const double *a, double *poly, BgDiags *diags)
 {
-    double *re = bg_malloc(((size_t)n + 1) * sizeof *re), *im = bg_malloc(((size_t)n + 1) * sizeof *im);
+    double *re = bg_malloc(((size_t)n + 1) * sizeof *re),
+           *im = bg_malloc(((size_t)n + 1) * sizeof *im);
     BgStatus status = re && im ? bg_eigenvalues(n, a, re, im, diags) : BG_ERR_NOMEM;
     if (status == BG_ERR_NOMEM)
-        bg_error_at(diags, status, BG_STAGE_SIMULATE, (BgLoc){NULL, 0}, "transfer function: out of "
+        bg_error_at(diags, status, BG_STAGE_SIMULATE, (BgLoc){NULL, 0},
+                    "transfer function: out of "
                     "memory");
     int degree = 0;
     poly[0] = 1;
@@ -898,8 +909,9 @@ BgStatus bg_transfer_function(const BgLinearization *lin, int output, int input,
     }
     for (int r = 0; r < n; r++)
         for (int c = 0; c < n; c++)
-            closed[(size_t)r * n + c] = lin->a[(size_t)r * n + c] -
-                                        lin->b[(size_t)r * m + input] * lin->c[(size_t)output * n + c];
+            closed[(size_t)r * n + c] =
+                lin->a[(size_t)r * n + c] -
+                lin->b[(size_t)r * m + input] * lin->c[(size_t)output * n + c];
     BgStatus status = characteristic_polynomial(n, lin->a, den, diags);
     if (status == BG_OK) status = characteristic_polynomial(n, closed, num, diags);
     /* a difference below the rounding of its two terms (each coefficient is a sum of n-fold

@@ -619,7 +619,6 @@ static void check_columns_and_timings(void)
               "bond check --timings: %s", err_text);
 }
 
-
 /* ---- bond linearize ------------------------------------------------------------------------ */
 
 /* A JSON value at *p (RFC 8259's grammar, no more): 0 with *p after it, or -1. */
@@ -714,9 +713,9 @@ static void write_chain3(const char *name)
             "<bond id=\"c%d\" from=\"J0_%d\" to=\"C_%d\"/>\n",
             k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k);
         if (k < 3)
-            used += (size_t)snprintf(text + used, sizeof text - used,
-                                     "<bond id=\"n%d\" from=\"J0_%d\" to=\"J1_%d\"/>\n", k, k,
-                                     k + 1);
+            used +=
+                (size_t)snprintf(text + used, sizeof text - used,
+                                 "<bond id=\"n%d\" from=\"J0_%d\" to=\"J1_%d\"/>\n", k, k, k + 1);
     }
     snprintf(text + used, sizeof text - used, "</bondgraph>\n");
     write_file(name, text);
@@ -751,8 +750,8 @@ static void check_linearize(void)
     /* Octave */
     CHECK_EXIT(0, "linearize '%s' --format octave", msd);
     CHECK_MSG(contains(out_text, "\nA = [-0.2, -8; 0.5, 0];\n") &&
-                  contains(out_text, "\nB = [1; 0];\n") && contains(out_text, "\nC = [0.5, 0];\n") &&
-                  contains(out_text, "\nD = [0];\n") &&
+                  contains(out_text, "\nB = [1; 0];\n") &&
+                  contains(out_text, "\nC = [0.5, 0];\n") && contains(out_text, "\nD = [0];\n") &&
                   contains(out_text, "\nstates = {'p', 'x'};\n") &&
                   contains(out_text, "\ninputs = {'force'};\n") &&
                   contains(out_text, "\noutputs = {'velocity'};\n"),

@@ -161,7 +161,6 @@ static void test_chain(void)
     bg_diags_free(diags);
 }
 
-
 /* ---- A, B, C, D (bg_linearize): the graph is kept, the analysis form is built on it ---- */
 typedef struct {
     BgDiags *diags;
@@ -179,9 +178,9 @@ static int keep(Kept *kept, const char *relative, const char *text, const BgSett
     kept->graph = text ? bg_graph_load_memory(text, strlen(text), "inline.xml", kept->diags)
                        : bg_graph_load(th_path(relative), kept->diags);
     kept->system = kept->graph ? bg_system_build(kept->graph, kept->diags) : NULL;
-    kept->model = kept->system ? bg_model_compile(kept->system, params, n_params, NULL, 0,
-                                                  kept->diags)
-                               : NULL;
+    kept->model = kept->system
+                      ? bg_model_compile(kept->system, params, n_params, NULL, 0, kept->diags)
+                      : NULL;
     CHECK_MSG(kept->model, "%s did not compile", relative ? relative : "the inline model");
     if (!kept->model) print_diags(kept->diags);
     return kept->model ? 0 : -1;
@@ -283,7 +282,8 @@ static void test_msd_abcd(void)
     lin = NULL;
     bg_diags_clear(kept.diags);
     CHECK(bg_linearize(kept.graph, kept.model, &options, &lin, kept.diags) == BG_ERR_NAME && !lin);
-    CHECK(bg_diags_count(kept.diags) > 0 && strstr(bg_diags_get(kept.diags, 0)->message, "'nothing'"));
+    CHECK(bg_diags_count(kept.diags) > 0 &&
+          strstr(bg_diags_get(kept.diags, 0)->message, "'nothing'"));
     options = (BgLinearizeOptions){0, NULL, NULL, 0, unknown, 1};
     CHECK(bg_linearize(kept.graph, kept.model, &options, &lin, kept.diags) == BG_ERR_NAME && !lin);
     kept_free(&kept);
@@ -327,8 +327,8 @@ static void test_rlc_tf_bode(void)
         CHECK_NEAR(re[v_cap], c_re, 1e-14 * hypot(c_re, c_im));
         CHECK_NEAR(im[v_cap], c_im, 1e-14 * hypot(c_re, c_im));
         /* as a Bode plot reads it: |G| in dB and the phase, 90 degrees minus Q's */
-        CHECK_NEAR(20 * log10(hypot(re[current], im[current])),
-                   20 * log10((w / L) / sqrt(q2)), 1e-12);
+        CHECK_NEAR(20 * log10(hypot(re[current], im[current])), 20 * log10((w / L) / sqrt(q2)),
+                   1e-12);
         CHECK_NEAR(atan2(im[current], re[current]), M_PI / 2 - atan2(q_im, q_re), 1e-14);
         check_same_a(kept.model, lin);
     }
@@ -346,7 +346,8 @@ static void test_dcmotor_abcd(void)
     const double Ra = 1, La = 0.5, K = 0.01, J = 0.01, b = 0.1;
     BgLinearization *lin = lin_of(&kept, NULL, 0);
     if (lin) {
-        int lambda = index_of(lin->state_names, 2, "lambda"), h = index_of(lin->state_names, 2, "h");
+        int lambda = index_of(lin->state_names, 2, "lambda"),
+            h = index_of(lin->state_names, 2, "h");
         int speed = index_of(lin->output_names, 2, "speed");
         CHECK(lambda >= 0 && h >= 0 && speed >= 0 && lin->n_inputs == 1);
         CHECK_NEAR(lin->b[lambda], 1, 1e-15);
@@ -450,7 +451,8 @@ static void test_chain_eigenvalues(void)
             double num[9], den[9], want[9];
             CHECK(bg_transfer_function(lin, 0, 0, num, den, kept.diags) == BG_OK);
             leverrier(ns, lin->a, want);
-            for (int k = 0; k <= ns; k++) CHECK_NEAR(den[k], want[k], 1e-12 * fmax(1, fabs(want[k])));
+            for (int k = 0; k <= ns; k++)
+                CHECK_NEAR(den[k], want[k], 1e-12 * fmax(1, fabs(want[k])));
             if (n == 1) {
                 CHECK_NEAR(den[1], 0.5 + 1, 1e-14);
                 CHECK_NEAR(den[2], 0.5 + 1, 1e-14);
@@ -590,7 +592,8 @@ static void test_fig4_rest(void)
         int n = bg_model_n_states(kept.model);
         double rates[16], re[16], im[16];
         CHECK(n == 10);
-        CHECK(bg_model_eval_rates(kept.model, 0, bg_model_initial_state(kept.model), rates) == BG_OK);
+        CHECK(bg_model_eval_rates(kept.model, 0, bg_model_initial_state(kept.model), rates) ==
+              BG_OK);
         for (int i = 0; i < n && i < 16; i++) CHECK_NEAR(rates[i], 0, 0);
         BgLinearization *lin = lin_of(&kept, NULL, 0);
         if (lin && n == 10) {
@@ -599,7 +602,8 @@ static void test_fig4_rest(void)
             CHECK(bg_eigenvalues(n, lin->a, re, im, kept.diags) == BG_OK);
             int zeros = 0, pair = 0;
             for (int i = 0; i < n; i++) {
-                if (hypot(re[i], im[i]) < 1e-7) zeros++;
+                if (hypot(re[i], im[i]) < 1e-7)
+                    zeros++;
                 else if (fabs(re[i]) < 1e-12 && fabs(fabs(im[i]) - sqrt(40)) < 1e-12 * sqrt(40))
                     pair++;
             }
