@@ -614,6 +614,56 @@ static void test_fig4_rest(void)
     kept_free(&kept);
 }
 
+/* Allocation failure in bg_linearize and what follows it: every allocation of a run (load to
+ * transfer function, on the DAE of test_dae_elimination with its Newton iteration) made to
+ * fail in turn; each run must fail cleanly and give back every block. */
+static const char alloc_model[] =
+    "<bondgraph><Se id=\"source\" effort=\"4\"/><one id=\"loop\"/>"
+    "<R id=\"res\" effort=\"f + f^3\"/><C id=\"cap\" capacitance=\"0.5\" state=\"q\" init=\"1\"/>"
+    "<bond id=\"b1\" from=\"source\" to=\"loop\"/><bond id=\"b2\" from=\"loop\" to=\"res\"/>"
+    "<bond id=\"b3\" from=\"loop\" to=\"cap\"/><output name=\"current\" value=\"flow(b2)\"/>"
+    "</bondgraph>";
+
+static int linearize_pipeline(void)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph =
+        diags ? bg_graph_load_memory(alloc_model, strlen(alloc_model), "alloc.xml", diags) : NULL;
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    BgLinearization *lin = NULL;
+    int ok = model && bg_linearize(graph, model, NULL, &lin, diags) == BG_OK;
+    double num[2], den[2], re, im;
+    ok = ok && bg_transfer_function(lin, 0, 0, num, den, diags) == BG_OK;
+    ok = ok && bg_frequency_response(lin, 1, &re, &im, diags) == BG_OK;
+    bg_linearization_free(lin);
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    return ok;
+}
+
+static void test_allocation_failure(void)
+{
+    static CountingAlloc counter;
+    bg_set_allocator(counting_alloc, &counter);
+    counter = (CountingAlloc){0, -1, 0};
+    CHECK(linearize_pipeline());
+    long needed = counter.calls, leaks = 0, failed = 0;
+    CHECK(counter.live == 0);
+    for (long n = 1; n <= needed; n++) {
+        counter = (CountingAlloc){0, n, 0};
+        failed += !linearize_pipeline();
+        if (counter.live != 0 && leaks++ < 5)
+            th_fail(__FILE__, __LINE__, "allocation %ld failing leaks %ld blocks", n, counter.live);
+    }
+    CHECK_MSG(leaks == 0, "%ld failure points leak", leaks);
+    CHECK_MSG(needed > 100 && failed > needed / 2, "%ld of %ld failure points failed", failed,
+              needed);
+    bg_set_allocator(NULL, NULL);
+}
+
 void suite_linearize(void)
 {
     test_msd();
@@ -626,4 +676,5 @@ void suite_linearize(void)
     test_dae_elimination();
     test_derivative_causality();
     test_fig4_rest();
+    test_allocation_failure();
 }
