@@ -133,8 +133,14 @@ static int operating_point(const BgModel *model, const CliModelArgs *args, doubl
     if (args->t > 0 && n > 0) {
         Reached reached = {n, calloc((size_t)n, sizeof(int)), x};
         if (!reached.columns) return -1;
-        for (int i = 0; i < n; i++)
+        for (int i = 0; i < n; i++) {
             reached.columns[i] = bg_model_column_index(model, bg_model_state_name(model, i));
+            if (reached.columns[i] < 0) { /* every state has its column: a broken model */
+                cli_message("linearize: state %s has no column", bg_model_state_name(model, i));
+                free(reached.columns);
+                return -1;
+            }
+        }
         BgSimOptions options;
         bg_sim_options_init(&options);
         options.t_end = options.dt = args->t;

@@ -572,7 +572,11 @@ static int lin_matrices(Lin *lin, BgLinearization *out)
         }
         for (int c = 0; c < ns; c++) mass[(size_t)r * ns + c] = (r == c) - lin_d(lin, r, xp + c);
     }
-    if (solve_dense(ns, m, mass, ab) < 0) {
+    /* an explicit rate (no x' in it) has M = I: no O(n^3) solve for nothing */
+    int identity = 1;
+    for (int r = 0; r < ns && identity; r++)
+        for (int c = 0; c < ns && identity; c++) identity = mass[(size_t)r * ns + c] == (r == c);
+    if (!identity && solve_dense(ns, m, mass, ab) < 0) {
         bg_error_at(lin->diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, (BgLoc){lin->graph->file, 0},
                     "linearize: the derivatives do not follow from the states there (singular "
                     "mass matrix)");
