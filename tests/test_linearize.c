@@ -500,6 +500,17 @@ static void test_dae_elimination(void)
             CHECK_NEAR(den[1], 0.5, 1e-11);
         }
         bg_linearization_free(lin);
+        /* at a given state, q = -3: the R's effort is 4 + 6 = 10 = f + f^3 at f = 2, r = 13 */
+        double q = -3;
+        BgLinearizeOptions at = {0, &q, NULL, 0, NULL, 0};
+        lin = NULL;
+        CHECK(bg_linearize(kept.graph, kept.model, &at, &lin, kept.diags) == BG_OK);
+        if (lin) {
+            CHECK_NEAR(lin->x[0], -3, 0);
+            CHECK_NEAR(lin->a[0], -2.0 / 13, 1e-11);
+            CHECK_NEAR(lin->b[0], 1.0 / 13, 1e-11);
+        }
+        bg_linearization_free(lin);
     }
     kept_free(&kept);
     BgSetting linear = {"a", 0};
