@@ -222,29 +222,15 @@ static void print_text(const BgLinearization *lin, const double *re, const doubl
 }
 
 /* ---- JSON ---- */
+/* The JSON writers of every command (json.c), on stdout. */
 static void json_string(const char *text)
 {
-    putchar('"');
-    for (const unsigned char *p = (const unsigned char *)text; *p; p++) {
-        if (*p == '"' || *p == '\\')
-            printf("\\%c", *p);
-        else if (*p < 0x20)
-            printf("\\u%04x", *p);
-        else
-            putchar(*p);
-    }
-    putchar('"');
+    cli_json_string(stdout, text);
 }
 
 static void json_number(double value)
 {
-    char number[CSV_NUMBER_MAX];
-    if (!isfinite(value)) {
-        printf("null"); /* JSON has no inf or nan */
-        return;
-    }
-    csv_format_double(number, value);
-    printf("%s", number);
+    cli_json_number(stdout, value);
 }
 
 static void json_names(const char *key, char **names, int n)
