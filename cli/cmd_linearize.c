@@ -30,7 +30,8 @@ const char cmd_linearize_usage[] =
     "                           source)\n"
     "      --output NAME        an output: a signal or <output>, a state, or a source ID for\n"
     "                           that source's power-conjugate output (repeatable)\n"
-    "      --json               print the result as JSON\n"
+    "      --json               print the result as JSON (with an explicit model's entries as\n"
+    "                           expressions too: A_expr, B_expr, C_expr, D_expr)\n"
     "      --format FORMAT      text (default), json, or octave: a script defining A, B, C, D\n"
     "                           and the names as cell arrays (states, inputs, outputs)\n"
     "      --bode               write the frequency response as CSV instead: f_Hz, omega, then\n"
@@ -257,6 +258,22 @@ static void json_matrix(const char *key, int n_rows, int n_cols, const double *m
     printf("],\n");
 }
 
+/* An explicit model's symbolic matrix: rows of expression strings. */
+static void json_text_matrix(const char *key, int n_rows, int n_cols, char **m)
+{
+    if (!m) return;
+    printf("  \"%s\": [", key);
+    for (int r = 0; r < n_rows; r++) {
+        printf("%s[", r ? ", " : "");
+        for (int c = 0; c < n_cols; c++) {
+            if (c) printf(", ");
+            json_string(m[(size_t)r * n_cols + c]);
+        }
+        printf("]");
+    }
+    printf("],\n");
+}
+
 static void print_json(const BgLinearization *lin, const double *re, const double *im)
 {
     int n = lin->n_states;
@@ -278,6 +295,10 @@ static void print_json(const BgLinearization *lin, const double *re, const doubl
     json_matrix("B", n, lin->n_inputs, lin->b);
     json_matrix("C", lin->n_outputs, n, lin->c);
     json_matrix("D", lin->n_outputs, lin->n_inputs, lin->d);
+    json_text_matrix("A_expr", n, n, lin->a_text);
+    json_text_matrix("B_expr", n, lin->n_inputs, lin->b_text);
+    json_text_matrix("C_expr", lin->n_outputs, n, lin->c_text);
+    json_text_matrix("D_expr", lin->n_outputs, lin->n_inputs, lin->d_text);
     printf("  \"eigenvalues\": [");
     for (int i = 0; i < n; i++) {
         double magnitude = hypot(re[i], im[i]);

@@ -274,8 +274,11 @@ BgStatus bg_model_eval_rates(const BgModel *model, double t, const double *y, do
 BgStatus bg_model_equilibrium(const BgModel *model, double t, const double *guess, double *x,
                               BgDiags *diags);
 /* The state matrix A = df/dx at (t, x) (n_states numbers in x), n_states x n_states row-major
- * into a; a DAE's algebraic unknowns are eliminated (A = -M^-1 (F_x - F_z G_z^-1 G_x)). BG_OK,
- * or an error in diags (a singular G_z or mass matrix, a value not finite). */
+ * into a, from the compiled Jacobian; a DAE's algebraic unknowns are eliminated (A = -M^-1
+ * (F_x - F_z G_z^-1 G_x)) at their initial guess and x' = 0, which is the consistent point
+ * only for a linear DAE or at rest: bg_linearize (below) makes the point consistent and gives
+ * B, C, D too. BG_OK, or an error in diags (a singular G_z or mass matrix, a value not
+ * finite). */
 BgStatus bg_model_state_matrix(const BgModel *model, double t, const double *x, double *a,
                                BgDiags *diags);
 /* The eigenvalues of the n x n row-major matrix a (LAPACK's dgeev): re[i] + im[i] i, complex
@@ -302,6 +305,11 @@ typedef struct {
                             * n_outputs x n_inputs */
     char **state_names, **input_names, **output_names;
     char **eliminated_names; /* the algebraic unknowns eliminated (n_eliminated) */
+    /* Symbolic linearisation of an explicit model (no algebraic unknown, no derivative on the
+     * right of a rate): each entry of A, B, C, D as an expression of the states, the inputs
+     * (named by source id, 0 at the point), the parameters and t, in the layout of the numbers
+     * above. NULL for a DAE, whose matrices come from a numeric elimination. */
+    char **a_text, **b_text, **c_text, **d_text;
 } BgLinearization;
 /* *out (free with bg_linearization_free), or an error in diags: an unknown name (BG_ERR_NAME),
  * an input that drives a state in derivative causality (BG_ERR_DERIVATIVE: its derivative

@@ -214,6 +214,10 @@ typedef struct {
     int n_cols;   /* x, z, x', u: ns + nz + ns + nu */
     int *col_var; /* the variable of each column */
     ExTape *tape; /* roots: the rows, then row-major d(row)/d(column) */
+    /* An explicit model (no algebraic unknown, no derivative on the right): its rows'
+     * derivatives are A, B, C, D themselves, kept as expressions (row-major over the columns);
+     * NULL otherwise, where they come out of a numeric elimination. */
+    ExNode *symbolic;
     double *vars, *scratch, *values;
     BgDiags *diags;
     BgStatus failure; /* what choose_inputs refused for, when not a name */
@@ -424,6 +428,18 @@ static int lin_prepare(Lin *lin, const BgLinearizeOptions *options, const char *
                 goto done;
             }
         }
+    int explicit_rows = lin->nz == 0;
+    for (int r = 0; r < n_rows && explicit_rows; r++)
+        for (int i = 0; i < lin->ns && explicit_rows; i++) {
+            double value;
+            ExNode d = roots[n_rows + (size_t)r * lin->n_cols + lin->ns + lin->nz + i];
+            explicit_rows = ex_is_const(pool, d, &value) && value == 0;
+        }
+    if (explicit_rows) {
+        size_t n_entries = (size_t)n_rows * (size_t)lin->n_cols;
+        if (!(lin->symbolic = bg_malloc((n_entries + 1) * sizeof *lin->symbolic))) goto nomem;
+        memcpy(lin->symbolic, roots + n_rows, n_entries * sizeof *lin->symbolic);
+    }
     lin->tape = ex_tape_new(pool, roots, (int)n_roots);
     lin->vars = bg_calloc((size_t)system->n_vars + 1, sizeof *lin->vars);
     lin->values = bg_calloc(n_roots + 1, sizeof *lin->values);
@@ -617,12 +633,49 @@ void bg_linearization_free(BgLinearization *lin)
         for (int i = 0; lists[l] && i < counts[l]; i++) bg_free(lists[l][i]);
         bg_free(lists[l]);
     }
+    char **texts[] = {lin->a_text, lin->b_text, lin->c_text, lin->d_text};
+    int sizes[] = {lin->n_states * lin->n_states, lin->n_states * lin->n_inputs,
+                   lin->n_outputs * lin->n_states, lin->n_outputs * lin->n_inputs};
+    for (int m = 0; m < 4; m++) {
+        for (int k = 0; texts[m] && k < sizes[m]; k++) bg_free(texts[m][k]);
+        bg_free(texts[m]);
+    }
     bg_free(lin->a);
     bg_free(lin->b);
     bg_free(lin->c);
     bg_free(lin->d);
     bg_free(lin->x);
     bg_free(lin);
+}
+
+/* One block of the symbolic derivatives as text: rows [row0, row0 + rows) by columns
+ * [col0, col0 + cols). NULL when out of memory. */
+static char **lin_block(const Lin *lin, int row0, int rows, int col0, int cols)
+{
+    char **text = bg_calloc((size_t)rows * cols + 1, sizeof *text);
+    for (int r = 0; text && r < rows; r++)
+        for (int c = 0; c < cols; c++) {
+            ExNode node = lin->symbolic[(size_t)(row0 + r) * lin->n_cols + col0 + c];
+            text[(size_t)r * cols + c] =
+                ex_print(lin->system->pool, node, bg_system_var_name_fn, lin->system);
+            if (!text[(size_t)r * cols + c]) {
+                for (int k = 0; k < r * cols + c; k++) bg_free(text[k]);
+                bg_free(text);
+                return NULL;
+            }
+        }
+    return text;
+}
+
+/* A, B, C, D as expressions of an explicit model. 0, or -1 when out of memory. */
+static int lin_texts(const Lin *lin, BgLinearization *out)
+{
+    int ns = lin->ns, nu = lin->nu, ny = lin->ny, u0 = 2 * ns + lin->nz;
+    out->a_text = lin_block(lin, 0, ns, 0, ns);
+    out->b_text = lin_block(lin, 0, ns, u0, nu);
+    out->c_text = lin_block(lin, ns + lin->nz, ny, 0, ns);
+    out->d_text = lin_block(lin, ns + lin->nz, ny, u0, nu);
+    return out->a_text && out->b_text && out->c_text && out->d_text ? 0 : -1;
 }
 
 /* The result's arrays and names (the matrices still 0). NULL when out of memory. */
@@ -658,6 +711,7 @@ static BgLinearization *lin_result(const Lin *lin, const char *const *output_nam
     for (int k = 0; !failed && k < nz; k++)
         failed = !(out->eliminated_names[k] =
                        bg_strdup(bg_system_var_name(lin->system, lin->system->algebraic[k].var)));
+    if (!failed && lin->symbolic && lin_texts(lin, out) < 0) failed = 1;
     if (failed) {
         bg_linearization_free(out);
         return NULL;
@@ -786,6 +840,7 @@ done:
     bg_free(lin.input);
     bg_free(lin.row);
     bg_free(lin.col_var);
+    bg_free(lin.symbolic);
     ex_tape_free(lin.tape);
     bg_free(lin.vars);
     bg_free(lin.scratch);

@@ -251,6 +251,17 @@ static void test_msd_abcd(void)
         CHECK_NEAR(lin->c[p], 1 / m, 1e-15);
         CHECK_NEAR(lin->c[x], 0, 1e-15);
         CHECK_NEAR(lin->d[0], 0, 1e-15);
+        /* the symbolic linearisation: dp/dt = force - b p/m - k x, dx/dt = p/m, v = p/m */
+        CHECK(lin->a_text && lin->b_text && lin->c_text && lin->d_text);
+        if (lin->a_text) {
+            CHECK_STR(lin->a_text[p * 2 + p], "-b/m");
+            CHECK_STR(lin->a_text[p * 2 + x], "-k");
+            CHECK_STR(lin->a_text[x * 2 + p], "1/m");
+            CHECK_STR(lin->a_text[x * 2 + x], "0");
+            CHECK_STR(lin->b_text[p], "1");
+            CHECK_STR(lin->c_text[p], "1/m");
+            CHECK_STR(lin->d_text[0], "0");
+        }
         check_same_a(kept.model, lin);
         double num[3], den[3];
         CHECK(bg_transfer_function(lin, 0, 0, num, den, kept.diags) == BG_OK);
@@ -486,6 +497,7 @@ static void test_dae_elimination(void)
         if (lin) {
             CHECK(lin->n_states == 1 && lin->n_inputs == 1 && lin->n_outputs == 1);
             CHECK(lin->n_eliminated == 1);
+            CHECK(!lin->a_text); /* eliminated numerically: no expressions */
             if (lin->n_eliminated == 1) CHECK_STR(lin->eliminated_names[0], "flow(b2)");
             CHECK_NEAR(lin->a[0], -0.5, 1e-11);
             CHECK_NEAR(lin->b[0], 0.25, 1e-11);

@@ -32,9 +32,20 @@ static int load(const char *relative, const BgSetting *params, int n_params, Loa
 {
     memset(l, 0, sizeof *l);
     l->diags = bg_diags_new();
-    l->graph = bg_graph_load(th_path(relative), l->diags);
+    l->graph = bg_graph_load(th_path(relative), l->diags); /* as load_text, with settings */
     l->system = l->graph ? bg_system_build(l->graph, l->diags) : NULL;
     l->model = l->system ? bg_model_compile(l->system, params, n_params, NULL, 0, l->diags) : NULL;
+    return l->model ? 0 : -1;
+}
+
+/* The same from a model's text. */
+static int load_text(const char *text, const char *name, Loaded *l)
+{
+    memset(l, 0, sizeof *l);
+    l->diags = bg_diags_new();
+    l->graph = bg_graph_load_memory(text, strlen(text), name, l->diags);
+    l->system = l->graph ? bg_system_build(l->graph, l->diags) : NULL;
+    l->model = l->system ? bg_model_compile(l->system, NULL, 0, NULL, 0, l->diags) : NULL;
     return l->model ? 0 : -1;
 }
 
@@ -316,11 +327,7 @@ static void test_reversed_sources(void)
         "<bond id='b4' from='j1' to='j0'/><bond id='b5' from='j0' to='spring'/><bond id='b6' from='j0' to='feed'/>"
         "<bond id='b7' from='j0' to='leak'/></bondgraph>";
     Loaded l;
-    memset(&l, 0, sizeof l);
-    l.diags = bg_diags_new();
-    l.graph = bg_graph_load_memory(text, strlen(text), "reversed.xml", l.diags);
-    l.system = l.graph ? bg_system_build(l.graph, l.diags) : NULL;
-    l.model = l.system ? bg_model_compile(l.system, NULL, 0, NULL, 0, l.diags) : NULL;
+    load_text(text, "reversed.xml", &l);
     BgPhForm *form = NULL;
     double x[2] = {0.8, -0.3};
     CHECK(l.model && bg_ph_form(l.graph, l.model, 0, x, &form, l.diags) == BG_OK);
@@ -347,12 +354,10 @@ static void test_nonlinear_r(void)
         "<I id='mass' inertance='m' state='p'/><R id='drag' effort='0.3*f^3'/>"
         "<bond id='b1' from='push' to='j1'/><bond id='b2' from='j1' to='mass'/>"
         "<bond id='b3' from='j1' to='drag'/></bondgraph>";
-    BgDiags *diags = bg_diags_new();
-    BgGraph *graph = bg_graph_load_memory(text, strlen(text), "drag.xml", diags);
-    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
-    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    Loaded l;
+    load_text(text, "drag.xml", &l);
     BgPhForm *form = NULL;
-    CHECK(model && bg_ph_form(graph, model, 0, NULL, &form, diags) == BG_OK);
+    CHECK(l.model && bg_ph_form(l.graph, l.model, 0, NULL, &form, l.diags) == BG_OK);
     if (form) {
         const double zero[1] = {0};
         check_matrix(form, BG_PH_R, zero, "R without the nonlinear drag");
@@ -366,10 +371,7 @@ static void test_nonlinear_r(void)
         bg_free(port);
     }
     bg_ph_free(form);
-    bg_model_free(model);
-    bg_system_free(system);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
+    unload(&l);
 }
 
 /* What prevents the form is named. */
