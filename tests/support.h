@@ -409,4 +409,33 @@ static inline char *stage_chain_text(int stages, int kind)
     return text;
 }
 
+/* ---- The benchmark chain ------------------------------------------------------------------ */
+
+/* The chain of chain.md with N stages (L = 1, R = 0.5, C = 1, R_L = 1) as text into buffer. */
+static inline void chain_text(int n, char *text, size_t size)
+{
+    size_t used = (size_t)snprintf(
+        text, size,
+        "<bondgraph><parameter name=\"L\" value=\"1\"/><parameter name=\"R\" value=\"0.5\"/>"
+        "<parameter name=\"C\" value=\"1\"/><parameter name=\"RL\" value=\"1\"/>"
+        "<Se id=\"Se\" effort=\"1\"/><R id=\"RL\" resistance=\"RL\"/>"
+        "<bond id=\"s\" from=\"Se\" to=\"J1_1\"/><bond id=\"l\" from=\"J0_%d\" to=\"RL\"/>",
+        n);
+    for (int k = 1; k <= n; k++) {
+        used += (size_t)snprintf(
+            text + used, size - used,
+            "<one id=\"J1_%d\"/><I id=\"I_%d\" inertance=\"L\" state=\"p_%d\"/>"
+            "<R id=\"R_%d\" resistance=\"R\"/><zero id=\"J0_%d\"/>"
+            "<C id=\"C_%d\" capacitance=\"C\" state=\"q_%d\"/>"
+            "<bond id=\"i%d\" from=\"J1_%d\" to=\"I_%d\"/><bond id=\"r%d\" from=\"J1_%d\" "
+            "to=\"R_%d\"/><bond id=\"j%d\" from=\"J1_%d\" to=\"J0_%d\"/>"
+            "<bond id=\"c%d\" from=\"J0_%d\" to=\"C_%d\"/>",
+            k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k);
+        if (k < n)
+            used += (size_t)snprintf(text + used, size - used,
+                                     "<bond id=\"n%d\" from=\"J0_%d\" to=\"J1_%d\"/>", k, k, k + 1);
+    }
+    snprintf(text + used, size - used, "</bondgraph>");
+}
+
 #endif

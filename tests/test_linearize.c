@@ -385,33 +385,6 @@ static void test_dcmotor_abcd(void)
     kept_free(&kept);
 }
 
-/* The chain of chain.md with N stages (L = 1, R = 0.5, C = 1, R_L = 1) as text into buffer. */
-static void chain_text(int n, char *text, size_t size)
-{
-    size_t used = (size_t)snprintf(
-        text, size,
-        "<bondgraph><parameter name=\"L\" value=\"1\"/><parameter name=\"R\" value=\"0.5\"/>"
-        "<parameter name=\"C\" value=\"1\"/><parameter name=\"RL\" value=\"1\"/>"
-        "<Se id=\"Se\" effort=\"1\"/><R id=\"RL\" resistance=\"RL\"/>"
-        "<bond id=\"s\" from=\"Se\" to=\"J1_1\"/><bond id=\"l\" from=\"J0_%d\" to=\"RL\"/>",
-        n);
-    for (int k = 1; k <= n; k++) {
-        used += (size_t)snprintf(
-            text + used, size - used,
-            "<one id=\"J1_%d\"/><I id=\"I_%d\" inertance=\"L\" state=\"p_%d\"/>"
-            "<R id=\"R_%d\" resistance=\"R\"/><zero id=\"J0_%d\"/>"
-            "<C id=\"C_%d\" capacitance=\"C\" state=\"q_%d\"/>"
-            "<bond id=\"i%d\" from=\"J1_%d\" to=\"I_%d\"/><bond id=\"r%d\" from=\"J1_%d\" "
-            "to=\"R_%d\"/><bond id=\"j%d\" from=\"J1_%d\" to=\"J0_%d\"/>"
-            "<bond id=\"c%d\" from=\"J0_%d\" to=\"C_%d\"/>",
-            k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k, k);
-        if (k < n)
-            used += (size_t)snprintf(text + used, size - used,
-                                     "<bond id=\"n%d\" from=\"J0_%d\" to=\"J1_%d\"/>", k, k, k + 1);
-    }
-    snprintf(text + used, size - used, "</bondgraph>");
-}
-
 /* The characteristic polynomial by Faddeev-LeVerrier (n <= 8), highest power first: a path
  * to the eigenvalues that shares nothing with LAPACK's QR iteration. M_0 = 0, c_n = 1, M_k =
  * A M_{k-1} + c_{n-k+1} I, c_{n-k} = -tr(A M_k)/k. */

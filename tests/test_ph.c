@@ -345,6 +345,52 @@ static void test_reversed_sources(void)
     unload(&l);
 }
 
+/* The chain of chain.md, N = 3, in co-energies z_p = p/L, z_q = q/C (its equations there):
+ * p_k' = z_q(k-1) - z_qk - R z_pk (z_q0: the source), q_k' = z_pk - z_p(k+1), and the load
+ * 1/R_L on q_N: J has +-1 between neighbours, R = diag(R, 0, ..., R, 1/R_L), g = e_p1. */
+static void test_chain(void)
+{
+    char text[8192];
+    chain_text(3, text, sizeof text);
+    Loaded l;
+    load_text(text, "chain3.xml", &l);
+    BgPhForm *form = NULL;
+    CHECK(l.model && bg_ph_form(l.graph, l.model, 0, NULL, &form, l.diags) == BG_OK);
+    if (form) {
+        CHECK(bg_ph_n_states(form) == 6 && bg_ph_n_inputs(form) == 1);
+        const char *p[] = {"p_1", "p_2", "p_3"}, *q[] = {"q_1", "q_2", "q_3"};
+        double expected_j[6][6] = {{0}}, expected_r[6][6] = {{0}};
+        int n = bg_ph_n_states(form), index_p[3] = {-1, -1, -1}, index_q[3] = {-1, -1, -1};
+        for (int i = 0; i < n; i++)
+            for (int k = 0; k < 3; k++) {
+                if (strcmp(bg_ph_state_name(form, i), p[k]) == 0) index_p[k] = i;
+                if (strcmp(bg_ph_state_name(form, i), q[k]) == 0) index_q[k] = i;
+            }
+        for (int k = 0; k < 3; k++) {
+            CHECK(index_p[k] >= 0 && index_q[k] >= 0);
+            if (index_p[k] < 0 || index_q[k] < 0) goto done;
+        }
+        for (int k = 0; k < 3; k++) {
+            expected_j[index_p[k]][index_q[k]] = -1;
+            expected_j[index_q[k]][index_p[k]] = 1;
+            if (k > 0) {
+                expected_j[index_p[k]][index_q[k - 1]] = 1;
+                expected_j[index_q[k - 1]][index_p[k]] = -1;
+            }
+            expected_r[index_p[k]][index_p[k]] = 0.5;
+        }
+        expected_r[index_q[2]][index_q[2]] = 1;
+        check_matrix(form, BG_PH_J, &expected_j[0][0], "J of the chain");
+        check_matrix(form, BG_PH_R, &expected_r[0][0], "R of the chain");
+        for (int i = 0; i < n; i++)
+            CHECK_NEAR(bg_ph_values(form, BG_PH_G)[i], i == index_p[0] ? 1 : 0, 0);
+        check_all_passed(form);
+    }
+done:
+    bg_ph_free(form);
+    unload(&l);
+}
+
 /* A nonlinear R stays out of R: listed with its law and its port's column (-1: its effort
  * opposes the mass's). */
 static void test_nonlinear_r(void)
@@ -516,6 +562,7 @@ void suite_ph(void)
     test_fig3();
     test_fig4();
     test_reversed_sources();
+    test_chain();
     test_nonlinear_r();
     test_refusals();
     test_same_value();
