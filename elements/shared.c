@@ -37,9 +37,47 @@ int bg_twoport_check(const BgGraph *graph, const BgElement *element, BgDiags *di
     return bg_elem_required(graph, element, BG_TWOPORT_MODULUS, diags);
 }
 
+typedef struct {
+    const BgGraph *graph;
+    const BgElement *element;
+    int other; /* the first storage element whose state the energy reads, or -1 */
+} StateReader;
+
+static void read_state(void *user, int var)
+{
+    StateReader *reader = user;
+    const BgGraph *graph = reader->graph;
+    if (reader->other >= 0 || graph->vars[var].kind != BG_VAR_STATE) return;
+    const BgState *state = &graph->states[graph->vars[var].index];
+    if (state->kind != BG_STATE_STORAGE || state->element < 0) return;
+    const BgElement *owner = &graph->elements[state->element];
+    if (owner == reader->element) return;
+    /* the ports of one field share one energy: each reads the others' states */
+    if (owner->field_port && reader->element->field_port &&
+        owner->attr[BG_STORE_ENERGY] == reader->element->attr[BG_STORE_ENERGY])
+        return;
+    reader->other = state->element;
+}
+
 int bg_storage_check(const BgGraph *graph, const BgElement *element, BgDiags *diags)
 {
-    return bg_elem_exactly_one(graph, element, BG_STORE_LINEAR, BG_STORE_ENERGY, diags);
+    if (bg_elem_exactly_one(graph, element, BG_STORE_LINEAR, BG_STORE_ENERGY, diags) < 0)
+        return -1;
+    /* An energy that reads another storage element's state would make that state a mere
+     * modulation: the other port's effort would miss dH/dx_other, and energy would not be
+     * conserved. That is a field. */
+    StateReader reader = {graph, element, -1};
+    if (element->attr[BG_STORE_ENERGY] == EX_NONE ||
+        ex_visit_vars(graph->pool, element->attr[BG_STORE_ENERGY], read_state, &reader) < 0 ||
+        reader.other < 0)
+        return 0;
+    char label[160];
+    const BgElement *other = &graph->elements[reader.other];
+    return bg_element_error(diags, BG_ERR_GRAPH, BG_STAGE_LOAD, element,
+                            "its energy reads the state '%s' of %s (line %d): a storage law "
+                            "reads only its own state; write the two as one <field>",
+                            graph->states[other->state].name,
+                            bg_element_label(other, label, sizeof label), other->loc.line);
 }
 
 /* Sources are written for power flowing out of them (docs/format.md). */

@@ -133,6 +133,13 @@ BgStatus bg_graph_add_integral(BgGraph *graph, const char *name, const char *rat
  * unknown type or attribute is an error naming the allowed ones. */
 BgStatus bg_graph_add_element(BgGraph *graph, const char *type, const char *id,
                               const char *const *attrs);
+/* A multiport storage field of type "C" or "I" with the energy H(x1, x2, ...) (an expression
+ * of its states and the parameters): one port per entry of ports, each a name/value list
+ * ending with NULL: "state" (required), "id" (the element bonds name; default FIELD_STATE),
+ * "init", "type" ("C" or "I": a mixed field; default type). A C-like port's effort, an I-like
+ * port's flow, is dH/d(its state); each port takes its own causality. label may be NULL. */
+BgStatus bg_graph_add_field(BgGraph *graph, const char *type, const char *id, const char *energy,
+                            const char *label, const char *const *const *ports, int n_ports);
 /* A power bond: power e*f flows from -> to (element ids). */
 BgStatus bg_graph_add_bond(BgGraph *graph, const char *id, const char *from, const char *to);
 

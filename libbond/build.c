@@ -74,6 +74,20 @@ const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
                         .identifiers = 0,
                         .help = "joins two ports instance.port: power to power, signal output "
                                 "to signal input"},
+    [BG_OBJ_FIELD] = {.tag = "field",
+                      .attrs = {"id", "type", "energy", "label"},
+                      .required = 7,
+                      .identifiers = 1,
+                      .help = "a multiport storage field (type C or I) of energy H(x1, x2, ...), "
+                              "one <port> per state: each port's effort (C) or flow (I) is "
+                              "dH/dxi"},
+    [BG_OBJ_FIELD_PORT] = {.tag = "port",
+                           .attrs = {"state", "id", "init", "type"},
+                           .required = 1,
+                           .identifiers = 3,
+                           .help = "inside a field: one port, an element (id; default "
+                                   "FIELD_STATE) for bonds to name, its state and initial "
+                                   "value, and its type (C or I; default the field's)"},
 };
 
 /* ---- Names --------------------------------------------------------------------------------- */
@@ -686,6 +700,76 @@ BgStatus bg_graph_add_element(BgGraph *g, const char *type_name, const char *id,
     if (ex_is_identifier(state_name, b->scoped))
         declare_name(g, 0, type, id, g->states[state].name, g->states[state].var);
 #undef ELEMENT_LABEL
+    return since(g, before);
+}
+
+/* ---- Fields -------------------------------------------------------------------------------- */
+
+/* One port: a C or I with the field's energy, flagged so that H counts it once. */
+static void add_field_port(BgGraph *g, const char *field, const char *type, const char *energy,
+                           const char *label, const char *const *attrs, int first)
+{
+    const char *state = attr_of(attrs, "state"), *id = attr_of(attrs, "id");
+    const char *init = attr_of(attrs, "init"), *port_type = attr_of(attrs, "type");
+    if (!port_type) port_type = type;
+    for (int k = 0; attrs && attrs[k]; k += 2)
+        if (!bg_same(attrs[k], "state") && !bg_same(attrs[k], "id") && !bg_same(attrs[k], "init") &&
+            !bg_same(attrs[k], "type")) {
+            ERROR(g, BG_ERR_SCHEMA,
+                  "field '%s': port: unknown attribute '%s' (allowed: state, id, init, type)",
+                  field, attrs[k]);
+            return;
+        }
+    if (!state) {
+        ERROR(g, BG_ERR_SCHEMA, "field '%s': a port needs attribute 'state'", field);
+        return;
+    }
+    if (strcmp(port_type, "C") != 0 && strcmp(port_type, "I") != 0) {
+        ERROR(g, BG_ERR_SCHEMA, "field '%s': port '%s': type '%s' is neither C nor I", field,
+              state, port_type);
+        return;
+    }
+    char default_id[300];
+    if (!id) {
+        snprintf(default_id, sizeof default_id, "%s_%s", field, state);
+        id = default_id;
+    }
+    const char *element_attrs[9];
+    int n = 0;
+    element_attrs[n++] = "energy", element_attrs[n++] = energy;
+    element_attrs[n++] = "state", element_attrs[n++] = state;
+    if (init) element_attrs[n++] = "init", element_attrs[n++] = init;
+    if (label) element_attrs[n++] = "label", element_attrs[n++] = label;
+    element_attrs[n] = NULL;
+    int before = g->n_elements;
+    if (bg_graph_add_element(g, port_type, id, element_attrs) != BG_OK || g->n_elements != before + 1)
+        return;
+    BgElement *el = &g->elements[before];
+    el->field_port = 1;
+    el->field_follower = !first;
+}
+
+BgStatus bg_graph_add_field(BgGraph *g, const char *type, const char *id, const char *energy,
+                            const char *label, const char *const *const *ports, int n_ports)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    int before = bg_build_errors(g->build);
+    if (!id || !type || !energy) {
+        ERROR(g, BG_ERR_SCHEMA, "field%s%s: needs attributes 'id', 'type' and 'energy'",
+              id ? " " : "", id ? id : "");
+        return since(g, before);
+    }
+    if (strcmp(type, "C") != 0 && strcmp(type, "I") != 0) {
+        ERROR(g, BG_ERR_SCHEMA, "field '%s': type '%s' is neither C nor I", id, type);
+        return since(g, before);
+    }
+    if (!ex_is_identifier(id, g->build->scoped))
+        ERROR(g, BG_ERR_NAME, "field: '%s' is not a valid id (letters, digits, _)", id);
+    if (n_ports < 1) {
+        ERROR(g, BG_ERR_SCHEMA, "field '%s': no <port>: a field has one per state", id);
+        return since(g, before);
+    }
+    for (int k = 0; k < n_ports; k++) add_field_port(g, id, type, energy, label, ports[k], k == 0);
     return since(g, before);
 }
 

@@ -22,6 +22,8 @@ typedef enum {
     BG_OBJ_INSTANCE,
     BG_OBJ_SET, /* only inside <instance> */
     BG_OBJ_CONNECT,
+    BG_OBJ_FIELD,
+    BG_OBJ_FIELD_PORT, /* only inside <field> */
     BG_OBJ_COUNT
 } BgObjectKind;
 

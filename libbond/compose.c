@@ -392,6 +392,8 @@ static void declare_instance(BgGraph *g, BgInstance *inst)
         inst->element_map[e] = index;
         BgElement *copy = &g->elements[index];
         copy->label = el->label ? bg_build_keep(g, el->label) : NULL;
+        copy->field_port = el->field_port;
+        copy->field_follower = el->field_follower;
         for (int k = 0; k < el->type->n_attrs; k++)
             if (el->attr_text[k]) copy->attr_text[k] = bg_build_keep(g, el->attr_text[k]);
     }

@@ -870,7 +870,7 @@ static int inline_signals_and_energy(BgEqCtx *ctx, BgSystem *system, Inlining *i
     }
     int n_energies = 0;
     for (int i = 0; i < graph->n_elements; i++)
-        if (graph->elements[i].type->energy) {
+        if (graph->elements[i].type->energy && !graph->elements[i].field_follower) {
             ExNode energy =
                 ex_subst_apply(in->full, graph->elements[i].type->energy(ctx, &graph->elements[i]));
             in->energies[n_energies++] = in->dep ? ex_subst_apply(in->dep, energy) : energy;

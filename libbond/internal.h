@@ -315,9 +315,13 @@ struct BgElement { /* 72 bytes: a big model has five elements a stage */
      * type has no attributes): */
     ExNode *attr;     /* BG_ATTR_EXPR attributes parsed; EX_NONE when absent or not an expr */
     char **attr_text; /* every given attribute as written; NULL if absent */
-    int n_ports : 30;
+    int n_ports : 28;
     unsigned derivative : 1; /* causality: storage element in derivative causality */
     unsigned conflict : 1;   /* causality: its causal pattern is broken (reported) */
+    /* A port of a multiport storage field (bg_graph_add_field): a C or I whose energy is the
+     * field's, shared by its ports; the total counts it once, at the first port. */
+    unsigned field_port : 1;
+    unsigned field_follower : 1; /* a port after the first: adds nothing to H */
     int state;        /* index into states, or -1 */
 };
 

@@ -65,6 +65,12 @@ typedef struct {
     int object_reported;     /* its content was already reported */
     int in_instance;         /* the object is an <instance>: <set> may follow */
     char instance_name[256];
+    /* the object is a <field>: its attributes and its ports' (name/value lists ending with
+     * NULL, each string owned), added to the graph when it ends */
+    int in_field;
+    char *field[4]; /* id, type, energy, label */
+    char ***field_ports;
+    int n_field_ports, cap_field_ports;
 
     /* libxml2 */
     int dtd_line; /* > 0: a DOCTYPE or entity declaration was seen there */
@@ -425,11 +431,17 @@ static void read_instance(Load *load, int line, const Attrs *attrs)
     snprintf(load->instance_name, sizeof load->instance_name, "%s", name);
 }
 
+static void start_field(Load *load, int line, const Attrs *attrs);
+
 static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *attrs)
 {
     BgGraph *g = load->graph;
     if (kind == BG_OBJ_INSTANCE) {
         read_instance(load, line, attrs);
+        return;
+    }
+    if (kind == BG_OBJ_FIELD) {
+        start_field(load, line, attrs);
         return;
     }
     const char *v[4];
@@ -464,6 +476,71 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     default: break;
     }
     count_status(load, status);
+}
+
+/* ---- Fields: collected, then added whole ---- */
+
+static char **copy_pairs(const Attrs *attrs)
+{
+    char **pairs = bg_calloc((size_t)attrs->n * 2 + 1, sizeof *pairs);
+    for (int k = 0; pairs && k < 2 * attrs->n; k++)
+        if (!(pairs[k] = bg_strdup(attrs->pairs[k]))) {
+            for (int j = 0; j < k; j++) bg_free(pairs[j]);
+            bg_free(pairs);
+            return NULL;
+        }
+    return pairs;
+}
+
+static void clear_field(Load *load)
+{
+    for (int k = 0; k < 4; k++) {
+        bg_free(load->field[k]);
+        load->field[k] = NULL;
+    }
+    for (int p = 0; p < load->n_field_ports; p++) {
+        for (int k = 0; load->field_ports[p][k]; k++) bg_free(load->field_ports[p][k]);
+        bg_free(load->field_ports[p]);
+    }
+    bg_free(load->field_ports);
+    load->field_ports = NULL;
+    load->n_field_ports = load->cap_field_ports = 0;
+    load->in_field = 0;
+}
+
+static void start_field(Load *load, int line, const Attrs *attrs)
+{
+    const char *values[4];
+    spec_values(load, line, NULL, BG_OBJ_FIELD, attrs, values);
+    clear_field(load);
+    load->in_field = 1;
+    for (int k = 0; k < 4; k++)
+        if (values[k] && !(load->field[k] = bg_strdup(values[k]))) load->nomem = 1;
+}
+
+static void read_field_port(Load *load, const Attrs *attrs)
+{
+    if (bg_grow(&load->field_ports, &load->cap_field_ports, load->n_field_ports + 1,
+                sizeof *load->field_ports) < 0) {
+        load->nomem = 1;
+        return;
+    }
+    char **pairs = copy_pairs(attrs);
+    if (!pairs) {
+        load->nomem = 1;
+        return;
+    }
+    load->field_ports[load->n_field_ports++] = pairs;
+}
+
+static void end_field(Load *load)
+{
+    bg_graph_set_place(load->graph, NULL, load->object_line);
+    count_status(load, bg_graph_add_field(load->graph, load->field[1], load->field[0],
+                                          load->field[2], load->field[3],
+                                          (const char *const *const *)load->field_ports,
+                                          load->n_field_ports));
+    clear_field(load);
 }
 
 static void read_set(Load *load, int line, const Attrs *attrs)
@@ -541,6 +618,17 @@ static void start_inner(Load *load, const char *tag, const xmlChar *uri, int lin
         bg_free(attrs.storage);
         return;
     }
+    if (load->in_field && !uri && strcmp(tag, "port") == 0) {
+        const BgObjectSpec *spec = &bg_object_specs[BG_OBJ_FIELD_PORT];
+        Attrs attrs;
+        if (read_attrs(load, line, "field port", spec->attrs, 4, nb_attributes, attributes,
+                       &attrs) < 0)
+            return;
+        bg_graph_set_place(load->graph, NULL, line);
+        read_field_port(load, &attrs);
+        bg_free(attrs.storage);
+        return;
+    }
     if (!load->object_reported)
         LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: unexpected element <%s> inside it",
                    object_label(load), tag);
@@ -585,7 +673,8 @@ static void start_object(Load *load, const char *tag, const xmlChar *prefix, con
         return;
     }
     int kind = 0;
-    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || !bg_same(bg_object_specs[kind].tag, tag)))
+    while (kind < BG_OBJ_COUNT && (kind == BG_OBJ_SET || kind == BG_OBJ_FIELD_PORT ||
+                                   !bg_same(bg_object_specs[kind].tag, tag)))
         kind++;
     if (uri || kind == BG_OBJ_COUNT) {
         start_unknown(load, tag, prefix, uri, line, nb_attributes, attributes);
@@ -639,6 +728,8 @@ static void on_end(void *user, const xmlChar *localname, const xmlChar *prefix, 
     (void)localname, (void)prefix, (void)uri;
     Load *load = user;
     if (load->depth == 2) {
+        if (load->in_field && !load->stopped && !load->nomem) end_field(load);
+        clear_field(load);
         load->in_instance = 0;
         load->open_tag = load->root_tag;
         load->open_line = load->root_line;
@@ -823,6 +914,7 @@ static BgGraph *load_stream(FILE *file, const char *text, size_t length, const c
     if (!xml_broken) bg_graph_finish(g); /* its errors are the file's */
     for (int i = 0; i < load.n_parts; i++) bg_graph_free(load.parts[i]);
     bg_free(load.parts);
+    clear_field(&load); /* a field the file broke off in */
     int failed = load_errors(&load) > 0 || xml_broken;
     bg_diags_free(own_diags);
     if (failed) {

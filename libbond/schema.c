@@ -51,7 +51,7 @@ char *bg_schema_text(void)
     for (int i = 0; i < bg_registry_count; i++)
         bg_buf_printf(&buf, "          <ref name=\"element.%s\"/>\n", bg_registry[i]->xml_name);
     for (int k = 0; k < BG_OBJ_COUNT; k++)
-        if (k != BG_OBJ_SET)
+        if (k != BG_OBJ_SET && k != BG_OBJ_FIELD_PORT)
             bg_buf_printf(&buf, "          <ref name=\"object.%s\"/>\n", bg_object_specs[k].tag);
     bg_buf_append(
         &buf, "        </choice>\n"
@@ -79,7 +79,7 @@ char *bg_schema_text(void)
         bg_buf_append(&buf, "    </element>\n  </define>\n");
     }
     for (int k = 0; k < BG_OBJ_COUNT; k++) {
-        if (k == BG_OBJ_SET) continue;
+        if (k == BG_OBJ_SET || k == BG_OBJ_FIELD_PORT) continue;
         const BgObjectSpec *spec = &bg_object_specs[k];
         append_comment(&buf, "  ", spec->tag, spec->help);
         bg_buf_printf(&buf, "  <define name=\"object.%s\">\n    <element name=\"%s\">\n", spec->tag,
@@ -91,6 +91,13 @@ char *bg_schema_text(void)
             bg_buf_append(&buf, "      <zeroOrMore>\n    <element name=\"set\">\n");
             append_object(&buf, BG_OBJ_SET);
             bg_buf_append(&buf, "    </element>\n      </zeroOrMore>\n");
+        }
+        if (k == BG_OBJ_FIELD) {
+            const BgObjectSpec *port = &bg_object_specs[BG_OBJ_FIELD_PORT];
+            append_comment(&buf, "      ", port->tag, port->help);
+            bg_buf_append(&buf, "      <oneOrMore>\n    <element name=\"port\">\n");
+            append_object(&buf, BG_OBJ_FIELD_PORT);
+            bg_buf_append(&buf, "    </element>\n      </oneOrMore>\n");
         }
         bg_buf_append(&buf, "    </element>\n  </define>\n");
     }
