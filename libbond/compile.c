@@ -617,6 +617,8 @@ static int check_dependent_inits(Compile *c)
     int failed = 0;
     for (int s = 0; s < graph->n_states; s++) {
         if (system->dependent_full[s] == EX_NONE) continue;
+        /* a state kept as an algebraic unknown: its init is the solver's first guess */
+        if (bg_system_state_is_algebraic(system, s)) continue;
         ExNode value = ex_subst_apply(c->fold, system->dependent_full[s]);
         if (value == EX_NONE) return ran_out(c);
         double *vars = model->var_template; /* t = 0, independent states at their y0 */
@@ -673,9 +675,13 @@ static int source_of(void *user, int var, int32_t *index)
     case BG_VAR_STATE:
     case BG_VAR_RATE:
         unknown = where->unknown_of_state[v.index];
-        if (unknown < 0) return -1; /* a dependent state is an expression, never read */
-        *index = unknown;
-        return v.kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
+        if (unknown >= 0) {
+            *index = unknown;
+            return v.kind == BG_VAR_STATE ? BG_SRC_Y : BG_SRC_YP;
+        }
+        /* a dependent state is an expression, never read, unless it is an algebraic unknown */
+        if (v.kind == BG_VAR_RATE) return -1;
+        /* fall through */
     default: { /* an algebraic unknown, found by bisection */
         int lo = 0, hi = where->n_algebraic;
         while (lo < hi) {
@@ -880,6 +886,9 @@ static int order_unknowns(Compile *c)
     for (int k = 0; k < system->n_algebraic; k++, i++) {
         model->unknown_var[i] = system->algebraic[k].var;
         model->unknown_rate_var[i] = -1;
+        /* a state kept as an algebraic unknown starts from its init: Newton's first guess */
+        BgVar v = graph->vars[system->algebraic[k].var];
+        if (v.kind == BG_VAR_STATE) model->y0[i] = c->init_value[v.index];
     }
     return 0;
 }

@@ -657,6 +657,7 @@ typedef struct {
     ExPool *pool;
     const BgSystem *system;
     ExNode value, derivative;
+    int skip; /* a variable left out of the sum, or -1 */
 } TimeDerivative;
 
 /* d/dt of an expression of t and independent states: sum of partials times the RATE vars. */
@@ -665,6 +666,7 @@ static void add_partial(void *user, int var)
     TimeDerivative *td = user;
     BgVar v = bg_system_var(td->system, var);
     ExNode rate;
+    if (var == td->skip) return;
     if (v.kind == BG_VAR_TIME)
         rate = ex_const(td->pool, 1);
     else if (v.kind == BG_VAR_STATE)
@@ -761,6 +763,39 @@ static int inline_rates_and_residuals(BgEqCtx *ctx, BgSystem *system, Inlining *
     return 0;
 }
 
+/* A nonlinear law in derivative causality (index reduction): the constraint c(x, q, t) = 0
+ * fixes the state q, which stays an algebraic unknown of the DAE with c as its residual, and
+ * its derivative, which the rest of the graph needs as the element's flow (effort), comes from
+ * differentiating c: dc/dt = c_t + sum c_x x' + c_q q' = 0, so q' = -(c_t + sum c_x x')/c_q
+ * (for a C: f = (de/dt)/H''(q)). 0, or -1 out of memory. */
+static int keep_state_algebraic(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
+                                ExNode c_full, ExNode c_keep, ExNode slope)
+{
+    const BgGraph *graph = ctx->graph;
+    ExPool *pool = ctx->pool;
+    const BgState *state = &graph->states[s];
+    const BgElement *element = &graph->elements[state->element];
+    TimeDerivative td = {pool, system, c_full, ex_const(pool, 0), state->var};
+    if (ex_visit_vars(pool, c_full, add_partial, &td) < 0 || td.derivative == EX_NONE)
+        return out_of_memory(ctx);
+    ExNode rate = ex_neg(pool, ex_div(pool, td.derivative, slope));
+    if (rate == EX_NONE || add_algebraic(ctx, state->var, c_full, state->element, 0) < 0)
+        return out_of_memory(ctx);
+    ctx->algebraic[ctx->n_algebraic - 1].residual_keep = c_keep;
+    /* the state is its own value (a variable the solver holds), and its rate the expression */
+    system->dependent_full[s] = system->dependent_keep[s] = ex_var(pool, state->var);
+    in->dep_map[system->var_rate0 + s] = rate;
+    system->rate_full[s] = rate;
+    char label[160];
+    bg_diag_add(ctx->diags, BG_NOTE, BG_OK, element->loc.file, element->loc.line,
+                BG_STAGE_EQUATIONS,
+                "%s: its law is nonlinear in its state '%s', which the imposed %s fixes: kept "
+                "as an algebraic unknown of the DAE, its rate from the law's time derivative",
+                bg_element_label(element, label, sizeof label), state->name,
+                element->type->causal == BG_CAUSAL_STORE_FLOW ? "effort" : "flow");
+    return 0;
+}
+
 /* Solves the constraint of state s (storage in derivative causality, its constraint inlined)
  * for the state: it must be affine in it, and depend on no derivative, algebraic unknown or
  * other dependent state (a DAE of higher index). The solution and its time derivative go
@@ -782,10 +817,11 @@ static int eliminate_state(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
     scan.uses_state = 0;
     if (ex_visit_vars(pool, c_full, scan_var, &scan) < 0) return out_of_memory(ctx);
     double slope_value;
-    if (nonlinear || (ex_is_const(pool, slope, &slope_value) && slope_value == 0))
+    if (ex_is_const(pool, slope, &slope_value) && slope_value == 0)
         return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
-                                "in derivative causality with a law that is not linear in its "
-                                "state; it cannot be eliminated (not supported)");
+                                "in derivative causality with a law that does not depend on "
+                                "its state: the imposed %s does not fix it",
+                                element->type->causal == BG_CAUSAL_STORE_FLOW ? "effort" : "flow");
     if (scan.uses_rate || scan.uses_algebraic || scan.uses_dependent)
         return bg_element_error(ctx->diags, BG_ERR_DERIVATIVE, BG_STAGE_EQUATIONS, element,
                                 "in derivative causality, and its state depends on %s: the DAE "
@@ -793,6 +829,7 @@ static int eliminate_state(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
                                 scan.uses_algebraic ? "an algebraic loop"
                                 : scan.uses_rate    ? "a derivative"
                                                     : "another dependent state");
+    if (nonlinear) return keep_state_algebraic(ctx, system, in, s, c_full, c_keep, slope);
     /* c = slope*x + rest  =>  x = -rest/slope */
     zero_map[state->var] = ex_const(pool, 0);
     ExSubst *at_zero = ex_subst_new(pool, zero_map, ctx->n_vars);
@@ -803,7 +840,7 @@ static int eliminate_state(BgEqCtx *ctx, BgSystem *system, Inlining *in, int s,
     ExNode slope_keep = ex_diff(pool, c_keep, state->var);
     system->dependent_full[s] = ex_neg(pool, ex_div(pool, rest_full, slope));
     system->dependent_keep[s] = ex_neg(pool, ex_div(pool, rest_keep, slope_keep));
-    TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0)};
+    TimeDerivative td = {pool, system, system->dependent_full[s], ex_const(pool, 0), -1};
     if (ex_visit_vars(pool, td.value, add_partial, &td) < 0 || td.derivative == EX_NONE ||
         system->dependent_keep[s] == EX_NONE)
         return out_of_memory(ctx);
@@ -1236,6 +1273,13 @@ BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, B
     return NULL;
 }
 
+int bg_system_state_is_algebraic(const BgSystem *system, int s)
+{
+    ExNodeData data;
+    const ExNodeData *d = system->dependent_keep ? ex_node(system->pool, system->dependent_keep[s], &data) : NULL;
+    return d && d->op == EX_VAR && d->var == system->graph->states[s].var;
+}
+
 int bg_system_n_states(const BgSystem *system)
 {
     return system->graph->n_states;
@@ -1299,6 +1343,7 @@ char *bg_system_print(const BgSystem *system, int latex)
     /* states in derivative causality, eliminated */
     for (int s = 0; s < graph->n_states; s++) {
         if (system->dependent_keep[s] == EX_NONE) continue;
+        if (bg_system_state_is_algebraic(system, s)) continue; /* its law is below */
         char *rhs = print_expr(system, system->dependent_keep[s], latex);
         char *name = print_name(graph->states[s].name, latex);
         bg_buf_printf(&buf, "%s = %s%s%s%s\n", name ? name : "?", rhs ? rhs : "?",
@@ -1315,7 +1360,10 @@ char *bg_system_print(const BgSystem *system, int latex)
         if (latex) bg_buf_printf(&buf, "0 = %s\n", rhs ? rhs : "?");
         else bg_buf_printf(&buf, "0 = %s    (algebraic: %s, %s)\n", rhs ? rhs : "?",
                            bg_var_name(graph, a->var),
-                           a->torn ? "breaks an algebraic loop" : "an implicit law");
+                           a->torn ? "breaks an algebraic loop"
+                           : graph->vars[a->var].kind == BG_VAR_STATE
+                               ? "a nonlinear law in derivative causality"
+                               : "an implicit law");
         if (!rhs) buf.failed = 1;
         bg_free(rhs);
     }

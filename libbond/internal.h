@@ -493,6 +493,10 @@ struct BgSystem {
     ExNode *resistor_input, *resistor_slope;
 };
 
+/* 1 if state s is kept as an algebraic unknown of the DAE (a law nonlinear in its state, in
+ * derivative causality): dependent_full[s] is then the state's own variable. */
+int bg_system_state_is_algebraic(const BgSystem *system, int s);
+
 /* Variable var (0 <= var < n_vars) of the system: the graph's, or a rate or cj. */
 static inline BgVar bg_system_var(const BgSystem *system, int var)
 {
