@@ -528,7 +528,7 @@ void bg_known_tags(char *out, size_t size)
     int n = 0;
     for (int i = 0; i < bg_registry_count && n < 48; i++) names[n++] = bg_registry[i]->xml_name;
     for (int k = 0; k < BG_OBJ_COUNT; k++)
-        if (k != BG_OBJ_SET) names[n++] = bg_object_specs[k].tag;
+        if (k != BG_OBJ_SET && k != BG_OBJ_FIELD_PORT) names[n++] = bg_object_specs[k].tag;
     bg_join_names(out, size, names, n);
 }
 

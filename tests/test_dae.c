@@ -304,18 +304,40 @@ static void test_cubic_loop(void)
     release(&run);
 }
 
-/* A storage law that is not affine in its state cannot be eliminated: a clear error. */
+/* A storage law that is not affine in its state, in derivative causality: the state stays an
+ * algebraic unknown (issue 11, part 3). I1 (p1) and I2 (energy p2^2/2 + p2^4/4, flow
+ * p2 + p2^3) share a 1-junction's flow under a unit effort: p1' + p2' = 1 from rest gives
+ * p1 + p2 = t, and p1 = p2 + p2^3, so 2 p2 + p2^3 = t (solved here by bisection). The run's
+ * tolerance 1e-10 gives p2 to 1e-7. */
 static void test_nonlinear_dependent(void)
 {
     static const char text[] =
         "<bondgraph><Se id='u' effort='1'/><one id='j'/><I id='I1' inertance='1'/>"
-        "<I id='I2' energy='I2^4/4'/><bond id='b0' from='u' to='j'/>"
+        "<I id='I2' energy='I2^2/2 + I2^4/4'/><bond id='b0' from='u' to='j'/>"
         "<bond id='b1' from='j' to='I1'/><bond id='b2' from='j' to='I2'/></bondgraph>";
     BgDiags *diags = bg_diags_new();
     BgGraph *graph = bg_graph_load_memory(text, strlen(text), "quartic.xml", diags);
     BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
-    CHECK(system == NULL);
-    CHECK(has_diag(diags, BG_ERROR, BG_ERR_DERIVATIVE, "I 'I2': in derivative causality with a law that is not linear"));
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK(model != NULL);
+    CHECK(has_diag(diags, BG_NOTE, BG_OK, "kept as an algebraic unknown"));
+    if (model) {
+        Rows rows;
+        CHECK(simulate_rows(model, 4, 0.25, 1e-10, 1e-12, &rows, NULL, diags) == BG_OK);
+        int t = bg_model_column_index(model, "t"), p2 = bg_model_column_index(model, "I2");
+        CHECK(t >= 0 && p2 >= 0 && rows.n_rows == 17);
+        for (int r = 0; t >= 0 && p2 >= 0 && r < rows.n_rows; r++) {
+            double time = rows_cell(&rows, r, t), lo = -10, hi = 10;
+            for (int k = 0; k < 200; k++) {
+                double mid = (lo + hi) / 2;
+                if (2 * mid + mid * mid * mid < time) lo = mid;
+                else hi = mid;
+            }
+            CHECK_NEAR(rows_cell(&rows, r, p2), (lo + hi) / 2, 1e-7);
+        }
+        free(rows.data);
+    }
+    bg_model_free(model);
     bg_system_free(system);
     bg_graph_free(graph);
     bg_diags_free(diags);
