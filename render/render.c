@@ -26,6 +26,7 @@
 #include <gvc.h>
 
 #include "render.h"
+#include "../elements/elements.h" /* BG_STORE_ENERGY: the fields' shared law */
 
 #define FONT  "DejaVu Sans" /* has Greek, superscripts and the math signs we use */
 
@@ -330,6 +331,15 @@ static void find_moving_signals(Builder *builder)
  * its laws read, directly or through signals (β(φ) is drawn as φ), and the input signals
  * (functions of time and parameters) its laws read when they may be modulated at all: an
  * Se's effort u1 is its value, not a modulation. */
+/* 1 if var is the state of another port of element's field: one energy, not a modulation. */
+static int same_field(const BgGraph *graph, const BgElement *element, int var)
+{
+    const BgState *state = &graph->states[graph->vars[var].index];
+    if (!element->field_port || state->element < 0) return 0;
+    const BgElement *owner = &graph->elements[state->element];
+    return owner->field_port && owner->attr[BG_STORE_ENERGY] == element->attr[BG_STORE_ENERGY];
+}
+
 static void find_modulation(Builder *builder, int i)
 {
     BgGraph *graph = builder->graph;
@@ -352,7 +362,7 @@ static void find_modulation(Builder *builder, int i)
         builder->mark[var] = builder->epoch;
         switch (graph->vars[var].kind) {
         case BG_VAR_STATE:
-            if (var != own_state) add_modulation(builder, var, i);
+            if (var != own_state && !same_field(graph, element, var)) add_modulation(builder, var, i);
             break;
         case BG_VAR_EFFORT:
         case BG_VAR_FLOW: add_modulation(builder, var, i); break;
