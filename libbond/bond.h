@@ -40,7 +40,8 @@ extern "C" {
     X(BG_ERR_SOLVER, "solver failure")                                           \
     X(BG_ERR_RENDER, "rendering failed")                                         \
     X(BG_ERR_USAGE, "bad argument")                                              \
-    X(BG_ERR_STOPPED, "stopped by caller")
+    X(BG_ERR_STOPPED, "stopped by caller")                                       \
+    X(BG_ERR_UNITS, "inconsistent units")
 
 typedef enum {
 #define BG_STATUS_ENUM(code, text) code,

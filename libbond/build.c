@@ -1473,6 +1473,8 @@ BgStatus bg_graph_finish(BgGraph *g)
     if (!b->nomem) order_params(g);
     if (!b->nomem) order_signals(g);
     if (!b->nomem && !b->structure_broken) run_checks(g);
+    /* dimensions only of a graph that is whole: a broken one would only echo its errors */
+    if (!b->nomem && !b->structure_broken && bg_build_errors(b) == 0) bg_units_check(g, b->diags);
     if (b->nomem)
         bg_error_at(g->build->diags, BG_ERR_NOMEM, BG_STAGE_LOAD, (BgLoc){g->file, 0},
                     "out of memory");

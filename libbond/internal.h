@@ -161,6 +161,22 @@ typedef struct {
 BgTally bg_tally_start(const BgDiags *diags, const char *stage);
 int bg_tally_errors(BgTally *tally, const BgDiags *diags);
 
+/* ---- Units (units.c) ---- */
+/* A dimension: exponents over kg m s A K mol cd, doubled (kg^0.5 is 1). */
+#define BG_DIM_BASES 7
+typedef struct {
+    int16_t e[BG_DIM_BASES];
+} BgDim;
+/* Parses a unit string ("N s/m", "kg m^2", "kOhm", "1/s", "J/(kg K)") into its dimension and
+ * its scale to SI (mH: 1e-3). 0, or -1 with the reason in error. */
+int bg_unit_parse(const char *text, BgDim *dim, double *scale, char *error, size_t size);
+/* The dimension as a unit: "N", "kg m/s", "kg^0.5 m/s", "1". */
+void bg_dim_format(const BgDim *dim, char *out, size_t size);
+/* The dimension check of a finished graph (units.c's comment says how); a graph in which no
+ * parameter has a unit is not checked. Errors at their objects (stage load); 0 or -1. */
+typedef struct BgGraph BgGraph;
+int bg_units_check(BgGraph *graph, BgDiags *diags);
+
 /* ---- Element types ---- */
 typedef enum {
     BG_ATTR_EXPR, /* parsed as an expression in the scope below */
