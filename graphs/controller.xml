@@ -17,9 +17,9 @@
      Standalone, both ports are flow sources of zero (a board held at rest) and phi is phi0. -->
 <bondgraph name="controller">
   <parameter name="kw" value="2" unit="N m/rad"/>
-  <parameter name="kt" value="1"/>
-  <parameter name="a" value="1"/>
-  <parameter name="xt0" value="1"/>
+  <parameter name="kt" value="1" unit="N/m"/>
+  <parameter name="a" value="1" unit="1"/>
+  <parameter name="xt0" value="1" unit="m"/>
   <parameter name="phi0" value="0.3" unit="rad"/>
 
   <!-- ports: power at the torso and the wheels, the wheel angle as a signal input -->

@@ -39,15 +39,17 @@
   <parameter name="w2" value="1.5" unit="rad/s"/>
   <parameter name="ph2" value="pi/2" unit="rad"/>
 
-  <!-- initial pose and momenta -->
+  <!-- initial pose and momenta. The units are what the laws make of them (bond check proves
+       it): alpha1, with energy alpha1^2/2, is a momentum scaled by 1/sqrt(kg), so kg^0.5 m/s;
+       alpha2 and alpha3 are angular momenta, kg m^2/s -->
   <parameter name="x0" value="0" unit="m"/>
   <parameter name="y0" value="0" unit="m"/>
   <parameter name="theta0" value="0" unit="rad"/>
   <parameter name="psi0" value="0" unit="rad"/>
   <parameter name="phi0" value="0" unit="rad"/>
-  <parameter name="a1_0" value="0"/>
-  <parameter name="a2_0" value="0"/>
-  <parameter name="a3_0" value="0"/>
+  <parameter name="a1_0" value="0" unit="kg^0.5 m/s"/>
+  <parameter name="a2_0" value="0" unit="kg m^2/s"/>
+  <parameter name="a3_0" value="0" unit="kg m^2/s"/>
 
   <signal name="u1" value="A1*sin(w1*t + ph1)"/>
   <signal name="u2" value="A2*sin(w2*t + ph2)"/>

@@ -51,15 +51,16 @@
   <parameter name="w2" value="1.5" unit="rad/s"/>
   <parameter name="ph2" value="pi/2" unit="rad"/>
 
-  <!-- initial pose, and initial momenta in the first basis (as in graphs/fig2.xml) -->
+  <!-- initial pose, and initial momenta in the first basis (as in graphs/fig2.xml, where
+       alpha1 has the unit kg^0.5 m/s: its energy is alpha1^2/2) -->
   <parameter name="x0" value="0" unit="m"/>
   <parameter name="y0" value="0" unit="m"/>
   <parameter name="theta0" value="0" unit="rad"/>
   <parameter name="psi0" value="0" unit="rad"/>
   <parameter name="phi0" value="0" unit="rad"/>
-  <parameter name="a1_0" value="0"/>
-  <parameter name="a2_0" value="0"/>
-  <parameter name="a3_0" value="0"/>
+  <parameter name="a1_0" value="0" unit="kg^0.5 m/s"/>
+  <parameter name="a2_0" value="0" unit="kg m^2/s"/>
+  <parameter name="a3_0" value="0" unit="kg m^2/s"/>
 
   <signal name="u1" value="A1*sin(w1*t + ph1)"/>
   <signal name="u2" value="A2*sin(w2*t + ph2)"/>

@@ -20,14 +20,14 @@
   <parameter name="theta0" value="0" unit="rad"/>
   <parameter name="psi0" value="0" unit="rad"/>
   <parameter name="phi0" value="0.3" unit="rad"/>
-  <parameter name="a1_0" value="0"/>
-  <parameter name="a2_0" value="0"/>
-  <parameter name="a3_0" value="0"/>
+  <parameter name="a1_0" value="0" unit="kg^0.5 m/s"/>
+  <parameter name="a2_0" value="0" unit="kg m^2/s"/>
+  <parameter name="a3_0" value="0" unit="kg m^2/s"/>
   <!-- the controller -->
   <parameter name="kw" value="2" unit="N m/rad"/>
-  <parameter name="kt" value="1"/>
-  <parameter name="a" value="1"/>
-  <parameter name="xt0" value="1"/>
+  <parameter name="kt" value="1" unit="N/m"/>
+  <parameter name="a" value="1" unit="1"/>
+  <parameter name="xt0" value="1" unit="m"/>
 
   <instance name="board" file="fig2.xml">
     <set name="m" value="m"/>

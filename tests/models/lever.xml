@@ -5,7 +5,7 @@
      Used by tests/test_sim.c and tests/test_causality.c. -->
 <bondgraph name="lever">
   <parameter name="F" value="3" unit="N"/>
-  <parameter name="n" value="2.5"/>
+  <parameter name="n" value="2.5" unit="1"/>
   <parameter name="m" value="0.5" unit="kg"/>
   <parameter name="k" value="2" unit="N/m"/>
   <parameter name="x0" value="-0.2" unit="m"/>

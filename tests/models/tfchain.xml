@@ -7,8 +7,8 @@
      Used by tests/test_sim.c and tests/test_causality.c. -->
 <bondgraph name="tfchain">
   <parameter name="T" value="2" unit="N m"/>
-  <parameter name="n1" value="0.5"/>
-  <parameter name="n2" value="4"/>
+  <parameter name="n1" value="0.5" unit="1"/>
+  <parameter name="n2" value="4" unit="1"/>
   <parameter name="J" value="0.25" unit="kg m^2"/>
   <parameter name="c" value="0.5" unit="N m s"/>
   <parameter name="p0" value="0.3" unit="N m s"/>
