@@ -598,10 +598,11 @@ static void check_element(Check *ck, const BgElement *element)
         if (slot >= 0 && element->attr[slot] != EX_NONE)
             equate(ck, infer_in(ck, element->attr[slot], "init"), state,
                    "the initial value is %s, the state is %s");
-        /* linear: I f = p/L, C e = q/C */
+        /* linear: I f = p/L, C e = q/C, with p and q in terms of the bond (one unknown, so
+         * that the law fixes the domain by itself) */
         slot = bg_type_attr_index(type, is_i ? "inertance" : "capacitance");
         if (slot >= 0 && element->attr[slot] != EX_NONE) {
-            Aff law = combine(state, infer_in(ck, element->attr[slot], NULL), -2);
+            Aff law = combine(rate, infer_in(ck, element->attr[slot], NULL), -2);
             equate(ck, law, is_i ? flow : effort,
                    is_i ? "the inertance gives a flow of %s, its bond carries %s"
                         : "the capacitance gives an effort of %s, its bond carries %s");
@@ -641,25 +642,20 @@ static void check_element(Check *ck, const BgElement *element)
     ck->element = NULL;
 }
 
+/* Every equation of the graph. The order decides which side of a conflict is reported: the
+ * one-port laws come first, since each fixes its bond's domain from its own parameters; the
+ * two-ports, which relate two domains, next; then the integrals, signals and parameters,
+ * whose sums learn the least. */
 static void check_all(Check *ck)
 {
     BgGraph *g = ck->g;
     char label[160];
-    for (int k = 0; k < g->n_params; k++) {
-        const BgParam *param = &g->params[g->param_order[k]];
-        snprintf(label, sizeof label, "parameter '%s'", param->name);
-        ck->owner = label, ck->attr = NULL, ck->loc = param->loc;
-        equate(ck, infer(ck, param->value), slot_form(ck, param->var),
-               "the value is %s, the unit says %s");
-    }
-    for (int i = 0; i < g->n_signals; i++) {
-        const BgSignal *signal = &g->signals[i];
-        snprintf(label, sizeof label, "%s '%s'", signal->is_output ? "output" : "signal",
-                 signal->name);
-        ck->owner = label, ck->attr = NULL, ck->loc = signal->loc;
-        equate(ck, infer(ck, signal->value), slot_form(ck, signal->var),
-               "the value is %s, where it is used it is %s");
-    }
+    for (int two_ports = 0; two_ports < 2; two_ports++)
+        for (int i = 0; i < g->n_elements; i++) {
+            BgCausalPattern causal = g->elements[i].type->causal;
+            if ((causal == BG_CAUSAL_PASS || causal == BG_CAUSAL_SWAP) == two_ports)
+                check_element(ck, &g->elements[i]);
+        }
     for (int i = 0; i < g->n_states; i++) {
         const BgState *state = &g->states[i];
         if (state->kind != BG_STATE_INTEGRAL) continue;
@@ -675,7 +671,21 @@ static void check_all(Check *ck)
                "the initial value is %s, the state is %s");
         ck->attr = NULL;
     }
-    for (int i = 0; i < g->n_elements; i++) check_element(ck, &g->elements[i]);
+    for (int i = 0; i < g->n_signals; i++) {
+        const BgSignal *signal = &g->signals[i];
+        snprintf(label, sizeof label, "%s '%s'", signal->is_output ? "output" : "signal",
+                 signal->name);
+        ck->owner = label, ck->attr = NULL, ck->loc = signal->loc;
+        equate(ck, infer(ck, signal->value), slot_form(ck, signal->var),
+               "the value is %s, where it is used it is %s");
+    }
+    for (int k = 0; k < g->n_params; k++) {
+        const BgParam *param = &g->params[g->param_order[k]];
+        snprintf(label, sizeof label, "parameter '%s'", param->name);
+        ck->owner = label, ck->attr = NULL, ck->loc = param->loc;
+        equate(ck, infer(ck, param->value), slot_form(ck, param->var),
+               "the value is %s, the unit says %s");
+    }
 }
 
 /* A parameter's unit: its dimension, or an error (a bad string, a scale that would need the
