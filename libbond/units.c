@@ -25,7 +25,7 @@
 
 /* ---- Unit strings ------------------------------------------------------------------------ */
 
-enum { KG, M, S, A, K, MOL, CD };
+#define MAX_EXPONENT 2000 /* doubled; beyond it a dimension is not checked (or refused) */
 static const char *const base_names[BG_DIM_BASES] = {"kg", "m", "s", "A", "K", "mol", "cd"};
 
 typedef struct {
@@ -189,8 +189,14 @@ int bg_unit_parse(const char *text, BgDim *dim, double *scale, char *error, size
             return -1;
         }
         int sign = denominator ? -1 : 1;
-        if (unit)
-            for (int b = 0; b < BG_DIM_BASES; b++) dim->e[b] += (int16_t)(sign * twice * unit->e[b]);
+        for (int b = 0; unit && b < BG_DIM_BASES; b++) {
+            int exponent = dim->e[b] + sign * twice * unit->e[b];
+            if (abs(exponent) > MAX_EXPONENT) {
+                snprintf(error, size, "the power of %s is too large", base_names[b]);
+                return -1;
+            }
+            dim->e[b] = (int16_t)exponent;
+        }
         *scale *= pow(factor_scale * (unit ? unit->scale : 1), sign * twice / 2.0);
         factors++;
     }
@@ -258,6 +264,7 @@ void bg_dim_format(const BgDim *dim, char *out, size_t size)
 /* ---- Affine forms over the unknown dimensions -------------------------------------------- */
 
 #define MAX_TERMS 4
+#define MAX_PASSES 32
 
 typedef enum {
     AFF_NUMBER,  /* a literal: any dimension in a sum, none in a product */
@@ -308,7 +315,7 @@ static Aff combine(Aff a, Aff b, int scale)
     if (a.kind == AFF_NUMBER) a = known(dim_none);
     for (int i = 0; i < BG_DIM_BASES; i++) {
         int twice = a.c.e[i] * 2 + scale * b.c.e[i];
-        if (twice % 2 != 0) return unknown();
+        if (twice % 2 != 0 || abs(twice) > 2 * MAX_EXPONENT) return unknown();
         a.c.e[i] = (int16_t)(twice / 2);
     }
     for (int j = 0; j < b.n; j++) {
@@ -321,6 +328,7 @@ static Aff combine(Aff a, Aff b, int scale)
             a.t[a.n++] = (Term){b.t[j].slot, 0};
         }
         a.t[i].k += twice / 2;
+        if (abs(a.t[i].k) > MAX_EXPONENT) return unknown();
     }
     int kept = 0;
     for (int i = 0; i < a.n; i++)
@@ -336,12 +344,12 @@ static Aff scaled(Aff a, double power)
     Aff out = known(dim_none);
     for (int i = 0; i < BG_DIM_BASES; i++) {
         double twice = a.c.e[i] * power;
-        if (twice != floor(twice) || fabs(twice) > 1000) return unknown();
+        if (twice != floor(twice) || fabs(twice) > MAX_EXPONENT) return unknown();
         out.c.e[i] = (int16_t)twice;
     }
     for (int j = 0; j < a.n; j++) {
         double twice = a.t[j].k * power;
-        if (twice != floor(twice) || fabs(twice) > 1000) return unknown();
+        if (twice != floor(twice) || fabs(twice) > MAX_EXPONENT) return unknown();
         out.t[j] = (Term){a.t[j].slot, (int)twice};
     }
     out.n = a.n;
@@ -407,7 +415,7 @@ static Aff resolved(const Check *ck, Aff form)
         }
         for (int i = 0; i < BG_DIM_BASES; i++) {
             int twice = out.c.e[i] * 2 + form.t[j].k * ck->dim[form.t[j].slot].e[i];
-            if (twice % 2 != 0) return unknown();
+            if (twice % 2 != 0 || abs(twice) > 2 * MAX_EXPONENT) return unknown();
             out.c.e[i] = (int16_t)(twice / 2);
         }
     }
@@ -744,11 +752,13 @@ int bg_units_check(BgGraph *g, BgDiags *diags)
         }
     }
     /* each pass learns at least one dimension or ends the loop (a parameter whose unit was
-     * refused is an unknown) */
-    do {
+     * refused is an unknown); a graph in file order learns in a few passes, and the cap keeps
+     * a pathological order linear: what is not learned by then is not checked */
+    for (int pass = 0; pass < MAX_PASSES; pass++) {
         ck.learned = 0;
         check_all(&ck);
-    } while (ck.learned > 0);
+        if (ck.learned == 0) break;
+    }
     ck.check = 1;
     check_all(&ck);
     bg_free(ck.dim), bg_free(ck.known), bg_free(ck.root);
