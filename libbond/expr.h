@@ -22,15 +22,21 @@
 typedef int32_t ExNode;
 #define EX_NONE ((ExNode)-1)
 
-/* Unary functions sit between EX_NEG and EX_ABS; binary ones after. Order matters to ex_op_*. */
+/* Unary functions sit between EX_NEG and EX_ABS; binary ones after. Order matters to ex_op_*.
+ * Switched laws: the comparisons and and/or/not give 0 or 1; EX_IF(c, a) is a where c != 0,
+ * else 0 (never a*c: a branch not taken may be inf or NaN). if(c, a, b) is built as
+ * EX_IF(c, a) + EX_IF(not(c), b) and printed back as if(c, a, b); step, sign, sat, pulse and
+ * table are built from these by the parser (ex_parse). */
 #define EX_OP_LIST(X)                                                                       \
     X(EX_CONST, "const", 0) X(EX_VAR, "var", 0)                                             \
     X(EX_NEG, "-", 1) X(EX_SIN, "sin", 1) X(EX_COS, "cos", 1) X(EX_TAN, "tan", 1)           \
     X(EX_ASIN, "asin", 1) X(EX_ACOS, "acos", 1) X(EX_ATAN, "atan", 1) X(EX_SINH, "sinh", 1) \
     X(EX_COSH, "cosh", 1) X(EX_TANH, "tanh", 1) X(EX_EXP, "exp", 1) X(EX_LOG, "log", 1)     \
-    X(EX_SQRT, "sqrt", 1) X(EX_ABS, "abs", 1)                                               \
+    X(EX_SQRT, "sqrt", 1) X(EX_NOT, "not", 1) X(EX_ABS, "abs", 1)                           \
     X(EX_ADD, "+", 2) X(EX_SUB, "-", 2) X(EX_MUL, "*", 2) X(EX_DIV, "/", 2)                 \
-    X(EX_POW, "^", 2) X(EX_ATAN2, "atan2", 2) X(EX_MIN, "min", 2) X(EX_MAX, "max", 2)
+    X(EX_POW, "^", 2) X(EX_ATAN2, "atan2", 2) X(EX_MIN, "min", 2) X(EX_MAX, "max", 2)       \
+    X(EX_LT, "<", 2) X(EX_LE, "<=", 2) X(EX_GT, ">", 2) X(EX_GE, ">=", 2) X(EX_EQ, "==", 2) \
+    X(EX_NE, "!=", 2) X(EX_AND, "and", 2) X(EX_OR, "or", 2) X(EX_IF, "if", 2)
 
 typedef enum {
 #define EX_OP_ENUM(op, text, arity) op,
@@ -80,9 +86,16 @@ ExNode ex_sub(ExPool *pool, ExNode a, ExNode b);
 ExNode ex_mul(ExPool *pool, ExNode a, ExNode b);
 ExNode ex_div(ExPool *pool, ExNode a, ExNode b);
 ExNode ex_neg(ExPool *pool, ExNode a);
+/* if(cond, a, b): EX_IF(cond, a) + EX_IF(not(cond), b). */
+ExNode ex_if(ExPool *pool, ExNode cond, ExNode a, ExNode b);
 /* Sum of n terms built as a balanced tree, so that a junction with many bonds gives a shallow
  * expression (n == 0 gives the constant 0). */
 ExNode ex_sum(ExPool *pool, const ExNode *terms, int n);
+/* 1 for the comparisons EX_LT .. EX_NE: the switching surfaces a solver watches. */
+static inline int ex_op_is_comparison(int op)
+{
+    return op >= EX_LT && op <= EX_NE;
+}
 /* 1 and *value set if node is a constant. */
 int ex_is_const(const ExPool *pool, ExNode node, double *value);
 
@@ -134,6 +147,18 @@ typedef struct {
  * pow(a,b), the constant pi, and effort(NAME) / flow(NAME). Returns the node, or EX_NONE with
  * err filled (err may be NULL). */
 ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user, ExError *err);
+/* The points of a table for table(NAME, x): 0 with *xy (x1 y1 x2 y2 ..., x increasing) and
+ * *n_points set, or -1 if there is no table of that name. */
+typedef int (*ExTableFn)(void *user, const char *name, const double **xy, int *n_points);
+/* ex_parse, also reading the switched-law functions that need the caller: table(NAME, x)
+ * (through tables; NULL: no tables). The others (if, step, sign, sat, pulse, comparisons,
+ * and, or, not) are read by ex_parse as well:
+ *   step(x) = x >= 0, sign(x) = (x > 0) - (x < 0), sat(x, lo, hi) = if(x < lo, lo,
+ *   if(x > hi, hi, x)), pulse(t, t0, w) = step(t - t0) - step(t - t0 - w) and a table as
+ *   y1 + sum_k (s_k - s_(k-1)) if(x >= x_k, x - x_k, 0), s_k the slope after x_k (0 outside
+ *   the table: constant extrapolation), so every switch is a comparison a solver can watch. */
+ExNode ex_parse_tables(ExPool *pool, const char *text, ExResolveFn resolve, ExTableFn tables,
+                       void *user, ExError *err);
 
 /* ---- Symbolic operations ---- */
 /* d(node)/d(var), simplified. Memoized inside the pool. */

@@ -283,7 +283,9 @@ static inline void run_ops(const ExTape *tape, double *scratch)
         case EX_ATAN2: r = atan2(x, y); break;
         case EX_MIN: r = fmin(x, y); break;
         case EX_MAX: r = fmax(x, y); break;
-        default: r = NAN; break;
+        default: /* the switched laws' operations (NaN for no operation) */
+            r = op->op >= EX_LT ? ex_apply_binary(op->op, x, y) : ex_apply_unary(op->op, x);
+            break;
         }
         scratch[op->dst] = r;
     }

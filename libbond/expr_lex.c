@@ -121,7 +121,8 @@ int ex_is_identifier(const char *text, int scoped)
 }
 
 /* Besides the functions (the operators with a name): the words the parser reads itself. */
-static const char *const reserved_words[] = {"t", "pi", "pow", "effort", "flow"};
+static const char *const reserved_words[] = {"t",    "pi",   "pow", "effort", "flow",
+                                             "step", "sign", "sat", "pulse",  "table"};
 
 int ex_is_reserved(const char *name)
 {

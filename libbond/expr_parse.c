@@ -20,6 +20,7 @@ typedef struct {
     const char *text;
     size_t pos;
     ExResolveFn resolve;
+    ExTableFn tables;
     void *user;
     ExError *err;
     int depth;
@@ -70,7 +71,7 @@ static void fail_unexpected(Parser *parser, size_t pos)
     } else if ((length = ex_name_length(at)) > 0) {
         parse_fail(parser, pos, "unexpected name '%.*s%s'", quote_length(length), at,
                    quote_ellipsis(length));
-    } else if (strchr("()+-*/^,", c)) {
+    } else if (strchr("()+-*/^,<>=!", c)) {
         parse_fail(parser, pos, "unexpected '%c'", c);
     } else if (c > ' ' && c < 0x7f) {
         parse_fail(parser, pos, "unexpected character '%c'", c);
@@ -117,7 +118,8 @@ static int function_op(const char *name, size_t length)
 {
     if (length == 3 && memcmp(name, "pow", 3) == 0) return EX_POW;
     for (int op = EX_SIN; op < EX_N_OPS; op++) {
-        if (!is_unary_op(op) && op != EX_ATAN2 && op != EX_MIN && op != EX_MAX) continue;
+        if (!is_unary_op(op) && op != EX_ATAN2 && op != EX_MIN && op != EX_MAX && op != EX_IF)
+            continue;
         if (strlen(ex_op_names[op]) == length && memcmp(ex_op_names[op], name, length) == 0) return op;
     }
     return -1;
@@ -156,6 +158,136 @@ static ExNode parse_port_ref(Parser *parser, ExRefKind kind, const char *what)
     return parse_built(parser, ex_var(parser->pool, var));
 }
 
+/* The arguments of a call, pos at the '(': up to max kept in args, the count in *n_args. */
+static int parse_args(Parser *parser, ExNode *args, int max, int *n_args)
+{
+    *n_args = 0;
+    parser->pos++;
+    skip_space(parser);
+    if (parser->text[parser->pos] == ')') {
+        parser->pos++;
+        return 0;
+    }
+    for (;;) {
+        ExNode arg = parse_expr(parser);
+        if (parser->failed) return -1;
+        if (*n_args < max) args[*n_args] = arg;
+        (*n_args)++;
+        skip_space(parser);
+        char c = parser->text[parser->pos];
+        if (c == ')') {
+            parser->pos++;
+            return 0;
+        }
+        if (c != ',') {
+            parse_fail(parser, parser->pos, "expected ',' or ')'");
+            return -1;
+        }
+        parser->pos++;
+    }
+}
+
+/* table(NAME, x), pos at the '(': the piecewise-linear function of the table's points as a
+ * sum of ramps, y1 + sum_k (s_k - s_(k-1)) if(x >= x_k, x - x_k, 0), each ramp switched by
+ * a comparison that a solver watches; s_0 and s_n are 0 (constant outside the table). */
+static ExNode parse_table(Parser *parser, size_t start)
+{
+    parser->pos++;
+    skip_space(parser);
+    size_t name_at = parser->pos, length = ex_name_length(parser->text + name_at);
+    if (!length) {
+        parse_fail(parser, name_at, "expected a table name in table()");
+        return EX_NONE;
+    }
+    parser->pos += length;
+    skip_space(parser);
+    if (parser->text[parser->pos] != ',') {
+        parse_fail(parser, parser->pos, "table() takes a table name and an argument");
+        return EX_NONE;
+    }
+    char name[128];
+    const double *xy = NULL;
+    int n_points = 0;
+    if (length >= sizeof name || !parser->tables) {
+        parse_fail(parser, name_at, "unknown table '%.*s%s'", quote_length(length),
+                   parser->text + name_at, quote_ellipsis(length));
+        return EX_NONE;
+    }
+    memcpy(name, parser->text + name_at, length);
+    name[length] = '\0';
+    if (parser->tables(parser->user, name, &xy, &n_points) < 0 || n_points < 1) {
+        parse_fail(parser, name_at, "unknown table '%s'", name);
+        return EX_NONE;
+    }
+    ExNode args[1] = {EX_NONE};
+    int n_args;
+    if (parse_args(parser, args, 1, &n_args) < 0) return EX_NONE;
+    if (n_args != 1) {
+        parse_fail(parser, start, "table() takes a table name and an argument");
+        return EX_NONE;
+    }
+    ExPool *pool = parser->pool;
+    ExNode x = args[0], sum = ex_const(pool, xy[1]);
+    double slope_before = 0;
+    for (int k = 0; k < n_points; k++) {
+        double xk = xy[2 * k], slope = 0;
+        if (k + 1 < n_points) slope = (xy[2 * k + 3] - xy[2 * k + 1]) / (xy[2 * k + 2] - xk);
+        if (slope != slope_before) {
+            ExNode ramp = ex_binary(pool, EX_IF, ex_binary(pool, EX_GE, x, ex_const(pool, xk)),
+                                    ex_sub(pool, x, ex_const(pool, xk)));
+            sum = ex_add(pool, sum, ex_mul(pool, ex_const(pool, slope - slope_before), ramp));
+        }
+        slope_before = slope;
+    }
+    return parse_built(parser, sum);
+}
+
+/* The switched-law functions the parser builds from comparisons (see ex_parse_tables); -1
+ * when name is none of them, else 0 with *node set (EX_NONE on failure). */
+static int parse_switched(Parser *parser, size_t start, size_t length, ExNode *node)
+{
+    static const struct {
+        const char *name;
+        int arity;
+    } functions[] = {{"if", 3}, {"step", 1}, {"sign", 1}, {"sat", 3}, {"pulse", 3}};
+    const char *name = parser->text + start;
+    int which = -1;
+    for (int k = 0; k < 5; k++)
+        if (strlen(functions[k].name) == length && memcmp(functions[k].name, name, length) == 0)
+            which = k;
+    if (which < 0) return -1;
+    *node = EX_NONE;
+    ExNode args[3] = {EX_NONE, EX_NONE, EX_NONE};
+    int n_args;
+    if (parse_args(parser, args, 3, &n_args) < 0) return 0;
+    int arity = functions[which].arity;
+    if (n_args != arity) {
+        parse_fail(parser, start, "function '%s' takes %d argument%s, got %d",
+                   functions[which].name, arity, arity == 1 ? "" : "s", n_args);
+        return 0;
+    }
+    ExPool *pool = parser->pool;
+    ExNode zero = ex_const(pool, 0), x = args[0];
+    switch (which) {
+    case 0: *node = ex_if(pool, args[0], args[1], args[2]); break;
+    case 1: *node = ex_binary(pool, EX_GE, x, zero); break;
+    case 2:
+        *node = ex_sub(pool, ex_binary(pool, EX_GT, x, zero), ex_binary(pool, EX_LT, x, zero));
+        break;
+    case 3: {
+        ExNode inner = ex_if(pool, ex_binary(pool, EX_GT, x, args[2]), args[2], x);
+        *node = ex_if(pool, ex_binary(pool, EX_LT, x, args[1]), args[1], inner);
+        break;
+    }
+    default: /* pulse(t, t0, width) = step(t - t0) - step(t - t0 - width) */
+        *node = ex_sub(pool, ex_binary(pool, EX_GE, x, args[1]),
+                       ex_binary(pool, EX_GE, x, ex_add(pool, args[1], args[2])));
+        break;
+    }
+    *node = parse_built(parser, *node);
+    return 0;
+}
+
 /* A call of the function named text[start .. start+length); pos is at the '('. */
 static ExNode parse_call(Parser *parser, size_t start, size_t length)
 {
@@ -164,6 +296,9 @@ static ExNode parse_call(Parser *parser, size_t start, size_t length)
         return parse_port_ref(parser, EX_REF_EFFORT, "effort");
     if (length == 4 && memcmp(name, "flow", 4) == 0)
         return parse_port_ref(parser, EX_REF_FLOW, "flow");
+    if (length == 5 && memcmp(name, "table", 5) == 0) return parse_table(parser, start);
+    ExNode switched;
+    if (parse_switched(parser, start, length, &switched) == 0) return switched;
     int op = function_op(name, length);
     if (op < 0) {
         parse_fail(parser, start, "unknown function '%.*s%s'", quote_length(length), name,
@@ -171,30 +306,8 @@ static ExNode parse_call(Parser *parser, size_t start, size_t length)
         return EX_NONE;
     }
     ExNode args[2] = {EX_NONE, EX_NONE};
-    int n_args = 0;
-    parser->pos++;
-    skip_space(parser);
-    if (parser->text[parser->pos] == ')') {
-        parser->pos++;
-    } else {
-        for (;;) {
-            ExNode arg = parse_expr(parser);
-            if (parser->failed) return EX_NONE;
-            if (n_args < 2) args[n_args] = arg;
-            n_args++;
-            skip_space(parser);
-            char c = parser->text[parser->pos];
-            if (c == ')') {
-                parser->pos++;
-                break;
-            }
-            if (c != ',') {
-                parse_fail(parser, parser->pos, "expected ',' or ')'");
-                return EX_NONE;
-            }
-            parser->pos++;
-        }
-    }
+    int n_args;
+    if (parse_args(parser, args, 2, &n_args) < 0) return EX_NONE;
     int arity = ex_op_arities[op];
     if (n_args != arity) {
         parse_fail(parser, start, "function '%s' takes %d argument%s, got %d", ex_op_names[op], arity,
@@ -319,7 +432,7 @@ static ExNode parse_term(Parser *parser)
     return parser->failed ? EX_NONE : left;
 }
 
-static ExNode parse_expr(Parser *parser)
+static ExNode parse_sum(Parser *parser)
 {
     ExNode left = parse_term(parser);
     while (!parser->failed) {
@@ -335,9 +448,82 @@ static ExNode parse_expr(Parser *parser)
     return parser->failed ? EX_NONE : left;
 }
 
+/* The comparison at pos, or -1: the two-character ones first. */
+static int comparison_at(const char *at, int *length)
+{
+    static const struct {
+        const char *text;
+        int op;
+    } comparisons[] = {{"<=", EX_LE}, {">=", EX_GE}, {"==", EX_EQ}, {"!=", EX_NE},
+                       {"<", EX_LT},  {">", EX_GT}};
+    for (int k = 0; k < 6; k++) {
+        size_t n = strlen(comparisons[k].text);
+        if (strncmp(at, comparisons[k].text, n) == 0) {
+            *length = (int)n;
+            return comparisons[k].op;
+        }
+    }
+    return -1;
+}
+
+/* compare := sum [('<' | '<=' | ...) sum]: comparisons do not chain (a < b < c is refused,
+ * not read as (a < b) < c). */
+static ExNode parse_compare(Parser *parser)
+{
+    ExNode left = parse_sum(parser);
+    if (parser->failed) return EX_NONE;
+    skip_space(parser);
+    int length, op = comparison_at(parser->text + parser->pos, &length);
+    if (op < 0) return left;
+    parser->pos += (size_t)length;
+    ExNode right = parse_sum(parser);
+    if (parser->failed) return EX_NONE;
+    skip_space(parser);
+    if (comparison_at(parser->text + parser->pos, &length) >= 0) {
+        parse_fail(parser, parser->pos, "comparisons do not chain: write (a < b) and (b < c)");
+        return EX_NONE;
+    }
+    return parse_built(parser, ex_binary(parser->pool, op, left, right));
+}
+
+/* 1 if the word at pos is keyword (and not the start of a longer name). */
+static int keyword_at(Parser *parser, const char *keyword)
+{
+    size_t n = strlen(keyword);
+    return ex_name_length(parser->text + parser->pos) == n &&
+           memcmp(parser->text + parser->pos, keyword, n) == 0;
+}
+
+/* and := compare {'and' compare}; or := and {'or' and}: or binds loosest. */
+static ExNode parse_logic(Parser *parser, int op)
+{
+    ExNode left = op == EX_OR ? parse_logic(parser, EX_AND) : parse_compare(parser);
+    const char *keyword = op == EX_OR ? "or" : "and";
+    while (!parser->failed) {
+        skip_space(parser);
+        if (!keyword_at(parser, keyword)) break;
+        parser->pos += strlen(keyword);
+        ExNode right = op == EX_OR ? parse_logic(parser, EX_AND) : parse_compare(parser);
+        if (parser->failed) break;
+        left = parse_built(parser, ex_binary(parser->pool, op, left, right));
+    }
+    return parser->failed ? EX_NONE : left;
+}
+
+static ExNode parse_expr(Parser *parser)
+{
+    return parse_logic(parser, EX_OR);
+}
+
 ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user, ExError *err)
 {
-    Parser parser = {pool, text ? text : "", 0, resolve, user, err, 0, 0};
+    return ex_parse_tables(pool, text, resolve, NULL, user, err);
+}
+
+ExNode ex_parse_tables(ExPool *pool, const char *text, ExResolveFn resolve, ExTableFn tables,
+                       void *user, ExError *err)
+{
+    Parser parser = {pool, text ? text : "", 0, resolve, tables, user, err, 0, 0};
     if (err) {
         err->column = 0;
         err->message[0] = '\0';

@@ -56,6 +56,7 @@ double ex_apply_unary(int op, double x)
     case EX_EXP: return exp(x);
     case EX_LOG: return log(x);
     case EX_SQRT: return sqrt(x);
+    case EX_NOT: return x == 0 ? 1.0 : 0.0;
     case EX_ABS: return fabs(x);
     default: return NAN;
     }
@@ -72,6 +73,15 @@ double ex_apply_binary(int op, double x, double y)
     case EX_ATAN2: return atan2(x, y);
     case EX_MIN: return fmin(x, y);
     case EX_MAX: return fmax(x, y);
+    case EX_LT: return x < y ? 1.0 : 0.0;
+    case EX_LE: return x <= y ? 1.0 : 0.0;
+    case EX_GT: return x > y ? 1.0 : 0.0;
+    case EX_GE: return x >= y ? 1.0 : 0.0;
+    case EX_EQ: return x == y ? 1.0 : 0.0;
+    case EX_NE: return x != y ? 1.0 : 0.0;
+    case EX_AND: return x != 0 && y != 0 ? 1.0 : 0.0;
+    case EX_OR: return x != 0 || y != 0 ? 1.0 : 0.0;
+    case EX_IF: return x != 0 ? y : 0.0;
     default: return NAN;
     }
 }
@@ -395,6 +405,12 @@ static int operands_valid(const ExPool *pool, ExNode a, ExNode b)
     return pool && valid_node(pool, a) && valid_node(pool, b);
 }
 
+int ex_is_boolean(const ExPool *pool, ExNode node)
+{
+    int op = node_op(pool, node);
+    return ex_op_is_comparison(op) || op == EX_AND || op == EX_OR || op == EX_NOT;
+}
+
 ExNode ex_neg(ExPool *pool, ExNode a)
 {
     if (!pool || !valid_node(pool, a)) return EX_NONE;
@@ -408,6 +424,9 @@ ExNode ex_unary(ExPool *pool, ExOp op, ExNode a)
 {
     if (!pool || !valid_node(pool, a) || !is_unary_op(op)) return EX_NONE;
     if (op == EX_NEG) return ex_neg(pool, a);
+    /* not(not(c)) = c only for a c that is 0 or 1 already */
+    if (op == EX_NOT && node_op(pool, a) == EX_NOT && ex_is_boolean(pool, first_operand(pool, a)))
+        return first_operand(pool, a);
     double value;
     if (ex_is_const(pool, a, &value)) {
         double result = ex_apply_unary(op, value);
@@ -563,8 +582,35 @@ ExNode ex_binary(ExPool *pool, ExOp op, ExNode a, ExNode b)
         if (op != EX_ATAN2 && a == b) return a;
         return intern(pool, op, a, b, -1, 0.0);
     }
+    case EX_LT:
+    case EX_LE:
+    case EX_GT:
+    case EX_GE:
+    case EX_EQ:
+    case EX_NE:
+    case EX_AND:
+    case EX_OR: {
+        double va, vb;
+        if (ex_is_const(pool, a, &va) && ex_is_const(pool, b, &vb))
+            return ex_const(pool, ex_apply_binary(op, va, vb));
+        return intern(pool, op, a, b, -1, 0.0);
+    }
+    case EX_IF: {
+        /* a constant condition picks its branch; a branch of 0 is 0 either way */
+        double vc, va;
+        if (ex_is_const(pool, a, &vc)) return vc != 0 ? b : ex_const(pool, 0);
+        if (ex_is_const(pool, b, &va) && va == 0) return b;
+        return intern(pool, op, a, b, -1, 0.0);
+    }
     default: return EX_NONE;
     }
+}
+
+ExNode ex_if(ExPool *pool, ExNode cond, ExNode a, ExNode b)
+{
+    ExNode taken = ex_binary(pool, EX_IF, cond, a);
+    ExNode other = ex_binary(pool, EX_IF, ex_unary(pool, EX_NOT, cond), b);
+    return taken == EX_NONE || other == EX_NONE ? EX_NONE : ex_add(pool, taken, other);
 }
 
 /* Recursion depth is log2(n). */

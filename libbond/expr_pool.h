@@ -40,6 +40,9 @@ static inline int is_unary_op(int op)
     return op >= EX_NEG && op <= EX_ABS;
 }
 
+/* 1 if node is a comparison, and, or, not: its value is 0 or 1. */
+int ex_is_boolean(const ExPool *pool, ExNode node);
+
 /* The arithmetic itself, shared by constant folding and evaluation so that a folded constant
  * is bit-identical to what evaluating the unfolded node would give. */
 double ex_apply_unary(int op, double x);
@@ -144,17 +147,17 @@ typedef struct {
      * variable in a, EX_CONST the 64 bits of its value in a (low half) and b (high half). */
     int32_t a, b;
     ExNode first_parent; /* the first node made with this one as an operand, or EX_NONE */
-    /* Bits 0-4: the op. Bit 5: NODE_SHARED. Bits 6-31: bit 6 + (v % 26) is set for every
+    /* Bits 0-5: the op. Bit 6: NODE_SHARED. Bits 7-31: bit 7 + (v % 25) is set for every
      * variable v the node depends on: a false "may depend" is possible, a false "does not
      * depend" is not, so ex_diff can return 0 without walking. */
     uint32_t head;
 } NodeRecord; /* 16 bytes: a big model has ~20 nodes per stage, and they are read all over the
                * pool; the hash is not kept, table_grow recomputes it from the record */
 
-#define NODE_OP_MASK ((uint32_t)31)
-#define NODE_SHARED ((uint32_t)1 << 5) /* the node is an operand of two nodes or more */
-#define NODE_VAR_MASK (~(uint32_t)63)
-#define VAR_BIT(var) ((uint32_t)1 << (6 + (uint32_t)(var) % 26))
+#define NODE_OP_MASK ((uint32_t)63)
+#define NODE_SHARED ((uint32_t)1 << 6) /* the node is an operand of two nodes or more */
+#define NODE_VAR_MASK (~(uint32_t)127)
+#define VAR_BIT(var) ((uint32_t)1 << (7 + (uint32_t)(var) % 25))
 
 static inline ExOp rec_op(const NodeRecord *record)
 {

@@ -23,6 +23,7 @@ typedef struct {
     void (*layout)(const ExPool *pool, ExNode node, Layout *layout);
     void (*leaf)(const ExPool *pool, ExNode node, ExNameFn name, void *user, BgBuf *buf);
     const char *paren_open, *paren_close;
+    const char *if_open, *if_close; /* if(c, a, b): the three-operand form of a sum of EX_IFs */
 } PrintStyle;
 
 typedef struct {
@@ -36,6 +37,20 @@ static int push_frame(PrintFrame **frames, int *capacity, int *count, ExNode nod
     if (bg_grow(frames, capacity, *count + 1, sizeof **frames) < 0) return -1;
     (*frames)[(*count)++] = (PrintFrame){node, 0, paren};
     return 0;
+}
+
+/* 1 with parts = (c, a, b) if node is if(c, a, b) as ex_if builds it: IF(c, a) + IF(not(c), b). */
+static int if_parts(const ExPool *pool, ExNode node, ExNode parts[3])
+{
+    if (node_op(pool, node) != EX_ADD) return 0;
+    const NodeRecord *sum = &REC(pool, node);
+    if (node_op(pool, sum->a) != EX_IF || node_op(pool, sum->b) != EX_IF) return 0;
+    const NodeRecord *taken = &REC(pool, sum->a), *other = &REC(pool, sum->b);
+    if (node_op(pool, other->a) != EX_NOT || first_operand(pool, other->a) != taken->a) return 0;
+    parts[0] = taken->a;
+    parts[1] = taken->b;
+    parts[2] = other->b;
+    return 1;
 }
 
 static char *print_with(const ExPool *pool, ExNode root, const PrintStyle *style, ExNameFn name,
@@ -55,6 +70,24 @@ static char *print_with(const ExPool *pool, ExNode root, const PrintStyle *style
             style->leaf(pool, frame->node, name, user, &buf);
             if (frame->paren) bg_buf_append(&buf, style->paren_close);
             count--;
+            continue;
+        }
+        ExNode parts[3];
+        if (if_parts(pool, frame->node, parts)) {
+            static const char *const separators[3] = {"", ", ", ", "};
+            if (frame->stage == 0) {
+                if (frame->paren) bg_buf_append(&buf, style->paren_open);
+                bg_buf_append(&buf, style->if_open);
+            }
+            if (frame->stage < 3) {
+                bg_buf_append(&buf, separators[frame->stage]);
+                ExNode part = parts[frame->stage++];
+                if (push_frame(&frames, &capacity, &count, part, 0) < 0) buf.failed = 1;
+            } else {
+                bg_buf_append(&buf, style->if_close);
+                if (frame->paren) bg_buf_append(&buf, style->paren_close);
+                count--;
+            }
             continue;
         }
         Layout layout;
@@ -79,7 +112,7 @@ static char *print_with(const ExPool *pool, ExNode root, const PrintStyle *style
 }
 
 /* Text precedence: how tightly a node's printed form holds together. */
-enum { PREC_SUM = 1, PREC_PRODUCT, PREC_NEG, PREC_POWER, PREC_ATOM };
+enum { PREC_OR = 1, PREC_AND, PREC_COMPARE, PREC_SUM, PREC_PRODUCT, PREC_NEG, PREC_POWER, PREC_ATOM };
 
 static int text_prec(const ExPool *pool, ExNode node)
 {
@@ -87,12 +120,17 @@ static int text_prec(const ExPool *pool, ExNode node)
     switch (data->op) {
     case EX_CONST: return signbit(data->value) && !isnan(data->value) ? PREC_NEG : PREC_ATOM;
     case EX_NEG: return PREC_NEG;
-    case EX_ADD:
+    case EX_ADD: {
+        ExNode parts[3];
+        return if_parts(pool, node, parts) ? PREC_ATOM : PREC_SUM;
+    }
     case EX_SUB: return PREC_SUM;
     case EX_MUL:
     case EX_DIV: return PREC_PRODUCT;
     case EX_POW: return PREC_POWER;
-    default: return PREC_ATOM;
+    case EX_AND: return PREC_AND;
+    case EX_OR: return PREC_OR;
+    default: return ex_op_is_comparison(data->op) ? PREC_COMPARE : PREC_ATOM;
     }
 }
 
@@ -112,6 +150,11 @@ static int starts_with_zero(const ExPool *pool, ExNode node)
     }
 }
 
+static int prec_of_logic(int op)
+{
+    return op == EX_AND ? PREC_AND : PREC_OR;
+}
+
 static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
 {
     const ExNodeData data_copy = unpack(&REC(pool, node)), *data = &data_copy;
@@ -125,12 +168,34 @@ static void text_layout(const ExPool *pool, ExNode node, Layout *layout)
          * into -(a*b). Only a sum (or a stray negation) needs parentheses, and a product
          * that starts with a zero: -0 is the constant 0, so -(0/0) would come back as 0/0. */
         layout->open = "-";
-        layout->paren_a = prec_a == PREC_SUM || prec_a == PREC_NEG || starts_with_zero(pool, data->a);
+        layout->paren_a = prec_a <= PREC_SUM || prec_a == PREC_NEG || starts_with_zero(pool, data->a);
         break;
     case EX_ADD:
     case EX_SUB:
         layout->middle = op == EX_ADD ? " + " : " - ";
+        layout->paren_a = prec_a < PREC_SUM;
         layout->paren_b = prec_b <= PREC_SUM || prec_b == PREC_NEG;
+        break;
+    case EX_LT:
+    case EX_LE:
+    case EX_GT:
+    case EX_GE:
+    case EX_EQ:
+    case EX_NE: {
+        static const char *const middles[] = {" < ", " <= ", " > ", " >= ", " == ", " != "};
+        layout->middle = middles[op - EX_LT];
+        layout->paren_a = prec_a <= PREC_COMPARE; /* comparisons do not chain */
+        layout->paren_b = prec_b <= PREC_COMPARE;
+        break;
+    }
+    case EX_AND:
+    case EX_OR:
+        layout->middle = op == EX_AND ? " and " : " or ";
+        layout->paren_a = prec_a < prec_of_logic(op);
+        layout->paren_b = prec_b <= prec_of_logic(op);
+        break;
+    case EX_IF: /* alone (the other branch 0) */
+        *layout = (Layout){"if(", ", ", ", 0)", 0, 0};
         break;
     case EX_MUL:
     case EX_DIV:
@@ -169,7 +234,7 @@ static void text_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *user
 
 char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user)
 {
-    static const PrintStyle style = {text_layout, text_leaf, "(", ")"};
+    static const PrintStyle style = {text_layout, text_leaf, "(", ")", "if(", ")"};
     return print_with(pool, node, &style, name, user);
 }
 
@@ -177,7 +242,7 @@ char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user)
 
 /* LaTeX is for reading, not for parsing back: parentheses follow mathematics (a + (b + c)
  * prints as a + b + c), fractions and exponents are boxes that need none. */
-enum { LK_SUM, LK_PRODUCT, LK_FRAC, LK_NEG, LK_POWER, LK_ATOM };
+enum { LK_LOGIC, LK_SUM, LK_PRODUCT, LK_FRAC, LK_NEG, LK_POWER, LK_ATOM };
 
 static int latex_kind(const ExPool *pool, ExNode node)
 {
@@ -191,13 +256,18 @@ static int latex_kind(const ExPool *pool, ExNode node)
         return strchr(number, 'e') ? LK_PRODUCT : LK_ATOM; /* 1.5 \cdot 10^{-7} */
     }
     case EX_NEG: return LK_NEG;
-    case EX_ADD:
+    case EX_ADD: {
+        ExNode parts[3];
+        return if_parts(pool, node, parts) ? LK_ATOM : LK_SUM;
+    }
     case EX_SUB: return LK_SUM;
+    case EX_AND:
+    case EX_OR: return LK_LOGIC;
     case EX_MUL: return LK_PRODUCT;
     case EX_DIV: return LK_FRAC;
     case EX_POW:
     case EX_EXP: return LK_POWER; /* e^{x} */
-    default: return LK_ATOM;
+    default: return ex_op_is_comparison(data->op) ? LK_LOGIC : LK_ATOM;
     }
 }
 
@@ -226,19 +296,40 @@ static void latex_layout(const ExPool *pool, ExNode node, Layout *layout)
     switch (data->op) {
     case EX_NEG:
         layout->open = "-";
-        layout->paren_a = kind_a == LK_SUM || kind_a == LK_NEG;
+        layout->paren_a = kind_a <= LK_SUM || kind_a == LK_NEG;
         break;
     case EX_ADD:
         layout->middle = " + ";
-        layout->paren_b = kind_b == LK_NEG;
+        layout->paren_a = kind_a == LK_LOGIC;
+        layout->paren_b = kind_b == LK_NEG || kind_b == LK_LOGIC;
         break;
     case EX_SUB:
         layout->middle = " - ";
-        layout->paren_b = kind_b == LK_SUM || kind_b == LK_NEG;
+        layout->paren_a = kind_a == LK_LOGIC;
+        layout->paren_b = kind_b <= LK_SUM || kind_b == LK_NEG;
+        break;
+    case EX_LT:
+    case EX_LE:
+    case EX_GT:
+    case EX_GE:
+    case EX_EQ:
+    case EX_NE:
+    case EX_AND:
+    case EX_OR: {
+        static const char *const middles[] = {" < ",      " \\leq ", " > ",      " \\geq ",
+                                              " = ",      " \\neq ", " \\wedge ", " \\vee "};
+        layout->middle = middles[data->op - EX_LT];
+        layout->paren_a = kind_a == LK_LOGIC;
+        layout->paren_b = kind_b == LK_LOGIC;
+        break;
+    }
+    case EX_NOT: *layout = (Layout){"\\neg\\left(", "", "\\right)", 0, 0}; break;
+    case EX_IF:
+        *layout = (Layout){"\\operatorname{if}\\left(", ", ", ", 0\\right)", 0, 0};
         break;
     case EX_MUL:
-        layout->paren_a = kind_a == LK_SUM;
-        layout->paren_b = kind_b == LK_SUM || kind_b == LK_NEG;
+        layout->paren_a = kind_a <= LK_SUM;
+        layout->paren_b = kind_b <= LK_SUM || kind_b == LK_NEG;
         layout->middle =
             !layout->paren_b && latex_starts_with_digit(pool, data->b) ? " \\cdot " : " ";
         break;
@@ -329,7 +420,8 @@ static void latex_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *use
 
 char *ex_print_latex(const ExPool *pool, ExNode node, ExNameFn name, void *user)
 {
-    static const PrintStyle style = {latex_layout, latex_leaf, "\\left(", "\\right)"};
+    static const PrintStyle style = {latex_layout, latex_leaf, "\\left(", "\\right)",
+                                     "\\operatorname{if}\\left(", "\\right)"};
     return print_with(pool, node, &style, name, user);
 }
 

@@ -115,6 +115,17 @@ static ExNode diff_rule(ExPool *pool, ExNode node, ExNode da, ExNode db)
         return data.op == EX_MIN ? ex_sub(pool, half_sum, half_diff)
                                  : ex_add(pool, half_sum, half_diff);
     }
+    case EX_NOT:
+    case EX_LT:
+    case EX_LE:
+    case EX_GT:
+    case EX_GE:
+    case EX_EQ:
+    case EX_NE:
+    case EX_AND:
+    case EX_OR: /* 0 or 1: constant away from the switch, where the solver stops */
+        return ex_const(pool, 0);
+    case EX_IF: return ex_binary(pool, EX_IF, a, db);
     default: return EX_NONE;
     }
 }

@@ -113,6 +113,16 @@ static const char *op_function(int op)
     case EX_ATAN2: return "atan2";
     case EX_MIN: return "fmin";
     case EX_MAX: return "fmax";
+    case EX_NOT: return "bg_not";
+    case EX_LT: return "bg_lt";
+    case EX_LE: return "bg_le";
+    case EX_GT: return "bg_gt";
+    case EX_GE: return "bg_ge";
+    case EX_EQ: return "bg_eq";
+    case EX_NE: return "bg_ne";
+    case EX_AND: return "bg_and";
+    case EX_OR: return "bg_or";
+    case EX_IF: return "bg_if";
     default: return NULL;
     }
 }
@@ -318,7 +328,18 @@ static const char file_head[] =
     "#include <math.h>\n"
     "static double bg_bits(unsigned long long bits)\n{\n"
     "    union { unsigned long long bits; double value; } cast = {bits};\n"
-    "    return cast.value;\n}\n";
+    "    return cast.value;\n}\n"
+    /* the switched laws' operations, as ex_apply_unary and ex_apply_binary compute them */
+    "static inline double bg_not(double x) { return x == 0 ? 1.0 : 0.0; }\n"
+    "static inline double bg_lt(double x, double y) { return x < y ? 1.0 : 0.0; }\n"
+    "static inline double bg_le(double x, double y) { return x <= y ? 1.0 : 0.0; }\n"
+    "static inline double bg_gt(double x, double y) { return x > y ? 1.0 : 0.0; }\n"
+    "static inline double bg_ge(double x, double y) { return x >= y ? 1.0 : 0.0; }\n"
+    "static inline double bg_eq(double x, double y) { return x == y ? 1.0 : 0.0; }\n"
+    "static inline double bg_ne(double x, double y) { return x != y ? 1.0 : 0.0; }\n"
+    "static inline double bg_and(double x, double y) { return x != 0 && y != 0 ? 1.0 : 0.0; }\n"
+    "static inline double bg_or(double x, double y) { return x != 0 || y != 0 ? 1.0 : 0.0; }\n"
+    "static inline double bg_if(double c, double x) { return c != 0 ? x : 0.0; }\n";
 
 /* The whole C file but its trailer (which records the hash of this text). */
 static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
