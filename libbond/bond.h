@@ -141,6 +141,12 @@ typedef enum {
     BG_PORT_SIGNAL_OUT, /* text: the expression the port gives out */
     BG_PORT_SIGNAL_IN   /* text: the value of the signal `name` when nothing is connected */
 } BgPortKind;
+/* A piecewise-linear table for table(name, x) in the graph's expressions: points is the text
+ * "x1 y1 x2 y2 ..." (x increasing; spaces, commas or line ends between numbers), or file a
+ * CSV of x,y lines (a first line of names is skipped) read now; exactly one of the two.
+ * Between the points the function is linear, outside them constant. */
+BgStatus bg_graph_add_table(BgGraph *graph, const char *name, const char *points,
+                            const char *file);
 BgStatus bg_graph_add_port(BgGraph *graph, const char *name, BgPortKind kind, const char *text);
 
 /* Composition. An instance adds a copy of every object of part (a finished graph) with the

@@ -74,6 +74,13 @@ const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
                         .identifiers = 0,
                         .help = "joins two ports instance.port: power to power, signal output "
                                 "to signal input"},
+    [BG_OBJ_TABLE] = {.tag = "table",
+                      .attrs = {"name", "points", "file"},
+                      .required = 1,
+                      .identifiers = 1,
+                      .help = "a piecewise-linear function for table(name, x): points "
+                              "\"x1 y1 x2 y2 ...\" (x increasing), or file, a CSV of x,y lines "
+                              "relative to this one"},
 };
 
 /* ---- Names --------------------------------------------------------------------------------- */
@@ -927,13 +934,24 @@ const char *bg_where_text(BgWhere where, char *buf, size_t size)
     return buf;
 }
 
+/* ExTableFn over the build's tables. */
+static int find_table(void *user, const char *name, const double **xy, int *n_points)
+{
+    const Resolver *r = user;
+    const BgTableDecl *table = bg_build_table(r->graph->build, name);
+    if (!table) return -1;
+    *xy = table->xy;
+    *n_points = table->n_points;
+    return 0;
+}
+
 ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElementType *type,
                       BgLoc loc, BgWhere place)
 {
     BgBuild *b = g->build;
     Resolver r = {g, scope, type, 0, 0, ""};
     ExError err = {0, ""};
-    ExNode node = ex_parse(g->pool, text, resolve, &r, &err);
+    ExNode node = ex_parse_tables(g->pool, text, resolve, find_table, &r, &err);
     if (node != EX_NONE) return node;
     if (r.silent) {
         return EX_NONE; /* the poisoned declaration has been reported */

@@ -22,6 +22,7 @@ typedef enum {
     BG_OBJ_INSTANCE,
     BG_OBJ_SET, /* only inside <instance> */
     BG_OBJ_CONNECT,
+    BG_OBJ_TABLE,
     BG_OBJ_COUNT
 } BgObjectKind;
 
@@ -55,6 +56,15 @@ typedef struct {
     BgLoc loc;
     int signal;       /* signal input: its signal */
 } BgPortDecl;
+
+/* A <table>: its points x1 y1 x2 y2 ... (x increasing), for table(NAME, x) (table.c). */
+typedef struct BgTableDecl {
+    const char *name;
+    double *xy;
+    int n_points;
+    BgLoc loc;
+    struct BgTableDecl *next;
+} BgTableDecl;
 
 typedef struct BgInstance BgInstance; /* compose.c */
 
@@ -98,6 +108,7 @@ struct BgBuild {
 
     BgPortDecl *ports;
     int n_ports, cap_ports;
+    BgTableDecl *tables; /* in the build's arena, latest first */
     BgNameMap *port_names;
 
     const char *name_is_kept; /* a name bg_build_add_state may take as it is */
@@ -152,6 +163,9 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
 void bg_build_free(BgBuild *build);
 /* An object that could not be declared: its id and name must not be reported as unknown. */
 void bg_build_poison(BgGraph *g, const char *id, const char *name);
+
+/* table.c: the table declared as name, or NULL. */
+const BgTableDecl *bg_build_table(const BgBuild *b, const char *name);
 
 /* compose.c */
 /* bg_graph_add_instance, with part NULL for a part that failed to load (reported already)

@@ -443,6 +443,16 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     case BG_OBJ_INTEGRAL: status = bg_graph_add_integral(g, v[0], v[1], v[2]); break;
     case BG_OBJ_BOND: status = bg_graph_add_bond(g, v[0], v[1], v[2]); break;
     case BG_OBJ_CONNECT: status = bg_graph_connect(g, v[0], v[1]); break;
+    case BG_OBJ_TABLE: { /* file: relative to the file being read, as an instance's */
+        char path[PATH_MAX];
+        const char *slash = strrchr(load->file, '/');
+        if (v[2] && v[2][0] != '/' && slash)
+            snprintf(path, sizeof path, "%.*s/%s", (int)(slash - load->file), load->file, v[2]);
+        else if (v[2])
+            snprintf(path, sizeof path, "%s", v[2]);
+        status = bg_graph_add_table(g, v[0], v[1], v[2] ? path : NULL);
+        break;
+    }
     case BG_OBJ_PORT: {
         if (!v[0]) {
             LOAD_ERROR(load, BG_ERR_SCHEMA, line, "%s: missing attribute 'name'",
