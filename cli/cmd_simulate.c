@@ -396,9 +396,11 @@ static void print_stats(const BgSimStats *stats)
             "residual evaluations  %ld\n"
             "Jacobian evaluations  %ld\n"
             "error test failures   %ld\n"
-            "convergence failures  %ld\n",
+            "convergence failures  %ld\n"
+            "events                %ld\n",
             stats->t_reached, stats->rows, stats->steps, stats->residual_evals,
-            stats->jacobian_evals, stats->error_test_failures, stats->convergence_failures);
+            stats->jacobian_evals, stats->error_test_failures, stats->convergence_failures,
+            stats->n_events);
     /* the audit: how far the run's energy strayed from the power it was given, against H */
     fprintf(stderr, "energy error          %.3g (max |E_err|; %.3g of max |H|)\n",
             stats->max_energy_error,

@@ -410,6 +410,8 @@ typedef struct {
     double t_reached;
     long steps, residual_evals, jacobian_evals, error_test_failures, convergence_failures;
     long rows;
+    long n_events; /* switching instants of the switched laws located and restarted from
+                    * (each also gave a row) */
     /* The energy audit over the rows: the largest |E_err| and the largest |H|. */
     double max_energy_error, max_energy;
 } BgSimStats;

@@ -48,6 +48,15 @@ void bg_model_free(BgModel *model)
     bg_free(model->dae_varying);
     bg_free(model->dae_colptr);
     bg_free(model->dae_rows);
+    ex_tape_free(model->switch_tape);
+    for (int m = 0; m < model->n_modes; m++) {
+        if (model->mode_origin) bg_free(model->mode_origin[m]);
+        if (model->mode_file) bg_free(model->mode_file[m]);
+    }
+    bg_free(model->mode_origin);
+    bg_free(model->mode_file);
+    bg_free(model->mode_line);
+    bg_free(model->mode_op);
     bg_native_free(model->native);
     bg_free(model);
 }
@@ -656,6 +665,7 @@ typedef struct {
     const int *algebraic_var; /* the algebraic unknowns' variables, sorted */
     const int *algebraic_index; /* and their indices in y, in the same order */
     int n_algebraic;
+    int n_modes; /* variables after the system's: the modes, read after the parameters */
 } Sources;
 
 static int source_of(void *user, int var, int32_t *index)
@@ -663,6 +673,10 @@ static int source_of(void *user, int var, int32_t *index)
     const Sources *where = user;
     const BgGraph *graph = where->graph;
     *index = 0;
+    if (var >= where->system->n_vars && var < where->system->n_vars + where->n_modes) {
+        *index = graph->n_params + (var - where->system->n_vars);
+        return BG_SRC_P;
+    }
     if (var < 0 || var >= where->system->n_vars) return -1;
     if (var == graph->var_time) return BG_SRC_T;
     if (var == where->system->var_cj) return BG_SRC_CJ;
@@ -697,7 +711,7 @@ static int compare_pairs(const void *a, const void *b)
 }
 
 /* The model's tapes, NULL where its form has none. */
-#define N_TAPE_KINDS 6
+#define N_TAPE_KINDS 7
 static void list_tapes(const BgModel *model, ExTape *tapes[N_TAPE_KINDS])
 {
     tapes[0] = model->rate_tape;
@@ -706,6 +720,7 @@ static void list_tapes(const BgModel *model, ExTape *tapes[N_TAPE_KINDS])
     tapes[3] = model->residual_tape;
     tapes[4] = model->dae_jac_tape;
     tapes[5] = model->audit_tape;
+    tapes[6] = model->switch_tape;
 }
 
 /* Binds the tapes when every one of them can be: 0 (bound or not), or -1 out of memory. */
@@ -732,7 +747,8 @@ static int bind_tapes(BgModel *model, const BgGraph *graph, const BgSystem *syst
         algebraic_index[k] = pairs[2 * k + 1];
     }
     bg_free(pairs);
-    Sources where = {graph, system, unknown_of_state, algebraic_var, algebraic_index, n_algebraic};
+    Sources where = {graph,           system,      unknown_of_state, algebraic_var,
+                     algebraic_index, n_algebraic, model->n_modes};
     ExTape *tapes[N_TAPE_KINDS];
     list_tapes(model, tapes);
     int bindable = 1;
@@ -768,6 +784,8 @@ static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKe
     }
     inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
     if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
+    for (int m = 0; m < model->n_modes; m++) /* after the parameters in the run's array */
+        inputs[n_vars - model->n_modes + m] = (BgInput){BG_IN_P, model->n_params + m, 0};
     BgNative *native = bg_native_build(pool, specs, 3, inputs, n_vars, model->native_why,
                                        sizeof model->native_why);
     bg_free(inputs);
@@ -1007,9 +1025,36 @@ static int build_solver_tapes(Compile *c)
 
 /* Names and scratch for evaluation, the tapes bound to the solver's arrays if they can be,
  * and native kernels if there is a compiler: what the model needs once the pool is gone. */
+/* The switched laws' comparisons become modes (modes.c), and the solver's tapes are made
+ * again from the rewritten roots. */
+static int freeze_modes(Compile *c)
+{
+    BgModel *model = c->model;
+    BgRootList lists[3];
+    int explicit_ode = model->explicit_ode;
+    lists[0] = (BgRootList){explicit_ode ? c->rates : c->residuals,
+                            explicit_ode ? model->n_states : model->n_unknowns};
+    lists[1] = (BgRootList){explicit_ode ? c->jac_entries : c->dae_entries,
+                            explicit_ode ? model->n_jac_varying : model->n_dae_varying};
+    lists[2] = (BgRootList){c->audit_roots, 2};
+    if (!lists[1].roots) lists[1].n = 0;
+    if (bg_modes_freeze(model, c->graph, c->system, c->pool, lists, 3) < 0) return ran_out(c);
+    if (model->n_modes == 0) return 0;
+    ExTape **first = explicit_ode ? &model->rate_tape : &model->residual_tape;
+    ExTape **second = explicit_ode ? &model->jac_tape : &model->dae_jac_tape;
+    ex_tape_free(*first);
+    ex_tape_free(*second);
+    ex_tape_free(model->audit_tape);
+    *first = ex_tape_new(c->pool, lists[0].roots, lists[0].n);
+    *second = ex_tape_new(c->pool, lists[1].roots, lists[1].n);
+    model->audit_tape = ex_tape_new(c->pool, c->audit_roots, 2);
+    return *first && *second && model->audit_tape ? 0 : ran_out(c);
+}
+
 static int finish_model(Compile *c)
 {
     BgModel *model = c->model;
+    if (freeze_modes(c) < 0) return -1;
     if (name_columns(model, c->system) < 0 ||
         name_unknowns(model, c->graph, c->unknown_of_state) < 0)
         return ran_out(c);
@@ -1125,7 +1170,14 @@ BgWork *bg_work_new(const BgModel *model)
         model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
     work->params = model->params;
-    if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates) {
+    if (model->n_modes > 0) { /* the modes are the run's: its own copy of the array */
+        size_t n_numbers = (size_t)model->n_params + (size_t)model->n_modes;
+        work->own_params = bg_malloc(n_numbers * sizeof(double));
+        if (work->own_params) memcpy(work->own_params, model->params, n_numbers * sizeof(double));
+        work->params = work->own_params;
+    }
+    if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates ||
+        (model->n_modes > 0 && !work->own_params)) {
         bg_work_free(work);
         return NULL;
     }
@@ -1138,6 +1190,7 @@ void bg_work_free(BgWork *work)
 {
     if (!work) return;
     bg_free(work->vars);
+    bg_free(work->own_params);
     bg_free(work->scratch);
     bg_free(work->roots);
     bg_free(work->rates);
@@ -1153,6 +1206,8 @@ static void load_point(const BgModel *model, BgWork *work, double t, const doubl
         if (model->unknown_rate_var[i] >= 0)
             work->vars[model->unknown_rate_var[i]] = yp ? yp[i] : 0.0;
     }
+    for (int m = 0; m < model->n_modes; m++)
+        work->vars[model->n_vars - model->n_modes + m] = work->params[model->n_params + m];
 }
 
 static int all_finite(const double *values, int n)
@@ -1304,6 +1359,49 @@ int bg_work_audit(const BgModel *model, BgWork *work, double t, const double *y,
     load_point(model, work, t, y, yp);
     ex_tape_eval(model->audit_tape, work->vars, work->scratch, power);
     return all_finite(power, 2) ? 0 : -1;
+}
+
+int bg_work_switches(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *g)
+{
+    if (!model->switch_tape) return -1;
+    if (model->bound) {
+        if (!yp) {
+            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
+            yp = work->rates;
+        }
+        return eval_bound(model->switch_tape, work, t, y, yp, 0, NULL, g);
+    }
+    load_point(model, work, t, y, yp);
+    ex_tape_eval(model->switch_tape, work->vars, work->scratch, g);
+    return all_finite(g, model->n_modes) ? 0 : -1;
+}
+
+/* (x op 0) for a comparison op, as ex_apply_binary computes it. */
+static double compare_to_zero(int op, double x)
+{
+    switch (op) {
+    case EX_LT: return x < 0;
+    case EX_LE: return x <= 0;
+    case EX_GT: return x > 0;
+    case EX_GE: return x >= 0;
+    case EX_EQ: return x == 0;
+    default: return x != 0;
+    }
+}
+
+int bg_work_set_modes(const BgModel *model, BgWork *work, const double *g, const int *crossing)
+{
+    int changed = 0;
+    for (int m = 0; m < model->n_modes; m++) {
+        /* at a crossing, the side g went to decides, not g's value at the located root */
+        double side = crossing && crossing[m] ? (double)crossing[m] : g[m];
+        double mode = compare_to_zero(model->mode_op[m], side);
+        double *at = &work->own_params[model->n_params + m];
+        changed += *at != mode;
+        *at = mode;
+    }
+    return changed;
 }
 
 /* The public evaluators make their own scratch: convenient for tests and tools, not for the

@@ -182,6 +182,12 @@ void ex_subst_free(ExSubst *subst);
  * pool and keeping only its image. EX_NONE when out of memory. */
 ExNode ex_import(ExPool *to, ExPool *from, ExNode node, const ExNode *map, int n_map);
 
+/* Rewrites roots[0 .. n_roots) (EX_NONE entries stay) with node from[k] replaced by to[k]
+ * wherever it occurs, rebuilding what uses it with the constructors. One memo for all roots.
+ * 0, or -1 when out of memory (roots then partly rewritten). */
+int ex_replace_all(ExPool *pool, ExNode *roots, int n_roots, const ExNode *from, const ExNode *to,
+                   int n);
+
 /* Calls fn once for every distinct variable that node depends on. Returns 0, or -1 when out
  * of memory. */
 int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), void *user);

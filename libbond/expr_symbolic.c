@@ -468,3 +468,53 @@ done:
     return status;
 }
 
+
+/* ---- Replacing nodes ---------------------------------------------------------------------- */
+
+int ex_replace_all(ExPool *pool, ExNode *roots, int n_roots, const ExNode *from, const ExNode *to,
+                   int n)
+{
+    NodeMap memo = {0};
+    ExNode *stack = NULL;
+    int capacity = 0, status = 0;
+    for (int k = 0; k < n && status == 0; k++)
+        if (map_put(&memo, (uint64_t)(uint32_t)from[k], to[k]) < 0) status = -1;
+    for (int r = 0; r < n_roots && status == 0; r++) {
+        if (roots[r] == EX_NONE) continue;
+        int count = 0;
+        if (push_node(&stack, &capacity, &count, roots[r]) < 0) status = -1;
+        /* post-order: a node is rebuilt from its operands' images once both have one */
+        while (count > 0 && status == 0) {
+            ExNode top = stack[count - 1];
+            int32_t image;
+            if (map_get(&memo, (uint64_t)(uint32_t)top, &image)) {
+                count--;
+                continue;
+            }
+            const ExNodeData data = unpack(&REC(pool, top));
+            if (data.op == EX_CONST || data.op == EX_VAR) {
+                if (map_put(&memo, (uint64_t)(uint32_t)top, top) < 0) status = -1;
+                count--;
+                continue;
+            }
+            int32_t image_a = EX_NONE, image_b = EX_NONE;
+            int ready = map_get(&memo, (uint64_t)(uint32_t)data.a, &image_a);
+            if (!ready && push_node(&stack, &capacity, &count, data.a) < 0) status = -1;
+            if (data.b != EX_NONE && !map_get(&memo, (uint64_t)(uint32_t)data.b, &image_b)) {
+                ready = 0;
+                if (push_node(&stack, &capacity, &count, data.b) < 0) status = -1;
+            }
+            if (!ready || status < 0) continue;
+            ExNode built = data.b == EX_NONE ? ex_unary(pool, (ExOp)data.op, image_a)
+                                             : ex_binary(pool, (ExOp)data.op, image_a, image_b);
+            if (built == EX_NONE || map_put(&memo, (uint64_t)(uint32_t)top, built) < 0)
+                status = -1;
+            count--;
+        }
+        int32_t image;
+        if (status == 0 && map_get(&memo, (uint64_t)(uint32_t)roots[r], &image)) roots[r] = image;
+    }
+    map_free(&memo);
+    bg_free(stack);
+    return status;
+}

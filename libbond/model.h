@@ -81,6 +81,18 @@ struct BgModel {
     BgKernelFn rate_kernel, jac_kernel, residual_kernel, dae_jac_kernel, audit_kernel;
     int rate_kernel_minus; /* rate_kernel writes y' - f when given y' (a kernel from a tape) */
     char native_why[200];
+
+    /* Switched laws (modes.c). Every comparison the solver's expressions hold is a mode: a
+     * variable (after the system's, n_vars counts them) read from the run's parameter array at
+     * n_params + m, frozen between events, so that IDA integrates smooth laws and its root
+     * finding stops at each switch. switch_tape's root m is g_m = left - right of comparison
+     * m (mode_op[m]), frozen the same way; mode m follows the sign of g_m at each event. */
+    int n_modes;
+    int8_t *mode_op;       /* EX_LT .. EX_NE */
+    ExTape *switch_tape;
+    char **mode_origin;    /* "signal 'u'": the law that holds the switch (owned), or NULL */
+    char **mode_file;      /* its file (owned), or NULL */
+    int *mode_line;
 };
 
 /* BG_SRC_P: the parameters (params above), read only by the row tape, which is made from the
@@ -93,7 +105,8 @@ typedef struct {
     double *scratch;
     double *roots; /* the varying Jacobian entries, before they go to their places */
     double *rates; /* a bound model's y' for a row asked without one */
-    const double *params; /* the model's, for the row tape */
+    const double *params; /* the model's, for the row tape; the run's own when it has modes */
+    double *own_params;   /* that copy: parameters, then the modes */
 } BgWork;
 BgWork *bg_work_new(const BgModel *model);
 void bg_work_free(BgWork *work);
@@ -116,6 +129,21 @@ int bg_work_residual(const BgModel *model, BgWork *work, double t, const double 
 /* The residual of an explicit ODE, out[i] = yp[i] - f_i(t, y), in one pass. */
 int bg_work_ode_residual(const BgModel *model, BgWork *work, double t, const double *y,
                          const double *yp, double *out);
+/* g[m] = switch function m at (t, y, yp), with the modes as they are. 0, or -1. */
+int bg_work_switches(const BgModel *model, BgWork *work, double t, const double *y,
+                     const double *yp, double *g);
+/* The modes from the switch functions g: mode m = (g[m] op 0), except where crossing[m] is
+ * +1 or -1 (g just rose or fell through 0 at an event: the side it went to). crossing may be
+ * NULL. Returns the number of modes that changed. */
+int bg_work_set_modes(const BgModel *model, BgWork *work, const double *g, const int *crossing);
+/* modes.c: turns the comparisons of the solver's roots into modes (see BgModel), rewriting
+ * the roots; called by compile before the tapes are made. 0, or -1 out of memory. */
+typedef struct {
+    ExNode *roots;
+    int n;
+} BgRootList;
+int bg_modes_freeze(BgModel *model, const BgGraph *graph, const BgSystem *system, ExPool *pool,
+                    BgRootList *lists, int n_lists);
 int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                          const double *yp, double cj, double *values);
 

@@ -83,6 +83,12 @@ typedef struct {
     SUNMatrix matrix;
     SUNLinearSolver linear_solver;
     void *ida;
+
+    /* Switched laws: the switch functions at an event and their crossings (IDAGetRootInfo) */
+    double *switch_values;
+    int *crossing;
+    long n_events;
+    BgSimStats before; /* IDA's counters before its last restart (IDAReInit clears them) */
 } SimRun;
 
 /* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
@@ -156,6 +162,16 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
         }
     }
     return 0;
+}
+
+/* IDA's root functions: the model's switch functions, modes frozen. */
+static int switch_fn(sunrealtype t, N_Vector y, N_Vector yp, sunrealtype *g, void *user)
+{
+    SimRun *run = user;
+    return bg_work_switches(run->model, run->work, t, N_VGetArrayPointer(y),
+                            N_VGetArrayPointer(yp), g) < 0
+               ? 1
+               : 0;
 }
 
 static void capture_message(SimRun *run, int warning, const char *msg)
@@ -257,6 +273,8 @@ static int out_of_memory(SimRun *run, BgDiags *diags, const char *what)
 
 static void run_free(SimRun *run)
 {
+    bg_free(run->switch_values);
+    bg_free(run->crossing);
     /* IDA holds the linear solver and matrix, so it goes first; the context goes last because
      * every other object refers to it. */
     if (run->ida) IDAFree(&run->ida);
@@ -448,6 +466,10 @@ static void choose_form(SimRun *run, const BgModel *model)
 
 static int make_scratch(SimRun *run, BgDiags *diags)
 {
+    int n_modes = run->model->n_modes;
+    run->switch_values = bg_calloc((size_t)n_modes + 1, sizeof(double));
+    run->crossing = bg_calloc((size_t)n_modes + 1, sizeof(int));
+    if (!run->switch_values || !run->crossing) return out_of_memory(run, diags, "switches");
     run->work = bg_work_new(run->model);
     run->row = bg_calloc((size_t)run->model->n_columns, sizeof(double));
     if (!run->work || !run->row) return out_of_memory(run, diags, "simulation scratch");
@@ -498,6 +520,16 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
     memset(yp, 0, (size_t)n * sizeof(double));
+    /* the modes at the start, from the switch functions (twice: a nested law's switch
+     * function reads the modes of the comparisons inside it) */
+    for (int pass = 0; pass < 2 && model->n_modes > 0; pass++) {
+        if (bg_work_switches(model, run->work, 0.0, y, yp, run->switch_values) < 0) {
+            run->failure = BG_ERR_EVAL;
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
+                               "a switching condition is not finite at t = 0");
+        }
+        bg_work_set_modes(model, run->work, run->switch_values, NULL);
+    }
     if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0) {
         run->failure = BG_ERR_EVAL;
         return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
@@ -551,6 +583,9 @@ static int make_ida(SimRun *run, const BgSimOptions *options, double t_end, BgDi
      * defined beyond it. */
     if ((flag = IDASetStopTime(run->ida, t_end)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetStopTime", flag);
+    if (run->model->n_modes > 0 &&
+        (flag = IDARootInit(run->ida, run->model->n_modes, switch_fn)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDARootInit", flag);
     return 0;
 }
 
@@ -737,9 +772,85 @@ static int step_to(SimRun *run, double t, double t_end, double *t_reached, BgDia
 {
     sunrealtype t_ida = *t_reached;
     int flag = IDASolve(run->ida, t, &t_ida, run->y, run->yp, IDA_NORMAL);
-    if (flag >= 0) return 0;
     *t_reached = t_ida;
+    if (flag == IDA_ROOT_RETURN) return 1;
+    if (flag >= 0) return 0;
     return report_failure(run, diags, flag, t_ida, t_end);
+}
+
+/* The time derivative of switch function m along y' at (t, y): a forward difference of the
+ * switch functions, modes as they are now (h relative to t and y: g is smooth between
+ * switches, and only its sign is wanted). */
+static double switch_rate(SimRun *run, double t, const double *y, const double *yp, int m,
+                          double *scratch)
+{
+    const int n = run->n;
+    double h = 1e-7 * (1 + fabs(t));
+    double *moved = scratch, *g = scratch + n;
+    for (int i = 0; i < n; i++) moved[i] = y[i] + h * yp[i];
+    if (bg_work_switches(run->model, run->work, t + h, moved, yp, g) < 0) return NAN;
+    return (g[m] - run->switch_values[m]) / h;
+}
+
+/* At an event (IDA stopped at a zero of a switch function): the modes switch to the side
+ * each crossing went to, y' follows (IDACalcIC for a DAE), IDA restarts. If a new mode's
+ * rate points straight back across its surface, both sides push into it: a sliding mode,
+ * reported (the law and the time) instead of switching back and forth without end. 0, or -1
+ * with the error reported. */
+static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
+{
+    const BgModel *model = run->model;
+    double *y = N_VGetArrayPointer(run->y), *yp = N_VGetArrayPointer(run->yp);
+    int flag = IDAGetRootInfo(run->ida, run->crossing);
+    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDAGetRootInfo", flag);
+    run->n_events++;
+    if (bg_work_switches(model, run->work, t, y, yp, run->switch_values) < 0)
+        return setup_failed(run, diags, "the switch functions", -1);
+    bg_work_set_modes(model, run->work, run->switch_values, run->crossing);
+    if (!run->dae) {
+        if (bg_work_rates(model, run->work, t, y, yp) < 0) {
+            run->failure = BG_ERR_EVAL;
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
+                               "the state rates are not finite after the event at t = %.12g", t);
+        }
+    }
+    collect_stats(run, &run->before);
+    if ((flag = IDAReInit(run->ida, t, run->y, run->yp)) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAReInit", flag);
+    if (run->dae) {
+        double next = fmin(t_end, t + 1e-6 * (1 + fabs(t)));
+        if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, next)) != IDA_SUCCESS ||
+            (flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS) {
+            run->failure = BG_ERR_SOLVER;
+            return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+                               "no consistent values after the event at t = %.12g", t);
+        }
+    }
+    double *scratch = bg_malloc(((size_t)run->n + (size_t)model->n_modes + 1) * sizeof(double));
+    if (!scratch) return out_of_memory(run, diags, "event");
+    for (int m = 0; m < model->n_modes; m++) {
+        if (!run->crossing[m]) continue;
+        double rate = switch_rate(run, t, y, yp, m, scratch);
+        if (!(rate * run->crossing[m] < 0)) continue;
+        bg_free(scratch);
+        run->failure = BG_ERR_SOLVER;
+        BgLoc at = {model->mode_file ? model->mode_file[m] : NULL,
+                    model->mode_line ? model->mode_line[m] : 0};
+        const char *law = model->mode_origin && model->mode_origin[m] ? model->mode_origin[m]
+                                                                      : "a switching law";
+        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, at,
+                           "sliding mode at t = %.12g: the law of %s switches both ways "
+                           "(both sides push into its switching surface)",
+                           t, law);
+    }
+    bg_free(scratch);
+    if (run->supplied_net) {
+        sunrealtype t_quad;
+        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS ||
+            IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAQuadReInit", -1);
+    }
+    return 0;
 }
 
 /* The result row at t into run->row. */
@@ -789,17 +900,18 @@ static void report_warnings(const SimRun *run, BgDiags *diags)
 static void collect_stats(const SimRun *run, BgSimStats *stats)
 {
     if (!stats || !run->ida) return;
+    *stats = run->before;
     long value = 0, ls_value = 0;
-    if (IDAGetNumSteps(run->ida, &value) == IDA_SUCCESS) stats->steps = value;
+    if (IDAGetNumSteps(run->ida, &value) == IDA_SUCCESS) stats->steps += value;
     /* With an analytic Jacobian IDA spends no residuals on difference quotients, but count them
      * anyway so the number stays honest if that ever changes. */
     if (IDAGetNumResEvals(run->ida, &value) == IDA_SUCCESS &&
         IDAGetNumLinResEvals(run->ida, &ls_value) == IDA_SUCCESS)
-        stats->residual_evals = value + ls_value;
-    if (IDAGetNumJacEvals(run->ida, &value) == IDA_SUCCESS) stats->jacobian_evals = value;
-    if (IDAGetNumErrTestFails(run->ida, &value) == IDA_SUCCESS) stats->error_test_failures = value;
+        stats->residual_evals += value + ls_value;
+    if (IDAGetNumJacEvals(run->ida, &value) == IDA_SUCCESS) stats->jacobian_evals += value;
+    if (IDAGetNumErrTestFails(run->ida, &value) == IDA_SUCCESS) stats->error_test_failures += value;
     if (IDAGetNumNonlinSolvConvFails(run->ida, &value) == IDA_SUCCESS)
-        stats->convergence_failures = value;
+        stats->convergence_failures += value;
 }
 
 void bg_sim_options_init(BgSimOptions *options)
@@ -837,8 +949,24 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     for (long k = 0; status == BG_OK && k <= intervals; k++) {
         /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
         const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
-        if (k > 0 && run.ida && step_to(&run, t, t_end, &t_reached, diags) < 0) {
-            status = BG_ERR_SOLVER;
+        int stepped = k > 0 && run.ida ? step_to(&run, t, t_end, &t_reached, diags) : 0;
+        while (stepped == 1) { /* an event: its row, then on to t */
+            double t_event = t_reached;
+            evaluate_row(&run, t_event, y, &row_warned, diags);
+            audit_row(&run, 0);
+            rows++;
+            if (options->on_row && options->on_row(options->user, run.row, model->n_columns)) {
+                stepped = -2;
+                break;
+            }
+            if (handle_event(&run, t_event, t_end, diags) < 0) {
+                stepped = -1;
+                break;
+            }
+            stepped = t_event >= t ? 0 : step_to(&run, t, t_end, &t_reached, diags);
+        }
+        if (stepped < 0) {
+            status = stepped == -2 ? BG_ERR_STOPPED : run.failure ? run.failure : BG_ERR_SOLVER;
             break;
         }
         t_reached = t;
@@ -859,6 +987,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         stats->rows = rows;
         stats->max_energy_error = run.max_energy_error;
         stats->max_energy = run.max_energy;
+        stats->n_events = run.n_events;
     }
     run_free(&run);
     return status;
