@@ -778,6 +778,8 @@ static int step_to(SimRun *run, double t, double t_end, double *t_reached, BgDia
     return report_failure(run, diags, flag, t_ida, t_end);
 }
 
+static void collect_stats(const SimRun *run, BgSimStats *stats);
+
 /* The time derivative of switch function m along y' at (t, y): a forward difference of the
  * switch functions, modes as they are now (h relative to t and y: g is smooth between
  * switches, and only its sign is wanted). */
