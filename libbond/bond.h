@@ -149,6 +149,12 @@ typedef enum {
     BG_PORT_SIGNAL_OUT, /* text: the expression the port gives out */
     BG_PORT_SIGNAL_IN   /* text: the value of the signal `name` when nothing is connected */
 } BgPortKind;
+/* A piecewise-linear table for table(name, x) in the graph's expressions: points is the text
+ * "x1 y1 x2 y2 ..." (x increasing; spaces, commas or line ends between numbers), or file a
+ * CSV of x,y lines (a first line of names is skipped) read now; exactly one of the two.
+ * Between the points the function is linear, outside them constant. */
+BgStatus bg_graph_add_table(BgGraph *graph, const char *name, const char *points,
+                            const char *file);
 BgStatus bg_graph_add_port(BgGraph *graph, const char *name, BgPortKind kind, const char *text);
 
 /* Composition. An instance adds a copy of every object of part (a finished graph) with the
@@ -412,6 +418,8 @@ typedef struct {
     double t_reached;
     long steps, residual_evals, jacobian_evals, error_test_failures, convergence_failures;
     long rows;
+    long n_events; /* switching instants of the switched laws located and restarted from
+                    * (each also gave a row) */
     /* The energy audit over the rows: the largest |E_err| and the largest |H|. */
     double max_energy_error, max_energy;
 } BgSimStats;
