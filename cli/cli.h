@@ -81,10 +81,12 @@ enum { CLI_OPT_END = 0, CLI_OPT_OPERAND = 1 };
 int cli_next_option(CliParser *parser, const CliOption *options, const char **value);
 /* Parses a whole, finite number (no leading blanks, nothing after it). 0 or -1. */
 int cli_parse_number(const char *text, double *number);
-/* NAME=VALUE (-p, --init): the value, and the length of the name that starts text. Returns 0,
- * or -1 after a usage error. */
+/* NAME=VALUE (-p, --init): the value, and the length of the name that starts text. When expr
+ * is not NULL, a VALUE that is not a number is an expression (-p Km=2*k): *expr points to it
+ * (the library parses it) and *value is 0; else *expr is NULL. Returns 0, or -1 after a usage
+ * error. */
 int cli_parse_setting(const char *command, const char *option, const char *text,
-                      size_t *name_length, double *value);
+                      size_t *name_length, double *value, const char **expr);
 /* A number option that must be > 0. Returns 0, or -1 after a usage error. */
 int cli_parse_positive(const char *command, const char *option, const char *text, double *number);
 
@@ -157,6 +159,7 @@ void cli_json_number(FILE *out, double value);     /* shortest round trip; null 
 typedef struct {
     const char *path;
     BgSetting *params, *inits; /* -p and --init, names cut in the arguments themselves */
+    const char **param_exprs;  /* per -p: its expression, or NULL for a number */
     int n_params, n_inits;
     double t;        /* --at-time: the sources' time */
     int equilibrium; /* --equilibrium, where the command takes it */

@@ -347,7 +347,8 @@ static int parse_args(int argc, char **argv, PhArgs *args)
     CliModelArgs *model = &args->model;
     model->params = calloc((size_t)argc + 1, sizeof(BgSetting));
     model->inits = calloc((size_t)argc + 1, sizeof(BgSetting));
-    if (!model->params || !model->inits) {
+    model->param_exprs = calloc((size_t)argc + 1, sizeof *model->param_exprs);
+    if (!model->params || !model->inits || !model->param_exprs) {
         cli_message("out of memory");
         return -1;
     }
@@ -365,10 +366,17 @@ static int parse_args(int argc, char **argv, PhArgs *args)
         case 'p':
         case KEY_AT: {
             const char *option = key == 'p' ? "-p" : "--at";
-            if (cli_parse_setting("ph", option, value, &length, &number) < 0) return -1;
+            const char *expr = NULL;
+            if (cli_parse_setting("ph", option, value, &length, &number,
+                                  key == 'p' ? &expr : NULL) < 0)
+                return -1;
             ((char *)value)[length] = '\0';
-            if (key == 'p') model->params[model->n_params++] = (BgSetting){value, number};
-            else model->inits[model->n_inits++] = (BgSetting){value, number};
+            if (key == 'p') {
+                model->param_exprs[model->n_params] = expr;
+                model->params[model->n_params++] = (BgSetting){value, number};
+            } else {
+                model->inits[model->n_inits++] = (BgSetting){value, number};
+            }
             break;
         }
         case KEY_AT_TIME:

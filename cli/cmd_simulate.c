@@ -53,6 +53,7 @@ const char cmd_simulate_usage[] =
 /* NAME=VALUE overrides. */
 typedef struct {
     BgSetting *items;
+    const char **exprs; /* -p only: per item, its expression or NULL (a number) */
     int count;
 } Settings;
 
@@ -81,9 +82,12 @@ static int simulate_args_init(SimulateArgs *args, int argc, char **argv)
     for (int i = 0; i < argc; i++) arguments_length += strlen(argv[i]) + 1;
     args->params.items = calloc((size_t)argc, sizeof *args->params.items);
     args->inits.items = calloc((size_t)argc, sizeof *args->inits.items);
+    args->params.exprs = calloc((size_t)argc + 1, sizeof *args->params.exprs);
     args->column_patterns = calloc((size_t)argc, sizeof *args->column_patterns);
     args->names = malloc(arguments_length);
-    if (args->params.items && args->inits.items && args->column_patterns && args->names) return 0;
+    if (args->params.items && args->inits.items && args->params.exprs && args->column_patterns &&
+        args->names)
+        return 0;
     cli_message("out of memory");
     return -1;
 }
@@ -92,6 +96,7 @@ static void simulate_args_free(SimulateArgs *args)
 {
     free(args->params.items);
     free(args->inits.items);
+    free(args->params.exprs);
     free(args->column_patterns);
     free(args->names);
 }
@@ -103,13 +108,17 @@ static int add_setting(SimulateArgs *args, Settings *settings, const char *comma
 {
     size_t length;
     double value;
-    if (cli_parse_setting(command, option, text, &length, &value) < 0) return -1;
+    const char *expr = NULL;
+    if (cli_parse_setting(command, option, text, &length, &value,
+                          settings->exprs ? &expr : NULL) < 0)
+        return -1;
     char *name = args->names + args->names_used;
     memcpy(name, text, length);
     name[length] = '\0';
     args->names_used += length + 1;
     settings->items[settings->count].name = name;
     settings->items[settings->count].value = value;
+    if (settings->exprs) settings->exprs[settings->count] = expr;
     settings->count++;
     return 0;
 }
@@ -251,8 +260,9 @@ static int compile_model(Simulation *sim)
     }
     if (sim->system) {
         cli_release_free_memory();
-        sim->model = bg_model_compile(sim->system, args->params.items, args->params.count,
-                                      args->inits.items, args->inits.count, sim->diags);
+        sim->model = bg_model_compile_with(sim->system, args->params.items, args->params.exprs,
+                                           args->params.count, args->inits.items,
+                                           args->inits.count, sim->diags);
         /* The model keeps what the run needs: the equations and the graph go before the
          * solver takes its memory, which then comes from theirs. */
         bg_system_free(sim->system);

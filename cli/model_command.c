@@ -8,13 +8,18 @@
 enum { KEY_INIT = 1000, KEY_AT_TIME, KEY_EQUILIBRIUM };
 
 /* NAME=VALUE into settings[*count] (the name points into text, cut at '='). 0 or -1. */
+/* NAME=VALUE into settings[*count] (the name points into text, cut at '='); with exprs, VALUE
+ * may be an expression, kept in exprs[*count]. 0 or -1. */
 static int add_setting(const char *command, char *text, const char *option, BgSetting *settings,
-                       int *count)
+                       const char **exprs, int *count)
 {
     size_t length;
     double value;
-    if (cli_parse_setting(command, option, text, &length, &value) < 0) return -1;
+    const char *expr = NULL;
+    if (cli_parse_setting(command, option, text, &length, &value, exprs ? &expr : NULL) < 0)
+        return -1;
     text[length] = '\0';
+    if (exprs) exprs[*count] = expr;
     settings[(*count)++] = (BgSetting){text, value};
     return 0;
 }
@@ -44,7 +49,8 @@ int cli_parse_model_args_with(const char *command, int argc, char **argv, int wi
     memset(args, 0, sizeof *args);
     args->params = calloc((size_t)argc + 1, sizeof(BgSetting));
     args->inits = calloc((size_t)argc + 1, sizeof(BgSetting));
-    if (!args->params || !args->inits) {
+    args->param_exprs = calloc((size_t)argc + 1, sizeof *args->param_exprs);
+    if (!args->params || !args->inits || !args->param_exprs) {
         cli_message("out of memory");
         return -1;
     }
@@ -59,10 +65,12 @@ int cli_parse_model_args_with(const char *command, int argc, char **argv, int wi
             args->path = value;
             break;
         case 'p':
-            status = add_setting(command, (char *)value, "-p", args->params, &args->n_params);
+            status = add_setting(command, (char *)value, "-p", args->params, args->param_exprs,
+                                 &args->n_params);
             break;
         case KEY_INIT:
-            status = add_setting(command, (char *)value, "--init", args->inits, &args->n_inits);
+            status = add_setting(command, (char *)value, "--init", args->inits, NULL,
+                                 &args->n_inits);
             break;
         case KEY_AT_TIME:
             if (cli_parse_number(value, &args->t) < 0)
@@ -85,6 +93,7 @@ void cli_model_args_free(CliModelArgs *args)
 {
     free(args->params);
     free(args->inits);
+    free(args->param_exprs);
 }
 
 int cli_compile_model(const CliModelArgs *args, CliModel *model)
@@ -93,8 +102,10 @@ int cli_compile_model(const CliModelArgs *args, CliModel *model)
     model->diags = bg_diags_new();
     model->graph = model->diags ? cli_load_graph(args->path, model->diags) : NULL;
     model->system = model->graph ? bg_system_build(model->graph, model->diags) : NULL;
-    model->model = model->system ? bg_model_compile(model->system, args->params, args->n_params,
-                                                    args->inits, args->n_inits, model->diags)
+    model->model = model->system ? bg_model_compile_with(model->system, args->params,
+                                                         args->param_exprs, args->n_params,
+                                                         args->inits, args->n_inits,
+                                                         model->diags)
                                  : NULL;
     return model->model ? 0 : -1;
 }

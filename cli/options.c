@@ -93,12 +93,16 @@ int cli_parse_positive(const char *command, const char *option, const char *text
 }
 
 int cli_parse_setting(const char *command, const char *option, const char *text,
-                      size_t *name_length, double *value)
+                      size_t *name_length, double *value, const char **expr)
 {
     const char *equals = strchr(text, '=');
     if (!equals || equals == text)
         return cli_usage_error(command, "%s: expected NAME=VALUE, got '%s'", option, text);
-    if (cli_parse_number(equals + 1, value) < 0)
+    if (expr) *expr = NULL;
+    if (expr && equals[1] != '\0' && cli_parse_number(equals + 1, value) < 0) {
+        *expr = equals + 1;
+        *value = 0;
+    } else if (cli_parse_number(equals + 1, value) < 0)
         return cli_usage_error(command, "%s: '%s' is not a number in '%s'", option, equals + 1,
                                text);
     *name_length = (size_t)(equals - text);

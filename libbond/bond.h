@@ -244,6 +244,13 @@ typedef struct {
  * needs, names included: the system and its graph may be freed as soon as it is compiled. */
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags);
+/* As bg_model_compile, with parameter values given as expressions too: param_exprs[k], when
+ * param_exprs and it are not NULL, is an expression of numbers and the model's parameters
+ * ("2*k", "Km/4") that replaces params[k].value; it is evaluated after the parameters it uses,
+ * with their overrides. A name it uses that is not a parameter, or a cycle, is an error. */
+BgModel *bg_model_compile_with(const BgSystem *system, const BgSetting *params,
+                               const char *const *param_exprs, int n_params,
+                               const BgSetting *inits, int n_inits, BgDiags *diags);
 void bg_model_free(BgModel *model);
 
 int bg_model_n_states(const BgModel *model);

@@ -89,44 +89,225 @@ static BgLoc in_file(const BgGraph *graph, int line)
     return (BgLoc){graph->file, line};
 }
 
-/* Parameter values in dependency order; overrides replace a value (and its expression). */
-static int bind_params(Compile *c, const BgSetting *params, int n_params)
+/* The names of an override's expression: the graph's parameters, and nothing else. */
+typedef struct {
+    const BgGraph *graph;
+    char why[200]; /* why a name was refused, when it was */
+} ParamNames;
+
+/* The parameters nearest to name, as " (did you mean 'k'?)", into buf. */
+static const char *nearest_param(const BgGraph *graph, const char *name, char *buf,
+                                 size_t size)
 {
-    const BgGraph *graph = c->graph;
-    BgModel *model = c->model;
-    int failed = 0;
-    int8_t *overridden = bg_calloc((size_t)graph->n_params + 1, 1);
-    if (!overridden) return ran_out(c);
+    BgNearest nearest;
+    bg_nearest_init(&nearest, name);
+    for (int p = 0; p < graph->n_params; p++) bg_nearest_offer(&nearest, graph->params[p].name);
+    return bg_nearest_text(&nearest, buf, size);
+}
+
+static int resolve_param(void *user, const char *name, ExRefKind kind)
+{
+    ParamNames *names = user;
+    const BgGraph *graph = names->graph;
+    int var = kind == EX_REF_NAME ? bg_names_get(graph->names, name) : -1;
+    if (var >= 0 && graph->vars[var].kind == BG_VAR_PARAM) return var;
+    char near[200];
+    if (kind != EX_REF_NAME)
+        snprintf(names->why, sizeof names->why, "%s(%s) is not a parameter",
+                 kind == EX_REF_EFFORT ? "effort" : "flow", name);
+    else if (var >= 0)
+        snprintf(names->why, sizeof names->why, "'%s' is not a parameter", name);
+    else
+        snprintf(names->why, sizeof names->why, "unknown parameter '%s'%s", name,
+                 nearest_param(graph, name, near, sizeof near));
+    return -1;
+}
+
+/* The parameters of an unknown override's model, for its message: all of them when few,
+ * else how many. */
+static void list_params(const BgGraph *graph, char *buf, size_t size)
+{
+    enum { LIST_MAX = 12 };
+    if (graph->n_params == 0) {
+        snprintf(buf, size, "; the model has no parameters");
+        return;
+    }
+    if (graph->n_params > LIST_MAX) {
+        snprintf(buf, size, "; the model has %d parameters (bond equations lists them)",
+                 graph->n_params);
+        return;
+    }
+    size_t used = (size_t)snprintf(buf, size, "; the parameters are");
+    for (int p = 0; p < graph->n_params && used < size; p++)
+        used += (size_t)snprintf(buf + used, size - used, "%s %s", p ? "," : "",
+                                 graph->params[p].name);
+}
+
+/* Overrides in effect while the parameters are bound. */
+typedef struct {
+    Compile *c;
+    ExPool *scratch;         /* the overrides' expressions */
+    ExNode *override_expr;   /* per parameter: its override's expression, or EX_NONE */
+    int8_t *overridden;      /* per parameter: 1 if the caller set it */
+    double *override_value;  /* per parameter: the number it was set to (no expression) */
+    int *dep_start, *deps;   /* per parameter, the parameters its value uses */
+    int n_deps, deps_capacity;
+    int failed, out_of_memory;
+} Binding;
+
+static void collect_param(void *user, int var)
+{
+    Binding *b = user;
+    const BgGraph *graph = b->c->graph;
+    if (graph->vars[var].kind != BG_VAR_PARAM) return;
+    if (bg_grow(&b->deps, &b->deps_capacity, b->n_deps + 1, sizeof *b->deps) < 0) {
+        b->out_of_memory = 1;
+        return;
+    }
+    b->deps[b->n_deps++] = (int)graph->vars[var].index;
+}
+
+/* Sets parameter p to its value (an override's or the file's, whose parameters are set). */
+static void bind_one(Binding *b, int p)
+{
+    const BgGraph *graph = b->c->graph;
+    BgModel *model = b->c->model;
+    const BgParam *param = &graph->params[p];
+    double value;
+    if (b->override_expr && b->override_expr[p] != EX_NONE)
+        value = ex_eval(b->scratch, b->override_expr[p], model->var_template);
+    else if (b->overridden[p])
+        value = b->override_value[p];
+    else
+        value = ex_eval(graph->pool, param->value, model->var_template);
+    model->params[p] = value;
+    model->var_template[param->var] = value;
+    if (isfinite(value)) return;
+    b->failed = 1;
+    if (b->overridden[p])
+        bg_error_at(b->c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, 0),
+                    "parameter '%s': the value given is %g", param->name, value);
+    else
+        bg_error_at(b->c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, param->loc.line),
+                    "parameter '%s' evaluates to %g", param->name, value);
+}
+
+static int bind_component(void *user, const int *members, int n, int cycle)
+{
+    Binding *b = user;
+    const BgGraph *graph = b->c->graph;
+    if (cycle) {
+        char path[300];
+        size_t used = 0;
+        path[0] = '\0';
+        for (int i = 0; i < n && used < sizeof path; i++)
+            used += (size_t)snprintf(path + used, sizeof path - used, "%s%s", i ? ", " : "",
+                                     graph->params[members[i]].name);
+        b->failed = 1;
+        if (n == 1)
+            bg_error_at(b->c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                        "parameter '%s': its override uses itself", path);
+        else
+            bg_error_at(b->c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                        "parameter overrides make a cycle: %s", path);
+        return 0;
+    }
+    if (!b->failed) bind_one(b, members[0]);
+    return 0;
+}
+
+/* Parses the override expressions and orders the parameters by what their values use. */
+static int bind_in_new_order(Binding *b)
+{
+    const BgGraph *graph = b->c->graph;
+    b->dep_start = bg_calloc((size_t)graph->n_params + 1, sizeof *b->dep_start);
+    if (!b->dep_start) return -1;
+    for (int p = 0; p < graph->n_params && !b->out_of_memory; p++) {
+        b->dep_start[p] = b->n_deps;
+        if (b->override_expr[p] != EX_NONE) {
+            if (ex_visit_vars(b->scratch, b->override_expr[p], collect_param, b) < 0) return -1;
+        } else if (!b->overridden[p]) {
+            if (ex_visit_vars(graph->pool, graph->params[p].value, collect_param, b) < 0)
+                return -1;
+        }
+    }
+    if (b->out_of_memory) return -1;
+    b->dep_start[graph->n_params] = b->n_deps;
+    BgDepGraph deps = {graph->n_params, b->dep_start, b->deps};
+    BgDepVisitor visitor = {.user = b, .component = bind_component};
+    return bg_dep_components(&deps, 0, &visitor);
+}
+
+/* Reads the overrides into b: numbers, and expressions parsed in b->scratch. */
+static int read_overrides(Binding *b, const BgSetting *params, const char *const *exprs,
+                          int n_params)
+{
+    const BgGraph *graph = b->c->graph;
     for (int k = 0; k < n_params; k++) {
         int var = bg_names_get(graph->names, params[k].name);
         if (var < 0 || graph->vars[var].kind != BG_VAR_PARAM) {
-            failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
-                                 "unknown parameter '%s'%s", params[k].name,
-                                 var >= 0 ? " (it is not a parameter)" : "");
+            char near[200], known[400];
+            nearest_param(graph, params[k].name, near, sizeof near);
+            list_params(graph, known, sizeof known);
+            b->failed = 1;
+            bg_error_at(b->c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                        "unknown parameter '%s'%s%s%s", params[k].name,
+                        var >= 0 ? " (it is not a parameter)" : "", near, known);
             continue;
         }
-        if (!isfinite(params[k].value))
-            failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
-                                 "parameter '%s': value is not finite", params[k].name);
         int p = graph->vars[var].index;
-        overridden[p] = 1;
-        model->params[p] = params[k].value;
-        model->var_template[var] = params[k].value;
-    }
-    for (int k = 0; k < graph->n_params && !failed; k++) {
-        int p = graph->param_order[k];
-        const BgParam *param = &graph->params[p];
-        if (!overridden[p]) {
-            model->params[p] = ex_eval(graph->pool, param->value, model->var_template);
-            model->var_template[param->var] = model->params[p];
+        b->overridden[p] = 1;
+        const char *expr = exprs ? exprs[k] : NULL;
+        if (!expr) {
+            b->override_value[p] = params[k].value;
+            if (b->override_expr) b->override_expr[p] = EX_NONE;
+            continue;
         }
-        if (!isfinite(model->params[p]))
-            failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE,
-                                 in_file(graph, param->loc.line), "parameter '%s' evaluates to %g",
-                                 param->name, model->params[p]);
+        if (!b->override_expr) {
+            b->scratch = ex_pool_new();
+            b->override_expr = bg_malloc((size_t)graph->n_params * sizeof *b->override_expr);
+            if (!b->scratch || !b->override_expr) return -1;
+            for (int q = 0; q < graph->n_params; q++) b->override_expr[q] = EX_NONE;
+        }
+        ParamNames names = {graph, ""};
+        ExError err = {0, ""};
+        ExNode node = ex_parse(b->scratch, expr, resolve_param, &names, &err);
+        if (node == EX_NONE && strcmp(err.message, "out of memory") == 0) return -1;
+        b->override_expr[p] = node;
+        if (node != EX_NONE) continue;
+        b->failed = 1;
+        bg_error_at(b->c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
+                    "parameter '%s' = '%s': %s (column %d)", params[k].name, expr,
+                    names.why[0] ? names.why : err.message, err.column);
     }
-    bg_free(overridden);
-    return failed;
+    return 0;
+}
+
+/* Parameter values in dependency order; overrides replace a value (and its expression). An
+ * override by expression may use any parameter, so it may change the order. */
+static int bind_params(Compile *c, const BgSetting *params, const char *const *exprs,
+                       int n_params)
+{
+    const BgGraph *graph = c->graph;
+    Binding b = {.c = c};
+    b.overridden = bg_calloc((size_t)graph->n_params + 1, 1);
+    b.override_value = bg_calloc((size_t)graph->n_params + 1, sizeof *b.override_value);
+    int status = !b.overridden || !b.override_value ? -1 : read_overrides(&b, params, exprs, n_params);
+    if (status == 0 && !b.failed) {
+        if (b.override_expr)
+            status = bind_in_new_order(&b);
+        else
+            for (int k = 0; k < graph->n_params && !b.failed; k++)
+                bind_one(&b, graph->param_order[k]);
+    }
+    if (status < 0 && !b.failed) ran_out(c);
+    ex_pool_free(b.scratch);
+    bg_free(b.override_expr);
+    bg_free(b.overridden);
+    bg_free(b.override_value);
+    bg_free(b.dep_start);
+    bg_free(b.deps);
+    return status < 0 || b.failed ? -1 : 0;
 }
 
 /* Initial values of every graph state (c->init_value) with the overrides; c->given says which
@@ -144,8 +325,14 @@ static int bind_inits(Compile *c, const BgSetting *inits, int n_inits)
     for (int k = 0; k < n_inits; k++) {
         int var = bg_names_get(graph->names, inits[k].name);
         if (var < 0 || graph->vars[var].kind != BG_VAR_STATE) {
+            BgNearest nearest;
+            bg_nearest_init(&nearest, inits[k].name);
+            for (int s = 0; s < graph->n_states; s++)
+                bg_nearest_offer(&nearest, graph->states[s].name);
+            char near[200];
             failed = bg_error_at(c->diags, BG_ERR_USAGE, BG_STAGE_COMPILE, in_file(graph, 0),
-                                 "unknown state '%s' in initial values", inits[k].name);
+                                 "unknown state '%s' in initial values%s", inits[k].name,
+                                 bg_nearest_text(&nearest, near, sizeof near));
             continue;
         }
         c->init_value[graph->vars[var].index] = inits[k].value;
@@ -1049,8 +1236,15 @@ static BgModel *compile_end(Compile *c, int failed)
 BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n_params,
                           const BgSetting *inits, int n_inits, BgDiags *diags)
 {
+    return bg_model_compile_with(system, params, NULL, n_params, inits, n_inits, diags);
+}
+
+BgModel *bg_model_compile_with(const BgSystem *system, const BgSetting *params,
+                               const char *const *param_exprs, int n_params,
+                               const BgSetting *inits, int n_inits, BgDiags *diags)
+{
     Compile c = {.system = system, .graph = system->graph, .pool = system->pool, .diags = diags};
-    int failed = start_model(&c) < 0 || bind_params(&c, params, n_params) < 0 ||
+    int failed = start_model(&c) < 0 || bind_params(&c, params, param_exprs, n_params) < 0 ||
                  bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
                  make_fold(&c) < 0 || check_dependent_inits(&c) < 0 || fold_equations(&c) < 0 ||
                  build_row_tape(&c) < 0 || build_solver_tapes(&c) < 0 || finish_model(&c) < 0;

@@ -81,6 +81,20 @@ BgNameMap *bg_names_new_sorted(BgNameKeyFn key, const void *ctx);
 int bg_names_freeze(BgNameMap *map, void (*duplicate)(void *user, int first, int again),
                     void *user); /* 0, or -1 when out of memory */
 
+/* ---- "Did you mean" (suggest.c): the known names nearest to an unknown one ---- */
+#define BG_NEAREST_MAX 3
+typedef struct {
+    const char *wanted;
+    int limit; /* the largest edit distance suggested */
+    int n, n_offered;
+    const char *names[BG_NEAREST_MAX]; /* nearest first; they must outlive the BgNearest */
+    int distances[BG_NEAREST_MAX];
+} BgNearest;
+void bg_nearest_init(BgNearest *nearest, const char *wanted);
+void bg_nearest_offer(BgNearest *nearest, const char *candidate); /* NULL is ignored */
+/* " (did you mean 'k' or 'kw'?)" into buf, or "" when nothing offered was near. Returns buf. */
+const char *bg_nearest_text(const BgNearest *nearest, char *buf, size_t size);
+
 /* ---- Dependency order (order.c): the one sort of libbond ---- */
 /* Items 0 .. n-1; item i uses the items edges[start[i] .. start[i+1]). */
 typedef struct {

@@ -1,0 +1,143 @@
+/* The language's sharp edges (issue 11, part 5): parameter overrides written as expressions
+ * (bg_model_compile_with), "did you mean" in the messages about unknown names, and the
+ * messages the loader gives for reserved columns, non-ASCII text and one-bond junctions.
+ *
+ * Expected values come from the numbers written here, worked by hand. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "../libbond/bond.h"
+#include "harness.h"
+#include "support.h"
+
+void suite_lang(void);
+
+/* m, k and k2 = 2 k (a file-side dependency), on a mass-spring chain whose state needs none of
+ * them to compile. */
+static const char spring_model[] = "<bondgraph>\n"
+                                   "  <parameter name='m' value='2'/>\n"
+                                   "  <parameter name='k' value='8'/>\n"
+                                   "  <parameter name='k2' value='2*k'/>\n"
+                                   "  <parameter name='damping' value='0.5'/>\n"
+                                   "  <one id='v'/>\n"
+                                   "  <I id='mass' inertance='m' state='p'/>\n"
+                                   "  <C id='spring' capacitance='1/k2' state='x'/>\n"
+                                   "  <R id='damper' resistance='damping'/>\n"
+                                   "  <bond id='b1' from='v' to='mass'/>\n"
+                                   "  <bond id='b2' from='v' to='spring'/>\n"
+                                   "  <bond id='b3' from='v' to='damper'/>\n"
+                                   "</bondgraph>\n";
+
+typedef struct {
+    BgDiags *diags;
+    BgGraph *graph;
+    BgSystem *system;
+    BgModel *model;
+} Compiled;
+
+static void compile_with(const char *text, const BgSetting *params, const char *const *exprs,
+                         int n_params, Compiled *out)
+{
+    out->diags = bg_diags_new();
+    out->graph = bg_graph_load_memory(text, strlen(text), "model.xml", out->diags);
+    out->system = out->graph ? bg_system_build(out->graph, out->diags) : NULL;
+    out->model = out->system ? bg_model_compile_with(out->system, params, exprs, n_params, NULL,
+                                                     0, out->diags)
+                             : NULL;
+}
+
+static void compiled_free(Compiled *c)
+{
+    bg_model_free(c->model);
+    bg_system_free(c->system);
+    bg_graph_free(c->graph);
+    bg_diags_free(c->diags);
+}
+
+/* 1 if some diagnostic's message holds part. */
+static int has_message(const BgDiags *diags, const char *part)
+{
+    for (int i = 0; i < bg_diags_count(diags); i++)
+        if (strstr(bg_diags_get(diags, i)->message, part)) return 1;
+    return 0;
+}
+
+static double param_of(const BgModel *model, const char *name)
+{
+    double value = NAN;
+    if (!model || bg_model_param(model, name, &value) < 0) return NAN;
+    return value;
+}
+
+static void test_override_expressions(void)
+{
+    Compiled c;
+    /* k = 3 m = 6 from the file's m = 2; k2 follows its new k: 12 */
+    BgSetting k_from_m[] = {{"k", 0}};
+    const char *k_expr[] = {"3*m"};
+    compile_with(spring_model, k_from_m, k_expr, 1, &c);
+    CHECK_NEAR(param_of(c.model, "k"), 6, 0);
+    CHECK_NEAR(param_of(c.model, "k2"), 12, 0);
+    compiled_free(&c);
+
+    /* m uses k, which the file declares after it: the order follows the overrides; and an
+     * override by number (k = 5) is what m's expression sees: m = 5/4 + 1 */
+    BgSetting both[] = {{"m", 0}, {"k", 5}};
+    const char *both_exprs[] = {"k/4 + 1", NULL};
+    compile_with(spring_model, both, both_exprs, 2, &c);
+    CHECK_NEAR(param_of(c.model, "m"), 2.25, 0);
+    CHECK_NEAR(param_of(c.model, "k2"), 10, 0);
+    compiled_free(&c);
+
+    /* a parameter the file derives may be set from one that depends on the others: damping =
+     * k2 - m = 16 - 2 */
+    BgSetting damping[] = {{"damping", 0}};
+    const char *damping_expr[] = {"k2 - m"};
+    compile_with(spring_model, damping, damping_expr, 1, &c);
+    CHECK_NEAR(param_of(c.model, "damping"), 14, 0);
+    compiled_free(&c);
+
+    /* plain numbers through the same entry, with no expressions at all */
+    BgSetting number[] = {{"k", 1.5}};
+    compile_with(spring_model, number, NULL, 1, &c);
+    CHECK_NEAR(param_of(c.model, "k2"), 3, 0);
+    compiled_free(&c);
+}
+
+static void test_override_errors(void)
+{
+    static const struct {
+        const char *name, *expr, *message;
+    } cases[] = {
+        {"k", "3*x", "parameter 'k' = '3*x': 'x' is not a parameter (column 3)"},
+        {"k", "2*kk", "unknown parameter 'kk' (did you mean 'k' or 'k2'?) (column 3)"},
+        {"k", "k + 1", "parameter 'k': its override uses itself"},
+        {"k", "3*(", "unexpected end of expression (column 4)"},
+        {"k", "flow(b1)", "flow(b1) is not a parameter"},
+        {"k", "1/(m - 2)", "parameter 'k': the value given is inf"},
+        {"kk", "1", "unknown parameter 'kk' (did you mean 'k' or 'k2'?); the parameters are "
+                    "m, k, k2, damping"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        Compiled c;
+        BgSetting setting = {cases[i].name, 0};
+        compile_with(spring_model, &setting, &cases[i].expr, 1, &c);
+        CHECK_MSG(!c.model && has_message(c.diags, cases[i].message),
+                  "-p %s=%s: no error \"%s\"", cases[i].name, cases[i].expr, cases[i].message);
+        if (c.model || !has_message(c.diags, cases[i].message)) print_diags(c.diags);
+        compiled_free(&c);
+    }
+    /* a cycle through two overrides names both */
+    Compiled c;
+    BgSetting pair[] = {{"m", 0}, {"k", 0}};
+    const char *pair_exprs[] = {"2*k", "m + 1"};
+    compile_with(spring_model, pair, pair_exprs, 2, &c);
+    CHECK(!c.model && has_message(c.diags, "parameter overrides make a cycle: m, k"));
+    compiled_free(&c);
+}
+
+void suite_lang(void)
+{
+    test_override_expressions();
+    test_override_errors();
+}
