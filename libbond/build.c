@@ -834,7 +834,41 @@ typedef struct {
     const BgElementType *type; /* for the hint "(use MSe)"; NULL for the fixed objects */
     int rejected, silent;
     char why[256];
+    char near[200]; /* " (did you mean ...)" for the last unknown name, else "" */
 } Resolver;
+
+/* ---- "Did you mean": the known names nearest to an unknown one, only asked on an error ---- */
+
+static const char *nearest_element(const BgGraph *g, const char *id, char *buf, size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, id);
+    for (int i = 0; i < g->n_elements; i++) bg_nearest_offer(&nearest, g->elements[i].id);
+    return bg_nearest_text(&nearest, buf, size);
+}
+
+static const char *nearest_bond(const BgGraph *g, const char *id, char *buf, size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, id);
+    for (int i = 0; i < g->n_bonds; i++) bg_nearest_offer(&nearest, g->bonds[i].id);
+    return bg_nearest_text(&nearest, buf, size);
+}
+
+/* Among the parameters, signals and states that scope allows. */
+static const char *nearest_name(const BgGraph *g, const char *name, unsigned scope, char *buf,
+                                size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, name);
+    if (scope & BG_SCOPE_PARAMS)
+        for (int i = 0; i < g->n_params; i++) bg_nearest_offer(&nearest, g->params[i].name);
+    if (scope & BG_SCOPE_SIGNALS)
+        for (int i = 0; i < g->n_signals; i++) bg_nearest_offer(&nearest, g->signals[i].name);
+    if (scope & BG_SCOPE_STATES)
+        for (int i = 0; i < g->n_states; i++) bg_nearest_offer(&nearest, g->states[i].name);
+    return bg_nearest_text(&nearest, buf, size);
+}
 
 static const char *var_kind_word(const BgGraph *g, int var)
 {
@@ -874,7 +908,9 @@ static int resolve(void *user, const char *name, ExRefKind kind)
         const char *word = kind == EX_REF_EFFORT ? "effort" : "flow";
         int bond = bg_names_get(g->bond_ids, name);
         if (bond < 0) {
-            reject(r, 0, "unknown bond '%s' in %s(%s)", name, word, name);
+            char near[200];
+            reject(r, 0, "unknown bond '%s' in %s(%s)%s", name, word, name,
+                   nearest_bond(g, name, near, sizeof near));
             return -1;
         }
         if (!(r->scope & BG_SCOPE_BONDS)) {
@@ -902,6 +938,8 @@ static int resolve(void *user, const char *name, ExRefKind kind)
         /* otherwise the parser says it best ("expected '(' after function 'sin'") */
         if (strcmp(name, "e") == 0 || strcmp(name, "f") == 0)
             reject(r, 0, "unknown name '%s' (e and f are port variables only in R laws)", name);
+        else
+            nearest_name(g, name, r->scope, r->near, sizeof r->near);
         return -1;
     }
     unsigned need = 0;
@@ -931,7 +969,7 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
                       BgLoc loc, BgWhere place)
 {
     BgBuild *b = g->build;
-    Resolver r = {g, scope, type, 0, 0, ""};
+    Resolver r = {g, scope, type, 0, 0, "", ""};
     ExError err = {0, ""};
     ExNode node = ex_parse(g->pool, text, resolve, &r, &err);
     if (node != EX_NONE) return node;
@@ -946,9 +984,10 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
     BgStatus code = strncmp(why, "unknown", 7) == 0 ? BG_ERR_NAME : BG_ERR_EXPR;
     char where[400];
     bg_where_text(place, where, sizeof where);
+    const char *near = !r.rejected && strncmp(why, "unknown name", 12) == 0 ? r.near : "";
     if (err.column > 0)
-        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s (column %d)", where, why,
-                    err.column);
+        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s%s (column %d)", where, why,
+                    near, err.column);
     else
         bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, loc, "%s: %s", where, why);
     return EX_NONE;
@@ -966,8 +1005,10 @@ static void resolve_bonds(BgGraph *g)
             b->structure_broken = 1;
             index = -1;
         } else if (index < 0) {
+            char near[200];
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
-                        "bond '%s': unknown element '%s'", bond->id, end->name);
+                        "bond '%s': unknown element '%s'%s", bond->id, end->name,
+                        nearest_element(g, end->name, near, sizeof near));
             b->structure_broken = 1;
         }
         if (end->end == 0) bond->tail = index;
@@ -1159,8 +1200,10 @@ static void check_ports(BgGraph *g)
         int element = bg_names_get(g->element_ids, decl->text);
         if (element == BG_POISONED) continue;
         if (element < 0) {
+            char near[200];
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
-                        "%s: unknown element '%s'", where, decl->text);
+                        "%s: unknown element '%s'%s", where, decl->text,
+                        nearest_element(g, decl->text, near, sizeof near));
             continue;
         }
         const BgElement *el = &g->elements[element];
