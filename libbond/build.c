@@ -357,6 +357,17 @@ static const char *object_label(char *label, size_t size, BgObjectKind kind, con
  * messages by kind (or its element type) and ident; name is the graph's own copy. */
 static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id);
 
+/* The columns a run adds after the states and signals (bg_model_column_name): a state or a
+ * signal so named would give a result two columns of one name. Parameters are no columns. */
+static int is_reserved_column(const char *name)
+{
+    static const char *const columns[] = {"H", "P_supply", "P_diss", "E_err"};
+    if (name[0] != 'H' && name[0] != 'P' && name[0] != 'E') return 0;
+    for (size_t i = 0; i < sizeof columns / sizeof columns[0]; i++)
+        if (strcmp(columns[i], name) == 0) return 1;
+    return 0;
+}
+
 static void declare_name(BgGraph *g, int kind, const BgElementType *type, const char *ident,
                          const char *name, int var)
 {
@@ -371,6 +382,11 @@ static void declare_name(BgGraph *g, int kind, const BgElementType *type, const 
     }
     if (ex_is_reserved(name)) {
         ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", OBJECT_LABEL_OR, name);
+        return;
+    }
+    if ((type || kind != BG_OBJ_PARAMETER) && is_reserved_column(name)) {
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved column name (the result has its own)",
+              OBJECT_LABEL_OR, name);
         return;
     }
     /* a name given twice is found when the names are sorted at finish (freeze_names) */
@@ -1133,7 +1149,15 @@ static void build_ports(BgGraph *g)
                         bg_element_label(el, label, sizeof label));
             continue;
         }
-        if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
+        int junction = el->type->causal == BG_CAUSAL_ONE_EFFORT_IN ||
+                       el->type->causal == BG_CAUSAL_ONE_FLOW_IN;
+        if (junction && el->n_ports == 1) {
+            /* it would hold its one bond's flow (0-junction) or effort (1-junction) at 0, which
+             * causality reports as a conflict or not at all: a bond forgotten, most likely */
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
+                        "%s: a junction with one bond (%s); it joins two or more",
+                        bg_element_label(el, label, sizeof label), g->bonds[el->ports[0]].id);
+        } else if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
                         "%s: needs exactly 1 bond, has %d",
                         bg_element_label(el, label, sizeof label), el->n_ports);

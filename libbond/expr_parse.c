@@ -89,6 +89,41 @@ static void fail_unexpected(Parser *parser, size_t pos)
     }
 }
 
+/* Reports the first byte outside ASCII, if any: names and operators are ASCII only, and a
+ * pasted 'é' read as the end of a name would be reported as whatever came before it ("Ré" as
+ * an unknown name 'R'). Returns 1 if it reported one. */
+static int fail_non_ascii(Parser *parser)
+{
+    static const struct {
+        const char *character, *instead;
+    } lookalikes[] = {{"\xe2\x88\x92", "-"}, {"\xe2\x80\x93", "-"}, {"\xc2\xb7", "*"},
+                      {"\xc3\x97", "*"},     {"\xe2\x8b\x85", "*"},     {"\xe2\x88\x97", "*"}};
+    size_t pos = 0;
+    while (parser->text[pos] && (unsigned char)parser->text[pos] < 0x80) pos++;
+    if (!parser->text[pos]) return 0;
+    const char *at = parser->text + pos;
+    const unsigned char c = (unsigned char)at[0];
+    int sequence = c >= 0xc2 && c <= 0xdf   ? 2
+                   : c >= 0xe0 && c <= 0xef ? 3
+                   : c >= 0xf0 && c <= 0xf4 ? 4
+                                            : 0;
+    for (int i = 1; i < sequence; i++)
+        if (((unsigned char)at[i] & 0xc0) != 0x80) sequence = 0;
+    if (!sequence) {
+        parse_fail(parser, pos, "non-ASCII byte 0x%02X", (unsigned)c);
+        return 1;
+    }
+    for (size_t i = 0; i < sizeof lookalikes / sizeof lookalikes[0]; i++)
+        if (strncmp(at, lookalikes[i].character, (size_t)sequence) == 0) {
+            parse_fail(parser, pos, "non-ASCII character '%.*s' (write '%s')", sequence, at,
+                       lookalikes[i].instead);
+            return 1;
+        }
+    parse_fail(parser, pos, "non-ASCII character '%.*s' (names are ASCII letters, digits and _)",
+               sequence, at);
+    return 1;
+}
+
 /* Turns a constructor's EX_NONE (only out of memory, since the parser passes valid operands)
  * into an error. */
 static ExNode parse_built(Parser *parser, ExNode node)
@@ -351,6 +386,7 @@ ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user,
         parse_fail(&parser, 0, "no expression pool");
         return EX_NONE;
     }
+    if (fail_non_ascii(&parser)) return EX_NONE;
     ExNode node = parse_expr(&parser);
     if (parser.failed) return EX_NONE;
     skip_space(&parser);

@@ -512,9 +512,15 @@ static void test_errors(void)
         {"flow(b1", 8, "expected ')'"},
         {"flow(b1 b2)", 9, "expected ')'"},
         {"1e999", 1, "number out of range '1e999'"},
-        {"x * \xe2\x88\x97 y", 5, "unexpected character '\xe2\x88\x97'"},
+        /* outside ASCII: said so, at the character, before a name it would end is looked up;
+         * the usual pasted operators name what to write */
+        {"x * \xe2\x88\x97 y", 5, "non-ASCII character '\xe2\x88\x97' (write '*')"},
         {"x \x01 y", 3, "unexpected byte 0x01"},
-        {"x \xff", 3, "unexpected byte 0xFF"},
+        {"x \xff", 3, "non-ASCII byte 0xFF"},
+        {"R\xc3\xa9 + 1", 2,
+         "non-ASCII character '\xc3\xa9' (names are ASCII letters, digits and _)"},
+        {"2 \xe2\x88\x92 x", 3, "non-ASCII character '\xe2\x88\x92' (write '-')"},
+        {"x \xc2\xb7 y", 3, "non-ASCII character '\xc2\xb7' (write '*')"},
     };
     ExPool *pool = ex_pool_new();
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {

@@ -427,7 +427,8 @@ static void test_big_chain(BgDiags *diags)
 static void test_labels(BgDiags *diags)
 {
     static const char text[] = "<bondgraph><Se id='u' effort='1' label='u1(t)'/><one id='j'/>"
-                               "<bond id='b' from='u' to='j'/></bondgraph>";
+                               "<R id='r' resistance='1'/><bond id='b' from='u' to='j'/>"
+                               "<bond id='b2' from='j' to='r'/></bondgraph>";
     BgGraph *graph = bg_graph_load_memory(text, sizeof text - 1, "label.xml", diags);
     CHECK(graph != NULL);
     if (!graph) return;
