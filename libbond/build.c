@@ -1149,6 +1149,16 @@ static void build_ports(BgGraph *g)
                         bg_element_label(el, label, sizeof label));
             continue;
         }
+        if (el->type->causal == BG_CAUSAL_EFFORT_OUT && el->n_ports == 1 &&
+            g->bonds[el->ports[0]].head == e)
+            /* the convention holds (power flows along the bond, so the source delivers minus
+             * its effort), but it is rarely what was meant */
+            bg_diag_add(g->build->diags, BG_WARNING, BG_ERR_GRAPH, el->loc.file, el->loc.line,
+                        BG_STAGE_LOAD,
+                        "%s: bond %s points into the source, so its effort acts with the "
+                        "opposite sign on the rest of the graph (draw the bond from the source "
+                        "unless that is meant)",
+                        bg_element_label(el, label, sizeof label), g->bonds[el->ports[0]].id);
         int junction = el->type->causal == BG_CAUSAL_ONE_EFFORT_IN ||
                        el->type->causal == BG_CAUSAL_ONE_FLOW_IN;
         if (junction && el->n_ports == 1) {

@@ -320,7 +320,8 @@ static void check_usage(void)
     CHECK_EXIT(2, "simulate '%s' -t 1 --bogus", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 -p R1", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 -p =2", rc);
-    CHECK_EXIT(2, "simulate '%s' -t 1 -p R1=two", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -p R1=", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --init q=2*R1", rc); /* states take numbers only */
     CHECK_EXIT(2, "simulate '%s' -t 1 --init q", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 --linear-solver lu", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 -qx", rc);
@@ -343,6 +344,14 @@ static void check_bad_input(void)
     /* Unknown names in overrides are errors of the input, not of usage. */
     CHECK_EXIT(1, "simulate '%s' -t 1 -q -p nosuchparam=1", in_dir("rc.xml"));
     CHECK_EXIT(1, "simulate '%s' -t 1 -q --init nosuchstate=1", in_dir("rc.xml"));
+    /* -p takes an expression of the parameters; an unknown name in it is the model's */
+    CHECK_EXIT(1, "simulate '%s' -t 1 -q -p R1=two", in_dir("rc.xml"));
+    CHECK_MSG(contains(err_text, "parameter 'R1' = 'two': unknown parameter 'two'"),
+              "-p R1=two said: %s", err_text);
+    CHECK_EXIT(1, "simulate '%s' -t 1 -q -p R2=1", in_dir("rc.xml"));
+    CHECK_MSG(contains(err_text, "unknown parameter 'R2' (did you mean 'R1'?); the parameters "
+                                 "are R1, C1"),
+              "-p R2=1 said: %s", err_text);
     /* An output that cannot be written. */
     CHECK_EXIT(1, "simulate '%s' -t 1 -q -o '%s'", in_dir("rc.xml"), in_dir("no-such-dir/out.csv"));
 }
@@ -435,6 +444,16 @@ static void check_simulate(void)
     }
     csv_free(&csv);
 
+    /* -p NAME=EXPR: R1 = 4*C1/2 = 2 (C1 = 1), the same run */
+    CHECK_EXIT(0, "simulate '%s' -t 2 --dt 0.5 -p 'R1=4*C1/2' --init q=2 --rtol 1e-10", rc);
+    if (load_csv(out_text, "stdout", &csv) == 0) {
+        int q = csv_column(&csv, "q");
+        CHECK_MSG(q > 0 && csv.n_rows == 5, "columns: q at %d, %d rows", q, csv.n_rows);
+        for (int r = 0; q > 0 && r < csv.n_rows; r++)
+            CHECK_NEAR(csv_at(&csv, r, q), 2 * exp(-csv_at(&csv, r, 0) / 2), 1e-7);
+    }
+    csv_free(&csv);
+
     /* Every linear solver gives the same answer. */
     static const char *const solvers[] = {"auto", "dense", "klu"};
     for (size_t i = 0; i < sizeof solvers / sizeof solvers[0]; i++) {
@@ -464,6 +483,9 @@ static void check_simulate(void)
     CHECK_MSG(contains(out_text, "p: -0.2 -8\n") && contains(out_text, "x: 0.5 0\n") &&
                   contains(out_text, "eigenvalues") && contains(out_text, "(2, 0.0"),
               "linearize printed: %s", out_text);
+    /* with k = 3 m = 6 (m = 2) by expression: dp/dt = -k x - ... */
+    CHECK_EXIT(0, "linearize '%s' -p 'k=3*m'", th_path("tests/models/msd.xml"));
+    CHECK_MSG(contains(out_text, "p: -0.2 -6\n"), "linearize -p k=3*m printed: %s", out_text);
     /* --power: a column per element, between the signals and H */
     CHECK_EXIT(0, "simulate '%s' -t 1 -q --power -o '%s'", rc, csv_path);
     char *power_text = read_file(csv_path);

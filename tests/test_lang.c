@@ -136,8 +136,45 @@ static void test_override_errors(void)
     compiled_free(&c);
 }
 
+/* How many diagnostics of severity hold part, at line. */
+static int count_diags(const BgDiags *diags, BgSeverity severity, int line, const char *part)
+{
+    int n = 0;
+    for (int i = 0; i < bg_diags_count(diags); i++) {
+        const BgDiag *d = bg_diags_get(diags, i);
+        n += d->severity == severity && d->line == line && strstr(d->message, part) != NULL;
+    }
+    return n;
+}
+
+/* An Se whose bond points into it keeps the convention (its effort is the bond's, with power
+ * into the source) but says so once, at its line; drawn the usual way it says nothing. */
+static void test_source_bond_into(void)
+{
+    static const char into[] = "<bondgraph>\n"
+                               "  <Se id='u' effort='3'/>\n"
+                               "  <R id='r' resistance='1'/>\n"
+                               "  <bond id='b1' from='r' to='u'/>\n"
+                               "</bondgraph>\n";
+    static const char out_of[] = "<bondgraph>\n"
+                                 "  <Se id='u' effort='3'/>\n"
+                                 "  <R id='r' resistance='1'/>\n"
+                                 "  <bond id='b1' from='u' to='r'/>\n"
+                                 "</bondgraph>\n";
+    Compiled c;
+    compile_with(into, NULL, NULL, 0, &c);
+    CHECK(c.model != NULL);
+    CHECK(count_diags(c.diags, BG_WARNING, 2, "Se 'u': bond b1 points into the source") == 1);
+    CHECK(bg_diags_count(c.diags) == 1);
+    compiled_free(&c);
+    compile_with(out_of, NULL, NULL, 0, &c);
+    CHECK(c.model != NULL && bg_diags_count(c.diags) == 0);
+    compiled_free(&c);
+}
+
 void suite_lang(void)
 {
+    test_source_bond_into();
     test_override_expressions();
     test_override_errors();
 }
