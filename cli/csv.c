@@ -1,7 +1,8 @@
 /* CSV output of `bond simulate`: numbers in their shortest round-trip form, whole rows in one
  * large buffer written out now and then, and the choice of columns.
  *
- * The number. The digits wanted are those of "%.*g" with the smallest precision P in 1..17
+ * The number (zero is written 0 whatever its sign: a CSV never says -0). The digits wanted are
+ * those of "%.*g" with the smallest precision P in 1..17
  * whose text strtod reads back as x (the reference, csv_format_double_reference, tries them in
  * turn: up to 17 snprintf and strtod), written in fixed notation when the decimal exponent is
  * in [-4, 16) (100, not %g's 1e+02; as Python's repr) and as 1e+16 or 1e-05 otherwise. The
@@ -63,6 +64,7 @@ static int strip_fraction_zeros(char *text, int length)
 int csv_format_double_reference(char *out, double x)
 {
     if (!isfinite(x)) return snprintf(out, CSV_NUMBER_MAX, "%g", x);
+    if (x == 0) x = 0.0; /* -0 is written 0: a reader sees a sign where there is no value */
     int precision = 1;
     for (; precision < 17; precision++) {
         snprintf(out, CSV_NUMBER_MAX, "%.*g", precision, x);
@@ -184,8 +186,8 @@ static int significant(const char *digits, int n)
 int csv_format_double(char *out, double x)
 {
     if (!isfinite(x)) return snprintf(out, CSV_NUMBER_MAX, "%g", x);
+    if (x == 0) return write_number(out, 0, "0", 1, 0); /* -0 too, as the reference */
     int negative = signbit(x) != 0;
-    if (x == 0) return write_number(out, negative, "0", 1, 0);
     if (fabs(x) < 1e-307) return csv_format_double_reference(out, x);
 
     char text[40], digits17[17], digits[17];
