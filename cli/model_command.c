@@ -7,7 +7,6 @@
 
 enum { KEY_INIT = 1000, KEY_AT_TIME, KEY_EQUILIBRIUM };
 
-/* NAME=VALUE into settings[*count] (the name points into text, cut at '='). 0 or -1. */
 /* NAME=VALUE into settings[*count] (the name points into text, cut at '='); with exprs, VALUE
  * may be an expression, kept in exprs[*count]. 0 or -1. */
 static int add_setting(const char *command, char *text, const char *option, BgSetting *settings,
