@@ -4,11 +4,15 @@
 const char cmd_equations_usage[] =
     "Usage: bond equations FILE [--latex] [--timings]\n"
     "\n"
-    "Loads FILE, assigns causality and prints the state equations: one line per state\n"
-    "derivative, then one per output.\n"
+    "Loads FILE, assigns causality and prints what a reader needs, each list in the order\n"
+    "it is needed: \"# parameters\" with their expressions, values and units (k2 = 2*k =\n"
+    "16 N/m), \"# signals\" (a connected input reads ctl.phi = board.phi), \"# equations\"\n"
+    "(one line per state derivative, d(x)/dt = ..., then the eliminated states and the\n"
+    "algebraic equations) and \"# outputs\".\n"
     "\n"
     "Options:\n"
-    "      --latex     print LaTeX instead of plain text\n"
+    "      --latex     print one LaTeX align* block instead (rates as \\dot{x}, bond\n"
+    "                  variables as e_{b3} and f_{b3})\n"
     "      --timings   print each stage's wall time on stderr (\"timing STAGE SECONDS s\")\n"
     "  -h, --help      show this help\n"
     "\n"
@@ -22,7 +26,7 @@ static int equations_stages(CliFileRun *run, const CliFileArgs *args)
     run->system = bg_system_build(run->graph, run->diags);
     run->stage_started = cli_stage_done(CLI_STAGE_EQUATIONS, run->stage_started);
     if (!run->system) return -1;
-    return cli_print_text(bg_system_print(run->system, args->latex));
+    return cli_print_text(bg_system_print_all(run->system, args->latex));
 }
 
 int cmd_equations(int argc, char **argv)

@@ -226,8 +226,15 @@ void bg_system_free(BgSystem *system);
 int bg_system_n_states(const BgSystem *system);
 const char *bg_system_state_name(const BgSystem *system, int i);
 /* One line per state derivative, then one per output: "d(alpha1)/dt = -sin(phi)/beta*u1".
- * latex != 0 gives LaTeX. Caller frees with bg_free. */
+ * latex != 0 gives LaTeX: one align* block. Caller frees with bg_free. */
 char *bg_system_print(const BgSystem *system, int latex);
+/* What `bond equations` prints: the parameters first, each after those it uses, with its
+ * expression, value and unit ("k2 = 2*k = 16 N/m"), then the signals that are not outputs
+ * ("ctl.phi = board.phi"), then bg_system_print's lines, under the headings "# parameters",
+ * "# signals", "# equations" and "# outputs". latex != 0 gives one align* block (rows
+ * "lhs &= rhs" joined by \\, rates as \dot{x}, bond variables as e_{b3} and f_{b3}) without
+ * headings. Caller frees with bg_free; NULL when out of memory. */
+char *bg_system_print_all(const BgSystem *system, int latex);
 
 /* ---- Compiled model ------------------------------------------------------------------------ */
 typedef struct BgModel BgModel;

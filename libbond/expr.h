@@ -174,7 +174,8 @@ typedef const char *(*ExNameFn)(void *user, int var);
 /* Plain text that ex_parse reads back to the same node. Minimal parentheses. Caller frees
  * with bg_free; NULL when out of memory. */
 char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user);
-/* LaTeX: \frac, \sin, \sqrt{}, names as symbols (alpha1 -> \alpha_{1}, J_t -> J_{t}). */
+/* LaTeX: \frac, \sin, \sqrt{}, names as symbols (alpha1 -> \alpha_{1}, J_t -> J_{t}). A name
+ * that starts with '\' or '{' is LaTeX already and is written as it is ("\dot{x}", "{e}_{b3}"). */
 char *ex_print_latex(const ExPool *pool, ExNode node, ExNameFn name, void *user);
 /* The LaTeX form of a bare name (as ex_print_latex writes variables). Caller frees. */
 char *ex_latex_name(const char *name);

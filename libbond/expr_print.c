@@ -318,6 +318,10 @@ static void latex_leaf(const ExPool *pool, ExNode node, ExNameFn name, void *use
         snprintf(fallback, sizeof fallback, "v%d", data->var);
         text = fallback;
     }
+    if (text[0] == '\\' || text[0] == '{') { /* LaTeX already (see ex_print_latex) */
+        bg_buf_append(buf, text);
+        return;
+    }
     char *latex = ex_latex_name(text);
     if (!latex) {
         buf->failed = 1; /* makes bg_buf_take report the failure */

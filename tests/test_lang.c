@@ -172,8 +172,84 @@ static void test_source_bond_into(void)
     compiled_free(&c);
 }
 
+/* `bond equations`, self-contained: parameters in the order they use each other, with value
+ * and unit; the signals; the equations; the outputs. The equations are the hand derivation
+ * of Se(push) -> 1 -> I(m), C(1/k2): dp/dt = push - k2 x_1, dx_1/dt = p/m. */
+static const char print_model[] = "<bondgraph>\n"
+                                  "  <parameter name='k2' value='2*k' unit='N/m'/>\n"
+                                  "  <parameter name='m' value='2' unit='kg'/>\n"
+                                  "  <parameter name='k' value='8'/>\n"
+                                  "  <signal name='push' value='k*t'/>\n"
+                                  "  <Se id='u' effort='push'/>\n"
+                                  "  <one id='v'/>\n"
+                                  "  <I id='mass' inertance='m' state='p'/>\n"
+                                  "  <C id='spring' capacitance='1/k2' state='x_1'/>\n"
+                                  "  <bond id='b1' from='u' to='v'/>\n"
+                                  "  <bond id='b2' from='v' to='mass'/>\n"
+                                  "  <bond id='b3' from='v' to='spring'/>\n"
+                                  "  <output name='speed' value='flow(b2)'/>\n"
+                                  "</bondgraph>\n";
+
+static void test_print_all(void)
+{
+    Compiled c;
+    compile_with(print_model, NULL, NULL, 0, &c);
+    CHECK(c.system != NULL);
+    if (!c.system) {
+        print_diags(c.diags);
+        compiled_free(&c);
+        return;
+    }
+    char *text = bg_system_print_all(c.system, 0);
+    /* k2 is declared first and uses k: k comes before it, m (used by nothing) after */
+    CHECK_STR(text, "# parameters\n"
+                    "k = 8\n"
+                    "k2 = 2*k = 16 N/m\n"
+                    "m = 2 kg\n"
+                    "# signals\n"
+                    "push = k*t\n"
+                    "# equations\n"
+                    "d(p)/dt = push - x_1*k2\n"
+                    "d(x_1)/dt = p/m\n"
+                    "# outputs\n"
+                    "speed = p/m\n");
+    bg_free(text);
+    /* one align* block: rows joined by \\, no \\ after the last; x_1's subscript is real */
+    char *latex = bg_system_print_all(c.system, 1);
+    CHECK_STR(latex, "\\begin{align*}\n"
+                     "k &= 8 \\\\\n"
+                     "k_{2} &= 2 k = 16\\;\\text{N/m} \\\\\n"
+                     "m &= 2\\;\\text{kg} \\\\\n"
+                     "\\mathrm{push} &= k t \\\\\n"
+                     "\\dot{p} &= \\mathrm{push} - x_{1} k_{2} \\\\\n"
+                     "\\dot{x}_{1} &= \\frac{p}{m} \\\\\n"
+                     "\\mathrm{speed} &= \\frac{p}{m}\n"
+                     "\\end{align*}\n");
+    bg_free(latex);
+    compiled_free(&c);
+
+    /* an algebraic unknown and a rate inside an equation, in LaTeX */
+    static const char *const files[] = {"tests/models/algebraic_ladder.xml",
+                                        "tests/models/derivative_two_i.xml"};
+    static const char *const wanted[] = {"0 &= {f}_{b3} - ", "\\dot{\\mathrm{pa}} &= F - "
+                                                             "\\dot{\\mathrm{pb}} \\\\\n"};
+    for (int i = 0; i < 2; i++) {
+        BgDiags *diags = bg_diags_new();
+        BgGraph *graph = bg_graph_load(th_path(files[i]), diags);
+        BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+        char *out = system ? bg_system_print(system, 1) : NULL;
+        CHECK_MSG(out && strstr(out, wanted[i]), "%s: no \"%s\" in %s", files[i], wanted[i],
+                  out ? out : "(null)");
+        bg_free(out);
+        bg_system_free(system);
+        bg_graph_free(graph);
+        bg_diags_free(diags);
+    }
+}
+
 void suite_lang(void)
 {
+    test_print_all();
     test_source_bond_into();
     test_override_expressions();
     test_override_errors();
