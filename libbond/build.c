@@ -357,16 +357,6 @@ static const char *object_label(char *label, size_t size, BgObjectKind kind, con
  * messages by kind (or its element type) and ident; name is the graph's own copy. */
 static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id);
 
-/* What to add to "not a valid id" for an id that names something inside an instance
- * ("mass.body"): a composite reaches an instance only through its ports. */
-static const char *inside_instance_hint(const char *id)
-{
-    return ex_is_identifier(id, 1) && strchr(id, '.')
-               ? " (a bond or port cannot reach inside an instance: join its ports with "
-                 "<connect>)"
-               : "";
-}
-
 /* The columns a run adds after the states and signals (bg_model_column_name): a state or a
  * signal so named would give a result two columns of one name. Parameters are no columns. */
 static int is_reserved_column(const char *name)
@@ -768,9 +758,10 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     const char *ends[2] = {from, to};
     const char *which[2] = {"from", "to"};
     for (int k = 0; k < 2; k++)
-        if (ends[k] && !ex_is_identifier(ends[k], b->scoped)) {
-            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id%s", OBJECT_LABEL(BG_OBJ_BOND, id), which[k],
-                  ends[k], inside_instance_hint(ends[k]));
+        /* "mass.drive": an instance's power port (compose.c attaches it) */
+        if (ends[k] && !ex_is_identifier(ends[k], 1)) {
+            ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_BOND, id), which[k],
+                  ends[k]);
             ends[k] = NULL; /* reported: do not look it up as well */
             missing = 1;
         }
@@ -823,9 +814,9 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL(BG_OBJ_PORT, name), name);
         return since(g, before);
     }
-    if (kind == BG_PORT_POWER && !ex_is_identifier(text, b->scoped)) {
-        ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id%s", OBJECT_LABEL(BG_OBJ_PORT, name), text,
-              inside_instance_hint(text));
+    /* "mass.drive" re-exports an instance's power port */
+    if (kind == BG_PORT_POWER && !ex_is_identifier(text, 1)) {
+        ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_PORT, name), text);
         return since(g, before);
     }
     if (!b->port_names && !(b->port_names = bg_names_new())) return nomem(g);
@@ -1242,7 +1233,11 @@ static void check_ports(BgGraph *g)
             if (port->value != EX_NONE) g->n_ports++;
             continue;
         }
-        int element = bg_names_get(g->element_ids, decl->text);
+        int element = b->compose && b->compose->stand_in
+                          ? b->compose->stand_in(g, decl->text, where, decl->loc)
+                          : -1;
+        if (element == -2) continue; /* reported */
+        if (element < 0) element = bg_names_get(g->element_ids, decl->text);
         if (element == BG_POISONED) continue;
         if (element < 0) {
             char near[200];

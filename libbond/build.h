@@ -67,6 +67,10 @@ typedef struct {
     void (*declare)(BgGraph *g);
     void (*copy)(BgGraph *g);
     void (*release)(BgBuild *b);
+    /* A power port of the graph that re-exports an instance's ("mass.drive"): the element
+     * standing in for it, -1 when text names no instance (an element of the graph, then), -2
+     * after reporting what is wrong. what names the port in messages. */
+    int (*stand_in)(BgGraph *g, const char *text, const char *what, BgLoc loc);
 } BgComposeOps;
 typedef struct BgOverride BgOverride;
 typedef struct BgConnection BgConnection;

@@ -260,6 +260,92 @@ static int endpoint(BgGraph *g, const char *text, BgLoc loc, int *instance, int 
     return 0;
 }
 
+#define OWN_BOND (-2) /* peer_instance of a port joined by a bond of the composite itself */
+
+/* "inst.port" where a bond end or a port of the composite names an instance's power port.
+ * Returns 1 and sets *instance, *port when it does; 0 when text is not prefixed by an
+ * instance (an element of the composite, then); -1 after reporting what is wrong: a name
+ * inside the instance that is no power port of it (a bond reaches an instance only at a
+ * port), or a port already connected. what names the object in messages. */
+static int instance_port(BgGraph *g, const char *text, const char *what, BgLoc loc,
+                         int *instance, int *port)
+{
+    BgBuild *b = g->build;
+    const char *dot = strchr(text, '.');
+    char name[256];
+    if (!dot || !b->instance_names || (size_t)(dot - text) >= sizeof name) return 0;
+    snprintf(name, sizeof name, "%.*s", (int)(dot - text), text);
+    *instance = bg_names_get(b->instance_names, name);
+    if (*instance < 0) return 0;
+    BgInstance *inst = &b->instances[*instance];
+    if (!inst->part) return -1; /* its file failed: already reported */
+    *port = find_port(inst->part, dot + 1);
+    if (*port < 0 || inst->part->ports[*port].kind != BG_PORT_KIND_POWER) {
+        char list[MAX_PORT_LIST] = "";
+        for (int i = 0; i < inst->part->n_ports; i++) {
+            if (inst->part->ports[i].kind != BG_PORT_KIND_POWER) continue;
+            size_t used = strlen(list);
+            snprintf(list + used, sizeof list - used, "%s%s", used ? ", " : "",
+                     inst->part->ports[i].name);
+        }
+        bg_error_at(b->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "%s: '%s' is inside instance '%s', which has no power port '%s' (power "
+                    "ports: %s); a bond reaches an instance only at a port",
+                    what, text, inst->name, dot + 1, list[0] ? list : "none");
+        return -1;
+    }
+    if (inst->connected_line[*port]) {
+        bg_error_at(b->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "%s: port '%s' is already connected (line %d)", what, text,
+                    inst->connected_line[*port]);
+        return -1;
+    }
+    if (inst->part->ports[*port].bond < 0) {
+        bg_error_at(b->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, loc,
+                    "%s: power port '%s' has no bond", what, text);
+        return -1;
+    }
+    return 1;
+}
+
+/* A bond of the composite with an end at an instance's power port ("mass.drive"): the
+ * port's stand-in goes, and the bond takes the place of the port's own bond, from or to the
+ * element behind it. Its direction must be the port's: into a port that takes power in. */
+static void attach_bonds(BgGraph *g)
+{
+    BgBuild *b = g->build;
+    for (int i = 0; i < b->n_pending_ends && !b->nomem; i++) {
+        BgPendingEnd *end = &b->pending_ends[i];
+        if (!end->name || !strchr(end->name, '.')) continue;
+        const BgBond *bond = &g->bonds[end->bond];
+        char what[300];
+        snprintf(what, sizeof what, "bond '%s'", bond->id);
+        int instance, port;
+        int found = instance_port(g, end->name, what, bond->loc, &instance, &port);
+        if (found == 0) continue;
+        if (found < 0) {
+            end->name = NULL;
+            b->structure_broken = 1;
+            continue;
+        }
+        BgInstance *inst = &b->instances[instance];
+        int power_in = inst->part->ports[port].power_in, into_port = end->end == 1;
+        if (power_in != into_port) {
+            bg_error_at(b->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
+                        "%s: power port '%s' %s, so the bond must be drawn %s it", what,
+                        end->name, power_in ? "takes power in" : "gives power out",
+                        power_in ? "to" : "from");
+            end->name = NULL;
+            b->structure_broken = 1;
+            continue;
+        }
+        inst->connected_line[port] = bond->loc.line > 0 ? bond->loc.line : -1;
+        inst->peer_instance[port] = OWN_BOND;
+        inst->peer_port[port] = i; /* the pending end, which bond_instance sets */
+        end->name = NULL;
+    }
+}
+
 static const char *kind_word(BgPortKindInternal kind)
 {
     return kind == BG_PORT_KIND_POWER        ? "a power port"
@@ -430,6 +516,14 @@ static void bond_instance(BgGraph *g, BgInstance *inst)
             continue;
         }
         const BgPort *in = &part->ports[port];
+        if (inst->peer_instance[port] == OWN_BOND) { /* the composite's bond takes its place */
+            const BgPendingEnd *end = &b->pending_ends[inst->peer_port[port]];
+            BgBond *own = &g->bonds[end->bond];
+            if (end->end == 0) own->tail = inst->element_map[in->inner];
+            else own->head = inst->element_map[in->inner];
+            inst->bond_map[i] = end->bond;
+            continue;
+        }
         if (!in->power_in) continue; /* made by the peer */
         BgInstance *peer = &b->instances[inst->peer_instance[port]];
         const BgPort *out = &peer->part->ports[inst->peer_port[port]];
@@ -603,6 +697,7 @@ static void declare(BgGraph *g)
     BgBuild *b = g->build;
     if (b->n_instances == 0 && b->n_overrides == 0 && b->n_connections == 0) return;
     for (int i = 0; i < b->n_connections && !b->nomem; i++) connect_ports(g, &b->connections[i]);
+    attach_bonds(g);
     if (bg_build_errors(b) > 0 || b->nomem) return;
     for (int i = 0; i < b->n_instances; i++)
         if (!b->instances[i].part) return; /* reported when it failed */
@@ -623,4 +718,17 @@ static void copy(BgGraph *g)
     for (int i = 0; i < b->n_instances && !b->nomem; i++) copy_instance(g, i);
 }
 
-static const BgComposeOps compose_ops = {declare, copy, release};
+static int stand_in(BgGraph *g, const char *text, const char *what, BgLoc loc)
+{
+    BgBuild *b = g->build;
+    int instance, port;
+    int found = instance_port(g, text, what, loc, &instance, &port);
+    if (found <= 0) return found < 0 ? -2 : -1;
+    BgInstance *inst = &b->instances[instance];
+    if (!inst->element_map) return -2; /* not materialised: an earlier error says why */
+    /* the port is the composite's now: connecting it inside as well would be a second use */
+    inst->connected_line[port] = loc.line > 0 ? loc.line : -1;
+    return inst->element_map[inst->part->ports[port].element];
+}
+
+static const BgComposeOps compose_ops = {declare, copy, release, stand_in};

@@ -247,8 +247,42 @@ static void test_print_all(void)
     }
 }
 
+/* compose_own_element.xml: the composite's own R (c = 0.8) on mass.drive by a bond of its
+ * own, and damp (c = 1.6) on the port wrapped.drive that mass_wrap.xml re-exports from its
+ * instance: dp/dt = -c p / m for each (m = 2), at p = 1.5 and p = 1 -0.6 and -0.8. */
+static void test_compose_ports(void)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load(th_path("tests/models/compose_own_element.xml"), diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK(model != NULL && bg_model_n_states(model) == 2);
+    if (!model || bg_model_n_states(model) != 2) {
+        print_diags(diags);
+    } else {
+        int own = bg_model_state_index(model, "mass.p");
+        int wrapped = bg_model_state_index(model, "wrapped.mass.p");
+        CHECK(own >= 0 && wrapped >= 0);
+        const double *y0 = bg_model_initial_state(model);
+        CHECK_NEAR(y0[own], 1.5, 0);
+        CHECK_NEAR(y0[wrapped], 1, 0);
+        double ydot[2];
+        CHECK(bg_model_eval_rates(model, 0, y0, ydot) == BG_OK);
+        CHECK_NEAR(ydot[own], -0.6, 1e-15);
+        CHECK_NEAR(ydot[wrapped], -0.8, 1e-15);
+    }
+    /* the part's own name for its port bond still reaches the fused bond: v = p/m */
+    int speed = model ? bg_model_column_index(model, "mass.v") : -1;
+    CHECK(speed >= 0);
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 void suite_lang(void)
 {
+    test_compose_ports();
     test_print_all();
     test_source_bond_into();
     test_override_expressions();
