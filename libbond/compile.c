@@ -292,7 +292,8 @@ static int bind_params(Compile *c, const BgSetting *params, const char *const *e
     Binding b = {.c = c};
     b.overridden = bg_calloc((size_t)graph->n_params + 1, 1);
     b.override_value = bg_calloc((size_t)graph->n_params + 1, sizeof *b.override_value);
-    int status = !b.overridden || !b.override_value ? -1 : read_overrides(&b, params, exprs, n_params);
+    int status =
+        !b.overridden || !b.override_value ? -1 : read_overrides(&b, params, exprs, n_params);
     if (status == 0 && !b.failed) {
         if (b.override_expr)
             status = bind_in_new_order(&b);
