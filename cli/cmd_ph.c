@@ -23,7 +23,8 @@ const char cmd_ph_usage[] =
     "C = g^T (true without resistive feedthrough).\n"
     "\n"
     "Options:\n"
-    "  -p, --param NAME=VALUE   set parameter NAME to the number VALUE (repeatable)\n"
+    "  -p, --param NAME=EXPR    set parameter NAME to a number or an expression of the\n"
+    "                           parameters, e.g. -p k=2*m (repeatable)\n"
     "      --at STATE=VALUE     the evaluation point's value of STATE (repeatable)\n"
     "      --at-time T          the time of the evaluation point (default 0)\n"
     "      --latex              LaTeX: an align environment, matrices as pmatrix\n"
@@ -347,7 +348,8 @@ static int parse_args(int argc, char **argv, PhArgs *args)
     CliModelArgs *model = &args->model;
     model->params = calloc((size_t)argc + 1, sizeof(BgSetting));
     model->inits = calloc((size_t)argc + 1, sizeof(BgSetting));
-    if (!model->params || !model->inits) {
+    model->param_exprs = calloc((size_t)argc + 1, sizeof *model->param_exprs);
+    if (!model->params || !model->inits || !model->param_exprs) {
         cli_message("out of memory");
         return -1;
     }
@@ -365,10 +367,17 @@ static int parse_args(int argc, char **argv, PhArgs *args)
         case 'p':
         case KEY_AT: {
             const char *option = key == 'p' ? "-p" : "--at";
-            if (cli_parse_setting("ph", option, value, &length, &number) < 0) return -1;
+            const char *expr = NULL;
+            if (cli_parse_setting("ph", option, value, &length, &number,
+                                  key == 'p' ? &expr : NULL) < 0)
+                return -1;
             ((char *)value)[length] = '\0';
-            if (key == 'p') model->params[model->n_params++] = (BgSetting){value, number};
-            else model->inits[model->n_inits++] = (BgSetting){value, number};
+            if (key == 'p') {
+                model->param_exprs[model->n_params] = expr;
+                model->params[model->n_params++] = (BgSetting){value, number};
+            } else {
+                model->inits[model->n_inits++] = (BgSetting){value, number};
+            }
             break;
         }
         case KEY_AT_TIME:

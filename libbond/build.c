@@ -378,6 +378,17 @@ static const char *object_label(char *label, size_t size, BgObjectKind kind, con
  * messages by kind (or its element type) and ident; name is the graph's own copy. */
 static const char *element_label(char *label, size_t size, const BgElementType *type, const char *id);
 
+/* The columns a run adds after the states and signals (bg_model_column_name): a state or a
+ * signal so named would give a result two columns of one name. Parameters are no columns. */
+static int is_reserved_column(const char *name)
+{
+    static const char *const columns[] = {"H", "P_supply", "P_diss", "E_err"};
+    if (name[0] != 'H' && name[0] != 'P' && name[0] != 'E') return 0;
+    for (size_t i = 0; i < sizeof columns / sizeof columns[0]; i++)
+        if (strcmp(columns[i], name) == 0) return 1;
+    return 0;
+}
+
 static void declare_name(BgGraph *g, int kind, const BgElementType *type, const char *ident,
                          const char *name, int var)
 {
@@ -392,6 +403,11 @@ static void declare_name(BgGraph *g, int kind, const BgElementType *type, const 
     }
     if (ex_is_reserved(name)) {
         ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved name", OBJECT_LABEL_OR, name);
+        return;
+    }
+    if ((type || kind != BG_OBJ_PARAMETER) && is_reserved_column(name)) {
+        ERROR(g, BG_ERR_NAME, "%s: '%s' is a reserved column name (the result has its own)",
+              OBJECT_LABEL_OR, name);
         return;
     }
     /* a name given twice is found when the names are sorted at finish (freeze_names) */
@@ -833,7 +849,8 @@ BgStatus bg_graph_add_bond(BgGraph *g, const char *id, const char *from, const c
     const char *ends[2] = {from, to};
     const char *which[2] = {"from", "to"};
     for (int k = 0; k < 2; k++)
-        if (ends[k] && !ex_is_identifier(ends[k], b->scoped)) {
+        /* "mass.drive": an instance's power port (compose.c attaches it) */
+        if (ends[k] && !ex_is_identifier(ends[k], 1)) {
             ERROR(g, BG_ERR_NAME, "%s: attribute '%s': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_BOND, id), which[k],
                   ends[k]);
             ends[k] = NULL; /* reported: do not look it up as well */
@@ -888,7 +905,8 @@ BgStatus bg_graph_add_port(BgGraph *g, const char *name, BgPortKind kind, const 
         ERROR(g, BG_ERR_NAME, "%s: '%s' is not a valid name (letters, digits, _)", OBJECT_LABEL(BG_OBJ_PORT, name), name);
         return since(g, before);
     }
-    if (kind == BG_PORT_POWER && !ex_is_identifier(text, b->scoped)) {
+    /* "mass.drive" re-exports an instance's power port */
+    if (kind == BG_PORT_POWER && !ex_is_identifier(text, 1)) {
         ERROR(g, BG_ERR_NAME, "%s: attribute 'element': '%s' is not a valid id", OBJECT_LABEL(BG_OBJ_PORT, name), text);
         return since(g, before);
     }
@@ -925,7 +943,41 @@ typedef struct {
     const BgElementType *type; /* for the hint "(use MSe)"; NULL for the fixed objects */
     int rejected, silent;
     char why[256];
+    char near[200]; /* " (did you mean ...)" for the last unknown name, else "" */
 } Resolver;
+
+/* ---- "Did you mean": the known names nearest to an unknown one, only asked on an error ---- */
+
+static const char *nearest_element(const BgGraph *g, const char *id, char *buf, size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, id);
+    for (int i = 0; i < g->n_elements; i++) bg_nearest_offer(&nearest, g->elements[i].id);
+    return bg_nearest_text(&nearest, buf, size);
+}
+
+static const char *nearest_bond(const BgGraph *g, const char *id, char *buf, size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, id);
+    for (int i = 0; i < g->n_bonds; i++) bg_nearest_offer(&nearest, g->bonds[i].id);
+    return bg_nearest_text(&nearest, buf, size);
+}
+
+/* Among the parameters, signals and states that scope allows. */
+static const char *nearest_name(const BgGraph *g, const char *name, unsigned scope, char *buf,
+                                size_t size)
+{
+    BgNearest nearest;
+    bg_nearest_init(&nearest, name);
+    if (scope & BG_SCOPE_PARAMS)
+        for (int i = 0; i < g->n_params; i++) bg_nearest_offer(&nearest, g->params[i].name);
+    if (scope & BG_SCOPE_SIGNALS)
+        for (int i = 0; i < g->n_signals; i++) bg_nearest_offer(&nearest, g->signals[i].name);
+    if (scope & BG_SCOPE_STATES)
+        for (int i = 0; i < g->n_states; i++) bg_nearest_offer(&nearest, g->states[i].name);
+    return bg_nearest_text(&nearest, buf, size);
+}
 
 static const char *var_kind_word(const BgGraph *g, int var)
 {
@@ -965,7 +1017,9 @@ static int resolve(void *user, const char *name, ExRefKind kind)
         const char *word = kind == EX_REF_EFFORT ? "effort" : "flow";
         int bond = bg_names_get(g->bond_ids, name);
         if (bond < 0) {
-            reject(r, 0, "unknown bond '%s' in %s(%s)", name, word, name);
+            char near[200];
+            reject(r, 0, "unknown bond '%s' in %s(%s)%s", name, word, name,
+                   nearest_bond(g, name, near, sizeof near));
             return -1;
         }
         if (!(r->scope & BG_SCOPE_BONDS)) {
@@ -993,6 +1047,8 @@ static int resolve(void *user, const char *name, ExRefKind kind)
         /* otherwise the parser says it best ("expected '(' after function 'sin'") */
         if (strcmp(name, "e") == 0 || strcmp(name, "f") == 0)
             reject(r, 0, "unknown name '%s' (e and f are port variables only in R laws)", name);
+        else
+            nearest_name(g, name, r->scope, r->near, sizeof r->near);
         return -1;
     }
     unsigned need = 0;
@@ -1033,7 +1089,7 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
                       BgLoc loc, BgWhere place)
 {
     BgBuild *b = g->build;
-    Resolver r = {g, scope, type, 0, 0, ""};
+    Resolver r = {g, scope, type, 0, 0, "", ""};
     ExError err = {0, ""};
     ExNode node = ex_parse_tables(g->pool, text, resolve, find_table, &r, &err);
     if (node != EX_NONE) return node;
@@ -1048,9 +1104,10 @@ ExNode bg_build_parse(BgGraph *g, const char *text, unsigned scope, const BgElem
     BgStatus code = strncmp(why, "unknown", 7) == 0 ? BG_ERR_NAME : BG_ERR_EXPR;
     char where[400];
     bg_where_text(place, where, sizeof where);
+    const char *near = !r.rejected && strncmp(why, "unknown name", 12) == 0 ? r.near : "";
     if (err.column > 0)
-        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s (column %d)", where, why,
-                    err.column);
+        bg_error_at(g->build->diags, code, BG_STAGE_LOAD, loc, "%s: %s%s (column %d)", where, why,
+                    near, err.column);
     else
         bg_error_at(g->build->diags, BG_ERR_EXPR, BG_STAGE_LOAD, loc, "%s: %s", where, why);
     return EX_NONE;
@@ -1068,8 +1125,10 @@ static void resolve_bonds(BgGraph *g)
             b->structure_broken = 1;
             index = -1;
         } else if (index < 0) {
+            char near[200];
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, bond->loc,
-                        "bond '%s': unknown element '%s'", bond->id, end->name);
+                        "bond '%s': unknown element '%s'%s", bond->id, end->name,
+                        nearest_element(g, end->name, near, sizeof near));
             b->structure_broken = 1;
         }
         if (end->end == 0) bond->tail = index;
@@ -1194,7 +1253,25 @@ static void build_ports(BgGraph *g)
                         bg_element_label(el, label, sizeof label));
             continue;
         }
-        if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
+        if (el->type->causal == BG_CAUSAL_EFFORT_OUT && el->n_ports == 1 &&
+            g->bonds[el->ports[0]].head == e)
+            /* the convention holds (power flows along the bond, so the source delivers minus
+             * its effort), but it is rarely what was meant */
+            bg_diag_add(g->build->diags, BG_WARNING, BG_ERR_GRAPH, el->loc.file, el->loc.line,
+                        BG_STAGE_LOAD,
+                        "%s: bond %s points into the source, so its effort acts with the "
+                        "opposite sign on the rest of the graph (draw the bond from the source "
+                        "unless that is meant)",
+                        bg_element_label(el, label, sizeof label), g->bonds[el->ports[0]].id);
+        int junction = el->type->causal == BG_CAUSAL_ONE_EFFORT_IN ||
+                       el->type->causal == BG_CAUSAL_ONE_FLOW_IN;
+        if (junction && el->n_ports == 1) {
+            /* it would hold its one bond's flow (0-junction) or effort (1-junction) at 0, which
+             * causality reports as a conflict or not at all: a bond forgotten, most likely */
+            bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
+                        "%s: a junction with one bond (%s); it joins two or more",
+                        bg_element_label(el, label, sizeof label), g->bonds[el->ports[0]].id);
+        } else if (el->type->ports == BG_PORTS_ONE && el->n_ports != 1) {
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, el->loc,
                         "%s: needs exactly 1 bond, has %d",
                         bg_element_label(el, label, sizeof label), el->n_ports);
@@ -1258,11 +1335,17 @@ static void check_ports(BgGraph *g)
             if (port->value != EX_NONE) g->n_ports++;
             continue;
         }
-        int element = bg_names_get(g->element_ids, decl->text);
+        int element = b->compose && b->compose->stand_in
+                          ? b->compose->stand_in(g, decl->text, where, decl->loc)
+                          : -1;
+        if (element == -2) continue; /* reported */
+        if (element < 0) element = bg_names_get(g->element_ids, decl->text);
         if (element == BG_POISONED) continue;
         if (element < 0) {
+            char near[200];
             bg_error_at(g->build->diags, BG_ERR_GRAPH, BG_STAGE_LOAD, decl->loc,
-                        "%s: unknown element '%s'", where, decl->text);
+                        "%s: unknown element '%s'%s", where, decl->text,
+                        nearest_element(g, decl->text, near, sizeof near));
             continue;
         }
         const BgElement *el = &g->elements[element];
