@@ -173,13 +173,15 @@ static void test_source_bond_into(void)
 }
 
 /* `bond equations`, self-contained: parameters in the order they use each other, with value
- * and unit; the signals; the equations; the outputs. The equations are the hand derivation
+ * and unit; the signals; the equations; the outputs. (The units are consistent: k2 in N/m makes
+ * k N/m, and push = k t v a force with v in m/s.) The equations are the hand derivation
  * of Se(push) -> 1 -> I(m), C(1/k2): dp/dt = push - k2 x_1, dx_1/dt = p/m. */
 static const char print_model[] = "<bondgraph>\n"
                                   "  <parameter name='k2' value='2*k' unit='N/m'/>\n"
                                   "  <parameter name='m' value='2' unit='kg'/>\n"
                                   "  <parameter name='k' value='8'/>\n"
-                                  "  <signal name='push' value='k*t'/>\n"
+                                  "  <parameter name='v' value='1' unit='m/s'/>\n"
+                                  "  <signal name='push' value='k*t*v'/>\n"
                                   "  <Se id='u' effort='push'/>\n"
                                   "  <one id='v'/>\n"
                                   "  <I id='mass' inertance='m' state='p'/>\n"
@@ -206,8 +208,9 @@ static void test_print_all(void)
                     "k = 8\n"
                     "k2 = 2*k = 16 N/m\n"
                     "m = 2 kg\n"
+                    "v = 1 m/s\n"
                     "# signals\n"
-                    "push = k*t\n"
+                    "push = k*t*v\n"
                     "# equations\n"
                     "d(p)/dt = push - x_1*k2\n"
                     "d(x_1)/dt = p/m\n"
@@ -220,7 +223,8 @@ static void test_print_all(void)
                      "k &= 8 \\\\\n"
                      "k_{2} &= 2 k = 16\\;\\text{N/m} \\\\\n"
                      "m &= 2\\;\\text{kg} \\\\\n"
-                     "\\mathrm{push} &= k t \\\\\n"
+                     "v &= 1\\;\\text{m/s} \\\\\n"
+                     "\\mathrm{push} &= k t v \\\\\n"
                      "\\dot{p} &= \\mathrm{push} - x_{1} k_{2} \\\\\n"
                      "\\dot{x}_{1} &= \\frac{p}{m} \\\\\n"
                      "\\mathrm{speed} &= \\frac{p}{m}\n"
