@@ -86,6 +86,7 @@ static void heading(Lines *lines, const char *title)
 
 static char *print_node(const BgSystem *system, ExNode node, int latex)
 {
+    node = ex_simplify(system->pool, node);
     if (!latex) return ex_print(system->pool, node, bg_system_var_name_fn, (void *)system);
     LatexNames names = {system, ""};
     return ex_print_latex(system->pool, node, latex_name_fn, &names);

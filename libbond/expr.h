@@ -199,6 +199,12 @@ int ex_visit_vars(ExPool *pool, ExNode node, void (*fn)(void *user, int var), vo
  * (expr_normal.c). */
 int ex_same_value(const ExPool *pool, ExNode a, ExNode b);
 
+/* For a reader (expr_simplify.c): common factors of a product or quotient cancelled, like
+ * terms of a sum collected, rational coefficients as fractions; products are not distributed
+ * over sums. The same function (up to rounding in collected coefficients). EX_NONE only for
+ * EX_NONE; on out of memory, node itself. */
+ExNode ex_simplify(ExPool *pool, ExNode node);
+
 /* ---- Printing ---- */
 /* Returns the name of a variable for printing (never NULL). */
 typedef const char *(*ExNameFn)(void *user, int var);

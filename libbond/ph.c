@@ -699,6 +699,7 @@ const double *bg_ph_values(const BgPhForm *form, BgPhMatrix which)
 static char *print_node(const BgPhForm *form, ExNode node, int latex)
 {
     void *names = form->system;
+    node = ex_simplify(form->pool, node);
     return latex ? ex_print_latex(form->pool, node, bg_system_var_name_fn, names)
                  : ex_print(form->pool, node, bg_system_var_name_fn, names);
 }

@@ -164,20 +164,18 @@ static void test_structure(BgGraph *graph, const BgSystem *system)
     for (int i = 0; i < N_S && i < bg_system_n_states(system); i++)
         CHECK_STR(bg_system_state_name(system, i), state_names[i]);
 
-    /* `bond equations` shows the paper's moduli as printed: the MTF's m r/beta in d(alpha2)/dt,
-     * the MGY's Jt m cos(phi) alpha3/(Jw beta) in both momentum equations (so the modulation
-     * by phi and by the state alpha3 is visible). */
+    /* `bond equations` prints the momentum equations of snakeboard.md's second basis, common
+     * factors cancelled: alpha1' = cos(phi) alpha2 alpha3/(Jw beta), alpha2' = -Jt cos(phi)
+     * alpha1 alpha3/(Jw beta) + (m r/beta) u1 (the modulation by phi and by the state alpha3
+     * visible). */
     char *text = bg_system_print(system, 0);
     CHECK(text != NULL && text[0] != '\0');
     if (text) {
         char line[512];
-        const char *mgy = "Jt*m*cos(phi)*alpha3/(Jw*beta)";
         find_line(text, "d(alpha1)/dt =", line, sizeof line);
-        CHECK_MSG(strstr(line, mgy) != NULL, "fig3: no MGY modulus %s in \"%s\"", mgy, line);
+        CHECK_STR(line, "d(alpha1)/dt = cos(phi)*alpha3*alpha2/(Jw*beta)");
         find_line(text, "d(alpha2)/dt =", line, sizeof line);
-        CHECK_MSG(strstr(line, mgy) != NULL, "fig3: no MGY modulus %s in \"%s\"", mgy, line);
-        CHECK_MSG(strstr(line, "m*r/beta*u1") != NULL, "fig3: no MTF term m*r/beta*u1 in \"%s\"",
-                  line);
+        CHECK_STR(line, "d(alpha2)/dt = m*r*u1/beta - Jt*cos(phi)*alpha3*alpha1/(Jw*beta)");
         find_line(text, "d(alpha3)/dt =", line, sizeof line);
         CHECK_STR(line, "d(alpha3)/dt = u2");
         for (int i = S_X; i < N_S; i++) {

@@ -523,7 +523,7 @@ static void test_cli(void)
     text = run_ph(args, &status);
     CHECK(text && status == 0 && strstr(text, "\nJ: 0\nR: 0\n"));
     CHECK(text && strstr(text, "[alpha1, torso] = -sin(phi)/beta"));
-    CHECK(text && strstr(text, "d(psi)/dt = alpha2/Jt - sin(phi)/beta*alpha1"));
+    CHECK(text && strstr(text, "d(psi)/dt = alpha2/Jt - sin(phi)*alpha1/beta"));
     free(text);
     snprintf(args, sizeof args, "'%s' --latex", th_path("graphs/fig3.xml"));
     text = run_ph(args, &status);
