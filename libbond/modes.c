@@ -54,8 +54,47 @@ static int compare_nodes(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+/* 1 if pattern (an element law, parameters folded) is node with each of its own port
+ * variables (the R's e and f, which the system replaces by the bond's expressions) standing
+ * for any subexpression. */
+static int matches_law(const ExPool *pool, const BgGraph *graph, ExNode pattern, ExNode node,
+                       int depth)
+{
+    if (pattern == node) return 1;
+    if (pattern == EX_NONE || node == EX_NONE || depth > 64) return 0;
+    ExNodeData p, n;
+    ex_node(pool, pattern, &p);
+    ex_node(pool, node, &n);
+    if (p.op == EX_VAR && (p.var == graph->var_port_effort || p.var == graph->var_port_flow))
+        return 1;
+    if (p.op != n.op || p.op == EX_VAR || p.op == EX_CONST) return 0;
+    return matches_law(pool, graph, p.a, n.a, depth + 1) &&
+           matches_law(pool, graph, p.b, n.b, depth + 1);
+}
+
+/* 1 if the law root, parameters folded, holds a comparison that matches_law the given one. */
+static int law_holds(ExPool *pool, const BgGraph *graph, ExNode root, ExNode comparison)
+{
+    NodeList stack = {0};
+    int found = 0;
+    if (list_add(&stack, root) < 0) return 0;
+    while (stack.n > 0 && !found) {
+        ExNode node = stack.nodes[--stack.n];
+        ExNodeData data;
+        ex_node(pool, node, &data);
+        if (ex_op_is_comparison(data.op) && matches_law(pool, graph, node, comparison, 0))
+            found = 1;
+        if (data.op == EX_CONST || data.op == EX_VAR) continue;
+        if (data.a != EX_NONE && list_add(&stack, data.a) < 0) break;
+        if (data.b != EX_NONE && list_add(&stack, data.b) < 0) break;
+    }
+    bg_free(stack.nodes);
+    return found;
+}
+
 /* The comparison's law for messages: the first signal, element attribute or integral whose
- * expression, parameters folded, holds it. */
+ * expression, parameters folded, holds it; failing that, the first element law that holds it
+ * up to the element's own port variables (an R's sign(f) is sign of the bond's flow). */
 static void find_origin(BgModel *model, const BgGraph *graph, const BgSystem *system,
                         ExPool *pool, ExSubst *fold, int m, ExNode comparison)
 {
@@ -84,6 +123,19 @@ static void find_origin(BgModel *model, const BgGraph *graph, const BgSystem *sy
             ExNode found[1] = {root};
             ExNode marker = ex_var(pool, system->n_vars + model->n_modes + 1);
             if (ex_replace_all(pool, found, 1, &comparison, &marker, 1) == 0 && found[0] != root) {
+                char name[200];
+                snprintf(label, sizeof label, "%s",
+                         bg_element_label(element, name, sizeof name));
+                file = element->loc.file;
+                line = element->loc.line;
+            }
+        }
+    }
+    for (int e = 0; e < graph->n_elements && !label[0]; e++) {
+        const BgElement *element = &graph->elements[e];
+        for (int a = 0; element->attr && a < element->type->n_attrs && !label[0]; a++) {
+            if (element->attr[a] == EX_NONE) continue;
+            if (law_holds(pool, graph, ex_subst_apply(fold, element->attr[a]), comparison)) {
                 char name[200];
                 snprintf(label, sizeof label, "%s",
                          bg_element_label(element, name, sizeof name));
