@@ -16,30 +16,41 @@
 
 void suite_events(void);
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define EVENT_TOL 1e-9 /* see the file comment */
 
+enum { MAX_ROWS = 256, MAX_EXTRA = 3 };
+
 typedef struct {
-    double t[64]; /* the rows' times */
-    double x[64]; /* and one column */
-    int column, n;
+    double t[MAX_ROWS]; /* the rows' times */
+    double x[MAX_ROWS]; /* and one column */
+    double more[MAX_EXTRA][MAX_ROWS]; /* columns extra[k] (when > 0) */
+    int column, extra[MAX_EXTRA], n;
 } Rows;
 
 static int keep_row(void *user, const double *row, int n_columns)
 {
     Rows *rows = user;
     (void)n_columns;
-    if (rows->n < 64) {
+    if (rows->n < MAX_ROWS) {
         rows->t[rows->n] = row[0];
         rows->x[rows->n] = row[rows->column];
+        for (int k = 0; k < MAX_EXTRA; k++)
+            rows->more[k][rows->n] = rows->extra[k] > 0 ? row[rows->extra[k]] : NAN;
         rows->n++;
     }
     return 0;
 }
 
 /* Loads text, compiles and simulates to t_end in steps of dt, keeping the column named
- * column. Returns bg_simulate's status (BG_ERR_USAGE when a stage before failed). */
-static BgStatus run_text(const char *text, const char *column, double t_end, double dt,
-                         Rows *rows, BgSimStats *stats, BgDiags *diags)
+ * column and those named in extra (NULL-terminated, at most MAX_EXTRA; extra may be NULL).
+ * Returns bg_simulate's status (BG_ERR_USAGE when a stage before failed). */
+static BgStatus run_columns(const char *text, const char *column, const char *const *extra,
+                            double t_end, double dt, Rows *rows, BgSimStats *stats,
+                            BgDiags *diags)
 {
     memset(rows, 0, sizeof *rows);
     BgGraph *graph = bg_graph_load_memory(text, strlen(text), "events.xml", diags);
@@ -49,6 +60,10 @@ static BgStatus run_text(const char *text, const char *column, double t_end, dou
     if (model) {
         rows->column = bg_model_column_index(model, column);
         CHECK_MSG(rows->column > 0, "no column %s", column);
+        for (int k = 0; extra && k < MAX_EXTRA && extra[k]; k++) {
+            rows->extra[k] = bg_model_column_index(model, extra[k]);
+            CHECK_MSG(rows->extra[k] > 0, "no column %s", extra[k]);
+        }
         BgSimOptions options;
         bg_sim_options_init(&options);
         options.t_end = t_end;
@@ -63,6 +78,12 @@ static BgStatus run_text(const char *text, const char *column, double t_end, dou
     bg_system_free(system);
     bg_graph_free(graph);
     return status;
+}
+
+static BgStatus run_text(const char *text, const char *column, double t_end, double dt,
+                         Rows *rows, BgSimStats *stats, BgDiags *diags)
+{
+    return run_columns(text, column, NULL, t_end, dt, rows, stats, diags);
 }
 
 /* The row written at an event: the one whose time is not a multiple of dt. */
@@ -177,9 +198,110 @@ static void test_functions(void)
     bg_diags_free(diags);
 }
 
+/* The line (from 1) of the first occurrence of marker in text. */
+static int line_of(const char *text, const char *marker)
+{
+    const char *at = strstr(text, marker);
+    int line = 1;
+    for (const char *c = text; at && c < at; c++) line += *c == '\n';
+    return at ? line : -1;
+}
+
+/* 1 if some diagnostic's message holds both needles and is at the given line. */
+static int has_diag(const BgDiags *diags, const char *needle1, const char *needle2, int line)
+{
+    for (int i = 0; i < bg_diags_count(diags); i++) {
+        const BgDiag *diag = bg_diags_get(diags, i);
+        if (strstr(diag->message, needle1) && strstr(diag->message, needle2) && diag->line == line)
+            return 1;
+    }
+    return 0;
+}
+
+static const char coulomb[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"m\" value=\"1\"/>\n"
+    "  <parameter name=\"k\" value=\"4\"/>\n"
+    "  <parameter name=\"mu\" value=\"0.3\"/>\n"
+    "  <parameter name=\"N\" value=\"1\"/>\n"
+    "  <parameter name=\"v0\" value=\"2*sqrt(0.325)\"/>\n"
+    "  <I id=\"mass\" inertance=\"m\" state=\"p\" init=\"m*v0\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/k\" state=\"x\"/>\n"
+    "  <R id=\"friction\" effort=\"mu*N*sign(f)\"/>\n"
+    "  <one id=\"j\"/>\n"
+    "  <bond id=\"b1\" from=\"j\" to=\"mass\"/>\n"
+    "  <bond id=\"b2\" from=\"j\" to=\"spring\"/>\n"
+    "  <bond id=\"b3\" from=\"j\" to=\"friction\"/>\n"
+    "</bondgraph>\n";
+
+/* Coulomb friction F = mu N sign(v) on a mass m and spring k, from x = 0 with speed v0 > 0.
+ * While v has one sign the mass oscillates about x = -F/k sign(v) at w = sqrt(k/m), so it
+ * turns (v = 0) every half period pi/w, and each turn is 2F/k closer to 0 than the one before:
+ * x1 = -F/k + sqrt((F/k)^2 + (v0/w)^2) at t1 = atan(v0/(w F/k))/w, then x_{j+1} = 2F/k sign(x_j)
+ * - x_j. With k = 4, F = 0.3, v0 = 2 sqrt(0.325): x = 0.5, -0.35, 0.2, -0.05. At the fourth
+ * turn |k x| = 0.2 <= F: the spring cannot overcome the friction, the law's new side
+ * (v > 0, friction -F, dv/dt = (-k x - F)/m < 0) pushes v back: the sticking is a sliding
+ * mode of sign(f), reported at the friction element. */
+static void test_coulomb(void)
+{
+    const double m = 1, k = 4, F = 0.3 * 1, v0 = 2 * sqrt(0.325), w = sqrt(k / m), dt = 0.5;
+    double turn_x[4], turn_t[4];
+    turn_t[0] = atan(v0 / (w * F / k)) / w;
+    turn_x[0] = -F / k + sqrt(F / k * F / k + v0 / w * v0 / w);
+    for (int j = 1; j < 4; j++) {
+        turn_t[j] = turn_t[j - 1] + M_PI / w;
+        turn_x[j] = 2 * F / k * (turn_x[j - 1] > 0 ? 1 : -1) - turn_x[j - 1];
+    }
+    CHECK_NEAR(turn_x[3], -0.05, 1e-15);
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"p", NULL};
+    BgStatus status = run_columns(coulomb, "x", extra, 10, dt, &rows, &stats, diags);
+    CHECK(status == BG_ERR_SOLVER);
+    CHECK(stats.n_events == 4);
+    CHECK_NEAR(stats.t_reached, turn_t[3], EVENT_TOL);
+    double worst_t = 0, worst_x = 0;
+    for (int j = 0; j < 4; j++) {
+        double t = event_time(&rows, dt, j);
+        worst_t = fmax(worst_t, fabs(t - turn_t[j]));
+        CHECK_MSG(fabs(t - turn_t[j]) < EVENT_TOL, "turn %d at %.17g, want %.17g", j, t,
+                  turn_t[j]);
+        for (int i = 0; i < rows.n; i++)
+            if (rows.t[i] == t) {
+                worst_x = fmax(worst_x, fabs(rows.x[i] - turn_x[j]));
+                CHECK_NEAR(rows.x[i], turn_x[j], EVENT_TOL);
+                CHECK(fabs(rows.more[0][i]) < EVENT_TOL); /* the turn: v = 0 */
+            }
+    }
+    /* between the turns, the closed form of each half period */
+    double worst = 0;
+    for (int i = 0; i < rows.n; i++) {
+        double t = rows.t[i], x0 = 0, c = -F / k, v = v0, t0 = 0;
+        for (int j = 0; j < 4 && t > turn_t[j] + 1e-12; j++) {
+            x0 = turn_x[j];
+            t0 = turn_t[j];
+            v = 0;
+            c = x0 > 0 ? F / k : -F / k;
+        }
+        double want = c + (x0 - c) * cos(w * (t - t0)) + v / w * sin(w * (t - t0));
+        worst = fmax(worst, fabs(rows.x[i] - want));
+    }
+    CHECK_MSG(worst < EVENT_TOL, "x off the closed form by %.3g", worst);
+    printf("    coulomb: 4 turns, worst |t - t_j| = %.3g, |x - x_j| = %.3g, x(t) %.3g\n",
+           worst_t, worst_x, worst);
+    char when[64];
+    snprintf(when, sizeof when, "sliding mode at t = %.9f", turn_t[3]);
+    when[strlen(when) - 1] = '\0'; /* the message rounds to 12 digits: compare 8 decimals */
+    CHECK_MSG(has_diag(diags, when, "R 'friction'", line_of(coulomb, "id=\"friction\"")),
+              "no error '%s... R 'friction'' at the element's line", when);
+    bg_diags_free(diags);
+}
+
 void suite_events(void)
 {
     test_functions();
     test_bang_bang();
     test_end_stop();
+    test_coulomb();
 }
