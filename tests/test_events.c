@@ -298,10 +298,130 @@ static void test_coulomb(void)
     bg_diags_free(diags);
 }
 
+static const char quarter_car[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"ms\" value=\"250\"/>\n"
+    "  <parameter name=\"mu\" value=\"35\"/>\n"
+    "  <parameter name=\"ks\" value=\"16000\"/>\n"
+    "  <parameter name=\"cs\" value=\"1000\"/>\n"
+    "  <parameter name=\"kt\" value=\"160000\"/>\n"
+    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
+    "  <Se id=\"road\" effort=\"kt*table(road, t)\"/>\n"
+    "  <one id=\"ju\"/>\n"
+    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"/>\n"
+    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
+    "  <zero id=\"z\"/>\n"
+    "  <one id=\"jrel\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
+    "  <R id=\"damper\" resistance=\"cs\"/>\n"
+    "  <one id=\"js\"/>\n"
+    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
+    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
+    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
+    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
+    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
+    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
+    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
+    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
+    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
+    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
+    "</bondgraph>\n";
+
+/* The road of quarter_car: a 5 cm bump, ramps up over [0.3, 0.35] and down over [0.55, 0.6]. */
+static const double road_x[] = {0, 0.3, 0.35, 0.55, 0.6, 3}, road_y[] = {0, 0, 0.05, 0.05, 0, 0};
+
+static double road_at(double t)
+{
+    for (int i = 0; i < 5; i++)
+        if (t <= road_x[i + 1])
+            return road_y[i] + (road_y[i + 1] - road_y[i]) * (t - road_x[i]) /
+                                   (road_x[i + 1] - road_x[i]);
+    return 0;
+}
+
+/* The quarter car written from Newton's law, not from the graph: z = (xs, vs, xu, vu), the
+ * body on the suspension (ks, cs) over the wheel on the tyre kt, which rests on the road r:
+ * ms xs'' = ks (xu - xs) + cs (vu - vs), mu xu'' = kt (r - xu) - ks (xu - xs) - cs (vu - vs). */
+static void quarter_car_rate(double t, const double *z, double *dz)
+{
+    const double ms = 250, mu = 35, ks = 16000, cs = 1000, kt = 160000;
+    double suspension = ks * (z[2] - z[0]) + cs * (z[3] - z[1]);
+    dz[0] = z[1];
+    dz[1] = suspension / ms;
+    dz[2] = z[3];
+    dz[3] = (kt * (road_at(t) - z[2]) - suspension) / mu;
+}
+
+/* Classical RK4 from t0 to t1 in steps of at most h; [t0, t1] must not hold a breakpoint of
+ * the road inside it (the callers step to each one), so the rate is smooth on each step. */
+static void rk4_to(double *z, double t0, double t1, double h)
+{
+    int n = (int)ceil((t1 - t0) / h);
+    if (n < 1) return;
+    double step = (t1 - t0) / n, k1[4], k2[4], k3[4], k4[4], mid[4];
+    for (int s = 0; s < n; s++) {
+        double t = t0 + s * step;
+        quarter_car_rate(t, z, k1);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step / 2 * k1[i];
+        quarter_car_rate(t + step / 2, mid, k2);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step / 2 * k2[i];
+        quarter_car_rate(t + step / 2, mid, k3);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step * k3[i];
+        quarter_car_rate(t + step, mid, k4);
+        for (int i = 0; i < 4; i++)
+            z[i] += step / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+    }
+}
+
+/* A road bump from table(road, t) through the tyre into a quarter car. The table's four
+ * breakpoints inside the run are events, each at its breakpoint to 1e-9; the displacements
+ * match RK4 on the test's own equations, stepped exactly to each breakpoint. RK4's global
+ * error is about T w (w h)^4 / 120 of the amplitude, with the wheel's w = sqrt((kt + ks)/mu)
+ * = 71/s, T = 2, h = 2.5e-5: 1e-12 of 5 cm. IDA at rtol 1e-12 is within 1e-11 of 5 cm; the
+ * check is 1e-9 m (2e-8 of the bump), and on the speeds (O(1) m/s) 1e-8 m/s. */
+static void test_quarter_car(void)
+{
+    const double dt = 0.125, t_end = 2, ms = 250, mu = 35;
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"qs", "pu", "ps"};
+    BgStatus status = run_columns(quarter_car, "xu", extra, t_end, dt, &rows, &stats, diags);
+    CHECK(status == BG_OK);
+    CHECK(stats.n_events == 4);
+    double worst_event = 0;
+    for (int j = 0; j < 4; j++) {
+        double t = event_time(&rows, dt, j);
+        CHECK_MSG(fabs(t - road_x[j + 1]) < EVENT_TOL, "event %d at %.17g, want %g", j, t,
+                  road_x[j + 1]);
+        worst_event = fmax(worst_event, fabs(t - road_x[j + 1]));
+    }
+    double z[4] = {0, 0, 0, 0}, t = 0, worst_x = 0, worst_v = 0;
+    for (int i = 0; i < rows.n; i++) {
+        for (int b = 1; b < 5; b++)
+            if (road_x[b] > t && road_x[b] < rows.t[i]) {
+                rk4_to(z, t, road_x[b], 2.5e-5);
+                t = road_x[b];
+            }
+        rk4_to(z, t, rows.t[i], 2.5e-5);
+        t = rows.t[i];
+        double xu = rows.x[i], xs = rows.x[i] - rows.more[0][i];
+        double vu = rows.more[1][i] / mu, vs = rows.more[2][i] / ms;
+        worst_x = fmax(worst_x, fmax(fabs(xs - z[0]), fabs(xu - z[2])));
+        worst_v = fmax(worst_v, fmax(fabs(vs - z[1]), fabs(vu - z[3])));
+    }
+    CHECK_MSG(worst_x < 1e-9, "displacements off RK4 by %.3g m", worst_x);
+    CHECK_MSG(worst_v < 1e-8, "speeds off RK4 by %.3g m/s", worst_v);
+    printf("    quarter car: 4 breakpoint events (worst %.3g s), |x - RK4| %.3g m, "
+           "|v - RK4| %.3g m/s\n", worst_event, worst_x, worst_v);
+    bg_diags_free(diags);
+}
+
 void suite_events(void)
 {
     test_functions();
     test_bang_bang();
     test_end_stop();
     test_coulomb();
+    test_quarter_car();
 }
