@@ -817,6 +817,13 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
         }
     }
     collect_stats(run, &run->before);
+    /* the energy audit's integral so far, before IDAReInit forgets the history it is
+     * interpolated from; the quadrature restarts from it */
+    if (run->supplied_net) {
+        sunrealtype t_quad;
+        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAGetQuad", -1);
+    }
     if ((flag = IDAReInit(run->ida, t, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAReInit", flag);
     if (run->dae) {
@@ -846,12 +853,8 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
                            t, law);
     }
     bg_free(scratch);
-    if (run->supplied_net) {
-        sunrealtype t_quad;
-        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS ||
-            IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAQuadReInit", -1);
-    }
+    if (run->supplied_net && IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAQuadReInit", -1);
     return 0;
 }
 
