@@ -955,8 +955,12 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
         const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
         int stepped = k > 0 && run.ida ? step_to(&run, t, t_end, &t_reached, diags) : 0;
-        while (stepped == 1) { /* an event: its row, then on to t */
+        while (stepped == 1) { /* an event: the switch, its row, then on to t */
             double t_event = t_reached;
+            /* the row after the switch, from the restarted (consistent) values: a DAE's
+             * algebraic unknowns have moved with the new modes; after a failed switch (a
+             * sliding mode), the values where it failed */
+            int failed = handle_event(&run, t_event, t_end, diags) < 0;
             evaluate_row(&run, t_event, y, &row_warned, diags);
             audit_row(&run, 0);
             rows++;
@@ -964,7 +968,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
                 stepped = -2;
                 break;
             }
-            if (handle_event(&run, t_event, t_end, diags) < 0) {
+            if (failed) {
                 stepped = -1;
                 break;
             }

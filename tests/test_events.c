@@ -417,6 +417,56 @@ static void test_quarter_car(void)
     bg_diags_free(diags);
 }
 
+static const char dae_switch[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"Rv\" value=\"2\"/>\n"
+    "  <signal name=\"u\" value=\"if(q >= 0.5, 3, 1)\"/>\n"
+    "  <Se id=\"drive\" effort=\"u\"/>\n"
+    "  <one id=\"j\"/>\n"
+    "  <R id=\"res\" effort=\"Rv*f\"/>\n"
+    "  <C id=\"cap\" capacitance=\"1\" state=\"q\"/>\n"
+    "  <bond id=\"b1\" from=\"drive\" to=\"j\"/>\n"
+    "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n"
+    "  <bond id=\"b3\" from=\"j\" to=\"cap\"/>\n"
+    "</bondgraph>\n";
+
+/* A DAE restarted at an event. The R takes the effort u - q but gives only effort = Rv f, so
+ * its flow f is an algebraic unknown of the DAE (0 = Rv f - (u - q)). The source switches
+ * from 1 to 3 when q reaches 0.5: q = 1 - e^(-t/Rv) until t1 = Rv ln 2, then q = 3 - 2.5
+ * e^(-(t - t1)/Rv), while f jumps from 0.25 to 1.25 at t1. The row at the event and after it
+ * must hold the new f (IDACalcIC): P_supply = u f and P_diss = Rv f^2 check it. The run's
+ * global error at rtol 1e-12 is below 1e-10 (O(1) values); checked to 1e-9. */
+static void test_dae_switch(void)
+{
+    const double Rv = 2, t1 = Rv * log(2.0), dt = 0.5;
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"P_supply", "P_diss", "u"};
+    CHECK(run_columns(dae_switch, "q", extra, 4, dt, &rows, &stats, diags) == BG_OK);
+    CHECK(stats.n_events == 1);
+    double t_event = event_time(&rows, dt, 0);
+    CHECK_NEAR(t_event, t1, EVENT_TOL);
+    double worst_q = 0, worst_power = 0, f_event = NAN;
+    for (int i = 0; i < rows.n; i++) {
+        double t = rows.t[i], after = t >= t_event;
+        double u = after ? 3 : 1;
+        double q = after ? 3 - 2.5 * exp(-(t - t1) / Rv) : 1 - exp(-t / Rv);
+        double f = (u - q) / Rv;
+        CHECK_MSG(rows.more[2][i] == u, "t = %g: u = %g, want %g", t, rows.more[2][i], u);
+        worst_q = fmax(worst_q, fabs(rows.x[i] - q));
+        worst_power = fmax(worst_power, fmax(fabs(rows.more[0][i] - u * f),
+                                             fabs(rows.more[1][i] - Rv * f * f)));
+        if (t == t_event) f_event = rows.more[0][i] / u;
+    }
+    CHECK_MSG(worst_q < EVENT_TOL, "q off the closed form by %.3g", worst_q);
+    CHECK_MSG(worst_power < EVENT_TOL, "P_supply or P_diss off by %.3g", worst_power);
+    CHECK_NEAR(f_event, 1.25, EVENT_TOL); /* the algebraic flow after the switch */
+    printf("    DAE switch: event at %.17g (error %.3g), f there %.17g, |q| %.3g, |P| %.3g\n",
+           t_event, fabs(t_event - t1), f_event, worst_q, worst_power);
+    bg_diags_free(diags);
+}
+
 void suite_events(void)
 {
     test_functions();
@@ -424,4 +474,5 @@ void suite_events(void)
     test_end_stop();
     test_coulomb();
     test_quarter_car();
+    test_dae_switch();
 }
