@@ -22,7 +22,7 @@ void suite_events(void);
 
 #define EVENT_TOL 1e-9 /* see the file comment */
 
-enum { MAX_ROWS = 256, MAX_EXTRA = 3 };
+enum { MAX_ROWS = 256, MAX_EXTRA = 4 };
 
 typedef struct {
     double t[MAX_ROWS]; /* the rows' times */
@@ -442,12 +442,12 @@ static void test_dae_switch(void)
     BgDiags *diags = bg_diags_new();
     Rows rows;
     BgSimStats stats;
-    static const char *const extra[] = {"P_supply", "P_diss", "u"};
+    static const char *const extra[] = {"P_supply", "P_diss", "u", "E_err"};
     CHECK(run_columns(dae_switch, "q", extra, 4, dt, &rows, &stats, diags) == BG_OK);
     CHECK(stats.n_events == 1);
     double t_event = event_time(&rows, dt, 0);
     CHECK_NEAR(t_event, t1, EVENT_TOL);
-    double worst_q = 0, worst_power = 0, f_event = NAN;
+    double worst_q = 0, worst_power = 0, worst_audit = 0, f_event = NAN;
     for (int i = 0; i < rows.n; i++) {
         double t = rows.t[i], after = t >= t_event;
         double u = after ? 3 : 1;
@@ -458,12 +458,16 @@ static void test_dae_switch(void)
         worst_power = fmax(worst_power, fmax(fabs(rows.more[0][i] - u * f),
                                              fabs(rows.more[1][i] - Rv * f * f)));
         if (t == t_event) f_event = rows.more[0][i] / u;
+        worst_audit = fmax(worst_audit, fabs(rows.more[3][i]));
     }
+    /* the energy audit carries its integral across the restart (H = q^2/2 <= 4.5) */
+    CHECK_MSG(worst_audit < EVENT_TOL, "E_err %.3g across the event", worst_audit);
     CHECK_MSG(worst_q < EVENT_TOL, "q off the closed form by %.3g", worst_q);
     CHECK_MSG(worst_power < EVENT_TOL, "P_supply or P_diss off by %.3g", worst_power);
     CHECK_NEAR(f_event, 1.25, EVENT_TOL); /* the algebraic flow after the switch */
-    printf("    DAE switch: event at %.17g (error %.3g), f there %.17g, |q| %.3g, |P| %.3g\n",
-           t_event, fabs(t_event - t1), f_event, worst_q, worst_power);
+    printf("    DAE switch: event at %.17g (error %.3g), f there %.17g, |q| %.3g, |P| %.3g, "
+           "E_err %.3g\n", t_event, fabs(t_event - t1), f_event, worst_q, worst_power,
+           worst_audit);
     bg_diags_free(diags);
 }
 
