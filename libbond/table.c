@@ -32,11 +32,12 @@ static int table_error(BgGraph *g, const char *name, const char *why)
  * xy when it is not NULL. -1 with why filled at the first thing that is not a number. */
 static int read_numbers(const char *text, double *xy, char *why, size_t why_size)
 {
-    int n = 0, line_start = 1;
+    int n = 0, line_start = 1, line = 1;
     for (const char *at = text; *at;) {
         char c = *at;
         if (c == '\n') {
             line_start = 1;
+            line++;
             at++;
             continue;
         }
@@ -55,7 +56,9 @@ static int read_numbers(const char *text, double *xy, char *why, size_t why_size
         char after = digits[length];
         if (!length || length > EX_NUMBER_MAX ||
             !(after == '\0' || strchr(" \t\r\n,;", after))) {
-            snprintf(why, why_size, "'%.20s' is not a number", at);
+            size_t word = strcspn(at, " \t\r\n,;");
+            snprintf(why, why_size, "line %d: '%.*s' is not a number", line,
+                     (int)(word < 20 ? word : 20), at);
             return -1;
         }
         double value = ex_read_number(digits, length);
@@ -168,8 +171,16 @@ BgStatus bg_graph_add_table(BgGraph *g, const char *name, const char *points, co
         }
     }
     bg_free(text);
+    if (n < 0 && file && strncmp(why, "line ", 5) == 0) {
+        char in_file[400]; /* a file's line is named with the file */
+        snprintf(in_file, sizeof in_file, "'%s' %s", file, why);
+        table_error(g, name, in_file);
+        return BG_ERR_SCHEMA;
+    }
     if (n < 0) {
-        table_error(g, name, why);
+        /* points="..." is one line: no line number */
+        const char *colon = strncmp(why, "line ", 5) == 0 ? strstr(why, ": ") : NULL;
+        table_error(g, name, colon ? colon + 2 : why);
         return BG_ERR_SCHEMA;
     }
     b->tables = table;
