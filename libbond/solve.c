@@ -817,6 +817,13 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
         }
     }
     collect_stats(run, &run->before);
+    /* the energy audit's integral so far, before IDAReInit forgets the history it is
+     * interpolated from; the quadrature restarts from it */
+    if (run->supplied_net) {
+        sunrealtype t_quad;
+        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAGetQuad", -1);
+    }
     if ((flag = IDAReInit(run->ida, t, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAReInit", flag);
     if (run->dae) {
@@ -846,12 +853,8 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
                            t, law);
     }
     bg_free(scratch);
-    if (run->supplied_net) {
-        sunrealtype t_quad;
-        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS ||
-            IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAQuadReInit", -1);
-    }
+    if (run->supplied_net && IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
+        return setup_failed(run, diags, "IDAQuadReInit", -1);
     return 0;
 }
 
@@ -952,8 +955,12 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
         /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
         const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
         int stepped = k > 0 && run.ida ? step_to(&run, t, t_end, &t_reached, diags) : 0;
-        while (stepped == 1) { /* an event: its row, then on to t */
+        while (stepped == 1) { /* an event: the switch, its row, then on to t */
             double t_event = t_reached;
+            /* the row after the switch, from the restarted (consistent) values: a DAE's
+             * algebraic unknowns have moved with the new modes; after a failed switch (a
+             * sliding mode), the values where it failed */
+            int failed = handle_event(&run, t_event, t_end, diags) < 0;
             evaluate_row(&run, t_event, y, &row_warned, diags);
             audit_row(&run, 0);
             rows++;
@@ -961,7 +968,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
                 stepped = -2;
                 break;
             }
-            if (handle_event(&run, t_event, t_end, diags) < 0) {
+            if (failed) {
                 stepped = -1;
                 break;
             }

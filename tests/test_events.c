@@ -16,30 +16,41 @@
 
 void suite_events(void);
 
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
 #define EVENT_TOL 1e-9 /* see the file comment */
 
+enum { MAX_ROWS = 256, MAX_EXTRA = 4 };
+
 typedef struct {
-    double t[64]; /* the rows' times */
-    double x[64]; /* and one column */
-    int column, n;
+    double t[MAX_ROWS]; /* the rows' times */
+    double x[MAX_ROWS]; /* and one column */
+    double more[MAX_EXTRA][MAX_ROWS]; /* columns extra[k] (when > 0) */
+    int column, extra[MAX_EXTRA], n;
 } Rows;
 
 static int keep_row(void *user, const double *row, int n_columns)
 {
     Rows *rows = user;
     (void)n_columns;
-    if (rows->n < 64) {
+    if (rows->n < MAX_ROWS) {
         rows->t[rows->n] = row[0];
         rows->x[rows->n] = row[rows->column];
+        for (int k = 0; k < MAX_EXTRA; k++)
+            rows->more[k][rows->n] = rows->extra[k] > 0 ? row[rows->extra[k]] : NAN;
         rows->n++;
     }
     return 0;
 }
 
 /* Loads text, compiles and simulates to t_end in steps of dt, keeping the column named
- * column. Returns bg_simulate's status (BG_ERR_USAGE when a stage before failed). */
-static BgStatus run_text(const char *text, const char *column, double t_end, double dt,
-                         Rows *rows, BgSimStats *stats, BgDiags *diags)
+ * column and those named in extra (NULL-terminated, at most MAX_EXTRA; extra may be NULL).
+ * Returns bg_simulate's status (BG_ERR_USAGE when a stage before failed). */
+static BgStatus run_columns(const char *text, const char *column, const char *const *extra,
+                            double t_end, double dt, Rows *rows, BgSimStats *stats,
+                            BgDiags *diags)
 {
     memset(rows, 0, sizeof *rows);
     BgGraph *graph = bg_graph_load_memory(text, strlen(text), "events.xml", diags);
@@ -49,6 +60,10 @@ static BgStatus run_text(const char *text, const char *column, double t_end, dou
     if (model) {
         rows->column = bg_model_column_index(model, column);
         CHECK_MSG(rows->column > 0, "no column %s", column);
+        for (int k = 0; extra && k < MAX_EXTRA && extra[k]; k++) {
+            rows->extra[k] = bg_model_column_index(model, extra[k]);
+            CHECK_MSG(rows->extra[k] > 0, "no column %s", extra[k]);
+        }
         BgSimOptions options;
         bg_sim_options_init(&options);
         options.t_end = t_end;
@@ -63,6 +78,12 @@ static BgStatus run_text(const char *text, const char *column, double t_end, dou
     bg_system_free(system);
     bg_graph_free(graph);
     return status;
+}
+
+static BgStatus run_text(const char *text, const char *column, double t_end, double dt,
+                         Rows *rows, BgSimStats *stats, BgDiags *diags)
+{
+    return run_columns(text, column, NULL, t_end, dt, rows, stats, diags);
 }
 
 /* The row written at an event: the one whose time is not a multiple of dt. */
@@ -177,9 +198,285 @@ static void test_functions(void)
     bg_diags_free(diags);
 }
 
+/* The line (from 1) of the first occurrence of marker in text. */
+static int line_of(const char *text, const char *marker)
+{
+    const char *at = strstr(text, marker);
+    int line = 1;
+    for (const char *c = text; at && c < at; c++) line += *c == '\n';
+    return at ? line : -1;
+}
+
+/* 1 if some diagnostic's message holds both needles and is at the given line. */
+static int has_diag(const BgDiags *diags, const char *needle1, const char *needle2, int line)
+{
+    for (int i = 0; i < bg_diags_count(diags); i++) {
+        const BgDiag *diag = bg_diags_get(diags, i);
+        if (strstr(diag->message, needle1) && strstr(diag->message, needle2) && diag->line == line)
+            return 1;
+    }
+    return 0;
+}
+
+static const char coulomb[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"m\" value=\"1\"/>\n"
+    "  <parameter name=\"k\" value=\"4\"/>\n"
+    "  <parameter name=\"mu\" value=\"0.3\"/>\n"
+    "  <parameter name=\"N\" value=\"1\"/>\n"
+    "  <parameter name=\"v0\" value=\"2*sqrt(0.325)\"/>\n"
+    "  <I id=\"mass\" inertance=\"m\" state=\"p\" init=\"m*v0\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/k\" state=\"x\"/>\n"
+    "  <R id=\"friction\" effort=\"mu*N*sign(f)\"/>\n"
+    "  <one id=\"j\"/>\n"
+    "  <bond id=\"b1\" from=\"j\" to=\"mass\"/>\n"
+    "  <bond id=\"b2\" from=\"j\" to=\"spring\"/>\n"
+    "  <bond id=\"b3\" from=\"j\" to=\"friction\"/>\n"
+    "</bondgraph>\n";
+
+/* Coulomb friction F = mu N sign(v) on a mass m and spring k, from x = 0 with speed v0 > 0.
+ * While v has one sign the mass oscillates about x = -F/k sign(v) at w = sqrt(k/m), so it
+ * turns (v = 0) every half period pi/w, and each turn is 2F/k closer to 0 than the one before:
+ * x1 = -F/k + sqrt((F/k)^2 + (v0/w)^2) at t1 = atan(v0/(w F/k))/w, then x_{j+1} = 2F/k sign(x_j)
+ * - x_j. With k = 4, F = 0.3, v0 = 2 sqrt(0.325): x = 0.5, -0.35, 0.2, -0.05. At the fourth
+ * turn |k x| = 0.2 <= F: the spring cannot overcome the friction, the law's new side
+ * (v > 0, friction -F, dv/dt = (-k x - F)/m < 0) pushes v back: the sticking is a sliding
+ * mode of sign(f), reported at the friction element. */
+static void test_coulomb(void)
+{
+    const double m = 1, k = 4, F = 0.3 * 1, v0 = 2 * sqrt(0.325), w = sqrt(k / m), dt = 0.5;
+    double turn_x[4], turn_t[4];
+    turn_t[0] = atan(v0 / (w * F / k)) / w;
+    turn_x[0] = -F / k + sqrt(F / k * F / k + v0 / w * v0 / w);
+    for (int j = 1; j < 4; j++) {
+        turn_t[j] = turn_t[j - 1] + M_PI / w;
+        turn_x[j] = 2 * F / k * (turn_x[j - 1] > 0 ? 1 : -1) - turn_x[j - 1];
+    }
+    CHECK_NEAR(turn_x[3], -0.05, 1e-15);
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"p", NULL};
+    BgStatus status = run_columns(coulomb, "x", extra, 10, dt, &rows, &stats, diags);
+    CHECK(status == BG_ERR_SOLVER);
+    CHECK(stats.n_events == 4);
+    CHECK_NEAR(stats.t_reached, turn_t[3], EVENT_TOL);
+    double worst_t = 0, worst_x = 0;
+    for (int j = 0; j < 4; j++) {
+        double t = event_time(&rows, dt, j);
+        worst_t = fmax(worst_t, fabs(t - turn_t[j]));
+        CHECK_MSG(fabs(t - turn_t[j]) < EVENT_TOL, "turn %d at %.17g, want %.17g", j, t,
+                  turn_t[j]);
+        for (int i = 0; i < rows.n; i++)
+            if (rows.t[i] == t) {
+                worst_x = fmax(worst_x, fabs(rows.x[i] - turn_x[j]));
+                CHECK_NEAR(rows.x[i], turn_x[j], EVENT_TOL);
+                CHECK(fabs(rows.more[0][i]) < EVENT_TOL); /* the turn: v = 0 */
+            }
+    }
+    /* between the turns, the closed form of each half period */
+    double worst = 0;
+    for (int i = 0; i < rows.n; i++) {
+        double t = rows.t[i], x0 = 0, c = -F / k, v = v0, t0 = 0;
+        for (int j = 0; j < 4 && t > turn_t[j] + 1e-12; j++) {
+            x0 = turn_x[j];
+            t0 = turn_t[j];
+            v = 0;
+            c = x0 > 0 ? F / k : -F / k;
+        }
+        double want = c + (x0 - c) * cos(w * (t - t0)) + v / w * sin(w * (t - t0));
+        worst = fmax(worst, fabs(rows.x[i] - want));
+    }
+    CHECK_MSG(worst < EVENT_TOL, "x off the closed form by %.3g", worst);
+    printf("    coulomb: 4 turns, worst |t - t_j| = %.3g, |x - x_j| = %.3g, x(t) %.3g\n",
+           worst_t, worst_x, worst);
+    char when[64];
+    snprintf(when, sizeof when, "sliding mode at t = %.9f", turn_t[3]);
+    when[strlen(when) - 1] = '\0'; /* the message rounds to 12 digits: compare 8 decimals */
+    CHECK_MSG(has_diag(diags, when, "R 'friction'", line_of(coulomb, "id=\"friction\"")),
+              "no error '%s... R 'friction'' at the element's line", when);
+    bg_diags_free(diags);
+}
+
+static const char quarter_car[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"ms\" value=\"250\"/>\n"
+    "  <parameter name=\"mu\" value=\"35\"/>\n"
+    "  <parameter name=\"ks\" value=\"16000\"/>\n"
+    "  <parameter name=\"cs\" value=\"1000\"/>\n"
+    "  <parameter name=\"kt\" value=\"160000\"/>\n"
+    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
+    "  <Se id=\"road\" effort=\"kt*table(road, t)\"/>\n"
+    "  <one id=\"ju\"/>\n"
+    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"/>\n"
+    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
+    "  <zero id=\"z\"/>\n"
+    "  <one id=\"jrel\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
+    "  <R id=\"damper\" resistance=\"cs\"/>\n"
+    "  <one id=\"js\"/>\n"
+    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
+    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
+    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
+    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
+    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
+    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
+    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
+    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
+    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
+    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
+    "</bondgraph>\n";
+
+/* The road of quarter_car: a 5 cm bump, ramps up over [0.3, 0.35] and down over [0.55, 0.6]. */
+static const double road_x[] = {0, 0.3, 0.35, 0.55, 0.6, 3}, road_y[] = {0, 0, 0.05, 0.05, 0, 0};
+
+static double road_at(double t)
+{
+    for (int i = 0; i < 5; i++)
+        if (t <= road_x[i + 1])
+            return road_y[i] + (road_y[i + 1] - road_y[i]) * (t - road_x[i]) /
+                                   (road_x[i + 1] - road_x[i]);
+    return 0;
+}
+
+/* The quarter car written from Newton's law, not from the graph: z = (xs, vs, xu, vu), the
+ * body on the suspension (ks, cs) over the wheel on the tyre kt, which rests on the road r:
+ * ms xs'' = ks (xu - xs) + cs (vu - vs), mu xu'' = kt (r - xu) - ks (xu - xs) - cs (vu - vs). */
+static void quarter_car_rate(double t, const double *z, double *dz)
+{
+    const double ms = 250, mu = 35, ks = 16000, cs = 1000, kt = 160000;
+    double suspension = ks * (z[2] - z[0]) + cs * (z[3] - z[1]);
+    dz[0] = z[1];
+    dz[1] = suspension / ms;
+    dz[2] = z[3];
+    dz[3] = (kt * (road_at(t) - z[2]) - suspension) / mu;
+}
+
+/* Classical RK4 from t0 to t1 in steps of at most h; [t0, t1] must not hold a breakpoint of
+ * the road inside it (the callers step to each one), so the rate is smooth on each step. */
+static void rk4_to(double *z, double t0, double t1, double h)
+{
+    int n = (int)ceil((t1 - t0) / h);
+    if (n < 1) return;
+    double step = (t1 - t0) / n, k1[4], k2[4], k3[4], k4[4], mid[4];
+    for (int s = 0; s < n; s++) {
+        double t = t0 + s * step;
+        quarter_car_rate(t, z, k1);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step / 2 * k1[i];
+        quarter_car_rate(t + step / 2, mid, k2);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step / 2 * k2[i];
+        quarter_car_rate(t + step / 2, mid, k3);
+        for (int i = 0; i < 4; i++) mid[i] = z[i] + step * k3[i];
+        quarter_car_rate(t + step, mid, k4);
+        for (int i = 0; i < 4; i++)
+            z[i] += step / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+    }
+}
+
+/* A road bump from table(road, t) through the tyre into a quarter car. The table's four
+ * breakpoints inside the run are events, each at its breakpoint to 1e-9; the displacements
+ * match RK4 on the test's own equations, stepped exactly to each breakpoint. RK4's global
+ * error is about T w (w h)^4 / 120 of the amplitude, with the wheel's w = sqrt((kt + ks)/mu)
+ * = 71/s, T = 2, h = 2.5e-5: 1e-12 of 5 cm. IDA at rtol 1e-12 is within 1e-11 of 5 cm; the
+ * check is 1e-9 m (2e-8 of the bump), and on the speeds (O(1) m/s) 1e-8 m/s. */
+static void test_quarter_car(void)
+{
+    const double dt = 0.125, t_end = 2, ms = 250, mu = 35;
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"qs", "pu", "ps"};
+    BgStatus status = run_columns(quarter_car, "xu", extra, t_end, dt, &rows, &stats, diags);
+    CHECK(status == BG_OK);
+    CHECK(stats.n_events == 4);
+    double worst_event = 0;
+    for (int j = 0; j < 4; j++) {
+        double t = event_time(&rows, dt, j);
+        CHECK_MSG(fabs(t - road_x[j + 1]) < EVENT_TOL, "event %d at %.17g, want %g", j, t,
+                  road_x[j + 1]);
+        worst_event = fmax(worst_event, fabs(t - road_x[j + 1]));
+    }
+    double z[4] = {0, 0, 0, 0}, t = 0, worst_x = 0, worst_v = 0;
+    for (int i = 0; i < rows.n; i++) {
+        for (int b = 1; b < 5; b++)
+            if (road_x[b] > t && road_x[b] < rows.t[i]) {
+                rk4_to(z, t, road_x[b], 2.5e-5);
+                t = road_x[b];
+            }
+        rk4_to(z, t, rows.t[i], 2.5e-5);
+        t = rows.t[i];
+        double xu = rows.x[i], xs = rows.x[i] - rows.more[0][i];
+        double vu = rows.more[1][i] / mu, vs = rows.more[2][i] / ms;
+        worst_x = fmax(worst_x, fmax(fabs(xs - z[0]), fabs(xu - z[2])));
+        worst_v = fmax(worst_v, fmax(fabs(vs - z[1]), fabs(vu - z[3])));
+    }
+    CHECK_MSG(worst_x < 1e-9, "displacements off RK4 by %.3g m", worst_x);
+    CHECK_MSG(worst_v < 1e-8, "speeds off RK4 by %.3g m/s", worst_v);
+    printf("    quarter car: 4 breakpoint events (worst %.3g s), |x - RK4| %.3g m, "
+           "|v - RK4| %.3g m/s\n", worst_event, worst_x, worst_v);
+    bg_diags_free(diags);
+}
+
+static const char dae_switch[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"Rv\" value=\"2\"/>\n"
+    "  <signal name=\"u\" value=\"if(q >= 0.5, 3, 1)\"/>\n"
+    "  <Se id=\"drive\" effort=\"u\"/>\n"
+    "  <one id=\"j\"/>\n"
+    "  <R id=\"res\" effort=\"Rv*f\"/>\n"
+    "  <C id=\"cap\" capacitance=\"1\" state=\"q\"/>\n"
+    "  <bond id=\"b1\" from=\"drive\" to=\"j\"/>\n"
+    "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n"
+    "  <bond id=\"b3\" from=\"j\" to=\"cap\"/>\n"
+    "</bondgraph>\n";
+
+/* A DAE restarted at an event. The R takes the effort u - q but gives only effort = Rv f, so
+ * its flow f is an algebraic unknown of the DAE (0 = Rv f - (u - q)). The source switches
+ * from 1 to 3 when q reaches 0.5: q = 1 - e^(-t/Rv) until t1 = Rv ln 2, then q = 3 - 2.5
+ * e^(-(t - t1)/Rv), while f jumps from 0.25 to 1.25 at t1. The row at the event and after it
+ * must hold the new f (IDACalcIC): P_supply = u f and P_diss = Rv f^2 check it. The run's
+ * global error at rtol 1e-12 is below 1e-10 (O(1) values); checked to 1e-9. */
+static void test_dae_switch(void)
+{
+    const double Rv = 2, t1 = Rv * log(2.0), dt = 0.5;
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    BgSimStats stats;
+    static const char *const extra[] = {"P_supply", "P_diss", "u", "E_err"};
+    CHECK(run_columns(dae_switch, "q", extra, 4, dt, &rows, &stats, diags) == BG_OK);
+    CHECK(stats.n_events == 1);
+    double t_event = event_time(&rows, dt, 0);
+    CHECK_NEAR(t_event, t1, EVENT_TOL);
+    double worst_q = 0, worst_power = 0, worst_audit = 0, f_event = NAN;
+    for (int i = 0; i < rows.n; i++) {
+        double t = rows.t[i], after = t >= t_event;
+        double u = after ? 3 : 1;
+        double q = after ? 3 - 2.5 * exp(-(t - t1) / Rv) : 1 - exp(-t / Rv);
+        double f = (u - q) / Rv;
+        CHECK_MSG(rows.more[2][i] == u, "t = %g: u = %g, want %g", t, rows.more[2][i], u);
+        worst_q = fmax(worst_q, fabs(rows.x[i] - q));
+        worst_power = fmax(worst_power, fmax(fabs(rows.more[0][i] - u * f),
+                                             fabs(rows.more[1][i] - Rv * f * f)));
+        if (t == t_event) f_event = rows.more[0][i] / u;
+        worst_audit = fmax(worst_audit, fabs(rows.more[3][i]));
+    }
+    /* the energy audit carries its integral across the restart (H = q^2/2 <= 4.5) */
+    CHECK_MSG(worst_audit < EVENT_TOL, "E_err %.3g across the event", worst_audit);
+    CHECK_MSG(worst_q < EVENT_TOL, "q off the closed form by %.3g", worst_q);
+    CHECK_MSG(worst_power < EVENT_TOL, "P_supply or P_diss off by %.3g", worst_power);
+    CHECK_NEAR(f_event, 1.25, EVENT_TOL); /* the algebraic flow after the switch */
+    printf("    DAE switch: event at %.17g (error %.3g), f there %.17g, |q| %.3g, |P| %.3g, "
+           "E_err %.3g\n", t_event, fabs(t_event - t1), f_event, worst_q, worst_power,
+           worst_audit);
+    bg_diags_free(diags);
+}
+
 void suite_events(void)
 {
     test_functions();
     test_bang_bang();
     test_end_stop();
+    test_coulomb();
+    test_quarter_car();
+    test_dae_switch();
 }
