@@ -7,8 +7,84 @@
 #include <string.h>
 
 #include "../libbond/bond.h"
+#include "../libbond/expr.h"
 #include "harness.h"
 #include "support.h"
+
+/* ex_simplify: the printed forms the issue asks for, and the same function as before at random
+ * points for random expressions (two evaluations of one function, 1e-12 relative: collected
+ * coefficients may round differently). */
+static const char *simplify_names[] = {"m", "r", "beta", "alpha2", "Jt", "x", "y", "Cap"};
+
+static int simplify_resolve(void *user, const char *name, ExRefKind kind)
+{
+    (void)user;
+    if (kind != EX_REF_NAME) return -1;
+    for (int k = 0; k < 8; k++)
+        if (strcmp(name, simplify_names[k]) == 0) return k;
+    return -1;
+}
+
+static const char *simplify_name(void *user, int var)
+{
+    (void)user;
+    return var >= 0 && var < 8 ? simplify_names[var] : "?";
+}
+
+static void check_simplified(ExPool *pool, const char *text, const char *wanted)
+{
+    ExNode node = ex_parse(pool, text, simplify_resolve, NULL, NULL);
+    CHECK_MSG(node != EX_NONE, "cannot parse %s", text);
+    if (node == EX_NONE) return;
+    char *out = ex_print(pool, ex_simplify(pool, node), simplify_name, NULL);
+    CHECK_MSG(out && strcmp(out, wanted) == 0, "simplify(%s) = %s, expected %s", text,
+              out ? out : "(null)", wanted);
+    bg_free(out);
+}
+
+/* A random expression of depth up to depth over the 8 variables. */
+static ExNode random_expr(ExPool *pool, uint64_t *seed, int depth)
+{
+    int pick = (int)xorshift_uniform(seed, 0, depth > 0 ? 9 : 3);
+    if (pick == 0) return ex_var(pool, (int)xorshift_uniform(seed, 0, 8));
+    if (pick == 1) return ex_const(pool, (double)(int)xorshift_uniform(seed, 1, 5));
+    if (pick == 2) return ex_var(pool, (int)xorshift_uniform(seed, 0, 8));
+    ExNode a = random_expr(pool, seed, depth - 1), b = random_expr(pool, seed, depth - 1);
+    switch (pick) {
+    case 3: return ex_add(pool, a, b);
+    case 4: return ex_sub(pool, a, b);
+    case 5: return ex_mul(pool, a, b);
+    case 6: return ex_div(pool, a, ex_add(pool, b, ex_const(pool, 20))); /* away from 0 */
+    case 7: return ex_binary(pool, EX_POW, a, ex_const(pool, (int)xorshift_uniform(seed, -2, 3)));
+    default: return ex_unary(pool, EX_SIN, a);
+    }
+}
+
+static void test_simplify(void)
+{
+    ExPool *pool = ex_pool_new();
+    check_simplified(pool, "m*r/beta*alpha2/(Jt*m)", "r*alpha2/(beta*Jt)");
+    check_simplified(pool, "x + 2*x", "3*x");
+    check_simplified(pool, "2*x^2/(2*(Cap + y))^2", "x^2/(2*(Cap + y)^2)");
+    check_simplified(pool, "x/y*y", "x");
+    check_simplified(pool, "x - x", "0");
+    check_simplified(pool, "-(x*y)/(-y)", "x");
+    check_simplified(pool, "sin(m*x/m)", "sin(x)");
+    check_simplified(pool, "(x + y)*(x + y)/(x + y)", "x + y");
+    uint64_t seed = 42;
+    double vars[8];
+    for (int trial = 0; trial < 500; trial++) {
+        ExNode node = random_expr(pool, &seed, 4), simple = ex_simplify(pool, node);
+        for (int point = 0; point < 3; point++) {
+            for (int k = 0; k < 8; k++) vars[k] = xorshift_uniform(&seed, 0.5, 2);
+            double before = ex_eval(pool, node, vars), after = ex_eval(pool, simple, vars);
+            if (!isfinite(before)) continue;
+            CHECK_MSG(fabs(before - after) <= 1e-12 * (1 + fabs(before)),
+                      "trial %d: %.17g before, %.17g simplified", trial, before, after);
+        }
+    }
+    ex_pool_free(pool);
+}
 
 void suite_lang(void);
 
@@ -286,6 +362,7 @@ static void test_compose_ports(void)
 
 void suite_lang(void)
 {
+    test_simplify();
     test_compose_ports();
     test_print_all();
     test_source_bond_into();
