@@ -125,12 +125,14 @@ const char *cli_display_name(const char *path);
 /* The arguments of a command that takes FILE and flags only (check, equations). */
 typedef struct {
     const char *path;
-    int latex; /* --latex */
-    int help;  /* -h: print the help, do nothing else */
+    int latex;    /* --latex */
+    int numeric;  /* --numeric */
+    int no_greek; /* --no-greek */
+    int help;     /* -h: print the help, do nothing else */
 } CliFileArgs;
 
-/* Parses them with options, whose keys are 'h' (--help), 'L' (--latex) and 'M' (--timings,
- * which calls cli_timings_enable). Returns 0, or -1 after a usage error. */
+/* Parses them with options, whose keys are 'h' (--help), 'L' (--latex), 'N' (--numeric),
+ * 'G' (--no-greek) and 'M' (--timings, which calls cli_timings_enable). Returns 0, or -1 after a usage error. */
 int cli_parse_file_args(int argc, char **argv, const CliOption *options, CliFileArgs *args);
 
 /* What check and equations make from FILE, for cli_run_file_command to free at the end. */

@@ -28,6 +28,8 @@ int cli_parse_file_args(int argc, char **argv, const CliOption *options, CliFile
         case -1: return -1;
         case 'h': args->help = 1; return 0;
         case 'L': args->latex = 1; break;
+        case 'N': args->numeric = 1; break;
+        case 'G': args->no_greek = 1; break;
         case 'M': cli_timings_enable(); break;
         case CLI_OPT_OPERAND:
             if (args->path) return cli_usage_error(argv[0], "unexpected argument '%s'", value);

@@ -247,8 +247,13 @@ char *bg_system_print(const BgSystem *system, int latex);
  * ("ctl.phi = board.phi"), then bg_system_print's lines, under the headings "# parameters",
  * "# signals", "# equations" and "# outputs". latex != 0 gives one align* block (rows
  * "lhs &= rhs" joined by \\, rates as \dot{x}, bond variables as e_{b3} and f_{b3}) without
- * headings. Caller frees with bg_free; NULL when out of memory. */
-char *bg_system_print_all(const BgSystem *system, int latex);
+ * headings. Caller frees with bg_free; NULL when out of memory. flags: BG_PRINT_LATEX (1, as
+ * latex != 0 was), BG_PRINT_NUMERIC (the parameters by their values in the equations),
+ * BG_PRINT_NO_GREEK (LaTeX names as written: alpha1 stays alpha, not \alpha). Expressions are
+ * simplified for reading (common factors cancelled), and a rate that reads the derivative of
+ * a state in derivative causality is printed solved for its own rate. */
+enum { BG_PRINT_LATEX = 1, BG_PRINT_NUMERIC = 2, BG_PRINT_NO_GREEK = 4 };
+char *bg_system_print_all(const BgSystem *system, unsigned flags);
 
 /* ---- Compiled model ------------------------------------------------------------------------ */
 typedef struct BgModel BgModel;

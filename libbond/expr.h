@@ -216,6 +216,8 @@ char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user);
 char *ex_print_latex(const ExPool *pool, ExNode node, ExNameFn name, void *user);
 /* The LaTeX form of a bare name (as ex_print_latex writes variables). Caller frees. */
 char *ex_latex_name(const char *name);
+/* The same without Greek letters: alpha_1 -> \mathrm{alpha}_{1} (--no-greek). Caller frees. */
+char *ex_latex_name_plain(const char *name);
 /* The Greek letters a name may spell (alpha, Omega, varphi): the printers' and the drawings'
  * one table. NULL when name[0 .. length) is none of them. latex is the command, or the Latin
  * capital that looks the same where LaTeX has none (Alpha -> A). */

@@ -520,9 +520,9 @@ static void latex_escaped(BgBuf *buf, const char *text, size_t length)
 }
 
 /* One piece of a name: a Greek letter, a number, a single letter, or upright text. */
-static void latex_name_piece(BgBuf *buf, const char *piece, size_t length)
+static void latex_name_piece(BgBuf *buf, const char *piece, size_t length, int with_greek)
 {
-    const ExGreekLetter *greek = ex_greek_letter(piece, length);
+    const ExGreekLetter *greek = with_greek ? ex_greek_letter(piece, length) : NULL;
     if (greek) {
         bg_buf_append(buf, greek->latex);
         return;
@@ -540,7 +540,7 @@ static void latex_name_piece(BgBuf *buf, const char *piece, size_t length)
 
 /* base[digits][_sub[_sub...]] -> base_{digits,sub,...}: alpha1 -> \alpha_{1}, J_t -> J_{t},
  * x_ref -> x_{\mathrm{ref}}. */
-char *ex_latex_name(const char *name)
+static char *latex_name(const char *name, int with_greek)
 {
     if (!name) return NULL;
     BgBuf buf = {0};
@@ -556,11 +556,11 @@ char *ex_latex_name(const char *name)
     size_t letters = base_length;
     while (letters > 0 && ex_is_digit(name[letters - 1])) letters--;
     if (letters == 0) letters = base_length; /* all digits: nothing to subscript */
-    latex_name_piece(&buf, name, letters);
+    latex_name_piece(&buf, name, letters, with_greek);
     int n_subs = 0;
     if (letters < base_length) {
         bg_buf_append(&buf, "_{");
-        latex_name_piece(&buf, name + letters, base_length - letters);
+        latex_name_piece(&buf, name + letters, base_length - letters, with_greek);
         n_subs++;
     }
     for (const char *piece = underscore; piece && *piece;) {
@@ -569,12 +569,22 @@ char *ex_latex_name(const char *name)
         size_t piece_length = end ? (size_t)(end - piece) : strlen(piece);
         if (piece_length > 0) {
             bg_buf_append(&buf, n_subs ? "," : "_{");
-            latex_name_piece(&buf, piece, piece_length);
+            latex_name_piece(&buf, piece, piece_length, with_greek);
             n_subs++;
         }
         piece = end;
     }
     if (n_subs) bg_buf_append(&buf, "}");
     return bg_buf_take(&buf);
+}
+
+char *ex_latex_name(const char *name)
+{
+    return latex_name(name, 1);
+}
+
+char *ex_latex_name_plain(const char *name)
+{
+    return latex_name(name, 0);
 }
 

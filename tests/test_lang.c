@@ -308,11 +308,11 @@ static void test_print_all(void)
     bg_free(latex);
     compiled_free(&c);
 
-    /* an algebraic unknown and a rate inside an equation, in LaTeX */
+    /* an algebraic unknown in LaTeX; derivative causality printed solved: pa' = F - pb' with
+     * pb = 2 pa (inertances 1 and 2) is 3 pa' = F */
     static const char *const files[] = {"tests/models/algebraic_ladder.xml",
                                         "tests/models/derivative_two_i.xml"};
-    static const char *const wanted[] = {"0 &= {f}_{b3} - ", "\\dot{\\mathrm{pa}} &= F - "
-                                                             "\\dot{\\mathrm{pb}} \\\\\n"};
+    static const char *const wanted[] = {"0 &= {f}_{b3} - ", "\\dot{\\mathrm{pa}} &= \\frac{F}{3} \\\\\n"};
     for (int i = 0; i < 2; i++) {
         BgDiags *diags = bg_diags_new();
         BgGraph *graph = bg_graph_load(th_path(files[i]), diags);
@@ -360,9 +360,58 @@ static void test_compose_ports(void)
     bg_diags_free(diags);
 }
 
+/* bond equations --numeric and --no-greek, and a rate solved for itself where two
+ * independent rates couple. */
+static void test_print_flags(void)
+{
+    Compiled c;
+    compile_with(print_model, NULL, NULL, 0, &c);
+    if (c.system) {
+        char *text = bg_system_print_all(c.system, BG_PRINT_NUMERIC);
+        /* k2 = 16, m = 2, k = 8, v = 1: the equations in numbers, the parameters still listed */
+        CHECK(text && strstr(text, "d(p)/dt = push - 16*x_1\n"));
+        CHECK(text && strstr(text, "d(x_1)/dt = p/2\n"));
+        CHECK(text && strstr(text, "k2 = 2*k = 16 N/m\n"));
+        bg_free(text);
+    }
+    compiled_free(&c);
+    static const char greek[] = "<bondgraph><parameter name='omega_load' value='2'/>"
+                                "<Se id='u' effort='omega_load'/><one id='j'/>"
+                                "<I id='m' inertance='1' state='alpha1'/>"
+                                "<bond id='b1' from='u' to='j'/><bond id='b2' from='j' to='m'/>"
+                                "</bondgraph>";
+    compile_with(greek, NULL, NULL, 0, &c);
+    if (c.system) {
+        char *with = bg_system_print_all(c.system, BG_PRINT_LATEX);
+        char *without = bg_system_print_all(c.system, BG_PRINT_LATEX | BG_PRINT_NO_GREEK);
+        CHECK(with && strstr(with, "\\dot{\\alpha}_{1} &= \\omega_{\\mathrm{load}}"));
+        CHECK(without && strstr(without, "\\mathrm{alpha}") && !strstr(without, "\\alpha") &&
+              strstr(without, "\\mathrm{omega}_{\\mathrm{load}}"));
+        bg_free(with);
+        bg_free(without);
+    }
+    compiled_free(&c);
+    /* two inertias on one 1-junction with a third in derivative causality: pc = (pa + pb)
+     * could not be... here I3 takes the flow of the junction that I1 fixes: p3 = 3 p1, so
+     * p1' = F - p3' = F - 3 p1', solved p1' = F/4 */
+    static const char solved[] = "<bondgraph><Se id='u' effort='F'/><parameter name='F' value='2'/>"
+                                 "<one id='j'/><I id='i1' inertance='1' state='p1'/>"
+                                 "<I id='i3' inertance='3' state='p3'/>"
+                                 "<bond id='b0' from='u' to='j'/><bond id='b1' from='j' to='i1'/>"
+                                 "<bond id='b3' from='j' to='i3'/></bondgraph>";
+    compile_with(solved, NULL, NULL, 0, &c);
+    if (c.system) {
+        char *text = bg_system_print(c.system, 0);
+        CHECK_MSG(text && strstr(text, "d(p1)/dt = F/4\n"), "%s", text ? text : "(null)");
+        bg_free(text);
+    }
+    compiled_free(&c);
+}
+
 void suite_lang(void)
 {
     test_simplify();
+    test_print_flags();
     test_compose_ports();
     test_print_all();
     test_source_bond_into();
