@@ -1607,6 +1607,64 @@ static void test_out_of_memory(void)
     bg_set_allocator(NULL, NULL);
 }
 
+/* The switched laws' operators (issue 11): they print and read back to the same node, their
+ * values follow their definitions (ex_eval and the tape agree bit for bit), and their
+ * derivatives are those of the branch taken: d if(c, a, b) = if(c, da, db), comparisons 0. */
+static void test_switched(void)
+{
+    ExPool *pool = ex_pool_new();
+    static const char *const texts[] = {
+        "if(x >= 1, 1.5, -2)",   "if(x < y, x, y)",       "(x > 0) - (x < 0)",
+        "if(x <= 0 and y != 1, x*y, sin(x))", "if(not(x == y) or z > 2, 1, 0)",
+        "x + if(x > 1, x^2, 0)", "-if(y < 0, 2*x, x/2)",
+    };
+    for (size_t i = 0; i < sizeof texts / sizeof texts[0]; i++)
+        round_trips(pool, parse_ok(pool, texts[i]), texts[i]);
+    /* values at points on both sides of each switch */
+    static const struct {
+        const char *text;
+        double x, y, want;
+    } values[] = {
+        {"if(x >= 1, 1.5, -2)", 1, 0, 1.5},     {"if(x >= 1, 1.5, -2)", 0.999, 0, -2},
+        {"step(x)", 0, 0, 1},                   {"step(x)", -1e-300, 0, 0},
+        {"sign(x)", -3, 0, -1},                 {"sign(x)", 0, 0, 0},
+        {"sign(x)", 2, 0, 1},                   {"sat(x, -1, 2)", 5, 0, 2},
+        {"sat(x, -1, 2)", -5, 0, -1},           {"sat(x, -1, 2)", 0.5, 0, 0.5},
+        {"pulse(x, 1, 2)", 0.5, 0, 0},          {"pulse(x, 1, 2)", 1, 0, 1},
+        {"pulse(x, 1, 2)", 2.999, 0, 1},        {"pulse(x, 1, 2)", 3, 0, 0},
+        {"x < y and y < 2", 1, 1.5, 1},         {"x < y and y < 2", 1, 2.5, 0},
+        {"not(x) or y", 0, 0, 1},               {"not(x) or y", 3, 0, 0},
+        {"if(x > 0, log(x), 7)", -1, 0, 7}, /* the branch not taken is not evaluated into a NaN */
+    };
+    double vars[N_NAMED + 1] = {0}, scratch[256], out[1];
+    for (size_t i = 0; i < sizeof values / sizeof values[0]; i++) {
+        ExNode node = parse_ok(pool, values[i].text);
+        vars[X] = values[i].x, vars[Y] = values[i].y;
+        double got = ex_eval(pool, node, vars);
+        CHECK_MSG(got == values[i].want, "%s at x = %g, y = %g: %.17g, expected %g", values[i].text,
+                  values[i].x, values[i].y, got, values[i].want);
+        ExTape *tape = ex_tape_new(pool, &node, 1);
+        CHECK(tape && ex_tape_n_scratch(tape) <= 256);
+        if (tape && ex_tape_n_scratch(tape) <= 256) {
+            ex_tape_eval(tape, vars, scratch, out);
+            CHECK_MSG(same_bits(out[0], got), "%s: tape %.17g, ex_eval %.17g", values[i].text,
+                      out[0], got);
+        }
+        ex_tape_free(tape);
+    }
+    /* derivatives: the taken branch's, on both sides */
+    ExNode law = parse_ok(pool, "if(x >= 1, x^3, 2*x)");
+    ExNode d = ex_diff(pool, law, X);
+    vars[X] = 2;
+    CHECK_NEAR(ex_eval(pool, d, vars), 12, 0);
+    vars[X] = 0.5;
+    CHECK_NEAR(ex_eval(pool, d, vars), 2, 0);
+    ExNode comparison = parse_ok(pool, "x > y");
+    CHECK(is_const_value(pool, ex_diff(pool, comparison, X), 0));
+    check_latex(pool, "if(x >= 1, 1.5, -2)", "\\operatorname{if}\\left(x \\geq 1, 1.5, -2\\right)");
+    ex_pool_free(pool);
+}
+
 void suite_expr(void)
 {
     init_names();
@@ -1616,6 +1674,7 @@ void suite_expr(void)
     test_errors();
     test_print();
     test_round_trip();
+    test_switched();
     test_latex();
     test_diff_symbolic();
     test_diff_numeric();
