@@ -385,7 +385,7 @@ static void test_quarter_car(void)
     BgDiags *diags = bg_diags_new();
     Rows rows;
     BgSimStats stats;
-    static const char *const extra[] = {"qs", "pu", "ps"};
+    static const char *const extra[] = {"qs", "pu", "ps", NULL};
     BgStatus status = run_columns(quarter_car, "xu", extra, t_end, dt, &rows, &stats, diags);
     CHECK(status == BG_OK);
     CHECK(stats.n_events == 4);
