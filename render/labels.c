@@ -36,12 +36,23 @@ void bg_render_name(BgBuf *buf, const char *name)
     if (!name) return;
     const char *dot = strrchr(name, '.');
     if (dot && dot[1]) name = dot + 1;
+    if (name[0] == '_') { /* no base to hang a subscript on: as written */
+        append_piece(buf, name, strlen(name));
+        return;
+    }
+    int first = 1;
     for (;;) {
         const char *underscore = strchr(name, '_');
         size_t length = underscore ? (size_t)(underscore - name) : strlen(name);
+        /* a piece after an underscore is a subscript (k_w: k with subscript w), marked for
+         * the label writer; a name that starts with one, or an empty piece, keeps it */
+        int subscript = !first && length > 0;
+        if (subscript) bg_buf_append(buf, BG_RENDER_SUB_START);
         append_piece(buf, name, length);
+        if (subscript) bg_buf_append(buf, BG_RENDER_SUB_END);
         if (!underscore) return;
-        bg_buf_append(buf, "_");
+        if (underscore[1] == '\0' || underscore[1] == '_') bg_buf_append(buf, "_");
+        first = 0;
         name = underscore + 1;
     }
 }

@@ -205,7 +205,38 @@ static void set(void *object, const char *name, const char *value)
     agsafeset(object, (char *)name, (char *)value, "");
 }
 
-/* Takes the text of buf (resetting it) and sets it as attribute name; marks a failure. */
+/* A label with subscript marks as Graphviz HTML-like text: <SUB> for the marks, the XML
+ * specials escaped, and the escapes of a plain label undone (an HTML label takes a backslash
+ * as it is). NULL when out of memory. */
+static char *html_label(const char *text)
+{
+    BgBuf html = {0};
+    for (const char *c = text; *c; c++) {
+        switch (*c) {
+        case '\x01': bg_buf_append(&html, "<SUB>"); break;
+        case '\x02': bg_buf_append(&html, "</SUB>"); break;
+        case '&': bg_buf_append(&html, "&amp;"); break;
+        case '<': bg_buf_append(&html, "&lt;"); break;
+        case '>': bg_buf_append(&html, "&gt;"); break;
+        case '\\':
+            if (c[1] == '\\') {
+                bg_buf_append(&html, "\\");
+                c++;
+            } else if (c[1] == 'n') {
+                bg_buf_append(&html, "<BR/>");
+                c++;
+            } else {
+                bg_buf_append(&html, "\\");
+            }
+            break;
+        default: bg_buf_append_n(&html, c, 1); break;
+        }
+    }
+    return bg_buf_take(&html);
+}
+
+/* Takes the text of buf (resetting it) and sets it as attribute name; marks a failure. A
+ * label with subscripts goes in as an HTML-like label. */
 static void set_buf(Builder *builder, void *object, const char *name, BgBuf *buf)
 {
     char *text = bg_buf_take(buf);
@@ -213,7 +244,20 @@ static void set_buf(Builder *builder, void *object, const char *name, BgBuf *buf
         builder->failed = 1;
         return;
     }
-    set(object, name, text);
+    if (strcmp(name, "label") == 0 && strchr(text, BG_RENDER_SUB_START[0])) {
+        char *html = html_label(text);
+        Agraph_t *graph = agraphof(object);
+        char *value = html ? agstrdup_html(graph, html) : NULL;
+        if (value) {
+            agsafeset(object, (char *)name, value, "");
+            agstrfree(graph, value);
+        } else {
+            builder->failed = 1;
+        }
+        bg_free(html);
+    } else {
+        set(object, name, text);
+    }
     bg_free(text);
 }
 

@@ -12,6 +12,10 @@
  * flattened name ("board.alpha1") only the last component is drawn: the cluster says the
  * rest. Appends to buf. */
 void bg_render_name(BgBuf *buf, const char *name);
+/* The marks bg_render_name puts around a subscript (the w of k_w); a label that holds them is
+ * written as a Graphviz HTML-like label with <SUB>, any other as plain text. */
+#define BG_RENDER_SUB_START "\x01"
+#define BG_RENDER_SUB_END "\x02"
 
 /* An expression of graph's pool as drawn: Unicode minus, superscript integer powers, √,
  * |x|, ½ for a factor 0.5 or a division by 2 (½α1²; ⅓ and ¼ too), constant factors written

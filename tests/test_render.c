@@ -691,14 +691,14 @@ static void check_labels(void)
         check_label(dot, "src", "Se : u1");
         check_label(dot, "j0", "0");
         check_label(dot, "j1", "1");
-        check_label(dot, "inertia", "I : J_t");
+        check_label(dot, "inertia", "I : J<SUB>t</SUB>"); /* an HTML-like label */
         check_label(dot, "mtf", "MTF : sin(φ)/β");
         check_label(dot, "board", "I :: ½α1²");
         check_label(dot, "spring", "C : 1/k");
         check_label(dot, "damper", "R : b");
         check_label(dot, "odd", "R \\\\ x"); /* a backslash is escaped for Graphviz */
         check_label(dot, "drive", "MSe : u1");
-        check_label(dot, "rotor", "I :: α3²/(2J_t)");
+        check_label(dot, "rotor", "I :: α3²/(2J<SUB>t</SUB>)");
         check_label(dot, "signal:phi", "φ");
         check_label(dot, "signal:u1", "u1");
         Agedge_t *port = find_bond_edge(dot, "b1");
@@ -749,15 +749,17 @@ static void check_math(void)
     check_name("alpha1", "α1");
     check_name("phi", "φ");
     check_name("beta", "β");
-    check_name("J_t", "J_t");
-    check_name("x_phi", "x_φ");
+    check_name("J_t", "J\x01t\x02"); /* subscript marks, see render.h */
+    check_name("x_phi", "x\x01φ\x02");
     check_name("Omega", "Ω");
     check_name("theta0", "θ0");
-    check_name("a2_0", "a2_0");
+    check_name("a2_0", "a2\x01" "0\x02");
     check_name("betax", "betax");
     check_name("eta", "η");
     check_name("board.alpha1", "α1");
-    check_name("ctl.J_t", "J_t");
+    check_name("ctl.J_t", "J\x01t\x02");
+    check_name("_x", "_x");
+    check_name("k_", "k_");
 
     expr_graph = load_text(labels_model, "labels.xml");
     if (!expr_graph) return;
@@ -767,7 +769,7 @@ static void check_math(void)
     check_expr("k^2/5", "k²/5");
     check_expr("0.5*alpha1^2", "½α1²");
     check_expr("k*m", "k·m");
-    check_expr("2*J_t", "2J_t");
+    check_expr("2*J_t", "2J\x01t\x02");
     check_expr("m^-1", "m⁻¹");
     check_expr("m^b", "m^b");
     check_expr("sqrt(k)", "√k");
