@@ -8,6 +8,8 @@ const char cmd_check_usage[] =
     "Loads FILE, assigns causality and builds the state equations. Prints the causality\n"
     "report (states, storage elements in derivative causality, algebraic loops, conflicts)\n"
     "on stdout and every diagnostic on stderr as \"file:line: error: message [stage]\".\n"
+    "When a parameter, signal, output or integral has a unit (unit=\"N s/m\"), the\n"
+    "dimensions of every law and sum are checked too (docs/format.md, Units).\n"
     "\n"
     "Options:\n"
     "      --timings   print each stage's wall time on stderr (\"timing STAGE SECONDS s\")\n"

@@ -129,6 +129,9 @@ BgStatus bg_graph_add_output(BgGraph *graph, const char *name, const char *value
 /* A state with d(name)/dt = rate; init (an expression of parameters) may be NULL for 0. */
 BgStatus bg_graph_add_integral(BgGraph *graph, const char *name, const char *rate,
                                const char *init);
+/* The unit of a signal, an output or an integral added before (name), for the dimension check:
+ * a unit string as a parameter's ("N m", "rad/s"). */
+BgStatus bg_graph_set_unit(BgGraph *graph, const char *name, const char *unit);
 /* type is the XML tag ("I", "MTF", "zero", "one", ...); attrs are name/value pairs ending with
  * NULL, as in the file: {"inertance", "m", "init", "p0", NULL}; attrs may be NULL. An
  * unknown type or attribute is an error naming the allowed ones. */

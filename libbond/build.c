@@ -29,17 +29,17 @@ const BgObjectSpec bg_object_specs[BG_OBJ_COUNT] = {
                           .identifiers = 1,
                           .help = "a number or an expression of other parameters"},
     [BG_OBJ_SIGNAL] = {.tag = "signal",
-                       .attrs = {"name", "value"},
+                       .attrs = {"name", "value", "unit"},
                        .required = 3,
                        .identifiers = 1,
                        .help = "an expression of t, parameters, states, bond variables, signals"},
     [BG_OBJ_OUTPUT] = {.tag = "output",
-                       .attrs = {"name", "value"},
+                       .attrs = {"name", "value", "unit"},
                        .required = 3,
                        .identifiers = 1,
                        .help = "a signal that `bond equations` prints"},
     [BG_OBJ_INTEGRAL] = {.tag = "integral",
-                         .attrs = {"name", "rate", "init"},
+                         .attrs = {"name", "rate", "init", "unit"},
                          .required = 3,
                          .identifiers = 1,
                          .help = "a state with d(name)/dt = rate; init: an expression of "
@@ -293,6 +293,7 @@ BgGraph *bg_graph_new(const char *file, BgDiags *diags)
 
 void bg_build_free(BgBuild *b)
 {
+    if (b) bg_free(b->units);
     if (!b) return;
     bg_diags_free(b->own_diags);
     bg_arena_free(b->arena);
@@ -530,6 +531,18 @@ BgStatus bg_graph_add_output(BgGraph *g, const char *name, const char *value)
 BgStatus bg_graph_add_integral(BgGraph *g, const char *name, const char *rate, const char *init)
 {
     return add_named(g, BG_OBJ_INTEGRAL, name, rate, init);
+}
+
+BgStatus bg_graph_set_unit(BgGraph *g, const char *name, const char *unit)
+{
+    if (!open_for_adding(g)) return BG_ERR_USAGE;
+    BgBuild *b = g->build;
+    if (!name || !unit) return BG_OK;
+    if (grow(g, &b->units, &b->cap_units, b->n_units + 1, sizeof *b->units) < 0) return nomem(g);
+    const char *kept_name = bg_build_keep(g, name), *kept_unit = bg_build_keep(g, unit);
+    if (!kept_name || !kept_unit) return nomem(g);
+    b->units[b->n_units++] = (BgUnitDecl){kept_name, kept_unit, b->place};
+    return BG_OK;
 }
 
 /* ---- Elements ------------------------------------------------------------------------------ */

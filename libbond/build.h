@@ -10,6 +10,12 @@
 #define BG_SHORT_TEXT 16  /* attribute texts shorter than this are shared when equal */
 #define BG_SHORT_SLOTS 256
 
+/* A unit given to a signal, an output or an integral: its name, the unit, where. */
+typedef struct {
+    const char *name, *unit; /* kept by the build */
+    BgLoc loc;
+} BgUnitDecl;
+
 /* The fixed objects of the file format and their attributes (the elements have theirs in
  * the registry). attrs[0] identifies the object in messages. */
 typedef enum {
@@ -115,6 +121,8 @@ struct BgBuild {
     BgPortDecl *ports;
     int n_ports, cap_ports;
     BgTableDecl *tables; /* in the build's arena, latest first */
+    BgUnitDecl *units;   /* units declared for signals, outputs and integrals (the unit check) */
+    int n_units, cap_units;
     BgNameMap *port_names;
 
     const char *name_is_kept; /* a name bg_build_add_state may take as it is */

@@ -450,9 +450,18 @@ static void read_object(Load *load, BgObjectKind kind, int line, const Attrs *at
     BgStatus status = BG_OK;
     switch (kind) {
     case BG_OBJ_PARAMETER: status = bg_graph_add_parameter(g, v[0], v[1], v[2]); break;
-    case BG_OBJ_SIGNAL: status = bg_graph_add_signal(g, v[0], v[1]); break;
-    case BG_OBJ_OUTPUT: status = bg_graph_add_output(g, v[0], v[1]); break;
-    case BG_OBJ_INTEGRAL: status = bg_graph_add_integral(g, v[0], v[1], v[2]); break;
+    case BG_OBJ_SIGNAL:
+        status = bg_graph_add_signal(g, v[0], v[1]);
+        if (status == BG_OK && v[2]) status = bg_graph_set_unit(g, v[0], v[2]);
+        break;
+    case BG_OBJ_OUTPUT:
+        status = bg_graph_add_output(g, v[0], v[1]);
+        if (status == BG_OK && v[2]) status = bg_graph_set_unit(g, v[0], v[2]);
+        break;
+    case BG_OBJ_INTEGRAL:
+        status = bg_graph_add_integral(g, v[0], v[1], v[2]);
+        if (status == BG_OK && v[3]) status = bg_graph_set_unit(g, v[0], v[3]);
+        break;
     case BG_OBJ_BOND: status = bg_graph_add_bond(g, v[0], v[1], v[2]); break;
     case BG_OBJ_CONNECT: status = bg_graph_connect(g, v[0], v[1]); break;
     case BG_OBJ_TABLE: { /* file: relative to the file being read, as an instance's */

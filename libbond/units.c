@@ -21,7 +21,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "internal.h"
+#include "build.h"
 
 /* ---- Unit strings ------------------------------------------------------------------------ */
 
@@ -722,9 +722,32 @@ static int param_unit(Check *ck, const BgParam *param)
     return 0;
 }
 
+/* A unit given to a signal, an output or an integral: its variable's dimension, known. */
+static int declared_unit(Check *ck, const BgUnitDecl *decl)
+{
+    BgDim dim;
+    double scale;
+    char error[160];
+    int var = bg_names_get(ck->g->names, decl->name);
+    if (var < 0) return 0; /* the name's own error is reported elsewhere */
+    if (bg_unit_parse(decl->unit, &dim, &scale, error, sizeof error) < 0)
+        return bg_error_at(ck->diags, BG_ERR_UNITS, BG_STAGE_LOAD, decl->loc, "'%s': unit '%s': %s",
+                           decl->name, decl->unit, error);
+    if (fabs(scale - 1) > 1e-12) {
+        char si[128];
+        bg_dim_format(&dim, si, sizeof si);
+        return bg_error_at(ck->diags, BG_ERR_UNITS, BG_STAGE_LOAD, decl->loc,
+                           "'%s': unit '%s' is %g %s: values are in SI units, so give it in %s",
+                           decl->name, decl->unit, scale, si, si);
+    }
+    ck->dim[var] = dim;
+    ck->known[var] = 1;
+    return 0;
+}
+
 int bg_units_check(BgGraph *g, BgDiags *diags)
 {
-    int any = 0;
+    int any = g->build && g->build->n_units > 0;
     for (int p = 0; p < g->n_params && !any; p++) any = g->params[p].unit != NULL;
     if (!any) return 0;
     Check ck = {.g = g, .diags = diags};
@@ -739,6 +762,8 @@ int bg_units_check(BgGraph *g, BgDiags *diags)
     int failed = 0;
     for (int p = 0; p < g->n_params; p++)
         if (g->params[p].unit && param_unit(&ck, &g->params[p]) < 0) failed = 1;
+    for (int k = 0; g->build && k < g->build->n_units; k++)
+        if (declared_unit(&ck, &g->build->units[k]) < 0) failed = 1;
     /* a junction's bonds share effort and flow */
     for (int b = 0; b < g->n_bonds; b++) ck.root[b] = b;
     for (int i = 0; i < g->n_elements; i++) {

@@ -333,6 +333,36 @@ static void test_snakeboard(void)
     bg_free(changed);
 }
 
+/* Units declared on outputs, signals and integrals: checked like a parameter's. A mass of
+ * kg under a force of N: its flow is m/s, its integral m. */
+static void test_declared(void)
+{
+    static const char model[] =
+        "<bondgraph>\n"
+        "  <parameter name='m' value='2' unit='kg'/><parameter name='F0' value='1' unit='N'/>\n"
+        "  <Se id='f' effort='F0'/><one id='j'/><I id='mass' inertance='m' state='p'/>\n"
+        "  <bond id='b1' from='f' to='j'/><bond id='b2' from='j' to='mass'/>\n"
+        "  <output name='v' value='flow(b2)' unit='%s'/>\n"
+        "  <signal name='power' value='effort(b2)*flow(b2)' unit='%s'/>\n"
+        "  <integral name='x' rate='flow(b2)' unit='%s'/>\n"
+        "</bondgraph>\n";
+    char text[1024];
+    snprintf(text, sizeof text, model, "m/s", "W", "m");
+    check_loads("declared units", text);
+    static const char *const output_words[] = {"output 'v'", "m/s", "N", NULL};
+    snprintf(text, sizeof text, model, "N", "W", "m");
+    check_refused("an output in N", text, 5, output_words);
+    static const char *const signal_words[] = {"power", "W", NULL};
+    snprintf(text, sizeof text, model, "m/s", "J", "m");
+    check_refused("a power in J", text, 6, signal_words);
+    static const char *const integral_words[] = {"x", "m", NULL};
+    snprintf(text, sizeof text, model, "m/s", "W", "s");
+    check_refused("a position in s", text, 7, integral_words);
+    static const char *const prefix_words[] = {"'x': unit 'mm' is 0.001 m", NULL};
+    snprintf(text, sizeof text, model, "m/s", "W", "mm");
+    check_refused("a position in mm", text, 7, prefix_words);
+}
+
 void suite_units(void)
 {
     test_parse();
@@ -341,5 +371,6 @@ void suite_units(void)
     test_domains();
     test_expressions();
     test_no_units();
+    test_declared();
     test_snakeboard();
 }
