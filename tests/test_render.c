@@ -31,10 +31,10 @@
 #include "harness.h"
 #include "support.h"
 
-/* LeakSanitizer, for this process: the two third-party leaks that in-process rendering meets
- * (fontconfig's font cache, which it holds through offsets rather than pointers, and Graphviz
- * 2.42's list of engine names in its message about an unknown engine); both are in
- * tests/lsan.supp. Graphviz 2.42 also leaks the virtual edges of cluster layouts, and its
+/* LeakSanitizer, for this process: the third-party leaks that in-process rendering meets
+ * (fontconfig's font cache, which it holds through offsets rather than pointers, Graphviz
+ * 2.42's list of engine names in its message about an unknown engine, and what its HTML-like
+ * labels' parsers lose); all are in tests/lsan.supp. Graphviz 2.42 also leaks the virtual edges of cluster layouts, and its
  * libraries have no frame pointers, so only a slow unwind names the function: graphs with
  * clusters (instances) are therefore laid out in `bond` processes that run with that unwind and
  * tests/lsan.supp (see with_sanitizer_env), never in this one. Nothing of libbond's is
@@ -42,8 +42,13 @@
 const char *__lsan_default_suppressions(void);
 const char *__lsan_default_suppressions(void)
 {
+    /* HTML-like labels (subscripts): Graphviz 2.42's parser and pango's markup parser lose
+     * what they build; without frame pointers only their allocators are named here, Graphviz's
+     * gmalloc and GLib's (libbond calls neither: its memory goes through bg_malloc) */
     return "leak:libfontconfig.so\n"
-           "leak:gvplugin_list\n";
+           "leak:gvplugin_list\n"
+           "leak:gmalloc\n"
+           "leak:libglib-2.0.so\n";
 }
 
 static BgGraph *load(const char *relative)
