@@ -11,6 +11,7 @@
 
 const char cmd_render_usage[] =
     "Usage: bond render FILE [-o OUT] [-T svg|png|pdf|dot] [--no-causality] [--dpi DPI]\n"
+    "                        [--no-greek]\n"
     "\n"
     "Draws FILE through Graphviz (in-process) the way bond-graph papers do: elements as their\n"
     "text (\"I :: ½α1²\", \"MTF : −sin(φ)/β\", \"0\", or the element's label), bonds as half\n"
@@ -26,6 +27,7 @@ const char cmd_render_usage[] =
     "                       else svg\n"
     "      --no-causality   draw the bonds without causal strokes (no causality is run)\n"
     "      --dpi DPI        resolution of PNG output (> 0; default 96)\n"
+    "      --no-greek       names as written (alpha1, not α1); a _suffix stays a subscript\n"
     "  -h, --help           show this help\n"
     "\n"
     "Exit status: 0 success, 1 bad input or an output that cannot be written, 2 bad usage.\n";
@@ -91,19 +93,20 @@ typedef struct {
     const char *path;
     const char *output; /* NULL: standard output */
     int format;         /* a BgRenderFormat, or -1: from the output's extension, else SVG */
-    int no_causality;
+    int no_causality, no_greek;
     double dpi; /* 0: the plugin's default */
     int help;   /* -h: print the help, do nothing else */
 } RenderArgs;
 
-enum { KEY_NO_CAUSALITY = 2000, KEY_DPI };
+enum { KEY_NO_CAUSALITY = 2000, KEY_DPI, KEY_NO_GREEK };
 
 /* Returns 0, or -1 after a usage error. */
 static int parse_render(int argc, char **argv, RenderArgs *args)
 {
     static const CliOption options[] = {
         {'o', 'o', "output", 1}, {'T', 'T', "format", 1}, {KEY_NO_CAUSALITY, 0, "no-causality", 0},
-        {KEY_DPI, 0, "dpi", 1},  {'h', 'h', "help", 0},   {0, 0, NULL, 0},
+        {KEY_DPI, 0, "dpi", 1},  {KEY_NO_GREEK, 0, "no-greek", 0},
+        {'h', 'h', "help", 0},   {0, 0, NULL, 0},
     };
     const char *command = argv[0];
     CliParser parser = {command, argc, argv, 1, 0};
@@ -126,6 +129,7 @@ static int parse_render(int argc, char **argv, RenderArgs *args)
                 return cli_usage_error(command, "-T: '%s' is not svg, png, pdf or dot", value);
             break;
         case KEY_NO_CAUSALITY: args->no_causality = 1; break;
+        case KEY_NO_GREEK: args->no_greek = 1; break;
         case KEY_DPI:
             if (cli_parse_positive(command, "--dpi", value, &args->dpi) < 0) return -1;
             break;
@@ -148,6 +152,7 @@ static void render_options(const BgRenderPlugin *plugin, const RenderArgs *args,
     plugin->options_init(options);
     options->format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
     if (args->no_causality) options->show_causality = 0;
+    if (args->no_greek) options->no_greek = 1;
     if (args->dpi > 0) options->dpi = args->dpi;
 }
 

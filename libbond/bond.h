@@ -477,6 +477,7 @@ typedef struct {
                             * the conflicts; 0 draws bonds without strokes and runs nothing */
     double dpi;            /* PNG resolution; <= 0 means 96 */
     const char *engine;    /* Graphviz layout engine; NULL means "dot" */
+    int no_greek;          /* 1: names as written (alpha1, not α1); a _suffix stays a subscript */
 } BgRenderOptions;
 
 /* Fills options with the defaults above. */

@@ -18,11 +18,12 @@ static void append_bytes(BgBuf *buf, const char *text, size_t length)
 
 /* A piece between underscores: its leading letters may spell a Greek letter, digits after
  * them stay (alpha12 -> α12). */
-static void append_piece(BgBuf *buf, const char *piece, size_t length)
+static void append_piece(BgBuf *buf, const char *piece, size_t length, int with_greek)
 {
     size_t letters = length;
     while (letters > 0 && piece[letters - 1] >= '0' && piece[letters - 1] <= '9') letters--;
-    const ExGreekLetter *greek = letters > 0 ? ex_greek_letter(piece, letters) : NULL;
+    const ExGreekLetter *greek =
+        letters > 0 && with_greek ? ex_greek_letter(piece, letters) : NULL;
     if (greek) {
         bg_buf_append(buf, greek->utf8);
         append_bytes(buf, piece + letters, length - letters);
@@ -31,13 +32,13 @@ static void append_piece(BgBuf *buf, const char *piece, size_t length)
     append_bytes(buf, piece, length);
 }
 
-void bg_render_name(BgBuf *buf, const char *name)
+void bg_render_name(BgBuf *buf, const char *name, int with_greek)
 {
     if (!name) return;
     const char *dot = strrchr(name, '.');
     if (dot && dot[1]) name = dot + 1;
     if (name[0] == '_') { /* no base to hang a subscript on: as written */
-        append_piece(buf, name, strlen(name));
+        append_piece(buf, name, strlen(name), with_greek);
         return;
     }
     int first = 1;
@@ -48,7 +49,7 @@ void bg_render_name(BgBuf *buf, const char *name)
          * the label writer; a name that starts with one, or an empty piece, keeps it */
         int subscript = !first && length > 0;
         if (subscript) bg_buf_append(buf, BG_RENDER_SUB_START);
-        append_piece(buf, name, length);
+        append_piece(buf, name, length, with_greek);
         if (subscript) bg_buf_append(buf, BG_RENDER_SUB_END);
         if (!underscore) return;
         if (underscore[1] == '\0' || underscore[1] == '_') bg_buf_append(buf, "_");
@@ -68,6 +69,7 @@ typedef struct {
     const BgGraph *graph;
     const ExPool *pool;
     BgBuf *buf;
+    int with_greek; /* 0: names as written (bond render --no-greek) */
 } Printer;
 
 static const ExNodeData *node_data(const Printer *printer, ExNode node, ExNodeData *copy)
@@ -186,7 +188,7 @@ static void append_var(Printer *printer, int var)
         bg_buf_printf(printer->buf, "%s(%s)", v->kind == BG_VAR_EFFORT ? "e" : "f",
                       graph->bonds[v->index].id);
         break;
-    default: bg_render_name(printer->buf, bg_var_name(graph, var)); break;
+    default: bg_render_name(printer->buf, bg_var_name(graph, var), printer->with_greek); break;
     }
 }
 
@@ -334,8 +336,8 @@ static void print_node(Printer *printer, ExNode node, int depth)
     }
 }
 
-void bg_render_expr(BgBuf *buf, const BgGraph *graph, ExNode node)
+void bg_render_expr(BgBuf *buf, const BgGraph *graph, ExNode node, int with_greek)
 {
-    Printer printer = {graph, graph->pool, buf};
+    Printer printer = {graph, graph->pool, buf, with_greek};
     print_node(&printer, node, 0);
 }

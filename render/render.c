@@ -181,6 +181,7 @@ typedef struct {
     const BgRenderOptions *options;
     Agraph_t *root;
     int draw_strokes;   /* causality succeeded */
+    int with_greek;     /* names' Greek letters drawn (not BgRenderOptions.no_greek) */
     int show_conflicts; /* causality ran: what it found in conflict is drawn red */
     /* per element */
     Agnode_t **nodes;
@@ -279,7 +280,7 @@ static void append_label_text(BgBuf *buf, const char *text)
 static void append_var_label(Builder *builder, BgBuf *buf, int var)
 {
     BgBuf math = {0};
-    bg_render_expr(&math, builder->graph, ex_var(builder->graph->pool, var));
+    bg_render_expr(&math, builder->graph, ex_var(builder->graph->pool, var), builder->with_greek);
     char *text = bg_buf_take(&math);
     if (text)
         append_label_text(buf, text);
@@ -641,7 +642,7 @@ static void element_label(Builder *builder, const BgElement *element, BgBuf *buf
         else if (type->causal == BG_CAUSAL_FREE && strcmp(spec->name, "flow") == 0)
             bg_buf_append(buf, "f = ");
         BgBuf math = {0};
-        bg_render_expr(&math, builder->graph, element->attr[k]);
+        bg_render_expr(&math, builder->graph, element->attr[k], builder->with_greek);
         char *text = bg_buf_take(&math);
         if (!text) {
             buf->failed = 1;
@@ -1011,7 +1012,7 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
 
     MessageSink sink;
     SavedHandler saved = sink_open(&sink, diags, graph->file);
-    Builder builder = {.graph = graph, .options = options};
+    Builder builder = {.graph = graph, .options = options, .with_greek = !options->no_greek};
     BgStatus status = build(&builder);
     if (status == BG_OK && options->format == BG_RENDER_DOT)
         status = write_dot(builder.root, data, length);

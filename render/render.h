@@ -11,7 +11,7 @@
  * letter (alpha1 -> α1, x_phi -> x_φ, Omega -> Ω); the rest is kept (J_t, a2_0). For a
  * flattened name ("board.alpha1") only the last component is drawn: the cluster says the
  * rest. Appends to buf. */
-void bg_render_name(BgBuf *buf, const char *name);
+void bg_render_name(BgBuf *buf, const char *name, int with_greek); /* 0: no Greek letters */
 /* The marks bg_render_name puts around a subscript (the w of k_w); a label that holds them is
  * written as a Graphviz HTML-like label with <SUB>, any other as plain text. */
 #define BG_RENDER_SUB_START "\x01"
@@ -22,6 +22,6 @@ void bg_render_name(BgBuf *buf, const char *name);
  * before names without a sign (2Jt), names
  * through bg_render_name, bond variables as e(b1) and f(b1). Appends to buf. Very deep
  * expressions are cut short with "…". */
-void bg_render_expr(BgBuf *buf, const BgGraph *graph, ExNode node);
+void bg_render_expr(BgBuf *buf, const BgGraph *graph, ExNode node, int with_greek);
 
 #endif

@@ -720,7 +720,7 @@ static void check_labels(void)
 static void check_name(const char *name, const char *expected)
 {
     BgBuf buf = {0};
-    bg_render_name(&buf, name);
+    bg_render_name(&buf, name, 1);
     char *text = bg_buf_take(&buf);
     CHECK_STR(text, expected);
     bg_free(text);
@@ -742,7 +742,7 @@ static void check_expr(const char *text, const char *expected)
     CHECK_MSG(node != EX_NONE, "cannot parse '%s': %s", text, err.message);
     if (node == EX_NONE) return;
     BgBuf buf = {0};
-    bg_render_expr(&buf, expr_graph, node);
+    bg_render_expr(&buf, expr_graph, node, 1);
     char *printed = bg_buf_take(&buf);
     CHECK_MSG(printed && strcmp(printed, expected) == 0, "'%s' drawn as '%s', expected '%s'", text,
               printed ? printed : "(null)", expected);
@@ -752,6 +752,14 @@ static void check_expr(const char *text, const char *expected)
 static void check_math(void)
 {
     check_name("alpha1", "α1");
+    {
+        /* --no-greek: as written, the subscript kept */
+        BgBuf plain = {0};
+        bg_render_name(&plain, "omega_load", 0);
+        char *text = bg_buf_take(&plain);
+        CHECK_STR(text, "omega\x01load\x02");
+        bg_free(text);
+    }
     check_name("phi", "φ");
     check_name("beta", "β");
     check_name("J_t", "J\x01t\x02"); /* subscript marks, see render.h */
