@@ -672,7 +672,11 @@ static void add_element(Builder *builder, int i)
                   bad          ? ": causal conflict"
                   : derivative ? ": derivative causality"
                                : "");
-    if (element->loc.file) bg_buf_printf(&buf, " (%s:%d)", element->loc.file, element->loc.line);
+    /* the file's name only: a drawing is published, the directories it was made in are not */
+    if (element->loc.file) {
+        const char *slash = strrchr(element->loc.file, '/');
+        bg_buf_printf(&buf, " (%s:%d)", slash ? slash + 1 : element->loc.file, element->loc.line);
+    }
     set_buf(builder, node, "tooltip", &buf);
     set(node, "class", bad ? "element conflict" : derivative ? "element derivative" : "element");
     if (bad || derivative) set(node, "fontcolor", "red");

@@ -976,6 +976,8 @@ static void check_cli(const char *dir)
     snprintf(path, sizeof path, "%s/cli.svg", dir);
     CHECK(run("'%s' render '%s' -o '%s' 2>'%s'", bond, fig2, path, err) == 0);
     CHECK(file_starts_with(path, "<?xml") && file_contains(path, "<svg"));
+    /* the tooltips name the file, not the directories it was read from (issue 12) */
+    CHECK(fig2[0] == '/' && file_contains(path, "(fig2.xml:") && !file_contains(path, "/graphs/"));
     snprintf(path, sizeof path, "%s/cli.png", dir); /* the format from the extension */
     CHECK(run("'%s' render '%s' -o '%s' --dpi 120 2>'%s'", bond, fig2, path, err) == 0);
     CHECK(file_starts_with(path, "\x89PNG"));
