@@ -89,6 +89,11 @@ int cli_parse_setting(const char *command, const char *option, const char *text,
                       size_t *name_length, double *value, const char **expr);
 /* A number option that must be > 0. Returns 0, or -1 after a usage error. */
 int cli_parse_positive(const char *command, const char *option, const char *text, double *number);
+/* The same within [lo, hi]. */
+int cli_parse_bounded(const char *command, const char *option, const char *text, double lo,
+                      double hi, double *number);
+/* 1 if both paths name one existing file (an -o that would overwrite the model). */
+int cli_same_file(const char *a, const char *b);
 
 /* ---- Stage timings and the end of the process (timings.c) ---- */
 /* --timings: each stage's wall time, one line per stage reached, "timing STAGE SECONDS s",

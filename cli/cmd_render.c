@@ -131,12 +131,16 @@ static int parse_render(int argc, char **argv, RenderArgs *args)
         case KEY_NO_CAUSALITY: args->no_causality = 1; break;
         case KEY_NO_GREEK: args->no_greek = 1; break;
         case KEY_DPI:
-            if (cli_parse_positive(command, "--dpi", value, &args->dpi) < 0) return -1;
+            /* beyond print resolution a drawing is gigabytes, not sharper */
+            if (cli_parse_bounded(command, "--dpi", value, 1, 2400, &args->dpi) < 0) return -1;
             break;
         }
     }
     if (!args->path) return cli_usage_error(command, "missing FILE");
     if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
+    if (cli_same_file(args->output, args->path))
+        return cli_usage_error(command, "-o '%s' is the model itself: it would be overwritten",
+                               args->output);
     return 0;
 }
 

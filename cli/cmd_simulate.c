@@ -1,5 +1,6 @@
 /* bond simulate FILE -t T: compiles the model with the numbers of -p and --init, runs IDA and
  * writes the rows as CSV, with a progress line, --stats and --timings on stderr. */
+#include <float.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -183,9 +184,11 @@ static int take_argument(SimulateArgs *args, const char *command, int key, const
         return 0;
     case 't':
         args->have_t_end = 1;
-        return cli_parse_positive(command, "-t", value, &options->t_end);
+        /* a subnormal end time is no interval IDA can step over */
+        return cli_parse_bounded(command, "-t", value, DBL_MIN, DBL_MAX, &options->t_end);
     case KEY_DT: return cli_parse_positive(command, "--dt", value, &options->dt);
-    case KEY_RTOL: return cli_parse_positive(command, "--rtol", value, &options->rtol);
+    /* a relative tolerance is at least the arithmetic's and at most 1 */
+    case KEY_RTOL: return cli_parse_bounded(command, "--rtol", value, 1e-15, 1, &options->rtol);
     case KEY_ATOL: return cli_parse_positive(command, "--atol", value, &options->atol);
     case KEY_LINSOL: {
         int solver = linear_solver_named(value);
@@ -226,6 +229,9 @@ static int parse_simulate(int argc, char **argv, SimulateArgs *args)
     if (!args->path) return cli_usage_error(command, "missing FILE");
     if (!args->have_t_end) return cli_usage_error(command, "missing -t T (the end time)");
     if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
+    if (cli_same_file(args->output, args->path))
+        return cli_usage_error(command, "-o '%s' is the model itself: it would be overwritten",
+                               args->output);
     if (args->all_columns && args->n_column_patterns)
         return cli_usage_error(command, "--columns and --all-columns exclude each other");
     return 0;

@@ -5,8 +5,10 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "cli.h"
+#include "../libbond/expr.h"
 
 /* "--name" or "--name=VALUE" (name is what follows "--"): the option, NULL if none, with
  * what follows '=' in *inline_value. */
@@ -76,6 +78,9 @@ int cli_next_option(CliParser *parser, const CliOption *options, const char **va
 int cli_parse_number(const char *text, double *number)
 {
     if (!*text || isspace((unsigned char)*text)) return -1;
+    /* the literals a model file accepts (digits, point, exponent), not strtod's hex or inf */
+    const char *digits = text + (*text == '-' || *text == '+');
+    if (ex_number_length(digits) != strlen(digits)) return -1;
     char *end;
     errno = 0;
     double parsed = strtod(text, &end);
@@ -90,6 +95,24 @@ int cli_parse_positive(const char *command, const char *option, const char *text
         return cli_usage_error(command, "%s: '%s' is not a number", option, text);
     if (!(*number > 0)) return cli_usage_error(command, "%s: '%s' must be > 0", option, text);
     return 0;
+}
+
+int cli_parse_bounded(const char *command, const char *option, const char *text, double lo,
+                      double hi, double *number)
+{
+    if (cli_parse_positive(command, option, text, number) < 0) return -1;
+    if (*number < lo || *number > hi)
+        return cli_usage_error(command, "%s: '%s' is out of range (%g to %g)", option, text, lo,
+                               hi);
+    return 0;
+}
+
+int cli_same_file(const char *a, const char *b)
+{
+    struct stat sa, sb;
+    if (!a || !b || strcmp(a, "-") == 0 || strcmp(b, "-") == 0) return 0;
+    if (stat(a, &sa) != 0 || stat(b, &sb) != 0) return 0;
+    return sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
 int cli_parse_setting(const char *command, const char *option, const char *text,

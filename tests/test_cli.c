@@ -325,6 +325,24 @@ static void check_usage(void)
     CHECK_EXIT(2, "simulate '%s' -t 1 --init q", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 --linear-solver lu", rc);
     CHECK_EXIT(2, "simulate '%s' -t 1 -qx", rc);
+    /* issue 12, item 8: bounds, the file's own number syntax, and no -o over the model */
+    CHECK_EXIT(2, "simulate '%s' -t 5e-324", rc);
+    CHECK_MSG(contains(err_text, "out of range"), "-t 5e-324 said: %s", err_text);
+    CHECK_EXIT(2, "simulate '%s' -t 1 --rtol 1e300", rc);
+    CHECK_EXIT(2, "simulate '%s' -t 0x10", rc);
+    CHECK_EXIT(1, "simulate '%s' -t 1 -p R1=0x10 -q -o /dev/null", rc); /* no hex in expressions */
+    CHECK_MSG(contains(err_text, "'0x10'"), "-p R1=0x10 said: %s", err_text);
+    CHECK_EXIT(2, "render '%s' --dpi 1e9 -o '%s'", rc, in_dir("big.png"));
+    CHECK_MSG(contains(err_text, "--dpi") && contains(err_text, "out of range"),
+              "--dpi 1e9 said: %s", err_text);
+    char *model_before = read_file(rc);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -o '%s'", rc, rc);
+    CHECK_MSG(contains(err_text, "is the model itself"), "-o over the model said: %s", err_text);
+    CHECK_EXIT(2, "render '%s' -o '%s'", rc, rc);
+    char *model_after = read_file(rc);
+    CHECK(model_before && model_after && strcmp(model_before, model_after) == 0);
+    free(model_before);
+    free(model_after);
 }
 
 static void check_bad_input(void)
