@@ -768,8 +768,15 @@ static void on_text(void *user, const xmlChar *text, int length)
     Load *load = user;
     if (load->stopped || is_blank(text, length)) return;
     if (load->depth == 1) {
-        LOAD_ERROR(load, BG_ERR_SCHEMA, load->ctxt->input ? load->ctxt->input->line : 0,
-                   "unexpected text in <bondgraph>");
+        /* the parser is at the text's end (it saw the next '<'): back to its first visible
+         * character's line */
+        int line = load->ctxt->input ? load->ctxt->input->line : 0;
+        int first = 0;
+        while (first < length && (text[first] == ' ' || text[first] == '\t' ||
+                                  text[first] == '\n' || text[first] == '\r'))
+            first++;
+        for (int k = first; k < length && line > 1; k++) line -= text[k] == '\n';
+        LOAD_ERROR(load, BG_ERR_SCHEMA, line, "unexpected text in <bondgraph>");
     } else if (load->depth == 2 && !load->object_reported) {
         LOAD_ERROR(load, BG_ERR_SCHEMA, load->object_line, "%s: unexpected text inside it",
                    object_label(load));
@@ -795,9 +802,29 @@ static void init_handler(xmlSAXHandler *sax)
     sax->serror = on_parse_error;
 }
 
+/* Line ends as LF: libxml2 counts lines by LF only, so a file with CR-only line ends (old Mac
+ * style) had every message at line 1. CR LF and a lone CR become LF, which is what XML's own
+ * end-of-line handling makes of them anyway. in may be out (it only shrinks); *after_cr carries
+ * a CR at a chunk's end over to the next. Returns the new length. */
+static size_t lf_line_ends(const char *in, size_t length, char *out, int *after_cr)
+{
+    size_t j = 0;
+    for (size_t i = 0; i < length; i++) {
+        char c = in[i];
+        if (c == '\n' && *after_cr) {
+            *after_cr = 0;
+            continue;
+        }
+        *after_cr = c == '\r';
+        out[j++] = c == '\r' ? '\n' : c;
+    }
+    return j;
+}
+
 /* Feeds the parser from file (in chunks) or from text; 0, or -1 with the reason reported. */
 static int feed(Load *load, FILE *file, const char *text, size_t length)
 {
+    int after_cr = 0;
     char *chunk = file ? bg_malloc(CHUNK_BYTES) : NULL;
     if (file && !chunk) {
         load->nomem = 1;
@@ -844,6 +871,15 @@ static int feed(Load *load, FILE *file, const char *text, size_t length)
                 xmlParseChunk(load->ctxt, NULL, 0, 1);
             }
             break;
+        }
+        if (after_cr || memchr(at, '\r', got)) {
+            if (!chunk && !(chunk = bg_malloc(CHUNK_BYTES))) {
+                load->nomem = 1;
+                status = -1;
+                break;
+            }
+            got = lf_line_ends(at, got, chunk, &after_cr);
+            at = chunk;
         }
         xmlParseChunk(load->ctxt, at, (int)got, 0);
     }

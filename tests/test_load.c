@@ -438,6 +438,40 @@ static void test_labels(BgDiags *diags)
     bg_graph_free(graph);
 }
 
+/* Lines as an editor numbers them (issue 12, item 7): CR-only and CR LF line ends, and text
+ * that does not belong in <bondgraph> reported at its own line, not the next element's. */
+static int first_error_line(const char *text, const char *containing)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load_memory(text, strlen(text), "lines.xml", diags);
+    int line = -1;
+    for (int k = 0; k < bg_diags_count(diags) && line < 0; k++) {
+        const BgDiag *d = bg_diags_get(diags, k);
+        if (d->severity == BG_ERROR && strstr(d->message, containing)) line = d->line;
+    }
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+    return line;
+}
+
+static void test_line_numbers(void)
+{
+    static const char *const ends[] = {"\r", "\r\n", "\n"};
+    for (int k = 0; k < 3; k++) {
+        char text[512];
+        snprintf(text, sizeof text,
+                 "<?xml version=\"1.0\"?>%s<bondgraph>%s  <Se id=\"u\" effort=\"1\"/>%s"
+                 "  <Q id=\"q\"/>%s</bondgraph>%s",
+                 ends[k], ends[k], ends[k], ends[k], ends[k]);
+        CHECK_MSG(first_error_line(text, "unknown element type 'Q'") == 4,
+                  "line ends %d: <Q> reported at line %d, not 4", k,
+                  first_error_line(text, "unknown element type 'Q'"));
+    }
+    static const char stray[] = "<bondgraph>\n  <Se id=\"u\" effort=\"1\"/>\n  stray text\n\n"
+                                "  <C id=\"c\" capacitance=\"1\"/>\n</bondgraph>\n";
+    CHECK(first_error_line(stray, "unexpected text") == 3);
+}
+
 void suite_load(void); /* called by tests/run.c */
 void suite_load(void)
 {
@@ -451,5 +485,6 @@ void suite_load(void)
     test_schema(diags);
     test_labels(diags);
     test_big_chain(diags);
+    test_line_numbers();
     bg_diags_free(diags);
 }
