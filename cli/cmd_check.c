@@ -5,7 +5,9 @@
 const char cmd_check_usage[] =
     "Usage: bond check FILE [--timings]\n"
     "\n"
-    "Loads FILE, assigns causality and builds the state equations. Prints the causality\n"
+    "Loads FILE, assigns causality, builds the state equations and compiles them with the\n"
+    "file's parameters (a parameter that is not finite, an inertance or capacitance of 0 is\n"
+    "an error; a negative one a warning). Prints the causality\n"
     "report (states, storage elements in derivative causality, algebraic loops, conflicts)\n"
     "on stdout and every diagnostic on stderr as \"file:line: error: message [stage]\".\n"
     "When a parameter, signal, output or integral has a unit (unit=\"N s/m\"), the\n"
@@ -29,7 +31,13 @@ static int check_stages(CliFileRun *run, const CliFileArgs *args)
     if (causality != BG_OK) return -1;
     run->system = bg_system_build(run->graph, run->diags);
     run->stage_started = cli_stage_done(CLI_STAGE_EQUATIONS, run->stage_started);
-    return run->system && printed == 0 ? 0 : -1;
+    if (!run->system) return -1;
+    /* the numbers too, with the file's own parameters: what is 0, negative or not finite */
+    BgModel *model = bg_model_compile(run->system, NULL, 0, NULL, 0, run->diags);
+    run->stage_started = cli_stage_done(CLI_STAGE_COMPILE, run->stage_started);
+    int compiled = model != NULL;
+    bg_model_free(model);
+    return compiled && printed == 0 ? 0 : -1;
 }
 
 int cmd_check(int argc, char **argv)

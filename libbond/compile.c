@@ -320,6 +320,33 @@ static int bind_params(Compile *c, const BgSetting *params, const char *const *e
     return status < 0 || b.failed ? -1 : 0;
 }
 
+/* The linear laws of I and C with the parameters' values: a zero inertance or capacitance is
+ * a division by zero in the law (an error that names the element and its expression, rather
+ * than rates that are not finite at t = 0), a negative one stores negative energy (a
+ * warning: the model may mean it, it is seldom right). */
+static int check_storage_values(Compile *c)
+{
+    const BgGraph *graph = c->graph;
+    int failed = 0;
+    for (int i = 0; i < graph->n_elements; i++) {
+        const BgElement *el = &graph->elements[i];
+        if (!el->type->has_state || !el->attr || el->attr[0] == EX_NONE) continue;
+        const char *what = el->type->attrs[0].name; /* "inertance" or "capacitance" */
+        double value = ex_eval(graph->pool, el->attr[0], c->model->var_template);
+        char label[160];
+        bg_element_label(el, label, sizeof label);
+        if (value == 0)
+            failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
+                                 "%s: %s '%s' is 0: its law divides by it", label, what,
+                                 el->attr_text[0] ? el->attr_text[0] : "?");
+        else if (value < 0)
+            bg_diag_add(c->diags, BG_WARNING, BG_OK, el->loc.file, el->loc.line, BG_STAGE_COMPILE,
+                        "%s: %s '%s' is %g: it stores negative energy", label, what,
+                        el->attr_text[0] ? el->attr_text[0] : "?", value);
+    }
+    return failed;
+}
+
 /* Initial values of every graph state (c->init_value) with the overrides; c->given says which
  * the caller set. */
 static int bind_inits(Compile *c, const BgSetting *inits, int n_inits)
@@ -1300,7 +1327,7 @@ BgModel *bg_model_compile_with(const BgSystem *system, const BgSetting *params,
 {
     Compile c = {.system = system, .graph = system->graph, .pool = system->pool, .diags = diags};
     int failed = start_model(&c) < 0 || bind_params(&c, params, param_exprs, n_params) < 0 ||
-                 bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
+                 check_storage_values(&c) < 0 || bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
                  make_fold(&c) < 0 || check_dependent_inits(&c) < 0 || fold_equations(&c) < 0 ||
                  build_row_tape(&c) < 0 || build_solver_tapes(&c) < 0 || finish_model(&c) < 0;
     return compile_end(&c, failed);

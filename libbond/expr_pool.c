@@ -482,13 +482,22 @@ static int split_factor(const ExPool *pool, ExNode node, double *factor, ExNode 
 /* Products and quotients keep their sign outside: -(a*b), never (-a)*b, a*(-b) or (-2)*b.
  * Besides giving one node per value, this is what lets the printer write -(a*b) as "-a*b":
  * the parser reads that as (-a)*b and these rules turn it back into -(a*b). */
+/* 1 if node may read a variable (the record's mask has no false "does not"). */
+static int reads_vars(const ExPool *pool, ExNode node)
+{
+    return (REC(pool, node).head & NODE_VAR_MASK) != 0;
+}
+
 ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
 {
     if (!operands_valid(pool, a, b)) return EX_NONE;
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
     if (ca && cb && isfinite(va * vb)) return ex_const(pool, va * vb);
-    if ((ca && va == 0 && !cb) || (cb && vb == 0 && !ca)) return ex_const(pool, 0);
+    /* 0*x = 0, but not 0*(1/0): an operand that reads no variable and did not fold to a
+     * constant is not finite, and 0 times it is NaN, which evaluation must see */
+    if ((ca && va == 0 && !cb && reads_vars(pool, b)) || (cb && vb == 0 && !ca && reads_vars(pool, a)))
+        return ex_const(pool, 0);
     if (ca && va == 1) return b;
     if (cb && vb == 1) return a;
     if (ca && va == -1) return ex_neg(pool, b);

@@ -89,6 +89,8 @@ static void run_file(const char *path, const char *name)
         load_kept_promise = bg_diags_errors(diags) == 0;
         if (bg_graph_assign_causality(graph, diags) == BG_OK) {
             BgSystem *system = bg_system_build(graph, diags);
+            /* and compiled with the file's own parameters, as bond check does */
+            if (system) bg_model_free(bg_model_compile(system, NULL, 0, NULL, 0, diags));
             bg_system_free(system);
         }
         bg_graph_free(graph);
