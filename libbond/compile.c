@@ -1574,38 +1574,37 @@ int bg_work_row(const BgModel *model, BgWork *work, double t, const double *y, c
     return all_finite(row, model->n_columns) ? 0 : -1;
 }
 
+/* A tape of n roots at (t, y, yp) into out, bound or through the scratch of every variable;
+ * yp NULL reads zeros. 0, or -1 when an output is not finite. */
+static int eval_tape(const BgModel *model, BgWork *work, const ExTape *tape, double t,
+                     const double *y, const double *yp, double *out, int n)
+{
+    if (model->bound) {
+        if (!yp) {
+            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
+            yp = work->rates;
+        }
+        return eval_bound(tape, work, t, y, yp, 0, NULL, out);
+    }
+    load_point(model, work, t, y, yp);
+    ex_tape_eval(tape, work->vars, work->scratch, out);
+    return all_finite(out, n) ? 0 : -1;
+}
+
 int bg_work_audit(const BgModel *model, BgWork *work, double t, const double *y, const double *yp,
                   double *power)
 {
     if (!model->audit_tape) return -1;
     if (model->audit_kernel)
         return model->audit_kernel(t, y, yp, work->params, 0, work->scratch, power) ? -1 : 0;
-    if (model->bound) {
-        if (!yp) {
-            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
-            yp = work->rates;
-        }
-        return eval_bound(model->audit_tape, work, t, y, yp, 0, NULL, power);
-    }
-    load_point(model, work, t, y, yp);
-    ex_tape_eval(model->audit_tape, work->vars, work->scratch, power);
-    return all_finite(power, 2) ? 0 : -1;
+    return eval_tape(model, work, model->audit_tape, t, y, yp, power, 2);
 }
 
 int bg_work_switches(const BgModel *model, BgWork *work, double t, const double *y,
                      const double *yp, double *g)
 {
     if (!model->switch_tape) return -1;
-    if (model->bound) {
-        if (!yp) {
-            memset(work->rates, 0, (size_t)model->n_unknowns * sizeof(double));
-            yp = work->rates;
-        }
-        return eval_bound(model->switch_tape, work, t, y, yp, 0, NULL, g);
-    }
-    load_point(model, work, t, y, yp);
-    ex_tape_eval(model->switch_tape, work->vars, work->scratch, g);
-    return all_finite(g, model->n_modes) ? 0 : -1;
+    return eval_tape(model, work, model->switch_tape, t, y, yp, g, model->n_modes);
 }
 
 /* (x op 0) for a comparison op, as ex_apply_binary computes it. */
