@@ -195,10 +195,12 @@ static void bind_one(Binding *b, int p)
     b->failed = 1;
     if (b->overridden[p])
         bg_error_at(b->c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, 0),
-                    "parameter '%s': the value given is %g", param->name, value);
+                    "parameter '%s': the value given is %s", param->name,
+                    bg_value_text(value).text);
     else
-        bg_error_at(b->c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, param->loc.line),
-                    "parameter '%s' evaluates to %g", param->name, value);
+        bg_error_at(b->c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, param->loc,
+                    "parameter '%s' evaluates to %s", param->name,
+                    bg_value_text(value).text);
 }
 
 static int bind_component(void *user, const int *members, int n, int cycle)
@@ -324,6 +326,43 @@ static int bind_params(Compile *c, const BgSetting *params, const char *const *e
  * a division by zero in the law (an error that names the element and its expression, rather
  * than rates that are not finite at t = 0), a negative one stores negative energy (a
  * warning: the model may mean it, it is seldom right). */
+/* The first parameter read by an expression whose value is 0: the one to name when a law
+ * divides by zero. */
+typedef struct {
+    const BgGraph *graph;
+    const double *values;
+    int param; /* -1: none */
+} ZeroParam;
+
+static void offer_zero_param(void *user, int var)
+{
+    ZeroParam *z = user;
+    if (z->param >= 0 || z->graph->vars[var].kind != BG_VAR_PARAM || z->values[var] != 0) return;
+    z->param = (int)z->graph->vars[var].index;
+}
+
+/* A storage law that is 0 divides by zero: said at the element, naming the parameter that is 0
+ * if one is; when that parameter was given in another file (a composite's <set>), said there. */
+static int zero_storage_error(Compile *c, const BgElement *el, const char *label, const char *what)
+{
+    const BgGraph *graph = c->graph;
+    const char *text = el->attr_text[0] ? el->attr_text[0] : "?";
+    ZeroParam z = {graph, c->model->var_template, -1};
+    if (ex_visit_vars(graph->pool, el->attr[0], offer_zero_param, &z) < 0 || z.param < 0)
+        return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
+                           "%s: %s '%s' is 0: its law divides by it", label, what, text);
+    const BgParam *param = &graph->params[z.param];
+    int elsewhere = param->loc.file && param->loc.line > 0 && el->loc.file &&
+                    strcmp(param->loc.file, el->loc.file) != 0;
+    if (!elsewhere)
+        return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
+                           "%s: %s '%s' is 0: its law divides by it (parameter '%s' is 0)", label,
+                           what, text, param->name);
+    return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, param->loc,
+                       "parameter '%s' is 0 here, and %s divides by it: %s '%s' (%s:%d)",
+                       param->name, label, what, text, el->loc.file, el->loc.line);
+}
+
 static int check_storage_values(Compile *c)
 {
     const BgGraph *graph = c->graph;
@@ -336,9 +375,7 @@ static int check_storage_values(Compile *c)
         char label[160];
         bg_element_label(el, label, sizeof label);
         if (value == 0)
-            failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
-                                 "%s: %s '%s' is 0: its law divides by it", label, what,
-                                 el->attr_text[0] ? el->attr_text[0] : "?");
+            failed = zero_storage_error(c, el, label, what);
         else if (value < 0)
             bg_diag_add(c->diags, BG_WARNING, BG_OK, el->loc.file, el->loc.line, BG_STAGE_COMPILE,
                         "%s: %s '%s' is %g: it stores negative energy", label, what,
@@ -378,8 +415,9 @@ static int bind_inits(Compile *c, const BgSetting *inits, int n_inits)
     for (int s = 0; s < graph->n_states && !failed; s++) {
         if (isfinite(c->init_value[s])) continue;
         failed = bg_error_at(
-            c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, in_file(graph, graph->states[s].loc.line),
-            "initial value of state '%s' is %g", graph->states[s].name, c->init_value[s]);
+            c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, graph->states[s].loc,
+            "initial value of state '%s' is %s", graph->states[s].name,
+            bg_value_text(c->init_value[s]).text);
     }
     return failed;
 }

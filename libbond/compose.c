@@ -652,6 +652,7 @@ static void copy_instance(BgGraph *g, int index)
             /* an expression of the composite's own names, reported at the <set> */
             copy->value = bg_build_parse(g, given->value, BG_SCOPE_PARAMS, NULL, given->loc,
                                          (BgWhere){"set", param->name, NULL});
+            copy->loc = given->loc; /* what is said about its value is said at the <set> */
             continue;
         }
         snprintf(where, sizeof where, "parameter '%s'", copy->name);

@@ -35,6 +35,11 @@ static inline int bg_same(const char *a, const char *b)
     return a[0] == b[0] && strcmp(a, b) == 0;
 }
 char *bg_strprintf(const char *fmt, ...) BG_PRINTF(1, 2);
+/* A value for a message: "%g", but "NaN" for every NaN (printf writes "-nan" or "nan"). */
+typedef struct {
+    char text[32];
+} BgValueText;
+BgValueText bg_value_text(double value);
 
 /* A growing string. On out-of-memory it sets failed and further appends do nothing. */
 typedef struct {

@@ -1,7 +1,9 @@
 /* Two small containers of the graph: an arena for its per-object data, and a string -> int
  * map with open addressing (names of parameters, states, signals; ids of elements and bonds).
  * Loading stays linear in the size of the graph because every lookup is O(1) on average. */
+#include <math.h>
 #include <stddef.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "internal.h"
@@ -328,4 +330,14 @@ int bg_names_get(const BgNameMap *map, const char *name)
 int bg_names_put(BgNameMap *map, const char *name, int value)
 {
     return map->slots ? plain_put(map, name, value) : sorted_put(map, name, value);
+}
+
+BgValueText bg_value_text(double value)
+{
+    BgValueText out;
+    if (isnan(value))
+        snprintf(out.text, sizeof out.text, "NaN");
+    else
+        snprintf(out.text, sizeof out.text, "%g", value);
+    return out;
 }
