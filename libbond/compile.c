@@ -55,6 +55,10 @@ void bg_model_free(BgModel *model)
     }
     bg_free(model->mode_origin);
     bg_free(model->mode_file);
+    for (int i = 0; i < model->n_loc_files; i++) bg_free(model->loc_files[i]);
+    bg_free(model->loc_files);
+    bg_free(model->quantity_line);
+    bg_free(model->quantity_file);
     bg_free(model->mode_line);
     bg_free(model->mode_op);
     bg_native_free(model->native);
@@ -525,6 +529,8 @@ static int name_columns(BgModel *model, const BgSystem *system)
     const BgGraph *graph = system->graph;
     int n_power = system->element_power ? graph->n_elements : 0;
     model->n_columns = 1 + graph->n_states + graph->n_signals + n_power + BG_AUDIT_COLUMNS;
+    model->n_state_columns = graph->n_states;
+    model->n_signal_columns = graph->n_signals;
     model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
     if (!model->column_names) return -1;
     size_t size = sizeof "t" + sizeof "H" + sizeof "P_supply" + sizeof "P_diss" + sizeof "E_err";
@@ -591,6 +597,104 @@ static int name_unknowns(BgModel *model, const BgGraph *graph, const int *unknow
         text += length;
     }
     return 0;
+}
+
+/* The file of the quantity before: files come in runs (a part's objects are together). */
+typedef struct {
+    BgModel *model;
+    const char *last_file;
+    uint16_t last_index;
+} LocFiles;
+
+/* Quantity q is written at loc: its line, and its file among the model's few. 0, or -1 when
+ * out of memory. */
+static int put_quantity_loc(LocFiles *files, int q, BgLoc loc)
+{
+    BgModel *model = files->model;
+    model->quantity_line[q] = loc.line;
+    model->quantity_file[q] = BG_NO_LOC_FILE;
+    if (!loc.file) return 0;
+    if (loc.file == files->last_file) {
+        model->quantity_file[q] = files->last_index;
+        return 0;
+    }
+    int f = 0;
+    while (f < model->n_loc_files && strcmp(model->loc_files[f], loc.file) != 0) f++;
+    if (f == model->n_loc_files) {
+        if (f >= (int)BG_NO_LOC_FILE) return 0; /* more files than a message needs told apart */
+        char **grown = bg_realloc(model->loc_files, (size_t)(f + 1) * sizeof *grown);
+        if (!grown) return -1;
+        model->loc_files = grown;
+        if (!(grown[f] = bg_strdup(loc.file))) return -1;
+        model->n_loc_files++;
+    }
+    model->quantity_file[q] = files->last_index = (uint16_t)f;
+    files->last_file = loc.file;
+    return 0;
+}
+
+/* Where the columns and the algebraic unknowns were written (model.h). Element files are few
+ * and consecutive, so the file search is short. */
+static int locate_quantities(BgModel *model, const BgSystem *system)
+{
+    const BgGraph *graph = system->graph;
+    const BgLoc none = {NULL, 0};
+    int n_power = system->element_power ? graph->n_elements : 0;
+    size_t n = (size_t)model->n_columns + (size_t)(model->n_unknowns - model->n_states);
+    model->quantity_line = bg_malloc(n * sizeof *model->quantity_line);
+    model->quantity_file = bg_malloc(n * sizeof *model->quantity_file);
+    if (!model->quantity_line || !model->quantity_file) return -1;
+    LocFiles files = {model, NULL, 0};
+    int q = 0, failed = put_quantity_loc(&files, q++, none); /* t */
+    for (int s = 0; s < graph->n_states; s++)
+        failed |= put_quantity_loc(&files, q++, graph->states[s].loc);
+    for (int i = 0; i < graph->n_signals; i++)
+        failed |= put_quantity_loc(&files, q++, graph->signals[i].loc);
+    for (int i = 0; i < n_power; i++) failed |= put_quantity_loc(&files, q++, graph->elements[i].loc);
+    for (int k = 0; k < BG_AUDIT_COLUMNS; k++) failed |= put_quantity_loc(&files, q++, none);
+    for (int i = model->n_states; i < model->n_unknowns; i++) {
+        int var = model->unknown_var[i];
+        BgLoc loc = none;
+        if (var >= 0 && var < graph->n_vars) {
+            BgVar v = graph->vars[var];
+            if (v.kind == BG_VAR_EFFORT || v.kind == BG_VAR_FLOW) loc = graph->bonds[v.index].loc;
+            else if (v.kind == BG_VAR_SIGNAL) loc = graph->signals[v.index].loc;
+            else if (v.kind == BG_VAR_STATE) loc = graph->states[v.index].loc;
+        }
+        failed |= put_quantity_loc(&files, q++, loc);
+    }
+    return failed ? -1 : 0;
+}
+
+static BgLoc quantity_loc(const BgModel *model, size_t q)
+{
+    BgLoc loc = {NULL, 0};
+    if (!model->quantity_line) return loc;
+    loc.line = model->quantity_line[q];
+    if (model->quantity_file[q] != BG_NO_LOC_FILE) loc.file = model->loc_files[model->quantity_file[q]];
+    return loc;
+}
+
+BgLoc bg_model_column_loc(const BgModel *model, int column)
+{
+    if (column < 0 || column >= model->n_columns) return (BgLoc){NULL, 0};
+    return quantity_loc(model, (size_t)column);
+}
+
+int bg_model_unknown_column(const BgModel *model, int unknown)
+{
+    if (unknown < 0 || unknown >= model->n_states) return -1;
+    /* a state's name is its column's own text (name_unknowns) */
+    for (int c = 1; c < model->n_columns; c++)
+        if (model->column_names[c] == model->unknown_names[unknown]) return c;
+    return -1;
+}
+
+BgLoc bg_model_unknown_loc(const BgModel *model, int unknown)
+{
+    if (unknown < 0 || unknown >= model->n_unknowns) return (BgLoc){NULL, 0};
+    if (unknown < model->n_states) return bg_model_column_loc(model, bg_model_unknown_column(model, unknown));
+    return quantity_loc(model, (size_t)model->n_columns + (size_t)(unknown - model->n_states));
 }
 
 typedef struct {
@@ -1318,7 +1422,8 @@ static int finish_model(Compile *c)
     BgModel *model = c->model;
     if (freeze_modes(c) < 0) return -1;
     if (name_columns(model, c->system) < 0 ||
-        name_unknowns(model, c->graph, c->unknown_of_state) < 0)
+        name_unknowns(model, c->graph, c->unknown_of_state) < 0 ||
+        locate_quantities(model, c->system) < 0)
         return ran_out(c);
     ExTape *tapes[N_TAPE_KINDS];
     list_tapes(model, tapes);

@@ -14,6 +14,7 @@
 struct BgModel {
     int n_states;          /* the independent states: y's first n_states unknowns */
     int n_vars, n_columns;
+    int n_state_columns, n_signal_columns; /* the row: t, states, signals, element powers, H.. */
     /* The model keeps every name it answers for, so that its system and graph may be freed
      * once it is compiled (a big model's run then has their memory to itself). */
     char **unknown_names;  /* n_unknowns: the states (into column_text), then the algebraic
@@ -93,7 +94,23 @@ struct BgModel {
     char **mode_origin;    /* "signal 'u'": the law that holds the switch (owned), or NULL */
     char **mode_file;      /* its file (owned), or NULL */
     int *mode_line;
+
+    /* Where each quantity was written, for the message that stops a run at a value that is
+     * not finite: the columns, then the algebraic unknowns (n_columns + n_unknowns - n_states
+     * entries); a line and an index into loc_files (BG_NO_LOC_FILE: none, as for t or H).
+     * NULL in a model built by hand. */
+    int *quantity_line;
+    uint16_t *quantity_file;
+    char **loc_files;      /* owned, n_loc_files */
+    int n_loc_files;
 };
+#define BG_NO_LOC_FILE 0xFFFFu
+
+/* Where column c (or unknown i) of a model was written; {NULL, 0} where nothing was. */
+BgLoc bg_model_column_loc(const BgModel *model, int column);
+BgLoc bg_model_unknown_loc(const BgModel *model, int unknown);
+/* The column that holds unknown i (a state's), or -1 (an algebraic unknown's: none). */
+int bg_model_unknown_column(const BgModel *model, int unknown);
 
 /* BG_SRC_P: the parameters (params above), read only by the row tape, which is made from the
  * expressions as equations gave them rather than from a folded copy. */

@@ -49,6 +49,14 @@
  * t_end = 10, dt = 0.1 (t_end/dt = 100.00000000000001 in binary) gives 101 rows, not 102. */
 #define OUTPUT_TIME_SLACK 1e-9
 
+/* What a callback found not finite: which of the model's outputs, and its value. */
+typedef enum { FAILED_NONE, FAILED_RESIDUAL, FAILED_JACOBIAN, FAILED_AUDIT, FAILED_SWITCH } FailedKind;
+typedef struct {
+    FailedKind kind;
+    int index; /* the residual's row, the Jacobian's entry, the switch function */
+    double value;
+} EvalFailure;
+
 typedef struct {
     const BgModel *model;
     BgWork *work;
@@ -74,6 +82,7 @@ typedef struct {
      * "recoverable failure", so the diagnostic adds where the model itself broke down. */
     long eval_failures;
     double eval_failure_t;
+    EvalFailure eval_failure; /* the last one: what was not finite */
 
     SUNContext context;
     N_Vector y, yp;
@@ -93,6 +102,23 @@ typedef struct {
 
 /* ---- Callbacks (no allocation in here) ---------------------------------------------------- */
 
+/* The first of values[0..n) that is not finite, or -1. */
+static int first_not_finite(const double *values, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(values[i])) return i;
+    return -1;
+}
+
+/* A callback's outputs were not finite: counted, and the first kept for the message. */
+static void note_failure(SimRun *run, double t, FailedKind kind, const double *values, int n)
+{
+    int i = first_not_finite(values, n);
+    run->eval_failures++;
+    run->eval_failure_t = t;
+    run->eval_failure = (EvalFailure){kind, i, i >= 0 ? values[i] : NAN};
+}
+
 /* F, the DAE's residual or y' - f(t, y), written by the model's native kernel or its tape
  * (compile.c, the same bits) straight into IDA's vector. A non-finite F is reported as
  * recoverable (1): IDA then retries with a smaller step, which is right when a trial step
@@ -109,8 +135,7 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     int status = run->dae ? bg_work_residual(run->model, run->work, t, state, rate, out)
                           : bg_work_ode_residual(run->model, run->work, t, state, rate, out);
     if (status < 0) {
-        run->eval_failures++;
-        run->eval_failure_t = t;
+        note_failure(run, t, FAILED_RESIDUAL, out, run->n);
         return 1;
     }
     return 0;
@@ -134,8 +159,7 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
                                         N_VGetArrayPointer(yp), cj, run->jac_values)
                  : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
     if (status < 0) {
-        run->eval_failures++;
-        run->eval_failure_t = t;
+        note_failure(run, t, FAILED_JACOBIAN, run->jac_values, run->nnz);
         return 1;
     }
     if (run->sparse) {
@@ -168,10 +192,11 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
 static int switch_fn(sunrealtype t, N_Vector y, N_Vector yp, sunrealtype *g, void *user)
 {
     SimRun *run = user;
-    return bg_work_switches(run->model, run->work, t, N_VGetArrayPointer(y),
-                            N_VGetArrayPointer(yp), g) < 0
-               ? 1
-               : 0;
+    if (bg_work_switches(run->model, run->work, t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp),
+                         g) == 0)
+        return 0;
+    note_failure(run, t, FAILED_SWITCH, g, run->model->n_modes);
+    return 1;
 }
 
 static void capture_message(SimRun *run, int warning, const char *msg)
@@ -247,6 +272,99 @@ static const char *flag_name(int flag, char *buf, size_t size)
 
 /* A run's errors are of the run, not of a place in the file. */
 static const BgLoc no_place = {NULL, 0};
+
+/* ---- Naming what was not finite ---------------------------------------------------------- */
+
+static const char *not_finite_word(double value)
+{
+    return isnan(value) ? "NaN" : value > 0 ? "inf" : "-inf";
+}
+
+/* How a message names column c of the row (model.h: t, states, signals, powers, H, audit). */
+static const char *column_label(const BgModel *model, int c, char *buf, size_t size)
+{
+    const char *name = model->column_names[c];
+    int first_signal = 1 + model->n_state_columns;
+    int first_power = first_signal + model->n_signal_columns;
+    int energy = model->n_columns - BG_AUDIT_COLUMNS;
+    if (!model->quantity_line) snprintf(buf, size, "column '%s'", name); /* a model by hand */
+    else if (c == 0) snprintf(buf, size, "the time");
+    else if (c < first_signal) snprintf(buf, size, "state '%s'", name);
+    else if (c < first_power) snprintf(buf, size, "signal '%s'", name);
+    else if (c < energy) snprintf(buf, size, "the power '%s'", name);
+    else if (c == energy) snprintf(buf, size, "the energy H");
+    else if (c == model->n_columns - 1) snprintf(buf, size, "the energy audit's E_err");
+    else snprintf(buf, size, "the audit's power '%s'", name);
+    return buf;
+}
+
+/* How a message names what a callback found not finite, and where it was written. */
+static BgLoc failure_label(const SimRun *run, const EvalFailure *failure, char *buf, size_t size)
+{
+    const BgModel *model = run->model;
+    BgLoc loc = no_place;
+    int i = failure->index;
+    buf[0] = '\0';
+    if (i < 0) return loc;
+    switch (failure->kind) {
+    case FAILED_RESIDUAL:
+        if (!run->dae && i < model->n_states)
+            snprintf(buf, size, "the rate of state '%s'", model->unknown_names[i]);
+        else
+            snprintf(buf, size, "the equation of '%s'", model->unknown_names[i]);
+        loc = bg_model_unknown_loc(model, i);
+        break;
+    case FAILED_JACOBIAN: {
+        int column = 0;
+        while (column + 1 < run->n && run->colptr[column + 1] <= i) column++;
+        snprintf(buf, size, "the Jacobian's entry for '%s' in the equation of '%s'",
+                 model->unknown_names[column], model->unknown_names[run->rows[i]]);
+        loc = bg_model_unknown_loc(model, run->rows[i]);
+        break;
+    }
+    case FAILED_AUDIT:
+        snprintf(buf, size, "the energy audit's %s", i == 0 ? "P_supply" : "P_diss");
+        break;
+    case FAILED_SWITCH:
+        snprintf(buf, size, "the switching condition of %s",
+                 model->mode_origin && model->mode_origin[i] ? model->mode_origin[i]
+                                                             : "a switching law");
+        loc = (BgLoc){model->mode_file ? model->mode_file[i] : NULL,
+                      model->mode_line ? model->mode_line[i] : 0};
+        break;
+    case FAILED_NONE: break;
+    }
+    return loc;
+}
+
+/* The rates were not finite at t (at the start, or after an event): the first one named. */
+static int rates_not_finite(SimRun *run, double t, const char *when, BgDiags *diags)
+{
+    const double *yp = N_VGetArrayPointer(run->yp);
+    EvalFailure failure = {FAILED_RESIDUAL, first_not_finite(yp, run->n), NAN};
+    if (failure.index >= 0) failure.value = yp[failure.index];
+    char what[300];
+    BgLoc loc = failure_label(run, &failure, what, sizeof what);
+    run->failure = BG_ERR_EVAL;
+    if (!what[0]) snprintf(what, sizeof what, "a state's rate");
+    return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, loc,
+                       "%s is %s %s t = %.12g (check the initial values and parameters)", what,
+                       not_finite_word(failure.value), when, t);
+}
+
+/* The switch functions were not finite at t (run->switch_values): the first one named. */
+static int switches_not_finite(SimRun *run, double t, BgDiags *diags)
+{
+    EvalFailure failure = {FAILED_SWITCH, first_not_finite(run->switch_values, run->model->n_modes),
+                           NAN};
+    if (failure.index >= 0) failure.value = run->switch_values[failure.index];
+    char what[300];
+    BgLoc loc = failure_label(run, &failure, what, sizeof what);
+    run->failure = BG_ERR_EVAL;
+    if (!what[0]) snprintf(what, sizeof what, "a switching condition");
+    return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, loc, "%s is %s at t = %.12g", what,
+                       not_finite_word(failure.value), t);
+}
 
 /* Reports a failed SUNDIALS set-up call (IDA_MEM_FAIL is out of memory). Returns -1. */
 static int setup_failed(SimRun *run, BgDiags *diags, const char *call, int flag)
@@ -523,19 +641,12 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     /* the modes at the start, from the switch functions (twice: a nested law's switch
      * function reads the modes of the comparisons inside it) */
     for (int pass = 0; pass < 2 && model->n_modes > 0; pass++) {
-        if (bg_work_switches(model, run->work, 0.0, y, yp, run->switch_values) < 0) {
-            run->failure = BG_ERR_EVAL;
-            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
-                               "a switching condition is not finite at t = 0");
-        }
+        if (bg_work_switches(model, run->work, 0.0, y, yp, run->switch_values) < 0)
+            return switches_not_finite(run, 0.0, diags);
         bg_work_set_modes(model, run->work, run->switch_values, NULL);
     }
-    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0) {
-        run->failure = BG_ERR_EVAL;
-        return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
-                           "the state rates are not finite at t = 0 (check the initial values "
-                           "and parameters)");
-    }
+    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
+        return rates_not_finite(run, 0.0, "at", diags);
     return 0;
 }
 
@@ -612,14 +723,21 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     IDASetMaxNumJacsIC(run->ida, 20);
     IDASetMaxBacksIC(run->ida, 200);
     if ((flag = IDACalcIC(run->ida, IDA_YA_YDP_INIT, first_output)) != IDA_SUCCESS) {
-        char name[64];
+        char name[64], what[300] = "", detail[400] = "";
         run->failure = BG_ERR_SOLVER;
-        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
-                           "no consistent initial values found (IDACalcIC: %s%s%s); the "
+        BgLoc at = no_place;
+        if (run->eval_failures > 0) {
+            at = failure_label(run, &run->eval_failure, what, sizeof what);
+            if (what[0])
+                snprintf(detail, sizeof detail, "; %s was %s at t = %.9g", what,
+                         not_finite_word(run->eval_failure.value), run->eval_failure_t);
+        }
+        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, at,
+                           "no consistent initial values found (IDACalcIC: %s%s%s)%s; the "
                            "algebraic equations may have no solution near the initial guess, or "
                            "the DAE may be singular or of higher index",
                            flag_name(flag, name, sizeof name), run->ida_error[0] ? ": " : "",
-                           run->ida_error);
+                           run->ida_error, detail);
     }
     if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAGetConsistentIC", flag);
@@ -637,8 +755,10 @@ static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void 
     SimRun *run = user;
     double power[2];
     if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp),
-                      power) < 0)
+                      power) < 0) {
+        note_failure(run, t, FAILED_AUDIT, power, 2);
         return 1;
+    }
     N_VGetArrayPointer(rate)[0] = power[0] - power[1];
     return 0;
 }
@@ -681,11 +801,22 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
 
 /* ---- The run ------------------------------------------------------------------------------ */
 
-/* A hint for the flags a user can do something about; NULL for the rest. */
-static const char *failure_hint(int flag)
+/* A hint for the flags a user can do something about; NULL for the rest. Too much work with a
+ * step that has shrunk to nothing is not the output interval's fault: the solution runs away
+ * (or jumps) there, and a smaller dt would not help. */
+static const char *failure_hint(const SimRun *run, int flag, double t, char *buf, size_t size)
 {
+    sunrealtype step = 0;
     switch (flag) {
     case IDA_TOO_MUCH_WORK:
+        if (IDAGetCurrentStep(run->ida, &step) == IDA_SUCCESS &&
+            fabs(step) < 1e-9 * fmax(1.0, fabs(t))) {
+            snprintf(buf, size,
+                     "the step size fell to %.3g: the solution may blow up here (finite escape "
+                     "time) or the model may be discontinuous",
+                     (double)step);
+            return buf;
+        }
         return "more than 100000 steps between two output times: the model may be very stiff "
                "or oscillate fast; try a smaller dt or looser tolerances";
     case IDA_TOO_MUCH_ACC: return "the tolerances are tighter than the arithmetic can deliver";
@@ -693,29 +824,60 @@ static const char *failure_hint(int flag)
     case IDA_CONV_FAIL:
     case IDA_REP_RES_ERR:
     case IDA_FIRST_RES_FAIL:
-        return "the solution may blow up here (finite escape time) or the model may be "
-               "discontinuous or undefined";
+    case IDA_QRHS_FAIL:
+    case IDA_REP_QRHS_ERR:
+    case IDA_FIRST_QRHS_ERR:
+    case IDA_RTFUNC_FAIL:
+        return run->eval_failures > 0
+                   ? "the model is not defined there (a division by zero, a root or logarithm "
+                     "of a negative number, an overflow), or its solution blows up"
+                   : "the solution may blow up here (finite escape time) or the model may be "
+                     "discontinuous or undefined";
     default: return NULL;
     }
 }
 
-/* Reports IDASolve's failure at t. Returns -1. */
+/* Reports IDASolve's failure at t, at the place of what was not finite when that is known.
+ * Returns -1. */
 static int report_failure(const SimRun *run, BgDiags *diags, int flag, double t, double t_end)
 {
     char name[64];
     char message[sizeof run->ida_error];
-    char detail[128] = "";
-    const char *hint = failure_hint(flag);
+    char detail[400] = "", what[300] = "", hint_text[200];
+    const char *hint = failure_hint(run, flag, t, hint_text, sizeof hint_text);
     /* IDA ends its sentences with a period; we go on after it. */
     snprintf(message, sizeof message, "%s",
              run->ida_error[0] ? run->ida_error : "no message from IDA");
     size_t length = strlen(message);
     while (length > 0 && (message[length - 1] == '.' || message[length - 1] == ' '))
         message[--length] = '\0';
-    if (run->eval_failures > 0)
-        snprintf(detail, sizeof detail, "; the model's rates were not finite at t = %.9g",
-                 run->eval_failure_t);
-    return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, no_place,
+    BgLoc at = no_place;
+    if (run->eval_failures > 0 && run->eval_failure.kind == FAILED_AUDIT && run->n > 0) {
+        /* the residual was finite where the power was not: the values themselves are at the
+         * edge of the arithmetic, so the run is running away; the largest state says which */
+        const double *y = N_VGetArrayPointer(run->y);
+        int big = 0;
+        for (int i = 1; i < run->model->n_states; i++)
+            if (fabs(y[i]) > fabs(y[big])) big = i;
+        failure_label(run, &run->eval_failure, what, sizeof what);
+        return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE,
+                           bg_model_unknown_loc(run->model, big),
+                           "%s is %s at t = %.9g (the largest state is '%s' = %.6g): the "
+                           "solution runs away; IDA stopped at t = %.9g (%s)",
+                           what, not_finite_word(run->eval_failure.value), run->eval_failure_t,
+                           run->model->unknown_names[big], y[big], t,
+                           flag_name(flag, name, sizeof name));
+    }
+    if (run->eval_failures > 0) {
+        at = failure_label(run, &run->eval_failure, what, sizeof what);
+        if (what[0])
+            snprintf(detail, sizeof detail, "; %s was %s at t = %.9g", what,
+                     not_finite_word(run->eval_failure.value), run->eval_failure_t);
+        else
+            snprintf(detail, sizeof detail, "; the model's rates were not finite at t = %.9g",
+                     run->eval_failure_t);
+    }
+    return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE, at,
                        "IDA failed at t = %.9g (of %g): %s: %s%s%s%s", t, t_end,
                        flag_name(flag, name, sizeof name), message, detail, hint ? "; " : "",
                        hint ? hint : "");
@@ -807,14 +969,11 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
     if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDAGetRootInfo", flag);
     run->n_events++;
     if (bg_work_switches(model, run->work, t, y, yp, run->switch_values) < 0)
-        return setup_failed(run, diags, "the switch functions", -1);
+        return switches_not_finite(run, t, diags);
     bg_work_set_modes(model, run->work, run->switch_values, run->crossing);
     if (!run->dae) {
-        if (bg_work_rates(model, run->work, t, y, yp) < 0) {
-            run->failure = BG_ERR_EVAL;
-            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, no_place,
-                               "the state rates are not finite after the event at t = %.12g", t);
-        }
+        if (bg_work_rates(model, run->work, t, y, yp) < 0)
+            return rates_not_finite(run, t, "after the event at", diags);
     }
     collect_stats(run, &run->before);
     /* the energy audit's integral so far, before IDAReInit forgets the history it is
@@ -858,18 +1017,43 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
     return 0;
 }
 
-/* The result row at t into run->row. */
-static void evaluate_row(SimRun *run, double t, const double *y, int *row_warned, BgDiags *diags)
+/* The result row at t into run->row; check_row looks at what it holds. */
+static void evaluate_row(SimRun *run, double t, const double *y)
 {
     const double *yp = run->yp ? N_VGetArrayPointer(run->yp) : NULL;
-    if (bg_work_row(run->model, run->work, t, y, yp, run->row) < 0 && !*row_warned) {
-        /* The dynamics are fine (the residual would have failed otherwise); an output such
-         * as 1/x passing a zero of x is not worth stopping for. The row keeps its inf/NaN. */
-        bg_diag_add(diags, BG_WARNING, BG_ERR_EVAL, NULL, 0, BG_STAGE_SIMULATE,
-                    "a signal or the energy is not finite at t = %.9g (reported for the "
-                    "first such row only)", t);
-        *row_warned = 1;
+    (void)bg_work_row(run->model, run->work, t, y, yp, run->row);
+}
+
+/* A row that holds a value that is not finite ends the run before it is written: a NaN
+ * spreads to everything that reads it, and the rows after it would say nothing. Said at the
+ * quantity's place, with the time and the last row written (rows_written of them, the last
+ * at t_written). For H, whose place is every storage element, the largest state is named: an
+ * energy that overflows while the states are finite is a solution running away. -1 then. */
+static int check_row(SimRun *run, double t, long rows_written, double t_written, BgDiags *diags)
+{
+    const BgModel *model = run->model;
+    int c = first_not_finite(run->row, model->n_columns);
+    if (c < 0) return 0;
+    char what[300], kept[100], largest[300] = "";
+    column_label(model, c, what, sizeof what);
+    BgLoc at = bg_model_column_loc(model, c);
+    if (rows_written > 0)
+        snprintf(kept, sizeof kept, "the rows up to t = %.9g are written", t_written);
+    else
+        snprintf(kept, sizeof kept, "no row is written");
+    if (model->quantity_line && c == model->n_columns - BG_AUDIT_COLUMNS &&
+        model->n_state_columns > 0) {
+        int big = 1;
+        for (int k = 2; k <= model->n_state_columns; k++)
+            if (fabs(run->row[k]) > fabs(run->row[big])) big = k;
+        snprintf(largest, sizeof largest, "; the largest state is '%s' = %.6g",
+                 model->column_names[big], run->row[big]);
+        at = bg_model_column_loc(model, big);
     }
+    run->failure = BG_ERR_EVAL;
+    return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_SIMULATE, at,
+                       "%s is %s at t = %.9g%s: the run stops there (%s)", what,
+                       not_finite_word(run->row[c]), t, largest, kept);
 }
 
 /* The row's E_err = H - H(0) - the integral of P_supply - P_diss (0 without states: no energy
@@ -943,7 +1127,7 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     memset(&run, 0, sizeof run);
     double t_reached = 0;
     long rows = 0;
-    int row_warned = 0;
+    double t_written = 0; /* the time of the last row written */
 
     BgStatus status = run_setup(&run, model, options, t_end, diags) < 0 ? run.failure : BG_OK;
     /* A model without states still has rows (signals of t alone); bg_work_row gets a valid
@@ -961,9 +1145,14 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
              * algebraic unknowns have moved with the new modes; after a failed switch (a
              * sliding mode), the values where it failed */
             int failed = handle_event(&run, t_event, t_end, diags) < 0;
-            evaluate_row(&run, t_event, y, &row_warned, diags);
+            evaluate_row(&run, t_event, y);
             audit_row(&run, 0);
+            if (check_row(&run, t_event, rows, t_written, diags) < 0) {
+                stepped = -1;
+                break;
+            }
             rows++;
+            t_written = t_event;
             if (options->on_row && options->on_row(options->user, run.row, model->n_columns)) {
                 stepped = -2;
                 break;
@@ -979,9 +1168,14 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
             break;
         }
         t_reached = t;
-        evaluate_row(&run, t, y, &row_warned, diags);
+        evaluate_row(&run, t, y);
         audit_row(&run, k == 0);
+        if (check_row(&run, t, rows, t_written, diags) < 0) {
+            status = run.failure;
+            break;
+        }
         rows++;
+        t_written = t;
         if (options->on_row && options->on_row(options->user, run.row, model->n_columns) != 0) {
             status = BG_ERR_STOPPED;
             break;

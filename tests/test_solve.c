@@ -755,8 +755,8 @@ static void test_stateless(void)
     test_model_free(tm);
 }
 
-/* A row whose signal is not finite (1/t at t = 0) is still delivered, with one warning; the
- * run goes on, because the dynamics are not affected. */
+/* A row whose signal is not finite (1/t at t = 0) stops the run before it is delivered: the
+ * error names the column and the time, and nothing is written. */
 static void test_nonfinite_row(void)
 {
     TestModel *tm = stateless_model(1);
@@ -767,12 +767,13 @@ static void test_nonfinite_row(void)
     rows_init(&rows);
     BgSimOptions options;
     options_for(&options, &rows, 1.0, 0.5);
-    CHECK(bg_simulate(&tm->model, &options, NULL, diags) == BG_OK);
-    CHECK(rows.rows == 3);
-    CHECK(rows.rows == 3 && isinf(cell(&rows, 0, 1)) && cell(&rows, 2, 1) == 1.0);
-    CHECK(bg_diags_errors(diags) == 0 && bg_diags_count(diags) == 1);
-    const BgDiag *diag = bg_diags_get(diags, 0);
-    CHECK(diag && diag->severity == BG_WARNING && diag->code == BG_ERR_EVAL);
+    BgSimStats stats;
+    CHECK(bg_simulate(&tm->model, &options, &stats, diags) == BG_ERR_EVAL);
+    CHECK(rows.rows == 0 && stats.rows == 0);
+    CHECK(bg_diags_errors(diags) == 1);
+    const BgDiag *diag = first_error(diags);
+    CHECK(diag && diag->code == BG_ERR_EVAL && strstr(diag->message, "column 's' is inf at t = 0") &&
+          strstr(diag->message, "no row is written"));
     rows_free(&rows);
     bg_diags_free(diags);
     test_model_free(tm);
