@@ -692,7 +692,8 @@ int bg_model_unknown_column(const BgModel *model, int unknown)
 
 BgLoc bg_model_unknown_loc(const BgModel *model, int unknown)
 {
-    if (unknown < 0 || unknown >= model->n_unknowns) return (BgLoc){NULL, 0};
+    if (unknown < 0 || unknown >= model->n_unknowns || !model->quantity_line)
+        return (BgLoc){NULL, 0};
     if (unknown < model->n_states) return bg_model_column_loc(model, bg_model_unknown_column(model, unknown));
     return quantity_loc(model, (size_t)model->n_columns + (size_t)(unknown - model->n_states));
 }

@@ -298,27 +298,37 @@ static const char *column_label(const BgModel *model, int c, char *buf, size_t s
     return buf;
 }
 
+/* Unknown i's name; "y[i]" in a model built by hand, which has none. */
+static const char *unknown_name(const BgModel *model, int i, char *buf, size_t size)
+{
+    if (model->unknown_names && model->unknown_names[i]) return model->unknown_names[i];
+    snprintf(buf, size, "y[%d]", i);
+    return buf;
+}
+
 /* How a message names what a callback found not finite, and where it was written. */
 static BgLoc failure_label(const SimRun *run, const EvalFailure *failure, char *buf, size_t size)
 {
     const BgModel *model = run->model;
     BgLoc loc = no_place;
     int i = failure->index;
+    char first[32], second[32];
     buf[0] = '\0';
     if (i < 0) return loc;
     switch (failure->kind) {
     case FAILED_RESIDUAL:
         if (!run->dae && i < model->n_states)
-            snprintf(buf, size, "the rate of state '%s'", model->unknown_names[i]);
+            snprintf(buf, size, "the rate of state '%s'", unknown_name(model, i, first, 32));
         else
-            snprintf(buf, size, "the equation of '%s'", model->unknown_names[i]);
+            snprintf(buf, size, "the equation of '%s'", unknown_name(model, i, first, 32));
         loc = bg_model_unknown_loc(model, i);
         break;
     case FAILED_JACOBIAN: {
         int column = 0;
         while (column + 1 < run->n && run->colptr[column + 1] <= i) column++;
         snprintf(buf, size, "the Jacobian's entry for '%s' in the equation of '%s'",
-                 model->unknown_names[column], model->unknown_names[run->rows[i]]);
+                 unknown_name(model, column, first, 32),
+                 unknown_name(model, run->rows[i], second, 32));
         loc = bg_model_unknown_loc(model, run->rows[i]);
         break;
     }
@@ -859,13 +869,14 @@ static int report_failure(const SimRun *run, BgDiags *diags, int flag, double t,
         int big = 0;
         for (int i = 1; i < run->model->n_states; i++)
             if (fabs(y[i]) > fabs(y[big])) big = i;
+        char big_name[32];
         failure_label(run, &run->eval_failure, what, sizeof what);
         return bg_error_at(diags, BG_ERR_SOLVER, BG_STAGE_SIMULATE,
                            bg_model_unknown_loc(run->model, big),
                            "%s is %s at t = %.9g (the largest state is '%s' = %.6g): the "
                            "solution runs away; IDA stopped at t = %.9g (%s)",
                            what, not_finite_word(run->eval_failure.value), run->eval_failure_t,
-                           run->model->unknown_names[big], y[big], t,
+                           unknown_name(run->model, big, big_name, sizeof big_name), y[big], t,
                            flag_name(flag, name, sizeof name));
     }
     if (run->eval_failures > 0) {

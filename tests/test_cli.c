@@ -560,6 +560,42 @@ static void check_failure_part_way(void)
     free(text);
 }
 
+/* An RC circuit with a signal 1/(1 - t): inf at t = 1 exactly, the fifth row at dt = 0.25. */
+static const char late_inf_model[] = "<?xml version=\"1.0\"?>\n"
+                                     "<bondgraph name=\"late_inf\">\n"
+                                     "  <zero id=\"j\"/>\n"
+                                     "  <C id=\"cap\" capacitance=\"1\" state=\"q\" init=\"1\"/>\n"
+                                     "  <R id=\"res\" resistance=\"1\"/>\n"
+                                     "  <bond id=\"b1\" from=\"j\" to=\"cap\"/>\n"
+                                     "  <bond id=\"b2\" from=\"j\" to=\"res\"/>\n"
+                                     "  <signal name=\"s\" value=\"1/(1 - t)\"/>\n"
+                                     "</bondgraph>\n";
+
+/* A value that is not finite stops the run: exit 1, the quantity named at its file:line with
+ * the time, and a CSV of the rows before it, each finite. */
+static void check_not_finite_stops(void)
+{
+    write_file("late_inf.xml", late_inf_model);
+    const char *model = in_dir("late_inf.xml"), *csv_path = in_dir("late_inf.csv");
+    CHECK_EXIT(1, "simulate '%s' -t 2 --dt 0.25 -o '%s'", model, csv_path);
+    char expected[300];
+    snprintf(expected, sizeof expected, "%s:8: error: signal 's' is inf at t = 1", model);
+    CHECK_MSG(contains(err_text, expected), "expected \"%s\" in: %s", expected, err_text);
+    CHECK_MSG(!contains(err_text, "warning"), "a warning besides the error: %s", err_text);
+    char *text = read_file(csv_path);
+    Csv csv;
+    if (load_csv(text, "late_inf.csv", &csv) == 0) {
+        CHECK_MSG(csv.n_rows == 4, "%d rows, expected those at t = 0, 0.25, 0.5, 0.75", csv.n_rows);
+        int finite = 1;
+        for (int r = 0; r < csv.n_rows; r++)
+            for (int c = 0; c < csv.n_columns; c++) finite &= isfinite(csv_at(&csv, r, c)) != 0;
+        CHECK_MSG(finite, "the CSV holds a value that is not finite");
+        if (csv.n_rows == 4) CHECK(csv_at(&csv, 3, 0) == 0.75);
+    }
+    csv_free(&csv);
+    free(text);
+}
+
 /* The header line of the CSV in text (a static copy), or "" without one. */
 static const char *header_of(const char *text)
 {
@@ -910,6 +946,7 @@ void suite_cli(void)
     check_commands();
     check_simulate();
     check_failure_part_way();
+    check_not_finite_stops();
     check_columns_and_timings();
     check_linearize();
 
