@@ -394,6 +394,10 @@ static void check_commands(void)
     CHECK_MSG(exit_code == 1 && contains(err_text, "<stdin>: error: malformed XML: the document "
                                                    "is empty [load]"),
               "bond check - < /dev/null: exit %d; stderr: %s", exit_code, err_text);
+    /* an endless input ends at its first bytes that are no XML, not after reading gigabytes */
+    exit_code = run_bond("/dev/zero", "check -");
+    CHECK_MSG(exit_code == 1 && contains(err_text, "<stdin>:1: error: malformed XML"),
+              "bond check - < /dev/zero: exit %d; stderr: %s", exit_code, err_text);
     exit_code = run_bond("/", "equations -");
     CHECK_MSG(exit_code == 1 && contains(err_text, "<stdin>: error: cannot read file: "),
               "bond equations - < /: exit %d; stderr: %s", exit_code, err_text);
