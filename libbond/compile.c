@@ -367,12 +367,62 @@ static int zero_storage_error(Compile *c, const BgElement *el, const char *label
                        param->name, label, what, text, el->loc.file, el->loc.line);
 }
 
+/* Whether an expression reads anything but parameters (a state, a signal, t, a bond). */
+typedef struct {
+    const BgGraph *graph;
+    int reads_more;
+} ReadsParams;
+
+static void offer_read(void *user, int var)
+{
+    ReadsParams *r = user;
+    if (var < 0 || var >= r->graph->n_vars || r->graph->vars[var].kind != BG_VAR_PARAM)
+        r->reads_more = 1;
+}
+
+/* An element's attribute that reads only parameters is a number before any run: one that is
+ * not finite (1/R1 with R1 = 0) can give no run, so it is said now, at the element, naming the
+ * parameter that is 0 if one is. */
+static int check_attribute_numbers(Compile *c, const BgElement *el)
+{
+    const BgGraph *graph = c->graph;
+    int failed = 0;
+    for (int k = 0; k < el->type->n_attrs && el->attr; k++) {
+        if (el->attr[k] == EX_NONE) continue;
+        ReadsParams reads = {graph, 0};
+        if (ex_visit_vars(graph->pool, el->attr[k], offer_read, &reads) < 0 || reads.reads_more)
+            continue;
+        double value = ex_eval(graph->pool, el->attr[k], c->model->var_template);
+        if (isfinite(value)) continue;
+        char label[160], because[300] = "";
+        bg_element_label(el, label, sizeof label);
+        ZeroParam z = {graph, c->model->var_template, -1};
+        if (ex_visit_vars(graph->pool, el->attr[k], offer_zero_param, &z) == 0 && z.param >= 0) {
+            const BgParam *param = &graph->params[z.param];
+            if (param->loc.file && el->loc.file && strcmp(param->loc.file, el->loc.file) != 0)
+                snprintf(because, sizeof because, " (parameter '%s' is 0, given at %s:%d)",
+                         param->name, param->loc.file, param->loc.line);
+            else
+                snprintf(because, sizeof because, " (parameter '%s' is 0)", param->name);
+        }
+        failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc, "%s: %s '%s' is %s%s",
+                             label, el->type->attrs[k].name,
+                             el->attr_text[k] ? el->attr_text[k] : "?",
+                             bg_value_text(value).text, because);
+    }
+    return failed;
+}
+
 static int check_storage_values(Compile *c)
 {
     const BgGraph *graph = c->graph;
     int failed = 0;
     for (int i = 0; i < graph->n_elements; i++) {
         const BgElement *el = &graph->elements[i];
+        if (check_attribute_numbers(c, el) < 0) {
+            failed = -1;
+            continue;
+        }
         if (!el->type->has_state || !el->attr || el->attr[0] == EX_NONE) continue;
         const char *what = el->type->attrs[0].name; /* "inertance" or "capacitance" */
         double value = ex_eval(graph->pool, el->attr[0], c->model->var_template);
