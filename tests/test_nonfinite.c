@@ -103,15 +103,21 @@ static const char nan_output[] =
     "  <output name=\"y\" value=\"(p - p)/(p - p)\"/>\n"
     "</bondgraph>\n";
 
-static void test_nan_output(void)
+/* A model that cannot start: no row, and the one error, at the line of marker, says text. */
+static void check_stops_at_start(const char *text, const char *marker, const char *expected)
 {
     Run run;
-    run_text(&run, nan_output, 1, 0.1);
+    run_text(&run, text, 1, 0.1);
     CHECK(run.status == BG_ERR_EVAL);
     CHECK(run.rows.n_rows == 0 && run.stats.rows == 0);
-    const char *texts[] = {"signal 'y' is NaN at t = 0", "no row is written"};
-    check_error(&run, line_of_marker(nan_output, "<output"), texts, 2);
+    check_error(&run, line_of_marker(text, marker), &expected, 1);
     run_free(&run);
+}
+
+static void test_nan_output(void)
+{
+    check_stops_at_start(nan_output, "<output", "signal 'y' is NaN at t = 0: the run stops there "
+                                                "(no row is written)");
 }
 
 static const char late_output[] =
@@ -147,13 +153,7 @@ static const char zero_modulus[] =
 
 static void test_zero_modulus(void)
 {
-    Run run;
-    run_text(&run, zero_modulus, 1, 0.1);
-    CHECK(run.status == BG_ERR_EVAL);
-    CHECK(run.rows.n_rows == 0);
-    const char *texts[] = {"the rate of state 'p' is inf at t = 0"};
-    check_error(&run, line_of_marker(zero_modulus, "<I "), texts, 1);
-    run_free(&run);
+    check_stops_at_start(zero_modulus, "<I ", "the rate of state 'p' is inf at t = 0");
 }
 
 static const char nan_switch[] =
@@ -164,13 +164,7 @@ static const char nan_switch[] =
 
 static void test_nan_switch(void)
 {
-    Run run;
-    run_text(&run, nan_switch, 1, 0.1);
-    CHECK(run.status == BG_ERR_EVAL);
-    CHECK(run.rows.n_rows == 0);
-    const char *texts[] = {"the switching condition of signal 's' is NaN at t = 0"};
-    check_error(&run, line_of_marker(nan_switch, "<signal"), texts, 1);
-    run_free(&run);
+    check_stops_at_start(nan_switch, "<signal", "the switching condition of signal 's' is NaN at t = 0");
 }
 
 static const char runaway[] =
