@@ -23,7 +23,8 @@ const char cmd_render_usage[] =
     "Options:\n"
     "  -o, --output FILE    write to FILE instead of standard output\n"
     "  -T, --format F       svg, png, pdf or dot (the graph given to Graphviz, before layout);\n"
-    "                       default: from the extension of FILE (.svg .png .pdf .dot .gv),\n"
+    "                       default: from the extension of FILE (.svg .png .pdf .dot .gv;\n"
+    "                       another extension is refused without -T),\n"
     "                       else svg\n"
     "      --no-causality   draw the bonds without causal strokes (no causality is run)\n"
     "      --dpi DPI        resolution of PNG output (> 0; default 96)\n"
@@ -46,6 +47,13 @@ static int render_format_named(const char *name)
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
         if (strcmp(names[i].name, name) == 0) return (int)names[i].format;
     return -1;
+}
+
+/* The extension of a file name (".svg"), or NULL when its last part has none. */
+static const char *output_extension(const char *name)
+{
+    const char *extension = strrchr(name, '.');
+    return extension && !strchr(extension, '/') && extension[1] ? extension : NULL;
 }
 
 /* The plugin beside this program (the build tree), NULL if it is not there or does not load
@@ -138,6 +146,13 @@ static int parse_render(int argc, char **argv, RenderArgs *args)
     }
     if (!args->path) return cli_usage_error(command, "missing FILE");
     if (args->output && !*args->output) return cli_usage_error(command, "-o: empty file name");
+    /* a name that promises a format we do not write would get another one inside: refused
+     * unless -T says what it gets */
+    const char *extension = args->output ? output_extension(args->output) : NULL;
+    if (args->format < 0 && extension && render_format_named(extension + 1) < 0)
+        return cli_usage_error(command,
+                               "-o '%s': '%s' is not .svg, .png, .pdf, .dot or .gv (or give -T)",
+                               args->output, extension);
     if (cli_same_file(args->output, args->path))
         return cli_usage_error(command, "-o '%s' is the model itself: it would be overwritten",
                                args->output);
@@ -149,10 +164,8 @@ static void render_options(const BgRenderPlugin *plugin, const RenderArgs *args,
                            BgRenderOptions *options)
 {
     int format = args->format;
-    if (format < 0 && args->output) {
-        const char *extension = strrchr(args->output, '.');
-        if (extension && !strchr(extension, '/')) format = render_format_named(extension + 1);
-    }
+    const char *extension = args->output ? output_extension(args->output) : NULL;
+    if (format < 0 && extension) format = render_format_named(extension + 1);
     plugin->options_init(options);
     options->format = format < 0 ? BG_RENDER_SVG : (BgRenderFormat)format;
     if (args->no_causality) options->show_causality = 0;

@@ -1006,6 +1006,14 @@ static void check_cli(const char *dir)
     CHECK(run("'%s' render >'%s' 2>'%s'", bond, out, err) == 2);
     CHECK(run("'%s' render '%s' -T jpg >'%s' 2>'%s'", bond, fig2, out, err) == 2);
     CHECK(file_contains(err, "jpg"));
+    /* an extension we do not write is refused, and nothing is written under its name */
+    char jpg[600];
+    snprintf(jpg, sizeof jpg, "%s/m.jpg", dir);
+    CHECK(run("'%s' render '%s' -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 2);
+    CHECK(file_contains(err, "'.jpg' is not .svg") && access(jpg, F_OK) != 0);
+    /* unless -T says what it gets */
+    CHECK(run("'%s' render '%s' -T svg -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 0);
+    CHECK(file_contains(jpg, "<svg"));
     CHECK(run("'%s' render '%s' --dpi 0 >'%s' 2>'%s'", bond, fig2, out, err) == 2);
     CHECK(run("'%s' render '%s' --bogus >'%s' 2>'%s'", bond, fig2, out, err) == 2);
     CHECK(run("'%s' render '%s/none.xml' >'%s' 2>'%s'", bond, dir, out, err) == 1);
