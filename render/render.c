@@ -276,17 +276,42 @@ static void append_label_text(BgBuf *buf, const char *text)
     }
 }
 
-/* Appends the drawn form of variable var (φ, α3, e(b1)) as label text. */
-static void append_var_label(Builder *builder, BgBuf *buf, int var)
+/* Where a time derivative's dot goes in a drawn name: over its base letter, before the
+ * digits and the subscript that follow it (α̇1, ż_body), not over the last character. */
+static size_t dot_position(const char *text)
+{
+    const char *sub = strstr(text, BG_RENDER_SUB_START);
+    size_t at = sub ? (size_t)(sub - text) : strlen(text);
+    while (at > 1 && text[at - 1] >= '0' && text[at - 1] <= '9') at--;
+    return at;
+}
+
+/* Appends the drawn form of variable var (φ, α3, e(b1)) as label text; dotted: its time
+ * derivative. */
+static void append_var_label_dotted(Builder *builder, BgBuf *buf, int var, int dotted)
 {
     BgBuf math = {0};
     bg_render_expr(&math, builder->graph, ex_var(builder->graph->pool, var), builder->with_greek);
+    if (dotted && math.text) {
+        size_t at = dot_position(math.text);
+        BgBuf with_dot = {0};
+        bg_buf_append_n(&with_dot, math.text, at);
+        bg_buf_append(&with_dot, "\xcc\x87"); /* U+0307 combining dot above */
+        bg_buf_append(&with_dot, math.text + at);
+        bg_free(bg_buf_take(&math));
+        math = with_dot;
+    }
     char *text = bg_buf_take(&math);
     if (text)
         append_label_text(buf, text);
     else
         buf->failed = 1;
     bg_free(text);
+}
+
+static void append_var_label(Builder *builder, BgBuf *buf, int var)
+{
+    append_var_label_dotted(builder, buf, var, 0);
 }
 
 /* The subgraph a flattened id ("board.I1", "a.b.C2") belongs to: one cluster per instance,
@@ -703,8 +728,7 @@ static void bond_variable_names(Builder *builder, int var, BgBuf *buf)
         const ExNodeData *data = ex_node(graph->pool, state->rate, &data_copy);
         if (data->var != var) continue;
         bg_buf_append(buf, separator);
-        append_var_label(builder, buf, state->var);
-        bg_buf_append(buf, "\xcc\x87"); /* U+0307 combining dot above */
+        append_var_label_dotted(builder, buf, state->var, 1);
         separator = " = ";
     }
 }

@@ -678,6 +678,8 @@ static const char labels_model[] =
     "  <bond id='b11' from='j1' to='odd'/><bond id='bw' from='wheel_src' to='rotor'/>\n"
     "  <integral name='phi' rate='flow(bw)'/>\n"
     "  <integral name='psi' rate='flow(b1)'/>\n"
+    "  <integral name='z_body' rate='flow(b7)'/>\n"
+    "  <integral name='alpha2' rate='flow(b9)'/>\n"
     "  <output name='y1' value='flow(b1)'/>\n"
     "</bondgraph>\n";
 
@@ -708,6 +710,10 @@ static void check_labels(void)
         check_label(dot, "signal:u1", "u1");
         Agedge_t *port = find_bond_edge(dot, "b1");
         if (port) CHECK_STR(attr(port, "label"), "y1 = ψ̇");
+        /* the dot of a derivative sits on the base letter, not on a subscript or a digit */
+        Agedge_t *damper = find_bond_edge(dot, "b7"), *other = find_bond_edge(dot, "b9");
+        if (damper) CHECK_STR(attr(damper, "label"), "z\xcc\x87<SUB>body</SUB>");
+        if (other) CHECK_STR(attr(other, "label"), "α\xcc\x87" "2");
         static const Arrow arrows[] = {
             {"signal:phi", "mtf"}, {"signal:phi", "mgy"}, {"rotor", "mgy"}, {"signal:u1", "drive"}};
         check_modulations(dot, arrows, 4, "labels");
