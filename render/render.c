@@ -679,6 +679,24 @@ static void element_label(Builder *builder, const BgElement *element, BgBuf *buf
     }
 }
 
+/* Inches of node size per causal stroke at it (and one spare): Graphviz clips the bonds at
+ * the node's box, so a larger box spreads their ends around it; at this spacing the strokes
+ * (arrowsize 1.1, about 0.11 in long) stay apart at 96 dpi. */
+#define STROKE_SPACING 0.08
+
+/* How many of element i's bonds have their causal stroke at its end. */
+static int strokes_at(const BgGraph *graph, int i)
+{
+    const BgElement *element = &graph->elements[i];
+    int strokes = 0;
+    for (int p = 0; p < element->n_ports; p++) {
+        const BgBond *bond = &graph->bonds[element->ports[p]];
+        strokes += (bond->stroke == BG_STROKE_HEAD && bond->head == i) ||
+                   (bond->stroke == BG_STROKE_TAIL && bond->tail == i);
+    }
+    return strokes;
+}
+
 static void add_element(Builder *builder, int i)
 {
     const BgElement *element = &builder->graph->elements[i];
@@ -705,6 +723,16 @@ static void add_element(Builder *builder, int i)
     set_buf(builder, node, "tooltip", &buf);
     set(node, "class", bad ? "element conflict" : derivative ? "element derivative" : "element");
     if (bad || derivative) set(node, "fontcolor", "red");
+    /* The bonds' ends crowd on a node as small as its label, and the causal strokes of
+     * several bonds there would touch, reading as one bracket at 100 dpi: a node as large as
+     * its strokes side by side spreads their ends apart. */
+    int strokes = builder->draw_strokes ? strokes_at(builder->graph, i) : 0;
+    if (strokes >= 2) {
+        char size[32];
+        snprintf(size, sizeof size, "%.2f", STROKE_SPACING * (strokes + 1));
+        set(node, "width", size);
+        set(node, "height", size);
+    }
 }
 
 /* The names of a bond variable: signals and outputs defined as exactly that variable, and

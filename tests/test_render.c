@@ -723,6 +723,38 @@ static void check_labels(void)
     bg_graph_free(graph);
 }
 
+/* A 1-junction where five bonds have their causal strokes (every bond but the inertia's,
+ * which sets the common flow): drawn as small as its label, their ends meet in one point and
+ * the strokes read as one bracket. Its node is as large as the strokes side by side (0.08 in
+ * a stroke, one spare: the rule of add_element); an element with one stroke keeps its size. */
+static const char crowded_model[] =
+    "<bondgraph name='crowded'>\n"
+    "  <Se id='u' effort='1'/><one id='j'/><I id='m' inertance='1'/>\n"
+    "  <R id='r1' resistance='1'/><R id='r2' resistance='2'/>\n"
+    "  <C id='c1' capacitance='1'/><C id='c2' capacitance='1'/>\n"
+    "  <bond id='b1' from='u' to='j'/><bond id='b2' from='j' to='m'/>\n"
+    "  <bond id='b3' from='j' to='r1'/><bond id='b4' from='j' to='r2'/>\n"
+    "  <bond id='b5' from='j' to='c1'/><bond id='b6' from='j' to='c2'/>\n"
+    "</bondgraph>\n";
+
+static void check_crowded_strokes(void)
+{
+    BgGraph *graph = load_text(crowded_model, "crowded.xml");
+    Agraph_t *dot = graph ? render_dot(graph, 1, "crowded") : NULL;
+    if (dot) {
+        Agnode_t *junction = agnode(dot, "j", 0), *mass = agnode(dot, "m", 0);
+        CHECK(junction && mass);
+        if (junction) {
+            double width = atof(attr(junction, "width")), height = atof(attr(junction, "height"));
+            CHECK_MSG(width >= 0.08 * 6 - 1e-9 && height >= 0.08 * 6 - 1e-9,
+                      "junction of 5 strokes drawn %g x %g in", width, height);
+        }
+        if (mass) CHECK_MSG(atof(attr(mass, "width")) == 0, "an inertia with one stroke grew");
+        agclose(dot);
+    }
+    bg_graph_free(graph);
+}
+
 static void check_name(const char *name, const char *expected)
 {
     BgBuf buf = {0};
@@ -1042,6 +1074,7 @@ void suite_render(void)
     with_sanitizer_env(1);
     check_math();
     check_labels();
+    check_crowded_strokes();
     check_fig2();
     check_fig3();
     check_fig4();
