@@ -326,10 +326,6 @@ static int bind_params(Compile *c, const BgSetting *params, const char *const *e
     return status < 0 || b.failed ? -1 : 0;
 }
 
-/* The linear laws of I and C with the parameters' values: a zero inertance or capacitance is
- * a division by zero in the law (an error that names the element and its expression, rather
- * than rates that are not finite at t = 0), a negative one stores negative energy (a
- * warning: the model may mean it, it is seldom right). */
 /* The first parameter read by an expression whose value is 0: the one to name when a law
  * divides by zero. */
 typedef struct {
@@ -345,20 +341,31 @@ static void offer_zero_param(void *user, int var)
     z->param = (int)z->graph->vars[var].index;
 }
 
+static const BgParam *zero_param(const Compile *c, ExNode node)
+{
+    ZeroParam z = {c->graph, c->model->var_template, -1};
+    if (ex_visit_vars(c->graph->pool, node, offer_zero_param, &z) < 0 || z.param < 0) return NULL;
+    return &c->graph->params[z.param];
+}
+
+/* Whether param was given in another file than el's (a composite's <set>): then that is where
+ * the mistake is. */
+static int given_elsewhere(const BgParam *param, const BgElement *el)
+{
+    return param->loc.file && param->loc.line > 0 && el->loc.file &&
+           strcmp(param->loc.file, el->loc.file) != 0;
+}
+
 /* A storage law that is 0 divides by zero: said at the element, naming the parameter that is 0
- * if one is; when that parameter was given in another file (a composite's <set>), said there. */
+ * if one is; when that parameter was given in another file, said there. */
 static int zero_storage_error(Compile *c, const BgElement *el, const char *label, const char *what)
 {
-    const BgGraph *graph = c->graph;
     const char *text = el->attr_text[0] ? el->attr_text[0] : "?";
-    ZeroParam z = {graph, c->model->var_template, -1};
-    if (ex_visit_vars(graph->pool, el->attr[0], offer_zero_param, &z) < 0 || z.param < 0)
+    const BgParam *param = zero_param(c, el->attr[0]);
+    if (!param)
         return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
                            "%s: %s '%s' is 0: its law divides by it", label, what, text);
-    const BgParam *param = &graph->params[z.param];
-    int elsewhere = param->loc.file && param->loc.line > 0 && el->loc.file &&
-                    strcmp(param->loc.file, el->loc.file) != 0;
-    if (!elsewhere)
+    if (!given_elsewhere(param, el))
         return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc,
                            "%s: %s '%s' is 0: its law divides by it (parameter '%s' is 0)", label,
                            what, text, param->name);
@@ -396,15 +403,12 @@ static int check_attribute_numbers(Compile *c, const BgElement *el)
         if (isfinite(value)) continue;
         char label[160], because[300] = "";
         bg_element_label(el, label, sizeof label);
-        ZeroParam z = {graph, c->model->var_template, -1};
-        if (ex_visit_vars(graph->pool, el->attr[k], offer_zero_param, &z) == 0 && z.param >= 0) {
-            const BgParam *param = &graph->params[z.param];
-            if (param->loc.file && el->loc.file && strcmp(param->loc.file, el->loc.file) != 0)
-                snprintf(because, sizeof because, " (parameter '%s' is 0, given at %s:%d)",
-                         param->name, param->loc.file, param->loc.line);
-            else
-                snprintf(because, sizeof because, " (parameter '%s' is 0)", param->name);
-        }
+        const BgParam *param = zero_param(c, el->attr[k]);
+        if (param && given_elsewhere(param, el))
+            snprintf(because, sizeof because, " (parameter '%s' is 0, given at %s:%d)",
+                     param->name, param->loc.file, param->loc.line);
+        else if (param)
+            snprintf(because, sizeof because, " (parameter '%s' is 0)", param->name);
         failed = bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, el->loc, "%s: %s '%s' is %s%s",
                              label, el->type->attrs[k].name,
                              el->attr_text[k] ? el->attr_text[k] : "?",
@@ -413,6 +417,10 @@ static int check_attribute_numbers(Compile *c, const BgElement *el)
     return failed;
 }
 
+/* The linear laws of I and C with the parameters' values: a zero inertance or capacitance is
+ * a division by zero in the law (an error that names the element and its expression, rather
+ * than rates that are not finite at t = 0), a negative one stores negative energy (a
+ * warning: the model may mean it, it is seldom right). */
 static int check_storage_values(Compile *c)
 {
     const BgGraph *graph = c->graph;
