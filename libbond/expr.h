@@ -145,7 +145,13 @@ typedef struct {
 /* Parses text: numbers (1, 2.5, 1e-3), names, + - * / ^ (right-assoc, binds tighter than
  * unary minus: -x^2 = -(x^2)), unary minus, parentheses, the functions of EX_OP_LIST plus
  * pow(a,b), the constant pi, and effort(NAME) / flow(NAME). Returns the node, or EX_NONE with
- * err filled (err may be NULL). */
+ * err filled (err may be NULL).
+ * A constant operation that overflows or has no value is an error at its operator
+ * ("1e+200*1e+200 overflows", "sqrt(-1) is not a number"); a division by zero (1/0, log(0))
+ * is not: it stays as written, for the checks of evaluation. Every node ex_parse returns,
+ * ex_print writes as text that ex_parse reads back to the same node: an expression whose
+ * printed form would nest deeper than the parser reads (x^-y prints as x^(-y)), or spell out
+ * more than 2^20 nodes (sign, sat, pulse and table repeat their argument), is refused. */
 ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user, ExError *err);
 /* The points of a table for table(NAME, x): 0 with *xy (x1 y1 x2 y2 ..., x increasing) and
  * *n_points set, or -1 if there is no table of that name. */

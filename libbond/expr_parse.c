@@ -13,6 +13,9 @@
 /* ---- Parsing ------------------------------------------------------------------------------ */
 
 #define PARSE_MAX_DEPTH 200 /* nesting of parentheses, calls, unary minus and ^ */
+/* Nodes the text of a parsed expression may spell out when printed (ex_print): sign, sat,
+ * pulse and table repeat their argument, so nesting them grows the text exponentially. */
+#define PARSE_MAX_WRITTEN ((int64_t)1 << 20)
 #define QUOTE_MAX       64  /* longest name or number quoted in a message */
 
 typedef struct {
@@ -125,11 +128,48 @@ static int fail_non_ascii(Parser *parser)
     return 1;
 }
 
+/* A number as an operand in a message: negative ones in parentheses where the sign would
+ * read as an operator. */
+static void quote_operand(char *out, size_t size, double value, int wrap_negative)
+{
+    char number[64];
+    ex_format_number(value, number, sizeof number);
+    snprintf(out, size, wrap_negative && value < 0 ? "(%s)" : "%s", number);
+}
+
+/* The constant operation the pool refused to fold, as the author would have written it. */
+static void fail_refused_fold(Parser *parser, size_t pos)
+{
+    int op = parser->pool->refused_fold.op;
+    double x = parser->pool->refused_fold.x, y = parser->pool->refused_fold.y;
+    double result = is_unary_op(op) ? ex_apply_unary(op, x) : ex_apply_binary(op, x, y);
+    const char *what = isnan(result) ? "is not a number" : "overflows";
+    char left[80], right[80];
+    if (is_unary_op(op)) {
+        quote_operand(left, sizeof left, x, 0);
+        parse_fail(parser, pos, "%s%s) %s", ex_op_call_open[op], left, what);
+    } else if (op == EX_ADD || op == EX_SUB || op == EX_MUL || op == EX_DIV || op == EX_POW) {
+        static const char *const infix[] = {" + ", " - ", "*", "/", "^"};
+        quote_operand(left, sizeof left, x, op == EX_POW);
+        quote_operand(right, sizeof right, y, 1);
+        parse_fail(parser, pos, "%s%s%s %s", left, infix[op - EX_ADD], right, what);
+    } else {
+        quote_operand(left, sizeof left, x, 0);
+        quote_operand(right, sizeof right, y, 0);
+        parse_fail(parser, pos, "%s%s, %s) %s", ex_op_call_open[op], left, right, what);
+    }
+}
+
 /* Turns a constructor's EX_NONE (only out of memory, since the parser passes valid operands)
- * into an error. */
-static ExNode parse_built(Parser *parser, ExNode node)
+ * into an error, and so a constant operation that overflowed while building it (reported at
+ * pos, where its operator or function is): inf*x is never what the author meant. */
+static ExNode parse_built(Parser *parser, ExNode node, size_t pos)
 {
     if (node == EX_NONE) parse_fail(parser, parser->pos, "out of memory");
+    if (parser->pool->fold_refused) {
+        fail_refused_fold(parser, pos);
+        return EX_NONE;
+    }
     return node;
 }
 
@@ -190,7 +230,7 @@ static ExNode parse_port_ref(Parser *parser, ExRefKind kind, const char *what)
         return EX_NONE;
     }
     parser->pos++;
-    return parse_built(parser, ex_var(parser->pool, var));
+    return parse_built(parser, ex_var(parser->pool, var), start);
 }
 
 /* The arguments of a call, pos at the '(': up to max kept in args, the count in *n_args. */
@@ -268,13 +308,20 @@ static ExNode parse_table(Parser *parser, size_t start)
         double xk = xy[2 * k], slope = 0;
         if (k + 1 < n_points) slope = (xy[2 * k + 3] - xy[2 * k + 1]) / (xy[2 * k + 2] - xk);
         if (slope != slope_before) {
+            if (!isfinite(slope - slope_before)) { /* each slope is finite (table.c) */
+                char at_x[64];
+                ex_format_number(xk, at_x, sizeof at_x);
+                parse_fail(parser, name_at, "table '%s': the change of slope at x = %s overflows",
+                           name, at_x);
+                return EX_NONE;
+            }
             ExNode ramp = ex_binary(pool, EX_IF, ex_binary(pool, EX_GE, x, ex_const(pool, xk)),
                                     ex_sub(pool, x, ex_const(pool, xk)));
             sum = ex_add(pool, sum, ex_mul(pool, ex_const(pool, slope - slope_before), ramp));
         }
         slope_before = slope;
     }
-    return parse_built(parser, sum);
+    return parse_built(parser, sum, start);
 }
 
 /* The switched-law functions the parser builds from comparisons (see ex_parse_tables); -1
@@ -319,7 +366,7 @@ static int parse_switched(Parser *parser, size_t start, size_t length, ExNode *n
                        ex_binary(pool, EX_GE, x, ex_add(pool, args[1], args[2])));
         break;
     }
-    *node = parse_built(parser, *node);
+    *node = parse_built(parser, *node, start);
     return 0;
 }
 
@@ -351,7 +398,7 @@ static ExNode parse_call(Parser *parser, size_t start, size_t length)
     }
     ExNode node = arity == 1 ? ex_unary(parser->pool, op, args[0])
                              : ex_binary(parser->pool, op, args[0], args[1]);
-    return parse_built(parser, node);
+    return parse_built(parser, node, start);
 }
 
 static ExNode parse_primary(Parser *parser)
@@ -384,7 +431,7 @@ static ExNode parse_primary(Parser *parser)
             return EX_NONE;
         }
         parser->pos += length;
-        return parse_built(parser, ex_const(parser->pool, value));
+        return parse_built(parser, ex_const(parser->pool, value), start);
     }
     if ((length = ex_name_length(at)) > 0) {
         parser->pos += length;
@@ -393,7 +440,7 @@ static ExNode parse_primary(Parser *parser)
         if (parser->text[parser->pos] == '(') return parse_call(parser, start, length);
         parser->pos = after;
         if (length == 2 && memcmp(at, "pi", 2) == 0)
-            return parse_built(parser, ex_const(parser->pool, 3.14159265358979323846));
+            return parse_built(parser, ex_const(parser->pool, 3.14159265358979323846), start);
         int var = resolve_name(parser, start, length, EX_REF_NAME);
         if (var == -2) {
             parse_fail(parser, start, "out of memory");
@@ -407,7 +454,7 @@ static ExNode parse_primary(Parser *parser)
                            quote_ellipsis(length));
             return EX_NONE;
         }
-        return parse_built(parser, ex_var(parser->pool, var));
+        return parse_built(parser, ex_var(parser->pool, var), start);
     }
     fail_unexpected(parser, start);
     return EX_NONE;
@@ -420,11 +467,12 @@ static ExNode parse_power(Parser *parser)
     ExNode base = parse_primary(parser);
     if (parser->failed) return EX_NONE;
     skip_space(parser);
-    if (parser->text[parser->pos] != '^') return base;
+    size_t op_at = parser->pos;
+    if (parser->text[op_at] != '^') return base;
     parser->pos++;
     ExNode exponent = parse_unary(parser);
     if (parser->failed) return EX_NONE;
-    return parse_built(parser, ex_binary(parser->pool, EX_POW, base, exponent));
+    return parse_built(parser, ex_binary(parser->pool, EX_POW, base, exponent), op_at);
 }
 
 /* unary := '-' unary | '+' unary | power. Every nesting (parenthesis, call argument, minus,
@@ -437,12 +485,13 @@ static ExNode parse_unary(Parser *parser)
         return EX_NONE;
     }
     ExNode node;
-    char c = parser->text[parser->pos];
+    size_t op_at = parser->pos;
+    char c = parser->text[op_at];
     if (c == '-' || c == '+') {
         parser->pos++;
         ExNode operand = parse_unary(parser);
         node = parser->failed ? EX_NONE
-               : c == '-'     ? parse_built(parser, ex_neg(parser->pool, operand))
+               : c == '-'     ? parse_built(parser, ex_neg(parser->pool, operand), op_at)
                               : operand;
     } else {
         node = parse_power(parser);
@@ -456,13 +505,14 @@ static ExNode parse_term(Parser *parser)
     ExNode left = parse_unary(parser);
     while (!parser->failed) {
         skip_space(parser);
-        char c = parser->text[parser->pos];
+        size_t op_at = parser->pos;
+        char c = parser->text[op_at];
         if (c != '*' && c != '/') break;
         parser->pos++;
         ExNode right = parse_unary(parser);
         if (parser->failed) break;
         left = parse_built(parser, c == '*' ? ex_mul(parser->pool, left, right)
-                                            : ex_div(parser->pool, left, right));
+                                            : ex_div(parser->pool, left, right), op_at);
     }
     return parser->failed ? EX_NONE : left;
 }
@@ -472,13 +522,14 @@ static ExNode parse_sum(Parser *parser)
     ExNode left = parse_term(parser);
     while (!parser->failed) {
         skip_space(parser);
-        char c = parser->text[parser->pos];
+        size_t op_at = parser->pos;
+        char c = parser->text[op_at];
         if (c != '+' && c != '-') break;
         parser->pos++;
         ExNode right = parse_term(parser);
         if (parser->failed) break;
         left = parse_built(parser, c == '+' ? ex_add(parser->pool, left, right)
-                                            : ex_sub(parser->pool, left, right));
+                                            : ex_sub(parser->pool, left, right), op_at);
     }
     return parser->failed ? EX_NONE : left;
 }
@@ -508,7 +559,8 @@ static ExNode parse_compare(Parser *parser)
     ExNode left = parse_sum(parser);
     if (parser->failed) return EX_NONE;
     skip_space(parser);
-    int length, op = comparison_at(parser->text + parser->pos, &length);
+    size_t op_at = parser->pos;
+    int length, op = comparison_at(parser->text + op_at, &length);
     if (op < 0) return left;
     parser->pos += (size_t)length;
     ExNode right = parse_sum(parser);
@@ -518,7 +570,7 @@ static ExNode parse_compare(Parser *parser)
         parse_fail(parser, parser->pos, "comparisons do not chain: write (a < b) and (b < c)");
         return EX_NONE;
     }
-    return parse_built(parser, ex_binary(parser->pool, op, left, right));
+    return parse_built(parser, ex_binary(parser->pool, op, left, right), op_at);
 }
 
 /* 1 if the word at pos is keyword (and not the start of a longer name). */
@@ -536,11 +588,12 @@ static ExNode parse_logic(Parser *parser, int op)
     const char *keyword = op == EX_OR ? "or" : "and";
     while (!parser->failed) {
         skip_space(parser);
+        size_t op_at = parser->pos;
         if (!keyword_at(parser, keyword)) break;
         parser->pos += strlen(keyword);
         ExNode right = op == EX_OR ? parse_logic(parser, EX_AND) : parse_compare(parser);
         if (parser->failed) break;
-        left = parse_built(parser, ex_binary(parser->pool, op, left, right));
+        left = parse_built(parser, ex_binary(parser->pool, op, left, right), op_at);
     }
     return parser->failed ? EX_NONE : left;
 }
@@ -573,11 +626,34 @@ ExNode ex_parse_tables(ExPool *pool, const char *text, ExResolveFn resolve, ExTa
         return EX_NONE;
     }
     if (fail_non_ascii(&parser)) return EX_NONE;
+    pool->fold_refused = 0;
     ExNode node = parse_expr(&parser);
     if (parser.failed) return EX_NONE;
     skip_space(&parser);
     if (parser.text[parser.pos]) {
         fail_unexpected(&parser, parser.pos);
+        return EX_NONE;
+    }
+    /* ex_print's text of the node must read back: printing may nest deeper than the text
+     * did (x^-y is written x^(-y), sat(x, a, b) as two ifs) and spell out what the DAG
+     * shares, so the parser refuses what the printer could not write back within its limits
+     * (raising the limit instead would not do: the pool builds any depth). */
+    int depth;
+    int64_t written;
+    if (ex_print_measure(pool, node, PARSE_MAX_WRITTEN, &depth, &written) < 0) {
+        parse_fail(&parser, 0, "out of memory");
+        return EX_NONE;
+    }
+    if (written > PARSE_MAX_WRITTEN) {
+        parse_fail(&parser, 0,
+                   "expression too large when printed (over %lld nodes: sign, sat, pulse and "
+                   "table repeat their argument)",
+                   (long long)PARSE_MAX_WRITTEN);
+        return EX_NONE;
+    }
+    if (depth > PARSE_MAX_DEPTH) {
+        parse_fail(&parser, 0, "expression nested too deeply when printed (%d levels, at most %d)",
+                   depth, PARSE_MAX_DEPTH);
         return EX_NONE;
     }
     return node;

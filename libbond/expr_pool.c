@@ -400,6 +400,24 @@ int ex_is_const(const ExPool *pool, ExNode node, double *value)
     return 1;
 }
 
+/* 1 if the constant operation op(x, y) (y unused for a unary op) may fold to result: only a
+ * finite result is folded. One that is not, from finite operands, overflowed (1e200*1e200,
+ * exp(710)) or has no value (sqrt(-1), (-8)^0.5): the pool notes it for ex_parse to report.
+ * A division by zero (x/0, 0^-1, log(0)) is not noted: it is left as written, for the checks
+ * of evaluation to name (a zero capacitance is one). */
+static int folds(ExPool *pool, int op, double x, double y, double result)
+{
+    if (isfinite(result)) return 1;
+    int by_zero = (op == EX_DIV && y == 0) || (op == EX_POW && x == 0) || (op == EX_LOG && x == 0);
+    if (isfinite(x) && isfinite(y) && !by_zero && !pool->fold_refused) {
+        pool->fold_refused = 1;
+        pool->refused_fold.op = op;
+        pool->refused_fold.x = x;
+        pool->refused_fold.y = y;
+    }
+    return 0;
+}
+
 static int operands_valid(const ExPool *pool, ExNode a, ExNode b)
 {
     return pool && valid_node(pool, a) && valid_node(pool, b);
@@ -430,7 +448,7 @@ ExNode ex_unary(ExPool *pool, ExOp op, ExNode a)
     double value;
     if (ex_is_const(pool, a, &value)) {
         double result = ex_apply_unary(op, value);
-        if (isfinite(result)) return ex_const(pool, result);
+        if (folds(pool, op, value, 0, result)) return ex_const(pool, result);
     }
     return intern(pool, op, a, EX_NONE, -1, 0.0);
 }
@@ -444,7 +462,7 @@ ExNode ex_add(ExPool *pool, ExNode a, ExNode b)
     if (!operands_valid(pool, a, b)) return EX_NONE;
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
-    if (ca && cb && isfinite(va + vb)) return ex_const(pool, va + vb);
+    if (ca && cb && folds(pool, EX_ADD, va, vb, va + vb)) return ex_const(pool, va + vb);
     if (ca && va == 0) return b;
     if (cb && vb == 0) return a;
     if (cb && !ca) return ex_add(pool, b, a); /* 2 + x, not x + 2 */
@@ -460,7 +478,7 @@ ExNode ex_sub(ExPool *pool, ExNode a, ExNode b)
     if (!operands_valid(pool, a, b)) return EX_NONE;
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
-    if (ca && cb && isfinite(va - vb)) return ex_const(pool, va - vb);
+    if (ca && cb && folds(pool, EX_SUB, va, vb, va - vb)) return ex_const(pool, va - vb);
     if (cb && vb == 0) return a;
     if (ca && va == 0) return ex_neg(pool, b);
     if (a == b && !ca) return ex_const(pool, 0);
@@ -493,7 +511,7 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (!operands_valid(pool, a, b)) return EX_NONE;
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
-    if (ca && cb && isfinite(va * vb)) return ex_const(pool, va * vb);
+    if (ca && cb && folds(pool, EX_MUL, va, vb, va * vb)) return ex_const(pool, va * vb);
     /* 0*x = 0, but not 0*(1/0): an operand that reads no variable and did not fold to a
      * constant is not finite, and 0 times it is NaN, which evaluation must see */
     if ((ca && va == 0 && !cb && reads_vars(pool, b)) || (cb && vb == 0 && !ca && reads_vars(pool, a)))
@@ -511,9 +529,10 @@ ExNode ex_mul(ExPool *pool, ExNode a, ExNode b)
     if (cb && vb < 0) return ex_neg(pool, ex_mul(pool, a, ex_const(pool, -vb)));
     double inner;
     ExNode rest;
-    /* 2*(3*x) = 6*x. Folded even when the product overflows (to inf): otherwise chains of
-     * constant factors would build up and the rewrites below would recurse along them. */
-    if (ca && split_factor(pool, b, &inner, &rest) && !isnan(va * inner))
+    /* 2*(3*x) = 6*x, when 2*3 is finite: 1e200*(1e200*x) stays as written, which evaluates
+     * to 1e100 at x = 1e-300 where inf*x would give inf. No fold the author wrote overflows,
+     * so nothing is noted. */
+    if (ca && split_factor(pool, b, &inner, &rest) && isfinite(va * inner))
         return ex_mul(pool, ex_const(pool, va * inner), rest);
     if (!ca && split_factor(pool, a, &inner, &rest)) /* (2*x)*y = 2*(x*y): constants in front */
         return ex_mul(pool, ex_const(pool, inner), ex_mul(pool, rest, b));
@@ -529,7 +548,7 @@ ExNode ex_div(ExPool *pool, ExNode a, ExNode b)
     if (!operands_valid(pool, a, b)) return EX_NONE;
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
-    if (ca && cb && isfinite(va / vb)) return ex_const(pool, va / vb);
+    if (ca && cb && folds(pool, EX_DIV, va, vb, va / vb)) return ex_const(pool, va / vb);
     if (cb && vb == 1) return a;
     if (ca && va == 0 && !cb) return ex_const(pool, 0);
     if (a == b && !ca) return ex_const(pool, 1);
@@ -564,7 +583,7 @@ static ExNode ex_pow_node(ExPool *pool, ExNode a, ExNode b)
 {
     double va = 0, vb = 0;
     int ca = ex_is_const(pool, a, &va), cb = ex_is_const(pool, b, &vb);
-    if (ca && cb && isfinite(pow(va, vb))) return ex_const(pool, pow(va, vb));
+    if (ca && cb && folds(pool, EX_POW, va, vb, pow(va, vb))) return ex_const(pool, pow(va, vb));
     if (cb && vb == 1) return a;
     if (cb && vb == 0) return ex_const(pool, 1); /* C's pow(x, 0) is 1 for every x */
     if (ca && va == 1) return ex_const(pool, 1); /* and pow(1, y) for every y */
@@ -586,7 +605,7 @@ ExNode ex_binary(ExPool *pool, ExOp op, ExNode a, ExNode b)
         double va, vb;
         if (ex_is_const(pool, a, &va) && ex_is_const(pool, b, &vb)) {
             double result = ex_apply_binary(op, va, vb);
-            if (isfinite(result)) return ex_const(pool, result);
+            if (folds(pool, op, va, vb, result)) return ex_const(pool, result);
         }
         if (op != EX_ATAN2 && a == b) return a;
         return intern(pool, op, a, b, -1, 0.0);

@@ -43,6 +43,14 @@ static inline int is_unary_op(int op)
 /* 1 if node is a comparison, and, or, not: its value is 0 or 1. */
 int ex_is_boolean(const ExPool *pool, ExNode node);
 
+/* What ex_parse needs to know of the text ex_print writes for node: the nesting depth the
+ * parser reaches reading it (*depth), and how many nodes it spells out (*written: a node the
+ * DAG shares is written once per use, so sign(sign(...(x))) doubles at every level). The walk
+ * stops once *written passes max_written (then *depth is a lower bound). 0, or -1 when out of
+ * memory (expr_print.c). */
+int ex_print_measure(const ExPool *pool, ExNode node, int64_t max_written, int *depth,
+                     int64_t *written);
+
 /* The arithmetic itself, shared by constant folding and evaluation so that a folded constant
  * is bit-identical to what evaluating the unfolded node would give. */
 double ex_apply_unary(int op, double x);
@@ -234,6 +242,15 @@ struct ExPool {
     int var_node_capacity;
     size_t table_var_nodes;
     int table_stale; /* ex_pool_index_vars left var nodes in the table that the array now has */
+    /* Set when a constant operation on finite constants was not folded because its result
+     * would overflow or be NaN (see folds() in expr_pool.c), with the first such operation
+     * since fold_refused was last 0. ex_parse clears it and reports one made while it parsed,
+     * so that no expression read from text holds an inf its author did not write. */
+    int fold_refused;
+    struct {
+        int op;
+        double x, y;
+    } refused_fold;
 };
 
 /* Node id -> its record: chunk id >> NODE_CHUNK_BITS, slot id & NODE_CHUNK_MASK. */

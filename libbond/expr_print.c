@@ -238,6 +238,113 @@ char *ex_print(const ExPool *pool, ExNode node, ExNameFn name, void *user)
     return print_with(pool, node, &style, name, user);
 }
 
+/* ---- Measuring the text ------------------------------------------------------------------- */
+
+/* The parser's depth counts the nesting of its unary-level reads (parse_unary): one for each
+ * operand of + - * / and the comparisons, one more inside every parenthesis and call argument,
+ * after a unary minus, and for an exponent. So of a piece of text two numbers say how deep it
+ * reads: first, the depth of its first unary operand (the one a '-' written before it
+ * applies to: -a*b reads (-a)*b), and deep, the largest over all its operands. Parentheses
+ * make any piece one operand one level deeper. */
+enum { MEASURE_CALL, MEASURE_NEG, MEASURE_POW, MEASURE_INFIX };
+
+typedef struct {
+    ExNode node;
+    ExNode operands[3];
+    uint8_t n_operands, stage, kind, parens; /* parens: bit k for operand k */
+    int first, deep0, deep_rest; /* first and deep of operand 0, deep of the others */
+} MeasureFrame;
+
+int ex_print_measure(const ExPool *pool, ExNode root, int64_t max_written, int *depth,
+                     int64_t *written)
+{
+    *depth = 0;
+    *written = 0;
+    if (!pool || !valid_node(pool, root)) return 0;
+    /* most expressions are shallow: their walk allocates nothing */
+    MeasureFrame small[32], *frames = small;
+    int capacity = 32, count = 0;
+    int first = 0, deep = 0; /* of the piece just measured */
+    ExNode next = root;      /* a node to start on, or EX_NONE when a piece is done */
+    for (;;) {
+        if (next != EX_NONE) {
+            if (++*written > max_written) break;
+            const ExNodeData data_copy = unpack(&REC(pool, next)), *data = &data_copy;
+            if (ex_op_arities[data->op] == 0) {
+                /* a negative constant is written -2: a minus and a number */
+                first = deep = data->op == EX_CONST && signbit(data->value) && !isnan(data->value) ? 2 : 1;
+                next = EX_NONE;
+            } else {
+                if (count == capacity) {
+                    MeasureFrame *grown = bg_malloc(2 * (size_t)capacity * sizeof *grown);
+                    if (!grown) {
+                        if (frames != small) bg_free(frames);
+                        return -1;
+                    }
+                    memcpy(grown, frames, (size_t)count * sizeof *grown);
+                    if (frames != small) bg_free(frames);
+                    frames = grown;
+                    capacity *= 2;
+                }
+                MeasureFrame *frame = &frames[count++];
+                *frame = (MeasureFrame){next, {data->a, data->b, EX_NONE}, 1, 0, MEASURE_CALL, 0,
+                                        0, 0, 0};
+                Layout layout;
+                if (if_parts(pool, next, frame->operands)) {
+                    frame->n_operands = 3;
+                } else {
+                    text_layout(pool, next, &layout);
+                    frame->n_operands = (uint8_t)ex_op_arities[data->op];
+                    frame->parens = (uint8_t)((layout.paren_a ? 1 : 0) | (layout.paren_b ? 2 : 0));
+                    int op = data->op;
+                    int infix = (op >= EX_ADD && op <= EX_DIV) || ex_op_is_comparison(op) ||
+                                op == EX_AND || op == EX_OR;
+                    frame->kind = op == EX_NEG   ? MEASURE_NEG
+                                  : op == EX_POW ? MEASURE_POW
+                                  : infix        ? MEASURE_INFIX
+                                                 : MEASURE_CALL;
+                }
+                next = frame->operands[0];
+                continue;
+            }
+        }
+        if (count == 0) {
+            *depth = deep;
+            break;
+        }
+        MeasureFrame *frame = &frames[count - 1];
+        if (frame->parens >> frame->stage & 1) first = deep = deep + 1;
+        if (frame->stage == 0) {
+            frame->first = first;
+            frame->deep0 = deep;
+        } else if (deep > frame->deep_rest) {
+            frame->deep_rest = deep;
+        }
+        if (++frame->stage < frame->n_operands) {
+            next = frame->operands[frame->stage];
+            continue;
+        }
+        int deepest = frame->deep0 > frame->deep_rest ? frame->deep0 : frame->deep_rest;
+        switch (frame->kind) {
+        case MEASURE_CALL: first = deep = 1 + deepest; break;
+        case MEASURE_NEG:
+            first = 1 + frame->first;
+            deep = first > frame->deep0 ? first : frame->deep0;
+            break;
+        case MEASURE_POW: /* the base is read before the '^', the exponent one level in */
+            first = deep = (1 + frame->deep_rest > frame->deep0) ? 1 + frame->deep_rest : frame->deep0;
+            break;
+        default:
+            first = frame->first;
+            deep = deepest;
+            break;
+        }
+        count--;
+    }
+    if (frames != small) bg_free(frames);
+    return 0;
+}
+
 /* ---- LaTeX ---------------------------------------------------------------------------------- */
 
 /* LaTeX is for reading, not for parsing back: parentheses follow mathematics (a + (b + c)

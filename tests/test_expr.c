@@ -512,6 +512,19 @@ static void test_errors(void)
         {"flow(b1", 8, "expected ')'"},
         {"flow(b1 b2)", 9, "expected ')'"},
         {"1e999", 1, "number out of range '1e999'"},
+        /* a constant operation that overflows or has no value, at its operator: never a node
+         * inf*x (issue 12); the numbers as %.15g writes them */
+        {"1e200*1e200*x", 6, "1e+200*1e+200 overflows"},
+        {"-1e300*1e300", 7, "-1e+300*1e+300 overflows"},
+        {"(1e300*1e300)^2", 7, "1e+300*1e+300 overflows"},
+        {"x - (1e308 + 1e308)", 12, "1e+308 + 1e+308 overflows"},
+        {"1e308 - -1e308", 7, "1e+308 - (-1e+308) overflows"},
+        {"1e300/1e-300", 6, "1e+300/1e-300 overflows"},
+        {"2^1024", 2, "2^1024 overflows"},
+        {"2*exp(710)", 3, "exp(710) overflows"},
+        {"pulse(x, 1e308, 1e308)", 1, "1e+308 + 1e+308 overflows"},
+        {"sqrt(-1)", 1, "sqrt(-1) is not a number"},
+        {"y + (-8)^0.5", 9, "(-8)^0.5 is not a number"},
         /* outside ASCII: said so, at the character, before a name it would end is looked up;
          * the usual pasted operators name what to write */
         {"x * \xe2\x88\x97 y", 5, "non-ASCII character '\xe2\x88\x97' (write '*')"},
@@ -665,6 +678,53 @@ static int round_trips(ExPool *pool, ExNode node, const char *origin)
     return ok;
 }
 
+/* 1 if node holds an operation on constants other than a division by zero: the constructors
+ * fold every one whose result is finite, so one left is an overflow (1e300*1e300) or a NaN
+ * (sqrt(-2)), which the parser refuses to build. */
+static int holds_unfolded_constant(ExPool *pool, ExNode root)
+{
+    size_t n = ex_pool_size(pool);
+    char *seen = calloc(n, 1);
+    ExNode *stack = malloc(n * sizeof *stack);
+    int count = 0, found = 0;
+    stack[count++] = root;
+    seen[root] = 1;
+    while (count > 0 && !found) {
+        const ExNodeData *data = node_of(pool, stack[--count]);
+        if (data->a == EX_NONE) continue;
+        double x, y = 1;
+        int constants = ex_is_const(pool, data->a, &x) &&
+                        (data->b == EX_NONE || ex_is_const(pool, data->b, &y));
+        int by_zero = (data->op == EX_DIV && y == 0) || (data->op == EX_POW && x == 0) ||
+                      (data->op == EX_LOG && x == 0);
+        if (constants && !by_zero) found = 1;
+        ExNode operands[2] = {data->a, data->b};
+        for (int k = 0; k < 2; k++)
+            if (operands[k] != EX_NONE && !seen[operands[k]]) {
+                seen[operands[k]] = 1;
+                stack[count++] = operands[k];
+            }
+    }
+    free(seen);
+    free(stack);
+    return found;
+}
+
+/* The printed node does not parse, and the parser says why: a constant that overflows or is
+ * not a number. */
+static int refuses_text_of(ExPool *pool, ExNode node)
+{
+    char *text = ex_print(pool, node, name_of, NULL);
+    ExError err;
+    ExNode back = text ? ex_parse(pool, text, resolve, &resolver, &err) : EX_NONE;
+    int ok = text && back == EX_NONE &&
+             (strstr(err.message, " overflows") || strstr(err.message, " is not a number"));
+    CHECK_MSG(ok, "\"%s\" holds a constant that overflows or is NaN, yet reads back as %s", text,
+              back != EX_NONE ? "a node" : err.message);
+    bg_free(text);
+    return ok;
+}
+
 static void test_round_trip(void)
 {
     static const char *const texts[] = {
@@ -710,9 +770,16 @@ static void test_round_trip(void)
         "J_t*(u1 - x)/m",
         "effort(b1)*flow(b2)",
         "1e-300*x",
-        "1e300*1e300",
-        "-1e300*1e300",
-        "(1e300*1e300)^2",
+        /* constant factors that would overflow if combined stay apart (1e300*1e300 alone is
+         * an error: test_errors) */
+        "1e300*(1e300*x)",
+        "1e300*x*1e300",
+        "-1e300*(1e300*x)",
+        /* divisions by zero stay as written */
+        "1/0*x",
+        "0/0",
+        "log(0) + x",
+        "0^-1",
         "0.1*x + 0.2*y",
         "x - 1/3",
         "x/3 - y/7",
@@ -747,6 +814,10 @@ static void test_round_trip(void)
         /* found by make fuzz: a negated quotient that starts with 0 (-0 is the constant 0) */
         "0 /+0 /+01e-3*x /+-3*x /+4",
         "-(0*x/y)",
+        "-(0/0)",
+        "-(0/0)*x",
+        "x/-(0/0)",
+        "-(0/0)^x",
     };
     ExPool *pool = ex_pool_new();
     for (size_t i = 0; i < sizeof texts / sizeof texts[0]; i++)
@@ -756,9 +827,80 @@ static void test_round_trip(void)
     Rng rng = {0x9e3779b97f4a7c15ull};
     ExNode recent[64];
     int n_recent = 0, failures = 0;
+    int refused = 0;
     for (int i = 0; i < 3000 && failures < 5; i++) {
         ExNode node = random_expr(pool, &rng, 1 + i % 6, recent, &n_recent);
-        if (!round_trips(pool, node, "random")) failures++;
+        if (holds_unfolded_constant(pool, node)) {
+            refused++;
+            if (!refuses_text_of(pool, node)) failures++;
+        } else if (!round_trips(pool, node, "random")) {
+            failures++;
+        }
+    }
+    CHECK_MSG(refused > 10 && refused < 1000, "%d of the random expressions hold 1e300*1e300 or the like",
+              refused);
+    ex_pool_free(pool);
+}
+
+/* The classes make fuzz found (issue 12, item 10): what the parser accepts, ex_print writes
+ * back within the parser's limits; what it could not write back, the parser refuses. */
+static void test_written_back(void)
+{
+    ExPool *pool = ex_pool_new();
+    ExError err;
+    /* -(0/0): 0/0 is a division by zero, kept as written, and its negation a NEG node. Written
+     * -0/0 it would read back as (-0)/0 = 0/0, another node. */
+    ExNode zero = ex_const(pool, 0);
+    ExNode negated = parse_ok(pool, "-(0/0)");
+    CHECK(is_node(pool, negated, EX_NEG, ex_div(pool, zero, zero), EX_NONE));
+    CHECK(node_of(pool, ex_div(pool, zero, zero))->op == EX_DIV);
+    round_trips(pool, negated, "-(0/0)");
+
+    /* 1e200*(1e200*x) is kept as written: at x = 1e-300 it is 1e200*1e-100 = 1e100, where the
+     * folded inf*x would be inf (and print as "inf*x", which does not parse). */
+    ExNode apart = parse_ok(pool, "1e200*(1e200*x)");
+    double vars[N_NAMED] = {1e-300};
+    CHECK_NEAR(ex_eval(pool, apart, vars) / 1e100, 1, 1e-15);
+    round_trips(pool, apart, "1e200*(1e200*x)");
+
+    /* x^-x^-...^-x, k times: the text reads 1 + 2k levels deep (each ^ and each - one level),
+     * its print x^(-x^(-...)) 1 + 3k (the parenthesis one more). k = 66 prints 199 levels and
+     * round-trips; k = 67 would print 202, more than the parser reads (200), so it is refused
+     * though its own text is only 135 deep. */
+    for (int k = 66; k <= 67; k++) {
+        char text[512];
+        size_t at = 0;
+        for (int i = 0; i < k; i++, at += 3) memcpy(text + at, "x^-", 3);
+        memcpy(text + at, "x", 2);
+        ExNode node = ex_parse(pool, text, resolve, &resolver, &err);
+        if (k == 66) {
+            CHECK_MSG(node != EX_NONE, "x^- %d times: %s", k, err.message);
+            if (node != EX_NONE) round_trips(pool, node, "x^-x^-...");
+        } else {
+            CHECK_MSG(node == EX_NONE && strstr(err.message, "nested too deeply"),
+                      "x^- %d times: %s", k, node == EX_NONE ? err.message : "accepted");
+        }
+    }
+
+    /* sign(x) is (x > 0) - (x < 0): x written twice. Nested k times, the print spells out
+     * n(k) = 2 n(k-1) + 5 nodes (-, >, 0, <, 0 and x twice), n(0) = 1: n(k) = 6*2^k - 5.
+     * At most 2^20 may be written: k = 17 (786427) is read and written back, k = 18
+     * (1572859) is refused rather than printed as megabytes (at 60 levels, 2^60 nodes). */
+    for (int k = 17; k <= 18; k++) {
+        char text[256];
+        size_t at = 0;
+        for (int i = 0; i < k; i++, at += 5) memcpy(text + at, "sign(", 5);
+        text[at++] = 'x';
+        for (int i = 0; i < k; i++) text[at++] = ')';
+        text[at] = '\0';
+        ExNode node = ex_parse(pool, text, resolve, &resolver, &err);
+        if (k == 17) {
+            CHECK_MSG(node != EX_NONE, "sign nested %d times: %s", k, err.message);
+            if (node != EX_NONE) round_trips(pool, node, "sign(sign(...))");
+        } else {
+            CHECK_MSG(node == EX_NONE && strstr(err.message, "too large"),
+                      "sign nested %d times: %s", k, node == EX_NONE ? err.message : "accepted");
+        }
     }
     ex_pool_free(pool);
 }
@@ -1674,6 +1816,7 @@ void suite_expr(void)
     test_errors();
     test_print();
     test_round_trip();
+    test_written_back();
     test_switched();
     test_latex();
     test_diff_symbolic();
