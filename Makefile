@@ -9,6 +9,8 @@
 #   make install         PREFIX=/usr/local, DESTDIR honoured; make uninstall undoes it
 #   make schema          regenerate docs/bondgraph.rng from `build/bond schema`
 #   make bench           build bench/*.c into build/bench/ and run them (or bench/run)
+#   make fuzz            libFuzzer on the loader, the expression parser and composition, 60 s
+#                        each (FUZZ_SECONDS); make fuzz-long: an hour each
 #   make clean
 #
 # WERROR=1 (the default, and what CI uses) turns warnings into errors; WERROR=0 does not.
@@ -142,9 +144,10 @@ DEMO_T ?= 20
 TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUILD)/cache
 
 .PHONY: bench-large all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
+	fuzz-long fuzz-run \
 	uninstall clean bench schema FORCE
 .DEFAULT_GOAL := all
-.SECONDARY: $(BENCH_OBJ)
+.SECONDARY: $(BENCH_OBJ) $(FUZZ_OBJ)
 
 all: lib $(CLI) $(PLUGIN)
 lib: $(STATIC_LIB) $(SHARED_LIB)
@@ -179,23 +182,52 @@ valgrind:
 
 # Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
 # (otherwise each runs with its defaults).
-# Coverage-guided fuzzing of the loader (and everything after it) and of the expression parser
-# with libFuzzer (clang), seeded from the bundled models and the bad files; FUZZ_SECONDS each.
-# Inputs that crash are left in build/fuzz/; copy them to tests/fuzz/corpus_load (or
-# corpus_expr) and `make check` replays them from then on.
+# Coverage-guided fuzzing with libFuzzer (clang), AddressSanitizer and UBSan, one target at a
+# time (tests/fuzz/fuzz_*.c): the loader and every stage after it (load), the expression parser
+# and its print -> parse round trip (expr), and composition, a composite with its parts
+# (compose). `make fuzz` runs each FUZZ_SECONDS (60), `make fuzz-long` an hour each. Seeds: the
+# bundled models, the bad files and tests/fuzz/corpus_*; what libFuzzer finds new goes to
+# build/fuzz/TARGET/, never into tests/. A crash, leak, UB report, hang (FUZZ_TIMEOUT s on one
+# input) or out-of-memory fails the target, leaving build/fuzz/TARGET-crash-* (or -leak-,
+# -timeout-, -oom-): add it to tests/fuzz/corpus_TARGET/ and `make check` replays it from then
+# on. To keep a corpus small after a long run, minimise it into a fresh directory:
+#   build/fuzz/fuzz_expr -merge=1 NEW tests/fuzz/corpus_expr build/fuzz/expr
 FUZZ_SECONDS ?= 60
+FUZZ_LONG_SECONDS ?= 3600
+FUZZ_TIMEOUT ?= 30
 FUZZ_CC ?= clang
-FUZZ_FLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L -g -O1 -fsanitize=fuzzer,address,undefined \
-	$(PKG_CFLAGS) $(SUNDIALS_CFLAGS)
+FUZZ_TARGETS := load expr compose
+FUZZ_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L -g -O1 -fno-omit-frame-pointer \
+	$(PKG_CFLAGS) $(SUNDIALS_CFLAGS) -MMD -MP
+# The library is compiled once for the three targets (fuzzer-no-link: coverage, no main).
+FUZZ_OBJ := $(LIB_SRC:%.c=$(BUILD)/fuzz/obj/%.o)
+FUZZ_BIN := $(FUZZ_TARGETS:%=$(BUILD)/fuzz/fuzz_%)
+FUZZ_SEEDS_load := graphs tests/models tests/bad tests/fuzz/corpus_load
+FUZZ_SEEDS_expr := tests/fuzz/corpus_expr
+FUZZ_SEEDS_compose := tests/fuzz/corpus_compose
+# $(1): target, $(2): seconds. The first directory is the one libFuzzer writes to.
+FUZZ_RUN = mkdir -p $(BUILD)/fuzz/$(1) && $(SAN_ENV) $(BUILD)/fuzz/fuzz_$(1) \
+	-max_total_time=$(2) -timeout=$(FUZZ_TIMEOUT) -print_final_stats=1 \
+	-artifact_prefix=$(BUILD)/fuzz/$(1)- $(BUILD)/fuzz/$(1) $(FUZZ_SEEDS_$(1))
 
-fuzz: deps
-	@mkdir -p $(BUILD)/fuzz/load $(BUILD)/fuzz/expr
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $(BUILD)/fuzz/fuzz_load tests/fuzz/fuzz_load.c $(LIB_SRC) $(LIBS)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -o $(BUILD)/fuzz/fuzz_expr tests/fuzz/fuzz_expr.c $(LIB_SRC) $(LIBS)
-	cd $(BUILD)/fuzz && ./fuzz_load -max_total_time=$(FUZZ_SECONDS) -artifact_prefix=./ load \
-		$(CURDIR)/graphs $(CURDIR)/tests/models $(CURDIR)/tests/bad $(CURDIR)/tests/fuzz/corpus_load
-	cd $(BUILD)/fuzz && ./fuzz_expr -max_total_time=$(FUZZ_SECONDS) -artifact_prefix=./ expr \
-		$(CURDIR)/tests/fuzz/corpus_expr
+# As check does: the packages first (clang and its libFuzzer runtime), then a fresh make.
+fuzz:
+	@sh scripts/deps.sh --fuzz
+	@$(MAKE) --no-print-directory fuzz-run FUZZ_RUN_SECONDS=$(FUZZ_SECONDS)
+
+fuzz-long:
+	@sh scripts/deps.sh --fuzz
+	@$(MAKE) --no-print-directory fuzz-run FUZZ_RUN_SECONDS=$(FUZZ_LONG_SECONDS)
+
+fuzz-run: $(FUZZ_BIN)
+	$(foreach target,$(FUZZ_TARGETS),$(call FUZZ_RUN,$(target),$(FUZZ_RUN_SECONDS)) &&) true
+
+$(BUILD)/fuzz/obj/%.o: %.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link,address,undefined -c -o $@ $<
+
+$(BUILD)/fuzz/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_OBJ)
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer,address,undefined -o $@ $< $(FUZZ_OBJ) $(LIBS)
 
 bench: all $(BENCH_BIN)
 	@if [ -x bench/run ]; then bench/run; \
@@ -345,4 +377,5 @@ clean:
 FORCE:
 
 -include $(patsubst %.o,%.d,$(LIB_OBJ) $(PIC_OBJ) $(PLUGIN_OBJ) $(CLI_OBJ) $(TEST_OBJ) \
-	$(BENCH_OBJ) $(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_PLUGIN_OBJ) $(SAN_TEST_OBJ))
+	$(BENCH_OBJ) $(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_PLUGIN_OBJ) $(SAN_TEST_OBJ) $(FUZZ_OBJ) \
+	$(FUZZ_BIN:%=%.o))

@@ -5,17 +5,25 @@
 # the apt-get line to run and fails.
 #
 #   scripts/deps.sh [EXTRA-PACKAGE...]   check (and install) the list, plus the extras
-#   scripts/deps.sh --list               print the list (CI installs exactly this)
+#   scripts/deps.sh --fuzz               the same with what make fuzz needs
+#   scripts/deps.sh --list               print the list and the fuzz packages (CI installs
+#                                        exactly these: it runs make fuzz too)
 set -eu
 
 # gcc and libc6-dev: with --no-install-recommends gcc alone brings no C library headers.
 # libsuitesparse-dev: klu.h and libklu.so (libsundials-dev does not pull them in).
 # liblapacke-dev: lapacke.h, and liblapacke.so.3 that linearisation loads for its eigenvalues.
 PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev"
+# make fuzz: clang, and libFuzzer's runtime (libclang_rt.fuzzer), which clang only recommends.
+FUZZ_PACKAGES="clang libclang-rt-dev"
 
 if [ "${1:-}" = "--list" ]; then
-    echo $PACKAGES
+    echo $PACKAGES $FUZZ_PACKAGES
     exit 0
+fi
+if [ "${1:-}" = "--fuzz" ]; then
+    shift
+    set -- $FUZZ_PACKAGES "$@"
 fi
 wanted="$PACKAGES $*"
 

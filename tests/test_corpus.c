@@ -1,6 +1,6 @@
 /* Replays the fuzz targets (tests/fuzz/) over their corpora in the normal test run: the XML
  * loader over graphs/, tests/models/, tests/bad/ and tests/fuzz/corpus_load/, the expression
- * parser over tests/fuzz/corpus_expr/. A crash here is a crash libFuzzer found or could find;
+ * parser over tests/fuzz/corpus_expr/, composition over tests/fuzz/corpus_compose/. A crash here is a crash libFuzzer found or could find;
  * the sanitizer build of the suite turns memory errors into failures. The targets are included
  * under other names so that both fit in one binary. */
 #include <dirent.h>
@@ -14,6 +14,9 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_expr_one
 #include "fuzz/fuzz_expr.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_compose_one
+#include "fuzz/fuzz_compose.c"
 #undef LLVMFuzzerTestOneInput
 
 static int replay_dir(const char *relative, int (*target)(const uint8_t *, size_t))
@@ -50,4 +53,6 @@ void suite_corpus(void)
     CHECK_MSG(files > 0, "no XML corpus found under %s", th_path("."));
     int expressions = replay_dir("tests/fuzz/corpus_expr", fuzz_expr_one);
     CHECK_MSG(expressions >= 10, "expression corpus has %d files", expressions);
+    int composites = replay_dir("tests/fuzz/corpus_compose", fuzz_compose_one);
+    CHECK_MSG(composites >= 10, "composition corpus has %d files", composites);
 }

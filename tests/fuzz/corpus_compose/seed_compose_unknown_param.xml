@@ -1,0 +1,19 @@
+<!-- expect: 5: instance 'board': parts/board.xml has no parameter 'mass' -->
+<bondgraph name="unknown_param">
+  <parameter name="m" value="3"/>
+  <instance name="board" file="a.xml">
+    <set name="mass" value="m"/>
+  </instance>
+</bondgraph>
+
+-->8--
+<?xml version="1.0"?>
+<!-- A part for the composition error files: a mass driven at a power port. -->
+<bondgraph name="part_board">
+  <parameter name="m" value="2"/>
+  <port name="drive" element="source"/>
+  <port name="speed" value="p/m"/>
+  <Se id="source" effort="0"/>
+  <I id="mass" inertance="m" state="p"/>
+  <bond id="b1" from="source" to="mass"/>
+</bondgraph>
