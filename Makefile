@@ -147,7 +147,7 @@ TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUI
 	fuzz-long fuzz-run \
 	uninstall clean bench schema FORCE
 .DEFAULT_GOAL := all
-.SECONDARY: $(BENCH_OBJ) $(FUZZ_OBJ)
+.SECONDARY: $(BENCH_OBJ)
 
 all: lib $(CLI) $(PLUGIN)
 lib: $(STATIC_LIB) $(SHARED_LIB)
@@ -202,6 +202,7 @@ FUZZ_CFLAGS = -std=c11 -D_POSIX_C_SOURCE=200809L -g -O1 -fno-omit-frame-pointer 
 # The library is compiled once for the three targets (fuzzer-no-link: coverage, no main).
 FUZZ_OBJ := $(LIB_SRC:%.c=$(BUILD)/fuzz/obj/%.o)
 FUZZ_BIN := $(FUZZ_TARGETS:%=$(BUILD)/fuzz/fuzz_%)
+.SECONDARY: $(FUZZ_OBJ)
 FUZZ_SEEDS_load := graphs tests/models tests/bad tests/fuzz/corpus_load
 FUZZ_SEEDS_expr := tests/fuzz/corpus_expr
 FUZZ_SEEDS_compose := tests/fuzz/corpus_compose
