@@ -1346,6 +1346,21 @@ static int make_fold(Compile *c)
     return c->fold ? 0 : ran_out(c);
 }
 
+/* The parameters' values folded into an equation made a constant operation overflow (p*p
+ * with p = 1e200): the folder kept it unfolded, and a run would meet inf*x at once, so it is
+ * said here, at what holds it. 0, or -1 with the error. */
+static int refused_fold(Compile *c, BgLoc loc, const char *what, const char *name)
+{
+    char text[200];
+    if (ex_refused_fold_text(c->pool, text, sizeof text) < 0) return 0;
+    ex_pool_clear_refused_fold(c->pool);
+    if (name)
+        return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, loc,
+                           "%s '%s', with the parameters' values: %s", what, name, text);
+    return bg_error_at(c->diags, BG_ERR_EVAL, BG_STAGE_COMPILE, loc,
+                       "%s, with the parameters' values: %s", what, text);
+}
+
 /* The rates of the independent states, for a DAE the residuals, and the audit's power,
  * parameters folded:
  * F_i = x_i' - f_i for a state, the system's residual for an algebraic unknown. */
@@ -1358,23 +1373,31 @@ static int fold_equations(Compile *c)
     ExNode *residuals = c->residuals = bg_calloc((size_t)c->model->n_unknowns + 1, sizeof(ExNode));
     if (!rates || !residuals) return ran_out(c);
     int i = 0;
+    ex_pool_clear_refused_fold(pool);
     for (int s = 0; s < graph->n_states; s++) {
         if (system->dependent_full[s] != EX_NONE) continue;
         if ((rates[i] = ex_subst_apply(c->fold, system->rate_full[s])) == EX_NONE)
             return ran_out(c);
+        if (refused_fold(c, graph->states[s].loc, "the rate of state", graph->states[s].name) < 0)
+            return -1;
         if (!c->model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
             residuals[i] = ex_sub(pool, ex_var(pool, system->var_rate0 + s), rates[i]);
             if (residuals[i] == EX_NONE) return ran_out(c);
         }
         i++;
     }
-    for (int k = 0; k < system->n_algebraic; k++, i++)
+    for (int k = 0; k < system->n_algebraic; k++, i++) {
         if ((residuals[i] = ex_subst_apply(c->fold, system->algebraic[k].residual_full)) == EX_NONE)
             return ran_out(c);
+        if (refused_fold(c, in_file(graph, 0), "the algebraic equation of",
+                         bg_var_name(graph, c->model->unknown_var[i])) < 0)
+            return -1;
+    }
     /* the energy audit's power, integrated by a run every step */
     c->audit_roots[0] = ex_subst_apply(c->fold, system->supply);
     c->audit_roots[1] = ex_subst_apply(c->fold, system->dissipation);
     if (c->audit_roots[0] == EX_NONE || c->audit_roots[1] == EX_NONE) return ran_out(c);
+    if (refused_fold(c, in_file(graph, 0), "the energy audit's power", NULL) < 0) return -1;
     /* the substitution's memo (4 bytes a node of the pool) goes before the tapes and the
      * Jacobian take their memory */
     ex_subst_free(c->fold);

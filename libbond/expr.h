@@ -153,6 +153,11 @@ typedef struct {
  * printed form would nest deeper than the parser reads (x^-y prints as x^(-y)), or spell out
  * more than 2^20 nodes (sign, sat, pulse and table repeat their argument), is refused. */
 ExNode ex_parse(ExPool *pool, const char *text, ExResolveFn resolve, void *user, ExError *err);
+/* A constant operation on finite numbers that the pool did not fold because its result would
+ * overflow or be NaN, since the last clear (ex_parse clears it and reports its own): its text,
+ * "1e+200*1e+200 overflows", into out; 0, or -1 when there was none. */
+int ex_refused_fold_text(const ExPool *pool, char *out, size_t size);
+void ex_pool_clear_refused_fold(ExPool *pool);
 /* The points of a table for table(NAME, x): 0 with *xy (x1 y1 x2 y2 ..., x increasing) and
  * *n_points set, or -1 if there is no table of that name. */
 typedef int (*ExTableFn)(void *user, const char *name, const double **xy, int *n_points);

@@ -137,27 +137,43 @@ static void quote_operand(char *out, size_t size, double value, int wrap_negativ
     snprintf(out, size, wrap_negative && value < 0 ? "(%s)" : "%s", number);
 }
 
-/* The constant operation the pool refused to fold, as the author would have written it. */
-static void fail_refused_fold(Parser *parser, size_t pos)
+/* The constant operation the pool refused to fold, as the author would have written it:
+ * "1e+200*1e+200 overflows". 0, or -1 (and "") when no fold was refused. */
+int ex_refused_fold_text(const ExPool *pool, char *out, size_t size)
 {
-    int op = parser->pool->refused_fold.op;
-    double x = parser->pool->refused_fold.x, y = parser->pool->refused_fold.y;
+    out[0] = '\0';
+    if (!pool->fold_refused) return -1;
+    int op = pool->refused_fold.op;
+    double x = pool->refused_fold.x, y = pool->refused_fold.y;
     double result = is_unary_op(op) ? ex_apply_unary(op, x) : ex_apply_binary(op, x, y);
     const char *what = isnan(result) ? "is not a number" : "overflows";
     char left[80], right[80];
     if (is_unary_op(op)) {
         quote_operand(left, sizeof left, x, 0);
-        parse_fail(parser, pos, "%s%s) %s", ex_op_call_open[op], left, what);
+        snprintf(out, size, "%s%s) %s", ex_op_call_open[op], left, what);
     } else if (op == EX_ADD || op == EX_SUB || op == EX_MUL || op == EX_DIV || op == EX_POW) {
         static const char *const infix[] = {" + ", " - ", "*", "/", "^"};
         quote_operand(left, sizeof left, x, op == EX_POW);
         quote_operand(right, sizeof right, y, 1);
-        parse_fail(parser, pos, "%s%s%s %s", left, infix[op - EX_ADD], right, what);
+        snprintf(out, size, "%s%s%s %s", left, infix[op - EX_ADD], right, what);
     } else {
         quote_operand(left, sizeof left, x, 0);
         quote_operand(right, sizeof right, y, 0);
-        parse_fail(parser, pos, "%s%s, %s) %s", ex_op_call_open[op], left, right, what);
+        snprintf(out, size, "%s%s, %s) %s", ex_op_call_open[op], left, right, what);
     }
+    return 0;
+}
+
+void ex_pool_clear_refused_fold(ExPool *pool)
+{
+    pool->fold_refused = 0;
+}
+
+static void fail_refused_fold(Parser *parser, size_t pos)
+{
+    char text[200];
+    ex_refused_fold_text(parser->pool, text, sizeof text);
+    parse_fail(parser, pos, "%s", text);
 }
 
 /* Turns a constructor's EX_NONE (only out of memory, since the parser passes valid operands)
