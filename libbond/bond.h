@@ -193,6 +193,11 @@ int bg_graph_bond_tail(const BgGraph *graph, int i); /* element index; power flo
 int bg_graph_bond_head(const BgGraph *graph, int i);
 int bg_graph_find_bond(const BgGraph *graph, const char *id);    /* -1 if absent */
 int bg_graph_find_element(const BgGraph *graph, const char *id); /* -1 if absent */
+/* The unit of a parameter, state, signal, output or integral of a finished graph: as the file
+ * spells it, else the dimension the unit check found for it ("kg m^2/s"; "1" for none). Writes
+ * it into out (size bytes) and returns its length; 0 when the graph declares no units or none
+ * is known for name. */
+int bg_graph_unit(const BgGraph *graph, const char *name, char *out, size_t size);
 
 /* ---- Causality ----------------------------------------------------------------------------- */
 /* Where the causal stroke of a bond sits. The element at the stroke end receives effort. */

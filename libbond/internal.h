@@ -412,6 +412,10 @@ struct BgGraph {
 
     BgPort *ports;
     int n_ports;
+
+    /* per var, its unit as the file spells it or as the dimension check found it (units.c);
+     * NULL entries where none is known; the array NULL when the graph has no units */
+    const char **var_units;
 };
 
 const char *bg_var_name(const BgGraph *graph, int var); /* for printing; never NULL */

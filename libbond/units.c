@@ -745,6 +745,41 @@ static int declared_unit(Check *ck, const BgUnitDecl *decl)
     return 0;
 }
 
+/* What the check learned, for bg_graph_unit: the file's spelling where it gives one, else the
+ * dimension found. Nothing when out of memory (the units are for reading only). */
+static void keep_units(Check *ck)
+{
+    BgGraph *g = ck->g;
+    const char **units = bg_arena_alloc(g->arena, ((size_t)g->n_vars + 1) * sizeof *units);
+    if (!units) return;
+    for (int var = 0; var < g->n_vars; var++) {
+        units[var] = NULL;
+        if (!ck->known[var]) continue;
+        char text[128];
+        bg_dim_format(&ck->dim[var], text, sizeof text);
+        units[var] = bg_arena_strdup(g->arena, text);
+    }
+    for (int p = 0; p < g->n_params; p++)
+        if (g->params[p].unit) units[g->params[p].var] = g->params[p].unit;
+    if (g->var_time >= 0 && g->var_time < g->n_vars) units[g->var_time] = "s";
+    for (int k = 0; g->build && k < g->build->n_units; k++) {
+        int var = bg_names_get(g->names, g->build->units[k].name);
+        if (var >= 0 && var < g->n_vars)
+            units[var] = bg_arena_strdup(g->arena, g->build->units[k].unit);
+    }
+    g->var_units = units;
+}
+
+int bg_graph_unit(const BgGraph *g, const char *name, char *out, size_t size)
+{
+    if (size) out[0] = '\0';
+    if (!g || !name || !g->var_units || !g->names) return 0;
+    int var = strcmp(name, "t") == 0 ? g->var_time : bg_names_get(g->names, name);
+    if (var < 0 || var >= g->n_vars || !g->var_units[var]) return 0;
+    int length = snprintf(out, size, "%s", g->var_units[var]);
+    return length < 0 ? 0 : length;
+}
+
 int bg_units_check(BgGraph *g, BgDiags *diags)
 {
     int any = g->build && g->build->n_units > 0;
@@ -786,6 +821,7 @@ int bg_units_check(BgGraph *g, BgDiags *diags)
     }
     ck.check = 1;
     check_all(&ck);
+    keep_units(&ck);
     bg_free(ck.dim), bg_free(ck.known), bg_free(ck.root);
     return failed || ck.errors ? -1 : 0;
 }
