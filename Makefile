@@ -38,7 +38,8 @@ BUILD := build
 RENDER_SRC := $(filter-out render/plugin.c,$(wildcard render/*.c))
 LIB_SRC := $(wildcard libbond/*.c) $(wildcard elements/*.c) $(RENDER_SRC)
 # The CLI links libbond without the render stage; `bond render` dlopens it from the plugin.
-CORE_SRC := $(filter-out $(RENDER_SRC),$(LIB_SRC))
+# render/labels.c (names as drawn, no Graphviz) is in both: `bond plot` labels axes with it.
+CORE_SRC := $(filter-out $(filter-out render/labels.c,$(RENDER_SRC)),$(LIB_SRC))
 PLUGIN_SRC := $(RENDER_SRC) $(wildcard render/plugin.c)
 CLI_SRC := $(wildcard cli/*.c)
 # The CLI's files that the tests link too (tests/test_csv.c).
@@ -58,6 +59,9 @@ endif
 PKG_CFLAGS = $(eval PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(PKGS) 2>/dev/null))$(PKG_CFLAGS)
 PKG_LIBS = $(eval PKG_LIBS := $(shell $(PKG_CONFIG) --libs $(PKGS) 2>/dev/null))$(PKG_LIBS)
 XML_LIBS = $(eval XML_LIBS := $(shell $(PKG_CONFIG) --libs libxml-2.0 2>/dev/null))$(XML_LIBS)
+# PLplot draws the CLI's plots (cli/plot.c); its cairo driver is a module PLplot loads itself.
+PLPLOT_CFLAGS = $(eval PLPLOT_CFLAGS := $(shell $(PKG_CONFIG) --cflags plplot 2>/dev/null))$(PLPLOT_CFLAGS)
+PLPLOT_LIBS = $(eval PLPLOT_LIBS := $(shell $(PKG_CONFIG) --libs plplot 2>/dev/null))$(PLPLOT_LIBS)
 GRAPHVIZ_LIBS = $(eval GRAPHVIZ_LIBS := $(shell $(PKG_CONFIG) --libs libcgraph libgvc \
 	2>/dev/null))$(GRAPHVIZ_LIBS)
 
@@ -90,9 +94,9 @@ STATIC_CLI ?= $(eval STATIC_CLI := $(if $(and $(call have_static,libxml2.a),$(ca
 XML_STATIC_LIBS = $(eval XML_STATIC_LIBS := $(filter-out -lm,$(shell $(PKG_CONFIG) --libs \
 	--static libxml-2.0 2>/dev/null)))$(XML_STATIC_LIBS)
 SUITESPARSE_LIBS := -lamd -lcolamd -lbtf -lsuitesparseconfig
-CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
+CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) $(PLPLOT_LIBS) -lm -ldl
 CLI_STATIC_LIBS = -Wl,-Bstatic $(XML_STATIC_LIBS) $(SUNDIALS_LIBS) $(SUITESPARSE_LIBS) -lstdc++ \
-	-Wl,-Bdynamic -lm -ldl
+	-Wl,-Bdynamic $(PLPLOT_LIBS) -lm -ldl
 CLI_LIBS = $(if $(filter 1,$(STATIC_CLI)),$(CLI_STATIC_LIBS),$(CLI_DYNAMIC_LIBS))
 CLI_EXPORTS := '-Wl,--export-dynamic-symbol=bg_*' '-Wl,--export-dynamic-symbol=ex_*'
 # $(1): the CLI's objects, $(2): the libbond archive without render/, $(3): the libraries.
@@ -228,7 +232,7 @@ $(BUILD)/asan/pic/%.o: %.c
 	@mkdir -p $(@D)
 	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -fPIC -c $< -o $@
 
-$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli
+$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli $(PLPLOT_CFLAGS)
 $(CLI_OBJ) $(SAN_CLI_OBJ): $(CLI_CONFIG_H)
 
 # The plugin directory compiled into the CLI; rewritten only when LIBDIR changes.

@@ -27,6 +27,7 @@ static const char main_usage[] =
     "  linearize FILE        the state matrix A = df/dx and its eigenvalues\n"
     "  ph FILE               the port-Hamiltonian form: H, J, R, g, D, with its checks\n"
     "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
+    "  plot CSV -o OUT       draw columns of a CSV against t (SVG, PNG or PDF)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
     "\n"
@@ -44,6 +45,7 @@ static const Command commands[] = {
     {"equations", cmd_equations_usage, cmd_equations},
     {"simulate", cmd_simulate_usage, cmd_simulate},
     {"render", cmd_render_usage, cmd_render},
+    {"plot", cmd_plot_usage, cmd_plot},
     {"equilibrium", cmd_equilibrium_usage, cmd_equilibrium},
     {"linearize", cmd_linearize_usage, cmd_linearize},
     {"ph", cmd_ph_usage, cmd_ph},

@@ -58,6 +58,30 @@ void bg_render_name(BgBuf *buf, const char *name, int with_greek)
     }
 }
 
+/* Each dot-separated component through bg_render_name: a plot has no clusters to say what the
+ * prefix was, so it stays (board.alpha1 -> board.α1). */
+char *bg_render_name_text(const char *name, int with_greek)
+{
+    BgBuf buf = {0};
+    if (!name) name = "";
+    for (;;) {
+        const char *dot = strchr(name, '.');
+        size_t length = dot ? (size_t)(dot - name) : strlen(name);
+        char component[256];
+        if (length >= sizeof component) { /* no name a reader reads: as written */
+            bg_buf_append_n(&buf, name, length);
+        } else {
+            memcpy(component, name, length);
+            component[length] = '\0';
+            bg_render_name(&buf, component, with_greek);
+        }
+        if (!dot) break;
+        bg_buf_append(&buf, ".");
+        name = dot + 1;
+    }
+    return bg_buf_take(&buf);
+}
+
 /* ---- Expressions ----------------------------------------------------------------------- */
 
 /* How tightly a printed form holds together. */

@@ -12,6 +12,10 @@
  * flattened name ("board.alpha1") only the last component is drawn: the cluster says the
  * rest. Appends to buf. */
 void bg_render_name(BgBuf *buf, const char *name, int with_greek); /* 0: no Greek letters */
+/* The same for a whole name, every component kept (board.alpha1 -> board.α1, k_w with its
+ * subscript marks): what `bond plot` labels its axes with. Caller frees; NULL when out of
+ * memory. */
+char *bg_render_name_text(const char *name, int with_greek);
 /* The marks bg_render_name puts around a subscript (the w of k_w); a label that holds them is
  * written as a Graphviz HTML-like label with <SUB>, any other as plain text. */
 #define BG_RENDER_SUB_START "\x01"

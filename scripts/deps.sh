@@ -11,7 +11,9 @@ set -eu
 # gcc and libc6-dev: with --no-install-recommends gcc alone brings no C library headers.
 # libsuitesparse-dev: klu.h and libklu.so (libsundials-dev does not pull them in).
 # liblapacke-dev: lapacke.h, and liblapacke.so.3 that linearisation loads for its eigenvalues.
-PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev"
+# libplplot-dev and plplot-driver-cairo: `bond plot` (SVG through PLplot's svg driver, PNG
+# and PDF through its cairo driver, a separate package).
+PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev libplplot-dev plplot-driver-cairo"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PACKAGES
