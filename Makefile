@@ -1,7 +1,8 @@
 # libbond — plain GNU make.
 #
 #   make                 build/libbond.a, build/libbond.so, build/bond and the render plugin
-#                        build/libbond-render.so that `bond render` loads
+#                        build/libbond-render.so that `bond render` loads and
+#                        build/libbond-plot.so that the commands that plot load
 #   make demo            install missing Debian packages, build, run the bundled models
 #   make check           install missing Debian packages, build and run the test suite
 #   make check-sanitize  the same suite built with AddressSanitizer and UBSan (build/asan/)
@@ -41,7 +42,9 @@ LIB_SRC := $(wildcard libbond/*.c) $(wildcard elements/*.c) $(RENDER_SRC)
 # render/labels.c (names as drawn, no Graphviz) is in both: `bond plot` labels axes with it.
 CORE_SRC := $(filter-out $(filter-out render/labels.c,$(RENDER_SRC)),$(LIB_SRC))
 PLUGIN_SRC := $(RENDER_SRC) $(wildcard render/plugin.c)
-CLI_SRC := $(wildcard cli/*.c)
+# cli/plot_draw.c is the plot plugin's (cli/plot_plugin.h): PLplot is loaded only to draw.
+PLOT_PLUGIN_SRC := cli/plot_draw.c
+CLI_SRC := $(filter-out $(PLOT_PLUGIN_SRC),$(wildcard cli/*.c))
 # The CLI's files that the tests link too (tests/test_csv.c).
 CLI_TESTED_SRC := cli/csv.c
 TEST_SRC := tests/run.c $(wildcard tests/test_*.c)
@@ -59,7 +62,7 @@ endif
 PKG_CFLAGS = $(eval PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(PKGS) 2>/dev/null))$(PKG_CFLAGS)
 PKG_LIBS = $(eval PKG_LIBS := $(shell $(PKG_CONFIG) --libs $(PKGS) 2>/dev/null))$(PKG_LIBS)
 XML_LIBS = $(eval XML_LIBS := $(shell $(PKG_CONFIG) --libs libxml-2.0 2>/dev/null))$(XML_LIBS)
-# PLplot draws the CLI's plots (cli/plot.c); its cairo driver is a module PLplot loads itself.
+# PLplot draws the CLI's plots in the plot plugin; its cairo driver is a module PLplot loads.
 PLPLOT_CFLAGS = $(eval PLPLOT_CFLAGS := $(shell $(PKG_CONFIG) --cflags plplot 2>/dev/null))$(PLPLOT_CFLAGS)
 PLPLOT_LIBS = $(eval PLPLOT_LIBS := $(shell $(PKG_CONFIG) --libs plplot 2>/dev/null))$(PLPLOT_LIBS)
 GRAPHVIZ_LIBS = $(eval GRAPHVIZ_LIBS := $(shell $(PKG_CONFIG) --libs libcgraph libgvc \
@@ -94,9 +97,9 @@ STATIC_CLI ?= $(eval STATIC_CLI := $(if $(and $(call have_static,libxml2.a),$(ca
 XML_STATIC_LIBS = $(eval XML_STATIC_LIBS := $(filter-out -lm,$(shell $(PKG_CONFIG) --libs \
 	--static libxml-2.0 2>/dev/null)))$(XML_STATIC_LIBS)
 SUITESPARSE_LIBS := -lamd -lcolamd -lbtf -lsuitesparseconfig
-CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) $(PLPLOT_LIBS) -lm -ldl
+CLI_DYNAMIC_LIBS = $(XML_LIBS) $(SUNDIALS_LIBS) -lm -ldl
 CLI_STATIC_LIBS = -Wl,-Bstatic $(XML_STATIC_LIBS) $(SUNDIALS_LIBS) $(SUITESPARSE_LIBS) -lstdc++ \
-	-Wl,-Bdynamic $(PLPLOT_LIBS) -lm -ldl
+	-Wl,-Bdynamic -lm -ldl
 CLI_LIBS = $(if $(filter 1,$(STATIC_CLI)),$(CLI_STATIC_LIBS),$(CLI_DYNAMIC_LIBS))
 CLI_EXPORTS := '-Wl,--export-dynamic-symbol=bg_*' '-Wl,--export-dynamic-symbol=ex_*'
 # $(1): the CLI's objects, $(2): the libbond archive without render/, $(3): the libraries.
@@ -122,6 +125,8 @@ SAN_PLUGIN_OBJ := $(PLUGIN_SRC:%.c=$(BUILD)/asan/pic/%.o)
 SAN_CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/asan/obj/%.o)
 SAN_TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/asan/obj/%.o)
 SAN_CLI_TESTED_OBJ := $(CLI_TESTED_SRC:%.c=$(BUILD)/asan/obj/%.o)
+PLOT_PLUGIN_OBJ := $(PLOT_PLUGIN_SRC:%.c=$(BUILD)/pic/%.o)
+SAN_PLOT_PLUGIN_OBJ := $(PLOT_PLUGIN_SRC:%.c=$(BUILD)/asan/pic/%.o)
 BENCH_OBJ := $(BENCH_SRC:%.c=$(BUILD)/obj/%.o)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 
@@ -129,6 +134,7 @@ STATIC_LIB := $(BUILD)/libbond.a
 SHARED_LIB := $(BUILD)/libbond.so
 CORE_LIB := $(BUILD)/libbond-core.a
 PLUGIN := $(BUILD)/libbond-render.so
+PLOT_PLUGIN := $(BUILD)/libbond-plot.so
 CLI := $(BUILD)/bond
 # Where the installed CLI looks for the plugin (after the directory of its own executable).
 PLUGIN_DIR := $(LIBDIR)/libbond
@@ -150,7 +156,7 @@ TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUI
 .DEFAULT_GOAL := all
 .SECONDARY: $(BENCH_OBJ)
 
-all: lib $(CLI) $(PLUGIN)
+all: lib $(CLI) $(PLUGIN) $(PLOT_PLUGIN)
 lib: $(STATIC_LIB) $(SHARED_LIB)
 
 # ---- Packages ------------------------------------------------------------------------------
@@ -167,18 +173,19 @@ demo: deps
 check: deps
 	@$(MAKE) --no-print-directory check-run
 
-check-run: $(TEST_RUN) $(CLI) $(PLUGIN)
+check-run: $(TEST_RUN) $(CLI) $(PLUGIN) $(PLOT_PLUGIN)
 	$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
 
 check-sanitize: deps
 	@$(MAKE) --no-print-directory check-sanitize-run
 
-check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond $(BUILD)/asan/libbond-render.so
+check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond $(BUILD)/asan/libbond-render.so \
+	$(BUILD)/asan/libbond-plot.so
 	$(SAN_ENV) $(call TEST_ENV,$(BUILD)/asan/bond) ./$(BUILD)/asan/run
 
 valgrind:
 	@sh scripts/deps.sh valgrind
-	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI) $(PLUGIN)
+	@$(MAKE) --no-print-directory $(TEST_RUN) $(CLI) $(PLUGIN) $(PLOT_PLUGIN)
 	$(call TEST_ENV,$(CLI)) valgrind --error-exitcode=1 --leak-check=full --suppressions=tests/valgrind.supp -q ./$(TEST_RUN)
 
 # Each bench/NAME.c is a program build/bench/NAME; bench/run, when there is one, runs them
@@ -232,7 +239,8 @@ $(BUILD)/asan/pic/%.o: %.c
 	@mkdir -p $(@D)
 	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -fPIC -c $< -o $@
 
-$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli $(PLPLOT_CFLAGS)
+$(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli
+$(PLOT_PLUGIN_OBJ) $(SAN_PLOT_PLUGIN_OBJ): BASE_CFLAGS += -Ilibbond $(PLPLOT_CFLAGS)
 $(CLI_OBJ) $(SAN_CLI_OBJ): $(CLI_CONFIG_H)
 
 # The plugin directory compiled into the CLI; rewritten only when LIBDIR changes.
@@ -280,6 +288,11 @@ $(PLUGIN): $(PLUGIN_OBJ)
 	@mkdir -p $(@D)
 	$(CC) -shared $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
 
+# The plot plugin: cli/plot_draw.c and PLplot, loaded by the commands that draw.
+$(PLOT_PLUGIN): $(PLOT_PLUGIN_OBJ)
+	@mkdir -p $(@D)
+	$(CC) -shared $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
+
 $(TEST_RUN): $(TEST_OBJ) $(CLI_TESTED_OBJ) $(STATIC_LIB)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
@@ -302,6 +315,9 @@ $(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond-core.a
 
 $(BUILD)/asan/libbond-render.so: $(SAN_PLUGIN_OBJ)
 	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
+
+$(BUILD)/asan/libbond-plot.so: $(SAN_PLOT_PLUGIN_OBJ)
+	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
 
 $(BUILD)/asan/run: $(SAN_TEST_OBJ) $(SAN_CLI_TESTED_OBJ) $(BUILD)/asan/libbond.a
 	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
@@ -327,6 +343,7 @@ install: all $(BUILD)/libbond.pc
 	$(INSTALL) -m 755 $(CLI) $(DESTDIR)$(BINDIR)/bond
 	$(INSTALL) -d $(DESTDIR)$(PLUGIN_DIR)
 	$(INSTALL) -m 755 $(PLUGIN) $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so
+	$(INSTALL) -m 755 $(PLOT_PLUGIN) $(DESTDIR)$(PLUGIN_DIR)/libbond-plot.so
 	$(INSTALL) -m 644 $(STATIC_LIB) $(DESTDIR)$(LIBDIR)/libbond.a
 	$(INSTALL) -m 755 $(SHARED_LIB) $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION)
 	ln -sf libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION)
@@ -340,7 +357,7 @@ uninstall:
 	    $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION) \
 	    $(DESTDIR)$(LIBDIR)/libbond.so $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h \
 	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(MANDIR)/man1/bond.1 \
-	    $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so
+	    $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so $(DESTDIR)$(PLUGIN_DIR)/libbond-plot.so
 	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond $(DESTDIR)$(PLUGIN_DIR) 2>/dev/null
 
 clean:
@@ -349,4 +366,5 @@ clean:
 FORCE:
 
 -include $(patsubst %.o,%.d,$(LIB_OBJ) $(PIC_OBJ) $(PLUGIN_OBJ) $(CLI_OBJ) $(TEST_OBJ) \
+	$(PLOT_PLUGIN_OBJ) $(SAN_PLOT_PLUGIN_OBJ) \
 	$(BENCH_OBJ) $(SAN_LIB_OBJ) $(SAN_CLI_OBJ) $(SAN_PLUGIN_OBJ) $(SAN_TEST_OBJ))
