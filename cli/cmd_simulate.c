@@ -10,6 +10,7 @@
 
 #include "cli.h"
 #include "csv.h"
+#include "plot.h"
 
 const char cmd_simulate_usage[] =
     "Usage: bond simulate FILE -t T [OPTION]...\n"
@@ -37,6 +38,9 @@ const char cmd_simulate_usage[] =
     "      --columns PATTERN,...  write only t and the columns matching the patterns\n"
     "                           (names or globs such as p_*, in the order given; repeatable)\n"
     "      --all-columns        write every column, however many\n"
+    "      --plot OUT           when the run ends, draw the states and H against t into\n"
+    "                           OUT.svg, OUT.png or OUT.pdf (as `bond plot`; at most 20000\n"
+    "                           rows of a longer run, evenly spaced, and the last)\n"
     "  -q, --quiet              no progress line on stderr\n"
     "      --power              add a column P_ID per element: the power it takes in (e*f\n"
     "                           over its bonds; a source's is minus what it delivers)\n"
@@ -65,6 +69,7 @@ typedef struct {
 typedef struct {
     const char *path;
     const char *output; /* NULL: stdout */
+    const char *plot;   /* --plot: the picture, or NULL */
     BgSimOptions options;
     int have_t_end, quiet, stats, all_columns, power;
     int help; /* -h: print the help, do nothing else */
@@ -150,7 +155,8 @@ enum {
     KEY_POWER,
     KEY_COLUMNS,
     KEY_ALL_COLUMNS,
-    KEY_TIMINGS
+    KEY_TIMINGS,
+    KEY_PLOT
 };
 
 static const CliOption simulate_options[] = {
@@ -168,6 +174,7 @@ static const CliOption simulate_options[] = {
     {KEY_STATS, 0, "stats", 0},
     {KEY_POWER, 0, "power", 0},
     {KEY_TIMINGS, 0, "timings", 0},
+    {KEY_PLOT, 0, "plot", 1},
     {'h', 'h', "help", 0},
     {0, 0, NULL, 0},
 };
@@ -207,6 +214,13 @@ static int take_argument(SimulateArgs *args, const char *command, int key, const
     case KEY_STATS: args->stats = 1; return 0;
     case KEY_POWER: args->power = 1; return 0;
     case KEY_TIMINGS: cli_timings_enable(); return 0;
+    case KEY_PLOT:
+        if (plot_format_of_path(value) < 0)
+            return cli_usage_error(command,
+                                   "--plot %s: not .svg, .png or .pdf (the picture's format)",
+                                   value);
+        args->plot = value;
+        return 0;
     }
     return 0;
 }
@@ -232,6 +246,9 @@ static int parse_simulate(int argc, char **argv, SimulateArgs *args)
     if (cli_same_file(args->output, args->path))
         return cli_usage_error(command, "-o '%s' is the model itself: it would be overwritten",
                                args->output);
+    if (args->plot && (cli_same_file(args->plot, args->path) ||
+                       (args->output && strcmp(args->plot, args->output) == 0)))
+        return cli_usage_error(command, "--plot '%s' is the model or the CSV", args->plot);
     if (args->all_columns && args->n_column_patterns)
         return cli_usage_error(command, "--columns and --all-columns exclude each other");
     return 0;
@@ -249,7 +266,24 @@ typedef struct {
     int *columns; /* the chosen columns of a row, n_chosen of them */
     int n_chosen;
     int exit_status; /* when a step fails: bad input, unless the step says otherwise */
+    char **units;    /* --plot: per column of the model, its unit or NULL (the graph's) */
+    int n_units;
 } Simulation;
+
+/* --plot: the units of the model's columns, taken before the graph goes. Without memory for
+ * them the axes have none. */
+static void keep_units(Simulation *sim)
+{
+    int n_columns = bg_model_n_columns(sim->model);
+    sim->units = calloc((size_t)n_columns + 1, sizeof *sim->units);
+    sim->n_units = sim->units ? n_columns : 0;
+    for (int i = 0; sim->units && i < n_columns; i++) {
+        char unit[128];
+        if (bg_graph_unit(sim->graph, bg_model_column_name(sim->model, i), unit, sizeof unit) > 0 &&
+            strcmp(unit, "1") != 0)
+            sim->units[i] = strdup(unit);
+    }
+}
 
 /* Load, causality, equations and compile, each timed. Returns 0, or -1 after the
  * diagnostics. */
@@ -273,6 +307,7 @@ static int compile_model(Simulation *sim)
         sim->model = bg_model_compile_with(sim->system, args->params.items, args->params.exprs,
                                            args->params.count, args->inits.items,
                                            args->inits.count, sim->diags);
+        if (sim->model && args->plot) keep_units(sim);
         /* The model keeps what the run needs: the equations and the graph go before the
          * solver takes its memory, which then comes from theirs. */
         bg_system_free(sim->system);
@@ -373,7 +408,40 @@ typedef struct {
     double output_seconds; /* spent writing the header and the rows */
     BgSimStats stats;
     BgStatus solved; /* what bg_simulate returned; BG_ERR_IO when the header failed first */
+    /* --plot: the chosen columns of every stride-th row, at most PLOT_ROWS of them, and of
+     * the last row */
+    double *kept, *last;
+    size_t n_kept, n_seen, stride;
+    int keep_failed;
 } Run;
+
+/* The rows --plot keeps: more than a picture shows. When they are full every second one goes
+ * and the stride doubles, so a run of any length costs the same. */
+enum { PLOT_ROWS = 20000 };
+
+static void keep_row(Run *run, const double *row)
+{
+    size_t width = (size_t)run->n_chosen;
+    if (!run->kept) {
+        run->kept = malloc(((size_t)PLOT_ROWS + 1) * width * sizeof *run->kept); /* + the last */
+        run->last = malloc(width * sizeof *run->last);
+        run->stride = 1;
+        if (!run->kept || !run->last) {
+            run->keep_failed = 1;
+            return;
+        }
+    }
+    for (size_t c = 0; c < width; c++) run->last[c] = row[run->columns[c]];
+    if (run->n_seen++ % run->stride != 0) return;
+    if (run->n_kept == PLOT_ROWS) {
+        for (size_t r = 0; r < PLOT_ROWS / 2; r++)
+            memcpy(run->kept + r * width, run->kept + 2 * r * width, width * sizeof *run->kept);
+        run->n_kept = PLOT_ROWS / 2;
+        run->stride *= 2;
+        if ((run->n_seen - 1) % run->stride != 0) return;
+    }
+    memcpy(run->kept + run->n_kept++ * width, run->last, width * sizeof *run->kept);
+}
 
 static int write_row(void *user, const double *row, int n_columns)
 {
@@ -381,6 +449,7 @@ static int write_row(void *user, const double *row, int n_columns)
     (void)n_columns;
     double start = cli_now_seconds();
     int failed = csv_writer_row(&run->writer, row, run->columns, run->n_chosen) < 0;
+    if (run->stride && !run->keep_failed) keep_row(run, row);
     run->output_seconds += cli_now_seconds() - start;
     return failed;
 }
@@ -440,6 +509,7 @@ static int start_run(Run *run, const Simulation *sim, int out)
         !args->quiet && isatty(STDERR_FILENO) && (args->output || !isatty(STDOUT_FILENO));
     run->last_progress = cli_now_seconds();
     run->solved = BG_ERR_IO;
+    run->stride = args->plot ? 1 : 0; /* 0: no rows kept */
     if (csv_writer_init(&run->writer, out) == 0) return 0;
     cli_message("out of memory");
     return -1;
@@ -498,8 +568,63 @@ static int report_run(const Run *run, const Simulation *sim)
     return run->solved == BG_OK && !write_errno && bg_diags_errors(sim->diags) == 0 ? 0 : -1;
 }
 
-/* Writes the header and runs the simulation into the file descriptor out. Returns 0, or -1
- * after the messages. */
+/* --plot: the states in one panel and H in another, of the columns written (or every column
+ * written but t when they hold neither), from the rows kept. A run that failed part way is
+ * drawn up to where it got. Returns 0, or -1 after the message. */
+static int draw_plot(Run *run, const Simulation *sim)
+{
+    const char *plot = sim->args->plot;
+    if (run->keep_failed) return cli_message("%s: out of memory for the rows to plot", plot), -1;
+    if (run->n_seen == 0) return cli_message("%s: no rows to plot", plot), -1;
+    size_t width = (size_t)run->n_chosen;
+    if ((run->n_seen - 1) % run->stride != 0) /* the last row, unless it is kept already */
+        memcpy(run->kept + run->n_kept++ * width, run->last, width * sizeof *run->kept);
+    int n_states = bg_model_n_states(sim->model);
+    const char **names = malloc(width * sizeof *names);
+    const char **units = malloc(width * sizeof *units);
+    int *states = malloc(width * sizeof *states), *energy = malloc(width * sizeof *energy);
+    int n_in_states = 0, n_in_energy = 0, result = -1, no_memory = 1;
+    PlotFigure *figure = NULL;
+    if (!names || !units || !states || !energy) goto done;
+    no_memory = 0;
+    for (int c = 0; c < run->n_chosen; c++) {
+        int column = run->columns[c];
+        names[c] = bg_model_column_name(sim->model, column);
+        units[c] = sim->units ? sim->units[column] : NULL;
+        if (column >= 1 && column <= n_states) states[n_in_states++] = c;
+        if (strcmp(names[c], "H") == 0) energy[n_in_energy++] = c;
+    }
+    if (n_in_states + n_in_energy == 0)
+        for (int c = 1; c < run->n_chosen; c++) states[n_in_states++] = c;
+    int *panels[2], sizes[2], n_panels = 0;
+    if (n_in_states) panels[n_panels] = states, sizes[n_panels++] = n_in_states;
+    if (n_in_energy) panels[n_panels] = energy, sizes[n_panels++] = n_in_energy;
+    if (n_panels == 0) {
+        cli_message("%s: no column to plot besides t", plot);
+        goto done;
+    }
+    PlotTable table = {names, units, run->n_chosen, run->kept, run->n_kept};
+    figure = plot_table_figure(&table, 0, panels, sizes, n_panels);
+    no_memory = !figure;
+    if (!figure) goto done;
+    char error[600];
+    double start = cli_now_seconds();
+    result = plot_write_file(figure, plot, (PlotFormat)plot_format_of_path(plot), error,
+                             sizeof error);
+    cli_timing_add(CLI_STAGE_OUTPUT, cli_now_seconds() - start);
+    if (result < 0 || error[0]) cli_message("%s: %s", plot, error);
+done:
+    if (no_memory) cli_message("out of memory");
+    plot_figure_free(figure);
+    free(names);
+    free(units);
+    free(states);
+    free(energy);
+    return result;
+}
+
+/* Writes the header and runs the simulation into the file descriptor out, then --plot.
+ * Returns 0, or -1 after the messages. */
 static int run_simulation(const Simulation *sim, int out)
 {
     Run run;
@@ -507,7 +632,11 @@ static int run_simulation(const Simulation *sim, int out)
     write_header(&run, sim->model);
     if (!run.writer.write_errno) solve(&run, sim);
     end_run(&run);
-    return report_run(&run, sim);
+    int result = report_run(&run, sim);
+    if (sim->args->plot && !run.writer.write_errno && draw_plot(&run, sim) < 0) result = -1;
+    free(run.kept);
+    free(run.last);
+    return result;
 }
 
 /* The CSV's file descriptor: stdout, or the -o file, created or truncated (written in place,
@@ -544,12 +673,14 @@ static void free_simulation(Simulation *sim)
         bg_diags_free(sim->diags);
     }
     free(sim->columns);
+    for (int i = 0; i < sim->n_units; i++) free(sim->units[i]);
+    free(sim->units);
 }
 
 /* Everything after the arguments. Returns the exit status. */
 static int simulate(const SimulateArgs *args)
 {
-    Simulation sim = {args, bg_diags_new(), NULL, NULL, NULL, NULL, 0, CLI_EXIT_INPUT};
+    Simulation sim = {args, bg_diags_new(), NULL, NULL, NULL, NULL, 0, CLI_EXIT_INPUT, NULL, 0};
     int succeeded = 0;
     if (!sim.diags)
         cli_message("out of memory");

@@ -205,6 +205,21 @@ static void draw_legend(const Panel *panel, double panel_height)
              symbol_scales, symbol_numbers, symbols);
 }
 
+/* The characters of a label as drawn: UTF-8 sequences count once, #d and #u not at all. */
+static size_t drawn_length(const char *label)
+{
+    size_t n = 0;
+    for (const char *c = label; *c; c++) {
+        if (c[0] == '#' && c[1]) {
+            if (c[1] == '#') n++;
+            c++;
+            continue;
+        }
+        n += ((unsigned char)*c & 0xC0) != 0x80;
+    }
+    return n;
+}
+
 /* The room at the right of the panels, in pixels: for PLplot's "(x10^k)" of the x axis, or
  * for the widest legend (about 8 pixels a character at 100 dpi, and the sample line). */
 static double right_room(const PlotFigure *figure, double panel_height)
@@ -217,13 +232,24 @@ static double right_room(const PlotFigure *figure, double panel_height)
         size_t widest = 0;
         for (int s = 0; s < panel->n_series; s++)
             if (panel->series[s].label) {
-                size_t length = strlen(panel->series[s].label);
+                size_t length = drawn_length(panel->series[s].label);
                 if (length > widest) widest = length;
             }
-        double column = 70.0 + 8.0 * (double)(widest < 40 ? widest : 40);
+        double column = 75.0 + 8.0 * (double)(widest < 40 ? widest : 40);
         room = fmax(room, 20 + column * legend_columns(n, panel_height));
     }
     return room;
+}
+
+/* The digits after the point that the ticks of [lo, hi] need beyond PLplot's own, which
+ * scales the labels by 10^floor(log10(|value|)); 0 to leave the choice to PLplot. */
+static int label_digits(double lo, double hi)
+{
+    double largest = fmax(fabs(lo), fabs(hi)), spacing = (hi - lo) / 5;
+    if (!(largest > 0) || !(spacing > 0) || spacing > 1e-3 * largest) return 0;
+    double scaled = spacing / pow(10, floor(log10(largest)));
+    int digits = (int)ceil(-log10(scaled));
+    return digits < 1 ? 0 : digits > 12 ? 12 : digits;
 }
 
 /* The panel in its subpage of width by panel_height pixels, right pixels kept at its right. */
@@ -237,7 +263,8 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
         widen(&range[2], &range[3], 0.05);
     }
     /* room for the tick labels and the axis labels, and above for a title or "(x10^k)" */
-    plvpor(90 / width, 1 - right / width, 55 / panel_height,
+    int digits = label_digits(range[2], range[3]); /* wider tick labels need more room */
+    plvpor((90 + 7 * digits) / width, 1 - right / width, 55 / panel_height,
            1 - (panel->title ? 50 : 45) / panel_height);
     plwind(range[0], range[1], range[2], range[3]);
     const char *x_grid = log_x ? "ghl" : "g", *x_box = log_x ? "bcnstl" : "bcnst";
@@ -246,14 +273,20 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
     plbox(x_grid, 0, 0, "g", 0, 0);
     plcol0(COLOR_INK);
     plwidth(1);
-    plbox(x_box, 0, 0, "bcnstv", 0, 0);
+    /* PLplot's labels carry too few digits for a range narrow beside its values (an H that is
+     * conserved to 1e-7): then as many as tell the ticks apart */
+    plbox(x_box, 0, 0, "", 0, 0);
+    if (digits > 0) plprec(1, digits);
+    plbox("", 0, 0, "bcnstv", 0, 0);
+    plprec(0, 0);
     if (panel->options & PLOT_ZERO_AXES) {
         /* the real and the imaginary axis, where they are in the window */
         if (range[2] < 0 && range[3] > 0) pljoin(range[0], 0, range[1], 0);
         if (range[0] < 0 && range[1] > 0) pljoin(0, range[2], 0, range[3]);
     }
-    pllab(panel->x_label ? panel->x_label : "", panel->y_label ? panel->y_label : "",
-          panel->title ? panel->title : "");
+    pllab(panel->x_label ? panel->x_label : "", "", panel->title ? panel->title : "");
+    /* pllab's place for the y label, moved out past tick labels that are wider */
+    if (panel->y_label) plmtex("l", 5.0 + 0.8 * digits, 0.5, 0.5, panel->y_label);
     plwidth(1.5);
     for (int s = 0; s < panel->n_series; s++) {
         plcol0(COLOR_FIRST_SERIES + s % N_SERIES_COLORS);

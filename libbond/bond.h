@@ -196,7 +196,8 @@ int bg_graph_find_element(const BgGraph *graph, const char *id); /* -1 if absent
 /* The unit of a parameter, state, signal, output or integral of a finished graph: as the file
  * spells it, else the dimension the unit check found for it ("kg m^2/s"; "1" for none). Writes
  * it into out (size bytes) and returns its length; 0 when the graph declares no units or none
- * is known for name. */
+ * is known for name. The columns of a run are named too: t (s), H and E_err (J), P_supply,
+ * P_diss and the P_ID of element power (W). */
 int bg_graph_unit(const BgGraph *graph, const char *name, char *out, size_t size);
 
 /* ---- Causality ----------------------------------------------------------------------------- */

@@ -775,7 +775,18 @@ int bg_graph_unit(const BgGraph *g, const char *name, char *out, size_t size)
     if (size) out[0] = '\0';
     if (!g || !name || !g->var_units || !g->names) return 0;
     int var = strcmp(name, "t") == 0 ? g->var_time : bg_names_get(g->names, name);
-    if (var < 0 || var >= g->n_vars || !g->var_units[var]) return 0;
+    if (var < 0) {
+        /* the energy audit's columns of a run (bg_model_column_name) */
+        const char *unit = strcmp(name, "H") == 0 || strcmp(name, "E_err") == 0 ? "J"
+                           : strcmp(name, "P_supply") == 0 || strcmp(name, "P_diss") == 0 ||
+                                   strncmp(name, "P_", 2) == 0
+                               ? "W"
+                               : NULL;
+        if (!unit) return 0;
+        int length = snprintf(out, size, "%s", unit);
+        return length < 0 ? 0 : length;
+    }
+    if (var >= g->n_vars || !g->var_units[var]) return 0;
     int length = snprintf(out, size, "%s", g->var_units[var]);
     return length < 0 ? 0 : length;
 }
