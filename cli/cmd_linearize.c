@@ -7,6 +7,7 @@
 
 #include "cli.h"
 #include "csv.h"
+#include "plot.h"
 
 #define PI 3.14159265358979323846
 
@@ -43,11 +44,16 @@ const char cmd_linearize_usage[] =
     "      --tf                 print the transfer function of the one input and one output:\n"
     "                           numerator and monic denominator coefficients, highest power\n"
     "                           first\n"
+    "      --plot OUT           draw into OUT.svg, OUT.png or OUT.pdf as well: with --bode\n"
+    "                           the magnitude (dB) and the phase (degrees) over log frequency,\n"
+    "                           one line per output and input; else the pole-zero map, the\n"
+    "                           eigenvalues as x and each output/input pair's transmission\n"
+    "                           zeros as o\n"
     "  -h, --help               show this help\n"
     "\n"
     "Exit status: 0 on success, 1 on bad input or a failure, 2 on bad usage.\n";
 
-enum { KEY_INPUT = 2000, KEY_OUTPUT, KEY_JSON, KEY_FORMAT, KEY_BODE, KEY_FREQ, KEY_TF };
+enum { KEY_INPUT = 2000, KEY_OUTPUT, KEY_JSON, KEY_FORMAT, KEY_BODE, KEY_FREQ, KEY_TF, KEY_PLOT };
 typedef enum { FORMAT_TEXT, FORMAT_JSON, FORMAT_OCTAVE } Format;
 
 typedef struct {
@@ -57,6 +63,7 @@ typedef struct {
     int format_given, bode, tf, freq_given;
     double f_min, f_max;
     int n_freq;
+    const char *plot; /* --plot: the picture, or NULL */
 } LinArgs;
 
 /* FMIN:FMAX[:N]. 0, or -1 after a usage error. */
@@ -107,6 +114,13 @@ static int on_option(void *user, int key, const char *value)
     case KEY_BODE: lin->bode = 1; return 0;
     case KEY_FREQ: return parse_freq(value, lin);
     case KEY_TF: lin->tf = 1; return 0;
+    case KEY_PLOT:
+        if (plot_format_of_path(value) < 0)
+            return cli_usage_error("linearize",
+                                   "--plot %s: not .svg, .png or .pdf (the picture's format)",
+                                   value);
+        lin->plot = value;
+        return 0;
     }
     return -1;
 }
@@ -380,13 +394,134 @@ static void default_range(int n, const double *re, const double *im, LinArgs *ar
     if (!args->freq_given) args->n_freq = 50;
 }
 
+/* ---- Plots ---- */
+/* "OUT/IN" as an axis or legend label (caller frees); NULL when out of memory. */
+static char *pair_label(const BgLinearization *lin, int output, int input)
+{
+    char *out = plot_name_label(lin->output_names[output], NULL);
+    char *in = plot_name_label(lin->input_names[input], NULL);
+    char *label = out && in ? malloc(strlen(out) + strlen(in) + 2) : NULL;
+    if (label) sprintf(label, "%s/%s", out, in);
+    free(out);
+    free(in);
+    return label;
+}
+
+/* Writes figure to path. 0, or -1 after the message. */
+static int write_plot(PlotFigure *figure, const char *path)
+{
+    char error[600];
+    int result = plot_write_file(figure, path, (PlotFormat)plot_format_of_path(path), error,
+                                 sizeof error);
+    if (result < 0 || error[0]) cli_message("%s: %s", path, error);
+    return result;
+}
+
+/* --bode --plot: |G| in dB and the phase in degrees against f, one series per pair. mag and
+ * phase hold n_freq values per pair, pair after pair. 0, or -1 after the message. */
+static int plot_bode(const BgLinearization *lin, const double *f, const double *mag,
+                     const double *phase, int n_freq, const char *path)
+{
+    int pairs = lin->n_outputs * lin->n_inputs, result = -1;
+    PlotFigure *figure = plot_figure_new();
+    int top = figure ? plot_add_panel(figure, NULL, "f [Hz]", "|G| [dB]", PLOT_LOG_X) : -1;
+    int bottom = top >= 0 ? plot_add_panel(figure, NULL, "f [Hz]", "phase [°]", PLOT_LOG_X) : -1;
+    int failed = bottom < 0;
+    for (int p = 0; p < pairs && !failed; p++) {
+        char *label = pair_label(lin, p / lin->n_inputs, p % lin->n_inputs);
+        failed = !label ||
+                 plot_add_series(figure, top, label, f, mag + (size_t)p * n_freq, (size_t)n_freq,
+                                 PLOT_LINE) < 0 ||
+                 plot_add_series(figure, bottom, label, f, phase + (size_t)p * n_freq,
+                                 (size_t)n_freq, PLOT_LINE) < 0;
+        free(label);
+    }
+    if (failed)
+        cli_message("out of memory");
+    else
+        result = write_plot(figure, path);
+    plot_figure_free(figure);
+    return result;
+}
+
+/* The roots of the polynomial c[0] s^n + ... + c[n] (highest power first): the eigenvalues of
+ * its companion matrix, after leading coefficients that are zero to rounding. The number of
+ * roots, or -1. */
+static int polynomial_roots(const double *c, int n, double *re, double *im, BgDiags *diags)
+{
+    double largest = 0;
+    for (int k = 0; k <= n; k++) largest = fmax(largest, fabs(c[k]));
+    int lead = 0;
+    while (lead < n && fabs(c[lead]) <= 1e-12 * largest) lead++;
+    int m = n - lead;
+    if (m <= 0 || largest == 0) return 0;
+    double *companion = calloc((size_t)m * m, sizeof *companion);
+    if (!companion) return -1;
+    for (int k = 0; k < m; k++) companion[k] = -c[lead + 1 + k] / c[lead];
+    for (int r = 1; r < m; r++) companion[(size_t)r * m + r - 1] = 1;
+    BgStatus status = bg_eigenvalues(m, companion, re, im, diags);
+    free(companion);
+    return status == BG_OK ? m : -1;
+}
+
+/* --plot without --bode: the eigenvalues (x) and each pair's zeros (o) in the s-plane, with
+ * its axes. 0, or -1 after the message. */
+static int plot_pole_zero(const BgLinearization *lin, const double *re, const double *im,
+                          const char *path, BgDiags *diags)
+{
+    int n = lin->n_states, pairs = lin->n_outputs * lin->n_inputs, result = -1;
+    PlotFigure *figure = plot_figure_new();
+    int panel = figure ? plot_add_panel(figure, NULL, "Re(s) [1/s]", "Im(s) [1/s]",
+                                        PLOT_ZERO_AXES)
+                       : -1;
+    double *num = calloc((size_t)n + 1, sizeof *num), *den = calloc((size_t)n + 1, sizeof *den);
+    double *zero_re = calloc((size_t)n + 1, sizeof *zero_re);
+    double *zero_im = calloc((size_t)n + 1, sizeof *zero_im);
+    int failed = panel < 0 || !num || !den || !zero_re || !zero_im ||
+                 plot_add_series(figure, panel, "poles", re, im, (size_t)n, PLOT_CROSSES) < 0;
+    if (failed) cli_message("out of memory");
+    for (int p = 0; p < pairs && !failed && n > 0; p++) {
+        int output = p / lin->n_inputs, input = p % lin->n_inputs;
+        if (bg_transfer_function(lin, output, input, num, den, diags) != BG_OK) {
+            failed = 1;
+            break;
+        }
+        int n_zeros = polynomial_roots(num, n, zero_re, zero_im, diags);
+        if (n_zeros < 0) {
+            failed = 1;
+            break;
+        }
+        if (n_zeros == 0) continue;
+        char *pair = pair_label(lin, output, input);
+        char *label = pair ? malloc(strlen(pair) + 16) : NULL;
+        if (label) sprintf(label, "zeros of %s", pair);
+        failed = !label || plot_add_series(figure, panel, label, zero_re, zero_im,
+                                           (size_t)n_zeros, PLOT_CIRCLES) < 0;
+        if (failed) cli_message("out of memory");
+        free(pair);
+        free(label);
+    }
+    if (!failed) result = write_plot(figure, path);
+    plot_figure_free(figure);
+    free(num);
+    free(den);
+    free(zero_re);
+    free(zero_im);
+    return result;
+}
+
 static int print_bode(const BgLinearization *lin, const LinArgs *args, BgDiags *diags)
 {
     int pairs = lin->n_outputs * lin->n_inputs;
     double *re = calloc((size_t)pairs + 1, sizeof *re), *im = calloc((size_t)pairs + 1, sizeof *im);
     double *phase = calloc((size_t)pairs + 1, sizeof *phase);
+    /* --plot: every frequency's values, pair after pair */
+    size_t n_values = args->plot ? (size_t)args->n_freq * ((size_t)pairs + 1) : 1;
+    double *f_kept = calloc((size_t)args->n_freq, sizeof *f_kept);
+    double *mag_kept = calloc(n_values, sizeof *mag_kept);
+    double *phase_kept = calloc(n_values, sizeof *phase_kept);
     int status = -1;
-    if (!re || !im || !phase) {
+    if (!re || !im || !phase || !f_kept || !mag_kept || !phase_kept) {
         cli_message("out of memory");
         goto done;
     }
@@ -409,16 +544,26 @@ static int print_bode(const BgLinearization *lin, const LinArgs *args, BgDiags *
             double principal = atan2(im[p], re[p]) * 180 / PI;
             if (k > 0) principal += 360 * round((phase[p] - principal) / 360);
             phase[p] = principal;
-            print_number(",", 20 * log10(hypot(re[p], im[p])));
+            double magnitude = 20 * log10(hypot(re[p], im[p]));
+            print_number(",", magnitude);
             print_number(",", phase[p]);
+            if (args->plot) {
+                mag_kept[(size_t)p * args->n_freq + k] = magnitude;
+                phase_kept[(size_t)p * args->n_freq + k] = phase[p];
+            }
         }
+        f_kept[k] = f;
         printf("\n");
     }
-    status = 0;
+    status = args->plot ? plot_bode(lin, f_kept, mag_kept, phase_kept, args->n_freq, args->plot)
+                        : 0;
 done:
     free(re);
     free(im);
     free(phase);
+    free(f_kept);
+    free(mag_kept);
+    free(phase_kept);
     return status;
 }
 
@@ -472,7 +617,7 @@ static int print_result(const BgLinearization *lin, LinArgs *args, const char *p
             print_octave(lin, path);
         else
             print_text(lin, re, im);
-        status = 0;
+        status = args->plot ? plot_pole_zero(lin, re, im, args->plot, diags) : 0;
     }
 done:
     free(re);
@@ -490,6 +635,11 @@ static int check_args(const CliModelArgs *args, const LinArgs *lin)
         return cli_usage_error("linearize", "--%s prints its own format: no --json or --format",
                                lin->bode ? "bode" : "tf");
     if (lin->freq_given && !lin->bode) return cli_usage_error("linearize", "--freq is for --bode");
+    if (lin->plot && lin->tf)
+        return cli_usage_error("linearize",
+                               "--plot draws the Bode plot (--bode) or the pole-zero map, not --tf");
+    if (lin->plot && cli_same_file(lin->plot, args->path))
+        return cli_usage_error("linearize", "--plot '%s' is the model itself", lin->plot);
     return 0;
 }
 
@@ -498,7 +648,8 @@ int cmd_linearize(int argc, char **argv)
     static const CliOption options[] = {{KEY_INPUT, 0, "input", 1}, {KEY_OUTPUT, 0, "output", 1},
                                         {KEY_JSON, 0, "json", 0},   {KEY_FORMAT, 0, "format", 1},
                                         {KEY_BODE, 0, "bode", 0},   {KEY_FREQ, 0, "freq", 1},
-                                        {KEY_TF, 0, "tf", 0},       {0, 0, NULL, 0}};
+                                        {KEY_TF, 0, "tf", 0},       {KEY_PLOT, 0, "plot", 1},
+                                        {0, 0, NULL, 0}};
     CliModelArgs args;
     LinArgs lin_args = {calloc((size_t)argc + 1, sizeof(char *)),
                         calloc((size_t)argc + 1, sizeof(char *)),
@@ -511,7 +662,8 @@ int cmd_linearize(int argc, char **argv)
                         0,
                         0,
                         0,
-                        50};
+                        50,
+                        NULL};
     int exit_status = CLI_EXIT_USAGE;
     if (!lin_args.inputs || !lin_args.outputs) {
         cli_message("out of memory");

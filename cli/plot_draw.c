@@ -259,7 +259,14 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
     int log_x = (panel->options & PLOT_LOG_X) != 0;
     double range[4] = {0, 1, 0, 1};
     if (panel_range(panel, range)) {
-        widen(&range[0], &range[1], 0);
+        if (panel->options & PLOT_ZERO_AXES) { /* both axes in sight, the imaginary one too */
+            range[0] = fmin(range[0], 0), range[1] = fmax(range[1], 0);
+            range[2] = fmin(range[2], 0), range[3] = fmax(range[3], 0);
+        }
+        /* marks whole, not cut by the frame; a line may run to it */
+        int marks = 0;
+        for (int s = 0; s < panel->n_series; s++) marks |= panel->series[s].style != PLOT_LINE;
+        widen(&range[0], &range[1], marks ? 0.05 : 0);
         widen(&range[2], &range[3], 0.05);
     }
     /* room for the tick labels and the axis labels, and above for a title or "(x10^k)" */
@@ -281,8 +288,8 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
     plprec(0, 0);
     if (panel->options & PLOT_ZERO_AXES) {
         /* the real and the imaginary axis, where they are in the window */
-        if (range[2] < 0 && range[3] > 0) pljoin(range[0], 0, range[1], 0);
-        if (range[0] < 0 && range[1] > 0) pljoin(0, range[2], 0, range[3]);
+        if (range[2] <= 0 && range[3] >= 0) pljoin(range[0], 0, range[1], 0);
+        if (range[0] <= 0 && range[1] >= 0) pljoin(0, range[2], 0, range[3]);
     }
     pllab(panel->x_label ? panel->x_label : "", "", panel->title ? panel->title : "");
     /* pllab's place for the y label, moved out past tick labels that are wider */
