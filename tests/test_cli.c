@@ -15,6 +15,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <libxml/parser.h>
+#include <libxml/tree.h>
+
 #include "../libbond/bond.h"
 #include "harness.h"
 
@@ -922,6 +925,222 @@ static void check_linearize(void)
     CHECK_MSG(contains(err_text, "no output 'nosuch'"), "unknown --output: %s", err_text);
 }
 
+/* ---- Plots -------------------------------------------------------------------------------- */
+
+/* What an SVG of `bond plot` holds: its text (each <text> element's, one a line), its data
+ * lines (polylines of more than two points in a colour other than the ink, the grid and the
+ * background: the legend's samples have two), and the first and last point of the first. */
+typedef struct {
+    int parsed;
+    char texts[8192];
+    int n_lines;
+    double first[2], last[2]; /* of the first data line */
+} SvgSummary;
+
+static void summarize_node(xmlNode *node, SvgSummary *summary)
+{
+    for (; node; node = node->next) {
+        if (node->type != XML_ELEMENT_NODE) continue;
+        const char *name = (const char *)node->name;
+        if (strcmp(name, "text") == 0) {
+            xmlChar *content = xmlNodeGetContent(node);
+            size_t used = strlen(summary->texts);
+            if (content)
+                snprintf(summary->texts + used, sizeof summary->texts - used, "%s\n",
+                         (const char *)content);
+            xmlFree(content);
+            continue;
+        }
+        if (strcmp(name, "polyline") == 0) {
+            xmlChar *stroke = xmlGetProp(node, (const xmlChar *)"stroke");
+            xmlChar *points = xmlGetProp(node, (const xmlChar *)"points");
+            int data = stroke && points && strcmp((const char *)stroke, "#000000") != 0 &&
+                       strcmp((const char *)stroke, "#DDDDDD") != 0 &&
+                       strcmp((const char *)stroke, "#FFFFFF") != 0;
+            int n_points = 0;
+            double x = 0, y = 0;
+            for (const char *p = points ? (const char *)points : ""; data && *p;) {
+                char *end;
+                double px = strtod(p, &end);
+                if (end == p || *end != ',') break;
+                double py = strtod(end + 1, &end);
+                if (n_points == 0 && summary->n_lines == 0)
+                    summary->first[0] = px, summary->first[1] = py;
+                x = px, y = py;
+                n_points++;
+                p = end;
+                while (*p == ' ' || *p == '\n') p++;
+            }
+            if (data && n_points > 2) {
+                if (summary->n_lines == 0) summary->last[0] = x, summary->last[1] = y;
+                summary->n_lines++;
+            }
+            xmlFree(stroke);
+            xmlFree(points);
+        }
+        summarize_node(node->children, summary);
+    }
+}
+
+static SvgSummary summarize_svg(const char *path)
+{
+    SvgSummary summary;
+    memset(&summary, 0, sizeof summary);
+    xmlDocPtr doc = xmlReadFile(path, NULL, XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING);
+    if (!doc) return summary;
+    summary.parsed = 1;
+    summarize_node(xmlDocGetRootElement(doc), &summary);
+    xmlFreeDoc(doc);
+    return summary;
+}
+
+/* The width and height in a PNG's IHDR; 0 if the file is no PNG. */
+static int png_size(const char *path, unsigned *width, unsigned *height)
+{
+    static const unsigned char signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    unsigned char head[24];
+    FILE *file = fopen(path, "rb");
+    size_t n = file ? fread(head, 1, sizeof head, file) : 0;
+    if (file) fclose(file);
+    if (n < sizeof head || memcmp(head, signature, 8) != 0 || memcmp(head + 12, "IHDR", 4) != 0)
+        return 0;
+    *width = (unsigned)head[16] << 24 | (unsigned)head[17] << 16 | (unsigned)head[18] << 8 | head[19];
+    *height = (unsigned)head[20] << 24 | (unsigned)head[21] << 16 | (unsigned)head[22] << 8 | head[23];
+    return 1;
+}
+
+/* A known CSV: alpha1 = sin t, k_w = cos t and the circle (x, y) = (cos t, sin t) over one
+ * turn, H = 1 and the audit. */
+static void write_plot_csv(void)
+{
+    char text[16384];
+    size_t used = (size_t)snprintf(text, sizeof text, "t,alpha1,k_w,x,y,H,P_supply,P_diss,E_err\n");
+    for (int i = 0; i <= 60; i++) {
+        double t = 2 * M_PI * i / 60;
+        used += (size_t)snprintf(text + used, sizeof text - used, "%.17g,%.17g,%.17g,%.17g,%.17g,1,0,0,0\n",
+                                 t, sin(t), cos(t), cos(t), sin(t));
+    }
+    write_file("plot.csv", text);
+}
+
+static void check_plot(void)
+{
+    write_plot_csv();
+    const char *csv = in_dir("plot.csv");
+    char svg[256];
+    snprintf(svg, sizeof svg, "%s", in_dir("plot.svg"));
+
+    /* the default: every column but t and the audit in one panel, H in another */
+    CHECK_EXIT(0, "plot '%s' -o '%s'", csv, svg);
+    SvgSummary summary = summarize_svg(svg);
+    CHECK_MSG(summary.parsed, "bond plot: %s does not parse as XML", svg);
+    CHECK_MSG(summary.n_lines == 5, "bond plot: %d data lines, expected 5 (alpha1, k_w, x, y; H)",
+              summary.n_lines);
+    /* the drawings' names: alpha1 as α1, k_w as k with the subscript w */
+    CHECK_MSG(contains(summary.texts, "α1\n") && contains(summary.texts, "kw\n") &&
+                  contains(summary.texts, "\nt\n") && contains(summary.texts, "\nH\n"),
+              "bond plot: labels and legend: %s", summary.texts);
+    CHECK_MSG(!contains(summary.texts, "supply") && !contains(summary.texts, "err"),
+              "bond plot: the audit is drawn by default: %s", summary.texts);
+    /* against t the first line starts at the left and ends at the right */
+    CHECK_MSG(summary.last[0] - summary.first[0] > 300, "bond plot: first line from %g to %g",
+              summary.first[0], summary.last[0]);
+
+    /* a phase portrait: y against x is the circle, back where it began */
+    CHECK_EXIT(0, "plot '%s' y --x x -o '%s'", csv, svg);
+    summary = summarize_svg(svg);
+    CHECK_MSG(summary.n_lines == 1, "bond plot --x: %d data lines", summary.n_lines);
+    CHECK_MSG(fabs(summary.last[0] - summary.first[0]) < 1 &&
+                  fabs(summary.last[1] - summary.first[1]) < 1 &&
+                  contains(summary.texts, "\nx\n") && contains(summary.texts, "\ny\n"),
+              "bond plot --x x y: from (%g, %g) to (%g, %g); labels %s", summary.first[0],
+              summary.first[1], summary.last[0], summary.last[1], summary.texts);
+
+    /* panels of names and globs */
+    CHECK_EXIT(0, "plot '%s' --panel 'alpha1,k_*' --panel H,E_err -o '%s'", csv, svg);
+    summary = summarize_svg(svg);
+    CHECK_MSG(summary.n_lines == 4 && contains(summary.texts, "α1, kw\n") &&
+                  contains(summary.texts, "H, Eerr\n"),
+              "bond plot --panel: %d data lines; labels %s", summary.n_lines, summary.texts);
+
+    /* PNG at the size asked; PDF */
+    unsigned width = 0, height = 0;
+    CHECK_EXIT(0, "plot '%s' -o '%s' --size 640x480", csv, in_dir("plot.png"));
+    CHECK_MSG(png_size(in_dir("plot.png"), &width, &height) && width == 640 && height == 480,
+              "bond plot -o .png: %ux%u", width, height);
+    CHECK_EXIT(0, "plot '%s' x -o '%s'", csv, in_dir("plot.pdf"));
+    char *pdf = read_file(in_dir("plot.pdf"));
+    CHECK_MSG(pdf && strncmp(pdf, "%PDF-", 5) == 0, "bond plot -o .pdf: no PDF");
+    free(pdf);
+
+    /* bad usage: exit 2, naming what is wrong, and no picture of another format */
+    CHECK_EXIT(2, "plot '%s' nosuch -o '%s'", csv, svg);
+    CHECK_MSG(contains(err_text, "no column 'nosuch'"), "unknown column: %s", err_text);
+    CHECK_EXIT(2, "plot '%s' --panel x,'q_*' -o '%s'", csv, svg);
+    CHECK_MSG(contains(err_text, "'q_*'"), "unknown glob: %s", err_text);
+    CHECK_EXIT(2, "plot '%s' --x nosuch -o '%s'", csv, svg);
+    CHECK_MSG(contains(err_text, "'nosuch'"), "unknown --x: %s", err_text);
+    CHECK_EXIT(2, "plot '%s' -o '%s'", csv, in_dir("plot.jpg"));
+    CHECK_MSG(contains(err_text, "plot.jpg: unknown extension"), "-o .jpg: %s", err_text);
+    CHECK_MSG(access(in_dir("plot.jpg"), F_OK) != 0, "-o .jpg wrote a file");
+    CHECK_EXIT(2, "plot '%s'", csv);
+    CHECK_EXIT(2, "simulate '%s' -t 1 -q -o /dev/null --plot '%s'", in_dir("rc.xml"),
+               in_dir("sim.jpg"));
+    CHECK_MSG(contains(err_text, "sim.jpg"), "simulate --plot .jpg: %s", err_text);
+    CHECK_EXIT(2, "linearize '%s' --plot '%s'", th_path("tests/models/rlc.xml"), in_dir("lin.gif"));
+
+    /* bad input: exit 1 with file:line */
+    write_file("empty.csv", "");
+    CHECK_EXIT(1, "plot '%s' -o '%s'", in_dir("empty.csv"), svg);
+    CHECK_MSG(contains(err_text, "empty.csv:1: error:"), "empty CSV: %s", err_text);
+    write_file("bad.csv", "t,x\n0,1\n1,zz\n");
+    CHECK_EXIT(1, "plot '%s' -o '%s'", in_dir("bad.csv"), svg);
+    CHECK_MSG(contains(err_text, "bad.csv:3: error:") && contains(err_text, "'zz'"),
+              "malformed CSV: %s", err_text);
+    write_file("short.csv", "t,x\n0,1\n1\n");
+    CHECK_EXIT(1, "plot '%s' -o '%s'", in_dir("short.csv"), svg);
+    CHECK_MSG(contains(err_text, "short.csv:3: error:"), "short row: %s", err_text);
+    CHECK_EXIT(1, "plot '%s' -o '%s'", in_dir("nosuch.csv"), svg);
+
+    /* simulate --plot: the states and H, with the model's units */
+    CHECK_EXIT(0, "simulate '%s' -t 2 -q -o '%s' --plot '%s'", th_path("tests/models/rlc.xml"),
+               in_dir("rlc.csv"), svg);
+    summary = summarize_svg(svg);
+    CHECK_MSG(summary.n_lines == 3 && contains(summary.texts, "t [s]\n") &&
+                  contains(summary.texts, "H [J]\n") && contains(summary.texts, "λ\n"),
+              "simulate --plot: %d data lines (lambda, q; H); labels %s", summary.n_lines,
+              summary.texts);
+    CHECK_EXIT(0, "plot '%s' --model '%s' -o '%s'", in_dir("rlc.csv"),
+               th_path("tests/models/rlc.xml"), svg);
+    summary = summarize_svg(svg);
+    CHECK_MSG(summary.n_lines == 3 && contains(summary.texts, "t [s]\n") &&
+                  !contains(summary.texts, "current"),
+              "plot --model: the states and H only, with units: %d lines; %s", summary.n_lines,
+              summary.texts);
+
+    /* linearize: the Bode plot (two pairs in two panels) and the pole-zero map */
+    CHECK_EXIT(0, "linearize '%s' --bode --plot '%s'", th_path("tests/models/rlc.xml"), svg);
+    summary = summarize_svg(svg);
+    CHECK_MSG(contains(out_text, "f_Hz,omega"), "linearize --bode --plot: no CSV: %s", out_text);
+    CHECK_MSG(summary.n_lines == 4 && contains(summary.texts, "|G| [dB]\n") &&
+                  contains(summary.texts, "phase [°]\n") && contains(summary.texts, "f [Hz]\n"),
+              "linearize --bode --plot: %d data lines; labels %s", summary.n_lines, summary.texts);
+    CHECK_EXIT(0, "linearize '%s' --output current --plot '%s'", th_path("tests/models/rlc.xml"),
+               svg);
+    summary = summarize_svg(svg);
+    /* two poles (s = -12 +- sqrt(44)) and the zero of current/source at s = 0, each a mark,
+     * and one more of each in the legend */
+    int crosses = 0, circles = 0;
+    for (const char *p = summary.texts; (p = strstr(p, "×")); p++) crosses++;
+    for (const char *p = summary.texts; (p = strstr(p, "○")); p++) circles++;
+    CHECK_MSG(crosses == 3 && circles == 2 && contains(summary.texts, "Re(s) [1/s]\n") &&
+                  contains(summary.texts, "zeros of current/source\n"),
+              "linearize --plot: %d crosses, %d circles; labels %s", crosses, circles,
+              summary.texts);
+    CHECK_EXIT(2, "linearize '%s' --tf --output current --plot '%s'",
+               th_path("tests/models/rlc.xml"), svg);
+}
+
 void suite_cli(void)
 {
     bond_path = getenv("BG_BOND");
@@ -953,6 +1172,7 @@ void suite_cli(void)
     check_not_finite_stops();
     check_columns_and_timings();
     check_linearize();
+    check_plot();
 
     free(out_text);
     free(err_text);
