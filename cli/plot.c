@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "../render/render.h"
@@ -310,8 +311,13 @@ int plot_write_file(const PlotFigure *figure, const char *path, PlotFormat forma
         free(temporary);
         return -1;
     }
+    /* mkstemp's file is the owner's alone: the picture gets the mode a new file would */
+    mode_t mask = umask(0);
+    umask(mask);
+    int result = fchmod(fd, 0666 & ~mask) == 0 ? 0 : -1;
+    if (result < 0) snprintf(error, error_size, "cannot write %s: %s", path, strerror(errno));
     close(fd);
-    int result = draw(figure, device_of(format), temporary, error, error_size);
+    if (result == 0) result = draw(figure, device_of(format), temporary, error, error_size);
     if (result == 0 && rename(temporary, path) != 0) {
         snprintf(error, error_size, "cannot write %s: %s", path, strerror(errno));
         result = -1;

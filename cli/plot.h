@@ -2,7 +2,9 @@
  * and `bond report` for its SVG text): a figure of panels stacked one above the other, each
  * with its series of (x, y) points, drawn by PLplot. PLplot does the axes, the ticks (at round
  * numbers, chosen by plbox) and the legends (pllegend, outside the data, at the panel's right);
- * this module only says what goes where. Not installed.
+ * this module only says what goes where. The drawing is in the plot plugin (plot_plugin.h),
+ * loaded when a figure is first written: a command that draws nothing does not load PLplot.
+ * Not installed.
  *
  * SVG is written by PLplot's own svg driver (text stays text: labels can be searched and
  * styled); PNG and PDF by its cairo driver (pngcairo, pdfcairo), in the fontconfig sans font

@@ -12,6 +12,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -1068,6 +1069,12 @@ static void check_plot(void)
     CHECK_EXIT(0, "plot '%s' -o '%s' --size 640x480", csv, in_dir("plot.png"));
     CHECK_MSG(png_size(in_dir("plot.png"), &width, &height) && width == 640 && height == 480,
               "bond plot -o .png: %ux%u", width, height);
+    /* written under a temporary name, then given the mode of any new file */
+    struct stat status;
+    mode_t mask = umask(0);
+    umask(mask);
+    CHECK_MSG(stat(in_dir("plot.png"), &status) == 0 && (status.st_mode & 0777) == (0666 & ~mask),
+              "bond plot -o .png: mode %o", (unsigned)(status.st_mode & 0777));
     CHECK_EXIT(0, "plot '%s' x -o '%s'", csv, in_dir("plot.pdf"));
     char *pdf = read_file(in_dir("plot.pdf"));
     CHECK_MSG(pdf && strncmp(pdf, "%PDF-", 5) == 0, "bond plot -o .pdf: no PDF");
