@@ -24,7 +24,8 @@ const char cmd_plot_usage[] =
     "as α1, k_w with a subscript w), with the model's units when --model gives them.\n"
     "\n"
     "Options:\n"
-    "  -o, --output OUT        the picture: OUT.svg, OUT.png or OUT.pdf (required)\n"
+    "  -o, --output OUT        the picture: OUT.svg, OUT.png or OUT.pdf (required); - for\n"
+    "                          SVG on standard output\n"
     "      --panel COL,...     a panel of these columns (names or globs; repeatable, one\n"
     "                          panel each, below those of the COLUMNs)\n"
     "      --x COLUMN          draw against COLUMN instead of t: a phase portrait (the\n"
@@ -252,7 +253,7 @@ static int parse_plot(int argc, char **argv, PlotArgs *args)
     }
     if (!args->csv) return cli_usage_error("plot", "missing CSV");
     if (!args->output) return cli_usage_error("plot", "missing -o OUT (.svg, .png or .pdf)");
-    if (plot_format_of_path(args->output) < 0) {
+    if (strcmp(args->output, "-") != 0 && plot_format_of_path(args->output) < 0) {
         const char *dot = strrchr(args->output, '.');
         return cli_usage_error("plot",
                                dot && !strchr(dot, '/')
@@ -459,6 +460,14 @@ static int plot(const PlotArgs *args)
             goto done;
         }
     }
+    for (int p = 0; p < panels.n; p++)
+        if (panels.sizes[p] == 0) {
+            cli_usage_error("plot", "%s: nothing to draw against %s but itself",
+                            p < (args->n_columns ? 1 : 0) ? "the COLUMNs" : "a --panel",
+                            table.names[x_column]);
+            status = CLI_EXIT_USAGE;
+            goto done;
+        }
     if (panels.n == 0 && default_panels(&panels, &table, x_column, model.model, file) < 0) goto done;
     units = column_units(&table, model.graph);
     if (!units) {
@@ -474,6 +483,19 @@ static int plot(const PlotArgs *args)
     }
     if (args->width) plot_set_size(figure, args->width, args->height);
     char error[600];
+    if (strcmp(args->output, "-") == 0) { /* the SVG text, as `bond report` takes it */
+        size_t length;
+        char *svg = plot_svg_string(figure, &length, error, sizeof error);
+        if (!svg) {
+            cli_message("standard output: %s", error);
+            goto done;
+        }
+        if (error[0]) cli_message("%s", error);
+        fwrite(svg, 1, length, stdout);
+        free(svg);
+        status = cli_finish_stdout(CLI_EXIT_OK);
+        goto done;
+    }
     if (plot_write_file(figure, args->output, (PlotFormat)plot_format_of_path(args->output), error,
                         sizeof error) < 0) {
         cli_message("%s: %s", args->output, error);

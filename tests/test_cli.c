@@ -1064,6 +1064,15 @@ static void check_plot(void)
                   contains(summary.texts, "H, Eerr\n"),
               "bond plot --panel: %d data lines; labels %s", summary.n_lines, summary.texts);
 
+    /* -o -: the SVG text (plot_svg_string) on standard output, the same drawing */
+    CHECK_EXIT(0, "plot '%s' --panel 'alpha1,k_*' --panel H,E_err -o -", csv);
+    SvgSummary piped = summarize_svg(stdout_path);
+    CHECK_MSG(piped.parsed && piped.n_lines == 4 && strcmp(piped.texts, summary.texts) == 0,
+              "bond plot -o -: %d lines; %s", piped.n_lines, piped.texts);
+    CHECK_EXIT(2, "plot '%s' t --x t -o '%s'", csv, svg);
+    CHECK_MSG(contains(err_text, "nothing to draw against t"), "a panel of the x column: %s",
+              err_text);
+
     /* PNG at the size asked; PDF */
     unsigned width = 0, height = 0;
     CHECK_EXIT(0, "plot '%s' -o '%s' --size 640x480", csv, in_dir("plot.png"));
