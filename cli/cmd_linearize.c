@@ -116,9 +116,8 @@ static int on_option(void *user, int key, const char *value)
     case KEY_TF: lin->tf = 1; return 0;
     case KEY_PLOT:
         if (plot_format_of_path(value) < 0)
-            return cli_usage_error("linearize",
-                                   "--plot %s: not .svg, .png or .pdf (the picture's format)",
-                                   value);
+            return cli_usage_error(
+                "linearize", "--plot %s: not .svg, .png or .pdf (the picture's format)", value);
         lin->plot = value;
         return 0;
     }
@@ -411,8 +410,8 @@ static char *pair_label(const BgLinearization *lin, int output, int input)
 static int write_plot(PlotFigure *figure, const char *path)
 {
     char error[600];
-    int result = plot_write_file(figure, path, (PlotFormat)plot_format_of_path(path), error,
-                                 sizeof error);
+    int result =
+        plot_write_file(figure, path, (PlotFormat)plot_format_of_path(path), error, sizeof error);
     if (result < 0 || error[0]) cli_message("%s: %s", path, error);
     return result;
 }
@@ -471,9 +470,8 @@ static int plot_pole_zero(const BgLinearization *lin, const double *re, const do
 {
     int n = lin->n_states, pairs = lin->n_outputs * lin->n_inputs, result = -1;
     PlotFigure *figure = plot_figure_new();
-    int panel = figure ? plot_add_panel(figure, NULL, "Re(s) [1/s]", "Im(s) [1/s]",
-                                        PLOT_ZERO_AXES)
-                       : -1;
+    int panel =
+        figure ? plot_add_panel(figure, NULL, "Re(s) [1/s]", "Im(s) [1/s]", PLOT_ZERO_AXES) : -1;
     double *num = calloc((size_t)n + 1, sizeof *num), *den = calloc((size_t)n + 1, sizeof *den);
     double *zero_re = calloc((size_t)n + 1, sizeof *zero_re);
     double *zero_im = calloc((size_t)n + 1, sizeof *zero_im);
@@ -495,8 +493,8 @@ static int plot_pole_zero(const BgLinearization *lin, const double *re, const do
         char *pair = pair_label(lin, output, input);
         char *label = pair ? malloc(strlen(pair) + 16) : NULL;
         if (label) sprintf(label, "zeros of %s", pair);
-        failed = !label || plot_add_series(figure, panel, label, zero_re, zero_im,
-                                           (size_t)n_zeros, PLOT_CIRCLES) < 0;
+        failed = !label || plot_add_series(figure, panel, label, zero_re, zero_im, (size_t)n_zeros,
+                                           PLOT_CIRCLES) < 0;
         if (failed) cli_message("out of memory");
         free(pair);
         free(label);
@@ -555,8 +553,8 @@ static int print_bode(const BgLinearization *lin, const LinArgs *args, BgDiags *
         f_kept[k] = f;
         printf("\n");
     }
-    status = args->plot ? plot_bode(lin, f_kept, mag_kept, phase_kept, args->n_freq, args->plot)
-                        : 0;
+    status =
+        args->plot ? plot_bode(lin, f_kept, mag_kept, phase_kept, args->n_freq, args->plot) : 0;
 done:
     free(re);
     free(im);
@@ -636,8 +634,8 @@ static int check_args(const CliModelArgs *args, const LinArgs *lin)
                                lin->bode ? "bode" : "tf");
     if (lin->freq_given && !lin->bode) return cli_usage_error("linearize", "--freq is for --bode");
     if (lin->plot && lin->tf)
-        return cli_usage_error("linearize",
-                               "--plot draws the Bode plot (--bode) or the pole-zero map, not --tf");
+        return cli_usage_error(
+            "linearize", "--plot draws the Bode plot (--bode) or the pole-zero map, not --tf");
     if (lin->plot && cli_same_file(lin->plot, args->path))
         return cli_usage_error("linearize", "--plot '%s' is the model itself", lin->plot);
     return 0;
@@ -645,11 +643,10 @@ static int check_args(const CliModelArgs *args, const LinArgs *lin)
 
 int cmd_linearize(int argc, char **argv)
 {
-    static const CliOption options[] = {{KEY_INPUT, 0, "input", 1}, {KEY_OUTPUT, 0, "output", 1},
-                                        {KEY_JSON, 0, "json", 0},   {KEY_FORMAT, 0, "format", 1},
-                                        {KEY_BODE, 0, "bode", 0},   {KEY_FREQ, 0, "freq", 1},
-                                        {KEY_TF, 0, "tf", 0},       {KEY_PLOT, 0, "plot", 1},
-                                        {0, 0, NULL, 0}};
+    static const CliOption options[] = {
+        {KEY_INPUT, 0, "input", 1},   {KEY_OUTPUT, 0, "output", 1}, {KEY_JSON, 0, "json", 0},
+        {KEY_FORMAT, 0, "format", 1}, {KEY_BODE, 0, "bode", 0},     {KEY_FREQ, 0, "freq", 1},
+        {KEY_TF, 0, "tf", 0},         {KEY_PLOT, 0, "plot", 1},     {0, 0, NULL, 0}};
     CliModelArgs args;
     LinArgs lin_args = {calloc((size_t)argc + 1, sizeof(char *)),
                         calloc((size_t)argc + 1, sizeof(char *)),

@@ -225,10 +225,10 @@ static int parse_size(const char *text, PlotArgs *args)
 
 static int parse_plot(int argc, char **argv, PlotArgs *args)
 {
-    static const CliOption options[] = {
-        {'o', 'o', "output", 1},   {KEY_PANEL, 0, "panel", 1}, {KEY_X, 0, "x", 1},
-        {KEY_MODEL, 0, "model", 1}, {KEY_SIZE, 0, "size", 1},  {'h', 'h', "help", 0},
-        {0, 0, NULL, 0}};
+    static const CliOption options[] = {{'o', 'o', "output", 1},  {KEY_PANEL, 0, "panel", 1},
+                                        {KEY_X, 0, "x", 1},       {KEY_MODEL, 0, "model", 1},
+                                        {KEY_SIZE, 0, "size", 1}, {'h', 'h', "help", 0},
+                                        {0, 0, NULL, 0}};
     CliParser parser = {"plot", argc, argv, 1, 0};
     const char *value;
     int key;
@@ -322,8 +322,9 @@ static int add_patterns(Panels *panels, int panel, const char *patterns, const T
                 if (c != x_column) add_column(panels, panel, c);
             }
         if (!matched) {
-            result = cli_usage_error("plot", *pattern ? "no column '%s' in %s" : "an empty column name%s in %s",
-                                     pattern, file);
+            result = cli_usage_error(
+                "plot", *pattern ? "no column '%s' in %s" : "an empty column name%s in %s", pattern,
+                file);
             break;
         }
         if (!comma) break;
@@ -372,8 +373,7 @@ static int default_panels(Panels *panels, const Table *table, int x_column, cons
             panels->n--;
         }
     if (panels->n == 0) {
-        cli_message("%s: no column to plot besides %s", file,
-                    table->names[x_column]);
+        cli_message("%s: no column to plot besides %s", file, table->names[x_column]);
         return -1;
     }
     return 0;
@@ -396,7 +396,8 @@ static int load_model(const char *path, Model *model)
     model->graph = cli_load_graph(path, model->diags);
     if (model->graph) bg_graph_assign_causality(model->graph, model->diags);
     if (model->graph) model->system = bg_system_build(model->graph, model->diags);
-    if (model->system) model->model = bg_model_compile(model->system, NULL, 0, NULL, 0, model->diags);
+    if (model->system)
+        model->model = bg_model_compile(model->system, NULL, 0, NULL, 0, model->diags);
     if (model->model) return 0;
     cli_print_failure(model->diags, cli_display_name(path), "loading the model");
     return -1;
@@ -418,8 +419,7 @@ static char **column_units(const Table *table, const BgGraph *graph)
     if (!units || !graph) return units;
     for (int c = 0; c < table->n_columns; c++) {
         char unit[128];
-        if (bg_graph_unit(graph, table->names[c], unit, sizeof unit) > 0)
-            units[c] = strdup(unit);
+        if (bg_graph_unit(graph, table->names[c], unit, sizeof unit) > 0) units[c] = strdup(unit);
     }
     return units;
 }
@@ -468,7 +468,8 @@ static int plot(const PlotArgs *args)
             status = CLI_EXIT_USAGE;
             goto done;
         }
-    if (panels.n == 0 && default_panels(&panels, &table, x_column, model.model, file) < 0) goto done;
+    if (panels.n == 0 && default_panels(&panels, &table, x_column, model.model, file) < 0)
+        goto done;
     units = column_units(&table, model.graph);
     if (!units) {
         cli_message("out of memory");

@@ -216,9 +216,8 @@ static int take_argument(SimulateArgs *args, const char *command, int key, const
     case KEY_TIMINGS: cli_timings_enable(); return 0;
     case KEY_PLOT:
         if (plot_format_of_path(value) < 0)
-            return cli_usage_error(command,
-                                   "--plot %s: not .svg, .png or .pdf (the picture's format)",
-                                   value);
+            return cli_usage_error(
+                command, "--plot %s: not .svg, .png or .pdf (the picture's format)", value);
         args->plot = value;
         return 0;
     }
@@ -609,8 +608,8 @@ static int draw_plot(Run *run, const Simulation *sim)
     if (!figure) goto done;
     char error[600];
     double start = cli_now_seconds();
-    result = plot_write_file(figure, plot, (PlotFormat)plot_format_of_path(plot), error,
-                             sizeof error);
+    result =
+        plot_write_file(figure, plot, (PlotFormat)plot_format_of_path(plot), error, sizeof error);
     cli_timing_add(CLI_STAGE_OUTPUT, cli_now_seconds() - start);
     if (result < 0 || error[0]) cli_message("%s: %s", plot, error);
 done:

@@ -49,8 +49,8 @@ void plot_figure_free(PlotFigure *figure)
     free(figure);
 }
 
-int plot_add_panel(PlotFigure *figure, const char *title, const char *x_label,
-                   const char *y_label, unsigned options)
+int plot_add_panel(PlotFigure *figure, const char *title, const char *x_label, const char *y_label,
+                   unsigned options)
 {
     Panel *panels = realloc(figure->panels, (size_t)(figure->n_panels + 1) * sizeof *panels);
     if (!panels) return -1;
@@ -120,10 +120,10 @@ static void append_escaped(char **out, size_t *length, size_t *capacity, const c
                            int *failed)
 {
     for (const char *c = text; *c && !*failed; c++) {
-        const char *piece = *c == '#'                        ? "##"
+        const char *piece = *c == '#'                      ? "##"
                             : *c == BG_RENDER_SUB_START[0] ? "#d"
                             : *c == BG_RENDER_SUB_END[0]   ? "#u"
-                                                             : NULL;
+                                                           : NULL;
         size_t piece_length = piece ? 2 : 1;
         if (*length + piece_length + 1 > *capacity) {
             size_t grown = *capacity * 2 + piece_length + 16;

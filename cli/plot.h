@@ -43,8 +43,8 @@ void plot_figure_free(PlotFigure *figure); /* NULL: nothing */
 
 /* Adds a panel below the others. Labels are copied; any may be NULL (none). Returns its
  * index, or -1 when out of memory. */
-int plot_add_panel(PlotFigure *figure, const char *title, const char *x_label,
-                   const char *y_label, unsigned options);
+int plot_add_panel(PlotFigure *figure, const char *title, const char *x_label, const char *y_label,
+                   unsigned options);
 /* Adds a series to panel: n points, copied. label (copied) is its legend entry; a panel draws
  * a legend when it has more than one series with a label. Non-finite points are left out (a
  * line breaks there). Returns 0, or -1 when out of memory. */

@@ -23,7 +23,7 @@ enum { DPI = 100 };
  * of matplotlib's "tab10", which stay apart for most readers, colour-blind ones too). */
 enum { COLOR_BACKGROUND, COLOR_INK, COLOR_GRID, COLOR_FIRST_SERIES };
 static const unsigned char series_colors[][3] = {
-    {31, 119, 180}, {255, 127, 14}, {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
+    {31, 119, 180}, {255, 127, 14},  {44, 160, 44},   {214, 39, 40},  {148, 103, 189},
     {140, 86, 75},  {227, 119, 194}, {127, 127, 127}, {188, 189, 34}, {23, 190, 207}};
 enum { N_SERIES_COLORS = sizeof series_colors / sizeof series_colors[0] };
 
@@ -198,11 +198,10 @@ static void draw_legend(const Panel *panel, double panel_height)
     int columns = legend_columns(n, panel_height), rows = (n + columns - 1) / columns;
     /* outside the box, at its right: never over the data */
     pllegend(&width, &height, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX | PL_LEGEND_ROW_MAJOR,
-             PL_POSITION_RIGHT | PL_POSITION_OUTSIDE, 0.015, 0, 0.05, COLOR_BACKGROUND,
-             COLOR_INK, 1, columns > 1 ? rows : 0, columns > 1 ? columns : 0, n, opts, 0.8, 0.9,
-             2.0, 0, text_colors, texts,
-             NULL, NULL, NULL, NULL, line_colors, line_styles, line_widths, symbol_colors,
-             symbol_scales, symbol_numbers, symbols);
+             PL_POSITION_RIGHT | PL_POSITION_OUTSIDE, 0.015, 0, 0.05, COLOR_BACKGROUND, COLOR_INK,
+             1, columns > 1 ? rows : 0, columns > 1 ? columns : 0, n, opts, 0.8, 0.9, 2.0, 0,
+             text_colors, texts, NULL, NULL, NULL, NULL, line_colors, line_styles, line_widths,
+             symbol_colors, symbol_scales, symbol_numbers, symbols);
 }
 
 /* The characters of a label as drawn: UTF-8 sequences count once, #d and #u not at all. */
@@ -280,9 +279,9 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
     plbox(x_grid, 0, 0, "g", 0, 0);
     plcol0(COLOR_INK);
     plwidth(1);
+    plbox(x_box, 0, 0, "", 0, 0);
     /* PLplot's labels carry too few digits for a range narrow beside its values (an H that is
      * conserved to 1e-7): then as many as tell the ticks apart */
-    plbox(x_box, 0, 0, "", 0, 0);
     if (digits > 0) plprec(1, digits);
     plbox("", 0, 0, "bcnstv", 0, 0);
     plprec(0, 0);
@@ -317,7 +316,7 @@ static void set_colors(void)
 
 /* Draws figure with device into path. 0, or -1 with the reason in error. */
 static int draw_figure(const PlotFigure *figure, const char *device, const char *path, char *error,
-                size_t error_size)
+                       size_t error_size)
 {
     error[0] = '\0';
     if (figure->n_panels == 0) {

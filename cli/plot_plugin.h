@@ -43,6 +43,6 @@ typedef struct {
 } PlotPlugin;
 
 #define PLOT_PLUGIN_SYMBOL "bg_plot_plugin"
-#define PLOT_PLUGIN_FILE "libbond-plot.so"
+#define PLOT_PLUGIN_FILE   "libbond-plot.so"
 
 #endif

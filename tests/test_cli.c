@@ -987,7 +987,8 @@ static SvgSummary summarize_svg(const char *path)
 {
     SvgSummary summary;
     memset(&summary, 0, sizeof summary);
-    xmlDocPtr doc = xmlReadFile(path, NULL, XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING);
+    xmlDocPtr doc =
+        xmlReadFile(path, NULL, XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING);
     if (!doc) return summary;
     summary.parsed = 1;
     summarize_node(xmlDocGetRootElement(doc), &summary);
@@ -1005,8 +1006,10 @@ static int png_size(const char *path, unsigned *width, unsigned *height)
     if (file) fclose(file);
     if (n < sizeof head || memcmp(head, signature, 8) != 0 || memcmp(head + 12, "IHDR", 4) != 0)
         return 0;
-    *width = (unsigned)head[16] << 24 | (unsigned)head[17] << 16 | (unsigned)head[18] << 8 | head[19];
-    *height = (unsigned)head[20] << 24 | (unsigned)head[21] << 16 | (unsigned)head[22] << 8 | head[23];
+    *width =
+        (unsigned)head[16] << 24 | (unsigned)head[17] << 16 | (unsigned)head[18] << 8 | head[19];
+    *height =
+        (unsigned)head[20] << 24 | (unsigned)head[21] << 16 | (unsigned)head[22] << 8 | head[23];
     return 1;
 }
 
@@ -1018,8 +1021,9 @@ static void write_plot_csv(void)
     size_t used = (size_t)snprintf(text, sizeof text, "t,alpha1,k_w,x,y,H,P_supply,P_diss,E_err\n");
     for (int i = 0; i <= 60; i++) {
         double t = 2 * M_PI * i / 60;
-        used += (size_t)snprintf(text + used, sizeof text - used, "%.17g,%.17g,%.17g,%.17g,%.17g,1,0,0,0\n",
-                                 t, sin(t), cos(t), cos(t), sin(t));
+        used += (size_t)snprintf(text + used, sizeof text - used,
+                                 "%.17g,%.17g,%.17g,%.17g,%.17g,1,0,0,0\n", t, sin(t), cos(t),
+                                 cos(t), sin(t));
     }
     write_file("plot.csv", text);
 }
