@@ -40,6 +40,8 @@ const char cmd_simulate_usage[] =
     "  -q, --quiet              no progress line on stderr\n"
     "      --power              add a column P_ID per element: the power it takes in (e*f\n"
     "                           over its bonds; a source's is minus what it delivers)\n"
+    "      --bond-variables     add the columns e_ID and f_ID per bond: its effort and\n"
+    "                           flow (e_ID * f_ID is the power it carries, tail to head)\n"
     "      --stats              print the solver's counters (steps, evaluations, failures,\n"
     "                           \"events\": the switching instants of if/step/sign/sat/\n"
     "                           pulse/table laws, each also a row) and the largest energy\n"
@@ -66,7 +68,7 @@ typedef struct {
     const char *path;
     const char *output; /* NULL: stdout */
     BgSimOptions options;
-    int have_t_end, quiet, stats, all_columns, power;
+    int have_t_end, quiet, stats, all_columns, power, bond_variables;
     int help; /* -h: print the help, do nothing else */
     Settings params, inits;
     const char **column_patterns; /* the values of --columns, n_column_patterns of them */
@@ -148,6 +150,7 @@ enum {
     KEY_LINSOL,
     KEY_STATS,
     KEY_POWER,
+    KEY_BOND_VARIABLES,
     KEY_COLUMNS,
     KEY_ALL_COLUMNS,
     KEY_TIMINGS
@@ -167,6 +170,7 @@ static const CliOption simulate_options[] = {
     {'q', 'q', "quiet", 0},
     {KEY_STATS, 0, "stats", 0},
     {KEY_POWER, 0, "power", 0},
+    {KEY_BOND_VARIABLES, 0, "bond-variables", 0},
     {KEY_TIMINGS, 0, "timings", 0},
     {'h', 'h', "help", 0},
     {0, 0, NULL, 0},
@@ -206,6 +210,7 @@ static int take_argument(SimulateArgs *args, const char *command, int key, const
     case 'q': args->quiet = 1; return 0;
     case KEY_STATS: args->stats = 1; return 0;
     case KEY_POWER: args->power = 1; return 0;
+    case KEY_BOND_VARIABLES: args->bond_variables = 1; return 0;
     case KEY_TIMINGS: cli_timings_enable(); return 0;
     }
     return 0;
@@ -265,6 +270,7 @@ static int compile_model(Simulation *sim)
         BgSystemOptions system_options;
         bg_system_options_init(&system_options);
         system_options.element_power = sim->args->power;
+        system_options.bond_variables = sim->args->bond_variables;
         sim->system = bg_system_build_with(sim->graph, &system_options, sim->diags);
         start = cli_stage_done(CLI_STAGE_EQUATIONS, start);
     }

@@ -228,6 +228,11 @@ typedef struct {
      * the element: a source's is minus what it delivers; a junction's, TF's and GY's are 0),
      * as a result column "P_ID" per element, after the signals (bond simulate --power). */
     int element_power;
+    /* 1: the effort and the flow of every bond, as result columns "e_ID" and "f_ID" per bond
+     * (bond order, the two of a bond together), after the element powers (bond simulate
+     * --bond-variables, bond report). e_ID * f_ID is the power the bond carries from its tail
+     * to its head. */
+    int bond_variables;
     /* 1: the analysis form (bond linearize, bond ph): every source's value gets an input u_k
      * added (0 in a run, so the model is unchanged) and its power conjugate y_k is kept. */
     int inputs;

@@ -83,7 +83,8 @@ typedef struct {
     ExSubst *fold;         /* the substitution of fold_map, until the equations are folded */
     ExNode *rates;         /* per independent state: dx/dt, folded */
     ExNode *residuals;     /* per unknown: F_i, folded (a DAE) */
-    ExNode *row_roots;     /* every graph state, the signals, H, P_supply, P_diss */
+    ExNode *row_roots;     /* every graph state, the signals, the element powers and bond
+                            * variables when asked, H, P_supply, P_diss */
     ExNode audit_roots[2]; /* P_supply and P_diss, folded */
     ExNode *jac_entries;   /* df/dy's varying entries (explicit), for the native kernels */
     ExNode *dae_entries;   /* the DAE Jacobian's varying entries, likewise */
@@ -578,15 +579,20 @@ static int name_columns(BgModel *model, const BgSystem *system)
 {
     const BgGraph *graph = system->graph;
     int n_power = system->element_power ? graph->n_elements : 0;
-    model->n_columns = 1 + graph->n_states + graph->n_signals + n_power + BG_AUDIT_COLUMNS;
+    int n_bond = system->bond_variable ? 2 * graph->n_bonds : 0;
+    model->n_columns =
+        1 + graph->n_states + graph->n_signals + n_power + n_bond + BG_AUDIT_COLUMNS;
     model->n_state_columns = graph->n_states;
     model->n_signal_columns = graph->n_signals;
+    model->n_power_columns = n_power;
+    model->n_bond_columns = n_bond;
     model->column_names = bg_calloc((size_t)model->n_columns, sizeof(char *));
     if (!model->column_names) return -1;
     size_t size = sizeof "t" + sizeof "H" + sizeof "P_supply" + sizeof "P_diss" + sizeof "E_err";
     for (int s = 0; s < graph->n_states; s++) size += strlen(graph->states[s].name) + 1;
     for (int i = 0; i < graph->n_signals; i++) size += strlen(graph->signals[i].name) + 1;
     for (int i = 0; i < n_power; i++) size += sizeof "P_" + strlen(graph->elements[i].id);
+    for (int b = 0; b < n_bond / 2; b++) size += 2 * (sizeof "e_" + strlen(graph->bonds[b].id));
     char *text = model->column_text = bg_malloc(size);
     if (!text) return -1;
     int c = 0;
@@ -600,13 +606,20 @@ static int name_columns(BgModel *model, const BgSystem *system)
     PUT_NAME("t");
     for (int s = 0; s < graph->n_states; s++) PUT_NAME(graph->states[s].name);
     for (int i = 0; i < graph->n_signals; i++) PUT_NAME(graph->signals[i].name);
-    for (int i = 0; i < n_power; i++) {
-        memcpy(text, "P_", 2);
-        size_t length = strlen(graph->elements[i].id) + 1;
-        memcpy(text + 2, graph->elements[i].id, length);
-        model->column_names[c++] = text;
-        text += 2 + length;
+#define PUT_PREFIXED(prefix, id)                          \
+    do {                                                  \
+        size_t length = strlen(id) + 1;                   \
+        memcpy(text, prefix, 2);                          \
+        memcpy(text + 2, id, length);                     \
+        model->column_names[c++] = text;                  \
+        text += 2 + length;                               \
+    } while (0)
+    for (int i = 0; i < n_power; i++) PUT_PREFIXED("P_", graph->elements[i].id);
+    for (int b = 0; b < n_bond / 2; b++) {
+        PUT_PREFIXED("e_", graph->bonds[b].id);
+        PUT_PREFIXED("f_", graph->bonds[b].id);
     }
+#undef PUT_PREFIXED
     PUT_NAME("H");
     PUT_NAME("P_supply");
     PUT_NAME("P_diss");
@@ -701,6 +714,8 @@ static int locate_quantities(BgModel *model, const BgSystem *system)
     for (int i = 0; i < graph->n_signals; i++)
         failed |= put_quantity_loc(&files, q++, graph->signals[i].loc);
     for (int i = 0; i < n_power; i++) failed |= put_quantity_loc(&files, q++, graph->elements[i].loc);
+    for (int k = 0; k < model->n_bond_columns; k++)
+        failed |= put_quantity_loc(&files, q++, graph->bonds[k / 2].loc);
     for (int k = 0; k < BG_AUDIT_COLUMNS; k++) failed |= put_quantity_loc(&files, q++, none);
     for (int i = model->n_states; i < model->n_unknowns; i++) {
         int var = model->unknown_var[i];
@@ -1381,8 +1396,9 @@ static int build_row_tape(Compile *c)
     const BgSystem *system = c->system;
     const BgGraph *graph = c->graph;
     int n_power = system->element_power ? graph->n_elements : 0;
-    c->row_roots =
-        bg_calloc((size_t)graph->n_states + graph->n_signals + n_power + 3, sizeof(ExNode));
+    int n_bond = system->bond_variable ? 2 * graph->n_bonds : 0;
+    c->row_roots = bg_calloc((size_t)graph->n_states + graph->n_signals + n_power + n_bond + 3,
+                             sizeof(ExNode));
     if (!c->row_roots) return ran_out(c);
     int r = 0;
     for (int s = 0; s < graph->n_states; s++) {
@@ -1392,6 +1408,7 @@ static int build_row_tape(Compile *c)
     }
     for (int k = 0; k < graph->n_signals; k++) c->row_roots[r++] = system->signal_full[k];
     for (int k = 0; k < n_power; k++) c->row_roots[r++] = system->element_power[k];
+    for (int k = 0; k < n_bond; k++) c->row_roots[r++] = system->bond_variable[k];
     c->row_roots[r++] = system->energy;
     c->row_roots[r++] = system->supply;
     c->row_roots[r++] = system->dissipation;

@@ -47,7 +47,7 @@ struct BgEqCtx {
     int n_algebraic, cap_algebraic;
     int n_loops_reported;
     int out_of_memory; /* reported once, by bg_system_build */
-    int element_power; /* BgSystemOptions */
+    int element_power, bond_variables; /* BgSystemOptions */
     /* The analysis form (BgSystemOptions.inputs, .coenergy): per element, its input or R
      * number (-1 for none), and per R the slope of its law in bond variables. */
     int inputs, coenergy;
@@ -589,6 +589,7 @@ void bg_system_free(BgSystem *system)
     bg_free(system->dependent_full);
     bg_free(system->algebraic);
     bg_free(system->element_power);
+    bg_free(system->bond_variable);
     bg_free(system->input_element);
     bg_free(system->input_conjugate);
     bg_free(system->input_value);
@@ -977,6 +978,23 @@ static int inline_element_power(BgEqCtx *ctx, BgSystem *system, Inlining *in)
     return 0;
 }
 
+/* --bond-variables: each bond's effort and flow. */
+static int inline_bond_variables(BgEqCtx *ctx, BgSystem *system, Inlining *in)
+{
+    const BgGraph *graph = ctx->graph;
+    system->bond_variable = bg_calloc(2 * (size_t)graph->n_bonds + 1, sizeof(ExNode));
+    if (!system->bond_variable) return out_of_memory(ctx);
+    for (int b = 0; b < graph->n_bonds; b++) {
+        const BgBond *bond = &graph->bonds[b];
+        ExNode effort = full_value(ctx, in, bond->effort_var);
+        ExNode flow = full_value(ctx, in, bg_bond_flow_var(bond));
+        if (effort == EX_NONE || flow == EX_NONE) return out_of_memory(ctx);
+        system->bond_variable[2 * b] = effort;
+        system->bond_variable[2 * b + 1] = flow;
+    }
+    return 0;
+}
+
 typedef struct {
     int rate0, n_states, found;
 } RateScan;
@@ -1015,6 +1033,7 @@ static int inline_all(BgEqCtx *ctx, const DepGraph *dg, BgSystem *system)
     if (status == 0) status = inline_signals_and_energy(ctx, system, &in);
     if (status == 0) status = inline_power(ctx, system, &in);
     if (status == 0 && ctx->element_power) status = inline_element_power(ctx, system, &in);
+    if (status == 0 && ctx->bond_variables) status = inline_bond_variables(ctx, system, &in);
     if (status == 0 && ctx->inputs) status = inline_analysis(ctx, system, &in);
     if (status == 0) status = find_implicit(ctx, system);
     inlining_free(&in);
@@ -1246,7 +1265,8 @@ BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, B
     if (!graph || !causality_usable(graph, diags)) return NULL;
     int inputs = options && (options->inputs || options->coenergy);
     BgEqCtx ctx = {.graph = graph, .pool = graph->pool, .diags = diags,
-                   .element_power = options && options->element_power, .inputs = inputs,
+                   .element_power = options && options->element_power,
+                   .bond_variables = options && options->bond_variables, .inputs = inputs,
                    .coenergy = inputs && options->coenergy};
     DepGraph dg = {0};
     BgSystem *system = system_new(graph, &ctx);

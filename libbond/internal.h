@@ -510,6 +510,8 @@ struct BgSystem {
      * take out of it. dH/dt = supply - dissipation. */
     ExNode supply, dissipation;
     ExNode *element_power; /* per element when asked (BgSystemOptions), else NULL */
+    ExNode *bond_variable; /* when asked (BgSystemOptions): per bond its effort, then its
+                            * flow (2 n_bonds), in full form; else NULL */
 
     /* The analysis form (BgSystemOptions.inputs, .coenergy; all 0 or NULL without it). */
     int var_input0, n_inputs; /* u_k = var_input0 + k is added to source input_element[k]'s

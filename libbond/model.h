@@ -14,7 +14,9 @@
 struct BgModel {
     int n_states;          /* the independent states: y's first n_states unknowns */
     int n_vars, n_columns;
-    int n_state_columns, n_signal_columns; /* the row: t, states, signals, element powers, H.. */
+    /* the row: t, states, signals, element powers, bond variables (e_ID, f_ID per bond), H,
+     * the audit; n_power_columns and n_bond_columns are 0 unless asked for */
+    int n_state_columns, n_signal_columns, n_power_columns, n_bond_columns;
     /* The model keeps every name it answers for, so that its system and graph may be freed
      * once it is compiled (a big model's run then has their memory to itself). */
     char **unknown_names;  /* n_unknowns: the states (into column_text), then the algebraic

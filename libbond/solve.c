@@ -280,18 +280,23 @@ static const char *not_finite_word(double value)
     return isnan(value) ? "NaN" : value > 0 ? "inf" : "-inf";
 }
 
-/* How a message names column c of the row (model.h: t, states, signals, powers, H, audit). */
+/* How a message names column c of the row (model.h: t, states, signals, powers, bond
+ * variables, H, audit). */
 static const char *column_label(const BgModel *model, int c, char *buf, size_t size)
 {
     const char *name = model->column_names[c];
     int first_signal = 1 + model->n_state_columns;
     int first_power = first_signal + model->n_signal_columns;
+    int first_bond = first_power + model->n_power_columns;
     int energy = model->n_columns - BG_AUDIT_COLUMNS;
     if (!model->quantity_line) snprintf(buf, size, "column '%s'", name); /* a model by hand */
     else if (c == 0) snprintf(buf, size, "the time");
     else if (c < first_signal) snprintf(buf, size, "state '%s'", name);
     else if (c < first_power) snprintf(buf, size, "signal '%s'", name);
-    else if (c < energy) snprintf(buf, size, "the power '%s'", name);
+    else if (c < first_bond) snprintf(buf, size, "the power '%s'", name);
+    else if (c < energy)
+        snprintf(buf, size, "the %s of bond '%s'", (c - first_bond) % 2 ? "flow" : "effort",
+                 name + 2);
     else if (c == energy) snprintf(buf, size, "the energy H");
     else if (c == model->n_columns - 1) snprintf(buf, size, "the energy audit's E_err");
     else snprintf(buf, size, "the audit's power '%s'", name);
