@@ -236,6 +236,17 @@ $(CLI_CONFIG_H): FORCE
 	@mkdir -p $(@D)
 	@printf '#define BG_PLUGIN_DIR "%s"\n' '$(PLUGIN_DIR)' > $@.tmp
 	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+# bond report writes its script and style into every page: cli/report.js and cli/report.css
+# as C arrays (od and sed, no xxd), each ending with a NUL.
+REPORT_ASSETS_H := $(BUILD)/cli/report_assets.h
+$(REPORT_ASSETS_H): cli/report.js cli/report.css
+	@mkdir -p $(@D)
+	@for asset in js css; do \
+	    printf 'static const char report_%s[] = {\n' $$asset; \
+	    od -An -v -tx1 cli/report.$$asset | sed -e 's/ *\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
+	    printf '0x00};\n'; \
+	done > $@.tmp && mv $@.tmp $@
+$(BUILD)/obj/cli/cmd_report.o $(BUILD)/asan/obj/cli/cmd_report.o: $(REPORT_ASSETS_H)
 $(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): $(SUITE_DECLS_H)

@@ -17,6 +17,7 @@
 #define BG_CLI_H
 
 #include "bond.h"
+#include "../render/plugin.h"
 
 enum { CLI_EXIT_OK = 0, CLI_EXIT_INPUT = 1, CLI_EXIT_USAGE = 2 };
 
@@ -35,8 +36,15 @@ int cmd_schema(int argc, char **argv);
 int cmd_equilibrium(int argc, char **argv);
 int cmd_linearize(int argc, char **argv);
 int cmd_ph(int argc, char **argv);
+int cmd_report(int argc, char **argv);
 extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[],
     cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[], cmd_linearize_usage[], cmd_ph_usage[];
+extern const char cmd_report_usage[];
+
+/* ---- The render plugin (cmd_render.c) ---- */
+/* The render stage (render/plugin.h), opened with dlopen from beside this program, else from
+ * the installed plugin directory. NULL after a message when neither loads. */
+const BgRenderPlugin *cli_load_render_plugin(void);
 
 /* ---- Messages (output.c) ---- */
 /* "bond: ..." on stderr. */

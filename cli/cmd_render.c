@@ -5,7 +5,6 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "../render/plugin.h"
 #include "cli.h"
 #include "config.h" /* BG_PLUGIN_DIR, written by the Makefile */
 
@@ -68,7 +67,7 @@ static void *open_plugin_beside_program(char *error, size_t error_size)
 /* The render stage lives in a plugin (render/plugin.h), so that the other commands do not
  * load Graphviz: next to this program, else in the installed BG_PLUGIN_DIR. NULL after a
  * message when neither loads. Never closed: Graphviz keeps a context for the process. */
-static const BgRenderPlugin *load_render_plugin(void)
+const BgRenderPlugin *cli_load_render_plugin(void)
 {
     char error[1024] = "";
     void *handle = open_plugin_beside_program(error, sizeof error);
@@ -180,7 +179,7 @@ int cmd_render(int argc, char **argv)
     RenderArgs args;
     if (parse_render(argc, argv, &args) < 0) return CLI_EXIT_USAGE;
     if (args.help) return cli_print_usage(cmd_render_usage);
-    const BgRenderPlugin *plugin = load_render_plugin();
+    const BgRenderPlugin *plugin = cli_load_render_plugin();
     if (!plugin) return CLI_EXIT_INPUT;
     BgRenderOptions options;
     render_options(plugin, &args, &options);

@@ -27,6 +27,8 @@ static const char main_usage[] =
     "  linearize FILE        the state matrix A = df/dx and its eigenvalues\n"
     "  ph FILE               the port-Hamiltonian form: H, J, R, g, D, with its checks\n"
     "  render FILE           draw the bond graph through Graphviz (SVG, PNG, PDF or DOT)\n"
+    "  report FILE -o OUT.html  one HTML page: the live drawing, equations, PH form,\n"
+    "                        parameters and energy audit of a run\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
     "\n"
@@ -47,6 +49,7 @@ static const Command commands[] = {
     {"equilibrium", cmd_equilibrium_usage, cmd_equilibrium},
     {"linearize", cmd_linearize_usage, cmd_linearize},
     {"ph", cmd_ph_usage, cmd_ph},
+    {"report", cmd_report_usage, cmd_report},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

@@ -193,6 +193,13 @@ int bg_graph_bond_tail(const BgGraph *graph, int i); /* element index; power flo
 int bg_graph_bond_head(const BgGraph *graph, int i);
 int bg_graph_find_bond(const BgGraph *graph, const char *id);    /* -1 if absent */
 int bg_graph_find_element(const BgGraph *graph, const char *id); /* -1 if absent */
+/* The name of the state storage element i holds ("alpha1"), NULL if it holds none. */
+const char *bg_graph_element_state(const BgGraph *graph, int i);
+/* The parameters, in file order: name and unit (NULL when none is given); the values are the
+ * model's (bg_model_param, after overrides). */
+int bg_graph_n_params(const BgGraph *graph);
+const char *bg_graph_param_name(const BgGraph *graph, int i);
+const char *bg_graph_param_unit(const BgGraph *graph, int i);
 
 /* ---- Causality ----------------------------------------------------------------------------- */
 /* Where the causal stroke of a bond sits. The element at the stroke end receives effort. */

@@ -65,6 +65,28 @@ int bg_graph_find_element(const BgGraph *graph, const char *id)
     return index >= 0 ? index : -1;
 }
 
+const char *bg_graph_element_state(const BgGraph *graph, int i)
+{
+    if (!valid_element(graph, i)) return NULL;
+    int state = graph->elements[i].state;
+    return state >= 0 && state < graph->n_states ? graph->states[state].name : NULL;
+}
+
+int bg_graph_n_params(const BgGraph *graph)
+{
+    return graph ? graph->n_params : 0;
+}
+
+const char *bg_graph_param_name(const BgGraph *graph, int i)
+{
+    return graph && i >= 0 && i < graph->n_params ? graph->params[i].name : NULL;
+}
+
+const char *bg_graph_param_unit(const BgGraph *graph, int i)
+{
+    return graph && i >= 0 && i < graph->n_params ? graph->params[i].unit : NULL;
+}
+
 BgStroke bg_graph_bond_stroke(const BgGraph *graph, int bond)
 {
     return valid_bond(graph, bond) ? (BgStroke)graph->bonds[bond].stroke : BG_STROKE_NONE;
