@@ -3,6 +3,7 @@
 #   make                 build/libbond.a, build/libbond.so, build/bond and the render plugin
 #                        build/libbond-render.so that `bond render` loads
 #   make demo            install missing Debian packages, build, run the bundled models
+#                        (CSV, SVG, and build/demo/fig4.html: the live report of Fig. 4)
 #   make check           install missing Debian packages, build and run the test suite
 #   make check-sanitize  the same suite built with AddressSanitizer and UBSan (build/asan/)
 #   make valgrind        the test suite under valgrind
@@ -136,6 +137,8 @@ SUITE_DECLS_H := $(BUILD)/tests/suite_decls.h
 # The models `make demo` runs: top-level runnable graphs only (skipped while missing).
 DEMO_MODELS ?= graphs/fig2.xml graphs/fig3.xml graphs/fig4.xml:30 graphs/fig4-basis2.xml:30
 DEMO_T ?= 20
+# The models `make demo` also writes a live HTML report of (bond report), MODEL:T each.
+DEMO_REPORTS ?= graphs/fig4.xml:30
 
 # The test runner finds the repository and the CLI through these.
 # Native kernels the tests compile go to build/, not to the user's ~/.cache.
@@ -159,6 +162,13 @@ deps:
 demo: deps
 	@$(MAKE) --no-print-directory all
 	@sh scripts/demo.sh $(CLI) $(BUILD)/demo $(DEMO_T) $(DEMO_MODELS)
+	@for item in $(DEMO_REPORTS); do \
+	    model=$${item%%:*}; t=$${item#*:}; page=$(BUILD)/demo/$$(basename $$model .xml).html; \
+	    [ -f "$$model" ] || continue; \
+	    echo "== $$model: report -t $$t"; \
+	    ./$(CLI) report "$$model" -t "$$t" -o "$$page" || exit 1; \
+	    echo "demo: the live report (drawing, equations, audit) in $$page"; \
+	done
 
 check: deps
 	@$(MAKE) --no-print-directory check-run

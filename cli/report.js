@@ -3,8 +3,9 @@
  * its power e*f (orange: along its half arrow, tail to head; blue: against), makes it as
  * thick as |e*f| is against the largest of the run, writes each state beside its storage
  * element (<g id="element-ID">), and shows a bond's effort, flow and power on hover.
- * With #selftest in the address the page checks itself and writes one line per check, then
- * "ok" or "FAIL", into <pre id="selftest"> (tests/test_report.c reads it). No framework. */
+ * #t=T in the address opens it at the frame nearest t = T. With #selftest the page checks
+ * itself and writes one line per check, then "ok" or "FAIL", into <pre id="selftest">
+ * (tests/test_report.c reads it). No framework. */
 (function () {
     "use strict";
     var errors = [];
@@ -210,9 +211,20 @@
         out.hidden = false;
     }
 
+    /* #t=5: opens at the frame nearest t = 5 */
+    function startFrame() {
+        var match = /^#t=(.+)$/.exec(location.hash);
+        var t = match ? parseFloat(match[1]) : NaN, best = 0;
+        if (!isFinite(t)) return 0;
+        for (var k = 0; k < data.frames; k++)
+            if (Math.abs(value(data.data[0][k]) - t) < Math.abs(value(data.data[0][best]) - t))
+                best = k;
+        return best;
+    }
+
     try {
         setUp();
-        show(0);
+        show(startFrame());
     } catch (e) {
         errors.push("report.js: " + e);
     }
