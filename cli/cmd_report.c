@@ -5,6 +5,7 @@
  * viewed: the script and the style (cli/report.js, cli/report.css) are built into the program
  * (build/cli/report_assets.h, made by the Makefile) and written into the page. */
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -65,7 +66,9 @@ static int take_option(void *user, int key, const char *value)
     ReportArgs *args = user;
     switch (key) {
     case KEY_OUTPUT: args->output = value; return 0;
-    case KEY_T_END: return cli_parse_bounded("report", "-t", value, 1e-300, 1e300, &args->t_end);
+    case KEY_T_END:
+        /* a subnormal end time is no interval IDA can step over (as simulate) */
+        return cli_parse_bounded("report", "-t", value, DBL_MIN, DBL_MAX, &args->t_end);
     case KEY_DT: return cli_parse_positive("report", "--dt", value, &args->dt);
     }
     return cli_usage_error("report", "unexpected option");
@@ -662,7 +665,7 @@ static void free_report(Report *report)
 }
 
 /* Everything after the arguments. Returns the exit status. */
-static int report(const ReportArgs *args)
+static int make_report(const ReportArgs *args)
 {
     const BgRenderPlugin *plugin = cli_load_render_plugin();
     if (!plugin) return CLI_EXIT_INPUT;
@@ -697,7 +700,7 @@ int cmd_report(int argc, char **argv)
     else if (args.model.help)
         status = cli_print_usage(cmd_report_usage);
     else
-        status = report(&args);
+        status = make_report(&args);
     cli_model_args_free(&args.model);
     return status;
 }
