@@ -204,6 +204,14 @@
         }).length;
         check(labelled === storage.length, "states shown beside " + labelled + " of " +
               storage.length + " storage elements");
+        var hoverable = bonds.filter(function (b) { return b.g; })[0];
+        if (hoverable) {
+            hoverable.g.dispatchEvent(new MouseEvent("mouseenter"));
+            var shown = !tooltip.hidden && /e = .*\nf = .*\nP = /.test(tooltip.textContent);
+            hoverable.g.dispatchEvent(new MouseEvent("mouseleave"));
+            check(shown && tooltip.hidden, "hovering bond " + hoverable.id +
+                  " shows its effort, flow and power");
+        }
         check(errors.length === 0, "no errors" + (errors.length ? ": " + errors.join("; ") : ""));
         lines.push(failed ? "FAIL" : "ok");
         var out = document.getElementById("selftest");
