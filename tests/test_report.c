@@ -97,6 +97,33 @@ static int run_shell(const char *fmt, ...)
     return WEXITSTATUS(status);
 }
 
+/* Every `bond report` renders through Graphviz, and the sanitizer build of `bond` leaks what
+ * Graphviz leaks (tests/lsan.supp, as tests/test_render.c): its processes get that file and a
+ * stack unwind deep enough to name Graphviz's functions. No effect on a normal build. */
+static void with_sanitizer_env(int on)
+{
+    static char *saved_asan, *saved_lsan;
+    if (on) {
+        const char *asan = getenv("ASAN_OPTIONS"), *lsan = getenv("LSAN_OPTIONS");
+        saved_asan = asan ? strdup(asan) : NULL;
+        saved_lsan = lsan ? strdup(lsan) : NULL;
+        char text[1024];
+        snprintf(text, sizeof text, "%s%sfast_unwind_on_malloc=0", asan ? asan : "",
+                 asan ? ":" : "");
+        setenv("ASAN_OPTIONS", text, 1);
+        snprintf(text, sizeof text, "suppressions=%s", th_path("tests/lsan.supp"));
+        setenv("LSAN_OPTIONS", text, 1);
+        return;
+    }
+    if (saved_asan) setenv("ASAN_OPTIONS", saved_asan, 1);
+    else unsetenv("ASAN_OPTIONS");
+    if (saved_lsan) setenv("LSAN_OPTIONS", saved_lsan, 1);
+    else unsetenv("LSAN_OPTIONS");
+    free(saved_asan);
+    free(saved_lsan);
+    saved_asan = saved_lsan = NULL;
+}
+
 /* ---- A small JSON reader: enough to find keys and walk arrays -------------------------------- */
 
 static int json_skip(const char **p);
@@ -530,10 +557,12 @@ void suite_report(void)
         return;
     }
     write_text(in_dir("rc.xml"), rc_model);
+    with_sanitizer_env(1);
     check_usage();
     check_rc_page();
     check_long_run();
     check_escaping_and_no_ph();
     check_in_browser();
+    with_sanitizer_env(0);
     if (run_shell("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
 }
