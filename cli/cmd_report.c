@@ -499,9 +499,11 @@ static void write_ph(FILE *out, const Report *report)
 {
     fputs("<section id=\"port-hamiltonian\">\n<h2>Port-Hamiltonian form</h2>\n", out);
     if (report->ph) {
-        html_printf(out, "<p>At t = %g and the initial state (the text of <code>bond ph</code>;"
-                         " its values and LaTeX there).</p>\n",
-                    report->args->model.t);
+        fputs("<p>At t = ", out);
+        html_printf(out, "%g", report->args->model.t);
+        fputs(" and the initial state: the text of <code>bond ph</code> (its values and LaTeX "
+              "there).</p>\n",
+              out);
         fputs("<pre>", out);
         write_ph_text(out, report->ph);
         fputs("</pre>\n", out);

@@ -397,6 +397,7 @@ static void check_rc_page(void)
     CHECK(strstr(page.html, "d(q)/dt") != NULL); /* the equations */
     CHECK(strstr(page.html, "<td>R1</td><td class=\"number\">1</td><td>ohm</td>") != NULL);
     CHECK(strstr(page.html, "dx/dt = (J - R) dH/dx + g u") != NULL); /* the PH form */
+    CHECK(strstr(page.html, "&lt;p&gt;") == NULL && strstr(page.html, "&lt;code&gt;") == NULL);
     CHECK(strstr(page.html, "id=\"max-energy-error\"") != NULL);
     CHECK(page.frames == 501);
 
