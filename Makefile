@@ -4,6 +4,7 @@
 #                        build/libbond-render.so that `bond render` loads and
 #                        build/libbond-plot.so that the commands that plot load
 #   make demo            install missing Debian packages, build, run the bundled models
+#                        (CSV, SVG, and build/demo/fig4.html: the live report of Fig. 4)
 #   make check           install missing Debian packages, build and run the test suite
 #   make check-sanitize  the same suite built with AddressSanitizer and UBSan (build/asan/)
 #   make valgrind        the test suite under valgrind
@@ -148,6 +149,8 @@ SUITE_DECLS_H := $(BUILD)/tests/suite_decls.h
 # The models `make demo` runs: top-level runnable graphs only (skipped while missing).
 DEMO_MODELS ?= graphs/fig2.xml graphs/fig3.xml graphs/fig4.xml:30 graphs/fig4-basis2.xml:30
 DEMO_T ?= 20
+# The models `make demo` also writes a live HTML report of (bond report), MODEL:T each.
+DEMO_REPORTS ?= graphs/fig4.xml:30
 
 # The test runner finds the repository and the CLI through these.
 # Native kernels the tests compile go to build/, not to the user's ~/.cache.
@@ -172,6 +175,13 @@ deps:
 demo: deps
 	@$(MAKE) --no-print-directory all
 	@sh scripts/demo.sh $(CLI) $(BUILD)/demo $(DEMO_T) $(DEMO_MODELS)
+	@for item in $(DEMO_REPORTS); do \
+	    model=$${item%%:*}; t=$${item#*:}; page=$(BUILD)/demo/$$(basename $$model .xml).html; \
+	    [ -f "$$model" ] || continue; \
+	    echo "== $$model: report -t $$t"; \
+	    ./$(CLI) report "$$model" -t "$$t" -o "$$page" || exit 1; \
+	    echo "demo: the live report (drawing, equations, audit) in $$page"; \
+	done
 
 check: deps
 	@$(MAKE) --no-print-directory check-run
@@ -281,6 +291,17 @@ $(CLI_CONFIG_H): FORCE
 	@mkdir -p $(@D)
 	@printf '#define BG_PLUGIN_DIR "%s"\n' '$(PLUGIN_DIR)' > $@.tmp
 	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+# bond report writes its script and style into every page: cli/report.js and cli/report.css
+# as C arrays (od and sed, no xxd), each ending with a NUL.
+REPORT_ASSETS_H := $(BUILD)/cli/report_assets.h
+$(REPORT_ASSETS_H): cli/report.js cli/report.css
+	@mkdir -p $(@D)
+	@for asset in js css; do \
+	    printf 'static const char report_%s[] = {\n' $$asset; \
+	    od -An -v -tx1 cli/report.$$asset | sed -e 's/ *\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
+	    printf '0x00};\n'; \
+	done > $@.tmp && mv $@.tmp $@
+$(BUILD)/obj/cli/cmd_report.o $(BUILD)/asan/obj/cli/cmd_report.o: $(REPORT_ASSETS_H)
 $(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): $(SUITE_DECLS_H)

@@ -199,6 +199,13 @@ int bg_graph_find_element(const BgGraph *graph, const char *id); /* -1 if absent
  * is known for name. The columns of a run are named too: t (s), H and E_err (J), P_supply,
  * P_diss and the P_ID of element power (W). */
 int bg_graph_unit(const BgGraph *graph, const char *name, char *out, size_t size);
+/* The name of the state storage element i holds ("alpha1"), NULL if it holds none. */
+const char *bg_graph_element_state(const BgGraph *graph, int i);
+/* The parameters, in file order: name and unit (NULL when none is given); the values are the
+ * model's (bg_model_param, after overrides). */
+int bg_graph_n_params(const BgGraph *graph);
+const char *bg_graph_param_name(const BgGraph *graph, int i);
+const char *bg_graph_param_unit(const BgGraph *graph, int i);
 
 /* ---- Causality ----------------------------------------------------------------------------- */
 /* Where the causal stroke of a bond sits. The element at the stroke end receives effort. */
@@ -234,6 +241,11 @@ typedef struct {
      * the element: a source's is minus what it delivers; a junction's, TF's and GY's are 0),
      * as a result column "P_ID" per element, after the signals (bond simulate --power). */
     int element_power;
+    /* 1: the effort and the flow of every bond, as result columns "e_ID" and "f_ID" per bond
+     * (bond order, the two of a bond together), after the element powers (bond simulate
+     * --bond-variables, bond report). e_ID * f_ID is the power the bond carries from its tail
+     * to its head. */
+    int bond_variables;
     /* 1: the analysis form (bond linearize, bond ph): every source's value gets an input u_k
      * added (0 in a run, so the model is unchanged) and its power conjugate y_k is kept. */
     int inputs;
