@@ -14,6 +14,7 @@
 #include <strings.h>
 
 #include "cli.h"
+#include "plot.h"
 #include "report_assets.h" /* report_js[], report_css[]: written by the Makefile */
 
 const char cmd_report_usage[] =
@@ -407,14 +408,69 @@ static void write_audit(FILE *out, const Report *report)
     fputs(".</p>\n</section>\n", out);
 }
 
-static void write_plots(FILE *out)
+/* At most this many states share the trajectories' first panel: more lines than a legend can
+ * tell apart (the page's data has them all). */
+#define REPORT_PLOT_STATES 12
+
+/* The trajectories, drawn by PLplot (cli/plot.h): the states (the first REPORT_PLOT_STATES),
+ * H, the audit's powers and E_err, each in a panel of its own, against t, from the page's
+ * frames. Where they cannot be drawn the section says why; the page is still written. */
+static void write_plots(FILE *out, const Report *report)
 {
-    /* PLOTS: the trajectory plots go here, from cli/plot.h (branch `plot`) once it is
-     * merged: one SVG figure per group of columns, written into this section. */
-    fputs("<section id=\"plots\">\n<h2>Trajectories</h2>\n<p class=\"note\">The plots of the "
-          "trajectories are not drawn by this version; the rows are in the page's data "
-          "(the <code>report-data</code> element, JSON).</p>\n</section>\n",
-          out);
+    const Frames *frames = &report->frames;
+    int n_columns = frames->n_columns, n_states = bg_model_n_states(report->model);
+    const char **names = calloc((size_t)n_columns, sizeof *names);
+    const char **units = calloc((size_t)n_columns, sizeof *units);
+    char (*unit_text)[64] = calloc((size_t)n_columns, sizeof *unit_text);
+    int states[REPORT_PLOT_STATES], energy[1], powers[2], error_column[1];
+    int *panels[4], sizes[4], n_panels = 0, n_plotted = 0;
+    char message[600] = "out of memory";
+    char *svg = NULL;
+    PlotFigure *figure = NULL;
+    if (names && units && unit_text) {
+        for (int c = 0; c < n_columns; c++) {
+            names[c] = bg_model_column_name(report->model, c);
+            if (bg_graph_unit(report->graph, names[c], unit_text[c], sizeof unit_text[c]) > 0)
+                units[c] = unit_text[c];
+        }
+        for (int c = 1; c <= n_states && n_plotted < REPORT_PLOT_STATES; c++) states[n_plotted++] = c;
+        int h = column(report, "H"), supply = column(report, "P_supply"),
+            diss = column(report, "P_diss"), err = column(report, "E_err");
+        if (n_plotted) panels[n_panels] = states, sizes[n_panels++] = n_plotted;
+        if (h >= 0) energy[0] = h, panels[n_panels] = energy, sizes[n_panels++] = 1;
+        if (supply >= 0 && diss >= 0)
+            powers[0] = supply, powers[1] = diss, panels[n_panels] = powers, sizes[n_panels++] = 2;
+        if (err >= 0) error_column[0] = err, panels[n_panels] = error_column, sizes[n_panels++] = 1;
+        PlotTable table = {names, units, n_columns, frames->rows, (size_t)frames->n};
+        figure = frames->n > 0 && n_panels > 0
+                     ? plot_table_figure(&table, 0, panels, sizes, n_panels)
+                     : NULL;
+        if (frames->n == 0) snprintf(message, sizeof message, "the run gave no rows");
+        if (figure) {
+            plot_set_size(figure, 800, 220 * n_panels);
+            svg = plot_svg_string(figure, NULL, message, sizeof message);
+        }
+    }
+    fputs("<section id=\"plots\">\n<h2>Trajectories</h2>\n", out);
+    const char *drawing = svg ? strstr(svg, "<svg") : NULL;
+    if (drawing) {
+        if (n_states > REPORT_PLOT_STATES)
+            fprintf(out, "<p class=\"note\">The first %d of %d states; the page's data holds "
+                         "them all.</p>\n", REPORT_PLOT_STATES, n_states);
+        fputs("<div class=\"plot\">\n", out);
+        fputs(drawing, out);
+        fputs("</div>\n", out);
+    } else {
+        fputs("<p class=\"note\">The trajectories could not be drawn: ", out);
+        html_text(out, message);
+        fputs(".</p>\n", out);
+    }
+    fputs("</section>\n", out);
+    free(svg);
+    plot_figure_free(figure);
+    free(names);
+    free(units);
+    free(unit_text);
 }
 
 static void write_equations(FILE *out, const Report *report)
@@ -636,7 +692,7 @@ static int write_page(const Report *report)
     fputs("<main>\n", out);
     write_drawing(out, report);
     write_audit(out, report);
-    write_plots(out);
+    write_plots(out, report);
     write_equations(out, report);
     write_ph(out, report);
     write_parameters(out, report);

@@ -363,9 +363,14 @@ static void check_usage(void)
 static void check_self_contained(const char *html)
 {
     static const char *const fetches[] = {"src=",  "<link", "@import", "href=\"http",
-                                          "url(", "fetch(", "XMLHttpRequest", "<iframe"};
+                                          "fetch(", "XMLHttpRequest", "<iframe"};
     for (size_t i = 0; i < sizeof fetches / sizeof fetches[0]; i++)
         CHECK_MSG(strstr(html, fetches[i]) == NULL, "the page holds '%s'", fetches[i]);
+    /* url() only of a fragment of the page itself (the plots' clip paths: url(#clip0)) */
+    for (const char *p = html; (p = strstr(p, "url(")) != NULL; p++) {
+        CHECK_MSG(p[4] == '#', "the page holds '%.40s'", p);
+        if (p[4] != '#') break;
+    }
     /* http(s) appears only as XML namespace names (xmlns, createElementNS), never fetched */
     for (const char *p = html; (p = strstr(p, "http")) != NULL; p++) {
         int namespace_name = strncmp(p, "http://www.w3.org/", 18) == 0;
@@ -383,6 +388,37 @@ static int has_bond(const char *html, const char *id)
     return strstr(html, plain) || strstr(html, escaped);
 }
 
+/* Whether html's section holds text as PLplot's SVG writes it: each ASCII character as a
+ * numeric entity (&#x48; for H). */
+static int has_plot_text(const char *section, size_t length, const char *text)
+{
+    char spelled[256] = "";
+    size_t used = 0;
+    for (const char *c = text; *c && used + 8 < sizeof spelled; c++)
+        used += (size_t)snprintf(spelled + used, sizeof spelled - used, "&#x%x;", (unsigned char)*c);
+    const char *at = strstr(section, spelled);
+    return at && (size_t)(at - section) < length;
+}
+
+/* The trajectories are PLplot's SVG inside the plots section: a panel for the state q, H with
+ * its unit (J: the energy's dimension), and the audit's powers against t in seconds. */
+static void check_plots(const char *html)
+{
+    const char *section = strstr(html, "<section id=\"plots\">");
+    CHECK_MSG(section != NULL, "no plots section");
+    if (!section) return;
+    const char *end = strstr(section, "</section>");
+    size_t length = end ? (size_t)(end - section) : strlen(section);
+    const char *svg = strstr(section, "<svg");
+    CHECK_MSG(svg && (size_t)(svg - section) < length, "the plots section holds no SVG");
+    CHECK_MSG(!strstr(section, "could not be drawn") ||
+                  (size_t)(strstr(section, "could not be drawn") - section) > length,
+              "the plots were not drawn");
+    CHECK(has_plot_text(section, length, "H [J]"));
+    CHECK(has_plot_text(section, length, "t [s]"));
+    CHECK(has_plot_text(section, length, "supply"));
+}
+
 static void check_rc_page(void)
 {
     const char *page_path = in_dir("rc.html");
@@ -393,7 +429,7 @@ static void check_rc_page(void)
     check_self_contained(page.html);
     CHECK(strstr(page.html, "<svg") != NULL);
     CHECK(has_bond(page.html, "b1") && has_bond(page.html, "b2"));
-    CHECK(strstr(page.html, "<section id=\"plots\">") != NULL);
+    check_plots(page.html);
     CHECK(strstr(page.html, "d(q)/dt") != NULL); /* the equations */
     CHECK(strstr(page.html, "<td>R1</td><td class=\"number\">1</td><td>ohm</td>") != NULL);
     CHECK(strstr(page.html, "dx/dt = (J - R) dH/dx + g u") != NULL); /* the PH form */
