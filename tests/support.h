@@ -438,4 +438,72 @@ static inline void chain_text(int n, char *text, size_t size)
     snprintf(text + used, size - used, "</bondgraph>");
 }
 
+
+/* ---- A JSON reader for checking what the commands print ------------------------------------- */
+
+static inline int json_skip(const char **p);
+
+static inline void json_space(const char **p)
+{
+    while (**p == ' ' || **p == '\n' || **p == '\t' || **p == '\r') (*p)++;
+}
+
+static inline int json_skip_string(const char **p)
+{
+    if (**p != '"') return -1;
+    for ((*p)++; **p != '"'; (*p)++) {
+        if ((unsigned char)**p < 0x20) return -1;
+        if (**p == '\\' && !*++*p) return -1;
+    }
+    (*p)++;
+    return 0;
+}
+
+static inline int json_skip_list(const char **p, char close, int with_keys)
+{
+    (*p)++;
+    json_space(p);
+    if (**p == close) return (*p)++, 0;
+    for (;;) {
+        if (with_keys) {
+            json_space(p);
+            if (json_skip_string(p) < 0) return -1;
+            json_space(p);
+            if (*(*p)++ != ':') return -1;
+        }
+        if (json_skip(p) < 0) return -1;
+        json_space(p);
+        char next = *(*p)++;
+        if (next == close) return 0;
+        if (next != ',') return -1;
+    }
+}
+
+/* Skips one value (RFC 8259's grammar, no more): 0 with *p after it, or -1. */
+static inline int json_skip(const char **p)
+{
+    json_space(p);
+    if (**p == '{') return json_skip_list(p, '}', 1);
+    if (**p == '[') return json_skip_list(p, ']', 0);
+    if (**p == '"') return json_skip_string(p);
+    static const char *const words[] = {"true", "false", "null"};
+    for (int i = 0; i < 3; i++)
+        if (strncmp(*p, words[i], strlen(words[i])) == 0) return *p += strlen(words[i]), 0;
+    if (!(**p == '-' || (**p >= '0' && **p <= '9'))) return -1;
+    char *end;
+    strtod(*p, &end);
+    if (end == *p) return -1;
+    *p = end;
+    return 0;
+}
+
+/* 1 if text is one JSON value and nothing else but space. */
+static inline int json_valid(const char *text)
+{
+    const char *p = text;
+    if (json_skip(&p) < 0) return 0;
+    json_space(&p);
+    return *p == '\0';
+}
+
 #endif

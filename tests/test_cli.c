@@ -21,6 +21,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -705,75 +706,6 @@ static void check_columns_and_timings(void)
 
 /* ---- bond linearize ------------------------------------------------------------------------ */
 
-/* A JSON value at *p (RFC 8259's grammar, no more): 0 with *p after it, or -1. */
-static int json_value(const char **p);
-
-static void json_space(const char **p)
-{
-    while (**p == ' ' || **p == '\n' || **p == '\t' || **p == '\r') (*p)++;
-}
-
-static int json_string_at(const char **p)
-{
-    if (**p != '"') return -1;
-    for ((*p)++; **p != '"'; (*p)++) {
-        if ((unsigned char)**p < 0x20) return -1;
-        if (**p == '\\' && !*++*p) return -1;
-    }
-    (*p)++;
-    return 0;
-}
-
-static int json_list(const char **p, char close, int with_keys)
-{
-    (*p)++;
-    json_space(p);
-    if (**p == close) {
-        (*p)++;
-        return 0;
-    }
-    for (;;) {
-        if (with_keys) {
-            json_space(p);
-            if (json_string_at(p) < 0) return -1;
-            json_space(p);
-            if (*(*p)++ != ':') return -1;
-        }
-        if (json_value(p) < 0) return -1;
-        json_space(p);
-        char next = *(*p)++;
-        if (next == close) return 0;
-        if (next != ',') return -1;
-    }
-}
-
-static int json_value(const char **p)
-{
-    json_space(p);
-    if (**p == '{') return json_list(p, '}', 1);
-    if (**p == '[') return json_list(p, ']', 0);
-    if (**p == '"') return json_string_at(p);
-    static const char *const words[] = {"true", "false", "null"};
-    for (int i = 0; i < 3; i++)
-        if (strncmp(*p, words[i], strlen(words[i])) == 0) {
-            *p += strlen(words[i]);
-            return 0;
-        }
-    char *end;
-    if (!(**p == '-' || (**p >= '0' && **p <= '9'))) return -1;
-    strtod(*p, &end);
-    if (end == *p) return -1;
-    *p = end;
-    return 0;
-}
-
-static int json_valid(const char *text)
-{
-    const char *p = text;
-    if (json_value(&p) < 0) return 0;
-    json_space(&p);
-    return *p == '\0';
-}
 
 /* The chain of chain.md with 3 stages: its last capacitor's charge lags the source by six
  * poles' worth of phase, -540 degrees at high frequency. */

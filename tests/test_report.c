@@ -23,6 +23,7 @@
 #include <unistd.h>
 
 #include "harness.h"
+#include "support.h"
 
 static const char *bond_path;
 static char work_dir[64];
@@ -125,62 +126,6 @@ static void with_sanitizer_env(int on)
 }
 
 /* ---- A small JSON reader: enough to find keys and walk arrays -------------------------------- */
-
-static int json_skip(const char **p);
-
-static void json_space(const char **p)
-{
-    while (**p == ' ' || **p == '\n' || **p == '\t' || **p == '\r') (*p)++;
-}
-
-static int json_skip_string(const char **p)
-{
-    if (**p != '"') return -1;
-    for ((*p)++; **p != '"'; (*p)++) {
-        if ((unsigned char)**p < 0x20) return -1;
-        if (**p == '\\' && !*++*p) return -1;
-    }
-    (*p)++;
-    return 0;
-}
-
-static int json_skip_list(const char **p, char close, int with_keys)
-{
-    (*p)++;
-    json_space(p);
-    if (**p == close) return (*p)++, 0;
-    for (;;) {
-        if (with_keys) {
-            json_space(p);
-            if (json_skip_string(p) < 0) return -1;
-            json_space(p);
-            if (*(*p)++ != ':') return -1;
-        }
-        if (json_skip(p) < 0) return -1;
-        json_space(p);
-        char next = *(*p)++;
-        if (next == close) return 0;
-        if (next != ',') return -1;
-    }
-}
-
-/* Skips one value (RFC 8259's grammar): 0 with *p after it, or -1. */
-static int json_skip(const char **p)
-{
-    json_space(p);
-    if (**p == '{') return json_skip_list(p, '}', 1);
-    if (**p == '[') return json_skip_list(p, ']', 0);
-    if (**p == '"') return json_skip_string(p);
-    static const char *const words[] = {"true", "false", "null"};
-    for (int i = 0; i < 3; i++)
-        if (strncmp(*p, words[i], strlen(words[i])) == 0) return *p += strlen(words[i]), 0;
-    if (!(**p == '-' || (**p >= '0' && **p <= '9'))) return -1;
-    char *end;
-    strtod(*p, &end);
-    if (end == *p) return -1;
-    *p = end;
-    return 0;
-}
 
 /* The value of key in the object at text (no nesting of the key is searched); NULL if none. */
 static const char *json_key(const char *text, const char *key)
