@@ -692,7 +692,7 @@ static int holds_unfolded_constant(ExPool *pool, ExNode root)
     while (count > 0 && !found) {
         const ExNodeData *data = node_of(pool, stack[--count]);
         if (data->a == EX_NONE) continue;
-        double x, y = 1;
+        double x = NAN, y = 1; /* x is read below even when a is no constant */
         int constants = ex_is_const(pool, data->a, &x) &&
                         (data->b == EX_NONE || ex_is_const(pool, data->b, &y));
         int by_zero = (data->op == EX_DIV && y == 0) || (data->op == EX_POW && x == 0) ||
