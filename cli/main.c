@@ -30,6 +30,8 @@ static const char main_usage[] =
     "  plot CSV -o OUT       draw columns of a CSV against t (SVG, PNG or PDF)\n"
     "  report FILE -o OUT.html  one HTML page: the live drawing, equations, PH form,\n"
     "                        parameters and energy audit of a run\n"
+    "  export-c FILE -o DIR  the model as plain C99: rates or residual, Jacobian, outputs,\n"
+    "                        H, parameters as a struct (--with-solver: an IDA main too)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
     "\n"
@@ -52,6 +54,7 @@ static const Command commands[] = {
     {"linearize", cmd_linearize_usage, cmd_linearize},
     {"ph", cmd_ph_usage, cmd_ph},
     {"report", cmd_report_usage, cmd_report},
+    {"export-c", cmd_export_c_usage, cmd_export_c},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

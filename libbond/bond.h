@@ -383,6 +383,39 @@ BgStatus bg_transfer_function(const BgLinearization *lin, int output, int input,
 /* Evaluates a full result row (n_columns numbers) at (t, y). */
 BgStatus bg_model_eval_row(const BgModel *model, double t, const double *y, double *row);
 
+/* ---- Exporting C code (export.c) ----------------------------------------------------------
+ * The model as plain C99 for another program or a microcontroller: MODEL.h and MODEL.c hold the
+ * rates (or the DAE residual), the analytic Jacobian on its compressed-column pattern, the
+ * outputs, H, the result row and the audit's power, with the parameters as a struct read at
+ * every call (the expressions are the system's, parameters not folded), the states and inputs
+ * as arrays; only <math.h> and <stddef.h>, no allocation, no I/O. The header's comment lists
+ * the order of everything. MODEL_main.c (with_solver) integrates it with IDA and writes bond
+ * simulate's CSV. */
+typedef struct {
+    const char *name; /* MODEL, the prefix of every exported name: a C identifier; NULL: the
+                       * model's name (or its file's) made one */
+    /* Source element ids (Se, Sf, MSe, MSf) whose value gets u[k] added, k in this order;
+     * u = 0 is the model as written. NULL or 0: no inputs. */
+    const char *const *inputs;
+    int n_inputs;
+    int with_solver; /* 1: also MODEL_main.c */
+} BgExportOptions;
+typedef struct {
+    char *name;        /* MODEL */
+    char *header;      /* the text of MODEL.h */
+    char *source;      /* MODEL.c */
+    char *main_source; /* MODEL_main.c; NULL without with_solver */
+} BgExport;
+void bg_export_options_init(BgExportOptions *options); /* no name, no inputs, no solver */
+/* Builds the equations of graph and compiles them with the file's values (what bond simulate
+ * refuses is refused, with its messages), then writes the C into *out (every text owned by
+ * out: bg_export_clear frees them). BG_OK, or an error in diags with *out empty: a name that is
+ * not an identifier or an input that is not a source (BG_ERR_NAME, BG_ERR_USAGE), the model's
+ * own errors. options may be NULL (the defaults). */
+BgStatus bg_graph_export_c(BgGraph *graph, const BgExportOptions *options, BgExport *out,
+                           BgDiags *diags);
+void bg_export_clear(BgExport *out);
+
 /* ---- The port-Hamiltonian form (ph.c) ------------------------------------------------------
  *   dx/dt = (J(x) - R(x)) dH/dx + g(x) u,   y = C(x) dH/dx + D(x) u
  * over the energy states x (storage elements, in integral causality), the inputs u being the

@@ -27,6 +27,7 @@
 #include <dlfcn.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <math.h>
 #include <spawn.h>
 #include <stdarg.h>
@@ -39,6 +40,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "emit.h"
 #include "internal.h"
 
 extern char **environ; /* for posix_spawnp; POSIX declares it nowhere */
@@ -76,7 +78,7 @@ static void say(char *why, size_t why_size, const char *fmt, ...)
 /* ---- Generating the C text ------------------------------------------------------------------- */
 
 /* A double as a C literal that reads back to the same bits, whatever the locale. */
-static void append_double(BgBuf *buf, double value)
+void bg_c_append_double(BgBuf *buf, double value)
 {
     uint64_t bits;
     memcpy(&bits, &value, sizeof bits);
@@ -147,7 +149,11 @@ typedef struct {
     int32_t *local;   /* per pool node: its local's number in the current kernel */
     ExNode *stack;
     int stack_capacity;
-    long n_statements; /* nodes and outputs over all kernels, against BG_NATIVE_MAX_STATEMENTS */
+    long n_statements; /* nodes and outputs over all kernels, against max_statements */
+    long max_statements; /* BG_NATIVE_MAX_STATEMENTS for kernels; no limit for bg_c_emitter */
+    /* bg_c_emitter's: writes the C of a variable; NULL: inputs[] says (kernels) */
+    BgLeafFn leaf;
+    void *leaf_user;
     char *why;
     size_t why_size;
 } Emitter;
@@ -158,16 +164,20 @@ static void append_operand(Emitter *emit, ExNode node)
     ExNodeData data_copy;
     const ExNodeData *data = ex_node(emit->pool, node, &data_copy);
     if (data->op == EX_CONST) {
-        append_double(emit->text, data->value);
+        bg_c_append_double(emit->text, data->value);
         return;
     }
     if (emit->local[node] >= 0) { /* an operation, or a variable that is a root */
         bg_buf_printf(emit->text, "v%d", (int)emit->local[node]);
         return;
     }
+    if (emit->leaf) {
+        emit->leaf(emit->leaf_user, emit->text, data->var);
+        return;
+    }
     const BgInput *input = &emit->inputs[data->var]; /* checked by emit_kernel */
     switch (input->kind) {
-    case BG_IN_CONST: append_double(emit->text, input->value); break;
+    case BG_IN_CONST: bg_c_append_double(emit->text, input->value); break;
     case BG_IN_T: bg_buf_append(emit->text, "t"); break;
     case BG_IN_Y: bg_buf_printf(emit->text, "y[%d]", input->index); break;
     case BG_IN_YP: bg_buf_printf(emit->text, "yp[%d]", input->index); break;
@@ -178,14 +188,15 @@ static void append_operand(Emitter *emit, ExNode node)
 
 static int too_large(Emitter *emit)
 {
-    say(emit->why, emit->why_size, "model too large for native code: over %d statements",
-        BG_NATIVE_MAX_STATEMENTS);
+    say(emit->why, emit->why_size, "model too large for native code: over %ld statements",
+        emit->max_statements);
     return -1;
 }
 
 static int check_leaf(Emitter *emit, const ExNodeData *data)
 {
     if (data->op == EX_CONST) return 0;
+    if (emit->leaf && data->var >= 0) return 0; /* the leaf function's to say */
     if (data->var < 0 || data->var >= emit->n_inputs) {
         say(emit->why, emit->why_size, "variable %d has no input (%d inputs)", (int)data->var,
             emit->n_inputs);
@@ -277,7 +288,7 @@ static int emit_locals(Emitter *emit, int k, const ExNode *roots, int n_roots)
                 pushed = 1;
             }
             if (pushed) continue;
-            if (++emit->n_statements > BG_NATIVE_MAX_STATEMENTS) return too_large(emit);
+            if (++emit->n_statements > emit->max_statements) return too_large(emit);
             if (emit_operation(emit, node, data, n_locals++) < 0) return -1;
             emit->stamp[node] = k + 1;
             depth--;
@@ -300,7 +311,7 @@ static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
         say(emit->why, emit->why_size, "kernel %d: bad roots", k);
         return -1;
     }
-    if ((emit->n_statements += spec->n_roots) > BG_NATIVE_MAX_STATEMENTS) return too_large(emit);
+    if ((emit->n_statements += spec->n_roots) > emit->max_statements) return too_large(emit);
     bg_buf_append(emit->text, "\n/* ");
     for (const char *c = spec->name ? spec->name : ""; *c; c++) { /* a comment, never code */
         char safe = (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
@@ -323,23 +334,36 @@ static int emit_kernel(Emitter *emit, int k, const BgKernelSpec *spec)
     return emit->text->failed ? -1 : 0;
 }
 
+/* The switched laws' operations, as ex_apply_unary and ex_apply_binary compute them. */
+#define SWITCH_HELPERS                                                                        \
+    "static inline double bg_not(double x) { return x == 0 ? 1.0 : 0.0; }\n"                 \
+    "static inline double bg_lt(double x, double y) { return x < y ? 1.0 : 0.0; }\n"         \
+    "static inline double bg_le(double x, double y) { return x <= y ? 1.0 : 0.0; }\n"        \
+    "static inline double bg_gt(double x, double y) { return x > y ? 1.0 : 0.0; }\n"         \
+    "static inline double bg_ge(double x, double y) { return x >= y ? 1.0 : 0.0; }\n"        \
+    "static inline double bg_eq(double x, double y) { return x == y ? 1.0 : 0.0; }\n"        \
+    "static inline double bg_ne(double x, double y) { return x != y ? 1.0 : 0.0; }\n"        \
+    "static inline double bg_and(double x, double y) { return x != 0 && y != 0 ? 1.0 : 0.0; }\n" \
+    "static inline double bg_or(double x, double y) { return x != 0 || y != 0 ? 1.0 : 0.0; }\n" \
+    "static inline double bg_if(double c, double x) { return c != 0 ? x : 0.0; }\n"
+/* bg_bits: a constant that has no literal (NaN, inf), from its bits. */
+#define BITS_HELPER(storage)                                                                  \
+    storage " double bg_bits(unsigned long long bits)\n{\n"                                    \
+    "    union { unsigned long long bits; double value; } cast = {bits};\n"                  \
+    "    return cast.value;\n}\n"
+
 static const char file_head[] =
     "/* libbond native kernels: generated, do not edit (libbond/native.c). */\n"
-    "#include <math.h>\n"
-    "static double bg_bits(unsigned long long bits)\n{\n"
-    "    union { unsigned long long bits; double value; } cast = {bits};\n"
-    "    return cast.value;\n}\n"
-    /* the switched laws' operations, as ex_apply_unary and ex_apply_binary compute them */
-    "static inline double bg_not(double x) { return x == 0 ? 1.0 : 0.0; }\n"
-    "static inline double bg_lt(double x, double y) { return x < y ? 1.0 : 0.0; }\n"
-    "static inline double bg_le(double x, double y) { return x <= y ? 1.0 : 0.0; }\n"
-    "static inline double bg_gt(double x, double y) { return x > y ? 1.0 : 0.0; }\n"
-    "static inline double bg_ge(double x, double y) { return x >= y ? 1.0 : 0.0; }\n"
-    "static inline double bg_eq(double x, double y) { return x == y ? 1.0 : 0.0; }\n"
-    "static inline double bg_ne(double x, double y) { return x != y ? 1.0 : 0.0; }\n"
-    "static inline double bg_and(double x, double y) { return x != 0 && y != 0 ? 1.0 : 0.0; }\n"
-    "static inline double bg_or(double x, double y) { return x != 0 || y != 0 ? 1.0 : 0.0; }\n"
-    "static inline double bg_if(double c, double x) { return c != 0 ? x : 0.0; }\n";
+    "#include <math.h>\n" BITS_HELPER("static") SWITCH_HELPERS;
+
+/* For other generators (export.c): inline, so that a file which uses none of them compiles
+ * without warnings. */
+static const char helpers[] = BITS_HELPER("static inline") SWITCH_HELPERS;
+
+const char *bg_c_helpers(void)
+{
+    return helpers;
+}
 
 /* The whole C file but its trailer (which records the hash of this text). */
 static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_kernels,
@@ -348,7 +372,8 @@ static char *generate(const ExPool *pool, const BgKernelSpec *kernels, int n_ker
     size_t pool_size = ex_pool_size(pool);
     BgBuf text = {0};
     Emitter emit = {.pool = pool, .inputs = inputs, .n_inputs = n_inputs, .text = &text,
-                    .why = why, .why_size = why_size};
+                    .max_statements = BG_NATIVE_MAX_STATEMENTS, .why = why,
+                    .why_size = why_size};
     emit.stamp = bg_calloc(pool_size + 1, sizeof *emit.stamp);
     emit.local = bg_malloc((pool_size + 1) * sizeof *emit.local);
     if (!emit.stamp || !emit.local ||
@@ -371,6 +396,50 @@ fail:
     bg_free(emit.stack);
     bg_free(bg_buf_take(&text));
     return NULL;
+}
+
+/* ---- The emitter for other generators (emit.h) ---------------------------------------------- */
+
+struct BgCEmitter {
+    Emitter emit;
+    int bodies; /* bodies emitted: each its own kernel number for the stamps */
+};
+
+BgCEmitter *bg_c_emitter_new(const ExPool *pool, BgLeafFn leaf, void *user, BgBuf *text)
+{
+    BgCEmitter *emitter = bg_calloc(1, sizeof *emitter);
+    if (!emitter) return NULL;
+    size_t pool_size = ex_pool_size(pool);
+    emitter->emit = (Emitter){.pool = pool, .text = text, .max_statements = LONG_MAX,
+                              .leaf = leaf, .leaf_user = user};
+    emitter->emit.stamp = bg_calloc(pool_size + 1, sizeof *emitter->emit.stamp);
+    emitter->emit.local = bg_malloc((pool_size + 1) * sizeof *emitter->emit.local);
+    if (!emitter->emit.stamp || !emitter->emit.local ||
+        bg_grow(&emitter->emit.stack, &emitter->emit.stack_capacity, 64,
+                sizeof *emitter->emit.stack) < 0) {
+        bg_c_emitter_free(emitter);
+        return NULL;
+    }
+    return emitter;
+}
+
+int bg_c_emit_locals(BgCEmitter *emitter, const ExNode *roots, int n_roots)
+{
+    return emit_locals(&emitter->emit, emitter->bodies++, roots, n_roots);
+}
+
+void bg_c_emit_operand(BgCEmitter *emitter, ExNode node)
+{
+    append_operand(&emitter->emit, node);
+}
+
+void bg_c_emitter_free(BgCEmitter *emitter)
+{
+    if (!emitter) return;
+    bg_free(emitter->emit.stamp);
+    bg_free(emitter->emit.local);
+    bg_free(emitter->emit.stack);
+    bg_free(emitter);
 }
 
 /* ---- Kernels from tapes: the tape's program, with repeating runs rolled into loops ---------- */
@@ -574,7 +643,7 @@ static int emit_tape_kernel(BgBuf *text, int k, const ExTape *tape, int subtract
         bg_buf_append(text, "    static const double c[] = {");
         for (int i = 0; i < view.n_consts; i++) {
             bg_buf_append(text, i ? ", " : "");
-            append_double(text, view.consts[i]);
+            bg_c_append_double(text, view.consts[i]);
         }
         bg_buf_printf(text, "};\n    for (int i = 0; i < %d; i++) s[i] = c[i];\n", view.n_consts);
     }
