@@ -658,7 +658,7 @@ static void test_solver(const char *work)
     for (size_t i = 0; i < sizeof runs / sizeof runs[0]; i++) {
         char dir[1400], command[6000], a[1500], b[1500];
         snprintf(dir, sizeof dir, "%s/solver_%d", work, (int)i);
-        snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s' --name m --with-solver 2> '%s/export.err'",
+        snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s' --name m --with-solver 2> '%s.err'",
                  bond, th_path(runs[i].file), dir, dir);
         CHECK_MSG(run_shell(command) == 0, "%s: bond export-c --with-solver failed", runs[i].file);
         snprintf(command, sizeof command,
