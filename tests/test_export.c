@@ -679,8 +679,8 @@ static void test_solver(const char *work)
         snprintf(command, sizeof command, "cd '%s' && ./m -t %s --dt %s -o exported.csv", dir,
                  runs[i].t, runs[i].dt);
         CHECK_MSG(run_shell(command) == 0, "%s: the exported solver failed", runs[i].file);
-        snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s'", bond,
-                 th_path(runs[i].file), runs[i].t, runs[i].dt, b);
+        snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
+                 bond, th_path(runs[i].file), runs[i].t, runs[i].dt, b, b);
         CHECK_MSG(run_shell(command) == 0, "%s: bond simulate failed", runs[i].file);
         compare_csv(runs[i].file, a, b, 1e-8, 1e-10);
     }
