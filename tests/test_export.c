@@ -30,6 +30,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "../libbond/internal.h"
@@ -547,6 +548,61 @@ static void test_inputs(const char *work, Tally *tally)
     }
 }
 
+/* Switched laws and a table (test_events.c's quarter car, with a signal of if, sat and step):
+ * the exported code evaluates the comparisons as written, as the unfolded tapes do. */
+static const char switched_model[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"ms\" value=\"250\"/>\n"
+    "  <parameter name=\"mu\" value=\"35\"/>\n"
+    "  <parameter name=\"ks\" value=\"16000\"/>\n"
+    "  <parameter name=\"cs\" value=\"1000\"/>\n"
+    "  <parameter name=\"kt\" value=\"160000\"/>\n"
+    "  <parameter name=\"band\" value=\"ks/1.6e6\"/>\n"
+    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
+    "  <signal name=\"s\" value=\"if(pu > 0, sat(xu, -band, band), step(t - 1))\"/>\n"
+    "  <Se id=\"road\" effort=\"kt*table(road, t) + s\"/>\n"
+    "  <one id=\"ju\"/>\n"
+    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"/>\n"
+    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
+    "  <zero id=\"z\"/>\n"
+    "  <one id=\"jrel\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
+    "  <R id=\"damper\" resistance=\"cs\"/>\n"
+    "  <one id=\"js\"/>\n"
+    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
+    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
+    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
+    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
+    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
+    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
+    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
+    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
+    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
+    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
+    "</bondgraph>\n";
+
+static void test_switched(const char *work, Tally *tally)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load_memory(switched_model, strlen(switched_model),
+                                          "quarter_car.xml", diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    CHECK(system != NULL);
+    char dir[1400], command[1500];
+    snprintf(dir, sizeof dir, "%s/switched", work);
+    snprintf(command, sizeof command, "mkdir -p '%s'", dir);
+    CHECK(run_shell(command) == 0);
+    BgExportOptions options;
+    bg_export_options_init(&options);
+    options.name = "m";
+    int before = tally->exported;
+    if (system) check_export("quarter_car.xml (switched)", graph, system, &options, dir, tally);
+    CHECK(tally->exported == before + 1);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 /* A name that is not an identifier is refused; the model's name made one is the default. */
 static void test_names(void)
 {
@@ -686,6 +742,36 @@ static void test_solver(const char *work)
     }
 }
 
+/* The command's exit statuses: 2 on bad usage, 1 on a model it cannot export (with the
+ * file:line of the problem), 0 with the two files written. */
+static void test_command(const char *work)
+{
+    const char *bond = getenv("BG_BOND");
+    if (!bond || access(bond, X_OK) != 0) return; /* test_solver says so */
+    char command[4000], path[1500];
+    snprintf(command, sizeof command, "'%s' export-c '%s' > /dev/null 2>&1", bond,
+             th_path("tests/models/rlc.xml"));
+    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 2, "export-c without -o: not a usage error");
+    snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd' --name 1x > /dev/null 2>&1",
+             bond, th_path("tests/models/rlc.xml"), work);
+    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 1, "export-c --name 1x accepted");
+    snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd' 2> '%s/cmd.err'", bond,
+             th_path("tests/models/conflict_two_se.xml"), work, work);
+    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 1, "export-c of a causal conflict succeeded");
+    snprintf(path, sizeof path, "%s/cmd.err", work);
+    char *errors = read_text(path);
+    CHECK_MSG(errors && strstr(errors, "conflict_two_se.xml:") && strstr(errors, "error:"),
+              "export-c of a conflict: %s", errors ? errors : "(nothing)");
+    free(errors);
+    snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd'", bond,
+             th_path("tests/models/msd.xml"), work);
+    CHECK(run_shell(command) == 0);
+    snprintf(path, sizeof path, "%s/cmd/msd.h", work);
+    CHECK_MSG(access(path, R_OK) == 0, "no %s", path);
+    snprintf(path, sizeof path, "%s/cmd/msd.c", work);
+    CHECK_MSG(access(path, R_OK) == 0, "no %s", path);
+}
+
 void suite_export(void)
 {
     if (run_shell("cc --version > /dev/null 2>&1") != 0) {
@@ -706,7 +792,9 @@ void suite_export(void)
             tally.worst_folded);
     CHECK_MSG(tally.exported >= 20, "only %d models exported", tally.exported);
     test_inputs(work, &tally);
+    test_switched(work, &tally);
     test_names();
     test_solver(work);
+    test_command(work);
     remove_dir(work);
 }
