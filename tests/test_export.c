@@ -18,8 +18,9 @@
  *     largest term: |exported - folded| <= 1e-12 * max(1, |folded|) (measured worst: printed
  *     as a note). Entries of the exported Jacobian's pattern (structural, over the unfolded
  *     expressions) that the compiled pattern lacks must be 0 there;
- *   - MODEL_main.c (--with-solver) for an RLC circuit, Fig. 4's closed loop and a DAE (the
- *     algebraic ladder) against `bond simulate`: the same header and rows, every value within
+ *   - MODEL_main.c (--with-solver) for an RLC circuit, Fig. 4's closed loop and three DAEs
+ *     (the algebraic ladder, a state in derivative causality, support.h's chain of nonlinear
+ *     dampers with 8 states and 4 algebraic unknowns) against `bond simulate`: the same header and rows, every value within
  *     rtol |value| + atol of bond simulate's, E_err within rtol max|H| + atol (the two runs are
  *     the same IDA, the same tolerances, output times and Jacobian assembly; what differs is the
  *     unfolded expressions' rounding; the count of identical cells is printed as a note).
@@ -706,16 +707,24 @@ static void test_solver(const char *work)
         th_fail(__FILE__, __LINE__, "BG_BOND is not set: run the tests with `make check`");
         return;
     }
+    /* a DAE with states and algebraic unknowns: support.h's chain of nonlinear dampers */
+    char chain_path[1400];
+    snprintf(chain_path, sizeof chain_path, "%s/dae_chain.xml", work);
+    char *chain = stage_chain_text(4, 2);
+    CHECK(write_text(chain_path, chain) == 0);
+    free(chain);
     const struct {
         const char *file, *t, *dt;
-    } runs[] = {{"tests/models/rlc.xml", "2", "0.05"},
-                {"graphs/fig4.xml", "30", "0.3"},
-                {"tests/models/algebraic_ladder.xml", "5", "0.05"}};
+    } runs[] = {{th_path("tests/models/rlc.xml"), "2", "0.05"},
+                {th_path("graphs/fig4.xml"), "30", "0.3"},
+                {th_path("tests/models/algebraic_ladder.xml"), "5", "0.05"},
+                {th_path("tests/models/derivative_chain.xml"), "5", "0.05"},
+                {chain_path, "10", "0.1"}};
     for (size_t i = 0; i < sizeof runs / sizeof runs[0]; i++) {
         char dir[1400], command[6000], a[1500], b[1500];
         snprintf(dir, sizeof dir, "%s/solver_%d", work, (int)i);
         snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s' --name m --with-solver 2> '%s.err'",
-                 bond, th_path(runs[i].file), dir, dir);
+                 bond, runs[i].file, dir, dir);
         CHECK_MSG(run_shell(command) == 0, "%s: bond export-c --with-solver failed", runs[i].file);
         snprintf(command, sizeof command,
                  "cd '%s' && " PEDANTIC "-ffp-contract=off m.c m_main.c -o m -lsundials_idas "
@@ -736,7 +745,7 @@ static void test_solver(const char *work)
                  runs[i].t, runs[i].dt);
         CHECK_MSG(run_shell(command) == 0, "%s: the exported solver failed", runs[i].file);
         snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
-                 bond, th_path(runs[i].file), runs[i].t, runs[i].dt, b, b);
+                 bond, runs[i].file, runs[i].t, runs[i].dt, b, b);
         CHECK_MSG(run_shell(command) == 0, "%s: bond simulate failed", runs[i].file);
         compare_csv(runs[i].file, a, b, 1e-8, 1e-10);
     }
