@@ -1,0 +1,928 @@
+/* fmu_runtime.c: the FMI 2.0 side of an FMU that bond export-fmu writes. It is the same text for
+ * every model: fmu_model.h (written by the exporter) names the model, MODEL.c and MODEL.h (bond
+ * export-c's) compute it, and this file answers the standard's calls on top of them, for Model
+ * Exchange and Co-Simulation from one binary.
+ *
+ * Value references, in the order of modelDescription.xml's ModelVariables (so that a variable's
+ * index there is its value reference + 1):
+ *   [0, N)            the states x_i                  (MODEL_state_names)
+ *   [N, 2N)           their derivatives dx_i/dt
+ *   [2N, 2N + P)      the parameters                  (MODEL_param_names, file order)
+ *   then I inputs     u_k, added to the sources' own values (bond export-fmu --input)
+ *   then O outputs    the model's outputs and signals (MODEL_output_names)
+ *   then 1            H, the energy stored
+ *
+ * An instance owns all it changes (parameters, states, inputs, time, its IDA memory): several
+ * instances in one process never share anything but the read-only tables of MODEL.c. Nothing is
+ * printed: every message goes to the importer's logger, SUNDIALS's included.
+ *
+ * Co-Simulation integrates with IDA (SUNDIALS, linked statically into the shared object) the
+ * residual y' - f(t, y, u) with the symbolic Jacobian; the inputs are held constant over a
+ * communication step (no interpolation), and a change of them restarts the integrator at the
+ * step's start. The SUNDIALS version differences (6.x on Debian 12, 7.x) are in this file only.
+ *
+ * Switched laws are evaluated as written (MODEL.h): the FMU declares no event indicators, so
+ * Model Exchange integrators step over a switch and Co-Simulation's IDA treats it as a steep
+ * part of the right-hand side. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <ida/ida.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_types.h>
+#include <sundials/sundials_version.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include "fmi2.h"
+#include "fmu_model.h" /* FMU_MODEL, FMU_GUID and MODEL.h */
+
+#define M_CAT2(a, b) a##_##b
+#define M_CAT(a, b) M_CAT2(a, b)
+#define M_(name) M_CAT(FMU_MODEL, name) /* M_(rates) is MODEL_rates */
+
+#if !M_(EXPLICIT)
+#error "bond export-fmu: this runtime takes explicit ODE models only (MODEL_EXPLICIT 1)"
+#endif
+
+enum {
+    NX = M_(N_STATES),
+    NP = M_(N_PARAMS),
+    NI = M_(N_INPUTS),
+    NO = M_(N_OUTPUTS),
+    NNZ = M_(JAC_NNZ),
+    VR_STATE0 = 0,
+    VR_DER0 = NX,
+    VR_PARAM0 = 2 * NX,
+    VR_INPUT0 = VR_PARAM0 + NP,
+    VR_OUTPUT0 = VR_INPUT0 + NI,
+    VR_H = VR_OUTPUT0 + NO,
+    N_VR = VR_H + 1
+};
+
+/* Where an instance is in the standard's state machine (fig. 2 of ME, fig. 4 of CS, merged). */
+typedef enum {
+    PHASE_INSTANTIATED,
+    PHASE_INITIALIZATION,
+    PHASE_EVENT,      /* ME */
+    PHASE_CONTINUOUS, /* ME: continuous-time mode; CS: step complete */
+    PHASE_TERMINATED,
+    PHASE_ERROR
+} Phase;
+
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackFreeMemory free_memory;
+    fmi2ComponentEnvironment environment;
+    char *name; /* the instance's, for the logger */
+    fmi2Type type;
+    int logging_on;
+    Phase phase;
+
+    M_(params) p;
+    double param_given[NP + 1]; /* a parameter set by fmi2SetReal keeps its value */
+    unsigned char param_set[NP + 1];
+    int params_settled; /* the derived parameters follow the ones set */
+    double t;
+    double x[NX + 1], xdot[NX + 1], u[NI + 1], out[NO + 1], jac[NNZ + 1];
+    int xdot_valid, out_valid;
+    double rtol, atol;
+
+    /* Co-Simulation */
+    SUNContext context;
+    void *ida;
+    N_Vector y, yp;
+    SUNMatrix matrix;
+    SUNLinearSolver solver;
+    int restart; /* the inputs changed: IDA starts again at the next step */
+} Instance;
+
+/* ---- Messages ---- */
+
+static void say(Instance *inst, fmi2Status status, const char *category, const char *fmt, ...)
+{
+    if (!inst->logger || (status == fmi2OK && !inst->logging_on)) return;
+    char message[1024];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(message, sizeof message, fmt, args);
+    va_end(args);
+    /* the logger formats message as printf does: a '%' in it must not be read */
+    inst->logger(inst->environment, inst->name, status, category, "%s", message);
+}
+
+static fmi2Status fail(Instance *inst, const char *function, const char *fmt, ...)
+{
+    char message[900];
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(message, sizeof message, fmt, args);
+    va_end(args);
+    say(inst, fmi2Error, "logStatusError", "%s: %s", function, message);
+    return fmi2Error;
+}
+
+/* 0 when the instance may take the call in its phase (a bit per Phase in allowed). */
+#define IN(phase) (1u << (phase))
+static int refuse(Instance *inst, const char *function, unsigned allowed)
+{
+    if (!inst) return 1;
+    if (allowed & IN(inst->phase)) return 0;
+    static const char *const names[] = {"instantiated", "initialization mode", "event mode",
+                                        "continuous-time mode or step complete", "terminated",
+                                        "error"};
+    fail(inst, function, "not allowed in %s", names[inst->phase]);
+    return 1;
+}
+
+/* ---- The model at the instance's point ---- */
+
+/* The derived parameters from the others, the ones set keeping their value. */
+static void settle_params(Instance *inst)
+{
+    if (inst->params_settled) return;
+    for (int pass = 0; pass < 2; pass++) {
+        for (int k = 0; k < NP; k++)
+            if (inst->param_set[k])
+                *(double *)((char *)&inst->p + M_(param_offsets)[k]) = inst->param_given[k];
+        if (pass == 0) M_(params_update)(&inst->p);
+    }
+    inst->params_settled = 1;
+}
+
+static int compute_rates(Instance *inst)
+{
+    if (inst->xdot_valid) return 0;
+    int bad = NX > 0 ? M_(rates)(inst->t, inst->x, inst->u, &inst->p, inst->xdot) : 0;
+    inst->xdot_valid = !bad;
+    return bad;
+}
+
+static int compute_outputs(Instance *inst)
+{
+    if (inst->out_valid) return 0;
+    int bad = NO > 0 ? M_(outputs)(inst->t, inst->x, NULL, inst->u, &inst->p, inst->out) : 0;
+    inst->out_valid = !bad;
+    return bad;
+}
+
+static void changed(Instance *inst)
+{
+    inst->xdot_valid = inst->out_valid = 0;
+}
+
+/* ---- IDA (Co-Simulation) ---- */
+
+static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
+{
+    Instance *inst = user;
+    const double *ys = N_VGetArrayPointer(y), *yps = N_VGetArrayPointer(yp);
+    double *out = N_VGetArrayPointer(res);
+    int status = M_(rates)(t, ys, inst->u, &inst->p, out);
+    for (int i = 0; i < NX; i++) out[i] = yps[i] - out[i];
+    return status != 0; /* recoverable: IDA tries a smaller step */
+}
+
+/* J = cj I - df/dy, from the CSC pattern. */
+static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
+                       SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2, N_Vector tmp3)
+{
+    Instance *inst = user;
+    (void)yp; (void)res; (void)tmp1; (void)tmp2; (void)tmp3;
+    if (M_(jacobian)(t, N_VGetArrayPointer(y), inst->u, &inst->p, inst->jac) != 0) return 1;
+    SUNMatZero(matrix);
+    for (int c = 0; c < NX; c++) {
+        double *column = SUNDenseMatrix_Column(matrix, c);
+        for (int k = M_(jac_colptr)[c]; k < M_(jac_colptr)[c + 1]; k++)
+            column[M_(jac_rows)[k]] = -inst->jac[k];
+        column[c] += cj;
+    }
+    return 0;
+}
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+static SUNErrCode sundials_error(int line, const char *function, const char *file,
+                                 const char *message, SUNErrCode code, void *user,
+                                 SUNContext context)
+{
+    (void)line; (void)file; (void)context;
+    say(user, fmi2Error, "logStatusError", "SUNDIALS %s (%d): %s", function, (int)code,
+        message ? message : "");
+    return code;
+}
+#else
+static void sundials_error(int code, const char *module, const char *function, char *message,
+                           void *user)
+{
+    /* IDA reports recoverable trouble (a failed step it retries) as warnings: code > 0 */
+    say(user, code < 0 ? fmi2Error : fmi2Warning, code < 0 ? "logStatusError" : "logAll",
+        "%s %s (%d): %s", module, function, code, message);
+}
+#endif
+
+static void ida_free(Instance *inst)
+{
+    if (inst->ida) IDAFree(&inst->ida);
+    if (inst->solver) SUNLinSolFree(inst->solver);
+    if (inst->matrix) SUNMatDestroy(inst->matrix);
+    if (inst->y) N_VDestroy(inst->y);
+    if (inst->yp) N_VDestroy(inst->yp);
+    if (inst->context) SUNContext_Free(&inst->context);
+    inst->ida = NULL;
+    inst->solver = NULL;
+    inst->matrix = NULL;
+    inst->y = inst->yp = NULL;
+    inst->context = NULL;
+}
+
+/* IDA at the instance's (t, x): made the first time, started again after. */
+static fmi2Status ida_start(Instance *inst, const char *function)
+{
+    if (NX == 0) return fmi2OK;
+    int flag;
+    if (!inst->context) {
+#if SUNDIALS_VERSION_MAJOR >= 7
+        if (SUNContext_Create(SUN_COMM_NULL, &inst->context) != 0)
+            return fail(inst, function, "SUNContext_Create failed");
+        SUNContext_ClearErrHandlers(inst->context);
+        SUNContext_PushErrHandler(inst->context, sundials_error, inst);
+#else
+        if (SUNContext_Create(NULL, &inst->context) != 0)
+            return fail(inst, function, "SUNContext_Create failed");
+#endif
+        inst->y = N_VNew_Serial(NX, inst->context);
+        inst->yp = N_VNew_Serial(NX, inst->context);
+        inst->matrix = SUNDenseMatrix(NX, NX, inst->context);
+        inst->solver = inst->y && inst->matrix
+                           ? SUNLinSol_Dense(inst->y, inst->matrix, inst->context)
+                           : NULL;
+        inst->ida = IDACreate(inst->context);
+        if (!inst->y || !inst->yp || !inst->solver || !inst->ida) {
+            ida_free(inst);
+            return fail(inst, function, "out of memory (IDA)");
+        }
+    }
+    double *ys = N_VGetArrayPointer(inst->y), *yps = N_VGetArrayPointer(inst->yp);
+    changed(inst);
+    if (compute_rates(inst) != 0)
+        return fail(inst, function, "the rates are not finite at t = %.17g", inst->t);
+    for (int i = 0; i < NX; i++) ys[i] = inst->x[i], yps[i] = inst->xdot[i];
+    if (!inst->restart) {
+        /* first start: IDAInit and the settings */
+#if SUNDIALS_VERSION_MAJOR < 7
+        IDASetErrHandlerFn(inst->ida, sundials_error, inst);
+#endif
+        if ((flag = IDAInit(inst->ida, residual_fn, inst->t, inst->y, inst->yp)) != IDA_SUCCESS ||
+            (flag = IDASetUserData(inst->ida, inst)) != IDA_SUCCESS ||
+            (flag = IDASStolerances(inst->ida, inst->rtol, inst->atol)) != IDA_SUCCESS ||
+            (flag = IDASetLinearSolver(inst->ida, inst->solver, inst->matrix)) != IDA_SUCCESS ||
+            (flag = IDASetJacFn(inst->ida, jacobian_fn)) != IDA_SUCCESS ||
+            (flag = IDASetMaxNumSteps(inst->ida, 100000L)) != IDA_SUCCESS)
+            return fail(inst, function, "IDA set-up failed (flag %d)", flag);
+    } else if ((flag = IDAReInit(inst->ida, inst->t, inst->y, inst->yp)) != IDA_SUCCESS) {
+        return fail(inst, function, "IDAReInit failed (flag %d)", flag);
+    }
+    inst->restart = 0;
+    return fmi2OK;
+}
+
+/* ---- Common functions ---- */
+
+const char *fmi2GetTypesPlatform(void)
+{
+    return fmi2TypesPlatform;
+}
+
+const char *fmi2GetVersion(void)
+{
+    return fmi2Version;
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Instance *inst = c;
+    (void)nCategories; (void)categories; /* two categories: errors always, the rest with this */
+    if (!inst) return fmi2Error;
+    inst->logging_on = loggingOn != fmi2False;
+    return fmi2OK;
+}
+
+/* The directory of a file: URI, or NULL if it is not one (caller's buffer). */
+static const char *uri_path(const char *uri, char *buf, size_t size)
+{
+    if (strncmp(uri, "file:", 5) != 0) return NULL;
+    const char *path = uri + 5;
+    if (strncmp(path, "///", 3) == 0) path += 2;
+    else if (strncmp(path, "//localhost/", 12) == 0) path += 11;
+    size_t n = 0;
+    for (const char *s = path; *s && n + 1 < size; s++) {
+        int hi, lo;
+        if (*s == '%' && sscanf(s + 1, "%1x%1x", &hi, &lo) == 2) {
+            buf[n++] = (char)(hi * 16 + lo);
+            s += 2;
+        } else {
+            buf[n++] = *s;
+        }
+    }
+    buf[n] = '\0';
+    return buf;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    (void)visible;
+    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+    /* a stand-in to report through before the instance exists */
+    Instance early = {.logger = functions->logger, .environment = functions->componentEnvironment,
+                      .name = (char *)(instanceName ? instanceName : "?"), .logging_on = 1};
+    if (!instanceName || !*instanceName) {
+        fail(&early, "fmi2Instantiate", "no instance name");
+        return NULL;
+    }
+    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
+        fail(&early, "fmi2Instantiate", "unknown FMU type %d", (int)fmuType);
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, FMU_GUID) != 0) {
+        fail(&early, "fmi2Instantiate",
+             "GUID '%s' is not this FMU's (%s): its modelDescription.xml is another model's",
+             fmuGUID ? fmuGUID : "(null)", FMU_GUID);
+        return NULL;
+    }
+    /* this FMU reads no resource, but a resource location given must be there */
+    char path[4096];
+    struct stat info;
+    if (fmuResourceLocation && uri_path(fmuResourceLocation, path, sizeof path) &&
+        (stat(path, &info) != 0 || !S_ISDIR(info.st_mode))) {
+        fail(&early, "fmi2Instantiate", "the resource location %s is not a directory",
+             fmuResourceLocation);
+        return NULL;
+    }
+    Instance *inst = functions->allocateMemory(1, sizeof *inst);
+    size_t name_size = strlen(instanceName) + 1;
+    char *name = functions->allocateMemory(name_size, 1);
+    if (!inst || !name) {
+        if (inst) functions->freeMemory(inst);
+        if (name) functions->freeMemory(name);
+        fail(&early, "fmi2Instantiate", "out of memory");
+        return NULL;
+    }
+    memset(inst, 0, sizeof *inst);
+    memcpy(name, instanceName, name_size);
+    inst->logger = functions->logger;
+    inst->free_memory = functions->freeMemory;
+    inst->environment = functions->componentEnvironment;
+    inst->name = name;
+    inst->type = fmuType;
+    inst->logging_on = loggingOn != fmi2False;
+    fmi2Reset(inst);
+    say(inst, fmi2OK, "logAll", "fmi2Instantiate: %s for %s", FMU_GUID,
+        fmuType == fmi2CoSimulation ? "Co-Simulation" : "Model Exchange");
+    return inst;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *inst = c;
+    if (!inst) return;
+    ida_free(inst);
+    fmi2CallbackFreeMemory free_memory = inst->free_memory;
+    free_memory(inst->name);
+    free_memory(inst);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    Instance *inst = c;
+    (void)stopTimeDefined; (void)stopTime; /* IDA stops at each communication point anyway */
+    if (refuse(inst, "fmi2SetupExperiment", IN(PHASE_INSTANTIATED))) return fmi2Error;
+    if (toleranceDefined) {
+        if (!(tolerance > 0) || !isfinite(tolerance))
+            return fail(inst, "fmi2SetupExperiment", "tolerance %g is not > 0", tolerance);
+        /* bond simulate's ratio: atol = rtol / 100 */
+        inst->rtol = tolerance;
+        inst->atol = tolerance * 1e-2;
+    }
+    if (!isfinite(startTime)) return fail(inst, "fmi2SetupExperiment", "start time not finite");
+    inst->t = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2EnterInitializationMode", IN(PHASE_INSTANTIATED))) return fmi2Error;
+    settle_params(inst);
+    M_(initial_state)(&inst->p, inst->x);
+    changed(inst);
+    inst->phase = PHASE_INITIALIZATION;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2ExitInitializationMode", IN(PHASE_INITIALIZATION))) return fmi2Error;
+    settle_params(inst);
+    M_(initial_state)(&inst->p, inst->x);
+    changed(inst);
+    if (inst->type == fmi2CoSimulation) {
+        if (ida_start(inst, "fmi2ExitInitializationMode") != fmi2OK) {
+            inst->phase = PHASE_ERROR;
+            return fmi2Error;
+        }
+        inst->phase = PHASE_CONTINUOUS;
+    } else {
+        inst->phase = PHASE_EVENT;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2Terminate", IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS) | IN(PHASE_ERROR)))
+        return fmi2Error;
+    inst->phase = PHASE_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    Instance *inst = c;
+    if (!inst) return fmi2Error;
+    ida_free(inst);
+    M_(params_default)(&inst->p);
+    memset(inst->param_set, 0, sizeof inst->param_set);
+    inst->params_settled = 1;
+    memset(inst->u, 0, sizeof inst->u);
+    inst->t = 0;
+    inst->rtol = 1e-8; /* bond simulate's defaults */
+    inst->atol = 1e-10;
+    inst->restart = 0;
+    M_(initial_state)(&inst->p, inst->x);
+    changed(inst);
+    inst->phase = PHASE_INSTANTIATED;
+    return fmi2OK;
+}
+
+/* ---- Values ---- */
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2GetReal", ~(IN(PHASE_ERROR)))) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fail(inst, "fmi2GetReal", "no arrays");
+    if (inst->phase == PHASE_INITIALIZATION) {
+        settle_params(inst);
+        M_(initial_state)(&inst->p, inst->x);
+        changed(inst);
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= N_VR) return fail(inst, "fmi2GetReal", "no variable has value reference %u", r);
+        if (r < (unsigned)VR_DER0) {
+            value[i] = inst->x[r - VR_STATE0];
+        } else if (r < (unsigned)VR_PARAM0) {
+            if (compute_rates(inst) != 0)
+                say(inst, fmi2Warning, "logAll", "fmi2GetReal: a rate is not finite at t = %g",
+                    inst->t);
+            value[i] = inst->xdot[r - VR_DER0];
+        } else if (r < (unsigned)VR_INPUT0) {
+            value[i] = *(const double *)((const char *)&inst->p + M_(param_offsets)[r - VR_PARAM0]);
+        } else if (r < (unsigned)VR_OUTPUT0) {
+            value[i] = inst->u[r - VR_INPUT0];
+        } else if (r < (unsigned)VR_H) {
+            compute_outputs(inst);
+            value[i] = inst->out[r - VR_OUTPUT0];
+        } else {
+            value[i] = M_(energy)(inst->t, inst->x, NULL, inst->u, &inst->p);
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2SetReal", IN(PHASE_INSTANTIATED) | IN(PHASE_INITIALIZATION) |
+                                        IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS)))
+        return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fail(inst, "fmi2SetReal", "no arrays");
+    int before_run = inst->phase == PHASE_INSTANTIATED || inst->phase == PHASE_INITIALIZATION;
+    for (size_t i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= (unsigned)VR_PARAM0 && r < (unsigned)VR_INPUT0) {
+            if (!before_run)
+                return fail(inst, "fmi2SetReal",
+                            "parameter '%s' is fixed: set it before fmi2ExitInitializationMode",
+                            M_(param_names)[r - VR_PARAM0]);
+            inst->param_given[r - VR_PARAM0] = value[i];
+            inst->param_set[r - VR_PARAM0] = 1;
+            inst->params_settled = 0;
+        } else if (r >= (unsigned)VR_INPUT0 && r < (unsigned)VR_OUTPUT0) {
+            if (inst->u[r - VR_INPUT0] != value[i]) inst->restart = inst->ida != NULL;
+            inst->u[r - VR_INPUT0] = value[i];
+        } else {
+            return fail(inst, "fmi2SetReal", "value reference %u is not a parameter or an input",
+                        r);
+        }
+    }
+    changed(inst);
+    return fmi2OK;
+}
+
+/* The model has no Integer, Boolean or String variables. */
+static fmi2Status no_such_variables(fmi2Component c, const char *function, size_t nvr)
+{
+    if (!c) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    return fail(c, function, "the model has no variable of this type");
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2GetInteger", nvr);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2GetBoolean", nvr);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2GetString", nvr);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2SetInteger", nvr);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2SetBoolean", nvr);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    (void)vr; (void)value;
+    return no_such_variables(c, "fmi2SetString", nvr);
+}
+
+/* ---- FMU states: not supported (canGetAndSetFMUstate, canSerializeFMUstate false) ---- */
+
+static fmi2Status no_fmu_state(fmi2Component c, const char *function)
+{
+    if (!c) return fmi2Error;
+    return fail(c, function, "not supported (canGetAndSetFMUstate is false)");
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    (void)FMUstate;
+    return no_fmu_state(c, "fmi2GetFMUstate");
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    (void)FMUstate;
+    return no_fmu_state(c, "fmi2SetFMUstate");
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    (void)FMUstate;
+    return no_fmu_state(c, "fmi2FreeFMUstate");
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    (void)FMUstate; (void)size;
+    return no_fmu_state(c, "fmi2SerializedFMUstateSize");
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size)
+{
+    (void)FMUstate; (void)serializedState; (void)size;
+    return no_fmu_state(c, "fmi2SerializeFMUstate");
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate)
+{
+    (void)FMUstate; (void)serializedState; (void)size;
+    return no_fmu_state(c, "fmi2DeSerializeFMUstate");
+}
+
+/* ---- Directional derivatives ---- */
+
+/* The value of unknown vr at the instance's point, for the difference quotients. */
+static double unknown_value(Instance *inst, fmi2ValueReference vr)
+{
+    double value = 0;
+    changed(inst);
+    fmi2GetReal(inst, &vr, 1, &value);
+    return value;
+}
+
+/* dv_unknown = J dv_known. Derivatives against states: the symbolic Jacobian of MODEL.c.
+ * Anything else (an output or H as unknown, an input as known): a central difference, because
+ * MODEL.c has no Jacobian of its outputs nor of the rates in the inputs. */
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[])
+{
+    Instance *inst = c;
+    const char *function = "fmi2GetDirectionalDerivative";
+    if (refuse(inst, function, IN(PHASE_INITIALIZATION) | IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS)))
+        return fmi2Error;
+    for (size_t k = 0; k < nKnown; k++) {
+        fmi2ValueReference r = vKnown_ref[k];
+        if (!(r < (unsigned)VR_DER0 || (r >= (unsigned)VR_INPUT0 && r < (unsigned)VR_OUTPUT0)))
+            return fail(inst, function, "known %u is not a state or an input", r);
+    }
+    for (size_t i = 0; i < nUnknown; i++) {
+        fmi2ValueReference r = vUnknown_ref[i];
+        if (!(r >= (unsigned)VR_DER0 && r < (unsigned)VR_PARAM0) && !(r >= (unsigned)VR_OUTPUT0 &&
+                                                                      r < (unsigned)N_VR))
+            return fail(inst, function, "unknown %u is not a derivative, an output or H", r);
+        dvUnknown[i] = 0;
+    }
+    if (NX > 0 && M_(jacobian)(inst->t, inst->x, inst->u, &inst->p, inst->jac) != 0)
+        return fail(inst, function, "the Jacobian is not finite at t = %g", inst->t);
+    for (size_t k = 0; k < nKnown; k++) {
+        fmi2ValueReference known = vKnown_ref[k];
+        if (dvKnown[k] == 0) continue;
+        double *slot = known < (unsigned)VR_DER0 ? &inst->x[known] : &inst->u[known - VR_INPUT0];
+        double saved = *slot, h = 1e-6 * fmax(1.0, fabs(saved));
+        for (size_t i = 0; i < nUnknown; i++) {
+            fmi2ValueReference unknown = vUnknown_ref[i];
+            if (known < (unsigned)VR_DER0 && unknown < (unsigned)VR_PARAM0) {
+                int row = (int)(unknown - VR_DER0), col = (int)known;
+                for (int j = M_(jac_colptr)[col]; j < M_(jac_colptr)[col + 1]; j++)
+                    if (M_(jac_rows)[j] == row) dvUnknown[i] += inst->jac[j] * dvKnown[k];
+                continue;
+            }
+            *slot = saved + h;
+            double above = unknown_value(inst, unknown);
+            *slot = saved - h;
+            double below = unknown_value(inst, unknown);
+            *slot = saved;
+            dvUnknown[i] += (above - below) / (2 * h) * dvKnown[k];
+        }
+        changed(inst);
+    }
+    return fmi2OK;
+}
+
+/* ---- Model Exchange ---- */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2EnterEventMode", IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS)))
+        return fmi2Error;
+    inst->phase = PHASE_EVENT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2NewDiscreteStates", IN(PHASE_EVENT))) return fmi2Error;
+    if (!fmi2eventInfo) return fail(inst, "fmi2NewDiscreteStates", "no event info");
+    /* no discrete states, no time events */
+    fmi2eventInfo->newDiscreteStatesNeeded = fmi2False;
+    fmi2eventInfo->terminateSimulation = fmi2False;
+    fmi2eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    fmi2eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+    fmi2eventInfo->nextEventTimeDefined = fmi2False;
+    fmi2eventInfo->nextEventTime = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2EnterContinuousTimeMode", IN(PHASE_EVENT))) return fmi2Error;
+    inst->phase = PHASE_CONTINUOUS;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation)
+{
+    Instance *inst = c;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (refuse(inst, "fmi2CompletedIntegratorStep", IN(PHASE_CONTINUOUS))) return fmi2Error;
+    if (enterEventMode) *enterEventMode = fmi2False;
+    if (terminateSimulation) *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2SetTime", IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS))) return fmi2Error;
+    if (inst->type != fmi2ModelExchange) return fail(inst, "fmi2SetTime", "Model Exchange only");
+    inst->t = time;
+    changed(inst);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2SetContinuousStates", IN(PHASE_CONTINUOUS))) return fmi2Error;
+    if (inst->type != fmi2ModelExchange)
+        return fail(inst, "fmi2SetContinuousStates", "Model Exchange only");
+    if (nx != (size_t)NX || (nx > 0 && !x))
+        return fail(inst, "fmi2SetContinuousStates", "%zu states given, the model has %d", nx,
+                    NX);
+    for (size_t i = 0; i < nx; i++) inst->x[i] = x[i];
+    changed(inst);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2GetDerivatives", IN(PHASE_INITIALIZATION) | IN(PHASE_EVENT) |
+                                               IN(PHASE_CONTINUOUS) | IN(PHASE_TERMINATED)))
+        return fmi2Error;
+    if (nx != (size_t)NX || (nx > 0 && !derivatives))
+        return fail(inst, "fmi2GetDerivatives", "%zu derivatives asked, the model has %d", nx, NX);
+    int bad = compute_rates(inst);
+    for (size_t i = 0; i < nx; i++) derivatives[i] = inst->xdot[i];
+    if (bad) {
+        say(inst, fmi2Warning, "logAll", "fmi2GetDerivatives: d(%s)/dt is not finite at t = %g",
+            M_(state_names)[bad - 1], inst->t);
+        return fmi2Discard; /* the importer may try a smaller step */
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    Instance *inst = c;
+    (void)eventIndicators;
+    if (!inst) return fmi2Error;
+    if (ni != 0) return fail(inst, "fmi2GetEventIndicators", "the model has no event indicators");
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    Instance *inst = c;
+    if (refuse(inst, "fmi2GetContinuousStates", IN(PHASE_INITIALIZATION) | IN(PHASE_EVENT) |
+                                                    IN(PHASE_CONTINUOUS) | IN(PHASE_TERMINATED)))
+        return fmi2Error;
+    if (nx != (size_t)NX || (nx > 0 && !x))
+        return fail(inst, "fmi2GetContinuousStates", "%zu states asked, the model has %d", nx, NX);
+    for (size_t i = 0; i < nx; i++) x[i] = inst->x[i];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    Instance *inst = c;
+    if (!inst) return fmi2Error;
+    if (nx != (size_t)NX || (nx > 0 && !x_nominal))
+        return fail(inst, "fmi2GetNominalsOfContinuousStates", "%zu states asked, the model has %d",
+                    nx, NX);
+    for (size_t i = 0; i < nx; i++) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+/* ---- Co-Simulation ---- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)order; (void)value;
+    if (!c) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    return fail(c, "fmi2SetRealInputDerivatives", "not supported (canInterpolateInputs false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)order; (void)value;
+    if (!c) return fmi2Error;
+    if (nvr == 0) return fmi2OK;
+    return fail(c, "fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder 0)");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *inst = c;
+    const char *function = "fmi2DoStep";
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (refuse(inst, function, IN(PHASE_CONTINUOUS))) return fmi2Error;
+    if (inst->type != fmi2CoSimulation) return fail(inst, function, "Co-Simulation only");
+    if (!(communicationStepSize > 0) || !isfinite(communicationStepSize))
+        return fail(inst, function, "communication step size %g is not > 0",
+                    communicationStepSize);
+    /* the step starts where the last one ended (to rounding: importers add up their steps) */
+    double slack = 1e-12 * fmax(1.0, fabs(inst->t)) + 1e-9 * communicationStepSize;
+    if (fabs(currentCommunicationPoint - inst->t) > slack)
+        return fail(inst, function, "the step starts at %.17g, the FMU is at %.17g",
+                    currentCommunicationPoint, inst->t);
+    double t_end = currentCommunicationPoint + communicationStepSize;
+    if (NX > 0) {
+        if (inst->restart && ida_start(inst, function) != fmi2OK) {
+            inst->phase = PHASE_ERROR;
+            return fmi2Error;
+        }
+        int flag = IDASetStopTime(inst->ida, t_end);
+        sunrealtype t_reached = inst->t;
+        if (flag == IDA_SUCCESS)
+            flag = IDASolve(inst->ida, t_end, &t_reached, inst->y, inst->yp, IDA_NORMAL);
+        if (flag < 0) {
+            inst->phase = PHASE_ERROR;
+            return fail(inst, function, "IDA failed at t = %.9g (flag %d)", (double)t_reached,
+                        flag);
+        }
+        const double *ys = N_VGetArrayPointer(inst->y);
+        for (int i = 0; i < NX; i++) inst->x[i] = ys[i];
+    }
+    inst->t = t_end;
+    changed(inst);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    if (!c) return fmi2Error;
+    return fail(c, "fmi2CancelStep", "fmi2DoStep never returns fmi2Pending here");
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)s; (void)value;
+    if (!c) return fmi2Error;
+    return fail(c, "fmi2GetStatus", "fmi2DoStep is synchronous: no status to ask for");
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *inst = c;
+    if (!inst) return fmi2Error;
+    if (s != fmi2LastSuccessfulTime || !value)
+        return fail(inst, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime");
+    *value = inst->t;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s; (void)value;
+    if (!c) return fmi2Error;
+    return fail(c, "fmi2GetIntegerStatus", "no integer status");
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    Instance *inst = c;
+    if (!inst) return fmi2Error;
+    if (s != fmi2Terminated || !value)
+        return fail(inst, "fmi2GetBooleanStatus", "only fmi2Terminated");
+    *value = fmi2False; /* the model never asks to stop */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s; (void)value;
+    if (!c) return fmi2Error;
+    return fail(c, "fmi2GetStringStatus", "no string status");
+}
