@@ -54,6 +54,16 @@ TEST_SRC := tests/run.c $(wildcard tests/test_*.c)
 TEST_NAMES := $(patsubst tests/test_%.c,%,$(wildcard tests/test_*.c))
 BENCH_SRC := $(wildcard bench/*.c)
 
+# ---- FMU export (bond export-fmu) ------------------------------------------------------------
+# fmu/describe.c (modelDescription.xml) is the CLI's. fmu/fmi2.h and fmu/fmu_runtime.c go into
+# every FMU as text (C arrays in build/cli/fmu_assets.h, as report.js is) and are compiled at
+# export time, with the model, into the FMU's binary. libzip writes the archive; it is linked
+# dynamically (its static archive would bring zlib, bzip2, lzma and a crypto library along).
+FMU_CLI_SRC := fmu/describe.c
+CLI_SRC += $(FMU_CLI_SRC)
+ZIP_LIBS = $(eval ZIP_LIBS := $(shell $(PKG_CONFIG) --libs libzip 2>/dev/null))$(ZIP_LIBS)
+FMU_ASSETS_H := $(BUILD)/cli/fmu_assets.h
+
 # libxml2 always; Graphviz once the render stage exists.
 PKGS := libxml-2.0
 ifneq ($(wildcard render/*.c),)
@@ -302,6 +312,18 @@ $(REPORT_ASSETS_H): cli/report.js cli/report.css
 	    printf '0x00};\n'; \
 	done > $@.tmp && mv $@.tmp $@
 $(BUILD)/obj/cli/cmd_report.o $(BUILD)/asan/obj/cli/cmd_report.o: $(REPORT_ASSETS_H)
+# The FMU's runtime and header as C arrays, each ending with a NUL.
+$(FMU_ASSETS_H): fmu/fmi2.h fmu/fmu_runtime.c
+	@mkdir -p $(@D)
+	@for asset in fmi2_h:fmu/fmi2.h runtime_c:fmu/fmu_runtime.c; do \
+	    printf 'static const char fmu_asset_%s[] = {\n' $${asset%%:*}; \
+	    od -An -v -tx1 $${asset#*:} | sed -e 's/ *\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
+	    printf '0x00};\n'; \
+	done > $@.tmp && mv $@.tmp $@
+$(BUILD)/obj/cli/cmd_export_fmu.o $(BUILD)/asan/obj/cli/cmd_export_fmu.o: $(FMU_ASSETS_H)
+$(CLI): CLI_LIBS += $(ZIP_LIBS)
+$(BUILD)/asan/bond: CLI_DYNAMIC_LIBS += $(ZIP_LIBS)
+$(TEST_RUN) $(BUILD)/asan/run: LIBS += $(ZIP_LIBS)
 $(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): $(SUITE_DECLS_H)

@@ -32,6 +32,7 @@ static const char main_usage[] =
     "                        parameters and energy audit of a run\n"
     "  export-c FILE -o DIR  the model as plain C99: rates or residual, Jacobian, outputs,\n"
     "                        H, parameters as a struct (--with-solver: an IDA main too)\n"
+    "  export-fmu FILE -o MODEL.fmu  an FMI 2.0 FMU (Model Exchange and Co-Simulation)\n"
     "  schema                print the RELAX NG schema of the file format\n"
     "  help [COMMAND]        show this help, or the help of COMMAND\n"
     "\n"
@@ -55,6 +56,7 @@ static const Command commands[] = {
     {"ph", cmd_ph_usage, cmd_ph},
     {"report", cmd_report_usage, cmd_report},
     {"export-c", cmd_export_c_usage, cmd_export_c},
+    {"export-fmu", cmd_export_fmu_usage, cmd_export_fmu},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

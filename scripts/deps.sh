@@ -15,7 +15,8 @@ set -eu
 # liblapacke-dev: lapacke.h, and liblapacke.so.3 that linearisation loads for its eigenvalues.
 # libplplot-dev and plplot-driver-cairo: `bond plot` (SVG through PLplot's svg driver, PNG
 # and PDF through its cairo driver, a separate package).
-PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev libplplot-dev plplot-driver-cairo"
+# libzip-dev: bond export-fmu writes the FMU (a zip archive) with libzip.
+PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev libplplot-dev plplot-driver-cairo libzip-dev"
 # make fuzz: clang, and libFuzzer's runtime (libclang_rt.fuzzer), which clang only recommends.
 FUZZ_PACKAGES="clang libclang-rt-dev"
 
