@@ -220,9 +220,9 @@ int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph
     }
     if (!fmu->explicit_ode) {
         snprintf(why, why_size,
-                 "the model is a DAE (%d algebraic unknowns): FMU export takes explicit ODE "
-                 "models only so far",
-                 n_unknowns - fmu->n_states);
+                 "the model is a DAE (%d states, %d algebraic unknowns; derivative causality or "
+                 "an algebraic loop): FMU export takes explicit ODE models only so far",
+                 fmu->n_states, n_unknowns - fmu->n_states);
         fmu->n_states = fmu->n_params = fmu->n_inputs = fmu->n_outputs = 0;
         return -1;
     }
