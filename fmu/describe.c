@@ -387,7 +387,11 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
         add_real(&body, NULL, NULL, i + 1);
     }
     for (int p = 0; p < np; p++) {
-        snprintf(buf, sizeof buf, "%.17g", fmu->param_values[p]);
+        /* the fewest digits that read back to the same double */
+        for (int digits = 1; digits <= 17; digits++) {
+            snprintf(buf, sizeof buf, "%.*g", digits, fmu->param_values[p]);
+            if (strtod(buf, NULL) == fmu->param_values[p]) break;
+        }
         text_add(&body, "    <!-- %d -->\n", vr_param0 + p + 1);
         add_variable(&body, fmu->param_names[p], vr_param0 + p, "parameter", "fixed", "exact",
                      NULL);
