@@ -476,37 +476,40 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 /* ---- Values ---- */
 
+/* The value of variable r (< N_VR) at the instance's point. */
+static double value_of(Instance *inst, fmi2ValueReference r)
+{
+    if (r < (unsigned)VR_DER0) return inst->x[r - VR_STATE0];
+    if (r < (unsigned)VR_PARAM0) {
+        if (compute_rates(inst) != 0)
+            say(inst, fmi2Warning, "logAll", "fmi2GetReal: a rate is not finite at t = %g", inst->t);
+        return inst->xdot[r - VR_DER0];
+    }
+    if (r < (unsigned)VR_INPUT0)
+        return *(const double *)((const char *)&inst->p + M_(param_offsets)[r - VR_PARAM0]);
+    if (r < (unsigned)VR_OUTPUT0) return inst->u[r - VR_INPUT0];
+    if (r < (unsigned)VR_H) {
+        compute_outputs(inst);
+        return inst->out[r - VR_OUTPUT0];
+    }
+    return M_(energy)(inst->t, inst->x, NULL, inst->u, &inst->p);
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[])
 {
     Instance *inst = c;
     if (refuse(inst, "fmi2GetReal", ~(IN(PHASE_ERROR)))) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fail(inst, "fmi2GetReal", "no arrays");
-    if (inst->phase == PHASE_INITIALIZATION) {
+    if (inst->phase == PHASE_INITIALIZATION && !inst->params_settled) {
         settle_params(inst);
         M_(initial_state)(&inst->p, inst->x);
         changed(inst);
     }
     for (size_t i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r >= N_VR) return fail(inst, "fmi2GetReal", "no variable has value reference %u", r);
-        if (r < (unsigned)VR_DER0) {
-            value[i] = inst->x[r - VR_STATE0];
-        } else if (r < (unsigned)VR_PARAM0) {
-            if (compute_rates(inst) != 0)
-                say(inst, fmi2Warning, "logAll", "fmi2GetReal: a rate is not finite at t = %g",
-                    inst->t);
-            value[i] = inst->xdot[r - VR_DER0];
-        } else if (r < (unsigned)VR_INPUT0) {
-            value[i] = *(const double *)((const char *)&inst->p + M_(param_offsets)[r - VR_PARAM0]);
-        } else if (r < (unsigned)VR_OUTPUT0) {
-            value[i] = inst->u[r - VR_INPUT0];
-        } else if (r < (unsigned)VR_H) {
-            compute_outputs(inst);
-            value[i] = inst->out[r - VR_OUTPUT0];
-        } else {
-            value[i] = M_(energy)(inst->t, inst->x, NULL, inst->u, &inst->p);
-        }
+        if (vr[i] >= N_VR)
+            return fail(inst, "fmi2GetReal", "no variable has value reference %u", vr[i]);
+        value[i] = value_of(inst, vr[i]);
     }
     return fmi2OK;
 }
@@ -643,10 +646,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 /* The value of unknown vr at the instance's point, for the difference quotients. */
 static double unknown_value(Instance *inst, fmi2ValueReference vr)
 {
-    double value = 0;
     changed(inst);
-    fmi2GetReal(inst, &vr, 1, &value);
-    return value;
+    return value_of(inst, vr);
 }
 
 /* dv_unknown = J dv_known. Derivatives against states: the symbolic Jacobian of MODEL.c.
@@ -661,6 +662,13 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     const char *function = "fmi2GetDirectionalDerivative";
     if (refuse(inst, function, IN(PHASE_INITIALIZATION) | IN(PHASE_EVENT) | IN(PHASE_CONTINUOUS)))
         return fmi2Error;
+    if (nUnknown > 0 && (!vUnknown_ref || !dvUnknown)) return fail(inst, function, "no arrays");
+    if (nKnown > 0 && (!vKnown_ref || !dvKnown)) return fail(inst, function, "no arrays");
+    if (inst->phase == PHASE_INITIALIZATION && !inst->params_settled) {
+        settle_params(inst);
+        M_(initial_state)(&inst->p, inst->x);
+        changed(inst);
+    }
     for (size_t k = 0; k < nKnown; k++) {
         fmi2ValueReference r = vKnown_ref[k];
         if (!(r < (unsigned)VR_DER0 || (r >= (unsigned)VR_INPUT0 && r < (unsigned)VR_OUTPUT0)))
