@@ -320,7 +320,7 @@ static const char *uri_path(const char *uri, char *buf, size_t size)
     else if (strncmp(path, "//localhost/", 12) == 0) path += 11;
     size_t n = 0;
     for (const char *s = path; *s && n + 1 < size; s++) {
-        int hi, lo;
+        unsigned hi, lo;
         if (*s == '%' && sscanf(s + 1, "%1x%1x", &hi, &lo) == 2) {
             buf[n++] = (char)(hi * 16 + lo);
             s += 2;

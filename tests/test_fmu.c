@@ -600,6 +600,13 @@ static void check_case(const Case *k)
     CHECK_MSG(size == 0, "%s: bond export-fmu wrote on stdout", k->model);
     if (status != 0) return;
     CHECK_MSG(unzip(fmu_path, dir) == 0, "%s: cannot unzip %s", k->model, fmu_path);
+    /* the sources of the FMU compile cleanly as C99 with every warning an error */
+    const char *cc = getenv("BG_CC");
+    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+                        "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
+                        "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
+                        cc && *cc ? cc : "cc", dir, dir) == 0,
+              "%s: sources/fmu_runtime.c has warnings", k->model);
     char path[700];
     snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
     static Description d;
