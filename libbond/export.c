@@ -14,10 +14,12 @@
  *
  * The model is compiled too, with the file's values: what bond simulate refuses is refused here
  * with the same messages, and the compiled model gives the order of the unknowns, the column
- * names and the checks of a DAE's index. Switched laws are evaluated as written (a comparison is
- * a comparison), not frozen into modes between events as the solver does: the exported
- * functions are exact at every point, but an integrator of them steps over a switch without
- * locating it. Tables are such laws already (the parser builds them from comparisons). */
+ * names and the checks of a DAE's index. Switched laws (tables among them: the parser builds
+ * them from comparisons) are modes, as modes.c makes them for the solver (freeze_modes below):
+ * the equations, the Jacobian and the power read each comparison's outcome from the params
+ * struct's modes, MODEL_switches gives the switch functions whose zeros are the events, and
+ * MODEL_main.c handles the events as solve.c does. The row keeps its comparisons, as the
+ * compiled model's row does. */
 #include <math.h>
 #include <stddef.h>
 #include <stdlib.h>
@@ -34,7 +36,8 @@ typedef enum {
     LEAF_Y,
     LEAF_YP,
     LEAF_CJ,
-    LEAF_U
+    LEAF_U,
+    LEAF_MODE /* a switched law's comparison, frozen: p->modes_[index] */
 } LeafKind;
 
 typedef struct {
@@ -67,6 +70,12 @@ typedef struct {
     int n_row;
     ExNode *inits;       /* per unknown */
     ExNode power[2];
+    /* the switched laws (as modes.c freezes them): the comparisons of the equations, the
+     * Jacobian and the power become modes, g_m = left - right */
+    int n_modes;
+    ExNode *switches;    /* n_modes */
+    int8_t *mode_op;     /* EX_LT .. EX_NE */
+    char *modes_member;  /* the modes' member of MODEL_params: "modes_" unless a parameter has it */
     /* while emitting */
     const char *state_array; /* "x" or "y" */
     int yp_nullable;         /* the function's yp may be NULL: read as zeros */
@@ -409,6 +418,107 @@ static int make_row_and_inits(Export *x)
     return zero == EX_NONE ? ran_out(x) : 0;
 }
 
+/* The switched laws as modes, as modes.c freezes the compiled model's: every comparison the
+ * equations, the Jacobian and the audit's power hold becomes a variable read from
+ * p->MODES[m], inner comparisons first (node ids are a topological order), with the switch
+ * function g_m = left - right built from frozen operands. The row, the outputs and H keep
+ * their comparisons, as the compiled model's row does: bond simulate evaluates them as
+ * written at each output time. */
+static int add_node(ExNode **list, int *n, int *capacity, ExNode node)
+{
+    if (bg_grow(list, capacity, *n + 1, sizeof **list) < 0) return -1;
+    (*list)[(*n)++] = node;
+    return 0;
+}
+
+static int compare_node_ids(const void *a, const void *b)
+{
+    ExNode p = *(const ExNode *)a, q = *(const ExNode *)b;
+    return (p > q) - (p < q);
+}
+
+static int freeze_modes(Export *x)
+{
+    ExNode *lists[3] = {x->equations, x->jac_entries, x->power};
+    int sizes[3] = {x->explicit_ode ? x->n_states : x->n_unknowns, x->jac_nnz, 2};
+    uint8_t *seen = bg_calloc(ex_pool_size(x->pool) + 1, 1);
+    ExNode *stack = NULL, *found = NULL, *to = NULL, *sides = NULL;
+    int n_stack = 0, stack_capacity = 0, n = 0, found_capacity = 0, status = -1;
+    if (!seen) goto done;
+    for (int l = 0; l < 3; l++)
+        for (int r = 0; r < sizes[l]; r++)
+            if (lists[l][r] != EX_NONE && add_node(&stack, &n_stack, &stack_capacity, lists[l][r]) < 0)
+                goto done;
+    while (n_stack > 0) {
+        ExNode node = stack[--n_stack];
+        if (seen[node]) continue;
+        seen[node] = 1;
+        ExNodeData data;
+        ex_node(x->pool, node, &data);
+        if (ex_op_is_comparison(data.op) && add_node(&found, &n, &found_capacity, node) < 0)
+            goto done;
+        if (data.op == EX_CONST || data.op == EX_VAR) continue;
+        if (data.a != EX_NONE && !seen[data.a] &&
+            add_node(&stack, &n_stack, &stack_capacity, data.a) < 0)
+            goto done;
+        if (data.b != EX_NONE && !seen[data.b] &&
+            add_node(&stack, &n_stack, &stack_capacity, data.b) < 0)
+            goto done;
+    }
+    status = 0;
+    if (n == 0) goto done;
+    status = -1;
+    qsort(found, (size_t)n, sizeof *found, compare_node_ids);
+    int base = x->system->n_vars;
+    Leaf *leaf = bg_realloc(x->leaf, ((size_t)base + n + 1) * sizeof *leaf);
+    if (!leaf) goto done;
+    x->leaf = leaf;
+    to = bg_malloc((size_t)n * sizeof *to);
+    sides = bg_malloc(2 * (size_t)n * sizeof *sides);
+    x->switches = bg_calloc((size_t)n + 1, sizeof *x->switches);
+    x->mode_op = bg_calloc((size_t)n + 1, 1);
+    if (!to || !sides || !x->switches || !x->mode_op) goto done;
+    for (int m = 0; m < n; m++) {
+        ExNodeData data;
+        ex_node(x->pool, found[m], &data);
+        x->mode_op[m] = (int8_t)data.op;
+        sides[2 * m] = data.a;
+        sides[2 * m + 1] = data.b;
+        x->leaf[base + m] = (Leaf){LEAF_MODE, m};
+        if ((to[m] = ex_var(x->pool, base + m)) == EX_NONE) goto done;
+    }
+    for (int l = 0; l < 3; l++)
+        if (ex_replace_all(x->pool, lists[l], sizes[l], found, to, n) < 0) goto done;
+    if (ex_replace_all(x->pool, sides, 2 * n, found, to, n) < 0) goto done;
+    for (int m = 0; m < n; m++)
+        if ((x->switches[m] = ex_sub(x->pool, sides[2 * m], sides[2 * m + 1])) == EX_NONE)
+            goto done;
+    x->n_modes = n;
+    status = 0;
+done:
+    if (status == 0) {
+        /* the member's name, unlike every parameter's */
+        x->modes_member = bg_strdup("modes_");
+        for (int taken = 1; x->modes_member && taken;) {
+            taken = 0;
+            for (int p = 0; p < x->graph->n_params && !taken; p++)
+                taken = strcmp(x->param_ident[p], x->modes_member) == 0;
+            if (taken) {
+                char *longer = bg_strprintf("%s_", x->modes_member);
+                bg_free(x->modes_member);
+                x->modes_member = longer;
+            }
+        }
+        if (!x->modes_member) status = -1;
+    }
+    bg_free(seen);
+    bg_free(stack);
+    bg_free(found);
+    bg_free(to);
+    bg_free(sides);
+    return status < 0 ? ran_out(x) : 0;
+}
+
 /* Every variable roots read is one the function may read. 0, or -1 with the error. */
 typedef struct {
     const Export *x;
@@ -451,6 +561,7 @@ static void write_leaf(void *user, BgBuf *text, int var)
         break;
     case LEAF_CJ: bg_buf_append(text, "cj"); break;
     case LEAF_U: bg_buf_printf(text, "u[%d]", leaf.index); break;
+    case LEAF_MODE: bg_buf_printf(text, "(double)p->%s[%d]", x->modes_member, leaf.index); break;
     case LEAF_NONE: bg_buf_append(text, "0.0"); break; /* refused by check_reads before */
     }
 }
@@ -602,14 +713,21 @@ static void write_header(Export *x)
            " * (all outputs are written either way). Parameters are read from the struct at each\n"
            " * call; a derived parameter (defined from others in the file) is recomputed by\n"
            " * %s_params_update, in dependency order: change the independent ones, then call it\n"
-           " * (%s_params_default ends with it). A switched law (if, step, sign, sat, table, a\n"
-           " * comparison) is evaluated as written at every call; bond simulate instead holds each\n"
-           " * switch's side between the events its solver locates.\n"
+           " * (%s_params_default ends with it).\n"
+           " * Switched laws (if, step, sign, sat, pulse, table: their comparisons) are modes, as in\n"
+           " * bond simulate: %s_N_MODES of them (0: none, and none of the functions below). The\n"
+           " * rates or residual, the Jacobian and %s_power read comparison m's outcome (0 or 1)\n"
+           " * from p->MODES[m] (MODES: the member named in %s_params) instead of evaluating it, so\n"
+           " * that they are smooth between events; %s_switches gives g_m = left - right, whose\n"
+           " * zeros are the events; %s_set_modes sets the modes from g (at an event, from the\n"
+           " * direction each crossing went: IDAGetRootInfo's); %s_init_modes sets them at a start.\n"
+           " * %s_outputs, %s_energy and %s_row evaluate the comparisons as written, as bond\n"
+           " * simulate's rows do.\n"
            " * %s.c needs <math.h> (and <stddef.h> for offsetof) and nothing else: no\n"
            " * allocation, no I/O, no libbond. Compiled with -ffp-contract=off (no fused\n"
            " * multiply-add) and -fno-builtin for sin cos tan asin acos atan sinh cosh tanh exp\n"
            " * log pow atan2 fmin fmax, its values are libbond's tape evaluation of the same\n"
-           " * expressions, bit for bit. */\n", M, M, M);
+           " * expressions, bit for bit. */\n", M, M, M, M, M, M, M, M, M, M, M, M);
     bg_buf_printf(h, "#ifndef %s_H\n#define %s_H\n\n#include <stddef.h>\n\n", M, M);
     bg_buf_printf(h, "#define %s_EXPLICIT %d /* 1: %s_rates; 0: a DAE, %s_residual */\n", M,
                   x->explicit_ode, M, M);
@@ -619,6 +737,7 @@ static void write_header(Export *x)
     bg_buf_printf(h, "#define %s_N_PARAMS %d\n", M, graph->n_params);
     bg_buf_printf(h, "#define %s_N_INPUTS %d\n", M, x->n_inputs);
     bg_buf_printf(h, "#define %s_N_OUTPUTS %d\n", M, graph->n_signals);
+    bg_buf_printf(h, "#define %s_N_MODES %d /* switched laws' comparisons */\n", M, x->n_modes);
     bg_buf_printf(h, "#define %s_JAC_NNZ %d\n", M, x->jac_nnz);
     bg_buf_printf(h, "/* the row: every state of the graph (those in derivative causality from the "
                   "others), the\n * outputs, H, P_supply and P_diss; bond simulate's CSV is t, "
@@ -637,6 +756,9 @@ static void write_header(Export *x)
         bg_buf_append(h, "\n");
     }
     if (graph->n_params == 0) bg_buf_append(h, "    double none_; /* the model has none */\n");
+    if (x->n_modes > 0)
+        bg_buf_printf(h, "    int %s[%s_N_MODES]; /* the modes: not a parameter (no name, no "
+                      "offset); %s_init_modes */\n", x->modes_member, M, M);
     bg_buf_printf(h, "} %s_params;\n\n", M);
     bg_buf_printf(h,
                   "/* The file's values (derived parameters computed from them). */\n"
@@ -685,6 +807,25 @@ static void write_header(Export *x)
                   "int %s_row(double t, const double *y, const double *yp, const double *u,\n"
                   "    const %s_params *p, double *row);\n",
                   M, M, M, M, M, M, M, M, M, M, M, M, M);
+    if (x->n_modes > 0)
+        bg_buf_printf(h,
+                      "/* g[m] = left - right of comparison m, the modes of the comparisons inside "
+                      "it as p holds them\n * (yp may be NULL). */\n"
+                      "int %s_switches(double t, const double *y, const double *yp, const double "
+                      "*u,\n    const %s_params *p, double *g);\n"
+                      "/* modes[m] = (side op 0), op comparison m's (%s_mode_ops), side = "
+                      "crossing[m] where crossing\n * is given and crossing[m] != 0 (+1: g rose "
+                      "through 0, -1: it fell), else g[m]. Returns the\n * number of modes "
+                      "changed. */\n"
+                      "int %s_set_modes(const double *g, const int *crossing, int *modes);\n"
+                      "/* The modes at a start: %s_switches and %s_set_modes twice (a nested law's "
+                      "switch function\n * reads the modes inside it), as bond simulate does at "
+                      "t = 0. 0, or 1 + the first g not finite. */\n"
+                      "int %s_init_modes(double t, const double *y, const double *yp, const "
+                      "double *u, %s_params *p);\n"
+                      "extern const char *const %s_mode_ops[%s_N_MODES + 1]; /* \"<\", \"<=\", "
+                      "... */\n",
+                      M, M, M, M, M, M, M, M, M, M);
     bg_buf_printf(h,
                   "/* Names: the unknowns, the parameters as in the file (with the offset of "
                   "each in %s_params),\n * the inputs (source ids), the outputs, the CSV's columns; "
@@ -696,6 +837,54 @@ static void write_header(Export *x)
                   "extern const char *const %s_output_names[%s_N_OUTPUTS + 1];\n"
                   "extern const char *const %s_column_names[%s_N_COLUMNS + 1];\n\n#endif\n",
                   M, M, M, M, M, M, M, M, M, M, M, M, M);
+}
+
+/* MODEL_switches, MODEL_set_modes (bg_work_set_modes' rule), MODEL_init_modes and the ops. */
+static const char *mode_op_text(int op)
+{
+    switch (op) {
+    case EX_LT: return "<";
+    case EX_LE: return "<=";
+    case EX_GT: return ">";
+    case EX_GE: return ">=";
+    case EX_EQ: return "==";
+    default: return "!=";
+    }
+}
+
+static int write_modes(Export *x, BgCEmitter *emitter)
+{
+    const char *M = x->name;
+    BgBuf *c = &x->source;
+    char signature[600];
+    static const char *const args[] = {"t", "y", "yp", "u", "p", "g", NULL};
+    snprintf(signature, sizeof signature,
+             "int %s_switches(double t, const double *y, const double *yp, const double *u,\n"
+             "    const %s_params *p, double *g)", M, M);
+    x->state_array = "y";
+    x->yp_nullable = 1;
+    if (emit_function(x, emitter, signature, args, x->switches, x->n_modes, "g", NULL) < 0)
+        return -1;
+    bg_buf_printf(c, "\nint %s_set_modes(const double *g, const int *crossing, int *modes)\n{\n"
+                  "    int changed = 0;\n", M);
+    for (int m = 0; m < x->n_modes; m++)
+        bg_buf_printf(c, "    {\n        double side = crossing && crossing[%d] ? (double)crossing[%d]"
+                      " : g[%d];\n        int mode = side %s 0;\n        changed += modes[%d] != "
+                      "mode;\n        modes[%d] = mode;\n    }\n",
+                      m, m, m, mode_op_text(x->mode_op[m]), m, m);
+    bg_buf_append(c, "    return changed;\n}\n");
+    bg_buf_printf(c, "\nint %s_init_modes(double t, const double *y, const double *yp, const "
+                  "double *u, %s_params *p)\n{\n    double g[%s_N_MODES];\n"
+                  "    for (int pass = 0; pass < 2; pass++) {\n"
+                  "        int bad = %s_switches(t, y, yp, u, p, g);\n"
+                  "        if (bad) return bad;\n"
+                  "        %s_set_modes(g, NULL, p->%s);\n    }\n    return 0;\n}\n",
+                  M, M, M, M, M, x->modes_member);
+    bg_buf_printf(c, "\nconst char *const %s_mode_ops[%s_N_MODES + 1] = {", M, M);
+    for (int m = 0; m < x->n_modes; m++)
+        bg_buf_printf(c, "%s\"%s\",", m % 8 == 0 ? "\n    " : " ", mode_op_text(x->mode_op[m]));
+    bg_buf_append(c, "\n    0};\n");
+    return c->failed ? ran_out(x) : 0;
 }
 
 static int write_source(Export *x)
@@ -746,6 +935,9 @@ static int write_source(Export *x)
         bg_buf_printf(c, "; /* %s */\n", decimal);
     }
     if (graph->n_params == 0) bg_buf_append(c, "    p->none_ = 0;\n");
+    if (x->n_modes > 0)
+        bg_buf_printf(c, "    for (int m = 0; m < %s_N_MODES; m++) p->%s[m] = 0;\n", M,
+                      x->modes_member);
     bg_buf_printf(c, "    %s_params_update(p);\n}\n", M);
 
     /* the initial state */
@@ -866,6 +1058,7 @@ static int write_source(Export *x)
         status = emit_function(x, emitter, signature, row_fn_args, x->row_roots, x->n_row, "row",
                                names);
     bg_free(names);
+    if (status == 0 && x->n_modes > 0) status = write_modes(x, emitter);
     bg_c_emitter_free(emitter);
     if (status < 0) return -1;
 
@@ -905,10 +1098,11 @@ static int write_source(Export *x)
 
 /* ---- MODEL_main.c ---------------------------------------------------------------------------- */
 
-/* The solver program, "@" standing for MODEL. It sets IDA up as solve.c does for a model
- * without switched laws (the same tolerances, output times k*dt, stop time, step limit, the
+/* The solver program, "@" standing for MODEL (and "@MODES@" for the modes' member). It sets
+ * IDA up as solve.c does (the same tolerances, output times k*dt, stop time, step limit, the
  * residual y' - f of an explicit model, the Jacobian assembled the same way, the energy audit
- * as a quadrature in the error test), so that its CSV is bond simulate's up to the rounding of
+ * as a quadrature in the error test, the switched laws' events handled as handle_event does
+ * them, with their rows), so that its CSV is bond simulate's up to the rounding of
  * the unfolded expressions. A DAE's start is IDACalcIC's alone (bond simulate first improves
  * the algebraic unknowns' guess by Newton's method and sets their derivatives). */
 static const char main_template[] =
@@ -924,9 +1118,13 @@ static const char main_template[] =
     " *   ./@ -t T [--dt DT] [--rtol R] [--atol A] [-p NAME=VALUE]... [-o FILE]\n"
     " * -p sets a parameter by its name in the file; the derived parameters are then computed\n"
     " * again from the others (a derived one set by -p keeps the value given, but what derives\n"
-    " * from it does not follow). The linear solver is dense; switched laws are evaluated as\n"
-    " * written, without event location (see @.h). Exit status: 0, 1 (solver failure, a value\n"
-    " * not finite, a file not written), 2 (bad usage). */\n"
+    " * from it does not follow). The linear solver is dense. Switched laws are events, as in\n"
+    " * bond simulate (see @.h): IDA's root finding locates the zeros of @_switches, and at each\n"
+    " * one the modes switch to the side the crossing went to, y' follows (IDACalcIC for a DAE),\n"
+    " * IDA restarts, and a row is written at the event's time, after the switch; a sliding mode\n"
+    " * (the new mode's switch function heading straight back) stops the run after that row.\n"
+    " * Exit status: 0, 1 (solver failure, a value not finite, a file not written, a sliding\n"
+    " * mode), 2 (bad usage). */\n"
     "#include <math.h>\n"
     "#include <stdio.h>\n"
     "#include <stdlib.h>\n"
@@ -985,6 +1183,15 @@ static const char main_template[] =
     "    }\n"
     "    return 0;\n"
     "}\n"
+    "\n"
+    "#if @_N_MODES > 0\n"
+    "/* IDA's root functions: the switch functions, the modes frozen. */\n"
+    "static int switch_fn(sunrealtype t, N_Vector y, N_Vector yp, sunrealtype *g, void *user)\n"
+    "{\n"
+    "    Run *run = user;\n"
+    "    return @_switches(t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp), run->u, &run->p, g) != 0;\n"
+    "}\n"
+    "#endif\n"
     "\n"
     "/* The energy audit's integrand: P_supply - P_diss. */\n"
     "static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void *user)\n"
@@ -1054,6 +1261,89 @@ static const char main_template[] =
     "    fprintf(stderr, \"@: %s failed (%d)\\n\", what, flag);\n"
     "    return 1;\n"
     "}\n"
+    "\n"
+    "/* The row at t (after IDA's output there, or after an event) into the CSV; first: t = 0,\n"
+    " * where E_err = 0 and H(0) is taken. 0, or 1 with the reason told. */\n"
+    "static int write_row(FILE *out, double t, const double *ys, const double *yps, Run *run,\n"
+    "                     void *ida, N_Vector quad, int first, double *h0)\n"
+    "{\n"
+    "    double row[@_N_COLUMNS];\n"
+    "    char text[64];\n"
+    "    row[0] = t;\n"
+    "    int bad = @_row(t, ys, yps, run->u, &run->p, row + 1);\n"
+    "    double *energy = &row[@_N_ROW - 2], *error = &row[@_N_ROW + 1];\n"
+    "    *error = 0;\n"
+    "    if (first) *h0 = *energy;\n"
+    "    if (ida) {\n"
+    "        sunrealtype t_quad;\n"
+    "        if (!first && IDAGetQuad(ida, &t_quad, quad) != IDA_SUCCESS) *error = NAN;\n"
+    "        else *error = *energy - *h0 - (first ? 0.0 : N_VGetArrayPointer(quad)[0]);\n"
+    "    }\n"
+    "    if (bad || !isfinite(*error)) {\n"
+    "        fprintf(stderr, \"@: column '%s' is not finite at t = %.9g: the run stops there\\n\",\n"
+    "                @_column_names[bad ? bad : @_N_COLUMNS - 1], t);\n"
+    "        return 1;\n"
+    "    }\n"
+    "    for (int c = 0; c < @_N_COLUMNS; c++) {\n"
+    "        format_number(text, sizeof text, row[c]);\n"
+    "        fprintf(out, \"%s%s\", c ? \",\" : \"\", text);\n"
+    "    }\n"
+    "    fputc('\\n', out);\n"
+    "    return 0;\n"
+    "}\n"
+    "\n"
+    "#if @_N_MODES > 0\n"
+    "/* At an event (IDA stopped at a zero of a switch function, t): the modes switch to the side\n"
+    " * each crossing went to, y' follows (IDACalcIC for a DAE), IDA restarts; a new mode whose\n"
+    " * switch function heads straight back across its surface is a sliding mode. As bond\n"
+    " * simulate's handle_event. 0; 1 with the reason told. */\n"
+    "static int handle_event(void *ida, double t, double t_end, N_Vector y, N_Vector yp,\n"
+    "                        N_Vector quad, Run *run)\n"
+    "{\n"
+    "    double *ys = N_VGetArrayPointer(y), *yps = N_VGetArrayPointer(yp);\n"
+    "    int crossing[@_N_MODES], flag;\n"
+    "    double g[@_N_MODES], moved_g[@_N_MODES], moved[@_N_UNKNOWNS + 1];\n"
+    "    if ((flag = IDAGetRootInfo(ida, crossing)) != IDA_SUCCESS) return fail(\"IDAGetRootInfo\", flag);\n"
+    "    if (@_switches(t, ys, yps, run->u, &run->p, g) != 0) {\n"
+    "        fprintf(stderr, \"@: a switch function is not finite at t = %.12g\\n\", t);\n"
+    "        return 1;\n"
+    "    }\n"
+    "    @_set_modes(g, crossing, run->p.@MODES@);\n"
+    "#if @_EXPLICIT\n"
+    "    if (@_rates(t, ys, run->u, &run->p, yps) != 0) {\n"
+    "        fprintf(stderr, \"@: the rates are not finite after the event at t = %.12g\\n\", t);\n"
+    "        return 1;\n"
+    "    }\n"
+    "#endif\n"
+    "    sunrealtype t_quad;\n"
+    "    if ((flag = IDAGetQuad(ida, &t_quad, quad)) != IDA_SUCCESS) return fail(\"IDAGetQuad\", flag);\n"
+    "    if ((flag = IDAReInit(ida, t, y, yp)) != IDA_SUCCESS) return fail(\"IDAReInit\", flag);\n"
+    "#if !@_EXPLICIT\n"
+    "    double next = fmin(t_end, t + 1e-6 * (1 + fabs(t)));\n"
+    "    if ((flag = IDACalcIC(ida, IDA_YA_YDP_INIT, next)) != IDA_SUCCESS ||\n"
+    "        (flag = IDAGetConsistentIC(ida, y, yp)) != IDA_SUCCESS) {\n"
+    "        fprintf(stderr, \"@: no consistent values after the event at t = %.12g\\n\", t);\n"
+    "        return 1;\n"
+    "    }\n"
+    "#else\n"
+    "    (void)t_end;\n"
+    "#endif\n"
+    "    double h = 1e-7 * (1 + fabs(t));\n"
+    "    for (int i = 0; i < @_N_UNKNOWNS; i++) moved[i] = ys[i] + h * yps[i];\n"
+    "    for (int m = 0; m < @_N_MODES; m++) {\n"
+    "        if (!crossing[m]) continue;\n"
+    "        if (@_switches(t + h, moved, yps, run->u, &run->p, moved_g) != 0) break;\n"
+    "        double rate = (moved_g[m] - g[m]) / h;\n"
+    "        if (rate * crossing[m] < 0) {\n"
+    "            fprintf(stderr, \"@: sliding mode at t = %.12g: switch %d switches both ways (both \"\n"
+    "                    \"sides push into its switching surface)\\n\", t, m);\n"
+    "            return 1;\n"
+    "        }\n"
+    "    }\n"
+    "    if ((flag = IDAQuadReInit(ida, quad)) != IDA_SUCCESS) return fail(\"IDAQuadReInit\", flag);\n"
+    "    return 0;\n"
+    "}\n"
+    "#endif\n"
     "\n"
     "int main(int argc, char **argv)\n"
     "{\n"
@@ -1132,6 +1422,12 @@ static const char main_template[] =
     "        yps = N_VGetArrayPointer(yp);\n"
     "        @_initial_state(&run.p, ys);\n"
     "        for (int i = 0; i < n; i++) yps[i] = 0;\n"
+    "#if @_N_MODES > 0\n"
+    "        if (@_init_modes(0.0, ys, yps, run.u, &run.p) != 0) {\n"
+    "            fprintf(stderr, \"@: a switch function is not finite at the initial state\\n\");\n"
+    "            return 1;\n"
+    "        }\n"
+    "#endif\n"
     "#if @_EXPLICIT\n"
     "        if (@_rates(0.0, ys, run.u, &run.p, yps) != 0) {\n"
     "            fprintf(stderr, \"@: the rates are not finite at the initial state\\n\");\n"
@@ -1150,6 +1446,9 @@ static const char main_template[] =
     "        if ((flag = IDASetJacFn(ida, jacobian_fn)) != IDA_SUCCESS) return fail(\"IDASetJacFn\", flag);\n"
     "        if ((flag = IDASetMaxNumSteps(ida, 100000L)) != IDA_SUCCESS) return fail(\"IDASetMaxNumSteps\", flag);\n"
     "        if ((flag = IDASetStopTime(ida, t_end)) != IDA_SUCCESS) return fail(\"IDASetStopTime\", flag);\n"
+    "#if @_N_MODES > 0\n"
+    "        if ((flag = IDARootInit(ida, @_N_MODES, switch_fn)) != IDA_SUCCESS) return fail(\"IDARootInit\", flag);\n"
+    "#endif\n"
     "#if !@_EXPLICIT\n"
     "        N_Vector id = N_VNew_Serial(n, context);\n"
     "        if (!id) return fail(\"N_VNew_Serial\", -1);\n"
@@ -1171,40 +1470,32 @@ static const char main_template[] =
     "    }\n"
     "\n"
     "    const long intervals = output_intervals(t_end, dt);\n"
-    "    double row[@_N_COLUMNS], h0 = 0;\n"
-    "    char text[64];\n"
+    "    double h0 = 0;\n"
     "    int status = 0;\n"
-    "    for (long k = 0; k <= intervals; k++) {\n"
+    "    for (long k = 0; k <= intervals && status == 0; k++) {\n"
     "        const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);\n"
     "        if (k > 0 && ida) {\n"
     "            sunrealtype t_reached;\n"
-    "            if ((flag = IDASolve(ida, t, &t_reached, y, yp, IDA_NORMAL)) < 0) {\n"
+    "            flag = IDASolve(ida, t, &t_reached, y, yp, IDA_NORMAL);\n"
+    "#if @_N_MODES > 0\n"
+    "            while (flag == IDA_ROOT_RETURN) { /* an event: the switch, its row, then on to t */\n"
+    "                double t_event = t_reached;\n"
+    "                int failed = handle_event(ida, t_event, t_end, y, yp, quad, &run);\n"
+    "                if (write_row(out, t_event, ys, yps, &run, ida, quad, 0, &h0) != 0 || failed) {\n"
+    "                    status = 1;\n"
+    "                    break;\n"
+    "                }\n"
+    "                flag = t_event >= t ? IDA_SUCCESS : IDASolve(ida, t, &t_reached, y, yp, IDA_NORMAL);\n"
+    "            }\n"
+    "            if (status) break;\n"
+    "#endif\n"
+    "            if (flag < 0) {\n"
     "                fprintf(stderr, \"@: IDA failed at t = %.9g (flag %d)\\n\", (double)t_reached, flag);\n"
     "                status = 1;\n"
     "                break;\n"
     "            }\n"
     "        }\n"
-    "        row[0] = t;\n"
-    "        int bad = @_row(t, ys, yps, run.u, &run.p, row + 1);\n"
-    "        double *energy = &row[@_N_ROW - 2], *error = &row[@_N_ROW + 1];\n"
-    "        *error = 0;\n"
-    "        if (k == 0) h0 = *energy;\n"
-    "        if (ida) {\n"
-    "            sunrealtype t_quad;\n"
-    "            if (k > 0 && IDAGetQuad(ida, &t_quad, quad) != IDA_SUCCESS) *error = NAN;\n"
-    "            else *error = *energy - h0 - (k == 0 ? 0.0 : N_VGetArrayPointer(quad)[0]);\n"
-    "        }\n"
-    "        if (bad || !isfinite(*error)) {\n"
-    "            fprintf(stderr, \"@: column '%s' is not finite at t = %.9g: the run stops there\\n\",\n"
-    "                    @_column_names[bad ? bad : @_N_COLUMNS - 1], t);\n"
-    "            status = 1;\n"
-    "            break;\n"
-    "        }\n"
-    "        for (int c = 0; c < @_N_COLUMNS; c++) {\n"
-    "            format_number(text, sizeof text, row[c]);\n"
-    "            fprintf(out, \"%s%s\", c ? \",\" : \"\", text);\n"
-    "        }\n"
-    "        fputc('\\n', out);\n"
+    "        status = write_row(out, t, ys, yps, &run, ida, quad, k == 0, &h0);\n"
     "    }\n"
     "    if (ida) IDAFree(&ida);\n"
     "    if (solver) SUNLinSolFree(solver);\n"
@@ -1227,6 +1518,9 @@ static int write_main(Export *x)
         if (strncmp(c, "@VERSION@", 9) == 0) {
             bg_buf_append(m, BG_VERSION);
             c += 8;
+        } else if (strncmp(c, "@MODES@", 7) == 0) {
+            bg_buf_append(m, x->modes_member ? x->modes_member : "modes_");
+            c += 6;
         } else if (*c == '@') {
             bg_buf_append(m, x->name);
         } else {
@@ -1270,6 +1564,9 @@ static void export_free(Export *x)
     bg_free(x->jac_rows);
     bg_free(x->row_roots);
     bg_free(x->inits);
+    bg_free(x->switches);
+    bg_free(x->mode_op);
+    bg_free(x->modes_member);
     bg_free(bg_buf_take(&x->header));
     bg_free(bg_buf_take(&x->source));
     bg_free(bg_buf_take(&x->main_source));
@@ -1325,7 +1622,8 @@ BgStatus bg_graph_export_c(BgGraph *graph, const BgExportOptions *options, BgExp
              check_reads(&x, "the Jacobian", x.jac_entries, x.jac_nnz,
                          solver_reads | READS(LEAF_CJ)) < 0 ||
              check_reads(&x, "the outputs", x.row_roots, x.n_row, row_reads) < 0 ||
-             check_reads(&x, "the initial values", x.inits, x.n_unknowns, READS(LEAF_PARAM)) < 0;
+             check_reads(&x, "the initial values", x.inits, x.n_unknowns, READS(LEAF_PARAM)) < 0 ||
+             freeze_modes(&x) < 0;
     if (!failed) {
         write_header(&x);
         failed = write_source(&x) < 0 || (options && options->with_solver && write_main(&x) < 0);

@@ -23,7 +23,11 @@
  *     dampers with 8 states and 4 algebraic unknowns) against `bond simulate`: the same header and rows, every value within
  *     rtol |value| + atol of bond simulate's, E_err within rtol max|H| + atol (the two runs are
  *     the same IDA, the same tolerances, output times and Jacobian assembly; what differs is the
- *     unfolded expressions' rounding; the count of identical cells is printed as a note).
+ *     unfolded expressions' rounding; the count of identical cells is printed as a note);
+ *     and two models with switched laws (the quarter car with its road table, and with a
+ *     signal of if, sat and step), whose events MODEL_main.c locates and handles as bond
+ *     simulate does: the same rows, event rows included, their times within 1e-9 (measured:
+ *     1.2e-11), values within the bounds compare_csv states.
  * Without a compiler the suite says so and skips; without SUNDIALS's headers the solver part
  * does. */
 #include <dirent.h>
@@ -93,6 +97,10 @@ static const char driver_text[] =
     "        m_params_update(&p);\n"
     "        for (int k = 0; k < m_N_PARAMS; k++) values[k] = *param(&p, k);\n"
     "        put(\"update\", 0, values, m_N_PARAMS);\n"
+    "#if m_N_MODES > 0\n"
+    "        /* the modes at the point: each comparison's outcome there */\n"
+    "        (void)m_init_modes(t, y, yp, u, &p);\n"
+    "#endif\n"
     "#if m_EXPLICIT\n"
     "        (void)cj;\n"
     "        put(\"eq\", m_rates(t, y, u, &p, eq), eq, m_N_STATES);\n"
@@ -550,7 +558,9 @@ static void test_inputs(const char *work, Tally *tally)
 }
 
 /* Switched laws and a table (test_events.c's quarter car, with a signal of if, sat and step):
- * the exported code evaluates the comparisons as written, as the unfolded tapes do. */
+ * the exported code reads each comparison's mode, which the driver sets at each point with
+ * m_init_modes (the comparison's outcome there: g = left - right has the comparison's sign),
+ * so that the values are the unfolded tapes' (which evaluate the comparisons as written). */
 static const char switched_model[] =
     "<bondgraph>\n"
     "  <parameter name=\"ms\" value=\"250\"/>\n"
@@ -625,10 +635,45 @@ static void test_names(void)
     bg_diags_free(diags);
 }
 
+/* A CSV's numbers: rows of n_columns values (caller frees); the row count in *n_rows. */
+static double *csv_values(const char *text, int n_columns, long *n_rows)
+{
+    long capacity = 64, n = 0;
+    double *v = malloc((size_t)capacity * n_columns * sizeof(double));
+    const char *p = strchr(text, '\n');
+    p = p ? p + 1 : text + strlen(text);
+    while (v && *p) {
+        if (n == capacity) {
+            capacity *= 2;
+            double *grown = realloc(v, (size_t)capacity * n_columns * sizeof(double));
+            if (!grown) break;
+            v = grown;
+        }
+        for (int c = 0; c < n_columns; c++) {
+            char *end;
+            v[n * n_columns + c] = strtod(p, &end);
+            p = end;
+            if (*p == ',' || *p == '\n') p++;
+        }
+        n++;
+    }
+    *n_rows = n;
+    return v;
+}
+
 /* Compares the CSV files a (MODEL_main) and b (bond simulate); 0 when they agree as the file
- * comment says. */
+ * comment says. An event row (dt > 0: its time is no multiple of dt) is located by IDA's root
+ * finding in each run: the two times must agree to 1e-9 (test_events.c's EVENT_TOL), and a
+ * value there may differ by its column's rate times the difference of the times and twice
+ * IDA's root tolerance 100 eps (|t| + dt) (each run's root lies anywhere in an interval that
+ * wide), besides rtol |x| + atol: the rate is the largest of the two secants of b's rows
+ * around the event. With switched laws (switched), each value is within rtol max |column| +
+ * atol instead, as E_err is: the two runs restart IDA at events located a few ulps apart,
+ * from which their step sequences differ, and a state passing through 0 carries the error
+ * made while it was large (IDA's error test weighs each step by rtol |y| + atol, the
+ * global error follows the solution's scale, not its value at the row). */
 static void compare_csv(const char *tag, const char *a_path, const char *b_path, double rtol,
-                        double atol)
+                        double atol, double dt, int switched)
 {
     char *a = read_text(a_path), *b = read_text(b_path);
     CHECK_MSG(a && b, "%s: no CSV (%s, %s)", tag, a ? "ok" : a_path, b ? "ok" : b_path);
@@ -654,41 +699,68 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
             if (*p == ',') n_columns++;
             start = p + 1;
         }
-    /* max |H| first, for E_err's tolerance */
-    double max_h = 0;
-    for (char *p = b_end + 1; *p;) {
-        for (int c = 0; c < n_columns; c++) {
-            double value = strtod(p, &p);
-            if (c == energy_column) max_h = fmax(max_h, fabs(value));
-            if (*p == ',' || *p == '\n') p++;
+    long rows_a = 0, rows_b = 0;
+    double *va = csv_values(a, n_columns, &rows_a), *vb = csv_values(b, n_columns, &rows_b);
+    double max_h = 0, *scale = calloc((size_t)n_columns, sizeof(double));
+    for (long r = 0; vb && energy_column >= 0 && r < rows_b; r++)
+        max_h = fmax(max_h, fabs(vb[r * n_columns + energy_column]));
+    for (long r = 0; vb && scale && r < rows_b; r++)
+        for (int c = 0; c < n_columns; c++)
+            scale[c] = fmax(scale[c], fabs(vb[r * n_columns + c]));
+    long cells = 0, identical = 0, worse = 0, events = 0;
+    double worst = 0, worst_time = 0;
+    /* identical cells: the texts of the rows compared as numbers were printed the same */
+    const char *pa = a_end + 1, *pb = b_end + 1;
+    for (long r = 0; va && vb && r < rows_a && r < rows_b; r++) {
+        const double *x = va + r * n_columns, *y = vb + r * n_columns;
+        double ratio_dt = dt > 0 ? y[0] / dt : 0;
+        int event = dt > 0 && fabs(ratio_dt - floor(ratio_dt + 0.5)) > 1e-9 * fmax(1, ratio_dt);
+        double shift = 0;
+        if (event) {
+            events++;
+            double dt_event = fabs(x[0] - y[0]);
+            CHECK_MSG(dt_event <= 1e-9, "%s: event row %ld at t = %.17g, bond simulate's at %.17g",
+                      tag, r, x[0], y[0]);
+            worst_time = fmax(worst_time, dt_event);
+            shift = dt_event + 2 * 100 * 2.220446049250313e-16 * (fabs(y[0]) + dt);
         }
-    }
-    long rows_a = 0, rows_b = 0, cells = 0, identical = 0, worse = 0;
-    double worst = 0;
-    char *pa = a_end + 1, *pb = b_end + 1;
-    while (*pa && *pb) {
         for (int c = 0; c < n_columns; c++) {
-            char *sa = pa, *sb = pb;
-            double x = strtod(pa, &pa), y = strtod(pb, &pb);
+            const char *sa = pa, *sb = pb;
+            while (*pa && *pa != ',' && *pa != '\n') pa++;
+            while (*pb && *pb != ',' && *pb != '\n') pb++;
             identical += pa - sa == pb - sb && strncmp(sa, sb, (size_t)(pa - sa)) == 0;
+            if (*pa) pa++;
+            if (*pb) pb++;
             cells++;
-            double tolerance = c == error_column ? rtol * max_h + atol : rtol * fabs(y) + atol;
-            double ratio = fabs(x - y) / tolerance;
+            double tolerance = c == error_column ? rtol * max_h + atol : rtol * fabs(y[c]) + atol;
+            if (switched && scale && c != error_column) tolerance = rtol * scale[c] + atol;
+            if (event && c > 0) {
+                double rate = 0;
+                for (int side = -1; side <= 1; side += 2) {
+                    long q = r + side;
+                    if (q < 0 || q >= rows_b) continue;
+                    const double *z = vb + q * n_columns;
+                    if (z[0] != y[0]) rate = fmax(rate, fabs((z[c] - y[c]) / (z[0] - y[0])));
+                }
+                tolerance += rate * shift;
+            }
+            double ratio = fabs(x[c] - y[c]) / tolerance;
             if (!(ratio <= 1)) worse++;
             if (ratio > worst) worst = ratio;
-            if (*pa == ',' || *pa == '\n') pa++;
-            if (*pb == ',' || *pb == '\n') pb++;
         }
-        rows_a++, rows_b++;
     }
-    while (*pa) rows_a += *pa++ == '\n';
-    while (*pb) rows_b += *pb++ == '\n';
     CHECK_MSG(rows_a == rows_b && rows_a > 10, "%s: %ld rows, bond simulate %ld", tag, rows_a,
               rows_b);
     CHECK_MSG(worse == 0, "%s: %ld values outside the tolerance (worst %.3g of it)", tag, worse,
               worst);
     fprintf(stderr, "  note: [export] %s: %ld of %ld cells identical to bond simulate's, the "
-            "largest difference %.2g of rtol |x| + atol\n", tag, identical, cells, worst);
+            "largest difference %.2g of the tolerance", tag, identical, cells, worst);
+    if (events > 0)
+        fprintf(stderr, "; %ld event rows, their times %.2g s apart at most", events, worst_time);
+    fprintf(stderr, "\n");
+    free(scale);
+    free(va);
+    free(vb);
     free(a);
     free(b);
 }
@@ -713,13 +785,33 @@ static void test_solver(const char *work)
     char *chain = stage_chain_text(4, 2);
     CHECK(write_text(chain_path, chain) == 0);
     free(chain);
+    /* switched laws: the quarter car with its road table (4 breakpoint events), and with the
+     * signal of if, sat and step too (22 events up to t = 2; at t = 2.19 both runs stop at a
+     * sliding mode) */
+    char table_path[1400], switched_path[1400];
+    snprintf(table_path, sizeof table_path, "%s/quarter_car_table.xml", work);
+    snprintf(switched_path, sizeof switched_path, "%s/quarter_car_switched.xml", work);
+    CHECK(write_text(switched_path, switched_model) == 0);
+    char *table_only = strdup(switched_model);
+    char *signal = table_only ? strstr(table_only, "  <signal name=\"s\"") : NULL;
+    char *plus = table_only ? strstr(table_only, " + s\"") : NULL;
+    if (signal && plus) {
+        memmove(plus, plus + 4, strlen(plus + 4) + 1);
+        char *end = strchr(signal, '\n');
+        memmove(signal, end + 1, strlen(end + 1) + 1);
+    }
+    CHECK(table_only && signal && plus && write_text(table_path, table_only) == 0);
+    free(table_only);
     const struct {
         const char *file, *t, *dt;
-    } runs[] = {{th_path("tests/models/rlc.xml"), "2", "0.05"},
-                {th_path("graphs/fig4.xml"), "30", "0.3"},
-                {th_path("tests/models/algebraic_ladder.xml"), "5", "0.05"},
-                {th_path("tests/models/derivative_chain.xml"), "5", "0.05"},
-                {chain_path, "10", "0.1"}};
+        int switched;
+    } runs[] = {{th_path("tests/models/rlc.xml"), "2", "0.05", 0},
+                {th_path("graphs/fig4.xml"), "30", "0.3", 0},
+                {th_path("tests/models/algebraic_ladder.xml"), "5", "0.05", 0},
+                {th_path("tests/models/derivative_chain.xml"), "5", "0.05", 0},
+                {chain_path, "10", "0.1", 0},
+                {table_path, "2", "0.02", 1},
+                {switched_path, "2", "0.02", 1}};
     for (size_t i = 0; i < sizeof runs / sizeof runs[0]; i++) {
         char dir[1400], command[6000], a[1500], b[1500];
         snprintf(dir, sizeof dir, "%s/solver_%d", work, (int)i);
@@ -741,13 +833,13 @@ static void test_solver(const char *work)
         }
         snprintf(a, sizeof a, "%s/exported.csv", dir);
         snprintf(b, sizeof b, "%s/simulate.csv", dir);
-        snprintf(command, sizeof command, "cd '%s' && ./m -t %s --dt %s -o exported.csv", dir,
+        snprintf(command, sizeof command, "cd '%s' && ./m -t %s --dt %s -o exported.csv 2> run.err", dir,
                  runs[i].t, runs[i].dt);
         CHECK_MSG(run_shell(command) == 0, "%s: the exported solver failed", runs[i].file);
         snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
                  bond, runs[i].file, runs[i].t, runs[i].dt, b, b);
         CHECK_MSG(run_shell(command) == 0, "%s: bond simulate failed", runs[i].file);
-        compare_csv(runs[i].file, a, b, 1e-8, 1e-10);
+        compare_csv(runs[i].file, a, b, 1e-8, 1e-10, atof(runs[i].dt), runs[i].switched);
     }
 }
 
