@@ -212,6 +212,8 @@ int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph
     fmu->n_outputs = read_define(h, M, "N_OUTPUTS");
     fmu->jac_nnz = read_define(h, M, "JAC_NNZ");
     int n_unknowns = read_define(h, M, "N_UNKNOWNS");
+    int n_modes = read_define(h, M, "N_MODES"); /* the switched laws' switch functions */
+    fmu->n_modes = n_modes > 0 ? n_modes : 0;
     if (fmu->explicit_ode < 0 || fmu->n_states < 0 || fmu->n_params < 0 || fmu->n_inputs < 0 ||
         fmu->n_outputs < 0 || fmu->jac_nnz < 0 || n_unknowns < 0) {
         snprintf(why, why_size, "export-c's %s.h lacks a count this exporter reads", M);
@@ -460,14 +462,15 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
                  "  generationTool=\"",
              fmu->guid);
     text_add_xml(&t, tool);
-    text_add(&t, "\" variableNamingConvention=\"%s\" numberOfEventIndicators=\"0\">\n",
-             all_structured(fmu) ? "structured" : "flat");
-    text_add(&t, "  <ModelExchange modelIdentifier=\"%s\" completedIntegratorStepNotNeeded=\"true\"\n"
+    text_add(&t, "\" variableNamingConvention=\"%s\" numberOfEventIndicators=\"%d\">\n",
+             all_structured(fmu) ? "structured" : "flat", fmu->n_modes);
+    /* with switched laws, fmi2CompletedIntegratorStep tells of a switch crossed */
+    text_add(&t, "  <ModelExchange modelIdentifier=\"%s\" completedIntegratorStepNotNeeded=\"%s\"\n"
                  "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"
                  "    canSerializeFMUstate=\"false\" providesDirectionalDerivative=\"true\">\n"
                  "    <SourceFiles>\n      <File name=\"fmu_runtime.c\"/>\n      <File "
                  "name=\"%s.c\"/>\n    </SourceFiles>\n  </ModelExchange>\n",
-             M, M);
+             M, fmu->n_modes > 0 ? "false" : "true", M);
     text_add(&t, "  <CoSimulation modelIdentifier=\"%s\" canHandleVariableCommunicationStepSize=\"true\"\n"
                  "    canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\"\n"
                  "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"

@@ -18,6 +18,7 @@ typedef struct {
     char **state_units, **param_units, **output_units; /* NULL entries: no unit known */
     double *param_values;
     int *jac_colptr, *jac_rows; /* CSC: column c's rows are jac_rows[colptr[c] .. colptr[c+1]) */
+    int n_modes;                /* MODEL_N_MODES: the event indicators */
     char guid[40];              /* "{8-4-4-4-12}" */
 } FmuModel;
 

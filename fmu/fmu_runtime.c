@@ -21,9 +21,13 @@
  * communication step (no interpolation), and a change of them restarts the integrator at the
  * step's start. The SUNDIALS version differences (6.x on Debian 12, 7.x) are in this file only.
  *
- * Switched laws are evaluated as written (MODEL.h): the FMU declares no event indicators, so
- * Model Exchange integrators step over a switch and Co-Simulation's IDA treats it as a steep
- * part of the right-hand side. */
+ * Switched laws are modes (MODEL.h), held between events. Model Exchange: the event indicators
+ * are MODEL_switches' g (numberOfEventIndicators = MODEL_N_MODES); fmi2CompletedIntegratorStep
+ * asks for event mode when one changed sign since the last event, and fmi2NewDiscreteStates
+ * sets the modes from the indicators' signs, a crossing's direction deciding where an
+ * indicator is 0 (MODEL_set_modes against the indicators kept at the last event). Co-Simulation:
+ * IDA's root finding locates the events inside fmi2DoStep, handled as bond simulate does
+ * (the modes switch, y' follows, IDA restarts; a sliding mode is an error). */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -54,6 +58,7 @@ enum {
     NI = M_(N_INPUTS),
     NO = M_(N_OUTPUTS),
     NNZ = M_(JAC_NNZ),
+    NM = M_(N_MODES), /* event indicators */
     VR_STATE0 = 0,
     VR_DER0 = NX,
     VR_PARAM0 = 2 * NX,
@@ -90,6 +95,7 @@ typedef struct {
     double x[NX + 1], xdot[NX + 1], u[NI + 1], out[NO + 1], jac[NNZ + 1];
     int xdot_valid, out_valid;
     double rtol, atol;
+    double indicators[NM + 1]; /* the event indicators after the last event (or the start) */
 
     /* Co-Simulation */
     SUNContext context;
@@ -174,6 +180,39 @@ static void changed(Instance *inst)
     inst->xdot_valid = inst->out_valid = 0;
 }
 
+/* ---- Switched laws ---- */
+
+#if M_(N_MODES) > 0
+static int sign_of(double v)
+{
+    return (v > 0) - (v < 0);
+}
+
+/* The modes at a start (t, x), and the indicators kept from there. 0, or 1 + the first
+ * indicator not finite. */
+static int start_modes(Instance *inst)
+{
+    int bad = M_(init_modes)(inst->t, inst->x, NULL, inst->u, &inst->p);
+    if (!bad) bad = M_(switches)(inst->t, inst->x, NULL, inst->u, &inst->p, inst->indicators);
+    changed(inst);
+    return bad;
+}
+
+/* The modes after the indicators went from inst->indicators to g: a changed sign is a crossing
+ * in the direction g moved (MODEL_set_modes then takes the side it went to, even where g is
+ * 0); the others follow g's sign. The indicators after are kept. Returns the modes changed. */
+static int switch_modes(Instance *inst, double *g)
+{
+    int crossing[NM];
+    for (int m = 0; m < NM; m++)
+        crossing[m] = sign_of(g[m]) != sign_of(inst->indicators[m]) ? (g[m] > inst->indicators[m] ? 1 : -1) : 0;
+    int n = M_(set_modes)(g, crossing, inst->p.M_(MODES));
+    M_(switches)(inst->t, inst->x, NULL, inst->u, &inst->p, inst->indicators);
+    changed(inst);
+    return n;
+}
+#endif
+
 /* ---- IDA (Co-Simulation) ---- */
 
 static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
@@ -185,6 +224,15 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     for (int i = 0; i < NX; i++) out[i] = yps[i] - out[i];
     return status != 0; /* recoverable: IDA tries a smaller step */
 }
+
+#if M_(N_MODES) > 0
+/* IDA's root functions: the switch functions, the modes frozen. */
+static int switch_fn(sunrealtype t, N_Vector y, N_Vector yp, sunrealtype *g, void *user)
+{
+    Instance *inst = user;
+    return M_(switches)(t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp), inst->u, &inst->p, g) != 0;
+}
+#endif
 
 /* J = cj I - df/dy, from the CSC pattern. */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
@@ -282,6 +330,10 @@ static fmi2Status ida_start(Instance *inst, const char *function)
             (flag = IDASetJacFn(inst->ida, jacobian_fn)) != IDA_SUCCESS ||
             (flag = IDASetMaxNumSteps(inst->ida, 100000L)) != IDA_SUCCESS)
             return fail(inst, function, "IDA set-up failed (flag %d)", flag);
+#if M_(N_MODES) > 0
+        if ((flag = IDARootInit(inst->ida, NM, switch_fn)) != IDA_SUCCESS)
+            return fail(inst, function, "IDARootInit failed (flag %d)", flag);
+#endif
     } else if ((flag = IDAReInit(inst->ida, inst->t, inst->y, inst->yp)) != IDA_SUCCESS) {
         return fail(inst, function, "IDAReInit failed (flag %d)", flag);
     }
@@ -434,6 +486,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     settle_params(inst);
     M_(initial_state)(&inst->p, inst->x);
     changed(inst);
+#if M_(N_MODES) > 0
+    if (start_modes(inst) != 0) {
+        inst->phase = PHASE_ERROR;
+        return fail(inst, "fmi2ExitInitializationMode", "a switch function is not finite at t = %.17g",
+                    inst->t);
+    }
+#endif
     if (inst->type == fmi2CoSimulation) {
         if (ida_start(inst, "fmi2ExitInitializationMode") != fmi2OK) {
             inst->phase = PHASE_ERROR;
@@ -724,7 +783,18 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo)
     Instance *inst = c;
     if (refuse(inst, "fmi2NewDiscreteStates", IN(PHASE_EVENT))) return fmi2Error;
     if (!fmi2eventInfo) return fail(inst, "fmi2NewDiscreteStates", "no event info");
-    /* no discrete states, no time events */
+#if M_(N_MODES) > 0
+    /* the switched laws' modes, from the indicators' signs since the last event */
+    double g[NM];
+    if (M_(switches)(inst->t, inst->x, NULL, inst->u, &inst->p, g) != 0)
+        return fail(inst, "fmi2NewDiscreteStates", "a switch function is not finite at t = %.17g",
+                    inst->t);
+    int switched = switch_modes(inst, g);
+    if (switched > 0)
+        say(inst, fmi2OK, "logAll", "fmi2NewDiscreteStates: %d mode%s switched at t = %.17g",
+            switched, switched == 1 ? "" : "s", inst->t);
+#endif
+    /* no discrete states but the modes (set once: no iteration needed), no time events */
     fmi2eventInfo->newDiscreteStatesNeeded = fmi2False;
     fmi2eventInfo->terminateSimulation = fmi2False;
     fmi2eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
@@ -751,6 +821,15 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
     (void)noSetFMUStatePriorToCurrentPoint;
     if (refuse(inst, "fmi2CompletedIntegratorStep", IN(PHASE_CONTINUOUS))) return fmi2Error;
     if (enterEventMode) *enterEventMode = fmi2False;
+#if M_(N_MODES) > 0
+    /* an event when an indicator changed sign since the last one */
+    double g[NM];
+    if (M_(switches)(inst->t, inst->x, NULL, inst->u, &inst->p, g) != 0)
+        return fail(inst, "fmi2CompletedIntegratorStep",
+                    "a switch function is not finite at t = %.17g", inst->t);
+    for (int m = 0; m < NM && enterEventMode; m++)
+        if (sign_of(g[m]) != sign_of(inst->indicators[m])) *enterEventMode = fmi2True;
+#endif
     if (terminateSimulation) *terminateSimulation = fmi2False;
     return fmi2OK;
 }
@@ -800,9 +879,20 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
     Instance *inst = c;
+    if (refuse(inst, "fmi2GetEventIndicators", IN(PHASE_INITIALIZATION) | IN(PHASE_EVENT) |
+                                                   IN(PHASE_CONTINUOUS) | IN(PHASE_TERMINATED)))
+        return fmi2Error;
+    if (ni != (size_t)NM || (ni > 0 && !eventIndicators))
+        return fail(inst, "fmi2GetEventIndicators", "%zu indicators asked, the model has %d", ni,
+                    NM);
+#if M_(N_MODES) > 0
+    if (M_(switches)(inst->t, inst->x, NULL, inst->u, &inst->p, eventIndicators) != 0) {
+        say(inst, fmi2Warning, "logAll", "fmi2GetEventIndicators: not finite at t = %g", inst->t);
+        return fmi2Discard;
+    }
+#else
     (void)eventIndicators;
-    if (!inst) return fmi2Error;
-    if (ni != 0) return fail(inst, "fmi2GetEventIndicators", "the model has no event indicators");
+#endif
     return fmi2OK;
 }
 
@@ -849,6 +939,37 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fail(c, "fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder 0)");
 }
 
+#if M_(N_MODES) > 0
+/* At an event inside fmi2DoStep (IDA stopped at a zero of a switch function, t): as bond
+ * simulate's handle_event, the modes switch to the side each crossing went to, y' follows, IDA
+ * restarts; a new mode whose switch function heads straight back is a sliding mode, an error. */
+static fmi2Status cs_event(Instance *inst, double t)
+{
+    const char *function = "fmi2DoStep";
+    double *ys = N_VGetArrayPointer(inst->y), *yps = N_VGetArrayPointer(inst->yp);
+    int crossing[NM], flag;
+    double g[NM], moved_g[NM], moved[NX + 1];
+    if ((flag = IDAGetRootInfo(inst->ida, crossing)) != IDA_SUCCESS)
+        return fail(inst, function, "IDAGetRootInfo failed (flag %d)", flag);
+    if (M_(switches)(t, ys, yps, inst->u, &inst->p, g) != 0)
+        return fail(inst, function, "a switch function is not finite at t = %.17g", t);
+    M_(set_modes)(g, crossing, inst->p.M_(MODES));
+    if (M_(rates)(t, ys, inst->u, &inst->p, yps) != 0)
+        return fail(inst, function, "the rates are not finite after the event at t = %.17g", t);
+    if ((flag = IDAReInit(inst->ida, t, inst->y, inst->yp)) != IDA_SUCCESS)
+        return fail(inst, function, "IDAReInit failed (flag %d)", flag);
+    double h = 1e-7 * (1 + fabs(t));
+    for (int i = 0; i < NX; i++) moved[i] = ys[i] + h * yps[i];
+    if (M_(switches)(t + h, moved, yps, inst->u, &inst->p, moved_g) == 0)
+        for (int m = 0; m < NM; m++)
+            if (crossing[m] && (moved_g[m] - g[m]) / h * crossing[m] < 0)
+                return fail(inst, function, "sliding mode at t = %.12g: switch %d (%s 0) switches "
+                            "both ways (both sides push into its switching surface)", t, m,
+                            M_(mode_ops)[m]);
+    return fmi2OK;
+}
+#endif
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
@@ -875,6 +996,17 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         sunrealtype t_reached = inst->t;
         if (flag == IDA_SUCCESS)
             flag = IDASolve(inst->ida, t_end, &t_reached, inst->y, inst->yp, IDA_NORMAL);
+#if M_(N_MODES) > 0
+        while (flag == IDA_ROOT_RETURN) { /* an event: switch, restart, on to t_end */
+            if (cs_event(inst, t_reached) != fmi2OK) {
+                inst->phase = PHASE_ERROR;
+                return fmi2Error;
+            }
+            flag = t_reached >= t_end ? IDA_SUCCESS : IDASetStopTime(inst->ida, t_end);
+            if (flag == IDA_SUCCESS && t_reached < t_end)
+                flag = IDASolve(inst->ida, t_end, &t_reached, inst->y, inst->yp, IDA_NORMAL);
+        }
+#endif
         if (flag < 0) {
             inst->phase = PHASE_ERROR;
             return fail(inst, function, "IDA failed at t = %.9g (flag %d)", (double)t_reached,

@@ -717,7 +717,7 @@ static void write_header(Export *x)
            " * Switched laws (if, step, sign, sat, pulse, table: their comparisons) are modes, as in\n"
            " * bond simulate: %s_N_MODES of them (0: none, and none of the functions below). The\n"
            " * rates or residual, the Jacobian and %s_power read comparison m's outcome (0 or 1)\n"
-           " * from p->MODES[m] (MODES: the member named in %s_params) instead of evaluating it, so\n"
+           " * from p->%s_MODES[m] (a member of %s_params) instead of evaluating it, so\n"
            " * that they are smooth between events; %s_switches gives g_m = left - right, whose\n"
            " * zeros are the events; %s_set_modes sets the modes from g (at an event, from the\n"
            " * direction each crossing went: IDAGetRootInfo's); %s_init_modes sets them at a start.\n"
@@ -727,7 +727,7 @@ static void write_header(Export *x)
            " * allocation, no I/O, no libbond. Compiled with -ffp-contract=off (no fused\n"
            " * multiply-add) and -fno-builtin for sin cos tan asin acos atan sinh cosh tanh exp\n"
            " * log pow atan2 fmin fmax, its values are libbond's tape evaluation of the same\n"
-           " * expressions, bit for bit. */\n", M, M, M, M, M, M, M, M, M, M, M, M);
+           " * expressions, bit for bit. */\n", M, M, M, M, M, M, M, M, M, M, M, M, M);
     bg_buf_printf(h, "#ifndef %s_H\n#define %s_H\n\n#include <stddef.h>\n\n", M, M);
     bg_buf_printf(h, "#define %s_EXPLICIT %d /* 1: %s_rates; 0: a DAE, %s_residual */\n", M,
                   x->explicit_ode, M, M);
@@ -738,6 +738,9 @@ static void write_header(Export *x)
     bg_buf_printf(h, "#define %s_N_INPUTS %d\n", M, x->n_inputs);
     bg_buf_printf(h, "#define %s_N_OUTPUTS %d\n", M, graph->n_signals);
     bg_buf_printf(h, "#define %s_N_MODES %d /* switched laws' comparisons */\n", M, x->n_modes);
+    if (x->n_modes > 0)
+        bg_buf_printf(h, "#define %s_MODES %s /* the member of %s_params that holds the modes */\n",
+                      M, x->modes_member, M);
     bg_buf_printf(h, "#define %s_JAC_NNZ %d\n", M, x->jac_nnz);
     bg_buf_printf(h, "/* the row: every state of the graph (those in derivative causality from the "
                   "others), the\n * outputs, H, P_supply and P_diss; bond simulate's CSV is t, "
