@@ -2,7 +2,8 @@
  * unzipped (libzip), its modelDescription.xml checked against the rules of the standard that
  * need no XSD (libxml2), its binary loaded with dlopen and run through the standard's call
  * sequences, Model Exchange with a fixed-step RK4 and Co-Simulation with fmi2DoStep, against
- * bond simulate at tight tolerances. Two instances run at once, interleaved, with different
+ * bond simulate at tight tolerances; a quarter car with switched laws through its event
+ * indicators (ME, events located by bisection) and fmi2DoStep's events (CS). Two instances run at once, interleaved, with different
  * parameters; a wrong GUID and a missing resource directory are refused through the logger;
  * nothing reaches stdout or stderr from inside the FMU.
  *
@@ -350,6 +351,7 @@ typedef struct {
     fmi2GetContinuousStatesTYPE *GetContinuousStates;
     fmi2GetDerivativesTYPE *GetDerivatives;
     fmi2GetEventIndicatorsTYPE *GetEventIndicators;
+    fmi2EnterEventModeTYPE *EnterEventMode;
     fmi2GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
     fmi2DoStepTYPE *DoStep;
     char guid[64], resources[1100];
@@ -402,6 +404,7 @@ static int fmu_load(Fmu *fmu, const char *dir, const Description *d)
     LOOKUP(fmu, GetContinuousStates);
     LOOKUP(fmu, GetDerivatives);
     LOOKUP(fmu, GetEventIndicators);
+    LOOKUP(fmu, EnterEventMode);
     LOOKUP(fmu, GetDirectionalDerivative);
     LOOKUP(fmu, DoStep);
     if (exported != n) return -1;
@@ -816,6 +819,253 @@ static void check_case(const Case *k)
      * static SUNDIALS state is not what is tested here */
 }
 
+/* ---- Switched laws: event indicators (ME) and events inside fmi2DoStep (CS) ---- */
+
+/* test_export.c's switched quarter car: the road table (4 breakpoints in t) and a signal of
+ * if, sat and step, whose switches are state events (pu, xu); up to t = 2. The wheel starts
+ * with a small momentum (pu = 0.01): with pu = 0 while the road is flat, pu > 0's switch
+ * function is identically 0 at the start, which IDA's root finding then leaves inactive until
+ * it is nonzero, without reporting a crossing: bond simulate (and CS, the same IDA) hold that
+ * mode false after pu has risen above 0 until its next crossing, while a Model Exchange
+ * importer sees the sign change as an event (measured: 2e-5 in pu at t = 0.32). */
+static const char quarter_car_switched[] =
+    "<bondgraph>\n"
+    "  <parameter name=\"ms\" value=\"250\"/>\n"
+    "  <parameter name=\"mu\" value=\"35\"/>\n"
+    "  <parameter name=\"ks\" value=\"16000\"/>\n"
+    "  <parameter name=\"cs\" value=\"1000\"/>\n"
+    "  <parameter name=\"kt\" value=\"160000\"/>\n"
+    "  <parameter name=\"band\" value=\"ks/1.6e6\"/>\n"
+    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
+    "  <signal name=\"s\" value=\"if(pu > 0, sat(xu, -band, band), step(t - 1))\"/>\n"
+    "  <Se id=\"road\" effort=\"kt*table(road, t) + s\"/>\n"
+    "  <one id=\"ju\"/>\n"
+    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\" init=\"0.01\"/>\n"
+    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
+    "  <zero id=\"z\"/>\n"
+    "  <one id=\"jrel\"/>\n"
+    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
+    "  <R id=\"damper\" resistance=\"cs\"/>\n"
+    "  <one id=\"js\"/>\n"
+    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
+    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
+    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
+    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
+    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
+    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
+    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
+    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
+    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
+    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
+    "</bondgraph>\n";
+
+enum { MAX_INDICATORS = 64 };
+
+/* One RK4 step of h from (t, x) into out (the FMU at the step's points). */
+static void rk4_step(const Fmu *fmu, fmi2Component c, int nx, double t, const double *x,
+                     double h, double *out)
+{
+    double k1[64], k2[64], k3[64], k4[64], y[64];
+    fmu->SetTime(c, t);
+    fmu->SetContinuousStates(c, x, (size_t)nx);
+    fmu->GetDerivatives(c, k1, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k1[i];
+    fmu->SetTime(c, t + 0.5 * h);
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k2, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k2[i];
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k3, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + h * k3[i];
+    fmu->SetTime(c, t + h);
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k4, (size_t)nx);
+    for (int i = 0; i < nx; i++) out[i] = x[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+    fmu->SetContinuousStates(c, out, (size_t)nx);
+}
+
+static int signs_changed(const double *a, const double *b, int n)
+{
+    for (int m = 0; m < n; m++)
+        if ((a[m] > 0) - (a[m] < 0) != (b[m] > 0) - (b[m] < 0)) return 1;
+    return 0;
+}
+
+/* The standard's Model Exchange loop with RK4 of step h: after each step the indicators; on a
+ * sign change the event is located by bisection of the step to 1e-13 s (RK4 from the step's
+ * start to the bracket's ends), the FMU goes to event mode there (the bracket's right end,
+ * past the crossing), fmi2NewDiscreteStates, back to continuous time, and the step's rest is
+ * integrated. Samples at the times of want (n_want of them) into rows; *n_events counted. */
+static void run_me_events(const Fmu *fmu, fmi2Component c, const Description *d,
+                          const Csv *csv, const double *want, int n_want, double h,
+                          double *rows, int *n_events)
+{
+    int nx = d->n_states, ni = d->n_event_indicators;
+    double x[64], x_new[64], g[MAX_INDICATORS], g_new[MAX_INDICATORS];
+    CHECK(fmu->GetContinuousStates(c, x, (size_t)nx) == fmi2OK);
+    CHECK(fmu->GetEventIndicators(c, g, (size_t)ni) == fmi2OK);
+    double t = 0;
+    *n_events = 0;
+    for (int row = 0; row < n_want; row++) {
+        while (t < want[row] - 1e-12) {
+            double step = fmin(h, want[row] - t);
+            rk4_step(fmu, c, nx, t, x, step, x_new);
+            fmi2Boolean enter = fmi2False, stop = fmi2False;
+            CHECK(fmu->CompletedIntegratorStep(c, fmi2True, &enter, &stop) == fmi2OK);
+            CHECK(fmu->GetEventIndicators(c, g_new, (size_t)ni) == fmi2OK);
+            int crossed = signs_changed(g, g_new, ni);
+            CHECK_MSG(enter == crossed, "fmi2CompletedIntegratorStep: enterEventMode %d, the "
+                      "indicators' signs %s at t = %.17g", enter, crossed ? "changed" : "did not",
+                      t + step);
+            if (!crossed) {
+                memcpy(x, x_new, sizeof(double) * (size_t)nx);
+                memcpy(g, g_new, sizeof(double) * (size_t)ni);
+                t += step;
+                continue;
+            }
+            double lo = 0, hi = step;
+            while (hi - lo > 1e-13) {
+                double mid = 0.5 * (lo + hi);
+                rk4_step(fmu, c, nx, t, x, mid, x_new);
+                CHECK(fmu->GetEventIndicators(c, g_new, (size_t)ni) == fmi2OK);
+                if (signs_changed(g, g_new, ni)) hi = mid;
+                else lo = mid;
+            }
+            rk4_step(fmu, c, nx, t, x, hi, x_new);
+            memcpy(x, x_new, sizeof(double) * (size_t)nx);
+            t += hi;
+            CHECK(fmu->EnterEventMode(c) == fmi2OK);
+            fmi2EventInfo info = {.newDiscreteStatesNeeded = fmi2True};
+            while (info.newDiscreteStatesNeeded) CHECK(fmu->NewDiscreteStates(c, &info) == fmi2OK);
+            CHECK(!info.valuesOfContinuousStatesChanged && !info.nextEventTimeDefined);
+            CHECK(fmu->EnterContinuousTimeMode(c) == fmi2OK);
+            CHECK(fmu->GetEventIndicators(c, g, (size_t)ni) == fmi2OK);
+            (*n_events)++;
+        }
+        t = want[row];
+        fmu->SetTime(c, t);
+        fmu->SetContinuousStates(c, x, (size_t)nx);
+        sample(fmu, c, d, csv, rows + (size_t)row * csv->n_cols);
+    }
+}
+
+/* The rows of ref at multiples of dt (an event row, or the event's row at an output time,
+ * left out) into a Csv of their own. */
+static void output_rows(const Csv *ref, double dt, Csv *out, double *times)
+{
+    *out = *ref;
+    out->values = malloc(sizeof(double) * (size_t)ref->n_rows * ref->n_cols + 1);
+    out->n_rows = 0;
+    for (int r = 0; r < ref->n_rows; r++) {
+        const double *row = ref->values + (size_t)r * ref->n_cols;
+        double k = row[0] / dt;
+        if (fabs(k - floor(k + 0.5)) > 1e-9 * fmax(1, k)) continue;
+        /* an event at an output time: the later row (after the event) is the output's */
+        if (out->n_rows > 0 && times[out->n_rows - 1] == row[0]) out->n_rows--;
+        memcpy(out->values + (size_t)out->n_rows * ref->n_cols, row,
+               sizeof(double) * (size_t)ref->n_cols);
+        times[out->n_rows++] = row[0];
+    }
+}
+
+/* The switched quarter car: the FMU declares MODEL_N_MODES event indicators; ME (the importer's
+ * RK4 with event location by bisection, h and h/2) and CS (fmi2DoStep of 0.01, IDA's root
+ * finding inside) against bond simulate at rtol 1e-11. */
+static void check_events(void)
+{
+    char file[400], fmu_path[400], dir[400], csv_path[400], path[700];
+    snprintf(file, sizeof file, "%s/quarter_car.xml", work_dir);
+    snprintf(fmu_path, sizeof fmu_path, "%s/quarter_car.fmu", work_dir);
+    snprintf(dir, sizeof dir, "%s/quarter_car", work_dir);
+    snprintf(csv_path, sizeof csv_path, "%s/quarter_car.csv", work_dir);
+    FILE *out = fopen(file, "w");
+    CHECK(out && fputs(quarter_car_switched, out) >= 0);
+    if (out) fclose(out);
+    CHECK(run_shell("'%s' export-fmu '%s' -o '%s'", bond_path, file, fmu_path) == 0);
+    CHECK(unzip(fmu_path, dir) == 0);
+    const char *cc = getenv("BG_CC");
+    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+                        "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
+                        "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
+                        cc && *cc ? cc : "cc", dir, dir) == 0,
+              "quarter_car: sources/fmu_runtime.c has warnings");
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    static Description d;
+    if (check_description(path, &d, "quarter_car") < 0) return;
+    /* the table's 4 breakpoints, if's pu > 0, sat's two bounds, step's t - 1 */
+    CHECK_MSG(d.n_event_indicators == 8, "quarter_car: %d event indicators, want 8",
+              d.n_event_indicators);
+    const double t_end = 2, dt = 0.02;
+    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-11 --atol 1e-13 -q -o '%s' "
+                    "2>/dev/null", bond_path, file, t_end, dt, csv_path) == 0);
+    Csv all, ref;
+    if (csv_read(csv_path, &all) < 0) {
+        th_fail(__FILE__, __LINE__, "quarter_car: no reference CSV");
+        return;
+    }
+    double *times = malloc(sizeof(double) * (size_t)all.n_rows + 1);
+    output_rows(&all, dt, &ref, times);
+    CHECK(ref.n_rows == 101);
+    int ref_events = all.n_rows - ref.n_rows; /* event rows, counting those at output times */
+    Fmu fmu;
+    if (fmu_load(&fmu, dir, &d) < 0) {
+        free(all.values);
+        free(ref.values);
+        free(times);
+        return;
+    }
+    size_t n_values = (size_t)ref.n_rows * ref.n_cols;
+    double *me = calloc(n_values, sizeof(double)), *me2 = calloc(n_values, sizeof(double));
+    double *cs = calloc(n_values, sizeof(double));
+    Log log = {0};
+    Capture cap;
+    capture_begin(&cap);
+    const double h = 2.5e-4;
+    int events = 0, events2 = 0;
+    fmi2Component c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
+    if (c) run_me_events(&fmu, c, &d, &ref, times, ref.n_rows, h, me, &events);
+    if (c) fmu.FreeInstance(c);
+    c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
+    if (c) run_me_events(&fmu, c, &d, &ref, times, ref.n_rows, h / 2, me2, &events2);
+    if (c) fmu.FreeInstance(c);
+    c = start(&fmu, &d, fmi2CoSimulation, &log, NULL, 0, NULL, 0);
+    if (c) run_cs(&fmu, c, &d, &ref, cs);
+    if (c) fmu.FreeInstance(c);
+    capture_end(&cap, "quarter_car");
+    CHECK_MSG(log.n_errors == 0, "quarter_car: %d errors logged, last: %s", log.n_errors, log.last);
+    /* every event of bond simulate's is one of the importer's; the importer may count one
+     * twice where an indicator is exactly 0 at the end of a step (a breakpoint in t landing
+     * on it): 0 and then positive are two sign changes, the second switching nothing */
+    CHECK_MSG(events >= ref_events && events2 >= ref_events,
+              "quarter_car: ME found %d and %d events, bond simulate %d", events, events2,
+              ref_events);
+    int col = 0;
+    double e_me = worst(&ref, me2, &col), e_cs, rk4 = 0;
+    for (size_t i = 0; i < n_values; i++)
+        if (!isnan(me[i])) rk4 = fmax(rk4, fabs(me[i] - me2[i]) / (1 + fabs(me2[i])));
+    /* RK4 at h/2 is within about |me - me2| / 15 of the solution (measured |me - me2|
+     * 2.3e-8), the events located to 1e-13 s (a jump of the rates over that time is far below
+     * the bound); bond simulate at rtol 1e-11 adds nothing at this scale: 1e-7 as for the
+     * smooth models. CS: IDA at the FMU's rtol 1e-10, restarted at each of the 33 events, its
+     * global error following pu's scale (|pu| up to 50) where pu passes through 0 (the
+     * measure is relative to 1 + |ref|): measured 8.2e-8, bound 5e-7. */
+    CHECK_MSG(e_me < 1e-7, "quarter_car: ME (RK4 + events, h = %g) vs bond simulate: %.3g in %s",
+              h / 2, e_me, ref.names[col]);
+    CHECK_MSG(rk4 < 1e-6, "quarter_car: RK4 at h and h/2 differ by %.3g", rk4);
+    e_cs = worst(&ref, cs, &col);
+    CHECK_MSG(e_cs < 5e-7, "quarter_car: CS (fmi2DoStep 0.01) vs bond simulate: %.3g in %s", e_cs,
+              ref.names[col]);
+    fprintf(stderr, "    fmu quarter_car (8 indicators, %d events; ME %d and %d): ME vs simulate "
+            "%.2g, RK4 h/h2 %.2g, CS vs simulate %.2g\n", ref_events, events, events2, e_me, rk4,
+            e_cs);
+    free(me);
+    free(me2);
+    free(cs);
+    free(all.values);
+    free(ref.values);
+    free(times);
+}
+
 /* The usage errors, and the same model exported twice gives the same GUID. */
 static void check_command(void)
 {
@@ -869,5 +1119,6 @@ void suite_fmu(void)
         {"dcmotor", "tests/models/dcmotor.xml", "dcmotor", NULL, 2, 0.25, "K", 0.02, NULL, NULL},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) check_case(&cases[i]);
+    check_events();
     if (run_shell("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
 }
