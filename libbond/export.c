@@ -881,8 +881,27 @@ static int write_modes(Export *x, BgCEmitter *emitter)
                   "    for (int pass = 0; pass < 2; pass++) {\n"
                   "        int bad = %s_switches(t, y, yp, u, p, g);\n"
                   "        if (bad) return bad;\n"
-                  "        %s_set_modes(g, NULL, p->%s);\n    }\n    return 0;\n}\n",
+                  "        %s_set_modes(g, NULL, p->%s);\n    }\n",
                   M, M, M, M, M, x->modes_member);
+    if (x->explicit_ode && x->n_states > 0)
+        /* as bond simulate (solve.c, settle_zero_switches): a switch function exactly 0 at the
+         * start takes the side it moves to along x', a forward difference */
+        bg_buf_printf(c, "    int crossing[%s_N_MODES], zero = 0;\n"
+                      "    for (int m = 0; m < %s_N_MODES; m++) zero |= g[m] == 0;\n"
+                      "    if (!zero) return 0;\n"
+                      "    double xdot[%s_N_STATES], moved[%s_N_STATES], g_moved[%s_N_MODES];\n"
+                      "    int bad = %s_rates(t, y, u, p, xdot);\n"
+                      "    if (bad) return bad;\n"
+                      "    double h = 1e-7 * (1 + fabs(t));\n"
+                      "    for (int i = 0; i < %s_N_STATES; i++) moved[i] = y[i] + h * xdot[i];\n"
+                      "    if ((bad = %s_switches(t + h, moved, xdot, u, p, g_moved)) != 0) return bad;\n"
+                      "    for (int m = 0; m < %s_N_MODES; m++) {\n"
+                      "        double rate = (g_moved[m] - g[m]) / h;\n"
+                      "        crossing[m] = g[m] != 0 ? 0 : rate > 0 ? 1 : rate < 0 ? -1 : 0;\n"
+                      "    }\n"
+                      "    %s_set_modes(g, crossing, p->%s);\n",
+                      M, M, M, M, M, M, M, M, M, M, x->modes_member);
+    bg_buf_append(c, "    return 0;\n}\n");
     bg_buf_printf(c, "\nconst char *const %s_mode_ops[%s_N_MODES + 1] = {", M, M);
     for (int m = 0; m < x->n_modes; m++)
         bg_buf_printf(c, "%s\"%s\",", m % 8 == 0 ? "\n    " : " ", mode_op_text(x->mode_op[m]));

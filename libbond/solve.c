@@ -638,6 +638,36 @@ static int make_context(SimRun *run, BgDiags *diags)
     return 0;
 }
 
+static double switch_rate(SimRun *run, double t, const double *y, const double *yp, int m,
+                          double *scratch);
+
+/* A switch function that is exactly 0 at the start (pu > 0 with pu = 0 at rest) is on its
+ * surface, and IDA reports no crossing of a root it starts on: the mode takes the side g is
+ * moving to along y', as at an event, instead of the side 0 itself compares to (which would
+ * hold it on the wrong side for the rest of the run). An explicit ODE's y' is known here; a
+ * DAE's only after IDACalcIC, which makes it consistent with the modes it is given. -1 when out
+ * of memory. */
+static int settle_zero_switches(SimRun *run)
+{
+    const BgModel *model = run->model;
+    int any = 0;
+    for (int m = 0; m < model->n_modes; m++) any |= run->switch_values[m] == 0;
+    if (!any) return 0;
+    double *scratch = bg_malloc(((size_t)run->n + (size_t)model->n_modes + 1) * sizeof(double));
+    if (!scratch) return -1;
+    const double *y = N_VGetArrayPointer(run->y), *yp = N_VGetArrayPointer(run->yp);
+    for (int m = 0; m < model->n_modes; m++) {
+        run->crossing[m] = 0;
+        if (run->switch_values[m] != 0) continue;
+        double rate = switch_rate(run, 0.0, y, yp, m, scratch);
+        run->crossing[m] = rate > 0 ? 1 : rate < 0 ? -1 : 0;
+    }
+    bg_free(scratch);
+    bg_work_set_modes(model, run->work, run->switch_values, run->crossing);
+    for (int m = 0; m < model->n_modes; m++) run->crossing[m] = 0;
+    return 0;
+}
+
 /* y = y0; y' = f(0, y0) for an explicit ODE, which is then consistent without IDACalcIC, and 0
  * for a DAE (find_consistent_start makes it consistent, with the algebraic unknowns). */
 static int make_start_vectors(SimRun *run, BgDiags *diags)
@@ -660,6 +690,9 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
             return switches_not_finite(run, 0.0, diags);
         bg_work_set_modes(model, run->work, run->switch_values, NULL);
     }
+    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
+        return rates_not_finite(run, 0.0, "at", diags);
+    if (!run->dae && settle_zero_switches(run) < 0) return out_of_memory(run, diags, "modes");
     if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
         return rates_not_finite(run, 0.0, "at", diags);
     return 0;

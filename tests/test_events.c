@@ -471,8 +471,29 @@ static void test_dae_switch(void)
     bg_diags_free(diags);
 }
 
+/* A switch function exactly 0 at the start: x' = 1 from x = 0, so x > 0 for every t > 0, and
+ * y' = if(x > 0, 1, -1) gives y = t. IDA reports no crossing of a root it starts on, so the
+ * mode must take the side x moves to (1), not the side 0 compares to (-1, which gave y = -t). */
+static const char zero_at_start[] = "<bondgraph>\n"
+                                    "  <integral name=\"x\" rate=\"1\" init=\"0\"/>\n"
+                                    "  <signal name=\"s\" value=\"if(x > 0, 1, -1)\"/>\n"
+                                    "  <integral name=\"y\" rate=\"s\" init=\"0\"/>\n"
+                                    "</bondgraph>\n";
+
+static void test_zero_at_start(void)
+{
+    BgDiags *diags = bg_diags_new();
+    Rows rows;
+    CHECK(run_text(zero_at_start, "y", 1, 0.25, &rows, NULL, diags) == BG_OK);
+    double worst = 0;
+    for (int i = 0; i < rows.n; i++) worst = fmax(worst, fabs(rows.x[i] - rows.t[i]));
+    CHECK_MSG(rows.n == 5 && worst < EVENT_TOL, "%d rows, y off t by %.3g", rows.n, worst);
+    bg_diags_free(diags);
+}
+
 void suite_events(void)
 {
+    test_zero_at_start();
     test_functions();
     test_bang_bang();
     test_end_stop();
