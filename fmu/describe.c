@@ -1,7 +1,8 @@
 /* describe.c: the model an FMU holds, read back from bond export-c's C, and its
  * modelDescription.xml (FMI 2.0). Value references follow fmu_runtime.c's numbering (states,
- * derivatives, parameters, inputs, outputs, H), and ModelVariables lists the variables in that
- * order, so a variable's index there is its value reference + 1. */
+ * derivatives, parameters, inputs, outputs, H, then a DAE's algebraic unknowns as local
+ * variables), and ModelVariables lists the variables in that order, so a variable's index
+ * there is its value reference + 1. */
 #include "describe.h"
 
 #include <stdarg.h>
@@ -171,11 +172,11 @@ void fmu_model_clear(FmuModel *fmu)
 {
     if (!fmu) return;
     free(fmu->name);
-    free_names(fmu->state_names, fmu->n_states);
+    free_names(fmu->state_names, fmu->n_unknowns);
     free_names(fmu->param_names, fmu->n_params);
     free_names(fmu->input_names, fmu->n_inputs);
     free_names(fmu->output_names, fmu->n_outputs);
-    free_names(fmu->state_units, fmu->n_states);
+    free_names(fmu->state_units, fmu->n_unknowns);
     free_names(fmu->param_units, fmu->n_params);
     free_names(fmu->output_units, fmu->n_outputs);
     free(fmu->param_values);
@@ -218,26 +219,27 @@ int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph
         fmu->n_states = fmu->n_params = fmu->n_inputs = fmu->n_outputs = 0;
         return -1;
     }
-    if (!fmu->explicit_ode) {
-        snprintf(why, why_size,
-                 "the model is a DAE (%d states, %d algebraic unknowns; derivative causality or "
-                 "an algebraic loop): FMU export takes explicit ODE models only so far",
-                 fmu->n_states, n_unknowns - fmu->n_states);
+    if (fmu->explicit_ode ? n_unknowns != fmu->n_states : n_unknowns < fmu->n_states) {
+        snprintf(why, why_size, "export-c's %s.h counts %d unknowns for %d states", M,
+                 n_unknowns, fmu->n_states);
         fmu->n_states = fmu->n_params = fmu->n_inputs = fmu->n_outputs = 0;
         return -1;
     }
-    fmu->state_names = read_names(c, M, "state_names", fmu->n_states);
+    /* a DAE: the Jacobian's pattern is of F in all the unknowns, and the names go on past the
+     * states to the algebraic unknowns */
+    fmu->n_unknowns = n_unknowns;
+    fmu->state_names = read_names(c, M, "state_names", n_unknowns);
     fmu->param_names = read_names(c, M, "param_names", fmu->n_params);
     fmu->input_names = read_names(c, M, "input_names", fmu->n_inputs);
     fmu->output_names = read_names(c, M, "output_names", fmu->n_outputs);
-    fmu->jac_colptr = read_ints(c, M, "jac_colptr", fmu->n_states + 1);
+    fmu->jac_colptr = read_ints(c, M, "jac_colptr", n_unknowns + 1);
     fmu->jac_rows = read_ints(c, M, "jac_rows", fmu->jac_nnz);
     if (!fmu->state_names || !fmu->param_names || !fmu->input_names || !fmu->output_names ||
         !fmu->jac_colptr || !fmu->jac_rows) {
         snprintf(why, why_size, "cannot read the tables of export-c's %s.c", M);
         return -1;
     }
-    fmu->state_units = units_of(graph, fmu->state_names, fmu->n_states);
+    fmu->state_units = units_of(graph, fmu->state_names, n_unknowns);
     fmu->output_units = units_of(graph, fmu->output_names, fmu->n_outputs);
     fmu->param_units = units_of(graph, fmu->param_names, fmu->n_params);
     fmu->param_values = calloc((size_t)fmu->n_params + 1, sizeof(double));
@@ -280,7 +282,7 @@ static int structured_name(const char *name)
 static int all_structured(const FmuModel *fmu)
 {
     char **lists[] = {fmu->state_names, fmu->param_names, fmu->input_names, fmu->output_names};
-    int counts[] = {fmu->n_states, fmu->n_params, fmu->n_inputs, fmu->n_outputs};
+    int counts[] = {fmu->n_unknowns, fmu->n_params, fmu->n_inputs, fmu->n_outputs};
     for (int l = 0; l < 4; l++)
         for (int i = 0; i < counts[l]; i++)
             if (!structured_name(lists[l][i])) return 0;
@@ -300,7 +302,7 @@ static uint64_t fnv1a(uint64_t hash, const char *text)
 static void add_units(Text *t, const FmuModel *fmu)
 {
     char **lists[] = {fmu->state_units, fmu->param_units, fmu->output_units};
-    int counts[] = {fmu->n_states, fmu->n_params, fmu->n_outputs};
+    int counts[] = {fmu->n_unknowns, fmu->n_params, fmu->n_outputs};
     int any = 0;
     for (int l = 0; l < 3; l++) {
         for (int i = 0; i < counts[l]; i++) {
@@ -362,7 +364,7 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
 {
     const int nx = fmu->n_states, np = fmu->n_params, ni = fmu->n_inputs, no = fmu->n_outputs;
     const int vr_der0 = nx, vr_param0 = 2 * nx, vr_input0 = vr_param0 + np;
-    const int vr_output0 = vr_input0 + ni, vr_h = vr_output0 + no;
+    const int vr_output0 = vr_input0 + ni, vr_h = vr_output0 + no, vr_alg0 = vr_h + 1;
     Text body = {0};
     char buf[512];
 
@@ -412,12 +414,23 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
     text_add(&body, "    <!-- %d -->\n", vr_h + 1);
     add_variable(&body, "H", vr_h, "output", "continuous", "calculated", "the energy stored");
     add_real(&body, "J", NULL, 0);
+    for (int a = 0; a < fmu->n_unknowns - nx; a++) {
+        text_add(&body, "    <!-- %d -->\n", vr_alg0 + a + 1);
+        add_variable(&body, fmu->state_names[nx + a], vr_alg0 + a, "local", "continuous",
+                     "calculated", "an algebraic unknown of the DAE (solved for)");
+        add_real(&body, fmu->state_units[nx + a], NULL, 0);
+    }
     text_add(&body, "  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
     for (int k = 0; k <= no; k++) text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_output0 + k + 1);
     text_add(&body, "    </Outputs>\n    <Derivatives>\n");
     /* derivative r depends on the states of row r of the Jacobian's pattern, and on every input
      * (export-c gives no pattern of the rates in the inputs) */
-    for (int r = 0; r < nx; r++) {
+    for (int r = 0; r < nx && !fmu->explicit_ode; r++) {
+        /* a DAE's derivatives come out of its algebraic equations: no dependencies attribute,
+         * which FMI 2.0 reads as depending on every state and input */
+        text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_der0 + r + 1);
+    }
+    for (int r = 0; r < nx && fmu->explicit_ode; r++) {
         text_add(&body, "      <Unknown index=\"%d\" dependencies=\"", vr_der0 + r + 1);
         const char *sep = "";
         for (int col = 0; col < nx; col++) {

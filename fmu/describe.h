@@ -14,7 +14,8 @@ typedef struct {
     char *name; /* MODEL, the modelIdentifier */
     int explicit_ode;
     int n_states, n_params, n_inputs, n_outputs, jac_nnz;
-    char **state_names, **param_names, **input_names, **output_names;
+    int n_unknowns; /* a DAE's states and then its algebraic unknowns; n_states for an ODE */
+    char **state_names, **param_names, **input_names, **output_names; /* states: n_unknowns */
     char **state_units, **param_units, **output_units; /* NULL entries: no unit known */
     double *param_values;
     int *jac_colptr, *jac_rows; /* CSC: column c's rows are jac_rows[colptr[c] .. colptr[c+1]) */

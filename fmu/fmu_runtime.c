@@ -11,6 +11,7 @@
  *   then I inputs     u_k, added to the sources' own values (bond export-fmu --input)
  *   then O outputs    the model's outputs and signals (MODEL_output_names)
  *   then 1            H, the energy stored
+ *   then A            a DAE's algebraic unknowns     (MODEL_state_names after the N states)
  *
  * An instance owns all it changes (parameters, states, inputs, time, its IDA memory): several
  * instances in one process never share anything but the read-only tables of MODEL.c. Nothing is
@@ -44,15 +45,21 @@
 #define M_CAT(a, b) M_CAT2(a, b)
 #define M_(name) M_CAT(FMU_MODEL, name) /* M_(rates) is MODEL_rates */
 
-#if !M_(EXPLICIT)
-#error "bond export-fmu: this runtime takes explicit ODE models only (MODEL_EXPLICIT 1)"
-#endif
+/* A DAE (MODEL_EXPLICIT 0: derivative causality, an algebraic loop) has N_UNKNOWNS unknowns y,
+ * the N_STATES differential ones first (MODEL_id 1), then the algebraic ones (MODEL_id 0).
+ * Co-Simulation gives IDA the residual F(t, y, y', u) itself. Model Exchange exposes an ODE:
+ * its continuous states are the differential unknowns, and fmi2GetDerivatives solves
+ * F(t, y, y') = 0 for their derivatives and the algebraic unknowns by Newton's method
+ * (dae_solve). The algebraic unknowns are local variables after H. */
+#define DAE (!M_(EXPLICIT))
 
 enum {
     NX = M_(N_STATES),
     NP = M_(N_PARAMS),
     NI = M_(N_INPUTS),
     NO = M_(N_OUTPUTS),
+    NU = M_(N_UNKNOWNS), /* NX for an explicit ODE */
+    NA = NU - NX,        /* the algebraic unknowns of a DAE */
     NNZ = M_(JAC_NNZ),
     VR_STATE0 = 0,
     VR_DER0 = NX,
@@ -60,7 +67,8 @@ enum {
     VR_INPUT0 = VR_PARAM0 + NP,
     VR_OUTPUT0 = VR_INPUT0 + NI,
     VR_H = VR_OUTPUT0 + NO,
-    N_VR = VR_H + 1
+    VR_ALG0 = VR_H + 1, /* a DAE's algebraic unknowns (local variables) */
+    N_VR = VR_ALG0 + NA
 };
 
 /* Where an instance is in the standard's state machine (fig. 2 of ME, fig. 4 of CS, merged). */
@@ -87,7 +95,15 @@ typedef struct {
     unsigned char param_set[NP + 1];
     int params_settled; /* the derived parameters follow the ones set */
     double t;
-    double x[NX + 1], xdot[NX + 1], u[NI + 1], out[NO + 1], jac[NNZ + 1];
+    /* x: the states, then (a DAE) the algebraic unknowns; xdot: their derivatives (a DAE's
+     * algebraic ones are 0 in Model Exchange and IDA's in Co-Simulation) */
+    double x[NU + 1], xdot[NU + 1], u[NI + 1], out[NO + 1], jac[NNZ + 1];
+#if DAE
+    double jac0[NNZ + 1], res[NU + 1], trial[NU + 1], trial_p[NU + 1];
+    SUNMatrix newton_matrix; /* the Newton matrix of dae_solve, LU-factored in place */
+    SUNLinearSolver newton_solver;
+    N_Vector newton_x, newton_b;
+#endif
     int xdot_valid, out_valid;
     double rtol, atol;
 
@@ -153,18 +169,41 @@ static void settle_params(Instance *inst)
     inst->params_settled = 1;
 }
 
+#if DAE
+static int dae_solve(Instance *inst);
+#endif
+
+/* The derivatives at the instance's point (a DAE: and its algebraic unknowns). 0, or nonzero
+ * when they are not finite (a DAE: or Newton's method failed). */
 static int compute_rates(Instance *inst)
 {
     if (inst->xdot_valid) return 0;
+#if DAE
+    int bad = NU > 0 ? dae_solve(inst) : 0;
+#else
     int bad = NX > 0 ? M_(rates)(inst->t, inst->x, inst->u, &inst->p, inst->xdot) : 0;
+#endif
     inst->xdot_valid = !bad;
     return bad;
+}
+
+/* y' for the functions that read it: NULL for an explicit ODE (read as zeros), a DAE's own. */
+static const double *model_yp(Instance *inst)
+{
+#if DAE
+    compute_rates(inst);
+    return inst->xdot;
+#else
+    (void)inst;
+    return NULL;
+#endif
 }
 
 static int compute_outputs(Instance *inst)
 {
     if (inst->out_valid) return 0;
-    int bad = NO > 0 ? M_(outputs)(inst->t, inst->x, NULL, inst->u, &inst->p, inst->out) : 0;
+    const double *yp = model_yp(inst);
+    int bad = NO > 0 ? M_(outputs)(inst->t, inst->x, yp, inst->u, &inst->p, inst->out) : 0;
     inst->out_valid = !bad;
     return bad;
 }
@@ -174,6 +213,174 @@ static void changed(Instance *inst)
     inst->xdot_valid = inst->out_valid = 0;
 }
 
+static fmi2Status make_context(Instance *inst, const char *function);
+
+#if DAE
+/* ---- A DAE's algebraic side (Model Exchange's derivatives, Co-Simulation's start) ----
+ *
+ * For fixed t, u and differential unknowns x_d, F(t, x_d, x_a, x_d', x_a') = 0 is solved for
+ * z = (x_d', x_a), x_a' held (0 in Model Exchange: an index-1 DAE's F does not read it).
+ * Newton's matrix dF/dz has the columns
+ *   c <  NX (z_c = x_c'): dF/dx_c'  = J(1)[:, c] - J(0)[:, c]
+ *   c >= NX (z_c = x_c):  dF/dx_c   = J(0)[:, c]
+ * where J(cj) = dF/dy + cj dF/dy' is MODEL_jacobian on its CSC pattern: export.c writes
+ * its entries as the symbolic dF/dy plus cj times the symbolic dF/dy', so J(0) is dF/dy and the
+ * difference of the two evaluations is dF/dy' (to the rounding of the subtraction, which only
+ * slows Newton's convergence, not its limit). The linear systems are solved with SUNDIALS's
+ * dense LU (SUNLinSol_Dense), already linked statically into the FMU for IDA: no LU of our own
+ * and no shared library the importer may lack. (Debian's static liblapack.a cannot be linked
+ * into the shared object as it is: it needs libgfortran, whose static archive is not
+ * position-independent.) */
+
+static fmi2Status dae_workspace(Instance *inst, const char *function)
+{
+    if (inst->newton_solver) return fmi2OK;
+    if (make_context(inst, function) != fmi2OK) return fmi2Error;
+    inst->newton_x = N_VNew_Serial(NU, inst->context);
+    inst->newton_b = N_VNew_Serial(NU, inst->context);
+    inst->newton_matrix = SUNDenseMatrix(NU, NU, inst->context);
+    inst->newton_solver = inst->newton_x && inst->newton_matrix
+                              ? SUNLinSol_Dense(inst->newton_x, inst->newton_matrix, inst->context)
+                              : NULL;
+    if (!inst->newton_x || !inst->newton_b || !inst->newton_solver)
+        return fail(inst, function, "out of memory (Newton)");
+    return fmi2OK;
+}
+
+/* dF/dz at (t, x, xdot), LU-factored. 0, or -1 (not finite, singular). */
+static int dae_factor(Instance *inst)
+{
+    const double *y = inst->x, *yp = inst->xdot;
+    if (M_(jacobian)(inst->t, y, yp, inst->u, &inst->p, 1.0, inst->jac) != 0 ||
+        M_(jacobian)(inst->t, y, yp, inst->u, &inst->p, 0.0, inst->jac0) != 0)
+        return -1;
+    SUNMatZero(inst->newton_matrix);
+    for (int c = 0; c < NU; c++) {
+        double *column = SUNDenseMatrix_Column(inst->newton_matrix, c);
+        for (int k = M_(jac_colptr)[c]; k < M_(jac_colptr)[c + 1]; k++)
+            column[M_(jac_rows)[k]] = c < NX ? inst->jac[k] - inst->jac0[k] : inst->jac0[k];
+    }
+    return SUNLinSolSetup(inst->newton_solver, inst->newton_matrix) == 0 ? 0 : -1;
+}
+
+/* newton_x = dF/dz^-1 newton_b, after dae_factor. */
+static int dae_back_solve(Instance *inst)
+{
+    return SUNLinSolSolve(inst->newton_solver, inst->newton_matrix, inst->newton_x,
+                          inst->newton_b, 0.0) == 0 ? 0 : -1;
+}
+
+static double dae_norm(const double *res)
+{
+    double norm = 0;
+    for (int i = 0; i < NU; i++) norm = fmax(norm, fabs(res[i]));
+    return norm;
+}
+
+/* z = (x_d', x_a) at the instance's (t, x_d, u), from the last solution (warm start): Newton's
+ * method, each step halved until the residual's largest entry shrinks, stopped when every
+ * step entry is below 1e-10 |z_i| + 1e-13. 0, or 1 (no convergence, a value not finite). */
+static int dae_solve(Instance *inst)
+{
+    if (dae_workspace(inst, "fmi2GetDerivatives") != fmi2OK) return 1;
+    double *y = inst->x, *yp = inst->xdot;
+    if (M_(residual)(inst->t, y, yp, inst->u, &inst->p, inst->res) != 0) {
+        /* a bad warm start (the last solve failed): from the model's guesses instead */
+        M_(initial_state)(&inst->p, inst->trial);
+        for (int i = NX; i < NU; i++) y[i] = inst->trial[i];
+        for (int i = 0; i < NU; i++) yp[i] = 0;
+        if (M_(residual)(inst->t, y, yp, inst->u, &inst->p, inst->res) != 0) return 1;
+    }
+    double norm = dae_norm(inst->res);
+    for (int iteration = 0; iteration < 50; iteration++) {
+        if (norm == 0) return 0;
+        if (dae_factor(inst) != 0) return 1;
+        double *b = N_VGetArrayPointer(inst->newton_b), *dz = N_VGetArrayPointer(inst->newton_x);
+        for (int i = 0; i < NU; i++) b[i] = -inst->res[i];
+        if (dae_back_solve(inst) != 0) return 1;
+        int small = 1;
+        for (int i = 0; i < NU; i++) {
+            double z = i < NX ? yp[i] : y[i];
+            if (!isfinite(dz[i])) return 1;
+            if (fabs(dz[i]) > 1e-10 * fabs(z) + 1e-13) small = 0;
+        }
+        double lambda = 1, moved = norm;
+        for (; lambda > 1e-3; lambda /= 2) {
+            for (int i = 0; i < NU; i++) {
+                inst->trial[i] = i < NX ? y[i] : y[i] + lambda * dz[i];
+                inst->trial_p[i] = i < NX ? yp[i] + lambda * dz[i] : yp[i];
+            }
+            if (M_(residual)(inst->t, inst->trial, inst->trial_p, inst->u, &inst->p,
+                             inst->res) != 0)
+                continue;
+            moved = dae_norm(inst->res);
+            if (moved < norm || small) break;
+        }
+        if (!(lambda > 1e-3)) {
+            if (small) return 0; /* at rounding level already */
+            /* no step shrinks the residual: take the shortest finite one all the same */
+            lambda *= 2;
+            for (int i = 0; i < NU; i++) {
+                inst->trial[i] = i < NX ? y[i] : y[i] + lambda * dz[i];
+                inst->trial_p[i] = i < NX ? yp[i] + lambda * dz[i] : yp[i];
+            }
+            if (M_(residual)(inst->t, inst->trial, inst->trial_p, inst->u, &inst->p,
+                             inst->res) != 0)
+                return 1;
+            moved = dae_norm(inst->res);
+        }
+        for (int i = 0; i < NU; i++) y[i] = inst->trial[i], yp[i] = inst->trial_p[i];
+        norm = moved;
+        if (small) return 0;
+    }
+    return 1;
+}
+
+/* d(x_d')/dx_k (NX numbers in column) at the instance's point: from F(t, x, z(x)) = 0,
+ * dz/dx_k = -dF/dz^-1 dF/dx_k, dF/dx_k = J(0)[:, k]. 0, or -1. */
+static int dae_state_column(Instance *inst, int k, double *column)
+{
+    if (compute_rates(inst) != 0 || dae_factor(inst) != 0) return -1;
+    double *b = N_VGetArrayPointer(inst->newton_b);
+    for (int i = 0; i < NU; i++) b[i] = 0;
+    for (int j = M_(jac_colptr)[k]; j < M_(jac_colptr)[k + 1]; j++)
+        b[M_(jac_rows)[j]] = -inst->jac0[j];
+    if (dae_back_solve(inst) != 0) return -1;
+    const double *dz = N_VGetArrayPointer(inst->newton_x);
+    for (int i = 0; i < NX; i++) column[i] = dz[i];
+    return 0;
+}
+
+/* A consistent start for IDA at the instance's point: z by dae_solve, then the algebraic
+ * unknowns' derivatives x_a' by a forward difference of the solution along (1, x_d') (as
+ * bond simulate's differentiate_algebraic_start; IDA's error test on its first steps reads
+ * them). 0, or 1. */
+static int dae_consistent(Instance *inst)
+{
+    changed(inst);
+    if (compute_rates(inst) != 0) return 1;
+    if (NA == 0) return 0;
+    double saved_t = inst->t, saved_x[NU + 1], saved_xdot[NU + 1];
+    memcpy(saved_x, inst->x, sizeof saved_x);
+    memcpy(saved_xdot, inst->xdot, sizeof saved_xdot);
+    double h = 1e-7 * fmax(1.0, fabs(saved_t));
+    inst->t = saved_t + h;
+    for (int i = 0; i < NX; i++) inst->x[i] += h * saved_xdot[i];
+    changed(inst);
+    int bad = compute_rates(inst);
+    double ypa[NA + 1];
+    for (int i = 0; i < NA; i++) ypa[i] = (inst->x[NX + i] - saved_x[NX + i]) / h;
+    inst->t = saved_t;
+    memcpy(inst->x, saved_x, sizeof saved_x);
+    memcpy(inst->xdot, saved_xdot, sizeof saved_xdot);
+    if (!bad)
+        for (int i = 0; i < NA; i++) inst->xdot[NX + i] = ypa[i];
+    inst->xdot_valid = 1;
+    inst->out_valid = 0;
+    return 0;
+}
+#endif
+
 /* ---- IDA (Co-Simulation) ---- */
 
 static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)
@@ -181,17 +388,33 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     Instance *inst = user;
     const double *ys = N_VGetArrayPointer(y), *yps = N_VGetArrayPointer(yp);
     double *out = N_VGetArrayPointer(res);
+#if DAE
+    int status = M_(residual)(t, ys, yps, inst->u, &inst->p, out);
+#else
     int status = M_(rates)(t, ys, inst->u, &inst->p, out);
     for (int i = 0; i < NX; i++) out[i] = yps[i] - out[i];
+#endif
     return status != 0; /* recoverable: IDA tries a smaller step */
 }
 
-/* J = cj I - df/dy, from the CSC pattern. */
+/* J = cj I - df/dy (a DAE: MODEL_jacobian's dF/dy + cj dF/dy'), from the CSC pattern. */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
                        SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2, N_Vector tmp3)
 {
     Instance *inst = user;
     (void)yp; (void)res; (void)tmp1; (void)tmp2; (void)tmp3;
+#if DAE
+    if (M_(jacobian)(t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp), inst->u, &inst->p, cj,
+                     inst->jac) != 0)
+        return 1;
+    SUNMatZero(matrix);
+    for (int c = 0; c < NU; c++) {
+        double *column = SUNDenseMatrix_Column(matrix, c);
+        for (int k = M_(jac_colptr)[c]; k < M_(jac_colptr)[c + 1]; k++)
+            column[M_(jac_rows)[k]] = inst->jac[k];
+    }
+    return 0;
+#else
     if (M_(jacobian)(t, N_VGetArrayPointer(y), inst->u, &inst->p, inst->jac) != 0) return 1;
     SUNMatZero(matrix);
     for (int c = 0; c < NX; c++) {
@@ -201,6 +424,7 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
         column[c] += cj;
     }
     return 0;
+#endif
 }
 
 #if SUNDIALS_VERSION_MAJOR >= 7
@@ -230,6 +454,15 @@ static void ida_free(Instance *inst)
     if (inst->matrix) SUNMatDestroy(inst->matrix);
     if (inst->y) N_VDestroy(inst->y);
     if (inst->yp) N_VDestroy(inst->yp);
+#if DAE
+    if (inst->newton_solver) SUNLinSolFree(inst->newton_solver);
+    if (inst->newton_matrix) SUNMatDestroy(inst->newton_matrix);
+    if (inst->newton_x) N_VDestroy(inst->newton_x);
+    if (inst->newton_b) N_VDestroy(inst->newton_b);
+    inst->newton_solver = NULL;
+    inst->newton_matrix = NULL;
+    inst->newton_x = inst->newton_b = NULL;
+#endif
     if (inst->context) SUNContext_Free(&inst->context);
     inst->ida = NULL;
     inst->solver = NULL;
@@ -238,24 +471,32 @@ static void ida_free(Instance *inst)
     inst->context = NULL;
 }
 
-/* IDA at the instance's (t, x): made the first time, started again after. */
+static fmi2Status make_context(Instance *inst, const char *function)
+{
+    if (inst->context) return fmi2OK;
+#if SUNDIALS_VERSION_MAJOR >= 7
+    if (SUNContext_Create(SUN_COMM_NULL, &inst->context) != 0)
+        return fail(inst, function, "SUNContext_Create failed");
+    SUNContext_ClearErrHandlers(inst->context);
+    SUNContext_PushErrHandler(inst->context, sundials_error, inst);
+#else
+    if (SUNContext_Create(NULL, &inst->context) != 0)
+        return fail(inst, function, "SUNContext_Create failed");
+#endif
+    return fmi2OK;
+}
+
+/* IDA at the instance's (t, x): made the first time, started again after. A DAE's start is
+ * made consistent first (dae_consistent, then IDACalcIC as bond simulate does). */
 static fmi2Status ida_start(Instance *inst, const char *function)
 {
-    if (NX == 0) return fmi2OK;
+    if (NU == 0) return fmi2OK;
     int flag;
-    if (!inst->context) {
-#if SUNDIALS_VERSION_MAJOR >= 7
-        if (SUNContext_Create(SUN_COMM_NULL, &inst->context) != 0)
-            return fail(inst, function, "SUNContext_Create failed");
-        SUNContext_ClearErrHandlers(inst->context);
-        SUNContext_PushErrHandler(inst->context, sundials_error, inst);
-#else
-        if (SUNContext_Create(NULL, &inst->context) != 0)
-            return fail(inst, function, "SUNContext_Create failed");
-#endif
-        inst->y = N_VNew_Serial(NX, inst->context);
-        inst->yp = N_VNew_Serial(NX, inst->context);
-        inst->matrix = SUNDenseMatrix(NX, NX, inst->context);
+    if (!inst->ida) {
+        if (make_context(inst, function) != fmi2OK) return fmi2Error;
+        inst->y = N_VNew_Serial(NU, inst->context);
+        inst->yp = N_VNew_Serial(NU, inst->context);
+        inst->matrix = SUNDenseMatrix(NU, NU, inst->context);
         inst->solver = inst->y && inst->matrix
                            ? SUNLinSol_Dense(inst->y, inst->matrix, inst->context)
                            : NULL;
@@ -267,9 +508,15 @@ static fmi2Status ida_start(Instance *inst, const char *function)
     }
     double *ys = N_VGetArrayPointer(inst->y), *yps = N_VGetArrayPointer(inst->yp);
     changed(inst);
+#if DAE
+    if (dae_consistent(inst) != 0)
+        return fail(inst, function, "no consistent initial values found at t = %.17g (Newton's "
+                    "method on the algebraic equations did not converge)", inst->t);
+#else
     if (compute_rates(inst) != 0)
         return fail(inst, function, "the rates are not finite at t = %.17g", inst->t);
-    for (int i = 0; i < NX; i++) ys[i] = inst->x[i], yps[i] = inst->xdot[i];
+#endif
+    for (int i = 0; i < NU; i++) ys[i] = inst->x[i], yps[i] = inst->xdot[i];
     if (!inst->restart) {
         /* first start: IDAInit and the settings */
 #if SUNDIALS_VERSION_MAJOR < 7
@@ -285,6 +532,23 @@ static fmi2Status ida_start(Instance *inst, const char *function)
     } else if ((flag = IDAReInit(inst->ida, inst->t, inst->y, inst->yp)) != IDA_SUCCESS) {
         return fail(inst, function, "IDAReInit failed (flag %d)", flag);
     }
+#if DAE
+    N_Vector id = N_VNew_Serial(NU, inst->context);
+    if (!id) return fail(inst, function, "out of memory (IDA)");
+    for (int i = 0; i < NU; i++) N_VGetArrayPointer(id)[i] = M_(id)[i];
+    flag = IDASetId(inst->ida, id);
+    N_VDestroy(id);
+    if (flag != IDA_SUCCESS) return fail(inst, function, "IDASetId failed (flag %d)", flag);
+    /* the start is consistent already (dae_consistent); IDACalcIC checks and polishes it. Its
+     * tout1 only scales its Newton's test: the first communication step is not known yet */
+    IDASetMaxNumItersIC(inst->ida, 50);
+    IDASetMaxNumJacsIC(inst->ida, 20);
+    IDASetMaxBacksIC(inst->ida, 200);
+    if ((flag = IDACalcIC(inst->ida, IDA_YA_YDP_INIT, inst->t + 1e-3 * fmax(1.0, fabs(inst->t)))) !=
+        IDA_SUCCESS)
+        return fail(inst, function, "no consistent initial values found at t = %.17g (IDACalcIC "
+                    "flag %d)", inst->t, flag);
+#endif
     inst->restart = 0;
     return fmi2OK;
 }
@@ -492,7 +756,13 @@ static double value_of(Instance *inst, fmi2ValueReference r)
         compute_outputs(inst);
         return inst->out[r - VR_OUTPUT0];
     }
-    return M_(energy)(inst->t, inst->x, NULL, inst->u, &inst->p);
+    if (r >= (unsigned)VR_ALG0) { /* a DAE's algebraic unknown */
+        if (compute_rates(inst) != 0)
+            say(inst, fmi2Warning, "logAll", "fmi2GetReal: the algebraic equations are not "
+                "solved at t = %g", inst->t);
+        return inst->x[NX + (r - VR_ALG0)];
+    }
+    return M_(energy)(inst->t, inst->x, model_yp(inst), inst->u, &inst->p);
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -681,17 +951,32 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
             return fail(inst, function, "unknown %u is not a derivative, an output or H", r);
         dvUnknown[i] = 0;
     }
+#if DAE
+    double column[NX + 1]; /* d(x')/dx_known, at the unperturbed point */
+    (void)column;
+#else
     if (NX > 0 && M_(jacobian)(inst->t, inst->x, inst->u, &inst->p, inst->jac) != 0)
         return fail(inst, function, "the Jacobian is not finite at t = %g", inst->t);
+#endif
     for (size_t k = 0; k < nKnown; k++) {
         fmi2ValueReference known = vKnown_ref[k];
         if (dvKnown[k] == 0) continue;
+#if DAE
+        if (known < (unsigned)VR_DER0 && dae_state_column(inst, (int)known, column) != 0)
+            return fail(inst, function, "the algebraic equations are not solved at t = %g",
+                        inst->t);
+#endif
         double *slot = known < (unsigned)VR_DER0 ? &inst->x[known] : &inst->u[known - VR_INPUT0];
         double saved = *slot, h = 1e-6 * fmax(1.0, fabs(saved));
         for (size_t i = 0; i < nUnknown; i++) {
             fmi2ValueReference unknown = vUnknown_ref[i];
             if (known < (unsigned)VR_DER0 && unknown < (unsigned)VR_PARAM0) {
                 int row = (int)(unknown - VR_DER0), col = (int)known;
+#if DAE
+                dvUnknown[i] += column[row] * dvKnown[k];
+                (void)col;
+                continue;
+#endif
                 for (int j = M_(jac_colptr)[col]; j < M_(jac_colptr)[col + 1]; j++)
                     if (M_(jac_rows)[j] == row) dvUnknown[i] += inst->jac[j] * dvKnown[k];
                 continue;
@@ -789,6 +1074,11 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
         return fail(inst, "fmi2GetDerivatives", "%zu derivatives asked, the model has %d", nx, NX);
     int bad = compute_rates(inst);
     for (size_t i = 0; i < nx; i++) derivatives[i] = inst->xdot[i];
+    if (bad && DAE) {
+        say(inst, fmi2Warning, "logAll", "fmi2GetDerivatives: the algebraic equations are not "
+            "solved at t = %g (Newton's method did not converge)", inst->t);
+        return fmi2Discard;
+    }
     if (bad) {
         say(inst, fmi2Warning, "logAll", "fmi2GetDerivatives: d(%s)/dt is not finite at t = %g",
             M_(state_names)[bad - 1], inst->t);
@@ -866,7 +1156,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fail(inst, function, "the step starts at %.17g, the FMU is at %.17g",
                     currentCommunicationPoint, inst->t);
     double t_end = currentCommunicationPoint + communicationStepSize;
-    if (NX > 0) {
+    if (NU > 0) {
         if (inst->restart && ida_start(inst, function) != fmi2OK) {
             inst->phase = PHASE_ERROR;
             return fmi2Error;
@@ -880,8 +1170,11 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
             return fail(inst, function, "IDA failed at t = %.9g (flag %d)", (double)t_reached,
                         flag);
         }
-        const double *ys = N_VGetArrayPointer(inst->y);
-        for (int i = 0; i < NX; i++) inst->x[i] = ys[i];
+        const double *ys = N_VGetArrayPointer(inst->y), *yps = N_VGetArrayPointer(inst->yp);
+        for (int i = 0; i < NU; i++) inst->x[i] = ys[i];
+        /* a DAE: IDA's y' is the warm start of the algebraic solve at the new point (and its
+         * algebraic unknowns' derivatives are IDA's) */
+        for (int i = 0; DAE && i < NU; i++) inst->xdot[i] = yps[i];
     }
     inst->t = t_end;
     changed(inst);
