@@ -71,6 +71,13 @@ enum {
     N_VR = VR_ALG0 + NA
 };
 
+/* r < bound, as a function: with no states, parameters, inputs or outputs the bounds are 0,
+ * and r < 0u written out would be a warning (-Wtype-limits) */
+static int below(fmi2ValueReference r, int bound)
+{
+    return r < (unsigned)bound;
+}
+
 /* Where an instance is in the standard's state machine (fig. 2 of ME, fig. 4 of CS, merged). */
 typedef enum {
     PHASE_INSTANTIATED,
@@ -743,20 +750,20 @@ fmi2Status fmi2Reset(fmi2Component c)
 /* The value of variable r (< N_VR) at the instance's point. */
 static double value_of(Instance *inst, fmi2ValueReference r)
 {
-    if (r < (unsigned)VR_DER0) return inst->x[r - VR_STATE0];
-    if (r < (unsigned)VR_PARAM0) {
+    if (below(r, VR_DER0)) return inst->x[r - VR_STATE0];
+    if (below(r, VR_PARAM0)) {
         if (compute_rates(inst) != 0)
             say(inst, fmi2Warning, "logAll", "fmi2GetReal: a rate is not finite at t = %g", inst->t);
         return inst->xdot[r - VR_DER0];
     }
-    if (r < (unsigned)VR_INPUT0)
+    if (below(r, VR_INPUT0))
         return *(const double *)((const char *)&inst->p + M_(param_offsets)[r - VR_PARAM0]);
-    if (r < (unsigned)VR_OUTPUT0) return inst->u[r - VR_INPUT0];
-    if (r < (unsigned)VR_H) {
+    if (below(r, VR_OUTPUT0)) return inst->u[r - VR_INPUT0];
+    if (below(r, VR_H)) {
         compute_outputs(inst);
         return inst->out[r - VR_OUTPUT0];
     }
-    if (r >= (unsigned)VR_ALG0) { /* a DAE's algebraic unknown */
+    if (!below(r, VR_ALG0)) { /* a DAE's algebraic unknown */
         if (compute_rates(inst) != 0)
             say(inst, fmi2Warning, "logAll", "fmi2GetReal: the algebraic equations are not "
                 "solved at t = %g", inst->t);
@@ -795,7 +802,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     int before_run = inst->phase == PHASE_INSTANTIATED || inst->phase == PHASE_INITIALIZATION;
     for (size_t i = 0; i < nvr; i++) {
         fmi2ValueReference r = vr[i];
-        if (r >= (unsigned)VR_PARAM0 && r < (unsigned)VR_INPUT0) {
+        if (!below(r, VR_PARAM0) && below(r, VR_INPUT0)) {
             if (!before_run)
                 return fail(inst, "fmi2SetReal",
                             "parameter '%s' is fixed: set it before fmi2ExitInitializationMode",
@@ -803,7 +810,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             inst->param_given[r - VR_PARAM0] = value[i];
             inst->param_set[r - VR_PARAM0] = 1;
             inst->params_settled = 0;
-        } else if (r >= (unsigned)VR_INPUT0 && r < (unsigned)VR_OUTPUT0) {
+        } else if (!below(r, VR_INPUT0) && below(r, VR_OUTPUT0)) {
             if (inst->u[r - VR_INPUT0] != value[i]) inst->restart = inst->ida != NULL;
             inst->u[r - VR_INPUT0] = value[i];
         } else {
@@ -941,12 +948,12 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     }
     for (size_t k = 0; k < nKnown; k++) {
         fmi2ValueReference r = vKnown_ref[k];
-        if (!(r < (unsigned)VR_DER0 || (r >= (unsigned)VR_INPUT0 && r < (unsigned)VR_OUTPUT0)))
+        if (!(below(r, VR_DER0) || (!below(r, VR_INPUT0) && below(r, VR_OUTPUT0))))
             return fail(inst, function, "known %u is not a state or an input", r);
     }
     for (size_t i = 0; i < nUnknown; i++) {
         fmi2ValueReference r = vUnknown_ref[i];
-        if (!(r >= (unsigned)VR_DER0 && r < (unsigned)VR_PARAM0) && !(r >= (unsigned)VR_OUTPUT0 &&
+        if (!(!below(r, VR_DER0) && below(r, VR_PARAM0)) && !(!below(r, VR_OUTPUT0) &&
                                                                       r < (unsigned)N_VR))
             return fail(inst, function, "unknown %u is not a derivative, an output or H", r);
         dvUnknown[i] = 0;
@@ -962,15 +969,15 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
         fmi2ValueReference known = vKnown_ref[k];
         if (dvKnown[k] == 0) continue;
 #if DAE
-        if (known < (unsigned)VR_DER0 && dae_state_column(inst, (int)known, column) != 0)
+        if (below(known, VR_DER0) && dae_state_column(inst, (int)known, column) != 0)
             return fail(inst, function, "the algebraic equations are not solved at t = %g",
                         inst->t);
 #endif
-        double *slot = known < (unsigned)VR_DER0 ? &inst->x[known] : &inst->u[known - VR_INPUT0];
+        double *slot = below(known, VR_DER0) ? &inst->x[known] : &inst->u[known - VR_INPUT0];
         double saved = *slot, h = 1e-6 * fmax(1.0, fabs(saved));
         for (size_t i = 0; i < nUnknown; i++) {
             fmi2ValueReference unknown = vUnknown_ref[i];
-            if (known < (unsigned)VR_DER0 && unknown < (unsigned)VR_PARAM0) {
+            if (below(known, VR_DER0) && below(unknown, VR_PARAM0)) {
                 int row = (int)(unknown - VR_DER0), col = (int)known;
 #if DAE
                 dvUnknown[i] += column[row] * dvKnown[k];

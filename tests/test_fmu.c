@@ -816,6 +816,202 @@ static void check_case(const Case *k)
      * static SUNDIALS state is not what is tested here */
 }
 
+/* A DAE model (tests/models' four: an algebraic loop, derivative causality): exported, its
+ * description's algebraic unknowns checked as local variables after H, Model Exchange run with
+ * RK4 at h and h/2 and Co-Simulation with fmi2DoStep, both against bond simulate at tight
+ * tolerances. The bounds: RK4's error is |me - me2| * 16/15 at most (h^4), measured here;
+ * ME's derivatives come from a Newton solve stopped at 1e-10 relative steps, whose error in
+ * x' integrates to below 1e-10 over these horizons; IDA at rtol 1e-10 and bond simulate at
+ * 1e-9 each stay near 1e-8 on these smooth, at most two-unknown models. 1e-7 covers all. */
+typedef struct {
+    const char *model, *file; /* file: in the tree, or NULL: xml written to the work directory */
+    double t_end, dt;
+    int n_algebraic;         /* local variables expected after H */
+    const char *alg_name;    /* one of them, with its exact value alg_value at t_end, or NULL */
+    double alg_value;
+    const char *xml;
+} DaeCase;
+
+static void check_dae_case(const DaeCase *k)
+{
+    char fmu_path[512], dir[512], csv_path[512], path[700];
+    snprintf(fmu_path, sizeof fmu_path, "%s/%s.fmu", work_dir, k->model);
+    snprintf(dir, sizeof dir, "%s/%s", work_dir, k->model);
+    char xml_path[512];
+    snprintf(xml_path, sizeof xml_path, "%s/%s.xml", work_dir, k->model);
+    if (k->xml) {
+        FILE *f = fopen(xml_path, "w");
+        CHECK(f != NULL && fputs(k->xml, f) >= 0 && fclose(f) == 0);
+    }
+    const char *model_path = k->file ? th_path(k->file) : xml_path;
+    int status = run_shell("'%s' export-fmu '%s' -o '%s' 2>/dev/null", bond_path, model_path,
+                           fmu_path);
+    CHECK_MSG(status == 0, "%s: bond export-fmu of a DAE exit %d", k->model, status);
+    if (status != 0) return;
+    CHECK_MSG(unzip(fmu_path, dir) == 0, "%s: cannot unzip %s", k->model, fmu_path);
+    const char *cc = getenv("BG_CC");
+    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+                        "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
+                        "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
+                        cc && *cc ? cc : "cc", dir, dir) == 0,
+              "%s: sources/fmu_runtime.c has warnings", k->model);
+    snprintf(path, sizeof path, "%s/modelDescription.xml", dir);
+    static Description d;
+    if (check_description(path, &d, k->model) < 0) return;
+    /* the algebraic unknowns: after H, local, continuous, calculated, no derivative, no state */
+    const Var *h_var = find_var(&d, "H");
+    CHECK_MSG(h_var != NULL, "%s: no H", k->model);
+    if (!h_var) return;
+    int n_alg = 0;
+    for (int i = 0; i < d.n_vars; i++) {
+        const Var *v = &d.vars[i];
+        if (v->vr <= h_var->vr) continue;
+        int is_state = 0;
+        for (int s = 0; s < d.n_states; s++) is_state |= d.state_index[s] == i + 1;
+        CHECK_MSG(!strcmp(v->causality, "local") && !strcmp(v->variability, "continuous") &&
+                      !strcmp(v->initial, "calculated") && !v->derivative && !is_state &&
+                      v->vr == h_var->vr + 1 + (unsigned)n_alg,
+                  "%s: %s after H is not an algebraic unknown's local variable", k->model,
+                  v->name);
+        n_alg++;
+    }
+    CHECK_MSG(n_alg == k->n_algebraic, "%s: %d algebraic unknowns described, %d expected",
+              k->model, n_alg, k->n_algebraic);
+
+    snprintf(csv_path, sizeof csv_path, "%s/%s.csv", work_dir, k->model);
+    /* rtol 1e-9: at 1e-11 (check_case's) bond simulate itself gives up on derivative causality
+     * (IDA_TOO_MUCH_WORK near t = 0.06 in derivative_chain) */
+    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -o '%s' "
+                    "2>/dev/null", bond_path, model_path, k->t_end, k->dt, csv_path) == 0);
+    Csv ref;
+    if (csv_read(csv_path, &ref) < 0) {
+        th_fail(__FILE__, __LINE__, "%s: no reference CSV", k->model);
+        return;
+    }
+    Fmu fmu;
+    if (fmu_load(&fmu, dir, &d) < 0) {
+        free(ref.values);
+        return;
+    }
+    size_t n_values = (size_t)ref.n_rows * ref.n_cols;
+    double *me = calloc(n_values, sizeof(double)), *me2 = calloc(n_values, sizeof(double));
+    double *cs = calloc(n_values, sizeof(double));
+    Log log = {0};
+    Capture cap;
+    capture_begin(&cap);
+    const double h = 1e-3;
+    const Var *alg = k->alg_name ? find_var(&d, k->alg_name) : NULL;
+    double alg_me = NAN, alg_cs = NAN, worst_jac = 0;
+    fmi2Component c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
+    if (c) {
+        run_me(&fmu, c, &d, &ref, h, me);
+        if (alg) fmu.GetReal(c, &alg->vr, 1, &alg_me);
+        /* the directional derivatives (through the algebraic equations) against difference
+         * quotients of fmi2GetDerivatives */
+        int nx = d.n_states;
+        double x[64], f_up[64], f_down[64], dv[64];
+        fmi2ValueReference unknown_refs[64], state_refs[64];
+        fmu.GetContinuousStates(c, x, (size_t)nx);
+        for (int i = 0; i < nx; i++) {
+            unknown_refs[i] = d.vars[d.derivative_index[i] - 1].vr;
+            state_refs[i] = d.vars[d.state_index[i] - 1].vr;
+        }
+        for (int j = 0; j < nx; j++) {
+            double one = 1;
+            CHECK(fmu.GetDirectionalDerivative(c, unknown_refs, (size_t)nx, &state_refs[j], 1,
+                                               &one, dv) == fmi2OK);
+            double saved = x[j], dx = 1e-6 * fmax(1, fabs(saved));
+            x[j] = saved + dx;
+            fmu.SetContinuousStates(c, x, (size_t)nx);
+            fmu.GetDerivatives(c, f_up, (size_t)nx);
+            x[j] = saved - dx;
+            fmu.SetContinuousStates(c, x, (size_t)nx);
+            fmu.GetDerivatives(c, f_down, (size_t)nx);
+            x[j] = saved;
+            fmu.SetContinuousStates(c, x, (size_t)nx);
+            for (int i = 0; i < nx; i++) {
+                double fd = (f_up[i] - f_down[i]) / (2 * dx);
+                worst_jac = fmax(worst_jac, fabs(dv[i] - fd) / (1 + fabs(fd)));
+            }
+        }
+        CHECK(fmu.Terminate(c) == fmi2OK);
+        fmu.FreeInstance(c);
+    }
+    c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
+    if (c) {
+        run_me(&fmu, c, &d, &ref, h / 2, me2);
+        fmu.FreeInstance(c);
+    }
+    c = start(&fmu, &d, fmi2CoSimulation, &log, NULL, 0, NULL, 0);
+    if (c) {
+        run_cs(&fmu, c, &d, &ref, cs);
+        if (alg) fmu.GetReal(c, &alg->vr, 1, &alg_cs);
+        fmu.FreeInstance(c);
+    }
+    capture_end(&cap, k->model);
+    CHECK_MSG(log.n_errors == 0, "%s: the FMU logged %d errors, the last: %s", k->model,
+              log.n_errors, log.last);
+    int col = 0;
+    double e_me = worst(&ref, me2, &col);
+    CHECK_MSG(e_me < 1e-7, "%s: ME (RK4, h = %g) vs bond simulate: %.3g in %s", k->model, h / 2,
+              e_me, ref.names[col]);
+    double rk4 = 0;
+    for (size_t i = 0; i < n_values; i++)
+        if (!isnan(me[i])) rk4 = fmax(rk4, fabs(me[i] - me2[i]) / (1 + fabs(me2[i])));
+    CHECK_MSG(rk4 < 1e-7, "%s: RK4 at h and h/2 differ by %.3g", k->model, rk4);
+    double e_cs = worst(&ref, cs, &col);
+    CHECK_MSG(e_cs < 1e-7, "%s: CS (fmi2DoStep 0.01) vs bond simulate: %.3g in %s", k->model,
+              e_cs, ref.names[col]);
+    /* at least one column compared (the states or H) */
+    int compared = 0;
+    for (int cc_ = 1; cc_ < ref.n_cols; cc_++) compared += !isnan(cs[ref.n_cols + cc_]);
+    CHECK_MSG(compared > 0, "%s: no column of bond simulate is an FMU variable", k->model);
+    CHECK_MSG(worst_jac < 1e-6, "%s: directional derivative off by %g", k->model, worst_jac);
+    if (k->alg_name) {
+        CHECK_MSG(alg != NULL, "%s: no local variable %s", k->model, k->alg_name);
+        /* ME: Newton's 1e-10 relative step on RK4's state (its error measured above); CS:
+         * IDA at rtol 1e-10 */
+        CHECK_MSG(fabs(alg_me - k->alg_value) < 1e-9 && fabs(alg_cs - k->alg_value) < 1e-8,
+                  "%s: %s is %.17g (ME), %.17g (CS), not %.17g", k->model, k->alg_name, alg_me,
+                  alg_cs, k->alg_value);
+    }
+    fprintf(stderr, "    fmu %-16s (DAE) ME vs simulate %.2g, RK4 h/h2 %.2g, CS vs simulate %.2g, "
+            "algebraic unknown vs exact: ME %.2g, CS %.2g\n", k->model, e_me, rk4, e_cs,
+            k->alg_name ? fabs(alg_me - k->alg_value) : 0.0,
+            k->alg_name ? fabs(alg_cs - k->alg_value) : 0.0);
+    free(me);
+    free(me2);
+    free(cs);
+    free(ref.values);
+}
+
+static void check_dae(void)
+{
+    /* the ladder with a capacitor in series: the same algebraic loop, and a state. The loop
+     * is the resistance 1 + 2 * 3 / (2 + 3) = 2.2 in series with C = 0.5: q = C u (1 -
+     * exp(-t / 1.1)), and flow(b3), the current, exp(-t / 1.1) / 2.2 */
+    static const char ladder_c[] =
+        "<?xml version=\"1.0\"?>\n<bondgraph name=\"ladder_c\">\n"
+        "  <Se id=\"u1\" effort=\"1\"/>\n  <one id=\"j1\"/>\n"
+        "  <R id=\"r1\" resistance=\"1\"/>\n  <C id=\"c1\" capacitance=\"0.5\"/>\n"
+        "  <zero id=\"j0\"/>\n  <R id=\"r2\" resistance=\"2\"/>\n"
+        "  <R id=\"r3\" resistance=\"3\"/>\n"
+        "  <bond id=\"b1\" from=\"u1\" to=\"j1\"/>\n  <bond id=\"b2\" from=\"j1\" to=\"r1\"/>\n"
+        "  <bond id=\"b6\" from=\"j1\" to=\"c1\"/>\n  <bond id=\"b3\" from=\"j1\" to=\"j0\"/>\n"
+        "  <bond id=\"b4\" from=\"j0\" to=\"r2\"/>\n  <bond id=\"b5\" from=\"j0\" to=\"r3\"/>\n"
+        "</bondgraph>\n";
+    /* algebraic_ladder's flow(b3), the current through r1: u1 / (r1 + r2 r3 / (r2 + r3)) */
+    const DaeCase cases[] = {
+        {"algebraic_ladder", "tests/models/algebraic_ladder.xml", 1, 0.1, 1, "flow(b3)", 5.0 / 11,
+         NULL},
+        {"ladder_c", NULL, 3, 0.5, 1, "flow(b3)", exp(-3 / 1.1) / 2.2, ladder_c},
+        {"derivative_chain", "tests/models/derivative_chain.xml", 2, 0.25, 0, NULL, 0, NULL},
+        {"derivative_two_i", "tests/models/derivative_two_i.xml", 2, 0.25, 0, NULL, 0, NULL},
+        {"compose_rigid", "tests/models/compose_rigid.xml", 2, 0.25, 0, NULL, 0, NULL},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) check_dae_case(&cases[i]);
+}
+
 /* The usage errors, and the same model exported twice gives the same GUID. */
 static void check_command(void)
 {
@@ -824,8 +1020,6 @@ static void check_command(void)
                     th_path("tests/models/rlc.xml"), work_dir) == 2);
     CHECK(run_shell("'%s' export-fmu '%s' -o '%s/x.fmu' --input nosuch 2>/dev/null", bond_path,
                     th_path("tests/models/rlc.xml"), work_dir) == 1);
-    CHECK(run_shell("'%s' export-fmu '%s' -o '%s/dae.fmu' 2>/dev/null", bond_path,
-                    th_path("tests/models/algebraic_ladder.xml"), work_dir) == 1);
     /* a compiler that fails: exit 1, and the message says so */
     CHECK(run_shell("BG_CC=false '%s' export-fmu '%s' -o '%s/x.fmu' 2>'%s/cc.err'", bond_path,
                     th_path("tests/models/rlc.xml"), work_dir, work_dir) == 1);
@@ -869,5 +1063,6 @@ void suite_fmu(void)
         {"dcmotor", "tests/models/dcmotor.xml", "dcmotor", NULL, 2, 0.25, "K", 0.02, NULL, NULL},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) check_case(&cases[i]);
+    check_dae();
     if (run_shell("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
 }
