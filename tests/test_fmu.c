@@ -830,6 +830,11 @@ typedef struct {
     const char *alg_name;    /* one of them, with its exact value alg_value at t_end, or NULL */
     double alg_value;
     const char *xml;
+    /* with an input (export-fmu --input input): ME and CS with it 1 against bond simulate -p
+     * input_equiv, and CS with it 0 up to t = 1, then 1 up to t = 2 (IDA restarted from a new
+     * consistent start), its state and alg_name then state_after and alg_after */
+    const char *input, *input_equiv, *state;
+    double state_after, alg_after;
 } DaeCase;
 
 static void check_dae_case(const DaeCase *k)
@@ -844,8 +849,8 @@ static void check_dae_case(const DaeCase *k)
         CHECK(f != NULL && fputs(k->xml, f) >= 0 && fclose(f) == 0);
     }
     const char *model_path = k->file ? th_path(k->file) : xml_path;
-    int status = run_shell("'%s' export-fmu '%s' -o '%s' 2>/dev/null", bond_path, model_path,
-                           fmu_path);
+    int status = run_shell("'%s' export-fmu '%s' -o '%s' %s%s 2>/dev/null", bond_path, model_path,
+                           fmu_path, k->input ? "--input " : "", k->input ? k->input : "");
     CHECK_MSG(status == 0, "%s: bond export-fmu of a DAE exit %d", k->model, status);
     if (status != 0) return;
     CHECK_MSG(unzip(fmu_path, dir) == 0, "%s: cannot unzip %s", k->model, fmu_path);
@@ -948,10 +953,65 @@ static void check_dae_case(const DaeCase *k)
         if (alg) fmu.GetReal(c, &alg->vr, 1, &alg_cs);
         fmu.FreeInstance(c);
     }
+    double *me_u = calloc(n_values, sizeof(double)), *cs_u = calloc(n_values, sizeof(double));
+    Csv ref_u = {0};
+    double state_cs = NAN, alg_switched = NAN;
+    if (k->input) {
+        c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, k->input, 1.0);
+        if (c) {
+            run_me(&fmu, c, &d, &ref, h, me_u);
+            fmu.FreeInstance(c);
+        }
+        c = start(&fmu, &d, fmi2CoSimulation, &log, NULL, 0, k->input, 1.0);
+        if (c) {
+            run_cs(&fmu, c, &d, &ref, cs_u);
+            fmu.FreeInstance(c);
+        }
+        const Var *in = find_var(&d, k->input), *st = find_var(&d, k->state);
+        c = in && st && alg ? start(&fmu, &d, fmi2CoSimulation, &log, NULL, 0, NULL, 0) : NULL;
+        if (c) {
+            double one = 1;
+            for (int s = 0; s < 200; s++) {
+                if (s == 100) CHECK(fmu.SetReal(c, &in->vr, 1, &one) == fmi2OK);
+                CHECK(fmu.DoStep(c, s * 0.01, 0.01, fmi2True) == fmi2OK);
+            }
+            fmu.GetReal(c, &st->vr, 1, &state_cs);
+            fmu.GetReal(c, &alg->vr, 1, &alg_switched);
+            fmu.FreeInstance(c);
+        }
+    }
     capture_end(&cap, k->model);
     CHECK_MSG(log.n_errors == 0, "%s: the FMU logged %d errors, the last: %s", k->model,
               log.n_errors, log.last);
     int col = 0;
+    if (k->input) {
+        char csv_u[600];
+        snprintf(csv_u, sizeof csv_u, "%s/%s-u.csv", work_dir, k->model);
+        CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -p %s -o '%s' "
+                        "2>/dev/null", bond_path, model_path, k->t_end, k->dt, k->input_equiv,
+                        csv_u) == 0);
+        if (csv_read(csv_u, &ref_u) == 0 && ref_u.n_rows == ref.n_rows && ref_u.n_cols == ref.n_cols) {
+            double e = worst(&ref_u, me_u, &col);
+            CHECK_MSG(e < 1e-7, "%s: ME with %s = 1 vs bond simulate -p %s: %.3g in %s", k->model,
+                      k->input, k->input_equiv, e, ref_u.names[col]);
+            e = worst(&ref_u, cs_u, &col);
+            CHECK_MSG(e < 1e-7, "%s: CS with %s = 1 vs bond simulate -p %s: %.3g in %s", k->model,
+                      k->input, k->input_equiv, e, ref_u.names[col]);
+        } else {
+            th_fail(__FILE__, __LINE__, "%s: no reference CSV with the input", k->model);
+        }
+        /* IDA at rtol 1e-10 over 200 steps */
+        CHECK_MSG(fabs(state_cs - k->state_after) < 1e-8 && fabs(alg_switched - k->alg_after) < 1e-8,
+                  "%s: after the input's change at t = 1: %s %.17g (exact %.17g), %s %.17g (exact "
+                  "%.17g)", k->model, k->state, state_cs, k->state_after, k->alg_name,
+                  alg_switched, k->alg_after);
+        fprintf(stderr, "    fmu %-16s (DAE) input changed at t = 1, CS at t = 2 vs exact: %s %.2g, "
+                "%s %.2g\n", k->model, k->state, fabs(state_cs - k->state_after), k->alg_name,
+                fabs(alg_switched - k->alg_after));
+    }
+    free(me_u);
+    free(cs_u);
+    free(ref_u.values);
     double e_me = worst(&ref, me2, &col);
     CHECK_MSG(e_me < 1e-7, "%s: ME (RK4, h = %g) vs bond simulate: %.3g in %s", k->model, h / 2,
               e_me, ref.names[col]);
@@ -992,7 +1052,8 @@ static void check_dae(void)
      * exp(-t / 1.1)), and flow(b3), the current, exp(-t / 1.1) / 2.2 */
     static const char ladder_c[] =
         "<?xml version=\"1.0\"?>\n<bondgraph name=\"ladder_c\">\n"
-        "  <Se id=\"u1\" effort=\"1\"/>\n  <one id=\"j1\"/>\n"
+        "  <parameter name=\"V\" value=\"1\"/>\n"
+        "  <Se id=\"u1\" effort=\"V\"/>\n  <one id=\"j1\"/>\n"
         "  <R id=\"r1\" resistance=\"1\"/>\n  <C id=\"c1\" capacitance=\"0.5\"/>\n"
         "  <zero id=\"j0\"/>\n  <R id=\"r2\" resistance=\"2\"/>\n"
         "  <R id=\"r3\" resistance=\"3\"/>\n"
@@ -1000,14 +1061,21 @@ static void check_dae(void)
         "  <bond id=\"b6\" from=\"j1\" to=\"c1\"/>\n  <bond id=\"b3\" from=\"j1\" to=\"j0\"/>\n"
         "  <bond id=\"b4\" from=\"j0\" to=\"r2\"/>\n  <bond id=\"b5\" from=\"j0\" to=\"r3\"/>\n"
         "</bondgraph>\n";
+    /* the input's change at t = 1, from V = 1 to 2: q(1) = C (1 - exp(-1 / 1.1)), then
+     * q(2) = 2 C + (q(1) - 2 C) exp(-1 / 1.1) and the current (2 - q(2) / C) / 2.2 */
+    const double decay = exp(-1 / 1.1), q1 = 0.5 * (1 - decay), q2 = 1 + (q1 - 1) * decay;
     /* algebraic_ladder's flow(b3), the current through r1: u1 / (r1 + r2 r3 / (r2 + r3)) */
     const DaeCase cases[] = {
         {"algebraic_ladder", "tests/models/algebraic_ladder.xml", 1, 0.1, 1, "flow(b3)", 5.0 / 11,
-         NULL},
-        {"ladder_c", NULL, 3, 0.5, 1, "flow(b3)", exp(-3 / 1.1) / 2.2, ladder_c},
-        {"derivative_chain", "tests/models/derivative_chain.xml", 2, 0.25, 0, NULL, 0, NULL},
-        {"derivative_two_i", "tests/models/derivative_two_i.xml", 2, 0.25, 0, NULL, 0, NULL},
-        {"compose_rigid", "tests/models/compose_rigid.xml", 2, 0.25, 0, NULL, 0, NULL},
+         NULL, NULL, NULL, NULL, 0, 0},
+        {"ladder_c", NULL, 3, 0.5, 1, "flow(b3)", exp(-3 / 1.1) / 2.2, ladder_c, "u1", "V=2",
+         "c1", q2, (2 - q2 / 0.5) / 2.2},
+        {"derivative_chain", "tests/models/derivative_chain.xml", 2, 0.25, 0, NULL, 0, NULL,
+         NULL, NULL, NULL, 0, 0},
+        {"derivative_two_i", "tests/models/derivative_two_i.xml", 2, 0.25, 0, NULL, 0, NULL,
+         NULL, NULL, NULL, 0, 0},
+        {"compose_rigid", "tests/models/compose_rigid.xml", 2, 0.25, 0, NULL, 0, NULL,
+         NULL, NULL, NULL, 0, 0},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) check_dae_case(&cases[i]);
 }
