@@ -338,7 +338,9 @@ typedef struct {
 static void offer_zero_param(void *user, int var)
 {
     ZeroParam *z = user;
-    if (z->param >= 0 || z->graph->vars[var].kind != BG_VAR_PARAM || z->values[var] != 0) return;
+    if (z->param >= 0 || var >= z->graph->n_vars || z->graph->vars[var].kind != BG_VAR_PARAM ||
+        z->values[var] != 0)
+        return;
     z->param = (int)z->graph->vars[var].index;
 }
 
@@ -487,6 +489,7 @@ static int bind_inits(Compile *c, const BgSetting *inits, int n_inits)
 
 typedef struct {
     const BgVar *vars;
+    int n_vars; /* the graph's: a system's own variables (an input u_k) come after them */
     const int *unknown_of_state; /* per graph state: its index in y, -1 if dependent */
     int *columns;
     int n_columns, capacity, failed;
@@ -495,7 +498,7 @@ typedef struct {
 static void collect_state(void *user, int var)
 {
     StateDeps *deps = user;
-    if (deps->vars[var].kind != BG_VAR_STATE) return;
+    if (var >= deps->n_vars || deps->vars[var].kind != BG_VAR_STATE) return;
     int state = deps->unknown_of_state[deps->vars[var].index];
     if (state < 0) return;
     if (bg_grow(&deps->columns, &deps->capacity, deps->n_columns + 1, sizeof(int)) < 0) {
@@ -515,10 +518,11 @@ static void collect_state(void *user, int var)
 /* The Jacobian pattern and its entries, in compressed columns, diagonal always present.
  * *varying gets the varying entries' expressions (caller frees), for the native kernels. */
 static int build_jacobian(BgModel *model, ExPool *pool, const ExNode *rates, int n_states,
-                          const BgVar *vars, const int *unknown_of_state, ExNode **varying)
+                          const BgVar *vars, int n_vars, const int *unknown_of_state,
+                          ExNode **varying)
 {
     int status = -1;
-    StateDeps deps = {vars, unknown_of_state, NULL, 0, 0, 0};
+    StateDeps deps = {vars, n_vars, unknown_of_state, NULL, 0, 0, 0};
     int *row_start = bg_calloc((size_t)n_states + 1, sizeof(int));
     int *fill = bg_calloc((size_t)n_states + 1, sizeof(int)); /* per column: count, then next */
     ExNode *entries = NULL;
@@ -1454,7 +1458,7 @@ static int build_explicit_tapes(Compile *c)
     model->rate_tape = ex_tape_new(c->pool, c->rates, model->n_states);
     if (!model->rate_tape) return ran_out(c);
     if (build_jacobian(model, c->pool, c->rates, model->n_states, c->graph->vars,
-                       c->unknown_of_state, &c->jac_entries) < 0)
+                       c->graph->n_vars, c->unknown_of_state, &c->jac_entries) < 0)
         return ran_out(c);
     return 0;
 }
