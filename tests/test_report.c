@@ -486,8 +486,8 @@ static void check_in_browser(void)
     if (page_path[0] == '/') snprintf(absolute, sizeof absolute, "%s", page_path);
     else if (getcwd(absolute, 512)) snprintf(absolute + strlen(absolute), 500, "/%s", page_path);
     static const char flags[] =
-        "--headless=new --no-sandbox --disable-gpu --no-first-run --hide-scrollbars "
-        "--virtual-time-budget=5000";
+        "--headless=new --no-sandbox --disable-gpu --disable-dev-shm-usage --no-first-run "
+        "--hide-scrollbars --virtual-time-budget=5000";
     int dumped = run_shell("timeout 60 chromium %s --user-data-dir='%s' --dump-dom "
                            "'file://%s#selftest' >'%s' 2>'%s'",
                            flags, in_dir("chromium-profile"), absolute, in_dir("dom.html"),
