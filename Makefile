@@ -190,7 +190,7 @@ demo: deps
 	    [ -f "$$model" ] || continue; \
 	    echo "== $$model: report -t $$t"; \
 	    ./$(CLI) report "$$model" -t "$$t" -o "$$page" || exit 1; \
-	    echo "demo: the live report (drawing, equations, audit) in $$page"; \
+	    echo "demo: the live report (drawing, trajectories, equations, audit) in $$page"; \
 	done
 
 check: deps
