@@ -57,8 +57,9 @@ BENCH_SRC := $(wildcard bench/*.c)
 # ---- FMU export (bond export-fmu) ------------------------------------------------------------
 # fmu/describe.c (modelDescription.xml) is the CLI's. fmu/fmi2.h and fmu/fmu_runtime.c go into
 # every FMU as text (C arrays in build/cli/fmu_assets.h, as report.js is) and are compiled at
-# export time, with the model, into the FMU's binary. libzip writes the archive; it is linked
-# dynamically (its static archive would bring zlib, bzip2, lzma and a crypto library along).
+# export time, with the model, into the FMU's binary. libzip writes the archive: bond export-fmu
+# opens it with dlopen when it writes one (linked, it brought libcrypto into every command's
+# start); its header is read at build time, and the tests link it to read FMUs back.
 FMU_CLI_SRC := fmu/describe.c
 CLI_SRC += $(FMU_CLI_SRC)
 ZIP_LIBS = $(eval ZIP_LIBS := $(shell $(PKG_CONFIG) --libs libzip 2>/dev/null))$(ZIP_LIBS)
@@ -321,8 +322,6 @@ $(FMU_ASSETS_H): fmu/fmi2.h fmu/fmu_runtime.c
 	    printf '0x00};\n'; \
 	done > $@.tmp && mv $@.tmp $@
 $(BUILD)/obj/cli/cmd_export_fmu.o $(BUILD)/asan/obj/cli/cmd_export_fmu.o: $(FMU_ASSETS_H)
-$(CLI): CLI_LIBS += $(ZIP_LIBS)
-$(BUILD)/asan/bond: CLI_DYNAMIC_LIBS += $(ZIP_LIBS)
 $(TEST_RUN) $(BUILD)/asan/run: LIBS += $(ZIP_LIBS)
 $(TEST_OBJ) $(SAN_TEST_OBJ): BASE_CFLAGS += $(TEST_INCLUDES)
 $(filter-out %/run.o,$(TEST_OBJ) $(SAN_TEST_OBJ)): BASE_CFLAGS += $(TEST_SUITE_DECLS)

@@ -14,6 +14,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <dlfcn.h>
 #include <zip.h>
 
 #include "../fmu/describe.h"
@@ -218,13 +219,90 @@ static int build_binary(BuildDir *dir, const char *model)
 
 /* ---- The archive ---- */
 
-static int zip_text(zip_t *archive, const char *name, const char *text)
+/* libzip's calls, looked up when an FMU is written. Linked into bond, libzip brought
+ * libcrypto into the start of every command (2 MiB more of every run's RSS, bench's Fig. 4
+ * 4.5 -> 7.0 MiB) for the one command that zips. */
+typedef struct {
+    void *handle;
+    zip_t *(*open)(const char *, int, int *);
+    zip_source_t *(*source_buffer)(zip_t *, const void *, zip_uint64_t, int);
+    zip_source_t *(*source_file)(zip_t *, const char *, zip_uint64_t, zip_int64_t);
+    void (*source_free)(zip_source_t *);
+    zip_int64_t (*file_add)(zip_t *, const char *, zip_source_t *, zip_flags_t);
+    zip_int64_t (*dir_add)(zip_t *, const char *, zip_flags_t);
+    int (*close)(zip_t *);
+    void (*discard)(zip_t *);
+    const char *(*strerror)(zip_t *);
+    void (*error_init_with_code)(zip_error_t *, int);
+    const char *(*error_strerror)(zip_error_t *);
+    void (*error_fini)(zip_error_t *);
+} Zip;
+
+/* The library by its soname (Debian's libzip4; libzip-dev's libzip.so as a fallback). 0, or -1
+ * after the message. */
+static int zip_load(Zip *z)
 {
-    zip_source_t *source = zip_source_buffer(archive, text, strlen(text), 0);
-    if (!source) return -1;
-    if (zip_file_add(archive, name, source, ZIP_FL_OVERWRITE | ZIP_FL_ENC_UTF_8) < 0) {
-        zip_source_free(source);
+    memset(z, 0, sizeof *z);
+    z->handle = dlopen("libzip.so.4", RTLD_NOW | RTLD_LOCAL);
+    if (!z->handle) z->handle = dlopen("libzip.so", RTLD_NOW | RTLD_LOCAL);
+    if (!z->handle) {
+        cli_message("cannot write an FMU: libzip does not load (%s); Debian: libzip4",
+                    dlerror());
         return -1;
+    }
+    static const char *const names[] = {"zip_open", "zip_source_buffer", "zip_source_file",
+                                        "zip_source_free", "zip_file_add", "zip_dir_add",
+                                        "zip_close", "zip_discard", "zip_strerror",
+                                        "zip_error_init_with_code", "zip_error_strerror",
+                                        "zip_error_fini"};
+    void **slots[] = {(void **)&z->open,          (void **)&z->source_buffer,
+                      (void **)&z->source_file,   (void **)&z->source_free,
+                      (void **)&z->file_add,      (void **)&z->dir_add,
+                      (void **)&z->close,         (void **)&z->discard,
+                      (void **)&z->strerror,      (void **)&z->error_init_with_code,
+                      (void **)&z->error_strerror, (void **)&z->error_fini};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        if (!(*slots[i] = dlsym(z->handle, names[i]))) {
+            cli_message("cannot write an FMU: libzip has no %s", names[i]);
+            dlclose(z->handle);
+            return -1;
+        }
+    return 0;
+}
+
+static int zip_text(const Zip *z, zip_t *archive, const char *name, const char *text)
+{
+    zip_source_t *source = z->source_buffer(archive, text, strlen(text), 0);
+    if (!source) return -1;
+    if (z->file_add(archive, name, source, ZIP_FL_OVERWRITE | ZIP_FL_ENC_UTF_8) < 0) {
+        z->source_free(source);
+        return -1;
+    }
+    return 0;
+}
+
+/* The entries of the FMU into archive. 0, or -1. */
+static int zip_entries(const Zip *z, zip_t *archive, const char *model, const char *description,
+                       const char *const *source_names, const char *const *source_texts,
+                       int n_sources, const char *so_path)
+{
+    char name[512];
+    if (zip_text(z, archive, "modelDescription.xml", description) < 0 ||
+        z->dir_add(archive, "binaries/", ZIP_FL_ENC_UTF_8) < 0 ||
+        z->dir_add(archive, "binaries/linux64/", ZIP_FL_ENC_UTF_8) < 0 ||
+        z->dir_add(archive, "sources/", ZIP_FL_ENC_UTF_8) < 0 ||
+        z->dir_add(archive, "resources/", ZIP_FL_ENC_UTF_8) < 0)
+        return -1;
+    snprintf(name, sizeof name, "binaries/linux64/%s.so", model);
+    zip_source_t *so = z->source_file(archive, so_path, 0, -1);
+    if (!so) return -1;
+    if (z->file_add(archive, name, so, ZIP_FL_ENC_UTF_8) < 0) {
+        z->source_free(so);
+        return -1;
+    }
+    for (int i = 0; i < n_sources; i++) {
+        snprintf(name, sizeof name, "sources/%s", source_names[i]);
+        if (zip_text(z, archive, name, source_texts[i]) < 0) return -1;
     }
     return 0;
 }
@@ -234,42 +312,25 @@ static int write_archive(const char *path, const char *model, const char *descri
                          const char *const *source_names, const char *const *source_texts,
                          int n_sources, const char *so_path)
 {
-    int error = 0;
-    zip_t *archive = zip_open(path, ZIP_CREATE | ZIP_TRUNCATE, &error);
+    Zip z;
+    if (zip_load(&z) < 0) return -1;
+    int error = 0, result = -1;
+    zip_t *archive = z.open(path, ZIP_CREATE | ZIP_TRUNCATE, &error);
     if (!archive) {
         zip_error_t why;
-        zip_error_init_with_code(&why, error);
-        cli_message("cannot write %s: %s", path, zip_error_strerror(&why));
-        zip_error_fini(&why);
-        return -1;
+        z.error_init_with_code(&why, error);
+        cli_message("cannot write %s: %s", path, z.error_strerror(&why));
+        z.error_fini(&why);
+    } else if (zip_entries(&z, archive, model, description, source_names, source_texts, n_sources,
+                           so_path) < 0 ||
+               z.close(archive) < 0) {
+        cli_message("cannot write %s: %s", path, z.strerror(archive));
+        z.discard(archive);
+    } else {
+        result = 0;
     }
-    int failed = zip_text(archive, "modelDescription.xml", description) < 0;
-    char name[512];
-    failed = failed || zip_dir_add(archive, "binaries/", ZIP_FL_ENC_UTF_8) < 0 ||
-             zip_dir_add(archive, "binaries/linux64/", ZIP_FL_ENC_UTF_8) < 0 ||
-             zip_dir_add(archive, "sources/", ZIP_FL_ENC_UTF_8) < 0 ||
-             zip_dir_add(archive, "resources/", ZIP_FL_ENC_UTF_8) < 0;
-    snprintf(name, sizeof name, "binaries/linux64/%s.so", model);
-    zip_source_t *so = failed ? NULL : zip_source_file(archive, so_path, 0, -1);
-    if (!failed && (!so || zip_file_add(archive, name, so, ZIP_FL_ENC_UTF_8) < 0)) {
-        if (so) zip_source_free(so);
-        failed = 1;
-    }
-    for (int i = 0; i < n_sources && !failed; i++) {
-        snprintf(name, sizeof name, "sources/%s", source_names[i]);
-        failed = zip_text(archive, name, source_texts[i]) < 0;
-    }
-    if (failed) {
-        cli_message("cannot write %s: %s", path, zip_strerror(archive));
-        zip_discard(archive);
-        return -1;
-    }
-    if (zip_close(archive) < 0) {
-        cli_message("cannot write %s: %s", path, zip_strerror(archive));
-        zip_discard(archive);
-        return -1;
-    }
-    return 0;
+    dlclose(z.handle);
+    return result;
 }
 
 /* ---- The command ---- */
