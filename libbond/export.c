@@ -48,6 +48,12 @@ typedef struct {
 /* The kinds a function may read: a bit per LeafKind. */
 #define READS(kind) (1u << (kind))
 
+/* A Jacobian on its structural pattern, in compressed columns with rows sorted. */
+typedef struct {
+    int *colptr, *rows, nnz;
+    ExNode *entries;
+} Sparse;
+
 typedef struct {
     BgGraph *graph;
     BgSystem *system;
@@ -66,6 +72,8 @@ typedef struct {
     ExNode *equations;   /* explicit: f_i (n_states); DAE: F_i (n_unknowns) */
     ExNode *jac_entries; /* jac_nnz, CSC order */
     int *jac_colptr, *jac_rows, jac_nnz;
+    Sparse input_jac;    /* d(equations)/du: columns the inputs */
+    Sparse output_jac;   /* d(outputs, H)/d(y, yp, u): rows the outputs then H */
     ExNode *row_roots;   /* every graph state, the signals, H, P_supply, P_diss */
     int n_row;
     ExNode *inits;       /* per unknown */
@@ -380,6 +388,111 @@ done:
     return status < 0 ? ran_out(x) : 0;
 }
 
+/* The columns a root reads, once per row. */
+typedef struct {
+    const int *column_of; /* per variable: its column, or -1 */
+    int *mark;            /* per column: the row that last took it */
+    int row;
+    int *columns;
+    int n_columns, capacity, failed;
+} ColumnScan;
+
+static void collect_column(void *user, int var)
+{
+    ColumnScan *scan = user;
+    int c = scan->column_of[var];
+    if (c < 0 || scan->mark[c] == scan->row) return;
+    scan->mark[c] = scan->row;
+    if (bg_grow(&scan->columns, &scan->capacity, scan->n_columns + 1, sizeof(int)) < 0) {
+        scan->failed = 1;
+        return;
+    }
+    scan->columns[scan->n_columns++] = c;
+}
+
+/* d roots[r]/d vars[c] on the structural pattern: an entry wherever root r reads vars[c]
+ * (vars[c] < 0: a column nothing reads). The pattern is the functional dependence, so a read
+ * only through a comparison keeps its entry (of derivative 0). */
+static int make_sparse(Export *x, const ExNode *roots, int n_rows, const int *vars, int n_cols,
+                       Sparse *out)
+{
+    int n_vars = x->system->n_vars, status = -1;
+    int *column_of = bg_malloc(((size_t)n_vars + 1) * sizeof(int));
+    int *row_start = bg_calloc((size_t)n_rows + 2, sizeof(int));
+    int *count = bg_calloc((size_t)n_cols + 1, sizeof(int));
+    ColumnScan scan = {column_of, bg_malloc(((size_t)n_cols + 1) * sizeof(int)), 0, NULL, 0, 0, 0};
+    if (!column_of || !row_start || !count || !scan.mark) goto done;
+    for (int v = 0; v < n_vars; v++) column_of[v] = -1;
+    for (int c = 0; c < n_cols; c++) {
+        if (vars[c] >= 0) column_of[vars[c]] = c;
+        scan.mark[c] = -1;
+    }
+    for (int r = 0; r < n_rows; r++) {
+        scan.row = r;
+        row_start[r] = scan.n_columns;
+        if (ex_visit_vars(x->pool, roots[r], collect_column, &scan) < 0 || scan.failed) goto done;
+    }
+    row_start[n_rows] = scan.n_columns;
+    out->nnz = scan.n_columns;
+    out->colptr = bg_calloc((size_t)n_cols + 1, sizeof(int));
+    out->rows = bg_calloc((size_t)out->nnz + 1, sizeof(int));
+    out->entries = bg_calloc((size_t)out->nnz + 1, sizeof(ExNode));
+    if (!out->colptr || !out->rows || !out->entries) goto done;
+    for (int k = 0; k < scan.n_columns; k++) count[scan.columns[k]]++;
+    for (int c = 0; c < n_cols; c++) out->colptr[c + 1] = out->colptr[c] + count[c];
+    memset(count, 0, (size_t)n_cols * sizeof(int));
+    for (int r = 0; r < n_rows; r++) /* rows in order: each column's come out sorted */
+        for (int k = row_start[r]; k < row_start[r + 1]; k++) {
+            int c = scan.columns[k], slot = out->colptr[c] + count[c]++;
+            out->rows[slot] = r;
+            if ((out->entries[slot] = ex_diff(x->pool, roots[r], vars[c])) == EX_NONE) goto done;
+        }
+    status = 0;
+done:
+    bg_free(column_of);
+    bg_free(row_start);
+    bg_free(count);
+    bg_free(scan.mark);
+    bg_free(scan.columns);
+    return status < 0 ? ran_out(x) : 0;
+}
+
+static void sparse_free(Sparse *s)
+{
+    bg_free(s->colptr);
+    bg_free(s->rows);
+    bg_free(s->entries);
+}
+
+/* The equations' Jacobian in the inputs, and the outputs' and H's in the unknowns, their
+ * derivatives and the inputs: what an FMU's directional derivatives are made of. */
+static int make_input_output_jacobians(Export *x)
+{
+    const BgModel *model = x->model;
+    const BgGraph *graph = x->graph;
+    int nu = x->n_unknowns, ni = x->n_inputs, no = graph->n_signals;
+    int *vars = bg_malloc(((size_t)2 * nu + ni + 1) * sizeof(int));
+    ExNode *roots = bg_malloc(((size_t)no + 2) * sizeof(ExNode));
+    if (!vars || !roots) {
+        bg_free(vars);
+        bg_free(roots);
+        return ran_out(x);
+    }
+    for (int j = 0; j < ni; j++) vars[2 * nu + j] = x->system->var_input0 + x->input_source[j];
+    int status = make_sparse(x, x->equations, x->explicit_ode ? x->n_states : nu, vars + 2 * nu,
+                             ni, &x->input_jac);
+    for (int i = 0; i < nu; i++) {
+        vars[i] = model->unknown_var[i];
+        vars[nu + i] = model->unknown_rate_var[i];
+    }
+    for (int k = 0; k < no; k++) roots[k] = x->row_roots[graph->n_states + k];
+    roots[no] = x->row_roots[x->n_row - 3]; /* H */
+    if (status == 0) status = make_sparse(x, roots, no + 1, vars, 2 * nu + ni, &x->output_jac);
+    bg_free(vars);
+    bg_free(roots);
+    return status;
+}
+
 /* The row as compile's build_row_tape makes it (without element powers and bond variables),
  * the audit's power, and the unknowns' initial values. */
 static int make_row_and_inits(Export *x)
@@ -439,13 +552,14 @@ static int compare_node_ids(const void *a, const void *b)
 
 static int freeze_modes(Export *x)
 {
-    ExNode *lists[3] = {x->equations, x->jac_entries, x->power};
-    int sizes[3] = {x->explicit_ode ? x->n_states : x->n_unknowns, x->jac_nnz, 2};
+    ExNode *lists[4] = {x->equations, x->jac_entries, x->power, x->input_jac.entries};
+    int sizes[4] = {x->explicit_ode ? x->n_states : x->n_unknowns, x->jac_nnz, 2,
+                    x->input_jac.nnz};
     uint8_t *seen = bg_calloc(ex_pool_size(x->pool) + 1, 1);
     ExNode *stack = NULL, *found = NULL, *to = NULL, *sides = NULL;
     int n_stack = 0, stack_capacity = 0, n = 0, found_capacity = 0, status = -1;
     if (!seen) goto done;
-    for (int l = 0; l < 3; l++)
+    for (int l = 0; l < 4; l++)
         for (int r = 0; r < sizes[l]; r++)
             if (lists[l][r] != EX_NONE && add_node(&stack, &n_stack, &stack_capacity, lists[l][r]) < 0)
                 goto done;
@@ -487,7 +601,7 @@ static int freeze_modes(Export *x)
         x->leaf[base + m] = (Leaf){LEAF_MODE, m};
         if ((to[m] = ex_var(x->pool, base + m)) == EX_NONE) goto done;
     }
-    for (int l = 0; l < 3; l++)
+    for (int l = 0; l < 4; l++)
         if (ex_replace_all(x->pool, lists[l], sizes[l], found, to, n) < 0) goto done;
     if (ex_replace_all(x->pool, sides, 2 * n, found, to, n) < 0) goto done;
     for (int m = 0; m < n; m++)
@@ -742,6 +856,8 @@ static void write_header(Export *x)
         bg_buf_printf(h, "#define %s_MODES %s /* the member of %s_params that holds the modes */\n",
                       M, x->modes_member, M);
     bg_buf_printf(h, "#define %s_JAC_NNZ %d\n", M, x->jac_nnz);
+    bg_buf_printf(h, "#define %s_INPUT_JAC_NNZ %d\n#define %s_OUTPUT_JAC_NNZ %d\n", M,
+                  x->input_jac.nnz, M, x->output_jac.nnz);
     bg_buf_printf(h, "/* the row: every state of the graph (those in derivative causality from the "
                   "others), the\n * outputs, H, P_supply and P_diss; bond simulate's CSV is t, "
                   "the row, E_err */\n");
@@ -810,6 +926,29 @@ static void write_header(Export *x)
                   "int %s_row(double t, const double *y, const double *yp, const double *u,\n"
                   "    const %s_params *p, double *row);\n",
                   M, M, M, M, M, M, M, M, M, M, M, M, M);
+    bg_buf_printf(h,
+                  "/* values[k] = d%s_r/du_c, r = %s_input_jac_rows[k], on the CSC pattern "
+                  "(columns: the inputs). */\n", x->explicit_ode ? "f" : "F", M);
+    if (x->explicit_ode)
+        bg_buf_printf(h, "int %s_input_jacobian(double t, const double *x, const double *u, "
+                      "const %s_params *p,\n    double *values);\n", M, M);
+    else
+        bg_buf_printf(h, "int %s_input_jacobian(double t, const double *y, const double *yp, "
+                      "const double *u,\n    const %s_params *p, double *values);\n", M, M);
+    bg_buf_printf(h,
+                  "extern const int %s_input_jac_colptr[%s_N_INPUTS + 1];\n"
+                  "extern const int %s_input_jac_rows[%s_INPUT_JAC_NNZ + 1];\n"
+                  "/* The Jacobian of the outputs and H (rows: %s_N_OUTPUTS outputs, then H) in "
+                  "y, yp and u:\n * column c < N is y_c, N <= c < 2N is yp_(c-N), then the inputs "
+                  "(N = %s_N_UNKNOWNS); CSC\n * as above, an entry wherever the output reads the "
+                  "column (yp may be NULL). */\n"
+                  "int %s_output_jacobian(double t, const double *y, const double *yp, "
+                  "const double *u,\n    const %s_params *p, double *values);\n"
+                  "extern const int %s_output_jac_colptr[2 * %s_N_UNKNOWNS + %s_N_INPUTS + 1];\n"
+                  "extern const int %s_output_jac_rows[%s_OUTPUT_JAC_NNZ + 1];\n"
+                  "/* 1: parameter k is derived (computed by %s_params_update), 0: independent. */\n"
+                  "extern const int %s_param_derived[%s_N_PARAMS + 1];\n",
+                  M, M, M, M, M, M, M, M, M, M, M, M, M, M, M, M);
     if (x->n_modes > 0)
         bg_buf_printf(h,
                       "/* g[m] = left - right of comparison m, the modes of the comparisons inside "
@@ -1033,6 +1172,53 @@ static int write_source(Export *x)
         snprintf(size, sizeof size, "%s_JAC_NNZ", M);
         snprintf(table, sizeof table, "%s_jac_rows", M);
         write_int_table(c, table, size, x->jac_rows, x->jac_nnz, 1);
+    }
+
+    /* the Jacobians in the inputs and of the outputs */
+    if (status == 0) {
+        static const char *const ode_args[] = {"t", "x", "u", "p", "values", NULL};
+        static const char *const dae_args[] = {"t", "y", "yp", "u", "p", "values", NULL};
+        if (x->explicit_ode)
+            snprintf(signature, sizeof signature,
+                     "int %s_input_jacobian(double t, const double *x, const double *u, "
+                     "const %s_params *p,\n    double *values)", M, M);
+        else
+            snprintf(signature, sizeof signature,
+                     "int %s_input_jacobian(double t, const double *y, const double *yp, "
+                     "const double *u,\n    const %s_params *p, double *values)", M, M);
+        x->state_array = x->explicit_ode ? "x" : "y";
+        status = emit_function(x, emitter, signature, x->explicit_ode ? ode_args : dae_args,
+                               x->input_jac.entries, x->input_jac.nnz, "values", NULL);
+        x->state_array = "y";
+        x->yp_nullable = 1;
+        snprintf(signature, sizeof signature,
+                 "int %s_output_jacobian(double t, const double *y, const double *yp, "
+                 "const double *u,\n    const %s_params *p, double *values)", M, M);
+        if (status == 0)
+            status = emit_function(x, emitter, signature, dae_args, x->output_jac.entries,
+                                   x->output_jac.nnz, "values", NULL);
+        x->yp_nullable = 0;
+    }
+    if (status == 0) {
+        char table[80], size[80];
+        snprintf(table, sizeof table, "%s_input_jac_colptr", M);
+        snprintf(size, sizeof size, "%s_N_INPUTS", M);
+        write_int_table(c, table, size, x->input_jac.colptr, x->n_inputs + 1, 0);
+        snprintf(table, sizeof table, "%s_input_jac_rows", M);
+        snprintf(size, sizeof size, "%s_INPUT_JAC_NNZ", M);
+        write_int_table(c, table, size, x->input_jac.rows, x->input_jac.nnz, 1);
+        snprintf(table, sizeof table, "%s_output_jac_colptr", M);
+        snprintf(size, sizeof size, "2 * %s_N_UNKNOWNS + %s_N_INPUTS", M, M);
+        write_int_table(c, table, size, x->output_jac.colptr, 2 * x->n_unknowns + x->n_inputs + 1,
+                        0);
+        snprintf(table, sizeof table, "%s_output_jac_rows", M);
+        snprintf(size, sizeof size, "%s_OUTPUT_JAC_NNZ", M);
+        write_int_table(c, table, size, x->output_jac.rows, x->output_jac.nnz, 1);
+        bg_buf_printf(c, "\nconst int %s_param_derived[%s_N_PARAMS + 1] = {", M, M);
+        for (int q = 0; q < graph->n_params; q++)
+            bg_buf_printf(c, "%s%d,", q % 16 == 0 ? "\n    " : " ",
+                          !ex_is_const(graph->pool, graph->params[q].value, NULL));
+        bg_buf_append(c, "\n    0};\n");
     }
 
     /* outputs, H, power, the row */
@@ -1584,6 +1770,8 @@ static void export_free(Export *x)
     bg_free(x->jac_entries);
     bg_free(x->jac_colptr);
     bg_free(x->jac_rows);
+    sparse_free(&x->input_jac);
+    sparse_free(&x->output_jac);
     bg_free(x->row_roots);
     bg_free(x->inits);
     bg_free(x->switches);
@@ -1645,6 +1833,11 @@ BgStatus bg_graph_export_c(BgGraph *graph, const BgExportOptions *options, BgExp
                          solver_reads | READS(LEAF_CJ)) < 0 ||
              check_reads(&x, "the outputs", x.row_roots, x.n_row, row_reads) < 0 ||
              check_reads(&x, "the initial values", x.inits, x.n_unknowns, READS(LEAF_PARAM)) < 0 ||
+             make_input_output_jacobians(&x) < 0 ||
+             check_reads(&x, "the Jacobian in the inputs", x.input_jac.entries, x.input_jac.nnz,
+                         solver_reads) < 0 ||
+             check_reads(&x, "the outputs' Jacobian", x.output_jac.entries, x.output_jac.nnz,
+                         row_reads) < 0 ||
              freeze_modes(&x) < 0;
     if (!failed) {
         write_header(&x);

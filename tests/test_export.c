@@ -18,6 +18,10 @@
  *     largest term: |exported - folded| <= 1e-12 * max(1, |folded|) (measured worst: printed
  *     as a note). Entries of the exported Jacobian's pattern (structural, over the unfolded
  *     expressions) that the compiled pattern lacks must be 0 there;
+ *   - MODEL_input_jacobian (d f/du or dF/du) and MODEL_output_jacobian (the outputs' and H's
+ *     in y, yp and u) against central differences of the exported functions, computed by the
+ *     driver at the same points, within the bound compare_column derives; an entry outside
+ *     the exported pattern must be 0 there, so the pattern holds every dependence found;
  *   - MODEL_main.c (--with-solver) for an RLC circuit, Fig. 4's closed loop and three DAEs
  *     (the algebraic ladder, a state in derivative causality, support.h's chain of nonlinear
  *     dampers with 8 states and 4 algebraic unknowns) against `bond simulate`: the same header and rows, every value within
@@ -66,7 +70,13 @@ enum { N_TRIALS = 40 };
 
 /* The driver: reads trials from stdin, prints tagged lines "TAG STATUS v1 v2 ..." (%a). */
 static const char driver_text[] =
-    "#include <stdio.h>\n#include <stdlib.h>\n#include \"m.h\"\n"
+    "#include <math.h>\n#include <stdio.h>\n#include <stdlib.h>\n#include \"m.h\"\n"
+    "#define NEQ (m_EXPLICIT ? m_N_STATES : m_N_UNKNOWNS)\n"
+    "static void equations(double t, double *y, double *yp, double *u, m_params *p, double *f)\n{\n"
+    "#if m_EXPLICIT\n    (void)yp;\n    (void)m_rates(t, y, u, p, f);\n"
+    "#else\n    (void)m_residual(t, y, yp, u, p, f);\n#endif\n}\n"
+    "static void outputs_and_h(double t, double *y, double *yp, double *u, m_params *p, double *f)\n{\n"
+    "    (void)m_outputs(t, y, yp, u, p, f);\n    f[m_N_OUTPUTS] = m_energy(t, y, yp, u, p);\n}\n"
     "static double get(void)\n{\n    char word[80];\n"
     "    if (scanf(\"%79s\", word) != 1) exit(3);\n    return strtod(word, NULL);\n}\n"
     "static void put(const char *tag, int status, const double *v, int n)\n{\n"
@@ -87,6 +97,15 @@ static const char driver_text[] =
     "    put(\"colptr\", 0, pattern, m_N_UNKNOWNS + 1);\n"
     "    for (int k = 0; k < m_JAC_NNZ; k++) pattern[k] = m_jac_rows[k];\n"
     "    put(\"rows\", 0, pattern, m_JAC_NNZ);\n"
+    "    static double sparse[2 * m_N_UNKNOWNS + m_N_INPUTS + m_INPUT_JAC_NNZ + m_OUTPUT_JAC_NNZ + 2];\n"
+    "    for (int c = 0; c <= m_N_INPUTS; c++) sparse[c] = m_input_jac_colptr[c];\n"
+    "    put(\"ucolptr\", 0, sparse, m_N_INPUTS + 1);\n"
+    "    for (int k = 0; k < m_INPUT_JAC_NNZ; k++) sparse[k] = m_input_jac_rows[k];\n"
+    "    put(\"urows\", 0, sparse, m_INPUT_JAC_NNZ);\n"
+    "    for (int c = 0; c <= 2 * m_N_UNKNOWNS + m_N_INPUTS; c++) sparse[c] = m_output_jac_colptr[c];\n"
+    "    put(\"ocolptr\", 0, sparse, 2 * m_N_UNKNOWNS + m_N_INPUTS + 1);\n"
+    "    for (int k = 0; k < m_OUTPUT_JAC_NNZ; k++) sparse[k] = m_output_jac_rows[k];\n"
+    "    put(\"orows\", 0, sparse, m_OUTPUT_JAC_NNZ);\n"
     "    int trials = (int)get();\n"
     "    for (int trial = 0; trial < trials; trial++) {\n"
     "        double t = get(), cj = get();\n"
@@ -113,6 +132,34 @@ static const char driver_text[] =
     "        put(\"out\", m_outputs(t, y, yp, u, &p, out), out, m_N_OUTPUTS);\n"
     "        double h = m_energy(t, y, yp, u, &p);\n"
     "        put(\"H\", 0, &h, 1);\n"
+    "        static double uj[m_INPUT_JAC_NNZ + 1], oj[m_OUTPUT_JAC_NNZ + 1];\n"
+    "        static double fa[m_N_UNKNOWNS + m_N_OUTPUTS + 2], fb[m_N_UNKNOWNS + m_N_OUTPUTS + 2];\n"
+    "        static double fd[m_N_UNKNOWNS + m_N_OUTPUTS + 2];\n"
+    "#if m_EXPLICIT\n"
+    "        put(\"ujac\", m_input_jacobian(t, y, u, &p, uj), uj, m_INPUT_JAC_NNZ);\n"
+    "#else\n"
+    "        put(\"ujac\", m_input_jacobian(t, y, yp, u, &p, uj), uj, m_INPUT_JAC_NNZ);\n"
+    "#endif\n"
+    "        put(\"ojac\", m_output_jacobian(t, y, yp, u, &p, oj), oj, m_OUTPUT_JAC_NNZ);\n"
+    "        /* central differences of the exported functions, a dense column each */\n"
+    "        for (int c = 0; c < m_N_INPUTS; c++) {\n"
+    "            double saved = u[c], step = 1e-6 * fmax(1.0, fabs(saved));\n"
+    "            u[c] = saved + step;\n            equations(t, y, yp, u, &p, fa);\n"
+    "            u[c] = saved - step;\n            equations(t, y, yp, u, &p, fb);\n"
+    "            u[c] = saved;\n"
+    "            for (int r = 0; r < NEQ; r++) fd[r] = (fa[r] - fb[r]) / (2 * step);\n"
+    "            put(\"ufd\", 0, fd, NEQ);\n"
+    "        }\n"
+    "        for (int c = 0; c < 2 * m_N_UNKNOWNS + m_N_INPUTS; c++) {\n"
+    "            double *slot = c < m_N_UNKNOWNS ? &y[c] : c < 2 * m_N_UNKNOWNS ? &yp[c - m_N_UNKNOWNS]\n"
+    "                                                                       : &u[c - 2 * m_N_UNKNOWNS];\n"
+    "            double saved = *slot, step = 1e-6 * fmax(1.0, fabs(saved));\n"
+    "            *slot = saved + step;\n            outputs_and_h(t, y, yp, u, &p, fa);\n"
+    "            *slot = saved - step;\n            outputs_and_h(t, y, yp, u, &p, fb);\n"
+    "            *slot = saved;\n"
+    "            for (int r = 0; r <= m_N_OUTPUTS; r++) fd[r] = (fa[r] - fb[r]) / (2 * step);\n"
+    "            put(\"ofd\", 0, fd, m_N_OUTPUTS + 1);\n"
+    "        }\n"
     "    }\n"
     "    return 0;\n}\n";
 
@@ -202,6 +249,40 @@ static void compare_folded(const char *file, const char *what, const double *fol
         if (d > tally->worst_folded) tally->worst_folded = d;
     }
     th_passed++;
+}
+
+/* Column c of a CSC Jacobian against fd, its central difference (a dense column of n_rows):
+ * |J - fd| <= 1e-6 (1 + |J|) + 1e-8 (1 + scale), scale the largest |value| of the function
+ * at the point. A central difference with step h = 1e-6 max(1, |v|) is off by its truncation,
+ * h^2/6 times the third derivative (covered by the first term unless that is 10^7 times the
+ * first derivative), and by the rounding of the two values, about 2 eps |f| / (2h) =
+ * 2.2e-10 |f| (the second term is 45 times that). An entry outside the pattern is 0. Returns
+ * the count of entries off; counts the entries compared. */
+static int compare_column(const char *file, const char *what, int trial, const int *colptr,
+                          const int *rows, const double *values, int c, const double *fd,
+                          int n_rows, double scale, long *compared)
+{
+    int off = 0;
+    for (int r = 0; r < n_rows; r++) {
+        double entry = 0;
+        for (int k = colptr[c]; k < colptr[c + 1]; k++)
+            if (rows[k] == r) entry = values[k];
+        if (!isfinite(fd[r]) || !isfinite(entry)) continue;
+        (*compared)++;
+        double tolerance = 1e-6 * (1 + fabs(entry)) + 1e-8 * (1 + scale);
+        if (!(fabs(entry - fd[r]) <= tolerance) && off++ == 0)
+            th_fail(__FILE__, __LINE__, "%s: %s (%d, %d) (trial %d): exported %.17g, central "
+                    "difference %.17g", file, what, r, c, trial, entry, fd[r]);
+    }
+    return off;
+}
+
+static double largest_magnitude(const double *v, int n)
+{
+    double largest = 0;
+    for (int i = 0; i < n; i++)
+        if (isfinite(v[i]) && fabs(v[i]) > largest) largest = fabs(v[i]);
+    return largest;
 }
 
 /* The reference roots, as export.c makes them: the equations (f or F) and the row. */
@@ -355,6 +436,14 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
     int *ex_colptr = calloc((size_t)n + 2, sizeof(int)), ex_nnz = 0;
     int *slot_of = calloc((size_t)model_nnz + 1, sizeof(int));
     int8_t *in_model = NULL;
+    /* the Jacobians in the inputs (columns: u) and of the outputs and H (columns: y, yp, u) */
+    int n_out_cols = 2 * n + n_inputs, u_nnz = 0, o_nnz = 0;
+    int *u_colptr = calloc((size_t)n_inputs + 2, sizeof(int)), *u_rows = NULL;
+    int *o_colptr = calloc((size_t)n_out_cols + 2, sizeof(int)), *o_rows = NULL;
+    double *u_values = NULL, *o_values = NULL;
+    double *column = calloc((size_t)n + g->n_signals + 2, sizeof(double));
+    long jac_compared = 0;
+    int jac_off = 0;
     if (cursor) {
         CHECK(take_line(&cursor, "params", got, n_params, &st) == 0);
         differ += compare_bits(file, "params", -1, model->params, got, n_params);
@@ -375,6 +464,23 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
             }
         CHECK_MSG(missing == 0, "%s: %d entries of the compiled Jacobian pattern are not exported",
                   file, missing);
+        CHECK(take_line(&cursor, "ucolptr", ex_pattern, n_inputs + 1, &st) == 0);
+        for (int c = 0; c <= n_inputs; c++) u_colptr[c] = (int)ex_pattern[c];
+        u_nnz = u_colptr[n_inputs];
+        u_rows = calloc((size_t)u_nnz + 1, sizeof(int));
+        u_values = calloc((size_t)u_nnz + 1, sizeof(double));
+        CHECK(take_line(&cursor, "urows", ex_pattern, u_nnz, &st) == 0);
+        for (int k = 0; k < u_nnz && u_rows; k++) u_rows[k] = (int)ex_pattern[k];
+        CHECK(take_line(&cursor, "ocolptr", ex_pattern, n_out_cols + 1, &st) == 0);
+        for (int c = 0; c <= n_out_cols; c++) o_colptr[c] = (int)ex_pattern[c];
+        o_nnz = o_colptr[n_out_cols];
+        o_rows = calloc((size_t)o_nnz + 1, sizeof(int));
+        o_values = calloc((size_t)o_nnz + 1, sizeof(double));
+        double *o_read = calloc((size_t)o_nnz + 1, sizeof(double));
+        CHECK(o_read && take_line(&cursor, "orows", o_read, o_nnz, &st) == 0);
+        for (int k = 0; k < o_nnz && o_rows && o_read; k++) o_rows[k] = (int)o_read[k];
+        free(o_read);
+        if (!u_rows || !u_values || !o_rows || !o_values) cursor = NULL;
     }
     double *y = calloc((size_t)n + 1, sizeof(double)), *yp = calloc((size_t)n + 1, sizeof(double));
     double *folded = calloc(big + (size_t)model_nnz, sizeof(double));
@@ -402,6 +508,7 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
                   status_of(want, n_eq));
         tally->values += n_eq;
         int finite = status_of(want, n_eq) == 0;
+        double eq_scale = largest_magnitude(want, n_eq);
         if (folded_point && finite &&
             (model->explicit_ode ? bg_work_rates(model, work, t, y, folded)
                                  : bg_work_residual(model, work, t, y, yp, folded)) == 0)
@@ -434,8 +541,40 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
         if (take_line(&cursor, "H", got, 1, &st) < 0) break;
         differ += compare_bits(file, "H", trial, row_got + n_row - 3, got, 1);
         tally->values += n_row;
+        int u_status = 0, o_status = 0;
+        if (take_line(&cursor, "ujac", u_values, u_nnz, &u_status) < 0 ||
+            take_line(&cursor, "ojac", o_values, o_nnz, &o_status) < 0)
+            break;
+        int columns_read = 1;
+        for (int c = 0; c < n_inputs && columns_read; c++) {
+            columns_read = take_line(&cursor, "ufd", column, n_eq, &st) == 0;
+            if (columns_read && u_status == 0 && finite)
+                jac_off += compare_column(file, "d(equations)/du", trial, u_colptr, u_rows,
+                                          u_values, c, column, n_eq, eq_scale, &jac_compared);
+        }
+        double out_scale = largest_magnitude(row_got + g->n_states, g->n_signals + 1);
+        int out_finite = status_of(row_got + g->n_states, g->n_signals + 1) == 0;
+        for (int c = 0; c < n_out_cols && columns_read; c++) {
+            columns_read = take_line(&cursor, "ofd", column, g->n_signals + 1, &st) == 0;
+            if (columns_read && o_status == 0 && out_finite)
+                jac_off += compare_column(file, "d(outputs, H)/d(y, yp, u)", trial, o_colptr,
+                                          o_rows, o_values, c, column, g->n_signals + 1,
+                                          out_scale, &jac_compared);
+        }
+        if (!columns_read) break;
         if (trial == N_TRIALS - 1) th_passed++;
     }
+    CHECK_MSG(jac_off == 0, "%s: %d entries of the input and output Jacobians differ from "
+              "central differences (%ld compared)", file, jac_off, jac_compared);
+    CHECK_MSG(!cursor || jac_compared > 0 || n == 0, "%s: no entry of the input and output "
+              "Jacobians compared", file);
+    free(u_colptr);
+    free(u_rows);
+    free(u_values);
+    free(o_colptr);
+    free(o_rows);
+    free(o_values);
+    free(column);
     tally->bit_mismatches += differ;
     CHECK_MSG(differ == 0, "%s: %d values differ from libbond's tapes", file, differ);
     CHECK_MSG(!compiled || cursor, "%s: no output from the driver", file);
@@ -892,6 +1031,9 @@ void suite_export(void)
             tally.files, tally.exported, tally.skipped, tally.values, tally.bit_mismatches,
             tally.worst_folded);
     CHECK_MSG(tally.exported >= 20, "only %d models exported", tally.exported);
+    /* each model's 40 trials compare its equations and its row at least: 40 values or more */
+    CHECK_MSG(tally.values >= N_TRIALS * tally.exported, "only %d values compared",
+              tally.values);
     test_inputs(work, &tally);
     test_switched(work, &tally);
     test_names();
