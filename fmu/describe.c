@@ -71,7 +71,7 @@ static char *text_take(Text *t)
     return t->text;
 }
 
-/* ---- Reading export-c's C ---- */
+/* ---- The model ---- */
 
 static char *copy_string(const char *s)
 {
@@ -79,87 +79,6 @@ static char *copy_string(const char *s)
     char *copy = malloc(n);
     if (copy) memcpy(copy, s, n);
     return copy;
-}
-
-/* The value of "#define MODEL_KEY N" in header; -1 if absent. */
-static int read_define(const char *header, const char *model, const char *key)
-{
-    char pattern[256];
-    snprintf(pattern, sizeof pattern, "#define %s_%s ", model, key);
-    const char *at = strstr(header, pattern);
-    return at ? atoi(at + strlen(pattern)) : -1;
-}
-
-/* The start of table MODEL_KEY's initializer (after its '{'), or NULL. */
-static const char *find_table(const char *source, const char *model, const char *key)
-{
-    char pattern[256];
-    snprintf(pattern, sizeof pattern, " %s_%s[", model, key);
-    const char *at = strstr(source, pattern);
-    if (!at) return NULL;
-    at = strstr(at, "= {");
-    return at ? at + 3 : NULL;
-}
-
-/* n string literals of table MODEL_KEY (as export.c's append_string writes them). */
-static char **read_names(const char *source, const char *model, const char *key, int n)
-{
-    const char *c = find_table(source, model, key);
-    char **names = calloc((size_t)n + 1, sizeof *names);
-    if (!c || !names) {
-        free(names);
-        return NULL;
-    }
-    for (int i = 0; i < n; i++) {
-        c = strchr(c, '"');
-        if (!c) goto bad;
-        c++;
-        size_t length = 0;
-        char *name = malloc(strlen(c) + 1);
-        if (!name) goto bad;
-        names[i] = name;
-        for (; *c && *c != '"'; c++) {
-            if (*c == '\\' && c[1] >= '0' && c[1] <= '7') {
-                name[length++] = (char)strtol((char[]){c[1], c[2], c[3], 0}, NULL, 8);
-                c += 3;
-            } else if (*c == '\\' && c[1]) {
-                name[length++] = *++c;
-            } else {
-                name[length++] = *c;
-            }
-        }
-        name[length] = '\0';
-        if (*c != '"') goto bad;
-        c++;
-    }
-    return names;
-bad:
-    for (int i = 0; i < n; i++) free(names[i]);
-    free(names);
-    return NULL;
-}
-
-/* n integers of table MODEL_KEY. */
-static int *read_ints(const char *source, const char *model, const char *key, int n)
-{
-    const char *c = find_table(source, model, key);
-    int *values = calloc((size_t)n + 1, sizeof *values);
-    if (!c || !values) {
-        free(values);
-        return NULL;
-    }
-    for (int i = 0; i < n; i++) {
-        char *end;
-        long v = strtol(c, &end, 10);
-        if (end == c) {
-            free(values);
-            return NULL;
-        }
-        values[i] = (int)v;
-        c = end;
-        while (*c == ',' || *c == ' ' || *c == '\n') c++;
-    }
-    return values;
 }
 
 static void free_names(char **names, int n)
@@ -172,16 +91,10 @@ void fmu_model_clear(FmuModel *fmu)
 {
     if (!fmu) return;
     free(fmu->name);
-    free_names(fmu->state_names, fmu->n_unknowns);
-    free_names(fmu->param_names, fmu->n_params);
-    free_names(fmu->input_names, fmu->n_inputs);
-    free_names(fmu->output_names, fmu->n_outputs);
     free_names(fmu->state_units, fmu->n_unknowns);
     free_names(fmu->param_units, fmu->n_params);
     free_names(fmu->output_units, fmu->n_outputs);
     free(fmu->param_values);
-    free(fmu->jac_colptr);
-    free(fmu->jac_rows);
     memset(fmu, 0, sizeof *fmu);
 }
 
@@ -204,44 +117,20 @@ int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph
                    const BgModel *model, char *why, size_t why_size)
 {
     memset(fmu, 0, sizeof *fmu);
-    const char *M = exported->name, *h = exported->header, *c = exported->source;
-    if (!(fmu->name = copy_string(M))) goto nomem;
-    fmu->explicit_ode = read_define(h, M, "EXPLICIT");
-    fmu->n_states = read_define(h, M, "N_STATES");
-    fmu->n_params = read_define(h, M, "N_PARAMS");
-    fmu->n_inputs = read_define(h, M, "N_INPUTS");
-    fmu->n_outputs = read_define(h, M, "N_OUTPUTS");
-    fmu->jac_nnz = read_define(h, M, "JAC_NNZ");
-    int n_unknowns = read_define(h, M, "N_UNKNOWNS");
-    int n_modes = read_define(h, M, "N_MODES"); /* the switched laws' switch functions */
-    fmu->n_modes = n_modes > 0 ? n_modes : 0;
-    if (fmu->explicit_ode < 0 || fmu->n_states < 0 || fmu->n_params < 0 || fmu->n_inputs < 0 ||
-        fmu->n_outputs < 0 || fmu->jac_nnz < 0 || n_unknowns < 0) {
-        snprintf(why, why_size, "export-c's %s.h lacks a count this exporter reads", M);
-        fmu->n_states = fmu->n_params = fmu->n_inputs = fmu->n_outputs = 0;
-        return -1;
-    }
-    if (fmu->explicit_ode ? n_unknowns != fmu->n_states : n_unknowns < fmu->n_states) {
-        snprintf(why, why_size, "export-c's %s.h counts %d unknowns for %d states", M,
-                 n_unknowns, fmu->n_states);
-        fmu->n_states = fmu->n_params = fmu->n_inputs = fmu->n_outputs = 0;
-        return -1;
-    }
-    /* a DAE: the Jacobian's pattern is of F in all the unknowns, and the names go on past the
-     * states to the algebraic unknowns */
-    fmu->n_unknowns = n_unknowns;
-    fmu->state_names = read_names(c, M, "state_names", n_unknowns);
-    fmu->param_names = read_names(c, M, "param_names", fmu->n_params);
-    fmu->input_names = read_names(c, M, "input_names", fmu->n_inputs);
-    fmu->output_names = read_names(c, M, "output_names", fmu->n_outputs);
-    fmu->jac_colptr = read_ints(c, M, "jac_colptr", n_unknowns + 1);
-    fmu->jac_rows = read_ints(c, M, "jac_rows", fmu->jac_nnz);
-    if (!fmu->state_names || !fmu->param_names || !fmu->input_names || !fmu->output_names ||
-        !fmu->jac_colptr || !fmu->jac_rows) {
-        snprintf(why, why_size, "cannot read the tables of export-c's %s.c", M);
-        return -1;
-    }
-    fmu->state_units = units_of(graph, fmu->state_names, n_unknowns);
+    fmu->exported = exported;
+    if (!(fmu->name = copy_string(exported->name))) goto nomem;
+    fmu->explicit_ode = exported->explicit_ode;
+    fmu->n_states = exported->n_states;
+    fmu->n_unknowns = exported->n_unknowns;
+    fmu->n_params = exported->n_params;
+    fmu->n_inputs = exported->n_inputs;
+    fmu->n_outputs = exported->n_outputs;
+    fmu->n_modes = exported->n_modes;
+    fmu->state_names = exported->unknown_names;
+    fmu->param_names = exported->param_names;
+    fmu->input_names = exported->input_names;
+    fmu->output_names = exported->output_names;
+    fmu->state_units = units_of(graph, fmu->state_names, fmu->n_unknowns);
     fmu->output_units = units_of(graph, fmu->output_names, fmu->n_outputs);
     fmu->param_units = units_of(graph, fmu->param_names, fmu->n_params);
     fmu->param_values = calloc((size_t)fmu->n_params + 1, sizeof(double));
@@ -249,8 +138,7 @@ int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph
         goto nomem;
     for (int p = 0; p < fmu->n_params; p++) {
         if (bg_model_param(model, fmu->param_names[p], &fmu->param_values[p]) < 0) {
-            snprintf(why, why_size, "parameter '%s' of %s.c is not the model's", fmu->param_names[p],
-                     M);
+            snprintf(why, why_size, "parameter '%s' is not the model's", fmu->param_names[p]);
             return -1;
         }
     }
@@ -362,6 +250,191 @@ static void add_real(Text *t, const char *unit, const char *start, int derivativ
     text_add(t, "/>\n    </ScalarVariable>\n");
 }
 
+/* ---- ModelStructure's dependencies ----
+ *
+ * A derivative or an output depends on the states and inputs that its function reads, directly
+ * or through what it reads: the derivatives (an output that reads y'), and in a DAE the
+ * unknowns that Newton's method solves for, z = (x_d', x_a), each from its own equation
+ * (export.c puts every diagonal in the pattern, so the identity pairs equations with unknowns):
+ * z_e depends on what equation e reads and on every z_c it reads. On the union pattern of dF/dy
+ * and dF/dy' this may list a dependence too many, never one too few. */
+
+/* The rows of a compressed-column pattern: row r's columns are column[start[r] ..
+ * start[r + 1]). */
+typedef struct {
+    int *start, *column;
+} Rows;
+
+static int transpose(const BgPattern *pattern, Rows *rows)
+{
+    rows->start = calloc((size_t)pattern->n_rows + 2, sizeof(int));
+    rows->column = malloc(((size_t)pattern->nnz + 1) * sizeof(int));
+    if (!rows->start || !rows->column) return -1;
+    for (int k = 0; k < pattern->nnz; k++) rows->start[pattern->rows[k] + 2]++;
+    for (int r = 0; r < pattern->n_rows; r++) rows->start[r + 2] += rows->start[r + 1];
+    for (int c = 0; c < pattern->n_cols; c++)
+        for (int k = pattern->colptr[c]; k < pattern->colptr[c + 1]; k++)
+            rows->column[rows->start[pattern->rows[k] + 1]++] = c;
+    return 0;
+}
+
+static void rows_free(Rows *rows)
+{
+    free(rows->start);
+    free(rows->column);
+}
+
+/* The knowns: id c < NX is state c, NX + k input k. Per unknown (the NX derivatives, then the
+ * outputs and H), a sorted list of ids ending in -1, or NULL when not worked out (a DAE too
+ * large for the closure: no dependencies attribute, which FMI reads as on everything). */
+typedef struct {
+    int n_known;
+    int **list;
+    /* while collecting */
+    int *mark, stamp, *ids, n_ids;
+} Dependencies;
+
+static void take_id(Dependencies *d, int id)
+{
+    if (d->mark[id] == d->stamp) return;
+    d->mark[id] = d->stamp;
+    d->ids[d->n_ids++] = id;
+}
+
+static int compare_ints(const void *a, const void *b)
+{
+    int p = *(const int *)a, q = *(const int *)b;
+    return (p > q) - (p < q);
+}
+
+static int *finish_list(Dependencies *d)
+{
+    qsort(d->ids, (size_t)d->n_ids, sizeof(int), compare_ints);
+    int *list = malloc(((size_t)d->n_ids + 1) * sizeof(int));
+    if (list) {
+        memcpy(list, d->ids, (size_t)d->n_ids * sizeof(int));
+        list[d->n_ids] = -1;
+    }
+    d->n_ids = 0;
+    d->stamp++;
+    return list;
+}
+
+/* z_e's knowns as bitsets of words each (a DAE), by closure. NULL when too large or out of
+ * memory. */
+static uint64_t *dae_closure(const FmuModel *fmu, const Rows *jac, const Rows *ujac, int words)
+{
+    const int nx = fmu->n_states, nu = fmu->n_unknowns;
+    if ((double)nu * words > (double)(1 << 22)) return NULL; /* 32 MiB */
+    uint64_t *z = calloc((size_t)nu * words + 1, sizeof *z);
+    if (!z) return NULL;
+#define SET(e, id) (z[(size_t)(e) * words + (id) / 64] |= UINT64_C(1) << ((id) % 64))
+    for (int e = 0; e < nu; e++) {
+        for (int k = jac->start[e]; k < jac->start[e + 1]; k++)
+            if (jac->column[k] < nx) SET(e, jac->column[k]);
+        for (int k = ujac->start[e]; k < ujac->start[e + 1]; k++) SET(e, nx + ujac->column[k]);
+    }
+#undef SET
+    for (int changed = 1; changed;) {
+        changed = 0;
+        for (int e = 0; e < nu; e++)
+            for (int k = jac->start[e]; k < jac->start[e + 1]; k++) {
+                int c = jac->column[k];
+                if (c == e) continue;
+                for (int w = 0; w < words; w++) {
+                    uint64_t grown = z[(size_t)e * words + w] | z[(size_t)c * words + w];
+                    changed |= grown != z[(size_t)e * words + w];
+                    z[(size_t)e * words + w] = grown;
+                }
+            }
+    }
+    return z;
+}
+
+static void take_bits(Dependencies *d, const uint64_t *bits, int words)
+{
+    for (int w = 0; w < words; w++)
+        for (uint64_t b = bits[w]; b; b &= b - 1) take_id(d, w * 64 + __builtin_ctzll(b));
+}
+
+static void dependencies_free(Dependencies *d, int n)
+{
+    for (int i = 0; d->list && i < n; i++) free(d->list[i]);
+    free(d->list);
+    free(d->mark);
+    free(d->ids);
+}
+
+/* 0, or -1 when out of memory. */
+static int find_dependencies(const FmuModel *fmu, Dependencies *d)
+{
+    const BgExport *e = fmu->exported;
+    const int nx = fmu->n_states, nu = fmu->n_unknowns, ni = fmu->n_inputs, no = fmu->n_outputs;
+    const int n_known = nx + ni, words = n_known / 64 + 1;
+    memset(d, 0, sizeof *d);
+    d->n_known = n_known;
+    d->list = calloc((size_t)nx + no + 2, sizeof *d->list);
+    d->mark = malloc(((size_t)n_known + 1) * sizeof(int));
+    d->ids = malloc(((size_t)n_known + 1) * sizeof(int));
+    Rows jac = {0}, ujac = {0}, ojac = {0};
+    uint64_t *z = NULL;
+    int status = -1;
+    if (!d->list || !d->mark || !d->ids || transpose(&e->jacobian, &jac) < 0 ||
+        transpose(&e->input_jacobian, &ujac) < 0 || transpose(&e->output_jacobian, &ojac) < 0)
+        goto done;
+    for (int i = 0; i < n_known; i++) d->mark[i] = -1;
+    if (!fmu->explicit_ode && !(z = dae_closure(fmu, &jac, &ujac, words))) {
+        status = 0; /* not worked out: every list NULL */
+        goto done;
+    }
+    /* the derivatives */
+    for (int r = 0; r < nx; r++) {
+        if (z) {
+            take_bits(d, z + (size_t)r * words, words);
+        } else {
+            for (int k = jac.start[r]; k < jac.start[r + 1]; k++) take_id(d, jac.column[k]);
+            for (int k = ujac.start[r]; k < ujac.start[r + 1]; k++) take_id(d, nx + ujac.column[k]);
+        }
+        if (!(d->list[r] = finish_list(d))) goto done;
+    }
+    /* the outputs and H: their columns y, then y', then u */
+    for (int o = 0; o <= no; o++) {
+        for (int k = ojac.start[o]; k < ojac.start[o + 1]; k++) {
+            int c = ojac.column[k];
+            if (c < nx) {
+                take_id(d, c);
+            } else if (c < nu) { /* an algebraic unknown */
+                take_bits(d, z + (size_t)c * words, words);
+            } else if (c < 2 * nu) { /* a derivative; an algebraic one is held at 0 */
+                int i = c - nu;
+                if (i >= nx) continue;
+                for (const int *id = d->list[i]; *id >= 0; id++) take_id(d, *id);
+            } else {
+                take_id(d, nx + c - 2 * nu);
+            }
+        }
+        if (!(d->list[nx + o] = finish_list(d))) goto done;
+    }
+    status = 0;
+done:
+    rows_free(&jac);
+    rows_free(&ujac);
+    rows_free(&ojac);
+    free(z);
+    return status;
+}
+
+/* ' dependencies="i j ..."' of unknown i (ModelVariables indices), or nothing when unknown. */
+static void add_dependencies(Text *t, const Dependencies *d, int i, int nx, int vr_input0)
+{
+    if (!d->list[i]) return;
+    text_add(t, " dependencies=\"");
+    for (const int *id = d->list[i]; *id >= 0; id++)
+        text_add(t, "%s%d", id == d->list[i] ? "" : " ",
+                 *id < nx ? *id + 1 : vr_input0 + (*id - nx) + 1);
+    text_add(t, "\"");
+}
+
 char *fmu_model_description(FmuModel *fmu, const char *model_source, const char *tool)
 {
     const int nx = fmu->n_states, np = fmu->n_params, ni = fmu->n_inputs, no = fmu->n_outputs;
@@ -397,9 +470,13 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
             if (strtod(buf, NULL) == fmu->param_values[p]) break;
         }
         text_add(&body, "    <!-- %d -->\n", vr_param0 + p + 1);
-        add_variable(&body, fmu->param_names[p], vr_param0 + p, "parameter", "fixed", "exact",
-                     NULL);
-        add_real(&body, fmu->param_units[p], buf, 0);
+        /* a derived parameter is computed from the others: not set, no start */
+        int derived = fmu->exported->param_derived[p];
+        add_variable(&body, fmu->param_names[p], vr_param0 + p,
+                     derived ? "calculatedParameter" : "parameter", "fixed",
+                     derived ? "calculated" : "exact",
+                     derived ? "derived from the other parameters" : NULL);
+        add_real(&body, fmu->param_units[p], derived ? NULL : buf, 0);
     }
     for (int k = 0; k < ni; k++) {
         snprintf(buf, sizeof buf, "added to the value of source %s", fmu->input_names[k]);
@@ -422,35 +499,32 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
                      "calculated", "an algebraic unknown of the DAE (solved for)");
         add_real(&body, fmu->state_units[nx + a], NULL, 0);
     }
+    Dependencies deps;
+    if (find_dependencies(fmu, &deps) < 0) {
+        dependencies_free(&deps, nx + no + 1);
+        free(text_take(&body));
+        return NULL;
+    }
     text_add(&body, "  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
-    for (int k = 0; k <= no; k++) text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_output0 + k + 1);
+    for (int k = 0; k <= no; k++) {
+        text_add(&body, "      <Unknown index=\"%d\"", vr_output0 + k + 1);
+        add_dependencies(&body, &deps, nx + k, nx, vr_input0);
+        text_add(&body, "/>\n");
+    }
     text_add(&body, "    </Outputs>\n    <Derivatives>\n");
-    /* derivative r depends on the states of row r of the Jacobian's pattern, and on every input
-     * (export-c gives no pattern of the rates in the inputs) */
-    for (int r = 0; r < nx && !fmu->explicit_ode; r++) {
-        /* a DAE's derivatives come out of its algebraic equations: no dependencies attribute,
-         * which FMI 2.0 reads as depending on every state and input */
-        text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_der0 + r + 1);
+    for (int r = 0; r < nx; r++) {
+        text_add(&body, "      <Unknown index=\"%d\"", vr_der0 + r + 1);
+        add_dependencies(&body, &deps, r, nx, vr_input0);
+        text_add(&body, "/>\n");
     }
-    for (int r = 0; r < nx && fmu->explicit_ode; r++) {
-        text_add(&body, "      <Unknown index=\"%d\" dependencies=\"", vr_der0 + r + 1);
-        const char *sep = "";
-        for (int col = 0; col < nx; col++) {
-            for (int k = fmu->jac_colptr[col]; k < fmu->jac_colptr[col + 1]; k++) {
-                if (fmu->jac_rows[k] != r) continue;
-                text_add(&body, "%s%d", sep, col + 1);
-                sep = " ";
-            }
-        }
-        for (int k = 0; k < ni; k++) {
-            text_add(&body, "%s%d", sep, vr_input0 + k + 1);
-            sep = " ";
-        }
-        text_add(&body, "\"/>\n");
-    }
+    dependencies_free(&deps, nx + no + 1);
     text_add(&body, "    </Derivatives>\n    <InitialUnknowns>\n");
-    /* the states and derivatives (calculated), the outputs and H; on every parameter */
+    /* the states and derivatives (calculated), the derived parameters, the outputs and H, in
+     * index order; on everything that may be set (no dependencies attribute) */
     for (int i = 0; i < 2 * nx; i++) text_add(&body, "      <Unknown index=\"%d\"/>\n", i + 1);
+    for (int p = 0; p < np; p++)
+        if (fmu->exported->param_derived[p])
+            text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_param0 + p + 1);
     for (int k = 0; k <= no; k++) text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_output0 + k + 1);
     text_add(&body, "    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
     char *body_text = text_take(&body);

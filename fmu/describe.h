@@ -1,8 +1,7 @@
 /* describe.h: what bond export-fmu knows of the model it packs, and the modelDescription.xml it
- * writes from it (describe.c). The counts, names and the Jacobian's pattern are read back from
- * the C that bond export-c wrote (its header's #defines and its source's tables), so that the
- * description is the binary's by construction; the units and the parameters' values come from
- * the graph and its compiled model. */
+ * writes from it (describe.c). The counts, names and Jacobian patterns are bond export-c's own
+ * account of the C it wrote (BgExport's data, which MODEL.h and MODEL.c's tables hold too);
+ * the units and the parameters' values come from the graph and its compiled model. */
 #ifndef FMU_DESCRIBE_H
 #define FMU_DESCRIBE_H
 
@@ -11,20 +10,21 @@
 #include "bond.h"
 
 typedef struct {
-    char *name; /* MODEL, the modelIdentifier */
+    const BgExport *exported; /* the names and patterns, borrowed: it outlives the FmuModel */
+    char *name;               /* MODEL, the modelIdentifier */
     int explicit_ode;
-    int n_states, n_params, n_inputs, n_outputs, jac_nnz;
+    int n_states, n_params, n_inputs, n_outputs;
     int n_unknowns; /* a DAE's states and then its algebraic unknowns; n_states for an ODE */
-    char **state_names, **param_names, **input_names, **output_names; /* states: n_unknowns */
+    char **state_names, **param_names, **input_names, **output_names; /* borrowed; states:
+                                                                       * n_unknowns */
     char **state_units, **param_units, **output_units; /* NULL entries: no unit known */
     double *param_values;
-    int *jac_colptr, *jac_rows; /* CSC: column c's rows are jac_rows[colptr[c] .. colptr[c+1]) */
-    int n_modes;                /* MODEL_N_MODES: the event indicators */
-    char guid[40];              /* "{8-4-4-4-12}" */
+    int n_modes; /* MODEL_N_MODES: the event indicators */
+    char guid[40]; /* "{8-4-4-4-12}" */
 } FmuModel;
 
-/* Reads the model from export-c's output, the units and values from graph and model. 0, or -1
- * with why (a message). Free with fmu_model_clear either way. */
+/* The model from export-c's account of it, the units and values from graph and model. 0, or
+ * -1 with why (a message). Free with fmu_model_clear either way. */
 int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph,
                    const BgModel *model, char *why, size_t why_size);
 void fmu_model_clear(FmuModel *fmu);

@@ -65,6 +65,8 @@ enum {
     NU = M_(N_UNKNOWNS), /* NX for an explicit ODE */
     NA = NU - NX,        /* the algebraic unknowns of a DAE */
     NNZ = M_(JAC_NNZ),
+    UNNZ = M_(INPUT_JAC_NNZ),  /* the equations in the inputs */
+    ONNZ = M_(OUTPUT_JAC_NNZ), /* the outputs and H in y, y' and u */
     NM = M_(N_MODES), /* event indicators */
     VR_STATE0 = 0,
     VR_DER0 = NX,
@@ -110,6 +112,7 @@ typedef struct {
     /* x: the states, then (a DAE) the algebraic unknowns; xdot: their derivatives (a DAE's
      * algebraic ones are 0 in Model Exchange and IDA's in Co-Simulation) */
     double x[NU + 1], xdot[NU + 1], u[NI + 1], out[NO + 1], jac[NNZ + 1];
+    double ujac[UNNZ + 1], ojac[ONNZ + 1]; /* fmi2GetDirectionalDerivative's */
 #if DAE
     double jac0[NNZ + 1], res[NU + 1], trial[NU + 1], trial_p[NU + 1];
     SUNMatrix newton_matrix; /* the Newton matrix of dae_solve, LU-factored in place */
@@ -173,12 +176,10 @@ static int refuse(Instance *inst, const char *function, unsigned allowed)
 static void settle_params(Instance *inst)
 {
     if (inst->params_settled) return;
-    for (int pass = 0; pass < 2; pass++) {
-        for (int k = 0; k < NP; k++)
-            if (inst->param_set[k])
-                *(double *)((char *)&inst->p + M_(param_offsets)[k]) = inst->param_given[k];
-        if (pass == 0) M_(params_update)(&inst->p);
-    }
+    for (int k = 0; k < NP; k++) /* never a derived one: fmi2SetReal refuses those */
+        if (inst->param_set[k])
+            *(double *)((char *)&inst->p + M_(param_offsets)[k]) = inst->param_given[k];
+    M_(params_update)(&inst->p);
     inst->params_settled = 1;
 }
 
@@ -380,21 +381,6 @@ static int dae_solve(Instance *inst)
         if (small) return 0;
     }
     return 1;
-}
-
-/* d(x_d')/dx_k (NX numbers in column) at the instance's point: from F(t, x, z(x)) = 0,
- * dz/dx_k = -dF/dz^-1 dF/dx_k, dF/dx_k = J(0)[:, k]. 0, or -1. */
-static int dae_state_column(Instance *inst, int k, double *column)
-{
-    if (compute_rates(inst) != 0 || dae_factor(inst) != 0) return -1;
-    double *b = N_VGetArrayPointer(inst->newton_b);
-    for (int i = 0; i < NU; i++) b[i] = 0;
-    for (int j = M_(jac_colptr)[k]; j < M_(jac_colptr)[k + 1]; j++)
-        b[M_(jac_rows)[j]] = -inst->jac0[j];
-    if (dae_back_solve(inst) != 0) return -1;
-    const double *dz = N_VGetArrayPointer(inst->newton_x);
-    for (int i = 0; i < NX; i++) column[i] = dz[i];
-    return 0;
 }
 
 /* A consistent start for IDA at the instance's point: z by dae_solve, then the algebraic
@@ -862,6 +848,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (size_t i = 0; i < nvr; i++) {
         fmi2ValueReference r = vr[i];
         if (!below(r, VR_PARAM0) && below(r, VR_INPUT0)) {
+            if (M_(param_derived)[r - VR_PARAM0])
+                return fail(inst, "fmi2SetReal",
+                            "parameter '%s' is derived from the others (a calculatedParameter): "
+                            "set those instead", M_(param_names)[r - VR_PARAM0]);
             if (!before_run)
                 return fail(inst, "fmi2SetReal",
                             "parameter '%s' is fixed: set it before fmi2ExitInitializationMode",
@@ -977,18 +967,27 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     return no_fmu_state(c, "fmi2DeSerializeFMUstate");
 }
 
-/* ---- Directional derivatives ---- */
+/* ---- Directional derivatives ----
+ *
+ * From MODEL.c's symbolic Jacobians: df/dx (MODEL_jacobian), the equations in the inputs
+ * (MODEL_input_jacobian) and the outputs' and H's in y, y' and u (MODEL_output_jacobian). For
+ * the knowns' direction (dx, du):
+ *   an ODE:  dx' = f_x dx + f_u du
+ *   a DAE:   F(t, x_d, z, u) = 0 with z = (x_d', x_a), x_a' held at 0 (Model Exchange):
+ *            dF/dz dz = -(F_x dx + F_u du), dF/dz as dae_factor makes it, F_x = J(0)'s
+ *            state columns; dx' = dz's first NX entries, dx_a the rest
+ *   both:    d(out) = G_y dy + G_y' dy' + G_u du. */
 
-/* The value of unknown vr at the instance's point, for the difference quotients. */
-static double unknown_value(Instance *inst, fmi2ValueReference vr)
+/* dv += values * direction on a CSC pattern: column c of direction[c] (n_cols). */
+static void add_product(const int *colptr, const int *rows, const double *values, int n_cols,
+                        const double *direction, double *dv)
 {
-    changed(inst);
-    return value_of(inst, vr);
+    for (int c = 0; c < n_cols; c++) {
+        if (direction[c] == 0) continue;
+        for (int k = colptr[c]; k < colptr[c + 1]; k++) dv[rows[k]] += values[k] * direction[c];
+    }
 }
 
-/* dv_unknown = J dv_known. Derivatives against states: the symbolic Jacobian of MODEL.c.
- * Anything else (an output or H as unknown, an input as known): a central difference, because
- * MODEL.c has no Jacobian of its outputs nor of the rates in the inputs. */
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[],
@@ -1005,56 +1004,65 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
         M_(initial_state)(&inst->p, inst->x);
         changed(inst);
     }
+    /* the direction: dy (the states; a DAE's algebraic entries follow), du */
+    double dy[NU + 1], dyp[NU + 1], du[NI + 1], dout[NO + 2];
+    memset(dy, 0, sizeof dy);
+    memset(dyp, 0, sizeof dyp);
+    memset(du, 0, sizeof du);
+    memset(dout, 0, sizeof dout);
     for (size_t k = 0; k < nKnown; k++) {
         fmi2ValueReference r = vKnown_ref[k];
-        if (!(below(r, VR_DER0) || (!below(r, VR_INPUT0) && below(r, VR_OUTPUT0))))
-            return fail(inst, function, "known %u is not a state or an input", r);
+        if (below(r, VR_DER0)) dy[r] += dvKnown[k];
+        else if (!below(r, VR_INPUT0) && below(r, VR_OUTPUT0)) du[r - VR_INPUT0] += dvKnown[k];
+        else return fail(inst, function, "known %u is not a state or an input", r);
     }
     for (size_t i = 0; i < nUnknown; i++) {
         fmi2ValueReference r = vUnknown_ref[i];
         if (!(!below(r, VR_DER0) && below(r, VR_PARAM0)) && !(!below(r, VR_OUTPUT0) &&
-                                                                      r < (unsigned)N_VR))
+                                                                      r < (unsigned)VR_ALG0))
             return fail(inst, function, "unknown %u is not a derivative, an output or H", r);
-        dvUnknown[i] = 0;
     }
+    if (compute_rates(inst) != 0)
+        return fail(inst, function, "the derivatives are not finite (or not solved) at t = %g",
+                    inst->t);
+    const double *yp = model_yp(inst);
 #if DAE
-    double column[NX + 1]; /* d(x')/dx_known, at the unperturbed point */
-    (void)column;
+    if (dae_factor(inst) != 0 ||
+        M_(input_jacobian)(inst->t, inst->x, yp, inst->u, &inst->p, inst->ujac) != 0)
+        return fail(inst, function, "the Jacobian is not finite (or singular) at t = %g", inst->t);
+    double *b = N_VGetArrayPointer(inst->newton_b);
+    for (int i = 0; i < NU; i++) b[i] = 0;
+    add_product(M_(jac_colptr), M_(jac_rows), inst->jac0, NX, dy, b); /* F_x dx */
+    add_product(M_(input_jac_colptr), M_(input_jac_rows), inst->ujac, NI, du, b);
+    for (int i = 0; i < NU; i++) b[i] = -b[i];
+    if (dae_back_solve(inst) != 0)
+        return fail(inst, function, "the algebraic equations' Jacobian is singular at t = %g",
+                    inst->t);
+    const double *dz = N_VGetArrayPointer(inst->newton_x);
+    for (int i = 0; i < NU; i++) {
+        if (i < NX) dyp[i] = dz[i];
+        else dy[i] = dz[i];
+    }
 #else
-    if (NX > 0 && M_(jacobian)(inst->t, inst->x, inst->u, &inst->p, inst->jac) != 0)
+    if ((NX > 0 && M_(jacobian)(inst->t, inst->x, inst->u, &inst->p, inst->jac) != 0) ||
+        M_(input_jacobian)(inst->t, inst->x, inst->u, &inst->p, inst->ujac) != 0)
         return fail(inst, function, "the Jacobian is not finite at t = %g", inst->t);
+    add_product(M_(jac_colptr), M_(jac_rows), inst->jac, NX, dy, dyp);
+    add_product(M_(input_jac_colptr), M_(input_jac_rows), inst->ujac, NI, du, dyp);
 #endif
-    for (size_t k = 0; k < nKnown; k++) {
-        fmi2ValueReference known = vKnown_ref[k];
-        if (dvKnown[k] == 0) continue;
-#if DAE
-        if (below(known, VR_DER0) && dae_state_column(inst, (int)known, column) != 0)
-            return fail(inst, function, "the algebraic equations are not solved at t = %g",
-                        inst->t);
-#endif
-        double *slot = below(known, VR_DER0) ? &inst->x[known] : &inst->u[known - VR_INPUT0];
-        double saved = *slot, h = 1e-6 * fmax(1.0, fabs(saved));
-        for (size_t i = 0; i < nUnknown; i++) {
-            fmi2ValueReference unknown = vUnknown_ref[i];
-            if (below(known, VR_DER0) && below(unknown, VR_PARAM0)) {
-                int row = (int)(unknown - VR_DER0), col = (int)known;
-#if DAE
-                dvUnknown[i] += column[row] * dvKnown[k];
-                (void)col;
-                continue;
-#endif
-                for (int j = M_(jac_colptr)[col]; j < M_(jac_colptr)[col + 1]; j++)
-                    if (M_(jac_rows)[j] == row) dvUnknown[i] += inst->jac[j] * dvKnown[k];
-                continue;
-            }
-            *slot = saved + h;
-            double above = unknown_value(inst, unknown);
-            *slot = saved - h;
-            double below = unknown_value(inst, unknown);
-            *slot = saved;
-            dvUnknown[i] += (above - below) / (2 * h) * dvKnown[k];
-        }
-        changed(inst);
+    int wants_output = 0;
+    for (size_t i = 0; i < nUnknown; i++) wants_output |= !below(vUnknown_ref[i], VR_OUTPUT0);
+    if (wants_output) {
+        if (M_(output_jacobian)(inst->t, inst->x, yp, inst->u, &inst->p, inst->ojac) != 0)
+            return fail(inst, function, "the outputs' Jacobian is not finite at t = %g", inst->t);
+        const int *colptr = M_(output_jac_colptr), *rows = M_(output_jac_rows);
+        add_product(colptr, rows, inst->ojac, NU, dy, dout);
+        add_product(colptr + NU, rows, inst->ojac, NU, dyp, dout);
+        add_product(colptr + 2 * NU, rows, inst->ojac, NI, du, dout);
+    }
+    for (size_t i = 0; i < nUnknown; i++) {
+        fmi2ValueReference r = vUnknown_ref[i];
+        dvUnknown[i] = below(r, VR_PARAM0) ? dyp[r - VR_DER0] : dout[r - VR_OUTPUT0];
     }
     return fmi2OK;
 }

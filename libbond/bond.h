@@ -400,11 +400,26 @@ typedef struct {
     int n_inputs;
     int with_solver; /* 1: also MODEL_main.c */
 } BgExportOptions;
+/* A compressed-column pattern: column c's entries are k in colptr[c] .. colptr[c + 1] - 1, in
+ * rows[k], sorted. */
+typedef struct {
+    int n_rows, n_cols, nnz;
+    int *colptr, *rows;
+} BgPattern;
 typedef struct {
     char *name;        /* MODEL */
     char *header;      /* the text of MODEL.h */
     char *source;      /* MODEL.c */
     char *main_source; /* MODEL_main.c; NULL without with_solver */
+    /* What the code holds, as data (MODEL.h's counts and MODEL.c's tables), for a program that
+     * packs it (bond export-fmu) */
+    int explicit_ode, n_states, n_unknowns, n_params, n_inputs, n_outputs, n_modes;
+    char **unknown_names; /* n_unknowns: the states, then the algebraic unknowns */
+    char **param_names, **input_names, **output_names;
+    int *param_derived;         /* per parameter: 1 if MODEL_params_update computes it */
+    BgPattern jacobian;         /* MODEL_jac_*: the equations in y (n_unknowns columns) */
+    BgPattern input_jacobian;   /* MODEL_input_jac_*: the equations in u */
+    BgPattern output_jacobian;  /* MODEL_output_jac_*: the outputs, then H, in y, yp and u */
 } BgExport;
 void bg_export_options_init(BgExportOptions *options); /* no name, no inputs, no solver */
 /* Builds the equations of graph and compiles them with the file's values (what bond simulate

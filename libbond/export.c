@@ -1748,6 +1748,18 @@ void bg_export_options_init(BgExportOptions *options)
     if (options) memset(options, 0, sizeof *options);
 }
 
+static void free_names(char **names, int n)
+{
+    for (int i = 0; names && i < n; i++) bg_free(names[i]);
+    bg_free(names);
+}
+
+static void pattern_free(BgPattern *pattern)
+{
+    bg_free(pattern->colptr);
+    bg_free(pattern->rows);
+}
+
 void bg_export_clear(BgExport *out)
 {
     if (!out) return;
@@ -1755,7 +1767,77 @@ void bg_export_clear(BgExport *out)
     bg_free(out->header);
     bg_free(out->source);
     bg_free(out->main_source);
+    free_names(out->unknown_names, out->n_unknowns);
+    free_names(out->param_names, out->n_params);
+    free_names(out->input_names, out->n_inputs);
+    free_names(out->output_names, out->n_outputs);
+    bg_free(out->param_derived);
+    pattern_free(&out->jacobian);
+    pattern_free(&out->input_jacobian);
+    pattern_free(&out->output_jacobian);
     memset(out, 0, sizeof *out);
+}
+
+static char **copy_names(const char *const *names, int n)
+{
+    char **copy = bg_calloc((size_t)n + 1, sizeof *copy);
+    for (int i = 0; copy && i < n; i++)
+        if (!(copy[i] = bg_strdup(names[i]))) {
+            free_names(copy, n);
+            return NULL;
+        }
+    return copy;
+}
+
+/* A copy of a pattern of n_rows x n_cols. 0, or -1 when out of memory. */
+static int copy_pattern(BgPattern *to, const int *colptr, const int *rows, int n_rows, int n_cols)
+{
+    int nnz = colptr[n_cols];
+    *to = (BgPattern){n_rows, n_cols, nnz, bg_malloc(((size_t)n_cols + 1) * sizeof(int)),
+                      bg_malloc(((size_t)nnz + 1) * sizeof(int))};
+    if (!to->colptr || !to->rows) return -1;
+    memcpy(to->colptr, colptr, ((size_t)n_cols + 1) * sizeof(int));
+    if (nnz > 0) memcpy(to->rows, rows, (size_t)nnz * sizeof(int));
+    return 0;
+}
+
+/* The counts, names and patterns of what was written, as data. 0, or -1 when out of memory. */
+static int describe_export(const Export *x, BgExport *out)
+{
+    const BgGraph *graph = x->graph;
+    int n_eq = x->explicit_ode ? x->n_states : x->n_unknowns;
+    out->explicit_ode = x->explicit_ode;
+    out->n_states = x->n_states;
+    out->n_unknowns = x->n_unknowns;
+    out->n_params = graph->n_params;
+    out->n_inputs = x->n_inputs;
+    out->n_outputs = graph->n_signals;
+    out->n_modes = x->n_modes;
+    const char **list = bg_calloc((size_t)graph->n_params + graph->n_signals + x->n_inputs + 1,
+                                  sizeof *list);
+    if (!list) return -1;
+    out->unknown_names = copy_names((const char *const *)x->model->unknown_names, x->n_unknowns);
+    for (int p = 0; p < graph->n_params; p++) list[p] = graph->params[p].name;
+    out->param_names = copy_names(list, graph->n_params);
+    for (int j = 0; j < x->n_inputs; j++)
+        list[j] = graph->elements[x->system->input_element[x->input_source[j]]].id;
+    out->input_names = copy_names(list, x->n_inputs);
+    for (int k = 0; k < graph->n_signals; k++) list[k] = graph->signals[k].name;
+    out->output_names = copy_names(list, graph->n_signals);
+    bg_free(list);
+    out->param_derived = bg_calloc((size_t)graph->n_params + 1, sizeof(int));
+    for (int p = 0; out->param_derived && p < graph->n_params; p++)
+        out->param_derived[p] = !ex_is_const(graph->pool, graph->params[p].value, NULL);
+    if (!out->unknown_names || !out->param_names || !out->input_names || !out->output_names ||
+        !out->param_derived)
+        return -1;
+    return copy_pattern(&out->jacobian, x->jac_colptr, x->jac_rows, n_eq, n_eq) < 0 ||
+                   copy_pattern(&out->input_jacobian, x->input_jac.colptr, x->input_jac.rows,
+                                n_eq, x->n_inputs) < 0 ||
+                   copy_pattern(&out->output_jacobian, x->output_jac.colptr, x->output_jac.rows,
+                                graph->n_signals + 1, 2 * x->n_unknowns + x->n_inputs) < 0
+               ? -1
+               : 0;
 }
 
 static void export_free(Export *x)
@@ -1849,7 +1931,9 @@ BgStatus bg_graph_export_c(BgGraph *graph, const BgExportOptions *options, BgExp
         out->main_source = options && options->with_solver ? bg_buf_take(&x.main_source) : NULL;
         out->name = x.name;
         x.name = NULL;
-        if (!out->header || !out->source || (options && options->with_solver && !out->main_source)) {
+        if (!out->header || !out->source ||
+            (options && options->with_solver && !out->main_source) ||
+            describe_export(&x, out) < 0) {
             bg_export_clear(out);
             failed = ran_out(&x);
         }

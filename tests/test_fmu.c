@@ -105,7 +105,7 @@ static int csv_col(const Csv *csv, const char *name)
 /* ---- modelDescription.xml ---- */
 enum { MAX_VARS = 256 };
 typedef struct {
-    char name[128], causality[16], variability[16], initial[16];
+    char name[128], causality[24], variability[16], initial[16];
     unsigned vr;
     int derivative; /* the state's index (1-based), or 0 */
     int has_start;
@@ -119,6 +119,10 @@ typedef struct {
     int n_states;            /* variables with a derivative pointing at them */
     int state_index[MAX_VARS]; /* 1-based indices of the states, in Derivatives order */
     int derivative_index[MAX_VARS];
+    /* ModelStructure: per variable (0-based), whether its Unknown has a dependencies
+     * attribute, and the variables (0-based) listed there */
+    unsigned char has_dependencies[MAX_VARS];
+    unsigned char depends[MAX_VARS][MAX_VARS];
 } Description;
 
 static void attr(xmlNodePtr node, const char *name, char *out, size_t size)
@@ -137,7 +141,7 @@ static xmlNodePtr child(xmlNodePtr node, const char *name)
 
 /* Indices of the Unknowns of a ModelStructure list, in order; their dependencies checked to be
  * states or inputs. */
-static int unknowns(xmlNodePtr list, const Description *d, int *out, const char *model)
+static int unknowns(xmlNodePtr list, Description *d, int *out, const char *model)
 {
     int n = 0;
     for (xmlNodePtr u = list ? list->children : NULL; u; u = u->next) {
@@ -148,6 +152,9 @@ static int unknowns(xmlNodePtr list, const Description *d, int *out, const char 
         CHECK_MSG(index >= 1 && index <= d->n_vars, "%s: Unknown index %s out of range", model,
                   text);
         out[n++] = index;
+        int listed = index >= 1 && index <= d->n_vars;
+        /* (InitialUnknowns, read last, lists none: it must not clear the others') */
+        if (listed && xmlHasProp(u, (const xmlChar *)"dependencies")) d->has_dependencies[index - 1] = 1;
         attr(u, "dependencies", text, sizeof text);
         for (char *c = text; *c;) {
             char *end;
@@ -164,6 +171,7 @@ static int unknowns(xmlNodePtr list, const Description *d, int *out, const char 
             }
             CHECK_MSG(ok, "%s: dependency %ld of Unknown %d is not a state or an input", model,
                       dep, index);
+            if (ok && listed) d->depends[index - 1][dep - 1] = 1;
         }
     }
     return n;
@@ -225,6 +233,12 @@ static int check_description(const char *path, Description *d, const char *model
             CHECK_MSG((!strcmp(vb, "fixed") || !strcmp(vb, "tunable")) && !strcmp(in, "exact") &&
                           var->has_start,
                       "%s: parameter %s: variability %s initial %s", model, var->name, vb, in);
+        else if (!strcmp(c, "calculatedParameter"))
+            CHECK_MSG((!strcmp(vb, "fixed") || !strcmp(vb, "tunable")) &&
+                          (!strcmp(in, "calculated") || !strcmp(in, "approx")) &&
+                          var->has_start == !strcmp(in, "approx"),
+                      "%s: calculatedParameter %s: variability %s initial %s", model, var->name,
+                      vb, in);
         else if (!strcmp(c, "input"))
             CHECK_MSG(!in[0] && var->has_start, "%s: input %s needs a start, no initial", model,
                       var->name);
@@ -277,6 +291,7 @@ static int check_description(const char *path, Description *d, const char *model
         int is_state = 0;
         for (int s = 0; s < d->n_states; s++) is_state |= d->state_index[s] == i + 1;
         int needed = !strcmp(var->causality, "output") || var->derivative ||
+                     !strcmp(var->causality, "calculatedParameter") ||
                      (is_state && strcmp(var->initial, "exact") != 0);
         int found = 0;
         for (int j = 0; j < n; j++) found |= list[j] == i + 1;
@@ -589,6 +604,82 @@ static void capture_end(Capture *cap, const char *what)
     }
 }
 
+/* fmi2GetDirectionalDerivative of every derivative, output and H along each state and input,
+ * against central differences of fmi2GetDerivatives and fmi2GetReal (step 1e-6 max(1, |v|)):
+ * |dv - fd| <= 1e-6 (1 + |fd|) + 1e-8 (1 + |f|), the truncation and rounding bounds of
+ * test_export.c's compare_column. Where the difference is above that bound the known must be
+ * among the Unknown's dependencies, when it lists them. Returns the worst |dv - fd| / bound. */
+static double check_directional(Fmu *fmu, fmi2Component c, const Description *d,
+                                const char *model)
+{
+    enum { MAX = 96 };
+    fmi2ValueReference unknown_refs[MAX], known_refs[MAX];
+    int unknown_var[MAX], known_var[MAX], n_unknown = 0, n_known = 0, nx = d->n_states;
+    for (int i = 0; i < nx && n_unknown < MAX; i++) {
+        unknown_var[n_unknown] = d->derivative_index[i] - 1;
+        unknown_refs[n_unknown++] = d->vars[d->derivative_index[i] - 1].vr;
+    }
+    int first_output = n_unknown;
+    for (int v = 0; v < d->n_vars && n_unknown < MAX; v++)
+        if (!strcmp(d->vars[v].causality, "output")) {
+            unknown_var[n_unknown] = v;
+            unknown_refs[n_unknown++] = d->vars[v].vr;
+        }
+    for (int i = 0; i < nx && n_known < MAX; i++) {
+        known_var[n_known] = d->state_index[i] - 1;
+        known_refs[n_known++] = d->vars[d->state_index[i] - 1].vr;
+    }
+    for (int v = 0; v < d->n_vars && n_known < MAX; v++)
+        if (!strcmp(d->vars[v].causality, "input")) {
+            known_var[n_known] = v;
+            known_refs[n_known++] = d->vars[v].vr;
+        }
+    double x[MAX], value[MAX], up[MAX], down[MAX], dv[MAX], worst = 0;
+    int n_outputs = n_unknown - first_output, missing = 0;
+    CHECK(fmu->GetContinuousStates(c, x, (size_t)nx) == fmi2OK);
+    fmu->GetDerivatives(c, value, (size_t)nx);
+    fmu->GetReal(c, unknown_refs + first_output, (size_t)n_outputs, value + first_output);
+    for (int j = 0; j < n_known; j++) {
+        double one = 1;
+        CHECK(fmu->GetDirectionalDerivative(c, unknown_refs, (size_t)n_unknown, &known_refs[j], 1,
+                                            &one, dv) == fmi2OK);
+        double saved = 0;
+        if (j < nx) saved = x[j];
+        else fmu->GetReal(c, &known_refs[j], 1, &saved);
+        double step = 1e-6 * fmax(1, fabs(saved));
+        for (int side = 0; side < 2; side++) {
+            double moved = saved + (side == 0 ? step : -step), *f = side == 0 ? up : down;
+            if (j < nx) {
+                x[j] = moved;
+                fmu->SetContinuousStates(c, x, (size_t)nx);
+            } else {
+                fmu->SetReal(c, &known_refs[j], 1, &moved);
+            }
+            fmu->GetDerivatives(c, f, (size_t)nx);
+            fmu->GetReal(c, unknown_refs + first_output, (size_t)n_outputs, f + first_output);
+        }
+        if (j < nx) {
+            x[j] = saved;
+            fmu->SetContinuousStates(c, x, (size_t)nx);
+        } else {
+            fmu->SetReal(c, &known_refs[j], 1, &saved);
+        }
+        for (int i = 0; i < n_unknown; i++) {
+            double fd = (up[i] - down[i]) / (2 * step);
+            double bound = 1e-6 * (1 + fabs(fd)) + 1e-8 * (1 + fabs(value[i]));
+            if (!isfinite(fd)) continue;
+            worst = fmax(worst, fabs(dv[i] - fd) / bound);
+            int u = unknown_var[i];
+            if (fabs(fd) > bound && d->has_dependencies[u] && !d->depends[u][known_var[j]] &&
+                missing++ == 0)
+                th_fail(__FILE__, __LINE__, "%s: %s changes with %s (%g) but its dependencies "
+                        "do not list it", model, d->vars[u].name, d->vars[known_var[j]].name, fd);
+        }
+    }
+    CHECK_MSG(worst <= 1, "%s: a directional derivative is off by %g of its bound", model, worst);
+    return worst;
+}
+
 static void check_case(const Case *k)
 {
     char fmu_path[512], dir[512], csv_path[512], csv2_path[512], csv3_path[512], out[512];
@@ -668,36 +759,8 @@ static void check_case(const Case *k)
     fmi2Component c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
     if (c) {
         run_me(&fmu, c, &d, &ref, h, me);
-        /* the directional derivative of every derivative along each state, against the
-         * difference quotient of fmi2GetDerivatives */
-        double x[64], f_up[64], f_down[64], dv[64];
-        int nx = d.n_states;
-        fmu.GetContinuousStates(c, x, (size_t)nx);
-        fmi2ValueReference unknown_refs[64], state_refs[64];
-        for (int i = 0; i < nx; i++) {
-            unknown_refs[i] = d.vars[d.derivative_index[i] - 1].vr;
-            state_refs[i] = d.vars[d.state_index[i] - 1].vr;
-        }
-        double worst_jac = 0;
-        for (int j = 0; j < nx; j++) {
-            double one = 1;
-            CHECK(fmu.GetDirectionalDerivative(c, unknown_refs, (size_t)nx, &state_refs[j], 1,
-                                               &one, dv) == fmi2OK);
-            double saved = x[j], dx = 1e-6 * fmax(1, fabs(saved));
-            x[j] = saved + dx;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            fmu.GetDerivatives(c, f_up, (size_t)nx);
-            x[j] = saved - dx;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            fmu.GetDerivatives(c, f_down, (size_t)nx);
-            x[j] = saved;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            for (int i = 0; i < nx; i++) {
-                double fd = (f_up[i] - f_down[i]) / (2 * dx);
-                worst_jac = fmax(worst_jac, fabs(dv[i] - fd) / (1 + fabs(fd)));
-            }
-        }
-        CHECK_MSG(worst_jac < 1e-6, "%s: directional derivative off by %g", k->model, worst_jac);
+        /* the directional derivatives, against difference quotients of the FMU itself */
+        check_directional(&fmu, c, &d, k->model);
         CHECK(fmu.Terminate(c) == fmi2OK);
         fmu.FreeInstance(c);
     }
@@ -767,7 +830,24 @@ static void check_case(const Case *k)
                         fmi2False);
     int missing_refused = c == NULL && missing.n_errors == 1;
     if (c) fmu.FreeInstance(c);
+    /* a derived parameter (a calculatedParameter) is not set: the ones it derives from are */
+    const Var *derived = NULL;
+    for (int i = 0; i < d.n_vars && !derived; i++)
+        if (!strcmp(d.vars[i].causality, "calculatedParameter")) derived = &d.vars[i];
+    Log derived_log = {0};
+    int derived_refused = 1;
+    if (derived) {
+        fmi2CallbackFunctions callbacks3 = {logger, calloc, free, NULL, &derived_log};
+        c = fmu.Instantiate("derived", fmi2ModelExchange, fmu.guid, fmu.resources, &callbacks3,
+                            fmi2False, fmi2False);
+        double two = 2;
+        derived_refused = c && fmu.SetReal(c, &derived->vr, 1, &two) == fmi2Error &&
+                          derived_log.n_errors == 1 && strstr(derived_log.last, "derived");
+        if (c) fmu.FreeInstance(c);
+    }
     capture_end(&cap, k->model);
+    CHECK_MSG(derived_refused, "%s: fmi2SetReal of the derived parameter %s was not refused "
+              "(%s)", k->model, derived ? derived->name : "", derived_log.last);
 
     CHECK_MSG(log.n_errors == 0, "%s: the FMU logged %d errors, the last: %s", k->model,
               log.n_errors, log.last);
@@ -1156,39 +1236,14 @@ static void check_dae_case(const DaeCase *k)
     capture_begin(&cap);
     const double h = 1e-3;
     const Var *alg = k->alg_name ? find_var(&d, k->alg_name) : NULL;
-    double alg_me = NAN, alg_cs = NAN, worst_jac = 0;
+    double alg_me = NAN, alg_cs = NAN;
     fmi2Component c = start(&fmu, &d, fmi2ModelExchange, &log, NULL, 0, NULL, 0);
     if (c) {
         run_me(&fmu, c, &d, &ref, h, me);
         if (alg) fmu.GetReal(c, &alg->vr, 1, &alg_me);
         /* the directional derivatives (through the algebraic equations) against difference
-         * quotients of fmi2GetDerivatives */
-        int nx = d.n_states;
-        double x[64], f_up[64], f_down[64], dv[64];
-        fmi2ValueReference unknown_refs[64], state_refs[64];
-        fmu.GetContinuousStates(c, x, (size_t)nx);
-        for (int i = 0; i < nx; i++) {
-            unknown_refs[i] = d.vars[d.derivative_index[i] - 1].vr;
-            state_refs[i] = d.vars[d.state_index[i] - 1].vr;
-        }
-        for (int j = 0; j < nx; j++) {
-            double one = 1;
-            CHECK(fmu.GetDirectionalDerivative(c, unknown_refs, (size_t)nx, &state_refs[j], 1,
-                                               &one, dv) == fmi2OK);
-            double saved = x[j], dx = 1e-6 * fmax(1, fabs(saved));
-            x[j] = saved + dx;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            fmu.GetDerivatives(c, f_up, (size_t)nx);
-            x[j] = saved - dx;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            fmu.GetDerivatives(c, f_down, (size_t)nx);
-            x[j] = saved;
-            fmu.SetContinuousStates(c, x, (size_t)nx);
-            for (int i = 0; i < nx; i++) {
-                double fd = (f_up[i] - f_down[i]) / (2 * dx);
-                worst_jac = fmax(worst_jac, fabs(dv[i] - fd) / (1 + fabs(fd)));
-            }
-        }
+         * quotients of the FMU itself */
+        check_directional(&fmu, c, &d, k->model);
         CHECK(fmu.Terminate(c) == fmi2OK);
         fmu.FreeInstance(c);
     }
@@ -1276,7 +1331,6 @@ static void check_dae_case(const DaeCase *k)
     int compared = 0;
     for (int cc_ = 1; cc_ < ref.n_cols; cc_++) compared += !isnan(cs[ref.n_cols + cc_]);
     CHECK_MSG(compared > 0, "%s: no column of bond simulate is an FMU variable", k->model);
-    CHECK_MSG(worst_jac < 1e-6, "%s: directional derivative off by %g", k->model, worst_jac);
     if (k->alg_name) {
         CHECK_MSG(alg != NULL, "%s: no local variable %s", k->model, k->alg_name);
         /* ME: Newton's 1e-10 relative step on RK4's state (its error measured above); CS:
