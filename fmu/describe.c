@@ -90,10 +90,15 @@ static void free_names(char **names, int n)
 void fmu_model_clear(FmuModel *fmu)
 {
     if (!fmu) return;
+    const BgExport *e = fmu->exported;
     free(fmu->name);
-    free_names(fmu->state_units, fmu->n_unknowns);
-    free_names(fmu->param_units, fmu->n_params);
-    free_names(fmu->output_units, fmu->n_outputs);
+    if (!fmu->exported) { /* nothing else was made */
+        memset(fmu, 0, sizeof *fmu);
+        return;
+    }
+    free_names(fmu->state_units, e->n_unknowns);
+    free_names(fmu->param_units, e->n_params);
+    free_names(fmu->output_units, e->n_outputs);
     free(fmu->param_values);
     memset(fmu, 0, sizeof *fmu);
 }
@@ -116,29 +121,19 @@ static char **units_of(const BgGraph *graph, char **names, int n)
 int fmu_model_read(FmuModel *fmu, const BgExport *exported, const BgGraph *graph,
                    const BgModel *model, char *why, size_t why_size)
 {
+    const BgExport *e = exported;
     memset(fmu, 0, sizeof *fmu);
     fmu->exported = exported;
     if (!(fmu->name = copy_string(exported->name))) goto nomem;
-    fmu->explicit_ode = exported->explicit_ode;
-    fmu->n_states = exported->n_states;
-    fmu->n_unknowns = exported->n_unknowns;
-    fmu->n_params = exported->n_params;
-    fmu->n_inputs = exported->n_inputs;
-    fmu->n_outputs = exported->n_outputs;
-    fmu->n_modes = exported->n_modes;
-    fmu->state_names = exported->unknown_names;
-    fmu->param_names = exported->param_names;
-    fmu->input_names = exported->input_names;
-    fmu->output_names = exported->output_names;
-    fmu->state_units = units_of(graph, fmu->state_names, fmu->n_unknowns);
-    fmu->output_units = units_of(graph, fmu->output_names, fmu->n_outputs);
-    fmu->param_units = units_of(graph, fmu->param_names, fmu->n_params);
-    fmu->param_values = calloc((size_t)fmu->n_params + 1, sizeof(double));
+    fmu->state_units = units_of(graph, e->unknown_names, e->n_unknowns);
+    fmu->output_units = units_of(graph, e->output_names, e->n_outputs);
+    fmu->param_units = units_of(graph, e->param_names, e->n_params);
+    fmu->param_values = calloc((size_t)e->n_params + 1, sizeof(double));
     if (!fmu->state_units || !fmu->output_units || !fmu->param_units || !fmu->param_values)
         goto nomem;
-    for (int p = 0; p < fmu->n_params; p++) {
-        if (bg_model_param(model, fmu->param_names[p], &fmu->param_values[p]) < 0) {
-            snprintf(why, why_size, "parameter '%s' is not the model's", fmu->param_names[p]);
+    for (int p = 0; p < e->n_params; p++) {
+        if (bg_model_param(model, e->param_names[p], &fmu->param_values[p]) < 0) {
+            snprintf(why, why_size, "parameter '%s' is not the model's", e->param_names[p]);
             return -1;
         }
     }
@@ -171,8 +166,9 @@ static int structured_name(const char *name)
 
 static int all_structured(const FmuModel *fmu)
 {
-    char **lists[] = {fmu->state_names, fmu->param_names, fmu->input_names, fmu->output_names};
-    int counts[] = {fmu->n_unknowns, fmu->n_params, fmu->n_inputs, fmu->n_outputs};
+    const BgExport *e = fmu->exported;
+    char **lists[] = {e->unknown_names, e->param_names, e->input_names, e->output_names};
+    int counts[] = {e->n_unknowns, e->n_params, e->n_inputs, e->n_outputs};
     for (int l = 0; l < 4; l++)
         for (int i = 0; i < counts[l]; i++)
             if (!structured_name(lists[l][i])) return 0;
@@ -191,8 +187,9 @@ static uint64_t fnv1a(uint64_t hash, const char *text)
 /* One Unit element per distinct unit. */
 static void add_units(Text *t, const FmuModel *fmu)
 {
+    const BgExport *e = fmu->exported;
     char **lists[] = {fmu->state_units, fmu->param_units, fmu->output_units};
-    int counts[] = {fmu->n_unknowns, fmu->n_params, fmu->n_outputs};
+    int counts[] = {e->n_unknowns, e->n_params, e->n_outputs};
     int any = 0;
     for (int l = 0; l < 3; l++) {
         for (int i = 0; i < counts[l]; i++) {
@@ -212,7 +209,8 @@ static void add_units(Text *t, const FmuModel *fmu)
     }
     int j_seen = 0; /* H's unit */
     for (int l = 0; l < 3 && !j_seen; l++)
-        for (int i = 0; i < counts[l] && !j_seen; i++) j_seen = lists[l][i] && !strcmp(lists[l][i], "J");
+        for (int i = 0; i < counts[l] && !j_seen; i++)
+            j_seen = lists[l][i] && !strcmp(lists[l][i], "J");
     if (!j_seen) {
         if (!any) text_add(t, "  <UnitDefinitions>\n");
         any = 1;
@@ -324,27 +322,28 @@ static int *finish_list(Dependencies *d)
  * memory. */
 static uint64_t *dae_closure(const FmuModel *fmu, const Rows *jac, const Rows *ujac, int words)
 {
-    const int nx = fmu->n_states, nu = fmu->n_unknowns;
+    const BgExport *e = fmu->exported;
+    const int nx = e->n_states, nu = e->n_unknowns;
     if ((double)nu * words > (double)(1 << 22)) return NULL; /* 32 MiB */
     uint64_t *z = calloc((size_t)nu * words + 1, sizeof *z);
     if (!z) return NULL;
-#define SET(e, id) (z[(size_t)(e) * words + (id) / 64] |= UINT64_C(1) << ((id) % 64))
-    for (int e = 0; e < nu; e++) {
-        for (int k = jac->start[e]; k < jac->start[e + 1]; k++)
-            if (jac->column[k] < nx) SET(e, jac->column[k]);
-        for (int k = ujac->start[e]; k < ujac->start[e + 1]; k++) SET(e, nx + ujac->column[k]);
+#define SET(eq, id) (z[(size_t)(eq)*words + (id) / 64] |= UINT64_C(1) << ((id) % 64))
+    for (int eq = 0; eq < nu; eq++) {
+        for (int k = jac->start[eq]; k < jac->start[eq + 1]; k++)
+            if (jac->column[k] < nx) SET(eq, jac->column[k]);
+        for (int k = ujac->start[eq]; k < ujac->start[eq + 1]; k++) SET(eq, nx + ujac->column[k]);
     }
 #undef SET
     for (int changed = 1; changed;) {
         changed = 0;
-        for (int e = 0; e < nu; e++)
-            for (int k = jac->start[e]; k < jac->start[e + 1]; k++) {
+        for (int eq = 0; eq < nu; eq++)
+            for (int k = jac->start[eq]; k < jac->start[eq + 1]; k++) {
                 int c = jac->column[k];
-                if (c == e) continue;
+                if (c == eq) continue;
                 for (int w = 0; w < words; w++) {
-                    uint64_t grown = z[(size_t)e * words + w] | z[(size_t)c * words + w];
-                    changed |= grown != z[(size_t)e * words + w];
-                    z[(size_t)e * words + w] = grown;
+                    uint64_t grown = z[(size_t)eq * words + w] | z[(size_t)c * words + w];
+                    changed |= grown != z[(size_t)eq * words + w];
+                    z[(size_t)eq * words + w] = grown;
                 }
             }
     }
@@ -369,7 +368,7 @@ static void dependencies_free(Dependencies *d, int n)
 static int find_dependencies(const FmuModel *fmu, Dependencies *d)
 {
     const BgExport *e = fmu->exported;
-    const int nx = fmu->n_states, nu = fmu->n_unknowns, ni = fmu->n_inputs, no = fmu->n_outputs;
+    const int nx = e->n_states, nu = e->n_unknowns, ni = e->n_inputs, no = e->n_outputs;
     const int n_known = nx + ni, words = n_known / 64 + 1;
     memset(d, 0, sizeof *d);
     d->n_known = n_known;
@@ -383,7 +382,7 @@ static int find_dependencies(const FmuModel *fmu, Dependencies *d)
         transpose(&e->input_jacobian, &ujac) < 0 || transpose(&e->output_jacobian, &ojac) < 0)
         goto done;
     for (int i = 0; i < n_known; i++) d->mark[i] = -1;
-    if (!fmu->explicit_ode && !(z = dae_closure(fmu, &jac, &ujac, words))) {
+    if (!e->explicit_ode && !(z = dae_closure(fmu, &jac, &ujac, words))) {
         status = 0; /* not worked out: every list NULL */
         goto done;
     }
@@ -437,7 +436,8 @@ static void add_dependencies(Text *t, const Dependencies *d, int i, int nx, int 
 
 char *fmu_model_description(FmuModel *fmu, const char *model_source, const char *tool)
 {
-    const int nx = fmu->n_states, np = fmu->n_params, ni = fmu->n_inputs, no = fmu->n_outputs;
+    const BgExport *e = fmu->exported;
+    const int nx = e->n_states, np = e->n_params, ni = e->n_inputs, no = e->n_outputs;
     const int vr_der0 = nx, vr_param0 = 2 * nx, vr_input0 = vr_param0 + np;
     const int vr_output0 = vr_input0 + ni, vr_h = vr_output0 + no, vr_alg0 = vr_h + 1;
     Text body = {0};
@@ -453,12 +453,12 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
     text_add(&body, "  <ModelVariables>\n");
     for (int i = 0; i < nx; i++) {
         text_add(&body, "    <!-- %d -->\n", i + 1);
-        add_variable(&body, fmu->state_names[i], i, "local", "continuous", "calculated",
+        add_variable(&body, e->unknown_names[i], i, "local", "continuous", "calculated",
                      "a state (its initial value from the parameters)");
         add_real(&body, fmu->state_units[i], NULL, 0);
     }
     for (int i = 0; i < nx; i++) {
-        snprintf(buf, sizeof buf, "der(%s)", fmu->state_names[i]);
+        snprintf(buf, sizeof buf, "der(%s)", e->unknown_names[i]);
         text_add(&body, "    <!-- %d -->\n", vr_der0 + i + 1);
         add_variable(&body, buf, vr_der0 + i, "local", "continuous", "calculated", NULL);
         add_real(&body, NULL, NULL, i + 1);
@@ -471,31 +471,31 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
         }
         text_add(&body, "    <!-- %d -->\n", vr_param0 + p + 1);
         /* a derived parameter is computed from the others: not set, no start */
-        int derived = fmu->exported->param_derived[p];
-        add_variable(&body, fmu->param_names[p], vr_param0 + p,
+        int derived = e->param_derived[p];
+        add_variable(&body, e->param_names[p], vr_param0 + p,
                      derived ? "calculatedParameter" : "parameter", "fixed",
                      derived ? "calculated" : "exact",
                      derived ? "derived from the other parameters" : NULL);
         add_real(&body, fmu->param_units[p], derived ? NULL : buf, 0);
     }
     for (int k = 0; k < ni; k++) {
-        snprintf(buf, sizeof buf, "added to the value of source %s", fmu->input_names[k]);
+        snprintf(buf, sizeof buf, "added to the value of source %s", e->input_names[k]);
         text_add(&body, "    <!-- %d -->\n", vr_input0 + k + 1);
-        add_variable(&body, fmu->input_names[k], vr_input0 + k, "input", "continuous", NULL, buf);
+        add_variable(&body, e->input_names[k], vr_input0 + k, "input", "continuous", NULL, buf);
         add_real(&body, NULL, "0", 0);
     }
     for (int k = 0; k < no; k++) {
         text_add(&body, "    <!-- %d -->\n", vr_output0 + k + 1);
-        add_variable(&body, fmu->output_names[k], vr_output0 + k, "output", "continuous",
+        add_variable(&body, e->output_names[k], vr_output0 + k, "output", "continuous",
                      "calculated", NULL);
         add_real(&body, fmu->output_units[k], NULL, 0);
     }
     text_add(&body, "    <!-- %d -->\n", vr_h + 1);
     add_variable(&body, "H", vr_h, "output", "continuous", "calculated", "the energy stored");
     add_real(&body, "J", NULL, 0);
-    for (int a = 0; a < fmu->n_unknowns - nx; a++) {
+    for (int a = 0; a < e->n_unknowns - nx; a++) {
         text_add(&body, "    <!-- %d -->\n", vr_alg0 + a + 1);
-        add_variable(&body, fmu->state_names[nx + a], vr_alg0 + a, "local", "continuous",
+        add_variable(&body, e->unknown_names[nx + a], vr_alg0 + a, "local", "continuous",
                      "calculated", "an algebraic unknown of the DAE (solved for)");
         add_real(&body, fmu->state_units[nx + a], NULL, 0);
     }
@@ -523,9 +523,10 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
      * index order; on everything that may be set (no dependencies attribute) */
     for (int i = 0; i < 2 * nx; i++) text_add(&body, "      <Unknown index=\"%d\"/>\n", i + 1);
     for (int p = 0; p < np; p++)
-        if (fmu->exported->param_derived[p])
+        if (e->param_derived[p])
             text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_param0 + p + 1);
-    for (int k = 0; k <= no; k++) text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_output0 + k + 1);
+    for (int k = 0; k <= no; k++)
+        text_add(&body, "      <Unknown index=\"%d\"/>\n", vr_output0 + k + 1);
     text_add(&body, "    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
     char *body_text = text_take(&body);
     if (!body_text) return NULL;
@@ -536,35 +537,39 @@ char *fmu_model_description(FmuModel *fmu, const char *model_source, const char 
     a = fnv1a(a, fmu->name);
     uint64_t b = fnv1a(UINT64_C(0x84222325cbf29ce4), model_source);
     b = fnv1a(b, body_text);
-    snprintf(fmu->guid, sizeof fmu->guid, "{%08x-%04x-%04x-%04x-%012llx}",
-             (unsigned)(a >> 32), (unsigned)(a >> 16) & 0xffffu, (unsigned)a & 0xffffu,
-             (unsigned)(b >> 48), (unsigned long long)(b & UINT64_C(0xffffffffffff)));
+    snprintf(fmu->guid, sizeof fmu->guid, "{%08x-%04x-%04x-%04x-%012llx}", (unsigned)(a >> 32),
+             (unsigned)(a >> 16) & 0xffffu, (unsigned)a & 0xffffu, (unsigned)(b >> 48),
+             (unsigned long long)(b & UINT64_C(0xffffffffffff)));
 
     Text t = {0};
     const char *M = fmu->name;
     text_add(&t, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
     text_add(&t, "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"");
     text_add_xml(&t, M);
-    text_add(&t, "\" guid=\"%s\"\n  description=\"a bond-graph model exported by libbond\"\n"
-                 "  generationTool=\"",
+    text_add(&t,
+             "\" guid=\"%s\"\n  description=\"a bond-graph model exported by libbond\"\n"
+             "  generationTool=\"",
              fmu->guid);
     text_add_xml(&t, tool);
     text_add(&t, "\" variableNamingConvention=\"%s\" numberOfEventIndicators=\"%d\">\n",
-             all_structured(fmu) ? "structured" : "flat", fmu->n_modes);
+             all_structured(fmu) ? "structured" : "flat", e->n_modes);
     /* with switched laws, fmi2CompletedIntegratorStep tells of a switch crossed */
-    text_add(&t, "  <ModelExchange modelIdentifier=\"%s\" completedIntegratorStepNotNeeded=\"%s\"\n"
-                 "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"
-                 "    canSerializeFMUstate=\"false\" providesDirectionalDerivative=\"true\">\n"
-                 "    <SourceFiles>\n      <File name=\"fmu_runtime.c\"/>\n      <File "
-                 "name=\"%s.c\"/>\n    </SourceFiles>\n  </ModelExchange>\n",
-             M, fmu->n_modes > 0 ? "false" : "true", M);
-    text_add(&t, "  <CoSimulation modelIdentifier=\"%s\" canHandleVariableCommunicationStepSize=\"true\"\n"
-                 "    canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\"\n"
-                 "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"
-                 "    canSerializeFMUstate=\"false\" providesDirectionalDerivative=\"true\">\n"
-                 "    <SourceFiles>\n      <File name=\"fmu_runtime.c\"/>\n      <File "
-                 "name=\"%s.c\"/>\n    </SourceFiles>\n  </CoSimulation>\n",
-             M, M);
+    text_add(&t,
+             "  <ModelExchange modelIdentifier=\"%s\" completedIntegratorStepNotNeeded=\"%s\"\n"
+             "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"
+             "    canSerializeFMUstate=\"false\" providesDirectionalDerivative=\"true\">\n"
+             "    <SourceFiles>\n      <File name=\"fmu_runtime.c\"/>\n      <File "
+             "name=\"%s.c\"/>\n    </SourceFiles>\n  </ModelExchange>\n",
+             M, e->n_modes > 0 ? "false" : "true", M);
+    text_add(
+        &t,
+        "  <CoSimulation modelIdentifier=\"%s\" canHandleVariableCommunicationStepSize=\"true\"\n"
+        "    canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\"\n"
+        "    canBeInstantiatedOnlyOncePerProcess=\"false\" canGetAndSetFMUstate=\"false\"\n"
+        "    canSerializeFMUstate=\"false\" providesDirectionalDerivative=\"true\">\n"
+        "    <SourceFiles>\n      <File name=\"fmu_runtime.c\"/>\n      <File "
+        "name=\"%s.c\"/>\n    </SourceFiles>\n  </CoSimulation>\n",
+        M, M);
     text_add(&t, "%s", body_text);
     free(body_text);
     return text_take(&t);

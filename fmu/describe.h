@@ -10,16 +10,11 @@
 #include "bond.h"
 
 typedef struct {
-    const BgExport *exported; /* the names and patterns, borrowed: it outlives the FmuModel */
+    const BgExport *exported; /* the counts, names and patterns, borrowed: it outlives this */
     char *name;               /* MODEL, the modelIdentifier */
-    int explicit_ode;
-    int n_states, n_params, n_inputs, n_outputs;
-    int n_unknowns; /* a DAE's states and then its algebraic unknowns; n_states for an ODE */
-    char **state_names, **param_names, **input_names, **output_names; /* borrowed; states:
-                                                                       * n_unknowns */
-    char **state_units, **param_units, **output_units; /* NULL entries: no unit known */
+    char **state_units, **param_units, **output_units; /* NULL entries: no unit known; states:
+                                                        * the n_unknowns */
     double *param_values;
-    int n_modes; /* MODEL_N_MODES: the event indicators */
     char guid[40]; /* "{8-4-4-4-12}" */
 } FmuModel;
 
