@@ -811,12 +811,10 @@ static double *csv_values(const char *text, int n_columns, long *n_rows)
  * from which their step sequences differ, and a state passing through 0 carries the error
  * made while it was large (IDA's error test weighs each step by rtol |y| + atol, the
  * global error follows the solution's scale, not its value at the row). */
-static void compare_csv(const char *tag, const char *a_path, const char *b_path,
-                        const char *ref_path, double rtol, double atol, double dt, int switched)
+static void compare_csv(const char *tag, const char *a_path, const char *b_path, double rtol,
+                        double atol, double dt, int switched)
 {
-    char *a = read_text(a_path), *b = read_text(b_path), *ref = ref_path ? read_text(ref_path) : NULL;
-    long rows_ref = 0;
-    double *vref = NULL;
+    char *a = read_text(a_path), *b = read_text(b_path);
     CHECK_MSG(a && b, "%s: no CSV (%s, %s)", tag, a ? "ok" : a_path, b ? "ok" : b_path);
     if (!a || !b) {
         free(a);
@@ -842,9 +840,6 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
         }
     long rows_a = 0, rows_b = 0;
     double *va = csv_values(a, n_columns, &rows_a), *vb = csv_values(b, n_columns, &rows_b);
-    if (ref) vref = csv_values(ref, n_columns, &rows_ref);
-    CHECK_MSG(!ref_path || (vref && rows_ref == rows_b), "%s: the reference run has %ld rows, "
-              "bond simulate %ld", tag, rows_ref, rows_b);
     double max_h = 0, *scale = calloc((size_t)n_columns, sizeof(double));
     for (long r = 0; vb && energy_column >= 0 && r < rows_b; r++)
         max_h = fmax(max_h, fabs(vb[r * n_columns + energy_column]));
@@ -889,15 +884,6 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
                 tolerance += rate * shift;
             }
             double ratio = fabs(x[c] - y[c]) / tolerance;
-            /* two runs whose steps part (after a switch's event, a rounding at the error
-             * test's edge) differ by up to both their global errors, which exceed the local
-             * tolerance (the quarter car's pu: 1.7e-6 against 4.9e-7) and are of one size but
-             * not equal: the exported run passes as well when its error against a run 10^4
-             * times tighter is at most twice bond simulate's, plus the tolerance */
-            if (ratio > 1 && vref && r < rows_ref && c != error_column) {
-                double truth = vref[r * n_columns + c];
-                ratio = fmin(ratio, fabs(x[c] - truth) / (2 * fabs(y[c] - truth) + tolerance));
-            }
             if (!(ratio <= 1)) worse++;
             if (ratio > worst) worst = ratio;
         }
@@ -914,10 +900,8 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
     free(scale);
     free(va);
     free(vb);
-    free(vref);
     free(a);
     free(b);
-    free(ref);
 }
 
 /* --with-solver: MODEL_main.c against bond simulate. */
@@ -994,17 +978,7 @@ static void test_solver(const char *work)
         snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
                  bond, runs[i].file, runs[i].t, runs[i].dt, b, b);
         CHECK_MSG(run_shell(command) == 0, "%s: bond simulate failed", runs[i].file);
-        char ref[1500];
-        snprintf(ref, sizeof ref, "%s/reference.csv", dir);
-        if (runs[i].switched) {
-            snprintf(command, sizeof command,
-                     "'%s' simulate '%s' -t %s --dt %s --rtol 1e-12 --atol 1e-14 -q -o '%s' "
-                     "2> '%s.err'", bond, runs[i].file, runs[i].t, runs[i].dt, ref, ref);
-            CHECK_MSG(run_shell(command) == 0, "%s: bond simulate at rtol 1e-12 failed",
-                      runs[i].file);
-        }
-        compare_csv(runs[i].file, a, b, runs[i].switched ? ref : NULL, 1e-8, 1e-10,
-                    atof(runs[i].dt), runs[i].switched);
+        compare_csv(runs[i].file, a, b, 1e-8, 1e-10, atof(runs[i].dt), runs[i].switched);
     }
 }
 
