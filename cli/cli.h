@@ -42,6 +42,8 @@ int cmd_export_c(int argc, char **argv);
 extern const char cmd_export_c_usage[];
 int cmd_export_fmu(int argc, char **argv);
 extern const char cmd_export_fmu_usage[];
+int cmd_sweep(int argc, char **argv);
+extern const char cmd_sweep_usage[];
 extern const char cmd_check_usage[], cmd_equations_usage[], cmd_simulate_usage[],
     cmd_render_usage[], cmd_schema_usage[], cmd_equilibrium_usage[], cmd_linearize_usage[],
     cmd_ph_usage[], cmd_plot_usage[], cmd_report_usage[];

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "csv.h"
 #include "plot.h"
 
 const char cmd_plot_usage[] =
@@ -37,167 +38,6 @@ const char cmd_plot_usage[] =
     "\n"
     "Exit status: 0 success, 1 bad input (an unreadable or malformed CSV, a bad model),\n"
     "2 bad usage (an unknown column or option, an output that is not .svg, .png or .pdf).\n";
-
-/* ---- The CSV ------------------------------------------------------------------------------- */
-
-typedef struct {
-    char **names;
-    int n_columns;
-    double *rows; /* row-major */
-    size_t n_rows, capacity;
-} Table;
-
-static void table_free(Table *table)
-{
-    for (int i = 0; i < table->n_columns; i++) free(table->names[i]);
-    free(table->names);
-    free(table->rows);
-}
-
-/* One line of the stream, without its newline (a last line may lack one). NULL at the end;
- * *failed when out of memory. The buffer is reused. */
-static char *read_line(FILE *in, char **buffer, size_t *capacity, int *failed)
-{
-    size_t length = 0;
-    int c;
-    while ((c = getc(in)) != EOF && c != '\n') {
-        if (length + 2 > *capacity) {
-            size_t grown = *capacity ? *capacity * 2 : 256;
-            char *bigger = realloc(*buffer, grown);
-            if (!bigger) {
-                *failed = 1;
-                return NULL;
-            }
-            *buffer = bigger, *capacity = grown;
-        }
-        (*buffer)[length++] = (char)c;
-    }
-    if (c == EOF && length == 0) return NULL;
-    if (!*buffer) {
-        *buffer = malloc(1);
-        if (!*buffer) {
-            *failed = 1;
-            return NULL;
-        }
-        *capacity = 1;
-    }
-    if (length && (*buffer)[length - 1] == '\r') length--;
-    (*buffer)[length] = '\0';
-    return *buffer;
-}
-
-static void csv_error(const char *file, long line, const char *fmt, const char *what)
-{
-    fprintf(stderr, "%s:%ld: error: ", file, line);
-    fprintf(stderr, fmt, what);
-    fputc('\n', stderr);
-}
-
-static int read_header(Table *table, char *line, const char *file)
-{
-    int n = 1;
-    for (const char *c = line; *c; c++) n += *c == ',';
-    table->names = calloc((size_t)n, sizeof *table->names);
-    if (!table->names) return cli_message("out of memory"), -1;
-    char *field = line;
-    for (int i = 0; i < n; i++) {
-        char *comma = strchr(field, ',');
-        if (comma) *comma = '\0';
-        if (!*field) {
-            char where[32];
-            snprintf(where, sizeof where, "%d", i + 1);
-            csv_error(file, 1, "the header's column %s has no name", where);
-            return -1;
-        }
-        table->names[i] = strdup(field);
-        if (!table->names[i]) return cli_message("out of memory"), -1;
-        table->n_columns = i + 1;
-        for (int j = 0; j < i; j++)
-            if (strcmp(table->names[j], field) == 0) {
-                csv_error(file, 1, "column '%s' is named twice in the header", field);
-                return -1;
-            }
-        field = comma ? comma + 1 : field + strlen(field);
-    }
-    return 0;
-}
-
-/* One row of numbers onto the table. 0 or -1 after the message. */
-static int read_row(Table *table, char *line, const char *file, long line_number)
-{
-    if (table->n_rows == table->capacity) {
-        size_t grown = table->capacity ? table->capacity * 2 : 256;
-        double *bigger = realloc(table->rows, grown * (size_t)table->n_columns * sizeof *bigger);
-        if (!bigger) return cli_message("out of memory"), -1;
-        table->rows = bigger, table->capacity = grown;
-    }
-    double *row = table->rows + table->n_rows * (size_t)table->n_columns;
-    char *field = line;
-    for (int i = 0; i < table->n_columns; i++) {
-        char *comma = strchr(field, ',');
-        if (comma) *comma = '\0';
-        if (!comma && i + 1 < table->n_columns) {
-            char counts[64];
-            snprintf(counts, sizeof counts, "%d of the header's %d fields", i + 1,
-                     table->n_columns);
-            csv_error(file, line_number, "%s", counts);
-            return -1;
-        }
-        char *end;
-        errno = 0;
-        row[i] = strtod(field, &end);
-        if (!*field || *end || field[0] == ' ' || errno == ERANGE || !isfinite(row[i])) {
-            char what[160];
-            snprintf(what, sizeof what, "column '%.60s': '%.60s' is not a finite number",
-                     table->names[i], field);
-            csv_error(file, line_number, "%s", what);
-            return -1;
-        }
-        field = comma ? comma + 1 : field + strlen(field);
-        if (comma && i + 1 == table->n_columns) {
-            char counts[64];
-            snprintf(counts, sizeof counts, "more fields than the header's %d", table->n_columns);
-            csv_error(file, line_number, "%s", counts);
-            return -1;
-        }
-    }
-    table->n_rows++;
-    return 0;
-}
-
-/* Reads the CSV at path ("-": standard input). 0, or -1 after the message. */
-static int read_csv(const char *path, Table *table)
-{
-    const char *file = cli_display_name(path);
-    FILE *in = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
-    if (!in) {
-        cli_message("cannot read %s: %s", path, strerror(errno));
-        return -1;
-    }
-    char *buffer = NULL;
-    size_t capacity = 0;
-    int failed = 0, result = 0;
-    long line_number = 0;
-    char *line;
-    while (result == 0 && (line = read_line(in, &buffer, &capacity, &failed))) {
-        line_number++;
-        if (line_number == 1)
-            result = read_header(table, line, file);
-        else if (!*line)
-            continue; /* a blank line: none that bond simulate writes, harmless */
-        else
-            result = read_row(table, line, file, line_number);
-    }
-    if (result == 0 && failed) result = -1, cli_message("out of memory");
-    if (result == 0 && ferror(in)) result = -1, cli_message("cannot read %s", file);
-    if (result == 0 && line_number == 0)
-        result = -1, csv_error(file, 1, "%s", "empty: no header");
-    else if (result == 0 && table->n_rows == 0)
-        result = -1, csv_error(file, line_number + 1, "%s", "no rows after the header");
-    free(buffer);
-    if (in != stdin) fclose(in);
-    return result;
-}
 
 /* ---- Arguments ----------------------------------------------------------------------------- */
 
@@ -305,7 +145,7 @@ static void add_column(Panels *panels, int panel, int column)
 
 /* Adds the columns the comma-separated patterns match to panel. 0, or -1 after a usage error
  * naming the pattern that matches nothing. */
-static int add_patterns(Panels *panels, int panel, const char *patterns, const Table *table,
+static int add_patterns(Panels *panels, int panel, const char *patterns, const CsvTable *table,
                         int x_column, const char *file)
 {
     char *copy = strdup(patterns);
@@ -334,7 +174,7 @@ static int add_patterns(Panels *panels, int panel, const char *patterns, const T
     return result;
 }
 
-static int column_named(const Table *table, const char *name)
+static int column_named(const CsvTable *table, const char *name)
 {
     for (int c = 0; c < table->n_columns; c++)
         if (strcmp(table->names[c], name) == 0) return c;
@@ -343,7 +183,7 @@ static int column_named(const Table *table, const char *name)
 
 /* The default panels: the states (with the model) or every column but t and the audit, then
  * H. 0, or -1 after the message. */
-static int default_panels(Panels *panels, const Table *table, int x_column, const BgModel *model,
+static int default_panels(Panels *panels, const CsvTable *table, int x_column, const BgModel *model,
                           const char *file)
 {
     int values = add_panel(panels, table->n_columns);
@@ -413,7 +253,7 @@ static void model_free(Model *model)
 
 /* The units of the columns from the model (NULL entries where it gives none); caller frees
  * each and the array. NULL when out of memory. */
-static char **column_units(const Table *table, const BgGraph *graph)
+static char **column_units(const CsvTable *table, const BgGraph *graph)
 {
     char **units = calloc((size_t)table->n_columns, sizeof *units);
     if (!units || !graph) return units;
@@ -427,7 +267,7 @@ static char **column_units(const Table *table, const BgGraph *graph)
 /* Reads, chooses and draws. The exit status. */
 static int plot(const PlotArgs *args)
 {
-    Table table = {0};
+    CsvTable table = {0};
     Panels panels = {0};
     Model model = {0};
     char **units = NULL;
@@ -435,7 +275,7 @@ static int plot(const PlotArgs *args)
     int status = CLI_EXIT_INPUT;
     const char *file = cli_display_name(args->csv);
     if (args->model && load_model(args->model, &model) < 0) goto done;
-    if (read_csv(args->csv, &table) < 0) goto done;
+    if (csv_table_read(args->csv, &table) < 0) goto done;
     int x_column = column_named(&table, args->x ? args->x : "t");
     if (x_column < 0 && args->x) {
         cli_usage_error("plot", "--x: no column '%s' in %s", args->x, file);
@@ -510,7 +350,7 @@ done:
         for (int c = 0; c < table.n_columns; c++) free(units[c]);
     free(units);
     panels_free(&panels);
-    table_free(&table);
+    csv_table_free(&table);
     model_free(&model);
     return status;
 }

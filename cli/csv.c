@@ -399,3 +399,156 @@ void csv_default_columns(const CsvColumns *model, int *columns, int *n_chosen)
     for (int c = h; c < model->n_names; c++) columns[n++] = c;
     *n_chosen = n;
 }
+
+/* ---- Reading a CSV of numbers (bond plot, bond sweep --from) ---- */
+
+void csv_table_free(CsvTable *table)
+{
+    for (int i = 0; i < table->n_columns; i++) free(table->names[i]);
+    free(table->names);
+    free(table->rows);
+}
+
+/* One line of the stream, without its newline (a last line may lack one). NULL at the end;
+ * *failed when out of memory. The buffer is reused. */
+static char *read_line(FILE *in, char **buffer, size_t *capacity, int *failed)
+{
+    size_t length = 0;
+    int c;
+    while ((c = getc(in)) != EOF && c != '\n') {
+        if (length + 2 > *capacity) {
+            size_t grown = *capacity ? *capacity * 2 : 256;
+            char *bigger = realloc(*buffer, grown);
+            if (!bigger) {
+                *failed = 1;
+                return NULL;
+            }
+            *buffer = bigger, *capacity = grown;
+        }
+        (*buffer)[length++] = (char)c;
+    }
+    if (c == EOF && length == 0) return NULL;
+    if (!*buffer) {
+        *buffer = malloc(1);
+        if (!*buffer) {
+            *failed = 1;
+            return NULL;
+        }
+        *capacity = 1;
+    }
+    if (length && (*buffer)[length - 1] == '\r') length--;
+    (*buffer)[length] = '\0';
+    return *buffer;
+}
+
+static void csv_error(const char *file, long line, const char *fmt, const char *what)
+{
+    fprintf(stderr, "%s:%ld: error: ", file, line);
+    fprintf(stderr, fmt, what);
+    fputc('\n', stderr);
+}
+
+static int read_header(CsvTable *table, char *line, const char *file)
+{
+    int n = 1;
+    for (const char *c = line; *c; c++) n += *c == ',';
+    table->names = calloc((size_t)n, sizeof *table->names);
+    if (!table->names) return fputs("bond: out of memory\n", stderr), -1;
+    char *field = line;
+    for (int i = 0; i < n; i++) {
+        char *comma = strchr(field, ',');
+        if (comma) *comma = '\0';
+        if (!*field) {
+            char where[32];
+            snprintf(where, sizeof where, "%d", i + 1);
+            csv_error(file, 1, "the header's column %s has no name", where);
+            return -1;
+        }
+        table->names[i] = strdup(field);
+        if (!table->names[i]) return fputs("bond: out of memory\n", stderr), -1;
+        table->n_columns = i + 1;
+        for (int j = 0; j < i; j++)
+            if (strcmp(table->names[j], field) == 0) {
+                csv_error(file, 1, "column '%s' is named twice in the header", field);
+                return -1;
+            }
+        field = comma ? comma + 1 : field + strlen(field);
+    }
+    return 0;
+}
+
+/* One row of numbers onto the table. 0 or -1 after the message. */
+static int read_row(CsvTable *table, char *line, const char *file, long line_number)
+{
+    if (table->n_rows == table->capacity) {
+        size_t grown = table->capacity ? table->capacity * 2 : 256;
+        double *bigger = realloc(table->rows, grown * (size_t)table->n_columns * sizeof *bigger);
+        if (!bigger) return fputs("bond: out of memory\n", stderr), -1;
+        table->rows = bigger, table->capacity = grown;
+    }
+    double *row = table->rows + table->n_rows * (size_t)table->n_columns;
+    char *field = line;
+    for (int i = 0; i < table->n_columns; i++) {
+        char *comma = strchr(field, ',');
+        if (comma) *comma = '\0';
+        if (!comma && i + 1 < table->n_columns) {
+            char counts[64];
+            snprintf(counts, sizeof counts, "%d of the header's %d fields", i + 1,
+                     table->n_columns);
+            csv_error(file, line_number, "%s", counts);
+            return -1;
+        }
+        char *end;
+        errno = 0;
+        row[i] = strtod(field, &end);
+        if (!*field || *end || field[0] == ' ' || errno == ERANGE || !isfinite(row[i])) {
+            char what[160];
+            snprintf(what, sizeof what, "column '%.60s': '%.60s' is not a finite number",
+                     table->names[i], field);
+            csv_error(file, line_number, "%s", what);
+            return -1;
+        }
+        field = comma ? comma + 1 : field + strlen(field);
+        if (comma && i + 1 == table->n_columns) {
+            char counts[64];
+            snprintf(counts, sizeof counts, "more fields than the header's %d", table->n_columns);
+            csv_error(file, line_number, "%s", counts);
+            return -1;
+        }
+    }
+    table->n_rows++;
+    return 0;
+}
+
+int csv_table_read(const char *path, CsvTable *table)
+{
+    const char *file = strcmp(path, "-") == 0 ? "<stdin>" : path;
+    FILE *in = strcmp(path, "-") == 0 ? stdin : fopen(path, "r");
+    if (!in) {
+        fprintf(stderr, "bond: cannot read %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    char *buffer = NULL;
+    size_t capacity = 0;
+    int failed = 0, result = 0;
+    long line_number = 0;
+    char *line;
+    while (result == 0 && (line = read_line(in, &buffer, &capacity, &failed))) {
+        line_number++;
+        if (line_number == 1)
+            result = read_header(table, line, file);
+        else if (!*line)
+            continue; /* a blank line: none that bond simulate writes, harmless */
+        else
+            result = read_row(table, line, file, line_number);
+    }
+    if (result == 0 && failed) result = -1, fputs("bond: out of memory\n", stderr);
+    if (result == 0 && ferror(in)) result = -1, fprintf(stderr, "bond: cannot read %s\n", file);
+    if (result == 0 && line_number == 0)
+        result = -1, csv_error(file, 1, "%s", "empty: no header");
+    else if (result == 0 && table->n_rows == 0)
+        result = -1, csv_error(file, line_number + 1, "%s", "no rows after the header");
+    free(buffer);
+    if (in != stdin) fclose(in);
+    return result;
+}

@@ -68,4 +68,18 @@ int csv_choose_columns(const CsvColumns *model, const char *const *patterns, int
 /* The default choice: every column, or for a very large model the reduced set above. */
 void csv_default_columns(const CsvColumns *model, int *columns, int *n_chosen);
 
+/* A CSV of numbers read back (bond plot's input, bond sweep --from): a header of distinct
+ * names, then rows of finite numbers, as many as the header. */
+typedef struct {
+    char **names;
+    int n_columns;
+    double *rows; /* row-major */
+    size_t n_rows, capacity;
+} CsvTable;
+
+/* Reads the CSV at path ("-": standard input) into *table (zeroed first by the caller). 0, or
+ * -1 after the message, at its file:line. Free with csv_table_free either way. */
+int csv_table_read(const char *path, CsvTable *table);
+void csv_table_free(CsvTable *table);
+
 #endif

@@ -57,6 +57,7 @@ static const Command commands[] = {
     {"report", cmd_report_usage, cmd_report},
     {"export-c", cmd_export_c_usage, cmd_export_c},
     {"export-fmu", cmd_export_fmu_usage, cmd_export_fmu},
+    {"sweep", cmd_sweep_usage, cmd_sweep},
     {"schema", cmd_schema_usage, cmd_schema},
 };
 

@@ -41,6 +41,11 @@ void plot_figure_free(PlotFigure *figure)
             free(panel->series[s].y);
         }
         free(panel->series);
+        if (panel->map) {
+            free(panel->map->z);
+            free(panel->map->z_label);
+            free(panel->map);
+        }
         free(panel->title);
         free(panel->x_label);
         free(panel->y_label);
@@ -87,6 +92,37 @@ int plot_add_series(PlotFigure *figure, int panel_index, const char *label, cons
         memcpy(added->y, y, n * sizeof *y);
     }
     added->n = n;
+    return 0;
+}
+
+int plot_set_map(PlotFigure *figure, int panel_index, const double *x, int nx, const double *y, int ny,
+                 const double *z, const char *z_label)
+{
+    if (panel_index < 0 || panel_index >= figure->n_panels || nx < 1 || ny < 1) return -1;
+    Panel *panel = &figure->panels[panel_index];
+    Map *map = calloc(1, sizeof *map);
+    if (!map) return -1;
+    map->z = malloc((size_t)nx * (size_t)ny * sizeof *z);
+    map->z_label = copy_text(z_label);
+    if (!map->z || (z_label && !map->z_label)) {
+        free(map->z);
+        free(map->z_label);
+        free(map);
+        return -1;
+    }
+    memcpy(map->z, z, (size_t)nx * (size_t)ny * sizeof *z);
+    map->nx = nx, map->ny = ny;
+    /* each cell centred on its point: half a spacing beyond the first and the last */
+    double hx = nx > 1 ? (x[nx - 1] - x[0]) / (2.0 * (nx - 1)) : 0.5;
+    double hy = ny > 1 ? (y[ny - 1] - y[0]) / (2.0 * (ny - 1)) : 0.5;
+    map->x0 = x[0] - hx, map->x1 = x[nx - 1] + hx;
+    map->y0 = y[0] - hy, map->y1 = y[ny - 1] + hy;
+    if (panel->map) {
+        free(panel->map->z);
+        free(panel->map->z_label);
+        free(panel->map);
+    }
+    panel->map = map;
     return 0;
 }
 

@@ -51,6 +51,12 @@ int plot_add_panel(PlotFigure *figure, const char *title, const char *x_label, c
 int plot_add_series(PlotFigure *figure, int panel, const char *label, const double *x,
                     const double *y, size_t n, PlotStyle style);
 
+/* Gives panel a map (a heat map with its colour bar): z over nx x ny grid points, z[i * ny + j]
+ * at (x[i], y[j]), x and y ascending and evenly spaced; z_label names the colour bar. Copied.
+ * Returns 0, or -1 when out of memory or the grid is not one. */
+int plot_set_map(PlotFigure *figure, int panel, const double *x, int nx, const double *y, int ny,
+                 const double *z, const char *z_label);
+
 /* The size of the picture in pixels at 100 dpi (PNG), or in points (SVG, PDF). Defaults:
  * 800 wide, 300 per panel (at least 400) high. */
 void plot_set_size(PlotFigure *figure, int width, int height);

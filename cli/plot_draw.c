@@ -101,6 +101,11 @@ static void capture_end(Capture *capture, char *text, size_t size)
 static int panel_range(const Panel *panel, double range[4])
 {
     int any = 0;
+    if (panel->map) {
+        range[0] = panel->map->x0, range[1] = panel->map->x1;
+        range[2] = panel->map->y0, range[3] = panel->map->y1;
+        any = 1;
+    }
     int log_x = (panel->options & PLOT_LOG_X) != 0;
     for (int s = 0; s < panel->n_series; s++) {
         const Series *series = &panel->series[s];
@@ -251,6 +256,49 @@ static int label_digits(double lo, double hi)
     return digits < 1 ? 0 : digits > 12 ? 12 : digits;
 }
 
+/* A map's cells in colour map 1 (a light-to-dark blue ramp), its colour bar at the right. */
+static void draw_map(const Map *map)
+{
+    double lo = INFINITY, hi = -INFINITY;
+    for (int k = 0; k < map->nx * map->ny; k++)
+        if (isfinite(map->z[k])) lo = fmin(lo, map->z[k]), hi = fmax(hi, map->z[k]);
+    if (!(lo <= hi)) return; /* no finite cell */
+    if (hi == lo) hi = lo + (lo != 0 ? 1e-9 * fabs(lo) : 1);
+    PLFLT **cells = malloc((size_t)map->nx * sizeof *cells);
+    PLFLT *storage = malloc((size_t)map->nx * (size_t)map->ny * sizeof *storage);
+    if (!cells || !storage) {
+        free(cells);
+        free(storage);
+        return;
+    }
+    /* a cell that is not finite: below the range, so plimage leaves it blank */
+    for (int i = 0; i < map->nx; i++) {
+        cells[i] = storage + (size_t)i * map->ny;
+        for (int j = 0; j < map->ny; j++) {
+            double z = map->z[i * map->ny + j];
+            cells[i][j] = isfinite(z) ? z : lo - (hi - lo);
+        }
+    }
+    PLFLT position[2] = {0, 1}, red[2] = {0.92, 0.03}, green[2] = {0.95, 0.25},
+          blue[2] = {1.0, 0.55};
+    plscmap1l(1, 2, position, red, green, blue, NULL);
+    plimage((const PLFLT *const *)cells, map->nx, map->ny, map->x0, map->x1, map->y0, map->y1, lo,
+            hi, map->x0, map->x1, map->y0, map->y1);
+    free(cells);
+    free(storage);
+    PLFLT bar_width, bar_height;
+    PLINT label_opts[1] = {PL_COLORBAR_LABEL_RIGHT};
+    const char *labels[1] = {map->z_label ? map->z_label : ""};
+    const char *axis_opts[1] = {"bcvtm"};
+    PLFLT ticks[1] = {0};
+    PLINT sub_ticks[1] = {0}, n_values[1] = {2};
+    PLFLT range[2] = {lo, hi};
+    const PLFLT *values[1] = {range};
+    plcolorbar(&bar_width, &bar_height, PL_COLORBAR_IMAGE, PL_POSITION_RIGHT | PL_POSITION_OUTSIDE,
+               0.02, 0, 0.04, 1, 0, 1, 1, 0, 0, 0, 0, 1, label_opts, labels, 1, axis_opts, ticks,
+               sub_ticks, n_values, values);
+}
+
 /* The panel in its subpage of width by panel_height pixels, right pixels kept at its right. */
 static void draw_panel(const Panel *panel, double width, double panel_height, double right,
                        double *x, double *y)
@@ -265,14 +313,18 @@ static void draw_panel(const Panel *panel, double width, double panel_height, do
         /* marks whole, not cut by the frame; a line may run to it */
         int marks = 0;
         for (int s = 0; s < panel->n_series; s++) marks |= panel->series[s].style != PLOT_LINE;
-        widen(&range[0], &range[1], marks ? 0.05 : 0);
-        widen(&range[2], &range[3], 0.05);
+        if (!panel->map) { /* a map fills its frame */
+            widen(&range[0], &range[1], marks ? 0.05 : 0);
+            widen(&range[2], &range[3], 0.05);
+        }
     }
+    if (panel->map) right += 110; /* the colour bar and its labels */
     /* room for the tick labels and the axis labels, and above for a title or "(x10^k)" */
     int digits = label_digits(range[2], range[3]); /* wider tick labels need more room */
     plvpor((90 + 7 * digits) / width, 1 - right / width, 55 / panel_height,
            1 - (panel->title ? 50 : 45) / panel_height);
     plwind(range[0], range[1], range[2], range[3]);
+    if (panel->map) draw_map(panel->map);
     const char *x_grid = log_x ? "ghl" : "g", *x_box = log_x ? "bcnstl" : "bcnst";
     plcol0(COLOR_GRID);
     plwidth(0.5);

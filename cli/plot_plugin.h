@@ -17,11 +17,21 @@ typedef struct {
     PlotStyle style;
 } Series;
 
+/* A map: z over a grid of nx x ny cells, cell (i, j) at x_i, y_j (z[i * ny + j]); the cells
+ * span [x0, x1] x [y0, y1], each centred on its point. Non-finite cells are left blank. */
+typedef struct {
+    double *z;
+    int nx, ny;
+    double x0, x1, y0, y1;
+    char *z_label;
+} Map;
+
 typedef struct {
     char *title, *x_label, *y_label;
     unsigned options;
     Series *series;
     int n_series;
+    Map *map; /* drawn below the series; NULL: none */
 } Panel;
 
 struct PlotFigure {
