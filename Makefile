@@ -47,7 +47,9 @@ CORE_SRC := $(filter-out $(filter-out render/labels.c,$(RENDER_SRC)),$(LIB_SRC))
 PLUGIN_SRC := $(RENDER_SRC) $(wildcard render/plugin.c)
 # cli/plot_draw.c is the plot plugin's (cli/plot_plugin.h): PLplot is loaded only to draw.
 PLOT_PLUGIN_SRC := cli/plot_draw.c
-CLI_SRC := $(filter-out $(PLOT_PLUGIN_SRC),$(wildcard cli/*.c))
+# cli/sweep_mpi.c is bond-mpi's: the same program with bond sweep on MPI ranks (mpicc links it).
+MPI_SRC := cli/sweep_mpi.c
+CLI_SRC := $(filter-out $(PLOT_PLUGIN_SRC) $(MPI_SRC),$(wildcard cli/*.c))
 # The CLI's files that the tests link too (tests/test_csv.c).
 CLI_TESTED_SRC := cli/csv.c
 TEST_SRC := tests/run.c $(wildcard tests/test_*.c)
@@ -150,6 +152,10 @@ CORE_LIB := $(BUILD)/libbond-core.a
 PLUGIN := $(BUILD)/libbond-render.so
 PLOT_PLUGIN := $(BUILD)/libbond-plot.so
 CLI := $(BUILD)/bond
+# bond-mpi, built with `all` where mpicc is (OpenMPI: scripts/deps.sh lists it); MPI=0 skips it.
+MPICC ?= mpicc
+MPI ?= $(if $(shell command -v $(MPICC) 2>/dev/null),1,0)
+MPI_CLI := $(if $(filter 1,$(MPI)),$(BUILD)/bond-mpi)
 # Where the installed CLI looks for the plugin (after the directory of its own executable).
 PLUGIN_DIR := $(LIBDIR)/libbond
 CLI_CONFIG_H := $(BUILD)/cli/config.h
@@ -165,7 +171,8 @@ DEMO_REPORTS ?= graphs/fig4.xml:30
 
 # The test runner finds the repository and the CLI through these.
 # Native kernels the tests compile go to build/, not to the user's ~/.cache.
-TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUILD)/cache
+TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUILD)/cache \
+	BG_BOND_MPI=$(if $(MPI_CLI),$(CURDIR)/$(MPI_CLI))
 
 .PHONY: bench-large all lib demo check check-run check-sanitize check-sanitize-run valgrind deps install fuzz \
 	fuzz-long fuzz-run \
@@ -173,7 +180,7 @@ TEST_ENV = BG_ROOT=$(CURDIR) BG_BOND=$(CURDIR)/$(1) BG_CACHE_DIR=$(CURDIR)/$(BUI
 .DEFAULT_GOAL := all
 .SECONDARY: $(BENCH_OBJ)
 
-all: lib $(CLI) $(PLUGIN) $(PLOT_PLUGIN)
+all: lib $(CLI) $(MPI_CLI) $(PLUGIN) $(PLOT_PLUGIN)
 lib: $(STATIC_LIB) $(SHARED_LIB)
 
 # ---- Packages ------------------------------------------------------------------------------
@@ -197,7 +204,7 @@ demo: deps
 check: deps
 	@$(MAKE) --no-print-directory check-run
 
-check-run: $(TEST_RUN) $(CLI) $(PLUGIN) $(PLOT_PLUGIN)
+check-run: $(TEST_RUN) $(CLI) $(MPI_CLI) $(PLUGIN) $(PLOT_PLUGIN)
 	$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
 
 check-sanitize: deps
@@ -357,6 +364,13 @@ $(CORE_LIB): $(CORE_OBJ)
 
 $(CLI): $(CLI_OBJ) $(CORE_LIB)
 	$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ),$(CORE_LIB),$(CLI_LIBS))
+
+$(BUILD)/obj/cli/sweep_mpi.o: cli/sweep_mpi.c
+	@mkdir -p $(@D)
+	$(MPICC) $(BASE_CFLAGS) -Ilibbond -I$(BUILD)/cli $(CFLAGS) -c $< -o $@
+
+$(BUILD)/bond-mpi: $(CLI_OBJ) $(BUILD)/obj/cli/sweep_mpi.o $(CORE_LIB)
+	$(MPICC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ) $(BUILD)/obj/cli/sweep_mpi.o,$(CORE_LIB),$(CLI_LIBS))
 
 # Undefined libbond symbols in the plugin resolve to the CLI's (CLI_EXPORTS).
 $(PLUGIN): $(PLUGIN_OBJ)

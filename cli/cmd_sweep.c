@@ -602,11 +602,13 @@ int cmd_sweep(int argc, char **argv)
     sink.rows = calloc((size_t)sink.n_runs + 1, sizeof *sink.rows);
     sink.okay = calloc((size_t)sink.n_runs + 1, 1);
     unsigned char *skip = calloc((size_t)sink.n_runs + 1, 1);
+    int on_mpi = sweep_mpi && sweep_mpi->size() > 1;
+    int rank_writes = !on_mpi || sweep_mpi->rank() == 0;
     /* the file, the names and the metrics checked once, before any run (and its warnings
-     * printed once) */
-    SweepWorker *first = sweep_worker_new(&setup, 1, why, sizeof why);
+     * printed once, by the rank that writes) */
+    SweepWorker *first = sweep_worker_new(&setup, rank_writes, why, sizeof why);
     if (!first) {
-        cli_message("%s", why);
+        if (rank_writes) cli_message("%s", why);
         goto done;
     }
     sweep_worker_free(first);
@@ -616,8 +618,6 @@ int cmd_sweep(int argc, char **argv)
         goto done;
     }
     SweepSchedule schedule = {&setup, skip, args.jobs, deliver, &sink, ""};
-    int on_mpi = sweep_mpi && sweep_mpi->size() > 1;
-    int rank_writes = !on_mpi || sweep_mpi->rank() == 0;
     if (rank_writes) {
         if (args.resume && read_resumed(&sink, header) < 0) goto done;
         for (long r = 0; r < sink.n_runs; r++) skip[r] = sink.rows[r] != NULL;

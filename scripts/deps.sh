@@ -16,7 +16,7 @@ set -eu
 # libplplot-dev and plplot-driver-cairo: `bond plot` (SVG through PLplot's svg driver, PNG
 # and PDF through its cairo driver, a separate package).
 # libzip-dev: bond export-fmu writes the FMU (a zip archive) with libzip.
-PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev libplplot-dev plplot-driver-cairo libzip-dev"
+PACKAGES="gcc libc6-dev make pkg-config libxml2-dev libsundials-dev libsuitesparse-dev libgraphviz-dev liblapacke-dev libplplot-dev plplot-driver-cairo libzip-dev libopenmpi-dev openmpi-bin"
 # make fuzz: clang, and libFuzzer's runtime (libclang_rt.fuzzer), which clang only recommends.
 FUZZ_PACKAGES="clang libclang-rt-dev"
 
