@@ -193,6 +193,7 @@ deps:
 demo: deps
 	@$(MAKE) --no-print-directory all
 	@sh scripts/demo.sh $(CLI) $(BUILD)/demo $(DEMO_T) $(DEMO_MODELS)
+	@sh scripts/demo_sweep.sh $(CLI) $(BUILD)/demo graphs/fig4.xml
 	@for item in $(DEMO_REPORTS); do \
 	    model=$${item%%:*}; t=$${item#*:}; page=$(BUILD)/demo/$$(basename $$model .xml).html; \
 	    [ -f "$$model" ] || continue; \

@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "cli.h"
@@ -330,6 +331,7 @@ typedef struct {
     long n_known, n_failed, n_resumed;
     FILE *out;            /* the table as it grows: appended rows (a file) or in order (stdout) */
     int to_stdout;
+    int in_order;         /* the rows written in input order as they come: stdout, a pipe */
     long next_in_order;   /* stdout: the next run to write */
     const char *path;
     double started;
@@ -361,7 +363,7 @@ static int deliver(void *user, long index, char *row, int ok)
     sink->okay[index] = (unsigned char)ok;
     sink->n_known++;
     sink->n_failed += !ok;
-    if (sink->to_stdout) {
+    if (sink->in_order) {
         while (sink->next_in_order < sink->n_runs && sink->rows[sink->next_in_order])
             if (fprintf(sink->out, "%s\n", sink->rows[sink->next_in_order++]) < 0)
                 sink->write_failed = 1;
@@ -622,6 +624,7 @@ int cmd_sweep(int argc, char **argv)
         if (args.resume && read_resumed(&sink, header) < 0) goto done;
         for (long r = 0; r < sink.n_runs; r++) skip[r] = sink.rows[r] != NULL;
         sink.to_stdout = !args.output || strcmp(args.output, "-") == 0;
+        struct stat info;
         if (sink.to_stdout) {
             sink.out = stdout;
         } else if (cli_same_file(args.output, args.path)) {
@@ -633,7 +636,17 @@ int cmd_sweep(int argc, char **argv)
                 cli_message("cannot write %s: %s", args.output, strerror(errno));
                 goto done;
             }
+            /* a pipe or a device (-o /dev/null) gets the rows in order, and is not renamed
+             * over at the end */
+            if (fstat(fileno(sink.out), &info) == 0 && !S_ISREG(info.st_mode)) {
+                if (args.resume) {
+                    cli_message("--resume: %s is not a regular file", args.output);
+                    goto done;
+                }
+                sink.in_order = 1;
+            }
         }
+        sink.in_order |= sink.to_stdout;
         if ((!args.resume || sink.to_stdout) && fprintf(sink.out, "%s\n", header) < 0) {
             cli_message("cannot write the table: %s", strerror(errno));
             goto done;
@@ -659,7 +672,7 @@ int cmd_sweep(int argc, char **argv)
             goto done;
         }
         sink.out = NULL;
-        if (write_in_order(&sink, header) < 0) goto done;
+        if (!sink.in_order && write_in_order(&sink, header) < 0) goto done;
     }
     if (args.plot && sweep_plot(&setup, sink.rows, sink.okay, args.plot) < 0) goto done;
     status = sink.to_stdout ? cli_finish_stdout(CLI_EXIT_OK) : CLI_EXIT_OK;
