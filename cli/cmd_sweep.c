@@ -212,6 +212,8 @@ static int parse_args(int argc, char **argv, SweepArgs *a)
     }
     if (key < 0) return -1;
     if (!a->path) return cli_usage_error("sweep", "missing FILE");
+    if (strcmp(a->path, "-") == 0) /* every worker reads the file itself */
+        return cli_usage_error("sweep", "FILE must be a file, not standard input");
     if (!(a->t_end > 0)) return cli_usage_error("sweep", "missing -t T (the end time)");
     if (a->resume && (!a->output || strcmp(a->output, "-") == 0))
         return cli_usage_error("sweep", "--resume needs -o FILE (the table to go on with)");
