@@ -6,11 +6,13 @@
 #define BG_TEST_SUPPORT_H
 
 #include <math.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <dirent.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "../libbond/bond.h"
@@ -19,6 +21,59 @@
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
+
+/* ---- Files and commands ---------------------------------------------------------------------- */
+
+/* The whole file at path, NUL-terminated (binary files too: *size, when size is not NULL, is
+ * its length); streams as well, whose size is not known ahead. NULL when it cannot be read or
+ * memory runs out. Free with free(). */
+static inline char *read_whole_file(const char *path, size_t *size)
+{
+    FILE *file = fopen(path, "rb");
+    if (!file) return NULL;
+    size_t length = 0, capacity = 4096;
+    char *text = malloc(capacity);
+    while (text) {
+        length += fread(text + length, 1, capacity - length - 1, file);
+        if (length < capacity - 1) break;
+        char *grown = realloc(text, capacity * 2);
+        if (!grown) {
+            free(text);
+            text = NULL;
+            break;
+        }
+        text = grown;
+        capacity *= 2;
+    }
+    int failed = ferror(file);
+    fclose(file);
+    if (text && failed) {
+        free(text);
+        text = NULL;
+    }
+    if (text) text[length] = '\0';
+    if (text && size) *size = length;
+    return text;
+}
+
+/* Runs a shell command written as printf writes (at most 8 KiB): its exit status, or -1 when it
+ * did not exit (a signal) or did not start. */
+static inline int run_shellf(const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 1, 2)))
+#endif
+    ;
+static inline int run_shellf(const char *fmt, ...)
+{
+    char command[8192];
+    va_list args;
+    va_start(args, fmt);
+    int n = vsnprintf(command, sizeof command, fmt, args);
+    va_end(args);
+    if (n < 0 || (size_t)n >= sizeof command) return -1;
+    int status = system(command);
+    return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
 
 /* ---- Diagnostics ----------------------------------------------------------------------------- */
 

@@ -89,29 +89,6 @@ static void write_file(const char *name, const char *text)
     fclose(file);
 }
 
-/* The whole file as a string (caller frees), or NULL if it cannot be read. */
-static char *read_file(const char *path)
-{
-    FILE *file = fopen(path, "rb");
-    if (!file) return NULL;
-    size_t length = 0, capacity = 4096;
-    char *text = malloc(capacity);
-    while (text) {
-        length += fread(text + length, 1, capacity - length - 1, file);
-        if (length < capacity - 1) break;
-        char *grown = realloc(text, capacity * 2);
-        if (!grown) {
-            free(text);
-            text = NULL;
-            break;
-        }
-        text = grown;
-        capacity *= 2;
-    }
-    fclose(file);
-    if (text) text[length] = '\0';
-    return text;
-}
 
 /* Output of the last run. */
 static char *out_text, *err_text;
@@ -137,8 +114,8 @@ static int run_bond(const char *input, const char *fmt, ...)
     int status = system(command);
     free(out_text);
     free(err_text);
-    out_text = read_file(stdout_path);
-    err_text = read_file(stderr_path);
+    out_text = read_whole_file(stdout_path, NULL);
+    err_text = read_whole_file(stderr_path, NULL);
     if (!out_text) out_text = calloc(1, 1);
     if (!err_text) err_text = calloc(1, 1);
     if (status == -1 || !WIFEXITED(status)) return -1;
@@ -340,11 +317,11 @@ static void check_usage(void)
     CHECK_EXIT(2, "render '%s' --dpi 1e9 -o '%s'", rc, in_dir("big.png"));
     CHECK_MSG(contains(err_text, "--dpi") && contains(err_text, "out of range"),
               "--dpi 1e9 said: %s", err_text);
-    char *model_before = read_file(rc);
+    char *model_before = read_whole_file(rc, NULL);
     CHECK_EXIT(2, "simulate '%s' -t 1 -o '%s'", rc, rc);
     CHECK_MSG(contains(err_text, "is the model itself"), "-o over the model said: %s", err_text);
     CHECK_EXIT(2, "render '%s' -o '%s'", rc, rc);
-    char *model_after = read_file(rc);
+    char *model_after = read_whole_file(rc, NULL);
     CHECK(model_before && model_after && strcmp(model_before, model_after) == 0);
     free(model_before);
     free(model_after);
@@ -429,7 +406,7 @@ static void check_simulate(void)
     /* Stderr is not a terminal here: no progress line, and the model gives no warnings. */
     CHECK_EXIT(0, "simulate '%s' -t 1 --dt 0.1 -o '%s'", rc, csv_path);
     CHECK_MSG(*err_text == '\0', "simulate printed on stderr: %s", err_text);
-    char *text = read_file(csv_path);
+    char *text = read_whole_file(csv_path, NULL);
     Csv csv;
     if (load_csv(text, "rc.csv", &csv) == 0) {
         CHECK(csv.n_columns >= 3);
@@ -515,7 +492,7 @@ static void check_simulate(void)
     CHECK_MSG(contains(out_text, "p: -0.2 -6\n"), "linearize -p k=3*m printed: %s", out_text);
     /* --power: a column per element, between the signals and H */
     CHECK_EXIT(0, "simulate '%s' -t 1 -q --power -o '%s'", rc, csv_path);
-    char *power_text = read_file(csv_path);
+    char *power_text = read_whole_file(csv_path, NULL);
     CHECK_MSG(power_text && contains(power_text, ",P_") && strstr(power_text, ",P_") < strstr(power_text, ",H,"),
               "--power wrote no P_ column before H: %.200s", power_text ? power_text : "");
     free(power_text);
@@ -551,7 +528,7 @@ static void check_failure_part_way(void)
     CHECK_MSG(find_time(err_text, &t_reached) == 0 && t_reached > 0.5 && t_reached < 1.01,
               "the error should say the time reached (t = ... near 1): %s", err_text);
 
-    char *text = read_file(csv_path);
+    char *text = read_whole_file(csv_path, NULL);
     Csv csv;
     if (load_csv(text, "blowup.csv", &csv) == 0) {
         int x = csv_column(&csv, "x");
@@ -591,7 +568,7 @@ static void check_not_finite_stops(void)
     snprintf(expected, sizeof expected, "%s:8: error: signal 's' is inf at t = 1", model);
     CHECK_MSG(contains(err_text, expected), "expected \"%s\" in: %s", expected, err_text);
     CHECK_MSG(!contains(err_text, "warning"), "a warning besides the error: %s", err_text);
-    char *text = read_file(csv_path);
+    char *text = read_whole_file(csv_path, NULL);
     Csv csv;
     if (load_csv(text, "late_inf.csv", &csv) == 0) {
         CHECK_MSG(csv.n_rows == 4, "%d rows, expected those at t = 0, 0.25, 0.5, 0.75", csv.n_rows);
@@ -1021,7 +998,7 @@ static void check_plot(void)
     CHECK_MSG(stat(in_dir("plot.png"), &status) == 0 && (status.st_mode & 0777) == (0666 & ~mask),
               "bond plot -o .png: mode %o", (unsigned)(status.st_mode & 0777));
     CHECK_EXIT(0, "plot '%s' x -o '%s'", csv, in_dir("plot.pdf"));
-    char *pdf = read_file(in_dir("plot.pdf"));
+    char *pdf = read_whole_file(in_dir("plot.pdf"), NULL);
     CHECK_MSG(pdf && strncmp(pdf, "%PDF-", 5) == 0, "bond plot -o .pdf: no PDF");
     free(pdf);
 

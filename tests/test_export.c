@@ -163,10 +163,6 @@ static const char driver_text[] =
     "    }\n"
     "    return 0;\n}\n";
 
-static int run_shell(const char *command)
-{
-    return system(command);
-}
 
 static int write_text(const char *path, const char *text)
 {
@@ -177,22 +173,6 @@ static int write_text(const char *path, const char *text)
     return failed ? -1 : 0;
 }
 
-static char *read_text(const char *path)
-{
-    FILE *file = fopen(path, "rb");
-    if (!file) return NULL;
-    fseek(file, 0, SEEK_END);
-    long size = ftell(file);
-    fseek(file, 0, SEEK_SET);
-    char *text = malloc((size_t)size + 1);
-    if (text && fread(text, 1, (size_t)size, file) != (size_t)size) {
-        free(text);
-        text = NULL;
-    }
-    if (text) text[size] = '\0';
-    fclose(file);
-    return text;
-}
 
 /* The next line of *cursor with tag: its status and up to n values into v. -1 if absent. */
 static int take_line(char **cursor, const char *tag, double *v, int n, int *status)
@@ -354,10 +334,10 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
               file);
     snprintf(command, sizeof command,
              "cd '%s' && " PEDANTIC BIT_FLAGS " m.c driver.c -o driver -lm 2> cc.err", dir);
-    int compiled = run_shell(command) == 0;
+    int compiled = run_shellf("%s", command) == 0;
     if (!compiled) {
         snprintf(path, sizeof path, "%s/cc.err", dir);
-        char *errors = read_text(path);
+        char *errors = read_whole_file(path, NULL);
         th_fail(__FILE__, __LINE__, "%s: the exported code does not compile:\n%.2000s", file,
                 errors ? errors : "");
         free(errors);
@@ -420,9 +400,9 @@ static void check_export(const char *file, BgGraph *graph, const BgSystem *syste
     char *output = NULL;
     if (compiled) {
         snprintf(command, sizeof command, "cd '%s' && ./driver < in.txt > out.txt", dir);
-        CHECK_MSG(run_shell(command) == 0, "%s: the driver failed", file);
+        CHECK_MSG(run_shellf("%s", command) == 0, "%s: the driver failed", file);
         snprintf(path, sizeof path, "%s/out.txt", dir);
-        output = read_text(path);
+        output = read_whole_file(path, NULL);
     }
     BgWork *work = bg_work_new(model);
     char *cursor = output;
@@ -639,7 +619,7 @@ static void test_dir(const char *relative, const char *work, Tally *tally)
         } else {
             char command[1500];
             snprintf(command, sizeof command, "mkdir -p '%s'", dir);
-            CHECK(run_shell(command) == 0);
+            CHECK(run_shellf("%s", command) == 0);
             BgExportOptions options;
             bg_export_options_init(&options);
             options.name = "m";
@@ -669,7 +649,7 @@ static void test_inputs(const char *work, Tally *tally)
         char dir[1400], command[1500];
         snprintf(dir, sizeof dir, "%s/input_%d", work, i);
         snprintf(command, sizeof command, "mkdir -p '%s'", dir);
-        CHECK(run_shell(command) == 0);
+        CHECK(run_shellf("%s", command) == 0);
         BgExportOptions options;
         bg_export_options_init(&options);
         options.name = "m";
@@ -741,7 +721,7 @@ static void test_switched(const char *work, Tally *tally)
     char dir[1400], command[1500];
     snprintf(dir, sizeof dir, "%s/switched", work);
     snprintf(command, sizeof command, "mkdir -p '%s'", dir);
-    CHECK(run_shell(command) == 0);
+    CHECK(run_shellf("%s", command) == 0);
     BgExportOptions options;
     bg_export_options_init(&options);
     options.name = "m";
@@ -814,7 +794,7 @@ static double *csv_values(const char *text, int n_columns, long *n_rows)
 static void compare_csv(const char *tag, const char *a_path, const char *b_path, double rtol,
                         double atol, double dt, int switched)
 {
-    char *a = read_text(a_path), *b = read_text(b_path);
+    char *a = read_whole_file(a_path, NULL), *b = read_whole_file(b_path, NULL);
     CHECK_MSG(a && b, "%s: no CSV (%s, %s)", tag, a ? "ok" : a_path, b ? "ok" : b_path);
     if (!a || !b) {
         free(a);
@@ -956,15 +936,15 @@ static void test_solver(const char *work)
         snprintf(dir, sizeof dir, "%s/solver_%d", work, (int)i);
         snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s' --name m --with-solver 2> '%s.err'",
                  bond, runs[i].file, dir, dir);
-        CHECK_MSG(run_shell(command) == 0, "%s: bond export-c --with-solver failed", runs[i].file);
+        CHECK_MSG(run_shellf("%s", command) == 0, "%s: bond export-c --with-solver failed", runs[i].file);
         snprintf(command, sizeof command,
                  "cd '%s' && " PEDANTIC "-ffp-contract=off m.c m_main.c -o m -lsundials_idas "
                  "-lsundials_nvecserial -lsundials_sunlinsoldense -lsundials_sunmatrixdense -lm "
                  "2> cc.err",
                  dir);
-        if (run_shell(command) != 0) {
+        if (run_shellf("%s", command) != 0) {
             snprintf(a, sizeof a, "%s/cc.err", dir);
-            char *errors = read_text(a);
+            char *errors = read_whole_file(a, NULL);
             th_fail(__FILE__, __LINE__, "%s: m_main.c does not compile:\n%.2000s", runs[i].file,
                     errors ? errors : "");
             free(errors);
@@ -974,10 +954,10 @@ static void test_solver(const char *work)
         snprintf(b, sizeof b, "%s/simulate.csv", dir);
         snprintf(command, sizeof command, "cd '%s' && ./m -t %s --dt %s -o exported.csv 2> run.err", dir,
                  runs[i].t, runs[i].dt);
-        CHECK_MSG(run_shell(command) == 0, "%s: the exported solver failed", runs[i].file);
+        CHECK_MSG(run_shellf("%s", command) == 0, "%s: the exported solver failed", runs[i].file);
         snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
                  bond, runs[i].file, runs[i].t, runs[i].dt, b, b);
-        CHECK_MSG(run_shell(command) == 0, "%s: bond simulate failed", runs[i].file);
+        CHECK_MSG(run_shellf("%s", command) == 0, "%s: bond simulate failed", runs[i].file);
         compare_csv(runs[i].file, a, b, 1e-8, 1e-10, atof(runs[i].dt), runs[i].switched);
     }
 }
@@ -991,21 +971,21 @@ static void test_command(const char *work)
     char command[4000], path[1500];
     snprintf(command, sizeof command, "'%s' export-c '%s' > /dev/null 2>&1", bond,
              th_path("tests/models/rlc.xml"));
-    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 2, "export-c without -o: not a usage error");
+    CHECK_MSG(run_shellf("%s", command) == 2, "export-c without -o: not a usage error");
     snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd' --name 1x > /dev/null 2>&1",
              bond, th_path("tests/models/rlc.xml"), work);
-    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 1, "export-c --name 1x accepted");
+    CHECK_MSG(run_shellf("%s", command) == 1, "export-c --name 1x accepted");
     snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd' 2> '%s/cmd.err'", bond,
              th_path("tests/models/conflict_two_se.xml"), work, work);
-    CHECK_MSG(WEXITSTATUS(run_shell(command)) == 1, "export-c of a causal conflict succeeded");
+    CHECK_MSG(run_shellf("%s", command) == 1, "export-c of a causal conflict succeeded");
     snprintf(path, sizeof path, "%s/cmd.err", work);
-    char *errors = read_text(path);
+    char *errors = read_whole_file(path, NULL);
     CHECK_MSG(errors && strstr(errors, "conflict_two_se.xml:") && strstr(errors, "error:"),
               "export-c of a conflict: %s", errors ? errors : "(nothing)");
     free(errors);
     snprintf(command, sizeof command, "'%s' export-c '%s' -o '%s/cmd'", bond,
              th_path("tests/models/msd.xml"), work);
-    CHECK(run_shell(command) == 0);
+    CHECK(run_shellf("%s", command) == 0);
     snprintf(path, sizeof path, "%s/cmd/msd.h", work);
     CHECK_MSG(access(path, R_OK) == 0, "no %s", path);
     snprintf(path, sizeof path, "%s/cmd/msd.c", work);
@@ -1014,7 +994,7 @@ static void test_command(const char *work)
 
 void suite_export(void)
 {
-    if (run_shell("cc --version > /dev/null 2>&1") != 0) {
+    if (run_shellf("cc --version > /dev/null 2>&1") != 0) {
         fprintf(stderr, "  note: [export] no C compiler (cc): the exported code is not tested\n");
         return;
     }

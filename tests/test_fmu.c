@@ -26,39 +26,12 @@
 #define FMI2_IMPORTING
 #include "../fmu/fmi2.h"
 #include "harness.h"
+#include "support.h"
 
 static const char *bond_path;
 static char work_dir[256];
 
-static int run_shell(const char *fmt, ...)
-{
-    char command[8192];
-    va_list list;
-    va_start(list, fmt);
-    vsnprintf(command, sizeof command, fmt, list);
-    va_end(list);
-    int status = system(command);
-    if (status == -1 || !WIFEXITED(status)) return -1;
-    return WEXITSTATUS(status);
-}
 
-static char *read_file(const char *path, size_t *size)
-{
-    FILE *file = fopen(path, "rb");
-    if (!file) return NULL;
-    fseek(file, 0, SEEK_END);
-    long length = ftell(file);
-    fseek(file, 0, SEEK_SET);
-    char *text = malloc((size_t)length + 1);
-    if (text && fread(text, 1, (size_t)length, file) != (size_t)length) {
-        free(text);
-        text = NULL;
-    }
-    fclose(file);
-    if (text) text[length] = '\0';
-    if (size) *size = (size_t)length;
-    return text;
-}
 
 /* ---- bond simulate's CSV ---- */
 typedef struct {
@@ -70,7 +43,7 @@ typedef struct {
 static int csv_read(const char *path, Csv *csv)
 {
     memset(csv, 0, sizeof *csv);
-    char *text = read_file(path, NULL);
+    char *text = read_whole_file(path, NULL);
     if (!text) return -1;
     char *line = strtok(text, "\n");
     for (char *name = line; name && csv->n_cols < 64;) {
@@ -597,7 +570,7 @@ static void capture_end(Capture *cap, const char *what)
         dup2(cap->saved[fd - 1], fd);
         close(cap->saved[fd - 1]);
         size_t size = 0;
-        char *text = read_file(cap->paths[fd - 1], &size);
+        char *text = read_whole_file(cap->paths[fd - 1], &size);
         CHECK_MSG(size == 0, "%s wrote to %s: %.500s", what, fd == 1 ? "stdout" : "stderr",
                   text ? text : "");
         free(text);
@@ -686,17 +659,17 @@ static void check_case(const Case *k)
     snprintf(fmu_path, sizeof fmu_path, "%s/%s.fmu", work_dir, k->fmu_name);
     snprintf(dir, sizeof dir, "%s/%s", work_dir, k->fmu_name);
     snprintf(out, sizeof out, "%s/%s.out", work_dir, k->fmu_name);
-    int status = run_shell("'%s' export-fmu '%s' -o '%s' %s > '%s'", bond_path, th_path(k->file),
+    int status = run_shellf("'%s' export-fmu '%s' -o '%s' %s > '%s'", bond_path, th_path(k->file),
                            fmu_path, k->export_args ? k->export_args : "", out);
     CHECK_MSG(status == 0, "%s: bond export-fmu exit %d", k->model, status);
     size_t size = 1;
-    free(read_file(out, &size));
+    free(read_whole_file(out, &size));
     CHECK_MSG(size == 0, "%s: bond export-fmu wrote on stdout", k->model);
     if (status != 0) return;
     CHECK_MSG(unzip(fmu_path, dir) == 0, "%s: cannot unzip %s", k->model, fmu_path);
     /* the sources of the FMU compile cleanly as C99 with every warning an error */
     const char *cc = getenv("BG_CC");
-    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+    CHECK_MSG(run_shellf("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
                         "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
                         "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
                         cc && *cc ? cc : "cc", dir, dir) == 0,
@@ -712,13 +685,13 @@ static void check_case(const Case *k)
     snprintf(csv2_path, sizeof csv2_path, "%s/%s-p.csv", work_dir, k->fmu_name);
     snprintf(csv3_path, sizeof csv3_path, "%s/%s-u.csv", work_dir, k->fmu_name);
     const char *tight = "--rtol 1e-11 --atol 1e-13 -q";
-    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g %s -o '%s'", bond_path, th_path(k->file),
+    CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g %s -o '%s'", bond_path, th_path(k->file),
                     k->t_end, k->dt, tight, csv_path) == 0);
-    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g %s -p %s=%.17g -o '%s'", bond_path,
+    CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g %s -p %s=%.17g -o '%s'", bond_path,
                     th_path(k->file), k->t_end, k->dt, tight, k->param, k->param_value,
                     csv2_path) == 0);
     if (k->input)
-        CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g %s -p %s -o '%s'", bond_path,
+        CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g %s -p %s -o '%s'", bond_path,
                         th_path(k->file), k->t_end, k->dt, tight, k->input_equiv, csv3_path) == 0);
     Csv ref, ref_p, ref_u = {0};
     if (csv_read(csv_path, &ref) < 0 || csv_read(csv2_path, &ref_p) < 0 ||
@@ -1061,10 +1034,10 @@ static void check_events(void)
     FILE *out = fopen(file, "w");
     CHECK(out && fputs(quarter_car_switched, out) >= 0);
     if (out) fclose(out);
-    CHECK(run_shell("'%s' export-fmu '%s' -o '%s'", bond_path, file, fmu_path) == 0);
+    CHECK(run_shellf("'%s' export-fmu '%s' -o '%s'", bond_path, file, fmu_path) == 0);
     CHECK(unzip(fmu_path, dir) == 0);
     const char *cc = getenv("BG_CC");
-    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+    CHECK_MSG(run_shellf("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
                         "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
                         "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
                         cc && *cc ? cc : "cc", dir, dir) == 0,
@@ -1076,7 +1049,7 @@ static void check_events(void)
     CHECK_MSG(d.n_event_indicators == 8, "quarter_car: %d event indicators, want 8",
               d.n_event_indicators);
     const double t_end = 2, dt = 0.02;
-    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-11 --atol 1e-13 -q -o '%s' "
+    CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g --rtol 1e-11 --atol 1e-13 -q -o '%s' "
                     "2>/dev/null", bond_path, file, t_end, dt, csv_path) == 0);
     Csv all, ref;
     if (csv_read(csv_path, &all) < 0) {
@@ -1179,13 +1152,13 @@ static void check_dae_case(const DaeCase *k)
         CHECK(f != NULL && fputs(k->xml, f) >= 0 && fclose(f) == 0);
     }
     const char *model_path = k->file ? th_path(k->file) : xml_path;
-    int status = run_shell("'%s' export-fmu '%s' -o '%s' %s%s 2>/dev/null", bond_path, model_path,
+    int status = run_shellf("'%s' export-fmu '%s' -o '%s' %s%s 2>/dev/null", bond_path, model_path,
                            fmu_path, k->input ? "--input " : "", k->input ? k->input : "");
     CHECK_MSG(status == 0, "%s: bond export-fmu of a DAE exit %d", k->model, status);
     if (status != 0) return;
     CHECK_MSG(unzip(fmu_path, dir) == 0, "%s: cannot unzip %s", k->model, fmu_path);
     const char *cc = getenv("BG_CC");
-    CHECK_MSG(run_shell("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
+    CHECK_MSG(run_shellf("%s -std=c99 -pedantic -D_POSIX_C_SOURCE=200809L -Wall -Wextra -Wshadow "
                         "-Wstrict-prototypes -Wmissing-prototypes -Wformat=2 -Werror "
                         "-fsyntax-only -I'%s/sources' '%s/sources/fmu_runtime.c'",
                         cc && *cc ? cc : "cc", dir, dir) == 0,
@@ -1216,7 +1189,7 @@ static void check_dae_case(const DaeCase *k)
     snprintf(csv_path, sizeof csv_path, "%s/%s.csv", work_dir, k->model);
     /* rtol 1e-9: at 1e-11 (check_case's) bond simulate itself gives up on derivative causality
      * (IDA_TOO_MUCH_WORK near t = 0.06 in derivative_chain) */
-    CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -o '%s' "
+    CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -o '%s' "
                     "2>/dev/null", bond_path, model_path, k->t_end, k->dt, csv_path) == 0);
     Csv ref;
     if (csv_read(csv_path, &ref) < 0) {
@@ -1292,7 +1265,7 @@ static void check_dae_case(const DaeCase *k)
     if (k->input) {
         char csv_u[600];
         snprintf(csv_u, sizeof csv_u, "%s/%s-u.csv", work_dir, k->model);
-        CHECK(run_shell("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -p %s -o '%s' "
+        CHECK(run_shellf("'%s' simulate '%s' -t %g --dt %g --rtol 1e-9 --atol 1e-11 -q -p %s -o '%s' "
                         "2>/dev/null", bond_path, model_path, k->t_end, k->dt, k->input_equiv,
                         csv_u) == 0);
         if (csv_read(csv_u, &ref_u) == 0 && ref_u.n_rows == ref.n_rows && ref_u.n_cols == ref.n_cols) {
@@ -1387,17 +1360,17 @@ static void check_dae(void)
 /* The usage errors, and the same model exported twice gives the same GUID. */
 static void check_command(void)
 {
-    CHECK(run_shell("'%s' export-fmu '%s' 2>/dev/null", bond_path, th_path("tests/models/rlc.xml")) == 2);
-    CHECK(run_shell("'%s' export-fmu '%s' -o '%s/x.zip' 2>/dev/null", bond_path,
+    CHECK(run_shellf("'%s' export-fmu '%s' 2>/dev/null", bond_path, th_path("tests/models/rlc.xml")) == 2);
+    CHECK(run_shellf("'%s' export-fmu '%s' -o '%s/x.zip' 2>/dev/null", bond_path,
                     th_path("tests/models/rlc.xml"), work_dir) == 2);
-    CHECK(run_shell("'%s' export-fmu '%s' -o '%s/x.fmu' --input nosuch 2>/dev/null", bond_path,
+    CHECK(run_shellf("'%s' export-fmu '%s' -o '%s/x.fmu' --input nosuch 2>/dev/null", bond_path,
                     th_path("tests/models/rlc.xml"), work_dir) == 1);
     /* a compiler that fails: exit 1, and the message says so */
-    CHECK(run_shell("BG_CC=false '%s' export-fmu '%s' -o '%s/x.fmu' 2>'%s/cc.err'", bond_path,
+    CHECK(run_shellf("BG_CC=false '%s' export-fmu '%s' -o '%s/x.fmu' 2>'%s/cc.err'", bond_path,
                     th_path("tests/models/rlc.xml"), work_dir, work_dir) == 1);
     char path[400];
     snprintf(path, sizeof path, "%s/cc.err", work_dir);
-    char *text = read_file(path, NULL);
+    char *text = read_whole_file(path, NULL);
     CHECK_MSG(text && strstr(text, "compiler 'false' failed"), "BG_CC=false: %s", text ? text : "");
     free(text);
 }
@@ -1405,7 +1378,7 @@ static void check_command(void)
 static int can_export(void)
 {
     const char *cc = getenv("BG_CC");
-    if (run_shell("%s -print-file-name=libsundials_ida.a 2>/dev/null | grep -q '^/'",
+    if (run_shellf("%s -print-file-name=libsundials_ida.a 2>/dev/null | grep -q '^/'",
                   cc && *cc ? cc : "cc") != 0) {
         fprintf(stderr, "  note: [fmu] no C compiler or no static SUNDIALS (libsundials_ida.a): "
                         "bond export-fmu is not tested\n");
@@ -1437,5 +1410,5 @@ void suite_fmu(void)
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) check_case(&cases[i]);
     check_events();
     check_dae();
-    if (run_shell("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
+    if (run_shellf("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
 }

@@ -965,22 +965,6 @@ static void check_alloc_failures(const char *relative, BgRenderFormat format)
 
 /* ---- The command ------------------------------------------------------------------------- */
 
-static int run(const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 1, 2)))
-#endif
-    ;
-
-static int run(const char *fmt, ...)
-{
-    char command[4096];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(command, sizeof command, fmt, args);
-    va_end(args);
-    int status = system(command);
-    return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
 
 static int file_starts_with(const char *path, const char *magic)
 {
@@ -1012,50 +996,50 @@ static void check_cli(const char *dir)
     snprintf(err, sizeof err, "%s/stderr", dir);
 
     snprintf(path, sizeof path, "%s/cli.svg", dir);
-    CHECK(run("'%s' render '%s' -o '%s' 2>'%s'", bond, fig2, path, err) == 0);
+    CHECK(run_shellf("'%s' render '%s' -o '%s' 2>'%s'", bond, fig2, path, err) == 0);
     CHECK(file_starts_with(path, "<?xml") && file_contains(path, "<svg"));
     /* the tooltips name the file, not the directories it was read from (issue 12) */
     CHECK(fig2[0] == '/' && file_contains(path, "(fig2.xml:") && !file_contains(path, "/graphs/"));
     snprintf(path, sizeof path, "%s/cli.png", dir); /* the format from the extension */
-    CHECK(run("'%s' render '%s' -o '%s' --dpi 120 2>'%s'", bond, fig2, path, err) == 0);
+    CHECK(run_shellf("'%s' render '%s' -o '%s' --dpi 120 2>'%s'", bond, fig2, path, err) == 0);
     CHECK(file_starts_with(path, "\x89PNG"));
     snprintf(path, sizeof path, "%s/cli.out", dir);
-    CHECK(run("'%s' render -T pdf '%s' -o '%s' 2>'%s'", bond, fig2, path, err) == 0);
+    CHECK(run_shellf("'%s' render -T pdf '%s' -o '%s' 2>'%s'", bond, fig2, path, err) == 0);
     CHECK(file_starts_with(path, "%PDF-"));
-    CHECK(run("'%s' render '%s' -T dot --no-causality >'%s' 2>'%s'", bond, fig2, out, err) == 0);
+    CHECK(run_shellf("'%s' render '%s' -T dot --no-causality >'%s' 2>'%s'", bond, fig2, out, err) == 0);
     CHECK(file_starts_with(out, "digraph") && !file_contains(out, "tee"));
-    CHECK(run("'%s' render '%s' >'%s' 2>'%s'", bond, fig2, out, err) == 0); /* SVG on stdout */
+    CHECK(run_shellf("'%s' render '%s' >'%s' 2>'%s'", bond, fig2, out, err) == 0); /* SVG on stdout */
     CHECK(file_contains(out, "<svg"));
-    CHECK(run("cat '%s' | '%s' render - -T dot >'%s' 2>'%s'", fig2, bond, out, err) == 0);
+    CHECK(run_shellf("cat '%s' | '%s' render - -T dot >'%s' 2>'%s'", fig2, bond, out, err) == 0);
     CHECK(file_contains(out, "signal:phi"));
 
     /* a graph that is not causal is drawn; its conflict is a warning */
-    CHECK(run("'%s' render '%s' -T dot >'%s' 2>'%s'", bond,
+    CHECK(run_shellf("'%s' render '%s' -T dot >'%s' 2>'%s'", bond,
               th_path("tests/models/conflict_two_sf.xml"), out, err) == 0);
     CHECK(file_contains(err, "warning:") && file_contains(err, "jflow"));
 
     /* usage and input errors */
-    CHECK(run("'%s' render --help >'%s' 2>'%s'", bond, out, err) == 0);
+    CHECK(run_shellf("'%s' render --help >'%s' 2>'%s'", bond, out, err) == 0);
     CHECK(file_contains(out, "Usage: bond render"));
-    CHECK(run("'%s' help render >'%s' 2>'%s'", bond, out, err) == 0);
+    CHECK(run_shellf("'%s' help render >'%s' 2>'%s'", bond, out, err) == 0);
     CHECK(file_contains(out, "--no-causality"));
-    CHECK(run("'%s' --help >'%s' 2>'%s'", bond, out, err) == 0);
+    CHECK(run_shellf("'%s' --help >'%s' 2>'%s'", bond, out, err) == 0);
     CHECK(file_contains(out, "render FILE"));
-    CHECK(run("'%s' render >'%s' 2>'%s'", bond, out, err) == 2);
-    CHECK(run("'%s' render '%s' -T jpg >'%s' 2>'%s'", bond, fig2, out, err) == 2);
+    CHECK(run_shellf("'%s' render >'%s' 2>'%s'", bond, out, err) == 2);
+    CHECK(run_shellf("'%s' render '%s' -T jpg >'%s' 2>'%s'", bond, fig2, out, err) == 2);
     CHECK(file_contains(err, "jpg"));
     /* an extension we do not write is refused, and nothing is written under its name */
     char jpg[600];
     snprintf(jpg, sizeof jpg, "%s/m.jpg", dir);
-    CHECK(run("'%s' render '%s' -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 2);
+    CHECK(run_shellf("'%s' render '%s' -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 2);
     CHECK(file_contains(err, "'.jpg' is not .svg") && access(jpg, F_OK) != 0);
     /* unless -T says what it gets */
-    CHECK(run("'%s' render '%s' -T svg -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 0);
+    CHECK(run_shellf("'%s' render '%s' -T svg -o '%s' >'%s' 2>'%s'", bond, fig2, jpg, out, err) == 0);
     CHECK(file_contains(jpg, "<svg"));
-    CHECK(run("'%s' render '%s' --dpi 0 >'%s' 2>'%s'", bond, fig2, out, err) == 2);
-    CHECK(run("'%s' render '%s' --bogus >'%s' 2>'%s'", bond, fig2, out, err) == 2);
-    CHECK(run("'%s' render '%s/none.xml' >'%s' 2>'%s'", bond, dir, out, err) == 1);
-    CHECK(run("'%s' render '%s' -o '%s/no/such/x.svg' >'%s' 2>'%s'", bond, fig2, dir, out, err) ==
+    CHECK(run_shellf("'%s' render '%s' --dpi 0 >'%s' 2>'%s'", bond, fig2, out, err) == 2);
+    CHECK(run_shellf("'%s' render '%s' --bogus >'%s' 2>'%s'", bond, fig2, out, err) == 2);
+    CHECK(run_shellf("'%s' render '%s/none.xml' >'%s' 2>'%s'", bond, dir, out, err) == 1);
+    CHECK(run_shellf("'%s' render '%s' -o '%s/no/such/x.svg' >'%s' 2>'%s'", bond, fig2, dir, out, err) ==
           1);
     CHECK(file_contains(err, "cannot write"));
 }

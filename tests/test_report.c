@@ -59,44 +59,8 @@ static void write_text(const char *path, const char *text)
     fclose(file);
 }
 
-/* The whole file (caller frees), or NULL. */
-static char *slurp(const char *path)
-{
-    FILE *file = fopen(path, "rb");
-    if (!file) return NULL;
-    size_t length = 0, capacity = 1 << 16;
-    char *text = malloc(capacity);
-    while (text) {
-        length += fread(text + length, 1, capacity - length - 1, file);
-        if (length < capacity - 1) break;
-        char *grown = realloc(text, capacity * 2);
-        if (!grown) free(text);
-        text = grown;
-        capacity *= 2;
-    }
-    fclose(file);
-    if (text) text[length] = '\0';
-    return text;
-}
-
-static int run_shell(const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 1, 2)))
-#endif
-    ;
 
 /* Runs a shell command; its exit status, or -1 when it did not exit normally. */
-static int run_shell(const char *fmt, ...)
-{
-    char command[4096];
-    va_list list;
-    va_start(list, fmt);
-    vsnprintf(command, sizeof command, fmt, list);
-    va_end(list);
-    int status = system(command);
-    if (status == -1 || !WIFEXITED(status)) return -1;
-    return WEXITSTATUS(status);
-}
 
 /* Every `bond report` renders through Graphviz, and the sanitizer build of `bond` leaks what
  * Graphviz leaks (tests/lsan.supp, as tests/test_render.c): its processes get that file and a
@@ -205,7 +169,7 @@ static void page_free(Page *page)
 static int page_read(const char *path, Page *page)
 {
     memset(page, 0, sizeof *page);
-    page->html = slurp(path);
+    page->html = read_whole_file(path, NULL);
     CHECK_MSG(page->html != NULL, "%s was not written", path);
     if (!page->html) return -1;
     static const char open[] = "<script type=\"application/json\" id=\"report-data\">";
@@ -287,20 +251,20 @@ static int csv_field(const char *csv, const char *name, int row, char *text, siz
 
 static void check_usage(void)
 {
-    CHECK(run_shell("'%s' report --help >/dev/null", bond_path) == 0);
-    CHECK(run_shell("'%s' report '%s' -t 1 2>/dev/null", bond_path, in_dir("rc.xml")) == 2);
-    CHECK(run_shell("'%s' report '%s' -t 1 -o '%s' 2>/dev/null", bond_path, in_dir("rc.xml"),
+    CHECK(run_shellf("'%s' report --help >/dev/null", bond_path) == 0);
+    CHECK(run_shellf("'%s' report '%s' -t 1 2>/dev/null", bond_path, in_dir("rc.xml")) == 2);
+    CHECK(run_shellf("'%s' report '%s' -t 1 -o '%s' 2>/dev/null", bond_path, in_dir("rc.xml"),
                     in_dir("rc.csv")) == 2);
-    CHECK(run_shell("'%s' report '%s' -t 0 -o '%s' 2>/dev/null", bond_path, in_dir("rc.xml"),
+    CHECK(run_shellf("'%s' report '%s' -t 0 -o '%s' 2>/dev/null", bond_path, in_dir("rc.xml"),
                     in_dir("x.html")) == 2);
     /* a model named .html is not overwritten by its own report */
     write_text(in_dir("model.html"), rc_model);
-    CHECK(run_shell("'%s' report '%s' -o '%s' 2>/dev/null", bond_path, in_dir("model.html"),
+    CHECK(run_shellf("'%s' report '%s' -o '%s' 2>/dev/null", bond_path, in_dir("model.html"),
                     in_dir("model.html")) == 2);
-    char *kept = slurp(in_dir("model.html"));
+    char *kept = read_whole_file(in_dir("model.html"), NULL);
     CHECK(kept && strcmp(kept, rc_model) == 0);
     free(kept);
-    CHECK(run_shell("'%s' report '%s' -o '%s' 2>/dev/null", bond_path, in_dir("missing.xml"),
+    CHECK(run_shellf("'%s' report '%s' -o '%s' 2>/dev/null", bond_path, in_dir("missing.xml"),
                     in_dir("missing.html")) == 1);
 }
 
@@ -367,7 +331,7 @@ static void check_plots(const char *html)
 static void check_rc_page(void)
 {
     const char *page_path = in_dir("rc.html");
-    CHECK(run_shell("'%s' report '%s' -t 2 --dt 0.004 -o '%s'", bond_path, in_dir("rc.xml"),
+    CHECK(run_shellf("'%s' report '%s' -t 2 --dt 0.004 -o '%s'", bond_path, in_dir("rc.xml"),
                     page_path) == 0);
     Page page;
     if (page_read(page_path, &page) < 0) return page_free(&page);
@@ -396,9 +360,9 @@ static void check_rc_page(void)
     CHECK_NEAR(page_value(&page, "f_b1", -1, NULL, 0), -exp(-2.0), 1e-6);
 
     /* the same numbers as bond simulate's */
-    CHECK(run_shell("'%s' simulate '%s' -t 2 --dt 0.004 --power --bond-variables -q -o '%s'",
+    CHECK(run_shellf("'%s' simulate '%s' -t 2 --dt 0.004 --power --bond-variables -q -o '%s'",
                     bond_path, in_dir("rc.xml"), in_dir("rc_power.csv")) == 0);
-    char *csv = slurp(in_dir("rc_power.csv"));
+    char *csv = read_whole_file(in_dir("rc_power.csv"), NULL);
     char text[64], page_text[64];
     if (csv && csv_field(csv, "P_cap", 1, text, sizeof text) == 0) {
         double e = page_value(&page, "e_b1", 0, NULL, 0), f = page_value(&page, "f_b1", 0, NULL, 0);
@@ -425,7 +389,7 @@ static void check_rc_page(void)
 /* A long run is thinned to at most 521 frames, from t = 0 to the end. */
 static void check_long_run(void)
 {
-    CHECK(run_shell("'%s' report '%s' -t 2 --dt 0.0001 -o '%s'", bond_path, in_dir("rc.xml"),
+    CHECK(run_shellf("'%s' report '%s' -t 2 --dt 0.0001 -o '%s'", bond_path, in_dir("rc.xml"),
                     in_dir("long.html")) == 0);
     Page page;
     if (page_read(in_dir("long.html"), &page) == 0) {
@@ -441,12 +405,12 @@ static void check_long_run(void)
  * why. */
 static void check_escaping_and_no_ph(void)
 {
-    char *model = slurp(th_path("tests/models/derivative_two_i.xml"));
+    char *model = read_whole_file(th_path("tests/models/derivative_two_i.xml"), NULL);
     CHECK(model != NULL);
     if (!model) return;
     write_text(in_dir("a&b<c>.xml"), model);
     free(model);
-    CHECK(run_shell("'%s' report '%s' -t 1 -o '%s' 2>/dev/null", bond_path, in_dir("a&b<c>.xml"),
+    CHECK(run_shellf("'%s' report '%s' -t 1 -o '%s' 2>/dev/null", bond_path, in_dir("a&b<c>.xml"),
                     in_dir("odd.html")) == 0);
     Page page;
     if (page_read(in_dir("odd.html"), &page) == 0) {
@@ -475,12 +439,12 @@ static char *selftest_text(const char *dom)
 
 static void check_in_browser(void)
 {
-    if (run_shell("command -v chromium >/dev/null 2>&1") != 0) {
+    if (run_shellf("command -v chromium >/dev/null 2>&1") != 0) {
         fprintf(stderr, "  note: chromium not found: the browser test of bond report is skipped\n");
         return;
     }
     const char *page_path = in_dir("fig4.html");
-    CHECK(run_shell("'%s' report '%s' -t 30 -o '%s'", bond_path, th_path("graphs/fig4.xml"),
+    CHECK(run_shellf("'%s' report '%s' -t 30 -o '%s'", bond_path, th_path("graphs/fig4.xml"),
                     page_path) == 0);
     char absolute[1024];
     if (page_path[0] == '/') snprintf(absolute, sizeof absolute, "%s", page_path);
@@ -488,12 +452,12 @@ static void check_in_browser(void)
     static const char flags[] =
         "--headless=new --no-sandbox --disable-gpu --disable-dev-shm-usage --no-first-run "
         "--hide-scrollbars --virtual-time-budget=5000";
-    int dumped = run_shell("timeout 60 chromium %s --user-data-dir='%s' --dump-dom "
+    int dumped = run_shellf("timeout 60 chromium %s --user-data-dir='%s' --dump-dom "
                            "'file://%s#selftest' >'%s' 2>'%s'",
                            flags, in_dir("chromium-profile"), absolute, in_dir("dom.html"),
                            in_dir("chromium.err"));
     CHECK_MSG(dumped == 0, "chromium --dump-dom: exit %d (see %s)", dumped, in_dir("chromium.err"));
-    char *dom = slurp(in_dir("dom.html"));
+    char *dom = read_whole_file(in_dir("dom.html"), NULL);
     char *result = selftest_text(dom);
     CHECK_MSG(result != NULL, "the dumped page has no selftest element");
     if (result) {
@@ -513,8 +477,8 @@ static void check_in_browser(void)
 
     const char *png = th_path("build/tests/report.png");
     remove(png);
-    run_shell("mkdir -p '%s'", th_path("build/tests"));
-    int shot = run_shell("timeout 60 chromium %s --user-data-dir='%s' --screenshot='%s' "
+    run_shellf("mkdir -p '%s'", th_path("build/tests"));
+    int shot = run_shellf("timeout 60 chromium %s --user-data-dir='%s' --screenshot='%s' "
                          "--window-size=1200,900 'file://%s#selftest' >/dev/null 2>>'%s'",
                          flags, in_dir("chromium-profile"), png, absolute, in_dir("chromium.err"));
     CHECK_MSG(shot == 0, "chromium --screenshot: exit %d", shot);
@@ -546,5 +510,5 @@ void suite_report(void)
     check_escaping_and_no_ph();
     check_in_browser();
     with_sanitizer_env(0);
-    if (run_shell("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
+    if (run_shellf("rm -rf '%s'", work_dir) != 0) th_fail(__FILE__, __LINE__, "cannot remove %s", work_dir);
 }

@@ -48,33 +48,7 @@ static const char damper_model[] =
     "  <bond id=\"b3\" from=\"j\" to=\"damper\"/>\n"
     "</bondgraph>\n";
 
-static int shell(const char *fmt, ...)
-{
-    char command[4096];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(command, sizeof command, fmt, args);
-    va_end(args);
-    int status = system(command);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
 
-static char *slurp(const char *path)
-{
-    FILE *file = fopen(path, "rb");
-    if (!file) return NULL;
-    fseek(file, 0, SEEK_END);
-    long size = ftell(file);
-    fseek(file, 0, SEEK_SET);
-    char *text = malloc((size_t)size + 1);
-    if (text && fread(text, 1, (size_t)size, file) != (size_t)size) {
-        free(text);
-        text = NULL;
-    }
-    if (text) text[size] = '\0';
-    fclose(file);
-    return text;
-}
 
 /* The table's rows split into fields (at most 16 fields of at most 40 rows). */
 typedef struct {
@@ -119,11 +93,11 @@ static double num(const Table *t, int row, int field)
 static void test_metrics(const char *model)
 {
     const double m = 2, T = 4, dt = 0.01;
-    int status = shell("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 2 "
+    int status = run_shellf("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 2 "
                        "--grid F=0.5:2:4 --grid b=0.5:1.5:3 --metric 'fin=final(p)' "
                        "--metric 'top=max(p)' --metric 'half=at(2, p)' --metric 'area=integral(p)' "
                        "--metric 'avg=mean(p)' --metric 'v=final(p)/m' -o %s/grid.csv 2> %s/grid.err",
-                       bond, model, work, work, work);
+                       bond, model, work, work);
     CHECK_MSG(status == 0, "bond sweep exited %d", status);
     char path[200];
     snprintf(path, sizeof path, "%s/grid.csv", work);
@@ -157,15 +131,15 @@ static void test_metrics(const char *model)
             "their bound\n", worst, worst_sum);
 
     /* the same table whatever the workers */
-    CHECK(shell("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 1 "
+    CHECK(run_shellf("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 1 "
                 "--grid F=0.5:2:4 --grid b=0.5:1.5:3 --metric 'fin=final(p)' "
                 "--metric 'top=max(p)' --metric 'half=at(2, p)' --metric 'area=integral(p)' "
                 "--metric 'avg=mean(p)' --metric 'v=final(p)/m' > %s/grid1.csv 2> /dev/null",
                 bond, model, work) == 0);
-    CHECK(shell("cmp -s %s/grid.csv %s/grid1.csv", work, work) == 0);
+    CHECK(run_shellf("cmp -s %s/grid.csv %s/grid1.csv", work, work) == 0);
     const char *mpi_bond = getenv("BG_BOND_MPI");
-    if (mpi_bond && access(mpi_bond, X_OK) == 0 && shell("command -v mpirun > /dev/null") == 0) {
-        int mpi = shell("OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 "
+    if (mpi_bond && access(mpi_bond, X_OK) == 0 && run_shellf("command -v mpirun > /dev/null") == 0) {
+        int mpi = run_shellf("OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 "
                         "OMPI_MCA_plm_rsh_agent= timeout 300 mpirun --oversubscribe -np 2 '%s' "
                         "sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q "
                         "--grid F=0.5:2:4 --grid b=0.5:1.5:3 --metric 'fin=final(p)' "
@@ -174,28 +148,28 @@ static void test_metrics(const char *model)
                         "--metric 'v=final(p)/m' -o %s/grid_mpi.csv > %s/mpi.out 2>&1",
                         mpi_bond, model, work, work);
         CHECK_MSG(mpi == 0, "mpirun -np 2 bond-mpi sweep exited %d (see %s/mpi.out)", mpi, work);
-        CHECK_MSG(shell("cmp -s %s/grid.csv %s/grid_mpi.csv", work, work) == 0,
+        CHECK_MSG(run_shellf("cmp -s %s/grid.csv %s/grid_mpi.csv", work, work) == 0,
                   "the 2-rank MPI table differs from the threaded one");
     } else {
         fprintf(stderr, "  note: [sweep] no bond-mpi or mpirun: the MPI sweep is not tested\n");
     }
 
     /* --resume from the table cut short: two rows and part of a third */
-    CHECK(shell("head -3 %s/grid.csv > %s/part.csv && head -4 %s/grid.csv | tail -1 | "
+    CHECK(run_shellf("head -3 %s/grid.csv > %s/part.csv && head -4 %s/grid.csv | tail -1 | "
                 "cut -c1-5 | tr -d '\\n' >> %s/part.csv", work, work, work, work) == 0);
-    CHECK(shell("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 2 "
+    CHECK(run_shellf("'%s' sweep '%s' -t 4 --dt 0.01 --rtol 1e-10 --atol 1e-12 -q -j 2 "
                 "--grid F=0.5:2:4 --grid b=0.5:1.5:3 --metric 'fin=final(p)' "
                 "--metric 'top=max(p)' --metric 'half=at(2, p)' --metric 'area=integral(p)' "
                 "--metric 'avg=mean(p)' --metric 'v=final(p)/m' --resume -o %s/part.csv 2> /dev/null",
                 bond, model, work) == 0);
-    CHECK_MSG(shell("cmp -s %s/grid.csv %s/part.csv", work, work) == 0,
+    CHECK_MSG(run_shellf("cmp -s %s/grid.csv %s/part.csv", work, work) == 0,
               "--resume did not give back the whole table");
     /* a resumed table with another sweep's header is refused */
-    CHECK(shell("'%s' sweep '%s' -t 4 -q --grid F=1:2:2 --metric 'x=final(p)' --resume "
+    CHECK(run_shellf("'%s' sweep '%s' -t 4 -q --grid F=1:2:2 --metric 'x=final(p)' --resume "
                 "-o %s/part.csv 2> %s/resume.err", bond, model, work, work) == 1);
     char *err = NULL;
     snprintf(path, sizeof path, "%s/resume.err", work);
-    CHECK((err = slurp(path)) && strstr(err, "part.csv:1:") && strstr(err, "header"));
+    CHECK((err = read_whole_file(path, NULL)) && strstr(err, "part.csv:1:") && strstr(err, "header"));
     free(err);
 }
 
@@ -204,7 +178,7 @@ static void test_failures_and_plans(const char *model)
     char path[200];
     static Table t;
     /* m = 0: an inertance of 0, refused when the run is compiled */
-    CHECK(shell("'%s' sweep '%s' -t 1 -q --grid m=0:1:2 --metric 'x=final(p)' -o %s/fail.csv "
+    CHECK(run_shellf("'%s' sweep '%s' -t 1 -q --grid m=0:1:2 --metric 'x=final(p)' -o %s/fail.csv "
                 "2> /dev/null", bond, model, work) == 0);
     snprintf(path, sizeof path, "%s/fail.csv", work);
     CHECK(read_table(path, &t) == 0 && t.n_rows == 2);
@@ -216,7 +190,7 @@ static void test_failures_and_plans(const char *model)
     /* --random: reproducible, in range; --latin: one run per stratum */
     for (int latin = 0; latin < 2; latin++) {
         const char *flag = latin ? "--latin" : "";
-        CHECK(shell("'%s' sweep '%s' -t 0.1 -q --random F=1:3 --random b=2:4 --samples 8 "
+        CHECK(run_shellf("'%s' sweep '%s' -t 0.1 -q --random F=1:3 --random b=2:4 --samples 8 "
                     "--seed 42 %s --metric 'x=final(p)' -o %s/r1.csv 2> /dev/null && "
                     "'%s' sweep '%s' -t 0.1 -q --random F=1:3 --random b=2:4 --samples 8 "
                     "--seed 42 %s --metric 'x=final(p)' -j 1 -o %s/r2.csv 2> /dev/null && "
@@ -234,7 +208,7 @@ static void test_failures_and_plans(const char *model)
         if (latin)
             for (int k = 0; k < 8; k++) CHECK(strata[0][k] == 1 && strata[1][k] == 1);
     }
-    CHECK(shell("'%s' sweep '%s' -t 0.1 -q --random F=1:3 --samples 4 --seed 1 "
+    CHECK(run_shellf("'%s' sweep '%s' -t 0.1 -q --random F=1:3 --samples 4 --seed 1 "
                 "--metric 'x=final(p)' > %s/s1.csv 2>/dev/null && '%s' sweep '%s' -t 0.1 -q "
                 "--random F=1:3 --samples 4 --seed 2 --metric 'x=final(p)' > %s/s2.csv "
                 "2>/dev/null && ! cmp -s %s/s1.csv %s/s2.csv", bond, model, work, bond, model,
@@ -247,7 +221,7 @@ static void test_failures_and_plans(const char *model)
         fputs("b,F\n1,2\n3,0.5\n", runs);
         fclose(runs);
     }
-    CHECK(shell("'%s' sweep '%s' -t 0.5 -q --from %s/runs.csv --metric 'x=final(p)' "
+    CHECK(run_shellf("'%s' sweep '%s' -t 0.5 -q --from %s/runs.csv --metric 'x=final(p)' "
                 "-o %s/from.csv 2> /dev/null", bond, model, work, work) == 0);
     snprintf(path, sizeof path, "%s/from.csv", work);
     CHECK(read_table(path, &t) == 0 && t.n_rows == 2);
@@ -267,17 +241,17 @@ static void test_failures_and_plans(const char *model)
                {"--grid F=1:2 --metric 'x=final(p)'", "LO:HI:N", 2},
                {"--grid F=1:2:2 -p F=3 --metric 'x=final(p)'", "both", 2}};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
-        int status = shell("'%s' sweep '%s' -t 0.1 -q %s > /dev/null 2> %s/bad.err", bond, model,
+        int status = run_shellf("'%s' sweep '%s' -t 0.1 -q %s > /dev/null 2> %s/bad.err", bond, model,
                            bad[i].args, work);
         snprintf(path, sizeof path, "%s/bad.err", work);
-        char *text = slurp(path);
+        char *text = read_whole_file(path, NULL);
         CHECK_MSG(status == bad[i].status && text && strstr(text, bad[i].says),
                   "sweep %s: exit %d, want %d with '%s': %s", bad[i].args, status, bad[i].status,
                   bad[i].says, text ? text : "");
         free(text);
     }
     /* max(a, b) with two arguments is the pointwise function, inside an aggregate too */
-    CHECK(shell("'%s' sweep '%s' -t 1 -q --grid F=1:1:1 --metric 'x=final(max(p, 10))' "
+    CHECK(run_shellf("'%s' sweep '%s' -t 1 -q --grid F=1:1:1 --metric 'x=final(max(p, 10))' "
                 "--metric 'y=max(final(p), 10)' -o %s/max.csv 2> /dev/null", bond, model, work) == 0);
     snprintf(path, sizeof path, "%s/max.csv", work);
     CHECK(read_table(path, &t) == 0 && t.n_rows == 1 && num(&t, 0, 2) == 10 && num(&t, 0, 3) == 10);
@@ -286,10 +260,10 @@ static void test_failures_and_plans(const char *model)
     static const unsigned char png[] = {0x89, 'P', 'N', 'G'};
     const char *plans[] = {"--grid F=1:3:5", "--grid F=1:3:3 --grid b=1:2:3"};
     for (int k = 0; k < 2; k++) {
-        CHECK(shell("'%s' sweep '%s' -t 0.5 -q %s --metric 'x=final(p)' --plot %s/plot%d.png "
+        CHECK(run_shellf("'%s' sweep '%s' -t 0.5 -q %s --metric 'x=final(p)' --plot %s/plot%d.png "
                     "-o %s/plot.csv 2> /dev/null", bond, model, plans[k], work, k, work) == 0);
         snprintf(path, sizeof path, "%s/plot%d.png", work, k);
-        char *image = slurp(path);
+        char *image = read_whole_file(path, NULL);
         CHECK_MSG(image && memcmp(image, png, 4) == 0, "--plot %s wrote no PNG", plans[k]);
         free(image);
     }
