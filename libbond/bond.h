@@ -298,6 +298,18 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
 BgModel *bg_model_compile_with(const BgSystem *system, const BgSetting *params,
                                const char *const *param_exprs, int n_params,
                                const BgSetting *inits, int n_inits, BgDiags *diags);
+/* As bg_model_compile_with, with runtime parameters: the parameters stay inputs of the model's
+ * tapes and native kernels (read from its array of values, not folded into the equations as
+ * constants), so that bg_model_set_param changes them without compiling again, and the
+ * kernels' code, the same for every value, is found in the cache (BG_CACHE_DIR) across a
+ * parameter study. The Jacobian's pattern is the structure of the equations as written: a
+ * parameter whose value makes an entry vanish (a modulus of 0) does not remove it. The
+ * values given are checked as bg_model_compile checks them. A folded model (bg_model_compile,
+ * bg_model_compile_with) evaluates its constants once; measured on the chain benchmark it is
+ * the faster one to simulate, and what `bond simulate` uses. */
+BgModel *bg_model_compile_runtime(const BgSystem *system, const BgSetting *params,
+                                  const char *const *param_exprs, int n_params,
+                                  const BgSetting *inits, int n_inits, BgDiags *diags);
 void bg_model_free(BgModel *model);
 
 int bg_model_n_states(const BgModel *model);
@@ -305,8 +317,29 @@ const char *bg_model_state_name(const BgModel *model, int i);
 int bg_model_state_index(const BgModel *model, const char *name); /* -1 if absent */
 /* Initial state vector (n_states numbers, owned by the model). */
 const double *bg_model_initial_state(const BgModel *model);
-/* The value of a parameter after overrides; returns 0 and sets *value, or -1 if unknown. */
+/* The value of a parameter after overrides (and bg_model_set_param); returns 0 and sets
+ * *value, or -1 if unknown. */
 int bg_model_param(const BgModel *model, const char *name, double *value);
+/* The parameters, in file order (the graph's): their count and names (owned by the model;
+ * NULL out of range). bg_model_param_derived: 1 if parameter i is derived (its value, the
+ * file's or an override's, is an expression of other parameters, "2*k" or a composite's
+ * <set name="kw" value="kw"/>), 0 if not, -1 out of range. */
+int bg_model_n_params(const BgModel *model);
+const char *bg_model_param_name(const BgModel *model, int i);
+int bg_model_param_derived(const BgModel *model, int i);
+/* Sets parameter name of a model compiled by bg_model_compile_runtime to value, then
+ * recomputes the derived parameters (in dependency order) and the initial state (an init that
+ * reads parameters follows them; a state given by the caller's inits keeps its value).
+ * Returns 0, or -1 with the reason in diags (which may be NULL), the model unchanged: an
+ * unknown name, a derived parameter (set those it is made of), a folded model, a value that
+ * is not finite, or a value that makes what compile refuses: an element attribute or a
+ * derived parameter or an initial value that is not finite, a storage modulus of 0. What only
+ * a run can find (a rate that overflows) is the run's error, as after a compile.
+ * Thread rule: set_param changes the model, so it must not run while a run (bg_simulate) or
+ * another call reads that model; a thread that sets parameters needs a model of its own
+ * (compile one per thread). A run reads the values it was started with only at its start for
+ * a switched model, throughout for the others: never change a model during a run. */
+int bg_model_set_param(BgModel *model, const char *name, double value, BgDiags *diags);
 
 /* Columns of a result row: "t", every state, every signal and output, then "H" and the energy
  * audit: "P_supply" (the power the sources and unconnected ports deliver into the graph),

@@ -62,6 +62,16 @@ void bg_model_free(BgModel *model)
     bg_free(model->mode_line);
     bg_free(model->mode_op);
     bg_native_free(model->native);
+    bg_free(model->param_var);
+    bg_free(model->param_derived);
+    ex_tape_free(model->param_tape);
+    ex_tape_free(model->init_tape);
+    ex_tape_free(model->check_tape);
+    bg_free(model->param_target);
+    bg_free(model->init_target);
+    for (int k = 0; k < model->n_checks; k++) bg_free(model->check_what[k]);
+    bg_free(model->check_what);
+    bg_free(model->check_nonzero);
     bg_free(model);
 }
 
@@ -75,6 +85,13 @@ typedef struct {
     BgModel *model;
     /* Set by the step that ran out of memory; reported once, at the end, at the graph's file. */
     int out_of_memory;
+    /* 1: the parameters' values are folded into the equations; 0: they stay the tapes' inputs
+     * (runtime parameters), and the two lists below say how each value was made. */
+    int fold_values;
+    ExNode *param_expr;    /* per parameter: its value's expression (the system's pool), or
+                            * EX_NONE when it was given as a number */
+    int *bind_order;       /* the parameters in the order they were bound (n_bound) */
+    int n_bound;
 
     double *init_value;    /* per graph state: its initial value, overrides applied */
     int8_t *given;         /* per graph state: 1 if the caller set it */
@@ -181,6 +198,25 @@ static void collect_param(void *user, int var)
     b->deps[b->n_deps++] = (int)graph->vars[var].index;
 }
 
+/* A model with runtime parameters recomputes the derived ones when another changes: it keeps
+ * the expression each value came from, an override's imported into the system's pool. */
+static void keep_param_expr(Binding *b, int p)
+{
+    Compile *c = b->c;
+    ExNode expr = EX_NONE;
+    if (b->override_expr && b->override_expr[p] != EX_NONE) {
+        expr = ex_import(c->pool, b->scratch, b->override_expr[p], NULL, 0);
+        if (expr == EX_NONE) {
+            b->failed = 1;
+            ran_out(c);
+        }
+    } else if (!b->overridden[p]) {
+        expr = c->graph->params[p].value;
+    }
+    c->param_expr[p] = expr;
+    c->bind_order[c->n_bound++] = p;
+}
+
 /* Sets parameter p to its value (an override's or the file's, whose parameters are set). */
 static void bind_one(Binding *b, int p)
 {
@@ -196,6 +232,7 @@ static void bind_one(Binding *b, int p)
         value = ex_eval(graph->pool, param->value, model->var_template);
     model->params[p] = value;
     model->var_template[param->var] = value;
+    if (!b->c->fold_values) keep_param_expr(b, p);
     if (isfinite(value)) return;
     b->failed = 1;
     if (b->overridden[p])
@@ -377,10 +414,11 @@ static int zero_storage_error(Compile *c, const BgElement *el, const char *label
                        param->name, label, what, text, el->loc.file, el->loc.line);
 }
 
-/* Whether an expression reads anything but parameters (a state, a signal, t, a bond). */
+/* Whether an expression reads anything but parameters (a state, a signal, t, a bond), and
+ * whether it reads a parameter. */
 typedef struct {
     const BgGraph *graph;
-    int reads_more;
+    int reads_more, reads_param;
 } ReadsParams;
 
 static void offer_read(void *user, int var)
@@ -388,6 +426,8 @@ static void offer_read(void *user, int var)
     ReadsParams *r = user;
     if (var < 0 || var >= r->graph->n_vars || r->graph->vars[var].kind != BG_VAR_PARAM)
         r->reads_more = 1;
+    else
+        r->reads_param = 1;
 }
 
 /* An element's attribute that reads only parameters is a number before any run: one that is
@@ -399,7 +439,7 @@ static int check_attribute_numbers(Compile *c, const BgElement *el)
     int failed = 0;
     for (int k = 0; k < el->type->n_attrs && el->attr; k++) {
         if (el->attr[k] == EX_NONE) continue;
-        ReadsParams reads = {graph, 0};
+        ReadsParams reads = {graph, 0, 0};
         if (ex_visit_vars(graph->pool, el->attr[k], offer_read, &reads) < 0 || reads.reads_more)
             continue;
         double value = ex_eval(graph->pool, el->attr[k], c->model->var_template);
@@ -1224,6 +1264,10 @@ static BgNative *build_from_nodes(BgModel *model, const ExPool *pool, const BgKe
             inputs[model->unknown_rate_var[i]] = (BgInput){BG_IN_YP, i, 0};
     }
     inputs[model->var_time] = (BgInput){BG_IN_T, 0, 0};
+    /* runtime parameters are read from the array: one kernel text serves every value */
+    for (int p = 0; p < model->n_params; p++)
+        if (model->param_var[p] >= 0 && model->param_var[p] < n_vars)
+            inputs[model->param_var[p]] = (BgInput){BG_IN_P, p, 0};
     if (model->var_cj >= 0 && model->var_cj < n_vars) inputs[model->var_cj] = (BgInput){BG_IN_CJ, 0, 0};
     for (int m = 0; m < model->n_modes; m++) /* after the parameters in the run's array */
         inputs[n_vars - model->n_modes + m] = (BgInput){BG_IN_P, model->n_params + m, 0};
@@ -1311,9 +1355,18 @@ static int start_model(Compile *c)
     model->id = bg_calloc((size_t)n_unknowns + 1, sizeof(double));
     c->init_value = bg_calloc((size_t)n_graph_states + 1, sizeof(double));
     c->given = bg_calloc((size_t)n_graph_states + 1, 1);
+    model->params_runtime = !c->fold_values;
+    model->param_var = bg_malloc(((size_t)graph->n_params + 1) * sizeof(int));
+    c->param_expr = bg_malloc(((size_t)graph->n_params + 1) * sizeof(ExNode));
+    c->bind_order = bg_malloc(((size_t)graph->n_params + 1) * sizeof(int));
     if (!model->params || !model->y0 || !model->var_template || !model->unknown_var ||
-        !model->unknown_rate_var || !model->id || !c->init_value || !c->given)
+        !model->unknown_rate_var || !model->id || !c->init_value || !c->given ||
+        !model->param_var || !c->param_expr || !c->bind_order)
         return ran_out(c);
+    for (int p = 0; p < graph->n_params; p++) {
+        model->param_var[p] = graph->params[p].var;
+        c->param_expr[p] = EX_NONE;
+    }
     return 0;
 }
 
@@ -1344,6 +1397,156 @@ static int order_unknowns(Compile *c)
         if (v.kind == BG_VAR_STATE) model->y0[i] = c->init_value[v.index];
     }
     return 0;
+}
+
+/* ---- Runtime parameters: what bg_model_set_param evaluates ---- */
+
+/* The tapes of bg_model_set_param read the parameters (params[]) and nothing else. */
+static int param_source(void *user, int var, int32_t *index)
+{
+    const BgGraph *graph = user;
+    if (var < 0 || var >= graph->n_vars || graph->vars[var].kind != BG_VAR_PARAM) return -1;
+    *index = (int32_t)graph->vars[var].index;
+    return BG_SRC_P;
+}
+
+/* *tape: the n roots, bound to the parameters; NULL without roots. 0, or -1 out of memory. */
+static int new_param_tape(Compile *c, const ExNode *roots, int n, ExTape **tape)
+{
+    *tape = NULL;
+    if (n == 0) return 0;
+    *tape = ex_tape_new(c->pool, roots, n);
+    if (!*tape || ex_tape_bind(*tape, param_source, (void *)c->graph) < 0) return ran_out(c);
+    return 0;
+}
+
+/* A parameter tape's roots into out (scratch: its ex_tape_n_scratch doubles). 0, or 1 + the
+ * index of the first root that is not finite. */
+static int eval_param_tape(const BgModel *model, const ExTape *tape, double *scratch, double *out)
+{
+    const double *sources[BG_SRC_P + 1] = {[BG_SRC_P] = model->params};
+    return ex_tape_eval_bound(tape, sources, NULL, scratch, out);
+}
+
+/* 1 if node reads parameters and nothing else. */
+static int reads_params_only(const Compile *c, ExNode node, int *failed)
+{
+    ReadsParams reads = {c->graph, 0, 0};
+    if (ex_visit_vars(c->graph->pool, node, offer_read, &reads) < 0) *failed = 1;
+    return reads.reads_param && !reads.reads_more;
+}
+
+/* The derived parameters (a value that reads other parameters), each expanded down to the
+ * parameters given as numbers, in the order they were bound, so that one pass of param_tape
+ * gives them all. The values are then the tape's, so that a model compiled with a value and
+ * one set to it hold the same bits. */
+static int keep_derived_params(Compile *c)
+{
+    const BgGraph *graph = c->graph;
+    BgModel *model = c->model;
+    int n_map = 0, n_roots = 0, failed = 0;
+    for (int p = 0; p < graph->n_params; p++)
+        if (graph->params[p].var + 1 > n_map) n_map = graph->params[p].var + 1;
+    ExNode *map = bg_malloc(((size_t)n_map + 1) * sizeof *map);
+    ExNode *roots = bg_malloc(((size_t)graph->n_params + 1) * sizeof *roots);
+    double *values = bg_malloc(((size_t)graph->n_params + 1) * sizeof *values);
+    double *scratch = NULL;
+    ExSubst *expand = NULL;
+    model->param_derived = bg_calloc((size_t)graph->n_params + 1, 1);
+    model->param_target = bg_malloc(((size_t)graph->n_params + 1) * sizeof(int));
+    if (!map || !roots || !values || !model->param_derived || !model->param_target) goto done;
+    for (int v = 0; v < n_map; v++) map[v] = EX_NONE;
+    /* the map is read as variables are met: a derived parameter's entry is filled before any
+     * expression that reads it is expanded (bind order) */
+    if (!(expand = ex_subst_new(c->pool, map, n_map))) goto done;
+    for (int k = 0; k < c->n_bound && !failed; k++) {
+        int p = c->bind_order[k];
+        ExNode expr = c->param_expr[p];
+        if (expr == EX_NONE || !reads_params_only(c, expr, &failed)) continue;
+        ExNode expanded = ex_subst_apply(expand, expr);
+        if (expanded == EX_NONE) failed = 1;
+        map[graph->params[p].var] = expanded;
+        model->param_derived[p] = 1;
+        model->param_target[n_roots] = p;
+        roots[n_roots++] = expanded;
+    }
+    if (failed || new_param_tape(c, roots, n_roots, &model->param_tape) < 0) goto done;
+    if (model->param_tape) {
+        scratch = bg_malloc(((size_t)ex_tape_n_scratch(model->param_tape) + 1) * sizeof *scratch);
+        if (!scratch) goto done;
+        eval_param_tape(model, model->param_tape, scratch, values);
+        for (int r = 0; r < n_roots; r++) {
+            int p = model->param_target[r];
+            model->params[p] = model->var_template[graph->params[p].var] = values[r];
+        }
+    }
+    failed = -1; /* done, not failed: the label below is shared */
+done:
+    ex_subst_free(expand);
+    bg_free(map);
+    bg_free(roots);
+    bg_free(values);
+    bg_free(scratch);
+    return failed == -1 ? 0 : ran_out(c);
+}
+
+/* The initial values that follow the parameters (an init that reads them, not given by the
+ * caller) and the element attributes that compile checks (check_storage_values), as tapes. */
+static int keep_param_followers(Compile *c)
+{
+    const BgGraph *graph = c->graph;
+    BgModel *model = c->model;
+    int failed = 0, n_inits = 0, n_checks = 0, n_attrs = 0;
+    for (int e = 0; e < graph->n_elements; e++)
+        if (graph->elements[e].attr) n_attrs += graph->elements[e].type->n_attrs;
+    ExNode *roots = bg_malloc(((size_t)model->n_unknowns + (size_t)n_attrs + 1) * sizeof *roots);
+    model->init_target = bg_malloc(((size_t)model->n_unknowns + 1) * sizeof(int));
+    if (!roots || !model->init_target) goto out_of_memory;
+    for (int i = 0; i < model->n_unknowns && !failed; i++) {
+        /* unknown i's graph state: an independent one, or one kept as an algebraic unknown */
+        int s = -1, var = model->unknown_var[i];
+        if (var >= 0 && var < graph->n_vars && graph->vars[var].kind == BG_VAR_STATE)
+            s = (int)graph->vars[var].index;
+        if (s < 0 || c->given[s] || graph->states[s].init == EX_NONE ||
+            !reads_params_only(c, graph->states[s].init, &failed))
+            continue;
+        model->init_target[n_inits] = i;
+        roots[n_inits++] = graph->states[s].init;
+    }
+    if (failed || new_param_tape(c, roots, n_inits, &model->init_tape) < 0) goto out_of_memory;
+    model->check_what = bg_calloc((size_t)n_attrs + 1, sizeof(char *));
+    model->check_nonzero = bg_calloc((size_t)n_attrs + 1, 1);
+    if (!model->check_what || !model->check_nonzero) goto out_of_memory;
+    for (int e = 0; e < graph->n_elements && !failed; e++) {
+        const BgElement *el = &graph->elements[e];
+        for (int k = 0; el->attr && k < el->type->n_attrs && !failed; k++) {
+            if (el->attr[k] == EX_NONE || !reads_params_only(c, el->attr[k], &failed)) continue;
+            char label[160], what[600];
+            bg_element_label(el, label, sizeof label);
+            snprintf(what, sizeof what, "%s: %s '%s' (%s:%d)", label, el->type->attrs[k].name,
+                     el->attr_text[k] ? el->attr_text[k] : "?", el->loc.file ? el->loc.file : "?",
+                     el->loc.line);
+            if (!(model->check_what[n_checks] = bg_strdup(what))) goto out_of_memory;
+            model->check_nonzero[n_checks] = k == 0 && el->type->has_state;
+            roots[n_checks++] = el->attr[k];
+            model->n_checks = n_checks;
+        }
+    }
+    if (failed || new_param_tape(c, roots, n_checks, &model->check_tape) < 0) goto out_of_memory;
+    /* y0 as bg_model_set_param will make it */
+    if (model->init_tape) {
+        size_t n_scratch = (size_t)ex_tape_n_scratch(model->init_tape) + (size_t)n_inits;
+        double *scratch = bg_malloc((n_scratch + 1) * sizeof *scratch), *values = scratch;
+        if (!scratch) goto out_of_memory;
+        eval_param_tape(model, model->init_tape, scratch + n_inits, values);
+        for (int r = 0; r < n_inits; r++) model->y0[model->init_target[r]] = values[r];
+        bg_free(scratch);
+    }
+    bg_free(roots);
+    return 0;
+out_of_memory:
+    bg_free(roots);
+    return ran_out(c);
 }
 
 /* The substitution of every parameter by its value. The map covers the parameters' variables
@@ -1399,6 +1602,7 @@ static int fold_equations(Compile *c)
             return ran_out(c);
         if (refused_fold(c, graph->states[s].loc, "the rate of state", graph->states[s].name) < 0)
             return -1;
+        if (!c->fold_values) rates[i] = system->rate_full[s]; /* folded only to be checked */
         if (!c->model->explicit_ode) { /* an explicit ODE is solved from its rates alone */
             residuals[i] = ex_sub(pool, ex_var(pool, system->var_rate0 + s), rates[i]);
             if (residuals[i] == EX_NONE) return ran_out(c);
@@ -1411,12 +1615,17 @@ static int fold_equations(Compile *c)
         if (refused_fold(c, in_file(graph, 0), "the algebraic equation of",
                          bg_var_name(graph, c->model->unknown_var[i])) < 0)
             return -1;
+        if (!c->fold_values) residuals[i] = system->algebraic[k].residual_full;
     }
     /* the energy audit's power, integrated by a run every step */
     c->audit_roots[0] = ex_subst_apply(c->fold, system->supply);
     c->audit_roots[1] = ex_subst_apply(c->fold, system->dissipation);
     if (c->audit_roots[0] == EX_NONE || c->audit_roots[1] == EX_NONE) return ran_out(c);
     if (refused_fold(c, in_file(graph, 0), "the energy audit's power", NULL) < 0) return -1;
+    if (!c->fold_values) {
+        c->audit_roots[0] = system->supply;
+        c->audit_roots[1] = system->dissipation;
+    }
     /* the substitution's memo (4 bytes a node of the pool) goes before the tapes and the
      * Jacobian take their memory */
     ex_subst_free(c->fold);
@@ -1556,6 +1765,8 @@ static BgModel *compile_end(Compile *c, int failed)
     bg_free(c->dae_entries);
     bg_free(c->init_value);
     bg_free(c->given);
+    bg_free(c->param_expr);
+    bg_free(c->bind_order);
     if (!failed) return c->model;
     bg_model_free(c->model);
     return NULL;
@@ -1567,16 +1778,36 @@ BgModel *bg_model_compile(const BgSystem *system, const BgSetting *params, int n
     return bg_model_compile_with(system, params, NULL, n_params, inits, n_inits, diags);
 }
 
+/* fold: 1 folds the parameters' values into the equations, 0 keeps them as inputs. Either way
+ * the values are folded once to check them (a fold that overflows), and the runtime model
+ * keeps what bg_model_set_param needs (keep_derived_params, keep_param_followers). */
+static BgModel *compile_model(const BgSystem *system, const BgSetting *params,
+                              const char *const *param_exprs, int n_params,
+                              const BgSetting *inits, int n_inits, int fold, BgDiags *diags)
+{
+    Compile c = {.system = system, .graph = system->graph, .pool = system->pool, .diags = diags,
+                 .fold_values = fold};
+    int failed = start_model(&c) < 0 || bind_params(&c, params, param_exprs, n_params) < 0 ||
+                 (!fold && keep_derived_params(&c) < 0) ||
+                 check_storage_values(&c) < 0 || bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
+                 (!fold && keep_param_followers(&c) < 0) ||
+                 make_fold(&c) < 0 || check_dependent_inits(&c) < 0 || fold_equations(&c) < 0 ||
+                 build_row_tape(&c) < 0 || build_solver_tapes(&c) < 0 || finish_model(&c) < 0;
+    return compile_end(&c, failed);
+}
+
 BgModel *bg_model_compile_with(const BgSystem *system, const BgSetting *params,
                                const char *const *param_exprs, int n_params,
                                const BgSetting *inits, int n_inits, BgDiags *diags)
 {
-    Compile c = {.system = system, .graph = system->graph, .pool = system->pool, .diags = diags};
-    int failed = start_model(&c) < 0 || bind_params(&c, params, param_exprs, n_params) < 0 ||
-                 check_storage_values(&c) < 0 || bind_inits(&c, inits, n_inits) < 0 || order_unknowns(&c) < 0 ||
-                 make_fold(&c) < 0 || check_dependent_inits(&c) < 0 || fold_equations(&c) < 0 ||
-                 build_row_tape(&c) < 0 || build_solver_tapes(&c) < 0 || finish_model(&c) < 0;
-    return compile_end(&c, failed);
+    return compile_model(system, params, param_exprs, n_params, inits, n_inits, 1, diags);
+}
+
+BgModel *bg_model_compile_runtime(const BgSystem *system, const BgSetting *params,
+                                  const char *const *param_exprs, int n_params,
+                                  const BgSetting *inits, int n_inits, BgDiags *diags)
+{
+    return compile_model(system, params, param_exprs, n_params, inits, n_inits, 0, diags);
 }
 
 /* ---- Accessors ---- */
@@ -1614,6 +1845,135 @@ int bg_model_param(const BgModel *model, const char *name, double *value)
             return 0;
         }
     return -1;
+}
+
+int bg_model_n_params(const BgModel *model)
+{
+    return model->n_params;
+}
+
+const char *bg_model_param_name(const BgModel *model, int i)
+{
+    return i >= 0 && i < model->n_params ? model->param_names[i] : NULL;
+}
+
+int bg_model_param_derived(const BgModel *model, int i)
+{
+    if (i < 0 || i >= model->n_params) return -1;
+    return model->param_derived ? model->param_derived[i] : 0;
+}
+
+/* A parameter tape's roots that are not finite, or that are 0 where check_nonzero says a law
+ * divides by them: the first said in diags. 0, or -1. */
+static int refuse_checks(const BgModel *model, const char *name, double value,
+                         const double *checks, BgDiags *diags)
+{
+    const BgLoc none = {NULL, 0};
+    for (int k = 0; k < model->n_checks; k++) {
+        if (!isfinite(checks[k]))
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_COMPILE, none,
+                               "parameter '%s' = %.17g refused: %s would be %s", name, value,
+                               model->check_what[k], bg_value_text(checks[k]).text);
+        if (model->check_nonzero[k] && checks[k] == 0)
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_COMPILE, none,
+                               "parameter '%s' = %.17g refused: %s would be 0, and its law "
+                               "divides by it",
+                               name, value, model->check_what[k]);
+    }
+    return 0;
+}
+
+/* The derived parameters, the checked attributes and the initial state from params[], scratch
+ * room for every tape and its roots given. 0, or -1 (said in diags). */
+static int follow_params(BgModel *model, const char *name, double value, double *scratch,
+                         double *values, BgDiags *diags)
+{
+    const BgLoc none = {NULL, 0};
+    if (model->param_tape) {
+        int bad = eval_param_tape(model, model->param_tape, scratch, values);
+        for (int r = 0; r < ex_tape_n_roots(model->param_tape); r++)
+            model->params[model->param_target[r]] = values[r];
+        if (bad)
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_COMPILE, none,
+                               "parameter '%s' = %.17g refused: parameter '%s' would be %s", name,
+                               value, model->param_names[model->param_target[bad - 1]],
+                               bg_value_text(values[bad - 1]).text);
+    }
+    if (model->check_tape) {
+        eval_param_tape(model, model->check_tape, scratch, values);
+        if (refuse_checks(model, name, value, values, diags) < 0) return -1;
+    }
+    if (model->init_tape) {
+        int bad = eval_param_tape(model, model->init_tape, scratch, values);
+        if (bad)
+            return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_COMPILE, none,
+                               "parameter '%s' = %.17g refused: the initial value of %s would be "
+                               "%s",
+                               name, value, model->unknown_names[model->init_target[bad - 1]],
+                               bg_value_text(values[bad - 1]).text);
+        for (int r = 0; r < ex_tape_n_roots(model->init_tape); r++)
+            model->y0[model->init_target[r]] = values[r];
+    }
+    return 0;
+}
+
+int bg_model_set_param(BgModel *model, const char *name, double value, BgDiags *diags)
+{
+    const BgLoc none = {NULL, 0};
+    int p = 0;
+    while (name && p < model->n_params && strcmp(model->param_names[p], name) != 0) p++;
+    if (!name || p == model->n_params) {
+        BgNearest nearest;
+        char near[200] = "";
+        if (name) {
+            bg_nearest_init(&nearest, name);
+            for (int q = 0; q < model->n_params; q++) bg_nearest_offer(&nearest, model->param_names[q]);
+            bg_nearest_text(&nearest, near, sizeof near);
+        }
+        return bg_error_at(diags, BG_ERR_NAME, BG_STAGE_COMPILE, none, "unknown parameter '%s'%s",
+                           name ? name : "(null)", near);
+    }
+    if (!model->params_runtime)
+        return bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_COMPILE, none,
+                           "parameter '%s': the model was compiled with its parameters folded "
+                           "into its equations; bg_model_compile_runtime makes one whose "
+                           "parameters can be set",
+                           name);
+    if (model->param_derived[p])
+        return bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_COMPILE, none,
+                           "parameter '%s' is derived (its value is an expression of other "
+                           "parameters): set those instead",
+                           name);
+    if (!isfinite(value))
+        return bg_error_at(diags, BG_ERR_EVAL, BG_STAGE_COMPILE, none,
+                           "parameter '%s': the value given is %s", name,
+                           bg_value_text(value).text);
+    /* room for every tape of follow_params, and the values to restore on a refusal */
+    const ExTape *tapes[3] = {model->param_tape, model->check_tape, model->init_tape};
+    size_t n_scratch = 0, n_values = 0;
+    for (int t = 0; t < 3; t++) {
+        if (!tapes[t]) continue;
+        if ((size_t)ex_tape_n_scratch(tapes[t]) > n_scratch) n_scratch = (size_t)ex_tape_n_scratch(tapes[t]);
+        if ((size_t)ex_tape_n_roots(tapes[t]) > n_values) n_values = (size_t)ex_tape_n_roots(tapes[t]);
+    }
+    size_t n_params = (size_t)model->n_params, n_unknowns = (size_t)model->n_unknowns;
+    double *room = bg_malloc((n_scratch + n_values + n_params + n_unknowns + 1) * sizeof *room);
+    if (!room) return bg_error_at(diags, BG_ERR_NOMEM, BG_STAGE_COMPILE, none, "out of memory");
+    double *values = room + n_scratch, *saved_params = values + n_values;
+    double *saved_y0 = saved_params + n_params;
+    memcpy(saved_params, model->params, n_params * sizeof *room);
+    memcpy(saved_y0, model->y0, n_unknowns * sizeof *room);
+    model->params[p] = value;
+    int status = follow_params(model, name, value, room, values, diags);
+    if (status < 0) {
+        memcpy(model->params, saved_params, n_params * sizeof *room);
+        memcpy(model->y0, saved_y0, n_unknowns * sizeof *room);
+    } else if (!model->bound) {
+        for (int q = 0; q < model->n_params; q++)
+            model->var_template[model->param_var[q]] = model->params[q];
+    }
+    bg_free(room);
+    return status;
 }
 
 int bg_model_n_columns(const BgModel *model)

@@ -105,6 +105,26 @@ struct BgModel {
     uint16_t *quantity_file;
     char **loc_files;      /* owned, n_loc_files */
     int n_loc_files;
+
+    /* Parameters. param_var[p] is parameter p's variable (var_template's index). A model
+     * compiled with runtime parameters (params_runtime = 1) keeps them as inputs of its tapes
+     * and kernels, which read params[] rather than constants folded in, so that
+     * bg_model_set_param can change them; a folded model (0) refuses to. */
+    int *param_var;
+    int params_runtime;
+    int8_t *param_derived;   /* per parameter: 1 if its value is an expression of others */
+    /* The tapes bg_model_set_param evaluates (bound: they read params[] as BG_SRC_P), NULL
+     * when they would have no root. param_tape: the derived parameters from the others (each
+     * expanded down to parameters that are not derived, so one pass gives them all), root k
+     * into params[param_target[k]]. init_tape: the initial values that read parameters, root k
+     * into y0[init_target[k]]. check_tape: the element attributes that read parameters and
+     * nothing else, which compile refuses when not finite (and a storage modulus at 0,
+     * check_nonzero); check_what[k] names root k for the message. */
+    ExTape *param_tape, *init_tape, *check_tape;
+    int *param_target, *init_target;
+    char **check_what;
+    int8_t *check_nonzero;
+    int n_checks;
 };
 #define BG_NO_LOC_FILE 0xFFFFu
 

@@ -191,7 +191,8 @@ int bg_modes_freeze(BgModel *model, const BgGraph *graph, const BgSystem *system
     ExNode *fold_map = bg_malloc(((size_t)base + 1) * sizeof *fold_map);
     if (!fold_map) goto done;
     for (int v = 0; v < base; v++) fold_map[v] = EX_NONE;
-    for (int p = 0; p < graph->n_params; p++)
+    /* with runtime parameters, the roots read them as the laws do: nothing to fold */
+    for (int p = 0; p < graph->n_params && !model->params_runtime; p++)
         fold_map[graph->params[p].var] = ex_const(pool, model->params[p]);
     ExSubst *fold = ex_subst_new(pool, fold_map, base);
     model->n_modes = 0;

@@ -74,6 +74,28 @@ static int by_name(const void *a, const void *b)
     return strcmp(*(char *const *)a, *(char *const *)b);
 }
 
+/* bg_model_compile_runtime reports what bg_model_compile reported into diags at the stage
+ * "compile", message for message. */
+static void check_runtime_compile(const char *name, const BgSystem *system, const BgDiags *diags)
+{
+    BgDiags *runtime = bg_diags_new();
+    if (!runtime) return;
+    bg_model_free(bg_model_compile_runtime(system, NULL, NULL, 0, NULL, 0, runtime));
+    int n_folded = 0, n_same = 0, n_runtime = bg_diags_count(runtime);
+    for (int i = 0; i < bg_diags_count(diags); i++) {
+        const BgDiag *diag = bg_diags_get(diags, i);
+        if (!diag->stage || strcmp(diag->stage, "compile") != 0) continue;
+        const BgDiag *other = n_folded < n_runtime ? bg_diags_get(runtime, n_folded) : NULL;
+        n_same += other && other->severity == diag->severity && other->line == diag->line &&
+                  strcmp(other->message, diag->message) == 0;
+        n_folded++;
+    }
+    CHECK_MSG(n_same == n_folded && n_runtime == n_folded,
+              "%s: the runtime compile reported %d diagnostics, %d of the folded compile's %d",
+              name, n_runtime, n_same, n_folded);
+    bg_diags_free(runtime);
+}
+
 static void run_file(const char *path, const char *name)
 {
     Expect expect[MAX_EXPECT];
@@ -91,6 +113,8 @@ static void run_file(const char *path, const char *name)
             BgSystem *system = bg_system_build(graph, diags);
             /* and compiled with the file's own parameters, as bond check does */
             if (system) bg_model_free(bg_model_compile(system, NULL, 0, NULL, 0, diags));
+            /* runtime parameters are checked as folded ones are: the same compile errors */
+            if (system) check_runtime_compile(name, system, diags);
             bg_system_free(system);
         }
         bg_graph_free(graph);
