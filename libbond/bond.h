@@ -5,6 +5,7 @@
  *   bg_graph_assign_causality() BgGraph         -> strokes on every bond + diagnostics
  *   bg_system_build()          causal BgGraph  -> BgSystem (symbolic equations)
  *   bg_model_compile()         BgSystem + numbers -> BgModel (read-only, evaluable)
+ *   bg_model_compile_runtime() the same, its parameters changed later by bg_model_set_param()
  *   bg_simulate()              BgModel         -> rows (t, states, signals, H) through a callback
  *
  * Errors are values: every stage returns NULL or a status and appends diagnostics

@@ -10,6 +10,14 @@
  * and H, reading the parameters unfolded). Evaluating them never touches the pool. What the
  * solver evaluates every step is also compiled to native code when a compiler is there
  * (native.c); it gives the tapes' bits, and the tapes stay as the fallback and for the rows.
+ *
+ * With runtime parameters (bg_model_compile_runtime) nothing is folded: the tapes and kernels
+ * read the parameters from the model's array, the pattern is the unfolded equations', and a
+ * few small tapes (the derived parameters, the inits, the checked attributes) let
+ * bg_model_set_param change a value. The values are still folded once, only to report what
+ * folding finds (an overflow), so such a compile costs about twice a folded one; and the
+ * solver's evaluations read parameters a folded model has as constants (on the chain
+ * benchmark, 15% slower to simulate): `bond simulate` uses the folded path.
  */
 #include <math.h>
 #include <stdlib.h>

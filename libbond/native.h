@@ -12,9 +12,10 @@
  *
  * Kernels not in the cache are compiled the second time the same text is built, not the first
  * (a marker file in the cache remembers the first): a compile costs 0.1-0.3 s, which a model
- * built once and run briefly never earns back (a parameter sweep folds new constants into every
- * text; the random-graph tests build 800 models), while a model run again (the CLI on one file)
- * gets native code from its second run on.
+ * built once and run briefly never earns back (a parameter sweep of folded models folds new
+ * constants into every text; the random-graph tests build 800 models), while a model run
+ * again (the CLI on one file) gets native code from its second run on. A model compiled with
+ * runtime parameters reads them from p[]: one text, one compile, for every value of a sweep.
  *
  * Environment:
  *   BG_NATIVE=0    disables native code (bg_native_build returns NULL)

@@ -453,6 +453,18 @@ static void test_refusals(void)
         CHECK(bg_model_param(model, "m", &m) == 0 && m == 2);
         CHECK(bg_model_param(model, "k", &k) == 0 && k == 8);
         CHECK(bg_model_initial_state(model)[0] == y0[0] && bg_model_initial_state(model)[1] == y0[1]);
+        /* a state the caller gave keeps its value; the other follows its init */
+        const BgSetting given[] = {{"x", 0.7}};
+        BgModel *with_init = bg_model_compile_runtime(l.system, NULL, NULL, 0, given, 1, diags);
+        CHECK(with_init != NULL);
+        if (with_init) {
+            int ix = bg_model_state_index(with_init, "x"), ip = bg_model_state_index(with_init, "p");
+            CHECK(bg_model_set_param(with_init, "x0", 0.2, NULL) == 0 &&
+                  bg_model_set_param(with_init, "p0", 0.9, NULL) == 0);
+            CHECK(ix >= 0 && ip >= 0 && bg_model_initial_state(with_init)[ix] == 0.7 &&
+                  bg_model_initial_state(with_init)[ip] == 0.9);
+        }
+        bg_model_free(with_init);
         /* and the model is still the one compiled with its file's values */
         BgModel *fresh = compile(&l, NULL, 0, 1);
         if (fresh) compare_models("msd after refusals", model, fresh, 1);
