@@ -42,6 +42,11 @@ static int run_pipeline(void)
         options.dt = 0.25;
         ok = bg_simulate(compiled, &options, NULL, diags) == BG_OK;
     }
+    /* runtime parameters: their tapes, and set_param's room, fail cleanly too */
+    BgModel *runtime =
+        ok ? bg_model_compile_runtime(system, &override, NULL, 1, NULL, 0, diags) : NULL;
+    ok = runtime && bg_model_set_param(runtime, "m", 3, diags) == 0;
+    bg_model_free(runtime);
     char *report = graph ? bg_graph_causality_report(graph) : NULL;
     char *text = system ? bg_system_print(system, 0) : NULL;
     bg_free(report);
