@@ -1452,7 +1452,7 @@ static int keep_derived_params(Compile *c)
 {
     const BgGraph *graph = c->graph;
     BgModel *model = c->model;
-    int n_map = 0, n_roots = 0, failed = 0;
+    int n_map = 0, n_roots = 0, failed = 0, status = -1;
     for (int p = 0; p < graph->n_params; p++)
         if (graph->params[p].var + 1 > n_map) n_map = graph->params[p].var + 1;
     ExNode *map = bg_malloc(((size_t)n_map + 1) * sizeof *map);
@@ -1488,14 +1488,14 @@ static int keep_derived_params(Compile *c)
             model->params[p] = model->var_template[graph->params[p].var] = values[r];
         }
     }
-    failed = -1; /* done, not failed: the label below is shared */
+    status = 0;
 done:
     ex_subst_free(expand);
     bg_free(map);
     bg_free(roots);
     bg_free(values);
     bg_free(scratch);
-    return failed == -1 ? 0 : ran_out(c);
+    return status == 0 ? 0 : ran_out(c);
 }
 
 /* The initial values that follow the parameters (an init that reads them, not given by the
