@@ -96,9 +96,9 @@ typedef struct {
     /* 1: the parameters' values are folded into the equations; 0: they stay the tapes' inputs
      * (runtime parameters), and the two lists below say how each value was made. */
     int fold_values;
-    ExNode *param_expr;    /* per parameter: its value's expression (the system's pool), or
-                            * EX_NONE when it was given as a number */
-    int *bind_order;       /* the parameters in the order they were bound (n_bound) */
+    ExNode *param_expr; /* per parameter: its value's expression (the system's pool), or
+                         * EX_NONE when it was given as a number */
+    int *bind_order;    /* the parameters in the order they were bound (n_bound) */
     int n_bound;
 
     double *init_value;    /* per graph state: its initial value, overrides applied */
@@ -1873,8 +1873,8 @@ int bg_model_param_derived(const BgModel *model, int i)
 
 /* A parameter tape's roots that are not finite, or that are 0 where check_nonzero says a law
  * divides by them: the first said in diags. 0, or -1. */
-static int refuse_checks(const BgModel *model, const char *name, double value,
-                         const double *checks, BgDiags *diags)
+static int refuse_checks(const BgModel *model, const char *name, double value, const double *checks,
+                         BgDiags *diags)
 {
     const BgLoc none = {NULL, 0};
     for (int k = 0; k < model->n_checks; k++) {
@@ -1935,7 +1935,8 @@ int bg_model_set_param(BgModel *model, const char *name, double value, BgDiags *
         char near[200] = "";
         if (name) {
             bg_nearest_init(&nearest, name);
-            for (int q = 0; q < model->n_params; q++) bg_nearest_offer(&nearest, model->param_names[q]);
+            for (int q = 0; q < model->n_params; q++)
+                bg_nearest_offer(&nearest, model->param_names[q]);
             bg_nearest_text(&nearest, near, sizeof near);
         }
         return bg_error_at(diags, BG_ERR_NAME, BG_STAGE_COMPILE, none, "unknown parameter '%s'%s",
@@ -1961,8 +1962,10 @@ int bg_model_set_param(BgModel *model, const char *name, double value, BgDiags *
     size_t n_scratch = 0, n_values = 0;
     for (int t = 0; t < 3; t++) {
         if (!tapes[t]) continue;
-        if ((size_t)ex_tape_n_scratch(tapes[t]) > n_scratch) n_scratch = (size_t)ex_tape_n_scratch(tapes[t]);
-        if ((size_t)ex_tape_n_roots(tapes[t]) > n_values) n_values = (size_t)ex_tape_n_roots(tapes[t]);
+        if ((size_t)ex_tape_n_scratch(tapes[t]) > n_scratch)
+            n_scratch = (size_t)ex_tape_n_scratch(tapes[t]);
+        if ((size_t)ex_tape_n_roots(tapes[t]) > n_values)
+            n_values = (size_t)ex_tape_n_roots(tapes[t]);
     }
     size_t n_params = (size_t)model->n_params, n_unknowns = (size_t)model->n_unknowns;
     double *room = bg_malloc((n_scratch + n_values + n_params + n_unknowns + 1) * sizeof *room);

@@ -112,7 +112,7 @@ struct BgModel {
      * bg_model_set_param can change them; a folded model (0) refuses to. */
     int *param_var;
     int params_runtime;
-    int8_t *param_derived;   /* per parameter: 1 if its value is an expression of others */
+    int8_t *param_derived; /* per parameter: 1 if its value is an expression of others */
     /* The tapes bg_model_set_param evaluates (bound: they read params[] as BG_SRC_P), NULL
      * when they would have no root. param_tape: the derived parameters from the others (each
      * expanded down to parameters that are not derived, so one pass gives them all), root k

@@ -55,8 +55,9 @@ static int load(Loaded *l, const char *relative, const char *text)
 
 static BgModel *compile(const Loaded *l, const BgSetting *params, int n, int runtime)
 {
-    BgModel *model = runtime ? bg_model_compile_runtime(l->system, params, NULL, n, NULL, 0, l->diags)
-                             : bg_model_compile(l->system, params, n, NULL, 0, l->diags);
+    BgModel *model = runtime
+                         ? bg_model_compile_runtime(l->system, params, NULL, n, NULL, 0, l->diags)
+                         : bg_model_compile(l->system, params, n, NULL, 0, l->diags);
     CHECK_MSG(model != NULL, "compile (%s) failed", runtime ? "runtime" : "folded");
     if (!model) print_diags(l->diags);
     return model;
@@ -104,8 +105,7 @@ static int dense_jacobian(const BgModel *model, BgWork *work, double t, const do
 
 /* Everything a run evaluates, of changed against fresh at a few points near the initial
  * state: exact (bit for bit, same pattern) or within FOLD_RTOL (dense). */
-static void compare_models(const char *tag, const BgModel *changed, const BgModel *fresh,
-                           int exact)
+static void compare_models(const char *tag, const BgModel *changed, const BgModel *fresh, int exact)
 {
     CHECK_MSG(changed->n_unknowns == fresh->n_unknowns && changed->n_columns == fresh->n_columns &&
                   changed->explicit_ode == fresh->explicit_ode,
@@ -208,7 +208,8 @@ static void test_msd(void)
     Loaded l;
     if (!load(&l, "tests/models/msd.xml", NULL)) return;
     /* every parameter new, the inits x0 and p0 among them */
-    const BgSetting set[] = {{"m", 3}, {"k", 5}, {"b", 0.7}, {"F0", -2}, {"x0", 0.25}, {"p0", -0.5}};
+    const BgSetting set[] = {{"m", 3},   {"k", 5},     {"b", 0.7},
+                             {"F0", -2}, {"x0", 0.25}, {"p0", -0.5}};
     BgModel *model = check_set("msd", &l, set, 6);
     if (model) {
         /* the initial state is the new inits: p = p0, x = x0 (independent values) */
@@ -277,27 +278,26 @@ static void test_other_models(void)
 /* A DAE whose resistances are parameters, one derived: the inertia sets the flow at j1, and
  * of r2 and r3 in parallel at j0 one must set the effort the other reads (an algebraic loop
  * the solver keeps as an unknown). */
-static const char dae_text[] =
-    "<bondgraph>\n"
-    "  <parameter name=\"R1\" value=\"1\"/>\n"
-    "  <parameter name=\"R2\" value=\"2\"/>\n"
-    "  <parameter name=\"R3\" value=\"1.5*R2\"/>\n"
-    "  <parameter name=\"L0\" value=\"0.5\"/>\n"
-    "  <parameter name=\"q0\" value=\"0.1\"/>\n"
-    "  <Se id=\"u1\" effort=\"1\"/>\n"
-    "  <one id=\"j1\"/>\n"
-    "  <R id=\"r1\" resistance=\"R1\"/>\n"
-    "  <zero id=\"j0\"/>\n"
-    "  <R id=\"r2\" resistance=\"R2\"/>\n"
-    "  <R id=\"r3\" resistance=\"R3\"/>\n"
-    "  <I id=\"l0\" inertance=\"L0\" state=\"q\" init=\"2*q0\"/>\n"
-    "  <bond id=\"b1\" from=\"u1\" to=\"j1\"/>\n"
-    "  <bond id=\"b2\" from=\"j1\" to=\"r1\"/>\n"
-    "  <bond id=\"b3\" from=\"j1\" to=\"j0\"/>\n"
-    "  <bond id=\"b4\" from=\"j0\" to=\"r2\"/>\n"
-    "  <bond id=\"b5\" from=\"j0\" to=\"r3\"/>\n"
-    "  <bond id=\"b6\" from=\"j1\" to=\"l0\"/>\n"
-    "</bondgraph>\n";
+static const char dae_text[] = "<bondgraph>\n"
+                               "  <parameter name=\"R1\" value=\"1\"/>\n"
+                               "  <parameter name=\"R2\" value=\"2\"/>\n"
+                               "  <parameter name=\"R3\" value=\"1.5*R2\"/>\n"
+                               "  <parameter name=\"L0\" value=\"0.5\"/>\n"
+                               "  <parameter name=\"q0\" value=\"0.1\"/>\n"
+                               "  <Se id=\"u1\" effort=\"1\"/>\n"
+                               "  <one id=\"j1\"/>\n"
+                               "  <R id=\"r1\" resistance=\"R1\"/>\n"
+                               "  <zero id=\"j0\"/>\n"
+                               "  <R id=\"r2\" resistance=\"R2\"/>\n"
+                               "  <R id=\"r3\" resistance=\"R3\"/>\n"
+                               "  <I id=\"l0\" inertance=\"L0\" state=\"q\" init=\"2*q0\"/>\n"
+                               "  <bond id=\"b1\" from=\"u1\" to=\"j1\"/>\n"
+                               "  <bond id=\"b2\" from=\"j1\" to=\"r1\"/>\n"
+                               "  <bond id=\"b3\" from=\"j1\" to=\"j0\"/>\n"
+                               "  <bond id=\"b4\" from=\"j0\" to=\"r2\"/>\n"
+                               "  <bond id=\"b5\" from=\"j0\" to=\"r3\"/>\n"
+                               "  <bond id=\"b6\" from=\"j1\" to=\"l0\"/>\n"
+                               "</bondgraph>\n";
 
 static void test_derived_and_dae(void)
 {
@@ -375,8 +375,8 @@ static void test_fig4(void)
         BgModel *fresh = compile(&l, set, 5, 1);
         Rows got, want;
         BgStatus s1 = simulate_rows(model, 3, 0.01, 1e-8, 1e-10, &got, NULL, l.diags);
-        BgStatus s2 = fresh ? simulate_rows(fresh, 3, 0.01, 1e-8, 1e-10, &want, NULL, l.diags)
-                            : BG_ERR_USAGE;
+        BgStatus s2 =
+            fresh ? simulate_rows(fresh, 3, 0.01, 1e-8, 1e-10, &want, NULL, l.diags) : BG_ERR_USAGE;
         CHECK(s1 == BG_OK && s2 == BG_OK);
         if (s1 == BG_OK && s2 == BG_OK) {
             CHECK(got.n_rows == want.n_rows && got.n_rows == 301);
@@ -395,15 +395,14 @@ static void test_fig4(void)
 
 /* A coupling whose modulus is a parameter at 0 keeps its place in the pattern, so that setting
  * it later gives the model compiled with that value; the folded model drops it. */
-static const char coupling_text[] =
-    "<bondgraph>\n"
-    "  <parameter name=\"g\" value=\"0\"/>\n"
-    "  <I id=\"m1\" inertance=\"1\" state=\"p1\" init=\"1\"/>\n"
-    "  <I id=\"m2\" inertance=\"2\" state=\"p2\"/>\n"
-    "  <GY id=\"gy\" modulus=\"g\"/>\n"
-    "  <bond id=\"b1\" from=\"m1\" to=\"gy\"/>\n"
-    "  <bond id=\"b2\" from=\"gy\" to=\"m2\"/>\n"
-    "</bondgraph>\n";
+static const char coupling_text[] = "<bondgraph>\n"
+                                    "  <parameter name=\"g\" value=\"0\"/>\n"
+                                    "  <I id=\"m1\" inertance=\"1\" state=\"p1\" init=\"1\"/>\n"
+                                    "  <I id=\"m2\" inertance=\"2\" state=\"p2\"/>\n"
+                                    "  <GY id=\"gy\" modulus=\"g\"/>\n"
+                                    "  <bond id=\"b1\" from=\"m1\" to=\"gy\"/>\n"
+                                    "  <bond id=\"b2\" from=\"gy\" to=\"m2\"/>\n"
+                                    "</bondgraph>\n";
 
 static void test_pattern(void)
 {
@@ -452,13 +451,15 @@ static void test_refusals(void)
         double m = 0, k = 0;
         CHECK(bg_model_param(model, "m", &m) == 0 && m == 2);
         CHECK(bg_model_param(model, "k", &k) == 0 && k == 8);
-        CHECK(bg_model_initial_state(model)[0] == y0[0] && bg_model_initial_state(model)[1] == y0[1]);
+        CHECK(bg_model_initial_state(model)[0] == y0[0] &&
+              bg_model_initial_state(model)[1] == y0[1]);
         /* a state the caller gave keeps its value; the other follows its init */
         const BgSetting given[] = {{"x", 0.7}};
         BgModel *with_init = bg_model_compile_runtime(l.system, NULL, NULL, 0, given, 1, diags);
         CHECK(with_init != NULL);
         if (with_init) {
-            int ix = bg_model_state_index(with_init, "x"), ip = bg_model_state_index(with_init, "p");
+            int ix = bg_model_state_index(with_init, "x"),
+                ip = bg_model_state_index(with_init, "p");
             CHECK(bg_model_set_param(with_init, "x0", 0.2, NULL) == 0 &&
                   bg_model_set_param(with_init, "p0", 0.9, NULL) == 0);
             CHECK(ix >= 0 && ip >= 0 && bg_model_initial_state(with_init)[ix] == 0.7 &&
