@@ -1,6 +1,9 @@
 /* sweep_run.c: one run of a sweep on a worker's own graph, system and model. A worker (a
- * thread, or an MPI rank) loads the file once; each run compiles the system with the run's
- * values and simulates it, the metrics fed row by row. */
+ * thread, or an MPI rank) loads the file and compiles it once, with runtime parameters
+ * (bg_model_compile_runtime); each run sets the swept values (bg_model_set_param, no compile)
+ * and simulates, the metrics fed row by row. A swept parameter that is derived (a part's
+ * parameter a composite sets from its own) cannot be set: then each run compiles the system
+ * with the run's values instead, as an override replaces the derivation. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,6 +20,7 @@ struct SweepWorker {
     const char **param_names;
     double *param_values;
     SweepMetrics *metrics;
+    BgModel *model;      /* runtime parameters, kept across runs; NULL: a compile per run */
     BgSetting *settings; /* the fixed ones, then the run's */
     const char **exprs;
     double *metric_values;
@@ -26,6 +30,7 @@ void sweep_worker_free(SweepWorker *w)
 {
     if (!w) return;
     sweep_metrics_free(w->metrics);
+    bg_model_free(w->model);
     bg_system_free(w->system);
     bg_graph_free(w->graph);
     free(w->param_names);
@@ -65,7 +70,8 @@ static BgModel *compile_run(SweepWorker *w, long index, BgDiags *diags)
                                          s->plan->values[index * s->plan->n_params + k]};
             w->exprs[n] = NULL;
         }
-    return bg_model_compile_with(w->system, w->settings, w->exprs, n, NULL, 0, diags);
+    return index < 0 ? bg_model_compile_runtime(w->system, w->settings, w->exprs, n, NULL, 0, diags)
+                     : bg_model_compile_with(w->system, w->settings, w->exprs, n, NULL, 0, diags);
 }
 
 SweepWorker *sweep_worker_new(const SweepSetup *setup, int print_diags, char *why,
@@ -104,6 +110,7 @@ SweepWorker *sweep_worker_new(const SweepSetup *setup, int print_diags, char *wh
         sweep_worker_free(w);
         return NULL;
     }
+    int settable = 1;
     for (int k = 0; k < setup->plan->n_params; k++) {
         double value;
         if (bg_model_param(model, setup->plan->names[k], &value) < 0) {
@@ -114,11 +121,16 @@ SweepWorker *sweep_worker_new(const SweepSetup *setup, int print_diags, char *wh
             sweep_worker_free(w);
             return NULL;
         }
+        for (int p = 0; p < bg_model_n_params(model); p++)
+            if (strcmp(bg_model_param_name(model, p), setup->plan->names[k]) == 0 &&
+                bg_model_param_derived(model, p) == 1)
+                settable = 0;
     }
     if (print_diags) cli_print_diags(diags); /* the file's warnings, once */
     w->metrics = sweep_metrics_new(setup->metric_texts, setup->n_metrics, model, w->param_names,
                                    w->n_params, why, why_size);
-    bg_model_free(model);
+    if (settable) w->model = model;
+    else bg_model_free(model);
     bg_diags_free(diags);
     if (!w->metrics) {
         sweep_worker_free(w);
@@ -149,7 +161,15 @@ int sweep_worker_run(SweepWorker *w, long index, SweepResult *result)
     for (int k = 0; k < s->n_metrics; k++) result->metrics[k] = NAN;
     BgDiags *diags = bg_diags_new();
     if (!diags) return -1;
-    BgModel *model = compile_run(w, index, diags);
+    BgModel *model = w->model;
+    if (model) {
+        for (int k = 0; k < s->plan->n_params && model; k++)
+            if (bg_model_set_param(model, s->plan->names[k],
+                                   s->plan->values[index * s->plan->n_params + k], diags) < 0)
+                model = NULL;
+    } else {
+        model = compile_run(w, index, diags);
+    }
     char error[1024] = "";
     if (model) {
         for (int p = 0; p < w->n_params; p++)
@@ -166,7 +186,7 @@ int sweep_worker_run(SweepWorker *w, long index, SweepResult *result)
         result->ok = status == BG_OK;
         if (result->ok) sweep_metrics_finish(w->metrics, result->metrics);
         else first_error(diags, error, sizeof error);
-        bg_model_free(model);
+        if (model != w->model) bg_model_free(model);
     } else {
         first_error(diags, error, sizeof error);
     }
