@@ -256,6 +256,45 @@ static void test_failures_and_plans(const char *model)
     snprintf(path, sizeof path, "%s/max.csv", work);
     CHECK(read_table(path, &t) == 0 && t.n_rows == 1 && num(&t, 0, 2) == 10 && num(&t, 0, 3) == 10);
 
+    /* Fig. 4: kw is set at run time; controller.kw, which the composite derives from kw, cannot
+     * be, and each run compiles with it instead. Both at the file's value (2): the file's own
+     * run, as bond simulate makes it (the compile per run is bond simulate's compile: the same
+     * bits; set_param's unfolded evaluation rounds differently: 1e-12) */
+    const char *fig4 = th_path("graphs/fig4.xml");
+    CHECK(run_shellf("'%s' simulate '%s' -t 10 -q -o %s/fig4.csv 2> /dev/null && '%s' sweep '%s' "
+                     "-t 10 -q --grid kw=2:2:1 --metric 'x=final(board.x)' -o %s/kw.csv 2> "
+                     "/dev/null && '%s' sweep '%s' -t 10 -q --grid controller.kw=2:2:1 --metric "
+                     "'x=final(board.x)' -o %s/ckw.csv 2> /dev/null", bond, fig4, work, bond, fig4,
+                     work, bond, fig4, work) == 0);
+    snprintf(path, sizeof path, "%s/fig4.csv", work);
+    char *csv = read_whole_file(path, NULL);
+    double final_x = NAN;
+    if (csv) { /* the last row's board.x: the column after t, alpha1, alpha2, alpha3 */
+        char *header_end = strchr(csv, '\n'), *last = csv + strlen(csv) - 1;
+        while (last > csv && last[-1] != '\n') last--;
+        int column = -1, c = 0;
+        for (char *f = csv; header_end && f < header_end; c++) {
+            size_t n = strcspn(f, ",\n");
+            if (n == 7 && strncmp(f, "board.x", 7) == 0) column = c;
+            f += n + 1;
+        }
+        char *field = last;
+        for (int k = 0; k < column && field; k++) {
+            field = strchr(field, ',');
+            if (field) field++;
+        }
+        if (column >= 0 && field) final_x = strtod(field, NULL);
+    }
+    free(csv);
+    snprintf(path, sizeof path, "%s/kw.csv", work);
+    CHECK(read_table(path, &t) == 0 && t.n_rows == 1);
+    CHECK_MSG(fabs(num(&t, 0, 2) - final_x) <= 1e-12 * fabs(final_x), "kw at run time: %.17g, "
+              "bond simulate %.17g", num(&t, 0, 2), final_x);
+    snprintf(path, sizeof path, "%s/ckw.csv", work);
+    CHECK(read_table(path, &t) == 0 && t.n_rows == 1);
+    CHECK_MSG(num(&t, 0, 2) == final_x, "controller.kw compiled per run: %.17g, bond simulate "
+              "%.17g", num(&t, 0, 2), final_x);
+
     /* --plot: a line and a map */
     static const unsigned char png[] = {0x89, 'P', 'N', 'G'};
     const char *plans[] = {"--grid F=1:3:5", "--grid F=1:3:3 --grid b=1:2:3"};
