@@ -68,6 +68,15 @@ typedef struct {
     int dae;
     int n, nnz;
     const int *colptr, *rows;
+    /* IDA's unknowns: the model's n, then the energy audit's integral E (E' = P_supply -
+     * P_diss) when there are states. E is one of IDA's unknowns rather than a quadrature so
+     * that IDA's order selection sees it, not only its error test: a state that moves
+     * linearly gives order selection nothing to go on, and IDA kept order 1, whose error in E
+     * (quadratic) then held its steps to ~1e-4 (56271 steps where 39 do for the states). Its
+     * Jacobian row is cj on the diagonal alone: E feeds nothing back, so modified Newton on
+     * the block-triangular system converges all the same. */
+    int n_ida, audit_index;
+    double rtol, atol;
 
     /* The code of the error that stopped the set-up, reported in the diagnostics; bg_simulate
      * returns it. */
@@ -85,8 +94,7 @@ typedef struct {
     EvalFailure eval_failure; /* the last one: what was not finite */
 
     SUNContext context;
-    N_Vector y, yp;
-    N_Vector supplied_net; /* the energy audit: the integral of P_supply - P_diss so far */
+    N_Vector y, yp; /* n_ida numbers; y[audit_index], the integral of P_supply - P_diss */
     double h0;             /* H at t = 0 */
     double max_energy_error, max_energy; /* over the rows so far */
     SUNMatrix matrix;
@@ -138,6 +146,15 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
         note_failure(run, t, FAILED_RESIDUAL, out, run->n);
         return 1;
     }
+    if (run->n_ida > run->n) {
+        /* A power that is not finite is a recoverable failure, like a residual that is not. */
+        double power[2];
+        if (bg_work_audit(run->model, run->work, t, state, rate, power) < 0) {
+            note_failure(run, t, FAILED_AUDIT, power, 2);
+            return 1;
+        }
+        out[run->audit_index] = rate[run->audit_index] - (power[0] - power[1]);
+    }
     return 0;
 }
 
@@ -176,6 +193,11 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
             }
         }
         colptr[n] = run->nnz;
+        if (run->n_ida > n) { /* the energy audit's row and column: cj on the diagonal */
+            rows[run->nnz] = run->audit_index;
+            data[run->nnz] = cj;
+            colptr[n + 1] = run->nnz + 1;
+        }
     } else {
         SUNMatZero(matrix);
         for (int c = 0; c < n; c++) {
@@ -184,6 +206,29 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
                 column[rows_in[k]] = sign * values[k];
             column[c] += diagonal;
         }
+        if (run->n_ida > n) SUNDenseMatrix_Column(matrix, run->audit_index)[run->audit_index] = cj;
+    }
+    return 0;
+}
+
+/* IDA's error weights with the energy audit's E among the unknowns: 1/(rtol |y_i| + atol),
+ * scaled so that IDA's RMS norm over n + 1 unknowns is the states' RMS over n (the test they
+ * would have without the audit: an extra term in the mean would loosen it by sqrt(n/(n+1)),
+ * and which steps IDA takes on some models, fig4's among them, moves a lot with that) plus
+ * E's own weighted error squared, so that E is held to rtol |E| + atol however many states
+ * there are, as IDAS holds a quadrature in its error test (there the larger of the two
+ * norms). */
+static int error_weight_fn(N_Vector y, N_Vector weight, void *user)
+{
+    const SimRun *run = user;
+    const double *values = N_VGetArrayPointer(y);
+    double *out = N_VGetArrayPointer(weight);
+    const int n = run->n, n_ida = run->n_ida;
+    const double states_scale = sqrt((double)n_ida / n), audit_scale = sqrt((double)n_ida);
+    for (int i = 0; i < n_ida; i++) {
+        double tolerance = run->rtol * fabs(values[i]) + run->atol;
+        if (!(tolerance > 0)) return -1; /* IDA then stops: a weight would be infinite */
+        out[i] = (i == run->audit_index ? audit_scale : states_scale) / tolerance;
     }
     return 0;
 }
@@ -414,7 +459,6 @@ static void run_free(SimRun *run)
     if (run->linear_solver) SUNLinSolFree(run->linear_solver);
     if (run->matrix) SUNMatDestroy(run->matrix);
     if (run->y) N_VDestroy(run->y);
-    if (run->supplied_net) N_VDestroy(run->supplied_net);
     if (run->yp) N_VDestroy(run->yp);
     if (run->context) SUNContext_Free(&run->context);
     bg_work_free(run->work);
@@ -595,6 +639,8 @@ static void choose_form(SimRun *run, const BgModel *model)
     run->nnz = run->dae ? model->dae_nnz : model->jac_nnz;
     run->colptr = run->dae ? model->dae_colptr : model->jac_colptr;
     run->rows = run->dae ? model->dae_rows : model->jac_rows;
+    run->audit_index = run->n;
+    run->n_ida = run->n + (run->n > 0 && model->audit_tape ? 1 : 0);
 }
 
 static int make_scratch(SimRun *run, BgDiags *diags)
@@ -668,6 +714,17 @@ static int settle_zero_switches(SimRun *run)
     return 0;
 }
 
+/* E' = P_supply - P_diss at (t, y, y'), so that IDA (re)starts from consistent values. A power
+ * that is not finite leaves E' at 0: the first residual then fails and says where. */
+static void start_audit(SimRun *run, double t)
+{
+    if (run->n_ida == run->n) return;
+    double power[2], *yp = N_VGetArrayPointer(run->yp);
+    yp[run->audit_index] = 0;
+    if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(run->y), yp, power) == 0)
+        yp[run->audit_index] = power[0] - power[1];
+}
+
 /* y = y0; y' = f(0, y0) for an explicit ODE, which is then consistent without IDACalcIC, and 0
  * for a DAE (find_consistent_start makes it consistent, with the algebraic unknowns). */
 static int make_start_vectors(SimRun *run, BgDiags *diags)
@@ -676,13 +733,14 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     const int n = run->n;
     /* libbond's own serial vectors: Debian builds nvecserial at -O0 (its WRMS norm alone was an
      * eighth of a large run); the arithmetic is the same, so are the results */
-    run->y = bg_nvector_new((sunindextype)n, run->context);
-    run->yp = bg_nvector_new((sunindextype)n, run->context);
+    run->y = bg_nvector_new((sunindextype)run->n_ida, run->context);
+    run->yp = bg_nvector_new((sunindextype)run->n_ida, run->context);
     if (!run->y || !run->yp) return out_of_memory(run, diags, "IDA vectors");
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
     memset(yp, 0, (size_t)n * sizeof(double));
+    if (run->n_ida > n) y[run->audit_index] = yp[run->audit_index] = 0;
     /* the modes at the start, from the switch functions (twice: a nested law's switch
      * function reads the modes of the comparisons inside it) */
     for (int pass = 0; pass < 2 && model->n_modes > 0; pass++) {
@@ -695,17 +753,20 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     if (!run->dae && settle_zero_switches(run) < 0) return out_of_memory(run, diags, "modes");
     if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
         return rates_not_finite(run, 0.0, "at", diags);
+    if (!run->dae) start_audit(run, 0.0);
     return 0;
 }
 
 static int make_linear_solver(SimRun *run, BgLinearSolver solver, BgDiags *diags)
 {
-    const int n = run->n;
-    if (solver == BG_LINSOL_AUTO) solver = n > DENSE_MAX_UNKNOWNS ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
+    const int n = run->n_ida;
+    if (solver == BG_LINSOL_AUTO)
+        solver = run->n > DENSE_MAX_UNKNOWNS ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
     run->sparse = solver == BG_LINSOL_KLU;
     if (run->sparse) {
         run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
-                                      (sunindextype)run->nnz, CSC_MAT, run->context);
+                                      (sunindextype)(run->nnz + n - run->n), CSC_MAT,
+                                      run->context);
         if (run->matrix) run->linear_solver = SUNLinSol_KLU(run->y, run->matrix, run->context);
     } else {
         run->matrix = SUNDenseMatrix((sunindextype)n, (sunindextype)n, run->context);
@@ -730,8 +791,13 @@ static int make_ida(SimRun *run, const BgSimOptions *options, double t_end, BgDi
         return setup_failed(run, diags, "IDAInit", flag);
     if ((flag = IDASetUserData(run->ida, run)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetUserData", flag);
-    if ((flag = IDASStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDASStolerances", flag);
+    run->rtol = options->rtol;
+    run->atol = options->atol;
+    if (run->n_ida > run->n)
+        flag = IDAWFtolerances(run->ida, error_weight_fn);
+    else
+        flag = IDASStolerances(run->ida, options->rtol, options->atol);
+    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASStolerances", flag);
     if ((flag = IDASetLinearSolver(run->ida, run->linear_solver, run->matrix)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetLinearSolver", flag);
     if ((flag = IDASetJacFn(run->ida, jacobian_fn)) != IDA_SUCCESS)
@@ -756,9 +822,10 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     const int n = run->n;
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
-    N_Vector id = bg_nvector_new((sunindextype)n, run->context);
+    N_Vector id = bg_nvector_new((sunindextype)run->n_ida, run->context);
     if (!id) return out_of_memory(run, diags, "IDA id vector");
     memcpy(N_VGetArrayPointer(id), run->model->id, (size_t)n * sizeof(double));
+    if (run->n_ida > n) N_VGetArrayPointer(id)[run->audit_index] = 1; /* E is differential */
     int flag = IDASetId(run->ida, id);
     N_VDestroy(id);
     if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
@@ -789,44 +856,13 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     }
     if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAGetConsistentIC", flag);
-    /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right */
-    if (differentiate_algebraic_start(run, y, yp) == 0 &&
-        (flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAReInit", flag);
-    return 0;
-}
-
-/* The energy audit's integrand, IDA's quadrature: P_supply - P_diss. A power that is not
- * finite is a recoverable failure, like a residual that is not. */
-static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void *user)
-{
-    SimRun *run = user;
-    double power[2];
-    if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp),
-                      power) < 0) {
-        note_failure(run, t, FAILED_AUDIT, power, 2);
-        return 1;
+    /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right
+     * (and E' with them, a power may read them) */
+    if (differentiate_algebraic_start(run, y, yp) == 0) {
+        start_audit(run, 0.0);
+        if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAReInit", flag);
     }
-    N_VGetArrayPointer(rate)[0] = power[0] - power[1];
-    return 0;
-}
-
-/* The integral of the net power supplied, from 0 at t = 0: E_err = H - H(0) - that. It is in
- * IDA's error test at the run's tolerances: a state that moves linearly lets IDA take steps
- * as long as the run, over which an uncontrolled integral of its (quadratic) power would be
- * off by far more than the tolerance. */
-static int make_audit(SimRun *run, const BgSimOptions *options, BgDiags *diags)
-{
-    if (!run->model->audit_tape) return 0;
-    run->supplied_net = bg_nvector_new(1, run->context);
-    if (!run->supplied_net) return out_of_memory(run, diags, "energy audit");
-    N_VGetArrayPointer(run->supplied_net)[0] = 0;
-    int flag = IDAQuadInit(run->ida, audit_fn, run->supplied_net);
-    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDAQuadInit", flag);
-    if ((flag = IDAQuadSStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAQuadSStolerances", flag);
-    if ((flag = IDASetQuadErrCon(run->ida, SUNTRUE)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDASetQuadErrCon", flag);
     return 0;
 }
 
@@ -844,7 +880,7 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
         make_ida(run, options, t_end, diags) < 0)
         return -1;
     if (run->dae && find_consistent_start(run, options, t_end, diags) < 0) return -1;
-    return make_audit(run, options, diags);
+    return 0;
 }
 
 /* ---- The run ------------------------------------------------------------------------------ */
@@ -1023,15 +1059,9 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
     if (!run->dae) {
         if (bg_work_rates(model, run->work, t, y, yp) < 0)
             return rates_not_finite(run, t, "after the event at", diags);
+        start_audit(run, t); /* the powers follow the modes; E itself is continuous */
     }
     collect_stats(run, &run->before);
-    /* the energy audit's integral so far, before IDAReInit forgets the history it is
-     * interpolated from; the quadrature restarts from it */
-    if (run->supplied_net) {
-        sunrealtype t_quad;
-        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAGetQuad", -1);
-    }
     if ((flag = IDAReInit(run->ida, t, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAReInit", flag);
     if (run->dae) {
@@ -1061,8 +1091,6 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
                            t, law);
     }
     bg_free(scratch);
-    if (run->supplied_net && IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAQuadReInit", -1);
     return 0;
 }
 
@@ -1113,13 +1141,8 @@ static void audit_row(SimRun *run, int first)
     double *energy = &run->row[n_columns - BG_AUDIT_COLUMNS], *error = &run->row[n_columns - 1];
     if (!run->model->audit_tape) return;
     if (first) run->h0 = *energy;
-    if (!run->ida) return;
-    sunrealtype t_quad = 0;
-    if (!first && IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS) {
-        *error = NAN;
-        return;
-    }
-    *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->supplied_net)[0]);
+    if (run->n_ida == run->n) return;
+    *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->y)[run->audit_index]);
     run->max_energy_error = fmax(run->max_energy_error, fabs(*error));
     run->max_energy = fmax(run->max_energy, fabs(*energy));
 }

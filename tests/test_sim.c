@@ -608,6 +608,67 @@ static void test_energy(void)
     run_free(&run);
 }
 
+/* The energy audit's integral on a state that moves linearly: Se(1) pushes a mass m = 3 from
+ * rest, p = t, f = t/3, H = t^2/6, and the power supplied P = t/3 integrates to H exactly. The
+ * audit's E is one of IDA's unknowns: a state linear in t and E quadratic are both exact for
+ * BDF of order 2, so IDA needs few steps; as a quadrature outside IDA's order selection it kept
+ * order 1 and hit 100000 steps by t = 0.02 at these tolerances. Bounds: steps < 1000 (IDA
+ * grows a step at most twofold and steps over the 100 output times; measured 52); each step
+ * holds E's local error to rtol |E| + atol, so over them |E_err| <= steps (rtol max H + atol)
+ * plus rounding. */
+static void test_linear_push(void)
+{
+    static const char text[] =
+        "<bondgraph><Se id=\"u1\" effort=\"1\"/><one id=\"j1\"/>"
+        "<I id=\"m1\" inertance=\"3\"/><bond id=\"b1\" from=\"u1\" to=\"j1\"/>"
+        "<bond id=\"b2\" from=\"j1\" to=\"m1\"/></bondgraph>";
+    const double rtol = 1e-10, atol = 1e-14, t_end = 10;
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph = bg_graph_load_memory(text, sizeof text - 1, "linear_push.xml", diags);
+    BgSystem *system = graph ? bg_system_build(graph, diags) : NULL;
+    BgModel *model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK_MSG(model != NULL, "linear push: no model");
+    Rows rows = {0};
+    BgSimStats stats;
+    BgStatus status = model ? simulate_rows(model, t_end, 0.1, rtol, atol, &rows, &stats, diags)
+                            : BG_ERR_USAGE;
+    CHECK_MSG(status == BG_OK, "linear push: bg_simulate returned %s", bg_status_message(status));
+    if (status == BG_OK && !rows.failed) {
+        CHECK_MSG(stats.steps < 1000, "linear push: %ld steps", stats.steps);
+        int p = bg_model_column_index(model, "m1"), h = bg_model_column_index(model, "H");
+        int e = rows.n_columns - 1;
+        CHECK(p >= 0 && h >= 0);
+        double worst_p = 0, worst_e = 0, max_h = 0;
+        for (int r = 0; p >= 0 && h >= 0 && r < rows.n_rows; r++) {
+            const double *row = rows.data + (size_t)r * (size_t)rows.n_columns;
+            worst_p = fmax(worst_p, fabs(row[p] - row[0]));
+            max_h = fmax(max_h, fabs(row[h]));
+            worst_e = fmax(worst_e, fabs(row[e]));
+        }
+        CHECK_NEAR(max_h, t_end * t_end / 6, 1e-9);
+        CHECK_MSG(worst_p <= 1e-9, "linear push: |p - t| %g", worst_p);
+        double bound = (double)stats.steps * (rtol * max_h + atol) + 1e-13;
+        CHECK_MSG(worst_e <= bound, "linear push: |E_err| %g > %g", worst_e, bound);
+        fprintf(stderr, "    linear push: %ld steps, |E_err| %.3g (bound %.3g)\n", stats.steps,
+                worst_e, bound);
+    }
+    free(rows.data);
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+
+    /* a state in derivative causality, whose solution is linear too, at rtol 1e-11 */
+    Run run;
+    if (run_model_tol(&run, "derivative_chain.xml", NULL, 0, 10.0, 0.1, 1e-11, 1e-14)) {
+        double worst_e = 0;
+        for (int r = 0; r < run.rows.n_rows; r++)
+            worst_e = fmax(worst_e, fabs(cell(&run, r, run.rows.n_columns - 1)));
+        CHECK_MSG(worst_e <= 1e-9, "derivative chain: |E_err| %g", worst_e);
+    }
+    run_free(&run);
+}
+
 void suite_sim(void); /* called by tests/run.c */
 void suite_sim(void)
 {
@@ -618,4 +679,5 @@ void suite_sim(void)
     test_tfchain();
     test_rc_parallel();
     test_energy();
+    test_linear_push();
 }
