@@ -174,6 +174,12 @@ ExNode ex_parse_tables(ExPool *pool, const char *text, ExResolveFn resolve, ExTa
 /* ---- Symbolic operations ---- */
 /* d(node)/d(var), simplified. Memoized inside the pool. */
 ExNode ex_diff(ExPool *pool, ExNode node, int var);
+/* The gradient of node in one backward sweep (reverse mode), where ex_diff per variable would
+ * walk node once per variable (a sum over a whole model, once per unknown). For every variable
+ * v < n_map with slot_of_var[v] >= 0 that node depends on, gradient[slot_of_var[v]] = d node /
+ * d v; the other slots are left as they are (the caller's 0). The same function as ex_diff's,
+ * built in another order. 0, or -1 when out of memory. */
+int ex_gradient(ExPool *pool, ExNode node, const int *slot_of_var, int n_map, ExNode *gradient);
 /* Empties the memo of ex_diff, keeping its memory: for a caller that differentiates many
  * unrelated expressions (one per element), so that the memo stays small and in cache. Only
  * speed changes: a derivative taken again is the same node. */

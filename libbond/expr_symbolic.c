@@ -468,6 +468,100 @@ done:
     return status;
 }
 
+/* ---- Gradient (reverse mode) ------------------------------------------------------------- */
+
+static int compare_descending(const void *a, const void *b)
+{
+    ExNode p = *(const ExNode *)a, q = *(const ExNode *)b;
+    return (p < q) - (p > q);
+}
+
+/* The index of node in nodes[0 .. n), sorted descending, where it is. */
+static int descending_index(const ExNode *nodes, int n, ExNode node)
+{
+    int lo = 0, hi = n;
+    while (lo < hi) {
+        int mid = lo + (hi - lo) / 2;
+        if (nodes[mid] > node) lo = mid + 1;
+        else hi = mid;
+    }
+    return lo;
+}
+
+/* The nodes below node that read a variable, node first, in descending ids: an operand is
+ * made before what uses it, so that is an order in which every node comes after all its
+ * parents. *nodes (caller frees) and *n. 0, or -1 when out of memory. */
+static int nodes_reading_vars(ExPool *pool, ExNode node, ExNode **nodes, int *n)
+{
+    Seen seen = {pool, 0, 0, 0};
+    int capacity = 0, count = 0, status = -1;
+    *nodes = NULL;
+    if (push_node(nodes, &capacity, &count, node) < 0 || seen_before(&seen, node) < 0) goto done;
+    for (int next = 0; next < count; next++) { /* the list is its own queue */
+        const NodeRecord *record = &REC(pool, (*nodes)[next]);
+        if (rec_op(record) == EX_VAR) continue;
+        const ExNode operands[2] = {record->a, record->b};
+        for (int i = 0; i < 2; i++) {
+            ExNode operand = operands[i];
+            if (operand == EX_NONE || !(REC(pool, operand).head & NODE_VAR_MASK)) continue;
+            int before = seen_before(&seen, operand);
+            if (before < 0) goto done;
+            if (!before && push_node(nodes, &capacity, &count, operand) < 0) goto done;
+        }
+    }
+    qsort(*nodes, (size_t)count, sizeof **nodes, compare_descending);
+    *n = count;
+    status = 0;
+done:
+    seen_clear_small(&seen);
+    return status;
+}
+
+int ex_gradient(ExPool *pool, ExNode node, const int *slot_of_var, int n_map, ExNode *gradient)
+{
+    if (!pool || !valid_node(pool, node)) return -1;
+    if (!(REC(pool, node).head & NODE_VAR_MASK)) return 0; /* a constant */
+    ExNode *nodes = NULL, *adjoint = NULL;
+    int n = 0, status = -1;
+    if (nodes_reading_vars(pool, node, &nodes, &n) < 0) goto done;
+    adjoint = bg_malloc(((size_t)n + 1) * sizeof *adjoint);
+    ExNode zero = ex_const(pool, 0), one = ex_const(pool, 1);
+    if (!adjoint || zero == EX_NONE || one == EX_NONE) goto done;
+    for (int k = 0; k < n; k++) adjoint[k] = EX_NONE;
+    adjoint[0] = one; /* d node / d node */
+    for (int k = 0; k < n; k++) {
+        ExNode bar = adjoint[k]; /* d node / d nodes[k], complete: every parent came before */
+        if (bar == EX_NONE || is_zero(pool, bar)) continue;
+        const NodeRecord *record = &REC(pool, nodes[k]);
+        if (rec_op(record) == EX_VAR) {
+            int var = record->a;
+            if (var < n_map && slot_of_var[var] >= 0) gradient[slot_of_var[var]] = bar;
+            continue;
+        }
+        const ExNode a = record->a, b = record->b;
+        for (int side = 0; side < 2; side++) {
+            ExNode operand = side == 0 ? a : b;
+            if (operand == EX_NONE || !(REC(pool, operand).head & NODE_VAR_MASK)) continue;
+            /* the partial in this operand slot alone (x*x: one per slot, their sum the whole) */
+            ExNode partial = side == 0
+                                 ? diff_rule(pool, nodes[k], one, b == EX_NONE ? EX_NONE : zero)
+                                 : diff_rule(pool, nodes[k], zero, one);
+            if (partial == EX_NONE) goto done;
+            if (is_zero(pool, partial)) continue;
+            ExNode term = ex_mul(pool, bar, partial);
+            int at = descending_index(nodes, n, operand);
+            adjoint[at] = adjoint[at] == EX_NONE ? term : ex_add(pool, adjoint[at], term);
+            if (adjoint[at] == EX_NONE) goto done;
+        }
+    }
+    status = 0;
+done:
+    bg_free(nodes);
+    bg_free(adjoint);
+    return status;
+}
+
+
 
 /* ---- Replacing nodes ---------------------------------------------------------------------- */
 

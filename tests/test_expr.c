@@ -1162,6 +1162,109 @@ static void test_diff_random(void)
     ex_pool_free(pool);
 }
 
+/* ex_gradient's entries against ex_diff's (checked against finite differences above), at
+ * random points: the same function built in another order, so equal to rounding. */
+static int gradient_agrees(ExPool *pool, ExNode f, Rng *rng, const char *text)
+{
+    int slot_of_var[N_NAMED];
+    ExNode gradient[N_NAMED];
+    for (int v = 0; v < N_NAMED; v++) slot_of_var[v] = v, gradient[v] = EX_NONE;
+    if (ex_gradient(pool, f, slot_of_var, N_NAMED, gradient) < 0) {
+        CHECK_MSG(0, "gradient of %s failed", text);
+        return 0;
+    }
+    for (int v = 0; v < N_NAMED; v++) {
+        ExNode df = ex_diff(pool, f, v);
+        double constant;
+        if (gradient[v] == EX_NONE) { /* left alone: ex_diff must see no dependence either */
+            if (!(ex_is_const(pool, df, &constant) && constant == 0)) {
+                CHECK_MSG(0, "gradient of %s: no entry in %s, ex_diff has one", text,
+                          var_names[v]);
+                return 0;
+            }
+            continue;
+        }
+        for (int sample = 0; sample < 5; sample++) {
+            double vars[N_NAMED];
+            for (int w = 0; w < N_NAMED; w++) vars[w] = rng_uniform(rng, 0.3, 0.8);
+            double forward = ex_eval(pool, df, vars), reverse = ex_eval(pool, gradient[v], vars);
+            if (!isfinite(forward) && !isfinite(reverse)) continue;
+            if (!(fabs(forward - reverse) <= 1e-12 * (1 + fabs(forward)))) {
+                CHECK_MSG(0, "d(%s)/d%s: ex_gradient %.17g, ex_diff %.17g", text, var_names[v],
+                          reverse, forward);
+                return 0;
+            }
+        }
+    }
+    th_passed++;
+    return 1;
+}
+
+static void test_gradient(void)
+{
+    static const char *const cases[] = {
+        "x*x", "x/x", "x^x", "sin(x*y)^2 + atan2(y, x)*exp(x/y)", "abs(x - y)*z",
+        "min(x, 2*y) + max(y*z, x)", "sqrt(x*y + 1)/(z^2 + 1)", "log(cosh(x*z)) - tanh(y)^2",
+        "if(x > y, x*z, y^3)", "(x*y)^z + y^x", "7"};
+    ExPool *pool = ex_pool_new();
+    Rng rng = {0x9e3779b97f4a7c15ull};
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
+        gradient_agrees(pool, parse_ok(pool, cases[i]), &rng, cases[i]);
+    {
+        /* port variables are past N_NAMED; slot_of_var says which variables are asked for */
+        int slots[FLOW_VAR + N_BONDS];
+        ExNode gradient[2] = {EX_NONE, EX_NONE};
+        for (int v = 0; v < FLOW_VAR + N_BONDS; v++) slots[v] = -1;
+        slots[EFFORT_VAR + 1] = 0, slots[X] = 1;
+        CHECK(ex_gradient(pool, parse_ok(pool, "effort(b1)*flow(b1) - 3*x"), slots,
+                          FLOW_VAR + N_BONDS, gradient) == 0);
+        CHECK(gradient[0] == ex_var(pool, FLOW_VAR + 1));
+        CHECK(gradient[1] == ex_const(pool, -3));
+    }
+    ExNode recent[64];
+    int n_recent = 0;
+    for (int i = 0; i < 200; i++) {
+        ExNode f = random_expr(pool, &rng, 4, recent, &n_recent);
+        char *text = ex_print(pool, f, name_of, NULL);
+        int agrees = gradient_agrees(pool, f, &rng, text ? text : "?");
+        bg_free(text);
+        if (!agrees) break;
+    }
+    /* A variable read only through a comparison has no entry (its derivative is 0). */
+    {
+        int slot_of_var[N_NAMED];
+        ExNode gradient[N_NAMED];
+        for (int v = 0; v < N_NAMED; v++) slot_of_var[v] = v, gradient[v] = EX_NONE;
+        CHECK(ex_gradient(pool, parse_ok(pool, "if(y > 0, x, 0)"), slot_of_var, N_NAMED,
+                          gradient) == 0);
+        CHECK(gradient[Y] == EX_NONE);
+        CHECK(ex_eval(pool, gradient[X], (double[N_NAMED]){[Y] = 1}) == 1);
+    }
+    ex_pool_free(pool);
+
+    /* What it is for: a sum over a whole model, left to right (as the energy audit's power),
+     * whose gradient ex_diff would take in one walk of the sum per variable. Here 10^5 terms
+     * sum_k x_k^2: one sweep, d/dx_k = 2 x_k. */
+    enum { N_TERMS = 100000 };
+    ExPool *big = ex_pool_new();
+    int *slot_of_var = malloc(N_TERMS * sizeof *slot_of_var);
+    ExNode *gradient = malloc(N_TERMS * sizeof *gradient);
+    ExNode sum = ex_const(big, 0);
+    for (int k = 0; k < N_TERMS; k++) {
+        sum = ex_add(big, sum, ex_binary(big, EX_POW, ex_var(big, k), ex_const(big, 2)));
+        slot_of_var[k] = k;
+        gradient[k] = EX_NONE;
+    }
+    CHECK(ex_gradient(big, sum, slot_of_var, N_TERMS, gradient) == 0);
+    int right = 1;
+    for (int k = 0; k < N_TERMS && right; k++)
+        right = gradient[k] == ex_mul(big, ex_const(big, 2), ex_var(big, k));
+    CHECK_MSG(right, "d(sum x_k^2)/dx_k is not 2*x_k for every k");
+    free(slot_of_var);
+    free(gradient);
+    ex_pool_free(big);
+}
+
 /* ---- Evaluation ---- */
 
 /* The number of operator nodes reachable from root, counted independently of the tape. */
@@ -1822,6 +1925,7 @@ void suite_expr(void)
     test_diff_symbolic();
     test_diff_numeric();
     test_diff_random();
+    test_gradient();
     test_eval();
     test_long_chain();
     test_sum();
