@@ -34,6 +34,9 @@ void bg_model_free(BgModel *model)
     ex_tape_free(model->jac_tape);
     ex_tape_free(model->row_tape);
     ex_tape_free(model->audit_tape);
+    bg_free(model->audit_jac_columns);
+    bg_free(model->audit_var_entry);
+    bg_free(model->audit_var_is_rate);
     bg_free(model->jac_colptr);
     bg_free(model->jac_rows);
     bg_free(model->unknown_var);
@@ -1520,6 +1523,64 @@ static int freeze_modes(Compile *c)
     return *first && *second && model->audit_tape ? 0 : ran_out(c);
 }
 
+/* E's row's pattern (model.h) from the variables the audit tape reads, once it is bound (or
+ * not: then through the variables' ids). 0, or -1 out of memory. */
+static int make_audit_pattern(BgModel *model)
+{
+    if (!model->audit_tape) return 0;
+    ExTapeView view;
+    ex_tape_view(model->audit_tape, &view);
+    const int n = model->n_unknowns;
+    int status = -1;
+    int *entry_of_unknown = bg_malloc(((size_t)n + 1) * sizeof(int));
+    int *column_of_var = NULL; /* unbound: per variable, 2 j (y_j) or 2 j + 1 (y'_j), or -1 */
+    model->audit_var_entry = bg_malloc(((size_t)view.n_vars + 1) * sizeof(int));
+    model->audit_var_is_rate = bg_calloc((size_t)view.n_vars + 1, 1);
+    if (!entry_of_unknown || !model->audit_var_entry || !model->audit_var_is_rate) goto done;
+    if (!view.var_source) {
+        column_of_var = bg_malloc(((size_t)model->n_vars + 1) * sizeof(int));
+        if (!column_of_var) goto done;
+        for (int v = 0; v < model->n_vars; v++) column_of_var[v] = -1;
+        for (int j = 0; j < n; j++) {
+            column_of_var[model->unknown_var[j]] = 2 * j;
+            if (model->unknown_rate_var[j] >= 0) column_of_var[model->unknown_rate_var[j]] = 2 * j + 1;
+        }
+    }
+    for (int j = 0; j < n; j++) entry_of_unknown[j] = -1;
+    for (int i = 0; i < view.n_vars; i++) {
+        int unknown = -1, rate = 0;
+        if (view.var_source) {
+            if (view.var_source[i] == BG_SRC_Y || view.var_source[i] == BG_SRC_YP) {
+                unknown = view.var_index[i];
+                rate = view.var_source[i] == BG_SRC_YP;
+            }
+        } else if (view.var_index[i] >= 0 && view.var_index[i] < model->n_vars &&
+                   column_of_var[view.var_index[i]] >= 0) {
+            unknown = column_of_var[view.var_index[i]] / 2;
+            rate = column_of_var[view.var_index[i]] % 2;
+        }
+        model->audit_var_entry[i] = unknown; /* the unknown for now, its entry below */
+        model->audit_var_is_rate[i] = (int8_t)rate;
+        if (unknown >= 0) entry_of_unknown[unknown] = 0;
+    }
+    int nnz = 0;
+    for (int j = 0; j < n; j++)
+        if (entry_of_unknown[j] >= 0) entry_of_unknown[j] = nnz++;
+    model->audit_jac_columns = bg_malloc(((size_t)nnz + 1) * sizeof(int));
+    if (!model->audit_jac_columns) goto done;
+    for (int j = 0; j < n; j++)
+        if (entry_of_unknown[j] >= 0) model->audit_jac_columns[entry_of_unknown[j]] = j;
+    for (int i = 0; i < view.n_vars; i++)
+        if (model->audit_var_entry[i] >= 0)
+            model->audit_var_entry[i] = entry_of_unknown[model->audit_var_entry[i]];
+    model->audit_jac_nnz = nnz;
+    status = 0;
+done:
+    bg_free(entry_of_unknown);
+    bg_free(column_of_var);
+    return status;
+}
+
 static int finish_model(Compile *c)
 {
     BgModel *model = c->model;
@@ -1535,6 +1596,7 @@ static int finish_model(Compile *c)
             model->n_scratch = ex_tape_n_scratch(tapes[t]);
     ex_pool_forget(c->pool); /* the derivatives' memo and walk marks: evaluation needs neither */
     if (bind_tapes(model, c->graph, c->system, c->unknown_of_state) < 0) return ran_out(c);
+    if (make_audit_pattern(model) < 0) return ran_out(c);
     build_native(model, c->pool, c->rates, c->residuals, c->jac_entries, c->dae_entries,
                  c->audit_roots);
     return 0;
@@ -1646,6 +1708,7 @@ BgWork *bg_work_new(const BgModel *model)
     int n_roots =
         model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
+    work->audit_adjoint = bg_malloc(((size_t)ex_tape_n_scratch(model->audit_tape) + 1) * sizeof(double));
     work->params = model->params;
     if (model->n_modes > 0) { /* the modes are the run's: its own copy of the array */
         size_t n_numbers = (size_t)model->n_params + (size_t)model->n_modes;
@@ -1654,6 +1717,7 @@ BgWork *bg_work_new(const BgModel *model)
         work->params = work->own_params;
     }
     if ((!model->bound && !work->vars) || !work->scratch || !work->roots || !work->rates ||
+        !work->audit_adjoint ||
         (model->n_modes > 0 && !work->own_params)) {
         bg_work_free(work);
         return NULL;
@@ -1671,6 +1735,7 @@ void bg_work_free(BgWork *work)
     bg_free(work->scratch);
     bg_free(work->roots);
     bg_free(work->rates);
+    bg_free(work->audit_adjoint);
     bg_free(work);
 }
 
@@ -1844,6 +1909,26 @@ int bg_work_audit(const BgModel *model, BgWork *work, double t, const double *y,
     if (model->audit_kernel)
         return model->audit_kernel(t, y, yp, work->params, 0, work->scratch, power) ? -1 : 0;
     return eval_tape(model, work, model->audit_tape, t, y, yp, power, 2);
+}
+
+int bg_work_audit_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                           const double *yp, double cj, double *values)
+{
+    if (!model->audit_tape) return -1;
+    /* the tape, not the native kernel: the backward sweep reads every slot's value */
+    double power[2];
+    int status = eval_tape(model, work, model->audit_tape, t, y, yp, power, 2);
+    static const double net[2] = {1, -1}; /* P = P_supply - P_diss */
+    ex_tape_gradient(model->audit_tape, work->scratch, net, work->audit_adjoint);
+    ExTapeView view;
+    ex_tape_view(model->audit_tape, &view);
+    const double *partial = work->audit_adjoint + view.n_consts; /* per variable */
+    memset(values, 0, (size_t)model->audit_jac_nnz * sizeof *values);
+    for (int i = 0; i < view.n_vars; i++) {
+        int k = model->audit_var_entry[i];
+        if (k >= 0) values[k] -= model->audit_var_is_rate[i] ? cj * partial[i] : partial[i];
+    }
+    return status == 0 && all_finite(values, model->audit_jac_nnz) ? 0 : -1;
 }
 
 int bg_work_switches(const BgModel *model, BgWork *work, double t, const double *y,

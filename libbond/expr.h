@@ -292,4 +292,12 @@ int ex_tape_bind(ExTape *tape, ExWhereFn where, void *user);
 int ex_tape_eval_bound(const ExTape *tape, const double *const *sources, const double *minus,
                        double *scratch, double *out);
 
+/* Reverse mode on a tape: scratch holds every slot's value from an evaluation of the tape
+ * (ex_tape_eval or ex_tape_eval_bound into this scratch); adjoint (ex_tape_n_scratch doubles)
+ * gets d(sum_r weights[r] root_r)/d slot, so that variable i's partial is adjoint[n_consts + i]
+ * (ExTapeView). Where a function has no derivative, abs and min/max take a side rather than
+ * NaN. Allocates nothing. */
+void ex_tape_gradient(const ExTape *tape, const double *scratch, const double *weights,
+                      double *adjoint);
+
 #endif

@@ -353,3 +353,62 @@ int ex_tape_eval_bound(const ExTape *tape, const double *const *sources, const d
         if (!isfinite(out[i])) return 1 + i;
     return 0;
 }
+
+/* The partials of r = op(x, y) in x (*dx) and y (*dy), as diff_rule gives them, except where
+ * the function has no derivative: abs and min/max there take a side (a subgradient) rather
+ * than NaN, the comparisons and and/or/not are constant away from their switch. */
+static void op_partials(int op, double x, double y, double r, double *dx, double *dy)
+{
+    *dx = 0, *dy = 0;
+    switch (op) {
+    case EX_NEG: *dx = -1; break;
+    case EX_SIN: *dx = cos(x); break;
+    case EX_COS: *dx = -sin(x); break;
+    case EX_TAN: *dx = 1 / (cos(x) * cos(x)); break;
+    case EX_ASIN: *dx = 1 / sqrt(1 - x * x); break;
+    case EX_ACOS: *dx = -1 / sqrt(1 - x * x); break;
+    case EX_ATAN: *dx = 1 / (1 + x * x); break;
+    case EX_SINH: *dx = cosh(x); break;
+    case EX_COSH: *dx = sinh(x); break;
+    case EX_TANH: *dx = 1 / (cosh(x) * cosh(x)); break;
+    case EX_EXP: *dx = r; break;
+    case EX_LOG: *dx = 1 / x; break;
+    case EX_SQRT: *dx = 1 / (2 * r); break;
+    case EX_ABS: *dx = x > 0 ? 1 : x < 0 ? -1 : 0; break;
+    case EX_ADD: *dx = 1, *dy = 1; break;
+    case EX_SUB: *dx = 1, *dy = -1; break;
+    case EX_MUL: *dx = y, *dy = x; break;
+    case EX_DIV: *dx = 1 / y, *dy = -x / (y * y); break;
+    case EX_POW:
+        *dx = y * pow(x, y - 1);
+        *dy = r * log(x);
+        break;
+    case EX_ATAN2: /* atan2(x, y): (y dx - x dy)/(x^2 + y^2) */
+        *dx = y / (x * x + y * y);
+        *dy = -x / (x * x + y * y);
+        break;
+    case EX_MIN: *dx = x <= y, *dy = x > y; break;
+    case EX_MAX: *dx = x >= y, *dy = x < y; break;
+    case EX_IF: *dy = x != 0; break;
+    default: break; /* comparisons, and, or, not */
+    }
+}
+
+void ex_tape_gradient(const ExTape *tape, const double *scratch, const double *weights,
+                      double *adjoint)
+{
+    if (!tape) return;
+    memset(adjoint, 0, (size_t)tape->n_scratch * sizeof *adjoint);
+    for (int i = 0; i < tape->n_roots; i++) adjoint[tape->root_slot[i]] += weights[i];
+    for (const ExTapeOp *op = tape->ops + tape->n_ops - 1; op >= tape->ops; op--) {
+        const double bar = adjoint[op->dst];
+        if (bar == 0) continue; /* nothing above reads it (or only through a switch) */
+        double dx, dy;
+        op_partials(op->op, scratch[op->a], scratch[op->b], scratch[op->dst], &dx, &dy);
+        /* constants' slots take no adjoint: their partials (log of a negative base) may be
+         * NaN, and nothing reads them */
+        if (op->a >= tape->n_consts) adjoint[op->a] += bar * dx;
+        /* a unary op's b is its a, and its dy 0 */
+        if (dy != 0 && op->b >= tape->n_consts) adjoint[op->b] += bar * dy;
+    }
+}

@@ -49,6 +49,17 @@ struct BgModel {
                             * parameters (not folded: a row is evaluated once per output) */
     ExTape *audit_tape;    /* roots: P_supply and P_diss, integrated by the run for E_err;
                             * NULL in a model built by hand (tests), which has no audit */
+    /* E's row of the run's iteration matrix (E' = P, P = P_supply - P_diss, is one more
+     * equation of IDA's): entry k, in column audit_jac_columns[k] (sorted: the unknowns the
+     * audit tape reads through y or y'), is -(dP/dy_j + cj dP/dy'_j). It comes from a
+     * backward sweep over the audit tape (ex_tape_gradient), whose variable i adds its partial
+     * to entry audit_var_entry[i] (-1: t or a mode, no unknown), times cj where
+     * audit_var_is_rate[i]: no expressions and no tape of its own, which on a big model would
+     * be as large as the power's. */
+    int audit_jac_nnz;
+    int *audit_jac_columns;
+    int *audit_var_entry;
+    int8_t *audit_var_is_rate;
     int n_scratch;         /* max scratch over the tapes */
 
     /* y = (independent states, algebraic unknowns). An explicit system (explicit_ode = 1) is
@@ -124,6 +135,7 @@ typedef struct {
     double *scratch;
     double *roots; /* the varying Jacobian entries, before they go to their places */
     double *rates; /* a bound model's y' for a row asked without one */
+    double *audit_adjoint; /* the audit tape's slots' partials (ex_tape_gradient) */
     const double *params; /* the model's, for the row tape; the run's own when it has modes */
     double *own_params;   /* that copy: parameters, then the modes */
 } BgWork;
@@ -165,5 +177,9 @@ int bg_modes_freeze(BgModel *model, const BgGraph *graph, const BgSystem *system
                     BgRootList *lists, int n_lists);
 int bg_work_dae_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
                          const double *yp, double cj, double *values);
+/* values[k] = entry k of E's row (BgModel: audit_jac_columns), at (t, y, yp, cj). 0, or -1
+ * when one is not finite or the model has no audit. */
+int bg_work_audit_jacobian(const BgModel *model, BgWork *work, double t, const double *y,
+                           const double *yp, double cj, double *values);
 
 #endif

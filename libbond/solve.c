@@ -50,7 +50,14 @@
 #define OUTPUT_TIME_SLACK 1e-9
 
 /* What a callback found not finite: which of the model's outputs, and its value. */
-typedef enum { FAILED_NONE, FAILED_RESIDUAL, FAILED_JACOBIAN, FAILED_AUDIT, FAILED_SWITCH } FailedKind;
+typedef enum {
+    FAILED_NONE,
+    FAILED_RESIDUAL,
+    FAILED_JACOBIAN,
+    FAILED_AUDIT,
+    FAILED_AUDIT_JACOBIAN,
+    FAILED_SWITCH
+} FailedKind;
 typedef struct {
     FailedKind kind;
     int index; /* the residual's row, the Jacobian's entry, the switch function */
@@ -73,9 +80,13 @@ typedef struct {
      * that IDA's order selection sees it, not only its error test: a state that moves
      * linearly gives order selection nothing to go on, and IDA kept order 1, whose error in E
      * (quadratic) then held its steps to ~1e-4 (56271 steps where 39 do for the states). Its
-     * Jacobian row is cj on the diagonal alone: E feeds nothing back, so modified Newton on
-     * the block-triangular system converges all the same. */
+     * Jacobian row is the model's (bg_work_audit_jacobian, on audit_columns) and cj on the
+     * diagonal: with cj alone, Newton's correction for E lagged by dP/dy' cj dy each iteration
+     * where P reads a rate, and IDA's convergence test took that for divergence. */
     int n_ida, audit_index;
+    int audit_nnz;
+    const int *audit_columns;
+    double *audit_values; /* audit_nnz numbers, filled by bg_work_audit_jacobian */
     double rtol, atol;
 
     /* The code of the error that stopped the set-up, reported in the diagnostics; bg_simulate
@@ -158,7 +169,8 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
     return 0;
 }
 
-/* J = dF/dy + cj dF/dy' on the model's fixed CSC pattern: the DAE's entries, or cj I - df/dy. */
+/* J = dF/dy + cj dF/dy' on the model's fixed CSC pattern: the DAE's entries, or cj I - df/dy;
+ * then, with the energy audit, E's row (the last) and its column (cj on the diagonal). */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
                        SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
                        N_Vector tmp3)
@@ -167,36 +179,50 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
     SimRun *run = user;
     const BgModel *model = run->model;
     const int n = run->n;
-    const double *values = run->jac_values;
+    const double *values = run->jac_values, *audit_values = run->audit_values;
+    const double *state = N_VGetArrayPointer(y), *rate = N_VGetArrayPointer(yp);
     const int *colptr_in = run->colptr, *rows_in = run->rows;
     /* the DAE's entries already hold cj; the explicit form's are df/dy: J = cj I - df/dy */
     const double sign = run->dae ? 1.0 : -1.0, diagonal = run->dae ? 0.0 : cj;
-    int status =
-        run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
-                                        N_VGetArrayPointer(yp), cj, run->jac_values)
-                 : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    int status = run->dae ? bg_work_dae_jacobian(model, run->work, t, state, rate, cj,
+                                                 run->jac_values)
+                          : bg_work_jacobian(model, run->work, t, state, run->jac_values);
     if (status < 0) {
         note_failure(run, t, FAILED_JACOBIAN, run->jac_values, run->nnz);
         return 1;
     }
+    const int audit = run->n_ida > n;
+    if (audit &&
+        bg_work_audit_jacobian(model, run->work, t, state, rate, cj, run->audit_values) < 0) {
+        note_failure(run, t, FAILED_AUDIT_JACOBIAN, run->audit_values, run->audit_nnz);
+        return 1;
+    }
+    const int audit_nnz = audit ? run->audit_nnz : 0;
+    const int *audit_columns = run->audit_columns;
     if (run->sparse) {
         /* Rewritten every time because IDA zeroes the whole matrix, pattern included, before it
-         * calls us; it costs O(nnz), the same as the values. */
+         * calls us; it costs O(nnz), the same as the values. E's row is the last, so its entry
+         * closes its column's sorted rows. */
         sunindextype *colptr = SUNSparseMatrix_IndexPointers(matrix);
         sunindextype *rows = SUNSparseMatrix_IndexValues(matrix);
         double *data = SUNSparseMatrix_Data(matrix);
+        int at = 0, next_audit = 0;
         for (int c = 0; c < n; c++) {
-            colptr[c] = colptr_in[c];
-            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++) {
-                rows[k] = rows_in[k];
-                data[k] = (rows_in[k] == c ? diagonal : 0.0) + sign * values[k];
+            colptr[c] = at;
+            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++, at++) {
+                rows[at] = rows_in[k];
+                data[at] = (rows_in[k] == c ? diagonal : 0.0) + sign * values[k];
+            }
+            if (next_audit < audit_nnz && audit_columns[next_audit] == c) {
+                rows[at] = run->audit_index;
+                data[at++] = audit_values[next_audit++];
             }
         }
-        colptr[n] = run->nnz;
-        if (run->n_ida > n) { /* the energy audit's row and column: cj on the diagonal */
-            rows[run->nnz] = run->audit_index;
-            data[run->nnz] = cj;
-            colptr[n + 1] = run->nnz + 1;
+        colptr[n] = at;
+        if (audit) {
+            rows[at] = run->audit_index;
+            data[at++] = cj;
+            colptr[n + 1] = at;
         }
     } else {
         SUNMatZero(matrix);
@@ -206,7 +232,9 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
                 column[rows_in[k]] = sign * values[k];
             column[c] += diagonal;
         }
-        if (run->n_ida > n) SUNDenseMatrix_Column(matrix, run->audit_index)[run->audit_index] = cj;
+        for (int k = 0; k < audit_nnz; k++)
+            SUNDenseMatrix_Column(matrix, audit_columns[k])[run->audit_index] = audit_values[k];
+        if (audit) SUNDenseMatrix_Column(matrix, run->audit_index)[run->audit_index] = cj;
     }
     return 0;
 }
@@ -302,6 +330,10 @@ static int pattern_is_valid(const SimRun *run)
         }
         if (!has_diagonal) return 0;
     }
+    for (int k = 0; k < run->audit_nnz; k++) /* E's row: sorted columns of the model's */
+        if (run->audit_columns[k] < (k ? run->audit_columns[k - 1] + 1 : 0) ||
+            run->audit_columns[k] >= n)
+            return 0;
     return 1;
 }
 
@@ -385,6 +417,10 @@ static BgLoc failure_label(const SimRun *run, const EvalFailure *failure, char *
     case FAILED_AUDIT:
         snprintf(buf, size, "the energy audit's %s", i == 0 ? "P_supply" : "P_diss");
         break;
+    case FAILED_AUDIT_JACOBIAN:
+        snprintf(buf, size, "the derivative of the energy audit's power in '%s'",
+                 unknown_name(model, run->audit_columns[i], first, 32));
+        break;
     case FAILED_SWITCH:
         snprintf(buf, size, "the switching condition of %s",
                  model->mode_origin && model->mode_origin[i] ? model->mode_origin[i]
@@ -463,6 +499,7 @@ static void run_free(SimRun *run)
     if (run->context) SUNContext_Free(&run->context);
     bg_work_free(run->work);
     bg_free(run->jac_values);
+    bg_free(run->audit_values);
     bg_free(run->row);
 }
 
@@ -641,6 +678,8 @@ static void choose_form(SimRun *run, const BgModel *model)
     run->rows = run->dae ? model->dae_rows : model->jac_rows;
     run->audit_index = run->n;
     run->n_ida = run->n + (run->n > 0 && model->audit_tape ? 1 : 0);
+    run->audit_nnz = run->n_ida > run->n ? model->audit_jac_nnz : 0;
+    run->audit_columns = model->audit_jac_columns;
 }
 
 static int make_scratch(SimRun *run, BgDiags *diags)
@@ -664,7 +703,8 @@ static int make_jacobian_values(SimRun *run, BgDiags *diags)
                            "with every diagonal entry");
     }
     run->jac_values = bg_calloc((size_t)run->nnz + 1, sizeof(double));
-    if (!run->jac_values) return out_of_memory(run, diags, "Jacobian values");
+    run->audit_values = bg_calloc((size_t)run->audit_nnz + 1, sizeof(double));
+    if (!run->jac_values || !run->audit_values) return out_of_memory(run, diags, "Jacobian values");
     return 0;
 }
 
@@ -765,7 +805,8 @@ static int make_linear_solver(SimRun *run, BgLinearSolver solver, BgDiags *diags
     run->sparse = solver == BG_LINSOL_KLU;
     if (run->sparse) {
         run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
-                                      (sunindextype)(run->nnz + n - run->n), CSC_MAT,
+                                      (sunindextype)(run->nnz + run->audit_nnz + n - run->n),
+                                      CSC_MAT,
                                       run->context);
         if (run->matrix) run->linear_solver = SUNLinSol_KLU(run->y, run->matrix, run->context);
     } else {

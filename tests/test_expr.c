@@ -1162,8 +1162,9 @@ static void test_diff_random(void)
     ex_pool_free(pool);
 }
 
-/* ex_gradient's entries against ex_diff's (checked against finite differences above), at
- * random points: the same function built in another order, so equal to rounding. */
+/* ex_gradient's entries and ex_tape_gradient's numbers against ex_diff's (checked against
+ * finite differences above), at random points: the same function in another order, so equal
+ * to rounding. */
 static int gradient_agrees(ExPool *pool, ExNode f, Rng *rng, const char *text)
 {
     int slot_of_var[N_NAMED];
@@ -1172,6 +1173,31 @@ static int gradient_agrees(ExPool *pool, ExNode f, Rng *rng, const char *text)
     if (ex_gradient(pool, f, slot_of_var, N_NAMED, gradient) < 0) {
         CHECK_MSG(0, "gradient of %s failed", text);
         return 0;
+    }
+    /* the tape's backward sweep (ex_tape_gradient), at one random point */
+    ExTape *tape = ex_tape_new(pool, &f, 1);
+    if (tape) {
+        ExTapeView view;
+        ex_tape_view(tape, &view);
+        double vars[N_NAMED], out, one = 1;
+        double *scratch = malloc(((size_t)view.n_scratch + 1) * sizeof *scratch);
+        double *adjoint = malloc(((size_t)view.n_scratch + 1) * sizeof *adjoint);
+        for (int w = 0; w < N_NAMED; w++) vars[w] = rng_uniform(rng, 0.3, 0.8);
+        ex_tape_eval(tape, vars, scratch, &out);
+        ex_tape_gradient(tape, scratch, &one, adjoint);
+        for (int i = 0; i < view.n_vars; i++) {
+            double forward = ex_eval(pool, ex_diff(pool, f, view.var_index[i]), vars);
+            double reverse = adjoint[view.n_consts + i];
+            if (!isfinite(forward)) continue;
+            if (!(fabs(forward - reverse) <= 1e-12 * (1 + fabs(forward)))) {
+                CHECK_MSG(0, "d(%s)/d%s: ex_tape_gradient %.17g, ex_diff %.17g", text,
+                          var_names[view.var_index[i]], reverse, forward);
+                break;
+            }
+        }
+        free(scratch);
+        free(adjoint);
+        ex_tape_free(tape);
     }
     for (int v = 0; v < N_NAMED; v++) {
         ExNode df = ex_diff(pool, f, v);

@@ -194,9 +194,96 @@ static void test_long_chain(void)
     free(text);
 }
 
+
+/* E's row of the iteration matrix, -(dP/dy_j + cj dP/dy'_j) with P = P_supply - P_diss: by
+ * hand on the two-mass model (P = F0 cos(t) v1 - (c v2 + c v2^3) v2, v = p/m), and against
+ * central differences of the power in y and y' on a model whose power reads a rate (a C in
+ * derivative causality). */
+static void test_audit_jacobian(void)
+{
+    BgDiags *diags = bg_diags_new();
+    BgGraph *graph;
+    BgSystem *system;
+    BgModel *model = compile_text(two_mass, &graph, &system, NULL, 0, diags);
+    CHECK_MSG(model != NULL, "two-mass model did not compile");
+    if (model) {
+        int p1 = bg_model_state_index(model, "p1"), p2 = bg_model_state_index(model, "p2");
+        /* P reads p1 and p2, not q: two columns, sorted */
+        CHECK(model->audit_jac_nnz == 2);
+        if (model->audit_jac_nnz == 2) {
+            CHECK(model->audit_jac_columns[0] == (p1 < p2 ? p1 : p2));
+            CHECK(model->audit_jac_columns[1] == (p1 < p2 ? p2 : p1));
+        }
+        BgWork *work = bg_work_new(model);
+        double y[3], yp[3] = {0.3, -0.2, 0.1}, values[2] = {0};
+        for (int trial = 0; trial < 10 && model->audit_jac_nnz == 2; trial++) {
+            double t = uniform(0, 10), cj = uniform(1, 1e3);
+            for (int i = 0; i < 3; i++) y[i] = uniform(-2, 2);
+            CHECK(bg_work_audit_jacobian(model, work, t, y, yp, cj, values) == 0);
+            double v2 = y[p2] / 0.7;
+            double want_p1 = -0.9 * cos(t) / 1.5, want_p2 = (2 * 0.4 * v2 + 4 * 0.4 * v2 * v2 * v2) / 0.7;
+            int k1 = model->audit_jac_columns[0] == p1 ? 0 : 1;
+            CHECK_NEAR(values[k1], want_p1, 1e-13 * (1 + fabs(want_p1)));
+            CHECK_NEAR(values[1 - k1], want_p2, 1e-13 * (1 + fabs(want_p2)));
+        }
+        bg_work_free(work);
+    }
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+
+    graph = bg_graph_load(th_path("tests/models/audit_rate.xml"), diags);
+    system = graph ? bg_system_build(graph, diags) : NULL;
+    model = system ? bg_model_compile(system, NULL, 0, NULL, 0, diags) : NULL;
+    CHECK_MSG(model != NULL, "audit_rate.xml did not compile");
+    if (!model) print_diags(diags);
+    if (model) {
+        int reads_rate = 0;
+        ExTapeView view;
+        ex_tape_view(model->audit_tape, &view);
+        for (int i = 0; i < view.n_vars; i++) reads_rate |= model->audit_var_is_rate[i];
+        CHECK_MSG(reads_rate, "audit_rate.xml: the power reads no rate");
+        int n = model->n_unknowns, nnz = model->audit_jac_nnz;
+        BgWork *work = bg_work_new(model);
+        double *y = calloc((size_t)n + 1, sizeof(double)), *yp = calloc((size_t)n + 1, sizeof(double));
+        double *values = calloc((size_t)nnz + 1, sizeof(double));
+        for (int trial = 0; trial < 10; trial++) {
+            double t = uniform(0, 3), cj = uniform(1, 100), h = 1e-6, power[2];
+            for (int i = 0; i < n; i++) y[i] = uniform(-1, 1), yp[i] = uniform(-1, 1);
+            CHECK(bg_work_audit_jacobian(model, work, t, y, yp, cj, values) == 0);
+            for (int k = 0; k < nnz; k++) {
+                int j = model->audit_jac_columns[k];
+                double slope[2]; /* in y_j, in y'_j */
+                for (int which = 0; which < 2; which++) {
+                    double *at = which ? &yp[j] : &y[j], saved = *at, up, down;
+                    *at = saved + h;
+                    bg_work_audit(model, work, t, y, yp, power);
+                    up = power[0] - power[1];
+                    *at = saved - h;
+                    bg_work_audit(model, work, t, y, yp, power);
+                    down = power[0] - power[1];
+                    *at = saved;
+                    slope[which] = (up - down) / (2 * h);
+                }
+                double want = -(slope[0] + cj * slope[1]);
+                CHECK_NEAR(values[k], want, 1e-6 * (1 + fabs(want)));
+            }
+        }
+        free(y);
+        free(yp);
+        free(values);
+        bg_work_free(work);
+    }
+    bg_model_free(model);
+    bg_system_free(system);
+    bg_graph_free(graph);
+    bg_diags_free(diags);
+}
+
 void suite_model(void)
 {
     test_rates_and_jacobian();
+    test_audit_jacobian();
     test_bad_settings();
     test_long_chain();
 }

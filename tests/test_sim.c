@@ -667,6 +667,19 @@ static void test_linear_push(void)
         CHECK_MSG(worst_e <= 1e-9, "derivative chain: |E_err| %g", worst_e);
     }
     run_free(&run);
+
+    /* a power that reads a rate (a C in derivative causality): E's Jacobian row must hold
+     * cj dP/dy', else Newton on E diverges and IDA gives up near t = 0.0035 */
+    if (run_model(&run, "audit_rate.xml", NULL, 0, 3.0, 0.03)) {
+        double worst_e = 0, max_h = 0;
+        int energy = run.rows.n_columns - 4; /* H, then P_supply, P_diss, E_err */
+        for (int r = 0; r < run.rows.n_rows; r++) {
+            worst_e = fmax(worst_e, fabs(cell(&run, r, run.rows.n_columns - 1)));
+            max_h = fmax(max_h, fabs(cell(&run, r, energy)));
+        }
+        CHECK_MSG(worst_e <= 1e-7 * (1 + max_h), "audit_rate: |E_err| %g", worst_e);
+    }
+    run_free(&run);
 }
 
 void suite_sim(void); /* called by tests/run.c */
