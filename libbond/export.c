@@ -1,7 +1,8 @@
 /* Export: a model as plain C99 (bond export-c). MODEL.h and MODEL.c hold the rates (or the DAE
  * residual), the analytic Jacobian on its compressed-column pattern, the outputs, H, the result
- * row and the energy audit's power, with the parameters in a struct the caller may change at
- * run time; MODEL_main.c, on request, integrates them with IDA and writes bond simulate's CSV.
+ * row and the energy audit's power and its gradient, with the parameters in a struct the caller
+ * may change at run time; MODEL_main.c, on request, integrates them with IDA and writes bond
+ * simulate's CSV.
  *
  * The expressions are the system's own, before compile folds the parameters' values into them
  * (compile.c's fold_equations): a parameter is read as p->NAME, so every value the C computes
@@ -78,6 +79,10 @@ typedef struct {
     int n_row;
     ExNode *inits;       /* per unknown */
     ExNode power[2];
+    /* E's row of MODEL_main.c's iteration matrix: -(dP/dy_j + cj dP/dy'_j), P = P_supply -
+     * P_diss, in the unknowns power_jac_columns[k] (sorted) that P depends on */
+    ExNode *power_jac_entries;
+    int *power_jac_columns, power_jac_nnz;
     /* the switched laws (as modes.c freezes them): the comparisons of the equations, the
      * Jacobian and the power become modes, g_m = left - right */
     int n_modes;
@@ -531,6 +536,45 @@ static int make_row_and_inits(Export *x)
     return zero == EX_NONE ? ran_out(x) : 0;
 }
 
+/* E's row (Export: power_jac_entries), as compile makes the compiled model's: one backward
+ * sweep over the power (ex_gradient), a sum over every source and R. */
+static int make_power_jacobian(Export *x)
+{
+    const int n = x->n_unknowns, n_vars = x->system->n_vars;
+    int status = -1;
+    int *slot_of_var = bg_malloc(((size_t)n_vars + 1) * sizeof *slot_of_var);
+    ExNode *gradient = bg_malloc((2 * (size_t)n + 1) * sizeof *gradient);
+    ExNode power = ex_sub(x->pool, x->power[0], x->power[1]);
+    ExNode cj = ex_var(x->pool, x->system->var_cj), zero = ex_const(x->pool, 0);
+    if (!slot_of_var || !gradient || power == EX_NONE || cj == EX_NONE || zero == EX_NONE)
+        goto done;
+    for (int v = 0; v < n_vars; v++) /* d/dy_j in slot 2j, d/dy'_j in 2j + 1 */
+        slot_of_var[v] = x->leaf[v].kind == LEAF_Y    ? 2 * x->leaf[v].index
+                         : x->leaf[v].kind == LEAF_YP ? 2 * x->leaf[v].index + 1
+                                                      : -1;
+    for (int k = 0; k < 2 * n; k++) gradient[k] = EX_NONE;
+    if (ex_gradient(x->pool, power, slot_of_var, n_vars, gradient) < 0) goto done;
+    int nnz = 0;
+    for (int j = 0; j < n; j++) nnz += gradient[2 * j] != EX_NONE || gradient[2 * j + 1] != EX_NONE;
+    x->power_jac_columns = bg_malloc(((size_t)nnz + 1) * sizeof(int));
+    x->power_jac_entries = bg_malloc(((size_t)nnz + 1) * sizeof(ExNode));
+    if (!x->power_jac_columns || !x->power_jac_entries) goto done;
+    for (int j = 0; j < n; j++) {
+        ExNode d_y = gradient[2 * j], d_yp = gradient[2 * j + 1];
+        if (d_y == EX_NONE && d_yp == EX_NONE) continue;
+        ExNode entry = ex_neg(x->pool, ex_add(x->pool, d_y == EX_NONE ? zero : d_y,
+                                              ex_mul(x->pool, cj, d_yp == EX_NONE ? zero : d_yp)));
+        if (entry == EX_NONE) goto done;
+        x->power_jac_columns[x->power_jac_nnz] = j;
+        x->power_jac_entries[x->power_jac_nnz++] = entry;
+    }
+    status = 0;
+done:
+    bg_free(slot_of_var);
+    bg_free(gradient);
+    return status < 0 ? ran_out(x) : 0;
+}
+
 /* The switched laws as modes, as modes.c freezes the compiled model's: every comparison the
  * equations, the Jacobian and the audit's power hold becomes a variable read from
  * p->MODES[m], inner comparisons first (node ids are a topological order), with the switch
@@ -552,14 +596,16 @@ static int compare_node_ids(const void *a, const void *b)
 
 static int freeze_modes(Export *x)
 {
-    ExNode *lists[4] = {x->equations, x->jac_entries, x->power, x->input_jac.entries};
-    int sizes[4] = {x->explicit_ode ? x->n_states : x->n_unknowns, x->jac_nnz, 2,
-                    x->input_jac.nnz};
+    enum { N_LISTS = 5 };
+    ExNode *lists[N_LISTS] = {x->equations, x->jac_entries, x->power, x->input_jac.entries,
+                              x->power_jac_entries};
+    int sizes[N_LISTS] = {x->explicit_ode ? x->n_states : x->n_unknowns, x->jac_nnz, 2,
+                          x->input_jac.nnz, x->power_jac_nnz};
     uint8_t *seen = bg_calloc(ex_pool_size(x->pool) + 1, 1);
     ExNode *stack = NULL, *found = NULL, *to = NULL, *sides = NULL;
     int n_stack = 0, stack_capacity = 0, n = 0, found_capacity = 0, status = -1;
     if (!seen) goto done;
-    for (int l = 0; l < 4; l++)
+    for (int l = 0; l < N_LISTS; l++)
         for (int r = 0; r < sizes[l]; r++)
             if (lists[l][r] != EX_NONE && add_node(&stack, &n_stack, &stack_capacity, lists[l][r]) < 0)
                 goto done;
@@ -601,7 +647,7 @@ static int freeze_modes(Export *x)
         x->leaf[base + m] = (Leaf){LEAF_MODE, m};
         if ((to[m] = ex_var(x->pool, base + m)) == EX_NONE) goto done;
     }
-    for (int l = 0; l < 4; l++)
+    for (int l = 0; l < N_LISTS; l++)
         if (ex_replace_all(x->pool, lists[l], sizes[l], found, to, n) < 0) goto done;
     if (ex_replace_all(x->pool, sides, 2 * n, found, to, n) < 0) goto done;
     for (int m = 0; m < n; m++)
@@ -858,6 +904,7 @@ static void write_header(Export *x)
     bg_buf_printf(h, "#define %s_JAC_NNZ %d\n", M, x->jac_nnz);
     bg_buf_printf(h, "#define %s_INPUT_JAC_NNZ %d\n#define %s_OUTPUT_JAC_NNZ %d\n", M,
                   x->input_jac.nnz, M, x->output_jac.nnz);
+    bg_buf_printf(h, "#define %s_POWER_JAC_NNZ %d\n", M, x->power_jac_nnz);
     bg_buf_printf(h, "/* the row: every state of the graph (those in derivative causality from the "
                   "others), the\n * outputs, H, P_supply and P_diss; bond simulate's CSV is t, "
                   "the row, E_err */\n");
@@ -922,10 +969,16 @@ static void write_header(Export *x)
                   "the R elements). */\n"
                   "int %s_power(double t, const double *y, const double *yp, const double *u,\n"
                   "    const %s_params *p, double *power);\n"
+                  "/* values[k] = -(dP/dy_c + cj dP/dyp_c), P = P_supply - P_diss, c = "
+                  "%s_power_jac_columns[k]: the energy\n * audit's row of an iteration matrix "
+                  "that integrates E' = P with the unknowns. */\n"
+                  "int %s_power_jacobian(double t, const double *y, const double *yp, "
+                  "const double *u,\n    const %s_params *p, double cj, double *values);\n"
+                  "extern const int %s_power_jac_columns[%s_POWER_JAC_NNZ + 1];\n"
                   "/* The row (%s_N_ROW numbers). */\n"
                   "int %s_row(double t, const double *y, const double *yp, const double *u,\n"
                   "    const %s_params *p, double *row);\n",
-                  M, M, M, M, M, M, M, M, M, M, M, M, M);
+                  M, M, M, M, M, M, M, M, M, M, M, M, M, M, M, M, M, M);
     bg_buf_printf(h,
                   "/* values[k] = d%s_r/du_c, r = %s_input_jac_rows[k], on the CSC pattern "
                   "(columns: the inputs). */\n", x->explicit_ode ? "f" : "F", M);
@@ -1255,6 +1308,19 @@ static int write_source(Export *x)
     if (status == 0)
         status = emit_function(x, emitter, signature, power_args, x->power, 2, "power",
                                (char *const *)power_names);
+    static const char *const power_jac_args[] = {"t", "y", "yp", "u", "p", "cj", "values", NULL};
+    snprintf(signature, sizeof signature,
+             "int %s_power_jacobian(double t, const double *y, const double *yp, const double *u,\n"
+             "    const %s_params *p, double cj, double *values)", M, M);
+    if (status == 0)
+        status = emit_function(x, emitter, signature, power_jac_args, x->power_jac_entries,
+                               x->power_jac_nnz, "values", NULL);
+    if (status == 0) {
+        char table[80], size[80];
+        snprintf(table, sizeof table, "%s_power_jac_columns", M);
+        snprintf(size, sizeof size, "%s_POWER_JAC_NNZ", M);
+        write_int_table(c, table, size, x->power_jac_columns, x->power_jac_nnz, 1);
+    }
     char **names = bg_calloc((size_t)x->n_row + 1, sizeof(char *));
     if (!names && status == 0) status = ran_out(x);
     for (int r = 0; r < x->n_row && names; r++) names[r] = (char *)row_name(x, r);
@@ -1309,8 +1375,9 @@ static int write_source(Export *x)
 /* The solver program, "@" standing for MODEL (and "@MODES@" for the modes' member). It sets
  * IDA up as solve.c does (the same tolerances, output times k*dt, stop time, step limit, the
  * residual y' - f of an explicit model, the Jacobian assembled the same way, the energy audit
- * as IDA's last unknown E (E' = P_supply - P_diss) with the same error weights, the switched laws' events handled as handle_event does
- * them, with their rows), so that its CSV is bond simulate's up to the rounding of
+ * as IDA's last unknown E (E' = P_supply - P_diss, its row of the Jacobian from
+ * MODEL_power_jacobian) with the same error weights, the switched laws' events handled as
+ * handle_event does them, with their rows), so that its CSV is bond simulate's up to the rounding of
  * the unfolded expressions. A DAE's start is IDACalcIC's alone (bond simulate first improves
  * the algebraic unknowns' guess by Newton's method and sets their derivatives). */
 static const char main_template[] =
@@ -1350,6 +1417,7 @@ static const char main_template[] =
     "    @_params p;\n"
     "    double u[@_N_INPUTS + 1];\n"
     "    double jac[@_JAC_NNZ + 1];\n"
+    "    double power_jac[@_POWER_JAC_NNZ + 1];\n"
     "} Run;\n"
     "\n"
     "static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, void *user)\n"
@@ -1394,7 +1462,7 @@ static const char main_template[] =
     "                       N_Vector tmp3)\n"
     "{\n"
     "    Run *run = user;\n"
-    "    (void)res; (void)tmp1; (void)tmp2; (void)tmp3; (void)yp;\n"
+    "    (void)res; (void)tmp1; (void)tmp2; (void)tmp3;\n"
     "#if @_EXPLICIT\n"
     "    const double sign = -1.0, diagonal = cj;\n"
     "    int status = @_jacobian(t, N_VGetArrayPointer(y), run->u, &run->p, run->jac);\n"
@@ -1411,7 +1479,12 @@ static const char main_template[] =
     "            column[@_jac_rows[k]] = sign * run->jac[k];\n"
     "        column[c] += diagonal;\n"
     "    }\n"
-    "    /* E's row: cj alone (E feeds nothing back; modified Newton converges all the same) */\n"
+    "    /* E's row: -(dP/dy + cj dP/dy') where P reads the unknowns, cj on the diagonal */\n"
+    "    if (@_power_jacobian(t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp), run->u, &run->p, cj,\n"
+    "                         run->power_jac) != 0)\n"
+    "        return 1;\n"
+    "    for (int k = 0; k < @_POWER_JAC_NNZ; k++)\n"
+    "        SUNDenseMatrix_Column(matrix, @_power_jac_columns[k])[@_N_UNKNOWNS] = run->power_jac[k];\n"
     "    SUNDenseMatrix_Column(matrix, @_N_UNKNOWNS)[@_N_UNKNOWNS] = cj;\n"
     "    return 0;\n"
     "}\n"
@@ -1862,6 +1935,8 @@ static void export_free(Export *x)
     bg_free(x->jac_rows);
     sparse_free(&x->input_jac);
     sparse_free(&x->output_jac);
+    bg_free(x->power_jac_entries);
+    bg_free(x->power_jac_columns);
     bg_free(x->row_roots);
     bg_free(x->inits);
     bg_free(x->switches);
@@ -1928,6 +2003,9 @@ BgStatus bg_graph_export_c(BgGraph *graph, const BgExportOptions *options, BgExp
                          solver_reads) < 0 ||
              check_reads(&x, "the outputs' Jacobian", x.output_jac.entries, x.output_jac.nnz,
                          row_reads) < 0 ||
+             make_power_jacobian(&x) < 0 ||
+             check_reads(&x, "the power's Jacobian", x.power_jac_entries, x.power_jac_nnz,
+                         row_reads | READS(LEAF_CJ)) < 0 ||
              freeze_modes(&x) < 0;
     if (!failed) {
         write_header(&x);
