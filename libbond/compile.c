@@ -1543,7 +1543,8 @@ static int make_audit_pattern(BgModel *model)
         for (int v = 0; v < model->n_vars; v++) column_of_var[v] = -1;
         for (int j = 0; j < n; j++) {
             column_of_var[model->unknown_var[j]] = 2 * j;
-            if (model->unknown_rate_var[j] >= 0) column_of_var[model->unknown_rate_var[j]] = 2 * j + 1;
+            if (model->unknown_rate_var[j] >= 0)
+                column_of_var[model->unknown_rate_var[j]] = 2 * j + 1;
         }
     }
     for (int j = 0; j < n; j++) entry_of_unknown[j] = -1;
@@ -1708,7 +1709,8 @@ BgWork *bg_work_new(const BgModel *model)
     int n_roots =
         model->n_jac_varying > model->n_dae_varying ? model->n_jac_varying : model->n_dae_varying;
     work->roots = bg_malloc(((size_t)n_roots + 1) * sizeof(double));
-    work->audit_adjoint = bg_malloc(((size_t)ex_tape_n_scratch(model->audit_tape) + 1) * sizeof(double));
+    work->audit_adjoint =
+        bg_malloc(((size_t)ex_tape_n_scratch(model->audit_tape) + 1) * sizeof(double));
     work->params = model->params;
     if (model->n_modes > 0) { /* the modes are the run's: its own copy of the array */
         size_t n_numbers = (size_t)model->n_params + (size_t)model->n_modes;

@@ -1377,9 +1377,9 @@ static int write_source(Export *x)
  * residual y' - f of an explicit model, the Jacobian assembled the same way, the energy audit
  * as IDA's last unknown E (E' = P_supply - P_diss, its row of the Jacobian from
  * MODEL_power_jacobian) with the same error weights, the switched laws' events handled as
- * handle_event does them, with their rows), so that its CSV is bond simulate's up to the rounding of
- * the unfolded expressions. A DAE's start is IDACalcIC's alone (bond simulate first improves
- * the algebraic unknowns' guess by Newton's method and sets their derivatives). */
+ * handle_event does them, with their rows), so that its CSV is bond simulate's up to the
+ * rounding of the unfolded expressions. A DAE's start is IDACalcIC's alone (bond simulate first
+ * improves the algebraic unknowns' guess by Newton's method and sets their derivatives). */
 static const char main_template[] =
     "/* @_main.c: integrates @.c with IDA (SUNDIALS) and writes bond simulate's CSV: the header\n"
     " * (t, the states, the outputs, H, P_supply, P_diss, E_err), then a row at t = k*dt up to T,\n"

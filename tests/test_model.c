@@ -221,7 +221,8 @@ static void test_audit_jacobian(void)
             for (int i = 0; i < 3; i++) y[i] = uniform(-2, 2);
             CHECK(bg_work_audit_jacobian(model, work, t, y, yp, cj, values) == 0);
             double v2 = y[p2] / 0.7;
-            double want_p1 = -0.9 * cos(t) / 1.5, want_p2 = (2 * 0.4 * v2 + 4 * 0.4 * v2 * v2 * v2) / 0.7;
+            double want_p1 = -0.9 * cos(t) / 1.5;
+            double want_p2 = (2 * 0.4 * v2 + 4 * 0.4 * v2 * v2 * v2) / 0.7;
             int k1 = model->audit_jac_columns[0] == p1 ? 0 : 1;
             CHECK_NEAR(values[k1], want_p1, 1e-13 * (1 + fabs(want_p1)));
             CHECK_NEAR(values[1 - k1], want_p2, 1e-13 * (1 + fabs(want_p2)));
@@ -245,7 +246,8 @@ static void test_audit_jacobian(void)
         CHECK_MSG(reads_rate, "audit_rate.xml: the power reads no rate");
         int n = model->n_unknowns, nnz = model->audit_jac_nnz;
         BgWork *work = bg_work_new(model);
-        double *y = calloc((size_t)n + 1, sizeof(double)), *yp = calloc((size_t)n + 1, sizeof(double));
+        double *y = calloc((size_t)n + 1, sizeof(double));
+        double *yp = calloc((size_t)n + 1, sizeof(double));
         double *values = calloc((size_t)nnz + 1, sizeof(double));
         for (int trial = 0; trial < 10; trial++) {
             double t = uniform(0, 3), cj = uniform(1, 100), h = 1e-6, power[2];
