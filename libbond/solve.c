@@ -50,7 +50,14 @@
 #define OUTPUT_TIME_SLACK 1e-9
 
 /* What a callback found not finite: which of the model's outputs, and its value. */
-typedef enum { FAILED_NONE, FAILED_RESIDUAL, FAILED_JACOBIAN, FAILED_AUDIT, FAILED_SWITCH } FailedKind;
+typedef enum {
+    FAILED_NONE,
+    FAILED_RESIDUAL,
+    FAILED_JACOBIAN,
+    FAILED_AUDIT,
+    FAILED_AUDIT_JACOBIAN,
+    FAILED_SWITCH
+} FailedKind;
 typedef struct {
     FailedKind kind;
     int index; /* the residual's row, the Jacobian's entry, the switch function */
@@ -68,6 +75,19 @@ typedef struct {
     int dae;
     int n, nnz;
     const int *colptr, *rows;
+    /* IDA's unknowns: the model's n, then the energy audit's integral E (E' = P_supply -
+     * P_diss) when there are states. E is one of IDA's unknowns rather than a quadrature so
+     * that IDA's order selection sees it, not only its error test: a state that moves
+     * linearly gives order selection nothing to go on, and IDA kept order 1, whose error in E
+     * (quadratic) then held its steps to ~1e-4 (56271 steps where 39 do for the states). Its
+     * Jacobian row is the model's (bg_work_audit_jacobian, on audit_columns) and cj on the
+     * diagonal: with cj alone, Newton's correction for E lagged by dP/dy' cj dy each iteration
+     * where P reads a rate, and IDA's convergence test took that for divergence. */
+    int n_ida, audit_index;
+    int audit_nnz;
+    const int *audit_columns;
+    double *audit_values; /* audit_nnz numbers, filled by bg_work_audit_jacobian */
+    double rtol, atol;
 
     /* The code of the error that stopped the set-up, reported in the diagnostics; bg_simulate
      * returns it. */
@@ -85,8 +105,7 @@ typedef struct {
     EvalFailure eval_failure; /* the last one: what was not finite */
 
     SUNContext context;
-    N_Vector y, yp;
-    N_Vector supplied_net; /* the energy audit: the integral of P_supply - P_diss so far */
+    N_Vector y, yp; /* n_ida numbers; y[audit_index], the integral of P_supply - P_diss */
     double h0;             /* H at t = 0 */
     double max_energy_error, max_energy; /* over the rows so far */
     SUNMatrix matrix;
@@ -138,10 +157,20 @@ static int residual_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector res, voi
         note_failure(run, t, FAILED_RESIDUAL, out, run->n);
         return 1;
     }
+    if (run->n_ida > run->n) {
+        /* A power that is not finite is a recoverable failure, like a residual that is not. */
+        double power[2];
+        if (bg_work_audit(run->model, run->work, t, state, rate, power) < 0) {
+            note_failure(run, t, FAILED_AUDIT, power, 2);
+            return 1;
+        }
+        out[run->audit_index] = rate[run->audit_index] - (power[0] - power[1]);
+    }
     return 0;
 }
 
-/* J = dF/dy + cj dF/dy' on the model's fixed CSC pattern: the DAE's entries, or cj I - df/dy. */
+/* J = dF/dy + cj dF/dy' on the model's fixed CSC pattern: the DAE's entries, or cj I - df/dy;
+ * then, with the energy audit, E's row (the last) and its column (cj on the diagonal). */
 static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N_Vector res,
                        SUNMatrix matrix, void *user, N_Vector tmp1, N_Vector tmp2,
                        N_Vector tmp3)
@@ -150,32 +179,51 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
     SimRun *run = user;
     const BgModel *model = run->model;
     const int n = run->n;
-    const double *values = run->jac_values;
+    const double *values = run->jac_values, *audit_values = run->audit_values;
+    const double *state = N_VGetArrayPointer(y), *rate = N_VGetArrayPointer(yp);
     const int *colptr_in = run->colptr, *rows_in = run->rows;
     /* the DAE's entries already hold cj; the explicit form's are df/dy: J = cj I - df/dy */
     const double sign = run->dae ? 1.0 : -1.0, diagonal = run->dae ? 0.0 : cj;
-    int status =
-        run->dae ? bg_work_dae_jacobian(model, run->work, t, N_VGetArrayPointer(y),
-                                        N_VGetArrayPointer(yp), cj, run->jac_values)
-                 : bg_work_jacobian(model, run->work, t, N_VGetArrayPointer(y), run->jac_values);
+    int status = run->dae ? bg_work_dae_jacobian(model, run->work, t, state, rate, cj,
+                                                 run->jac_values)
+                          : bg_work_jacobian(model, run->work, t, state, run->jac_values);
     if (status < 0) {
         note_failure(run, t, FAILED_JACOBIAN, run->jac_values, run->nnz);
         return 1;
     }
+    const int audit = run->n_ida > n;
+    if (audit &&
+        bg_work_audit_jacobian(model, run->work, t, state, rate, cj, run->audit_values) < 0) {
+        note_failure(run, t, FAILED_AUDIT_JACOBIAN, run->audit_values, run->audit_nnz);
+        return 1;
+    }
+    const int audit_nnz = audit ? run->audit_nnz : 0;
+    const int *audit_columns = run->audit_columns;
     if (run->sparse) {
         /* Rewritten every time because IDA zeroes the whole matrix, pattern included, before it
-         * calls us; it costs O(nnz), the same as the values. */
+         * calls us; it costs O(nnz), the same as the values. E's row is the last, so its entry
+         * closes its column's sorted rows. */
         sunindextype *colptr = SUNSparseMatrix_IndexPointers(matrix);
         sunindextype *rows = SUNSparseMatrix_IndexValues(matrix);
         double *data = SUNSparseMatrix_Data(matrix);
+        int at = 0, next_audit = 0;
         for (int c = 0; c < n; c++) {
-            colptr[c] = colptr_in[c];
-            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++) {
-                rows[k] = rows_in[k];
-                data[k] = (rows_in[k] == c ? diagonal : 0.0) + sign * values[k];
+            colptr[c] = at;
+            for (int k = colptr_in[c]; k < colptr_in[c + 1]; k++, at++) {
+                rows[at] = rows_in[k];
+                data[at] = (rows_in[k] == c ? diagonal : 0.0) + sign * values[k];
+            }
+            if (next_audit < audit_nnz && audit_columns[next_audit] == c) {
+                rows[at] = run->audit_index;
+                data[at++] = audit_values[next_audit++];
             }
         }
-        colptr[n] = run->nnz;
+        colptr[n] = at;
+        if (audit) {
+            rows[at] = run->audit_index;
+            data[at++] = cj;
+            colptr[n + 1] = at;
+        }
     } else {
         SUNMatZero(matrix);
         for (int c = 0; c < n; c++) {
@@ -184,6 +232,31 @@ static int jacobian_fn(sunrealtype t, sunrealtype cj, N_Vector y, N_Vector yp, N
                 column[rows_in[k]] = sign * values[k];
             column[c] += diagonal;
         }
+        for (int k = 0; k < audit_nnz; k++)
+            SUNDenseMatrix_Column(matrix, audit_columns[k])[run->audit_index] = audit_values[k];
+        if (audit) SUNDenseMatrix_Column(matrix, run->audit_index)[run->audit_index] = cj;
+    }
+    return 0;
+}
+
+/* IDA's error weights with the energy audit's E among the unknowns: 1/(rtol |y_i| + atol),
+ * scaled so that IDA's RMS norm over n + 1 unknowns is the states' RMS over n (the test they
+ * would have without the audit: an extra term in the mean would loosen it by sqrt(n/(n+1)),
+ * and which steps IDA takes on some models, fig4's among them, moves a lot with that) plus
+ * E's own weighted error squared, so that E is held to rtol |E| + atol however many states
+ * there are, as IDAS holds a quadrature in its error test (there the larger of the two
+ * norms). */
+static int error_weight_fn(N_Vector y, N_Vector weight, void *user)
+{
+    const SimRun *run = user;
+    const double *values = N_VGetArrayPointer(y);
+    double *out = N_VGetArrayPointer(weight);
+    const int n = run->n, n_ida = run->n_ida;
+    const double states_scale = sqrt((double)n_ida / n), audit_scale = sqrt((double)n_ida);
+    for (int i = 0; i < n_ida; i++) {
+        double tolerance = run->rtol * fabs(values[i]) + run->atol;
+        if (!(tolerance > 0)) return -1; /* IDA then stops: a weight would be infinite */
+        out[i] = (i == run->audit_index ? audit_scale : states_scale) / tolerance;
     }
     return 0;
 }
@@ -257,6 +330,10 @@ static int pattern_is_valid(const SimRun *run)
         }
         if (!has_diagonal) return 0;
     }
+    for (int k = 0; k < run->audit_nnz; k++) /* E's row: sorted columns of the model's */
+        if (run->audit_columns[k] < (k ? run->audit_columns[k - 1] + 1 : 0) ||
+            run->audit_columns[k] >= n)
+            return 0;
     return 1;
 }
 
@@ -340,6 +417,10 @@ static BgLoc failure_label(const SimRun *run, const EvalFailure *failure, char *
     case FAILED_AUDIT:
         snprintf(buf, size, "the energy audit's %s", i == 0 ? "P_supply" : "P_diss");
         break;
+    case FAILED_AUDIT_JACOBIAN:
+        snprintf(buf, size, "the derivative of the energy audit's power in '%s'",
+                 unknown_name(model, run->audit_columns[i], first, 32));
+        break;
     case FAILED_SWITCH:
         snprintf(buf, size, "the switching condition of %s",
                  model->mode_origin && model->mode_origin[i] ? model->mode_origin[i]
@@ -414,11 +495,11 @@ static void run_free(SimRun *run)
     if (run->linear_solver) SUNLinSolFree(run->linear_solver);
     if (run->matrix) SUNMatDestroy(run->matrix);
     if (run->y) N_VDestroy(run->y);
-    if (run->supplied_net) N_VDestroy(run->supplied_net);
     if (run->yp) N_VDestroy(run->yp);
     if (run->context) SUNContext_Free(&run->context);
     bg_work_free(run->work);
     bg_free(run->jac_values);
+    bg_free(run->audit_values);
     bg_free(run->row);
 }
 
@@ -595,6 +676,10 @@ static void choose_form(SimRun *run, const BgModel *model)
     run->nnz = run->dae ? model->dae_nnz : model->jac_nnz;
     run->colptr = run->dae ? model->dae_colptr : model->jac_colptr;
     run->rows = run->dae ? model->dae_rows : model->jac_rows;
+    run->audit_index = run->n;
+    run->n_ida = run->n + (run->n > 0 && model->audit_tape ? 1 : 0);
+    run->audit_nnz = run->n_ida > run->n ? model->audit_jac_nnz : 0;
+    run->audit_columns = model->audit_jac_columns;
 }
 
 static int make_scratch(SimRun *run, BgDiags *diags)
@@ -618,7 +703,8 @@ static int make_jacobian_values(SimRun *run, BgDiags *diags)
                            "with every diagonal entry");
     }
     run->jac_values = bg_calloc((size_t)run->nnz + 1, sizeof(double));
-    if (!run->jac_values) return out_of_memory(run, diags, "Jacobian values");
+    run->audit_values = bg_calloc((size_t)run->audit_nnz + 1, sizeof(double));
+    if (!run->jac_values || !run->audit_values) return out_of_memory(run, diags, "Jacobian values");
     return 0;
 }
 
@@ -668,6 +754,17 @@ static int settle_zero_switches(SimRun *run)
     return 0;
 }
 
+/* E' = P_supply - P_diss at (t, y, y'), so that IDA (re)starts from consistent values. A power
+ * that is not finite leaves E' at 0: the first residual then fails and says where. */
+static void start_audit(SimRun *run, double t)
+{
+    if (run->n_ida == run->n) return;
+    double power[2], *yp = N_VGetArrayPointer(run->yp);
+    yp[run->audit_index] = 0;
+    if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(run->y), yp, power) == 0)
+        yp[run->audit_index] = power[0] - power[1];
+}
+
 /* y = y0; y' = f(0, y0) for an explicit ODE, which is then consistent without IDACalcIC, and 0
  * for a DAE (find_consistent_start makes it consistent, with the algebraic unknowns). */
 static int make_start_vectors(SimRun *run, BgDiags *diags)
@@ -676,13 +773,14 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     const int n = run->n;
     /* libbond's own serial vectors: Debian builds nvecserial at -O0 (its WRMS norm alone was an
      * eighth of a large run); the arithmetic is the same, so are the results */
-    run->y = bg_nvector_new((sunindextype)n, run->context);
-    run->yp = bg_nvector_new((sunindextype)n, run->context);
+    run->y = bg_nvector_new((sunindextype)run->n_ida, run->context);
+    run->yp = bg_nvector_new((sunindextype)run->n_ida, run->context);
     if (!run->y || !run->yp) return out_of_memory(run, diags, "IDA vectors");
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
     memset(yp, 0, (size_t)n * sizeof(double));
+    if (run->n_ida > n) y[run->audit_index] = yp[run->audit_index] = 0;
     /* the modes at the start, from the switch functions (twice: a nested law's switch
      * function reads the modes of the comparisons inside it) */
     for (int pass = 0; pass < 2 && model->n_modes > 0; pass++) {
@@ -695,17 +793,21 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     if (!run->dae && settle_zero_switches(run) < 0) return out_of_memory(run, diags, "modes");
     if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
         return rates_not_finite(run, 0.0, "at", diags);
+    if (!run->dae) start_audit(run, 0.0);
     return 0;
 }
 
 static int make_linear_solver(SimRun *run, BgLinearSolver solver, BgDiags *diags)
 {
-    const int n = run->n;
-    if (solver == BG_LINSOL_AUTO) solver = n > DENSE_MAX_UNKNOWNS ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
+    const int n = run->n_ida;
+    if (solver == BG_LINSOL_AUTO)
+        solver = run->n > DENSE_MAX_UNKNOWNS ? BG_LINSOL_KLU : BG_LINSOL_DENSE;
     run->sparse = solver == BG_LINSOL_KLU;
     if (run->sparse) {
         run->matrix = SUNSparseMatrix((sunindextype)n, (sunindextype)n,
-                                      (sunindextype)run->nnz, CSC_MAT, run->context);
+                                      (sunindextype)(run->nnz + run->audit_nnz + n - run->n),
+                                      CSC_MAT,
+                                      run->context);
         if (run->matrix) run->linear_solver = SUNLinSol_KLU(run->y, run->matrix, run->context);
     } else {
         run->matrix = SUNDenseMatrix((sunindextype)n, (sunindextype)n, run->context);
@@ -730,8 +832,13 @@ static int make_ida(SimRun *run, const BgSimOptions *options, double t_end, BgDi
         return setup_failed(run, diags, "IDAInit", flag);
     if ((flag = IDASetUserData(run->ida, run)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetUserData", flag);
-    if ((flag = IDASStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDASStolerances", flag);
+    run->rtol = options->rtol;
+    run->atol = options->atol;
+    if (run->n_ida > run->n)
+        flag = IDAWFtolerances(run->ida, error_weight_fn);
+    else
+        flag = IDASStolerances(run->ida, options->rtol, options->atol);
+    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASStolerances", flag);
     if ((flag = IDASetLinearSolver(run->ida, run->linear_solver, run->matrix)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetLinearSolver", flag);
     if ((flag = IDASetJacFn(run->ida, jacobian_fn)) != IDA_SUCCESS)
@@ -756,9 +863,10 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     const int n = run->n;
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
-    N_Vector id = bg_nvector_new((sunindextype)n, run->context);
+    N_Vector id = bg_nvector_new((sunindextype)run->n_ida, run->context);
     if (!id) return out_of_memory(run, diags, "IDA id vector");
     memcpy(N_VGetArrayPointer(id), run->model->id, (size_t)n * sizeof(double));
+    if (run->n_ida > n) N_VGetArrayPointer(id)[run->audit_index] = 1; /* E is differential */
     int flag = IDASetId(run->ida, id);
     N_VDestroy(id);
     if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
@@ -789,44 +897,13 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     }
     if ((flag = IDAGetConsistentIC(run->ida, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAGetConsistentIC", flag);
-    /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right */
-    if (differentiate_algebraic_start(run, y, yp) == 0 &&
-        (flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAReInit", flag);
-    return 0;
-}
-
-/* The energy audit's integrand, IDA's quadrature: P_supply - P_diss. A power that is not
- * finite is a recoverable failure, like a residual that is not. */
-static int audit_fn(sunrealtype t, N_Vector y, N_Vector yp, N_Vector rate, void *user)
-{
-    SimRun *run = user;
-    double power[2];
-    if (bg_work_audit(run->model, run->work, t, N_VGetArrayPointer(y), N_VGetArrayPointer(yp),
-                      power) < 0) {
-        note_failure(run, t, FAILED_AUDIT, power, 2);
-        return 1;
+    /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right
+     * (and E' with them, a power may read them) */
+    if (differentiate_algebraic_start(run, y, yp) == 0) {
+        start_audit(run, 0.0);
+        if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+            return setup_failed(run, diags, "IDAReInit", flag);
     }
-    N_VGetArrayPointer(rate)[0] = power[0] - power[1];
-    return 0;
-}
-
-/* The integral of the net power supplied, from 0 at t = 0: E_err = H - H(0) - that. It is in
- * IDA's error test at the run's tolerances: a state that moves linearly lets IDA take steps
- * as long as the run, over which an uncontrolled integral of its (quadratic) power would be
- * off by far more than the tolerance. */
-static int make_audit(SimRun *run, const BgSimOptions *options, BgDiags *diags)
-{
-    if (!run->model->audit_tape) return 0;
-    run->supplied_net = bg_nvector_new(1, run->context);
-    if (!run->supplied_net) return out_of_memory(run, diags, "energy audit");
-    N_VGetArrayPointer(run->supplied_net)[0] = 0;
-    int flag = IDAQuadInit(run->ida, audit_fn, run->supplied_net);
-    if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDAQuadInit", flag);
-    if ((flag = IDAQuadSStolerances(run->ida, options->rtol, options->atol)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAQuadSStolerances", flag);
-    if ((flag = IDASetQuadErrCon(run->ida, SUNTRUE)) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDASetQuadErrCon", flag);
     return 0;
 }
 
@@ -844,7 +921,7 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
         make_ida(run, options, t_end, diags) < 0)
         return -1;
     if (run->dae && find_consistent_start(run, options, t_end, diags) < 0) return -1;
-    return make_audit(run, options, diags);
+    return 0;
 }
 
 /* ---- The run ------------------------------------------------------------------------------ */
@@ -1023,15 +1100,9 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
     if (!run->dae) {
         if (bg_work_rates(model, run->work, t, y, yp) < 0)
             return rates_not_finite(run, t, "after the event at", diags);
+        start_audit(run, t); /* the powers follow the modes; E itself is continuous */
     }
     collect_stats(run, &run->before);
-    /* the energy audit's integral so far, before IDAReInit forgets the history it is
-     * interpolated from; the quadrature restarts from it */
-    if (run->supplied_net) {
-        sunrealtype t_quad;
-        if (IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS)
-            return setup_failed(run, diags, "IDAGetQuad", -1);
-    }
     if ((flag = IDAReInit(run->ida, t, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAReInit", flag);
     if (run->dae) {
@@ -1061,8 +1132,6 @@ static int handle_event(SimRun *run, double t, double t_end, BgDiags *diags)
                            t, law);
     }
     bg_free(scratch);
-    if (run->supplied_net && IDAQuadReInit(run->ida, run->supplied_net) != IDA_SUCCESS)
-        return setup_failed(run, diags, "IDAQuadReInit", -1);
     return 0;
 }
 
@@ -1113,13 +1182,8 @@ static void audit_row(SimRun *run, int first)
     double *energy = &run->row[n_columns - BG_AUDIT_COLUMNS], *error = &run->row[n_columns - 1];
     if (!run->model->audit_tape) return;
     if (first) run->h0 = *energy;
-    if (!run->ida) return;
-    sunrealtype t_quad = 0;
-    if (!first && IDAGetQuad(run->ida, &t_quad, run->supplied_net) != IDA_SUCCESS) {
-        *error = NAN;
-        return;
-    }
-    *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->supplied_net)[0]);
+    if (run->n_ida == run->n) return;
+    *error = *energy - run->h0 - (first ? 0.0 : N_VGetArrayPointer(run->y)[run->audit_index]);
     run->max_energy_error = fmax(run->max_energy_error, fabs(*error));
     run->max_energy = fmax(run->max_energy, fabs(*energy));
 }
