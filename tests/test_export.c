@@ -791,8 +791,9 @@ static double *csv_values(const char *text, int n_columns, long *n_rows)
  * from which their step sequences differ, and a state passing through 0 carries the error
  * made while it was large (IDA's error test weighs each step by rtol |y| + atol, the
  * global error follows the solution's scale, not its value at the row). */
-static void compare_csv(const char *tag, const char *a_path, const char *b_path, double rtol,
-                        double atol, double dt, int switched)
+static void compare_csv(const char *tag, const char *a_path, const char *b_path,
+                        const char *const *nudged_paths, int n_nudged, double rtol, double atol,
+                        double dt, int switched)
 {
     char *a = read_whole_file(a_path, NULL), *b = read_whole_file(b_path, NULL);
     CHECK_MSG(a && b, "%s: no CSV (%s, %s)", tag, a ? "ok" : a_path, b ? "ok" : b_path);
@@ -820,6 +821,19 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
         }
     long rows_a = 0, rows_b = 0;
     double *va = csv_values(a, n_columns, &rows_a), *vb = csv_values(b, n_columns, &rows_b);
+    /* bond simulate's own event times with its tolerances changed in the 12th digit: how much
+     * an event moves when an error test decided at its edge goes the other way (per row, 0
+     * where the nudged runs have other rows) */
+    double *spread = calloc((size_t)(rows_b > 0 ? rows_b : 1), sizeof(double));
+    for (int k = 0; k < n_nudged && vb && spread; k++) {
+        char *text = read_whole_file(nudged_paths[k], NULL);
+        long rows_n = 0;
+        double *vn = text ? csv_values(text, n_columns, &rows_n) : NULL;
+        for (long r = 0; vn && rows_n == rows_b && r < rows_b; r++)
+            spread[r] = fmax(spread[r], fabs(vn[r * n_columns] - vb[r * n_columns]));
+        free(vn);
+        free(text);
+    }
     double max_h = 0, *scale = calloc((size_t)n_columns, sizeof(double));
     for (long r = 0; vb && energy_column >= 0 && r < rows_b; r++)
         max_h = fmax(max_h, fabs(vb[r * n_columns + energy_column]));
@@ -838,8 +852,11 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
         if (event) {
             events++;
             double dt_event = fabs(x[0] - y[0]);
-            CHECK_MSG(dt_event <= 1e-9, "%s: event row %ld at t = %.17g, bond simulate's at %.17g",
-                      tag, r, x[0], y[0]);
+            /* 1e-9, or twice as far as bond simulate's own event moves with its tolerances
+             * nudged: an event time is not determined more closely than that */
+            double time_bound = fmax(1e-9, spread ? 2 * spread[r] : 0);
+            CHECK_MSG(dt_event <= time_bound, "%s: event row %ld at t = %.17g, bond simulate's at "
+                      "%.17g (bound %.3g)", tag, r, x[0], y[0], time_bound);
             worst_time = fmax(worst_time, dt_event);
             shift = dt_event + 2 * 100 * 2.220446049250313e-16 * (fabs(y[0]) + dt);
         }
@@ -874,10 +891,14 @@ static void compare_csv(const char *tag, const char *a_path, const char *b_path,
               worst);
     fprintf(stderr, "  note: [export] %s: %ld of %ld cells identical to bond simulate's, the "
             "largest difference %.2g of the tolerance", tag, identical, cells, worst);
+    double widest = 0;
+    for (long r = 0; spread && r < rows_b; r++) widest = fmax(widest, spread[r]);
     if (events > 0)
-        fprintf(stderr, "; %ld event rows, their times %.2g s apart at most", events, worst_time);
+        fprintf(stderr, "; %ld event rows, their times %.2g s apart at most (bond simulate's own "
+                "with its tolerances nudged by 1e-12: %.2g)", events, worst_time, widest);
     fprintf(stderr, "\n");
     free(scale);
+    free(spread);
     free(va);
     free(vb);
     free(a);
@@ -958,7 +979,22 @@ static void test_solver(const char *work)
         snprintf(command, sizeof command, "'%s' simulate '%s' -t %s --dt %s -q -o '%s' 2> '%s.err'",
                  bond, runs[i].file, runs[i].t, runs[i].dt, b, b);
         CHECK_MSG(run_shellf("%s", command) == 0, "%s: bond simulate failed", runs[i].file);
-        compare_csv(runs[i].file, a, b, 1e-8, 1e-10, atof(runs[i].dt), runs[i].switched);
+        /* the switched models: bond simulate again with rtol and atol 1 + 1e-12 times larger */
+        char nudged[2][1500];
+        const char *nudged_paths[2] = {nudged[0], nudged[1]};
+        int n_nudged = 0;
+        for (int k = 0; k < 2 && runs[i].switched; k++, n_nudged++) {
+            snprintf(nudged[k], sizeof nudged[k], "%s/nudged_%d.csv", dir, k);
+            snprintf(command, sizeof command,
+                     "'%s' simulate '%s' -t %s --dt %s %s -q -o '%s' 2> /dev/null", bond,
+                     runs[i].file, runs[i].t, runs[i].dt,
+                     k == 0 ? "--rtol 1.000000000001e-8" : "--atol 1.000000000001e-10",
+                     nudged[k]);
+            CHECK_MSG(run_shellf("%s", command) == 0, "%s: nudged bond simulate failed",
+                      runs[i].file);
+        }
+        compare_csv(runs[i].file, a, b, nudged_paths, n_nudged, 1e-8, 1e-10, atof(runs[i].dt),
+                    runs[i].switched);
     }
 }
 
