@@ -490,8 +490,14 @@ char *bg_ph_nonlinear_port(const BgPhForm *form, int k, int i, int latex);
 typedef enum { BG_LINSOL_AUTO, BG_LINSOL_DENSE, BG_LINSOL_KLU } BgLinearSolver;
 
 typedef struct {
-    double t_end;               /* required, > 0 */
-    double dt;                  /* output interval; <= 0 means t_end / 100 */
+    double t_end;               /* required, > t_start (and > 0 when t_start is 0) */
+    double dt;                  /* output interval; <= 0 means (t_end - t_start) / 100 */
+    /* A custom start: the time (default 0; rows at t_start + k dt) and the states there
+     * (bg_model_n_states numbers in bg_model_state_name's order, copied at the start; NULL:
+     * the model's initial state). A DAE's algebraic unknowns are solved for at the start
+     * either way. */
+    double t_start;
+    const double *y0;
     double rtol, atol;          /* defaults 1e-8 and 1e-10 */
     BgLinearSolver linear_solver;
     /* Called once per output time, t = 0 first, with n_columns numbers. Returning nonzero

@@ -106,7 +106,8 @@ typedef struct {
 
     SUNContext context;
     N_Vector y, yp; /* n_ida numbers; y[audit_index], the integral of P_supply - P_diss */
-    double h0;             /* H at t = 0 */
+    double t0;             /* the start: options->t_start */
+    double h0;             /* H at the start */
     double max_energy_error, max_energy; /* over the rows so far */
     SUNMatrix matrix;
     SUNLinearSolver linear_solver;
@@ -602,22 +603,23 @@ static double algebraic_norm(const Algebraic *alg, const double *res)
     return norm;
 }
 
-/* Newton on g(x, z) = 0 for z at t = 0, each step halved until the residual shrinks. */
+/* Newton on g(x, z) = 0 for z at the start, each step halved until the residual shrinks. */
 static int newton_on_algebraic(SimRun *run, Algebraic *alg, double *y, const double *yp)
 {
     const BgModel *model = run->model;
     const int n = alg->n, first = alg->first, n_alg = alg->n_alg;
     for (int iteration = 0; iteration < 100; iteration++) {
-        if (bg_work_residual(model, run->work, 0.0, y, yp, alg->res) < 0) return -1;
+        if (bg_work_residual(model, run->work, run->t0, y, yp, alg->res) < 0) return -1;
         double norm = algebraic_norm(alg, alg->res);
         if (norm <= 1e-14) break;
-        if (algebraic_block(run, 0.0, y, yp, alg->block, first, n_alg) < 0) return -1;
+        if (algebraic_block(run, run->t0, y, yp, alg->block, first, n_alg) < 0) return -1;
         for (int i = 0; i < n_alg; i++) alg->step[i] = -alg->res[first + i];
         if (dense_solve(alg->block, alg->step, n_alg) < 0) return -1;
         for (double lambda = 1; lambda > 1e-6; lambda /= 2) {
             memcpy(alg->trial, y, (size_t)n * sizeof(double));
             for (int i = 0; i < n_alg; i++) alg->trial[first + i] += lambda * alg->step[i];
-            if (bg_work_residual(model, run->work, 0.0, alg->trial, yp, alg->moved) < 0) continue;
+            if (bg_work_residual(model, run->work, run->t0, alg->trial, yp, alg->moved) < 0)
+                continue;
             if (algebraic_norm(alg, alg->moved) < norm) break;
         }
         memcpy(y, alg->trial, (size_t)n * sizeof(double));
@@ -630,12 +632,12 @@ static int differentiate_algebraic(SimRun *run, Algebraic *alg, const double *y,
 {
     const BgModel *model = run->model;
     const int n = alg->n, first = alg->first, n_alg = alg->n_alg;
-    double h = 1e-7;
-    if (bg_work_residual(model, run->work, 0.0, y, yp, alg->res) < 0) return -1;
+    double h = 1e-7 * fmax(1.0, fabs(run->t0));
+    if (bg_work_residual(model, run->work, run->t0, y, yp, alg->res) < 0) return -1;
     memcpy(alg->trial, y, (size_t)n * sizeof(double));
     for (int i = 0; i < first; i++) alg->trial[i] += h * yp[i];
-    if (bg_work_residual(model, run->work, h, alg->trial, yp, alg->moved) < 0) return -1;
-    if (algebraic_block(run, 0.0, y, yp, alg->block, first, n_alg) < 0) return -1;
+    if (bg_work_residual(model, run->work, run->t0 + h, alg->trial, yp, alg->moved) < 0) return -1;
+    if (algebraic_block(run, run->t0, y, yp, alg->block, first, n_alg) < 0) return -1;
     for (int i = 0; i < n_alg; i++)
         alg->step[i] = -(alg->moved[first + i] - alg->res[first + i]) / h;
     if (dense_solve(alg->block, alg->step, n_alg) < 0) return -1;
@@ -745,7 +747,7 @@ static int settle_zero_switches(SimRun *run)
     for (int m = 0; m < model->n_modes; m++) {
         run->crossing[m] = 0;
         if (run->switch_values[m] != 0) continue;
-        double rate = switch_rate(run, 0.0, y, yp, m, scratch);
+        double rate = switch_rate(run, run->t0, y, yp, m, scratch);
         run->crossing[m] = rate > 0 ? 1 : rate < 0 ? -1 : 0;
     }
     bg_free(scratch);
@@ -765,9 +767,10 @@ static void start_audit(SimRun *run, double t)
         yp[run->audit_index] = power[0] - power[1];
 }
 
-/* y = y0; y' = f(0, y0) for an explicit ODE, which is then consistent without IDACalcIC, and 0
- * for a DAE (find_consistent_start makes it consistent, with the algebraic unknowns). */
-static int make_start_vectors(SimRun *run, BgDiags *diags)
+/* y = y0 (the model's, or the states options gives); y' = f(t0, y0) for an explicit ODE, which
+ * is then consistent without IDACalcIC, and 0 for a DAE (find_consistent_start makes it
+ * consistent, with the algebraic unknowns). */
+static int make_start_vectors(SimRun *run, const BgSimOptions *options, BgDiags *diags)
 {
     const BgModel *model = run->model;
     const int n = run->n;
@@ -779,21 +782,22 @@ static int make_start_vectors(SimRun *run, BgDiags *diags)
     double *y = N_VGetArrayPointer(run->y);
     double *yp = N_VGetArrayPointer(run->yp);
     memcpy(y, model->y0, (size_t)n * sizeof(double));
+    if (options->y0) memcpy(y, options->y0, (size_t)model->n_states * sizeof(double));
     memset(yp, 0, (size_t)n * sizeof(double));
     if (run->n_ida > n) y[run->audit_index] = yp[run->audit_index] = 0;
     /* the modes at the start, from the switch functions (twice: a nested law's switch
      * function reads the modes of the comparisons inside it) */
     for (int pass = 0; pass < 2 && model->n_modes > 0; pass++) {
-        if (bg_work_switches(model, run->work, 0.0, y, yp, run->switch_values) < 0)
-            return switches_not_finite(run, 0.0, diags);
+        if (bg_work_switches(model, run->work, run->t0, y, yp, run->switch_values) < 0)
+            return switches_not_finite(run, run->t0, diags);
         bg_work_set_modes(model, run->work, run->switch_values, NULL);
     }
-    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
-        return rates_not_finite(run, 0.0, "at", diags);
+    if (!run->dae && bg_work_rates(model, run->work, run->t0, y, yp) < 0)
+        return rates_not_finite(run, run->t0, "at", diags);
     if (!run->dae && settle_zero_switches(run) < 0) return out_of_memory(run, diags, "modes");
-    if (!run->dae && bg_work_rates(model, run->work, 0.0, y, yp) < 0)
-        return rates_not_finite(run, 0.0, "at", diags);
-    if (!run->dae) start_audit(run, 0.0);
+    if (!run->dae && bg_work_rates(model, run->work, run->t0, y, yp) < 0)
+        return rates_not_finite(run, run->t0, "at", diags);
+    if (!run->dae) start_audit(run, run->t0);
     return 0;
 }
 
@@ -828,7 +832,7 @@ static int make_ida(SimRun *run, const BgSimOptions *options, double t_end, BgDi
     if ((flag = IDASetErrHandlerFn(run->ida, error_handler_fn, run)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetErrHandlerFn", flag);
 #endif
-    if ((flag = IDAInit(run->ida, residual_fn, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+    if ((flag = IDAInit(run->ida, residual_fn, run->t0, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAInit", flag);
     if ((flag = IDASetUserData(run->ida, run)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDASetUserData", flag);
@@ -870,10 +874,11 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     int flag = IDASetId(run->ida, id);
     N_VDestroy(id);
     if (flag != IDA_SUCCESS) return setup_failed(run, diags, "IDASetId", flag);
-    double first_output = options->dt > 0 && options->dt < t_end ? options->dt : t_end / 100;
+    double span = t_end - run->t0;
+    double first_output = run->t0 + (options->dt > 0 && options->dt < span ? options->dt : span / 100);
     /* a better start for IDACalcIC, and more room for its Newton iteration */
     guess_algebraic(run, y, yp);
-    if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+    if ((flag = IDAReInit(run->ida, run->t0, run->y, run->yp)) != IDA_SUCCESS)
         return setup_failed(run, diags, "IDAReInit", flag);
     IDASetMaxNumItersIC(run->ida, 50);
     IDASetMaxNumJacsIC(run->ida, 20);
@@ -900,8 +905,8 @@ static int find_consistent_start(SimRun *run, const BgSimOptions *options, doubl
     /* IDACalcIC leaves the algebraic unknowns' derivatives as they were: make them right
      * (and E' with them, a power may read them) */
     if (differentiate_algebraic_start(run, y, yp) == 0) {
-        start_audit(run, 0.0);
-        if ((flag = IDAReInit(run->ida, 0.0, run->y, run->yp)) != IDA_SUCCESS)
+        start_audit(run, run->t0);
+        if ((flag = IDAReInit(run->ida, run->t0, run->y, run->yp)) != IDA_SUCCESS)
             return setup_failed(run, diags, "IDAReInit", flag);
     }
     return 0;
@@ -916,7 +921,7 @@ static int run_setup(SimRun *run, const BgModel *model, const BgSimOptions *opti
     if (make_scratch(run, diags) < 0) return -1;
     if (run->n == 0) return 0; /* nothing to integrate: rows only */
     if (make_jacobian_values(run, diags) < 0 || make_context(run, diags) < 0 ||
-        make_start_vectors(run, diags) < 0 ||
+        make_start_vectors(run, options, diags) < 0 ||
         make_linear_solver(run, options->linear_solver, diags) < 0 ||
         make_ida(run, options, t_end, diags) < 0)
         return -1;
@@ -1028,8 +1033,12 @@ static int check_options(const BgModel *model, const BgSimOptions *options, BgDi
     if (!model) problem = "no model";
     else if (!options) problem = "no options";
     else if (model->n_states < 0 || model->n_columns < 1) problem = "the model is not compiled";
-    else if (!(isfinite(options->t_end) && options->t_end > 0)) {
-        snprintf(text, sizeof text, "t_end must be a finite number > 0, not %g", options->t_end);
+    else if (!isfinite(options->t_start)) {
+        snprintf(text, sizeof text, "t_start must be a finite number, not %g", options->t_start);
+        problem = text;
+    } else if (!(isfinite(options->t_end) && options->t_end > options->t_start)) {
+        snprintf(text, sizeof text, "t_end must be a finite number > t_start = %g, not %g",
+                 options->t_start, options->t_end);
         problem = text;
     } else if (!isfinite(options->dt)) {
         snprintf(text, sizeof text, "dt must be a finite number, not %g", options->dt);
@@ -1045,11 +1054,19 @@ static int check_options(const BgModel *model, const BgSimOptions *options, BgDi
                options->linear_solver != BG_LINSOL_KLU) {
         snprintf(text, sizeof text, "unknown linear solver %d", (int)options->linear_solver);
         problem = text;
-    } else if (options->dt > 0 && options->t_end / options->dt > MAX_OUTPUT_ROWS) {
+    } else if (options->dt > 0 && (options->t_end - options->t_start) / options->dt >
+                                      MAX_OUTPUT_ROWS) {
         snprintf(text, sizeof text, "dt = %g gives more than %.0e output rows up to t_end = %g",
                  options->dt, MAX_OUTPUT_ROWS, options->t_end);
         problem = text;
     }
+    for (int i = 0; !problem && options->y0 && i < model->n_states; i++)
+        if (!isfinite(options->y0[i])) {
+            snprintf(text, sizeof text, "the initial value of state '%s' is %s",
+                     model->unknown_names ? model->unknown_names[i] : "?",
+                     not_finite_word(options->y0[i]));
+            problem = text;
+        }
     if (!problem) return 0;
     return bg_error_at(diags, BG_ERR_USAGE, BG_STAGE_SIMULATE, no_place, "%s", problem);
 }
@@ -1233,14 +1250,15 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     if (stats) memset(stats, 0, sizeof *stats);
     if (check_options(model, options, diags) < 0) return BG_ERR_USAGE;
 
-    const double t_end = options->t_end;
-    const double dt = options->dt > 0 ? options->dt : t_end / 100;
-    const long intervals = output_intervals(t_end, dt);
+    const double t_end = options->t_end, t0 = options->t_start;
+    const double dt = options->dt > 0 ? options->dt : (t_end - t0) / 100;
+    const long intervals = output_intervals(t_end - t0, dt);
     SimRun run;
     memset(&run, 0, sizeof run);
-    double t_reached = 0;
+    run.t0 = t0;
+    double t_reached = t0;
     long rows = 0;
-    double t_written = 0; /* the time of the last row written */
+    double t_written = t0; /* the time of the last row written */
 
     BgStatus status = run_setup(&run, model, options, t_end, diags) < 0 ? run.failure : BG_OK;
     /* A model without states still has rows (signals of t alone); bg_work_row gets a valid
@@ -1249,8 +1267,9 @@ BgStatus bg_simulate(const BgModel *model, const BgSimOptions *options, BgSimSta
     const double *y = run.y ? N_VGetArrayPointer(run.y) : &no_state;
 
     for (long k = 0; status == BG_OK && k <= intervals; k++) {
-        /* k*dt rather than a running sum, so rounding does not accumulate over many rows. */
-        const double t = k == intervals ? t_end : fmin((double)k * dt, t_end);
+        /* t0 + k*dt rather than a running sum, so rounding does not accumulate over many
+         * rows. */
+        const double t = k == intervals ? t_end : fmin(t0 + (double)k * dt, t_end);
         int stepped = k > 0 && run.ida ? step_to(&run, t, t_end, &t_reached, diags) : 0;
         while (stepped == 1) { /* an event: the switch, its row, then on to t */
             double t_event = t_reached;
