@@ -74,7 +74,7 @@ static void *open_plugin_beside_program(char *error, size_t error_size)
 
 /* The render stage lives in a plugin (render/plugin.h), so that the other commands do not
  * load Graphviz: next to this program, else in the installed BG_PLUGIN_DIR. NULL after a
- * message when neither loads. Never closed: Graphviz keeps a context for the process. */
+ * message when neither loads. Never closed: Graphviz keeps its own plugins loaded for the process. */
 const BgRenderPlugin *cli_load_render_plugin(void)
 {
     char error[1024] = "";
@@ -204,6 +204,7 @@ int cmd_render(int argc, char **argv)
     }
     BgGraph *graph = cli_load_graph(args.path, diags);
     int drawn = graph && write_drawing(plugin, graph, &options, args.output, diags) == 0;
+    plugin->shutdown(); /* Graphviz's context and what it loaded: nothing left to a leak check */
     if (drawn)
         cli_print_diags(diags);
     else

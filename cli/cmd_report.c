@@ -746,6 +746,7 @@ static int make_report(const ReportArgs *args)
         if (ran && written && bg_diags_errors(report.diags) == 0) status = CLI_EXIT_OK;
     }
     free_report(&report);
+    plugin->shutdown(); /* Graphviz's context, made for the drawing */
     return status;
 }
 

@@ -599,6 +599,11 @@ BgStatus bg_graph_render_memory(BgGraph *graph, const BgRenderOptions *options, 
 /* Same, written to the file path (created or truncated). BG_ERR_IO if it cannot be written. */
 BgStatus bg_graph_render_file(BgGraph *graph, const BgRenderOptions *options, const char *path,
                               BgDiags *diags);
+/* Releases the Graphviz context that rendering makes on first use and keeps for the process
+ * (with the plugins and fonts it loaded): call it when a program has done drawing, before
+ * exit, so that a leak checker sees nothing of ours left. Rendering after it starts a new
+ * context. Does nothing when there is none. Not thread-safe, as rendering is not. */
+void bg_render_shutdown(void);
 
 #ifdef __cplusplus
 }

@@ -9,4 +9,5 @@ const BgRenderPlugin bg_render_plugin = {
     .options_init = bg_render_options_init,
     .render_memory = bg_graph_render_memory,
     .render_file = bg_graph_render_file,
+    .shutdown = bg_render_shutdown,
 };

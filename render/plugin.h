@@ -16,6 +16,7 @@ typedef struct {
                               size_t *length, BgDiags *diags);
     BgStatus (*render_file)(BgGraph *graph, const BgRenderOptions *options, const char *path,
                             BgDiags *diags);
+    void (*shutdown)(void); /* bg_render_shutdown */
 } BgRenderPlugin;
 
 #define BG_RENDER_PLUGIN_SYMBOL "bg_render_plugin"

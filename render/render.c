@@ -14,8 +14,9 @@
  * (agseterrf): while we call it, the handler routes them into the caller's diagnostics, and
  * the previous handler is put back afterwards. libgvc keeps one context for the process: in
  * Graphviz 2.42 a second context after freeing the first makes the cairo/pango plugin read its
- * freed font cache, so the context is made on first use and kept (it stays reachable, and no
- * plugin is loaded twice). Rendering is therefore not thread-safe, and Graphviz is not either.
+ * freed font cache, so the context is made on first use and kept until bg_render_shutdown
+ * frees it (see forget_font_name for how a later context stays safe). Rendering is therefore
+ * not thread-safe, and Graphviz is not either.
  */
 #include <errno.h>
 #include <limits.h>
@@ -101,12 +102,41 @@ static void sink_close(MessageSink *sink, SavedHandler saved)
     current_sink = NULL;
 }
 
-/* The one libgvc context of the process (see the top of the file). */
+/* The one libgvc context of the process (see the top of the file), until bg_render_shutdown;
+ * laid_out: a layout has measured text with it. */
+static GVC_t *kept_context;
+static int laid_out;
+
 static GVC_t *graphviz_context(void)
 {
-    static GVC_t *context;
-    if (!context) context = gvContext();
-    return context;
+    if (!kept_context) kept_context = gvContext();
+    return kept_context;
+}
+
+/* libgvc exports it; its headers do not declare it. */
+pointf textspan_size(GVC_t *gvc, textspan_t *span);
+
+/* Graphviz 2.42's pango text layout keeps the name of the last font it measured as a pointer
+ * into the context's font dictionary, and compares the next font's name with it: after
+ * gvFreeContext that is freed memory, read by the next context's first label. Measuring one
+ * span in a font whose name is ours (static) first leaves the plugin pointing at that. */
+static void forget_font_name(GVC_t *context)
+{
+    static char font_name[] = "Times-Roman";
+    static char text[] = "x";
+    textfont_t font = {.name = font_name, .size = 14.0};
+    textspan_t span = {.str = text, .font = &font, .just = 'n'};
+    textspan_size(context, &span);
+    if (span.layout && span.free_layout) span.free_layout(span.layout);
+}
+
+void bg_render_shutdown(void)
+{
+    if (!kept_context) return;
+    if (laid_out) forget_font_name(kept_context);
+    gvFreeContext(kept_context);
+    kept_context = NULL;
+    laid_out = 0;
 }
 
 /* ---- Options --------------------------------------------------------------------------- */
@@ -1015,6 +1045,7 @@ static BgStatus lay_out_and_render(Builder *builder, const char *file, char **da
         return BG_ERR_RENDER;
     }
     const char *engine = builder->options->engine ? builder->options->engine : "dot";
+    laid_out = 1;
     if (gvLayout(context, builder->root, engine) != 0) {
         bg_diag_add(diags, BG_ERROR, BG_ERR_RENDER, file, 0, BG_STAGE_RENDER,
                     "Graphviz could not lay out the graph with engine '%s'", engine);

@@ -1044,6 +1044,31 @@ static void check_cli(const char *dir)
     CHECK(file_contains(err, "cannot write"));
 }
 
+/* bg_render_shutdown releases the Graphviz context; a render after it starts a new one and
+ * draws the same (under valgrind, `make valgrind` also sees that the new context reads nothing
+ * the old one freed). Twice in a row, or with no context, it does nothing. */
+static void check_shutdown(void)
+{
+    BgGraph *graph = load("graphs/fig2.xml");
+    if (!graph) return;
+    static const BgRenderFormat formats[] = {BG_RENDER_SVG, BG_RENDER_PNG};
+    for (size_t i = 0; i < sizeof formats / sizeof formats[0]; i++) {
+        size_t before_length = 0, after_length = 0;
+        char *before = render(graph, formats[i], 1, &before_length, "before shutdown");
+        bg_render_shutdown();
+        bg_render_shutdown();
+        char *after = render(graph, formats[i], 1, &after_length, "after shutdown");
+        CHECK_MSG(before && after && before_length == after_length &&
+                      memcmp(before, after, before_length) == 0,
+                  "format %d: the drawing after bg_render_shutdown differs (%zu, %zu bytes)",
+                  (int)formats[i], before_length, after_length);
+        bg_free(before);
+        bg_free(after);
+    }
+    bg_graph_free(graph);
+    bg_render_shutdown();
+}
+
 void suite_render(void)
 {
     bond_path = getenv("BG_BOND");
@@ -1071,6 +1096,7 @@ void suite_render(void)
     check_alloc_failures("graphs/fig2.xml", BG_RENDER_DOT);
     check_alloc_failures("tests/models/msd.xml", BG_RENDER_SVG);
     check_cli(work_dir);
+    check_shutdown();
     with_sanitizer_env(0);
 
     char command[128];
