@@ -261,7 +261,7 @@ BgSystem *bg_system_build_with(BgGraph *graph, const BgSystemOptions *options, B
 void bg_system_free(BgSystem *system);
 int bg_system_n_states(const BgSystem *system);
 const char *bg_system_state_name(const BgSystem *system, int i);
-/* One line per state derivative, then one per output: "d(alpha1)/dt = -sin(phi)/beta*u1".
+/* One line per state derivative, then one per output: "d(alpha1)/dt = -sin(phi)*u1/beta".
  * latex != 0 gives LaTeX: one align* block. Caller frees with bg_free. */
 char *bg_system_print(const BgSystem *system, int latex);
 /* What `bond equations` prints: the parameters first, each after those it uses, with its
