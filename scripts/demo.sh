@@ -33,7 +33,6 @@ for item in "$@"; do
     "$bond" render "$model" -o "$outdir/$name.svg"
     written="$written $outdir/$name.csv"
     drawn="$drawn $outdir/$name.svg"
-    echo
 done
 if [ -n "$written" ]; then
     echo "demo: results (CSV: t, states, signals, H and the energy audit) in:$written"
