@@ -16,6 +16,9 @@
 #   make clean
 #
 # WERROR=1 (the default, and what CI uses) turns warnings into errors; WERROR=0 does not.
+# The build says one short line per file it makes ("CC build/obj/libbond/load.o"), nothing
+# under make -s; V=1 shows the commands. Every target first checks the Debian packages
+# (scripts/deps.sh: silent when they are there, names the missing ones otherwise).
 
 VERSION := $(shell sed -n 's/.*define BG_VERSION "\(.*\)".*/\1/p' libbond/bond.h)
 SOVERSION := $(firstword $(subst ., ,$(VERSION)))
@@ -25,6 +28,8 @@ BINDIR ?= $(PREFIX)/bin
 LIBDIR ?= $(PREFIX)/lib
 INCLUDEDIR ?= $(PREFIX)/include
 MANDIR ?= $(PREFIX)/share/man
+DOCDIR ?= $(PREFIX)/share/doc/libbond
+DATADIR ?= $(PREFIX)/share/libbond
 PKGCONFIGDIR ?= $(LIBDIR)/pkgconfig
 DESTDIR ?=
 
@@ -37,6 +42,21 @@ LDFLAGS ?=
 WERROR ?= 1
 
 BUILD := build
+
+# Quiet by default: $(call quiet,CC,$@) before a command prints "  CC  target" instead of it.
+V ?= 0
+ifeq ($(V),1)
+quiet =
+Q :=
+else ifneq ($(findstring s,$(firstword -$(MAKEFLAGS))),)
+quiet = @
+Q := @
+else
+quiet = @printf '  %-4s %s\n' '$(1)' '$(2)';
+Q := @
+endif
+# demo and check build in parallel (one job per core) unless the command line says -j.
+JOBS := $(if $(filter -j%,$(MAKEFLAGS)),,-j$(shell nproc 2>/dev/null || echo 2))
 
 # render/plugin.c is the entry of the render plugin only (render/plugin.h).
 RENDER_SRC := $(filter-out render/plugin.c,$(wildcard render/*.c))
@@ -128,15 +148,17 @@ SANITIZE := -fsanitize=address,undefined -fno-omit-frame-pointer
 SAN_CFLAGS := -O1 -g
 SAN_ENV := ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp
 
-LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o)
-PIC_OBJ := $(LIB_SRC:%.c=$(BUILD)/pic/%.o)
-CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/obj/%.o)
+# The library's files are compiled once, position-independent: libbond.a, libbond.so, the
+# CLI's libbond-core.a and the render plugin are all made of the same objects.
+LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/pic/%.o)
+PIC_OBJ := $(LIB_OBJ)
+CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/pic/%.o)
 PLUGIN_OBJ := $(PLUGIN_SRC:%.c=$(BUILD)/pic/%.o)
 CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
 TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/obj/%.o)
 CLI_TESTED_OBJ := $(CLI_TESTED_SRC:%.c=$(BUILD)/obj/%.o)
-SAN_LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/asan/obj/%.o)
-SAN_CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/asan/obj/%.o)
+SAN_LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/asan/pic/%.o)
+SAN_CORE_OBJ := $(CORE_SRC:%.c=$(BUILD)/asan/pic/%.o)
 SAN_PLUGIN_OBJ := $(PLUGIN_SRC:%.c=$(BUILD)/asan/pic/%.o)
 SAN_CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/asan/obj/%.o)
 SAN_TEST_OBJ := $(TEST_SRC:%.c=$(BUILD)/asan/obj/%.o)
@@ -189,9 +211,9 @@ deps:
 	@sh scripts/deps.sh
 
 # demo and check first ensure the packages, then build in a fresh make so that pkg-config is
-# asked only once the packages are there.
+# asked only once the packages are there; that make runs a job per core unless -j was given.
 demo: deps
-	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory $(JOBS) all
 	@sh scripts/demo.sh $(CLI) $(BUILD)/demo $(DEMO_T) $(DEMO_MODELS)
 	@sh scripts/demo_sweep.sh $(CLI) $(BUILD)/demo graphs/fig4.xml
 	@for item in $(DEMO_REPORTS); do \
@@ -203,17 +225,18 @@ demo: deps
 	done
 
 check: deps
-	@$(MAKE) --no-print-directory check-run
+	@$(MAKE) --no-print-directory $(JOBS) check-run
 
+# The tests run one at a time whatever -j says: they are one program.
 check-run: $(TEST_RUN) $(CLI) $(MPI_CLI) $(PLUGIN) $(PLOT_PLUGIN)
-	$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
+	$(Q)$(call TEST_ENV,$(CLI)) ./$(TEST_RUN)
 
 check-sanitize: deps
-	@$(MAKE) --no-print-directory check-sanitize-run
+	@$(MAKE) --no-print-directory $(JOBS) check-sanitize-run
 
 check-sanitize-run: $(BUILD)/asan/run $(BUILD)/asan/bond $(BUILD)/asan/libbond-render.so \
 	$(BUILD)/asan/libbond-plot.so
-	$(SAN_ENV) $(call TEST_ENV,$(BUILD)/asan/bond) ./$(BUILD)/asan/run
+	$(Q)$(SAN_ENV) $(call TEST_ENV,$(BUILD)/asan/bond) ./$(BUILD)/asan/run
 
 valgrind:
 	@sh scripts/deps.sh valgrind
@@ -265,10 +288,10 @@ fuzz-run: $(FUZZ_BIN)
 
 $(BUILD)/fuzz/obj/%.o: %.c
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link,address,undefined -c -o $@ $<
+	$(call quiet,CC,$@)$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer-no-link,address,undefined -c -o $@ $<
 
 $(BUILD)/fuzz/fuzz_%: tests/fuzz/fuzz_%.c $(FUZZ_OBJ)
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer,address,undefined -o $@ $< $(FUZZ_OBJ) $(LIBS)
+	$(call quiet,LD,$@)$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer,address,undefined -o $@ $< $(FUZZ_OBJ) $(LIBS)
 
 bench: all $(BENCH_BIN)
 	@if [ -x bench/run ]; then bench/run; \
@@ -282,24 +305,29 @@ bench-large: all $(BENCH_BIN)
 # docs/bondgraph.rng is a copy of the schema the loader validates against.
 schema: docs/bondgraph.rng
 docs/bondgraph.rng: $(CLI)
-	./$(CLI) schema > $@.tmp && mv $@.tmp $@
+	$(call quiet,GEN,$@)./$(CLI) schema > $@.tmp && mv $@.tmp $@
 
 # ---- Objects --------------------------------------------------------------------------------
-$(BUILD)/obj/%.o: %.c
-	@mkdir -p $(@D)
-	$(CC) $(BASE_CFLAGS) $(CFLAGS) -c $< -o $@
+# Every object waits for the package check (order-only: it never makes one out of date).
+# -fno-semantic-interposition: PIC code that still inlines and calls its own functions
+# directly, as the executables' code does.
+PIC_CFLAGS := -fPIC -fno-semantic-interposition
 
-$(BUILD)/pic/%.o: %.c
+$(BUILD)/obj/%.o: %.c | deps
 	@mkdir -p $(@D)
-	$(CC) $(BASE_CFLAGS) $(CFLAGS) -fPIC -c $< -o $@
+	$(call quiet,CC,$@)$(CC) $(BASE_CFLAGS) $(CFLAGS) -c $< -o $@
 
-$(BUILD)/asan/obj/%.o: %.c
+$(BUILD)/pic/%.o: %.c | deps
 	@mkdir -p $(@D)
-	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -c $< -o $@
+	$(call quiet,CC,$@)$(CC) $(BASE_CFLAGS) $(CFLAGS) $(PIC_CFLAGS) -c $< -o $@
 
-$(BUILD)/asan/pic/%.o: %.c
+$(BUILD)/asan/obj/%.o: %.c | deps
 	@mkdir -p $(@D)
-	$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -fPIC -c $< -o $@
+	$(call quiet,CC,$@)$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) -c $< -o $@
+
+$(BUILD)/asan/pic/%.o: %.c | deps
+	@mkdir -p $(@D)
+	$(call quiet,CC,$@)$(CC) $(BASE_CFLAGS) $(SAN_CFLAGS) $(SANITIZE) $(PIC_CFLAGS) -c $< -o $@
 
 $(CLI_OBJ) $(SAN_CLI_OBJ): BASE_CFLAGS += -Ilibbond -I$(BUILD)/cli
 $(PLOT_PLUGIN_OBJ) $(SAN_PLOT_PLUGIN_OBJ): BASE_CFLAGS += -Ilibbond $(PLPLOT_CFLAGS)
@@ -315,7 +343,7 @@ $(CLI_CONFIG_H): FORCE
 REPORT_ASSETS_H := $(BUILD)/cli/report_assets.h
 $(REPORT_ASSETS_H): cli/report.js cli/report.css
 	@mkdir -p $(@D)
-	@for asset in js css; do \
+	$(call quiet,GEN,$@)for asset in js css; do \
 	    printf 'static const char report_%s[] = {\n' $$asset; \
 	    od -An -v -tx1 cli/report.$$asset | sed -e 's/ *\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
 	    printf '0x00};\n'; \
@@ -324,7 +352,7 @@ $(BUILD)/obj/cli/cmd_report.o $(BUILD)/asan/obj/cli/cmd_report.o: $(REPORT_ASSET
 # The FMU's runtime and header as C arrays, each ending with a NUL.
 $(FMU_ASSETS_H): fmu/fmi2.h fmu/fmu_runtime.c
 	@mkdir -p $(@D)
-	@for asset in fmi2_h:fmu/fmi2.h runtime_c:fmu/fmu_runtime.c; do \
+	$(call quiet,GEN,$@)for asset in fmi2_h:fmu/fmi2.h runtime_c:fmu/fmu_runtime.c; do \
 	    printf 'static const char fmu_asset_%s[] = {\n' $${asset%%:*}; \
 	    od -An -v -tx1 $${asset#*:} | sed -e 's/ *\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
 	    printf '0x00};\n'; \
@@ -350,86 +378,103 @@ $(BUILD)/obj/tests/run.o $(BUILD)/asan/obj/tests/run.o: $(SUITES_H)
 # ---- Libraries and programs -----------------------------------------------------------------
 $(STATIC_LIB): $(LIB_OBJ)
 	@mkdir -p $(@D)
-	rm -f $@
-	$(AR) rcs $@ $^
+	@rm -f $@
+	$(call quiet,AR,$@)$(AR) rcs $@ $^
 
 $(SHARED_LIB): $(PIC_OBJ)
 	@mkdir -p $(@D)
-	$(CC) -shared -Wl,-soname,libbond.so.$(SOVERSION) -Wl,--no-undefined $(LDFLAGS) -o $@ $^ \
+	$(call quiet,LD,$@)$(CC) -shared -Wl,-soname,libbond.so.$(SOVERSION) -Wl,--no-undefined $(LDFLAGS) -o $@ $^ \
 	    $(LIBS)
 
 $(CORE_LIB): $(CORE_OBJ)
 	@mkdir -p $(@D)
-	rm -f $@
-	$(AR) rcs $@ $^
+	@rm -f $@
+	$(call quiet,AR,$@)$(AR) rcs $@ $^
 
 $(CLI): $(CLI_OBJ) $(CORE_LIB)
-	$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ),$(CORE_LIB),$(CLI_LIBS))
+	$(call quiet,LD,$@)$(CC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ),$(CORE_LIB),$(CLI_LIBS))
 
-$(BUILD)/obj/cli/sweep_mpi.o: cli/sweep_mpi.c
+$(BUILD)/obj/cli/sweep_mpi.o: cli/sweep_mpi.c | deps
 	@mkdir -p $(@D)
-	$(MPICC) $(BASE_CFLAGS) -Ilibbond -I$(BUILD)/cli $(CFLAGS) -c $< -o $@
+	$(call quiet,CC,$@)$(MPICC) $(BASE_CFLAGS) -Ilibbond -I$(BUILD)/cli $(CFLAGS) -c $< -o $@
 
 $(BUILD)/bond-mpi: $(CLI_OBJ) $(BUILD)/obj/cli/sweep_mpi.o $(CORE_LIB)
-	$(MPICC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ) $(BUILD)/obj/cli/sweep_mpi.o,$(CORE_LIB),$(CLI_LIBS))
+	$(call quiet,LD,$@)$(MPICC) $(LDFLAGS) -o $@ $(call CLI_LINK,$(CLI_OBJ) $(BUILD)/obj/cli/sweep_mpi.o,$(CORE_LIB),$(CLI_LIBS))
 
 # Undefined libbond symbols in the plugin resolve to the CLI's (CLI_EXPORTS).
 $(PLUGIN): $(PLUGIN_OBJ)
 	@mkdir -p $(@D)
-	$(CC) -shared $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
+	$(call quiet,LD,$@)$(CC) -shared $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
 
 # The plot plugin: cli/plot_draw.c and PLplot, loaded by the commands that draw.
 $(PLOT_PLUGIN): $(PLOT_PLUGIN_OBJ)
 	@mkdir -p $(@D)
-	$(CC) -shared $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
+	$(call quiet,LD,$@)$(CC) -shared $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
 
 $(TEST_RUN): $(TEST_OBJ) $(CLI_TESTED_OBJ) $(STATIC_LIB)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+	$(call quiet,LD,$@)$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/bench/%: $(BUILD)/obj/bench/%.o $(STATIC_LIB)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
+	$(call quiet,LD,$@)$(CC) $(LDFLAGS) -o $@ $^ $(LIBS)
 
 $(BUILD)/asan/libbond.a: $(SAN_LIB_OBJ)
-	rm -f $@
-	$(AR) rcs $@ $^
+	@rm -f $@
+	$(call quiet,AR,$@)$(AR) rcs $@ $^
 
 $(BUILD)/asan/libbond-core.a: $(SAN_CORE_OBJ)
-	rm -f $@
-	$(AR) rcs $@ $^
+	@rm -f $@
+	$(call quiet,AR,$@)$(AR) rcs $@ $^
 
 $(BUILD)/asan/bond: $(SAN_CLI_OBJ) $(BUILD)/asan/libbond-core.a
-	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ \
+	$(call quiet,LD,$@)$(CC) $(SANITIZE) $(LDFLAGS) -o $@ \
 	    $(call CLI_LINK,$(SAN_CLI_OBJ),$(BUILD)/asan/libbond-core.a,$(CLI_DYNAMIC_LIBS))
 
 $(BUILD)/asan/libbond-render.so: $(SAN_PLUGIN_OBJ)
-	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
+	$(call quiet,LD,$@)$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(GRAPHVIZ_LIBS) -lm
 
 $(BUILD)/asan/libbond-plot.so: $(SAN_PLOT_PLUGIN_OBJ)
-	$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
+	$(call quiet,LD,$@)$(CC) -shared $(SANITIZE) $(LDFLAGS) -o $@ $^ $(PLPLOT_LIBS) -lm
 
 $(BUILD)/asan/run: $(SAN_TEST_OBJ) $(SAN_CLI_TESTED_OBJ) $(BUILD)/asan/libbond.a
-	$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
+	$(call quiet,LD,$@)$(CC) $(SANITIZE) $(LDFLAGS) -o $@ $^ $(LIBS)
 
 # ---- Install --------------------------------------------------------------------------------
-# The header goes to include/libbond/bond.h; libbond.pc adds -I$(includedir)/libbond, so
-# programs write #include <bond.h> (or <libbond/bond.h> without pkg-config).
+# The header goes to include/libbond/bond.h and libbond.pc adds -I$(includedir): programs
+# write #include <libbond/bond.h>. libbond-static.pc links libbond.a (its dependencies stay
+# the system's shared libraries). Besides them: docs/format.md in DOCDIR, the schema and the
+# valgrind suppressions of Graphviz's and fontconfig's leaks in DATADIR, and the man page
+# with those paths.
 PC_REQUIRES := $(PKGS)
-# A directory under the prefix is written relative to ${prefix} in libbond.pc.
+# A directory under the prefix is written relative to ${prefix}, and ${prefix} relative to
+# the .pc file's own directory when PKGCONFIGDIR is under PREFIX: an install moved as a whole
+# (or into DESTDIR) is found through PKG_CONFIG_PATH alone.
 PC_DIR = $(patsubst $(PREFIX)/%,$${prefix}/%,$(1))
+empty :=
+PC_UP = $(subst $(empty) ,/,$(patsubst %,..,$(subst /, ,$(patsubst $(PREFIX)/%,%,$(PKGCONFIGDIR)))))
+PC_PREFIX = $(if $(filter $(PREFIX)/%,$(PKGCONFIGDIR)),$${pcfiledir}/$(PC_UP),$(PREFIX))
+PC_FILES := $(BUILD)/libbond.pc $(BUILD)/libbond-static.pc
 
-$(BUILD)/libbond.pc: libbond.pc.in FORCE
+$(PC_FILES): $(BUILD)/%.pc: %.pc.in FORCE
 	@mkdir -p $(@D)
-	@sed -e 's|@PREFIX@|$(PREFIX)|g' -e 's|@LIBDIR@|$(call PC_DIR,$(LIBDIR))|g' \
+	@sed -e 's|@PREFIX@|$(PC_PREFIX)|g' -e 's|@LIBDIR@|$(call PC_DIR,$(LIBDIR))|g' \
 	    -e 's|@INCLUDEDIR@|$(call PC_DIR,$(INCLUDEDIR))|g' -e 's|@VERSION@|$(VERSION)|g' \
 	    -e 's|@REQUIRES_PRIVATE@|$(PC_REQUIRES)|g' \
-	    -e 's|@LIBS_PRIVATE@|$(SUNDIALS_LIBS) -lm|g' libbond.pc.in > $@.tmp
+	    -e 's|@LIBS_PRIVATE@|$(SUNDIALS_LIBS) -lm -ldl|g' $< > $@.tmp
 	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
 
-install: all $(BUILD)/libbond.pc
+# The man page names the installed documents: docs/bond.1 says /usr/local/share/...
+$(BUILD)/bond.1: docs/bond.1 FORCE
+	@mkdir -p $(@D)
+	@sed -e 's|/usr/local/share/doc/libbond|$(DOCDIR)|g' \
+	    -e 's|/usr/local/share/libbond|$(DATADIR)|g' docs/bond.1 > $@.tmp
+	@if cmp -s $@.tmp $@; then rm -f $@.tmp; else mv $@.tmp $@; fi
+
+install: all $(PC_FILES) $(BUILD)/bond.1
 	$(INSTALL) -d $(DESTDIR)$(BINDIR) $(DESTDIR)$(LIBDIR) $(DESTDIR)$(INCLUDEDIR)/libbond \
-	    $(DESTDIR)$(PKGCONFIGDIR) $(DESTDIR)$(MANDIR)/man1
+	    $(DESTDIR)$(PKGCONFIGDIR) $(DESTDIR)$(MANDIR)/man1 $(DESTDIR)$(DOCDIR) \
+	    $(DESTDIR)$(DATADIR)
 	$(INSTALL) -m 755 $(CLI) $(DESTDIR)$(BINDIR)/bond
 	$(INSTALL) -d $(DESTDIR)$(PLUGIN_DIR)
 	$(INSTALL) -m 755 $(PLUGIN) $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so
@@ -439,16 +484,23 @@ install: all $(BUILD)/libbond.pc
 	ln -sf libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION)
 	ln -sf libbond.so.$(SOVERSION) $(DESTDIR)$(LIBDIR)/libbond.so
 	$(INSTALL) -m 644 libbond/bond.h $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h
-	$(INSTALL) -m 644 $(BUILD)/libbond.pc $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc
-	$(INSTALL) -m 644 docs/bond.1 $(DESTDIR)$(MANDIR)/man1/bond.1
+	$(INSTALL) -m 644 $(PC_FILES) $(DESTDIR)$(PKGCONFIGDIR)
+	$(INSTALL) -m 644 $(BUILD)/bond.1 $(DESTDIR)$(MANDIR)/man1/bond.1
+	$(INSTALL) -m 644 docs/format.md $(DESTDIR)$(DOCDIR)/format.md
+	$(INSTALL) -m 644 docs/bondgraph.rng $(DESTDIR)$(DATADIR)/bondgraph.rng
+	$(INSTALL) -m 644 tests/valgrind.supp $(DESTDIR)$(DATADIR)/valgrind.supp
 
 uninstall:
 	rm -f $(DESTDIR)$(BINDIR)/bond $(DESTDIR)$(LIBDIR)/libbond.a \
 	    $(DESTDIR)$(LIBDIR)/libbond.so.$(VERSION) $(DESTDIR)$(LIBDIR)/libbond.so.$(SOVERSION) \
 	    $(DESTDIR)$(LIBDIR)/libbond.so $(DESTDIR)$(INCLUDEDIR)/libbond/bond.h \
-	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(MANDIR)/man1/bond.1 \
-	    $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so $(DESTDIR)$(PLUGIN_DIR)/libbond-plot.so
-	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond $(DESTDIR)$(PLUGIN_DIR) 2>/dev/null
+	    $(DESTDIR)$(PKGCONFIGDIR)/libbond.pc $(DESTDIR)$(PKGCONFIGDIR)/libbond-static.pc \
+	    $(DESTDIR)$(MANDIR)/man1/bond.1 \
+	    $(DESTDIR)$(PLUGIN_DIR)/libbond-render.so $(DESTDIR)$(PLUGIN_DIR)/libbond-plot.so \
+	    $(DESTDIR)$(DOCDIR)/format.md $(DESTDIR)$(DATADIR)/bondgraph.rng \
+	    $(DESTDIR)$(DATADIR)/valgrind.supp
+	-rmdir $(DESTDIR)$(INCLUDEDIR)/libbond $(DESTDIR)$(PLUGIN_DIR) $(DESTDIR)$(DOCDIR) \
+	    $(DESTDIR)$(DATADIR) 2>/dev/null
 
 clean:
 	rm -rf $(BUILD)
