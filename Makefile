@@ -56,7 +56,7 @@ quiet = @printf '  %-4s %s\n' '$(1)' '$(2)';
 Q := @
 endif
 # demo and check build in parallel (one job per core) unless the command line says -j.
-JOBS := $(if $(filter -j%,$(MAKEFLAGS)),,-j$(shell nproc 2>/dev/null || echo 2))
+JOBS = $(if $(filter -j%,$(MAKEFLAGS)),,-j$(shell nproc 2>/dev/null || echo 2))
 
 # render/plugin.c is the entry of the render plugin only (render/plugin.h).
 RENDER_SRC := $(filter-out render/plugin.c,$(wildcard render/*.c))
