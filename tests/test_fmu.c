@@ -474,12 +474,35 @@ static void sample(const Fmu *fmu, fmi2Component c, const Description *d, const 
     }
 }
 
+/* One RK4 step of h from (t, x) into out (the FMU at the step's points). */
+static void rk4_step(const Fmu *fmu, fmi2Component c, int nx, double t, const double *x,
+                     double h, double *out)
+{
+    double k1[64], k2[64], k3[64], k4[64], y[64];
+    fmu->SetTime(c, t);
+    fmu->SetContinuousStates(c, x, (size_t)nx);
+    fmu->GetDerivatives(c, k1, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k1[i];
+    fmu->SetTime(c, t + 0.5 * h);
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k2, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k2[i];
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k3, (size_t)nx);
+    for (int i = 0; i < nx; i++) y[i] = x[i] + h * k3[i];
+    fmu->SetTime(c, t + h);
+    fmu->SetContinuousStates(c, y, (size_t)nx);
+    fmu->GetDerivatives(c, k4, (size_t)nx);
+    for (int i = 0; i < nx; i++) out[i] = x[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+    fmu->SetContinuousStates(c, out, (size_t)nx);
+}
+
 /* Model Exchange with RK4 of step h; the samples at the CSV's times into rows (n_rows x n_cols). */
 static void run_me(const Fmu *fmu, fmi2Component c, const Description *d, const Csv *csv,
                    double h, double *rows)
 {
     int nx = d->n_states;
-    double x[64], k1[64], k2[64], k3[64], k4[64], y[64];
+    double x[64];
     CHECK(fmu->GetContinuousStates(c, x, (size_t)nx) == fmi2OK);
     double t = 0;
     int steps_per_row = (int)lround(csv->values[csv->n_cols] / h); /* row 1's time / h */
@@ -487,21 +510,9 @@ static void run_me(const Fmu *fmu, fmi2Component c, const Description *d, const 
         if (row > 0) {
             for (int s = 0; s < steps_per_row; s++) {
                 fmi2Boolean event = 0, stop = 0;
-                fmu->SetTime(c, t);
-                fmu->SetContinuousStates(c, x, (size_t)nx);
-                fmu->GetDerivatives(c, k1, (size_t)nx);
-                for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k1[i];
-                fmu->SetTime(c, t + 0.5 * h);
-                fmu->SetContinuousStates(c, y, (size_t)nx);
-                fmu->GetDerivatives(c, k2, (size_t)nx);
-                for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k2[i];
-                fmu->SetContinuousStates(c, y, (size_t)nx);
-                fmu->GetDerivatives(c, k3, (size_t)nx);
-                for (int i = 0; i < nx; i++) y[i] = x[i] + h * k3[i];
-                fmu->SetTime(c, t + h);
-                fmu->SetContinuousStates(c, y, (size_t)nx);
-                fmu->GetDerivatives(c, k4, (size_t)nx);
-                for (int i = 0; i < nx; i++) x[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+                double x_new[64];
+                rk4_step(fmu, c, nx, t, x, h, x_new);
+                memcpy(x, x_new, (size_t)nx * sizeof *x);
                 t = (row - 1) * csv->values[csv->n_cols] + (s + 1) * h;
                 fmu->SetTime(c, t);
                 fmu->SetContinuousStates(c, x, (size_t)nx);
@@ -914,28 +925,6 @@ static const char quarter_car_switched[] =
 
 enum { MAX_INDICATORS = 64 };
 
-/* One RK4 step of h from (t, x) into out (the FMU at the step's points). */
-static void rk4_step(const Fmu *fmu, fmi2Component c, int nx, double t, const double *x,
-                     double h, double *out)
-{
-    double k1[64], k2[64], k3[64], k4[64], y[64];
-    fmu->SetTime(c, t);
-    fmu->SetContinuousStates(c, x, (size_t)nx);
-    fmu->GetDerivatives(c, k1, (size_t)nx);
-    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k1[i];
-    fmu->SetTime(c, t + 0.5 * h);
-    fmu->SetContinuousStates(c, y, (size_t)nx);
-    fmu->GetDerivatives(c, k2, (size_t)nx);
-    for (int i = 0; i < nx; i++) y[i] = x[i] + 0.5 * h * k2[i];
-    fmu->SetContinuousStates(c, y, (size_t)nx);
-    fmu->GetDerivatives(c, k3, (size_t)nx);
-    for (int i = 0; i < nx; i++) y[i] = x[i] + h * k3[i];
-    fmu->SetTime(c, t + h);
-    fmu->SetContinuousStates(c, y, (size_t)nx);
-    fmu->GetDerivatives(c, k4, (size_t)nx);
-    for (int i = 0; i < nx; i++) out[i] = x[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-    fmu->SetContinuousStates(c, out, (size_t)nx);
-}
 
 static int signs_changed(const double *a, const double *b, int n)
 {
