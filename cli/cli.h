@@ -135,6 +135,26 @@ void cli_release_free_memory(void);
 /* 1 when the command is to free its graph, system and model before it exits (see timings.c). */
 int cli_free_at_exit(void);
 
+/* ---- bond export-c and export-fmu (export_command.c) ---- */
+typedef struct {
+    const char *path;   /* FILE */
+    const char *output; /* -o: the directory or the .fmu; NULL when not given */
+    BgExportOptions options;
+    const char **inputs; /* the --input IDs, options.inputs */
+    int help;            /* -h */
+} CliExportArgs;
+/* FILE -o OUT [--name NAME] [--input ID]... (and --with-solver when with_solver). 0, or -1 after
+ * a usage error (or "out of memory"); free with cli_export_args_free either way. */
+int cli_parse_export_args(const char *command, int argc, char **argv, int with_solver,
+                          CliExportArgs *args);
+void cli_export_args_free(CliExportArgs *args);
+/* Loads args->path and exports it to C, then calls write (0, or -1 after its message) with the
+ * text; prints the diagnostics and returns the exit status. */
+int cli_run_export(const CliExportArgs *args,
+                   int (*write)(void *user, const BgExport *exported, BgGraph *graph,
+                                BgDiags *diags),
+                   void *user);
+
 /* ---- FILE (file_command.c) ---- */
 /* Loads path, or standard input when path is "-" (read by the library, in chunks, under its
  * file size cap). NULL with the reasons in diags. */

@@ -32,8 +32,6 @@ const char cmd_export_c_usage[] =
     "\n"
     "Exit status: 0 success, 1 bad input or a file that cannot be written, 2 bad usage.\n";
 
-enum { KEY_NAME = 1000, KEY_INPUT, KEY_WITH_SOLVER };
-
 /* text into dir/name + suffix. 0, or -1 after the message. */
 static int write_file(const char *dir, const char *name, const char *suffix, const char *text)
 {
@@ -70,74 +68,34 @@ static int make_dir(const char *dir)
     return -1;
 }
 
+/* The files, into the directory user names. */
+static int write_files(void *user, const BgExport *exported, BgGraph *graph, BgDiags *diags)
+{
+    (void)graph, (void)diags;
+    const char *dir = user;
+    return make_dir(dir) < 0 || write_file(dir, exported->name, ".h", exported->header) < 0 ||
+                   write_file(dir, exported->name, ".c", exported->source) < 0 ||
+                   (exported->main_source &&
+                    write_file(dir, exported->name, "_main.c", exported->main_source) < 0)
+               ? -1
+               : 0;
+}
+
 int cmd_export_c(int argc, char **argv)
 {
-    static const CliOption options[] = {{'o', 'o', "output", 1},
-                                        {KEY_NAME, 0, "name", 1},
-                                        {KEY_INPUT, 0, "input", 1},
-                                        {KEY_WITH_SOLVER, 0, "with-solver", 0},
-                                        {'h', 'h', "help", 0},
-                                        {0, 0, NULL, 0}};
-    const char *path = NULL, *dir = NULL;
-    BgExportOptions export_options;
-    bg_export_options_init(&export_options);
-    const char **inputs = calloc((size_t)argc + 1, sizeof *inputs);
-    if (!inputs) {
-        cli_message("out of memory");
-        return CLI_EXIT_INPUT;
+    CliExportArgs args;
+    int status = CLI_EXIT_USAGE;
+    if (cli_parse_export_args("export-c", argc, argv, 1, &args) < 0) goto done;
+    if (args.help) {
+        status = cli_print_usage(cmd_export_c_usage);
+        goto done;
     }
-    export_options.inputs = inputs;
-    CliParser parser = {"export-c", argc, argv, 1, 0};
-    const char *value;
-    int help = 0;
-    for (int key; (key = cli_next_option(&parser, options, &value)) != CLI_OPT_END;) {
-        switch (key) {
-        case -1: free(inputs); return CLI_EXIT_USAGE;
-        case CLI_OPT_OPERAND:
-            if (path) {
-                free(inputs);
-                cli_usage_error("export-c", "one FILE only");
-                return CLI_EXIT_USAGE;
-            }
-            path = value;
-            break;
-        case 'o': dir = value; break;
-        case KEY_NAME: export_options.name = value; break;
-        case KEY_INPUT: inputs[export_options.n_inputs++] = value; break;
-        case KEY_WITH_SOLVER: export_options.with_solver = 1; break;
-        case 'h': help = 1; break;
-        }
+    if (!args.output) {
+        cli_usage_error("export-c", "no -o DIR given");
+        goto done;
     }
-    if (help) {
-        free(inputs);
-        return cli_print_usage(cmd_export_c_usage);
-    }
-    const char *missing = !path ? "no FILE given" : !dir ? "no -o DIR given" : NULL;
-    if (missing) {
-        free(inputs);
-        cli_usage_error("export-c", "%s", missing);
-        return CLI_EXIT_USAGE;
-    }
-    BgDiags *diags = bg_diags_new();
-    BgGraph *graph = diags ? cli_load_graph(path, diags) : NULL;
-    BgExport exported = {0};
-    int status = CLI_EXIT_INPUT;
-    int exported_ok = graph && bg_graph_export_c(graph, &export_options, &exported, diags) == BG_OK;
-    if (exported_ok) {
-        int failed = make_dir(dir) < 0 ||
-                     write_file(dir, exported.name, ".h", exported.header) < 0 ||
-                     write_file(dir, exported.name, ".c", exported.source) < 0 ||
-                     (exported.main_source &&
-                      write_file(dir, exported.name, "_main.c", exported.main_source) < 0);
-        if (!failed) status = CLI_EXIT_OK;
-    }
-    if (!diags) cli_message("out of memory");
-    else if (exported_ok) cli_print_diags(diags);
-    else cli_print_failure(diags, cli_display_name(path), "export");
-    if (status == CLI_EXIT_OK && bg_diags_errors(diags) > 0) status = CLI_EXIT_INPUT;
-    bg_export_clear(&exported);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
-    free(inputs);
-    return cli_finish_stdout(status);
+    status = cli_run_export(&args, write_files, (void *)args.output);
+done:
+    cli_export_args_free(&args);
+    return status;
 }

@@ -51,7 +51,6 @@ const char cmd_export_fmu_usage[] =
     "Exit status: 0 success, 1 bad input, no compiler or a file that cannot be written,\n"
     "2 bad usage.\n";
 
-enum { KEY_NAME = 1000, KEY_INPUT };
 
 /* ---- The build directory ---- */
 
@@ -405,73 +404,33 @@ done:
     return status;
 }
 
+static int pack_into(void *user, const BgExport *exported, BgGraph *graph, BgDiags *diags)
+{
+    return pack(user, exported, graph, diags);
+}
+
 int cmd_export_fmu(int argc, char **argv)
 {
-    static const CliOption options[] = {{'o', 'o', "output", 1},
-                                        {KEY_NAME, 0, "name", 1},
-                                        {KEY_INPUT, 0, "input", 1},
-                                        {'h', 'h', "help", 0},
-                                        {0, 0, NULL, 0}};
-    const char *path = NULL, *out_path = NULL;
-    BgExportOptions export_options;
-    bg_export_options_init(&export_options);
-    const char **inputs = calloc((size_t)argc + 1, sizeof *inputs);
-    if (!inputs) {
-        cli_message("out of memory");
-        return CLI_EXIT_INPUT;
+    CliExportArgs args;
+    int status = CLI_EXIT_USAGE;
+    if (cli_parse_export_args("export-fmu", argc, argv, 0, &args) < 0) goto done;
+    if (args.help) {
+        status = cli_print_usage(cmd_export_fmu_usage);
+        goto done;
     }
-    export_options.inputs = inputs;
-    CliParser parser = {"export-fmu", argc, argv, 1, 0};
-    const char *value;
-    int help = 0, usage_failed = 0;
-    for (int key; !usage_failed && (key = cli_next_option(&parser, options, &value)) != CLI_OPT_END;) {
-        switch (key) {
-        case -1: usage_failed = 1; break;
-        case CLI_OPT_OPERAND:
-            if (path) usage_failed = cli_usage_error("export-fmu", "one FILE only") < 0;
-            path = value;
-            break;
-        case 'o': out_path = value; break;
-        case KEY_NAME: export_options.name = value; break;
-        case KEY_INPUT: inputs[export_options.n_inputs++] = value; break;
-        case 'h': help = 1; break;
-        }
-    }
-    if (usage_failed) {
-        free(inputs);
-        return CLI_EXIT_USAGE;
-    }
-    if (help) {
-        free(inputs);
-        return cli_print_usage(cmd_export_fmu_usage);
-    }
-    const char *missing = !path       ? "no FILE given"
-                          : !out_path ? "no -o MODEL.fmu given"
-                          : !ends_with(out_path, ".fmu") ? "the FMU's name must end in .fmu"
-                                                         : NULL;
+    const char *missing = !args.output ? "no -o MODEL.fmu given"
+                          : !ends_with(args.output, ".fmu") ? "the FMU's name must end in .fmu"
+                                                            : NULL;
     if (missing) {
-        free(inputs);
         cli_usage_error("export-fmu", "%s", missing);
-        return CLI_EXIT_USAGE;
+        goto done;
     }
-    if (cli_same_file(path, out_path)) {
-        free(inputs);
-        cli_usage_error("export-fmu", "-o %s would overwrite the model", out_path);
-        return CLI_EXIT_USAGE;
+    if (cli_same_file(args.path, args.output)) {
+        cli_usage_error("export-fmu", "-o %s would overwrite the model", args.output);
+        goto done;
     }
-    BgDiags *diags = bg_diags_new();
-    BgGraph *graph = diags ? cli_load_graph(path, diags) : NULL;
-    BgExport exported = {0};
-    int status = CLI_EXIT_INPUT;
-    int exported_ok = graph && bg_graph_export_c(graph, &export_options, &exported, diags) == BG_OK;
-    if (exported_ok && pack(out_path, &exported, graph, diags) == 0) status = CLI_EXIT_OK;
-    if (!diags) cli_message("out of memory");
-    else if (exported_ok) cli_print_diags(diags);
-    else cli_print_failure(diags, cli_display_name(path), "export");
-    if (status == CLI_EXIT_OK && bg_diags_errors(diags) > 0) status = CLI_EXIT_INPUT;
-    bg_export_clear(&exported);
-    bg_graph_free(graph);
-    bg_diags_free(diags);
-    free(inputs);
-    return cli_finish_stdout(status);
+    status = cli_run_export(&args, pack_into, (void *)args.output);
+done:
+    cli_export_args_free(&args);
+    return status;
 }
