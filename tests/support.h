@@ -75,6 +75,55 @@ static inline int run_shellf(const char *fmt, ...)
     return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+/* ---- The quarter car ------------------------------------------------------------------------ */
+
+/* The quarter car of tests/test_events.c: wheel (mu, tyre kt) and body (ms, spring ks, damper cs)
+ * over a road table, a 5 cm bump ramped up over [0.3, 0.35] and down over [0.55, 0.6] (4
+ * breakpoints in t). with_signal adds a signal s = if(pu > 0, sat(xu, -band, band), step(t - 1))
+ * to the road's effort (switches that are state events); pu_init, when not NULL, is the
+ * wheel's initial momentum. Into out; the text's length, or -1 when it does not fit. */
+static inline int quarter_car_text(char *out, size_t size, int with_signal, const char *pu_init)
+{
+    char init[64] = "";
+    if (pu_init) snprintf(init, sizeof init, " init=\"%s\"", pu_init);
+    int n = snprintf(
+        out, size,
+        "<bondgraph>\n"
+        "  <parameter name=\"ms\" value=\"250\"/>\n"
+        "  <parameter name=\"mu\" value=\"35\"/>\n"
+        "  <parameter name=\"ks\" value=\"16000\"/>\n"
+        "  <parameter name=\"cs\" value=\"1000\"/>\n"
+        "  <parameter name=\"kt\" value=\"160000\"/>\n"
+        "%s"
+        "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
+        "%s"
+        "  <Se id=\"road\" effort=\"kt*table(road, t)%s\"/>\n"
+        "  <one id=\"ju\"/>\n"
+        "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"%s/>\n"
+        "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
+        "  <zero id=\"z\"/>\n"
+        "  <one id=\"jrel\"/>\n"
+        "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
+        "  <R id=\"damper\" resistance=\"cs\"/>\n"
+        "  <one id=\"js\"/>\n"
+        "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
+        "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
+        "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
+        "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
+        "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
+        "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
+        "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
+        "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
+        "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
+        "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
+        "</bondgraph>\n",
+        with_signal ? "  <parameter name=\"band\" value=\"ks/1.6e6\"/>\n" : "",
+        with_signal ? "  <signal name=\"s\" value=\"if(pu > 0, sat(xu, -band, band), step(t - 1))\"/>\n"
+                    : "",
+        with_signal ? " + s" : "", init);
+    return n >= 0 && (size_t)n < size ? n : -1;
+}
+
 /* ---- Diagnostics ----------------------------------------------------------------------------- */
 
 /* Every diagnostic of diags (which may be NULL) on stderr, one indented line each. */

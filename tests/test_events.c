@@ -13,6 +13,7 @@
 
 #include "../libbond/bond.h"
 #include "harness.h"
+#include "support.h"
 
 void suite_events(void);
 
@@ -29,11 +30,11 @@ typedef struct {
     double x[MAX_ROWS]; /* and one column */
     double more[MAX_EXTRA][MAX_ROWS]; /* columns extra[k] (when > 0) */
     int column, extra[MAX_EXTRA], n;
-} Rows;
+} EventRows;
 
 static int keep_row(void *user, const double *row, int n_columns)
 {
-    Rows *rows = user;
+    EventRows *rows = user;
     (void)n_columns;
     if (rows->n < MAX_ROWS) {
         rows->t[rows->n] = row[0];
@@ -49,7 +50,7 @@ static int keep_row(void *user, const double *row, int n_columns)
  * column and those named in extra (NULL-terminated, at most MAX_EXTRA; extra may be NULL).
  * Returns bg_simulate's status (BG_ERR_USAGE when a stage before failed). */
 static BgStatus run_columns(const char *text, const char *column, const char *const *extra,
-                            double t_end, double dt, Rows *rows, BgSimStats *stats,
+                            double t_end, double dt, EventRows *rows, BgSimStats *stats,
                             BgDiags *diags)
 {
     memset(rows, 0, sizeof *rows);
@@ -81,13 +82,13 @@ static BgStatus run_columns(const char *text, const char *column, const char *co
 }
 
 static BgStatus run_text(const char *text, const char *column, double t_end, double dt,
-                         Rows *rows, BgSimStats *stats, BgDiags *diags)
+                         EventRows *rows, BgSimStats *stats, BgDiags *diags)
 {
     return run_columns(text, column, NULL, t_end, dt, rows, stats, diags);
 }
 
 /* The row written at an event: the one whose time is not a multiple of dt. */
-static double event_time(const Rows *rows, double dt, int which)
+static double event_time(const EventRows *rows, double dt, int which)
 {
     for (int i = 0, seen = 0; i < rows->n; i++) {
         double k = rows->t[i] / dt;
@@ -115,7 +116,7 @@ static const char bang_bang[] =
 static void test_bang_bang(void)
 {
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     BgStatus status = run_text(bang_bang, "x", 2, 0.25, &rows, &stats, diags);
     CHECK(status == BG_ERR_SOLVER);
@@ -154,7 +155,7 @@ static const char end_stop[] =
 static void test_end_stop(void)
 {
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     BgStatus status = run_text(end_stop, "q", 1, 0.25, &rows, &stats, diags);
     CHECK(status == BG_OK);
@@ -182,7 +183,7 @@ static void test_functions(void)
         " + 100000*if(t > 1 and not(t > 2) or t == 0, 1, 0)\"/>\n"
         "</bondgraph>\n";
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     CHECK(run_text(text, "f", 2.5, 0.25, &rows, &stats, diags) == BG_OK);
     for (int i = 0; i < rows.n; i++) {
@@ -254,7 +255,7 @@ static void test_coulomb(void)
     }
     CHECK_NEAR(turn_x[3], -0.05, 1e-15);
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     static const char *const extra[] = {"p", NULL};
     BgStatus status = run_columns(coulomb, "x", extra, 10, dt, &rows, &stats, diags);
@@ -298,34 +299,7 @@ static void test_coulomb(void)
     bg_diags_free(diags);
 }
 
-static const char quarter_car[] =
-    "<bondgraph>\n"
-    "  <parameter name=\"ms\" value=\"250\"/>\n"
-    "  <parameter name=\"mu\" value=\"35\"/>\n"
-    "  <parameter name=\"ks\" value=\"16000\"/>\n"
-    "  <parameter name=\"cs\" value=\"1000\"/>\n"
-    "  <parameter name=\"kt\" value=\"160000\"/>\n"
-    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
-    "  <Se id=\"road\" effort=\"kt*table(road, t)\"/>\n"
-    "  <one id=\"ju\"/>\n"
-    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"/>\n"
-    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
-    "  <zero id=\"z\"/>\n"
-    "  <one id=\"jrel\"/>\n"
-    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
-    "  <R id=\"damper\" resistance=\"cs\"/>\n"
-    "  <one id=\"js\"/>\n"
-    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
-    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
-    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
-    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
-    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
-    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
-    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
-    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
-    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
-    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
-    "</bondgraph>\n";
+static char quarter_car[4096]; /* quarter_car_text (support.h), made by suite_events */
 
 /* The road of quarter_car: a 5 cm bump, ramps up over [0.3, 0.35] and down over [0.55, 0.6]. */
 static const double road_x[] = {0, 0.3, 0.35, 0.55, 0.6, 3}, road_y[] = {0, 0, 0.05, 0.05, 0, 0};
@@ -383,7 +357,7 @@ static void test_quarter_car(void)
 {
     const double dt = 0.125, t_end = 2, ms = 250, mu = 35;
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     static const char *const extra[] = {"qs", "pu", "ps", NULL};
     BgStatus status = run_columns(quarter_car, "xu", extra, t_end, dt, &rows, &stats, diags);
@@ -440,7 +414,7 @@ static void test_dae_switch(void)
 {
     const double Rv = 2, t1 = Rv * log(2.0), dt = 0.5;
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     BgSimStats stats;
     static const char *const extra[] = {"P_supply", "P_diss", "u", "E_err"};
     CHECK(run_columns(dae_switch, "q", extra, 4, dt, &rows, &stats, diags) == BG_OK);
@@ -483,7 +457,7 @@ static const char zero_at_start[] = "<bondgraph>\n"
 static void test_zero_at_start(void)
 {
     BgDiags *diags = bg_diags_new();
-    Rows rows;
+    EventRows rows;
     CHECK(run_text(zero_at_start, "y", 1, 0.25, &rows, NULL, diags) == BG_OK);
     double worst = 0;
     for (int i = 0; i < rows.n; i++) worst = fmax(worst, fabs(rows.x[i] - rows.t[i]));
@@ -498,6 +472,7 @@ void suite_events(void)
     test_bang_bang();
     test_end_stop();
     test_coulomb();
+    CHECK(quarter_car_text(quarter_car, sizeof quarter_car, 0, NULL) > 0);
     test_quarter_car();
     test_dae_switch();
 }

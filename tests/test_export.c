@@ -680,36 +680,7 @@ static void test_inputs(const char *work, Tally *tally)
  * the exported code reads each comparison's mode, which the driver sets at each point with
  * m_init_modes (the comparison's outcome there: g = left - right has the comparison's sign),
  * so that the values are the unfolded tapes' (which evaluate the comparisons as written). */
-static const char switched_model[] =
-    "<bondgraph>\n"
-    "  <parameter name=\"ms\" value=\"250\"/>\n"
-    "  <parameter name=\"mu\" value=\"35\"/>\n"
-    "  <parameter name=\"ks\" value=\"16000\"/>\n"
-    "  <parameter name=\"cs\" value=\"1000\"/>\n"
-    "  <parameter name=\"kt\" value=\"160000\"/>\n"
-    "  <parameter name=\"band\" value=\"ks/1.6e6\"/>\n"
-    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
-    "  <signal name=\"s\" value=\"if(pu > 0, sat(xu, -band, band), step(t - 1))\"/>\n"
-    "  <Se id=\"road\" effort=\"kt*table(road, t) + s\"/>\n"
-    "  <one id=\"ju\"/>\n"
-    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\"/>\n"
-    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
-    "  <zero id=\"z\"/>\n"
-    "  <one id=\"jrel\"/>\n"
-    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
-    "  <R id=\"damper\" resistance=\"cs\"/>\n"
-    "  <one id=\"js\"/>\n"
-    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
-    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
-    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
-    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
-    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
-    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
-    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
-    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
-    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
-    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
-    "</bondgraph>\n";
+static char switched_model[4096]; /* quarter_car_text with its signal; suite_export makes it */
 
 static void test_switched(const char *work, Tally *tally)
 {
@@ -932,16 +903,9 @@ static void test_solver(const char *work)
     snprintf(table_path, sizeof table_path, "%s/quarter_car_table.xml", work);
     snprintf(switched_path, sizeof switched_path, "%s/quarter_car_switched.xml", work);
     CHECK(write_text(switched_path, switched_model) == 0);
-    char *table_only = strdup(switched_model);
-    char *signal = table_only ? strstr(table_only, "  <signal name=\"s\"") : NULL;
-    char *plus = table_only ? strstr(table_only, " + s\"") : NULL;
-    if (signal && plus) {
-        memmove(plus, plus + 4, strlen(plus + 4) + 1);
-        char *end = strchr(signal, '\n');
-        memmove(signal, end + 1, strlen(end + 1) + 1);
-    }
-    CHECK(table_only && signal && plus && write_text(table_path, table_only) == 0);
-    free(table_only);
+    char table_only[4096];
+    CHECK(quarter_car_text(table_only, sizeof table_only, 0, NULL) > 0 &&
+          write_text(table_path, table_only) == 0);
     const struct {
         const char *file, *t, *dt;
         int switched;
@@ -1030,6 +994,7 @@ static void test_command(const char *work)
 
 void suite_export(void)
 {
+    CHECK(quarter_car_text(switched_model, sizeof switched_model, 1, NULL) > 0);
     if (run_shellf("cc --version > /dev/null 2>&1") != 0) {
         fprintf(stderr, "  note: [export] no C compiler (cc): the exported code is not tested\n");
         return;

@@ -892,36 +892,7 @@ static void check_case(const Case *k)
  * it is nonzero, without reporting a crossing: bond simulate (and CS, the same IDA) hold that
  * mode false after pu has risen above 0 until its next crossing, while a Model Exchange
  * importer sees the sign change as an event (measured: 2e-5 in pu at t = 0.32). */
-static const char quarter_car_switched[] =
-    "<bondgraph>\n"
-    "  <parameter name=\"ms\" value=\"250\"/>\n"
-    "  <parameter name=\"mu\" value=\"35\"/>\n"
-    "  <parameter name=\"ks\" value=\"16000\"/>\n"
-    "  <parameter name=\"cs\" value=\"1000\"/>\n"
-    "  <parameter name=\"kt\" value=\"160000\"/>\n"
-    "  <parameter name=\"band\" value=\"ks/1.6e6\"/>\n"
-    "  <table name=\"road\" points=\"0 0  0.3 0  0.35 0.05  0.55 0.05  0.6 0  3 0\"/>\n"
-    "  <signal name=\"s\" value=\"if(pu > 0, sat(xu, -band, band), step(t - 1))\"/>\n"
-    "  <Se id=\"road\" effort=\"kt*table(road, t) + s\"/>\n"
-    "  <one id=\"ju\"/>\n"
-    "  <I id=\"wheel\" inertance=\"mu\" state=\"pu\" init=\"0.01\"/>\n"
-    "  <C id=\"tyre\" capacitance=\"1/kt\" state=\"xu\"/>\n"
-    "  <zero id=\"z\"/>\n"
-    "  <one id=\"jrel\"/>\n"
-    "  <C id=\"spring\" capacitance=\"1/ks\" state=\"qs\"/>\n"
-    "  <R id=\"damper\" resistance=\"cs\"/>\n"
-    "  <one id=\"js\"/>\n"
-    "  <I id=\"body\" inertance=\"ms\" state=\"ps\"/>\n"
-    "  <bond id=\"b1\" from=\"road\" to=\"ju\"/>\n"
-    "  <bond id=\"b2\" from=\"ju\" to=\"wheel\"/>\n"
-    "  <bond id=\"b3\" from=\"ju\" to=\"tyre\"/>\n"
-    "  <bond id=\"b4\" from=\"ju\" to=\"z\"/>\n"
-    "  <bond id=\"b5\" from=\"z\" to=\"js\"/>\n"
-    "  <bond id=\"b6\" from=\"js\" to=\"body\"/>\n"
-    "  <bond id=\"b7\" from=\"z\" to=\"jrel\"/>\n"
-    "  <bond id=\"b8\" from=\"jrel\" to=\"spring\"/>\n"
-    "  <bond id=\"b9\" from=\"jrel\" to=\"damper\"/>\n"
-    "</bondgraph>\n";
+static char quarter_car_switched[4096]; /* quarter_car_text (support.h), with pu = 0.01 */
 
 enum { MAX_INDICATORS = 64 };
 
@@ -1378,6 +1349,7 @@ static int can_export(void)
 
 void suite_fmu(void)
 {
+    CHECK(quarter_car_text(quarter_car_switched, sizeof quarter_car_switched, 1, "0.01") > 0);
     bond_path = getenv("BG_BOND");
     if (!bond_path || !*bond_path || access(bond_path, X_OK) != 0) {
         th_fail(__FILE__, __LINE__, "BG_BOND is not an executable: run the tests with `make check`");
