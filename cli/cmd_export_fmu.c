@@ -6,7 +6,6 @@
  * writes the archive. */
 #include <errno.h>
 #include <fcntl.h>
-#include <spawn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,10 +17,10 @@
 #include <zip.h>
 
 #include "../fmu/describe.h"
+#include "../libbond/native.h"
 #include "cli.h"
 #include "fmu_assets.h" /* fmu_asset_fmi2_h, fmu_asset_runtime_c (the Makefile) */
 
-extern char **environ; /* for posix_spawnp */
 
 const char cmd_export_fmu_usage[] =
     "Usage: bond export-fmu FILE -o MODEL.fmu [--name NAME] [--input ID]...\n"
@@ -175,24 +174,7 @@ static int build_binary(BuildDir *dir, const char *model)
     for (int i = 0; flags[i]; i++) argv[argc++] = (char *)flags[i];
     argv[argc] = NULL;
 
-    posix_spawn_file_actions_t actions;
-    int status = -1, spawn_error = posix_spawn_file_actions_init(&actions);
-    if (!spawn_error) {
-        spawn_error = posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
-        if (!spawn_error)
-            spawn_error = posix_spawn_file_actions_addopen(&actions, 1, log_path,
-                                                           O_WRONLY | O_CREAT | O_TRUNC, 0600);
-        if (!spawn_error) spawn_error = posix_spawn_file_actions_adddup2(&actions, 1, 2);
-        pid_t pid;
-        if (!spawn_error) spawn_error = posix_spawnp(&pid, argv[0], &actions, NULL, argv, environ);
-        posix_spawn_file_actions_destroy(&actions);
-        while (!spawn_error && waitpid(pid, &status, 0) < 0) {
-            if (errno != EINTR) {
-                spawn_error = errno;
-                break;
-            }
-        }
-    }
+    int status = -1, spawn_error = bg_spawn_logged(argv, log_path, &status);
     free(model_c);
     free(runtime_c);
     free(include);

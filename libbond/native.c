@@ -799,6 +799,26 @@ static char *cache_dir(char *why, size_t why_size)
     return NULL;
 }
 
+int bg_spawn_logged(char *const *argv, const char *log_path, int *status)
+{
+    posix_spawn_file_actions_t actions;
+    *status = -1;
+    int spawn_error = posix_spawn_file_actions_init(&actions);
+    if (spawn_error) return spawn_error;
+    spawn_error = posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+    if (!spawn_error)
+        spawn_error = posix_spawn_file_actions_addopen(&actions, 1, log_path,
+                                                       O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (!spawn_error) spawn_error = posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    pid_t pid;
+    if (!spawn_error) spawn_error = posix_spawnp(&pid, argv[0], &actions, NULL, argv, environ);
+    posix_spawn_file_actions_destroy(&actions);
+    while (!spawn_error && waitpid(pid, status, 0) < 0) {
+        if (errno != EINTR) return errno;
+    }
+    return spawn_error;
+}
+
 /* Runs the compiler on source into output; 0, or -1 with why (the start of its messages). */
 static int run_compiler(char **words, int n_words, const char *source, const char *output,
                         const char *log_path, char *why, size_t why_size)
@@ -817,24 +837,7 @@ static int run_compiler(char **words, int n_words, const char *source, const cha
     for (int i = 0; i < n_tail; i++) argv[argc++] = (char *)argv_tail[i];
     argv[argc] = NULL;
 
-    posix_spawn_file_actions_t actions;
-    int status = -1, spawn_error = posix_spawn_file_actions_init(&actions);
-    if (!spawn_error) {
-        spawn_error = posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
-        if (!spawn_error)
-            spawn_error = posix_spawn_file_actions_addopen(&actions, 1, log_path,
-                                                           O_WRONLY | O_TRUNC, 0);
-        if (!spawn_error) spawn_error = posix_spawn_file_actions_adddup2(&actions, 1, 2);
-        pid_t pid;
-        if (!spawn_error) spawn_error = posix_spawnp(&pid, argv[0], &actions, NULL, argv, environ);
-        posix_spawn_file_actions_destroy(&actions);
-        while (!spawn_error && waitpid(pid, &status, 0) < 0) {
-            if (errno != EINTR) {
-                spawn_error = errno;
-                break;
-            }
-        }
-    }
+    int status = -1, spawn_error = bg_spawn_logged(argv, log_path, &status);
     bg_free(argv);
     if (spawn_error) {
         say(why, why_size, "no compiler: cannot run '%s': %s", words[0], strerror(spawn_error));

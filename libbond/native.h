@@ -34,6 +34,12 @@
 
 #include "expr.h"
 
+/* Runs argv (argv[0] looked up on PATH) with standard input from /dev/null and its output and
+ * errors into log_path (created 0600 or truncated), and waits for it: 0 with its wait status
+ * in *status, or the errno of what failed to start it. For native.c's compiler and bond
+ * export-fmu's. */
+int bg_spawn_logged(char *const *argv, const char *log_path, int *status);
+
 /* Above this many statements (operation nodes plus outputs, summed over the kernels; a node
  * shared by two kernels counts twice) bg_native_build declines, and so does
  * bg_native_build_tapes counting a rolled loop as its body plus one (and each constant as
